@@ -1,0 +1,41 @@
+"""ailc: observer-based adaptive iterative learning control with a filtered
+fuzzy neural network, for robot manipulators (spec: ``spec/controller.md``).
+
+The CLI (``ailc``) is a thin shell over this library::
+
+    from ailc_cli import load_config, run_experiment, load_results
+    cfg = load_config("configs/paper.yaml", ["simulation.iterations=3"])
+    summary = run_experiment(cfg, "outputs/paper.h5", overwrite=True)
+    data = load_results("outputs/paper.h5")
+
+Flow: config -> plants, controller -> engine -> runner -> storage -> report, sweep -> cli.
+"""
+
+from .config import ExperimentConfig, config_hash, diagnose, load_config
+from .errors import AilcUserError, ConfigError, ResultsFileError
+from .experiment import RunOutcome, RunSummary, run_experiment, simulate, write_outcome
+from .runner import IterationResult, iterate, prepare
+from .storage.provenance import ailc_version
+from .storage.results import RunData, load_results
+
+__version__ = ailc_version()
+
+__all__ = [
+    "AilcUserError",
+    "ConfigError",
+    "ExperimentConfig",
+    "IterationResult",
+    "ResultsFileError",
+    "RunData",
+    "RunOutcome",
+    "RunSummary",
+    "config_hash",
+    "diagnose",
+    "iterate",
+    "load_config",
+    "load_results",
+    "prepare",
+    "run_experiment",
+    "simulate",
+    "write_outcome",
+]

@@ -1,0 +1,191 @@
+"""Load a config from YAML, apply ``--set`` overrides, validate once.
+
+The only place where untrusted input becomes an :class:`ExperimentConfig`.
+Every failure is a :class:`~ailc_cli.errors.ConfigError` whose message names
+the dotted field and the fix.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Iterable
+
+import yaml
+from pydantic import ValidationError
+
+from ..errors import ConfigError, ConfigIssue
+from .schema import ExperimentConfig
+
+
+def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
+    mark = getattr(exc, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    problem = getattr(exc, "problem", None) or str(exc)
+    return ConfigError(
+        ConfigIssue("", f"malformed YAML{where}: {problem}.", "correct the YAML syntax there."), source
+    )
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping from ``path``; errors name the line."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(ConfigIssue("", f"no such file '{path}'.", "check the path."), None)
+    text = path.read_text(encoding="utf-8")
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise _yaml_error(exc, str(path)) from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(
+            ConfigIssue("", f"the top level must be a mapping, not {type(data).__name__}.",
+                        "start the file with keys such as 'name:', 'controller:'."),
+            str(path),
+        )
+    return data
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Split ``a.b.c=value`` into its key path and a YAML-parsed value."""
+    if "=" not in text:
+        raise ConfigError(ConfigIssue("--set", f"'{text}' is not of the form path.to.key=value.",
+                                      "write e.g. --set controller.lam=5."))
+    key, raw = text.split("=", 1)
+    parts = [p for p in key.strip().split(".") if p]
+    if not parts:
+        raise ConfigError(ConfigIssue("--set", f"'{text}' has an empty key.", "name a key before '='."))
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise ConfigError(ConfigIssue(key, f"the value '{raw}' is not valid YAML ({exc}).",
+                                      "quote it or fix its brackets.")) from None
+    return parts, value
+
+
+def set_dotted(data: dict[str, Any], parts: list[str], value: Any) -> None:
+    """Set ``data[parts[0]][parts[1]]... = value``, creating mappings on the way."""
+    node = data
+    for depth, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        elif child == "auto" and part == "boundary_layer":
+            child = node[part] = {"width": "auto"}  # the section's short form
+        if not isinstance(child, dict):
+            raise ConfigError(ConfigIssue(".".join(parts[: depth + 1]),
+                                          f"is a value ({child!r}), not a section, so it has no key '{parts[depth + 1]}'.",
+                                          "set the value itself."))
+        node = child
+    node[parts[-1]] = value
+
+
+def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
+    """Return a copy of ``data`` with every ``path=value`` override applied."""
+    data = json.loads(json.dumps(data))  # deep copy of plain YAML data
+    for text in overrides:
+        parts, value = parse_override(text)
+        set_dotted(data, parts, value)
+    return data
+
+
+def _format_loc(loc: tuple[Any, ...]) -> str:
+    # pydantic puts union-member tags (e.g. 'list[float]', 'literal[...]') into
+    # the location; keep only the real keys and list indices.
+    out: list[str] = []
+    for item in loc:
+        if isinstance(item, int):
+            out.append(f"[{item}]")
+        elif isinstance(item, str) and ("[" in item or item in {"function-after", "function-before"}):
+            continue
+        else:
+            out.append(("." if out else "") + str(item))
+    return "".join(out)
+
+
+def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
+    seen: dict[str, ConfigIssue] = {}
+    for err in exc.errors():
+        field = _format_loc(tuple(err["loc"]))
+        if err["type"] == "extra_forbidden":
+            issue = ConfigIssue(field, "unknown key.", "remove it or check its spelling against the README's config reference.")
+        elif err["type"] == "missing":
+            issue = ConfigIssue(field, "is required.", "add it.")
+        else:
+            got = err.get("input")
+            got_txt = f" (got {got!r})" if not isinstance(got, dict) else ""
+            issue = ConfigIssue(field, f"{err['msg']}{got_txt}.", "")
+        # a union reports one error per member; keep the first per field
+        seen.setdefault(field, issue)
+    return list(seen.values())
+
+
+def config_from_dict(data: dict[str, Any], source: str | None = None) -> ExperimentConfig:
+    """Validate plain data into an :class:`ExperimentConfig` (no design checks)."""
+    try:
+        return ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_issues_from_validation(exc), source) from None
+
+
+def load_config(
+    path: str | Path | None = None,
+    overrides: Iterable[str] = (),
+    *,
+    data: dict[str, Any] | None = None,
+    check: bool = True,
+) -> ExperimentConfig:
+    """Load, override and validate an experiment config.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A YAML file. Omit it to start from ``data`` (or from the defaults).
+    overrides : iterable of str
+        ``path.to.key=value`` strings; values are parsed as YAML.
+    data : dict, optional
+        Plain config data used instead of (or, with ``path``, never) a file.
+    check : bool
+        Also run the design checks of :func:`~ailc_cli.config.diagnostics.diagnose`
+        and raise if any fails (default).
+
+    Returns
+    -------
+    ExperimentConfig
+        The validated config, with ``observer.Ko: auto`` resolved to numbers.
+
+    Raises
+    ------
+    ConfigError
+        With one entry per offending field.
+    """
+    from .diagnostics import diagnose, resolve
+
+    source = str(path) if path is not None else None
+    raw = read_yaml(path) if path is not None else dict(data or {})
+    raw = apply_overrides(raw, overrides)
+    cfg = config_from_dict(raw, source)
+    if check:
+        diag = diagnose(cfg)
+        if diag.errors:
+            raise ConfigError(diag.errors, source)
+    return resolve(cfg)
+
+
+def config_to_yaml(cfg: ExperimentConfig) -> str:
+    """The config as YAML text, every default written out."""
+    return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False, default_flow_style=None, width=100)
+
+
+def config_hash(cfg: ExperimentConfig) -> str:
+    """SHA-256 of the resolved config without its ``output`` section and ``name``.
+
+    Two configs that simulate the same experiment hash alike whatever their
+    key order, output path or name: this is what sweeps and resume compare.
+    """
+    payload = cfg.model_dump(mode="json", exclude={"output", "name"})
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()

@@ -1,0 +1,219 @@
+"""The experiment config: a pydantic v2 schema whose defaults are the paper's.
+
+Every block mirrors a section of ``spec/controller.md``; every **[choice]**
+of the spec is a field here with the spec's default (the docstring of each
+field says which). Unknown keys are errors (``extra="forbid"``). Checks that
+involve several fields (Hurwitz gains, the matching condition, the step
+against the averaging filter, the schedule's joint count, ...) live in
+:mod:`ailc_cli.config.diagnostics`, so that each can name its field and its
+fix.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, NonNegativeFloat, PositiveInt
+
+FloatList = list[float]
+
+
+class Strict(BaseModel):
+    """Base of every config block: unknown keys are errors."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# --------------------------------------------------------------------- plant
+class Friction(Strict):
+    """Viscous and Coulomb joint friction, ``F(q') = Fv q' + Fc sgn(q')`` (spec 1)."""
+
+    viscous: FloatList = Field(default_factory=lambda: [0.0, 0.0], description="Fv per joint, N m s/rad")
+    coulomb: FloatList = Field(default_factory=lambda: [0.0, 0.0], description="Fc per joint, N m")
+
+
+class Disturbance(Strict):
+    """Additive torque disturbance d(t) of spec 1; off by default.
+
+    ``kind: sinusoid`` gives ``d_i(t) = amplitude_i sin(frequency_i t + phase_i)``.
+    """
+
+    kind: Literal["none", "sinusoid"] = "none"
+    amplitude: FloatList = Field(default_factory=lambda: [0.0, 0.0], description="N m")
+    frequency: FloatList = Field(default_factory=lambda: [1.0, 1.0], description="rad/s")
+    phase: FloatList = Field(default_factory=lambda: [0.0, 0.0], description="rad")
+
+
+class TwoLinkPlanar(Strict):
+    """Two-link planar arm of spec 1 with the paper's parameters (spec 8), SI units."""
+
+    kind: Literal["two_link_planar"] = "two_link_planar"
+    m1: PositiveFloat = 10.0
+    m2: PositiveFloat = 5.0
+    l1: PositiveFloat = 1.0
+    l2: PositiveFloat = 0.5
+    lc1: PositiveFloat = 0.5
+    lc2: PositiveFloat = 0.25
+    I1: PositiveFloat = 0.83
+    I2: PositiveFloat = 0.3
+    gravity: NonNegativeFloat = Field(0.0, description="g in m/s^2; 0 = horizontal plane [choice]")
+    friction: Friction = Field(default_factory=Friction)
+    disturbance: Disturbance = Field(default_factory=Disturbance)
+
+    @property
+    def n_joints(self) -> int:
+        return 2
+
+
+# ----------------------------------------------------------------- reference
+class Sinusoid(Strict):
+    """``qd_i(t) = offset_i + amplitude_i sin(frequency_i t + phase_i)`` (spec 8 [choice])."""
+
+    kind: Literal["sinusoid"] = "sinusoid"
+    amplitude: FloatList = Field(default_factory=lambda: [1.0, 1.0], description="rad")
+    frequency: FloatList = Field(default_factory=lambda: [1.0, 1.0], description="rad/s")
+    phase: FloatList = Field(default_factory=lambda: [0.0, 0.0], description="rad")
+    offset: FloatList = Field(default_factory=lambda: [0.0, 0.0], description="rad")
+
+
+# -------------------------------------------------------- initial conditions
+class RandomSchedule(Strict):
+    """Positions drawn uniformly within ``qd(0) +- bound`` after the listed ones."""
+
+    bound: float | FloatList = Field(0.1, description="rad, per joint or one for all")
+    seed: int = 0
+
+
+class BoundaryLayer(Strict):
+    """Widths ``eps_ij`` of ``phi_ij(t) = eps_ij exp(-rate t)`` (spec 5).
+
+    ``width: auto`` is ``eps_ij = |e_ij(0)|``; a list gives one width per
+    joint for every iteration, a list of lists one row per iteration (the
+    last row repeats). ``rate`` defaults to ``controller.lam``; any other
+    value is refused, since the error model needs the layer to decay at lam.
+    """
+
+    width: Literal["auto"] | FloatList | list[FloatList] = "auto"
+    rate: PositiveFloat | None = None
+
+
+class InitialConditions(Strict):
+    """Initial state of each trial (spec 8)."""
+
+    positions: list[FloatList] = Field(
+        default_factory=lambda: [[0.05, 0.3], [0.25, 0.8], [0.14, 0.6], [0.09, 0.4], [-0.1, 0.5]],
+        description="q_j(0) of iterations 1, 2, ... in rad",
+        min_length=1,
+    )
+    then: Literal["repeat_last", "cycle", "random"] = Field(
+        "repeat_last", description="after the list: repeat the last one [choice], cycle, or random"
+    )
+    random: RandomSchedule = Field(default_factory=RandomSchedule)
+    velocity: Literal["zero", "match_reference"] = Field("zero", description="q_j'(0) [choice]")
+    boundary_layer: Literal["auto"] | BoundaryLayer = "auto"
+
+
+# ---------------------------------------------------------------- controller
+class Observer(Strict):
+    """Gains of spec 2-3: ``Kc = [k2c, k1c]``, ``Ko = [k1o, k2o]`` as printed."""
+
+    Kc: Annotated[FloatList, Field(min_length=2, max_length=2)] = Field(default_factory=lambda: [4.0, 4.0])
+    Ko: Annotated[FloatList, Field(min_length=2, max_length=2)] | Literal["auto"] = Field(
+        default_factory=lambda: [16.0, 9.0],
+        description="[k1o, k2o], or auto to solve the matching condition",
+    )
+    matching: Literal["strict", "warn"] = Field("warn", description="what to do when Ko violates matching")
+
+
+class Normalization(Strict):
+    """``m' = -delta1 (m - 1) + delta2 ||s||``, ``m(0) = 1`` (spec 5 [choice])."""
+
+    delta1: NonNegativeFloat = 0.01
+    delta2: NonNegativeFloat = 0.01
+    signal: Literal["ubar", "v", "u"] = Field("ubar", description="s: ubar [choice], v, or u (diverges)")
+    per_joint: bool = Field(False, description="one m_i per joint driven by |s_i|")
+
+
+class FNN(Strict):
+    """Filtered-FNN of spec 4.
+
+    ``centers`` and ``sigmas`` are given once for all 2n inputs or per input
+    (a list of lists). Inputs are ordered ``[qh_1..qh_n, qh'_1..qh'_n]``.
+    """
+
+    centers: FloatList | list[FloatList] = Field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
+    sigmas: float | FloatList | list[FloatList] = 0.25
+    rules: Literal["diagonal", "grid"] = Field("diagonal", description="rule structure [choice]")
+    W0: float = Field(0.0, description="initial weights W_0 (all entries) [choice]")
+
+
+class Robust(Strict):
+    """Robust learning term ``sgn(ephi) theta^T Y`` of spec 6."""
+
+    theta0: float | FloatList | list[FloatList] = Field(
+        0.1, description="theta_0: one value for all entries, [theta_1, theta_m], or 2 x n"
+    )
+    per_joint: bool = Field(False, description="theta in R^(2 x n) instead of R^2 [choice]")
+    switching: Literal["sign", "sat", "tanh"] = Field("sign", description="sgn(x) [choice] or a smooth variant")
+    width: PositiveFloat = Field(1.0e-3, description="width of sat(x/width) and tanh(x/width)")
+
+
+class Adaptation(Strict):
+    """Combined time/iteration-domain adaptive laws of spec 7."""
+
+    gamma1: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
+    gamma2: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
+    beta1: NonNegativeFloat = 500.0
+    beta2: NonNegativeFloat = 500.0
+    leakage: NonNegativeFloat = Field(0.0, description="sigma-modification; 0 is the paper's law")
+
+
+class Controller(Strict):
+    """Observer-based AILC with filtered-FNN (spec 2-7)."""
+
+    observer: Observer = Field(default_factory=Observer)
+    lam: PositiveFloat = Field(10.0, description="l(s) = s + lam, and the boundary layer's decay rate")
+    l0: PositiveFloat = Field(10.0, description="L(s) = s + l0")
+    tau: PositiveFloat = Field(1.0e-4, description="F(tau s) = (tau s + 1)^2")
+    normalization: Normalization = Field(default_factory=Normalization)
+    fnn: FNN = Field(default_factory=FNN)
+    robust: Robust = Field(default_factory=Robust)
+    adaptation: Adaptation = Field(default_factory=Adaptation)
+
+
+# ---------------------------------------------------------------- simulation
+class Simulation(Strict):
+    """Horizon, step and recording (spec 9-10)."""
+
+    T: PositiveFloat = Field(15.0, description="trial length, s")
+    dt: PositiveFloat = Field(2.5e-5, description="RK4 step, s")
+    record_dt: PositiveFloat = Field(1.0e-3, description="recording interval, a multiple of dt, s")
+    iterations: PositiveInt = 10
+    t_settle: NonNegativeFloat = Field(5.0, description="start of the settled window of sup_abs_e_settled, s")
+    in_layer_tol: NonNegativeFloat = Field(1.0e-4, description="tolerance of the ea_in_layer metric")
+    divergence_bound: PositiveFloat = Field(100.0, description="|q| beyond this (rad) counts as divergence")
+    step_tolerance: PositiveFloat = Field(
+        0.02, description="relative change under dt/2 above which --check-step flags a metric"
+    )
+
+
+class Output(Strict):
+    """Where ``ailc run`` writes; ``None`` means ``outputs/<name>.h5``."""
+
+    path: str | None = None
+
+
+class ExperimentConfig(Strict):
+    """One experiment: a plant, a reference, a schedule, a controller, a simulation."""
+
+    name: str = "experiment"
+    plant: TwoLinkPlanar = Field(default_factory=TwoLinkPlanar)
+    reference: Sinusoid = Field(default_factory=Sinusoid)
+    initial_conditions: InitialConditions = Field(default_factory=InitialConditions)
+    controller: Controller = Field(default_factory=Controller)
+    simulation: Simulation = Field(default_factory=Simulation)
+    output: Output = Field(default_factory=Output)
+
+    @property
+    def n_joints(self) -> int:
+        return self.plant.n_joints

@@ -1,0 +1,116 @@
+"""Filtered fuzzy neural network, spec section 4.
+
+Layer 2 (Gaussian memberships)::
+
+    mu_ik(x_i) = exp(-((x_i - m_ik) / sigma_ik)^2)
+
+Layer 3 (rule nodes) ``O3_k = prod_i mu_{i, r(k, i)}(x_i)`` where the rule
+table ``r`` says which membership of input ``i`` rule ``k`` uses:
+``diagonal`` (``r(k, i) = k``) or ``grid`` (every combination). The basis is
+filtered, ``xi = (1/L(s))[O3(Xh)]``, inside the compiled loop
+(:mod:`ailc_cli.engine.closed_loop`); this module builds the plain arrays
+that describe the network and evaluates ``O3`` for tests and notebooks.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config.schema import FNN
+
+DIAGONAL, GRID = 0, 1
+
+
+@dataclass(frozen=True)
+class FNNLayout:
+    """Membership grid and rule table of the filtered-FNN.
+
+    Attributes
+    ----------
+    centers, sigmas : ndarray, shape (2n, K)
+        ``m_ik`` and ``sigma_ik``; inputs ordered ``[qh_1..qh_n, qh'_1..qh'_n]``.
+        Inputs with fewer memberships than K (grid only) are padded and never
+        referenced by the rule table.
+    n_memberships : ndarray of int, shape (2n,)
+    rule_table : ndarray of int, shape (M, 2n)
+        ``rule_table[k, i]`` is the membership of input ``i`` used by rule ``k``.
+    structure : int
+        ``DIAGONAL`` or ``GRID``.
+    """
+
+    centers: np.ndarray
+    sigmas: np.ndarray
+    n_memberships: np.ndarray
+    rule_table: np.ndarray
+    structure: int
+
+    @property
+    def n_rules(self) -> int:
+        return int(self.rule_table.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        return int(self.centers.shape[0])
+
+
+def _per_input(value, n_inputs: int, name: str) -> list[list[float]]:
+    if isinstance(value, (int, float)):
+        return [[float(value)]] * n_inputs  # broadcast later against centers
+    if value and isinstance(value[0], (int, float)):
+        return [list(map(float, value))] * n_inputs
+    if len(value) != n_inputs:
+        raise ValueError(f"{name} has {len(value)} rows; the FNN has {n_inputs} inputs (2 per joint)")
+    return [list(map(float, row)) for row in value]
+
+
+def build_layout(fnn: FNN, n_joints: int) -> FNNLayout:
+    """Membership arrays and rule table from the config (spec 4).
+
+    Raises
+    ------
+    ValueError
+        If the lists do not fit the 2n inputs, or ``diagonal`` rules are asked
+        for with inputs of different membership counts.
+    """
+    n_inputs = 2 * n_joints
+    centers = _per_input(fnn.centers, n_inputs, "centers")
+    sig_rows = _per_input(fnn.sigmas, n_inputs, "sigmas")
+    counts = np.array([len(c) for c in centers], dtype=np.int64)
+    sigmas: list[list[float]] = []
+    for i, (c, s) in enumerate(zip(centers, sig_rows)):
+        if len(s) == 1:
+            s = s * len(c)
+        if len(s) != len(c):
+            raise ValueError(f"input {i} has {len(c)} centers but {len(s)} sigmas")
+        sigmas.append(s)
+    K = int(counts.max())
+    C = np.zeros((n_inputs, K))
+    S = np.ones((n_inputs, K))
+    for i in range(n_inputs):
+        C[i, : counts[i]] = centers[i]
+        S[i, : counts[i]] = sigmas[i]
+    if fnn.rules == "diagonal":
+        if np.any(counts != counts[0]):
+            raise ValueError("diagonal rules need the same number of memberships on every input")
+        table = np.tile(np.arange(K, dtype=np.int64)[:, None], (1, n_inputs))
+        structure = DIAGONAL
+    else:
+        table = np.array(list(itertools.product(*[range(c) for c in counts])), dtype=np.int64)
+        structure = GRID
+    return FNNLayout(C, S, counts, np.ascontiguousarray(table), structure)
+
+
+def memberships(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
+    """Layer 2: ``mu[i, k] = exp(-((x_i - m_ik)/sigma_ik)^2)``, shape (2n, K)."""
+    x = np.asarray(x, dtype=float)
+    return np.exp(-(((x[:, None] - layout.centers) / layout.sigmas) ** 2))
+
+
+def rule_outputs(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
+    """Layer 3: ``O3_k = prod_i mu_{i, r(k,i)}(x_i)``, shape (M,)."""
+    mu = memberships(layout, x)
+    idx = np.arange(layout.n_inputs)
+    return np.prod(mu[idx[None, :], layout.rule_table], axis=1)

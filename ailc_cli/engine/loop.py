@@ -1,0 +1,174 @@
+"""Plain data the compiled loop runs on: the state layout and the parameters.
+
+:func:`build_loop` turns a validated config into a :class:`LoopParams`
+namedtuple of floats, ints and arrays (numba compiles one specialisation for
+it) plus a :class:`StateLayout` of slice offsets into the flat RK4 state
+vector. Nothing here runs per step.
+
+State vector (spec 9: RK4 over the whole closed loop)::
+
+    q (n) | q' (n) | Eh = [eh; eh'] (2n) | xi (M) | ubar (n) | ubar' (n)
+    | ya (n) | m (1 or n) | W (M n, if gamma1 < 1) | theta (2 n_theta, if gamma2 < 1)
+    | int u dt (n) | int ephi^2 dt (n)
+
+The last two are quadrature states: they make the recorded ``u`` an exact
+interval average and ``int_ephi_sq`` exact to the scheme's order.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config.diagnostics import observer_gains
+from ..config.schema import ExperimentConfig
+from ..controller.fnn import build_layout
+from ..plants import PLANTS
+
+SWITCHING = {"sign": 0, "sat": 1, "tanh": 2}
+NORM_SIGNAL = {"ubar": 0, "v": 1, "u": 2}
+DISTURBANCE = {"none": 0, "sinusoid": 1}
+
+# Rows of the per-joint auxiliary array the loop fills at every evaluation.
+AUX_E, AUX_EH, AUX_ET, AUX_EA, AUX_PHI, AUX_EPHI = 0, 1, 2, 3, 4, 5
+AUX_V, AUX_U, AUX_FNN, AUX_ROBUST, AUX_STAB, AUX_M = 6, 7, 8, 9, 10, 11
+AUX_QD, AUX_QD_DOT, AUX_QD_DDOT = 12, 13, 14
+N_AUX = 15
+
+# Rows of the per-joint parameter array ``joint_p`` (shape (N_JP, n)).
+JP_REF_A, JP_REF_W, JP_REF_PH, JP_REF_OFF = 0, 1, 2, 3
+JP_FRIC_V, JP_FRIC_C, JP_DIST_A, JP_DIST_W, JP_DIST_PH = 4, 5, 6, 7, 8
+N_JP = 9
+
+#: recorded per-joint signals, in the order of the (n_signals, N, n) output array
+RECORDED = ("q", "q_dot", "e", "e_hat", "e_tilde", "ea", "phi", "ephi", "v", "u", "fnn", "robust", "stab")
+
+#: Scalars of the loop. Arrays travel separately in :data:`LoopArrays` and
+#: are passed to the right-hand side as plain arguments: reading an array
+#: field of a tuple inside the loop costs a reference-count pair per access.
+LoopParams = namedtuple(
+    "LoopParams",
+    [
+        # sizes and offsets
+        "n", "M", "n_m", "n_theta", "size",
+        "iq", "iqd", "ieh", "ixi", "iub", "iubd", "iya", "im", "iW", "ith", "iIu", "iIe",
+        # plant disturbance (spec 1)
+        "dist_kind",
+        # gains and filters (spec 2, 3, 5)
+        "k1c", "k2c", "k1o", "k2o", "lam", "l0", "tau",
+        # normalization (spec 5)
+        "delta1", "delta2", "norm_signal", "m_per_joint",
+        # FNN (spec 4)
+        "K", "rule_structure",
+        # robust term (spec 6)
+        "switching", "width", "theta_per_joint",
+        # adaptive laws (spec 7)
+        "g1", "g2", "b1", "b2", "leak", "W_algebraic", "theta_algebraic",
+        # integration and recording (spec 9)
+        "dt", "record_every", "record_dt", "n_samples", "q_bound",
+    ],
+)
+
+#: Arrays of the loop: ``plant_p`` (the plant module's parameter vector),
+#: ``joint_p`` (N_JP, n) per-joint reference, friction and disturbance
+#: parameters (rows ``JP_*``), and the FNN's ``centers``, ``sigmas`` (2n, K)
+#: and ``rule_table`` (M, 2n).
+LoopArrays = namedtuple("LoopArrays", ["plant_p", "joint_p", "centers", "sigmas", "rule_table"])
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Where each block lives in the flat state vector (see module docstring)."""
+
+    n: int
+    M: int
+    n_m: int
+    n_theta: int
+    size: int
+    offsets: dict[str, int]
+
+
+def _arr(x, n: int | None = None) -> np.ndarray:
+    a = np.ascontiguousarray(np.asarray(x, dtype=np.float64))
+    if n is not None:
+        a = np.ascontiguousarray(np.broadcast_to(a, (n,)).copy())
+    return a
+
+
+def theta0_matrix(cfg: ExperimentConfig) -> np.ndarray:
+    """``theta_0`` as a (2, n_theta) array: rows multiply ``Y = [1, m]``."""
+    n = cfg.n_joints
+    n_theta = n if cfg.controller.robust.per_joint else 1
+    th = cfg.controller.robust.theta0
+    if isinstance(th, (int, float)):
+        return np.full((2, n_theta), float(th))
+    a = np.asarray(th, dtype=float)
+    if a.ndim == 1:
+        return np.tile(a[:, None], (1, n_theta))
+    return a.copy()
+
+
+def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopParams, LoopArrays, StateLayout]:
+    """The compiled loop's parameters for ``cfg`` (optionally at another step).
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        Validated and resolved (``Ko`` numeric).
+    dt : float, optional
+        Override of ``cfg.simulation.dt`` (``--check-step`` runs at dt/2).
+    """
+    n = cfg.n_joints
+    ctl, sim, plant = cfg.controller, cfg.simulation, cfg.plant
+    dt = float(sim.dt if dt is None else dt)
+    fnn = build_layout(ctl.fnn, n)
+    M = fnn.n_rules
+    n_m = n if ctl.normalization.per_joint else 1
+    n_theta = n if ctl.robust.per_joint else 1
+    W_alg = ctl.adaptation.gamma1 >= 1.0
+    th_alg = ctl.adaptation.gamma2 >= 1.0
+
+    sizes = [
+        ("iq", n), ("iqd", n), ("ieh", 2 * n), ("ixi", M), ("iub", n), ("iubd", n), ("iya", n), ("im", n_m),
+        ("iW", 0 if W_alg else M * n), ("ith", 0 if th_alg else 2 * n_theta), ("iIu", n), ("iIe", n),
+    ]
+    offsets: dict[str, int] = {}
+    pos = 0
+    for name, size in sizes:
+        offsets[name] = pos
+        pos += size
+    layout = StateLayout(n, M, n_m, n_theta, pos, offsets)
+
+    k1c, k2c = observer_gains(ctl.observer.Kc)
+    k1o, k2o = (float(v) for v in ctl.observer.Ko)
+    record_every = int(round(sim.record_dt / dt))
+    n_samples = int(round(sim.T / sim.record_dt)) + 1
+    dist = plant.disturbance
+    params = LoopParams(
+        n=n, M=M, n_m=n_m, n_theta=n_theta, size=pos, **offsets,
+        dist_kind=DISTURBANCE[dist.kind],
+        k1c=k1c, k2c=k2c, k1o=k1o, k2o=k2o, lam=float(ctl.lam), l0=float(ctl.l0), tau=float(ctl.tau),
+        delta1=float(ctl.normalization.delta1), delta2=float(ctl.normalization.delta2),
+        norm_signal=NORM_SIGNAL[ctl.normalization.signal], m_per_joint=bool(ctl.normalization.per_joint),
+        K=int(fnn.centers.shape[1]), rule_structure=int(fnn.structure),
+        switching=SWITCHING[ctl.robust.switching], width=float(ctl.robust.width),
+        theta_per_joint=bool(ctl.robust.per_joint),
+        g1=float(ctl.adaptation.gamma1), g2=float(ctl.adaptation.gamma2),
+        b1=float(ctl.adaptation.beta1), b2=float(ctl.adaptation.beta2), leak=float(ctl.adaptation.leakage),
+        W_algebraic=bool(W_alg), theta_algebraic=bool(th_alg),
+        dt=dt, record_every=record_every, record_dt=float(sim.record_dt), n_samples=n_samples,
+        q_bound=float(sim.divergence_bound),
+    )
+    ref, fr = cfg.reference, plant.friction
+    rows = [ref.amplitude, ref.frequency, ref.phase, ref.offset, fr.viscous, fr.coulomb,
+            dist.amplitude, dist.frequency, dist.phase]
+    arrays = LoopArrays(
+        plant_p=PLANTS[plant.kind].parameters(plant),
+        joint_p=np.ascontiguousarray(np.array([_arr(r, n) for r in rows])),
+        centers=np.ascontiguousarray(fnn.centers),
+        sigmas=np.ascontiguousarray(fnn.sigmas),
+        rule_table=fnn.rule_table,
+    )
+    return params, arrays, layout

@@ -1,0 +1,206 @@
+"""One experiment end to end: config -> iterations -> results file.
+
+The library entry points the CLI, sweeps and notebooks share::
+
+    from ailc_cli import load_config, run_experiment
+    cfg = load_config("configs/paper.yaml", ["simulation.iterations=3"])
+    summary = run_experiment(cfg, "outputs/paper.h5", overwrite=True)
+    summary.metrics["sup_abs_e_settled"]      # (J, n)
+
+:func:`simulate` runs in memory (no file), for workers that hand results to
+a coordinator; :func:`write_outcome` stores such a result.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .config.loader import config_hash
+from .config.schema import ExperimentConfig
+from .metrics import METRICS, relative_change
+from .runner import IterationResult, Setup, iterate, prepare
+from .storage.results import ResultsWriter, StepCheck
+
+IterationCallback = Callable[[IterationResult], None]
+
+
+@dataclass
+class RunSummary:
+    """What a run produced (the file holds everything; this is the gist).
+
+    Attributes
+    ----------
+    status : str
+        ``complete``, ``diverged``, ``interrupted`` or ``failed``.
+    path : Path or None
+        The results file, if one was written.
+    iterations_completed : int
+    metrics : dict of ndarray
+        Per metric, stacked over finished iterations: (J, n) or (J,).
+    wall_times : list of float
+    message : str
+    diverged_iteration, diverged_time : int or None, float or None
+    step_check : StepCheck or None
+    config_sha256 : str
+    """
+
+    status: str
+    path: Path | None
+    iterations_completed: int
+    metrics: dict[str, np.ndarray]
+    wall_times: list[float]
+    message: str = ""
+    diverged_iteration: int | None = None
+    diverged_time: float | None = None
+    step_check: StepCheck | None = None
+    config_sha256: str = ""
+
+
+@dataclass
+class RunOutcome:
+    """An in-memory run: its setup, finished iterations and final status."""
+
+    cfg: ExperimentConfig
+    setup: Setup
+    iterations: list[IterationResult] = field(default_factory=list)
+    status: str = "complete"
+    message: str = ""
+    diverged: IterationResult | None = None
+
+
+def _stack(results: list[IterationResult]) -> dict[str, np.ndarray]:
+    if not results:
+        return {k: np.empty((0,)) for k in METRICS}
+    return {k: np.stack([np.asarray(r.metrics[k]) for r in results]) for k in METRICS}
+
+
+def simulate(cfg: ExperimentConfig, *, dt: float | None = None, on_iteration: IterationCallback | None = None) -> RunOutcome:
+    """Run every iteration in memory; stop at divergence.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        From :func:`~ailc_cli.config.load_config` (validated, resolved).
+    dt : float, optional
+        Step override.
+    on_iteration : callable, optional
+        Called with each finished :class:`IterationResult`.
+    """
+    setup = prepare(cfg, dt)
+    out = RunOutcome(cfg, setup)
+    for it in iterate(cfg, setup=setup):
+        if it.status == "diverged":
+            out.status, out.diverged = "diverged", it
+            out.message = _diverged_message(it)
+            break
+        out.iterations.append(it)
+        if on_iteration is not None:
+            on_iteration(it)
+    return out
+
+
+def _diverged_message(it: IterationResult) -> str:
+    return (f"diverged in iteration {it.j} near t = {it.diverged_at:.4g} s "
+            "(non-finite state or |q| beyond simulation.divergence_bound)")
+
+
+def check_step(cfg: ExperimentConfig, metrics: dict[str, np.ndarray], *, dt_fine: float | None = None) -> StepCheck:
+    """Re-run ``cfg`` at ``dt/2`` and compare every metric (spec 9).
+
+    The relative change of a metric is the largest over iterations and
+    joints of ``|a - b| / max(|a|, |b|)``; metrics that moved more than
+    ``simulation.step_tolerance`` are :attr:`StepCheck.flagged`. Iterations
+    beyond the shorter of the two runs are not compared.
+    """
+    dt = cfg.simulation.dt
+    dt_fine = dt / 2 if dt_fine is None else dt_fine
+    fine = simulate(cfg, dt=dt_fine)
+    fine_metrics = _stack(fine.iterations)
+    check = StepCheck(dt=dt, dt_fine=dt_fine, tolerance=cfg.simulation.step_tolerance, status_fine=fine.status,
+                      metrics_fine=fine_metrics)
+    J = min(len(fine.iterations), len(next(iter(metrics.values()))) if metrics else 0)
+    if J:
+        for name in METRICS:
+            check.relative_change[name] = relative_change(metrics[name][:J], fine_metrics[name][:J])
+    return check
+
+
+def write_outcome(outcome: RunOutcome, path: str | Path, *, overwrite: bool = False) -> Path:
+    """Store an in-memory :class:`RunOutcome` as a results file (same layout as a live run)."""
+    with ResultsWriter(path, outcome.cfg, outcome.setup, overwrite=overwrite) as w:
+        for it in outcome.iterations:
+            w.append(it)
+        extra = {}
+        if outcome.diverged is not None:
+            extra = {"diverged_iteration": outcome.diverged.j, "diverged_time": outcome.diverged.diverged_at}
+        w.finish(outcome.status, outcome.message, **extra)
+    return Path(path)
+
+
+def run_experiment(
+    cfg: ExperimentConfig,
+    output: str | Path | None = None,
+    *,
+    check_step_too: bool = False,
+    overwrite: bool = False,
+    on_iteration: IterationCallback | None = None,
+) -> RunSummary:
+    """Run ``cfg``, writing the results file iteration by iteration.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+    output : str or Path, optional
+        Results file; ``None`` runs in memory only.
+    check_step_too : bool
+        Also run at ``dt/2`` and store the comparison (``--check-step``).
+    overwrite : bool
+        Replace an existing file instead of refusing.
+    on_iteration : callable, optional
+        Called with every finished iteration (the CLI's live table).
+
+    Returns
+    -------
+    RunSummary
+        A ``KeyboardInterrupt`` still propagates, after the file was marked
+        ``interrupted`` with every finished iteration in it.
+    """
+    results: list[IterationResult] = []
+    summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
+    setup = prepare(cfg)
+    writer = ResultsWriter(output, cfg, setup, overwrite=overwrite) if output else None
+    start = _time.perf_counter()
+    try:
+        for it in iterate(cfg, setup=setup):
+            if it.status == "diverged":
+                summary.status = "diverged"
+                summary.message = _diverged_message(it)
+                summary.diverged_iteration, summary.diverged_time = it.j, it.diverged_at
+                break
+            results.append(it)
+            if writer:
+                writer.append(it)
+            if on_iteration is not None:
+                on_iteration(it)
+        summary.metrics = _stack(results)
+        summary.iterations_completed = len(results)
+        summary.wall_times = [r.wall_time for r in results]
+        if check_step_too and results:
+            summary.step_check = check_step(cfg, summary.metrics)
+            if writer:
+                writer.write_step_check(summary.step_check)
+        if writer:
+            extra = {"wall_time_total": _time.perf_counter() - start}
+            if summary.diverged_iteration is not None:
+                extra.update(diverged_iteration=summary.diverged_iteration, diverged_time=summary.diverged_time)
+            writer.finish(summary.status, summary.message, **extra)
+    except BaseException as exc:
+        if writer:
+            writer.__exit__(type(exc), exc, None)
+        raise
+    return summary

@@ -1,0 +1,101 @@
+"""Two-link planar arm, spec section 1 (the paper's example, parameters in spec 8).
+
+Dynamics ``D(q) q'' + C(q, q') q' + G(q) + F(q') = u + d(t)`` with::
+
+    D11 = m1 lc1^2 + m2 (l1^2 + lc2^2 + 2 l1 lc2 cos q2) + I1 + I2
+    D12 = D21 = m2 (lc2^2 + l1 lc2 cos q2) + I2
+    D22 = m2 lc2^2 + I2
+    h   = m2 l1 lc2 sin q2
+    C   = [[-h q2', -h (q1' + q2')], [h q1', 0]]
+    G1  = (m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1 + q2),  G2 = m2 lc2 g cos(q1 + q2)
+
+(the standard model of Spong & Vidyasagar, *Robot Dynamics and Control*,
+sec. 6.4). Parameters travel as a plain array ``p`` in the order of
+:data:`PARAM_NAMES`, SI units. The compiled :func:`acceleration` is what the
+closed loop calls; :func:`inertia`, :func:`coriolis` and :func:`gravity` are
+the numpy verbs for tests and notebooks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..config.schema import TwoLinkPlanar
+
+PARAM_NAMES = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
+N_JOINTS = 2
+
+
+def parameters(plant: TwoLinkPlanar) -> np.ndarray:
+    """The plant's parameters as the array ``p`` (order :data:`PARAM_NAMES`)."""
+    return np.array([float(getattr(plant, k)) for k in PARAM_NAMES])
+
+
+@njit(cache=True, error_model="numpy")
+def _inertia_entries(q2: float, p: np.ndarray) -> tuple[float, float, float]:
+    m1, m2, l1, lc1, lc2, I1, I2 = p[0], p[1], p[2], p[4], p[5], p[6], p[7]
+    c2 = np.cos(q2)
+    d11 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + I1 + I2
+    d12 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + I2
+    d22 = m2 * lc2 * lc2 + I2
+    return d11, d12, d22
+
+
+@njit(cache=True, error_model="numpy")
+def acceleration(
+    x: np.ndarray, iq: int, iqd: int, torque: np.ndarray, p: np.ndarray, out: np.ndarray, iout: int
+) -> None:
+    """Write ``q'' = D(q)^-1 (torque - C(q, q') q' - G(q))`` into ``out[iout:iout+2]``.
+
+    Parameters
+    ----------
+    x : ndarray
+        A state vector holding ``q`` (rad) at ``x[iq:iq+2]`` and ``q'``
+        (rad/s) at ``x[iqd:iqd+2]`` (offsets, not slices: no array views are
+        made in the loop).
+    torque : ndarray, shape (2,)
+        Net applied torque ``u + d - F(q')`` in N m.
+    p : ndarray, shape (9,)
+        :data:`PARAM_NAMES`.
+    out : ndarray
+        Receives the joint accelerations (rad/s^2) at ``out[iout:iout+2]``.
+    """
+    m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[4], p[5], p[8]
+    q1, q2, qd1, qd2 = x[iq], x[iq + 1], x[iqd], x[iqd + 1]
+    d11, d12, d22 = _inertia_entries(q2, p)
+    h = m2 * l1 * lc2 * np.sin(q2)
+    r1 = torque[0] + h * qd2 * qd1 + h * (qd1 + qd2) * qd2
+    r2 = torque[1] - h * qd1 * qd1
+    if g != 0.0:
+        c12 = np.cos(q1 + q2)
+        r1 -= (m1 * lc1 + m2 * l1) * g * np.cos(q1) + m2 * lc2 * g * c12
+        r2 -= m2 * lc2 * g * c12
+    det = d11 * d22 - d12 * d12
+    out[iout] = (d22 * r1 - d12 * r2) / det
+    out[iout + 1] = (d11 * r2 - d12 * r1) / det
+
+
+def inertia(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``D(q)``, shape (2, 2), kg m^2."""
+    d11, d12, d22 = _inertia_entries(float(q[1]), p)
+    return np.array([[d11, d12], [d12, d22]])
+
+
+def coriolis(q: np.ndarray, qd: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``C(q, q')``, shape (2, 2), with ``D' - 2C`` skew-symmetric."""
+    h = p[1] * p[2] * p[5] * np.sin(q[1])
+    return np.array([[-h * qd[1], -h * (qd[0] + qd[1])], [h * qd[0], 0.0]])
+
+
+def gravity(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``G(q)``, shape (2,), N m; zero for ``gravity = 0`` (horizontal plane)."""
+    m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[4], p[5], p[8]
+    c12 = np.cos(q[0] + q[1])
+    return np.array([(m1 * lc1 + m2 * l1) * g * np.cos(q[0]) + m2 * lc2 * g * c12, m2 * lc2 * g * c12])
+
+
+def potential_energy(q: np.ndarray, p: np.ndarray) -> float:
+    """``P(q)`` with ``G = dP/dq``, J (zero at q1 = q2 = 0 ... up to a constant)."""
+    m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[4], p[5], p[8]
+    return float((m1 * lc1 + m2 * l1) * g * np.sin(q[0]) + m2 * lc2 * g * np.sin(q[0] + q[1]))

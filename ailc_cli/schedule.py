@@ -1,0 +1,88 @@
+"""Trial-to-trial initial conditions and boundary-layer widths (spec 5, 8).
+
+Pure functions of the config: the whole schedule is known before the first
+iteration runs (a ``random`` schedule is seeded), so validation can check it
+and the results file can store it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config.schema import BoundaryLayer, InitialConditions, Sinusoid
+
+
+def reference_at(ref: Sinusoid, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Analytic ``qd, qd', qd''`` of the sinusoidal reference.
+
+    Parameters
+    ----------
+    ref : Sinusoid
+        ``qd_i = offset_i + amplitude_i sin(frequency_i t + phase_i)`` (spec 8).
+    t : float or ndarray, shape (N,)
+
+    Returns
+    -------
+    qd, qd_dot, qd_ddot : ndarray, shape (N, n) (or (n,) for a scalar t)
+    """
+    t_arr = np.asarray(t, dtype=float)
+    a, w, ph, off = (np.asarray(x, dtype=float) for x in (ref.amplitude, ref.frequency, ref.phase, ref.offset))
+    arg = np.multiply.outer(t_arr, w) + ph
+    s, c = np.sin(arg), np.cos(arg)
+    return off + a * s, a * w * c, -a * w**2 * s
+
+
+def initial_positions(ic: InitialConditions, ref: Sinusoid, n_joints: int, iterations: int) -> np.ndarray:
+    """Initial joint positions ``q_j(0)`` of iterations ``1..iterations``.
+
+    Returns
+    -------
+    ndarray, shape (iterations, n_joints)
+        Row ``j-1`` is iteration ``j``. After the listed positions the rule
+        ``ic.then`` applies: ``repeat_last`` (spec 8 [choice]), ``cycle``, or
+        ``random``: ``qd(0) + U(-bound, bound)`` per joint, from
+        ``numpy.random.default_rng(seed)``.
+    """
+    listed = np.asarray(ic.positions, dtype=float)
+    out = np.empty((iterations, n_joints))
+    k = min(len(listed), iterations)
+    out[:k] = listed[:k]
+    rest = iterations - k
+    if rest > 0:
+        if ic.then == "repeat_last":
+            out[k:] = listed[-1]
+        elif ic.then == "cycle":
+            out[k:] = listed[np.arange(k, iterations) % len(listed)]
+        else:
+            rng = np.random.default_rng(ic.random.seed)
+            bound = np.broadcast_to(np.asarray(ic.random.bound, dtype=float), (n_joints,))
+            qd0 = reference_at(ref, 0.0)[0]
+            out[k:] = qd0 + rng.uniform(-1.0, 1.0, size=(rest, n_joints)) * bound
+    return out
+
+
+def initial_velocities(ic: InitialConditions, ref: Sinusoid, n_joints: int, iterations: int) -> np.ndarray:
+    """Initial joint velocities ``q_j'(0)``: zero [choice] or ``qd'(0)``; shape (iterations, n)."""
+    if ic.velocity == "zero":
+        return np.zeros((iterations, n_joints))
+    return np.tile(reference_at(ref, 0.0)[1], (iterations, 1))
+
+
+def boundary_widths(ic: InitialConditions, ref: Sinusoid, n_joints: int, iterations: int) -> np.ndarray:
+    """Widths ``eps_ij`` of the boundary layer ``phi_ij = eps_ij exp(-lam t)``.
+
+    ``auto`` gives ``eps_ij = |e_ij(0)| = |qd_i(0) - q_ij(0)|`` (spec 5).
+
+    Returns
+    -------
+    ndarray, shape (iterations, n_joints)
+    """
+    layer = ic.boundary_layer if isinstance(ic.boundary_layer, BoundaryLayer) else BoundaryLayer()
+    if layer.width == "auto":
+        q0 = initial_positions(ic, ref, n_joints, iterations)
+        return np.abs(reference_at(ref, 0.0)[0] - q0)
+    widths = np.asarray(layer.width, dtype=float)
+    if widths.ndim == 1:
+        return np.tile(widths, (iterations, 1))
+    rows = np.minimum(np.arange(iterations), len(widths) - 1)
+    return widths[rows]
