@@ -1,0 +1,216 @@
+"""The ``ailc`` command line: a thin typer shell over the library.
+
+Commands hand their work to library functions and only format. Every
+:class:`~ailc_cli.errors.AilcUserError` becomes a one-paragraph message on
+stderr and exit code 2, without a traceback; Ctrl-C (or SIGTERM) during a
+run leaves the results file marked ``interrupted`` and exits with 130.
+"""
+
+from __future__ import annotations
+
+import functools
+import signal
+import sys
+from pathlib import Path
+from typing import Annotated, Callable, Optional
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+from rich.text import Text
+
+from .errors import AilcUserError
+
+app = typer.Typer(
+    help="Adaptive iterative learning control experiments for robot manipulators.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False)
+
+ConfigArg = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
+SetOpt = Annotated[
+    Optional[list[str]],
+    typer.Option("--set", help="Override a config value: path.to.key=value (YAML value). Repeatable."),
+]
+
+
+def user_errors(func: Callable) -> Callable:
+    """Turn user errors into exit code 2 and interrupts into 130, without tracebacks."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            return func(*args, **kwargs)
+        except AilcUserError as exc:
+            err_console.print(Text.assemble(("error: ", "bold red"), str(exc)), soft_wrap=True)
+            raise typer.Exit(code=exc.exit_code) from None
+        except KeyboardInterrupt:
+            err_console.print("[yellow]interrupted[/]: finished iterations were kept in the results file.")
+            raise typer.Exit(code=130) from None
+
+    return wrapper
+
+
+def _version(value: bool) -> None:
+    if value:
+        from .storage.provenance import ailc_version, git_commit
+
+        commit = git_commit()
+        console.print(f"ailc {ailc_version()}" + (f" ({commit})" if commit else ""))
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")] = False,
+) -> None:
+    """Adaptive iterative learning control experiments (see README.md)."""
+
+
+def _warn(issue) -> None:
+    err_console.print(Text.assemble(("warning: ", "yellow"), str(issue)), soft_wrap=True)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3e}"
+
+
+# ------------------------------------------------------------------ validate
+@app.command()
+@user_errors
+def validate(config: ConfigArg, set_: SetOpt = None) -> None:
+    """Check a config: print it resolved, with poles, matching, rule count and memory.
+
+    Exit code 0 if the config can run, 2 if not.
+    """
+    from .config import config_to_yaml, diagnose, resolve
+    from .config.loader import apply_overrides, config_from_dict, read_yaml
+    from .errors import ConfigError
+
+    raw = apply_overrides(read_yaml(config), set_ or [])
+    cfg = config_from_dict(raw, str(config))
+    d = diagnose(cfg)
+    if d.ok:
+        console.print("[bold]Resolved config[/]")
+        console.print(config_to_yaml(resolve(cfg)), markup=False)
+    console.print("[bold]Diagnostics[/]")
+    console.print(f"  poles of Ac (per joint): {np.round(d.ac_poles, 4).tolist()}")
+    console.print(f"  poles of Ao (per joint): {np.round(d.ao_poles, 4).tolist()}")
+    p, q = d.observer_polynomial, d.target_polynomial
+    console.print(f"  observer polynomial:     s^2 + {p[1]:g} s + {p[2]:g}")
+    console.print(f"  l(s) L(s):               s^2 + {q[1]:g} s + {q[2]:g}")
+    console.print(f"  matching condition:      {'holds' if d.matching_holds else 'VIOLATED'}"
+                  f" (matched Ko = [{d.matched_Ko[0]:g}, {d.matched_Ko[1]:g}])")
+    if d.n_rules is not None:
+        console.print(f"  FNN rules:               {d.n_rules}")
+    if d.memory_bytes is not None:
+        console.print(f"  steps per iteration:     {d.n_steps} (dt = {cfg.simulation.dt:g} s), samples {d.n_samples}")
+        console.print(f"  memory for the run:      {d.memory_bytes / 2**20:.1f} MiB;"
+                      f" results file <= {d.file_bytes_uncompressed / 2**20:.1f} MiB before compression")
+    for w in d.warnings:
+        _warn(w)
+    if not d.ok:
+        raise ConfigError(d.errors, str(config))
+    console.print("[green]runnable[/]")
+
+
+# ----------------------------------------------------------------------- run
+def _default_output(cfg, output: Optional[Path]) -> Path:
+    if output is not None:
+        return output
+    if cfg.output.path:
+        return Path(cfg.output.path)
+    return Path("outputs") / f"{cfg.name}.h5"
+
+
+def _iteration_row(it) -> list[str]:
+    m = it.metrics
+    return [
+        str(it.j),
+        _fmt(float(np.max(m["sup_abs_e_settled"]))),
+        _fmt(float(np.max(m["sup_abs_ephi"]))),
+        _fmt(float(np.sum(m["int_ephi_sq"]))),
+        _fmt(float(np.max(m["sup_abs_u"]))),
+        f"{it.wall_time:.2f}",
+    ]
+
+
+HEADERS = ["iter", "sup|e| t>=t_settle", "sup|ephi|", "int ephi^2", "sup|u|", "wall s"]
+WIDTHS = [5, 19, 11, 11, 11, 7]
+
+
+def _line(cells: list[str]) -> str:
+    return "  ".join(c.rjust(w) for c, w in zip(cells, WIDTHS))
+
+
+def _raise_on_sigterm() -> None:
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    if sys.platform != "win32":
+        try:
+            signal.signal(signal.SIGTERM, handler)
+        except ValueError:  # not in the main thread (e.g. inside a test runner thread)
+            pass
+
+
+@app.command()
+@user_errors
+def run(
+    config: ConfigArg,
+    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="Results file (default: output.path of the config, else outputs/<name>.h5).")] = None,
+    set_: SetOpt = None,
+    check_step: Annotated[bool, typer.Option("--check-step", help="Also run at dt/2 and flag the metrics that move more than simulation.step_tolerance.")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing results file.")] = False,
+) -> None:
+    """Run an experiment and write its HDF5 results file, iteration by iteration."""
+    from .config import diagnose, load_config
+    from .experiment import run_experiment
+    from .storage.results import _check_target
+
+    cfg = load_config(config, set_ or [])
+    for w in diagnose(cfg).warnings:
+        _warn(w)
+    path = _default_output(cfg, output)
+    _check_target(path, overwrite)  # refuse before spending any time
+    console.print(f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
+                  f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}")
+    console.print(_line(HEADERS), markup=False)
+    _raise_on_sigterm()
+    summary = run_experiment(
+        cfg, path, check_step_too=check_step, overwrite=overwrite,
+        on_iteration=lambda it: console.print(_line(_iteration_row(it)), markup=False),
+    )
+    if summary.status == "diverged":
+        err_console.print(f"[bold red]{summary.message}[/]; the file keeps the {summary.iterations_completed} finished iterations.")
+    if summary.step_check is not None:
+        _print_step_check(summary.step_check)
+    console.print(f"status: {summary.status}; results: {path}")
+    if summary.status != "complete":
+        raise typer.Exit(code=1)
+
+
+def _print_step_check(check) -> None:
+    table = Table(title=f"Step check: dt = {check.dt:g} s against dt/2 = {check.dt_fine:g} s "
+                        f"(tolerance {check.tolerance:g})")
+    table.add_column("metric")
+    table.add_column("relative change", justify="right")
+    table.add_column("")
+    for name, value in check.relative_change.items():
+        flagged = value > check.tolerance
+        table.add_row(name, f"{value:.2e}", "[red]STEP-SENSITIVE[/]" if flagged else "[green]ok[/]")
+    console.print(table)
+    if check.flagged:
+        console.print("[yellow]Metrics marked STEP-SENSITIVE moved more than the tolerance when the step was halved: "
+                      "do not report them at this step (spec 9: under sign switching ephi, u and theta converge "
+                      "only at steps far below tau).[/]")
+    if check.status_fine != "complete":
+        console.print(f"[red]The dt/2 run ended '{check.status_fine}'.[/]")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -1,0 +1,49 @@
+"""Shared fixtures: small real runs made once per test session.
+
+``small_cfg`` is the paper case on a short horizon (T = 1 s, 3 iterations);
+``small_run`` is its results file, written by the real engine and writer.
+Tests must not modify the file (copy it first).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from ailc_cli import load_config, run_experiment
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+
+SMALL = [
+    "simulation.T=1.0",
+    "simulation.t_settle=0.5",
+    "simulation.iterations=3",
+]
+
+
+def small_config(*overrides: str):
+    """The paper config on a short horizon, with extra ``path=value`` overrides."""
+    return load_config(CONFIGS / "paper.yaml", [*SMALL, *overrides])
+
+
+@pytest.fixture(scope="session")
+def small_cfg():
+    return small_config()
+
+
+@pytest.fixture(scope="session")
+def small_run(tmp_path_factory, small_cfg) -> Path:
+    """Results file of the short paper run (status complete, 3 iterations)."""
+    path = tmp_path_factory.mktemp("golden") / "small.h5"
+    run_experiment(small_cfg, path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def small_run_checked(tmp_path_factory, small_cfg) -> Path:
+    """Like ``small_run`` but with ``--check-step`` data in the file."""
+    path = tmp_path_factory.mktemp("golden") / "small-checked.h5"
+    run_experiment(small_cfg, path, check_step_too=True)
+    return path
