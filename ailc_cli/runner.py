@@ -38,7 +38,8 @@ class IterationResult:
     m : ndarray, shape (N, n_m)
     W_T : ndarray, shape (M, n)
     theta_T : ndarray, shape (2, n_theta)
-    W_profile, theta_profile : ndarray, shape (N, M, n), (N, 2, n_theta)
+    W_profile, theta_profile : ndarray, shape (N_p, M, n), (N_p, 2, n_theta)
+        On the profile grid (``simulation.profile_dt``, default record_dt).
     metrics : dict of ndarray
         :func:`~ailc_cli.metrics.iteration_metrics` (empty if diverged).
     wall_time : float
@@ -118,12 +119,12 @@ def iterate(cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | No
     """
     s = setup or prepare(cfg, dt)
     P, L = s.params, s.layout
-    n, M, N = L.n, L.M, P.n_samples
+    n, M, N, Np = L.n, L.M, P.n_samples, P.n_profile
     off = L.offsets
     sim = cfg.simulation
 
-    W_prev = np.ascontiguousarray(np.broadcast_to(s.W0.reshape(1, -1), (N, M * n)).copy())
-    th_prev = np.ascontiguousarray(np.broadcast_to(s.theta0.reshape(1, -1), (N, 2 * L.n_theta)).copy())
+    W_prev = np.ascontiguousarray(np.broadcast_to(s.W0.reshape(1, -1), (Np, M * n)).copy())
+    th_prev = np.ascontiguousarray(np.broadcast_to(s.theta0.reshape(1, -1), (Np, 2 * L.n_theta)).copy())
     W_start, th_start = s.W0.reshape(-1).copy(), s.theta0.reshape(-1).copy()
     scratch = make_scratch(P)
     for j in range(1, sim.iterations + 1):
@@ -137,8 +138,8 @@ def iterate(cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | No
             x0[off["ith"]:off["ith"] + 2 * L.n_theta] = th_start
         sig = np.full((len(RECORDED), N, n), np.nan)
         m = np.full((N, L.n_m), np.nan)
-        W_cur = np.full((N, M * n), np.nan)
-        th_cur = np.full((N, 2 * L.n_theta), np.nan)
+        W_cur = np.full((Np, M * n), np.nan)
+        th_cur = np.full((Np, 2 * L.n_theta), np.nan)
         x_final = np.empty(L.size)
         eps = np.ascontiguousarray(s.eps[j - 1])
 
@@ -147,10 +148,11 @@ def iterate(cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | No
         wall = _time.perf_counter() - start
 
         signals = {name: sig[c] for c, name in enumerate(RECORDED)}
-        W_prof = W_cur.reshape(N, M, n)
-        th_prof = th_cur.reshape(N, 2, L.n_theta)
+        W_prof = W_cur.reshape(Np, M, n)
+        th_prof = th_cur.reshape(Np, 2, L.n_theta)
         if status != STATUS_OK:
-            yield IterationResult(j, "diverged", signals, m, W_prof[k_last], th_prof[k_last], W_prof, th_prof,
+            kp = min(int(s.time[k_last] / P.profile_dt + 1e-9), Np - 1)
+            yield IterationResult(j, "diverged", signals, m, W_prof[kp], th_prof[kp], W_prof, th_prof,
                                   wall_time=wall, diverged_at=float(s.time[k_last]))
             return
         int_ephi_sq = x_final[off["iIe"]:off["iIe"] + n].copy()

@@ -233,6 +233,12 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
         errors.append(ConfigIssue("simulation.record_dt", f"{sim.record_dt:g} s is not a whole multiple of dt = {sim.dt:g} s.",
                                   f"use e.g. record_dt = {max(1, round(ratio)) * sim.dt:g}."))
+    if sim.profile_dt is not None:
+        pr = sim.profile_dt / sim.dt
+        ps = sim.T / sim.profile_dt
+        if abs(pr - round(pr)) > 1e-9 * max(1.0, pr) or round(pr) < 1 or abs(ps - round(ps)) > 1e-9 * max(1.0, ps):
+            errors.append(ConfigIssue("simulation.profile_dt", f"{sim.profile_dt:g} s must be a whole multiple of dt "
+                                      f"= {sim.dt:g} s and divide T = {sim.T:g} s.", "use e.g. the record_dt, or omit it."))
     samples = sim.T / sim.record_dt
     if abs(samples - round(samples)) > 1e-9 * max(1.0, samples) or round(samples) < 1:
         errors.append(ConfigIssue("simulation.T", f"{sim.T:g} s is not a whole multiple of record_dt = {sim.record_dt:g} s.",
@@ -247,9 +253,10 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
         M = d.n_rules or 0
         n_theta = 2 * (n if ctl.robust.per_joint else 1)
         per_iter_signals = N_RECORDED_SIGNALS * d.n_samples * n * 8
-        profiles = 2 * d.n_samples * (M * n + n_theta) * 8  # previous and current W, theta profiles
+        n_prof = int(round(sim.T / (sim.profile_dt or sim.record_dt))) + 1
+        profiles = 2 * n_prof * (M * n + n_theta) * 8  # previous and current W, theta profiles
         d.memory_bytes = per_iter_signals + profiles
-        d.file_bytes_uncompressed = sim.iterations * per_iter_signals + d.n_samples * (M * n + n_theta) * 8
+        d.file_bytes_uncompressed = sim.iterations * per_iter_signals + n_prof * (M * n + n_theta) * 8
     return d
 
 

@@ -189,6 +189,9 @@ class Simulation(Strict):
     dt: PositiveFloat = Field(2.5e-5, description="RK4 step, s")
     record_dt: PositiveFloat = Field(1.0e-3, description="recording interval, a multiple of dt, s")
     iterations: PositiveInt = 10
+    profile_dt: PositiveFloat | None = Field(
+        None, description="grid on which W and theta profiles are stored for the next iteration's law; "
+        "a multiple of dt, default record_dt (spec 7)")
     t_settle: NonNegativeFloat = Field(5.0, description="start of the settled window of sup_abs_e_settled, s")
     in_layer_tol: NonNegativeFloat = Field(1.0e-4, description="tolerance of the ea_in_layer metric")
     divergence_bound: PositiveFloat = Field(100.0, description="|q| beyond this (rad) counts as divergence")

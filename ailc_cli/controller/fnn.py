@@ -18,6 +18,7 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..config.schema import FNN
 
@@ -114,3 +115,36 @@ def rule_outputs(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
     mu = memberships(layout, x)
     idx = np.arange(layout.n_inputs)
     return np.prod(mu[idx[None, :], layout.rule_table], axis=1)
+
+
+@njit(cache=True, error_model="numpy")
+def rule_layer(
+    xin: np.ndarray, centers: np.ndarray, sigmas: np.ndarray, rule_table: np.ndarray, structure: int,
+    mu: np.ndarray, O3: np.ndarray,
+) -> None:
+    """Layers 2-3 into ``O3`` (shape (M,)), without allocating (spec 4).
+
+    ``diagonal`` needs one ``exp`` per rule (``O3_k = exp(-sum_i z_ik^2)``);
+    ``grid`` computes the 2n K memberships once into ``mu`` (shape (2n K,))
+    and multiplies along the rule table.
+    """
+    n_in = xin.shape[0]
+    M = O3.shape[0]
+    if structure == DIAGONAL:
+        for k in range(M):
+            acc = 0.0
+            for i in range(n_in):
+                z = (xin[i] - centers[i, k]) / sigmas[i, k]
+                acc += z * z
+            O3[k] = np.exp(-acc)
+    else:
+        K = centers.shape[1]
+        for i in range(n_in):
+            for k in range(K):
+                z = (xin[i] - centers[i, k]) / sigmas[i, k]
+                mu[i * K + k] = np.exp(-z * z)
+        for r in range(M):
+            prod = 1.0
+            for i in range(n_in):
+                prod *= mu[i * K + rule_table[r, i]]
+            O3[r] = prod

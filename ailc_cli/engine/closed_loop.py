@@ -21,6 +21,15 @@ import numpy as np
 from numba import njit
 
 from .borrow import borrow
+from ..controller.adaptive_law import adaptive_rate, iteration_update
+from ..controller.boundary_layer import dead_zone, layer_width
+from ..controller.control_law import control_terms
+from ..controller.filters import (
+    augmented_derivative, averaging_filter_derivative, averaging_filter_output, basis_filter_derivative,
+)
+from ..controller.fnn import rule_layer
+from ..controller.normalization import normalization_derivative
+from ..controller.observer import observer_derivative
 from ..plants.two_link import acceleration
 from .loop import (
     JP_DIST_A, JP_DIST_PH, JP_DIST_W, JP_FRIC_C, JP_FRIC_V, JP_REF_A, JP_REF_OFF, JP_REF_PH, JP_REF_W,
@@ -37,35 +46,10 @@ Scratch = namedtuple(
 
 
 @njit(cache=True, error_model="numpy")
-def switch(x: float, kind: int, width: float) -> float:
-    """``sgn(x)`` (kind 0, with sgn(0) = 0), ``sat(x/width)`` (1) or ``tanh(x/width)`` (2); spec 6."""
-    if kind == 0:
-        if x > 0.0:
-            return 1.0
-        if x < 0.0:
-            return -1.0
-        return 0.0
-    if kind == 1:
-        y = x / width
-        return 1.0 if y > 1.0 else (-1.0 if y < -1.0 else y)
-    return np.tanh(x / width)
-
-
-@njit(cache=True, error_model="numpy")
-def dead_zone(ea: float, phi: float) -> float:
-    """``ephi = ea - phi sat(ea/phi)`` without dividing (spec 5); ``phi = 0`` gives ``ea``."""
-    if ea > phi:
-        return ea - phi
-    if ea < -phi:
-        return ea + phi
-    return 0.0
-
-
-@njit(cache=True, error_model="numpy")
-def _profile_at(profile: np.ndarray, t: float, record_dt: float, out: np.ndarray) -> None:
-    """Linear interpolation of a stored (N, k) profile at time ``t`` (spec 7)."""
+def _profile_at(profile: np.ndarray, t: float, profile_dt: float, out: np.ndarray) -> None:
+    """Linear interpolation of a stored (N_p, k) profile at time ``t`` (spec 7)."""
     last = profile.shape[0] - 1
-    s = t / record_dt
+    s = t / profile_dt
     k = int(s)
     if k >= last:
         k = last - 1
@@ -94,8 +78,8 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
         The fields of :data:`.loop.LoopArrays`.
     eps : ndarray, shape (n,)
         Boundary-layer widths of this iteration.
-    W_prev, th_prev : ndarray, shape (N, M n) and (N, 2 n_theta)
-        The previous iteration's profiles on the record grid (spec 7).
+    W_prev, th_prev : ndarray, shape (N_p, M n) and (N_p, 2 n_theta)
+        The previous iteration's profiles on the profile grid (spec 7).
     dx : ndarray, shape (P.size,)
         Output: the derivative.
     aux : ndarray, shape (N_AUX, n)
@@ -115,13 +99,12 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
         aux[AUX_QD, i] = joint_p[JP_REF_OFF, i] + a * s
         aux[AUX_QD_DOT, i] = a * w * c
         aux[AUX_QD_DDOT, i] = -a * w * w * s
-    decay = np.exp(-P.lam * t)
     for i in range(n):
         e = aux[AUX_QD, i] - x[P.iq + i]
         eh = x[P.ieh + i]
         et = e - eh
         ea = et + x[P.iya + i]
-        phi = eps[i] * decay
+        phi = layer_width(eps[i], P.lam, t)
         aux[AUX_E, i] = e
         aux[AUX_EH, i] = eh
         aux[AUX_ET, i] = et
@@ -129,75 +112,48 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
         aux[AUX_PHI, i] = phi
         aux[AUX_EPHI, i] = dead_zone(ea, phi)
 
-    # --- filtered-FNN basis, layer 2-3 (spec 4): inputs Xh = Xd - Eh
-    n_in = 2 * n
+    # --- filtered-FNN basis (spec 4): inputs Xh = Xd - Eh, rules O3(Xh)
     for i in range(n):
         xin[i] = aux[AUX_QD, i] - x[P.ieh + i]
         xin[n + i] = aux[AUX_QD_DOT, i] - x[P.ieh + n + i]
-    if P.rule_structure == 0:  # diagonal: O3_k = exp(-sum_i d_ik), one exp per rule
-        for k in range(M):
-            acc = 0.0
-            for i in range(n_in):
-                z = (xin[i] - centers[i, k]) / sigmas[i, k]
-                acc += z * z
-            O3[k] = np.exp(-acc)
-    else:  # grid: memberships once, then products along the rule table
-        K = P.K
-        for i in range(n_in):
-            for k in range(K):
-                z = (xin[i] - centers[i, k]) / sigmas[i, k]
-                mu[i * K + k] = np.exp(-z * z)
-        for r in range(M):
-            prod = 1.0
-            for i in range(n_in):
-                prod *= mu[i * K + rule_table[r, i]]
-            O3[r] = prod
+    rule_layer(xin, centers, sigmas, rule_table, P.rule_structure, mu, O3)
 
-    # --- normalization signal and regressor Y = [1, m] (spec 5)
-    # --- weights W(t), theta(t): states, or algebraic for gamma = 1 (spec 7)
+    # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7)
     if P.W_algebraic:
-        _profile_at(W_prev, t, P.record_dt, W_buf)
-        inv = 1.0 / (1.0 + P.leak)
+        _profile_at(W_prev, t, P.profile_dt, W_buf)
         for k in range(M):
-            xk = x[P.ixi + k]
             for i in range(n):
-                W_buf[k * n + i] = (W_buf[k * n + i] + P.b1 * xk * aux[AUX_EPHI, i]) * inv
+                drive = P.b1 * x[P.ixi + k] * aux[AUX_EPHI, i]
+                W_buf[k * n + i] = iteration_update(W_buf[k * n + i], drive, P.leak)
     else:
         for c in range(M * n):
             W_buf[c] = x[P.iW + c]
+    nt = P.n_theta
     if P.theta_algebraic:
-        _profile_at(th_prev, t, P.record_dt, th_buf)
-        inv = 1.0 / (1.0 + P.leak)
-        for c in range(P.n_theta):
-            if P.theta_per_joint:
-                a = abs(aux[AUX_EPHI, c])
-            else:
-                a = 0.0
-                for i in range(n):
-                    a += abs(aux[AUX_EPHI, i])
+        _profile_at(th_prev, t, P.profile_dt, th_buf)
+        for c in range(nt):
+            a = _ephi_l1(aux, n, c, P.theta_per_joint)
             mc = x[P.im + (c if P.m_per_joint else 0)]
-            th_buf[c] = (th_buf[c] + P.b2 * a) * inv
-            th_buf[P.n_theta + c] = (th_buf[P.n_theta + c] + P.b2 * mc * a) * inv
+            th_buf[c] = iteration_update(th_buf[c], P.b2 * a, P.leak)
+            th_buf[nt + c] = iteration_update(th_buf[nt + c], P.b2 * mc * a, P.leak)
     else:
-        for c in range(2 * P.n_theta):
+        for c in range(2 * nt):
             th_buf[c] = x[P.ith + c]
 
-    # --- control law (spec 6): v = W^T xi + sgn(ephi) theta^T Y + ephi Y^T Y
+    # --- control law (spec 6) and torque u = (L(s)/F(tau s))[v] (spec 5)
     for i in range(n):
         fnn = 0.0
         for k in range(M):
             fnn += W_buf[k * n + i] * x[P.ixi + k]
         m_i = x[P.im + (i if P.m_per_joint else 0)]
         c = i if P.theta_per_joint else 0
-        ephi = aux[AUX_EPHI, i]
-        robust = switch(ephi, P.switching, P.width) * (th_buf[c] + th_buf[P.n_theta + c] * m_i)
-        stab = ephi * (1.0 + m_i * m_i)
+        robust, stab, v = control_terms(fnn, aux[AUX_EPHI, i], th_buf[c], th_buf[nt + c], m_i, P.switching, P.width)
         aux[AUX_FNN, i] = fnn
         aux[AUX_ROBUST, i] = robust
         aux[AUX_STAB, i] = stab
-        aux[AUX_V, i] = fnn + robust + stab
+        aux[AUX_V, i] = v
         aux[AUX_M, i] = m_i
-        aux[AUX_U, i] = x[P.iubd + i] + P.l0 * x[P.iub + i]  # u = L(s)[ubar] (spec 5)
+        aux[AUX_U, i] = averaging_filter_output(x[P.iub + i], x[P.iubd + i], P.l0)
 
     # --- plant (spec 1): D q'' + C q' + G + F(q') = u + d
     for i in range(n):
@@ -210,83 +166,53 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
         dx[P.iq + i] = qd_i
     acceleration(x, P.iq, P.iqd, xin, plant_p, dx, P.iqd)
 
-    # --- observer (spec 3): Eh' = Ac Eh + Ko (e - eh)
+    # --- observer (spec 3), filters (spec 4, 5)
     for i in range(n):
-        eh, ehd = x[P.ieh + i], x[P.ieh + n + i]
-        et = aux[AUX_ET, i]
-        dx[P.ieh + i] = ehd + P.k1o * et
-        dx[P.ieh + n + i] = -P.k2c * eh - P.k1c * ehd + P.k2o * et
-
-    # --- filtered basis xi = (1/L(s))[O3] (spec 4)
+        d_eh, d_ehd = observer_derivative(x[P.ieh + i], x[P.ieh + n + i], aux[AUX_ET, i],
+                                          P.k1c, P.k2c, P.k1o, P.k2o)
+        dx[P.ieh + i] = d_eh
+        dx[P.ieh + n + i] = d_ehd
+        v = aux[AUX_V, i]
+        d_ub, d_ubd = averaging_filter_derivative(x[P.iub + i], x[P.iubd + i], v, P.tau)
+        dx[P.iub + i] = d_ub
+        dx[P.iubd + i] = d_ubd
+        dx[P.iya + i] = augmented_derivative(x[P.iya + i], x[P.iub + i], v, P.lam)
     for k in range(M):
-        dx[P.ixi + k] = -P.l0 * x[P.ixi + k] + O3[k]
+        dx[P.ixi + k] = basis_filter_derivative(x[P.ixi + k], O3[k], P.l0)
 
-    # --- ubar = (1/F(tau s))[v], ya = (1/l(s))[ubar - v] (spec 5)
-    tau2 = P.tau * P.tau
-    for i in range(n):
-        ub, ubd, v = x[P.iub + i], x[P.iubd + i], aux[AUX_V, i]
-        dx[P.iub + i] = ubd
-        dx[P.iubd + i] = (v - ub - 2.0 * P.tau * ubd) / tau2
-        dx[P.iya + i] = -P.lam * x[P.iya + i] + (ub - v)
-
-    # --- normalization m' = -delta1 (m - 1) + delta2 ||s|| (spec 5)
+    # --- normalization (spec 5)
     if P.m_per_joint:
         for i in range(n):
-            if P.norm_signal == 0:
-                s_i = x[P.iub + i]
-            elif P.norm_signal == 1:
-                s_i = aux[AUX_V, i]
-            else:
-                s_i = aux[AUX_U, i]
-            dx[P.im + i] = -P.delta1 * (x[P.im + i] - 1.0) + P.delta2 * abs(s_i)
+            size = abs(_norm_source(x, aux, P, i))
+            dx[P.im + i] = normalization_derivative(x[P.im + i], size, P.delta1, P.delta2)
     else:
         acc = 0.0
         for i in range(n):
-            if P.norm_signal == 0:
-                s_i = x[P.iub + i]
-            elif P.norm_signal == 1:
-                s_i = aux[AUX_V, i]
-            else:
-                s_i = aux[AUX_U, i]
+            s_i = _norm_source(x, aux, P, i)
             acc += s_i * s_i
-        dx[P.im] = -P.delta1 * (x[P.im] - 1.0) + P.delta2 * np.sqrt(acc)
+        dx[P.im] = normalization_derivative(x[P.im], np.sqrt(acc), P.delta1, P.delta2)
 
-    # --- adaptive laws (spec 7), gamma < 1:
-    #     (1 - g) W' = -g W + g W_prev(t) + b1 xi ephi^T - leak W
+    # --- adaptive laws (spec 7) for gamma < 1
     if not P.W_algebraic:
-        inv = 1.0 / (1.0 - P.g1)
         if P.g1 > 0.0:
-            _profile_at(W_prev, t, P.record_dt, prev_buf)
+            _profile_at(W_prev, t, P.profile_dt, prev_buf)
         for k in range(M):
-            xk = x[P.ixi + k]
             for i in range(n):
                 c = k * n + i
-                w = x[P.iW + c]
-                r = P.b1 * xk * aux[AUX_EPHI, i] - P.leak * w
-                if P.g1 > 0.0:
-                    r += P.g1 * (prev_buf[c] - w)
-                dx[P.iW + c] = r * inv
+                w_prev = prev_buf[c] if P.g1 > 0.0 else 0.0
+                drive = P.b1 * x[P.ixi + k] * aux[AUX_EPHI, i]
+                dx[P.iW + c] = adaptive_rate(x[P.iW + c], w_prev, drive, P.g1, P.leak)
     if not P.theta_algebraic:
-        inv = 1.0 / (1.0 - P.g2)
-        nt = P.n_theta
         if P.g2 > 0.0:
-            _profile_at(th_prev, t, P.record_dt, prev_buf)
+            _profile_at(th_prev, t, P.profile_dt, prev_buf)
         for c in range(nt):
-            if P.theta_per_joint:
-                a = abs(aux[AUX_EPHI, c])
-            else:
-                a = 0.0
-                for i in range(n):
-                    a += abs(aux[AUX_EPHI, i])
+            a = _ephi_l1(aux, n, c, P.theta_per_joint)
             mc = x[P.im + (c if P.m_per_joint else 0)]
             for row in range(2):
                 idx = row * nt + c
-                th = x[P.ith + idx]
-                y = 1.0 if row == 0 else mc
-                r = P.b2 * y * a - P.leak * th
-                if P.g2 > 0.0:
-                    r += P.g2 * (prev_buf[idx] - th)
-                dx[P.ith + idx] = r * inv
+                th_prev_val = prev_buf[idx] if P.g2 > 0.0 else 0.0
+                drive = P.b2 * (1.0 if row == 0 else mc) * a
+                dx[P.ith + idx] = adaptive_rate(x[P.ith + idx], th_prev_val, drive, P.g2, P.leak)
 
     # --- quadrature states: int u dt, int ephi^2 dt
     for i in range(n):
@@ -295,7 +221,28 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
 
 
 @njit(cache=True, error_model="numpy")
-def _record(k, x, P, aux, W_buf, th_buf, Iu_last, sig, m_out, W_out, th_out):
+def _ephi_l1(aux, n, c, per_joint):
+    """``|ephi_c|`` (per-joint theta) or ``||ephi||_1`` (shared theta): the theta drive (spec 7)."""
+    if per_joint:
+        return abs(aux[AUX_EPHI, c])
+    a = 0.0
+    for i in range(n):
+        a += abs(aux[AUX_EPHI, i])
+    return a
+
+
+@njit(cache=True, error_model="numpy")
+def _norm_source(x, aux, P, i):
+    """Joint ``i`` of the signal driving m: ubar, v or u (spec 5 [choice])."""
+    if P.norm_signal == 0:
+        return x[P.iub + i]
+    if P.norm_signal == 1:
+        return aux[AUX_V, i]
+    return aux[AUX_U, i]
+
+
+@njit(cache=True, error_model="numpy")
+def _record(k, x, P, aux, Iu_last, sig, m_out):
     n = P.n
     for i in range(n):
         sig[0, k, i] = x[P.iq + i]
@@ -317,6 +264,10 @@ def _record(k, x, P, aux, W_buf, th_buf, Iu_last, sig, m_out, W_out, th_out):
         sig[12, k, i] = aux[AUX_STAB, i]
     for c in range(P.n_m):
         m_out[k, c] = x[P.im + c]
+
+
+@njit(cache=True, error_model="numpy")
+def _record_profile(k, W_buf, th_buf, W_out, th_out):
     for c in range(W_out.shape[1]):
         W_out[k, c] = W_buf[c]
     for c in range(th_out.shape[1]):
@@ -362,8 +313,8 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         ``theta_j(0)``; zero elsewhere (spec 3-5).
     eps : ndarray, shape (n,)
         Boundary-layer widths ``eps_ij``.
-    W_prev, th_prev : ndarray, shape (N, M n), (N, 2 n_theta)
-        Previous iteration's profiles (``W_0(t) = W0``, ``theta_0(t) = theta0``).
+    W_prev, th_prev : ndarray, shape (N_p, M n), (N_p, 2 n_theta)
+        Previous iteration's profiles on the profile grid (``W_0(t) = W0``, ``theta_0(t) = theta0``).
     sig : ndarray, shape (13, N, n)
         Output: the signals of :data:`.loop.RECORDED`.
     m_out : ndarray, shape (N, n_m)
@@ -405,11 +356,13 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         t = step * dt
         closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps, W_prev, th_prev,
                         dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf)
+        if step % P.profile_every == 0:
+            _record_profile(step // P.profile_every, W_buf, th_buf, W_out, th_out)
         if step % P.record_every == 0:
             if not _healthy(x, P):
                 x_final[:] = x
                 return STATUS_DIVERGED, max(k - 1, 0)
-            _record(k, x, P, aux, W_buf, th_buf, Iu_last, sig, m_out, W_out, th_out)
+            _record(k, x, P, aux, Iu_last, sig, m_out)
             k += 1
             if step == n_steps:
                 break

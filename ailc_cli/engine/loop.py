@@ -24,10 +24,11 @@ import numpy as np
 
 from ..config.diagnostics import observer_gains
 from ..config.schema import ExperimentConfig
+from ..controller.control_law import SAT, SIGN, TANH
 from ..controller.fnn import build_layout
 from ..plants import PLANTS
 
-SWITCHING = {"sign": 0, "sat": 1, "tanh": 2}
+SWITCHING = {"sign": SIGN, "sat": SAT, "tanh": TANH}
 NORM_SIGNAL = {"ubar": 0, "v": 1, "u": 2}
 DISTURBANCE = {"none": 0, "sinusoid": 1}
 
@@ -67,7 +68,7 @@ LoopParams = namedtuple(
         # adaptive laws (spec 7)
         "g1", "g2", "b1", "b2", "leak", "W_algebraic", "theta_algebraic",
         # integration and recording (spec 9)
-        "dt", "record_every", "record_dt", "n_samples", "q_bound",
+        "dt", "record_every", "record_dt", "n_samples", "profile_every", "profile_dt", "n_profile", "q_bound",
     ],
 )
 
@@ -145,6 +146,8 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
     k1o, k2o = (float(v) for v in ctl.observer.Ko)
     record_every = int(round(sim.record_dt / dt))
     n_samples = int(round(sim.T / sim.record_dt)) + 1
+    profile_dt = float(sim.profile_dt or sim.record_dt)
+    profile_every = int(round(profile_dt / dt))
     dist = plant.disturbance
     params = LoopParams(
         n=n, M=M, n_m=n_m, n_theta=n_theta, size=pos, **offsets,
@@ -159,6 +162,7 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         b1=float(ctl.adaptation.beta1), b2=float(ctl.adaptation.beta2), leak=float(ctl.adaptation.leakage),
         W_algebraic=bool(W_alg), theta_algebraic=bool(th_alg),
         dt=dt, record_every=record_every, record_dt=float(sim.record_dt), n_samples=n_samples,
+        profile_every=profile_every, profile_dt=profile_dt, n_profile=int(round(sim.T / profile_dt)) + 1,
         q_bound=float(sim.divergence_bound),
     )
     ref, fr = cfg.reference, plant.friction

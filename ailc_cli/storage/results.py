@@ -17,8 +17,9 @@ later tools rely on these names)::
                           gzip; m is (J, N), or (J, N, n) with per-joint m
     /parameters/W_T       (J, M, n)        W_j(T)
     /parameters/theta_T   (J, 2, n_theta)  theta_j(T) (rows multiply Y = [1, m])
-    /parameters/W_profile, theta_profile   (N, M, n), (N, 2, n_theta) of the last
-                          finished iteration (attribute ``iteration``)
+    /parameters/W_profile, theta_profile   (N_p, M, n), (N_p, 2, n_theta) of the last
+                          finished iteration on the profile grid (attributes
+                          ``iteration``, ``dt`` = profile_dt)
     /metrics/<name>       (J, n) or (J,) (theta_1, theta_m: (J, n) with per-joint
                           theta), attribute ``description``; wall_time (J,)
     /step_check           only with --check-step: attributes dt, dt_fine, tolerance,
@@ -103,6 +104,7 @@ class ResultsWriter:
         M = setup.layout.M
         self._n_m = setup.layout.n_m
         self._n_theta = setup.layout.n_theta
+        self.profile_dt = float(setup.params.profile_dt)
         f = self.f = h5py.File(self.path, "w")
         attrs: dict[str, Any] = {
             "schema_version": SCHEMA_VERSION,
@@ -113,6 +115,7 @@ class ResultsWriter:
             "iterations_planned": cfg.simulation.iterations,
             "dt": float(setup.params.dt),
             "record_dt": float(cfg.simulation.record_dt),
+            "profile_dt": float(setup.params.profile_dt),
             "T": float(cfg.simulation.T),
             "scheme": SCHEME,
             "config_sha256": config_hash(cfg),
@@ -177,6 +180,7 @@ class ResultsWriter:
             else:
                 par.create_dataset(name, data=arr, compression="gzip", compression_opts=4, shuffle=True)
             par[name].attrs["iteration"] = it.j
+            par[name].attrs["dt"] = self.profile_dt
         self.count = j + 1
         f.attrs["iterations_completed"] = self.count
         f.flush()
