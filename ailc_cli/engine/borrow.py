@@ -17,12 +17,17 @@ last use) and never return a borrowed view.
 
 from __future__ import annotations
 
-from numba import types
+from numba import config, types
 from numba.extending import intrinsic
 
 
+def _identity(arr):
+    """Without the JIT (``NUMBA_DISABLE_JIT=1``) there is no reference counting to skip."""
+    return arr
+
+
 @intrinsic
-def borrow(typingctx, arr):
+def _borrow(typingctx, arr):
     """View of ``arr`` without a meminfo (not reference-counted); see module doc."""
     if not isinstance(arr, types.Array):
         return None
@@ -34,3 +39,6 @@ def borrow(typingctx, arr):
         return view._getvalue()
 
     return arr(arr), codegen
+
+
+borrow = _identity if config.DISABLE_JIT else _borrow
