@@ -55,7 +55,7 @@ def initial_positions(ic: InitialConditions, ref: Sinusoid, n_joints: int, itera
             out[k:] = listed[np.arange(k, iterations) % len(listed)]
         else:
             rng = np.random.default_rng(ic.random.seed)
-            bound = np.broadcast_to(np.asarray(ic.random.bound, dtype=float), (n_joints,))
+            bound = np.broadcast_to(np.asarray(ic.random.bound, dtype=float).reshape(-1), (n_joints,))
             qd0 = reference_at(ref, 0.0)[0]
             out[k:] = qd0 + rng.uniform(-1.0, 1.0, size=(rest, n_joints)) * bound
     return out

@@ -99,8 +99,6 @@ def test_wrong_type_or_range_names_field(override, field):
     _assert_names(_error([override]), field, fix=False)
 
 
-@pytest.mark.xfail(strict=True, reason="schema (pydantic) errors carry no fix: loader._issues_from_validation "
-                                       "builds ConfigIssue(field, msg, '') for every type/range error")
 def test_wrong_type_message_has_fix():
     _assert_names(_error(["controller.lam=abc"]), "controller.lam", fix=True)
 
@@ -266,8 +264,6 @@ def test_random_bound_wrong_length():
                   "initial_conditions.random.bound")
 
 
-@pytest.mark.xfail(strict=True, reason="diagnostics._check_lengths (line 109) refuses a 1-entry random.bound list "
-                                       "although its own message says '1 or n entries' and schedule broadcasts it")
 def test_random_bound_one_entry_list_accepted():
     load_config(PAPER, ["initial_conditions.then=random", "initial_conditions.random.bound=[0.1]"])
 

@@ -106,7 +106,7 @@ def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> 
             errors.append(ConfigIssue(f"initial_conditions.positions[{j}]",
                                       f"has {len(row)} joints; the arm has {n}.", f"give {n} positions per iteration."))
     b = ic.random.bound
-    if isinstance(b, list) and len(b) != n:
+    if isinstance(b, list) and len(b) not in (1, n):
         errors.append(ConfigIssue("initial_conditions.random.bound", f"needs 1 or {n} entries.", "give one bound per joint."))
     layer = ic.boundary_layer
     if isinstance(layer, BoundaryLayer) and layer.width != "auto":

@@ -106,6 +106,19 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
     return "".join(out)
 
 
+def _fix_for(kind: str) -> str:
+    """A fix for a pydantic error type (the message already says what was expected)."""
+    if kind.endswith(("_parsing", "_type")) or kind in {"list_type", "dict_type"}:
+        return "write a value of that type; the README's config table lists every key with its default."
+    if kind in {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}:
+        return "choose a value inside that range."
+    if kind == "literal_error":
+        return "use one of the listed values."
+    if kind in {"too_short", "too_long"}:
+        return "give the number of entries the message names."
+    return "correct the value as the message says."
+
+
 def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
     seen: dict[str, ConfigIssue] = {}
     for err in exc.errors():
@@ -117,7 +130,7 @@ def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
         else:
             got = err.get("input")
             got_txt = f" (got {got!r})" if not isinstance(got, dict) else ""
-            issue = ConfigIssue(field, f"{err['msg']}{got_txt}.", "")
+            issue = ConfigIssue(field, f"{err['msg']}{got_txt}.", _fix_for(err["type"]))
         # a union reports one error per member; keep the first per field
         seen.setdefault(field, issue)
     return list(seen.values())
