@@ -27,6 +27,19 @@ PAPER_Q0 = [[0.05, 0.3], [0.25, 0.8], [0.14, 0.6], [0.09, 0.4], [-0.1, 0.5]]  # 
 SHORT = ["simulation.T=1.0", "simulation.t_settle=0.5"]
 
 
+@pytest.fixture
+def scratch():
+    """A fresh directory under /tmp/coretests (not pytest's shared basetemp, which
+    concurrent sessions of the same user may rotate away)."""
+    import shutil
+    import tempfile
+
+    Path("/tmp/coretests").mkdir(parents=True, exist_ok=True)
+    d = Path(tempfile.mkdtemp(prefix="config-", dir="/tmp/coretests"))
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
 def _error(overrides, path=PAPER) -> ConfigError:
     with pytest.raises(ConfigError) as info:
         load_config(path, overrides)
@@ -44,8 +57,8 @@ def _assert_names(err: ConfigError, field: str, *, fix: bool = True) -> None:
 
 
 # ------------------------------------------------------------- YAML, schema
-def test_malformed_yaml_names_line(tmp_path):
-    p = tmp_path / "bad.yaml"
+def test_malformed_yaml_names_line(scratch):
+    p = scratch / "bad.yaml"
     # line 4 has an indentation error under a mapping value (line 3 is fine)
     p.write_text("name: x\ncontroller:\n  lam: 10\n   l0: 3\n")
     err = _error([], p)
@@ -56,20 +69,20 @@ def test_malformed_yaml_names_line(tmp_path):
     assert str(p) in msg
 
 
-def test_top_level_must_be_mapping(tmp_path):
-    p = tmp_path / "list.yaml"
+def test_top_level_must_be_mapping(scratch):
+    p = scratch / "list.yaml"
     p.write_text("- 1\n- 2\n")
     assert "mapping" in str(_error([], p))
 
 
-def test_missing_file(tmp_path):
-    err = _error([], tmp_path / "nope.yaml")
+def test_missing_file(scratch):
+    err = _error([], scratch / "nope.yaml")
     assert "nope.yaml" in str(err) and "Fix:" in str(err)
 
 
-def test_empty_file_is_all_defaults(tmp_path):
+def test_empty_file_is_all_defaults(scratch):
     # an empty YAML document means "the paper's defaults" (schema defaults = spec 8)
-    p = tmp_path / "empty.yaml"
+    p = scratch / "empty.yaml"
     p.write_text("")
     cfg = load_config(p, check=False)
     assert cfg.controller.observer.Kc == [4.0, 4.0] and cfg.controller.observer.Ko == [16.0, 9.0]
@@ -329,7 +342,7 @@ def test_schedule_shorter_than_list():
     np.testing.assert_array_equal(q0, PAPER_Q0[:3])
 
 
-@pytest.mark.parametrize("bound", [0.2, [0.05, 0.3]])
+@pytest.mark.parametrize("bound", [0.2, [0.05, 0.3], [0.1]])
 def test_schedule_random_seeded_and_bounded(bound):
     ov = ["simulation.iterations=30", "initial_conditions.then=random", f"initial_conditions.random.bound={bound}",
           "reference.offset=[0.4, -0.2]", "initial_conditions.boundary_layer=auto"]
