@@ -1,0 +1,21 @@
+"""``ailc report``: the paper's figures and a one-page summary, from results files only.
+
+The report reads an HDF5 results file (:func:`ailc_cli.storage.results.load_results`)
+and never re-runs the simulation. Modules, one job each:
+
+``context``  what a report needs to know about a run (name, config, iteration, status line)
+``style``    palette (colour-blind and greyscale safe), caption line, saving
+``figures``  the eight figures of one run, as pure functions returning Figures
+``tables``   metrics, provenance and settings tables as plain data; metrics.csv
+``summary``  rendering of report.md and the self-contained report.html
+``build``    :func:`write_report`, the whole report of one file
+``compare``  :func:`write_compare`, several runs overlaid in one figure set
+``command``  the typer command (parses options, calls the library, prints)
+
+matplotlib is imported only here (practices: heavy dependencies at the edges).
+"""
+
+from .build import ReportResult, default_out_dir, write_report
+from .context import ReportError, RunView
+
+__all__ = ["ReportError", "ReportResult", "RunView", "default_out_dir", "write_report"]

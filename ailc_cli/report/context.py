@@ -1,0 +1,128 @@
+"""What a report needs to know about one results file, beyond its arrays.
+
+The run's short name, the config it was made with (parsed from the stored
+YAML), the iteration a time-signal figure shows, the caption line, and the
+one-line status statement of a run that did not complete. Everything here
+is read from the file; nothing is recomputed.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from typing import Any
+
+import yaml
+
+from ..errors import AilcUserError
+from ..storage.results import RunData
+
+
+class ReportError(AilcUserError):
+    """A report request that cannot be met (bad option, nothing to show)."""
+
+
+class RunView:
+    """Read-only helpers over a :class:`~ailc_cli.storage.results.RunData`.
+
+    Parameters
+    ----------
+    data : RunData
+        The loaded results file.
+    label : str, optional
+        Short name in legends and captions; default the run's ``name``
+        attribute (the config's ``name:``).
+    """
+
+    def __init__(self, data: RunData, label: str | None = None):
+        self.data = data
+        self.label = label or str(data.attrs.get("name") or data.path.stem)
+
+    # ----------------------------------------------------------- basic facts
+    @property
+    def J(self) -> int:
+        """Number of finished iterations stored (0 for a run that stopped in the first)."""
+        return int(self.data.signals["e"].shape[0]) if "e" in self.data.signals else 0
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(self.data.attrs.get("n_joints") or self.data.reference["qd"].shape[1])
+
+    @property
+    def status(self) -> str:
+        return self.data.status or "unknown"
+
+    @cached_property
+    def config(self) -> dict[str, Any]:
+        """The resolved config stored in the file, as plain data."""
+        try:
+            cfg = yaml.safe_load(self.data.config_yaml) or {}
+        except yaml.YAMLError as exc:
+            raise ReportError(f"Results file '{self.data.path}' holds a config that is not valid YAML ({exc}). "
+                              "Fix: re-run the experiment.") from None
+        return cfg if isinstance(cfg, dict) else {}
+
+    @property
+    def t_settle(self) -> float:
+        """Start of the settled window of ``sup_abs_e_settled``, s."""
+        sim = self.config.get("simulation") or {}
+        return float(sim.get("t_settle", 0.0))
+
+    @property
+    def dt(self) -> float:
+        return float(self.data.attrs.get("dt", float("nan")))
+
+    @property
+    def record_dt(self) -> float:
+        return float(self.data.attrs.get("record_dt", float("nan")))
+
+    def joint(self, i: int) -> str:
+        """Legend name of joint ``i`` (0-based)."""
+        return f"joint {i + 1}"
+
+    # ------------------------------------------------------------- iteration
+    def iteration(self, K: int | None) -> int:
+        """Check a 1-based iteration number; ``None`` means the last finished one.
+
+        Raises
+        ------
+        ReportError
+            No finished iteration, or ``K`` outside ``1..J``.
+        """
+        if self.J == 0:
+            raise ReportError(f"Results file '{self.data.path}' holds no finished iteration, "
+                              "so there are no time signals to plot.")
+        if K is None:
+            return self.J
+        if not 1 <= int(K) <= self.J:
+            raise ReportError(f"--iteration {K} is out of range: '{self.data.path}' holds iterations 1 to {self.J}. "
+                              f"Fix: pass --iteration between 1 and {self.J}, or leave it out for the last.")
+        return int(K)
+
+    # ---------------------------------------------------------------- labels
+    def caption(self, iteration: int | None = None) -> str:
+        """Provenance line of a figure: run, step, record interval, iteration(s), status."""
+        what = (f"iteration {iteration} of {self.J}" if iteration is not None
+                else (f"iterations 1–{self.J}" if self.J > 1 else f"iteration {self.J}"))
+        return (f"{self.label} · dt = {self.dt:g} s · record_dt = {self.record_dt:g} s · "
+                f"{what} · status {self.status}")
+
+    def status_line(self) -> str | None:
+        """One sentence for a run that did not complete, ``None`` if it did."""
+        if self.status == "complete":
+            return None
+        count = f"{self.J} finished iteration{'s' if self.J != 1 else ''}"
+        planned = self.data.attrs.get("iterations_planned")
+        of = f" (of {planned} planned)" if planned else ""
+        message = str(self.data.attrs.get("message") or "").strip().rstrip(".")
+        if not message and self.status == "diverged" and "diverged_iteration" in self.data.attrs:
+            message = (f"diverged in iteration {self.data.attrs['diverged_iteration']} near "
+                       f"t = {float(self.data.attrs.get('diverged_time', float('nan'))):.4g} s")
+        head = {
+            "diverged": "This run DIVERGED",
+            "interrupted": "This run was INTERRUPTED",
+            "running": "This run is still RUNNING or was killed (status 'running')",
+            "failed": "This run FAILED",
+        }.get(self.status, f"This run did not complete (status '{self.status}')")
+        detail = f": {message}." if message else "."
+        return f"{head}{detail} The report shows the {count}{of} stored in the file."
