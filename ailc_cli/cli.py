@@ -212,5 +212,11 @@ def _print_step_check(check) -> None:
         console.print(f"[red]The dt/2 run ended '{check.status_fine}'.[/]")
 
 
+# --------------------------------------------------------------------- sweep
+from .sweep.command import sweep_command  # noqa: E402
+
+app.command("sweep")(user_errors(sweep_command))
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

@@ -1,0 +1,36 @@
+"""Parameter sweeps: grid/zip/repeat expansion, executors (local pool, Dask), resume, summary, plots.
+
+Flow: :mod:`.spec` (what varies) -> :mod:`.plan` (validated points) ->
+:mod:`.runner` (manifest, resume, the loop) with an executor from
+:mod:`.executors` or :mod:`.dask_executor` -> :mod:`.summary` (tables) ->
+:mod:`.report` (figures). :mod:`.command` is the ``ailc sweep`` CLI. The
+user guide is ``docs/sweep.md``.
+"""
+
+from .executors import LocalExecutor, SerialExecutor, default_workers
+from .manifest import Manifest, load_manifest
+from .plan import Point, make_plan
+from .runner import Prepared, SweepEvents, SweepResult, prepare_sweep, run_sweep, write_summary
+from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
+from .summary import read_summary
+
+__all__ = [
+    "LocalExecutor",
+    "Manifest",
+    "Point",
+    "Prepared",
+    "SerialExecutor",
+    "SweepError",
+    "SweepEvents",
+    "SweepResult",
+    "SweepSpec",
+    "default_workers",
+    "load_manifest",
+    "load_sweep_file",
+    "make_plan",
+    "prepare_sweep",
+    "read_summary",
+    "run_sweep",
+    "spec_from_options",
+    "write_summary",
+]

@@ -1,0 +1,264 @@
+"""``ailc sweep``: the thin command over :mod:`ailc_cli.sweep.runner`; it only parses and prints.
+
+Registered in :mod:`ailc_cli.cli` as ``app.command("sweep")(user_errors(sweep_command))``,
+so a :class:`~ailc_cli.errors.AilcUserError` exits 2 without a traceback and
+Ctrl-C exits 130.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+from rich.text import Text
+
+from ..config.loader import parse_override, read_yaml
+from .plan import Point, estimate, format_values
+from .runner import Prepared, SweepEvents, prepare_sweep, run_sweep
+from .spec import SweepError, is_sweep_file, spec_from_dict, spec_from_options
+from .tasks import PointResult
+
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False)
+
+
+class ExecutorKind(str, Enum):
+    local = "local"
+    dask = "dask"
+    dask_local = "dask-local"
+
+
+def _headline(final: dict[str, float]) -> str:
+    e = [v for k, v in final.items() if k.startswith("sup_abs_e_settled_j")]
+    q = [v for k, v in final.items() if k.startswith("int_ephi_sq_j")]
+    parts = []
+    if e:
+        parts.append(f"sup|e| t>=t_settle {max(e):.3e}")
+    if q:
+        parts.append(f"int ephi^2 {sum(q):.3e}")
+    return "  ".join(parts)
+
+
+STYLE = {"complete": "green", "diverged": "red", "failed": "bold red", "interrupted": "yellow"}
+
+
+class ConsoleEvents(SweepEvents):
+    """Progress bar with ETA over points, and one line per finished point."""
+
+    def __init__(self) -> None:
+        self.progress = Progress(
+            TextColumn("points"), BarColumn(), MofNCompleteColumn(), TextColumn("elapsed"), TimeElapsedColumn(),
+            TextColumn("ETA"), TimeRemainingColumn(), console=console, transient=False,
+        )
+        self.bar = None
+
+    def started(self, prepared: Prepared, executor_description: str) -> None:
+        total = len(prepared.points)
+        console.print(f"[bold]sweep[/] {prepared.sweep_dir}: {total} points, {prepared.done} already finished, "
+                      f"{len(prepared.to_run)} to run on {executor_description}")
+        self.progress.start()
+        self.bar = self.progress.add_task("points", total=len(prepared.to_run))
+
+    def point_finished(self, point: Point, result: PointResult, finished: int, total: int) -> None:
+        style = STYLE.get(result.status, "")
+        width = len(str(total))
+        line = Text.assemble(
+            f"[{finished:>{width}}/{total}] ", (f"{result.status:<11}", style), f" {point.id}  ",
+            format_values(point.values), "  ",
+        )
+        if result.ok:
+            line.append(_headline(result.final))
+        else:
+            line.append(result.message or "(no message)", style=style)
+        line.append(f"  ({result.wall_time:.1f} s)")
+        self.progress.console.print(line, soft_wrap=True)
+        self.progress.advance(self.bar)
+
+    def stop(self) -> None:
+        self.progress.stop()
+
+
+def _raise_on_sigterm() -> None:
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    if sys.platform != "win32":
+        try:
+            signal.signal(signal.SIGTERM, handler)
+        except ValueError:  # not in the main thread
+            pass
+
+
+def _print_dry_run(prepared: Prepared, workers: int) -> None:
+    keys = prepared.manifest.keys
+    table = Table(title=f"Sweep {prepared.sweep_dir}: {len(prepared.points)} points (dry run, nothing written)")
+    table.add_column("point")
+    for k in keys:
+        table.add_column(k)
+    table.add_column("state")
+    run_ids = {p.id for p in prepared.to_run}
+    for e in prepared.manifest.points:
+        state = "to run" if e["id"] in run_ids else f"done ({e['status']})"
+        table.add_row(e["id"], *[escape(str(e["values"].get(k))) for k in keys], state)
+    console.print(table)
+    for p in prepared.invalid:
+        err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"),
+                          soft_wrap=True)
+    if not prepared.to_run:
+        console.print("Every point is finished; nothing to run.")
+        return
+    est = estimate(prepared.to_run, workers)
+    rates = ", ".join(f"{r:,.0f} steps/s with {m} rules" for m, r in est.steps_per_second.items())
+    console.print(f"{len(prepared.to_run)} points to run; estimated {est.seconds_serial:,.1f} s on one core, "
+                  f"about {est.seconds_wall:,.1f} s with {workers} workers (measured {rates}); "
+                  f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression.")
+
+
+def _make_executor(kind: ExecutorKind, workers: int, scheduler: Optional[str]):
+    if kind is ExecutorKind.local:
+        from .executors import LocalExecutor, SerialExecutor
+
+        return SerialExecutor() if workers == 1 else LocalExecutor(workers)
+    from .dask_executor import DaskExecutor
+
+    return DaskExecutor(scheduler=scheduler if kind is ExecutorKind.dask else None, workers=workers)
+
+
+def _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers) -> None:
+    if resume is not None and (target is not None or grid or zip_ or set_):
+        raise SweepError("--resume DIR continues the sweep recorded in DIR and takes no CONFIG, --grid, --zip or "
+                         "--set. Fix: drop them, or re-run the full sweep command with -o DIR to add points.")
+    if resume is None and target is None:
+        raise SweepError("Name a config or sweep file, or --resume DIR. "
+                         "Fix: e.g. ailc sweep configs/paper.yaml --grid controller.lam=5,10 -o outputs/sweep-lam.")
+    if executor is ExecutorKind.dask and not scheduler:
+        raise SweepError("--executor dask needs --scheduler tcp://HOST:PORT. "
+                         "Fix: give the scheduler address, or use --executor dask-local for a local cluster.")
+    if scheduler and executor is not ExecutorKind.dask:
+        raise SweepError("--scheduler is only used with --executor dask. Fix: add --executor dask.")
+    if workers is not None and workers < 1:
+        raise SweepError(f"--workers {workers}: need at least 1. Fix: e.g. --workers 2.")
+
+
+def sweep_command(
+    target: Annotated[Optional[Path], typer.Argument(
+        help="Experiment config (with --grid/--zip) or sweep file (a YAML with a top-level 'base:').",
+        show_default=False, metavar="CONFIG_OR_SWEEPFILE")] = None,
+    grid: Annotated[Optional[list[str]], typer.Option(
+        "--grid", help="Swept key and its values: path.to.key=v1,v2,... (YAML values; list values in brackets). "
+                       "Repeatable; the points are the Cartesian product.")] = None,
+    zip_: Annotated[Optional[list[str]], typer.Option(
+        "--zip", help="Like --grid, but all --zip keys advance together (one group; equal lengths).")] = None,
+    set_: Annotated[Optional[list[str]], typer.Option(
+        "--set", help="Override a base config value: path.to.key=value (YAML value). Repeatable.")] = None,
+    output: Annotated[Optional[Path], typer.Option(
+        "-o", "--output", help="Sweep directory (default: the sweep file's output, else outputs/sweeps/<name>).")] = None,
+    workers: Annotated[Optional[int], typer.Option(
+        "--workers", help="Worker processes (default: the number of cores); 1 runs in this process.")] = None,
+    executor: Annotated[ExecutorKind, typer.Option(
+        "--executor", help="local: a process pool; dask: a running Dask cluster (--scheduler); "
+                           "dask-local: a distributed.LocalCluster of --workers processes.")] = ExecutorKind.local,
+    scheduler: Annotated[Optional[str], typer.Option(
+        "--scheduler", help="Dask scheduler address tcp://HOST:PORT (with --executor dask).")] = None,
+    dry_run: Annotated[bool, typer.Option(
+        "--dry-run", help="List the points with an estimate of time (from a short timed run) and disk; run nothing.")] = False,
+    skip_invalid: Annotated[bool, typer.Option(
+        "--skip-invalid", help="Run the valid points when some are invalid (default: refuse to start).")] = False,
+    resume: Annotated[Optional[Path], typer.Option(
+        "--resume", help="Continue the sweep recorded in this directory: rerun missing, interrupted or corrupted points.")] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Accept a base config that differs from the one the directory was made with.")] = False,
+    threshold: Annotated[Optional[float], typer.Option(
+        "--threshold", help="Threshold on int ephi^2 (summed over joints) for first_iter_int_ephi_sq_below "
+                            "[default: the sweep file's, else 1e-5].", show_default=False)] = None,
+) -> None:
+    """Run a grid of experiments, one HDF5 file per point, with a manifest and a summary table.
+
+    Re-running the same command (or --resume DIR) skips finished points. Exit
+    code 0 if every point completed, 1 if some diverged or failed, 2 for bad
+    input (nothing runs), 130 on Ctrl-C (finished points are kept).
+    """
+    grid, zip_, set_ = grid or [], zip_ or [], set_ or []
+    _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers)
+    if threshold is not None and not threshold > 0:
+        raise SweepError(f"--threshold {threshold}: must be positive. Fix: e.g. --threshold 1e-5.")
+    from .executors import default_workers
+
+    n_workers = workers or default_workers()
+    if resume is not None:
+        spec, sweep_dir = None, resume
+    else:
+        data = read_yaml(target)
+        if is_sweep_file(data):
+            if grid or zip_:
+                raise SweepError(f"'{target}' is a sweep file; --grid and --zip go with an experiment config. "
+                                 "Fix: put the values in the sweep file's grid/zip.")
+            data = dict(data)
+            if set_:
+                sets = dict(data.get("set") or {})
+                for text in set_:
+                    parts, value = parse_override(text)
+                    sets[".".join(parts)] = value
+                data["set"] = sets
+            spec = spec_from_dict(data, str(target), target.parent)
+        else:
+            spec = spec_from_options(target, grid, zip_, set_)
+        sweep_dir = output or (Path(spec.output) if spec.output else Path("outputs") / "sweeps" / target.stem)
+    if resume is not None and output is not None and output != resume:
+        raise SweepError("--resume DIR and -o name different directories. Fix: give only --resume DIR.")
+
+    prepared = prepare_sweep(spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold)
+    for w in prepared.warnings:
+        err_console.print(Text.assemble(("warning: ", "yellow"), w), soft_wrap=True)
+    if prepared.dropped:
+        err_console.print(Text.assemble(("warning: ", "yellow"), f"--force: {prepared.dropped} points of the old base "
+                          "are no longer listed in the manifest; their files stay in points/."), soft_wrap=True)
+    if dry_run:
+        _print_dry_run(prepared, n_workers)
+        return
+    for p in prepared.invalid:
+        err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"),
+                          soft_wrap=True)
+
+    _raise_on_sigterm()
+    events = ConsoleEvents()
+    try:
+        with _make_executor(executor, n_workers, scheduler) as ex:
+            try:
+                result = run_sweep(prepared, ex, events)
+            finally:
+                events.stop()
+    except KeyboardInterrupt:
+        counts = prepared.manifest.counts()
+        done = counts.get("complete", 0) + counts.get("diverged", 0)
+        err_console.print(f"[yellow]sweep interrupted[/]: {done} of {len(prepared.points)} points finished and kept; "
+                          f"{prepared.sweep_dir / 'sweep.yaml'} says which. Resume with: "
+                          f"ailc sweep --resume {prepared.sweep_dir}", soft_wrap=True)
+        raise
+    _print_result(result)
+    if result.exit_code:
+        raise typer.Exit(code=result.exit_code)
+
+
+def _print_result(result) -> None:
+    counts = result.manifest.counts()
+    text = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+    console.print(f"[bold]done[/]: {text}; summary: {result.sweep_dir / 'summary.csv'}, "
+                  f"{result.sweep_dir / 'summary.h5'}; manifest: {result.sweep_dir / 'sweep.yaml'}")
+    if result.failures:
+        table = Table(title="Points that did not complete", title_style="bold red")
+        table.add_column("point")
+        table.add_column("values")
+        table.add_column("status")
+        table.add_column("message")
+        for e in result.failures:
+            table.add_row(e["id"], escape(format_values(e["values"])), e["status"], escape(e.get("message") or ""))
+        err_console.print(table)

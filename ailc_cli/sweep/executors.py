@@ -1,0 +1,207 @@
+"""Where points run: in this process, or on a local pool of worker processes.
+
+An executor has a small written contract, which the runner relies on and
+:mod:`ailc_cli.sweep.dask_executor` also follows:
+
+1. It is a context manager; resources (processes, a cluster) live inside.
+2. ``capacity`` is how many points it runs at once; the runner never has
+   more than that many submitted, so "submitted" means "running".
+3. ``submit(task)`` returns a handle; ``wait(handles, timeout)`` returns
+   the handles that are done (possibly none after ``timeout`` seconds).
+4. ``collect(handle, task)`` returns the :class:`~ailc_cli.sweep.tasks.PointResult`
+   (writing the point's file first when the worker did not).
+5. ``interrupt(handles, timeout)`` stops the running points after Ctrl-C
+   and returns the handles that still reported back.
+
+The local pool uses :class:`concurrent.futures.ProcessPoolExecutor` with
+the ``spawn`` start method (no fork of a process that holds numba, HDF5 and
+a progress-bar thread). BLAS/OpenMP threads are pinned to one per worker:
+the variables are set in the environment the workers are spawned with, so
+they hold before numpy loads its BLAS.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import signal
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from typing import Iterator
+
+from .tasks import PointResult, PointTask, run_point
+
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+
+
+def default_workers() -> int:
+    """Cores this process may use (affinity-aware where the OS tells)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def interrupted_result(task: PointTask, message: str = "") -> PointResult:
+    return PointResult(task.id, "interrupted", message or "the sweep was interrupted before this point finished")
+
+
+# ---------------------------------------------------------------- serial
+class SerialExecutor:
+    """Runs points one by one in this process (``--workers 1``)."""
+
+    capacity = 1
+
+    def __init__(self) -> None:
+        self.description = "this process (1 worker)"
+        self._pending: dict[cf.Future, PointTask] = {}
+
+    def __enter__(self) -> "SerialExecutor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._pending.clear()
+
+    def submit(self, task: PointTask) -> cf.Future:
+        fut: cf.Future = cf.Future()
+        self._pending[fut] = task
+        return fut
+
+    def wait(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
+        for fut in handles:
+            if fut.done():
+                return [fut]
+        for fut in handles:
+            task = self._pending.pop(fut, None)
+            if task is not None:
+                fut.set_result(run_point(task))  # a KeyboardInterrupt propagates: the file says 'interrupted'
+                return [fut]
+        return []
+
+    def collect(self, handle: cf.Future, task: PointTask) -> PointResult:
+        return handle.result()
+
+    def interrupt(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
+        return [h for h in handles if h.done()]
+
+
+# ------------------------------------------------------------ worker side
+_IN_POINT = False
+
+
+def _on_signal(signum: int, frame) -> None:
+    """Ctrl-C or SIGTERM in a worker: interrupt the running point; when idle, ignore
+    SIGINT (the coordinator decides) and exit on SIGTERM."""
+    global _IN_POINT
+    if _IN_POINT:
+        _IN_POINT = False  # one interrupt per point; a second one must not break the file's last write
+        raise KeyboardInterrupt
+    if signum == signal.SIGTERM:
+        raise SystemExit(128 + signum)
+
+
+def _init_worker() -> None:
+    for name in THREAD_VARS:
+        os.environ[name] = "1"
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+
+
+def _pool_run(task: PointTask) -> PointResult:
+    global _IN_POINT
+    _IN_POINT = True
+    try:
+        return run_point(task)
+    finally:
+        _IN_POINT = False
+
+
+@contextmanager
+def pinned_threads() -> Iterator[None]:
+    """Set :data:`THREAD_VARS` to 1 in this process's environment, restoring them after."""
+    saved = {k: os.environ.get(k) for k in THREAD_VARS}
+    os.environ.update({k: "1" for k in THREAD_VARS})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+# ------------------------------------------------------------- local pool
+class LocalExecutor:
+    """A pool of ``workers`` processes on this machine, one point per task.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes (the pool's capacity).
+    start_method : str
+        ``spawn`` (default) or ``forkserver``.
+    """
+
+    def __init__(self, workers: int, start_method: str = "spawn") -> None:
+        if workers < 1:
+            raise ValueError("workers must be at least 1")
+        self.capacity = workers
+        self.start_method = start_method
+        self.description = f"local pool of {workers} worker processes ({start_method}, 1 BLAS thread each)"
+        self._pool: cf.ProcessPoolExecutor | None = None
+        self._env = pinned_threads()
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=mp.get_context(self.start_method),
+                                      initializer=_init_worker)
+
+    def __enter__(self) -> "LocalExecutor":
+        self._env.__enter__()  # workers spawn lazily, so the variables stay set while the pool lives
+        self._pool = self._new_pool()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True, cancel_futures=True)
+                self._pool = None
+        finally:
+            self._env.__exit__(None, None, None)
+
+    def submit(self, task: PointTask) -> cf.Future:
+        assert self._pool is not None, "use the executor as a context manager"
+        try:
+            return self._pool.submit(_pool_run, task)
+        except BrokenProcessPool:  # a worker died earlier: start a fresh pool
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new_pool()
+            return self._pool.submit(_pool_run, task)
+
+    def wait(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
+        done, _ = cf.wait(handles, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        return list(done)
+
+    def collect(self, handle: cf.Future, task: PointTask) -> PointResult:
+        try:
+            return handle.result()
+        except KeyboardInterrupt:
+            return interrupted_result(task, "interrupted while running; the file keeps its finished iterations")
+        except BrokenProcessPool:
+            return PointResult(task.id, "failed", "the worker process died (killed, or out of memory?)")
+
+    def interrupt(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
+        """Interrupt running points (SIGINT to each worker), then wait up to ``timeout`` s for them."""
+        pool = self._pool
+        if pool is None:
+            return [h for h in handles if h.done()]
+        for h in handles:
+            h.cancel()
+        for proc in list(getattr(pool, "_processes", {}).values()):  # no public handle on the workers
+            try:
+                os.kill(proc.pid, signal.SIGINT)
+            except (OSError, AttributeError, TypeError):
+                pass
+        done, _ = cf.wait(handles, timeout=timeout)
+        return [h for h in done if not h.cancelled()]

@@ -1,0 +1,150 @@
+"""The sweep manifest ``DIR/sweep.yaml``: base config, definition, points and their status.
+
+Only the coordinating process writes it, always atomically (a temporary
+file, then :func:`os.replace`), so a kill never leaves half a manifest.
+Layout::
+
+    ailc_sweep: 1                     # manifest format version
+    created_utc, updated_utc
+    base: {path, sha256, config}      # config: the base as plain data, set applied
+    definition: {grid, zip, repeat, set}   # of the latest command
+    keys: [dotted keys]               # every key swept so far, in column order
+    threshold: 1.0e-05
+    points:
+      - {id, sha256, file, values, status, message, iterations_completed, wall_time}
+    skipped_invalid: [{values, error}]
+
+``status`` is one of ``pending``, ``running``, ``complete``, ``diverged``,
+``interrupted`` or ``failed``; the point files stay the truth (a resumed
+sweep re-reads them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..storage.provenance import utc_now
+from .spec import SweepError
+from .summary import atomic_write_bytes
+
+MANIFEST = "sweep.yaml"
+FORMAT_VERSION = 1
+POINT_STATUSES = ("pending", "running", "complete", "diverged", "interrupted", "failed")
+
+
+@dataclass
+class Manifest:
+    """Everything a sweep directory records about its sweep (see the module docstring)."""
+
+    base_path: str
+    base_sha256: str
+    base_config: dict[str, Any]
+    definition: dict[str, Any]
+    keys: list[str]
+    threshold: float
+    points: list[dict[str, Any]] = field(default_factory=list)
+    skipped_invalid: list[dict[str, Any]] = field(default_factory=list)
+    created_utc: str = field(default_factory=utc_now)
+    updated_utc: str = ""
+
+    # ------------------------------------------------------------ points
+    def entry(self, point_id: str) -> dict[str, Any]:
+        """The entry of ``point_id`` (``KeyError`` if absent)."""
+        for e in self.points:
+            if e["id"] == point_id:
+                return e
+        raise KeyError(point_id)
+
+    def ids(self) -> set[str]:
+        return {e["id"] for e in self.points}
+
+    def set_status(self, point_id: str, status: str, message: str = "", **extra: Any) -> None:
+        """Record a point's status (one of :data:`POINT_STATUSES`) and optional fields."""
+        if status not in POINT_STATUSES:
+            raise ValueError(f"unknown point status {status!r}")
+        e = self.entry(point_id)
+        e["status"] = status
+        e["message"] = message
+        e.update(extra)
+
+    def counts(self) -> dict[str, int]:
+        """Number of points per status."""
+        out: dict[str, int] = {}
+        for e in self.points:
+            out[e["status"]] = out.get(e["status"], 0) + 1
+        return out
+
+    # ----------------------------------------------------------- file I/O
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "ailc_sweep": FORMAT_VERSION,
+            "created_utc": self.created_utc,
+            "updated_utc": self.updated_utc,
+            "base": {"path": self.base_path, "sha256": self.base_sha256, "config": self.base_config},
+            "definition": self.definition,
+            "keys": self.keys,
+            "threshold": self.threshold,
+            "points": self.points,
+            "skipped_invalid": self.skipped_invalid,
+        }
+
+    def save(self, sweep_dir: Path) -> Path:
+        """Write ``sweep_dir/sweep.yaml`` atomically."""
+        self.updated_utc = utc_now()
+        path = Path(sweep_dir) / MANIFEST
+        text = "# ailc sweep manifest: written by 'ailc sweep'; do not edit while a sweep runs.\n"
+        text += yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None, width=100)
+        atomic_write_bytes(path, text.encode())
+        return path
+
+
+def _bad(path: Path, what: str) -> SweepError:
+    return SweepError(f"Cannot read sweep manifest '{path}': {what} Fix: point at a directory made by 'ailc sweep', "
+                      "or start a new sweep in another directory.")
+
+
+def load_manifest(sweep_dir: Path) -> Manifest:
+    """Read ``sweep_dir/sweep.yaml``.
+
+    Raises
+    ------
+    SweepError
+        When it is missing, not YAML or not a sweep manifest.
+    """
+    path = Path(sweep_dir) / MANIFEST
+    if not path.is_file():
+        raise _bad(path, "no such file.")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise _bad(path, f"it is not valid YAML ({exc}).") from None
+    if not isinstance(data, dict) or "ailc_sweep" not in data:
+        raise _bad(path, "it has no 'ailc_sweep' version key.")
+    if int(data["ailc_sweep"]) > FORMAT_VERSION:
+        raise SweepError(f"Sweep manifest '{path}' has format {data['ailc_sweep']}, newer than this ailc reads "
+                         f"({FORMAT_VERSION}). Fix: upgrade ailc.")
+    try:
+        base = data["base"]
+        points = list(data.get("points") or [])
+        for e in points:
+            for k in ("id", "sha256", "file", "values", "status"):
+                if k not in e:
+                    raise KeyError(f"points[].{k}")
+        return Manifest(
+            base_path=str(base["path"]),
+            base_sha256=str(base["sha256"]),
+            base_config=dict(base["config"]),
+            definition=dict(data.get("definition") or {}),
+            keys=list(data.get("keys") or []),
+            threshold=float(data["threshold"]),
+            points=points,
+            skipped_invalid=list(data.get("skipped_invalid") or []),
+            created_utc=str(data.get("created_utc", "")),
+            updated_utc=str(data.get("updated_utc", "")),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise _bad(path, f"it lacks or mangles {exc}.") from None

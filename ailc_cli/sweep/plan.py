@@ -1,0 +1,224 @@
+"""From a sweep definition to validated points: configs, hashes, invalid points, estimates.
+
+Every point is the base config (with ``set`` applied) plus its swept
+values, validated as fully as ``ailc run`` would (:func:`load_config`). A
+point is identified by :func:`~ailc_cli.config.loader.config_hash` of its
+resolved config; its file is ``points/<hash[:16]>.h5``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..config.diagnostics import diagnose
+from ..config.loader import config_hash, load_config, read_yaml, set_dotted
+from ..config.schema import ExperimentConfig
+from ..errors import ConfigError
+from .spec import SEED_KEY, SweepError, SweepSpec
+
+ID_LENGTH = 16
+
+
+@dataclass
+class Point:
+    """One experiment of a sweep.
+
+    Attributes
+    ----------
+    values : dict
+        The swept keys of this point and their values.
+    cfg : ExperimentConfig
+        The validated, resolved config.
+    sha256 : str
+        :func:`config_hash` of ``cfg``.
+    """
+
+    values: dict[str, Any]
+    cfg: ExperimentConfig
+    sha256: str
+
+    @property
+    def id(self) -> str:
+        return self.sha256[:ID_LENGTH]
+
+    @property
+    def file(self) -> str:
+        """Path of the results file relative to the sweep directory."""
+        return f"points/{self.id}.h5"
+
+
+@dataclass
+class InvalidPoint:
+    """A point whose config does not validate, with the reason."""
+
+    values: dict[str, Any]
+    error: str
+
+
+@dataclass
+class Plan:
+    """The validated points of a sweep and the ones that failed validation."""
+
+    base_raw: dict[str, Any]
+    base_sha256: str
+    points: list[Point] = field(default_factory=list)
+    invalid: list[InvalidPoint] = field(default_factory=list)
+
+
+def format_values(values: dict[str, Any]) -> str:
+    """``key=value`` pairs on one line, keys shortened to their last part when unique."""
+    if not values:
+        return "(base)"
+    last = [k.rsplit(".", 1)[-1] for k in values]
+    short = len(set(last)) == len(last)
+    return " ".join(f"{(k.rsplit('.', 1)[-1] if short else k)}={json.dumps(v)}" for k, v in values.items())
+
+
+def base_data(spec: SweepSpec) -> dict[str, Any]:
+    """The base config as plain data with ``spec.set`` applied."""
+    raw = read_yaml(spec.base)
+    raw.pop("output", None)  # points are written under the sweep directory
+    for key, value in spec.set.items():
+        set_dotted(raw, key.split("."), value)
+    return raw
+
+
+def point_config(base_raw: dict[str, Any], values: dict[str, Any]) -> ExperimentConfig:
+    """Validate ``base_raw`` with ``values`` applied, as ``ailc run`` would.
+
+    Raises
+    ------
+    ConfigError
+    """
+    data = json.loads(json.dumps(base_raw))
+    for key, value in values.items():
+        set_dotted(data, key.split("."), value)
+    return load_config(data=data)
+
+
+def base_hash(base_raw: dict[str, Any]) -> str:
+    """Hash of the base config without the swept values (schema checks only).
+
+    Raises
+    ------
+    ConfigError
+        When the base alone breaks the schema (an unknown key, a wrong type).
+    """
+    return config_hash(load_config(data=base_raw, check=False))
+
+
+def make_plan(base_raw: dict[str, Any], expanded: list[dict[str, Any]]) -> Plan:
+    """Validate every point; collect the invalid ones instead of stopping at the first.
+
+    Raises
+    ------
+    SweepError
+        When two points resolve to one config (they would share a file).
+    """
+    plan = Plan(base_raw=base_raw, base_sha256=base_hash(base_raw))
+    seen: dict[str, dict[str, Any]] = {}
+    for values in expanded:
+        try:
+            cfg = point_config(base_raw, values)
+        except ConfigError as exc:
+            detail = " ".join(str(i) for i in exc.issues)
+            plan.invalid.append(InvalidPoint(values, detail))
+            continue
+        sha = config_hash(cfg)
+        if sha in seen:
+            raise SweepError(f"Points {format_values(seen[sha])} and {format_values(values)} resolve to the same "
+                             "experiment (same config hash), so they would share one results file. "
+                             "Fix: remove the duplicate value from the grid.")
+        seen[sha] = values
+        plan.points.append(Point(values, cfg, sha))
+    return plan
+
+
+def check_invalid(plan: Plan, skip_invalid: bool) -> None:
+    """Refuse a plan with invalid points unless ``skip_invalid``; refuse an empty plan.
+
+    Raises
+    ------
+    SweepError
+        Listing each invalid point with its values and the reason.
+    """
+    if plan.invalid and not skip_invalid:
+        shown = plan.invalid[:10]
+        lines = "; ".join(f"[{format_values(p.values)}] {p.error.rstrip('.')}" for p in shown)
+        more = f" (and {len(plan.invalid) - len(shown)} more)" if len(plan.invalid) > len(shown) else ""
+        raise SweepError(f"{len(plan.invalid)} of {len(plan.invalid) + len(plan.points)} sweep points are invalid, "
+                         f"so the sweep did not start: {lines}{more}. Fix for the sweep: change those values, or pass "
+                         "--skip-invalid to run only the valid points.")
+    if not plan.points:
+        raise SweepError("No valid point to run. Fix: check the grid values against 'ailc validate' of the base config.")
+
+
+def seed_warning(spec: SweepSpec, plan: Plan) -> str | None:
+    """A warning when ``repeat`` seeds cannot matter (the schedule is not random)."""
+    if spec.repeat is None and SEED_KEY not in spec.grid:
+        return None
+    if any(p.cfg.initial_conditions.then == "random" for p in plan.points):
+        return None
+    return ("the sweep varies initial_conditions.random.seed but initial_conditions.then is not 'random', so the "
+            "seed changes nothing and repeats run the same experiment. Fix: set initial_conditions.then=random.")
+
+
+# ---------------------------------------------------------------- estimate
+@dataclass
+class Estimate:
+    """Expected cost of running some points.
+
+    Attributes
+    ----------
+    seconds_serial : float
+        Sum over points of the expected run time on one core.
+    seconds_wall : float
+        With ``workers`` points at a time (longest-first packing).
+    bytes_max : int
+        Upper bound of the results files before gzip compression.
+    steps_per_second : dict
+        Measured throughput per FNN rule count.
+    """
+
+    seconds_serial: float
+    seconds_wall: float
+    bytes_max: int
+    steps_per_second: dict[int, float]
+
+
+def _throughput(cfg: ExperimentConfig) -> float:
+    """Integration steps per second of ``cfg``'s structure, from a short timed run."""
+    from ..experiment import simulate
+
+    short = cfg.model_copy(deep=True)
+    short.simulation.iterations = 1
+    short.simulation.T = min(cfg.simulation.T, max(20 * cfg.simulation.record_dt, 2000 * cfg.simulation.dt))
+    short.simulation.t_settle = 0.0
+    simulate(short)  # loads or compiles the engine
+    start = time.perf_counter()
+    simulate(short)
+    elapsed = max(time.perf_counter() - start, 1e-6)
+    return round(short.simulation.T / short.simulation.dt) / elapsed
+
+
+def estimate(points: list[Point], workers: int) -> Estimate:
+    """Estimate time and disk for ``points``, timing one short run per FNN rule count."""
+    rates: dict[int, float] = {}
+    costs: list[float] = []
+    total_bytes = 0
+    for p in points:
+        d = diagnose(p.cfg)
+        rules = d.n_rules or 0
+        if rules not in rates:
+            rates[rules] = _throughput(p.cfg)
+        costs.append(p.cfg.simulation.iterations * (d.n_steps or 0) / rates[rules])
+        total_bytes += d.file_bytes_uncompressed or 0
+    lanes = [0.0] * max(1, min(workers, len(points) or 1))
+    for c in sorted(costs, reverse=True):
+        i = lanes.index(min(lanes))
+        lanes[i] += c
+    return Estimate(sum(costs), max(lanes), total_bytes, rates)
+

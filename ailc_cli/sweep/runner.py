@@ -1,0 +1,360 @@
+"""Run a sweep: merge with the directory's manifest, skip finished points, run the rest.
+
+The coordinator (this module, in the calling process) is the only writer of
+``sweep.yaml``, ``summary.csv`` and ``summary.h5``; point files are written
+by exactly one process each (the local worker that ran the point, or the
+coordinator for Dask results). Library use::
+
+    from ailc_cli.sweep import load_sweep_file, prepare_sweep, run_sweep, LocalExecutor
+    prepared = prepare_sweep(load_sweep_file("configs/sweeps/quick.yaml"), Path("outputs/quick"))
+    with LocalExecutor(2) as ex:
+        result = run_sweep(prepared, ex)
+    result.exit_code                 # 0 if every point is complete, 1 otherwise
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+from ..config.schema import ExperimentConfig
+from ..errors import ConfigError
+from .manifest import MANIFEST, Manifest, load_manifest
+from .plan import Point, base_data, base_hash, check_invalid, format_values, make_plan, point_config, seed_warning
+from .spec import DEFAULT_THRESHOLD, SweepError, SweepSpec
+from .summary import build_rows, read_point_file, write_csv, write_h5
+from .tasks import PointResult, PointTask
+
+POLL_SECONDS = 0.5
+INTERRUPT_GRACE_SECONDS = 15.0
+
+
+def lookup(cfg: ExperimentConfig, key: str) -> Any:
+    """The value at dotted ``key`` of the resolved config (``None`` if absent)."""
+    node: Any = cfg.model_dump(mode="json")
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+@dataclass
+class Prepared:
+    """A sweep ready to run: the merged manifest, every point, the ones to run.
+
+    Attributes
+    ----------
+    sweep_dir : Path
+    manifest : Manifest
+        Not written yet (``--dry-run`` stops here).
+    points : dict
+        Point id -> :class:`Point`, every point of the manifest.
+    to_run : list of Point
+        Points without a finished file of their config.
+    added : int
+        Points new to the directory.
+    dropped : int
+        Points of an old base left out of the manifest (``--force``).
+    invalid : list
+        Points skipped by ``--skip-invalid``.
+    warnings : list of str
+    """
+
+    sweep_dir: Path
+    manifest: Manifest
+    points: dict[str, Point]
+    to_run: list[Point]
+    added: int = 0
+    dropped: int = 0
+    invalid: list = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def done(self) -> int:
+        return len(self.points) - len(self.to_run)
+
+
+def _definition(spec: SweepSpec) -> dict[str, Any]:
+    out: dict[str, Any] = {"grid": spec.grid, "zip": spec.zip_groups, "set": spec.set}
+    if spec.repeat is not None:
+        out["repeat"] = {"seeds": spec.repeat.seeds}
+    return out
+
+
+def _entry(point: Point, keys: list[str]) -> dict[str, Any]:
+    return {"id": point.id, "sha256": point.sha256, "file": point.file,
+            "values": {k: lookup(point.cfg, k) for k in keys}, "status": "pending", "message": "",
+            "iterations_completed": 0, "wall_time": None}
+
+
+def _rebuild(manifest: Manifest, base_raw: dict[str, Any], warnings: list[str]) -> dict[str, Point]:
+    """The points of an existing manifest, rebuilt from their recorded values."""
+    points: dict[str, Point] = {}
+    for e in list(manifest.points):
+        try:
+            cfg = point_config(base_raw, e["values"])
+        except ConfigError as exc:
+            raise SweepError(f"Point {e['id']} of the manifest [{format_values(e['values'])}] no longer validates "
+                             f"with this ailc: {exc} Fix: start the sweep in a new directory.") from None
+        p = Point(dict(e["values"]), cfg, _hash(cfg))
+        if p.id != e["id"]:
+            warnings.append(f"point {e['id']} [{format_values(e['values'])}] resolves to another config hash under "
+                            f"this ailc version; it is rerun as {p.id}.")
+            e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending")
+        points[p.id] = p
+    return points
+
+
+def _hash(cfg: ExperimentConfig) -> str:
+    from ..config.loader import config_hash
+
+    return config_hash(cfg)
+
+
+def prepare_sweep(
+    spec: SweepSpec | None,
+    sweep_dir: Path,
+    *,
+    force: bool = False,
+    skip_invalid: bool = False,
+    threshold: float | None = None,
+) -> Prepared:
+    """Validate every point, merge with an existing ``sweep_dir``, find what to run.
+
+    Parameters
+    ----------
+    spec : SweepSpec or None
+        The sweep to run; ``None`` resumes the one recorded in ``sweep_dir``.
+    sweep_dir : Path
+    force : bool
+        Accept a base config other than the recorded one (the manifest is
+        rebuilt for the new base; unchanged point files are reused).
+    skip_invalid : bool
+        Run the valid points when some are invalid instead of refusing.
+    threshold : float, optional
+        Of ``first_iter_int_ephi_sq_below``; default: the spec's, the
+        manifest's, then :data:`~ailc_cli.sweep.spec.DEFAULT_THRESHOLD`.
+
+    Raises
+    ------
+    SweepError
+        Invalid points (without ``skip_invalid``), a changed base (without
+        ``force``), duplicate points, an unreadable manifest.
+    ConfigError
+        A base config that breaks the schema.
+    """
+    sweep_dir = Path(sweep_dir)
+    if sweep_dir.exists() and not sweep_dir.is_dir():
+        raise SweepError(f"Sweep directory '{sweep_dir}' is a file. Fix: choose a directory with -o.")
+    existing = load_manifest(sweep_dir) if (sweep_dir / MANIFEST).is_file() else None
+    warnings: list[str] = []
+    added = dropped = 0
+    invalid: list = []
+
+    if spec is None:
+        if existing is None:
+            raise SweepError(f"Nothing to resume in '{sweep_dir}': it has no {MANIFEST}. "
+                             "Fix: name a directory made by 'ailc sweep', or start the sweep with a config.")
+        manifest = existing
+        points = _rebuild(manifest, manifest.base_config, warnings)
+        if threshold is not None:
+            manifest.threshold = threshold
+    else:
+        base_raw = base_data(spec)
+        plan = make_plan(base_raw, spec.expand())
+        check_invalid(plan, skip_invalid)
+        invalid = plan.invalid
+        note = seed_warning(spec, plan)
+        if note:
+            warnings.append(note)
+        chosen = threshold if threshold is not None else spec.threshold
+        if existing is not None and existing.base_sha256 != plan.base_sha256 and not force:
+            raise SweepError(
+                f"The base config differs from the one sweep directory '{sweep_dir}' was made with "
+                f"(base hash {existing.base_sha256[:16]} recorded, {plan.base_sha256[:16]} now; recorded base: "
+                f"{existing.base_path}). Mixing bases would make the summary compare unlike experiments. "
+                "Fix: write to another directory with -o, restore the base config, or pass --force to rebuild the "
+                "manifest for the new base (point files whose config is unchanged are reused).")
+        keep_old = existing is not None and existing.base_sha256 == plan.base_sha256
+        keys = list(dict.fromkeys([*(existing.keys if keep_old else []), *spec.keys]))
+        manifest = Manifest(
+            base_path=str(Path(spec.base).resolve()),
+            base_sha256=plan.base_sha256,
+            base_config=base_raw,
+            definition=_definition(spec),
+            keys=keys,
+            threshold=chosen if chosen is not None else (existing.threshold if keep_old else DEFAULT_THRESHOLD),
+            skipped_invalid=[{"values": p.values, "error": p.error} for p in plan.invalid],
+        )
+        points = {}
+        if existing is not None:
+            manifest.created_utc = existing.created_utc
+            if keep_old:
+                manifest.points = existing.points
+                points = _rebuild(manifest, base_raw, warnings)
+        for p in plan.points:
+            if p.id not in points:
+                points[p.id] = p
+                manifest.points.append(_entry(p, keys))
+                added += 1
+        if existing is not None and not keep_old:
+            dropped = len(existing.ids() - set(points))
+    # every key for every point, taken from its config (old points gain new keys)
+    for e in manifest.points:
+        e["values"] = {k: lookup(points[e["id"]].cfg, k) for k in manifest.keys}
+
+    to_run = []
+    for e in manifest.points:
+        pf = read_point_file(sweep_dir / e["file"], e["sha256"])
+        if pf.finished:
+            e.update(status=pf.status, message=pf.message, iterations_completed=pf.iterations_completed)
+        else:
+            reason = {"missing": "", "corrupt": f"rerun: {pf.problem}", "stale": f"rerun: {pf.problem}"}.get(
+                pf.status, f"rerun: its file says '{pf.status}'")
+            e.update(status="pending", message=reason, iterations_completed=0)
+            to_run.append(points[e["id"]])
+    return Prepared(sweep_dir, manifest, points, to_run, added, dropped, invalid, warnings)
+
+
+# --------------------------------------------------------------------- run
+class SweepEvents:
+    """Hooks the runner calls; the CLI overrides them to print. All no-ops here."""
+
+    def started(self, prepared: Prepared, executor_description: str) -> None:
+        """Before the first point is submitted."""
+
+    def point_started(self, point: Point) -> None:
+        """A point was handed to a worker."""
+
+    def point_finished(self, point: Point, result: PointResult, finished: int, total: int) -> None:
+        """A point reported back (``finished`` of ``total`` to run)."""
+
+
+@dataclass
+class SweepResult:
+    """The end state of :func:`run_sweep`."""
+
+    sweep_dir: Path
+    manifest: Manifest
+    results: list[PointResult]
+    skipped: int
+
+    @property
+    def failures(self) -> list[dict[str, Any]]:
+        """Manifest entries whose status is not ``complete``."""
+        return [e for e in self.manifest.points if e["status"] != "complete"]
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every point is complete, 1 otherwise (diverged, failed, interrupted)."""
+        return 0 if not self.failures else 1
+
+
+def _task(point: Point, sweep_dir: Path, threshold: float) -> PointTask:
+    return PointTask(point.id, point.sha256, point.cfg.model_dump(mode="json"),
+                     str((sweep_dir / point.file).resolve()), threshold)
+
+
+@contextmanager
+def _no_second_interrupt() -> Iterator[None]:
+    """Ignore Ctrl-C while the manifest and summary are written after an interrupt."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def write_summary(sweep_dir: Path, manifest: Manifest) -> list:
+    """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files."""
+    rows = build_rows(manifest.points, sweep_dir, manifest.threshold)
+    write_csv(rows, manifest.keys, sweep_dir / "summary.csv")
+    write_h5(rows, manifest.keys, sweep_dir / "summary.h5",
+             {"threshold": manifest.threshold, "base_sha256": manifest.base_sha256, "base_path": manifest.base_path})
+    return rows
+
+
+def run_sweep(prepared: Prepared, executor, events: SweepEvents | None = None) -> SweepResult:
+    """Run the points of ``prepared`` that are not finished, then write the summary.
+
+    Parameters
+    ----------
+    prepared : Prepared
+        From :func:`prepare_sweep`.
+    executor
+        An entered executor (see :mod:`ailc_cli.sweep.executors`).
+    events : SweepEvents, optional
+
+    Returns
+    -------
+    SweepResult
+        A ``KeyboardInterrupt`` propagates after the manifest and summary
+        were written with every finished point kept.
+    """
+    events = events or SweepEvents()
+    sweep_dir, manifest = prepared.sweep_dir, prepared.manifest
+    (sweep_dir / "points").mkdir(parents=True, exist_ok=True)
+    manifest.save(sweep_dir)
+    queue = list(prepared.to_run)
+    total = len(queue)
+    inflight: dict[Any, tuple[Point, PointTask]] = {}
+    results: list[PointResult] = []
+    events.started(prepared, executor.description)
+
+    def record(point: Point, result: PointResult) -> None:
+        manifest.set_status(point.id, result.status, result.message,
+                            iterations_completed=result.iterations_completed,
+                            wall_time=round(result.wall_time, 3), worker=result.worker)
+        results.append(result)
+        events.point_finished(point, result, len(results), total)
+
+    try:
+        while queue or inflight:
+            submitted = False
+            while queue and len(inflight) < executor.capacity:
+                point = queue.pop(0)
+                task = _task(point, sweep_dir, manifest.threshold)
+                inflight[executor.submit(task)] = (point, task)
+                manifest.set_status(point.id, "running", "")
+                events.point_started(point)
+                submitted = True
+            if submitted:
+                manifest.save(sweep_dir)
+            done = executor.wait(list(inflight), POLL_SECONDS)
+            for handle in done:
+                point, task = inflight.pop(handle)
+                try:
+                    result = executor.collect(handle, task)
+                except Exception as exc:  # e.g. the file could not be written
+                    result = PointResult(point.id, "failed", f"{type(exc).__name__}: {exc}")
+                record(point, result)
+            if done:
+                manifest.save(sweep_dir)
+    except KeyboardInterrupt:
+        with _no_second_interrupt():
+            finished = executor.interrupt(list(inflight), INTERRUPT_GRACE_SECONDS)
+            for handle in finished:
+                point, task = inflight.pop(handle)
+                try:
+                    record(point, executor.collect(handle, task))
+                except Exception as exc:
+                    record(point, PointResult(point.id, "interrupted", f"{type(exc).__name__}: {exc}"))
+            for point, _task_ in inflight.values():
+                manifest.set_status(point.id, "interrupted", "the sweep was interrupted before this point finished")
+            for point in queue:
+                manifest.set_status(point.id, "pending", "not started: the sweep was interrupted")
+        raise
+    finally:
+        with _no_second_interrupt():
+            manifest.save(sweep_dir)
+            write_summary(sweep_dir, manifest)
+    return SweepResult(sweep_dir, manifest, results, prepared.done)

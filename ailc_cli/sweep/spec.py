@@ -1,0 +1,311 @@
+"""What a sweep varies: the sweep file schema and the grid/zip/repeat expansion.
+
+A sweep file is YAML with a top-level ``base:`` key::
+
+    base: ../paper.yaml                 # experiment config, relative to this file
+    set: {simulation.iterations: 5}     # overrides applied to the base (optional)
+    grid:                               # Cartesian product of these lists
+      controller.lam: [5, 10]
+    zip:                                # values that vary together (one group, or a list of groups)
+      controller.adaptation.gamma1: [0, 0.5, 1]
+      controller.adaptation.gamma2: [0, 0.5, 1]
+    repeat: {seeds: [0, 1, 2]}          # or repeat: 3; sets initial_conditions.random.seed
+    output: ../../outputs/sweeps/demo   # sweep directory (optional), relative to this file
+    threshold: 1.0e-5                   # of first_iter_int_ephi_sq_below (optional)
+
+The points are the Cartesian product of every ``grid`` list, every ``zip``
+group (its lists advance together, so they must have one length) and the
+``repeat`` seeds, in that order; the last key varies fastest. Nothing here
+knows about experiment configs: :mod:`ailc_cli.sweep.plan` applies the
+values to the base config and validates every point.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+from pathlib import Path
+from typing import Any, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator
+
+from ..config.loader import _format_loc, parse_override, read_yaml
+from ..errors import AilcUserError
+
+SEED_KEY = "initial_conditions.random.seed"
+DEFAULT_THRESHOLD = 1.0e-5
+
+
+class SweepError(AilcUserError):
+    """A sweep that cannot start: bad sweep file, bad ``--grid``, invalid points, changed base."""
+
+
+class Repeat(BaseModel):
+    """``repeat: {seeds: [...]}``: one copy of every point per seed."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    seeds: list[int] = Field(min_length=1)
+
+    @field_validator("seeds")
+    @classmethod
+    def _distinct(cls, seeds: list[int]) -> list[int]:
+        if len(set(seeds)) != len(seeds):
+            raise ValueError("seeds must be distinct")
+        return seeds
+
+
+Values = list[Any]
+ZipGroup = dict[str, Values]
+
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+
+
+def as_number(value: Any) -> Any:
+    """YAML 1.1 reads ``1e-6`` (no dot) as a string; read such strings as floats, in lists too."""
+    if isinstance(value, str) and _NUMBER.fullmatch(value.strip()):
+        return float(value)
+    if isinstance(value, list):
+        return [as_number(v) for v in value]
+    return value
+
+
+class SweepSpec(BaseModel):
+    """A sweep definition, from a sweep file or from ``--grid``/``--zip``/``--set``.
+
+    Attributes
+    ----------
+    base : str
+        Path of the base experiment config (absolute, or relative to the
+        current directory once loaded by :func:`load_sweep_file`).
+    set : dict
+        Dotted keys to values applied to the base before the sweep values.
+    grid : dict
+        Dotted keys to lists of values, combined as a Cartesian product.
+    zip : list of dict
+        Groups of dotted keys whose lists advance together.
+    repeat : Repeat or None
+        Seeds for ``initial_conditions.random.seed``.
+    output : str or None
+        Sweep directory.
+    threshold : float or None
+        Threshold of ``first_iter_int_ephi_sq_below``.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    base: str
+    set: dict[str, Any] = Field(default_factory=dict)
+    grid: dict[str, Values] = Field(default_factory=dict)
+    zip: Union[ZipGroup, list[ZipGroup]] = Field(default_factory=list)
+    repeat: Union[Repeat, int, None] = None
+    output: str | None = None
+    threshold: PositiveFloat | None = None
+
+    @field_validator("set")
+    @classmethod
+    def _set_numbers(cls, sets: dict[str, Any]) -> dict[str, Any]:
+        return {k: as_number(v) for k, v in sets.items()}
+
+    @field_validator("grid")
+    @classmethod
+    def _nonempty_lists(cls, grid: dict[str, Values]) -> dict[str, Values]:
+        for key, values in grid.items():
+            if not values:
+                raise ValueError(f"'{key}' has an empty list of values")
+        return {k: as_number(v) for k, v in grid.items()}
+
+    @field_validator("zip")
+    @classmethod
+    def _groups(cls, groups: ZipGroup | list[ZipGroup]) -> list[ZipGroup]:
+        groups = [groups] if isinstance(groups, dict) else groups
+        for group in groups:
+            if not group:
+                raise ValueError("a zip group is empty")
+            lengths = {k: len(v) for k, v in group.items()}
+            if len(set(lengths.values())) != 1:
+                detail = ", ".join(f"{k} has {n}" for k, n in lengths.items())
+                raise ValueError(f"the lists of a zip group advance together and need one length ({detail})")
+            if 0 in lengths.values():
+                raise ValueError("a zip group has empty lists")
+        return [{k: as_number(v) for k, v in group.items()} for group in groups]
+
+    @field_validator("repeat")
+    @classmethod
+    def _repeat(cls, repeat: Repeat | int | None) -> Repeat | None:
+        if isinstance(repeat, int):
+            if repeat < 1:
+                raise ValueError("repeat must be a positive count or {seeds: [...]}")
+            return Repeat(seeds=list(range(repeat)))
+        return repeat
+
+    # ----------------------------------------------------------- derived
+    @property
+    def zip_groups(self) -> list[ZipGroup]:
+        """The zip groups as a list (a single mapping is one group)."""
+        return self.zip if isinstance(self.zip, list) else [self.zip]
+
+    @property
+    def keys(self) -> list[str]:
+        """Every swept key, in expansion order (grid, zip groups, seed)."""
+        keys = list(self.grid)
+        for group in self.zip_groups:
+            keys.extend(group)
+        if self.repeat is not None:
+            keys.append(SEED_KEY)
+        return keys
+
+    def check_keys(self) -> None:
+        """Refuse a key swept twice, or both swept and set.
+
+        Raises
+        ------
+        SweepError
+        """
+        seen: set[str] = set()
+        for key in self.keys:
+            if not key or any(not part for part in key.split(".")):
+                raise SweepError(f"Sweep key '{key}' is not a dotted config key. Fix: write e.g. controller.lam.")
+            if key in seen:
+                where = "repeat sets it" if key == SEED_KEY else "it appears twice in grid/zip"
+                raise SweepError(f"Sweep key '{key}' is swept more than once ({where}). Fix: give each key in one place.")
+            seen.add(key)
+        clash = seen & set(self.set)
+        if clash:
+            raise SweepError(f"Key(s) {', '.join(sorted(clash))} are both set and swept. "
+                             "Fix: drop them from set/--set, or from the grid.")
+
+    def expand(self) -> list[dict[str, Any]]:
+        """The points as ``{dotted key: value}`` mappings, last key fastest.
+
+        A sweep without grid, zip or repeat is one point: the base itself.
+        """
+        self.check_keys()
+        axes: list[list[dict[str, Any]]] = []
+        for key, values in self.grid.items():
+            axes.append([{key: v} for v in values])
+        for group in self.zip_groups:
+            n = len(next(iter(group.values())))
+            axes.append([{k: vals[i] for k, vals in group.items()} for i in range(n)])
+        if self.repeat is not None:
+            axes.append([{SEED_KEY: s} for s in self.repeat.seeds])
+        points = []
+        for combo in itertools.product(*axes):
+            values: dict[str, Any] = {}
+            for part in combo:
+                values.update(part)
+            points.append(values)
+        return points
+
+
+# ----------------------------------------------------------------- loading
+def _spec_error(exc: ValidationError, source: str) -> SweepError:
+    parts = []
+    for err in exc.errors():
+        field = _format_loc(tuple(err["loc"])) or "(top level)"
+        if err["type"] == "extra_forbidden":
+            parts.append(f"{field}: unknown key. Fix: a sweep file has only base, set, grid, zip, repeat, "
+                         "output and threshold; put config keys under set or grid as dotted keys.")
+        elif err["type"] == "missing":
+            parts.append(f"{field}: is required. Fix: add it (base: path/to/config.yaml).")
+        else:
+            msg = err["msg"].removeprefix("Value error, ")
+            parts.append(f"{field}: {msg}.")
+    seen = list(dict.fromkeys(parts))
+    return SweepError(f"Invalid sweep file {source}: " + " ".join(seen[:6]))
+
+
+def is_sweep_file(data: dict[str, Any]) -> bool:
+    """A YAML mapping is a sweep file when it has a top-level ``base:`` key."""
+    return "base" in data
+
+
+def spec_from_dict(data: dict[str, Any], source: str, relative_to: Path | None = None) -> SweepSpec:
+    """Validate sweep-file data; make ``base`` and ``output`` relative to ``relative_to``."""
+    try:
+        spec = SweepSpec.model_validate(data)
+    except ValidationError as exc:
+        raise _spec_error(exc, source) from None
+    if relative_to is not None:
+        spec.base = str(relative_to / spec.base)
+        if spec.output is not None:
+            spec.output = str(relative_to / spec.output)
+    spec.check_keys()
+    return spec
+
+
+def load_sweep_file(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file (see the module docstring).
+
+    Raises
+    ------
+    SweepError
+        Unknown keys, lists of the wrong shape, keys swept twice.
+    ConfigError
+        Unreadable YAML.
+    """
+    path = Path(path)
+    data = read_yaml(path)
+    return spec_from_dict(data, str(path), path.parent)
+
+
+# ---------------------------------------------------------- command line
+def parse_values_option(text: str, option: str = "--grid") -> tuple[str, list[Any]]:
+    """Parse ``key=v1,v2,...`` into the key and its YAML-parsed values.
+
+    The values are read as the YAML flow sequence ``[v1,v2,...]``, so
+    ``0,0.5,1`` gives numbers, ``sign,tanh`` strings and
+    ``[16,9],[16,32]`` two lists.
+
+    Raises
+    ------
+    SweepError
+    """
+    example = f"{option} controller.adaptation.gamma1=0,0.5,1"
+    if "=" not in text:
+        raise SweepError(f"{option} '{text}' is not of the form key=v1,v2,... Fix: write e.g. {example}.")
+    key, raw = (s.strip() for s in text.split("=", 1))
+    if not key or any(not p for p in key.split(".")):
+        raise SweepError(f"{option} '{text}' has no valid dotted key before '='. Fix: write e.g. {example}.")
+    if not raw:
+        raise SweepError(f"{option} '{text}' has no values after '='. Fix: write e.g. {example}.")
+    try:
+        values = yaml.safe_load(f"[{raw}]")
+    except yaml.YAMLError:
+        raise SweepError(f"{option} '{text}': the values '{raw}' are not a comma-separated list of YAML values. "
+                         "Fix: separate values by commas and write list values in brackets, e.g. "
+                         f"{option} controller.observer.Ko=[16,9],[16,32].") from None
+    if not isinstance(values, list) or not values or any(v is None for v in values):
+        raise SweepError(f"{option} '{text}' has an empty value. Fix: remove the stray comma.")
+    return key, values
+
+
+def spec_from_options(
+    base: str | Path,
+    grid: list[str] = (),
+    zip_: list[str] = (),
+    set_: list[str] = (),
+) -> SweepSpec:
+    """Build a sweep from an experiment config and ``--grid``/``--zip``/``--set`` options.
+
+    All ``--zip`` options form one group.
+    """
+    spec_grid: dict[str, Values] = {}
+    for text in grid:
+        key, values = parse_values_option(text, "--grid")
+        if key in spec_grid:
+            raise SweepError(f"--grid names '{key}' twice. Fix: list all its values in one --grid {key}=v1,v2.")
+        spec_grid[key] = values
+    group: ZipGroup = {}
+    for text in zip_:
+        key, values = parse_values_option(text, "--zip")
+        if key in group:
+            raise SweepError(f"--zip names '{key}' twice. Fix: give each key once.")
+        group[key] = values
+    sets: dict[str, Any] = {}
+    for text in set_:
+        parts, value = parse_override(text)
+        sets[".".join(parts)] = value
+    data = {"base": str(base), "grid": spec_grid, "zip": [group] if group else [], "set": sets}
+    return spec_from_dict(data, "from the command line")

@@ -1,0 +1,286 @@
+"""Point files as table rows: final-iteration metrics, ``summary.csv`` and ``summary.h5``.
+
+One row per point, columns in this order: ``point_id``, every swept key,
+``status``, ``message``, ``iterations_completed``,
+``first_iter_int_ephi_sq_below``, then the final-iteration value of every
+metric of :data:`ailc_cli.metrics.METRICS` (per joint as ``<metric>_j1``,
+``<metric>_j2``; one value per iteration as ``<metric>``), then ``file``.
+
+``first_iter_int_ephi_sq_below`` is the first iteration (1-based) at which
+``int_ephi_sq`` summed over the joints is below the threshold, ``-1`` if it
+never is. ``summary.h5`` holds the same table as one dataset per column
+under ``/table`` (attribute ``columns`` gives the order) and the metrics of
+every iteration under ``/metrics/<name>``, shape (P, J, n) or (P, J),
+NaN-padded where a point has fewer iterations.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import h5py
+import numpy as np
+
+from ..errors import ResultsFileError
+from ..metrics import METRICS
+from ..storage.provenance import utc_now
+from ..storage.results import open_results
+
+FIRST_BELOW = "first_iter_int_ephi_sq_below"
+FINISHED = ("complete", "diverged")
+
+
+def first_below(int_ephi_sq: np.ndarray, threshold: float) -> int:
+    """First iteration (1-based) whose ``int_ephi_sq`` summed over joints is below ``threshold``; -1 if none."""
+    arr = np.asarray(int_ephi_sq, dtype=float)
+    if arr.size == 0:
+        return -1
+    total = arr.reshape(arr.shape[0], -1).sum(axis=1)
+    hits = np.flatnonzero(total < threshold)
+    return int(hits[0]) + 1 if hits.size else -1
+
+
+def final_values(metrics: dict[str, np.ndarray]) -> dict[str, float]:
+    """Final-iteration metric values as flat columns (``<m>_j1``... or ``<m>``); NaN without iterations."""
+    out: dict[str, float] = {}
+    for name in METRICS:
+        arr = np.asarray(metrics.get(name, np.empty((0,))), dtype=float)
+        if arr.ndim == 2:
+            last = arr[-1] if arr.shape[0] else np.full(arr.shape[1], np.nan)
+            for i, v in enumerate(last):
+                out[f"{name}_j{i + 1}"] = float(v)
+        else:
+            out[name] = float(arr[-1]) if arr.size else float("nan")
+    return out
+
+
+@dataclass
+class PointFile:
+    """What a point's results file says.
+
+    ``usable`` is false when the file is missing, unreadable or of another
+    config; ``problem`` says why.
+    """
+
+    status: str = "missing"
+    message: str = ""
+    iterations_completed: int = 0
+    iterations_planned: int = 0
+    metrics: dict[str, np.ndarray] = field(default_factory=dict)
+    usable: bool = False
+    problem: str = ""
+
+    @property
+    def finished(self) -> bool:
+        """True when the point needs no rerun: complete, or diverged (deterministically)."""
+        if not self.usable or self.status not in FINISHED:
+            return False
+        return self.status == "diverged" or self.iterations_completed == self.iterations_planned
+
+
+def read_point_file(path: Path, sha256: str) -> PointFile:
+    """Read a point file's status and metrics (not its signals) and check it belongs to ``sha256``."""
+    if not path.exists():
+        return PointFile(problem="no results file")
+    try:
+        f = open_results(path)
+    except ResultsFileError as exc:
+        return PointFile(status="corrupt", problem=str(exc))
+    try:
+        with f:
+            attrs = f.attrs
+            state = PointFile(
+                status=_text(attrs.get("status", "")),
+                message=_text(attrs.get("message", "")),
+                iterations_completed=int(attrs.get("iterations_completed", 0)),
+                iterations_planned=int(attrs.get("iterations_planned", 0)),
+                metrics={k: d[...] for k, d in f["metrics"].items() if k in METRICS},
+                usable=True,
+            )
+            if _text(attrs.get("config_sha256", "")) != sha256:
+                return PointFile(status="stale", problem="the file holds another config (hash differs)")
+            lengths = {v.shape[0] for v in state.metrics.values()}
+            if lengths and lengths != {state.iterations_completed}:
+                return PointFile(status="corrupt", problem="its metrics do not match iterations_completed")
+            return state
+    except (OSError, KeyError, ValueError) as exc:
+        return PointFile(status="corrupt", problem=f"unreadable ({exc})")
+
+
+def _text(value: Any) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+# ------------------------------------------------------------------- table
+@dataclass
+class Row:
+    """One point's line of the summary (before flattening)."""
+
+    point_id: str
+    values: dict[str, Any]
+    status: str
+    message: str
+    iterations_completed: int
+    first_below: int
+    final: dict[str, float]
+    file: str
+    metrics: dict[str, np.ndarray]
+
+
+def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: float) -> list[Row]:
+    """Rows from manifest point entries (``id``, ``sha256``, ``file``, ``values``, ``status``, ``message``).
+
+    The file is the truth for status and metrics when it is usable; a point
+    without a usable file keeps the manifest's status and message.
+    """
+    rows = []
+    for e in entries:
+        pf = read_point_file(sweep_dir / e["file"], e["sha256"])
+        if pf.usable:
+            status, message, its, metrics = pf.status, pf.message, pf.iterations_completed, pf.metrics
+            if status == "running":  # nothing runs while the summary is written
+                status, message = "interrupted", "the run stopped without closing its file (killed?)"
+        else:
+            status = e.get("status", "pending")
+            message = e.get("message") or pf.problem
+            its, metrics = 0, {}
+        rows.append(Row(e["id"], dict(e.get("values", {})), status, message, its,
+                        first_below(metrics.get("int_ephi_sq", np.empty((0,))), threshold),
+                        final_values(metrics), e["file"], metrics))
+    _fill_missing_columns(rows)
+    return rows
+
+
+def _fill_missing_columns(rows: list[Row]) -> None:
+    """Points without iterations get NaN for every per-joint column the others have."""
+    names: dict[str, None] = {}
+    for r in rows:
+        names.update(dict.fromkeys(r.final))
+    for r in rows:
+        r.final = {k: r.final.get(k, float("nan")) for k in names}
+
+
+def columns(rows: list[Row], keys: list[str]) -> list[str]:
+    """The column names of the summary table, in order."""
+    metric_cols = list(rows[0].final) if rows else []
+    return ["point_id", *keys, "status", "message", "iterations_completed", FIRST_BELOW, *metric_cols, "file"]
+
+
+def _cell(row: Row, col: str, keys: list[str]) -> Any:
+    if col in keys:
+        return row.values.get(col)
+    if col in row.final:
+        return row.final[col]
+    return {"point_id": row.point_id, "status": row.status, "message": row.message,
+            "iterations_completed": row.iterations_completed, FIRST_BELOW: row.first_below, "file": row.file}[col]
+
+
+def _csv_text(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "" if np.isnan(value) else repr(value)
+    if isinstance(value, (list, dict, bool)):
+        return json.dumps(value)
+    return str(value)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and :func:`os.replace`."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def write_csv(rows: list[Row], keys: list[str], path: Path) -> None:
+    """Write ``summary.csv`` atomically."""
+    cols = columns(rows, keys)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_csv_text(_cell(r, c, keys)) for c in cols])
+    atomic_write_bytes(path, buf.getvalue().encode())
+
+
+def _column_array(values: list[Any]) -> np.ndarray:
+    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    if numeric and values:
+        return np.asarray(values, dtype=float)
+    return np.asarray([_csv_text(v) for v in values], dtype=object)
+
+
+def write_h5(rows: list[Row], keys: list[str], path: Path, attrs: dict[str, Any]) -> None:
+    """Write ``summary.h5`` atomically (see the module docstring for its layout)."""
+    cols = columns(rows, keys)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with h5py.File(tmp, "w") as f:
+        f.attrs.update({**attrs, "columns": json.dumps(cols), "keys": json.dumps(keys),
+                        "n_points": len(rows), "created_utc": utc_now()})
+        table = f.create_group("table")
+        for c in cols:
+            arr = _column_array([_cell(r, c, keys) for r in rows])
+            if arr.dtype == object:
+                table.create_dataset(c, data=arr.astype(str).tolist(), dtype=h5py.string_dtype())
+            else:
+                table.create_dataset(c, data=arr)
+        met = f.create_group("metrics")
+        J = max((r.iterations_completed for r in rows), default=0)
+        for name in METRICS:
+            shapes = [r.metrics[name].shape[1:] for r in rows if name in r.metrics and r.metrics[name].size]
+            tail = shapes[0] if shapes else ()
+            out = np.full((len(rows), J, *tail), np.nan)
+            for i, r in enumerate(rows):
+                arr = r.metrics.get(name)
+                if arr is not None and arr.size and arr.shape[1:] == tail:
+                    out[i, : arr.shape[0]] = arr
+            met.create_dataset(name, data=out)
+    os.replace(tmp, path)
+
+
+@dataclass
+class SummaryTable:
+    """``summary.h5`` read back: columns by name and per-iteration metrics."""
+
+    columns: list[str]
+    keys: list[str]
+    table: dict[str, np.ndarray]
+    metrics: dict[str, np.ndarray]
+    attrs: dict[str, Any]
+
+    def __len__(self) -> int:
+        return int(self.attrs.get("n_points", 0))
+
+
+def read_summary(path: Path) -> SummaryTable:
+    """Read ``summary.h5`` (see the module docstring).
+
+    Raises
+    ------
+    ResultsFileError
+        When it is missing or not a sweep summary.
+    """
+    if not path.is_file():
+        raise ResultsFileError(f"No sweep summary '{path}'. Fix: run or resume the sweep (ailc sweep --resume DIR).")
+    try:
+        with h5py.File(path, "r") as f:
+            cols = json.loads(f.attrs["columns"])
+            table = {}
+            for c in cols:
+                d = f["table"][c]
+                table[c] = d.asstr()[...] if h5py.check_string_dtype(d.dtype) else d[...]
+            attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+            return SummaryTable(cols, json.loads(f.attrs["keys"]), table,
+                                {k: d[...] for k, d in f["metrics"].items()}, attrs)
+    except (OSError, KeyError, ValueError) as exc:
+        raise ResultsFileError(f"Cannot read sweep summary '{path}' ({exc}). "
+                               "Fix: rebuild it with ailc sweep --resume DIR.") from None
