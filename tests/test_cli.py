@@ -1,0 +1,232 @@
+"""The ``ailc`` command line through typer's CliRunner.
+
+click 8.2+ (installed: 8.5) always captures stderr separately: ``result.output``
+is what a terminal shows (stdout and stderr interleaved), ``result.stdout``
+and ``result.stderr`` the two streams. The helpers below read both so the
+tests hold for either behaviour.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+import tempfile
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ailc_cli.cli import app
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "configs" / "paper.yaml"
+SHORT = ["--set", "simulation.T=0.5", "--set", "simulation.t_settle=0.25", "--set", "simulation.iterations=2"]
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def scratch():
+    """A fresh directory under /tmp/coretests (pytest's basetemp is shared with other sessions)."""
+    Path("/tmp/coretests").mkdir(parents=True, exist_ok=True)
+    d = Path(tempfile.mkdtemp(prefix="cli-", dir="/tmp/coretests"))
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
+def _text(result) -> str:
+    out = result.output or ""
+    try:
+        err = result.stderr or ""
+    except (ValueError, AttributeError):  # older click without separate stderr
+        err = ""
+    return out + "\n" + err
+
+
+def _compact(text: str) -> str:
+    """Whitespace removed: rich wraps long lines (paths) at the console width."""
+    return "".join(text.split())
+
+
+def _assert_user_error(result, *needles: str) -> None:
+    text = _text(result)
+    assert result.exit_code == 2, text
+    assert "Traceback" not in text
+    assert isinstance(result.exception, SystemExit), repr(result.exception)  # typer.Exit, not a crash
+    assert "error:" in text
+    for n in needles:
+        assert _compact(n) in _compact(text), (n, text)
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+# ----------------------------------------------------------------- validate
+def test_validate_paper():
+    r = runner.invoke(app, ["validate", str(PAPER)])
+    text = _text(r)
+    assert r.exit_code == 0, text
+    assert "Traceback" not in text
+    # spec 2: printed gains give s^2 + 20 s + 77 with poles -5.204, -14.796; Ac has a double pole at -2
+    assert "s^2 + 20 s + 77" in text
+    assert "s^2 + 20 s + 100" in text
+    assert "VIOLATED" in text
+    assert "-5.204" in text and "-14.79" in text
+    assert re.search(r"poles of Ac.*-2", text)
+    assert re.search(r"FNN rules:\s+5\b", text)  # diagonal: K = 5 rules (spec 4)
+    assert "memory" in text
+    assert "runnable" in text
+
+
+def test_validate_matched_config_holds():
+    r = runner.invoke(app, ["validate", str(ROOT / "configs" / "paper-matched.yaml")])
+    text = _text(r)
+    assert r.exit_code == 0, text
+    assert "VIOLATED" not in text and "holds" in text
+    assert "s^2 + 20 s + 100" in text
+
+
+def test_validate_grid_rules_count():
+    r = runner.invoke(app, ["validate", str(PAPER), "--set", "controller.fnn.rules=grid"])
+    assert r.exit_code == 0, _text(r)
+    assert re.search(r"FNN rules:\s+625\b", _text(r))  # K^(2n) = 5^4
+
+
+@pytest.mark.parametrize("overrides,field", [
+    (["--set", "controller.observer.Kc=[4.0, -1.0]"], "controller.observer.Kc"),
+    (["--set", "controller.observer.matching=strict"], "controller.observer.Ko"),
+    (["--set", "controller.bogus=1"], "controller.bogus"),
+    (["--set", "simulation.t_settle=20"], "simulation.t_settle"),
+])
+def test_validate_bad_config_exits_2(overrides, field):
+    r = runner.invoke(app, ["validate", str(PAPER), *overrides])
+    _assert_user_error(r, field)
+    assert "runnable" not in _text(r)
+
+
+# ---------------------------------------------------------------------- run
+@pytest.fixture
+def short_run(scratch):
+    out = scratch / "r.h5"
+    r = runner.invoke(app, ["run", str(PAPER), *SHORT, "-o", str(out)])
+    return r, out
+
+
+def test_run_short_config(short_run):
+    r, out = short_run
+    text = _text(r)
+    assert r.exit_code == 0, text
+    assert "Traceback" not in text
+    # one table row per iteration: the iteration number right-aligned at the start
+    rows = [ln for ln in r.output.splitlines() if re.match(r"^\s+[12]\s+\d\.\d{3}e[+-]\d\d", ln)]
+    assert [int(ln.split()[0]) for ln in rows] == [1, 2]
+    assert _compact(str(out)) in _compact(text)
+    assert "status: complete" in text
+    # the file opens with plain h5py (no ailc code)
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "complete"
+        assert int(f.attrs["iterations_completed"]) == 2
+        # T = 0.5 s at record_dt = 1e-3: 501 samples, 2 joints
+        assert f["signals/e"].shape == (2, 501, 2)
+        np.testing.assert_allclose(f["time"][-1], 0.5, rtol=1e-12)
+        # the stored reference is the paper's qd = sin t (spec 8)
+        np.testing.assert_allclose(f["reference/qd"][:, 0], np.sin(f["time"][:]), atol=1e-12)
+        # e = qd - q by definition (spec 2)
+        np.testing.assert_allclose(f["signals/e"][1], f["reference/qd"][:] - f["signals/q"][1], atol=1e-12)
+        assert "step_check" not in f
+
+
+def test_run_refuses_existing_output_then_overwrite(short_run):
+    r, out = short_run
+    assert r.exit_code == 0, _text(r)
+    before = (_sha(out), out.stat().st_mtime_ns)
+    again = runner.invoke(app, ["run", str(PAPER), *SHORT, "-o", str(out)])
+    _assert_user_error(again, "--overwrite")
+    assert (_sha(out), out.stat().st_mtime_ns) == before  # untouched
+    # and nothing ran: no iteration rows
+    assert not re.search(r"^\s+1\s+\d\.\d{3}e", again.output, re.M)
+
+    ok = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", str(out), "--overwrite"])
+    assert ok.exit_code == 0, _text(ok)
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "complete"
+        assert int(f.attrs["iterations_completed"]) == 1  # really replaced
+
+
+def test_run_check_step(scratch):
+    out = scratch / "c.h5"
+    r = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", str(out), "--check-step"])
+    text = _text(r)
+    assert r.exit_code == 0, text
+    with h5py.File(out, "r") as f:
+        g = f["step_check"]
+        assert float(g.attrs["dt_fine"]) == pytest.approx(float(g.attrs["dt"]) / 2, rel=1e-15)
+        tol = float(g.attrs["tolerance"])
+        rel = {k: float(v[()]) for k, v in g["relative_change"].items()}
+        assert rel
+        # independent recomputation of each relative change from the stored metrics
+        # of both runs: max over entries of |a - b| / max(|a|, |b|) (experiment.check_step),
+        # with the documented floor 1e-12 of metrics.relative_change for all-zero metrics
+        for name, value in rel.items():
+            a = np.asarray(f["metrics"][name][:], dtype=float)
+            b = np.asarray(g["metrics_fine"][name][:], dtype=float)
+            den = np.maximum(np.maximum(np.abs(a), np.abs(b)), 1e-12)
+            expected = float(np.max(np.abs(a - b) / den))
+            assert value == pytest.approx(expected, rel=1e-12, abs=1e-300), name
+            assert bool(g["relative_change"][name].attrs["flagged"]) == (value > tol)
+    # the printed table marks exactly the metrics above the tolerance
+    table = {}
+    for ln in r.output.splitlines():
+        cells = [c.strip() for c in re.split(r"[│|]", ln) if c.strip()]
+        if len(cells) == 3 and cells[0] in rel:
+            table[cells[0]] = cells[2]
+    assert set(table) == set(rel)
+    for name, mark in table.items():
+        assert (mark == "STEP-SENSITIVE") == (rel[name] > tol), (name, mark, rel[name])
+        assert mark in ("STEP-SENSITIVE", "ok")
+
+
+@pytest.mark.parametrize("content,needle", [
+    ("name: x\ncontroller:\n  lam: 10\n   l0: 3\n", "line 4"),                 # malformed YAML
+    ("name: x\ncontroler: {lam: 10}\n", "controler"),                          # unknown key
+    ("name: x\ncontroller: {observer: {Kc: [-4.0, 4.0]}}\n", "controller.observer.Kc"),  # non-Hurwitz Ac
+])
+def test_run_bad_configs_exit_2(scratch, content, needle):
+    cfg = scratch / "bad.yaml"
+    cfg.write_text(content)
+    out = scratch / "never.h5"
+    r = runner.invoke(app, ["run", str(cfg), "-o", str(out)])
+    _assert_user_error(r, needle)
+    assert not out.exists()
+
+
+def test_run_missing_config_file(scratch):
+    missing = scratch / "missing.yaml"
+    r = runner.invoke(app, ["run", str(missing), "-o", str(scratch / "x.h5")])
+    _assert_user_error(r, "missing.yaml")
+    r = runner.invoke(app, ["validate", str(missing)])
+    _assert_user_error(r, "missing.yaml")
+
+
+def test_run_bad_set_syntax(scratch):
+    r = runner.invoke(app, ["run", str(PAPER), "--set", "simulation.T", "-o", str(scratch / "x.h5")])
+    _assert_user_error(r, "--set")
+
+
+def test_version():
+    import ailc_cli
+
+    r = runner.invoke(app, ["--version"])
+    assert r.exit_code == 0, _text(r)
+    assert f"ailc {ailc_cli.__version__}" in r.output
+
+
+def test_no_args_shows_help():
+    r = runner.invoke(app, [])
+    text = _text(r)
+    assert "validate" in text and "run" in text
+    assert "Traceback" not in text
