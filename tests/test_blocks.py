@@ -455,30 +455,54 @@ def test_normalization_equals_textbook_form_when_deltas_equal():
 
 
 # --------------------------------------------- assembled right-hand side
-@pytest.mark.parametrize("overrides", [
-    (),
-    ("controller.adaptation.gamma1=1.0", "controller.adaptation.gamma2=1.0", "controller.adaptation.leakage=0.1"),
-])
-def test_closed_loop_rhs_blocks_against_numpy(overrides):
+RHS_VARIANTS = {
+    "paper": (),
+    "gamma1-leak": ("controller.adaptation.gamma1=1.0", "controller.adaptation.gamma2=1.0",
+                    "controller.adaptation.leakage=0.1"),
+    "per-joint-v-sat-friction-gravity": (
+        "controller.robust.per_joint=true", "controller.normalization.per_joint=true",
+        "controller.robust.theta0=[[0.1, 0.2], [0.3, 0.4]]", "controller.normalization.signal=v",
+        "controller.robust.switching=sat", "controller.robust.width=0.05",
+        "plant.gravity=9.81", "plant.friction.viscous=[0.5, 0.2]", "plant.friction.coulomb=[0.3, 0.1]",
+        "plant.disturbance.kind=sinusoid", "plant.disturbance.amplitude=[1.0, -2.0]",
+        "plant.disturbance.frequency=[3.0, 5.0]", "plant.disturbance.phase=[0.1, 0.2]",
+        "reference.phase=[0.3, -0.2]", "reference.offset=[0.1, 0.05]", "reference.amplitude=[0.8, 1.2]",
+        "controller.observer.Kc=[3.0, 7.0]", "controller.observer.Ko=auto",
+        "controller.adaptation.gamma1=0.3", "controller.adaptation.gamma2=0.7", "controller.adaptation.leakage=0.05",
+    ),
+    "grid-u-tanh-gamma0": ("controller.fnn.rules=grid", "controller.normalization.signal=u",
+                           "controller.robust.switching=tanh", "controller.adaptation.gamma1=0.0",
+                           "controller.adaptation.gamma2=0.0", "controller.robust.theta0=[0.2, 0.05]"),
+    "theta-per-joint-m-shared": ("controller.robust.per_joint=true",),
+}
+
+
+@pytest.mark.parametrize("variant", list(RHS_VARIANTS))
+def test_closed_loop_rhs_blocks_against_numpy(variant):
+    """One evaluation of the compiled right-hand side against spec 1-7 written in numpy."""
     from conftest import small_config
 
     from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch
     from ailc_cli.engine.loop import AUX_EPHI, AUX_U, AUX_V
-    from ailc_cli.plants.two_link import coriolis, inertia
+    from ailc_cli.plants.two_link import coriolis, gravity, inertia
     from ailc_cli.runner import prepare
 
-    cfg = small_config(*overrides)
+    cfg = small_config(*RHS_VARIANTS[variant])
     s = prepare(cfg)
     P, A, L = s.params, s.arrays, s.layout
     n, M = L.n, L.M
     off = L.offsets
+    ctl, plant = cfg.controller, cfg.plant
+    per_m, per_th = ctl.normalization.per_joint, ctl.robust.per_joint
+    n_m, n_th = (n if per_m else 1), (n if per_th else 1)
     rng = np.random.default_rng(1234)
     x = rng.normal(scale=0.5, size=L.size)
-    x[off["im"]] = 1.7  # m >= 1
+    x[off["im"]:off["im"] + n_m] = [1.7, 2.3][:n_m]  # m >= 1
     x[off["iya"]:off["iya"] + n] = [0.9, -0.8]  # push ea outside the layer on both joints
-    N = P.n_samples
-    W_prev = rng.normal(scale=0.1, size=(N, M * n))
-    th_prev = rng.normal(scale=0.1, size=(N, 2 * L.n_theta))
+    x[off["ixi"]:off["ixi"] + M] = rng.uniform(0.0, 0.1, size=M)
+    Np = P.n_profile
+    W_prev = rng.normal(scale=0.1, size=(Np, M * n))
+    th_prev = rng.normal(scale=0.1, size=(Np, 2 * n_th))
     eps = np.ascontiguousarray(s.eps[0])
     t = 0.1234
     B = make_scratch(P)
@@ -488,7 +512,6 @@ def test_closed_loop_rhs_blocks_against_numpy(overrides):
     assert np.all(np.isfinite(dx))
 
     # --- independent numpy evaluation of spec 1-7 at (t, x)
-    ctl = cfg.controller
     k2c, k1c = ctl.observer.Kc
     k1o, k2o = ctl.observer.Ko
     lam, l0, tau = ctl.lam, ctl.l0, ctl.tau
@@ -497,8 +520,11 @@ def test_closed_loop_rhs_blocks_against_numpy(overrides):
     xi = x[off["ixi"]:off["ixi"] + M]
     ub, ubd = x[off["iub"]:off["iub"] + n], x[off["iubd"]:off["iubd"] + n]
     ya = x[off["iya"]:off["iya"] + n]
-    m = x[off["im"]]
-    qd, qd_dot = np.sin(t) * np.ones(n), np.cos(t) * np.ones(n)  # paper reference [choice]
+    m = x[off["im"]:off["im"] + n_m]
+    ref = cfg.reference
+    a_, w_, ph_, of_ = (np.array(v, dtype=float) for v in (ref.amplitude, ref.frequency, ref.phase, ref.offset))
+    qd = of_ + a_ * np.sin(w_ * t + ph_)
+    qd_dot = a_ * w_ * np.cos(w_ * t + ph_)
     e = qd - q
     et = e - eh
     ea = et + ya
@@ -506,63 +532,92 @@ def test_closed_loop_rhs_blocks_against_numpy(overrides):
     ephi = ea - phi * np.clip(ea / phi, -1, 1)
     assert np.all(ephi != 0)  # the state was chosen to exercise the switching term
 
-    # observer rows: Eh' = Ac Eh + Ko et per joint
+    # observer rows: Eh' = Ac Eh + Ko et per joint (spec 3)
     Ac = np.array([[0.0, 1.0], [-k2c, -k1c]])
     Ko = np.array([k1o, k2o])
-    for i in range(n):
-        d = Ac @ np.array([eh[i], ehd[i]]) + Ko * et[i]
-        assert dx[off["ieh"] + i] == pytest.approx(d[0], rel=1e-12, abs=1e-12)
-        assert dx[off["ieh"] + n + i] == pytest.approx(d[1], rel=1e-12, abs=1e-12)
+    dEh = np.array([Ac @ np.array([eh[i], ehd[i]]) + Ko * et[i] for i in range(n)])
+    np.testing.assert_allclose(dx[off["ieh"]:off["ieh"] + n], dEh[:, 0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(dx[off["ieh"] + n:off["ieh"] + 2 * n], dEh[:, 1], rtol=1e-12, atol=1e-12)
 
-    # plant rows: q' and q'' = D^-1 (u - C q'), u = ubar' + l0 ubar (no friction, gravity, disturbance)
+    # plant rows (spec 1): D q'' + C q' + G + Fv q' + Fc sgn(q') = u + d, u = ubar' + l0 ubar
     u = ubd + l0 * ub
     np.testing.assert_allclose(B.aux[AUX_U], u, rtol=1e-14)
     np.testing.assert_array_equal(dx[off["iq"]:off["iq"] + n], qdot)
-    qdd = np.linalg.solve(inertia(q, A.plant_p), u - coriolis(q, qdot, A.plant_p) @ qdot)
+    fr, dist = plant.friction, plant.disturbance
+    d = (np.array(dist.amplitude) * np.sin(np.array(dist.frequency) * t + np.array(dist.phase))
+         if dist.kind == "sinusoid" else np.zeros(n))
+    tau_net = u + d - np.array(fr.viscous) * qdot - np.array(fr.coulomb) * np.sign(qdot)
+    qdd = np.linalg.solve(inertia(q, A.plant_p), tau_net - coriolis(q, qdot, A.plant_p) @ qdot - gravity(q, A.plant_p))
     np.testing.assert_allclose(dx[off["iqd"]:off["iqd"] + n], qdd, rtol=1e-11, atol=1e-12)
 
-    # FNN basis rows: xi' = -l0 xi + O3(Xh), Xh = Xd - Eh, Gaussian memberships (diagonal)
+    # FNN basis rows (spec 4): xi' = -l0 xi + O3(Xh), Xh = Xd - Eh, Gaussian memberships
     xh = np.concatenate([qd - eh, qd_dot - ehd])
     centers = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
-    O3 = np.exp(-(((xh[:, None] - centers[None, :]) / 0.25) ** 2)).prod(axis=0)
+    mu = np.exp(-(((xh[:, None] - centers[None, :]) / 0.25) ** 2))  # (2n, K)
+    if ctl.fnn.rules == "diagonal":
+        O3 = mu.prod(axis=0)
+    else:  # rule order is the layout's (its set of combinations is tested above)
+        O3 = np.array([np.prod([mu[i, r[i]] for i in range(2 * n)]) for r in A.rule_table])
     np.testing.assert_allclose(dx[off["ixi"]:off["ixi"] + M], -l0 * xi + O3, rtol=1e-12, atol=1e-14)
 
-    # W(t), theta(t): states (gamma < 1) or algebraic law on the interpolated profile (gamma = 1)
-    tgrid = s.time
+    # W(t), theta(t): states (gamma < 1) or the algebraic law on the interpolated profile (gamma = 1)
+    tgrid = np.arange(Np) * P.profile_dt
 
     def prev_at(profile):
         return np.array([np.interp(t, tgrid, profile[:, c]) for c in range(profile.shape[1])])
 
-    g1, g2 = ctl.adaptation.gamma1, ctl.adaptation.gamma2
-    b1, b2, sig = ctl.adaptation.beta1, ctl.adaptation.beta2, ctl.adaptation.leakage
-    drive_W = b1 * np.outer(xi, ephi)  # (M, n): b1 xi ephi^T
-    Y = np.array([1.0, m])
-    drive_th = b2 * Y * np.abs(ephi).sum()  # b2 Y ||ephi||_1 (shared theta)
+    ad = ctl.adaptation
+    g1, g2, b1, b2, sig = ad.gamma1, ad.gamma2, ad.beta1, ad.beta2, ad.leakage
+    drive_W = b1 * np.outer(xi, ephi)  # (M, n): b1 xi ephi^T (spec 7)
+    if per_th:  # column i gets b2 Y_i |ephi_i|, Y_i = [1, m_i] (m shared: m_i = m)
+        m_i = m if per_m else np.full(n, m[0])
+        drive_th = b2 * np.vstack([np.ones(n), m_i]) * np.abs(ephi)  # (2, n)
+    else:  # b2 Y ||ephi||_1
+        drive_th = (b2 * np.array([1.0, m[0]]) * np.abs(ephi).sum())[:, None]  # (2, 1)
     if g1 < 1:
         W = x[off["iW"]:off["iW"] + M * n].reshape(M, n)
-        Wp = prev_at(W_prev).reshape(M, n)
+        Wp = prev_at(W_prev).reshape(M, n) if g1 > 0 else np.zeros((M, n))
         dW = (g1 * (Wp - W) + drive_W - sig * W) / (1 - g1)
         np.testing.assert_allclose(dx[off["iW"]:off["iW"] + M * n], dW.ravel(), rtol=1e-11, atol=1e-12)
     else:
         W = (prev_at(W_prev).reshape(M, n) + drive_W) / (1 + sig)
     if g2 < 1:
-        th = x[off["ith"]:off["ith"] + 2]
-        thp = prev_at(th_prev)
+        th = x[off["ith"]:off["ith"] + 2 * n_th].reshape(2, n_th)
+        thp = prev_at(th_prev).reshape(2, n_th) if g2 > 0 else np.zeros((2, n_th))
         dth = (g2 * (thp - th) + drive_th - sig * th) / (1 - g2)
-        np.testing.assert_allclose(dx[off["ith"]:off["ith"] + 2], dth, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(dx[off["ith"]:off["ith"] + 2 * n_th], dth.ravel(), rtol=1e-11, atol=1e-12)
     else:
-        th = (prev_at(th_prev) + drive_th) / (1 + sig)
+        th = (prev_at(th_prev).reshape(2, n_th) + drive_th) / (1 + sig)
 
-    # control law and the filters driven by v
-    v = W.T @ xi + np.sign(ephi) * (th @ Y) + ephi * (Y @ Y)
+    # control law (spec 6) per joint
+    width = ctl.robust.width
+    sw = {"sign": np.sign(ephi), "sat": np.clip(ephi / width, -1, 1), "tanh": np.tanh(ephi / width)}[ctl.robust.switching]
+    m_joint = m if per_m else np.full(n, m[0])
+    th_joint = th if per_th else np.tile(th, (1, n))
+    v = W.T @ xi + sw * (th_joint[0] + th_joint[1] * m_joint) + ephi * (1.0 + m_joint**2)
     np.testing.assert_allclose(B.aux[AUX_EPHI], ephi, rtol=1e-12)
     np.testing.assert_allclose(B.aux[AUX_V], v, rtol=1e-11, atol=1e-12)
-    np.testing.assert_allclose(dx[off["iub"]:off["iub"] + n], ubd, rtol=0, atol=0)
+    # filters driven by v (spec 5)
+    np.testing.assert_array_equal(dx[off["iub"]:off["iub"] + n], ubd)
+    # ubar'' is O(v / tau^2) = O(1e8): compare tau^2 ubar'' at rtol 1e-9 (cancellation of O(1) terms)
     np.testing.assert_allclose(dx[off["iubd"]:off["iubd"] + n] * tau**2, v - ub - 2 * tau * ubd, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(dx[off["iya"]:off["iya"] + n], -lam * ya + ub - v, rtol=1e-11, atol=1e-12)
-    # normalization by ||ubar|| (default signal)
-    assert dx[off["im"]] == pytest.approx(-ctl.normalization.delta1 * (m - 1) + ctl.normalization.delta2 * np.linalg.norm(ub),
-                                          rel=1e-12)
+    # normalization (spec 5): m' = -delta1 (m - 1) + delta2 ||s|| (or |s_i| per joint)
+    src = {"ubar": ub, "v": v, "u": u}[ctl.normalization.signal]
+    size = np.abs(src) if per_m else np.array([np.linalg.norm(src)])
+    nm = ctl.normalization
+    np.testing.assert_allclose(dx[off["im"]:off["im"] + n_m], -nm.delta1 * (m - 1) + nm.delta2 * size, rtol=1e-12)
     # quadrature states
     np.testing.assert_allclose(dx[off["iIu"]:off["iIu"] + n], u, rtol=1e-14)
     np.testing.assert_allclose(dx[off["iIe"]:off["iIe"] + n], ephi**2, rtol=1e-12)
+
+
+def test_spec2_claim_printed_gains_not_rescued_by_reversal_or_other_convention():
+    # spec 2: neither Ko reversed nor Ao = A - Ko C^T turns [16, 9] into (s + 10)^2
+    target = np.polymul([1.0, 10.0], [1.0, 10.0])
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    C = np.array([[1.0, 0.0]])
+    for Ko in ([16.0, 9.0], [9.0, 16.0]):
+        _, Ao = joint_matrices([4.0, 4.0], Ko)
+        assert not np.allclose(np.poly(Ao), target)
+        assert not np.allclose(np.poly(A - np.array([[Ko[0]], [Ko[1]]]) @ C), target)
