@@ -96,6 +96,17 @@ def test_validate_grid_rules_count():
     assert re.search(r"FNN rules:\s+625\b", _text(r))  # K^(2n) = 5^4
 
 
+def test_validate_prints_resolved_auto_gains_and_step_warning():
+    r = runner.invoke(app, ["validate", str(PAPER), "--set", "controller.observer.Ko=auto",
+                            "--set", "simulation.dt=6e-5", "--set", "simulation.record_dt=1.2e-3",
+                            "--set", "simulation.T=1.2", "--set", "simulation.t_settle=0.5"])
+    text = _text(r)
+    assert r.exit_code == 0, text
+    assert re.search(r"Ko: \[16\.0, 32\.0\]", text)  # spec 2 matched gains, resolved in the printed config
+    assert "holds" in text and "VIOLATED" not in text
+    assert "warning: simulation.dt" in _text(r)  # dt = 6e-5 > tau/2 = 5e-5
+
+
 @pytest.mark.parametrize("overrides,field", [
     (["--set", "controller.observer.Kc=[4.0, -1.0]"], "controller.observer.Kc"),
     (["--set", "controller.observer.matching=strict"], "controller.observer.Ko"),
