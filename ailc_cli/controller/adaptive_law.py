@@ -20,10 +20,26 @@ from numba import njit
 @njit(cache=True, error_model="numpy")
 def adaptive_rate(w: float, w_prev: float, drive: float, g: float, leak: float) -> float:
     """``w'`` of the combined law for ``0 <= g < 1`` (spec 7)."""
-    return (g * (w_prev - w) + drive - leak * w) / (1.0 - g)
+    return adaptive_rate_scaled(w, w_prev, drive, g, leak, 1.0 / (1.0 - g))
+
+
+@njit(cache=True, error_model="numpy")
+def adaptive_rate_scaled(w: float, w_prev: float, drive: float, g: float, leak: float, scale: float) -> float:
+    """:func:`adaptive_rate` with ``scale = 1 / (1 - g)`` given.
+
+    The loop evaluates the law for all M n entries of ``W`` at every stage;
+    a multiplication there instead of a division is measurable.
+    """
+    return (g * (w_prev - w) + drive - leak * w) * scale
 
 
 @njit(cache=True, error_model="numpy")
 def iteration_update(w_prev: float, drive: float, leak: float) -> float:
     """``w_j(t)`` of the algebraic law for ``g = 1`` (spec 7)."""
-    return (w_prev + drive) / (1.0 + leak)
+    return iteration_update_scaled(w_prev, drive, 1.0 / (1.0 + leak))
+
+
+@njit(cache=True, error_model="numpy")
+def iteration_update_scaled(w_prev: float, drive: float, scale: float) -> float:
+    """:func:`iteration_update` with ``scale = 1 / (1 + leak)`` given."""
+    return (w_prev + drive) * scale

@@ -126,7 +126,10 @@ def rule_layer(
 
     ``diagonal`` needs one ``exp`` per rule (``O3_k = exp(-sum_i z_ik^2)``);
     ``grid`` computes the 2n K memberships once into ``mu`` (shape (2n K,))
-    and multiplies along the rule table.
+    and builds the products input by input, as the outer product
+    ``mu_1 (x) mu_2 (x) ... (x) mu_2n`` in the rule table's order (last input
+    fastest, as :func:`build_layout` makes it): about M multiplications
+    instead of M (2n - 1), and no table look-ups.
     """
     n_in = xin.shape[0]
     M = O3.shape[0]
@@ -143,8 +146,15 @@ def rule_layer(
             for k in range(K):
                 z = (xin[i] - centers[i, k]) / sigmas[i, k]
                 mu[i * K + k] = np.exp(-z * z)
-        for r in range(M):
-            prod = 1.0
-            for i in range(n_in):
-                prod *= mu[i * K + rule_table[r, i]]
-            O3[r] = prod
+        # after input i, O3[:size] holds the products over inputs 0..i; expand in
+        # place from the back so that no entry is overwritten before it is read
+        counts = rule_table[M - 1]  # the last rule uses the last membership of every input
+        size = 1
+        O3[0] = 1.0
+        for i in range(n_in):
+            Ki = counts[i] + 1
+            for r in range(size - 1, -1, -1):
+                base = O3[r]
+                for k in range(Ki - 1, -1, -1):
+                    O3[r * Ki + k] = base * mu[i * K + k]
+            size *= Ki

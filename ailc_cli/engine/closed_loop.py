@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from .borrow import borrow
-from ..controller.adaptive_law import adaptive_rate, iteration_update
+from ..controller.adaptive_law import adaptive_rate_scaled, iteration_update_scaled
 from ..controller.boundary_layer import dead_zone, layer_width
 from ..controller.control_law import control_terms
 from ..controller.filters import (
@@ -86,7 +86,8 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
         Output: every intermediate per-joint signal.
     O3, W_buf, th_buf, xin, mu, prev_buf : ndarray
         Scratch of sizes M, M n, 2 n_theta, 2n, 2n K and max(M n, 2 n_theta);
-        ``W_buf`` and ``th_buf`` hold ``W(t)`` and ``theta(t)`` on return.
+        ``th_buf`` holds ``theta(t)`` on return, and ``W_buf`` holds ``W(t)``
+        when ``W`` is algebraic (gamma1 = 1; otherwise ``W`` is read from ``x``).
         (Dedicated buffers rather than slices of one: a slice is a new array
         view with reference counting, which costs more than the arithmetic.)
     """
@@ -119,36 +120,39 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
     rule_layer(xin, centers, sigmas, rule_table, P.rule_structure, mu, O3)
 
     # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7)
+    keep = 1.0 / (1.0 + P.leak)
     if P.W_algebraic:
         _profile_at(W_prev, t, P.profile_dt, W_buf)
         for k in range(M):
             for i in range(n):
                 drive = P.b1 * x[P.ixi + k] * aux[AUX_EPHI, i]
-                W_buf[k * n + i] = iteration_update(W_buf[k * n + i], drive, P.leak)
-    else:
-        for c in range(M * n):
-            W_buf[c] = x[P.iW + c]
+                W_buf[k * n + i] = iteration_update_scaled(W_buf[k * n + i], drive, keep)
     nt = P.n_theta
     if P.theta_algebraic:
         _profile_at(th_prev, t, P.profile_dt, th_buf)
         for c in range(nt):
             a = _ephi_l1(aux, n, c, P.theta_per_joint)
             mc = x[P.im + (c if P.m_per_joint else 0)]
-            th_buf[c] = iteration_update(th_buf[c], P.b2 * a, P.leak)
-            th_buf[nt + c] = iteration_update(th_buf[nt + c], P.b2 * mc * a, P.leak)
+            th_buf[c] = iteration_update_scaled(th_buf[c], P.b2 * a, keep)
+            th_buf[nt + c] = iteration_update_scaled(th_buf[nt + c], P.b2 * mc * a, keep)
     else:
         for c in range(2 * nt):
             th_buf[c] = x[P.ith + c]
 
     # --- control law (spec 6) and torque u = (L(s)/F(tau s))[v] (spec 5)
+    # W^T xi, reading W row by row (W is stored row-major, (M, n))
+    if P.W_algebraic:
+        W, w0 = W_buf, 0
+    else:
+        W, w0 = x, P.iW
     for i in range(n):
         fnn = 0.0
         for k in range(M):
-            fnn += W_buf[k * n + i] * x[P.ixi + k]
+            fnn += W[w0 + k * n + i] * x[P.ixi + k]
+        aux[AUX_FNN, i] = fnn
         m_i = x[P.im + (i if P.m_per_joint else 0)]
         c = i if P.theta_per_joint else 0
         robust, stab, v = control_terms(fnn, aux[AUX_EPHI, i], th_buf[c], th_buf[nt + c], m_i, P.switching, P.width)
-        aux[AUX_FNN, i] = fnn
         aux[AUX_ROBUST, i] = robust
         aux[AUX_STAB, i] = stab
         aux[AUX_V, i] = v
@@ -194,15 +198,18 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
 
     # --- adaptive laws (spec 7) for gamma < 1
     if not P.W_algebraic:
+        scale = 1.0 / (1.0 - P.g1)
         if P.g1 > 0.0:
             _profile_at(W_prev, t, P.profile_dt, prev_buf)
         for k in range(M):
+            bx = P.b1 * x[P.ixi + k]
             for i in range(n):
                 c = k * n + i
                 w_prev = prev_buf[c] if P.g1 > 0.0 else 0.0
-                drive = P.b1 * x[P.ixi + k] * aux[AUX_EPHI, i]
-                dx[P.iW + c] = adaptive_rate(x[P.iW + c], w_prev, drive, P.g1, P.leak)
+                drive = bx * aux[AUX_EPHI, i]
+                dx[P.iW + c] = adaptive_rate_scaled(x[P.iW + c], w_prev, drive, P.g1, P.leak, scale)
     if not P.theta_algebraic:
+        scale = 1.0 / (1.0 - P.g2)
         if P.g2 > 0.0:
             _profile_at(th_prev, t, P.profile_dt, prev_buf)
         for c in range(nt):
@@ -212,7 +219,7 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
                 idx = row * nt + c
                 th_prev_val = prev_buf[idx] if P.g2 > 0.0 else 0.0
                 drive = P.b2 * (1.0 if row == 0 else mc) * a
-                dx[P.ith + idx] = adaptive_rate(x[P.ith + idx], th_prev_val, drive, P.g2, P.leak)
+                dx[P.ith + idx] = adaptive_rate_scaled(x[P.ith + idx], th_prev_val, drive, P.g2, P.leak, scale)
 
     # --- quadrature states: int u dt, int ephi^2 dt
     for i in range(n):
@@ -267,9 +274,9 @@ def _record(k, x, P, aux, Iu_last, sig, m_out):
 
 
 @njit(cache=True, error_model="numpy")
-def _record_profile(k, W_buf, th_buf, W_out, th_out):
+def _record_profile(k, x, P, W_buf, th_buf, W_out, th_out):
     for c in range(W_out.shape[1]):
-        W_out[k, c] = W_buf[c]
+        W_out[k, c] = W_buf[c] if P.W_algebraic else x[P.iW + c]
     for c in range(th_out.shape[1]):
         th_out[k, c] = th_buf[c]
 
@@ -357,7 +364,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps, W_prev, th_prev,
                         dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf)
         if step % P.profile_every == 0:
-            _record_profile(step // P.profile_every, W_buf, th_buf, W_out, th_out)
+            _record_profile(step // P.profile_every, x, P, W_buf, th_buf, W_out, th_out)
         if step % P.record_every == 0:
             if not _healthy(x, P):
                 x_final[:] = x
