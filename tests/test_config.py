@@ -250,6 +250,16 @@ def test_reference_list_wrong_length(name):
     _assert_names(_error([f"reference.{name}=[1.0, 1.0, 1.0]"]), f"reference.{name}")
 
 
+@pytest.mark.parametrize("override,field", [
+    ("plant.friction.viscous=[0.1]", "plant.friction.viscous"),
+    ("plant.friction.coulomb=[0.1, 0.2, 0.3]", "plant.friction.coulomb"),
+    ("plant.disturbance.amplitude=[1.0]", "plant.disturbance.amplitude"),
+    ("initial_conditions.boundary_layer.width=[0.3, 0.8, 0.1]", "initial_conditions.boundary_layer.width"),
+])
+def test_per_joint_lists_wrong_length(override, field):
+    _assert_names(_error([override]), field)
+
+
 @pytest.mark.parametrize("overrides", [
     ["controller.robust.theta0=[0.1, 0.2, 0.3]"],
     ["controller.robust.theta0=[[0.1, 0.1], [0.1, 0.1]]"],  # matrix without per_joint
