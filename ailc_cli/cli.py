@@ -218,5 +218,11 @@ from .sweep.command import sweep_command  # noqa: E402
 app.command("sweep")(user_errors(sweep_command))
 
 
+# -------------------------------------------------------------------- report
+from .report.command import report_command  # noqa: E402
+
+app.command("report")(user_errors(report_command))
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

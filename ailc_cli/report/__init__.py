@@ -15,7 +15,20 @@ and never re-runs the simulation. Modules, one job each:
 matplotlib is imported only here (practices: heavy dependencies at the edges).
 """
 
-from .build import ReportResult, default_out_dir, write_report
-from .context import ReportError, RunView
+from __future__ import annotations
 
-__all__ = ["ReportError", "ReportResult", "RunView", "default_out_dir", "write_report"]
+from typing import Any
+
+__all__ = ["ReportError", "ReportResult", "RunView", "default_out_dir", "write_compare", "write_report"]
+
+_WHERE = {"ReportResult": "build", "default_out_dir": "build", "write_report": "build",
+          "ReportError": "context", "RunView": "context", "write_compare": "compare"}
+
+
+def __getattr__(name: str) -> Any:
+    # Lazy, so that ``ailc run`` (which imports the report command) does not load matplotlib.
+    if name in _WHERE:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

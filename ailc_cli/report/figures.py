@@ -92,9 +92,13 @@ def _caption(view: RunView, K: int | None, metrics: tuple[str, ...] = (), extra:
     return view.caption(K) + extra + ("\n" + " · ".join(notes) if notes else "")
 
 
-def _log_axis(ax: Axes, values: np.ndarray) -> None:
-    """Log y axis; over less than two decades label 1-2-5 steps, never minor ticks."""
-    ax.set_yscale("log", nonpositive="mask")
+def log_axis(ax: Axes, values: np.ndarray, nonpositive: str = "mask") -> None:
+    """Log y axis; over less than two decades label 1-2-5 steps, never minor ticks.
+
+    ``nonpositive="mask"`` leaves zero values out of lines; bar charts need
+    ``"clip"`` (bars start at zero).
+    """
+    ax.set_yscale("log", nonpositive=nonpositive)
     pos = np.asarray(values, dtype=float)
     pos = pos[np.isfinite(pos) & (pos > 0)]
     if pos.size and np.log10(pos.max() / pos.min()) < 2.0:
@@ -103,7 +107,7 @@ def _log_axis(ax: Axes, values: np.ndarray) -> None:
     ax.yaxis.set_minor_formatter(NullFormatter())
 
 
-def _mark_zeros(ax: Axes, j: np.ndarray, values: np.ndarray, k: int) -> bool:
+def mark_zeros(ax: Axes, j: np.ndarray, values: np.ndarray, k: int) -> bool:
     """Mark values a log axis cannot draw (zero) with a triangle on the bottom edge.
 
     Returns True when there were any, so the caption can explain the mark.
@@ -119,7 +123,7 @@ def _mark_zeros(ax: Axes, j: np.ndarray, values: np.ndarray, k: int) -> bool:
 ZERO_NOTE = "▼ on the bottom edge: value 0, not drawable on the log axis"
 
 
-def _iteration_axis(ax: Axes) -> None:
+def iteration_axis(ax: Axes) -> None:
     ax.set_xlabel("iteration $j$")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
 
@@ -161,11 +165,11 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
             values = data.metrics[metric]
             for i in range(view.n):
                 ax.plot(j, values[:, i], label=view.joint(i), **series(i).line(with_marker=True))
-                zeros |= _mark_zeros(ax, j, values[:, i], i)
-            _log_axis(ax, values)
+                zeros |= mark_zeros(ax, j, values[:, i], i)
+            log_axis(ax, values)
             ax.set_ylabel(LABELS[metric])
             ax.set_title(TITLES[metric] + _step_note(view, metric))
-            _iteration_axis(ax)
+            iteration_axis(ax)
         figure_legend(fig)
         add_caption(fig, _caption(view, None, CONVERGENCE, f" · t_s = {view.t_settle:g} s", zeros))
     return fig
@@ -197,7 +201,7 @@ def fig_parameters(data: RunData, iteration: int | None = None, *, label: str | 
         ax_t.set_ylabel(r"$\theta_j(T)$ (N m)")
         ax_t.set_title("robust-term gains at the end of each trial" + _step_note(view, "norm_theta"))
         for ax in (ax_w, ax_t):
-            _iteration_axis(ax)
+            iteration_axis(ax)
             ax.legend(loc="best")
         add_caption(fig, _caption(view, None, ("norm_W", "norm_theta"), " · j = 0: initial values"))
     return fig
@@ -217,11 +221,11 @@ def fig_terms(data: RunData, iteration: int | None = None, *, label: str | None 
                 values = data.metrics[metric][:, i]
                 ax.plot(j, values, label=TERM_NAMES[metric] + _step_note(view, metric),
                         **series(k).line(with_marker=True))
-                zeros |= _mark_zeros(ax, j, values, k)
-            _log_axis(ax, np.stack([data.metrics[m][:, i] for m in TERM_NAMES]))
+                zeros |= mark_zeros(ax, j, values, k)
+            log_axis(ax, np.stack([data.metrics[m][:, i] for m in TERM_NAMES]))
             ax.set_title(f"{view.joint(i)}: peak size of each term")
             ax.set_ylabel(r"$\sup_t\,|\mathrm{term}_i(t)|$ (N m)")
-            _iteration_axis(ax)
+            iteration_axis(ax)
         figure_legend(fig)
         add_caption(fig, _caption(view, None, tuple(TERM_NAMES), zeros=zeros))
     return fig

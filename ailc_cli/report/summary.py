@@ -47,13 +47,21 @@ class ReportDoc:
 
 
 # ------------------------------------------------------------------ markdown
+def _header_lines(head: tuple[str, ...]) -> list[str]:
+    """(name, unit, joint) as the lines 'name (unit)' and 'joint'."""
+    if len(head) == 3:
+        name, unit, joint = head
+        return [f"{name} ({unit})" if unit else name, joint]
+    return list(head)
+
+
 def _md_cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
 def table_markdown(t: Table) -> str:
     """A GitHub-flavoured Markdown table, notes as a paragraph under it."""
-    head = ["<br>".join(_md_cell(x) for x in h if x) for h in t.headers]
+    head = ["<br>".join(_md_cell(x) for x in _header_lines(h) if x) for h in t.headers]
     lines = ["| " + " | ".join(head) + " |",
              "|" + "|".join(":---" if k == 0 or not t.numeric else "---:" for k in range(len(head))) + "|"]
     lines += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in t.rows]
@@ -104,7 +112,8 @@ figcaption { font-size: .9em; color: #333; }
 def table_html(t: Table, css_class: str = "") -> str:
     """An HTML table (escaped), notes as a paragraph under it."""
     cls = f' class="{css_class}"' if css_class else ""
-    head = "".join("<th>" + "<br>".join(html.escape(x) for x in h if x) + "</th>" for h in t.headers)
+    head = "".join("<th>" + "<br>".join(html.escape(x) for x in _header_lines(h) if x) + "</th>"
+                   for h in t.headers)
     body = "\n".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in t.rows)
     notes = f'<p class="notes">{html.escape(" ".join(t.notes))}</p>' if t.notes else ""
     return f"<table{cls}><thead><tr>{head}</tr></thead><tbody>\n{body}\n</tbody></table>{notes}"

@@ -26,7 +26,8 @@ class Table:
     Attributes
     ----------
     headers : list of tuple of str
-        Each header as one or two lines (name, then joint or unit).
+        Each header as one to three lines (name, unit, joint); empty lines
+        are skipped. Columns of one metric share name and unit.
     rows : list of list of str
     notes : list of str
         Sentences printed under the table.
@@ -43,24 +44,24 @@ class Table:
 
 @dataclass(frozen=True)
 class MetricColumn:
-    """A metric shown in the per-iteration table, with its short header and format."""
+    """A metric shown in the per-iteration table: short header, unit, format."""
 
     name: str
     header: str
+    unit: str
     fmt: str
 
 
 #: The per-iteration table (terminal, report.md, report.html). Every metric
-#: of the file, per joint, is in metrics.csv.
+#: of the file, per joint, with the wall time, is in metrics.csv.
 METRIC_COLUMNS = (
-    MetricColumn("sup_abs_e_settled", "sup|e| t≥t_s (rad)", ".3e"),
-    MetricColumn("sup_abs_ephi", "sup|eφ| (rad)", ".3e"),
-    MetricColumn("int_ephi_sq", "∫eφ² dt (rad² s)", ".3e"),
-    MetricColumn("ea_in_layer", "ea in layer", ".3f"),
-    MetricColumn("sup_abs_u", "sup|u| (N m)", ".3e"),
-    MetricColumn("norm_W", "‖W(T)‖", ".3e"),
-    MetricColumn("norm_theta", "‖θ(T)‖", ".3e"),
-    MetricColumn("wall_time", "wall (s)", ".2f"),
+    MetricColumn("sup_abs_e_settled", "sup|e| t≥t_s", "rad", ".2e"),
+    MetricColumn("sup_abs_ephi", "sup|eφ|", "rad", ".2e"),
+    MetricColumn("int_ephi_sq", "∫eφ² dt", "rad² s", ".2e"),
+    MetricColumn("ea_in_layer", "ea in layer", "fraction", ".3f"),
+    MetricColumn("sup_abs_u", "sup|u|", "N m", ".2e"),
+    MetricColumn("norm_W", "‖W(T)‖", "N m", ".2e"),
+    MetricColumn("norm_theta", "‖θ(T)‖", "N m", ".2e"),
 )
 
 
@@ -86,10 +87,10 @@ def metrics_table(view: RunView) -> Table:
         mark = " †" if flagged.get(col.name) else ""
         if values.ndim == 2:
             for i in range(values.shape[1]):
-                headers.append((col.header + mark, view.joint(i)))
+                headers.append((col.header + mark, col.unit, view.joint(i)))
                 getters.append((values[:, i], col.fmt))
         else:
-            headers.append((col.header + mark, ""))
+            headers.append((col.header + mark, col.unit, ""))
             getters.append((values, col.fmt))
     rows = [[str(j + 1)] + [format(float(v[j]), fmt) for v, fmt in getters] for j in range(view.J)]
     notes: list[str] = []

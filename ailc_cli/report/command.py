@@ -1,0 +1,142 @@
+"""The ``ailc report`` command: parse options, call the library, print.
+
+Registered in :mod:`ailc_cli.cli` behind ``user_errors``, so every
+:class:`~ailc_cli.errors.AilcUserError` (a bad file, a bad option) becomes a
+one-paragraph message and exit code 2, without a traceback. The library
+modules (and matplotlib) are imported only when the command runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich import box
+from rich.console import Console
+from rich.measure import Measurement
+from rich.table import Table as RichTable
+from rich.text import Text
+
+from ..errors import AilcUserError
+
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False)
+
+PathsArg = Annotated[list[Path], typer.Argument(
+    help="Results file(s) written by 'ailc run' (or one sweep folder holding sweep.yaml).", show_default=False)]
+
+
+def print_table(table, out: Console | None = None) -> None:
+    """Print a :class:`ailc_cli.report.tables.Table` without wrapping its cells."""
+    out = out or console
+    rt = RichTable(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False)
+    lines = max(len(h) for h in table.headers)
+    previous: tuple[str, ...] = ()
+    for k, head in enumerate(table.headers):
+        head = tuple(head) + ("",) * (lines - len(head))
+        # a metric's name and unit only over its first joint column, to keep the table narrow
+        shown = head if len(head) < 3 or head[:2] != previous[:2] else ("", "", *head[2:])
+        previous = head
+        rt.add_column("\n".join(shown), justify="left" if k == 0 or not table.numeric else "right", no_wrap=True)
+    for row in table.rows:
+        rt.add_row(*row)
+    saved = out.width
+    out.width = max(saved, Measurement.get(out, out.options.update_width(100_000), rt).maximum)
+    try:  # a narrow terminal wraps the long lines; rich would otherwise cut the numbers
+        out.print(rt, markup=False)
+    finally:
+        out.width = saved
+    for note in table.notes:
+        out.print(note, markup=False, style="dim", soft_wrap=True)
+
+
+def _warn(text: str) -> None:
+    err_console.print(Text.assemble(("warning: ", "bold yellow"), text), soft_wrap=True)
+
+
+def _report_sweep(folder: Path, output: Optional[Path], fmt: str) -> None:
+    try:
+        from ..sweep.report import report_sweep
+    except ImportError:
+        raise AilcUserError(f"'{folder}' is a sweep folder, but sweep reports are unavailable in this "
+                            "version of ailc (ailc_cli.sweep.report is missing). Fix: report its runs "
+                            "one by one, or together with --compare.") from None
+    out = report_sweep(folder, output, fmt)
+    console.print(f"sweep report: {out}")
+
+
+def report_command(
+    paths: PathsArg,
+    output: Annotated[Optional[Path], typer.Option(
+        "-o", "--output", help="Report folder (default: <file stem>-report/ next to the file; "
+                               "with --compare, compare-report/ next to the first file).")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="Figure files: png, pdf or svg.")] = "png",
+    iteration: Annotated[Optional[int], typer.Option(
+        "--iteration", help="Iteration shown by the time-signal figures (1-based; default the last). "
+                            "The paper shows 5.")] = None,
+    table_only: Annotated[bool, typer.Option(
+        "--table-only", help="Only print the per-iteration metrics table; write no files.")] = False,
+    compare: Annotated[bool, typer.Option(
+        "--compare", help="Overlay several runs in one figure set.")] = False,
+    label: Annotated[Optional[list[str]], typer.Option(
+        "--label", help="Short name of a run in legends, one per file in order (default: the config's name). "
+                        "Repeatable.")] = None,
+    dpi: Annotated[int, typer.Option("--dpi", help="Resolution of raster figures (150 to 1200).")] = 150,
+) -> None:
+    """Figures of the paper and a one-page summary (report.md, report.html) of a results file.
+
+    Reads only the file; the simulation is never re-run. A diverged,
+    interrupted or unfinished run is reported with the iterations it holds.
+    """
+    if len(paths) == 1 and paths[0].is_dir() and (paths[0] / "sweep.yaml").is_file():
+        _report_sweep(paths[0], output, fmt)
+        return
+    if compare:
+        _compare(paths, output, fmt, label, table_only, dpi)
+        return
+    if len(paths) > 1:
+        raise AilcUserError(f"{len(paths)} results files given without --compare. Fix: add --compare to "
+                            "overlay them, or run 'ailc report' once per file.")
+    if label and len(label) > 1:
+        raise AilcUserError(f"{len(label)} --label given for one results file. Fix: give at most one.")
+    _single(paths[0], output, fmt, iteration, label[0] if label else None, table_only, dpi)
+
+
+def _single(path: Path, output: Optional[Path], fmt: str, iteration: Optional[int], label: Optional[str],
+            table_only: bool, dpi: int) -> None:
+    from ..storage.results import load_results
+    from .build import write_report
+    from .context import RunView
+    from .tables import metrics_table
+
+    data = load_results(path)
+    view = RunView(data, label)
+    if table_only:
+        if view.status_line():
+            _warn(view.status_line())
+        print_table(metrics_table(view))
+        return
+    result = write_report(data, output, fmt, iteration, dpi=dpi, label=label)
+    if result.status_line:
+        _warn(result.status_line)
+    print_table(metrics_table(view))
+    what = f"{len(result.figures)} figures ({fmt})" if result.figures else "no figures (no finished iteration)"
+    shown = f", time signals at iteration {result.iteration}" if result.iteration is not None else ""
+    console.print(f"report: {result.markdown}, {result.html.name}, {result.csv.name}, {what}{shown}", markup=False)
+
+
+def _compare(paths: list[Path], output: Optional[Path], fmt: str, labels: Optional[list[str]],
+             table_only: bool, dpi: int) -> None:
+    from .compare import compare_table, load_views, write_compare
+
+    if table_only:
+        print_table(compare_table(load_views(paths, labels)))
+        return
+    result = write_compare(paths, output, fmt, labels=labels, dpi=dpi)
+    if result.status_line:
+        _warn(result.status_line)
+    if result.table is not None:
+        print_table(result.table)
+    console.print(f"comparison report: {result.markdown}, {result.html.name}, "
+                  f"{len(result.figures)} figures ({fmt})", markup=False)

@@ -1,0 +1,253 @@
+"""Several runs in one figure set (``ailc report a.h5 b.h5 --compare``).
+
+For comparisons such as gamma = 0 / 0.5 / 1 or printed against matched
+observer gains. Each run is labelled by a short name: its ``name``
+attribute (the config's ``name:``), unless ``--label`` gives one per file.
+
+``convergence``
+    The three error measures of the single-run convergence figure against
+    iteration, one row per joint, every run overlaid (log y axis).
+``settled_error``
+    ``sup |e_ij|`` over ``t >= t_settle`` at each run's last finished
+    iteration as grouped bars per joint (log y axis), with the value of
+    iteration 1 as a marker: how far learning brought each run.
+
+A run that did not complete is drawn with the iterations it has, and the
+first line of the page says so; a file without any finished iteration is
+left out of the figures, with a note.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..storage.results import RunData, load_results
+from .build import check_dpi, check_format, prepare_out_dir
+from .context import ReportError, RunView
+from .figures import CONVERGENCE, LABELS, ZERO_NOTE, iteration_axis, log_axis, mark_zeros
+from .style import DEFAULT_DPI, add_caption, figure_legend, new_figure, png_bytes, save_figure, series, style
+from .summary import FigureEntry, ReportDoc, Section, render_html, render_markdown
+from .tables import Table
+
+
+def resolve_labels(datas: list[RunData], labels: list[str] | None) -> list[str]:
+    """One distinct short name per run.
+
+    Default: each run's ``name``; names that repeat fall back to the file
+    stem, and a stem that still repeats gets ``#k``. Given labels must be one
+    per file and distinct.
+    """
+    if labels:
+        if len(labels) != len(datas):
+            raise ReportError(f"{len(labels)} --label given for {len(datas)} results files. "
+                              "Fix: give one --label per file, in the order of the files, or none.")
+        dup = [k for k, c in Counter(labels).items() if c > 1]
+        if dup:
+            raise ReportError(f"--label {dup[0]!r} is given twice. Fix: give each run its own label.")
+        return list(labels)
+    names = [str(d.attrs.get("name") or d.path.stem) for d in datas]
+    counts = Counter(names)
+    names = [d.path.stem if counts[n] > 1 else n for n, d in zip(names, datas)]
+    counts = Counter(names)
+    seen: Counter[str] = Counter()
+    out = []
+    for n in names:
+        seen[n] += 1
+        out.append(f"{n}#{seen[n]}" if counts[n] > 1 else n)
+    return out
+
+
+SHORT_TITLES = {"sup_abs_ephi": r"peak $|e_\phi|$", "int_ephi_sq": r"$e_\phi$ energy",
+                "sup_abs_e_settled": r"settled $|e|$"}
+
+
+def _runs_caption(views: list[RunView]) -> str:
+    parts = [f"{v.label}: dt = {v.dt:g} s, t_s = {v.t_settle:g} s, {v.J} it., {v.status}" for v in views]
+    return "\n".join(textwrap.wrap(" · ".join(parts), width=120))
+
+
+def fig_compare_convergence(views: list[RunView]) -> Figure:
+    """The convergence measures of several runs against iteration, one row per joint."""
+    n = max(v.n for v in views)
+    with style():
+        fig = new_figure(0.9 + 2.1 * n)
+        axes = np.atleast_2d(fig.subplots(n, 3, squeeze=False))
+        zeros = False
+        for i in range(n):
+            for c, metric in enumerate(CONVERGENCE):
+                ax = axes[i, c]
+                values = []
+                for k, v in enumerate(views):
+                    if i >= v.n:
+                        continue
+                    j = np.arange(1, v.J + 1)
+                    y = v.data.metrics[metric][:, i]
+                    ax.plot(j, y, label=v.label, **series(k).line(with_marker=True))
+                    zeros |= mark_zeros(ax, j, y, k)
+                    values.append(y)
+                log_axis(ax, np.concatenate(values) if values else np.array([]))
+                ax.set_ylabel(LABELS[metric])
+                ax.set_title(f"joint {i + 1}: {SHORT_TITLES[metric]}")
+                iteration_axis(ax)
+        figure_legend(fig)
+        add_caption(fig, _runs_caption(views) + ("\n" + ZERO_NOTE if zeros else ""))
+    return fig
+
+
+def fig_compare_settled(views: list[RunView]) -> Figure:
+    """Bars of the settled error at each run's last iteration, per joint; iteration 1 as markers."""
+    n = max(v.n for v in views)
+    width = 0.8 / len(views)
+    with style():
+        fig = new_figure(3.0)
+        ax = fig.subplots()
+        ax.set_yscale("log", nonpositive="clip")  # before the bars, so that they start at the axis
+        handles, names, shown = [], [], []
+        marker = None
+        for k, v in enumerate(views):
+            s = series(k)
+            values = v.data.metrics["sup_abs_e_settled"]
+            x = np.arange(v.n) + (k - (len(views) - 1) / 2) * width
+            bars = ax.bar(x, values[-1], width=width * 0.92, color=s.color, hatch=s.hatch, edgecolor="black",
+                          linewidth=0.6, label=f"{v.label}, iteration {v.J}", gid=f"bars:{v.label}")
+            (marker,) = ax.plot(x, values[0], linestyle="none", marker="D", markersize=4.5, markerfacecolor="white",
+                                markeredgecolor="black", label="_first", gid=f"first:{v.label}")
+            handles.append(bars)
+            names.append(f"{v.label}, iteration {v.J}")
+            shown += [values[0], values[-1]]
+        allv = np.concatenate(shown)
+        log_axis(ax, allv, nonpositive="clip")
+        pos = allv[allv > 0]
+        if pos.size:
+            ax.set_ylim(0.5 * pos.min(), 2.0 * pos.max())
+        ax.set_xticks(np.arange(n), [f"joint {i + 1}" for i in range(n)])
+        ax.grid(axis="x", visible=False)
+        ax.set_ylabel(LABELS["sup_abs_e_settled"])
+        ax.set_title("settled tracking error: last iteration (bars), iteration 1 (◇)")
+        fig.legend(handles + [marker], names + ["iteration 1"], loc="outside upper center",
+                   ncols=min(len(handles) + 1, 4))
+        add_caption(fig, _runs_caption(views))
+    return fig
+
+
+COMPARE_FIGURES = {
+    "convergence": (fig_compare_convergence, "Error measures against iteration, every run overlaid."),
+    "settled_error": (fig_compare_settled, "Settled tracking error at the last iteration (bars) and at iteration 1 (◇)."),
+}
+
+
+def compare_table(views: list[RunView]) -> Table:
+    """One row per run: status, iterations, step, and its last-iteration error measures."""
+    n = max(v.n for v in views)
+    headers: list[tuple[str, ...]] = [("run",), ("status",), ("iterations",), ("dt (s)",), ("t_s (s)",)]
+    for metric, head in (("sup_abs_e_settled", "sup|e| t≥t_s"), ("sup_abs_ephi", "sup|eφ|")):
+        headers += [(head, "rad", f"joint {i + 1}") for i in range(n)]
+    headers += [("‖θ(T)‖", "N m", ""), ("config sha256",), ("file",)]
+    rows = []
+    for v in views:
+        row = [v.label, v.status, str(v.J), f"{v.dt:g}", f"{v.t_settle:g}"]
+        for metric in ("sup_abs_e_settled", "sup_abs_ephi"):
+            for i in range(n):
+                row.append(f"{v.data.metrics[metric][-1, i]:.2e}" if v.J and i < v.n else "–")
+        row.append(f"{float(v.data.metrics['norm_theta'][-1]):.2e}" if v.J else "–")
+        row += [str(v.data.attrs.get("config_sha256", ""))[:12], str(v.data.path)]
+        rows.append(row)
+    return Table(headers, rows, notes=["Error measures and θ are those of each run's last finished iteration."])
+
+
+@dataclass
+class CompareResult:
+    """What :func:`write_compare` wrote (``figures``: name to file)."""
+
+    out_dir: Path
+    markdown: Path
+    html: Path
+    labels: list[str]
+    figures: dict[str, Path] = field(default_factory=dict)
+    status_line: str | None = None
+    table: Table | None = None
+
+
+def default_compare_dir(paths: list[Path]) -> Path:
+    """``compare-report/`` next to the first file."""
+    return paths[0].parent / "compare-report"
+
+
+def load_views(paths: list[str | Path], labels: list[str] | None = None) -> list[RunView]:
+    """Load every file (clear errors for bad ones) and label the runs."""
+    if len(paths) < 2:
+        raise ReportError("--compare needs at least two results files. Fix: name two or more .h5 files, "
+                          "or drop --compare to report one run.")
+    datas = [load_results(p) for p in paths]
+    return [RunView(d, lab) for d, lab in zip(datas, resolve_labels(datas, labels))]
+
+
+def write_compare(
+    paths: list[str | Path],
+    out_dir: str | Path | None = None,
+    fmt: str = "png",
+    *,
+    labels: list[str] | None = None,
+    dpi: int = DEFAULT_DPI,
+) -> CompareResult:
+    """Overlay several runs: convergence and settled-error figures, report.md/html.
+
+    Parameters
+    ----------
+    paths : list of str or Path
+        Two or more results files.
+    out_dir : str or Path, optional
+        Default ``compare-report/`` next to the first file.
+    fmt : {"png", "pdf", "svg"}
+    labels : list of str, optional
+        One short name per file (default: each run's ``name``).
+    dpi : int
+
+    Raises
+    ------
+    ailc_cli.errors.ResultsFileError
+        A file is missing, not HDF5, or not of the ailc layout.
+    ReportError
+        Fewer than two files, wrong number of labels, nothing to compare.
+    """
+    fmt = check_format(fmt)
+    dpi = check_dpi(dpi)
+    views = load_views(paths, labels)
+    shown = [v for v in views if v.J]
+    if not shown:
+        raise ReportError("None of the results files holds a finished iteration, so there is nothing to compare.")
+    out = prepare_out_dir(Path(out_dir) if out_dir is not None else default_compare_dir([Path(p) for p in paths]))
+    incomplete = [v for v in views if v.status != "complete"]
+    status_line = None
+    if incomplete:
+        status_line = ("Not every run completed: " + "; ".join(
+            f"{v.label} is {v.status.upper()} with {v.J} finished iteration{'s' if v.J != 1 else ''}"
+            for v in incomplete) + ". Each run is shown with the iterations its file holds.")
+    entries, files = [], {}
+    for name, (make, title) in COMPARE_FIGURES.items():
+        fig = make(shown)
+        target = save_figure(fig, out / f"{name}.{fmt}", fmt, dpi)
+        files[name] = target
+        png = target.read_bytes() if fmt == "png" else png_bytes(fig, dpi)
+        entries.append(FigureEntry(name, title, target.name, png))
+    table = compare_table(views)
+    left_out = [v.label for v in views if not v.J]
+    if left_out:
+        table.notes.append(f"Left out of the figures (no finished iteration): {', '.join(left_out)}.")
+    doc = ReportDoc(
+        title="ailc report: " + " vs ".join(v.label for v in views),
+        status_line=status_line,
+        intro=f"Comparison of {len(views)} runs, read from their results files.",
+        sections=[Section("Runs", table=table), Section("Figures", figures=entries)],
+    )
+    md = out / "report.md"
+    md.write_text(render_markdown(doc), encoding="utf-8")
+    page = out / "report.html"
+    page.write_text(render_html(doc), encoding="utf-8")
+    return CompareResult(out, md, page, [v.label for v in views], files, status_line, table)
