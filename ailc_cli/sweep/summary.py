@@ -136,8 +136,11 @@ class Row:
 def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: float) -> list[Row]:
     """Rows from manifest point entries (``id``, ``sha256``, ``file``, ``values``, ``status``, ``message``).
 
-    The file is the truth for status and metrics when it is usable; a point
-    without a usable file keeps the manifest's status and message.
+    The file is the truth for status and metrics when it is usable (a file
+    still ``running`` reads as ``interrupted``: nothing runs while the
+    summary is written). A point without a usable file keeps the manifest's
+    status and message, unless the manifest says it finished: then it is
+    ``missing``, ``corrupt`` or ``stale`` (a file of another config).
     """
     rows = []
     for e in entries:
@@ -148,7 +151,9 @@ def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: fl
                 status, message = "interrupted", "the run stopped without closing its file (killed?)"
         else:
             status = e.get("status", "pending")
-            message = e.get("message") or pf.problem
+            message = e.get("message", "")
+            if status in FINISHED:  # the manifest says finished, but the file is gone or damaged
+                status, message = pf.status, pf.problem
             its, metrics = 0, {}
         rows.append(Row(e["id"], dict(e.get("values", {})), status, message, its,
                         first_below(metrics.get("int_ephi_sq", np.empty((0,))), threshold),
