@@ -132,6 +132,8 @@ def iterate(cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | No
         x0[off["iq"]:off["iq"] + n] = s.q0[j - 1]
         x0[off["iqd"]:off["iqd"] + n] = s.qdot0[j - 1]
         x0[off["im"]:off["im"] + L.n_m] = 1.0
+        if cfg.controller.observer.initial_state == "output":  # eh_j(0) = e_j(0) (spec 3 alternative)
+            x0[off["ieh"]:off["ieh"] + n] = s.qd[0] - s.q0[j - 1]
         if not P.W_algebraic:
             x0[off["iW"]:off["iW"] + M * n] = W_start
         if not P.theta_algebraic:

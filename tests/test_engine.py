@@ -286,3 +286,15 @@ def test_paper_experiment_end_to_end(tmp_path):
         assert f["signals/e"].shape == (10, 15001, 2)
         assert f["metrics/int_ephi_sq"].attrs["description"]
         assert "Kc" in f["config"][()].decode()
+
+
+@pytest.mark.parametrize("initial_state", ["zero", "output"])
+def test_observer_initial_state(initial_state):
+    """Eh_j(0) = 0 [choice] gives et_j(0) = e_j(0); 'output' gives eh_j(0) = e_j(0), et_j(0) = 0 (spec 3)."""
+    cfg = small_config(f"controller.observer.initial_state={initial_state}", "simulation.iterations=1")
+    it = simulate(cfg).iterations[0]
+    e0 = it.signals["e"][0]
+    assert np.all(np.abs(e0) > 0)
+    expected = e0 if initial_state == "zero" else np.zeros_like(e0)
+    np.testing.assert_array_equal(it.signals["e_tilde"][0], expected)
+    np.testing.assert_array_equal(it.signals["ephi"][0], 0.0)  # ea(0) starts inside the layer either way

@@ -123,6 +123,8 @@ class Observer(Strict):
         description="[k1o, k2o], or auto to solve the matching condition",
     )
     matching: Literal["strict", "warn"] = Field("warn", description="what to do when Ko violates matching")
+    initial_state: Literal["zero", "output"] = Field(
+        "zero", description="Eh_j(0): zero [choice] (so et_j(0) = e_j(0)), or output: eh_j(0) = e_j(0), eh_j'(0) = 0")
 
 
 class Normalization(Strict):

@@ -1,0 +1,74 @@
+"""Runs that are stopped from outside keep what they finished (issue 2).
+
+The real command in a subprocess: Ctrl-C (SIGINT) and SIGTERM leave a file
+marked ``interrupted``; SIGKILL, which nothing can catch, leaves a file still
+marked ``running`` whose flushed iterations read back.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ailc_cli import load_results
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
+
+def _start(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+    out = tmp_path / "run.h5"
+    ailc = Path(sys.executable).with_name("ailc")
+    cmd = [str(ailc), "run", str(ROOT / "configs" / "paper.yaml"), "-o", str(out),
+           "--set", "simulation.T=3.0", "--set", "simulation.t_settle=1.0", "--set", "simulation.iterations=50"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            env={**os.environ, "COLUMNS": "120"})
+    return proc, out
+
+
+def _wait_for_rows(proc: subprocess.Popen, rows: int, timeout: float = 120.0) -> list[str]:
+    """Read stdout until ``rows`` iteration rows have been printed."""
+    seen: list[str] = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        parts = line.split()
+        if parts and parts[0].isdigit():
+            seen.append(line)
+            if len(seen) >= rows:
+                return seen
+    proc.kill()
+    pytest.fail(f"the run printed {len(seen)} iteration rows before stopping: {proc.stderr.read()}")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_run_is_marked_and_keeps_iterations(tmp_path, sig):
+    proc, out = _start(tmp_path)
+    _wait_for_rows(proc, 2)
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    data = load_results(out)
+    assert data.status == "interrupted"
+    assert 2 <= data.iterations < 50
+    assert data.signals["e"].shape[0] == data.iterations
+
+
+def test_killed_run_leaves_a_readable_file(tmp_path):
+    proc, out = _start(tmp_path)
+    _wait_for_rows(proc, 2)
+    proc.kill()  # SIGKILL: no handler runs
+    proc.communicate(timeout=60)
+    data = load_results(out)
+    assert data.status == "running"  # it could not say otherwise
+    assert data.iterations >= 2
+    assert data.metrics["sup_abs_e"].shape == (data.iterations, 2)
