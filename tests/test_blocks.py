@@ -498,13 +498,23 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     rng = np.random.default_rng(1234)
     x = rng.normal(scale=0.5, size=L.size)
     x[off["im"]:off["im"] + n_m] = [1.7, 2.3][:n_m]  # m >= 1
-    x[off["iya"]:off["iya"] + n] = [0.9, -0.8]  # push ea outside the layer on both joints
     x[off["ixi"]:off["ixi"] + M] = rng.uniform(0.0, 0.1, size=M)
     Np = P.n_profile
     W_prev = rng.normal(scale=0.1, size=(Np, M * n))
     th_prev = rng.normal(scale=0.1, size=(Np, 2 * n_th))
     eps = np.ascontiguousarray(s.eps[0])
     t = 0.1234
+    # Put the FNN inputs Xh = Xd - Eh near the centre 0.5 so that O3 is O(1) (a random Xh
+    # gives O3 ~ 1e-30, which would hide wiring errors below any tolerance) and the
+    # auxiliary error ea = e - eh + ya outside the layer phi on both joints.
+    ref = cfg.reference
+    a_, w_, ph_, of_ = (np.array(v, dtype=float) for v in (ref.amplitude, ref.frequency, ref.phase, ref.offset))
+    qd_t, qd_dot_t = of_ + a_ * np.sin(w_ * t + ph_), a_ * w_ * np.cos(w_ * t + ph_)
+    x[off["ieh"]:off["ieh"] + n] = qd_t - np.array([0.45, 0.55])
+    x[off["ieh"] + n:off["ieh"] + 2 * n] = qd_dot_t - np.array([0.52, 0.47])
+    e_t = qd_t - x[off["iq"]:off["iq"] + n]
+    phi_t = eps * np.exp(-ctl.lam * t)
+    x[off["iya"]:off["iya"] + n] = -(e_t - x[off["ieh"]:off["ieh"] + n]) + np.array([1.0, -1.0]) * (phi_t + 0.3)
     B = make_scratch(P)
     dx = np.full(L.size, np.nan)
     closed_loop_rhs(t, x, P, A.plant_p, A.joint_p, A.centers, A.sigmas, A.rule_table, eps, W_prev, th_prev,
@@ -521,8 +531,6 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     ub, ubd = x[off["iub"]:off["iub"] + n], x[off["iubd"]:off["iubd"] + n]
     ya = x[off["iya"]:off["iya"] + n]
     m = x[off["im"]:off["im"] + n_m]
-    ref = cfg.reference
-    a_, w_, ph_, of_ = (np.array(v, dtype=float) for v in (ref.amplitude, ref.frequency, ref.phase, ref.offset))
     qd = of_ + a_ * np.sin(w_ * t + ph_)
     qd_dot = a_ * w_ * np.cos(w_ * t + ph_)
     e = qd - q
@@ -558,6 +566,7 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
         O3 = mu.prod(axis=0)
     else:  # rule order is the layout's (its set of combinations is tested above)
         O3 = np.array([np.prod([mu[i, r[i]] for i in range(2 * n)]) for r in A.rule_table])
+    assert O3.max() > 0.3  # the basis is exercised
     np.testing.assert_allclose(dx[off["ixi"]:off["ixi"] + M], -l0 * xi + O3, rtol=1e-12, atol=1e-14)
 
     # W(t), theta(t): states (gamma < 1) or the algebraic law on the interpolated profile (gamma = 1)
