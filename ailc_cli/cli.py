@@ -88,6 +88,7 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
     Exit code 0 if the config can run, 2 if not.
     """
     from .config import config_to_yaml, diagnose, resolve
+    from .config.diagnostics import format_polynomial
     from .config.loader import apply_overrides, config_from_dict, read_yaml
     from .errors import ConfigError
 
@@ -101,8 +102,8 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
     console.print(f"  poles of Ac (per joint): {np.round(d.ac_poles, 4).tolist()}")
     console.print(f"  poles of Ao (per joint): {np.round(d.ao_poles, 4).tolist()}")
     p, q = d.observer_polynomial, d.target_polynomial
-    console.print(f"  observer polynomial:     s^2 + {p[1]:g} s + {p[2]:g}")
-    console.print(f"  l(s) L(s):               s^2 + {q[1]:g} s + {q[2]:g}")
+    console.print(f"  observer polynomial:     {format_polynomial(p)}")
+    console.print(f"  l(s) L(s):               {format_polynomial(q)}")
     console.print(f"  matching condition:      {'holds' if d.matching_holds else 'VIOLATED'}"
                   f" (matched Ko = [{d.matched_Ko[0]:g}, {d.matched_Ko[1]:g}])")
     if d.n_rules is not None:

@@ -119,8 +119,6 @@ def test_validate_bad_config_exits_2(overrides, field):
     assert "runnable" not in _text(r)
 
 
-@pytest.mark.xfail(strict=True, reason="negative polynomial coefficients print as 's^2 + 15 s + -3' "
-                                       "(cli.validate and diagnostics._fmt_poly format '+ {c:g}' without the sign)")
 def test_validate_prints_negative_coefficient_with_minus_sign():
     # Kc = [k2c, k1c] = [4, -1], Ko = [16, 9]: s^2 + (k1o + k1c) s + (k1o k1c + k2c + k2o) = s^2 + 15 s - 3
     r = runner.invoke(app, ["validate", str(PAPER), "--set", "controller.observer.Kc=[4.0, -1.0]"])

@@ -172,8 +172,8 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     if not d.matching_holds:
         issue = ConfigIssue(
             "controller.observer.Ko",
-            f"violates the matching condition: C^T (sI - Ao)^-1 B has denominator {_fmt_poly(d.observer_polynomial)}, "
-            f"not l(s) L(s) = {_fmt_poly(d.target_polynomial)}.",
+            f"violates the matching condition: C^T (sI - Ao)^-1 B has denominator {format_polynomial(d.observer_polynomial)}, "
+            f"not l(s) L(s) = {format_polynomial(d.target_polynomial)}.",
             f"use Ko: auto or {_fmt_list(d.matched_Ko)}"
             + (", or matching: warn to run anyway." if obs.matching == "strict" else " (running anyway: matching is 'warn')."),
         )
@@ -280,5 +280,9 @@ def _fmt_list(v) -> str:
     return "[" + ", ".join(f"{x:g}" for x in v) + "]"
 
 
-def _fmt_poly(p: np.ndarray) -> str:
-    return f"s^2 + {p[1]:g} s + {p[2]:g}"
+def format_polynomial(p: np.ndarray) -> str:
+    """``[1, a1, a0]`` as ``s^2 + a1 s + a0``, with the signs written as signs."""
+    def term(c: float, suffix: str) -> str:
+        return f" {'-' if c < 0 else '+'} {abs(c):g}{suffix}"
+
+    return "s^2" + term(p[1], " s") + term(p[2], "")
