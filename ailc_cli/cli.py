@@ -171,13 +171,13 @@ def run(
     """Run an experiment and write its HDF5 results file, iteration by iteration."""
     from .config import diagnose, load_config
     from .experiment import run_experiment
-    from .storage.results import _check_target
+    from .storage.results import check_output_path
 
     cfg = load_config(config, set_ or [])
     for w in diagnose(cfg).warnings:
         _warn(w)
     path = _default_output(cfg, output)
-    _check_target(path, overwrite)  # refuse before spending any time
+    check_output_path(path, overwrite)  # refuse before spending any time
     console.print(f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
                   f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}")
     console.print(_line(HEADERS), markup=False)

@@ -14,6 +14,7 @@ a coordinator; :func:`write_outcome` stores such a result.
 from __future__ import annotations
 
 import time as _time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -173,9 +174,9 @@ def run_experiment(
     results: list[IterationResult] = []
     summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
-    writer = ResultsWriter(output, cfg, setup, overwrite=overwrite) if output else None
     start = _time.perf_counter()
-    try:
+    # leaving the block by an exception marks the file interrupted or failed
+    with ResultsWriter(output, cfg, setup, overwrite=overwrite) if output else nullcontext() as writer:
         for it in iterate(cfg, setup=setup):
             if it.status == "diverged":
                 summary.status = "diverged"
@@ -199,8 +200,4 @@ def run_experiment(
             if summary.diverged_iteration is not None:
                 extra.update(diverged_iteration=summary.diverged_iteration, diverged_time=summary.diverged_time)
             writer.finish(summary.status, summary.message, **extra)
-    except BaseException as exc:
-        if writer:
-            writer.__exit__(type(exc), exc, None)
-        raise
     return summary

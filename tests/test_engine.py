@@ -161,17 +161,24 @@ def test_parameters_hand_over_between_iterations():
         np.testing.assert_array_equal(cur.theta_profile[0], prev.theta_profile[-1])
 
 
-def test_gamma_one_is_the_algebraic_iteration_law():
-    """theta_j(t) = theta_(j-1)(t) + b2 Y_j ||ephi_j(t)||_1 pointwise (spec 7, g = 1)."""
-    cfg = small_config("controller.adaptation.gamma1=1.0", "controller.adaptation.gamma2=1.0")
+@pytest.mark.parametrize("m_per_joint", [False, True])
+def test_gamma_one_is_the_algebraic_iteration_law(m_per_joint):
+    """theta_j(t) = theta_(j-1)(t) + b2 sum_i Y_ij |ephi_ij(t)| pointwise (spec 7, g = 1).
+
+    With one m this is b2 Y ||ephi||_1; with per-joint m (and one theta)
+    each joint contributes the Y_i = [1, m_i] that multiplies theta in its
+    own control law.
+    """
+    cfg = small_config("controller.adaptation.gamma1=1.0", "controller.adaptation.gamma2=1.0",
+                       f"controller.normalization.per_joint={str(m_per_joint).lower()}")
     out = simulate(cfg)
     assert out.status == "complete"
     b2 = cfg.controller.adaptation.beta2
     for prev, cur in zip(out.iterations, out.iterations[1:]):
-        drive = np.sum(np.abs(cur.signals["ephi"]), axis=1)  # (N,)
-        m = cur.m[:, 0]
-        expected_1 = prev.theta_profile[:, 0, 0] + b2 * drive
-        expected_m = prev.theta_profile[:, 1, 0] + b2 * m * drive
+        abs_ephi = np.abs(cur.signals["ephi"])  # (N, n)
+        m = cur.m if m_per_joint else cur.m[:, :1]  # (N, n) or (N, 1)
+        expected_1 = prev.theta_profile[:, 0, 0] + b2 * np.sum(abs_ephi, axis=1)
+        expected_m = prev.theta_profile[:, 1, 0] + b2 * np.sum(m * abs_ephi, axis=1)
         np.testing.assert_allclose(cur.theta_profile[:, 0, 0], expected_1, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(cur.theta_profile[:, 1, 0], expected_m, rtol=1e-12, atol=1e-15)
         # W_j(0) = W_(j-1)(0): ephi(0) = 0 and xi(0) = 0

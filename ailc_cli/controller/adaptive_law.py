@@ -1,8 +1,9 @@
 """Adaptive laws mixing time and iteration domain, spec section 7.
 
 For one parameter entry ``w`` (of ``W`` or ``theta``) with drive ``r``
-(``b1 xi_k ephi_i`` for ``W``; ``b2 Y ||ephi||_1`` or ``b2 Y_i |ephi_i|``
-for ``theta``) and leakage ``sigma``::
+(``b1 xi_k ephi_i`` for ``W``; ``b2 Y ||ephi||_1`` for the shared theta,
+``b2 sum_i Y_i |ephi_i|`` when m is per joint, ``b2 Y_i |ephi_i|`` for
+column i of a per-joint theta) and leakage ``sigma``::
 
     (1 - g) w_j'(t) = -g w_j(t) + g w_(j-1)(t) + r(t) - sigma w_j(t)      0 <= g < 1
     w_j(t) = (w_(j-1)(t) + r(t)) / (1 + sigma)                             g = 1

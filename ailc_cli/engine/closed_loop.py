@@ -131,10 +131,9 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
     if P.theta_algebraic:
         _profile_at(th_prev, t, P.profile_dt, th_buf)
         for c in range(nt):
-            a = _ephi_l1(aux, n, c, P.theta_per_joint)
-            mc = x[P.im + (c if P.m_per_joint else 0)]
-            th_buf[c] = iteration_update_scaled(th_buf[c], P.b2 * a, keep)
-            th_buf[nt + c] = iteration_update_scaled(th_buf[nt + c], P.b2 * mc * a, keep)
+            d1, dm = _theta_drive(x, aux, P, c)
+            th_buf[c] = iteration_update_scaled(th_buf[c], P.b2 * d1, keep)
+            th_buf[nt + c] = iteration_update_scaled(th_buf[nt + c], P.b2 * dm, keep)
     else:
         for c in range(2 * nt):
             th_buf[c] = x[P.ith + c]
@@ -213,12 +212,11 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
         if P.g2 > 0.0:
             _profile_at(th_prev, t, P.profile_dt, prev_buf)
         for c in range(nt):
-            a = _ephi_l1(aux, n, c, P.theta_per_joint)
-            mc = x[P.im + (c if P.m_per_joint else 0)]
+            d1, dm = _theta_drive(x, aux, P, c)
             for row in range(2):
                 idx = row * nt + c
                 th_prev_val = prev_buf[idx] if P.g2 > 0.0 else 0.0
-                drive = P.b2 * (1.0 if row == 0 else mc) * a
+                drive = P.b2 * (d1 if row == 0 else dm)
                 dx[P.ith + idx] = adaptive_rate_scaled(x[P.ith + idx], th_prev_val, drive, P.g2, P.leak, scale)
 
     # --- quadrature states: int u dt, int ephi^2 dt
@@ -228,14 +226,24 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
 
 
 @njit(cache=True, error_model="numpy")
-def _ephi_l1(aux, n, c, per_joint):
-    """``|ephi_c|`` (per-joint theta) or ``||ephi||_1`` (shared theta): the theta drive (spec 7)."""
-    if per_joint:
-        return abs(aux[AUX_EPHI, c])
-    a = 0.0
-    for i in range(n):
-        a += abs(aux[AUX_EPHI, i])
-    return a
+def _theta_drive(x, aux, P, c):
+    """Drive of theta column ``c`` before ``b2``: ``sum_i Y_i |ephi_i|`` as (row 1, row m) (spec 7).
+
+    Per-joint theta: column ``c`` sees joint ``c`` only, ``Y_c |ephi_c|``.
+    Shared theta: the sum over joints, which is ``Y ||ephi||_1`` of spec 7
+    when m is shared; with per-joint m each joint contributes its own
+    ``Y_i = [1, m_i]``, the term that multiplies theta in its control law.
+    """
+    if P.theta_per_joint:
+        a = abs(aux[AUX_EPHI, c])
+        return a, x[P.im + (c if P.m_per_joint else 0)] * a
+    d1 = 0.0
+    dm = 0.0
+    for i in range(P.n):
+        a = abs(aux[AUX_EPHI, i])
+        d1 += a
+        dm += x[P.im + (i if P.m_per_joint else 0)] * a
+    return d1, dm
 
 
 @njit(cache=True, error_model="numpy")

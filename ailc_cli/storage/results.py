@@ -68,7 +68,8 @@ SIGNAL_INFO: dict[str, tuple[str, str]] = {
 }
 
 
-def _check_target(path: Path, overwrite: bool) -> None:
+def check_output_path(path: Path, overwrite: bool) -> None:
+    """Refuse an existing results file unless ``overwrite``; create the folder."""
     if path.exists() and not overwrite:
         raise OutputExistsError(
             f"Output file '{path}' already exists and is never overwritten silently. "
@@ -97,7 +98,7 @@ class ResultsWriter:
 
     def __init__(self, path: str | Path, cfg: ExperimentConfig, setup: Any, *, overwrite: bool = False):
         self.path = Path(path)
-        _check_target(self.path, overwrite)
+        check_output_path(self.path, overwrite)
         self.cfg = cfg
         self.count = 0
         N, n = setup.time.size, cfg.n_joints
