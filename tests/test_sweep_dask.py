@@ -1,0 +1,109 @@
+"""The Dask path: a LocalCluster of 2 workers on loopback; the coordinator writes every file."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import h5py
+import pytest
+from typer.testing import CliRunner
+
+from ailc_cli.cli import app
+from ailc_cli.errors import AilcUserError
+from ailc_cli.sweep import load_manifest, prepare_sweep, run_sweep
+from ailc_cli.sweep.spec import spec_from_options
+
+distributed = pytest.importorskip("distributed")
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "configs" / "paper.yaml"
+SHORT = ["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=2"]
+GAMMA = "controller.adaptation.gamma1"
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def scratch():
+    Path("/tmp/sweeptests").mkdir(parents=True, exist_ok=True)
+    d = Path(tempfile.mkdtemp(prefix="dask-", dir="/tmp/sweeptests"))
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
+def _text(result) -> str:
+    out = result.output or ""
+    try:
+        out += "\n" + (result.stderr or "")
+    except (ValueError, AttributeError):
+        pass
+    return re.sub(r"\s+", " ", out)
+
+
+def test_dask_local_cluster_runs_the_points_and_the_coordinator_writes(scratch):
+    out = scratch / "s"
+    args = ["sweep", str(PAPER), *[a for s in SHORT for a in ("--set", s)], "--grid", f"{GAMMA}=0,0.5,1",
+            "--grid", "simulation.divergence_bound=100,0.01", "-o", str(out), "--executor", "dask-local",
+            "--workers", "2"]
+    result = runner.invoke(app, args)
+    text = _text(result)
+    assert result.exit_code == 1, text  # the points with divergence_bound 0.01 diverge
+    assert "local Dask cluster (2 worker threads)" in text
+    manifest = load_manifest(out)
+    by_bound = {}
+    for e in manifest.points:
+        by_bound.setdefault(e["values"]["simulation.divergence_bound"], []).append(e)
+    assert [e["status"] for e in by_bound[100.0]] == ["complete"] * 3
+    assert [e["status"] for e in by_bound[0.01]] == ["diverged"] * 3
+    for e in manifest.points:
+        with h5py.File(out / e["file"], "r") as f:
+            assert f.attrs["status"] == e["status"]
+            assert f.attrs["config_sha256"] == e["sha256"]
+            assert f.attrs["iterations_completed"] == (2 if e["status"] == "complete" else 0)
+    # the points ran in the cluster's worker processes (simulate_point writes nothing; the
+    # coordinator, this process, wrote the files above)
+    pids = {int(e["worker"].rsplit(":", 1)[1]) for e in manifest.points}
+    assert os.getpid() not in pids and 1 <= len(pids) <= 2
+    assert (out / "summary.csv").read_text().count("\n") == 7
+
+
+def test_dask_executor_on_a_running_scheduler(scratch):
+    """``--executor dask --scheduler ADDR``: the library path against an existing cluster."""
+    from ailc_cli.sweep.dask_executor import DaskExecutor
+
+    out = scratch / "s"
+    spec = spec_from_options(PAPER, [f"{GAMMA}=0,1"], set_=SHORT)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        prepared = prepare_sweep(spec, out)
+        with DaskExecutor(scheduler=cluster.scheduler_address) as ex:
+            assert ex.capacity == 2 and cluster.scheduler_address in ex.description
+            result = run_sweep(prepared, ex)
+    assert result.exit_code == 0
+    assert [r.status for r in result.results] == ["complete", "complete"]
+    # resumed with the local pool: the Dask-written files count as finished
+    assert prepare_sweep(None, out).to_run == []
+
+
+def test_missing_dask_is_a_user_error_naming_the_extra(monkeypatch):
+    from ailc_cli.sweep.dask_executor import DaskExecutor
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    with pytest.raises(AilcUserError, match=r"pip install 'ailc\[dask\]'"):
+        DaskExecutor(workers=1).__enter__()
+
+
+def test_unreachable_scheduler_is_a_user_error(scratch, monkeypatch):
+    import ailc_cli.sweep.dask_executor as de
+
+    monkeypatch.setattr(de, "CONNECT_TIMEOUT", "1s")
+    result = runner.invoke(app, ["sweep", str(PAPER), *[a for s in SHORT for a in ("--set", s)],
+                                 "--grid", f"{GAMMA}=0,1", "-o", str(scratch / "s"),
+                                 "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"])
+    assert result.exit_code == 2, _text(result)
+    assert "Cannot connect to the Dask scheduler" in _text(result)
