@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogFormatterSciNotation, LogLocator, MaxNLocator, NullFormatter
+from matplotlib.ticker import FormatStrFormatter, LogFormatterSciNotation, LogLocator, MaxNLocator, NullFormatter
 
 from ..storage.results import RunData
 from .context import RunView
@@ -185,10 +185,10 @@ def fig_parameters(data: RunData, iteration: int | None = None, *, label: str | 
         fig = new_figure(2.6)
         ax_w, ax_t = fig.subplots(1, 2)
         w = np.concatenate([[np.linalg.norm(par["W0"])], data.metrics["norm_W"]])
-        ax_w.plot(j0, w, label=r"$\|W_j(T)\|_F$", **series(0).line(with_marker=True))
+        ax_w.plot(j0, w, label=r"$\|W_j(T)\|_F$", **series(2).line(with_marker=True))
         ax_w.set_ylabel(r"$\|W_j(T)\|_F$ (N m)")
         ax_w.set_title("FNN weights at the end of each trial" + _step_note(view, "norm_W"))
-        ax_w.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+        ax_w.yaxis.set_major_formatter(FormatStrFormatter("%.1e"))  # an offset label would hit the title
         theta = np.concatenate([par["theta0"][None], par["theta_T"]])  # (J+1, 2, n_theta)
         n_theta = theta.shape[2]
         k = 0
@@ -202,7 +202,7 @@ def fig_parameters(data: RunData, iteration: int | None = None, *, label: str | 
         ax_t.set_title("robust-term gains at the end of each trial" + _step_note(view, "norm_theta"))
         for ax in (ax_w, ax_t):
             iteration_axis(ax)
-            ax.legend(loc="best")
+        figure_legend(fig)
         add_caption(fig, _caption(view, None, ("norm_W", "norm_theta"), " · j = 0: initial values"))
     return fig
 
