@@ -123,7 +123,7 @@ def _single(path: Path, output: Optional[Path], fmt: str, iteration: Optional[in
     print_table(metrics_table(view))
     what = f"{len(result.figures)} figures ({fmt})" if result.figures else "no figures (no finished iteration)"
     shown = f", time signals at iteration {result.iteration}" if result.iteration is not None else ""
-    console.print(f"report: {result.markdown}, {result.html.name}, {result.csv.name}, {what}{shown}", markup=False)
+    console.print(f"report: {result.markdown}, {result.html.name}, {result.csv.name}, {what}{shown}", markup=False, soft_wrap=True)
 
 
 def _compare(paths: list[Path], output: Optional[Path], fmt: str, labels: Optional[list[str]],
@@ -139,4 +139,4 @@ def _compare(paths: list[Path], output: Optional[Path], fmt: str, labels: Option
     if result.table is not None:
         print_table(result.table)
     console.print(f"comparison report: {result.markdown}, {result.html.name}, "
-                  f"{len(result.figures)} figures ({fmt})", markup=False)
+                  f"{len(result.figures)} figures ({fmt})", markup=False, soft_wrap=True)
