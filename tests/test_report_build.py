@@ -200,3 +200,19 @@ def test_file_without_finished_iterations_gets_a_report_without_figures(tmp_path
         write_report(path, tmp_path / "rep2", iteration=1)
 
 
+
+
+def test_file_killed_in_the_middle_of_an_append_shows_complete_iterations(small_run, tmp_path):
+    """A run killed while appending iteration 3: some datasets have 3 rows, the rest 2."""
+    path = tmp_path / "killed.h5"
+    shutil.copy(small_run, path)
+    with h5py.File(path, "r+") as f:
+        f.attrs.update(status="running", iterations_completed=2)
+        for name in ("ea", "phi", "u"):
+            f["signals"][name].resize(2, axis=0)
+    view = RunView(load_results(path))
+    assert view.J == 2
+    assert view.data.signals["q"].shape[0] == 2 and view.data.metrics["norm_W"].shape == (2,)
+    r = write_report(path, tmp_path / "rep")
+    assert r.iteration == 2 and len(r.figures) == len(FIGURES)
+    assert "RUNNING" in r.markdown.read_text(encoding="utf-8").splitlines()[0]

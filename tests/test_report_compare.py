@@ -122,3 +122,9 @@ def test_cli_compare_needs_two_files_and_good_files(small_run, tmp_path):
     assert result.exit_code == 2 and "at least two" in result.output
     result = runner.invoke(app, ["report", str(small_run), str(tmp_path / "missing.h5"), "--compare"])
     assert result.exit_code == 2 and "no such file" in result.output and "Traceback" not in result.output
+
+
+def test_cli_compare_refuses_iteration(small_run, gamma0_run, tmp_path):
+    result = runner.invoke(app, ["report", str(small_run), str(gamma0_run), "--compare", "--iteration", "2",
+                                 "-o", str(tmp_path / "c")])
+    assert result.exit_code == 2 and "--iteration" in result.output and not (tmp_path / "c").exists()

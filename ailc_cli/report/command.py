@@ -93,6 +93,9 @@ def report_command(
         _report_sweep(paths[0], output, fmt)
         return
     if compare:
+        if iteration is not None:
+            raise AilcUserError("--iteration applies to the report of one run; the --compare figures show "
+                                "every iteration. Fix: drop --iteration.")
         _compare(paths, output, fmt, label, table_only, dpi)
         return
     if len(paths) > 1:

@@ -8,9 +8,11 @@ is read from the file; nothing is recomputed.
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cached_property
 from typing import Any
 
+import numpy as np
 import yaml
 
 from ..errors import AilcUserError
@@ -19,6 +21,37 @@ from ..storage.results import RunData
 
 class ReportError(AilcUserError):
     """A report request that cannot be met (bad option, nothing to show)."""
+
+
+PER_ITERATION_PARAMETERS = ("W_T", "theta_T")
+
+
+def _complete_iterations(d: RunData) -> int:
+    """The smallest count over ``iterations_completed`` and every per-iteration dataset.
+
+    A file killed in the middle of an append then shows only the iterations
+    stored completely.
+    """
+    counts = [np.asarray(a).shape[0] for a in (*d.signals.values(), *d.metrics.values())]
+    counts += [d.parameters[k].shape[0] for k in PER_ITERATION_PARAMETERS if k in d.parameters]
+    if "iterations_completed" in d.attrs:
+        counts.append(int(d.attrs["iterations_completed"]))
+    return int(min(counts)) if counts else 0
+
+
+def _trimmed(d: RunData) -> RunData:
+    """``d`` with every per-iteration array cut to the complete iterations (``d`` itself if they agree)."""
+    J = _complete_iterations(d)
+    arrays = [*d.signals.values(), *d.metrics.values()] + [d.parameters[k] for k in PER_ITERATION_PARAMETERS
+                                                            if k in d.parameters]
+    if all(np.asarray(a).shape[0] == J for a in arrays):
+        return d
+    return dataclasses.replace(
+        d,
+        signals={k: v[:J] for k, v in d.signals.items()},
+        metrics={k: v[:J] for k, v in d.metrics.items()},
+        parameters={k: (v[:J] if k in PER_ITERATION_PARAMETERS else v) for k, v in d.parameters.items()},
+    )
 
 
 class RunView:
@@ -34,14 +67,14 @@ class RunView:
     """
 
     def __init__(self, data: RunData, label: str | None = None):
-        self.data = data
+        self.data = _trimmed(data)
         self.label = label or str(data.attrs.get("name") or data.path.stem)
 
     # ----------------------------------------------------------- basic facts
     @property
     def J(self) -> int:
         """Number of finished iterations stored (0 for a run that stopped in the first)."""
-        return int(self.data.signals["e"].shape[0]) if "e" in self.data.signals else 0
+        return _complete_iterations(self.data)
 
     @property
     def n(self) -> int:

@@ -155,6 +155,7 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
         Run name in the caption (default the run's ``name``).
     """
     view = RunView(data, label)
+    data = view.data  # per-iteration arrays cut to the complete iterations
     view.iteration(None)  # refuse a file without iterations
     j = _iterations(view)
     with style():
@@ -178,6 +179,7 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
 def fig_parameters(data: RunData, iteration: int | None = None, *, label: str | None = None) -> Figure:
     """``||W_j(T)||`` and ``theta_j(T)`` against j, initial values at j = 0."""
     view = RunView(data, label)
+    data = view.data  # per-iteration arrays cut to the complete iterations
     view.iteration(None)
     par = data.parameters
     j0 = np.arange(0, view.J + 1)
@@ -210,6 +212,7 @@ def fig_parameters(data: RunData, iteration: int | None = None, *, label: str | 
 def fig_terms(data: RunData, iteration: int | None = None, *, label: str | None = None) -> Figure:
     """Peak size of each control-law term against j, per joint, log scale."""
     view = RunView(data, label)
+    data = view.data  # per-iteration arrays cut to the complete iterations
     view.iteration(None)
     j = _iterations(view)
     with style():
@@ -238,6 +241,7 @@ def fig_boundary_layer(data: RunData, iteration: int | None = None, *, label: st
     The right column zooms on ``[0, min(1 s, T/4)]``, where the layer is wide.
     """
     view = RunView(data, label)
+    data = view.data  # per-iteration arrays cut to the complete iterations
     K = view.iteration(iteration)
     t = data.time
     ea, phi = _signal(view, "ea", K), _signal(view, "phi", K)
@@ -271,6 +275,7 @@ def fig_boundary_layer(data: RunData, iteration: int | None = None, *, label: st
 def fig_tracking_error(data: RunData, iteration: int | None = None, *, label: str | None = None) -> Figure:
     """``e_i(t)`` at iteration K, whole trial and ``t >= t_settle`` (paper Figure 3)."""
     view = RunView(data, label)
+    data = view.data  # per-iteration arrays cut to the complete iterations
     K = view.iteration(iteration)
     t, e = data.time, _signal(view, "e", K)
     ts = view.t_settle
@@ -301,6 +306,7 @@ def fig_tracking_error(data: RunData, iteration: int | None = None, *, label: st
 def fig_tracking(data: RunData, iteration: int | None = None, *, label: str | None = None) -> Figure:
     """``q_i(t)`` against ``qd_i(t)`` at iteration K (paper Figure 4)."""
     view = RunView(data, label)
+    data = view.data  # per-iteration arrays cut to the complete iterations
     K = view.iteration(iteration)
     t, q, qd = data.time, _signal(view, "q", K), data.reference["qd"]
     with style():
@@ -321,6 +327,7 @@ def fig_tracking(data: RunData, iteration: int | None = None, *, label: str | No
 def fig_control(data: RunData, iteration: int | None = None, *, label: str | None = None) -> Figure:
     """``u_i(t)`` at iteration K, averaged over each record interval (paper Figure 5)."""
     view = RunView(data, label)
+    data = view.data  # per-iteration arrays cut to the complete iterations
     K = view.iteration(iteration)
     t, u = data.time, _signal(view, "u", K)
     with style():
@@ -342,6 +349,7 @@ def fig_control(data: RunData, iteration: int | None = None, *, label: str | Non
 def fig_observer(data: RunData, iteration: int | None = None, *, label: str | None = None) -> Figure:
     """Observation error ``e_tilde_i(t)`` and observer output ``e_hat_i(t)`` at K."""
     view = RunView(data, label)
+    data = view.data  # per-iteration arrays cut to the complete iterations
     K = view.iteration(iteration)
     t, et, eh = data.time, _signal(view, "e_tilde", K), _signal(view, "e_hat", K)
     with style():
