@@ -139,6 +139,7 @@ def write_outcome(outcome: RunOutcome, path: str | Path, *, overwrite: bool = Fa
         extra = {}
         if outcome.diverged is not None:
             extra = {"diverged_iteration": outcome.diverged.j, "diverged_time": outcome.diverged.diverged_at}
+            w.write_diverged(outcome.diverged)
         w.finish(outcome.status, outcome.message, **extra)
     return Path(path)
 
@@ -182,6 +183,8 @@ def run_experiment(
                 summary.status = "diverged"
                 summary.message = _diverged_message(it)
                 summary.diverged_iteration, summary.diverged_time = it.j, it.diverged_at
+                if writer:
+                    writer.write_diverged(it)
                 break
             results.append(it)
             if writer:

@@ -212,6 +212,14 @@ def test_normalization_driven_by_u_diverges_and_is_reported(tmp_path):
     assert data.attrs["diverged_iteration"] == 1
     assert 0.0 <= data.attrs["diverged_time"] < cfg.simulation.T
     assert data.iterations == 0 and data.signals["e"].shape[0] == 0
+    import h5py
+
+    with h5py.File(tmp_path / "div.h5", "r") as f:  # the diverged trial itself is kept for inspection
+        g = f["diverged"]
+        assert g.attrs["iteration"] == 1 and g.attrs["time"] == pytest.approx(data.attrs["diverged_time"])
+        k = int(round(g.attrs["time"] / cfg.simulation.record_dt))
+        q = g["signals/q"][...]
+        assert np.all(np.isfinite(q[: k + 1])) and np.all(np.isnan(q[k + 2:]))
 
 
 def test_divergence_keeps_finished_iterations(tmp_path):

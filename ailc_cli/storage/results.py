@@ -22,6 +22,9 @@ later tools rely on these names)::
                           ``iteration``, ``dt`` = profile_dt)
     /metrics/<name>       (J, n) or (J,) (theta_1, theta_m: (J, n) with per-joint
                           theta), attribute ``description``; wall_time (J,)
+    /diverged             only when diverged: attributes iteration, time; the
+                          diverged trial's signals/<name> (N, n) up to the last
+                          healthy sample, NaN after it
     /step_check           only with --check-step: attributes dt, dt_fine, tolerance,
                           status_fine; /step_check/relative_change/<metric> (scalar,
                           attributes tolerance, flagged); /step_check/metrics_fine/<metric>
@@ -185,6 +188,16 @@ class ResultsWriter:
         self.count = j + 1
         f.attrs["iterations_completed"] = self.count
         f.flush()
+
+    def write_diverged(self, it: Any) -> None:
+        """Keep the signals of the trial that diverged (NaN after its last healthy sample)."""
+        g = self.f.require_group("diverged")
+        g.attrs.update({"iteration": it.j, "time": float(it.diverged_at)})
+        sig = g.require_group("signals")
+        for name in SIGNAL_INFO:
+            data = it.m[:, 0] if name == "m" and self._n_m == 1 else (it.m if name == "m" else it.signals[name])
+            sig.create_dataset(name, data=data, compression="gzip", compression_opts=4, shuffle=True)
+        self.f.flush()
 
     def set_attrs(self, **attrs: Any) -> None:
         self.f.attrs.update(attrs)
