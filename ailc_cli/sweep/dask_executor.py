@@ -17,6 +17,7 @@ tcp://HOST:PORT`` connects to a running cluster.
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 from ..errors import AilcUserError
@@ -65,7 +66,7 @@ class DaskExecutor:
         if self.scheduler is None:
             self._cluster = distributed.LocalCluster(
                 n_workers=self.workers, threads_per_worker=1, processes=True,
-                host="127.0.0.1", dashboard_address=None,
+                host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
             )
             address = self._cluster.scheduler_address
         else:

@@ -26,6 +26,7 @@ import concurrent.futures as cf
 import multiprocessing as mp
 import os
 import signal
+import time
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Iterator
@@ -88,15 +89,26 @@ class SerialExecutor:
 
 # ------------------------------------------------------------ worker side
 _IN_POINT = False
+_LAST_RAISE = float("-inf")
+DEBOUNCE_SECONDS = 0.5
 
 
 def _on_signal(signum: int, frame) -> None:
     """Ctrl-C or SIGTERM in a worker: interrupt the running point; when idle, ignore
-    SIGINT (the coordinator decides) and exit on SIGTERM."""
-    global _IN_POINT
+    SIGINT (the coordinator decides) and exit on SIGTERM.
+
+    A second signal within :data:`DEBOUNCE_SECONDS` is ignored, so that the
+    terminal's SIGINT and the coordinator's do not break the write that marks
+    the file ``interrupted``; a later one raises again (the first may have
+    been swallowed by a finalizer, where Python ignores exceptions).
+    """
+    global _LAST_RAISE
     if _IN_POINT:
-        _IN_POINT = False  # one interrupt per point; a second one must not break the file's last write
-        raise KeyboardInterrupt
+        now = time.monotonic()
+        if now - _LAST_RAISE > DEBOUNCE_SECONDS:
+            _LAST_RAISE = now
+            raise KeyboardInterrupt
+        return
     if signum == signal.SIGTERM:
         raise SystemExit(128 + signum)
 
@@ -192,16 +204,23 @@ class LocalExecutor:
             return PointResult(task.id, "failed", "the worker process died (killed, or out of memory?)")
 
     def interrupt(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
-        """Interrupt running points (SIGINT to each worker), then wait up to ``timeout`` s for them."""
+        """Stop the running points and wait up to ``timeout`` s for them to report.
+
+        After Ctrl-C in a terminal the workers got the SIGINT too; the ones
+        that have not reported within a second (the coordinator alone got
+        SIGTERM, or a worker's interrupt was swallowed) get a SIGINT from here.
+        """
         pool = self._pool
         if pool is None:
             return [h for h in handles if h.done()]
         for h in handles:
             h.cancel()
-        for proc in list(getattr(pool, "_processes", {}).values()):  # no public handle on the workers
-            try:
-                os.kill(proc.pid, signal.SIGINT)
-            except (OSError, AttributeError, TypeError):
-                pass
-        done, _ = cf.wait(handles, timeout=timeout)
+        done, running = cf.wait(handles, timeout=min(1.0, timeout))
+        if running:
+            for proc in list(getattr(pool, "_processes", {}).values()):  # no public handle on the workers
+                try:
+                    os.kill(proc.pid, signal.SIGINT)
+                except (OSError, AttributeError, TypeError):
+                    pass
+            done, _ = cf.wait(handles, timeout=timeout)
         return [h for h in done if not h.cancelled()]

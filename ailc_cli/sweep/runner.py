@@ -352,6 +352,9 @@ def run_sweep(prepared: Prepared, executor, events: SweepEvents | None = None) -
                 manifest.set_status(point.id, "interrupted", "the sweep was interrupted before this point finished")
             for point in queue:
                 manifest.set_status(point.id, "pending", "not started: the sweep was interrupted")
+            for e in manifest.points:  # a point caught between its submission and the bookkeeping
+                if e["status"] == "running":
+                    e.update(status="interrupted", message="the sweep was interrupted before this point finished")
         raise
     finally:
         with _no_second_interrupt():
