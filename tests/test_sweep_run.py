@@ -314,10 +314,10 @@ def test_sweep_file_runs_with_its_output_and_threshold(scratch):
         "base": str(PAPER), "set": {"simulation.T": 0.5, "simulation.t_settle": 0.25, "simulation.iterations": 2},
         "grid": {GAMMA: [0.0, 1.0]}, "output": "out", "threshold": 1.0e-12,
     }))
-    result = runner.invoke(app, ["sweep", str(f), "--workers", "1"])
+    result = runner.invoke(app, ["sweep", str(f), "--workers", "1", "--set", "simulation.iterations=1"])
     assert result.exit_code == 0, _text(result)
     rows = _rows(scratch / "out")
-    assert len(rows) == 2
+    assert len(rows) == 2 and {r["iterations_completed"] for r in rows} == {"1"}  # --set overrides the file
     assert load_manifest(scratch / "out").threshold == 1.0e-12
     assert read_summary(scratch / "out" / "summary.h5").attrs["threshold"] == 1.0e-12
     # int ephi^2 of this short run stays above 1e-12: never below

@@ -15,16 +15,16 @@ coordinator for Dask results). Library use::
 from __future__ import annotations
 
 import signal
-import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
 
+from ..config.loader import config_hash
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from .manifest import MANIFEST, Manifest, load_manifest
-from .plan import Point, base_data, base_hash, check_invalid, format_values, make_plan, point_config, seed_warning
+from .plan import InvalidPoint, Point, base_data, check_invalid, format_values, make_plan, point_config, seed_warning
 from .spec import DEFAULT_THRESHOLD, SweepError, SweepSpec
 from .summary import build_rows, read_point_file, write_csv, write_h5
 from .tasks import PointResult, PointTask
@@ -71,7 +71,7 @@ class Prepared:
     to_run: list[Point]
     added: int = 0
     dropped: int = 0
-    invalid: list = field(default_factory=list)
+    invalid: list[InvalidPoint] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -101,19 +101,13 @@ def _rebuild(manifest: Manifest, base_raw: dict[str, Any], warnings: list[str]) 
         except ConfigError as exc:
             raise SweepError(f"Point {e['id']} of the manifest [{format_values(e['values'])}] no longer validates "
                              f"with this ailc: {exc} Fix: start the sweep in a new directory.") from None
-        p = Point(dict(e["values"]), cfg, _hash(cfg))
+        p = Point(dict(e["values"]), cfg, config_hash(cfg))
         if p.id != e["id"]:
             warnings.append(f"point {e['id']} [{format_values(e['values'])}] resolves to another config hash under "
                             f"this ailc version; it is rerun as {p.id}.")
             e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending")
         points[p.id] = p
     return points
-
-
-def _hash(cfg: ExperimentConfig) -> str:
-    from ..config.loader import config_hash
-
-    return config_hash(cfg)
 
 
 def prepare_sweep(
@@ -154,7 +148,7 @@ def prepare_sweep(
     existing = load_manifest(sweep_dir) if (sweep_dir / MANIFEST).is_file() else None
     warnings: list[str] = []
     added = dropped = 0
-    invalid: list = []
+    invalid: list[InvalidPoint] = []
 
     if spec is None:
         if existing is None:
