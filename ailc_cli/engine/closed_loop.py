@@ -366,21 +366,29 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     # Two call sites of the right-hand side: stage 1, which is also the
     # evaluation recorded at sample times, and stages 2-4.
     step = 0
-    k = 0
+    k = 0  # next record sample
+    kp = 0  # next profile sample
+    until_record = 0  # steps to the next record sample (counters, not step % every)
+    until_profile = 0
     while True:
         t = step * dt
         closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps, W_prev, th_prev,
                         dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf)
-        if step % P.profile_every == 0:
-            _record_profile(step // P.profile_every, x, P, W_buf, th_buf, W_out, th_out)
-        if step % P.record_every == 0:
+        if until_profile == 0:
+            _record_profile(kp, x, P, W_buf, th_buf, W_out, th_out)
+            kp += 1
+            until_profile = P.profile_every
+        if until_record == 0:
             if not _healthy(x, P):
                 x_final[:] = x
                 return STATUS_DIVERGED, max(k - 1, 0)
             _record(k, x, P, aux, Iu_last, sig, m_out)
             k += 1
+            until_record = P.record_every
             if step == n_steps:
                 break
+        until_record -= 1
+        until_profile -= 1
         for c in range(S):
             ksum[c] = dx[c]
             xs[c] = x[c] + half * dx[c]
