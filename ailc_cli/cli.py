@@ -49,7 +49,7 @@ def user_errors(func: Callable) -> Callable:
             err_console.print(Text.assemble(("error: ", "bold red"), str(exc)), soft_wrap=True)
             raise typer.Exit(code=exc.exit_code) from None
         except KeyboardInterrupt:
-            err_console.print("[yellow]interrupted[/]: finished iterations were kept in the results file.")
+            err_console.print("[yellow]interrupted[/]: everything finished so far was kept on disk.")
             raise typer.Exit(code=130) from None
 
     return wrapper

@@ -92,7 +92,7 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
     return data
 
 
-def _format_loc(loc: tuple[Any, ...]) -> str:
+def format_location(loc: tuple[Any, ...]) -> str:
     # pydantic puts union-member tags (e.g. 'list[float]', 'literal[...]') into
     # the location; keep only the real keys and list indices.
     out: list[str] = []
@@ -122,7 +122,7 @@ def _fix_for(kind: str) -> str:
 def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
     seen: dict[str, ConfigIssue] = {}
     for err in exc.errors():
-        field = _format_loc(tuple(err["loc"]))
+        field = format_location(tuple(err["loc"]))
         if err["type"] == "extra_forbidden":
             issue = ConfigIssue(field, "unknown key.", "remove it or check its spelling against the README's config reference.")
         elif err["type"] == "missing":

@@ -30,7 +30,7 @@ from typing import Any, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator
 
-from ..config.loader import _format_loc, parse_override, read_yaml
+from ..config.loader import format_location, parse_override, read_yaml
 from ..errors import AilcUserError
 
 SEED_KEY = "initial_conditions.random.seed"
@@ -203,7 +203,7 @@ class SweepSpec(BaseModel):
 def _spec_error(exc: ValidationError, source: str) -> SweepError:
     parts = []
     for err in exc.errors():
-        field = _format_loc(tuple(err["loc"])) or "(top level)"
+        field = format_location(tuple(err["loc"])) or "(top level)"
         if err["type"] == "extra_forbidden":
             parts.append(f"{field}: unknown key. Fix: a sweep file has only base, set, grid, zip, repeat, "
                          "output and threshold; put config keys under set or grid as dotted keys.")
