@@ -297,7 +297,7 @@ def test_grid_rules_every_combination_once_and_products():
 def _run_rule_layer(lay, x):
     O3 = np.full(lay.n_rules, np.nan)
     mu = np.full(lay.centers.size, np.nan)
-    rule_layer(np.ascontiguousarray(x, dtype=float), lay.centers, lay.sigmas, lay.rule_table, lay.structure, mu, O3)
+    rule_layer(np.ascontiguousarray(x, dtype=float), lay.centers, 1.0 / lay.sigmas, lay.rule_table, lay.structure, mu, O3)
     return O3
 
 
@@ -517,7 +517,7 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     x[off["iya"]:off["iya"] + n] = -(e_t - x[off["ieh"]:off["ieh"] + n]) + np.array([1.0, -1.0]) * (phi_t + 0.3)
     B = make_scratch(P)
     dx = np.full(L.size, np.nan)
-    closed_loop_rhs(t, x, P, A.plant_p, A.joint_p, A.centers, A.sigmas, A.rule_table, eps, W_prev, th_prev,
+    closed_loop_rhs(t, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table, eps, W_prev, th_prev,
                     dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, B.prev_buf)
     assert np.all(np.isfinite(dx))
 

@@ -45,7 +45,7 @@ def _reference_solution(setup, j, x0, W_prev, th_prev, t_eval):
 
     def f(t, x):
         dx = np.empty_like(x)
-        closed_loop_rhs(t, np.ascontiguousarray(x), P, A.plant_p, A.joint_p, A.centers, A.sigmas, A.rule_table,
+        closed_loop_rhs(t, np.ascontiguousarray(x), P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table,
                         eps, W_prev, th_prev, dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, B.prev_buf)
         return dx
 

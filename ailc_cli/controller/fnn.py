@@ -119,10 +119,13 @@ def rule_outputs(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def rule_layer(
-    xin: np.ndarray, centers: np.ndarray, sigmas: np.ndarray, rule_table: np.ndarray, structure: int,
+    xin: np.ndarray, centers: np.ndarray, inv_sigmas: np.ndarray, rule_table: np.ndarray, structure: int,
     mu: np.ndarray, O3: np.ndarray,
 ) -> None:
     """Layers 2-3 into ``O3`` (shape (M,)), without allocating (spec 4).
+
+    ``inv_sigmas`` is ``1 / sigma_ik`` (shape (2n, K)): the loop multiplies
+    where the formula divides, 2n K times per stage.
 
     ``diagonal`` needs one ``exp`` per rule (``O3_k = exp(-sum_i z_ik^2)``);
     ``grid`` computes the 2n K memberships once into ``mu`` (shape (2n K,))
@@ -137,14 +140,14 @@ def rule_layer(
         for k in range(M):
             acc = 0.0
             for i in range(n_in):
-                z = (xin[i] - centers[i, k]) / sigmas[i, k]
+                z = (xin[i] - centers[i, k]) * inv_sigmas[i, k]
                 acc += z * z
             O3[k] = np.exp(-acc)
     else:
         K = centers.shape[1]
         for i in range(n_in):
             for k in range(K):
-                z = (xin[i] - centers[i, k]) / sigmas[i, k]
+                z = (xin[i] - centers[i, k]) * inv_sigmas[i, k]
                 mu[i * K + k] = np.exp(-z * z)
         # after input i, O3[:size] holds the products over inputs 0..i; expand in
         # place from the back so that no entry is overwritten before it is read

@@ -46,10 +46,10 @@ Scratch = namedtuple(
 
 
 @njit(cache=True, error_model="numpy")
-def _profile_at(profile: np.ndarray, t: float, profile_dt: float, out: np.ndarray) -> None:
-    """Linear interpolation of a stored (N_p, k) profile at time ``t`` (spec 7)."""
+def _profile_at(profile: np.ndarray, t: float, inv_profile_dt: float, out: np.ndarray) -> None:
+    """Linear interpolation at time ``t`` of a (N_p, k) profile stored every ``1/inv_profile_dt`` s (spec 7)."""
     last = profile.shape[0] - 1
-    s = t / profile_dt
+    s = t * inv_profile_dt
     k = int(s)
     if k >= last:
         k = last - 1
@@ -63,7 +63,7 @@ def _profile_at(profile: np.ndarray, t: float, profile_dt: float, out: np.ndarra
 
 
 @njit(cache=True, error_model="numpy")
-def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps, W_prev, th_prev,
+def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, eps, W_prev, th_prev,
                     dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf):
     """Derivative of the full closed-loop state (spec 1-7), in place.
 
@@ -74,7 +74,7 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
     x : ndarray, shape (P.size,)
         State (layout in :mod:`.loop`).
     P : LoopParams
-    plant_p, joint_p, centers, sigmas, rule_table : ndarray
+    plant_p, joint_p, centers, inv_sigmas, rule_table : ndarray
         The fields of :data:`.loop.LoopArrays`.
     eps : ndarray, shape (n,)
         Boundary-layer widths of this iteration.
@@ -117,19 +117,19 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
     for i in range(n):
         xin[i] = aux[AUX_QD, i] - x[P.ieh + i]
         xin[n + i] = aux[AUX_QD_DOT, i] - x[P.ieh + n + i]
-    rule_layer(xin, centers, sigmas, rule_table, P.rule_structure, mu, O3)
+    rule_layer(xin, centers, inv_sigmas, rule_table, P.rule_structure, mu, O3)
 
     # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7)
-    keep = 1.0 / (1.0 + P.leak)
+    keep = P.leak_keep
     if P.W_algebraic:
-        _profile_at(W_prev, t, P.profile_dt, W_buf)
+        _profile_at(W_prev, t, P.inv_profile_dt, W_buf)
         for k in range(M):
             for i in range(n):
                 drive = P.b1 * x[P.ixi + k] * aux[AUX_EPHI, i]
                 W_buf[k * n + i] = iteration_update_scaled(W_buf[k * n + i], drive, keep)
     nt = P.n_theta
     if P.theta_algebraic:
-        _profile_at(th_prev, t, P.profile_dt, th_buf)
+        _profile_at(th_prev, t, P.inv_profile_dt, th_buf)
         for c in range(nt):
             d1, dm = _theta_drive(x, aux, P, c)
             th_buf[c] = iteration_update_scaled(th_buf[c], P.b2 * d1, keep)
@@ -197,9 +197,9 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
 
     # --- adaptive laws (spec 7) for gamma < 1
     if not P.W_algebraic:
-        scale = 1.0 / (1.0 - P.g1)
+        scale = P.W_rate_scale
         if P.g1 > 0.0:
-            _profile_at(W_prev, t, P.profile_dt, prev_buf)
+            _profile_at(W_prev, t, P.inv_profile_dt, prev_buf)
         for k in range(M):
             bx = P.b1 * x[P.ixi + k]
             for i in range(n):
@@ -208,9 +208,9 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps,
                 drive = bx * aux[AUX_EPHI, i]
                 dx[P.iW + c] = adaptive_rate_scaled(x[P.iW + c], w_prev, drive, P.g1, P.leak, scale)
     if not P.theta_algebraic:
-        scale = 1.0 / (1.0 - P.g2)
+        scale = P.theta_rate_scale
         if P.g2 > 0.0:
-            _profile_at(th_prev, t, P.profile_dt, prev_buf)
+            _profile_at(th_prev, t, P.inv_profile_dt, prev_buf)
         for c in range(nt):
             d1, dm = _theta_drive(x, aux, P, c)
             for row in range(2):
@@ -351,7 +351,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     aux, O3, W_buf, th_buf = borrow(B.aux), borrow(B.O3), borrow(B.W_buf), borrow(B.th_buf)
     xin, mu, prev_buf, Iu_last = borrow(B.xin), borrow(B.mu), borrow(B.prev_buf), borrow(B.Iu_last)
     plant_p, joint_p = borrow(A.plant_p), borrow(A.joint_p)
-    centers, sigmas, rule_table = borrow(A.centers), borrow(A.sigmas), borrow(A.rule_table)
+    centers, inv_sigmas, rule_table = borrow(A.centers), borrow(A.inv_sigmas), borrow(A.rule_table)
     eps, W_prev, th_prev = borrow(eps), borrow(W_prev), borrow(th_prev)
     sig, m_out, W_out, th_out = borrow(sig), borrow(m_out), borrow(W_out), borrow(th_out)
     for c in range(S):
@@ -372,7 +372,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     until_profile = 0
     while True:
         t = step * dt
-        closed_loop_rhs(t, x, P, plant_p, joint_p, centers, sigmas, rule_table, eps, W_prev, th_prev,
+        closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, eps, W_prev, th_prev,
                         dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf)
         if until_profile == 0:
             _record_profile(kp, x, P, W_buf, th_buf, W_out, th_out)
@@ -394,7 +394,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
             xs[c] = x[c] + half * dx[c]
         for stage in range(2, 5):
             ts = t + dt if stage == 4 else t + half
-            closed_loop_rhs(ts, xs, P, plant_p, joint_p, centers, sigmas, rule_table, eps, W_prev, th_prev,
+            closed_loop_rhs(ts, xs, P, plant_p, joint_p, centers, inv_sigmas, rule_table, eps, W_prev, th_prev,
                             dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf)
             if stage < 4:
                 h = dt if stage == 3 else half

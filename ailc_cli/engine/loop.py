@@ -67,16 +67,19 @@ LoopParams = namedtuple(
         "switching", "width", "theta_per_joint",
         # adaptive laws (spec 7)
         "g1", "g2", "b1", "b2", "leak", "W_algebraic", "theta_algebraic",
+        # 1/(1 - g1), 1/(1 - g2) (0 for an algebraic law) and 1/(1 + leak): multiplied, not divided, per entry
+        "W_rate_scale", "theta_rate_scale", "leak_keep",
         # integration and recording (spec 9)
-        "dt", "record_every", "record_dt", "n_samples", "profile_every", "profile_dt", "n_profile", "q_bound",
+        "dt", "record_every", "record_dt", "n_samples", "profile_every", "profile_dt", "inv_profile_dt", "n_profile",
+        "q_bound",
     ],
 )
 
 #: Arrays of the loop: ``plant_p`` (the plant module's parameter vector),
 #: ``joint_p`` (N_JP, n) per-joint reference, friction and disturbance
-#: parameters (rows ``JP_*``), and the FNN's ``centers``, ``sigmas`` (2n, K)
-#: and ``rule_table`` (M, 2n).
-LoopArrays = namedtuple("LoopArrays", ["plant_p", "joint_p", "centers", "sigmas", "rule_table"])
+#: parameters (rows ``JP_*``), and the FNN's ``centers``, ``inv_sigmas``
+#: (``1 / sigma``; both (2n, K)) and ``rule_table`` (M, 2n).
+LoopArrays = namedtuple("LoopArrays", ["plant_p", "joint_p", "centers", "inv_sigmas", "rule_table"])
 
 
 @dataclass(frozen=True)
@@ -161,8 +164,11 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         g1=float(ctl.adaptation.gamma1), g2=float(ctl.adaptation.gamma2),
         b1=float(ctl.adaptation.beta1), b2=float(ctl.adaptation.beta2), leak=float(ctl.adaptation.leakage),
         W_algebraic=bool(W_alg), theta_algebraic=bool(th_alg),
+        W_rate_scale=0.0 if W_alg else 1.0 / (1.0 - ctl.adaptation.gamma1),
+        theta_rate_scale=0.0 if th_alg else 1.0 / (1.0 - ctl.adaptation.gamma2),
+        leak_keep=1.0 / (1.0 + ctl.adaptation.leakage),
         dt=dt, record_every=record_every, record_dt=float(sim.record_dt), n_samples=n_samples,
-        profile_every=profile_every, profile_dt=profile_dt, n_profile=int(round(sim.T / profile_dt)) + 1,
+        profile_every=profile_every, profile_dt=profile_dt, inv_profile_dt=1.0 / profile_dt, n_profile=int(round(sim.T / profile_dt)) + 1,
         q_bound=float(sim.divergence_bound),
     )
     ref, fr = cfg.reference, plant.friction
@@ -172,7 +178,7 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         plant_p=PLANTS[plant.kind].parameters(plant),
         joint_p=np.ascontiguousarray(np.array([_arr(r, n) for r in rows])),
         centers=np.ascontiguousarray(fnn.centers),
-        sigmas=np.ascontiguousarray(fnn.sigmas),
+        inv_sigmas=np.ascontiguousarray(1.0 / fnn.sigmas),
         rule_table=fnn.rule_table,
     )
     return params, arrays, layout

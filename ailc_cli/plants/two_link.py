@@ -71,9 +71,9 @@ def acceleration(
         c12 = np.cos(q1 + q2)
         r1 -= (m1 * lc1 + m2 * l1) * g * np.cos(q1) + m2 * lc2 * g * c12
         r2 -= m2 * lc2 * g * c12
-    det = d11 * d22 - d12 * d12
-    out[iout] = (d22 * r1 - d12 * r2) / det
-    out[iout + 1] = (d11 * r2 - d12 * r1) / det
+    inv_det = 1.0 / (d11 * d22 - d12 * d12)
+    out[iout] = (d22 * r1 - d12 * r2) * inv_det
+    out[iout + 1] = (d11 * r2 - d12 * r1) * inv_det
 
 
 def inertia(q: np.ndarray, p: np.ndarray) -> np.ndarray:
