@@ -9,8 +9,6 @@ run leaves the results file marked ``interrupted`` and exits with 130.
 from __future__ import annotations
 
 import functools
-import signal
-import sys
 from pathlib import Path
 from typing import Annotated, Callable, Optional
 
@@ -21,6 +19,7 @@ from rich.table import Table
 from rich.text import Text
 
 from .errors import AilcUserError
+from .interrupts import sigterm_as_keyboard_interrupt
 
 app = typer.Typer(
     help="Adaptive iterative learning control experiments for robot manipulators.",
@@ -148,17 +147,6 @@ def _line(cells: list[str]) -> str:
     return "  ".join(c.rjust(w) for c, w in zip(cells, WIDTHS))
 
 
-def _raise_on_sigterm() -> None:
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    if sys.platform != "win32":
-        try:
-            signal.signal(signal.SIGTERM, handler)
-        except ValueError:  # not in the main thread (e.g. inside a test runner thread)
-            pass
-
-
 @app.command()
 @user_errors
 def run(
@@ -169,19 +157,24 @@ def run(
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing results file.")] = False,
 ) -> None:
     """Run an experiment and write its HDF5 results file, iteration by iteration."""
-    from .config import diagnose, load_config
+    from .config import diagnose, load_config, resolve
+    from .errors import ConfigError
     from .experiment import run_experiment
     from .storage.results import check_output_path
 
-    cfg = load_config(config, set_ or [])
-    for w in diagnose(cfg).warnings:
+    cfg = load_config(config, set_ or [], check=False)
+    diagnostics = diagnose(cfg)
+    if diagnostics.errors:
+        raise ConfigError(diagnostics.errors, str(config))
+    cfg = resolve(cfg)
+    for w in diagnostics.warnings:
         _warn(w)
     path = _default_output(cfg, output)
     check_output_path(path, overwrite)  # refuse before spending any time
     console.print(f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
                   f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}")
     console.print(_line(HEADERS), markup=False)
-    _raise_on_sigterm()
+    sigterm_as_keyboard_interrupt()
     summary = run_experiment(
         cfg, path, check_step_too=check_step, overwrite=overwrite,
         on_iteration=lambda it: console.print(_line(_iteration_row(it)), markup=False),

@@ -23,7 +23,7 @@ import numpy as np
 
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
-from .metrics import METRICS, relative_change
+from .metrics import METRICS, relative_change, stack_metrics
 from .runner import IterationResult, Setup, iterate, prepare
 from .storage.results import ResultsWriter, StepCheck
 
@@ -64,7 +64,12 @@ class RunSummary:
 
 @dataclass
 class RunOutcome:
-    """An in-memory run: its setup, finished iterations and final status."""
+    """An in-memory run: its setup, finished iterations and final status.
+
+    Holds every iteration's signals and profiles: about J times the memory
+    ``ailc validate`` reports for a run. :func:`run_experiment` keeps only
+    the metrics once an iteration is on disk.
+    """
 
     cfg: ExperimentConfig
     setup: Setup
@@ -74,14 +79,8 @@ class RunOutcome:
     diverged: IterationResult | None = None
 
 
-def _stack(results: list[IterationResult]) -> dict[str, np.ndarray]:
-    if not results:
-        return {k: np.empty((0,)) for k in METRICS}
-    return {k: np.stack([np.asarray(r.metrics[k]) for r in results]) for k in METRICS}
-
-
 def simulate(cfg: ExperimentConfig, *, dt: float | None = None, on_iteration: IterationCallback | None = None) -> RunOutcome:
-    """Run every iteration in memory; stop at divergence.
+    """Run every iteration in memory (all signals kept); stop at divergence.
 
     Parameters
     ----------
@@ -115,20 +114,39 @@ def check_step(cfg: ExperimentConfig, metrics: dict[str, np.ndarray], *, dt_fine
 
     The relative change of a metric is the largest over iterations and
     joints of ``|a - b| / max(|a|, |b|)``; metrics that moved more than
-    ``simulation.step_tolerance`` are :attr:`StepCheck.flagged`. Iterations
-    beyond the shorter of the two runs are not compared.
+    ``simulation.step_tolerance`` are :attr:`StepCheck.flagged`. If the
+    fine run does not finish every iteration the coarse run finished, the
+    check is inconclusive and every metric is flagged (relative change
+    ``inf``): a run that diverges at half the step says nothing is trustworthy.
+    Only the fine run's metrics are kept in memory.
     """
     dt = cfg.simulation.dt
     dt_fine = dt / 2 if dt_fine is None else dt_fine
-    fine = simulate(cfg, dt=dt_fine)
-    fine_metrics = _stack(fine.iterations)
-    check = StepCheck(dt=dt, dt_fine=dt_fine, tolerance=cfg.simulation.step_tolerance, status_fine=fine.status,
+    fine, status = [], "complete"
+    for it in iterate(cfg, dt=dt_fine):
+        if it.status == "diverged":
+            status = "diverged"
+            break
+        fine.append(it.metrics)
+    fine_metrics = stack_metrics(fine)
+    check = StepCheck(dt=dt, dt_fine=dt_fine, tolerance=cfg.simulation.step_tolerance, status_fine=status,
                       metrics_fine=fine_metrics)
-    J = min(len(fine.iterations), len(next(iter(metrics.values()))) if metrics else 0)
-    if J:
-        for name in METRICS:
+    J = len(next(iter(metrics.values()))) if metrics else 0
+    for name in METRICS:
+        if len(fine) < J:
+            check.relative_change[name] = float("inf")
+        elif J:
             check.relative_change[name] = relative_change(metrics[name][:J], fine_metrics[name][:J])
     return check
+
+
+def _close(writer: ResultsWriter, status: str, message: str, diverged: IterationResult | None, wall: float) -> None:
+    """Final attributes of a results file, the same for a live run and a stored outcome."""
+    extra: dict[str, float] = {"wall_time_total": wall}
+    if diverged is not None:
+        writer.write_diverged(diverged)
+        extra.update(diverged_iteration=diverged.j, diverged_time=diverged.diverged_at)
+    writer.finish(status, message, **extra)
 
 
 def write_outcome(outcome: RunOutcome, path: str | Path, *, overwrite: bool = False) -> Path:
@@ -136,11 +154,8 @@ def write_outcome(outcome: RunOutcome, path: str | Path, *, overwrite: bool = Fa
     with ResultsWriter(path, outcome.cfg, outcome.setup, overwrite=overwrite) as w:
         for it in outcome.iterations:
             w.append(it)
-        extra = {}
-        if outcome.diverged is not None:
-            extra = {"diverged_iteration": outcome.diverged.j, "diverged_time": outcome.diverged.diverged_at}
-            w.write_diverged(outcome.diverged)
-        w.finish(outcome.status, outcome.message, **extra)
+        wall = float(sum(it.wall_time for it in outcome.iterations))
+        _close(w, outcome.status, outcome.message, outcome.diverged, wall)
     return Path(path)
 
 
@@ -172,7 +187,8 @@ def run_experiment(
         A ``KeyboardInterrupt`` still propagates, after the file was marked
         ``interrupted`` with every finished iteration in it.
     """
-    results: list[IterationResult] = []
+    metrics: list[dict[str, np.ndarray]] = []  # only metrics: an iteration's signals are on disk once written
+    diverged: IterationResult | None = None
     summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()
@@ -180,27 +196,30 @@ def run_experiment(
     with ResultsWriter(output, cfg, setup, overwrite=overwrite) if output else nullcontext() as writer:
         for it in iterate(cfg, setup=setup):
             if it.status == "diverged":
+                diverged = it
                 summary.status = "diverged"
                 summary.message = _diverged_message(it)
                 summary.diverged_iteration, summary.diverged_time = it.j, it.diverged_at
-                if writer:
-                    writer.write_diverged(it)
                 break
-            results.append(it)
+            metrics.append(it.metrics)
+            summary.wall_times.append(it.wall_time)
             if writer:
                 writer.append(it)
             if on_iteration is not None:
                 on_iteration(it)
-        summary.metrics = _stack(results)
-        summary.iterations_completed = len(results)
-        summary.wall_times = [r.wall_time for r in results]
-        if check_step_too and results:
-            summary.step_check = check_step(cfg, summary.metrics)
+            del it
+        summary.metrics = stack_metrics(metrics)
+        summary.iterations_completed = len(metrics)
+        if check_step_too and metrics:
+            try:
+                summary.step_check = check_step(cfg, summary.metrics)
+            except KeyboardInterrupt:
+                if writer:
+                    writer.finish("interrupted", f"interrupted during the --check-step run at dt/2; the "
+                                  f"{len(metrics)} iterations at dt are complete and stored")
+                raise
             if writer:
                 writer.write_step_check(summary.step_check)
         if writer:
-            extra = {"wall_time_total": _time.perf_counter() - start}
-            if summary.diverged_iteration is not None:
-                extra.update(diverged_iteration=summary.diverged_iteration, diverged_time=summary.diverged_time)
-            writer.finish(summary.status, summary.message, **extra)
+            _close(writer, summary.status, summary.message, diverged, _time.perf_counter() - start)
     return summary

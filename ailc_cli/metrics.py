@@ -100,6 +100,13 @@ def iteration_metrics(
     }
 
 
+def stack_metrics(per_iteration: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Stack per-iteration metric dicts into arrays (J, n) or (J,); empty (0,) arrays for J = 0."""
+    if not per_iteration:
+        return {k: np.empty((0,)) for k in METRICS}
+    return {k: np.stack([np.asarray(m[k]) for m in per_iteration]) for k in METRICS}
+
+
 def relative_change(a: np.ndarray, b: np.ndarray, floor: float = 1e-12) -> float:
     """``max |a - b| / max(|a|, |b|, floor)`` over all entries (``--check-step``)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)

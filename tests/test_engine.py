@@ -18,8 +18,7 @@ from scipy.integrate import solve_ivp
 
 from ailc_cli import load_results, run_experiment, simulate
 from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch, simulate_iteration
-from ailc_cli.experiment import _stack
-from ailc_cli.metrics import METRICS, relative_change
+from ailc_cli.metrics import METRICS, relative_change, stack_metrics
 from ailc_cli.runner import prepare
 from conftest import small_config
 
@@ -106,7 +105,7 @@ def _metrics(*overrides, dt=None):
     cfg = small_config("simulation.T=2.0", "simulation.t_settle=1.0", "simulation.iterations=2", *overrides)
     out = simulate(cfg, dt=dt)
     assert out.status == "complete"
-    return _stack(out.iterations)
+    return stack_metrics([it.metrics for it in out.iterations])
 
 
 def test_halving_the_step_changes_no_metric_of_the_smooth_loop():
@@ -313,3 +312,41 @@ def test_observer_initial_state(initial_state):
     expected = e0 if initial_state == "zero" else np.zeros_like(e0)
     np.testing.assert_array_equal(it.signals["e_tilde"][0], expected)
     np.testing.assert_array_equal(it.signals["ephi"][0], 0.0)  # ea(0) starts inside the layer either way
+
+
+def test_gamma_one_weight_law_is_rank_one_in_xi_and_ephi():
+    """g1 = 1: W_j(t) - W_(j-1)(t) = b1 xi_j(t) ephi_j(t)^T pointwise (spec 7).
+
+    xi is not recorded, but the law fixes the structure: column i of the
+    difference is ephi_i times one common vector b1 xi >= 0 (the filtered
+    Gaussian basis is positive), and is zero where ephi_i = 0. Starting on
+    the reference (q(0) = qd(0) = 0) makes the layer width 0, so ephi = ea
+    is non-zero on both joints at once and the columns can be compared.
+    """
+    cfg = small_config("controller.adaptation.gamma1=1.0", "simulation.iterations=2",
+                       "initial_conditions.positions=[[0.0, 0.0]]",
+                       "controller.fnn.centers=[-0.2, -0.1, 0.0, 0.1, 0.2]", "controller.fnn.sigmas=1.0")
+    out = simulate(cfg)
+    prev, cur = out.iterations
+    diff = cur.W_profile - prev.W_profile  # (N, M, n)
+    ephi = cur.signals["ephi"]  # (N, n)
+    both = np.all(np.abs(ephi) > 1e-9, axis=1)
+    assert both.sum() > 10
+    b_xi = diff[both] / ephi[both][:, None, :]  # (K, M, n): the same b1 xi for both joints
+    np.testing.assert_allclose(b_xi[:, :, 0], b_xi[:, :, 1], rtol=1e-9, atol=1e-300)
+    assert np.all(b_xi >= 0) and np.max(b_xi) > 0
+    inside = ephi == 0.0
+    assert np.all(diff.transpose(0, 2, 1)[inside] == 0.0)
+
+
+def test_step_check_is_inconclusive_when_the_fine_run_diverges():
+    """A fine run that does not finish flags every metric (relative change inf)."""
+    from ailc_cli.experiment import check_step
+
+    cfg = small_config("simulation.iterations=1")
+    metrics = stack_metrics([it.metrics for it in simulate(cfg).iterations])
+    # 4 tau is beyond RK4's stability bound for the averaging filter: the "fine" run diverges
+    check = check_step(cfg, metrics, dt_fine=4 * cfg.controller.tau)
+    assert check.status_fine == "diverged"
+    assert set(check.flagged) == set(METRICS)
+    assert all(v == float("inf") for v in check.relative_change.values())

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..controller.observer import joint_matrices, matched_observer_gains, observer_gains
 from ..errors import ConfigIssue
 from .schema import BoundaryLayer, ExperimentConfig
 
@@ -22,6 +23,8 @@ RK4_REAL_STABILITY = 2.7
 RK4_ACCURACY_WARN = 0.5
 
 N_RECORDED_SIGNALS = 14
+#: ``ailc validate`` and ``ailc run`` warn when a run needs more memory than this.
+MEMORY_WARN_BYTES = 4 * 2**30
 
 
 @dataclass
@@ -45,34 +48,6 @@ class Diagnostics:
     @property
     def ok(self) -> bool:
         return not self.errors
-
-
-def observer_gains(Kc: list[float]) -> tuple[float, float]:
-    """``(k1c, k2c)`` from ``Kc = [k2c, k1c]`` as the paper prints it (spec 2)."""
-    return float(Kc[1]), float(Kc[0])
-
-
-def matched_observer_gains(Kc: list[float], lam: float, l0: float) -> tuple[float, float]:
-    """``Ko = [k1o, k2o]`` solving the matching condition of spec 2.
-
-    ``k1o = lam + l0 - k1c`` and ``k2o = lam l0 - k1o k1c - k2c``, so that
-    ``C^T (sI - Ao)^-1 B = 1 / ((s + lam)(s + l0))``.
-    """
-    k1c, k2c = observer_gains(Kc)
-    k1o = lam + l0 - k1c
-    return k1o, lam * l0 - k1o * k1c - k2c
-
-
-def joint_matrices(Kc: list[float], Ko: list[float]) -> tuple[np.ndarray, np.ndarray]:
-    """Per-joint ``Ac = [[0, 1], [-k2c, -k1c]]`` and ``Ao = Ac - Ko C^T`` (spec 2).
-
-    The full ``2n x 2n`` matrices are these blocks on every joint.
-    """
-    k1c, k2c = observer_gains(Kc)
-    k1o, k2o = float(Ko[0]), float(Ko[1])
-    Ac = np.array([[0.0, 1.0], [-k2c, -k1c]])
-    Ao = Ac - np.array([[k1o], [k2o]]) @ np.array([[1.0, 0.0]])
-    return Ac, Ao
 
 
 def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
@@ -189,6 +164,7 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
         q0 = initial_positions(cfg.initial_conditions, cfg.reference, n, sim.iterations)
         e0 = np.abs(reference_at(cfg.reference, 0.0)[0] - q0)
         eps = boundary_widths(cfg.initial_conditions, cfg.reference, n, sim.iterations)
+
         if np.any(eps < 0):
             errors.append(ConfigIssue("initial_conditions.boundary_layer.width", "has a negative width.", "widths are >= 0."))
         bad = np.argwhere(eps < e0 * (1 - 1e-12))
@@ -254,9 +230,14 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
         n_theta = 2 * (n if ctl.robust.per_joint else 1)
         per_iter_signals = N_RECORDED_SIGNALS * d.n_samples * n * 8
         n_prof = int(round(sim.T / (sim.profile_dt or sim.record_dt))) + 1
-        profiles = 2 * n_prof * (M * n + n_theta) * 8  # previous and current W, theta profiles
-        d.memory_bytes = per_iter_signals + profiles
-        d.file_bytes_uncompressed = sim.iterations * per_iter_signals + n_prof * (M * n + n_theta) * 8
+        profile = n_prof * (M * n + n_theta) * 8
+        # peak of run_experiment: the iteration being computed and the one just
+        # handed out (signals), the previous, current and next W/theta profiles
+        d.memory_bytes = 2 * per_iter_signals + 3 * profile
+        if d.memory_bytes > MEMORY_WARN_BYTES:
+            warnings.append(ConfigIssue("simulation", f"the run needs about {d.memory_bytes / 2**30:.1f} GiB of memory.",
+                                        "raise simulation.record_dt or simulation.profile_dt, shorten T, or use rules: diagonal."))
+        d.file_bytes_uncompressed = sim.iterations * per_iter_signals + profile
     return d
 
 

@@ -31,9 +31,16 @@ def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping from ``path``; errors name the line."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(ConfigIssue("", f"'{path}' is a directory, not a config file.",
+                                      "name a YAML file, e.g. configs/paper.yaml."), None)
     if not path.is_file():
         raise ConfigError(ConfigIssue("", f"no such file '{path}'.", "check the path."), None)
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(ConfigIssue("", f"cannot read '{path}' as text ({exc}).", "name a UTF-8 YAML file."),
+                          None) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -112,6 +119,8 @@ def _fix_for(kind: str) -> str:
         return "write a value of that type; the README's config table lists every key with its default."
     if kind in {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}:
         return "choose a value inside that range."
+    if kind == "finite_number":
+        return "give a finite number (not .inf or .nan)."
     if kind == "literal_error":
         return "use one of the listed values."
     if kind in {"too_short", "too_long"}:

@@ -21,7 +21,7 @@ FloatList = list[float]
 class Strict(BaseModel):
     """Base of every config block: unknown keys are errors."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------------- plant

@@ -10,7 +10,8 @@ column i of a per-joint theta) and leakage ``sigma``::
 
 ``g = 0`` is pure time-domain adaptation (an integrator of the drive),
 ``g = 1`` pure iteration-domain adaptation (algebraic). ``w_(j-1)(t)`` is
-the previous iteration's profile on the record grid, interpolated linearly.
+the previous iteration's profile on the profile grid (``simulation.profile_dt``,
+default ``record_dt``), interpolated linearly.
 """
 
 from __future__ import annotations

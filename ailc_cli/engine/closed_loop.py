@@ -33,7 +33,7 @@ from ..controller.observer import observer_derivative
 from ..plants.two_link import acceleration
 from .loop import (
     JP_DIST_A, JP_DIST_PH, JP_DIST_W, JP_FRIC_C, JP_FRIC_V, JP_REF_A, JP_REF_OFF, JP_REF_PH, JP_REF_W,
-    AUX_E, AUX_EA, AUX_EH, AUX_EPHI, AUX_ET, AUX_FNN, AUX_M, AUX_PHI, AUX_QD, AUX_QD_DDOT, AUX_QD_DOT,
+    AUX_E, AUX_EA, AUX_EH, AUX_EPHI, AUX_ET, AUX_FNN, AUX_PHI, AUX_QD, AUX_QD_DOT,
     AUX_ROBUST, AUX_STAB, AUX_U, AUX_V, N_AUX,
 )
 
@@ -99,7 +99,6 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, 
         s, c = np.sin(arg), np.cos(arg)
         aux[AUX_QD, i] = joint_p[JP_REF_OFF, i] + a * s
         aux[AUX_QD_DOT, i] = a * w * c
-        aux[AUX_QD_DDOT, i] = -a * w * w * s
     for i in range(n):
         e = aux[AUX_QD, i] - x[P.iq + i]
         eh = x[P.ieh + i]
@@ -155,7 +154,6 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, 
         aux[AUX_ROBUST, i] = robust
         aux[AUX_STAB, i] = stab
         aux[AUX_V, i] = v
-        aux[AUX_M, i] = m_i
         aux[AUX_U, i] = averaging_filter_output(x[P.iub + i], x[P.iubd + i], P.l0)
 
     # --- plant (spec 1): D q'' + C q' + G + F(q') = u + d

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config.diagnostics import observer_gains
 from ..config.schema import ExperimentConfig
 from ..controller.control_law import SAT, SIGN, TANH
 from ..controller.fnn import build_layout
+from ..controller.observer import observer_gains
 from ..plants import PLANTS
 
 SWITCHING = {"sign": SIGN, "sat": SAT, "tanh": TANH}
@@ -34,9 +34,9 @@ DISTURBANCE = {"none": 0, "sinusoid": 1}
 
 # Rows of the per-joint auxiliary array the loop fills at every evaluation.
 AUX_E, AUX_EH, AUX_ET, AUX_EA, AUX_PHI, AUX_EPHI = 0, 1, 2, 3, 4, 5
-AUX_V, AUX_U, AUX_FNN, AUX_ROBUST, AUX_STAB, AUX_M = 6, 7, 8, 9, 10, 11
-AUX_QD, AUX_QD_DOT, AUX_QD_DDOT = 12, 13, 14
-N_AUX = 15
+AUX_V, AUX_U, AUX_FNN, AUX_ROBUST, AUX_STAB = 6, 7, 8, 9, 10
+AUX_QD, AUX_QD_DOT = 11, 12
+N_AUX = 13
 
 # Rows of the per-joint parameter array ``joint_p`` (shape (N_JP, n)).
 JP_REF_A, JP_REF_W, JP_REF_PH, JP_REF_OFF = 0, 1, 2, 3

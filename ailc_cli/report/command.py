@@ -56,12 +56,8 @@ def _warn(text: str) -> None:
 
 
 def _report_sweep(folder: Path, output: Optional[Path], fmt: str) -> None:
-    try:
-        from ..sweep.report import report_sweep
-    except ImportError:
-        raise AilcUserError(f"'{folder}' is a sweep folder, but sweep reports are unavailable in this "
-                            "version of ailc (ailc_cli.sweep.report is missing). Fix: report its runs "
-                            "one by one, or together with --compare.") from None
+    from ..sweep.report import report_sweep
+
     out = report_sweep(folder, output, fmt)
     console.print(f"sweep report: {out}")
 

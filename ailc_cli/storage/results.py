@@ -290,6 +290,27 @@ class RunData:
 REQUIRED = ("config", "time", "reference", "signals", "parameters", "metrics")
 
 
+def _layout_problem(f: h5py.File) -> str | None:
+    """What is missing or malformed in an opened file's layout (``None`` if it is an ailc layout)."""
+    missing = [k for k in REQUIRED if k not in f]
+    if missing:
+        return f"it lacks {', '.join('/' + m for m in missing)}."
+    for name in ("config", "time"):
+        if not isinstance(f[name], h5py.Dataset):
+            return f"/{name} is not a dataset."
+    for group, names, ranks in (("signals", SIGNAL_INFO, (2, 3)), ("metrics", METRICS, (1, 2)),
+                                ("parameters", ("W_T", "theta_T"), (3,))):
+        if not isinstance(f[group], h5py.Group):
+            return f"/{group} is not a group."
+        for name in names:
+            d = f[group].get(name)
+            if not isinstance(d, h5py.Dataset):
+                return f"/{group}/{name} is missing."
+            if d.ndim not in ranks:
+                return f"/{group}/{name} has {d.ndim} dimensions, not {' or '.join(map(str, ranks))}."
+    return None
+
+
 def _fail(path: Path, what: str, fix: str) -> ResultsFileError:
     return ResultsFileError(f"Cannot read results file '{path}': {what} Fix: {fix}")
 
@@ -307,7 +328,8 @@ def open_results(path: str | Path) -> h5py.File:
     if not path.exists():
         raise _fail(path, "no such file.", "check the path (ailc run prints where it wrote).")
     if path.is_dir():
-        raise _fail(path, "it is a directory.", "name a .h5 file made by 'ailc run'.")
+        raise _fail(path, "it is a directory without a sweep.yaml, so neither a results file nor a sweep.",
+                    "name a .h5 file made by 'ailc run', or a folder made by 'ailc sweep'.")
     try:
         is_h5 = h5py.is_hdf5(path)
     except OSError:
@@ -324,13 +346,17 @@ def open_results(path: str | Path) -> h5py.File:
         if version is None:
             raise _fail(path, "it has no 'schema_version' attribute, so it was not written by ailc.",
                         "name a file made by 'ailc run'.")
-        if int(version) > SCHEMA_VERSION:
-            raise _fail(path, f"its schema_version {int(version)} is newer than this ailc reads ({SCHEMA_VERSION}).",
+        try:
+            version = int(version)
+        except (TypeError, ValueError):
+            raise _fail(path, f"its schema_version {version!r} is not a number, so it was not written by ailc.",
+                        "name a file made by 'ailc run'.") from None
+        if version > SCHEMA_VERSION:
+            raise _fail(path, f"its schema_version {version} is newer than this ailc reads ({SCHEMA_VERSION}).",
                         "upgrade ailc (pip install -U ailc).")
-        missing = [k for k in REQUIRED if k not in f]
-        if missing:
-            raise _fail(path, f"it lacks {', '.join('/' + m for m in missing)}.",
-                        "name a complete file made by 'ailc run'.")
+        problem = _layout_problem(f)
+        if problem:
+            raise _fail(path, problem, "name a complete file made by 'ailc run'.")
     except ResultsFileError:
         f.close()
         raise
@@ -372,6 +398,6 @@ def load_results(path: str | Path) -> RunData:
                     "flagged": {k: bool(d.attrs.get("flagged", False)) for k, d in g["relative_change"].items()},
                     "metrics_fine": {k: d[...] for k, d in g["metrics_fine"].items()},
                 }
-        except (KeyError, OSError) as exc:
+        except (KeyError, OSError, TypeError, ValueError) as exc:
             raise _fail(path, f"its layout is damaged ({exc}).", "re-run the experiment.") from None
     return data

@@ -7,8 +7,6 @@ Ctrl-C exits 130.
 
 from __future__ import annotations
 
-import signal
-import sys
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
@@ -21,6 +19,7 @@ from rich.table import Table
 from rich.text import Text
 
 from ..config.loader import parse_override, read_yaml
+from ..interrupts import sigterm_as_keyboard_interrupt
 from .plan import Point, estimate, format_values
 from .runner import Prepared, SweepEvents, prepare_sweep, run_sweep
 from .spec import SweepError, is_sweep_file, spec_from_dict, spec_from_options
@@ -84,17 +83,6 @@ class ConsoleEvents(SweepEvents):
 
     def stop(self) -> None:
         self.progress.stop()
-
-
-def _raise_on_sigterm() -> None:
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    if sys.platform != "win32":
-        try:
-            signal.signal(signal.SIGTERM, handler)
-        except ValueError:  # not in the main thread
-            pass
 
 
 def _print_dry_run(prepared: Prepared, workers: int) -> None:
@@ -228,7 +216,7 @@ def sweep_command(
         err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"),
                           soft_wrap=True)
 
-    _raise_on_sigterm()
+    sigterm_as_keyboard_interrupt()
     events = ConsoleEvents()
     try:
         with _make_executor(executor, n_workers, scheduler) as ex:

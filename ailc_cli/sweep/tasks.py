@@ -26,7 +26,7 @@ import numpy as np
 
 from ..config.loader import config_hash, load_config
 from ..config.schema import ExperimentConfig
-from ..metrics import METRICS
+from ..metrics import stack_metrics
 from .summary import final_values, first_below
 
 
@@ -151,7 +151,7 @@ def store_outcome(task: PointTask, answer: SimulatedPoint) -> PointResult:
     outcome = answer.outcome
     write_outcome(outcome, Path(task.path), overwrite=True)
     its = outcome.iterations
-    metrics = {k: np.stack([np.asarray(r.metrics[k]) for r in its]) for k in METRICS} if its else {}
+    metrics = stack_metrics([r.metrics for r in its]) if its else {}
     return PointResult(
         task.id, outcome.status, outcome.message, len(its),
         final_values(metrics) if its else {},

@@ -1,0 +1,89 @@
+"""Results files that are not what they claim, and config values that are not numbers.
+
+Each must give a :class:`~ailc_cli.errors.AilcUserError` naming the problem
+(exit code 2 in the CLI), never a traceback.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ailc_cli import load_results
+from ailc_cli.cli import app
+from ailc_cli.errors import ConfigError, ResultsFileError
+from conftest import CONFIGS, small_config
+
+runner = CliRunner()
+
+
+def _copy(src, tmp_path, name="f.h5"):
+    dst = tmp_path / name
+    shutil.copy(src, dst)
+    return dst
+
+
+def test_complete_file_reads_back(small_run, small_cfg):
+    data = load_results(small_run)
+    assert data.status == "complete" and data.iterations == small_cfg.simulation.iterations
+    assert data.signals["e"].shape == (3, data.time.size, 2)
+    np.testing.assert_allclose(data.reference["qd"][:, 0], np.sin(data.time))
+
+
+@pytest.mark.parametrize("damage, expected", [
+    (lambda f: f.attrs.__setitem__("schema_version", "abc"), "not a number"),
+    (lambda f: f.attrs.__setitem__("schema_version", 99), "newer"),
+    (lambda f: f.attrs.__delitem__("schema_version"), "schema_version"),
+    (lambda f: f["metrics"].__delitem__("sup_abs_ephi"), "/metrics/sup_abs_ephi is missing"),
+    (lambda f: f["signals"].__delitem__("e"), "/signals/e is missing"),
+    (lambda f: (f.__delitem__("config"), f.create_group("config")), "/config is not a dataset"),
+    (lambda f: f.__delitem__("time"), "/time"),
+])
+def test_foreign_or_damaged_layout_is_a_user_error(small_run, tmp_path, damage, expected):
+    path = _copy(small_run, tmp_path)
+    with h5py.File(path, "a") as f:
+        damage(f)
+    with pytest.raises(ResultsFileError, match=expected):
+        load_results(path)
+    r = runner.invoke(app, ["report", str(path), "-o", str(tmp_path / "rep")])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+
+
+def test_truncated_and_non_hdf5_files(small_run, tmp_path):
+    half = tmp_path / "half.h5"
+    half.write_bytes(small_run.read_bytes()[: small_run.stat().st_size // 2])
+    text = tmp_path / "text.h5"
+    text.write_text("not hdf5\n")
+    for path in (half, text, tmp_path / "missing.h5"):
+        with pytest.raises(ResultsFileError):
+            load_results(path)
+
+
+def test_a_directory_is_neither_a_results_file_nor_a_sweep(tmp_path):
+    with pytest.raises(ResultsFileError, match="sweep"):
+        load_results(tmp_path)
+
+
+@pytest.mark.parametrize("override, field", [
+    ("simulation.T=.inf", "simulation.T"),
+    ("controller.tau=.nan", "controller.tau"),
+    ("plant.m1=.inf", "plant.m1"),
+    ("initial_conditions.positions=[[.nan, 0.0]]", "initial_conditions.positions[0][0]"),
+])
+def test_infinite_and_nan_values_are_refused(override, field):
+    with pytest.raises(ConfigError, match=field.replace("[", r"\[").replace("]", r"\]")) as err:
+        small_config(override)
+    assert "finite" in str(err.value) and "Fix:" in str(err.value)
+    r = runner.invoke(app, ["validate", str(CONFIGS / "paper.yaml"), "--set", override])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+
+
+def test_a_directory_as_config_names_the_problem(tmp_path):
+    r = runner.invoke(app, ["validate", str(tmp_path)])
+    assert r.exit_code == 2
+    text = r.output + (r.stderr if r.stderr_bytes is not None else "")
+    assert "is a directory" in text and "Traceback" not in text
