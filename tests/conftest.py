@@ -7,6 +7,7 @@ Tests must not modify the file (copy it first).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -47,3 +48,19 @@ def small_run_checked(tmp_path_factory, small_cfg) -> Path:
     path = tmp_path_factory.mktemp("golden") / "small-checked.h5"
     run_experiment(small_cfg, path, check_step_too=True)
     return path
+
+
+def cli_output(result, collapse: bool = False) -> str:
+    """Everything a CliRunner result printed: stdout, then stderr where click keeps it apart."""
+    out = result.output or ""
+    try:
+        out += "\n" + (result.stderr or "")
+    except (ValueError, AttributeError):  # older click: stderr is mixed into output
+        pass
+    return re.sub(r"\s+", " ", out) if collapse else out
+
+
+@pytest.fixture
+def scratch(tmp_path) -> Path:
+    """A fresh directory for one test's files."""
+    return tmp_path

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import re
-import shutil
-import tempfile
 from pathlib import Path
 
 import h5py
@@ -20,6 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
+from conftest import cli_output
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"
@@ -28,22 +27,8 @@ SHORT = ["--set", "simulation.T=0.5", "--set", "simulation.t_settle=0.25", "--se
 runner = CliRunner()
 
 
-@pytest.fixture
-def scratch():
-    """A fresh directory under /tmp/coretests (pytest's basetemp is shared with other sessions)."""
-    Path("/tmp/coretests").mkdir(parents=True, exist_ok=True)
-    d = Path(tempfile.mkdtemp(prefix="cli-", dir="/tmp/coretests"))
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
 
 
-def _text(result) -> str:
-    out = result.output or ""
-    try:
-        err = result.stderr or ""
-    except (ValueError, AttributeError):  # older click without separate stderr
-        err = ""
-    return out + "\n" + err
 
 
 def _compact(text: str) -> str:
@@ -52,7 +37,7 @@ def _compact(text: str) -> str:
 
 
 def _assert_user_error(result, *needles: str) -> None:
-    text = _text(result)
+    text = cli_output(result)
     assert result.exit_code == 2, text
     assert "Traceback" not in text
     assert isinstance(result.exception, SystemExit), repr(result.exception)  # typer.Exit, not a crash
@@ -68,7 +53,7 @@ def _sha(path: Path) -> str:
 # ----------------------------------------------------------------- validate
 def test_validate_paper():
     r = runner.invoke(app, ["validate", str(PAPER)])
-    text = _text(r)
+    text = cli_output(r)
     assert r.exit_code == 0, text
     assert "Traceback" not in text
     # spec 2: printed gains give s^2 + 20 s + 77 with poles -5.204, -14.796; Ac has a double pole at -2
@@ -84,7 +69,7 @@ def test_validate_paper():
 
 def test_validate_matched_config_holds():
     r = runner.invoke(app, ["validate", str(ROOT / "configs" / "paper-matched.yaml")])
-    text = _text(r)
+    text = cli_output(r)
     assert r.exit_code == 0, text
     assert "VIOLATED" not in text and "holds" in text
     assert "s^2 + 20 s + 100" in text
@@ -92,19 +77,19 @@ def test_validate_matched_config_holds():
 
 def test_validate_grid_rules_count():
     r = runner.invoke(app, ["validate", str(PAPER), "--set", "controller.fnn.rules=grid"])
-    assert r.exit_code == 0, _text(r)
-    assert re.search(r"FNN rules:\s+625\b", _text(r))  # K^(2n) = 5^4
+    assert r.exit_code == 0, cli_output(r)
+    assert re.search(r"FNN rules:\s+625\b", cli_output(r))  # K^(2n) = 5^4
 
 
 def test_validate_prints_resolved_auto_gains_and_step_warning():
     r = runner.invoke(app, ["validate", str(PAPER), "--set", "controller.observer.Ko=auto",
                             "--set", "simulation.dt=6e-5", "--set", "simulation.record_dt=1.2e-3",
                             "--set", "simulation.T=1.2", "--set", "simulation.t_settle=0.5"])
-    text = _text(r)
+    text = cli_output(r)
     assert r.exit_code == 0, text
     assert re.search(r"Ko: \[16\.0, 32\.0\]", text)  # spec 2 matched gains, resolved in the printed config
     assert "holds" in text and "VIOLATED" not in text
-    assert "warning: simulation.dt" in _text(r)  # dt = 6e-5 > tau/2 = 5e-5
+    assert "warning: simulation.dt" in cli_output(r)  # dt = 6e-5 > tau/2 = 5e-5
 
 
 @pytest.mark.parametrize("overrides,field", [
@@ -116,14 +101,14 @@ def test_validate_prints_resolved_auto_gains_and_step_warning():
 def test_validate_bad_config_exits_2(overrides, field):
     r = runner.invoke(app, ["validate", str(PAPER), *overrides])
     _assert_user_error(r, field)
-    assert "runnable" not in _text(r)
+    assert "runnable" not in cli_output(r)
 
 
 def test_validate_prints_negative_coefficient_with_minus_sign():
     # Kc = [k2c, k1c] = [4, -1], Ko = [16, 9]: s^2 + (k1o + k1c) s + (k1o k1c + k2c + k2o) = s^2 + 15 s - 3
     r = runner.invoke(app, ["validate", str(PAPER), "--set", "controller.observer.Kc=[4.0, -1.0]"])
     assert r.exit_code == 2
-    assert "s^2 + 15 s - 3" in _text(r)
+    assert "s^2 + 15 s - 3" in cli_output(r)
 
 
 # ---------------------------------------------------------------------- run
@@ -136,7 +121,7 @@ def short_run(scratch):
 
 def test_run_short_config(short_run):
     r, out = short_run
-    text = _text(r)
+    text = cli_output(r)
     assert r.exit_code == 0, text
     assert "Traceback" not in text
     # one table row per iteration: the iteration number right-aligned at the start
@@ -160,7 +145,7 @@ def test_run_short_config(short_run):
 
 def test_run_refuses_existing_output_then_overwrite(short_run):
     r, out = short_run
-    assert r.exit_code == 0, _text(r)
+    assert r.exit_code == 0, cli_output(r)
     before = (_sha(out), out.stat().st_mtime_ns)
     again = runner.invoke(app, ["run", str(PAPER), *SHORT, "-o", str(out)])
     _assert_user_error(again, "--overwrite")
@@ -169,7 +154,7 @@ def test_run_refuses_existing_output_then_overwrite(short_run):
     assert not re.search(r"^\s+1\s+\d\.\d{3}e", again.output, re.M)
 
     ok = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", str(out), "--overwrite"])
-    assert ok.exit_code == 0, _text(ok)
+    assert ok.exit_code == 0, cli_output(ok)
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "complete"
         assert int(f.attrs["iterations_completed"]) == 1  # really replaced
@@ -178,7 +163,7 @@ def test_run_refuses_existing_output_then_overwrite(short_run):
 def test_run_check_step(scratch):
     out = scratch / "c.h5"
     r = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", str(out), "--check-step"])
-    text = _text(r)
+    text = cli_output(r)
     assert r.exit_code == 0, text
     with h5py.File(out, "r") as f:
         g = f["step_check"]
@@ -239,12 +224,12 @@ def test_version():
     import ailc_cli
 
     r = runner.invoke(app, ["--version"])
-    assert r.exit_code == 0, _text(r)
+    assert r.exit_code == 0, cli_output(r)
     assert f"ailc {ailc_cli.__version__}" in r.output
 
 
 def test_no_args_shows_help():
     r = runner.invoke(app, [])
-    text = _text(r)
+    text = cli_output(r)
     assert "validate" in text and "run" in text
     assert "Traceback" not in text

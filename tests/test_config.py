@@ -27,17 +27,6 @@ PAPER_Q0 = [[0.05, 0.3], [0.25, 0.8], [0.14, 0.6], [0.09, 0.4], [-0.1, 0.5]]  # 
 SHORT = ["simulation.T=1.0", "simulation.t_settle=0.5"]
 
 
-@pytest.fixture
-def scratch():
-    """A fresh directory under /tmp/coretests (not pytest's shared basetemp, which
-    concurrent sessions of the same user may rotate away)."""
-    import shutil
-    import tempfile
-
-    Path("/tmp/coretests").mkdir(parents=True, exist_ok=True)
-    d = Path(tempfile.mkdtemp(prefix="config-", dir="/tmp/coretests"))
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
 
 
 def _error(overrides, path=PAPER) -> ConfigError:

@@ -17,7 +17,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ailc_cli import load_results, run_experiment, simulate
-from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch, simulate_iteration
+from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch
 from ailc_cli.metrics import METRICS, relative_change, stack_metrics
 from ailc_cli.runner import prepare
 from conftest import small_config

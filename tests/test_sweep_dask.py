@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import os
-import re
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 import h5py
@@ -17,6 +14,7 @@ from ailc_cli.cli import app
 from ailc_cli.errors import AilcUserError
 from ailc_cli.sweep import load_manifest, prepare_sweep, run_sweep
 from ailc_cli.sweep.spec import spec_from_options
+from conftest import cli_output
 
 distributed = pytest.importorskip("distributed")
 
@@ -28,21 +26,8 @@ GAMMA = "controller.adaptation.gamma1"
 runner = CliRunner()
 
 
-@pytest.fixture
-def scratch():
-    Path("/tmp/sweeptests").mkdir(parents=True, exist_ok=True)
-    d = Path(tempfile.mkdtemp(prefix="dask-", dir="/tmp/sweeptests"))
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
 
 
-def _text(result) -> str:
-    out = result.output or ""
-    try:
-        out += "\n" + (result.stderr or "")
-    except (ValueError, AttributeError):
-        pass
-    return re.sub(r"\s+", " ", out)
 
 
 def test_dask_local_cluster_runs_the_points_and_the_coordinator_writes(scratch):
@@ -51,7 +36,7 @@ def test_dask_local_cluster_runs_the_points_and_the_coordinator_writes(scratch):
             "--grid", "simulation.divergence_bound=100,0.01", "-o", str(out), "--executor", "dask-local",
             "--workers", "2"]
     result = runner.invoke(app, args)
-    text = _text(result)
+    text = cli_output(result, collapse=True)
     assert result.exit_code == 1, text  # the points with divergence_bound 0.01 diverge
     assert "local Dask cluster (2 worker threads)" in text
     manifest = load_manifest(out)
@@ -105,5 +90,5 @@ def test_unreachable_scheduler_is_a_user_error(scratch, monkeypatch):
     result = runner.invoke(app, ["sweep", str(PAPER), *[a for s in SHORT for a in ("--set", s)],
                                  "--grid", f"{GAMMA}=0,1", "-o", str(scratch / "s"),
                                  "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"])
-    assert result.exit_code == 2, _text(result)
-    assert "Cannot connect to the Dask scheduler" in _text(result)
+    assert result.exit_code == 2, cli_output(result, collapse=True)
+    assert "Cannot connect to the Dask scheduler" in cli_output(result, collapse=True)

@@ -5,8 +5,6 @@ from __future__ import annotations
 import csv
 import os
 import re
-import shutil
-import tempfile
 from pathlib import Path
 
 import h5py
@@ -22,6 +20,7 @@ from ailc_cli.sweep import LocalExecutor, SerialExecutor, load_manifest, prepare
 from ailc_cli.sweep.runner import write_summary
 from ailc_cli.sweep.spec import SweepError, spec_from_options
 from ailc_cli.sweep.summary import FIRST_BELOW, first_below, read_point_file
+from conftest import cli_output
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"
@@ -33,22 +32,8 @@ BETA = "controller.adaptation.beta1"
 runner = CliRunner()
 
 
-@pytest.fixture
-def scratch():
-    """A private directory (pytest's basetemp is shared with other sessions on this machine)."""
-    Path("/tmp/sweeptests").mkdir(parents=True, exist_ok=True)
-    d = Path(tempfile.mkdtemp(prefix="run-", dir="/tmp/sweeptests"))
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
 
 
-def _text(result) -> str:
-    out = result.output or ""
-    try:
-        out += "\n" + (result.stderr or "")
-    except (ValueError, AttributeError):
-        pass
-    return re.sub(r"\s+", " ", out)
 
 
 def _rows(sweep_dir: Path) -> list[dict[str, str]]:
@@ -72,7 +57,7 @@ def test_2x2_sweep_with_the_local_pool_end_to_end(scratch):
     args = ["sweep", str(PAPER), *SHORT_OPTS, "--grid", f"{GAMMA}=0,1", "--grid", f"{BETA}=50,5000",
             "-o", str(out), "--workers", "2"]
     result = runner.invoke(app, args)
-    text = _text(result)
+    text = cli_output(result, collapse=True)
     assert result.exit_code == 0, text
     assert "local pool of 2 worker processes" in text
     assert len(re.findall(r"\[\d/4\] complete", text)) == 4  # one line per finished point
@@ -108,8 +93,8 @@ def test_2x2_sweep_with_the_local_pool_end_to_end(scratch):
     # the same command again runs nothing and leaves the files alone
     mtimes = {p: p.stat().st_mtime_ns for p in (out / "points").iterdir()}
     again = runner.invoke(app, [*args[:-2], "--workers", "1"])
-    assert again.exit_code == 0, _text(again)
-    assert "4 already finished, 0 to run" in _text(again)
+    assert again.exit_code == 0, cli_output(again, collapse=True)
+    assert "4 already finished, 0 to run" in cli_output(again, collapse=True)
     assert {p: p.stat().st_mtime_ns for p in (out / "points").iterdir()} == mtimes
 
 
@@ -143,7 +128,7 @@ def test_resume_reruns_points_left_running_missing_or_corrupted(scratch):
     assert [r["status"] for r in _rows(out)] == ["interrupted", "missing", "corrupt"]
 
     result = runner.invoke(app, ["sweep", "--resume", str(out), "--workers", "1"])
-    text = _text(result)
+    text = cli_output(result, collapse=True)
     assert result.exit_code == 0, text
     assert "0 already finished, 3 to run" in text
     assert [e["status"] for e in load_manifest(out).points] == ["complete"] * 3
@@ -171,7 +156,7 @@ def test_resume_skips_finished_and_reruns_only_the_broken_point(scratch):
 def test_resume_of_a_directory_without_manifest_is_refused(scratch):
     result = runner.invoke(app, ["sweep", "--resume", str(scratch)])
     assert result.exit_code == 2
-    assert "Nothing to resume" in _text(result) and "Traceback" not in _text(result)
+    assert "Nothing to resume" in cli_output(result, collapse=True) and "Traceback" not in cli_output(result, collapse=True)
 
 
 def test_ctrl_c_keeps_finished_points_and_the_manifest_says_which(scratch, monkeypatch):
@@ -215,7 +200,7 @@ def test_a_diverging_and_a_raising_point_do_not_stop_the_others(scratch, monkeyp
     args = ["sweep", str(PAPER), *SHORT_OPTS, "--grid", f"{GAMMA}=0,1",
             "--grid", "simulation.divergence_bound=100,0.01", "-o", str(out), "--workers", "1"]
     result = runner.invoke(app, args)
-    text = _text(result)
+    text = cli_output(result, collapse=True)
     assert result.exit_code == 1, text
     rows = {(float(r[GAMMA]), float(r["simulation.divergence_bound"])): r for r in _rows(out)}
     assert rows[(0, 100)]["status"] == "complete"
@@ -237,12 +222,12 @@ def test_an_invalid_point_stops_the_sweep_before_anything_runs(scratch):
     out = scratch / "s"
     args = ["sweep", str(PAPER), *SHORT_OPTS, "--grid", "controller.tau=1e-4,1e-6", "-o", str(out)]
     result = runner.invoke(app, args)
-    text = _text(result)
+    text = cli_output(result, collapse=True)
     assert result.exit_code == 2, text
     assert "1 of 2 sweep points are invalid" in text and "tau=1e-06" in text and "Traceback" not in text
     assert not out.exists()
     result = runner.invoke(app, [*args, "--skip-invalid", "--workers", "1"])
-    assert result.exit_code == 0, _text(result)
+    assert result.exit_code == 0, cli_output(result, collapse=True)
     manifest = load_manifest(out)
     assert len(manifest.points) == 1 and manifest.skipped_invalid[0]["values"] == {"controller.tau": 1e-6}
 
@@ -251,7 +236,7 @@ def test_dry_run_lists_points_and_estimates_without_writing(scratch):
     out = scratch / "s"
     result = runner.invoke(app, ["sweep", str(PAPER), *SHORT_OPTS, "--grid", f"{GAMMA}=0,1", "-o", str(out),
                                  "--dry-run", "--workers", "2"])
-    text = _text(result)
+    text = cli_output(result, collapse=True)
     assert result.exit_code == 0, text
     assert "2 points to run" in text and "on one core" in text and "MiB" in text
     assert not out.exists()
@@ -283,7 +268,7 @@ def test_changed_base_is_refused_on_the_command_line(scratch):
     result = runner.invoke(app, ["sweep", str(PAPER), *SHORT_OPTS, "--set", "controller.l0=5",
                                  "--grid", f"{GAMMA}=0,1", "-o", str(out)])
     assert result.exit_code == 2
-    assert "base config differs" in _text(result) and "Traceback" not in _text(result)
+    assert "base config differs" in cli_output(result, collapse=True) and "Traceback" not in cli_output(result, collapse=True)
 
 
 @pytest.mark.parametrize(("args", "needle"), [
@@ -296,8 +281,8 @@ def test_changed_base_is_refused_on_the_command_line(scratch):
 ])
 def test_bad_command_lines_exit_2_with_one_message(args, needle):
     result = runner.invoke(app, args)
-    assert result.exit_code == 2, _text(result)
-    assert needle in _text(result) and "Traceback" not in _text(result)
+    assert result.exit_code == 2, cli_output(result, collapse=True)
+    assert needle in cli_output(result, collapse=True) and "Traceback" not in cli_output(result, collapse=True)
 
 
 def test_sweep_file_with_unknown_key_exits_2(scratch):
@@ -305,7 +290,7 @@ def test_sweep_file_with_unknown_key_exits_2(scratch):
     f.write_text(f"base: {PAPER}\ngrid: {{controller.lam: [5, 10]}}\nworkers: 3\n")
     result = runner.invoke(app, ["sweep", str(f), "--dry-run"])
     assert result.exit_code == 2
-    assert "workers: unknown key" in _text(result)
+    assert "workers: unknown key" in cli_output(result, collapse=True)
 
 
 def test_sweep_file_runs_with_its_output_and_threshold(scratch):
@@ -315,7 +300,7 @@ def test_sweep_file_runs_with_its_output_and_threshold(scratch):
         "grid": {GAMMA: [0.0, 1.0]}, "output": "out", "threshold": 1.0e-12,
     }))
     result = runner.invoke(app, ["sweep", str(f), "--workers", "1", "--set", "simulation.iterations=1"])
-    assert result.exit_code == 0, _text(result)
+    assert result.exit_code == 0, cli_output(result, collapse=True)
     rows = _rows(scratch / "out")
     assert len(rows) == 2 and {r["iterations_completed"] for r in rows} == {"1"}  # --set overrides the file
     assert load_manifest(scratch / "out").threshold == 1.0e-12

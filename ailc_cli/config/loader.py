@@ -7,6 +7,7 @@ the dotted field and the fix.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from pathlib import Path
@@ -92,7 +93,7 @@ def set_dotted(data: dict[str, Any], parts: list[str], value: Any) -> None:
 
 def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
     """Return a copy of ``data`` with every ``path=value`` override applied."""
-    data = json.loads(json.dumps(data))  # deep copy of plain YAML data
+    data = copy.deepcopy(data)
     for text in overrides:
         parts, value = parse_override(text)
         set_dotted(data, parts, value)
@@ -100,6 +101,7 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
 
 
 def format_location(loc: tuple[Any, ...]) -> str:
+    """A pydantic error location as a dotted config path, e.g. ``initial_conditions.positions[0][1]``."""
     # pydantic puts union-member tags (e.g. 'list[float]', 'literal[...]') into
     # the location; keep only the real keys and list indices.
     out: list[str] = []

@@ -32,6 +32,7 @@ from ..controller.normalization import normalization_derivative
 from ..controller.observer import observer_derivative
 from ..plants.two_link import acceleration
 from .loop import (
+    LoopParams,
     JP_DIST_A, JP_DIST_PH, JP_DIST_W, JP_FRIC_C, JP_FRIC_V, JP_REF_A, JP_REF_OFF, JP_REF_PH, JP_REF_W,
     AUX_E, AUX_EA, AUX_EH, AUX_EPHI, AUX_ET, AUX_FNN, AUX_PHI, AUX_QD, AUX_QD_DOT,
     AUX_ROBUST, AUX_STAB, AUX_U, AUX_V, N_AUX,
@@ -298,7 +299,7 @@ def _healthy(x, P) -> bool:
     return True
 
 
-def make_scratch(P: "LoopParams") -> Scratch:
+def make_scratch(P: LoopParams) -> Scratch:
     """Every buffer :func:`simulate_iteration` needs, allocated once, in Python."""
     n, S = P.n, P.size
     return Scratch(

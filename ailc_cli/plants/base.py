@@ -16,3 +16,5 @@ A plant kind is one module in this package that provides, for an arm of
 The controller never reads these: the plant is unknown to it. A new kind
 also needs a ``kind:`` literal in :mod:`ailc_cli.config.schema` and an entry
 in :data:`ailc_cli.plants.PLANTS`.
+
+"""

@@ -64,6 +64,7 @@ def check_format(fmt: str) -> str:
 
 
 def check_dpi(dpi: int) -> int:
+    """``dpi`` as an int, or a :class:`ReportError` outside [MIN_DPI, MAX_DPI]."""
     if not MIN_DPI <= int(dpi) <= MAX_DPI:
         raise ReportError(f"--dpi {dpi} is out of range. Fix: pass a resolution from {MIN_DPI} to {MAX_DPI}.")
     return int(dpi)

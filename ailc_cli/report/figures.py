@@ -124,6 +124,7 @@ ZERO_NOTE = "▼ on the bottom edge: value 0, not drawable on the log axis"
 
 
 def iteration_axis(ax: Axes) -> None:
+    """Label ``ax``'s x axis as the iteration number, with integer ticks."""
     ax.set_xlabel("iteration $j$")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
 

@@ -45,6 +45,7 @@ def default_workers() -> int:
 
 
 def interrupted_result(task: PointTask, message: str = "") -> PointResult:
+    """The record of a point that a Ctrl-C stopped before it finished."""
     return PointResult(task.id, "interrupted", message or "the sweep was interrupted before this point finished")
 
 
