@@ -21,5 +21,5 @@ def sigterm_as_keyboard_interrupt() -> None:
         return
     try:
         signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not in the main thread (e.g. a test runner's worker thread)
-        pass
+    except ValueError:  # not in the main thread (e.g. a test runner's worker thread): keep the default
+        return
