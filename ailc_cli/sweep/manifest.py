@@ -121,10 +121,17 @@ def load_manifest(sweep_dir: Path) -> Manifest:
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
-        raise _bad(path, f"it is not valid YAML ({exc}).") from None
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise _bad(path, f"it is not valid YAML{where} ({problem}).") from None
     if not isinstance(data, dict) or "ailc_sweep" not in data:
         raise _bad(path, "it has no 'ailc_sweep' version key.")
-    if int(data["ailc_sweep"]) > FORMAT_VERSION:
+    try:
+        version = int(data["ailc_sweep"])
+    except (TypeError, ValueError):
+        raise _bad(path, f"its 'ailc_sweep' version {data['ailc_sweep']!r} is not a number.") from None
+    if version > FORMAT_VERSION:
         raise SweepError(f"Sweep manifest '{path}' has format {data['ailc_sweep']}, newer than this ailc reads "
                          f"({FORMAT_VERSION}). Fix: upgrade ailc.")
     try:
