@@ -222,6 +222,6 @@ class LocalExecutor:
                 try:
                     os.kill(proc.pid, signal.SIGINT)
                 except (OSError, AttributeError, TypeError):
-                    pass
+                    continue  # that worker has already exited
             done, _ = cf.wait(handles, timeout=timeout)
         return [h for h in done if not h.cancelled()]
