@@ -63,6 +63,24 @@ def test_interrupted_run_is_marked_and_keeps_iterations(tmp_path, sig):
     assert data.signals["e"].shape[0] == data.iterations
 
 
+def test_a_run_in_progress_can_be_read_and_reported(tmp_path):
+    """The writer holds the HDF5 lock; readers still see the flushed iterations."""
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    proc, out = _start(tmp_path)
+    try:
+        _wait_for_rows(proc, 2)
+        data = load_results(out)
+        assert data.status == "running" and data.iterations >= 2
+        r = CliRunner().invoke(app, ["report", str(out), "--table-only"])
+        assert r.exit_code == 0, r.output
+    finally:
+        proc.kill()
+        proc.communicate(timeout=60)
+
+
 def test_killed_run_leaves_a_readable_file(tmp_path):
     proc, out = _start(tmp_path)
     _wait_for_rows(proc, 2)

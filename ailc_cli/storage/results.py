@@ -339,8 +339,17 @@ def open_results(path: str | Path) -> h5py.File:
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
-        raise _fail(path, f"HDF5 could not open it ({exc}); it is probably truncated or corrupted.",
-                    "re-run the experiment.") from None
+        if "lock" not in str(exc).lower():
+            raise _fail(path, f"HDF5 could not open it ({exc}); it is probably truncated or corrupted.",
+                        "re-run the experiment.") from None
+        # A run in progress holds the file's lock. It flushes after every
+        # iteration and writes nothing in between, so reading without the
+        # lock sees the finished iterations (its status says 'running').
+        try:
+            f = h5py.File(path, "r", locking=False)
+        except OSError as exc2:
+            raise _fail(path, f"another process is writing it and HDF5 could not read it meanwhile ({exc2}).",
+                        "wait for that run to finish, then read it again.") from None
     try:
         version = f.attrs.get("schema_version")
         if version is None:
