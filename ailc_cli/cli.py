@@ -155,6 +155,7 @@ def run(
     set_: SetOpt = None,
     check_step: Annotated[bool, typer.Option("--check-step", help="Also run at dt/2 and flag the metrics that move more than simulation.step_tolerance.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing results file.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the interrupted run in the output file (same config) from its last finished iteration.")] = False,
 ) -> None:
     """Run an experiment and write its HDF5 results file, iteration by iteration."""
     from .config import diagnose, load_config, resolve
@@ -170,13 +171,18 @@ def run(
     for w in diagnostics.warnings:
         _warn(w)
     path = _default_output(cfg, output)
-    check_output_path(path, overwrite)  # refuse before spending any time
+    if resume and overwrite:
+        raise AilcUserError("--resume continues a file and --overwrite replaces it. Fix: pass one of them.")
+    if resume and not path.exists():
+        raise AilcUserError(f"--resume: there is no '{path}' to continue. Fix: name the interrupted file with -o.")
+    if not resume:
+        check_output_path(path, overwrite)  # refuse before spending any time
     console.print(f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
                   f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}")
     console.print(_line(HEADERS), markup=False)
     sigterm_as_keyboard_interrupt()
     summary = run_experiment(
-        cfg, path, check_step_too=check_step, overwrite=overwrite,
+        cfg, path, check_step_too=check_step, overwrite=overwrite, resume=resume,
         on_iteration=lambda it: console.print(_line(_iteration_row(it)), markup=False),
     )
     if summary.status == "diverged":

@@ -165,6 +165,7 @@ def run_experiment(
     *,
     check_step_too: bool = False,
     overwrite: bool = False,
+    resume: bool = False,
     on_iteration: IterationCallback | None = None,
 ) -> RunSummary:
     """Run ``cfg``, writing the results file iteration by iteration.
@@ -178,6 +179,11 @@ def run_experiment(
         Also run at ``dt/2`` and store the comparison (``--check-step``).
     overwrite : bool
         Replace an existing file instead of refusing.
+    resume : bool
+        Continue the unfinished run in ``output`` (same config) from its last
+        finished iteration; the result is bit-identical to an unbroken run.
+        The summary's metrics then cover the new iterations only (the file
+        holds all of them).
     on_iteration : callable, optional
         Called with every finished iteration (the CLI's live table).
 
@@ -192,9 +198,18 @@ def run_experiment(
     summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()
+    from_iteration = None
+    if resume:
+        if not output:
+            raise ValueError("resume needs an output file")
+        writer, from_iteration = ResultsWriter.reopen(output, cfg, setup)
+    elif output:
+        writer = ResultsWriter(output, cfg, setup, overwrite=overwrite)
+    else:
+        writer = nullcontext()
     # leaving the block by an exception marks the file interrupted or failed
-    with ResultsWriter(output, cfg, setup, overwrite=overwrite) if output else nullcontext() as writer:
-        for it in iterate(cfg, setup=setup):
+    with writer as writer:
+        for it in iterate(cfg, setup=setup, resume=from_iteration):
             if it.status == "diverged":
                 diverged = it
                 summary.status = "diverged"
@@ -209,14 +224,16 @@ def run_experiment(
                 on_iteration(it)
             del it
         summary.metrics = stack_metrics(metrics)
-        summary.iterations_completed = len(metrics)
-        if check_step_too and metrics:
+        summary.iterations_completed = writer.count if writer else len(metrics)
+        if check_step_too and summary.iterations_completed:
+            # compare every finished iteration, also those of an earlier session when resuming
+            compared = {k: writer.f["metrics"][k][...] for k in METRICS} if resume else summary.metrics
             try:
-                summary.step_check = check_step(cfg, summary.metrics)
+                summary.step_check = check_step(cfg, compared)
             except KeyboardInterrupt:
                 if writer:
                     writer.finish("interrupted", f"interrupted during the --check-step run at dt/2; the "
-                                  f"{len(metrics)} iterations at dt are complete and stored")
+                                  f"{summary.iterations_completed} iterations at dt are complete and stored")
                 raise
             if writer:
                 writer.write_step_check(summary.step_check)

@@ -102,7 +102,24 @@ def prepare(cfg: ExperimentConfig, dt: float | None = None) -> Setup:
     )
 
 
-def iterate(cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | None = None) -> Iterator[IterationResult]:
+@dataclass(frozen=True)
+class Resume:
+    """Where to pick up a run: the next iteration and the last finished one's profiles.
+
+    ``W_profile`` (N_p, M, n) and ``theta_profile`` (N_p, 2, n_theta) are
+    iteration ``next_iteration - 1``'s, on the profile grid, exactly as the
+    results file stores them; with them the continued run is bit-identical
+    to one that was never stopped.
+    """
+
+    next_iteration: int
+    W_profile: np.ndarray
+    theta_profile: np.ndarray
+
+
+def iterate(
+    cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | None = None, resume: Resume | None = None
+) -> Iterator[IterationResult]:
     """Run trials ``1..cfg.simulation.iterations``, yielding each when done.
 
     Stops after the first diverged trial (which is yielded with
@@ -116,6 +133,8 @@ def iterate(cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | No
         Step override (used by ``--check-step``).
     setup : Setup, optional
         A :func:`prepare` result to reuse.
+    resume : Resume, optional
+        Start at ``resume.next_iteration`` from the stored profiles.
     """
     s = setup or prepare(cfg, dt)
     P, L = s.params, s.layout
@@ -123,11 +142,17 @@ def iterate(cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | No
     off = L.offsets
     sim = cfg.simulation
 
-    W_prev = np.ascontiguousarray(np.broadcast_to(s.W0.reshape(1, -1), (Np, M * n)).copy())
-    th_prev = np.ascontiguousarray(np.broadcast_to(s.theta0.reshape(1, -1), (Np, 2 * L.n_theta)).copy())
-    W_start, th_start = s.W0.reshape(-1).copy(), s.theta0.reshape(-1).copy()
+    if resume is None:
+        first = 1
+        W_prev = np.ascontiguousarray(np.broadcast_to(s.W0.reshape(1, -1), (Np, M * n)).copy())
+        th_prev = np.ascontiguousarray(np.broadcast_to(s.theta0.reshape(1, -1), (Np, 2 * L.n_theta)).copy())
+    else:
+        first = resume.next_iteration
+        W_prev = np.ascontiguousarray(np.asarray(resume.W_profile, dtype=float).reshape(Np, M * n))
+        th_prev = np.ascontiguousarray(np.asarray(resume.theta_profile, dtype=float).reshape(Np, 2 * L.n_theta))
+    W_start, th_start = W_prev[-1].copy(), th_prev[-1].copy()  # W_j(0) = W_(j-1)(T); W_0(t) = W0
     scratch = make_scratch(P)
-    for j in range(1, sim.iterations + 1):
+    for j in range(first, sim.iterations + 1):
         x0 = np.zeros(L.size)
         x0[off["iq"]:off["iq"] + n] = s.q0[j - 1]
         x0[off["iqd"]:off["iqd"] + n] = s.qdot0[j - 1]

@@ -350,3 +350,38 @@ def test_step_check_is_inconclusive_when_the_fine_run_diverges():
     assert check.status_fine == "diverged"
     assert set(check.flagged) == set(METRICS)
     assert all(v == float("inf") for v in check.relative_change.values())
+
+
+def test_resumed_run_is_identical_to_an_unbroken_one(tmp_path):
+    """Interrupt after iteration 1, resume: the file equals an uninterrupted run's, bit for bit."""
+    import h5py
+
+    cfg = small_config()
+    run_experiment(cfg, tmp_path / "whole.h5")
+
+    def stop(it):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(cfg, tmp_path / "cut.h5", on_iteration=stop)
+    summary = run_experiment(cfg, tmp_path / "cut.h5", resume=True)
+    assert summary.status == "complete" and summary.iterations_completed == 3
+    assert summary.metrics["sup_abs_e"].shape[0] == 2  # the iterations computed now
+    with h5py.File(tmp_path / "whole.h5", "r") as a, h5py.File(tmp_path / "cut.h5", "r") as b:
+        assert b.attrs["status"] == "complete" and "resumed_utc" in b.attrs
+        for group in ("signals", "metrics", "parameters"):
+            for name in a[group]:
+                if name == "wall_time":
+                    continue
+                np.testing.assert_array_equal(a[group][name][...], b[group][name][...], err_msg=name)
+
+
+def test_resume_refuses_what_cannot_be_continued(tmp_path):
+    from ailc_cli.errors import AilcUserError
+
+    cfg = small_config()
+    run_experiment(cfg, tmp_path / "done.h5")
+    with pytest.raises(AilcUserError, match="already complete"):
+        run_experiment(cfg, tmp_path / "done.h5", resume=True)
+    with pytest.raises(AilcUserError, match="different config"):
+        run_experiment(small_config("controller.lam=5.0"), tmp_path / "done.h5", resume=True)

@@ -22,11 +22,11 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
 
-def _start(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+def _start(tmp_path: Path, iterations: int = 50) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / "run.h5"
     ailc = Path(sys.executable).with_name("ailc")
     cmd = [str(ailc), "run", str(ROOT / "configs" / "paper.yaml"), "-o", str(out),
-           "--set", "simulation.T=3.0", "--set", "simulation.t_settle=1.0", "--set", "simulation.iterations=50"]
+           "--set", "simulation.T=3.0", "--set", "simulation.t_settle=1.0", "--set", f"simulation.iterations={iterations}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
                             env={**os.environ, "COLUMNS": "120"})
     return proc, out
@@ -61,6 +61,22 @@ def test_interrupted_run_is_marked_and_keeps_iterations(tmp_path, sig):
     assert data.status == "interrupted"
     assert 2 <= data.iterations < 50
     assert data.signals["e"].shape[0] == data.iterations
+
+
+def test_interrupted_run_resumes_from_the_command_line(tmp_path):
+    """Ctrl-C, then the same command with --resume finishes the run in the same file."""
+    proc, out = _start(tmp_path, iterations=8)
+    _wait_for_rows(proc, 2)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    done_before = load_results(out).iterations
+    assert load_results(out).status == "interrupted" and done_before < 8
+    res = subprocess.run(proc.args + ["--resume"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert res.returncode == 0, res.stderr
+    data = load_results(out)
+    assert data.status == "complete" and data.iterations == 8
+    rows = [line.split()[0] for line in res.stdout.splitlines() if line.split() and line.split()[0].isdigit()]
+    assert rows[0] == str(done_before + 1)  # it continued, it did not start over
 
 
 def test_a_run_in_progress_can_be_read_and_reported(tmp_path):

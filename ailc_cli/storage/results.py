@@ -45,7 +45,7 @@ import numpy as np
 
 from ..config.loader import config_hash, config_to_yaml
 from ..config.schema import ExperimentConfig
-from ..errors import OutputExistsError, ResultsFileError
+from ..errors import AilcUserError, OutputExistsError, ResultsFileError
 from ..metrics import METRICS
 from .provenance import environment, utc_now
 
@@ -99,9 +99,9 @@ class ResultsWriter:
     any other exception ``failed``; finished iterations are kept either way.
     """
 
-    def __init__(self, path: str | Path, cfg: ExperimentConfig, setup: Any, *, overwrite: bool = False):
+    def __init__(self, path: str | Path, cfg: ExperimentConfig, setup: Any, *, overwrite: bool = False,
+                 _reopen: h5py.File | None = None):
         self.path = Path(path)
-        check_output_path(self.path, overwrite)
         self.cfg = cfg
         self.count = 0
         N, n = setup.time.size, cfg.n_joints
@@ -109,6 +109,10 @@ class ResultsWriter:
         self._n_m = setup.layout.n_m
         self._n_theta = setup.layout.n_theta
         self.profile_dt = float(setup.params.profile_dt)
+        if _reopen is not None:  # see reopen()
+            self.f = _reopen
+            return
+        check_output_path(self.path, overwrite)
         f = self.f = h5py.File(self.path, "w")
         attrs: dict[str, Any] = {
             "schema_version": SCHEMA_VERSION,
@@ -159,6 +163,61 @@ class ResultsWriter:
         met.create_dataset("wall_time", shape=(0,), maxshape=(None,), dtype="f8").attrs["description"] = (
             "seconds in the compiled loop for the iteration")
         f.flush()
+
+    @classmethod
+    def reopen(cls, path: str | Path, cfg: ExperimentConfig, setup: Any) -> tuple["ResultsWriter", Any]:
+        """Reopen an unfinished file of the same config to continue its run.
+
+        Returns the writer and an :class:`ailc_cli.runner.Resume` (``None``
+        when no iteration had finished). Rows past ``iterations_completed``
+        (a write cut short) and any ``/step_check`` or ``/diverged`` are
+        dropped; the status goes back to ``running``.
+
+        Raises
+        ------
+        AilcUserError
+            The file is of another config, already complete, diverged, or
+            lacks the last iteration's profiles.
+        """
+        from ..runner import Resume
+
+        path = Path(path)
+        open_results(path).close()  # the layout checks, with their messages
+        f = h5py.File(path, "a")
+        try:
+            status = str(_attr(f.attrs.get("status", "")))
+            if _attr(f.attrs.get("config_sha256", "")) != config_hash(cfg):
+                raise AilcUserError(f"Cannot resume '{path}': it was written by a different config (its config_sha256 "
+                                    "differs). Fix: resume with the config that made it, or run to a new file with -o.")
+            if status == "complete":
+                raise AilcUserError(f"Cannot resume '{path}': the run is already complete. Fix: nothing to do, "
+                                    "or run to a new file with -o.")
+            if status == "diverged":
+                raise AilcUserError(f"Cannot resume '{path}': the run diverged, and continuing would diverge again. "
+                                    "Fix: change the config and run to a new file with -o.")
+            count = int(f.attrs.get("iterations_completed", 0))
+            for group in ("signals", "parameters", "metrics"):
+                for d in f[group].values():
+                    if d.maxshape and d.maxshape[0] is None and d.shape[0] > count:
+                        d.resize(count, axis=0)
+            for group in ("step_check", "diverged"):
+                if group in f:
+                    del f[group]
+            resume = None
+            if count:
+                par = f["parameters"]
+                if "W_profile" not in par or int(par["W_profile"].attrs.get("iteration", -1)) != count:
+                    raise AilcUserError(f"Cannot resume '{path}': it lacks the profiles of iteration {count}. "
+                                        "Fix: run to a new file with -o.")
+                resume = Resume(count + 1, par["W_profile"][...], par["theta_profile"][...])
+            f.attrs.update({"status": "running", "message": "", "resumed_utc": utc_now(), **environment()})
+            f.flush()
+        except BaseException:
+            f.close()
+            raise
+        writer = cls(path, cfg, setup, _reopen=f)
+        writer.count = count
+        return writer, resume
 
     # ------------------------------------------------------------------ append
     def append(self, it: Any) -> None:
