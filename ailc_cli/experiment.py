@@ -198,18 +198,18 @@ def run_experiment(
     summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()
-    from_iteration = None
+    resume_from = None
     if resume:
         if not output:
             raise ValueError("resume needs an output file")
-        writer, from_iteration = ResultsWriter.reopen(output, cfg, setup)
+        writer, resume_from = ResultsWriter.reopen(output, cfg, setup)
     elif output:
         writer = ResultsWriter(output, cfg, setup, overwrite=overwrite)
     else:
         writer = nullcontext()
     # leaving the block by an exception marks the file interrupted or failed
     with writer as writer:
-        for it in iterate(cfg, setup=setup, resume=from_iteration):
+        for it in iterate(cfg, setup=setup, resume=resume_from):
             if it.status == "diverged":
                 diverged = it
                 summary.status = "diverged"
