@@ -385,3 +385,30 @@ def test_resume_refuses_what_cannot_be_continued(tmp_path):
         run_experiment(cfg, tmp_path / "done.h5", resume=True)
     with pytest.raises(AilcUserError, match="different config"):
         run_experiment(small_config("controller.lam=5.0"), tmp_path / "done.h5", resume=True)
+
+
+def test_step_loop_is_compiled_without_the_runtime():
+    """Every array-taking function of the step loop is a loop kernel (ailc_cli.jit): no refcounts, no allocation."""
+    from ailc_cli.controller.fnn import rule_layer
+    from ailc_cli.engine import closed_loop
+    from ailc_cli.plants.two_link import acceleration
+
+    kernels = [closed_loop.simulate_iteration, closed_loop.closed_loop_rhs, closed_loop._profile_at,
+               closed_loop._record, closed_loop._record_profile, closed_loop._healthy, closed_loop._copy,
+               closed_loop._theta_drive, closed_loop._norm_source, rule_layer, acceleration]
+    for fn in kernels:
+        assert fn.targetoptions.get("_nrt") is False, fn.py_func.__name__
+
+
+def _allocates(n):
+    return np.empty(n)
+
+
+def test_a_loop_kernel_cannot_allocate():
+    """The guarantee ailc_cli.jit relies on: allocating inside a loop kernel is a compile error."""
+    from numba.core.errors import TypingError
+
+    from ailc_cli.jit import loop_kernel
+
+    with pytest.raises(TypingError, match="empty"):
+        loop_kernel(_allocates)(3)

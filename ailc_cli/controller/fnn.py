@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..jit import loop_kernel
 from ..config.schema import FNN
 
 DIAGONAL, GRID = 0, 1
@@ -117,7 +118,7 @@ def rule_outputs(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
     return np.prod(mu[idx[None, :], layout.rule_table], axis=1)
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def rule_layer(
     xin: np.ndarray, centers: np.ndarray, inv_sigmas: np.ndarray, rule_table: np.ndarray, structure: int,
     mu: np.ndarray, O3: np.ndarray,

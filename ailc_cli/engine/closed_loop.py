@@ -8,9 +8,10 @@ intermediate signal in ``aux``. :func:`simulate_iteration` integrates one
 trial ``[0, T]`` with fixed-step RK4, ``v`` re-evaluated at every stage
 (spec 9), recording every ``record_every`` steps.
 
-Everything here is ``numba.njit(cache=True)``: no Python objects, no
-allocation inside the step loop (all buffers are made once per iteration),
-no logging. Names of the per-joint rows of ``aux`` are in :mod:`.loop`.
+Everything here is compiled by :data:`ailc_cli.jit.loop_kernel`, without
+numba's runtime: no Python objects, no reference counting and, enforced by
+the compiler, no allocation inside the step loop (all buffers are made once
+per iteration, in Python), no logging. Names of the per-joint rows of ``aux`` are in :mod:`.loop`.
 """
 
 from __future__ import annotations
@@ -18,9 +19,7 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
-
-from .borrow import borrow
+from ..jit import loop_kernel
 from ..controller.adaptive_law import adaptive_rate_scaled, iteration_update_scaled
 from ..controller.boundary_layer import dead_zone, layer_width
 from ..controller.control_law import control_terms
@@ -46,7 +45,7 @@ Scratch = namedtuple(
 )
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def _profile_at(profile: np.ndarray, t: float, inv_profile_dt: float, out: np.ndarray) -> None:
     """Linear interpolation at time ``t`` of a (N_p, k) profile stored every ``1/inv_profile_dt`` s (spec 7)."""
     last = profile.shape[0] - 1
@@ -63,7 +62,7 @@ def _profile_at(profile: np.ndarray, t: float, inv_profile_dt: float, out: np.nd
         out[c] = (1.0 - f) * profile[k, c] + f * profile[k + 1, c]
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, eps, W_prev, th_prev,
                     dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf):
     """Derivative of the full closed-loop state (spec 1-7), in place.
@@ -224,7 +223,7 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, 
         dx[P.iIe + i] = aux[AUX_EPHI, i] * aux[AUX_EPHI, i]
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def _theta_drive(x, aux, P, c):
     """Drive of theta column ``c`` before ``b2``: ``sum_i Y_i |ephi_i|`` as (row 1, row m) (spec 7).
 
@@ -245,7 +244,7 @@ def _theta_drive(x, aux, P, c):
     return d1, dm
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def _norm_source(x, aux, P, i):
     """Joint ``i`` of the signal driving m: ubar, v or u (spec 5 [choice])."""
     if P.norm_signal == 0:
@@ -255,7 +254,7 @@ def _norm_source(x, aux, P, i):
     return aux[AUX_U, i]
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def _record(k, x, P, aux, Iu_last, sig, m_out):
     n = P.n
     for i in range(n):
@@ -280,7 +279,7 @@ def _record(k, x, P, aux, Iu_last, sig, m_out):
         m_out[k, c] = x[P.im + c]
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def _record_profile(k, x, P, W_buf, th_buf, W_out, th_out):
     for c in range(W_out.shape[1]):
         W_out[k, c] = W_buf[c] if P.W_algebraic else x[P.iW + c]
@@ -288,7 +287,7 @@ def _record_profile(k, x, P, W_buf, th_buf, W_out, th_out):
         th_out[k, c] = th_buf[c]
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def _healthy(x, P) -> bool:
     for c in range(x.shape[0]):
         if not np.isfinite(x[c]):
@@ -297,6 +296,13 @@ def _healthy(x, P) -> bool:
         if abs(x[P.iq + i]) > P.q_bound:
             return False
     return True
+
+
+@loop_kernel
+def _copy(src, dst):
+    # dst[:] = src would allocate (numba copies a source that may overlap)
+    for c in range(src.shape[0]):
+        dst[c] = src[c]
 
 
 def make_scratch(P: LoopParams) -> Scratch:
@@ -310,7 +316,7 @@ def make_scratch(P: LoopParams) -> Scratch:
     )
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_out, x_final):
     """Integrate one trial over ``[0, T]`` with RK4 (spec 9).
 
@@ -320,8 +326,8 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     A : LoopArrays
     B : Scratch
         Buffers from :func:`make_scratch`; their contents on entry do not
-        matter. Allocated by the caller so that the loop allocates nothing
-        and every array it borrows (:mod:`.borrow`) outlives the call.
+        matter. Allocated by the caller: the loop cannot allocate
+        (:mod:`ailc_cli.jit`).
     x0 : ndarray, shape (P.size,)
         Initial state: ``q_j(0)``, ``q_j'(0)``, ``m(0) = 1``, ``W_j(0)``,
         ``theta_j(0)``; zero elsewhere (spec 3-5).
@@ -346,13 +352,9 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         Index of the last sample recorded (``N - 1`` when complete).
     """
     S = P.size
-    x, dx, ksum, xs = borrow(B.x), borrow(B.dx), borrow(B.ksum), borrow(B.xs)
-    aux, O3, W_buf, th_buf = borrow(B.aux), borrow(B.O3), borrow(B.W_buf), borrow(B.th_buf)
-    xin, mu, prev_buf, Iu_last = borrow(B.xin), borrow(B.mu), borrow(B.prev_buf), borrow(B.Iu_last)
-    plant_p, joint_p = borrow(A.plant_p), borrow(A.joint_p)
-    centers, inv_sigmas, rule_table = borrow(A.centers), borrow(A.inv_sigmas), borrow(A.rule_table)
-    eps, W_prev, th_prev = borrow(eps), borrow(W_prev), borrow(th_prev)
-    sig, m_out, W_out, th_out = borrow(sig), borrow(m_out), borrow(W_out), borrow(th_out)
+    x, dx, ksum, xs = B.x, B.dx, B.ksum, B.xs
+    aux, O3, W_buf, th_buf, xin, mu, prev_buf, Iu_last = B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, B.prev_buf, B.Iu_last
+    plant_p, joint_p, centers, inv_sigmas, rule_table = A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table
     for c in range(S):
         x[c] = x0[c]
     for i in range(P.n):
@@ -379,7 +381,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
             until_profile = P.profile_every
         if until_record == 0:
             if not _healthy(x, P):
-                x_final[:] = x
+                _copy(x, x_final)
                 return STATUS_DIVERGED, max(k - 1, 0)
             _record(k, x, P, aux, Iu_last, sig, m_out)
             k += 1
@@ -406,5 +408,5 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         for c in range(S):
             x[c] += sixth * ksum[c]
         step += 1
-    x_final[:] = x
+    _copy(x, x_final)
     return STATUS_OK, P.n_samples - 1

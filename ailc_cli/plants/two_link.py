@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import loop_kernel
 from ..config.schema import TwoLinkPlanar
 
 PARAM_NAMES = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
@@ -42,7 +43,7 @@ def _inertia_entries(q2: float, p: np.ndarray) -> tuple[float, float, float]:
     return d11, d12, d22
 
 
-@njit(cache=True, error_model="numpy")
+@loop_kernel
 def acceleration(
     x: np.ndarray, iq: int, iqd: int, torque: np.ndarray, p: np.ndarray, out: np.ndarray, iout: int
 ) -> None:

@@ -1,0 +1,36 @@
+"""Compile options of the step loop: numba without its runtime.
+
+Every function that the RK4 step loop runs and that takes arrays is compiled
+by :data:`loop_kernel`, ``njit(cache=True, error_model="numpy", _nrt=False)``.
+``_nrt=False`` compiles it without the Numba Runtime (NRT), the part of numba
+that allocates arrays and reference-counts them. Two consequences, both
+wanted here:
+
+1. **No reference counting.** With the NRT, numba increments the count of
+   every array argument when a function is entered and decrements it on
+   every exit, one out-of-line call each. The closed-loop right-hand side
+   takes about twenty arrays and runs four times per RK4 step, so the
+   counting was about a fifth of the step (measured on the paper case:
+   1.20 against 0.98 microseconds per step).
+2. **No allocation, enforced.** Inside such a function ``np.empty``, array
+   expressions and anything else that would allocate is a compile error
+   (``TypingError``), so "nothing is allocated in the step loop" is checked
+   by the compiler, not by review. Every buffer is made once, in Python, by
+   :func:`ailc_cli.engine.closed_loop.make_scratch`; views and indexing work as usual.
+
+Scalar helpers (the blocks in :mod:`ailc_cli.controller`) keep plain
+``njit``; called from a loop kernel they are compiled without the NRT too
+(numba passes the flag down to callees that do not set it).
+
+``_nrt`` is an option of numba's CPU target (``numba.core.options``); the
+leading underscore marks it as low-level, not deprecated. If a numba release
+drops it, decorating raises at import, and ``tests/test_engine.py`` checks
+that the loop functions are compiled without the runtime.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+#: Decorator of the step-loop functions (see the module docstring).
+loop_kernel = njit(cache=True, error_model="numpy", _nrt=False)
