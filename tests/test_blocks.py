@@ -481,7 +481,7 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     """One evaluation of the compiled right-hand side against spec 1-7 written in numpy."""
     from conftest import small_config
 
-    from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch
+    from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch, time_signals
     from ailc_cli.engine.loop import AUX_EPHI, AUX_U, AUX_V
     from ailc_cli.plants.two_link import coriolis, gravity, inertia
     from ailc_cli.runner import prepare
@@ -516,8 +516,10 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     x[off["iya"]:off["iya"] + n] = -(e_t - x[off["ieh"]:off["ieh"] + n]) + np.array([1.0, -1.0]) * (phi_t + 0.3)
     B = make_scratch(P)
     dx = np.full(L.size, np.nan)
-    closed_loop_rhs(t, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table, eps, W_prev, th_prev,
-                    dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, B.prev_buf)
+    ts = B.ts[0]
+    time_signals(t, P, A.joint_p, eps, W_prev, th_prev, ts)
+    closed_loop_rhs(ts, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table,
+                    dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu)
     assert np.all(np.isfinite(dx))
 
     # --- independent numpy evaluation of spec 1-7 at (t, x)

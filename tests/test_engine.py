@@ -17,7 +17,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ailc_cli import load_results, run_experiment, simulate
-from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch
+from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch, time_signals
 from ailc_cli.metrics import METRICS, relative_change, stack_metrics
 from ailc_cli.runner import prepare
 from conftest import small_config
@@ -44,8 +44,10 @@ def _reference_solution(setup, j, x0, W_prev, th_prev, t_eval):
 
     def f(t, x):
         dx = np.empty_like(x)
-        closed_loop_rhs(t, np.ascontiguousarray(x), P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table,
-                        eps, W_prev, th_prev, dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, B.prev_buf)
+        ts = B.ts[0]
+        time_signals(t, P, A.joint_p, eps, W_prev, th_prev, ts)
+        closed_loop_rhs(ts, np.ascontiguousarray(x), P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table,
+                        dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu)
         return dx
 
     return solve_ivp(f, (0.0, t_eval[-1]), x0, method="DOP853", rtol=1e-11, atol=1e-13, t_eval=t_eval)
@@ -393,7 +395,7 @@ def test_step_loop_is_compiled_without_the_runtime():
     from ailc_cli.engine import closed_loop
     from ailc_cli.plants.two_link import acceleration
 
-    kernels = [closed_loop.simulate_iteration, closed_loop.closed_loop_rhs, closed_loop._profile_at,
+    kernels = [closed_loop.simulate_iteration, closed_loop.closed_loop_rhs, closed_loop._profile_at, closed_loop.time_signals,
                closed_loop._record, closed_loop._record_profile, closed_loop._healthy, closed_loop._copy,
                closed_loop._theta_drive, closed_loop._norm_source, rule_layer, acceleration]
     for fn in kernels:

@@ -12,9 +12,15 @@ from numba import njit
 
 
 @njit(cache=True, error_model="numpy")
+def layer_decay(lam: float, t: float) -> float:
+    """``exp(-lam t)``, shared by the layers of all joints: ``phi_i(t) = eps_i layer_decay(lam, t)``."""
+    return np.exp(-lam * t)
+
+
+@njit(cache=True, error_model="numpy")
 def layer_width(eps: float, lam: float, t: float) -> float:
     """``phi(t) = eps exp(-lam t)``; the layer decays at the rate of ``l(s) = s + lam``."""
-    return eps * np.exp(-lam * t)
+    return eps * layer_decay(lam, t)
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,6 +1,8 @@
 """The compiled closed loop: one right-hand side and one RK4 iteration.
 
-:func:`closed_loop_rhs` evaluates, at time ``t`` and state ``x``, every
+:func:`time_signals` evaluates what depends on time only (reference,
+boundary layer, disturbance, previous profiles);
+:func:`closed_loop_rhs` evaluates, from those and the state ``x``, every
 equation of spec sections 1-7 in the order the signals depend on each other
 (there is no algebraic loop: ``u`` is an output of the filter state, ``v`` a
 function of the state), writes the derivative into ``dx`` and leaves every
@@ -21,7 +23,7 @@ from collections import namedtuple
 import numpy as np
 from ..jit import loop_kernel
 from ..controller.adaptive_law import adaptive_rate_scaled, iteration_update_scaled
-from ..controller.boundary_layer import dead_zone, layer_width
+from ..controller.boundary_layer import dead_zone, layer_decay
 from ..controller.control_law import control_terms
 from ..controller.filters import (
     augmented_derivative, averaging_filter_derivative, averaging_filter_output, basis_filter_derivative,
@@ -33,21 +35,19 @@ from ..plants.two_link import acceleration
 from .loop import (
     LoopParams,
     JP_DIST_A, JP_DIST_PH, JP_DIST_W, JP_FRIC_C, JP_FRIC_V, JP_REF_A, JP_REF_OFF, JP_REF_PH, JP_REF_W,
-    AUX_E, AUX_EA, AUX_EH, AUX_EPHI, AUX_ET, AUX_FNN, AUX_PHI, AUX_QD, AUX_QD_DOT,
+    AUX_E, AUX_EA, AUX_EH, AUX_EPHI, AUX_ET, AUX_FNN, AUX_PHI,
     AUX_ROBUST, AUX_STAB, AUX_U, AUX_V, N_AUX,
 )
 
 STATUS_OK, STATUS_DIVERGED = 0, 1
 
 #: Buffers of :func:`simulate_iteration`, made once per trial by :func:`make_scratch`.
-Scratch = namedtuple(
-    "Scratch", ["x", "dx", "ksum", "xs", "aux", "O3", "W_buf", "th_buf", "xin", "mu", "prev_buf", "Iu_last"]
-)
+Scratch = namedtuple("Scratch", ["x", "dx", "ksum", "xs", "ts", "aux", "O3", "W_buf", "th_buf", "xin", "mu", "Iu_last"])
 
 
 @loop_kernel
-def _profile_at(profile: np.ndarray, t: float, inv_profile_dt: float, out: np.ndarray) -> None:
-    """Linear interpolation at time ``t`` of a (N_p, k) profile stored every ``1/inv_profile_dt`` s (spec 7)."""
+def _profile_at(profile: np.ndarray, t: float, inv_profile_dt: float, out: np.ndarray, o: int) -> None:
+    """Linear interpolation at ``t`` of a (N_p, k) profile stored every ``1/inv_profile_dt`` s, into ``out[o:o+k]`` (spec 7)."""
     last = profile.shape[0] - 1
     s = t * inv_profile_dt
     k = int(s)
@@ -59,52 +59,81 @@ def _profile_at(profile: np.ndarray, t: float, inv_profile_dt: float, out: np.nd
     if f > 1.0:
         f = 1.0
     for c in range(profile.shape[1]):
-        out[c] = (1.0 - f) * profile[k, c] + f * profile[k + 1, c]
+        out[o + c] = (1.0 - f) * profile[k, c] + f * profile[k + 1, c]
 
 
 @loop_kernel
-def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, eps, W_prev, th_prev,
-                    dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf):
-    """Derivative of the full closed-loop state (spec 1-7), in place.
+def time_signals(t, P, joint_p, eps, W_prev, th_prev, ts):
+    """Every input of the loop that depends on time only, at ``t``, into ``ts``.
+
+    The reference ``qd``, ``qd'`` (spec 8), the boundary layer
+    ``phi_i = eps_i exp(-lam t)`` (spec 5), the disturbance ``d`` (spec 1) and,
+    when the adaptive laws read them, the previous iteration's profiles
+    ``W_(j-1)(t)``, ``theta_(j-1)(t)`` (spec 7), at the offsets ``P.ts_*``
+    (:mod:`.loop`). RK4 needs them at two new times per step, not at four
+    stages, so they are computed here once per time rather than in
+    :func:`closed_loop_rhs`.
 
     Parameters
     ----------
     t : float
         Time in the trial, s.
+    P : LoopParams
+    joint_p : ndarray, shape (N_JP, n)
+    eps : ndarray, shape (n,)
+        Boundary-layer widths of this iteration.
+    W_prev, th_prev : ndarray, shape (N_p, M n) and (N_p, 2 n_theta)
+        The previous iteration's profiles on the profile grid.
+    ts : ndarray, shape (P.ts_size,)
+        Output.
+    """
+    decay = layer_decay(P.lam, t)
+    for i in range(P.n):
+        a, w = joint_p[JP_REF_A, i], joint_p[JP_REF_W, i]
+        arg = w * t + joint_p[JP_REF_PH, i]
+        ts[P.ts_qd + i] = joint_p[JP_REF_OFF, i] + a * np.sin(arg)
+        ts[P.ts_qd_dot + i] = a * w * np.cos(arg)
+        ts[P.ts_phi + i] = eps[i] * decay
+        d = 0.0
+        if P.dist_kind == 1:
+            d = joint_p[JP_DIST_A, i] * np.sin(joint_p[JP_DIST_W, i] * t + joint_p[JP_DIST_PH, i])
+        ts[P.ts_dist + i] = d
+    if P.ts_W_used:
+        _profile_at(W_prev, t, P.inv_profile_dt, ts, P.ts_W)
+    if P.ts_th_used:
+        _profile_at(th_prev, t, P.inv_profile_dt, ts, P.ts_th)
+
+
+@loop_kernel
+def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, dx, aux, O3, W_buf, th_buf, xin, mu):
+    """Derivative of the full closed-loop state (spec 1-7), in place.
+
+    Parameters
+    ----------
+    ts : ndarray, shape (P.ts_size,)
+        The time signals at the evaluation time, from :func:`time_signals`.
     x : ndarray, shape (P.size,)
         State (layout in :mod:`.loop`).
     P : LoopParams
     plant_p, joint_p, centers, inv_sigmas, rule_table : ndarray
         The fields of :data:`.loop.LoopArrays`.
-    eps : ndarray, shape (n,)
-        Boundary-layer widths of this iteration.
-    W_prev, th_prev : ndarray, shape (N_p, M n) and (N_p, 2 n_theta)
-        The previous iteration's profiles on the profile grid (spec 7).
     dx : ndarray, shape (P.size,)
         Output: the derivative.
     aux : ndarray, shape (N_AUX, n)
         Output: every intermediate per-joint signal.
-    O3, W_buf, th_buf, xin, mu, prev_buf : ndarray
-        Scratch of sizes M, M n, 2 n_theta, 2n, 2n K and max(M n, 2 n_theta);
+    O3, W_buf, th_buf, xin, mu : ndarray
+        Scratch of sizes M, M n, 2 n_theta, 2n and 2n K;
         ``th_buf`` holds ``theta(t)`` on return, and ``W_buf`` holds ``W(t)``
         when ``W`` is algebraic (gamma1 = 1; otherwise ``W`` is read from ``x``).
-        (Dedicated buffers rather than slices of one: a slice is a new array
-        view with reference counting, which costs more than the arithmetic.)
     """
     n, M = P.n, P.M
-    # --- reference (spec 8) and errors (spec 2, 3, 5)
+    # --- errors (spec 2, 3, 5)
     for i in range(n):
-        a, w = joint_p[JP_REF_A, i], joint_p[JP_REF_W, i]
-        arg = w * t + joint_p[JP_REF_PH, i]
-        s, c = np.sin(arg), np.cos(arg)
-        aux[AUX_QD, i] = joint_p[JP_REF_OFF, i] + a * s
-        aux[AUX_QD_DOT, i] = a * w * c
-    for i in range(n):
-        e = aux[AUX_QD, i] - x[P.iq + i]
+        e = ts[P.ts_qd + i] - x[P.iq + i]
         eh = x[P.ieh + i]
         et = e - eh
         ea = et + x[P.iya + i]
-        phi = layer_width(eps[i], P.lam, t)
+        phi = ts[P.ts_phi + i]
         aux[AUX_E, i] = e
         aux[AUX_EH, i] = eh
         aux[AUX_ET, i] = et
@@ -114,25 +143,23 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, 
 
     # --- filtered-FNN basis (spec 4): inputs Xh = Xd - Eh, rules O3(Xh)
     for i in range(n):
-        xin[i] = aux[AUX_QD, i] - x[P.ieh + i]
-        xin[n + i] = aux[AUX_QD_DOT, i] - x[P.ieh + n + i]
+        xin[i] = ts[P.ts_qd + i] - x[P.ieh + i]
+        xin[n + i] = ts[P.ts_qd_dot + i] - x[P.ieh + n + i]
     rule_layer(xin, centers, inv_sigmas, rule_table, P.rule_structure, mu, O3)
 
     # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7)
     keep = P.leak_keep
     if P.W_algebraic:
-        _profile_at(W_prev, t, P.inv_profile_dt, W_buf)
         for k in range(M):
             for i in range(n):
                 drive = P.b1 * x[P.ixi + k] * aux[AUX_EPHI, i]
-                W_buf[k * n + i] = iteration_update_scaled(W_buf[k * n + i], drive, keep)
+                W_buf[k * n + i] = iteration_update_scaled(ts[P.ts_W + k * n + i], drive, keep)
     nt = P.n_theta
     if P.theta_algebraic:
-        _profile_at(th_prev, t, P.inv_profile_dt, th_buf)
         for c in range(nt):
             d1, dm = _theta_drive(x, aux, P, c)
-            th_buf[c] = iteration_update_scaled(th_buf[c], P.b2 * d1, keep)
-            th_buf[nt + c] = iteration_update_scaled(th_buf[nt + c], P.b2 * dm, keep)
+            th_buf[c] = iteration_update_scaled(ts[P.ts_th + c], P.b2 * d1, keep)
+            th_buf[nt + c] = iteration_update_scaled(ts[P.ts_th + nt + c], P.b2 * dm, keep)
     else:
         for c in range(2 * nt):
             th_buf[c] = x[P.ith + c]
@@ -160,9 +187,7 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, 
     for i in range(n):
         qd_i = x[P.iqd + i]
         sgn_qd = 1.0 if qd_i > 0.0 else (-1.0 if qd_i < 0.0 else 0.0)
-        tq = aux[AUX_U, i] - joint_p[JP_FRIC_V, i] * qd_i - joint_p[JP_FRIC_C, i] * sgn_qd
-        if P.dist_kind == 1:
-            tq += joint_p[JP_DIST_A, i] * np.sin(joint_p[JP_DIST_W, i] * t + joint_p[JP_DIST_PH, i])
+        tq = aux[AUX_U, i] - joint_p[JP_FRIC_V, i] * qd_i - joint_p[JP_FRIC_C, i] * sgn_qd + ts[P.ts_dist + i]
         xin[i] = tq  # xin is free again: reuse it for the net torque
         dx[P.iq + i] = qd_i
     acceleration(x, P.iq, P.iqd, xin, plant_p, dx, P.iqd)
@@ -196,24 +221,20 @@ def closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, 
     # --- adaptive laws (spec 7) for gamma < 1
     if not P.W_algebraic:
         scale = P.W_rate_scale
-        if P.g1 > 0.0:
-            _profile_at(W_prev, t, P.inv_profile_dt, prev_buf)
         for k in range(M):
             bx = P.b1 * x[P.ixi + k]
             for i in range(n):
                 c = k * n + i
-                w_prev = prev_buf[c] if P.g1 > 0.0 else 0.0
+                w_prev = ts[P.ts_W + c] if P.g1 > 0.0 else 0.0
                 drive = bx * aux[AUX_EPHI, i]
                 dx[P.iW + c] = adaptive_rate_scaled(x[P.iW + c], w_prev, drive, P.g1, P.leak, scale)
     if not P.theta_algebraic:
         scale = P.theta_rate_scale
-        if P.g2 > 0.0:
-            _profile_at(th_prev, t, P.inv_profile_dt, prev_buf)
         for c in range(nt):
             d1, dm = _theta_drive(x, aux, P, c)
             for row in range(2):
                 idx = row * nt + c
-                th_prev_val = prev_buf[idx] if P.g2 > 0.0 else 0.0
+                th_prev_val = ts[P.ts_th + idx] if P.g2 > 0.0 else 0.0
                 drive = P.b2 * (d1 if row == 0 else dm)
                 dx[P.ith + idx] = adaptive_rate_scaled(x[P.ith + idx], th_prev_val, drive, P.g2, P.leak, scale)
 
@@ -311,8 +332,7 @@ def make_scratch(P: LoopParams) -> Scratch:
     return Scratch(
         x=np.empty(S), dx=np.empty(S), ksum=np.empty(S), xs=np.empty(S),
         aux=np.zeros((N_AUX, n)), O3=np.empty(P.M), W_buf=np.empty(P.M * n), th_buf=np.empty(2 * P.n_theta),
-        xin=np.empty(2 * n), mu=np.empty(2 * n * P.K), prev_buf=np.empty(max(P.M * n, 2 * P.n_theta)),
-        Iu_last=np.zeros(n),
+        ts=np.zeros((3, P.ts_size)), xin=np.empty(2 * n), mu=np.empty(2 * n * P.K), Iu_last=np.zeros(n),
     )
 
 
@@ -353,7 +373,10 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     """
     S = P.size
     x, dx, ksum, xs = B.x, B.dx, B.ksum, B.xs
-    aux, O3, W_buf, th_buf, xin, mu, prev_buf, Iu_last = B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, B.prev_buf, B.Iu_last
+    aux, O3, W_buf, th_buf, xin, mu, Iu_last = B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, B.Iu_last
+    # time signals at the step's start, middle (stages 2 and 3) and end (stage 4,
+    # and the next step's start: the two rows swap roles after every step)
+    ts_start, ts_mid, ts_end = B.ts[0], B.ts[1], B.ts[2]
     plant_p, joint_p, centers, inv_sigmas, rule_table = A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table
     for c in range(S):
         x[c] = x0[c]
@@ -363,6 +386,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     half = 0.5 * dt
     sixth = dt / 6.0
     n_steps = (P.n_samples - 1) * P.record_every
+    time_signals(0.0, P, joint_p, eps, W_prev, th_prev, ts_start)
 
     # Two call sites of the right-hand side: stage 1, which is also the
     # evaluation recorded at sample times, and stages 2-4.
@@ -372,9 +396,8 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     until_record = 0  # steps to the next record sample (counters, not step % every)
     until_profile = 0
     while True:
-        t = step * dt
-        closed_loop_rhs(t, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, eps, W_prev, th_prev,
-                        dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf)
+        closed_loop_rhs(ts_start, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
+                        dx, aux, O3, W_buf, th_buf, xin, mu)
         if until_profile == 0:
             _record_profile(kp, x, P, W_buf, th_buf, W_out, th_out)
             kp += 1
@@ -390,13 +413,14 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
                 break
         until_record -= 1
         until_profile -= 1
+        time_signals((step + 0.5) * dt, P, joint_p, eps, W_prev, th_prev, ts_mid)
+        time_signals((step + 1) * dt, P, joint_p, eps, W_prev, th_prev, ts_end)
         for c in range(S):
             ksum[c] = dx[c]
             xs[c] = x[c] + half * dx[c]
         for stage in range(2, 5):
-            ts = t + dt if stage == 4 else t + half
-            closed_loop_rhs(ts, xs, P, plant_p, joint_p, centers, inv_sigmas, rule_table, eps, W_prev, th_prev,
-                            dx, aux, O3, W_buf, th_buf, xin, mu, prev_buf)
+            closed_loop_rhs(ts_end if stage == 4 else ts_mid, xs, P, plant_p, joint_p, centers, inv_sigmas,
+                            rule_table, dx, aux, O3, W_buf, th_buf, xin, mu)
             if stage < 4:
                 h = dt if stage == 3 else half
                 for c in range(S):
@@ -407,6 +431,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
                     ksum[c] += dx[c]
         for c in range(S):
             x[c] += sixth * ksum[c]
+        ts_start, ts_end = ts_end, ts_start
         step += 1
     _copy(x, x_final)
     return STATUS_OK, P.n_samples - 1

@@ -13,6 +13,15 @@ State vector (spec 9: RK4 over the whole closed loop)::
 
 The last two are quadrature states: they make the recorded ``u`` an exact
 interval average and ``int_ephi_sq`` exact to the scheme's order.
+
+Time signals, the inputs of the loop that depend on ``t`` only (offsets
+``ts_*`` of :class:`LoopParams`)::
+
+    qd (n) | qd' (n) | phi (n) | d (n) | W_(j-1)(t) (M n) | theta_(j-1)(t) (2 n_theta)
+
+RK4 evaluates them at two new times per step (``t + dt/2``, shared by stages
+2 and 3, and ``t + dt``, shared by stage 4 and the next step's stage 1)
+instead of at four.
 """
 
 from __future__ import annotations
@@ -35,8 +44,7 @@ DISTURBANCE = {"none": 0, "sinusoid": 1}
 # Rows of the per-joint auxiliary array the loop fills at every evaluation.
 AUX_E, AUX_EH, AUX_ET, AUX_EA, AUX_PHI, AUX_EPHI = 0, 1, 2, 3, 4, 5
 AUX_V, AUX_U, AUX_FNN, AUX_ROBUST, AUX_STAB = 6, 7, 8, 9, 10
-AUX_QD, AUX_QD_DOT = 11, 12
-N_AUX = 13
+N_AUX = 11
 
 # Rows of the per-joint parameter array ``joint_p`` (shape (N_JP, n)).
 JP_REF_A, JP_REF_W, JP_REF_PH, JP_REF_OFF = 0, 1, 2, 3
@@ -72,6 +80,10 @@ LoopParams = namedtuple(
         # integration and recording (spec 9)
         "dt", "record_every", "record_dt", "n_samples", "profile_every", "profile_dt", "inv_profile_dt", "n_profile",
         "q_bound",
+        # time signals (spec 2, 5, 7, 8): offsets into one row of the buffer filled by
+        # closed_loop.time_signals; W and theta rows hold the previous iteration's
+        # profiles at t (filled only when the law reads them)
+        "ts_qd", "ts_qd_dot", "ts_phi", "ts_dist", "ts_W", "ts_th", "ts_size", "ts_W_used", "ts_th_used",
     ],
 )
 
@@ -170,6 +182,9 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         dt=dt, record_every=record_every, record_dt=float(sim.record_dt), n_samples=n_samples,
         profile_every=profile_every, profile_dt=profile_dt, inv_profile_dt=1.0 / profile_dt, n_profile=int(round(sim.T / profile_dt)) + 1,
         q_bound=float(sim.divergence_bound),
+        ts_qd=0, ts_qd_dot=n, ts_phi=2 * n, ts_dist=3 * n, ts_W=4 * n, ts_th=4 * n + M * n,
+        ts_size=4 * n + M * n + 2 * n_theta,
+        ts_W_used=bool(W_alg or ctl.adaptation.gamma1 > 0.0), ts_th_used=bool(th_alg or ctl.adaptation.gamma2 > 0.0),
     )
     ref, fr = cfg.reference, plant.friction
     rows = [ref.amplitude, ref.frequency, ref.phase, ref.offset, fr.viscous, fr.coulomb,
