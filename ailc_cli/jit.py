@@ -1,8 +1,11 @@
-"""Compile options of the step loop: numba without its runtime.
+"""Compile options of the step loop: numba without its runtime, blocks inlined.
 
 Every function that the RK4 step loop runs and that takes arrays is compiled
-by :data:`loop_kernel`, ``njit(cache=True, error_model="numpy", _nrt=False)``.
-``_nrt=False`` compiles it without the Numba Runtime (NRT), the part of numba
+by :data:`loop_kernel`, ``njit(cache=True, error_model="numpy", _nrt=False)``,
+or, for the blocks evaluated at every RK4 stage, by :data:`stage_block`,
+the same plus ``inline="always"``.
+
+``_nrt=False`` compiles a function without the Numba Runtime (NRT), the part of numba
 that allocates arrays and reference-counts them. Two consequences, both
 wanted here:
 
@@ -18,9 +21,23 @@ wanted here:
    by the compiler, not by review. Every buffer is made once, in Python, by
    :func:`ailc_cli.engine.closed_loop.make_scratch`; views and indexing work as usual.
 
+:data:`stage_block` functions are inlined by numba into their caller (at
+numba's IR level, before LLVM sees them). Without it every stage called the
+right-hand side, the rule layer and the arm's dynamics as out-of-line
+functions, and a numba call passes each array as a struct of seven to nine
+words and the loop parameters as fifty more, through the stack: inlining them
+took the paper case from 0.94 to 0.68 microseconds per step. They stay
+callable from Python on their own (tests and notebooks do).
+
 Scalar helpers (the blocks in :mod:`ailc_cli.controller`) keep plain
 ``njit``; called from a loop kernel they are compiled without the NRT too
 (numba passes the flag down to callees that do not set it).
+
+Developers, beware: numba's on-disk cache checks only the source file of the
+function it compiled, not the files of the functions it calls or inlines.
+After editing a block outside ``engine/closed_loop.py``, touch that file (or
+delete the ``__pycache__`` folders) so that the loop is recompiled. An
+installed release is unaffected: installing writes every file anew.
 
 ``_nrt`` is an option of numba's CPU target (``numba.core.options``); the
 leading underscore marks it as low-level, not deprecated. If a numba release
@@ -34,3 +51,6 @@ from numba import njit
 
 #: Decorator of the step-loop functions (see the module docstring).
 loop_kernel = njit(cache=True, error_model="numpy", _nrt=False)
+
+#: Decorator of the blocks evaluated at every RK4 stage: a loop kernel inlined into its caller.
+stage_block = njit(cache=True, error_model="numpy", _nrt=False, inline="always")

@@ -293,10 +293,11 @@ def test_grid_rules_every_combination_once_and_products():
     assert O3.sum() == pytest.approx(total, rel=1e-12)
 
 
-def _run_rule_layer(lay, x):
+def _run_rule_layer(lay, x, uniform=None):
     O3 = np.full(lay.n_rules, np.nan)
     mu = np.full(lay.centers.size, np.nan)
-    rule_layer(np.ascontiguousarray(x, dtype=float), lay.centers, 1.0 / lay.sigmas, lay.rule_table, lay.structure, mu, O3)
+    rule_layer(np.ascontiguousarray(x, dtype=float), lay.centers, 1.0 / lay.sigmas, lay.rule_table, lay.structure, mu, O3,
+               lay.uniform if uniform is None else uniform, lay.steps, lay.chain)
     return O3
 
 
@@ -306,6 +307,42 @@ def test_rule_layer_equals_rule_outputs(x, rules):
     lay = build_layout(FNN(rules=rules), 2)
     # diagonal uses exp(-sum z^2) instead of prod exp(-z^2): equal to a few ulps
     np.testing.assert_allclose(_run_rule_layer(lay, x), rule_outputs(lay, np.array(x)), rtol=1e-12, atol=1e-300)
+
+
+@HYP
+@given(x=st.lists(st.floats(-6.0, 6.0), min_size=4, max_size=4))
+def test_uniform_chain_equals_direct_rules(x):
+    """Equally spaced memberships: the two-exp chain against one exp per rule, near and far from the grid."""
+    lay = build_layout(FNN(rules="diagonal"), 2)
+    assert lay.uniform  # the paper's grid: centres -1..1 step 0.5, sigma 0.25
+    np.testing.assert_allclose(lay.steps, 2.0)
+    assert lay.chain[0] == 16.0 and lay.chain[2] == pytest.approx(np.exp(-32.0), rel=1e-15)
+    chain = _run_rule_layer(lay, x, uniform=True)
+    direct = _run_rule_layer(lay, x, uniform=False)
+    np.testing.assert_allclose(chain, direct, rtol=1e-11, atol=1e-290)
+    np.testing.assert_allclose(chain, rule_outputs(lay, np.array(x)), rtol=1e-11, atol=1e-290)
+
+
+@pytest.mark.parametrize("centers,sigmas,uniform", [
+    (np.linspace(-1.3, 0.9, 7).tolist(), 0.3, True),                        # not exact in binary
+    ([[-1.0, 0.0, 1.0], [-0.5, 0.0, 0.5], [0.0, 0.3, 0.6], [-2.0, 0.0, 2.0]], [0.5, 0.25, 0.125], False),
+    ([[-1.0, 0.0, 1.0], [-0.5, 0.0, 0.5], [0.0, 0.3, 0.6], [-2.0, 0.0, 2.0]],
+     [[0.5], [0.25], [0.1], [1.5]], True),                                  # per-input spacing and width
+    ([-1.0, -0.4, 0.0, 0.5, 1.0], 0.25, False),                             # unequal spacing
+])
+def test_uniform_chain_detection_and_agreement(centers, sigmas, uniform):
+    lay = build_layout(FNN(centers=centers, sigmas=sigmas, rules="diagonal"), 2)
+    assert lay.uniform is uniform
+    rng = np.random.default_rng(7)
+    for x in rng.uniform(-2.5, 2.5, size=(50, 4)):
+        expected = rule_outputs(lay, x)
+        np.testing.assert_allclose(_run_rule_layer(lay, x), expected, rtol=1e-11, atol=1e-290)
+
+
+def test_uniform_chain_propagates_nan_without_writing_out_of_range():
+    lay = build_layout(FNN(rules="diagonal"), 2)
+    O3 = _run_rule_layer(lay, [np.nan, 0.0, 0.0, 0.0], uniform=True)
+    assert O3.shape == (5,) and np.all(np.isnan(O3))
 
 
 def test_per_input_centers_and_sigmas():
@@ -481,7 +518,7 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     """One evaluation of the compiled right-hand side against spec 1-7 written in numpy."""
     from conftest import small_config
 
-    from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch, time_signals
+    from ailc_cli.engine.closed_loop import make_scratch, rhs_at
     from ailc_cli.engine.loop import AUX_EPHI, AUX_U, AUX_V
     from ailc_cli.plants.two_link import coriolis, gravity, inertia
     from ailc_cli.runner import prepare
@@ -516,10 +553,7 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     x[off["iya"]:off["iya"] + n] = -(e_t - x[off["ieh"]:off["ieh"] + n]) + np.array([1.0, -1.0]) * (phi_t + 0.3)
     B = make_scratch(P)
     dx = np.full(L.size, np.nan)
-    ts = B.ts[0]
-    time_signals(t, P, A.joint_p, eps, W_prev, th_prev, ts)
-    closed_loop_rhs(ts, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table,
-                    dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu)
+    rhs_at(P, A, B, t, x, eps, W_prev, th_prev, dx)
     assert np.all(np.isfinite(dx))
 
     # --- independent numpy evaluation of spec 1-7 at (t, x)

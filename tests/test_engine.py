@@ -17,7 +17,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ailc_cli import load_results, run_experiment, simulate
-from ailc_cli.engine.closed_loop import closed_loop_rhs, make_scratch, time_signals
+from ailc_cli.engine.closed_loop import make_scratch, rhs_at
 from ailc_cli.metrics import METRICS, relative_change, stack_metrics
 from ailc_cli.runner import prepare
 from conftest import small_config
@@ -44,10 +44,7 @@ def _reference_solution(setup, j, x0, W_prev, th_prev, t_eval):
 
     def f(t, x):
         dx = np.empty_like(x)
-        ts = B.ts[0]
-        time_signals(t, P, A.joint_p, eps, W_prev, th_prev, ts)
-        closed_loop_rhs(ts, np.ascontiguousarray(x), P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table,
-                        dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu)
+        rhs_at(P, A, B, t, np.ascontiguousarray(x), eps, W_prev, th_prev, dx)
         return dx
 
     return solve_ivp(f, (0.0, t_eval[-1]), x0, method="DOP853", rtol=1e-11, atol=1e-13, t_eval=t_eval)

@@ -21,7 +21,7 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from ..jit import loop_kernel
+from ..jit import loop_kernel, stage_block
 from ..controller.adaptive_law import adaptive_rate_scaled, iteration_update_scaled
 from ..controller.boundary_layer import dead_zone, layer_decay
 from ..controller.control_law import control_terms
@@ -104,8 +104,8 @@ def time_signals(t, P, joint_p, eps, W_prev, th_prev, ts):
         _profile_at(th_prev, t, P.inv_profile_dt, ts, P.ts_th)
 
 
-@loop_kernel
-def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, dx, aux, O3, W_buf, th_buf, xin, mu):
+@stage_block
+def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_steps, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu):
     """Derivative of the full closed-loop state (spec 1-7), in place.
 
     Parameters
@@ -115,7 +115,7 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
     x : ndarray, shape (P.size,)
         State (layout in :mod:`.loop`).
     P : LoopParams
-    plant_p, joint_p, centers, inv_sigmas, rule_table : ndarray
+    plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_steps, fnn_chain : ndarray
         The fields of :data:`.loop.LoopArrays`.
     dx : ndarray, shape (P.size,)
         Output: the derivative.
@@ -145,7 +145,7 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
     for i in range(n):
         xin[i] = ts[P.ts_qd + i] - x[P.ieh + i]
         xin[n + i] = ts[P.ts_qd_dot + i] - x[P.ieh + n + i]
-    rule_layer(xin, centers, inv_sigmas, rule_table, P.rule_structure, mu, O3)
+    rule_layer(xin, centers, inv_sigmas, rule_table, P.rule_structure, mu, O3, P.fnn_uniform, fnn_steps, fnn_chain)
 
     # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7)
     keep = P.leak_keep
@@ -336,6 +336,20 @@ def make_scratch(P: LoopParams) -> Scratch:
     )
 
 
+def rhs_at(P: LoopParams, A, B: Scratch, t: float, x: np.ndarray, eps: np.ndarray,
+           W_prev: np.ndarray, th_prev: np.ndarray, dx: np.ndarray) -> None:
+    """The closed-loop derivative at ``(t, x)`` in one call, for tests and notebooks.
+
+    :func:`time_signals` at ``t`` (into ``B.ts[0]``), then
+    :func:`closed_loop_rhs`; ``dx`` receives the derivative and ``B.aux`` the
+    intermediate signals. Arguments as for :func:`simulate_iteration`.
+    """
+    ts = B.ts[0]
+    time_signals(float(t), P, A.joint_p, eps, W_prev, th_prev, ts)
+    closed_loop_rhs(ts, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table, A.fnn_steps, A.fnn_chain,
+                    dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu)
+
+
 @loop_kernel
 def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_out, x_final):
     """Integrate one trial over ``[0, T]`` with RK4 (spec 9).
@@ -378,6 +392,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     # and the next step's start: the two rows swap roles after every step)
     ts_start, ts_mid, ts_end = B.ts[0], B.ts[1], B.ts[2]
     plant_p, joint_p, centers, inv_sigmas, rule_table = A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table
+    fnn_steps, fnn_chain = A.fnn_steps, A.fnn_chain
     for c in range(S):
         x[c] = x0[c]
     for i in range(P.n):
@@ -396,7 +411,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     until_record = 0  # steps to the next record sample (counters, not step % every)
     until_profile = 0
     while True:
-        closed_loop_rhs(ts_start, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
+        closed_loop_rhs(ts_start, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_steps, fnn_chain,
                         dx, aux, O3, W_buf, th_buf, xin, mu)
         if until_profile == 0:
             _record_profile(kp, x, P, W_buf, th_buf, W_out, th_out)
@@ -420,7 +435,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
             xs[c] = x[c] + half * dx[c]
         for stage in range(2, 5):
             closed_loop_rhs(ts_end if stage == 4 else ts_mid, xs, P, plant_p, joint_p, centers, inv_sigmas,
-                            rule_table, dx, aux, O3, W_buf, th_buf, xin, mu)
+                            rule_table, fnn_steps, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu)
             if stage < 4:
                 h = dt if stage == 3 else half
                 for c in range(S):

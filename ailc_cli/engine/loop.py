@@ -70,7 +70,7 @@ LoopParams = namedtuple(
         # normalization (spec 5)
         "delta1", "delta2", "norm_signal", "m_per_joint",
         # FNN (spec 4)
-        "K", "rule_structure",
+        "K", "rule_structure", "fnn_uniform",
         # robust term (spec 6)
         "switching", "width", "theta_per_joint",
         # adaptive laws (spec 7)
@@ -90,8 +90,11 @@ LoopParams = namedtuple(
 #: Arrays of the loop: ``plant_p`` (the plant module's parameter vector),
 #: ``joint_p`` (N_JP, n) per-joint reference, friction and disturbance
 #: parameters (rows ``JP_*``), and the FNN's ``centers``, ``inv_sigmas``
-#: (``1 / sigma``; both (2n, K)) and ``rule_table`` (M, 2n).
-LoopArrays = namedtuple("LoopArrays", ["plant_p", "joint_p", "centers", "inv_sigmas", "rule_table"])
+#: (``1 / sigma``; both (2n, K)), ``rule_table`` (M, 2n), and ``fnn_steps``,
+#: ``fnn_chain`` (:class:`ailc_cli.controller.fnn.FNNLayout`'s ``steps``, ``chain``).
+LoopArrays = namedtuple(
+    "LoopArrays", ["plant_p", "joint_p", "centers", "inv_sigmas", "rule_table", "fnn_steps", "fnn_chain"]
+)
 
 
 @dataclass(frozen=True)
@@ -170,7 +173,7 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         k1c=k1c, k2c=k2c, k1o=k1o, k2o=k2o, lam=float(ctl.lam), l0=float(ctl.l0), tau=float(ctl.tau),
         delta1=float(ctl.normalization.delta1), delta2=float(ctl.normalization.delta2),
         norm_signal=NORM_SIGNAL[ctl.normalization.signal], m_per_joint=bool(ctl.normalization.per_joint),
-        K=int(fnn.centers.shape[1]), rule_structure=int(fnn.structure),
+        K=int(fnn.centers.shape[1]), rule_structure=int(fnn.structure), fnn_uniform=bool(fnn.uniform),
         switching=SWITCHING[ctl.robust.switching], width=float(ctl.robust.width),
         theta_per_joint=bool(ctl.robust.per_joint),
         g1=float(ctl.adaptation.gamma1), g2=float(ctl.adaptation.gamma2),
@@ -195,5 +198,7 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         centers=np.ascontiguousarray(fnn.centers),
         inv_sigmas=np.ascontiguousarray(1.0 / fnn.sigmas),
         rule_table=fnn.rule_table,
+        fnn_steps=np.ascontiguousarray(fnn.steps, dtype=float),
+        fnn_chain=np.ascontiguousarray(fnn.chain, dtype=float),
     )
     return params, arrays, layout

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..jit import loop_kernel
+from ..jit import stage_block
 from ..config.schema import TwoLinkPlanar
 
 PARAM_NAMES = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
@@ -34,16 +34,16 @@ def parameters(plant: TwoLinkPlanar) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _inertia_entries(q2: float, p: np.ndarray) -> tuple[float, float, float]:
+def _inertia_entries(c2: float, p: np.ndarray) -> tuple[float, float, float]:
+    """``D11, D12, D22`` from ``c2 = cos q2``."""
     m1, m2, l1, lc1, lc2, I1, I2 = p[0], p[1], p[2], p[4], p[5], p[6], p[7]
-    c2 = np.cos(q2)
     d11 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + I1 + I2
     d12 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + I2
     d22 = m2 * lc2 * lc2 + I2
     return d11, d12, d22
 
 
-@loop_kernel
+@stage_block
 def acceleration(
     x: np.ndarray, iq: int, iqd: int, torque: np.ndarray, p: np.ndarray, out: np.ndarray, iout: int
 ) -> None:
@@ -64,8 +64,10 @@ def acceleration(
     """
     m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[4], p[5], p[8]
     q1, q2, qd1, qd2 = x[iq], x[iq + 1], x[iqd], x[iqd + 1]
-    d11, d12, d22 = _inertia_entries(q2, p)
-    h = m2 * l1 * lc2 * np.sin(q2)
+    # sin and cos of q2 side by side: the compiler fuses them into one sincos call
+    s2, c2 = np.sin(q2), np.cos(q2)
+    d11, d12, d22 = _inertia_entries(c2, p)
+    h = m2 * l1 * lc2 * s2
     r1 = torque[0] + h * qd2 * qd1 + h * (qd1 + qd2) * qd2
     r2 = torque[1] - h * qd1 * qd1
     if g != 0.0:
@@ -79,7 +81,7 @@ def acceleration(
 
 def inertia(q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """``D(q)``, shape (2, 2), kg m^2."""
-    d11, d12, d22 = _inertia_entries(float(q[1]), p)
+    d11, d12, d22 = _inertia_entries(float(np.cos(q[1])), p)
     return np.array([[d11, d12], [d12, d22]])
 
 
