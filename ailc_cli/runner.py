@@ -18,7 +18,9 @@ import numpy as np
 
 from .config.schema import ExperimentConfig
 from .engine.closed_loop import STATUS_OK, make_scratch, simulate_iteration
-from .engine.loop import RECORDED, LoopArrays, LoopParams, StateLayout, build_loop, theta0_matrix
+from .engine.loop import (
+    RECORDED, LoopArrays, LoopParams, StateLayout, build_loop, theta0_matrix, weights_from_loop, weights_to_loop,
+)
 from .metrics import iteration_metrics
 from .schedule import boundary_widths, initial_positions, initial_velocities, reference_at
 
@@ -144,11 +146,11 @@ def iterate(
 
     if resume is None:
         first = 1
-        W_prev = np.ascontiguousarray(np.broadcast_to(s.W0.reshape(1, -1), (Np, M * n)).copy())
+        W_prev = np.broadcast_to(weights_to_loop(s.W0)[None, :], (Np, M * n)).copy()
         th_prev = np.ascontiguousarray(np.broadcast_to(s.theta0.reshape(1, -1), (Np, 2 * L.n_theta)).copy())
     else:
         first = resume.next_iteration
-        W_prev = np.ascontiguousarray(np.asarray(resume.W_profile, dtype=float).reshape(Np, M * n))
+        W_prev = weights_to_loop(np.asarray(resume.W_profile, dtype=float).reshape(Np, M, n))
         th_prev = np.ascontiguousarray(np.asarray(resume.theta_profile, dtype=float).reshape(Np, 2 * L.n_theta))
     W_start, th_start = W_prev[-1].copy(), th_prev[-1].copy()  # W_j(0) = W_(j-1)(T); W_0(t) = W0
     scratch = make_scratch(P)
@@ -175,7 +177,7 @@ def iterate(
         wall = _time.perf_counter() - start
 
         signals = {name: sig[c] for c, name in enumerate(RECORDED)}
-        W_prof = W_cur.reshape(Np, M, n)
+        W_prof = weights_from_loop(W_cur, M, n)
         th_prof = th_cur.reshape(Np, 2, L.n_theta)
         if status != STATUS_OK:
             kp = min(int(s.time[k_last] / P.profile_dt + 1e-9), Np - 1)

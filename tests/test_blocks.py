@@ -519,6 +519,7 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     from conftest import small_config
 
     from ailc_cli.engine.closed_loop import make_scratch, rhs_at
+    from ailc_cli.engine.loop import weights_from_loop, weights_to_loop
     from ailc_cli.engine.loop import AUX_EPHI, AUX_U, AUX_V
     from ailc_cli.plants.two_link import coriolis, gravity, inertia
     from ailc_cli.runner import prepare
@@ -619,12 +620,13 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     else:  # b2 Y ||ephi||_1
         drive_th = (b2 * np.array([1.0, m[0]]) * np.abs(ephi).sum())[:, None]  # (2, 1)
     if g1 < 1:
-        W = x[off["iW"]:off["iW"] + M * n].reshape(M, n)
-        Wp = prev_at(W_prev).reshape(M, n) if g1 > 0 else np.zeros((M, n))
+        # the loop stores W (and its profiles) joint by joint: weights_from_loop gives (M, n)
+        W = weights_from_loop(x[off["iW"]:off["iW"] + M * n], M, n)
+        Wp = weights_from_loop(prev_at(W_prev), M, n) if g1 > 0 else np.zeros((M, n))
         dW = (g1 * (Wp - W) + drive_W - sig * W) / (1 - g1)
-        np.testing.assert_allclose(dx[off["iW"]:off["iW"] + M * n], dW.ravel(), rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(dx[off["iW"]:off["iW"] + M * n], weights_to_loop(dW), rtol=1e-11, atol=1e-12)
     else:
-        W = (prev_at(W_prev).reshape(M, n) + drive_W) / (1 + sig)
+        W = (weights_from_loop(prev_at(W_prev), M, n) + drive_W) / (1 + sig)
     if g2 < 1:
         th = x[off["ith"]:off["ith"] + 2 * n_th].reshape(2, n_th)
         thp = prev_at(th_prev).reshape(2, n_th) if g2 > 0 else np.zeros((2, n_th))
@@ -665,3 +667,17 @@ def test_spec2_claim_printed_gains_not_rescued_by_reversal_or_other_convention()
         _, Ao = joint_matrices([4.0, 4.0], Ko)
         assert not np.allclose(np.poly(Ao), target)
         assert not np.allclose(np.poly(A - np.array([[Ko[0]], [Ko[1]]]) @ C), target)
+
+
+def test_weights_loop_order_round_trip():
+    """W (M, n) travels joint by joint in the loop: column i is one contiguous slice."""
+    from ailc_cli.engine.loop import weights_from_loop, weights_to_loop
+
+    W = np.arange(10.0).reshape(5, 2)  # M = 5, n = 2
+    w = weights_to_loop(W)
+    np.testing.assert_array_equal(w, [0.0, 2.0, 4.0, 6.0, 8.0, 1.0, 3.0, 5.0, 7.0, 9.0])
+    np.testing.assert_array_equal(weights_from_loop(w, 5, 2), W)
+    profiles = np.arange(30.0).reshape(3, 5, 2)  # (N_p, M, n)
+    wp = weights_to_loop(profiles)
+    assert wp.shape == (3, 10) and wp.flags.c_contiguous
+    np.testing.assert_array_equal(weights_from_loop(wp, 5, 2), profiles)

@@ -18,6 +18,7 @@ from scipy.integrate import solve_ivp
 
 from ailc_cli import load_results, run_experiment, simulate
 from ailc_cli.engine.closed_loop import make_scratch, rhs_at
+from ailc_cli.engine.loop import weights_to_loop
 from ailc_cli.metrics import METRICS, relative_change, stack_metrics
 from ailc_cli.runner import prepare
 from conftest import small_config
@@ -31,7 +32,7 @@ def _initial_state(setup, j: int, W: np.ndarray, theta: np.ndarray) -> np.ndarra
     x0[off["iq"]:off["iq"] + L.n] = setup.q0[j - 1]
     x0[off["iqd"]:off["iqd"] + L.n] = setup.qdot0[j - 1]
     x0[off["im"]:off["im"] + L.n_m] = 1.0
-    x0[off["iW"]:off["iW"] + L.M * L.n] = W.reshape(-1)
+    x0[off["iW"]:off["iW"] + L.M * L.n] = weights_to_loop(W)
     x0[off["ith"]:off["ith"] + 2 * L.n_theta] = theta.reshape(-1)
     return x0
 
@@ -69,7 +70,7 @@ def test_engine_matches_solve_ivp_over_two_iterations():
     assert out.status == "complete"
     L, off = setup.layout, setup.layout.offsets
     N = setup.params.n_samples
-    W_prev = np.ascontiguousarray(np.broadcast_to(setup.W0.reshape(1, -1), (N, L.M * L.n)).copy())
+    W_prev = np.broadcast_to(weights_to_loop(setup.W0)[None, :], (N, L.M * L.n)).copy()
     th_prev = np.ascontiguousarray(np.broadcast_to(setup.theta0.reshape(1, -1), (N, 2 * L.n_theta)).copy())
     W_start, th_start = setup.W0, setup.theta0
     t_eval = setup.time
@@ -87,7 +88,7 @@ def test_engine_matches_solve_ivp_over_two_iterations():
         W_ref = ref.y[off["iW"]:off["iW"] + L.M * L.n, -1]
         th_ref = ref.y[off["ith"]:off["ith"] + 2 * L.n_theta, -1]
         assert np.allclose(it.theta_T.reshape(-1), th_ref, rtol=1e-6, atol=0)
-        assert np.allclose(it.W_T.reshape(-1), W_ref, rtol=1e-6, atol=1e-6 * np.max(np.abs(W_ref)))
+        assert np.allclose(weights_to_loop(it.W_T), W_ref, rtol=1e-6, atol=1e-6 * np.max(np.abs(W_ref)))
         # The interval-averaged torque is the difference of the quadrature state
         # int u dt. u = ubar' + l0 ubar is a derivative of the filter state and
         # peaks in the first milliseconds, where the step error is largest:
@@ -95,7 +96,7 @@ def test_engine_matches_solve_ivp_over_two_iterations():
         Iu = ref.y[off["iIu"]:off["iIu"] + L.n].T
         u_avg = np.diff(Iu, axis=0) / cfg.simulation.record_dt
         assert np.max(np.abs(it.signals["u"][1:] - u_avg)) <= 1e-5 * np.max(np.abs(u_avg))
-        W_prev = np.ascontiguousarray(it.W_profile.reshape(N, -1))
+        W_prev = weights_to_loop(it.W_profile)
         th_prev = np.ascontiguousarray(it.theta_profile.reshape(N, -1))
         W_start, th_start = it.W_T, it.theta_T
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from ..jit import stage_block
+
 
 @njit(cache=True, error_model="numpy")
 def adaptive_rate(w: float, w_prev: float, drive: float, g: float, leak: float) -> float:
@@ -45,3 +47,21 @@ def iteration_update(w_prev: float, drive: float, leak: float) -> float:
 def iteration_update_scaled(w_prev: float, drive: float, scale: float) -> float:
     """:func:`iteration_update` with ``scale = 1 / (1 + leak)`` given."""
     return (w_prev + drive) * scale
+
+
+@stage_block
+def adaptive_rate_row(w, w_prev, xi, drive, g, leak, scale, out) -> None:
+    """:func:`adaptive_rate_scaled` for one column of ``W``: entries ``k`` of a joint,
+    driven by ``drive * xi_k`` (``drive = b1 ephi_i``), into ``out`` (spec 7).
+
+    All arrays are contiguous slices of length M, so the loop vectorises.
+    """
+    for k in range(w.shape[0]):
+        out[k] = adaptive_rate_scaled(w[k], w_prev[k], drive * xi[k], g, leak, scale)
+
+
+@stage_block
+def iteration_update_row(w_prev, xi, drive, keep, out) -> None:
+    """:func:`iteration_update_scaled` for one column of ``W`` (``g = 1``), into ``out`` (spec 7)."""
+    for k in range(w_prev.shape[0]):
+        out[k] = iteration_update_scaled(w_prev[k], drive * xi[k], keep)

@@ -22,7 +22,9 @@ from collections import namedtuple
 
 import numpy as np
 from ..jit import loop_kernel, stage_block
-from ..controller.adaptive_law import adaptive_rate_scaled, iteration_update_scaled
+from ..controller.adaptive_law import (
+    adaptive_rate_row, adaptive_rate_scaled, iteration_update_row, iteration_update_scaled,
+)
 from ..controller.boundary_layer import dead_zone, layer_decay
 from ..controller.control_law import control_terms
 from ..controller.filters import (
@@ -147,13 +149,16 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
         xin[n + i] = ts[P.ts_qd_dot + i] - x[P.ieh + n + i]
     rule_layer(xin, centers, inv_sigmas, rule_table, P.rule_structure, mu, O3, P.fnn_uniform, fnn_steps, fnn_chain)
 
-    # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7)
+    # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7).
+    # W is stored joint by joint (column i of the (M, n) matrix is the slice
+    # i M .. (i+1) M, see .loop): every O(M) loop below runs over contiguous
+    # slices indexed from 0, which the compiler vectorises.
+    xi = x[P.ixi:P.ixi + M]
     keep = P.leak_keep
     if P.W_algebraic:
-        for k in range(M):
-            for i in range(n):
-                drive = P.b1 * x[P.ixi + k] * aux[AUX_EPHI, i]
-                W_buf[k * n + i] = iteration_update_scaled(ts[P.ts_W + k * n + i], drive, keep)
+        for i in range(n):
+            iteration_update_row(ts[P.ts_W + i * M:P.ts_W + (i + 1) * M], xi, P.b1 * aux[AUX_EPHI, i], keep,
+                                 W_buf[i * M:(i + 1) * M])
     nt = P.n_theta
     if P.theta_algebraic:
         for c in range(nt):
@@ -165,15 +170,9 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
             th_buf[c] = x[P.ith + c]
 
     # --- control law (spec 6) and torque u = (L(s)/F(tau s))[v] (spec 5)
-    # W^T xi, reading W row by row (W is stored row-major, (M, n))
-    if P.W_algebraic:
-        W, w0 = W_buf, 0
-    else:
-        W, w0 = x, P.iW
+    W = W_buf if P.W_algebraic else x[P.iW:P.iW + n * M]
     for i in range(n):
-        fnn = 0.0
-        for k in range(M):
-            fnn += W[w0 + k * n + i] * x[P.ixi + k]
+        fnn = _dot(W[i * M:(i + 1) * M], xi)  # (W^T xi)_i
         aux[AUX_FNN, i] = fnn
         m_i = x[P.im + (i if P.m_per_joint else 0)]
         c = i if P.theta_per_joint else 0
@@ -203,8 +202,9 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
         dx[P.iub + i] = d_ub
         dx[P.iubd + i] = d_ubd
         dx[P.iya + i] = augmented_derivative(x[P.iya + i], x[P.iub + i], v, P.lam)
+    dxi = dx[P.ixi:P.ixi + M]
     for k in range(M):
-        dx[P.ixi + k] = basis_filter_derivative(x[P.ixi + k], O3[k], P.l0)
+        dxi[k] = basis_filter_derivative(xi[k], O3[k], P.l0)
 
     # --- normalization (spec 5)
     if P.m_per_joint:
@@ -220,14 +220,11 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
 
     # --- adaptive laws (spec 7) for gamma < 1
     if not P.W_algebraic:
-        scale = P.W_rate_scale
-        for k in range(M):
-            bx = P.b1 * x[P.ixi + k]
-            for i in range(n):
-                c = k * n + i
-                w_prev = ts[P.ts_W + c] if P.g1 > 0.0 else 0.0
-                drive = bx * aux[AUX_EPHI, i]
-                dx[P.iW + c] = adaptive_rate_scaled(x[P.iW + c], w_prev, drive, P.g1, P.leak, scale)
+        # (with g1 = 0 the profile rows of ts stay zero: g1 (0 - W) adds nothing)
+        for i in range(n):
+            a, b = P.iW + i * M, P.ts_W + i * M
+            adaptive_rate_row(x[a:a + M], ts[b:b + M], xi, P.b1 * aux[AUX_EPHI, i], P.g1, P.leak,
+                              P.W_rate_scale, dx[a:a + M])
     if not P.theta_algebraic:
         scale = P.theta_rate_scale
         for c in range(nt):
@@ -242,6 +239,29 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
     for i in range(n):
         dx[P.iIu + i] = aux[AUX_U, i]
         dx[P.iIe + i] = aux[AUX_EPHI, i] * aux[AUX_EPHI, i]
+
+
+@stage_block
+def _dot(a, b) -> float:
+    """``sum_k a_k b_k`` with four partial sums: independent chains of additions
+    that the processor overlaps (one chain of M dependent additions is as slow
+    as its latency), in a fixed order, so results stay deterministic."""
+    m = a.shape[0]
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    k = 0
+    while k + 4 <= m:
+        s0 += a[k] * b[k]
+        s1 += a[k + 1] * b[k + 1]
+        s2 += a[k + 2] * b[k + 2]
+        s3 += a[k + 3] * b[k + 3]
+        k += 4
+    while k < m:
+        s0 += a[k] * b[k]
+        k += 1
+    return (s0 + s1) + (s2 + s3)
 
 
 @loop_kernel

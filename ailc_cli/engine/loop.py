@@ -11,6 +11,13 @@ State vector (spec 9: RK4 over the whole closed loop)::
     | ya (n) | m (1 or n) | W (M n, if gamma1 < 1) | theta (2 n_theta, if gamma2 < 1)
     | int u dt (n) | int ephi^2 dt (n)
 
+``W`` (the (M, n) weight matrix of spec 4) is stored joint by joint: entry
+``(k, i)`` at ``iW + i M + k``, so that column ``i``, the weights of joint
+``i``, is one contiguous slice; the compiled loops over M then vectorise.
+The previous and current profiles (``W_prev``, ``W_out``, shape (N_p, M n))
+use the same order. :func:`weights_to_loop` and :func:`weights_from_loop`
+convert at the border; everything outside the engine sees (M, n).
+
 The last two are quadrature states: they make the recorded ``u`` an exact
 interval average and ``int_ephi_sq`` exact to the scheme's order.
 
@@ -107,6 +114,18 @@ class StateLayout:
     n_theta: int
     size: int
     offsets: dict[str, int]
+
+
+def weights_to_loop(W: np.ndarray) -> np.ndarray:
+    """Weights shaped (..., M, n) in the loop's order, shaped (..., n M) and contiguous (see module doc)."""
+    W = np.asarray(W, dtype=float)
+    return np.ascontiguousarray(np.swapaxes(W, -1, -2)).reshape(*W.shape[:-2], -1)
+
+
+def weights_from_loop(w: np.ndarray, M: int, n: int) -> np.ndarray:
+    """Inverse of :func:`weights_to_loop`: (..., n M) in the loop's order to (..., M, n), contiguous."""
+    w = np.asarray(w, dtype=float)
+    return np.ascontiguousarray(np.swapaxes(w.reshape(*w.shape[:-1], n, M), -1, -2))
 
 
 def _arr(x, n: int | None = None) -> np.ndarray:
