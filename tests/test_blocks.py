@@ -25,7 +25,9 @@ from ailc_cli.controller.control_law import SAT, SIGN, TANH, control_terms, swit
 from ailc_cli.controller.filters import (
     augmented_derivative, averaging_filter_derivative, averaging_filter_output, basis_filter_derivative,
 )
-from ailc_cli.controller.fnn import DIAGONAL, GRID, build_layout, memberships, rule_layer, rule_outputs
+from ailc_cli.controller.fnn import (
+    DIAGONAL, GRID, build_layout, memberships, rule_layer, rule_outputs, scratch_size,
+)
 from ailc_cli.controller.normalization import normalization_derivative
 from ailc_cli.controller.observer import observer_derivative
 
@@ -295,9 +297,9 @@ def test_grid_rules_every_combination_once_and_products():
 
 def _run_rule_layer(lay, x, uniform=None):
     O3 = np.full(lay.n_rules, np.nan)
-    mu = np.full(lay.centers.size, np.nan)
+    mu = np.full(scratch_size(lay), np.nan)
     rule_layer(np.ascontiguousarray(x, dtype=float), lay.centers, 1.0 / lay.sigmas, lay.rule_table, lay.structure, mu, O3,
-               lay.uniform if uniform is None else uniform, lay.steps, lay.chain)
+               lay.uniform if uniform is None else uniform, lay.chain)
     return O3
 
 
@@ -310,13 +312,13 @@ def test_rule_layer_equals_rule_outputs(x, rules):
 
 
 @HYP
-@given(x=st.lists(st.floats(-6.0, 6.0), min_size=4, max_size=4))
-def test_uniform_chain_equals_direct_rules(x):
-    """Equally spaced memberships: the two-exp chain against one exp per rule, near and far from the grid."""
-    lay = build_layout(FNN(rules="diagonal"), 2)
+@given(x=st.lists(st.floats(-6.0, 6.0), min_size=4, max_size=4), rules=st.sampled_from(["diagonal", "grid"]))
+def test_uniform_chain_equals_direct_rules(x, rules):
+    """Equally spaced memberships: the two-exp chains against one exp each, near and far from the grid."""
+    lay = build_layout(FNN(rules=rules), 2)
     assert lay.uniform  # the paper's grid: centres -1..1 step 0.5, sigma 0.25
-    np.testing.assert_allclose(lay.steps, 2.0)
-    assert lay.chain[0] == 16.0 and lay.chain[2] == pytest.approx(np.exp(-32.0), rel=1e-15)
+    np.testing.assert_allclose(lay.chain[:4, :2], [[2.0, 0.5]] * 4)  # d_i = 0.5 / 0.25, 1 / d_i
+    assert lay.chain[4, 0] == 16.0 and lay.chain[4, 2] == pytest.approx(np.exp(-32.0), rel=1e-15)
     chain = _run_rule_layer(lay, x, uniform=True)
     direct = _run_rule_layer(lay, x, uniform=False)
     np.testing.assert_allclose(chain, direct, rtol=1e-11, atol=1e-290)
@@ -330,8 +332,9 @@ def test_uniform_chain_equals_direct_rules(x):
      [[0.5], [0.25], [0.1], [1.5]], True),                                  # per-input spacing and width
     ([-1.0, -0.4, 0.0, 0.5, 1.0], 0.25, False),                             # unequal spacing
 ])
-def test_uniform_chain_detection_and_agreement(centers, sigmas, uniform):
-    lay = build_layout(FNN(centers=centers, sigmas=sigmas, rules="diagonal"), 2)
+@pytest.mark.parametrize("rules", ["diagonal", "grid"])
+def test_uniform_chain_detection_and_agreement(centers, sigmas, uniform, rules):
+    lay = build_layout(FNN(centers=centers, sigmas=sigmas, rules=rules), 2)
     assert lay.uniform is uniform
     rng = np.random.default_rng(7)
     for x in rng.uniform(-2.5, 2.5, size=(50, 4)):
@@ -339,10 +342,11 @@ def test_uniform_chain_detection_and_agreement(centers, sigmas, uniform):
         np.testing.assert_allclose(_run_rule_layer(lay, x), expected, rtol=1e-11, atol=1e-290)
 
 
-def test_uniform_chain_propagates_nan_without_writing_out_of_range():
-    lay = build_layout(FNN(rules="diagonal"), 2)
+@pytest.mark.parametrize("rules", ["diagonal", "grid"])
+def test_uniform_chain_propagates_nan_without_writing_out_of_range(rules):
+    lay = build_layout(FNN(rules=rules), 2)
     O3 = _run_rule_layer(lay, [np.nan, 0.0, 0.0, 0.0], uniform=True)
-    assert O3.shape == (5,) and np.all(np.isnan(O3))
+    assert O3.shape == (lay.n_rules,) and np.all(np.isnan(O3))
 
 
 def test_per_input_centers_and_sigmas():

@@ -41,13 +41,13 @@ class FNNLayout:
     structure : int
         ``DIAGONAL`` or ``GRID``.
     uniform : bool
-        Every input has at least two equally spaced centres ``m_ik = m_i0 + k Delta_i``
-        and one width ``sigma_i`` (as in the paper): :func:`rule_layer` may then
-        use the exponential chain (:func:`_uniform_diagonal`).
-    steps : ndarray, shape (2n,)
-        ``d_i = Delta_i / sigma_i`` when ``uniform`` (zeros otherwise).
-    chain : ndarray, shape (3,)
-        ``(A, 1/A, exp(-2A))`` with ``A = sum_i d_i^2`` when ``uniform``.
+        Every input has the same number (at least two) of equally spaced centres
+        ``m_ik = m_i0 + k Delta_i`` and one width ``sigma_i`` (as in the paper):
+        :func:`rule_layer` then uses exponential chains (:func:`_exp_chain`).
+    chain : ndarray, shape (2n + 1, 3)
+        When ``uniform`` (zeros otherwise): row ``i < 2n`` is
+        ``(d_i, 1/d_i, exp(-2 d_i^2))`` with ``d_i = Delta_i / sigma_i``; the
+        last row is ``(A, 1/A, exp(-2A))`` with ``A = sum_i d_i^2``.
     """
 
     centers: np.ndarray
@@ -56,8 +56,7 @@ class FNNLayout:
     rule_table: np.ndarray
     structure: int
     uniform: bool = False
-    steps: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    chain: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    chain: np.ndarray = field(default_factory=lambda: np.zeros((1, 3)))
 
     @property
     def n_rules(self) -> int:
@@ -112,30 +111,31 @@ def build_layout(fnn: FNN, n_joints: int) -> FNNLayout:
     else:
         table = np.array(list(itertools.product(*[range(c) for c in counts])), dtype=np.int64)
         structure = GRID
-    uniform, steps, chain = _uniform_spacing(C, S, counts)
-    return FNNLayout(C, S, counts, np.ascontiguousarray(table), structure, uniform, steps, chain)
+    uniform, chain = _uniform_spacing(C, S, counts)
+    return FNNLayout(C, S, counts, np.ascontiguousarray(table), structure, uniform, chain)
 
 
-def _uniform_spacing(C: np.ndarray, S: np.ndarray, counts: np.ndarray) -> tuple[bool, np.ndarray, np.ndarray]:
-    """Whether every input's memberships are equally spaced with one width; ``(uniform, steps, chain)``.
+def _uniform_spacing(C: np.ndarray, S: np.ndarray, counts: np.ndarray) -> tuple[bool, np.ndarray]:
+    """Whether every input's memberships are equally spaced with one width; ``(uniform, chain)``.
 
     "Equally spaced" allows 1e-12 of the spacing (``np.linspace`` grids are
     not exact in binary): the chain then differs from the direct formula by
     about ``1e-12 |z|`` relative, far below anything the loop resolves.
     """
     n_in, K = C.shape
-    zeros = (False, np.zeros(n_in), np.zeros(3))
+    no = (False, np.zeros((n_in + 1, 3)))
     if np.any(counts != K) or K < 2:
-        return zeros
+        return no
     delta = C[:, 1] - C[:, 0]
     k = np.arange(K)
-    if np.any(np.abs(C - (C[:, :1] + k * delta[:, None])) > 1e-12 * np.abs(delta)[:, None]):
-        return zeros
-    if np.any(np.abs(S - S[:, :1]) > 1e-12 * S[:, :1]) or np.any(delta == 0.0):
-        return zeros
-    steps = np.ascontiguousarray(delta / S[:, 0])
-    A = float(steps @ steps)
-    return True, steps, np.array([A, 1.0 / A, np.exp(-2.0 * A)])
+    if np.any(delta == 0.0) or np.any(np.abs(C - (C[:, :1] + k * delta[:, None])) > 1e-12 * np.abs(delta)[:, None]):
+        return no
+    if np.any(np.abs(S - S[:, :1]) > 1e-12 * S[:, :1]):
+        return no
+    d = delta / S[:, 0]
+    A = float(d @ d)
+    rows = np.column_stack([d, 1.0 / d, np.exp(-2.0 * d * d)])
+    return True, np.ascontiguousarray(np.vstack([rows, [A, 1.0 / A, np.exp(-2.0 * A)]]))
 
 
 def memberships(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
@@ -154,27 +154,31 @@ def rule_outputs(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
 @stage_block
 def rule_layer(
     xin: np.ndarray, centers: np.ndarray, inv_sigmas: np.ndarray, rule_table: np.ndarray, structure: int,
-    mu: np.ndarray, O3: np.ndarray, uniform: bool, steps: np.ndarray, chain: np.ndarray,
+    mu: np.ndarray, O3: np.ndarray, uniform: bool, chain: np.ndarray,
 ) -> None:
     """Layers 2-3 into ``O3`` (shape (M,)), without allocating (spec 4).
 
     ``inv_sigmas`` is ``1 / sigma_ik`` (shape (2n, K)): the loop multiplies
-    where the formula divides, 2n K times per stage.
+    where the formula divides.
 
     ``diagonal`` needs one ``exp`` per rule (``O3_k = exp(-sum_i z_ik^2)``),
-    or two in all when the memberships are ``uniform`` (:func:`_uniform_diagonal`,
-    with ``steps`` and ``chain`` of :class:`FNNLayout`);
-    ``grid`` computes the 2n K memberships once into ``mu`` (shape (2n K,))
-    and builds the products input by input, as the outer product
-    ``mu_1 (x) mu_2 (x) ... (x) mu_2n`` in the rule table's order (last input
-    fastest, as :func:`build_layout` makes it): about M multiplications
-    instead of M (2n - 1), and no table look-ups.
+    two in all when the memberships are ``uniform`` (``chain`` of
+    :class:`FNNLayout`, :func:`_exp_chain`).
+
+    ``grid`` computes the 2n K memberships into ``mu[:2n K]`` (one ``exp``
+    each, or two per input when ``uniform``), then the products of the first
+    n inputs' memberships (``H1``) and of the last n (``H2``), each as an outer
+    product built in place, and finally ``O3 = H1 (x) H2``: rules are in the
+    rule table's order (last input fastest, as :func:`build_layout` makes it),
+    so rule ``a M2 + b`` is ``H1_a H2_b``. That is about M multiplications in
+    loops of length ``M2`` over contiguous memory, which vectorise. ``mu``
+    needs ``2n K + M1 + M2`` entries (:func:`scratch_size`).
     """
     n_in = xin.shape[0]
     M = O3.shape[0]
     if structure == DIAGONAL:
         if uniform:
-            _uniform_diagonal(xin, centers, inv_sigmas, steps, chain[0], chain[1], chain[2], O3)
+            _uniform_diagonal(xin, centers, inv_sigmas, chain, O3)
             return
         for k in range(M):
             acc = 0.0
@@ -182,74 +186,135 @@ def rule_layer(
                 z = (xin[i] - centers[i, k]) * inv_sigmas[i, k]
                 acc += z * z
             O3[k] = np.exp(-acc)
-    else:
-        K = centers.shape[1]
-        for i in range(n_in):
+        return
+    K = centers.shape[1]
+    for i in range(n_in):
+        row = mu[i * K:(i + 1) * K]
+        if uniform:
+            d, inv_d, q = chain[i, 0], chain[i, 1], chain[i, 2]
+            u = (xin[i] - centers[i, 0]) * inv_sigmas[i, 0]
+            kstar = _nearest(u * inv_d, K)
+            z = u - kstar * d
+            _exp_chain(z * z, d * z, d * d, q, kstar, row)
+        else:
             for k in range(K):
                 z = (xin[i] - centers[i, k]) * inv_sigmas[i, k]
-                mu[i * K + k] = np.exp(-z * z)
-        # after input i, O3[:size] holds the products over inputs 0..i; expand in
-        # place from the back so that no entry is overwritten before it is read
-        counts = rule_table[M - 1]  # the last rule uses the last membership of every input
-        size = 1
-        O3[0] = 1.0
-        for i in range(n_in):
-            Ki = counts[i] + 1
-            for r in range(size - 1, -1, -1):
-                base = O3[r]
-                for k in range(Ki - 1, -1, -1):
-                    O3[r * Ki + k] = base * mu[i * K + k]
-            size *= Ki
+                row[k] = np.exp(-z * z)
+    counts = rule_table[M - 1]  # the last rule uses the last membership of every input
+    half = n_in // 2
+    M1 = 1
+    for i in range(half):
+        M1 *= counts[i] + 1
+    M2 = M // M1
+    H1 = mu[n_in * K:n_in * K + M1]
+    H2 = mu[n_in * K + M1:n_in * K + M1 + M2]
+    _outer_in_place(mu, K, counts, 0, half, H1)
+    _outer_in_place(mu, K, counts, half, n_in, H2)
+    for a in range(M1):
+        h = H1[a]
+        dst = O3[a * M2:(a + 1) * M2]
+        for b in range(M2):
+            dst[b] = h * H2[b]
+
+
+def scratch_size(layout: FNNLayout) -> int:
+    """Entries of the ``mu`` scratch :func:`rule_layer` needs: ``2n K + M1 + M2``."""
+    n_in, K = layout.centers.shape
+    c = layout.n_memberships
+    M1 = int(np.prod(c[: n_in // 2]))
+    M2 = int(np.prod(c[n_in // 2:]))
+    return n_in * K + M1 + M2
 
 
 @stage_block
-def _uniform_diagonal(xin, centers, inv_sigmas, steps, A, inv_A, q, O3) -> None:
-    """Diagonal rules on equally spaced memberships with two ``exp`` calls instead of K.
+def _outer_in_place(mu, K, counts, first, last, out) -> None:
+    """``out = mu_first (x) ... (x) mu_(last-1)`` (last input fastest), built in place.
 
-    With ``m_ik = m_i0 + k Delta_i`` and one ``sigma_i`` per input,
-    ``z_ik = u_i - k d_i`` (``u_i = (x_i - m_i0) / sigma_i``, ``d_i = Delta_i / sigma_i``),
-    so the exponent ``s(k) = sum_i z_ik^2`` of ``O3_k = exp(-s(k))`` is a
-    quadratic in ``k`` with ``s(k+1) - s(k) = A - 2 g_k`` (``A = sum_i d_i^2``,
-    ``g_k = sum_i d_i z_ik``, ``g_(k+1) = g_k - A``). Hence the exact ratios
-
-        O3_(k+1) / O3_k = exp(2 g_k - A),   O3_(k-1) / O3_k = exp(-2 g_k - A),
-
-    each of which changes by the constant factor ``q = exp(-2A)`` from one rule
-    to the next. The chain starts at the rule ``k*`` nearest the minimum of
-    ``s`` (the largest output), so that every ratio walked is at most 1: nothing
-    overflows, and far from the grid the outputs underflow to 0 as the direct
-    formula's do. It agrees with the direct formula to a few ulp per rule
-    (``tests/test_blocks.py``).
+    After input ``i``, ``out[:size]`` holds the products over inputs
+    ``first..i``; each expansion runs from the back so that no entry is
+    overwritten before it is read.
     """
-    n_in = xin.shape[0]
-    K = O3.shape[0]
-    proj = 0.0
-    for i in range(n_in):
-        proj += (xin[i] - centers[i, 0]) * inv_sigmas[i, 0] * steps[i]
-    kf = proj * inv_A  # the minimum of s(k); a NaN input falls to k* = 0 and propagates
-    kstar = 0
+    size = 1
+    out[0] = 1.0
+    for i in range(first, last):
+        Ki = counts[i] + 1
+        for r in range(size - 1, -1, -1):
+            base = out[r]
+            for k in range(Ki - 1, -1, -1):
+                out[r * Ki + k] = base * mu[i * K + k]
+        size *= Ki
+
+
+@stage_block
+def _nearest(kf: float, K: int) -> int:
+    """The index in ``0..K-1`` nearest ``kf``; a NaN gives 0 (and propagates through the chain)."""
     if kf >= K - 1:
-        kstar = K - 1
-    elif kf > 0.0:
-        kstar = int(kf + 0.5)
-    s = 0.0
-    g = 0.0
-    for i in range(n_in):
-        z = (xin[i] - centers[i, 0]) * inv_sigmas[i, 0] - kstar * steps[i]
-        s += z * z
-        g += steps[i] * z
+        return K - 1
+    if kf > 0.0:
+        return int(kf + 0.5)
+    return 0
+
+
+@stage_block
+def _exp_chain(s, g, A, q, kstar, out) -> None:
+    """``out[k] = exp(-s(k))`` for a quadratic exponent, with two ``exp`` calls instead of K.
+
+    ``s(k)`` is a quadratic in ``k`` with ``s(k*) = s``, slope term
+    ``g_k = g - (k - k*) A`` and ``s(k+1) - s(k) = A - 2 g_k``. Hence the exact
+    ratios
+
+        out[k+1] / out[k] = exp(2 g_k - A),   out[k-1] / out[k] = exp(-2 g_k - A),
+
+    each of which changes by the constant factor ``q = exp(-2A)`` from one
+    index to the next. Started at the index ``k*`` nearest the minimum of ``s``
+    (the largest value), every ratio walked is at most 1: nothing overflows,
+    and far from the minimum the values underflow to 0 as the direct
+    formula's do. Agrees with the direct formula to a few ulp per index
+    (``tests/test_blocks.py``).
+
+    Two uses (spec 4): a diagonal rule ``k`` of equally spaced memberships,
+    ``s(k) = sum_i (u_i - k d_i)^2`` with ``A = sum_i d_i^2``, ``g = sum_i d_i z_i``
+    (:func:`_uniform_diagonal`); and the memberships of one input,
+    ``s(k) = (u - k d)^2`` with ``A = d^2``, ``g = d z``.
+    """
+    K = out.shape[0]
     top = np.exp(-s)
-    O3[kstar] = top
+    out[kstar] = top
     r_up = np.exp(2.0 * g - A)
     o, r = top, r_up
     for k in range(kstar + 1, K):
         o *= r
-        O3[k] = o
+        out[k] = o
         r *= q
     if kstar > 0:
         r = q / r_up if r_up > 0.0 else np.exp(-2.0 * g - A)
         o = top
         for k in range(kstar - 1, -1, -1):
             o *= r
-            O3[k] = o
+            out[k] = o
             r *= q
+
+
+@stage_block
+def _uniform_diagonal(xin, centers, inv_sigmas, chain, O3) -> None:
+    """Diagonal rules on equally spaced memberships: one :func:`_exp_chain` over the rules.
+
+    With ``m_ik = m_i0 + k Delta_i`` and one ``sigma_i`` per input,
+    ``z_ik = u_i - k d_i`` (``u_i = (x_i - m_i0) / sigma_i``, ``d_i = Delta_i / sigma_i``),
+    so the exponent of ``O3_k = exp(-sum_i z_ik^2)`` is a quadratic in ``k``
+    with curvature ``A = sum_i d_i^2`` and minimum at ``sum_i u_i d_i / A``.
+    """
+    n_in = xin.shape[0]
+    A, inv_A, q = chain[n_in, 0], chain[n_in, 1], chain[n_in, 2]
+    proj = 0.0
+    for i in range(n_in):
+        proj += (xin[i] - centers[i, 0]) * inv_sigmas[i, 0] * chain[i, 0]
+    kstar = _nearest(proj * inv_A, O3.shape[0])
+    s = 0.0
+    g = 0.0
+    for i in range(n_in):
+        d = chain[i, 0]
+        z = (xin[i] - centers[i, 0]) * inv_sigmas[i, 0] - kstar * d
+        s += z * z
+        g += d * z
+    _exp_chain(s, g, A, q, kstar, O3)

@@ -60,8 +60,11 @@ def _profile_at(profile: np.ndarray, t: float, inv_profile_dt: float, out: np.nd
     f = s - k
     if f > 1.0:
         f = 1.0
-    for c in range(profile.shape[1]):
-        out[o + c] = (1.0 - f) * profile[k, c] + f * profile[k + 1, c]
+    g = 1.0 - f
+    lo, hi = profile[k], profile[k + 1]
+    dst = out[o:o + profile.shape[1]]
+    for c in range(dst.shape[0]):  # contiguous rows indexed from 0: vectorised
+        dst[c] = g * lo[c] + f * hi[c]
 
 
 @loop_kernel
@@ -107,7 +110,7 @@ def time_signals(t, P, joint_p, eps, W_prev, th_prev, ts):
 
 
 @stage_block
-def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_steps, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu):
+def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu):
     """Derivative of the full closed-loop state (spec 1-7), in place.
 
     Parameters
@@ -117,14 +120,15 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
     x : ndarray, shape (P.size,)
         State (layout in :mod:`.loop`).
     P : LoopParams
-    plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_steps, fnn_chain : ndarray
+    plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_chain : ndarray
         The fields of :data:`.loop.LoopArrays`.
     dx : ndarray, shape (P.size,)
         Output: the derivative.
     aux : ndarray, shape (N_AUX, n)
         Output: every intermediate per-joint signal.
     O3, W_buf, th_buf, xin, mu : ndarray
-        Scratch of sizes M, M n, 2 n_theta, 2n and 2n K;
+        Scratch of sizes M, M n, 2 n_theta, 2n and ``P.fnn_scratch`` (see
+        :func:`ailc_cli.controller.fnn.rule_layer`);
         ``th_buf`` holds ``theta(t)`` on return, and ``W_buf`` holds ``W(t)``
         when ``W`` is algebraic (gamma1 = 1; otherwise ``W`` is read from ``x``).
     """
@@ -147,7 +151,7 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
     for i in range(n):
         xin[i] = ts[P.ts_qd + i] - x[P.ieh + i]
         xin[n + i] = ts[P.ts_qd_dot + i] - x[P.ieh + n + i]
-    rule_layer(xin, centers, inv_sigmas, rule_table, P.rule_structure, mu, O3, P.fnn_uniform, fnn_steps, fnn_chain)
+    rule_layer(xin, centers, inv_sigmas, rule_table, P.rule_structure, mu, O3, P.fnn_uniform, fnn_chain)
 
     # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7).
     # W is stored joint by joint (column i of the (M, n) matrix is the slice
@@ -352,7 +356,7 @@ def make_scratch(P: LoopParams) -> Scratch:
     return Scratch(
         x=np.empty(S), dx=np.empty(S), ksum=np.empty(S), xs=np.empty(S),
         aux=np.zeros((N_AUX, n)), O3=np.empty(P.M), W_buf=np.empty(P.M * n), th_buf=np.empty(2 * P.n_theta),
-        ts=np.zeros((3, P.ts_size)), xin=np.empty(2 * n), mu=np.empty(2 * n * P.K), Iu_last=np.zeros(n),
+        ts=np.zeros((3, P.ts_size)), xin=np.empty(2 * n), mu=np.empty(P.fnn_scratch), Iu_last=np.zeros(n),
     )
 
 
@@ -366,7 +370,7 @@ def rhs_at(P: LoopParams, A, B: Scratch, t: float, x: np.ndarray, eps: np.ndarra
     """
     ts = B.ts[0]
     time_signals(float(t), P, A.joint_p, eps, W_prev, th_prev, ts)
-    closed_loop_rhs(ts, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table, A.fnn_steps, A.fnn_chain,
+    closed_loop_rhs(ts, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table, A.fnn_chain,
                     dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu)
 
 
@@ -412,7 +416,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     # and the next step's start: the two rows swap roles after every step)
     ts_start, ts_mid, ts_end = B.ts[0], B.ts[1], B.ts[2]
     plant_p, joint_p, centers, inv_sigmas, rule_table = A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table
-    fnn_steps, fnn_chain = A.fnn_steps, A.fnn_chain
+    fnn_chain = A.fnn_chain
     for c in range(S):
         x[c] = x0[c]
     for i in range(P.n):
@@ -431,7 +435,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     until_record = 0  # steps to the next record sample (counters, not step % every)
     until_profile = 0
     while True:
-        closed_loop_rhs(ts_start, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_steps, fnn_chain,
+        closed_loop_rhs(ts_start, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_chain,
                         dx, aux, O3, W_buf, th_buf, xin, mu)
         if until_profile == 0:
             _record_profile(kp, x, P, W_buf, th_buf, W_out, th_out)
@@ -455,7 +459,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
             xs[c] = x[c] + half * dx[c]
         for stage in range(2, 5):
             closed_loop_rhs(ts_end if stage == 4 else ts_mid, xs, P, plant_p, joint_p, centers, inv_sigmas,
-                            rule_table, fnn_steps, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu)
+                            rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu)
             if stage < 4:
                 h = dt if stage == 3 else half
                 for c in range(S):

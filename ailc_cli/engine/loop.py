@@ -40,7 +40,7 @@ import numpy as np
 
 from ..config.schema import ExperimentConfig
 from ..controller.control_law import SAT, SIGN, TANH
-from ..controller.fnn import build_layout
+from ..controller.fnn import build_layout, scratch_size
 from ..controller.observer import observer_gains
 from ..plants import PLANTS
 
@@ -77,7 +77,7 @@ LoopParams = namedtuple(
         # normalization (spec 5)
         "delta1", "delta2", "norm_signal", "m_per_joint",
         # FNN (spec 4)
-        "K", "rule_structure", "fnn_uniform",
+        "K", "rule_structure", "fnn_uniform", "fnn_scratch",
         # robust term (spec 6)
         "switching", "width", "theta_per_joint",
         # adaptive laws (spec 7)
@@ -97,11 +97,9 @@ LoopParams = namedtuple(
 #: Arrays of the loop: ``plant_p`` (the plant module's parameter vector),
 #: ``joint_p`` (N_JP, n) per-joint reference, friction and disturbance
 #: parameters (rows ``JP_*``), and the FNN's ``centers``, ``inv_sigmas``
-#: (``1 / sigma``; both (2n, K)), ``rule_table`` (M, 2n), and ``fnn_steps``,
-#: ``fnn_chain`` (:class:`ailc_cli.controller.fnn.FNNLayout`'s ``steps``, ``chain``).
-LoopArrays = namedtuple(
-    "LoopArrays", ["plant_p", "joint_p", "centers", "inv_sigmas", "rule_table", "fnn_steps", "fnn_chain"]
-)
+#: (``1 / sigma``; both (2n, K)), ``rule_table`` (M, 2n), and ``fnn_chain``
+#: (:class:`ailc_cli.controller.fnn.FNNLayout`'s ``chain``).
+LoopArrays = namedtuple("LoopArrays", ["plant_p", "joint_p", "centers", "inv_sigmas", "rule_table", "fnn_chain"])
 
 
 @dataclass(frozen=True)
@@ -193,6 +191,7 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         delta1=float(ctl.normalization.delta1), delta2=float(ctl.normalization.delta2),
         norm_signal=NORM_SIGNAL[ctl.normalization.signal], m_per_joint=bool(ctl.normalization.per_joint),
         K=int(fnn.centers.shape[1]), rule_structure=int(fnn.structure), fnn_uniform=bool(fnn.uniform),
+        fnn_scratch=scratch_size(fnn),
         switching=SWITCHING[ctl.robust.switching], width=float(ctl.robust.width),
         theta_per_joint=bool(ctl.robust.per_joint),
         g1=float(ctl.adaptation.gamma1), g2=float(ctl.adaptation.gamma2),
@@ -217,7 +216,6 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         centers=np.ascontiguousarray(fnn.centers),
         inv_sigmas=np.ascontiguousarray(1.0 / fnn.sigmas),
         rule_table=fnn.rule_table,
-        fnn_steps=np.ascontiguousarray(fnn.steps, dtype=float),
         fnn_chain=np.ascontiguousarray(fnn.chain, dtype=float),
     )
     return params, arrays, layout
