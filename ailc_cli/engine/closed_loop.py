@@ -21,6 +21,8 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
+from numba import njit
+
 from ..jit import loop_kernel, stage_block
 from ..controller.adaptive_law import (
     adaptive_rate_row, adaptive_rate_scaled, iteration_update_row, iteration_update_scaled,
@@ -216,11 +218,11 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
             size = abs(_norm_source(x, aux, P, i))
             dx[P.im + i] = normalization_derivative(x[P.im + i], size, P.delta1, P.delta2)
     else:
-        acc = 0.0
+        sq = 0.0
         for i in range(n):
             s_i = _norm_source(x, aux, P, i)
-            acc += s_i * s_i
-        dx[P.im] = normalization_derivative(x[P.im], np.sqrt(acc), P.delta1, P.delta2)
+            sq += s_i * s_i
+        dx[P.im] = normalization_derivative(x[P.im], np.sqrt(sq), P.delta1, P.delta2)
 
     # --- adaptive laws (spec 7) for gamma < 1
     if not P.W_algebraic:
@@ -245,12 +247,20 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
         dx[P.iIe + i] = aux[AUX_EPHI, i] * aux[AUX_EPHI, i]
 
 
+#: From this many rules on, ``W^T xi`` is summed by :func:`_dot_vectorised`.
+DOT_VECTORISE_FROM = 64
+
+
 @stage_block
 def _dot(a, b) -> float:
-    """``sum_k a_k b_k`` with four partial sums: independent chains of additions
-    that the processor overlaps (one chain of M dependent additions is as slow
-    as its latency), in a fixed order, so results stay deterministic."""
+    """``sum_k a_k b_k`` (the FNN term ``(W^T xi)_i``, spec 6), in a fixed order.
+
+    Short vectors (diagonal rules, M = K): four partial sums, inlined. Long
+    ones (grid rules): :func:`_dot_vectorised`, a call that pays for itself.
+    """
     m = a.shape[0]
+    if m >= DOT_VECTORISE_FROM:
+        return _dot_vectorised(a, b)
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0
@@ -266,6 +276,26 @@ def _dot(a, b) -> float:
         s0 += a[k] * b[k]
         k += 1
     return (s0 + s1) + (s2 + s3)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, fastmath={"reassoc"})
+def _dot_vectorised(a, b) -> float:
+    """``sum_k a_k b_k`` with the additions reassociated, so that it runs on vector registers.
+
+    ``fastmath={"reassoc"}`` (and nothing else of fastmath: no flush of
+    denormals, NaN and infinity rules kept) lets the compiler split the sum
+    into as many partial sums as the processor's vector registers hold: about
+    3x faster for M = 625 than four scalar partial sums, which no compiler
+    pass vectorises. The order is fixed when the loop is compiled for a
+    processor, so a machine reproduces its own numbers bit for bit; a
+    processor with other vector widths may differ in the last bits. Not
+    inlined (an inlined function takes its caller's math flags), so only long
+    sums come here (:data:`DOT_VECTORISE_FROM`).
+    """
+    s = 0.0
+    for k in range(a.shape[0]):
+        s += a[k] * b[k]
+    return s
 
 
 @loop_kernel
@@ -435,8 +465,11 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     until_record = 0  # steps to the next record sample (counters, not step % every)
     until_profile = 0
     while True:
+        # stage 1 writes k1 straight into ksum (ksum = k1 + 2 k2 + 2 k3 + k4 is built
+        # in place; the last stage and the update share one pass): four passes over
+        # the state per step instead of five, which matters when M is large
         closed_loop_rhs(ts_start, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_chain,
-                        dx, aux, O3, W_buf, th_buf, xin, mu)
+                        ksum, aux, O3, W_buf, th_buf, xin, mu)
         if until_profile == 0:
             _record_profile(kp, x, P, W_buf, th_buf, W_out, th_out)
             kp += 1
@@ -455,8 +488,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         time_signals((step + 0.5) * dt, P, joint_p, eps, W_prev, th_prev, ts_mid)
         time_signals((step + 1) * dt, P, joint_p, eps, W_prev, th_prev, ts_end)
         for c in range(S):
-            ksum[c] = dx[c]
-            xs[c] = x[c] + half * dx[c]
+            xs[c] = x[c] + half * ksum[c]
         for stage in range(2, 5):
             closed_loop_rhs(ts_end if stage == 4 else ts_mid, xs, P, plant_p, joint_p, centers, inv_sigmas,
                             rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu)
@@ -467,9 +499,7 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
                     xs[c] = x[c] + h * dx[c]
             else:
                 for c in range(S):
-                    ksum[c] += dx[c]
-        for c in range(S):
-            x[c] += sixth * ksum[c]
+                    x[c] += sixth * (ksum[c] + dx[c])
         ts_start, ts_end = ts_end, ts_start
         step += 1
     _copy(x, x_final)
