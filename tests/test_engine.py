@@ -51,8 +51,13 @@ def _reference_solution(setup, j, x0, W_prev, th_prev, t_eval):
     return solve_ivp(f, (0.0, t_eval[-1]), x0, method="DOP853", rtol=1e-11, atol=1e-13, t_eval=t_eval)
 
 
-def test_engine_matches_solve_ivp_over_two_iterations():
+@pytest.mark.parametrize("rules", ["diagonal", "grid"])
+def test_engine_matches_solve_ivp_over_two_iterations(rules):
     """RK4 at dt = 2.5e-5 against DOP853 at rtol 1e-11, smooth loop, T = 0.2 s.
+
+    Grid rules take the engine's fused weight path (RK4 of W inside the
+    weight law's pass, ``closed_loop.fuses_weights``); DOP853 sees the plain
+    right-hand side.
 
     Iteration 1 starts from W0/theta0; iteration 2 from the engine's own
     iteration-1 profiles (gamma = 0.5 reads them, interpolated), so the
@@ -64,7 +69,8 @@ def test_engine_matches_solve_ivp_over_two_iterations():
     smooth on the scale of the step and RK4 is in its fourth-order regime
     (measured error ratio ~40 per halving).
     """
-    cfg = small_config("controller.robust.switching=tanh", "controller.robust.width=0.1", "simulation.T=0.2", "simulation.t_settle=0.1", "simulation.iterations=2")
+    cfg = small_config("controller.robust.switching=tanh", "controller.robust.width=0.1", "simulation.T=0.2",
+                       "simulation.t_settle=0.1", "simulation.iterations=2", f"controller.fnn.rules={rules}")
     setup = prepare(cfg)
     out = simulate(cfg)
     assert out.status == "complete"
@@ -86,6 +92,7 @@ def test_engine_matches_solve_ivp_over_two_iterations():
         e_ref = setup.qd - ref.y[off["iq"]:off["iq"] + L.n].T
         assert np.max(np.abs(it.signals["e"] - e_ref)) <= 1e-6 * np.max(np.abs(e_ref))
         W_ref = ref.y[off["iW"]:off["iW"] + L.M * L.n, -1]
+        assert np.max(np.abs(W_ref)) > 1e-6  # the weights did learn: the comparison is not vacuous
         th_ref = ref.y[off["ith"]:off["ith"] + 2 * L.n_theta, -1]
         assert np.allclose(it.theta_T.reshape(-1), th_ref, rtol=1e-6, atol=0)
         assert np.allclose(weights_to_loop(it.W_T), W_ref, rtol=1e-6, atol=1e-6 * np.max(np.abs(W_ref)))

@@ -112,7 +112,8 @@ def time_signals(t, P, joint_p, eps, W_prev, th_prev, ts):
 
 
 @stage_block
-def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu):
+def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf,
+                    xin, mu, rk_stage, rk_h, x_base, ksum, xs_next):
     """Derivative of the full closed-loop state (spec 1-7), in place.
 
     Parameters
@@ -133,6 +134,13 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
         :func:`ailc_cli.controller.fnn.rule_layer`);
         ``th_buf`` holds ``theta(t)`` on return, and ``W_buf`` holds ``W(t)``
         when ``W`` is algebraic (gamma1 = 1; otherwise ``W`` is read from ``x``).
+    rk_stage, rk_h, x_base, ksum, xs_next : int, float, ndarray
+        0: write the whole derivative into ``dx`` (the other three are then
+        not touched; any arrays of the state's size do). 1-4, from
+        :func:`simulate_iteration` when :func:`fuses_weights` holds: the weight
+        block is taken through RK4 stage ``rk_stage`` here, in the pass that
+        evaluates its law (:func:`_weight_column_stage`), and its entries of
+        ``dx`` are not written.
     """
     n, M = P.n, P.M
     # --- errors (spec 2, 3, 5)
@@ -177,8 +185,15 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
 
     # --- control law (spec 6) and torque u = (L(s)/F(tau s))[v] (spec 5)
     W = W_buf if P.W_algebraic else x[P.iW:P.iW + n * M]
+    fused = rk_stage > 0 and fuses_weights(P)
     for i in range(n):
-        fnn = _dot(W[i * M:(i + 1) * M], xi)  # (W^T xi)_i
+        if fused:  # (W^T xi)_i, and column i of W through this RK4 stage (spec 7, 9)
+            a, b = P.iW + i * M, P.ts_W + i * M
+            fnn = _weight_column_stage(rk_stage, rk_h, x[a:a + M], ts[b:b + M], xi, P.b1 * aux[AUX_EPHI, i],
+                                       P.g1, P.leak, P.W_rate_scale, x_base[a:a + M], ksum[a:a + M],
+                                       xs_next[a:a + M])
+        else:
+            fnn = _dot(W[i * M:(i + 1) * M], xi)  # (W^T xi)_i
         aux[AUX_FNN, i] = fnn
         m_i = x[P.im + (i if P.m_per_joint else 0)]
         c = i if P.theta_per_joint else 0
@@ -225,7 +240,7 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
         dx[P.im] = normalization_derivative(x[P.im], np.sqrt(sq), P.delta1, P.delta2)
 
     # --- adaptive laws (spec 7) for gamma < 1
-    if not P.W_algebraic:
+    if not P.W_algebraic and not fused:
         # (with g1 = 0 the profile rows of ts stay zero: g1 (0 - W) adds nothing)
         for i in range(n):
             a, b = P.iW + i * M, P.ts_W + i * M
@@ -295,6 +310,63 @@ def _dot_vectorised(a, b) -> float:
     s = 0.0
     for k in range(a.shape[0]):
         s += a[k] * b[k]
+    return s
+
+
+@stage_block
+def fuses_weights(P) -> bool:
+    """Whether RK4 takes the weight block through its stages inside the weight law's pass.
+
+    For long columns (grid rules), one pass over W per stage that evaluates
+    ``W^T xi``, the weight law and the stage's RK4 update (:func:`_weight_column_stage`)
+    moves about a quarter less memory than the law, the product and the
+    generic update apart; for short ones (diagonal rules) a call costs more
+    than it saves.
+    """
+    return (not P.W_algebraic) and P.M >= DOT_VECTORISE_FROM
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, fastmath={"reassoc"})
+def _weight_column_stage(stage, h, w, wp, xi, drive, g, leak, scale, base, ksum, nxt) -> float:
+    """Column ``i`` of ``W`` through RK4 stage ``stage`` in one pass; returns ``(W^T xi)_i``.
+
+    At the stage's weights ``w`` (the state RK4 evaluates), the weight law of
+    spec 7, ``r_k = adaptive_rate(w_k, wp_k, drive xi_k)`` with
+    ``drive = b1 ephi_i``, and the classic RK4 bookkeeping of spec 9 for
+    these entries (``base`` is the step's start, ``ksum`` the running
+    ``k1 + 2 k2 + 2 k3 + k4``)::
+
+        stage 1:     ksum = r,      nxt = base + h r      (h = dt/2)
+        stages 2, 3: ksum += 2 r,   w   = base + h r      (h = dt/2, dt; in place)
+        stage 4:                    base = base + h (ksum + r)   (h = dt/6; the new step)
+
+    exactly what :func:`simulate_iteration` does for the other states, which
+    never read these entries after this call. In-place updates are written
+    with one array so that the compiler sees them as such. The sum
+    ``W^T xi`` is reassociated like :func:`_dot_vectorised`.
+    """
+    s = 0.0
+    m = w.shape[0]
+    if stage == 1:
+        for k in range(m):
+            wk = w[k]
+            s += wk * xi[k]
+            r = adaptive_rate_scaled(wk, wp[k], drive * xi[k], g, leak, scale)
+            ksum[k] = r
+            nxt[k] = base[k] + h * r
+    elif stage < 4:
+        for k in range(m):
+            wk = w[k]
+            s += wk * xi[k]
+            r = adaptive_rate_scaled(wk, wp[k], drive * xi[k], g, leak, scale)
+            ksum[k] += 2.0 * r
+            w[k] = base[k] + h * r
+    else:
+        for k in range(m):
+            wk = w[k]
+            s += wk * xi[k]
+            r = adaptive_rate_scaled(wk, wp[k], drive * xi[k], g, leak, scale)
+            base[k] += h * (ksum[k] + r)
     return s
 
 
@@ -401,7 +473,7 @@ def rhs_at(P: LoopParams, A, B: Scratch, t: float, x: np.ndarray, eps: np.ndarra
     ts = B.ts[0]
     time_signals(float(t), P, A.joint_p, eps, W_prev, th_prev, ts)
     closed_loop_rhs(ts, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table, A.fnn_chain,
-                    dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu)
+                    dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, 0, 0.0, B.x, B.ksum, B.xs)
 
 
 @loop_kernel
@@ -464,12 +536,17 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     kp = 0  # next profile sample
     until_record = 0  # steps to the next record sample (counters, not step % every)
     until_profile = 0
+    # With fused weights the weight block's RK4 bookkeeping happens inside the
+    # right-hand side (_weight_column_stage); the loops below skip [w_lo, w_hi).
+    w_lo, w_hi = S, S
+    if fuses_weights(P):
+        w_lo, w_hi = P.iW, P.iW + P.n * P.M
     while True:
         # stage 1 writes k1 straight into ksum (ksum = k1 + 2 k2 + 2 k3 + k4 is built
         # in place; the last stage and the update share one pass): four passes over
         # the state per step instead of five, which matters when M is large
         closed_loop_rhs(ts_start, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_chain,
-                        ksum, aux, O3, W_buf, th_buf, xin, mu)
+                        ksum, aux, O3, W_buf, th_buf, xin, mu, 1, half, x, ksum, xs)
         if until_profile == 0:
             _record_profile(kp, x, P, W_buf, th_buf, W_out, th_out)
             kp += 1
@@ -487,18 +564,25 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         until_profile -= 1
         time_signals((step + 0.5) * dt, P, joint_p, eps, W_prev, th_prev, ts_mid)
         time_signals((step + 1) * dt, P, joint_p, eps, W_prev, th_prev, ts_end)
-        for c in range(S):
+        for c in range(w_lo):
+            xs[c] = x[c] + half * ksum[c]
+        for c in range(w_hi, S):
             xs[c] = x[c] + half * ksum[c]
         for stage in range(2, 5):
+            h = half if stage == 2 else (dt if stage == 3 else sixth)
             closed_loop_rhs(ts_end if stage == 4 else ts_mid, xs, P, plant_p, joint_p, centers, inv_sigmas,
-                            rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu)
+                            rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu, stage, h, x, ksum, xs)
             if stage < 4:
-                h = dt if stage == 3 else half
-                for c in range(S):
+                for c in range(w_lo):
+                    ksum[c] += 2.0 * dx[c]
+                    xs[c] = x[c] + h * dx[c]
+                for c in range(w_hi, S):
                     ksum[c] += 2.0 * dx[c]
                     xs[c] = x[c] + h * dx[c]
             else:
-                for c in range(S):
+                for c in range(w_lo):
+                    x[c] += sixth * (ksum[c] + dx[c])
+                for c in range(w_hi, S):
                     x[c] += sixth * (ksum[c] + dx[c])
         ts_start, ts_end = ts_end, ts_start
         step += 1
