@@ -419,3 +419,16 @@ def test_a_loop_kernel_cannot_allocate():
 
     with pytest.raises(TypingError, match="empty"):
         loop_kernel(_allocates)(3)
+
+
+def test_scratch_buffers_are_cache_line_aligned():
+    from ailc_cli.engine.closed_loop import ALIGN, aligned_zeros
+
+    setup = prepare(small_config("controller.fnn.rules=grid"))
+    B = make_scratch(setup.params)
+    for name, buf in B._asdict().items():
+        assert buf.ctypes.data % ALIGN == 0, name
+        assert buf.flags.c_contiguous and not buf.any(), name
+    assert B.ts.shape[1] >= setup.params.ts_size and B.ts[1].ctypes.data % ALIGN == 0  # padded rows
+    a = aligned_zeros((3, 5))
+    assert a.shape == (3, 5) and a.ctypes.data % ALIGN == 0

@@ -452,13 +452,35 @@ def _copy(src, dst):
         dst[c] = src[c]
 
 
+#: Alignment of every scratch buffer, bytes: one cache line, so that no vector load straddles two.
+ALIGN = 64
+
+
+def aligned_zeros(shape, align: int = ALIGN) -> np.ndarray:
+    """A C-contiguous float64 array of zeros whose data starts on an ``align``-byte boundary.
+
+    numpy's allocator gives 16-byte alignment; the loop's 32-byte vector
+    loads then straddle two cache lines every other time.
+    """
+    shape = (shape,) if np.isscalar(shape) else tuple(shape)
+    size = int(np.prod(shape))
+    raw = np.zeros(size + align // 8)
+    skip = (-raw.ctypes.data % align) // 8
+    return raw[skip:skip + size].reshape(shape)
+
+
 def make_scratch(P: LoopParams) -> Scratch:
-    """Every buffer :func:`simulate_iteration` needs, allocated once, in Python."""
+    """Every buffer :func:`simulate_iteration` needs, allocated once, in Python, cache-line aligned.
+
+    The rows of ``ts`` are padded to whole cache lines so that each row starts on one.
+    """
     n, S = P.n, P.size
+    ts_row = -(-P.ts_size // (ALIGN // 8)) * (ALIGN // 8)
+    z = aligned_zeros
     return Scratch(
-        x=np.empty(S), dx=np.empty(S), ksum=np.empty(S), xs=np.empty(S),
-        aux=np.zeros((N_AUX, n)), O3=np.empty(P.M), W_buf=np.empty(P.M * n), th_buf=np.empty(2 * P.n_theta),
-        ts=np.zeros((3, P.ts_size)), xin=np.empty(2 * n), mu=np.empty(P.fnn_scratch), Iu_last=np.zeros(n),
+        x=z(S), dx=z(S), ksum=z(S), xs=z(S),
+        aux=z((N_AUX, n)), O3=z(P.M), W_buf=z(P.M * n), th_buf=z(2 * P.n_theta),
+        ts=z((3, ts_row)), xin=z(2 * n), mu=z(P.fnn_scratch), Iu_last=z(n),
     )
 
 
