@@ -1,9 +1,10 @@
 """Compile options of the step loop: numba without its runtime, blocks inlined.
 
 Every function that the RK4 step loop runs and that takes arrays is compiled
-by :data:`loop_kernel`, ``njit(cache=True, error_model="numpy", _nrt=False)``,
-or, for the blocks evaluated at every RK4 stage, by :data:`stage_block`,
-the same plus ``inline="always"``.
+by :data:`loop_kernel`, ``njit(cache=True, error_model="numpy", _nrt=False)``;
+the blocks evaluated at every RK4 stage by :data:`stage_block`, the same plus
+``inline="always"``; the long sums of grid rules by :data:`vector_kernel`,
+the same plus reassociation.
 
 ``_nrt=False`` compiles a function without the Numba Runtime (NRT), the part of numba
 that allocates arrays and reference-counts them. Two consequences, both
@@ -28,6 +29,16 @@ functions, and a numba call passes each array as a struct of seven to nine
 words and the loop parameters as fifty more, through the stack: inlining them
 took the paper case from 0.94 to 0.68 microseconds per step. They stay
 callable from Python on their own (tests and notebooks do).
+
+:data:`vector_kernel` adds ``fastmath={"reassoc"}`` and nothing else of
+fastmath (no flush of denormals; NaN and infinity keep their rules). A sum
+over a long vector is one chain of dependent additions unless the compiler
+may regroup it into partial sums on vector registers, which only
+reassociation allows: about 3x for the 625 terms of ``W^T xi`` with grid
+rules. The grouping is fixed when the loop is compiled for a processor, so a
+machine reproduces its own numbers bit for bit; a processor with other
+vector widths may differ in the last bits. Such functions are not inlined
+(an inlined function takes its caller's flags), so only long loops use them.
 
 Scalar helpers (the blocks in :mod:`ailc_cli.controller`) keep plain
 ``njit``; called from a loop kernel they are compiled without the NRT too
@@ -54,3 +65,7 @@ loop_kernel = njit(cache=True, error_model="numpy", _nrt=False)
 
 #: Decorator of the blocks evaluated at every RK4 stage: a loop kernel inlined into its caller.
 stage_block = njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+
+#: Decorator of the few long loops with a sum (grid rules' ``W^T xi``): a loop
+#: kernel whose additions may be reassociated (see the module docstring).
+vector_kernel = njit(cache=True, error_model="numpy", _nrt=False, fastmath={"reassoc"})

@@ -685,3 +685,31 @@ def test_weights_loop_order_round_trip():
     wp = weights_to_loop(profiles)
     assert wp.shape == (3, 10) and wp.flags.c_contiguous
     np.testing.assert_array_equal(weights_from_loop(wp, 5, 2), profiles)
+
+
+def test_fused_weight_stage_is_the_law_plus_classic_rk4_bookkeeping():
+    """_weight_column_stage against the weight law (spec 7) and RK4's stage updates (spec 9) in numpy."""
+    from ailc_cli.controller.adaptive_law import adaptive_rate
+    from ailc_cli.engine.closed_loop import _dot_vectorised, _weight_column_stage
+
+    rng = np.random.default_rng(3)
+    m = 625
+    w, wp, xi, base, ksum = (rng.normal(size=m) for _ in range(5))
+    drive, g, leak, h = 0.7, 0.5, 0.01, 1.25e-5
+    r = np.array([adaptive_rate(w[k], wp[k], drive * xi[k], g, leak) for k in range(m)])
+    np.testing.assert_allclose(_dot_vectorised(w, xi), w @ xi, rtol=1e-12)
+    for stage in (1, 2, 3, 4):
+        W, B, S, N = w.copy(), base.copy(), ksum.copy(), np.full(m, np.nan)
+        if stage == 1:  # stage 1 evaluates at the step's start: w is base
+            B = W
+        dot = _weight_column_stage(stage, h, W, wp, xi, drive, g, leak, 1.0 / (1.0 - g), B, S, N)
+        assert dot == pytest.approx(float(w @ xi), rel=1e-12)
+        b0 = w if stage == 1 else base
+        if stage == 1:
+            np.testing.assert_allclose(S, r, rtol=1e-12)
+            np.testing.assert_allclose(N, b0 + h * r, rtol=1e-12)
+        elif stage < 4:
+            np.testing.assert_allclose(S, ksum + 2.0 * r, rtol=1e-12)
+            np.testing.assert_allclose(W, base + h * r, rtol=1e-12)
+        else:
+            np.testing.assert_allclose(B, base + h * (ksum + r), rtol=1e-12)

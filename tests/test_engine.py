@@ -402,7 +402,8 @@ def test_step_loop_is_compiled_without_the_runtime():
 
     kernels = [closed_loop.simulate_iteration, closed_loop.closed_loop_rhs, closed_loop._profile_at, closed_loop.time_signals,
                closed_loop._record, closed_loop._record_profile, closed_loop._healthy, closed_loop._copy,
-               closed_loop._theta_drive, closed_loop._norm_source, rule_layer, acceleration]
+               closed_loop._theta_drive, closed_loop._norm_source, closed_loop._dot_vectorised,
+               closed_loop._weight_column_stage, rule_layer, acceleration]
     for fn in kernels:
         assert fn.targetoptions.get("_nrt") is False, fn.py_func.__name__
 

@@ -10,10 +10,18 @@ intermediate signal in ``aux``. :func:`simulate_iteration` integrates one
 trial ``[0, T]`` with fixed-step RK4, ``v`` re-evaluated at every stage
 (spec 9), recording every ``record_every`` steps.
 
-Everything here is compiled by :data:`ailc_cli.jit.loop_kernel`, without
-numba's runtime: no Python objects, no reference counting and, enforced by
-the compiler, no allocation inside the step loop (all buffers are made once
-per iteration, in Python), no logging. Names of the per-joint rows of ``aux`` are in :mod:`.loop`.
+Everything here is compiled without numba's runtime (:mod:`ailc_cli.jit`):
+no Python objects, no reference counting and, enforced by the compiler, no
+allocation inside the step loop (all buffers are made once per iteration, in
+Python), no logging. Names of the per-joint rows of ``aux`` are in :mod:`.loop`.
+
+What makes the loop fast, each measured with ``benchmarks/bench_engine.py``:
+the per-stage blocks are inlined (:data:`ailc_cli.jit.stage_block`);
+time-only inputs are computed once per time, not per stage
+(:func:`time_signals`); ``W`` is stored joint by joint so that its loops
+vectorise (:mod:`.loop`); for grid rules the weight block goes through each
+RK4 stage inside the pass that evaluates its law (:func:`fuses_weights`);
+the scratch buffers are aligned to cache lines (:func:`make_scratch`).
 """
 
 from __future__ import annotations
@@ -21,9 +29,7 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
-
-from ..jit import loop_kernel, stage_block
+from ..jit import loop_kernel, stage_block, vector_kernel
 from ..controller.adaptive_law import (
     adaptive_rate_row, adaptive_rate_scaled, iteration_update_row, iteration_update_scaled,
 )
@@ -293,19 +299,14 @@ def _dot(a, b) -> float:
     return (s0 + s1) + (s2 + s3)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False, fastmath={"reassoc"})
+@vector_kernel
 def _dot_vectorised(a, b) -> float:
     """``sum_k a_k b_k`` with the additions reassociated, so that it runs on vector registers.
 
-    ``fastmath={"reassoc"}`` (and nothing else of fastmath: no flush of
-    denormals, NaN and infinity rules kept) lets the compiler split the sum
-    into as many partial sums as the processor's vector registers hold: about
-    3x faster for M = 625 than four scalar partial sums, which no compiler
-    pass vectorises. The order is fixed when the loop is compiled for a
-    processor, so a machine reproduces its own numbers bit for bit; a
-    processor with other vector widths may differ in the last bits. Not
-    inlined (an inlined function takes its caller's math flags), so only long
-    sums come here (:data:`DOT_VECTORISE_FROM`).
+    About 3x faster for M = 625 than four scalar partial sums, which no
+    compiler pass vectorises; what reassociation does to reproducibility is
+    in :mod:`ailc_cli.jit`. Not inlined, so only long sums come here
+    (:data:`DOT_VECTORISE_FROM`).
     """
     s = 0.0
     for k in range(a.shape[0]):
@@ -326,7 +327,7 @@ def fuses_weights(P) -> bool:
     return (not P.W_algebraic) and P.M >= DOT_VECTORISE_FROM
 
 
-@njit(cache=True, error_model="numpy", _nrt=False, fastmath={"reassoc"})
+@vector_kernel
 def _weight_column_stage(stage, h, w, wp, xi, drive, g, leak, scale, base, ksum, nxt) -> float:
     """Column ``i`` of ``W`` through RK4 stage ``stage`` in one pass; returns ``(W^T xi)_i``.
 
@@ -342,8 +343,9 @@ def _weight_column_stage(stage, h, w, wp, xi, drive, g, leak, scale, base, ksum,
 
     exactly what :func:`simulate_iteration` does for the other states, which
     never read these entries after this call. In-place updates are written
-    with one array so that the compiler sees them as such. The sum
-    ``W^T xi`` is reassociated like :func:`_dot_vectorised`.
+    with one array so that the compiler sees them as such. Compiled with
+    reassociation (:data:`ailc_cli.jit.vector_kernel`): the sum ``W^T xi``
+    vectorises, and the law's few additions may be regrouped too.
     """
     s = 0.0
     m = w.shape[0]
