@@ -51,8 +51,9 @@ def _reference_solution(setup, j, x0, W_prev, th_prev, t_eval):
     return solve_ivp(f, (0.0, t_eval[-1]), x0, method="DOP853", rtol=1e-11, atol=1e-13, t_eval=t_eval)
 
 
-@pytest.mark.parametrize("rules", ["diagonal", "grid"])
-def test_engine_matches_solve_ivp_over_two_iterations(rules):
+@pytest.mark.parametrize("rules,extra", [("diagonal", []), ("grid", []),
+                                         ("grid", ["controller.adaptation.gamma1=0.0"])])
+def test_engine_matches_solve_ivp_over_two_iterations(rules, extra):
     """RK4 at dt = 2.5e-5 against DOP853 at rtol 1e-11, smooth loop, T = 0.2 s.
 
     Grid rules take the engine's fused weight path (RK4 of W inside the
@@ -70,7 +71,7 @@ def test_engine_matches_solve_ivp_over_two_iterations(rules):
     (measured error ratio ~40 per halving).
     """
     cfg = small_config("controller.robust.switching=tanh", "controller.robust.width=0.1", "simulation.T=0.2",
-                       "simulation.t_settle=0.1", "simulation.iterations=2", f"controller.fnn.rules={rules}")
+                       "simulation.t_settle=0.1", "simulation.iterations=2", f"controller.fnn.rules={rules}", *extra)
     setup = prepare(cfg)
     out = simulate(cfg)
     assert out.status == "complete"
