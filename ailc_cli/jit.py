@@ -35,14 +35,19 @@ fastmath (no flush of denormals; NaN and infinity keep their rules). A sum
 over a long vector is one chain of dependent additions unless the compiler
 may regroup it into partial sums on vector registers, which only
 reassociation allows: about 3x for the 625 terms of ``W^T xi`` with grid
-rules. The grouping is fixed when the loop is compiled for a processor, so a
+rules. Only two functions use it, both for M >= 64 rules (in practice grid
+rules): ``W^T xi`` and the fused weight stage (``W^T xi``, the weight law and
+the weights' RK4 update) in :mod:`ailc_cli.engine.closed_loop`. The grouping is fixed when the loop is compiled for a processor, so a
 machine reproduces its own numbers bit for bit; a processor with other
 vector widths may differ in the last bits. Such functions are not inlined
 (an inlined function takes its caller's flags), so only long loops use them.
 
 Scalar helpers (the blocks in :mod:`ailc_cli.controller`) keep plain
-``njit``; called from a loop kernel they are compiled without the NRT too
-(numba passes the flag down to callees that do not set it).
+``njit``. They hold no arrays, so the runtime flag does not matter to them;
+but numba compiles such a helper once per signature, with the flags of
+whichever caller compiled it first (numba issue #7168), so a helper called
+from a :data:`vector_kernel` must be a :data:`stage_block` instead (inlined,
+it takes each caller's flags): that is why ``adaptive_rate_scaled`` is one.
 
 Developers, beware: numba's on-disk cache checks only the source file of the
 function it compiled, not the files of the functions it calls or inlines.

@@ -343,10 +343,27 @@ def test_uniform_chain_detection_and_agreement(centers, sigmas, uniform, rules):
 
 
 @pytest.mark.parametrize("rules", ["diagonal", "grid"])
-def test_uniform_chain_propagates_nan_without_writing_out_of_range(rules):
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1e300])
+def test_uniform_chain_handles_non_finite_inputs_within_its_buffers(rules, bad):
+    """NaN propagates, +-inf and huge inputs underflow to 0 as the direct formula does, and
+    nothing is written outside O3 and mu (numba does not check bounds: sentinels do)."""
     lay = build_layout(FNN(rules=rules), 2)
-    O3 = _run_rule_layer(lay, [np.nan, 0.0, 0.0, 0.0], uniform=True)
-    assert O3.shape == (lay.n_rules,) and np.all(np.isnan(O3))
+    M, S = lay.n_rules, scratch_size(lay)
+    pad = 16
+    O3_buf = np.full(M + 2 * pad, -7.0)
+    mu_buf = np.full(S + 2 * pad, -7.0)
+    O3, mu = O3_buf[pad:pad + M], mu_buf[pad:pad + S]
+    x = np.array([bad, 0.1, -0.2, 0.3])
+    rule_layer(x, lay.centers, 1.0 / lay.sigmas, lay.rule_table, lay.structure, mu, O3, True, lay.chain)
+    for buf in (O3_buf, mu_buf):
+        assert np.all(buf[:pad] == -7.0) and np.all(buf[-pad:] == -7.0)
+    if np.isnan(bad):
+        assert np.all(np.isnan(O3))
+    else:
+        with np.errstate(over="ignore"):  # the reference squares 1e300
+            expected = rule_outputs(lay, x)
+        np.testing.assert_array_equal(O3, expected)  # all 0: the input is (infinitely) far from the grid
+        assert not np.any(np.isnan(O3))
 
 
 def test_per_input_centers_and_sigmas():

@@ -434,3 +434,53 @@ def test_scratch_buffers_are_cache_line_aligned():
     assert B.ts.shape[1] >= setup.params.ts_size and B.ts[1].ctypes.data % ALIGN == 0  # padded rows
     a = aligned_zeros((3, 5))
     assert a.shape == (3, 5) and a.ctypes.data % ALIGN == 0
+
+
+@pytest.mark.parametrize("rules,gamma1", [("diagonal", 0.5), ("grid", 0.5), ("grid", 0.0)])
+def test_simulate_iteration_is_classic_rk4_of_the_right_hand_side(rules, gamma1):
+    """The compiled step loop (including the fused weight path for grid rules) against RK4
+    written in numpy on the plain right-hand side, 160 steps, to rounding.
+
+    The augmented signal ya starts outside the boundary layer, and W0, theta
+    and the W_prev profiles are nonzero, so that every block moves from the
+    first step (inside the layer W would not learn at all).
+    """
+    from ailc_cli.engine.closed_loop import fuses_weights, simulate_iteration
+
+    cfg = small_config(*SMOOTH, "controller.robust.width=0.1", "simulation.T=0.004", "simulation.t_settle=0.002",
+                       "simulation.iterations=1", f"controller.fnn.rules={rules}", "controller.fnn.W0=0.05",
+                       f"controller.adaptation.gamma1={gamma1}")
+    setup = prepare(cfg)
+    P, A, L = setup.params, setup.arrays, setup.layout
+    assert fuses_weights(P) == (rules == "grid")
+    rng = np.random.default_rng(11)
+    Np, Mn = P.n_profile, L.M * L.n
+    W_prev = np.ascontiguousarray(0.05 + 0.01 * np.cumsum(rng.normal(size=(Np, Mn)), axis=0))
+    th_prev = np.ascontiguousarray(0.1 + 0.01 * rng.random((Np, 2 * L.n_theta)))
+    x0 = _initial_state(setup, 1, setup.W0, setup.theta0)
+    x0[L.offsets["iya"]:L.offsets["iya"] + L.n] = [0.4, -0.5]  # ea outside the layer: ephi != 0
+    eps = np.ascontiguousarray(setup.eps[0])
+    N = P.n_samples
+    sig, m_out = np.full((13, N, L.n), np.nan), np.full((N, L.n_m), np.nan)
+    W_out, th_out, x_final = np.full_like(W_prev, np.nan), np.full_like(th_prev, np.nan), np.empty(L.size)
+    status, _ = simulate_iteration(P, A, make_scratch(P), x0, eps, W_prev, th_prev, sig, m_out, W_out, th_out, x_final)
+    assert status == 0
+
+    B = make_scratch(P)
+
+    def f(t, x):
+        dx = np.empty_like(x)
+        rhs_at(P, A, B, t, np.ascontiguousarray(x), eps, W_prev, th_prev, dx)
+        return dx
+
+    dt, x = P.dt, x0.copy()
+    for step in range((N - 1) * P.record_every):
+        k1 = f(step * dt, x)
+        k2 = f((step + 0.5) * dt, x + 0.5 * dt * k1)
+        k3 = f((step + 0.5) * dt, x + 0.5 * dt * k2)
+        k4 = f((step + 1) * dt, x + dt * k3)
+        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    off = L.offsets
+    W_block = slice(off["iW"], off["iW"] + Mn)
+    assert np.max(np.abs(x[W_block] - x0[W_block])) > 1e-6  # the weights moved: the comparison is not vacuous
+    np.testing.assert_allclose(x_final, x, rtol=1e-10, atol=1e-13 * np.max(np.abs(x)))

@@ -27,9 +27,14 @@ def adaptive_rate(w: float, w_prev: float, drive: float, g: float, leak: float) 
     return adaptive_rate_scaled(w, w_prev, drive, g, leak, 1.0 / (1.0 - g))
 
 
-@njit(cache=True, error_model="numpy")
+@stage_block
 def adaptive_rate_scaled(w: float, w_prev: float, drive: float, g: float, leak: float, scale: float) -> float:
     """:func:`adaptive_rate` with ``scale = 1 / (1 - g)`` given.
+
+    A stage block (inlined), not a plain ``njit`` helper: numba compiles a
+    helper once, with the flags of its first caller, and the fused weight
+    stage (:data:`ailc_cli.jit.vector_kernel`, reassociating) calls this one.
+    Inlined, every caller gets it with its own flags.
 
     The loop evaluates the law for all M n entries of ``W`` at every stage;
     a multiplication there instead of a division is measurable.

@@ -218,8 +218,10 @@ def rule_layer(
 
 
 def scratch_size(layout: FNNLayout) -> int:
-    """Entries of the ``mu`` scratch :func:`rule_layer` needs: ``2n K + M1 + M2``."""
+    """Entries of the ``mu`` scratch :func:`rule_layer` needs: ``2n K + M1 + M2`` (grid; diagonal: ``2n K``)."""
     n_in, K = layout.centers.shape
+    if layout.structure == DIAGONAL:
+        return n_in * K
     c = layout.n_memberships
     M1 = int(np.prod(c[: n_in // 2]))
     M2 = int(np.prod(c[n_in // 2:]))
@@ -267,9 +269,11 @@ def _exp_chain(s, g, A, q, kstar, out) -> None:
 
     each of which changes by the constant factor ``q = exp(-2A)`` from one
     index to the next. Started at the index ``k*`` nearest the minimum of ``s``
-    (the largest value), every ratio walked is at most 1: nothing overflows,
-    and far from the minimum the values underflow to 0 as the direct
-    formula's do. Agrees with the direct formula to a few ulp per index
+    (the largest value), every ratio walked is at most 1, so no value
+    overflows, and far from the minimum the values underflow to 0 as the
+    direct formula's do. (When ``k*`` is clipped to the last index, the
+    unused upward ratio may be inf; the downward one, ``q / inf = 0``, then
+    stands for values below the smallest subnormal.) Agrees with the direct formula to a few ulp per index
     (``tests/test_blocks.py``).
 
     Two uses (spec 4): a diagonal rule ``k`` of equally spaced memberships,

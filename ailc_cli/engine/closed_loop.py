@@ -12,14 +12,15 @@ trial ``[0, T]`` with fixed-step RK4, ``v`` re-evaluated at every stage
 
 Everything here is compiled without numba's runtime (:mod:`ailc_cli.jit`):
 no Python objects, no reference counting and, enforced by the compiler, no
-allocation inside the step loop (all buffers are made once per iteration, in
-Python), no logging. Names of the per-joint rows of ``aux`` are in :mod:`.loop`.
+allocation inside the step loop (all buffers are made once per run, in
+Python, by :func:`make_scratch`), no logging. Names of the per-joint rows of ``aux`` are in :mod:`.loop`.
 
 What makes the loop fast, each measured with ``benchmarks/bench_engine.py``:
 the per-stage blocks are inlined (:data:`ailc_cli.jit.stage_block`);
 time-only inputs are computed once per time, not per stage
 (:func:`time_signals`); ``W`` is stored joint by joint so that its loops
-vectorise (:mod:`.loop`); for grid rules the weight block goes through each
+vectorise (:mod:`.loop`); for long columns (M >= 64, in practice grid
+rules) the weight block goes through each
 RK4 stage inside the pass that evaluates its law (:func:`fuses_weights`);
 the scratch buffers are aligned to cache lines (:func:`make_scratch`).
 """
@@ -51,7 +52,7 @@ from .loop import (
 
 STATUS_OK, STATUS_DIVERGED = 0, 1
 
-#: Buffers of :func:`simulate_iteration`, made once per trial by :func:`make_scratch`.
+#: Buffers of :func:`simulate_iteration`, made once per run by :func:`make_scratch` and reused by every iteration.
 Scratch = namedtuple("Scratch", ["x", "dx", "ksum", "xs", "ts", "aux", "O3", "W_buf", "th_buf", "xin", "mu", "Iu_last"])
 
 
@@ -119,7 +120,7 @@ def time_signals(t, P, joint_p, eps, W_prev, th_prev, ts):
 
 @stage_block
 def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf,
-                    xin, mu, rk_stage, rk_h, x_base, ksum, xs_next):
+                    xin, mu, rk_stage, rk_coef, x_base, ksum, xs_next):
     """Derivative of the full closed-loop state (spec 1-7), in place.
 
     Parameters
@@ -140,13 +141,16 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
         :func:`ailc_cli.controller.fnn.rule_layer`);
         ``th_buf`` holds ``theta(t)`` on return, and ``W_buf`` holds ``W(t)``
         when ``W`` is algebraic (gamma1 = 1; otherwise ``W`` is read from ``x``).
-    rk_stage, rk_h, x_base, ksum, xs_next : int, float, ndarray
-        0: write the whole derivative into ``dx`` (the other three are then
-        not touched; any arrays of the state's size do). 1-4, from
-        :func:`simulate_iteration` when :func:`fuses_weights` holds: the weight
-        block is taken through RK4 stage ``rk_stage`` here, in the pass that
-        evaluates its law (:func:`_weight_column_stage`), and its entries of
-        ``dx`` are not written.
+    rk_stage, rk_coef, x_base, ksum, xs_next : int, float, ndarray
+        ``rk_stage = 0``: write the whole derivative into ``dx``; the other
+        four are not touched (any arrays of the state's size do). From
+        :func:`simulate_iteration`, ``rk_stage`` is the RK4 stage (1-4); when
+        :func:`fuses_weights` holds, the weight block is then taken through
+        that stage here, in the pass that evaluates its law, with coefficient
+        ``rk_coef`` (:func:`_weight_column_stage` has the table: at stages 2
+        and 3 the weight block of ``x`` itself is overwritten with the next
+        stage's weights, at stage 4 that of ``x_base`` with the new step's),
+        and its entries of ``dx`` are not written.
     """
     n, M = P.n, P.M
     # --- errors (spec 2, 3, 5)
@@ -195,7 +199,7 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
     for i in range(n):
         if fused:  # (W^T xi)_i, and column i of W through this RK4 stage (spec 7, 9)
             a, b = P.iW + i * M, P.ts_W + i * M
-            fnn = _weight_column_stage(rk_stage, rk_h, x[a:a + M], ts[b:b + M], xi, P.b1 * aux[AUX_EPHI, i],
+            fnn = _weight_column_stage(rk_stage, rk_coef, x[a:a + M], ts[b:b + M], xi, P.b1 * aux[AUX_EPHI, i],
                                        P.g1, P.leak, P.W_rate_scale, x_base[a:a + M], ksum[a:a + M],
                                        xs_next[a:a + M])
         else:
@@ -318,7 +322,7 @@ def _dot_vectorised(a, b) -> float:
 def fuses_weights(P) -> bool:
     """Whether RK4 takes the weight block through its stages inside the weight law's pass.
 
-    For long columns (grid rules), one pass over W per stage that evaluates
+    For long columns (M >= :data:`DOT_VECTORISE_FROM` rules, in practice grid rules), one pass over W per stage that evaluates
     ``W^T xi``, the weight law and the stage's RK4 update (:func:`_weight_column_stage`)
     moves about a quarter less memory than the law, the product and the
     generic update apart; for short ones (diagonal rules) a call costs more
@@ -551,6 +555,10 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     half = 0.5 * dt
     sixth = dt / 6.0
     n_steps = (P.n_samples - 1) * P.record_every
+    for r in range(3):  # rows a law does not read stay zero (time_signals fills only what is read)
+        row = B.ts[r]
+        for c in range(row.shape[0]):
+            row[c] = 0.0
     time_signals(0.0, P, joint_p, eps, W_prev, th_prev, ts_start)
 
     # Two call sites of the right-hand side: stage 1, which is also the

@@ -64,7 +64,6 @@ def acceleration(
     """
     m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[4], p[5], p[8]
     q1, q2, qd1, qd2 = x[iq], x[iq + 1], x[iqd], x[iqd + 1]
-    # sin and cos of q2 side by side: the compiler fuses them into one sincos call
     s2, c2 = np.sin(q2), np.cos(q2)
     d11, d12, d22 = _inertia_entries(c2, p)
     h = m2 * l1 * lc2 * s2
