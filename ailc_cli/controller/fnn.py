@@ -166,7 +166,9 @@ def rule_layer(
     :class:`FNNLayout`, :func:`_exp_chain`).
 
     ``grid`` computes the 2n K memberships into ``mu[:2n K]`` (one ``exp``
-    each, or two per input when ``uniform``), then the products of the first
+    each; when ``uniform``, one chain per input relative to its largest
+    membership, and one ``exp`` for the product of those largest, applied in
+    the last product: 2n + 1 calls in all), then the products of the first
     n inputs' memberships (``H1``) and of the last n (``H2``), each as an outer
     product built in place, and finally ``O3 = H1 (x) H2``: rules are in the
     rule table's order (last input fastest, as :func:`build_layout` makes it),
@@ -188,6 +190,7 @@ def rule_layer(
             O3[k] = np.exp(-acc)
         return
     K = centers.shape[1]
+    zz = 0.0  # uniform: sum of the inputs' smallest z^2; each row is relative to its largest membership
     for i in range(n_in):
         row = mu[i * K:(i + 1) * K]
         if uniform:
@@ -195,7 +198,8 @@ def rule_layer(
             u = (xin[i] - centers[i, 0]) * inv_sigmas[i, 0]
             kstar = _nearest(u * inv_d, K)
             z = u - kstar * d
-            _exp_chain(z * z, d * z, d * d, q, kstar, row)
+            zz += z * z
+            _exp_chain(1.0, d * z, d * d, q, kstar, row)
         else:
             for k in range(K):
                 z = (xin[i] - centers[i, k]) * inv_sigmas[i, k]
@@ -210,8 +214,9 @@ def rule_layer(
     H2 = mu[n_in * K + M1:n_in * K + M1 + M2]
     _outer_in_place(mu, K, counts, 0, half, H1)
     _outer_in_place(mu, K, counts, half, n_in, H2)
+    scale = np.exp(-zz)  # the product of the rows' largest memberships (1 unless uniform)
     for a in range(M1):
-        h = H1[a]
+        h = H1[a] * scale
         dst = O3[a * M2:(a + 1) * M2]
         for b in range(M2):
             dst[b] = h * H2[b]
@@ -258,10 +263,11 @@ def _nearest(kf: float, K: int) -> int:
 
 
 @stage_block
-def _exp_chain(s, g, A, q, kstar, out) -> None:
-    """``out[k] = exp(-s(k))`` for a quadratic exponent, with two ``exp`` calls instead of K.
+def _exp_chain(top, g, A, q, kstar, out) -> None:
+    """``out[k] = exp(-s(k))`` for a quadratic exponent, with one ``exp`` call (and ``top``) instead of K.
 
-    ``s(k)`` is a quadratic in ``k`` with ``s(k*) = s``, slope term
+    ``top = exp(-s(k*))`` is given (1 for values relative to the largest);
+    ``s(k)`` is a quadratic in ``k`` with slope term
     ``g_k = g - (k - k*) A`` and ``s(k+1) - s(k) = A - 2 g_k``. Hence the exact
     ratios
 
@@ -282,7 +288,6 @@ def _exp_chain(s, g, A, q, kstar, out) -> None:
     ``s(k) = (u - k d)^2`` with ``A = d^2``, ``g = d z``.
     """
     K = out.shape[0]
-    top = np.exp(-s)
     out[kstar] = top
     r_up = np.exp(2.0 * g - A)
     o, r = top, r_up
@@ -321,4 +326,4 @@ def _uniform_diagonal(xin, centers, inv_sigmas, chain, O3) -> None:
         z = (xin[i] - centers[i, 0]) * inv_sigmas[i, 0] - kstar * d
         s += z * z
         g += d * z
-    _exp_chain(s, g, A, q, kstar, O3)
+    _exp_chain(np.exp(-s), g, A, q, kstar, O3)
