@@ -428,10 +428,17 @@ def test_scratch_buffers_are_cache_line_aligned():
 
     setup = prepare(small_config("controller.fnn.rules=grid"))
     B = make_scratch(setup.params)
+    P = setup.params
     for name, buf in B._asdict().items():
-        assert buf.ctypes.data % ALIGN == 0, name
         assert buf.flags.c_contiguous and not buf.any(), name
-    assert B.ts.shape[1] >= setup.params.ts_size and B.ts[1].ctypes.data % ALIGN == 0  # padded rows
+    for name in ("x", "dx", "ksum", "xs"):  # and so are the O(M) blocks, by the layout's padding
+        for start in (0, P.ixi, P.iW):
+            assert getattr(B, name)[start:].ctypes.data % ALIGN == 0, (name, start)
+    for name in ("O3", "W_buf", "mu"):
+        assert getattr(B, name).ctypes.data % ALIGN == 0, name
+    assert B.ts.shape[1] >= P.ts_size and B.ts.shape[1] % (ALIGN // 8) == 0  # padded rows
+    for r in range(3):
+        assert B.ts[r, P.ts_W:].ctypes.data % ALIGN == 0
     a = aligned_zeros((3, 5))
     assert a.shape == (3, 5) and a.ctypes.data % ALIGN == 0
 

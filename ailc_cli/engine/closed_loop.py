@@ -47,7 +47,7 @@ from .loop import (
     LoopParams,
     JP_DIST_A, JP_DIST_PH, JP_DIST_W, JP_FRIC_C, JP_FRIC_V, JP_REF_A, JP_REF_OFF, JP_REF_PH, JP_REF_W,
     AUX_E, AUX_EA, AUX_EH, AUX_EPHI, AUX_ET, AUX_FNN, AUX_PHI,
-    AUX_ROBUST, AUX_STAB, AUX_U, AUX_V, N_AUX,
+    AUX_ROBUST, AUX_STAB, AUX_U, AUX_V, LINE, N_AUX,
 )
 
 STATUS_OK, STATUS_DIVERGED = 0, 1
@@ -266,10 +266,14 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
                 drive = P.b2 * (d1 if row == 0 else dm)
                 dx[P.ith + idx] = adaptive_rate_scaled(x[P.ith + idx], th_prev_val, drive, P.g2, P.leak, scale)
 
-    # --- quadrature states: int u dt, int ephi^2 dt
+    # --- quadrature states: int u dt, int ephi^2 dt; padding (.loop) stays put
     for i in range(n):
         dx[P.iIu + i] = aux[AUX_U, i]
         dx[P.iIe + i] = aux[AUX_EPHI, i] * aux[AUX_EPHI, i]
+    for c in range(P.ipad_xi, P.ipad_xi + P.npad_xi):
+        dx[c] = 0.0
+    for c in range(P.ipad_W, P.ipad_W + P.npad_W):
+        dx[c] = 0.0
 
 
 #: From this many rules on, ``W^T xi`` is summed by :func:`_dot_vectorised`.
@@ -478,10 +482,11 @@ def aligned_zeros(shape, align: int = ALIGN) -> np.ndarray:
 def make_scratch(P: LoopParams) -> Scratch:
     """Every buffer :func:`simulate_iteration` needs, allocated once, in Python, cache-line aligned.
 
-    The rows of ``ts`` are padded to whole cache lines so that each row starts on one.
+    With the layout's padding (:mod:`.loop`) the O(M) blocks then start on
+    cache lines too; the rows of ``ts`` are padded to whole lines.
     """
     n, S = P.n, P.size
-    ts_row = -(-P.ts_size // (ALIGN // 8)) * (ALIGN // 8)
+    ts_row = -(-P.ts_size // LINE) * LINE
     z = aligned_zeros
     return Scratch(
         x=z(S), dx=z(S), ksum=z(S), xs=z(S),
@@ -569,10 +574,9 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     until_record = 0  # steps to the next record sample (counters, not step % every)
     until_profile = 0
     # With fused weights the weight block's RK4 bookkeeping happens inside the
-    # right-hand side (_weight_column_stage); the loops below skip [w_lo, w_hi).
-    w_lo, w_hi = S, S
-    if fuses_weights(P):
-        w_lo, w_hi = P.iW, P.iW + P.n * P.M
+    # right-hand side (_weight_column_stage); W is the last block of the state
+    # (.loop), so the generic update stops where it starts.
+    generic = P.iW if fuses_weights(P) else S
     while True:
         # stage 1 writes k1 straight into ksum (ksum = k1 + 2 k2 + 2 k3 + k4 is built
         # in place; the last stage and the update share one pass): four passes over
@@ -596,25 +600,18 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         until_profile -= 1
         time_signals((step + 0.5) * dt, P, joint_p, eps, W_prev, th_prev, ts_mid)
         time_signals((step + 1) * dt, P, joint_p, eps, W_prev, th_prev, ts_end)
-        for c in range(w_lo):
-            xs[c] = x[c] + half * ksum[c]
-        for c in range(w_hi, S):
+        for c in range(generic):
             xs[c] = x[c] + half * ksum[c]
         for stage in range(2, 5):
             h = half if stage == 2 else (dt if stage == 3 else sixth)
             closed_loop_rhs(ts_end if stage == 4 else ts_mid, xs, P, plant_p, joint_p, centers, inv_sigmas,
                             rule_table, fnn_chain, dx, aux, O3, W_buf, th_buf, xin, mu, stage, h, x, ksum, xs)
             if stage < 4:
-                for c in range(w_lo):
-                    ksum[c] += 2.0 * dx[c]
-                    xs[c] = x[c] + h * dx[c]
-                for c in range(w_hi, S):
+                for c in range(generic):
                     ksum[c] += 2.0 * dx[c]
                     xs[c] = x[c] + h * dx[c]
             else:
-                for c in range(w_lo):
-                    x[c] += sixth * (ksum[c] + dx[c])
-                for c in range(w_hi, S):
+                for c in range(generic):
                     x[c] += sixth * (ksum[c] + dx[c])
         ts_start, ts_end = ts_end, ts_start
         step += 1

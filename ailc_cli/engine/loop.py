@@ -8,8 +8,15 @@ vector. Nothing here runs per step.
 State vector (spec 9: RK4 over the whole closed loop)::
 
     q (n) | q' (n) | Eh = [eh; eh'] (2n) | xi (M) | ubar (n) | ubar' (n)
-    | ya (n) | m (1 or n) | W (M n, if gamma1 < 1) | theta (2 n_theta, if gamma2 < 1)
-    | int u dt (n) | int ephi^2 dt (n)
+    | ya (n) | m (1 or n) | theta (2 n_theta, if gamma2 < 1)
+    | int u dt (n) | int ephi^2 dt (n) | W (M n, if gamma1 < 1)
+
+``W`` comes last so that, when RK4 takes it through its stages inside the
+right-hand side (grid rules, :func:`.closed_loop.fuses_weights`), the generic
+update is one range, ``[0, iW)``. ``xi`` and ``W`` start on a multiple of
+:data:`LINE` entries (up to seven padding entries before each, whose
+derivative is 0), so that with cache-line-aligned buffers their vector loops
+never straddle two lines; likewise ``ts_W`` in the time signals.
 
 ``W`` (the (M, n) weight matrix of spec 4) is stored joint by joint: entry
 ``(k, i)`` at ``iW + i M + k``, so that column ``i``, the weights of joint
@@ -45,6 +52,10 @@ from ..controller.observer import observer_gains
 from ..plants import PLANTS
 
 SWITCHING = {"sign": SIGN, "sat": SAT, "tanh": TANH}
+
+#: float64 entries per 64-byte cache line: the O(M) blocks of the state and of
+#: the time signals start on a multiple of this (padding before them is zero).
+LINE = 8
 NORM_SIGNAL = {"ubar": 0, "v": 1, "u": 2}
 DISTURBANCE = {"none": 0, "sinusoid": 1}
 
@@ -87,6 +98,8 @@ LoopParams = namedtuple(
         # integration and recording (spec 9)
         "dt", "record_every", "record_dt", "n_samples", "profile_every", "profile_dt", "inv_profile_dt", "n_profile",
         "q_bound",
+        # padding entries (derivative 0) that start xi and W on a cache line
+        "ipad_xi", "npad_xi", "ipad_W", "npad_W",
         # time signals (spec 2, 5, 7, 8): offsets into one row of the buffer filled by
         # closed_loop.time_signals; W and theta rows hold the previous iteration's
         # profiles at t (filled only when the law reads them)
@@ -168,11 +181,15 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
 
     sizes = [
         ("iq", n), ("iqd", n), ("ieh", 2 * n), ("ixi", M), ("iub", n), ("iubd", n), ("iya", n), ("im", n_m),
-        ("iW", 0 if W_alg else M * n), ("ith", 0 if th_alg else 2 * n_theta), ("iIu", n), ("iIe", n),
+        ("ith", 0 if th_alg else 2 * n_theta), ("iIu", n), ("iIe", n), ("iW", 0 if W_alg else M * n),
     ]
     offsets: dict[str, int] = {}
+    pads: list[tuple[int, int]] = []  # (start, length) of the padding before each O(M) block
     pos = 0
     for name, size in sizes:
+        if name in ("ixi", "iW"):
+            pads.append((pos, -pos % LINE))
+            pos += pads[-1][1]
         offsets[name] = pos
         pos += size
     layout = StateLayout(n, M, n_m, n_theta, pos, offsets)
@@ -184,6 +201,7 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
     profile_dt = float(sim.profile_dt or sim.record_dt)
     profile_every = int(round(profile_dt / dt))
     dist = plant.disturbance
+    ts_W = -(-4 * n // LINE) * LINE  # the W profile starts a cache line, as in the state
     params = LoopParams(
         n=n, M=M, n_m=n_m, n_theta=n_theta, size=pos, **offsets,
         dist_kind=DISTURBANCE[dist.kind],
@@ -203,8 +221,9 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
         dt=dt, record_every=record_every, record_dt=float(sim.record_dt), n_samples=n_samples,
         profile_every=profile_every, profile_dt=profile_dt, inv_profile_dt=1.0 / profile_dt, n_profile=int(round(sim.T / profile_dt)) + 1,
         q_bound=float(sim.divergence_bound),
-        ts_qd=0, ts_qd_dot=n, ts_phi=2 * n, ts_dist=3 * n, ts_W=4 * n, ts_th=4 * n + M * n,
-        ts_size=4 * n + M * n + 2 * n_theta,
+        ipad_xi=pads[0][0], npad_xi=pads[0][1], ipad_W=pads[1][0], npad_W=pads[1][1],
+        ts_qd=0, ts_qd_dot=n, ts_phi=2 * n, ts_dist=3 * n, ts_W=ts_W, ts_th=ts_W + M * n,
+        ts_size=ts_W + M * n + 2 * n_theta,
         ts_W_used=bool(W_alg or ctl.adaptation.gamma1 > 0.0), ts_th_used=bool(th_alg or ctl.adaptation.gamma2 > 0.0),
     )
     ref, fr = cfg.reference, plant.friction
