@@ -266,14 +266,11 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
                 drive = P.b2 * (d1 if row == 0 else dm)
                 dx[P.ith + idx] = adaptive_rate_scaled(x[P.ith + idx], th_prev_val, drive, P.g2, P.leak, scale)
 
-    # --- quadrature states: int u dt, int ephi^2 dt; padding (.loop) stays put
+    # --- quadrature states: int u dt, int ephi^2 dt
+    # (the padding entries of .loop are never written: simulate_iteration zeroes them once)
     for i in range(n):
         dx[P.iIu + i] = aux[AUX_U, i]
         dx[P.iIe + i] = aux[AUX_EPHI, i] * aux[AUX_EPHI, i]
-    for c in range(P.ipad_xi, P.ipad_xi + P.npad_xi):
-        dx[c] = 0.0
-    for c in range(P.ipad_W, P.ipad_W + P.npad_W):
-        dx[c] = 0.0
 
 
 #: From this many rules on, ``W^T xi`` is summed by :func:`_dot_vectorised`.
@@ -507,6 +504,8 @@ def rhs_at(P: LoopParams, A, B: Scratch, t: float, x: np.ndarray, eps: np.ndarra
     time_signals(float(t), P, A.joint_p, eps, W_prev, th_prev, ts)
     closed_loop_rhs(ts, x, P, A.plant_p, A.joint_p, A.centers, A.inv_sigmas, A.rule_table, A.fnn_chain,
                     dx, B.aux, B.O3, B.W_buf, B.th_buf, B.xin, B.mu, 0, 0.0, B.x, B.ksum, B.xs)
+    dx[P.ipad_xi:P.ipad_xi + P.npad_xi] = 0.0  # the layout's padding does not move
+    dx[P.ipad_W:P.ipad_W + P.npad_W] = 0.0
 
 
 @loop_kernel
@@ -564,6 +563,9 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
         row = B.ts[r]
         for c in range(row.shape[0]):
             row[c] = 0.0
+    for c in range(S):  # the padding entries (.loop) are never written: they stay 0 all along
+        dx[c] = 0.0
+        ksum[c] = 0.0
     time_signals(0.0, P, joint_p, eps, W_prev, th_prev, ts_start)
 
     # Two call sites of the right-hand side: stage 1, which is also the
