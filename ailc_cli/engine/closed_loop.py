@@ -20,8 +20,8 @@ the per-stage blocks are inlined (:data:`ailc_cli.jit.stage_block`);
 time-only inputs are computed once per time, not per stage
 (:func:`time_signals`); ``W`` is stored joint by joint so that its loops
 vectorise (:mod:`.loop`); for long columns (M >= 64, in practice grid
-rules) the weight block goes through each
-RK4 stage inside the pass that evaluates its law (:func:`fuses_weights`);
+rules) the weights and the basis go through each RK4 stage inside the
+passes that evaluate their laws (:func:`fuses_weights`);
 the scratch buffers are aligned to cache lines (:func:`make_scratch`).
 """
 
@@ -145,12 +145,13 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
         ``rk_stage = 0``: write the whole derivative into ``dx``; the other
         four are not touched (any arrays of the state's size do). From
         :func:`simulate_iteration`, ``rk_stage`` is the RK4 stage (1-4); when
-        :func:`fuses_weights` holds, the weight block is then taken through
-        that stage here, in the pass that evaluates its law, with coefficient
-        ``rk_coef`` (:func:`_weight_column_stage` has the table: at stages 2
-        and 3 the weight block of ``x`` itself is overwritten with the next
-        stage's weights, at stage 4 that of ``x_base`` with the new step's),
-        and its entries of ``dx`` are not written.
+        :func:`fuses_weights` holds, the ``W`` and ``xi`` blocks are then
+        taken through that stage here, in the passes that evaluate their
+        laws, with coefficient ``rk_coef`` (:func:`_weight_column_stage` has
+        the table: at stages 2 and 3 those blocks of ``x`` itself are
+        overwritten with the next stage's values, at stage 4 those of
+        ``x_base`` with the new step's), and their entries of ``dx`` are not
+        written.
     """
     n, M = P.n, P.M
     # --- errors (spec 2, 3, 5)
@@ -233,9 +234,13 @@ def closed_loop_rhs(ts, x, P, plant_p, joint_p, centers, inv_sigmas, rule_table,
         dx[P.iub + i] = d_ub
         dx[P.iubd + i] = d_ubd
         dx[P.iya + i] = augmented_derivative(x[P.iya + i], x[P.iub + i], v, P.lam)
-    dxi = dx[P.ixi:P.ixi + M]
-    for k in range(M):
-        dxi[k] = basis_filter_derivative(xi[k], O3[k], P.l0)
+    if fused:  # xi through this RK4 stage, after its last reader (the weight stage above)
+        a = P.ixi
+        _basis_stage(rk_stage, rk_coef, xi, O3, P.l0, x_base[a:a + M], ksum[a:a + M], xs_next[a:a + M])
+    else:
+        dxi = dx[P.ixi:P.ixi + M]
+        for k in range(M):
+            dxi[k] = basis_filter_derivative(xi[k], O3[k], P.l0)
 
     # --- normalization (spec 5)
     if P.m_per_joint:
@@ -321,15 +326,43 @@ def _dot_vectorised(a, b) -> float:
 
 @stage_block
 def fuses_weights(P) -> bool:
-    """Whether RK4 takes the weight block through its stages inside the weight law's pass.
+    """Whether RK4 takes the O(M) blocks, ``W`` and ``xi``, through their stages in the passes that evaluate them.
 
-    For long columns (M >= :data:`DOT_VECTORISE_FROM` rules, in practice grid rules), one pass over W per stage that evaluates
-    ``W^T xi``, the weight law and the stage's RK4 update (:func:`_weight_column_stage`)
-    moves about a quarter less memory than the law, the product and the
-    generic update apart; for short ones (diagonal rules) a call costs more
-    than it saves.
+    For long blocks (M >= :data:`DOT_VECTORISE_FROM` rules, in practice grid
+    rules), one pass over W per stage evaluates ``W^T xi``, the weight law
+    and the stage's RK4 update (:func:`_weight_column_stage`), and one over
+    ``xi`` its filter and update (:func:`_basis_stage`): less memory moved
+    than the laws, the product and the generic update apart. For short
+    blocks (diagonal rules) the calls cost more than they save. ``xi`` and
+    ``W`` are the last blocks of the state (:mod:`.loop`).
     """
     return (not P.W_algebraic) and P.M >= DOT_VECTORISE_FROM
+
+
+@stage_block
+def _basis_stage(stage, h, xi, o3, l0, base, ksum, nxt) -> None:
+    """The filtered basis ``xi`` (spec 4) through RK4 stage ``stage`` in one pass.
+
+    ``r_k = basis_filter_derivative(xi_k, O3_k)`` and the RK4 bookkeeping of
+    :func:`_weight_column_stage`, whose table applies with ``xi`` for ``w``.
+    Called after the last reader of ``xi`` in the right-hand side (the weight
+    stage).
+    """
+    m = xi.shape[0]
+    if stage == 1:
+        for k in range(m):
+            r = basis_filter_derivative(xi[k], o3[k], l0)
+            ksum[k] = r
+            nxt[k] = base[k] + h * r
+    elif stage < 4:
+        for k in range(m):
+            r = basis_filter_derivative(xi[k], o3[k], l0)
+            ksum[k] += 2.0 * r
+            xi[k] = base[k] + h * r
+    else:
+        for k in range(m):
+            r = basis_filter_derivative(xi[k], o3[k], l0)
+            base[k] += h * (ksum[k] + r)
 
 
 @vector_kernel
@@ -575,10 +608,10 @@ def simulate_iteration(P, A, B, x0, eps, W_prev, th_prev, sig, m_out, W_out, th_
     kp = 0  # next profile sample
     until_record = 0  # steps to the next record sample (counters, not step % every)
     until_profile = 0
-    # With fused weights the weight block's RK4 bookkeeping happens inside the
-    # right-hand side (_weight_column_stage); W is the last block of the state
-    # (.loop), so the generic update stops where it starts.
-    generic = P.iW if fuses_weights(P) else S
+    # With fused blocks (grid rules) the RK4 bookkeeping of xi and W happens inside
+    # the right-hand side (_basis_stage, _weight_column_stage); they are the last
+    # blocks of the state (.loop), so the generic update stops where they start.
+    generic = P.ixi if fuses_weights(P) else S
     while True:
         # stage 1 writes k1 straight into ksum (ksum = k1 + 2 k2 + 2 k3 + k4 is built
         # in place; the last stage and the update share one pass): four passes over

@@ -7,13 +7,14 @@ vector. Nothing here runs per step.
 
 State vector (spec 9: RK4 over the whole closed loop)::
 
-    q (n) | q' (n) | Eh = [eh; eh'] (2n) | xi (M) | ubar (n) | ubar' (n)
-    | ya (n) | m (1 or n) | theta (2 n_theta, if gamma2 < 1)
-    | int u dt (n) | int ephi^2 dt (n) | W (M n, if gamma1 < 1)
+    q (n) | q' (n) | Eh = [eh; eh'] (2n) | ubar (n) | ubar' (n) | ya (n) | m (1 or n)
+    | theta (2 n_theta, if gamma2 < 1) | int u dt (n) | int ephi^2 dt (n)
+    | xi (M) | W (M n, if gamma1 < 1)
 
-``W`` comes last so that, when RK4 takes it through its stages inside the
-right-hand side (grid rules, :func:`.closed_loop.fuses_weights`), the generic
-update is one range, ``[0, iW)``. ``xi`` and ``W`` start on a multiple of
+The O(M) blocks ``xi`` and ``W`` come last so that, when RK4 takes them
+through their stages inside the right-hand side (grid rules,
+:func:`.closed_loop.fuses_weights`), the generic update is one range,
+``[0, ixi)``. ``xi`` and ``W`` start on a multiple of
 :data:`LINE` entries (up to seven padding entries before each, whose
 derivative is 0), so that with cache-line-aligned buffers their vector loops
 never straddle two lines; likewise ``ts_W`` in the time signals.
@@ -180,8 +181,8 @@ def build_loop(cfg: ExperimentConfig, dt: float | None = None) -> tuple[LoopPara
     th_alg = ctl.adaptation.gamma2 >= 1.0
 
     sizes = [
-        ("iq", n), ("iqd", n), ("ieh", 2 * n), ("ixi", M), ("iub", n), ("iubd", n), ("iya", n), ("im", n_m),
-        ("ith", 0 if th_alg else 2 * n_theta), ("iIu", n), ("iIe", n), ("iW", 0 if W_alg else M * n),
+        ("iq", n), ("iqd", n), ("ieh", 2 * n), ("iub", n), ("iubd", n), ("iya", n), ("im", n_m),
+        ("ith", 0 if th_alg else 2 * n_theta), ("iIu", n), ("iIe", n), ("ixi", M), ("iW", 0 if W_alg else M * n),
     ]
     offsets: dict[str, int] = {}
     pads: list[tuple[int, int]] = []  # (start, length) of the padding before each O(M) block
