@@ -15,7 +15,7 @@ that describe the network and evaluates ``O3`` for tests and notebooks.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -55,8 +55,8 @@ class FNNLayout:
     n_memberships: np.ndarray
     rule_table: np.ndarray
     structure: int
-    uniform: bool = False
-    chain: np.ndarray = field(default_factory=lambda: np.zeros((1, 3)))
+    uniform: bool
+    chain: np.ndarray
 
     @property
     def n_rules(self) -> int:

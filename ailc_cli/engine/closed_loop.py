@@ -492,8 +492,9 @@ def _copy(src, dst):
         dst[c] = src[c]
 
 
-#: Alignment of every scratch buffer, bytes: one cache line, so that no vector load straddles two.
-ALIGN = 64
+#: Alignment of every scratch buffer, bytes: one cache line (:data:`.loop.LINE` float64 entries),
+#: so that no vector load straddles two.
+ALIGN = 8 * LINE
 
 
 def aligned_zeros(shape, align: int = ALIGN) -> np.ndarray:
