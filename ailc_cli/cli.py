@@ -278,6 +278,33 @@ def _print_step_check(check) -> None:
         console.print(f"[red]The dt/2 run ended '{check.status_fine}'.[/]")
 
 
+# -------------------------------------------------------------------- export
+@app.command("export")
+@user_errors
+def export(
+    source: Annotated[Path, typer.Argument(help="Results file of 'ailc run', or a sweep folder (its summary table).", show_default=False)],
+    fmt: Annotated[str, typer.Option("--format", "-f", help="mat (MATLAB, scipy.io.savemat), csv (a folder: a file per iteration, metrics.csv, meta.json) or npz.")] = "mat",
+    iteration: Annotated[str, typer.Option("--iteration", help="1-based iteration to export, or 'all'.")] = "all",
+    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="Output file (.mat/.npz) or folder (csv); default next to the source.", show_default=False)] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing export.")] = False,
+) -> None:
+    """Export a results file (signals, metrics, parameters, units, config, provenance) to MATLAB, CSV or npz."""
+    from .storage.export import export_results
+
+    result = export_results(source, fmt, iteration, output, overwrite=overwrite)
+    if result.status == "sweep":
+        console.print(f"sweep summary ({result.message}) -> {result.output}")
+        return
+    what = (f"{len(result.iterations)} iteration{'s' if len(result.iterations) != 1 else ''}"
+            + (" and the diverged trial" if result.diverged else ""))
+    line = f"status: {result.status}" + (f" ({result.message})" if result.message else "")
+    if result.status != "complete":
+        err_console.print(f"[yellow]{line}[/]: exported what the file holds.", soft_wrap=True)
+    else:
+        console.print(line, soft_wrap=True)
+    console.print(f"exported {what} -> {result.output}", soft_wrap=True)
+
+
 # --------------------------------------------------------------------- sweep
 from .sweep.command import sweep_command  # noqa: E402
 

@@ -85,6 +85,15 @@ class _MetricTable(dict):
         return dict.get(self, key, default)
 
 
+#: Units of every metric a shipped kind produces (``ailc export`` states them; spec 10). A metric of a
+#: plug-in kind without an entry is exported with an empty unit and its description.
+METRIC_UNITS: dict[str, str] = {
+    "sup_abs_e": "rad", "rms_e": "rad", "sup_abs_e_settled": "rad", "sup_abs_u": "N m", "l2_u": "N m s^0.5",
+    "sup_abs_ephi": "rad", "int_ephi_sq": "rad^2 s", "ea_in_layer": "1", "sup_abs_fnn": "N m",
+    "sup_abs_robust": "N m", "sup_abs_stab": "N m", "norm_W": "N m", "norm_theta": "N m", "theta_1": "N m",
+    "theta_m": "N m", "max_m": "1", "wall_time": "s",
+}
+
 #: name -> :class:`MetricInfo` of every metric a registered kind can produce.
 METRICS: dict[str, MetricInfo] = _MetricTable()
 

@@ -1,0 +1,537 @@
+"""``ailc export``: a results file (or a sweep's summary) as MATLAB ``.mat``, CSV or ``.npz``.
+
+The export holds what the file holds, whatever the controller kind recorded
+(the names of ``/signals``, ``/metrics`` and ``/parameters`` are read from
+the file, never assumed), with units stated, the config text and the
+provenance. A diverged, interrupted or still-running file exports the
+iterations it finished (and the diverged trial up to its blow-up); its
+``status`` and ``message`` travel with the export.
+
+Layouts (``K`` is the 1-based iteration; a name that is not a MATLAB
+identifier, e.g. a swept key ``controller.adapt.beta1``, becomes one by
+replacing other characters with ``_``):
+
+``.mat`` (``scipy.io.savemat``, MATLAB 5 format, 1-D arrays as columns)
+    ``iter_K``: struct with ``iteration``, ``time`` (N, 1) s, ``signals.<name>``
+    (N, k) as stored, ``metrics.<name>`` (n, 1) or scalar, ``parameters.<c>_T``,
+    ``schedule.<q0|qdot0|eps>`` (n, 1), ``provenance.{ailc_version,git_commit}``;
+    ``reference.{qd,qd_dot,qd_ddot}`` (N, n); ``diverged`` (when the run
+    diverged): ``iteration``, ``time`` and the trial's ``signals``, NaN after
+    the last healthy sample; ``units.{time,signals,metrics,reference}.<name>``
+    and ``descriptions.{signals,metrics}.<name>`` as strings; ``config``
+    (the resolved config, YAML text); ``provenance``: every file attribute
+    (status, message, config_sha256, git_commit, versions, dt, ...);
+    ``status``, ``message``; ``iterations`` (row of the exported K).
+    ``scipy.io.loadmat`` gives every array of two or more dimensions back in
+    its HDF5 shape; a 1-D array of length N comes back as (N, 1).
+CSV (a folder)
+    ``iter_K.csv``: a header row ``t [s],q_1 [rad],q_2 [rad],...,m [1],...``
+    then one row per sample, every signal of the file, joint columns
+    1-based; ``metrics.csv``: a row per exported iteration, ``iteration``
+    then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
+    ``iter_K.csv`` for the diverged trial; ``meta.json``: status, message,
+    config text, provenance, units, descriptions and the file names.
+    Parameters (``W_T``, ...) have no time axis and are in ``.mat``/``.npz`` only.
+``.npz`` (``numpy.savez_compressed``, no pickled objects)
+    the ``.mat`` content as flat keys: ``iter_K/time``, ``iter_K/signals/<name>``,
+    ``iter_K/metrics/<name>``, ``iter_K/parameters/<name>``, ``reference/<name>``,
+    ``diverged/signals/<name>``, ``units/signals/<name>``, ``config``,
+    ``attrs/<name>``; arrays keep their HDF5 shapes.
+
+A sweep folder (holding ``sweep.yaml`` and ``summary.h5``) exports its
+summary table: ``.mat`` ``summary.<column>`` (numbers as columns, text as
+cell arrays), ``columns`` (the original names in order), ``metrics.<name>``
+(P, J, n); CSV ``summary.csv``; ``.npz`` ``table/<column>``, ``metrics/<name>``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import AilcUserError, OutputExistsError, OutputPathError
+from ..metrics import METRIC_UNITS, METRICS
+from .results import SIGNAL_INFO, RunData, _attr, load_results, open_results
+
+FORMATS = ("mat", "csv", "npz")
+
+
+class ExportError(AilcUserError):
+    """A bad ``ailc export`` request: format, iteration or output path."""
+
+
+@dataclass
+class Export:
+    """What :func:`export_results` wrote.
+
+    Attributes
+    ----------
+    source : Path
+    fmt : str
+    paths : list of Path
+        The written files (the ``.mat``/``.npz`` file, or every CSV file).
+    output : Path
+        The ``.mat``/``.npz`` file or the CSV folder.
+    status, message : str
+        The run's status and message (a sweep: ``"sweep"`` and its point count).
+    iterations : list of int
+        1-based iterations exported (empty for a sweep).
+    diverged : bool
+        Whether the diverged trial was exported.
+    """
+
+    source: Path
+    fmt: str
+    output: Path
+    paths: list[Path] = field(default_factory=list)
+    status: str = ""
+    message: str = ""
+    iterations: list[int] = field(default_factory=list)
+    diverged: bool = False
+
+
+# ------------------------------------------------------------ what a file holds
+@dataclass
+class _Extras:
+    """What :func:`load_results` leaves out: units, descriptions, per-iteration provenance, the diverged trial."""
+
+    signal_units: dict[str, str]
+    signal_descriptions: dict[str, str]
+    provenance: dict[str, list[str]]
+    diverged: dict[str, Any] | None
+
+
+def _read_extras(path: Path, count: int) -> _Extras:
+    with open_results(path) as f:
+        units, desc = {}, {}
+        for name, d in f["signals"].items():
+            default = SIGNAL_INFO.get(name, ("", ""))
+            desc[name] = str(_attr(d.attrs.get("description", default[0])))
+            units[name] = str(_attr(d.attrs.get("units", default[1])))
+        prov = {}
+        if "provenance" in f:
+            for name, d in f["provenance"].items():
+                prov[name] = [str(_attr(v)) for v in d[:count]]
+        div = None
+        if "diverged" in f:
+            g = f["diverged"]
+            div = {"iteration": int(_attr(g.attrs.get("iteration", 0))),
+                   "time": float(_attr(g.attrs.get("time", np.nan))),
+                   "signals": {k: d[...] for k, d in g["signals"].items()} if "signals" in g else {}}
+            for name in div["signals"]:
+                units.setdefault(name, SIGNAL_INFO.get(name, ("", ""))[1])
+                desc.setdefault(name, SIGNAL_INFO.get(name, ("", ""))[0])
+    return _Extras(units, desc, prov, div)
+
+
+def metric_units(name: str) -> str:
+    """The unit of a metric (empty when a plug-in kind's metric has none listed)."""
+    return METRIC_UNITS.get(name, "")
+
+
+def _metric_description(data: RunData, name: str) -> str:
+    text = data.metric_descriptions.get(name, "")
+    if not text and name in METRICS:
+        text = METRICS[name].description
+    return text
+
+
+# --------------------------------------------------------------------- checks
+def parse_iteration(value: str | int | None) -> int | None:
+    """``"all"`` (or ``None``) as ``None``, otherwise a positive int; :class:`ExportError` else."""
+    if value is None or (isinstance(value, str) and value.strip().lower() == "all"):
+        return None
+    try:
+        k = int(value)
+    except (TypeError, ValueError):
+        raise ExportError(f"--iteration {value!r} is neither a number nor 'all'. "
+                          "Fix: pass --iteration K (1-based) or --iteration all.") from None
+    if k < 1:
+        raise ExportError(f"--iteration {k} is out of range: iterations count from 1. "
+                          "Fix: pass --iteration K with K >= 1, or --iteration all.")
+    return k
+
+
+def check_format(fmt: str) -> str:
+    f = str(fmt).lower().lstrip(".")
+    if f not in FORMATS:
+        raise ExportError(f"Unknown export format '{fmt}'. Fix: pass --format mat, csv or npz.")
+    return f
+
+
+def default_output(source: Path, fmt: str, sweep: bool) -> Path:
+    """Next to the source: ``<stem>.mat``/``<stem>.npz``/``<stem>-csv/``; in a sweep folder ``summary.*``."""
+    if sweep:
+        return source / ("summary-export.csv" if fmt == "csv" else f"summary-export.{fmt}")
+    return source.with_name(f"{source.stem}-csv") if fmt == "csv" else source.with_suffix(f".{fmt}")
+
+
+def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
+    if is_folder:
+        if out.exists() and not out.is_dir():
+            raise OutputPathError(f"CSV export folder '{out}' exists and is not a folder. "
+                                  "Fix: pass another -o DIR.")
+        if out.is_dir() and any(out.iterdir()) and not overwrite:
+            raise OutputExistsError(f"CSV export folder '{out}' exists and is not empty; ailc never overwrites "
+                                    "silently. Fix: pass another -o DIR, or --overwrite to replace its files.")
+    else:
+        if out.is_dir():
+            raise OutputPathError(f"Export path '{out}' is a folder. Fix: name a file, e.g. -o {out / 'run'}.")
+        if out.exists() and not overwrite:
+            raise OutputExistsError(f"Export file '{out}' already exists; ailc never overwrites silently. "
+                                    "Fix: pass another -o PATH, or --overwrite to replace it.")
+    folder = out if is_folder else out.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(f"Cannot create the export folder '{folder}' ({exc.strerror or exc}). "
+                              "Fix: choose a folder you can write to with -o.") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputPathError(f"Cannot write into the folder '{folder}' (no permission). "
+                              "Fix: choose a folder you can write to with -o.")
+
+
+def _write_error(exc: OSError, out: Path) -> OutputPathError:
+    return OutputPathError(f"Cannot write the export '{out}' ({exc.strerror or exc}): a full disk, a read-only "
+                           "file system or no permission. Fix: free space, or choose another path with -o.")
+
+
+# --------------------------------------------------------------- the content
+_IDENT = re.compile(r"[^A-Za-z0-9_]")
+
+
+def matlab_name(name: str) -> str:
+    """``name`` as a MATLAB identifier: other characters become ``_``, a leading non-letter gets ``x``."""
+    ident = _IDENT.sub("_", str(name))
+    if not ident or not ident[0].isalpha():
+        ident = "x" + ident
+    return ident[:63]
+
+
+def _iteration_content(data: RunData, extras: _Extras, j: int) -> dict[str, Any]:
+    """Iteration ``j`` (0-based) as nested dicts of arrays."""
+    out: dict[str, Any] = {
+        "iteration": j + 1,
+        "time": data.time,
+        "signals": {k: v[j] for k, v in data.signals.items()},
+        "metrics": {k: v[j] for k, v in data.metrics.items()},
+        "parameters": {k: v[j] for k, v in data.parameters.items() if k.endswith("_T")},
+        "schedule": {k: v[j] for k, v in data.schedule.items() if v.ndim and v.shape[0] > j},
+        "provenance": {k: v[j] for k, v in extras.provenance.items() if len(v) > j},
+    }
+    return out
+
+
+def _units(data: RunData, extras: _Extras) -> dict[str, Any]:
+    return {
+        "time": "s",
+        "signals": dict(extras.signal_units),
+        "metrics": {k: metric_units(k) for k in data.metrics},
+        "reference": {"qd": "rad", "qd_dot": "rad/s", "qd_ddot": "rad/s^2"},
+    }
+
+
+def _descriptions(data: RunData, extras: _Extras) -> dict[str, Any]:
+    return {"signals": dict(extras.signal_descriptions),
+            "metrics": {k: _metric_description(data, k) for k in data.metrics}}
+
+
+def _attrs(data: RunData) -> dict[str, Any]:
+    """File attributes as plain str/int/float/bool."""
+    out = {}
+    for k, v in data.attrs.items():
+        v = _attr(v)
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        out[k] = v if isinstance(v, (str, int, float, bool)) else str(v)
+    return out
+
+
+def _mat_value(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {matlab_name(k): _mat_value(x) for k, x in v.items()}
+    return v
+
+
+def _run_mat(data: RunData, extras: _Extras, js: list[int]) -> dict[str, Any]:
+    content: dict[str, Any] = {f"iter_{j + 1}": _iteration_content(data, extras, j) for j in js}
+    content["reference"] = dict(data.reference)
+    if extras.diverged is not None:
+        content["diverged"] = extras.diverged
+    content["units"] = _units(data, extras)
+    content["descriptions"] = _descriptions(data, extras)
+    content["config"] = data.config_yaml
+    content["provenance"] = _attrs(data)
+    content["status"] = data.status
+    content["message"] = str(data.attrs.get("message", ""))
+    content["iterations"] = np.asarray([j + 1 for j in js], dtype=float).reshape(1, -1)
+    return {matlab_name(k): _mat_value(v) for k, v in content.items()}
+
+
+def _flat(prefix: str, v: Any, out: dict[str, np.ndarray]) -> None:
+    if isinstance(v, dict):
+        for k, x in v.items():
+            _flat(f"{prefix}/{k}" if prefix else str(k), x, out)
+        return
+    arr = np.asarray(v)
+    if arr.dtype == object:
+        arr = np.asarray([str(x) for x in arr.ravel()]).reshape(arr.shape)
+    out[prefix] = arr
+
+
+def _run_npz(data: RunData, extras: _Extras, js: list[int]) -> dict[str, np.ndarray]:
+    content: dict[str, Any] = {f"iter_{j + 1}": _iteration_content(data, extras, j) for j in js}
+    content["reference"] = dict(data.reference)
+    if extras.diverged is not None:
+        content["diverged"] = extras.diverged
+    content["units"] = _units(data, extras)
+    content["descriptions"] = _descriptions(data, extras)
+    content["config"] = data.config_yaml
+    content["attrs"] = _attrs(data)
+    content["status"] = data.status
+    content["iterations"] = np.asarray([j + 1 for j in js], dtype=np.int64)
+    out: dict[str, np.ndarray] = {}
+    _flat("", content, out)
+    return out
+
+
+def _unit_label(unit: str) -> str:
+    return f" [{unit}]" if unit else ""
+
+
+def _columns(name: str, arr: np.ndarray, unit: str) -> tuple[list[str], np.ndarray]:
+    """One signal (N,) or (N, k) of one trial as CSV columns ``name_1 [unit]``...; ``(N,)`` as ``name [unit]``."""
+    arr = np.asarray(arr, dtype=float)
+    if arr.ndim == 1:
+        return [f"{name}{_unit_label(unit)}"], arr[:, None]
+    flat = arr.reshape(arr.shape[0], -1)
+    if arr.ndim == 2:
+        names = [f"{name}_{i + 1}{_unit_label(unit)}" for i in range(arr.shape[1])]
+    else:  # a signal with more than one axis per sample: C order, indices joined by '_'
+        names = ["_".join([name, *(str(i + 1) for i in idx)]) + _unit_label(unit)
+                 for idx in np.ndindex(*arr.shape[1:])]
+    return names, flat
+
+
+def _csv_bytes(header: list[str], table: np.ndarray) -> bytes:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for row in table:
+        w.writerow([repr(float(x)) for x in row])
+    return buf.getvalue().encode("utf-8")
+
+
+def _trial_csv(time: np.ndarray, signals: dict[str, np.ndarray], units: dict[str, str]) -> bytes:
+    rows = min([len(time), *(np.shape(a)[0] for a in signals.values())])
+    signals = {k: np.asarray(a)[:rows] for k, a in signals.items()}
+    header, blocks = ["t [s]"], [np.asarray(time, dtype=float)[:rows, None]]
+    for name, arr in signals.items():
+        names, cols = _columns(name, arr, units.get(name, ""))
+        header += names
+        blocks.append(cols)
+    return _csv_bytes(header, np.hstack(blocks))
+
+
+def _metrics_csv(data: RunData, js: list[int]) -> bytes:
+    header, blocks = ["iteration"], [np.asarray([j + 1 for j in js], dtype=float)[:, None]]
+    for name, arr in data.metrics.items():
+        rows = np.asarray(arr, dtype=float)[js]
+        unit = metric_units(name)
+        if rows.ndim == 1:
+            header.append(f"{name}{_unit_label(unit)}")
+            blocks.append(rows[:, None])
+        else:
+            flat = rows.reshape(rows.shape[0], -1)
+            header += [f"{name}_{i + 1}{_unit_label(unit)}" for i in range(flat.shape[1])]
+            blocks.append(flat)
+    return _csv_bytes(header, np.hstack(blocks))
+
+
+# --------------------------------------------------------------------- writes
+def _atomic(path: Path, write) -> None:
+    """Write through a temporary file beside ``path``, then rename it into place."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _write_mat(path: Path, content: dict[str, Any]) -> None:
+    from scipy.io import savemat
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            savemat(f, content, oned_as="column", long_field_names=True, do_compression=True)
+    _atomic(path, write)
+
+
+def _write_npz(path: Path, content: dict[str, np.ndarray]) -> None:
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **content)
+    _atomic(path, write)
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    _atomic(path, lambda tmp: tmp.write_bytes(data))
+
+
+def _output_path(out: Path, fmt: str) -> Path:
+    return out if fmt == "csv" or out.suffix == f".{fmt}" else out.with_name(out.name + f".{fmt}")
+
+
+def export_results(source: str | Path, fmt: str = "mat", iteration: str | int | None = None,
+                   out: str | Path | None = None, *, overwrite: bool = False) -> Export:
+    """Export a results file, or a sweep folder's summary, as ``.mat``, CSV or ``.npz``.
+
+    Parameters
+    ----------
+    source : str or Path
+        A results file of ``ailc run``, or a sweep folder (``sweep.yaml`` and ``summary.h5``).
+    fmt : {"mat", "csv", "npz"}
+    iteration : int, "all" or None
+        1-based iteration to export; ``None``/``"all"``: every finished one.
+        Ignored for a sweep (its summary holds every point).
+    out : str or Path, optional
+        The ``.mat``/``.npz`` file (the suffix is added when missing) or the
+        CSV folder; default next to the source (:func:`default_output`).
+    overwrite : bool
+        Replace an existing export (otherwise :class:`OutputExistsError`).
+
+    Returns
+    -------
+    Export
+
+    Raises
+    ------
+    ailc_cli.errors.ResultsFileError
+        Missing, corrupt or not an ailc file (or sweep summary).
+    ExportError
+        Unknown format, iteration out of range.
+    ailc_cli.errors.OutputPathError, ailc_cli.errors.OutputExistsError
+        The output cannot be written, or exists without ``overwrite``.
+    """
+    fmt = check_format(fmt)
+    k = parse_iteration(iteration)
+    source = Path(source)
+    sweep = source.is_dir() and (source / "sweep.yaml").is_file()
+    target = _output_path(Path(out) if out is not None else default_output(source, fmt, sweep), fmt)
+    if sweep:
+        return _export_sweep(source, fmt, target, overwrite)
+    data = load_results(source)
+    J = data.iterations
+    if k is not None and k > J:
+        raise ExportError(f"--iteration {k} is out of range: '{source}' holds {J} finished iteration"
+                          f"{'s' if J != 1 else ''} (status {data.status}). "
+                          + (f"Fix: pass --iteration 1 to {J}, or --iteration all." if J else
+                             "Fix: export with --iteration all (only the diverged trial, if any, is there)."))
+    js = list(range(J)) if k is None else [k - 1]
+    extras = _read_extras(source, J)
+    _check_output(target, fmt == "csv", overwrite)
+    result = Export(source, fmt, target, status=data.status, message=str(data.attrs.get("message", "")),
+                    iterations=[j + 1 for j in js], diverged=extras.diverged is not None)
+    try:
+        if fmt == "mat":
+            _write_mat(target, _run_mat(data, extras, js))
+            result.paths = [target]
+        elif fmt == "npz":
+            _write_npz(target, _run_npz(data, extras, js))
+            result.paths = [target]
+        else:
+            result.paths = _write_run_csv(target, data, extras, js)
+    except OSError as exc:
+        raise _write_error(exc, target) from None
+    return result
+
+
+def _write_run_csv(folder: Path, data: RunData, extras: _Extras, js: list[int]) -> list[Path]:
+    paths = []
+    for j in js:
+        p = folder / f"iter_{j + 1}.csv"
+        _write_bytes(p, _trial_csv(data.time, {k: v[j] for k, v in data.signals.items()}, extras.signal_units))
+        paths.append(p)
+    p = folder / "metrics.csv"
+    _write_bytes(p, _metrics_csv(data, js))
+    paths.append(p)
+    if extras.diverged is not None:
+        p = folder / "diverged.csv"
+        _write_bytes(p, _trial_csv(data.time, extras.diverged["signals"], extras.signal_units))
+        paths.append(p)
+    meta = {
+        "source": str(data.path), "status": data.status, "message": str(data.attrs.get("message", "")),
+        "iterations": [j + 1 for j in js],
+        "diverged": None if extras.diverged is None else
+        {"iteration": extras.diverged["iteration"], "time": extras.diverged["time"], "file": "diverged.csv"},
+        "files": [x.name for x in paths], "units": _units(data, extras), "descriptions": _descriptions(data, extras),
+        "provenance": {"file": _attrs(data), "per_iteration": {k: [v[j] for j in js if j < len(v)]
+                                                               for k, v in extras.provenance.items()}},
+        "config": data.config_yaml,
+        "not_in_csv": sorted(k for k in data.parameters) + sorted(f"reference/{k}" for k in data.reference),
+    }
+    p = folder / "meta.json"
+    _write_bytes(p, (json.dumps(meta, indent=2, allow_nan=True) + "\n").encode("utf-8"))
+    return [*paths, p]
+
+
+# ---------------------------------------------------------------------- sweeps
+def _export_sweep(folder: Path, fmt: str, target: Path, overwrite: bool) -> Export:
+    from ..sweep.summary import read_summary
+
+    table = read_summary(folder / "summary.h5")
+    _check_output(target, False, overwrite)  # every format is one file here
+    n = len(table)
+    result = Export(folder, fmt, target, status="sweep", message=f"{n} point{'s' if n != 1 else ''}")
+    try:
+        if fmt == "mat":
+            summary = {}
+            for c in table.columns:
+                col = table.table[c]
+                summary[matlab_name(c)] = (np.asarray(col, dtype=object) if col.dtype.kind in "OUS"
+                                           else np.asarray(col, dtype=float))
+            content = {"summary": summary, "columns": np.asarray(table.columns, dtype=object),
+                       "keys": np.asarray(table.keys, dtype=object),
+                       "metrics": {matlab_name(k): v for k, v in table.metrics.items()},
+                       "units": {"metrics": {matlab_name(k): metric_units(k) for k in table.metrics}},
+                       "attrs": {matlab_name(k): (v if isinstance(v, (str, int, float)) else str(v))
+                                 for k, v in table.attrs.items()}}
+            _write_mat(target, content)
+        elif fmt == "npz":
+            content = {f"table/{c}": np.asarray(table.table[c]).astype(str) if table.table[c].dtype.kind in "OS"
+                       else np.asarray(table.table[c]) for c in table.columns}
+            content.update({f"metrics/{k}": v for k, v in table.metrics.items()})
+            content["columns"] = np.asarray(table.columns, dtype=str)
+            content["keys"] = np.asarray(table.keys, dtype=str)
+            _write_npz(target, content)
+        else:
+            buf = io.StringIO()
+            w = csv.writer(buf, lineterminator="\n")
+            w.writerow(table.columns)
+            for i in range(n):
+                w.writerow([_sweep_cell(table.table[c][i]) for c in table.columns])
+            _write_bytes(target, buf.getvalue().encode("utf-8"))
+    except OSError as exc:
+        raise _write_error(exc, target) from None
+    result.paths = [target]
+    return result
+
+
+def _sweep_cell(v: Any) -> str:
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    if isinstance(v, np.generic):
+        return str(v.item())
+    return str(v)
