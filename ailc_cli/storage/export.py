@@ -500,8 +500,8 @@ def _export_sweep(folder: Path, fmt: str, target: Path, overwrite: bool) -> Expo
                 col = table.table[c]
                 summary[matlab_name(c)] = (np.asarray(col, dtype=object) if col.dtype.kind in "OUS"
                                            else np.asarray(col, dtype=float))
-            content = {"summary": summary, "columns": np.asarray(table.columns, dtype=object),
-                       "keys": np.asarray(table.keys, dtype=object),
+            content = {"summary": summary, "columns": np.asarray(table.columns, dtype=object).reshape(1, -1),
+                       "keys": np.asarray(table.keys, dtype=object).reshape(1, -1),
                        "metrics": {matlab_name(k): v for k, v in table.metrics.items()},
                        "units": {"metrics": {matlab_name(k): metric_units(k) for k in table.metrics}},
                        "attrs": {matlab_name(k): (v if isinstance(v, (str, int, float)) else str(v))

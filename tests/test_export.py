@@ -1,0 +1,236 @@
+"""ailc export: every exported array against the HDF5 source (read here with h5py), sweeps, bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import scipy.io
+from typer.testing import CliRunner
+
+from ailc_cli import run_experiment
+from ailc_cli.cli import app
+from ailc_cli.errors import AilcUserError, OutputExistsError, ResultsFileError
+from ailc_cli.storage.export import export_results, matlab_name
+from conftest import ROOT, cli_output, small_config
+
+runner = CliRunner()
+
+
+def _source(path: Path) -> dict:
+    """The file as h5py gives it, per finished iteration; independent of load_results."""
+    with h5py.File(path, "r") as f:
+        J = int(f.attrs["iterations_completed"])
+        out = {
+            "J": J, "status": f.attrs["status"], "time": f["time"][...],
+            "signals": {k: d[:J] for k, d in f["signals"].items()},
+            "units": {k: d.attrs.get("units", "") for k, d in f["signals"].items()},
+            "metrics": {k: d[:J] for k, d in f["metrics"].items()},
+            "parameters": {k: d[:J] for k, d in f["parameters"].items() if k.endswith("_T")},
+            "reference": {k: d[...] for k, d in f["reference"].items()},
+            "config": f["config"].asstr()[()],
+            "sha": f.attrs["config_sha256"],
+            "diverged": ({k: d[...] for k, d in f["diverged/signals"].items()} if "diverged" in f else None),
+        }
+    assert out["signals"] and out["metrics"]
+    return out
+
+
+@pytest.fixture(scope="module")
+def diverged_run(tmp_path_factory) -> Path:
+    """A real run whose iteration 2 diverges (q0 = [0.25, 0.8] beyond the bound 0.7): 1 finished + /diverged."""
+    path = tmp_path_factory.mktemp("div") / "diverged.h5"
+    summary = run_experiment(small_config("simulation.T=0.5", "simulation.t_settle=0.25",
+                                          "simulation.divergence_bound=0.7"), path)
+    assert summary.status == "diverged" and summary.iterations_completed == 1
+    return path
+
+
+def _mat_field(struct, name):
+    return struct[0, 0][name]
+
+
+def test_mat_round_trip_every_array(small_run, tmp_path):
+    src = _source(small_run)
+    r = export_results(small_run, "mat", out=tmp_path / "run.mat")
+    assert r.paths == [tmp_path / "run.mat"] and r.iterations == [1, 2, 3] and r.status == "complete"
+    m = scipy.io.loadmat(tmp_path / "run.mat")
+    assert m["config"][0] == src["config"] and m["status"][0] == "complete"
+    assert _mat_field(m["provenance"], "config_sha256")[0] == src["sha"]
+    for j in range(src["J"]):
+        it = m[f"iter_{j + 1}"]
+        assert int(_mat_field(it, "iteration")[0, 0]) == j + 1
+        np.testing.assert_array_equal(_mat_field(it, "time")[:, 0], src["time"])
+        for group in ("signals", "metrics", "parameters"):
+            struct = _mat_field(it, group)
+            assert set(struct.dtype.names) == set(src[group]), group
+            for name, arr in src[group].items():
+                got = struct[0, 0][name]
+                want = arr[j]
+                if want.ndim >= 2:
+                    assert got.shape == want.shape, (group, name)
+                np.testing.assert_array_equal(got.reshape(want.shape), want, err_msg=f"{group}/{name}")
+    units = _mat_field(m["units"], "signals")
+    for name, unit in src["units"].items():
+        assert units[0, 0][name][0] == unit
+    assert _mat_field(_mat_field(m["units"], "metrics"), "sup_abs_e")[0] == "rad"
+    for name, arr in src["reference"].items():
+        np.testing.assert_array_equal(_mat_field(m["reference"], name), arr)
+
+
+def test_npz_round_trip_every_array_and_one_iteration(small_run, tmp_path):
+    src = _source(small_run)
+    export_results(small_run, "npz", iteration=2, out=tmp_path / "two")  # suffix added
+    with np.load(tmp_path / "two.npz") as z:  # no pickles
+        assert not any(k.startswith("iter_1/") or k.startswith("iter_3/") for k in z)
+        for group in ("signals", "metrics", "parameters"):
+            for name, arr in src[group].items():
+                got = z[f"iter_2/{group}/{name}"]
+                assert got.shape == arr[1].shape
+                np.testing.assert_array_equal(got, arr[1])
+        assert str(z["config"]) == src["config"] and str(z["attrs/config_sha256"]) == src["sha"]
+        assert str(z["units/signals/u"]) == "N m" and list(z["iterations"]) == [2]
+
+
+def test_csv_round_trip_every_signal_and_metric(small_run, tmp_path):
+    src = _source(small_run)
+    r = export_results(small_run, "csv", out=tmp_path / "csv")
+    names = sorted(p.name for p in r.paths)
+    assert names == ["iter_1.csv", "iter_2.csv", "iter_3.csv", "meta.json", "metrics.csv"]
+    for j in range(src["J"]):
+        path = tmp_path / "csv" / f"iter_{j + 1}.csv"
+        header = next(csv.reader(path.open()))
+        table = np.loadtxt(path, delimiter=",", skiprows=1)
+        assert header[0] == "t [s]"
+        np.testing.assert_array_equal(table[:, 0], src["time"])
+        for name, arr in src["signals"].items():
+            rows = arr[j].reshape(arr.shape[1], -1)
+            cols = ([f"{name} [{src['units'][name]}]"] if arr.ndim == 2 else
+                    [f"{name}_{i + 1} [{src['units'][name]}]" for i in range(rows.shape[1])])
+            idx = [header.index(c) for c in cols]
+            np.testing.assert_array_equal(table[:, idx], rows, err_msg=name)
+        assert len(header) == 1 + sum(a[0].reshape(a.shape[1], -1).shape[1] for a in src["signals"].values())
+    path = tmp_path / "csv" / "metrics.csv"
+    header = next(csv.reader(path.open()))
+    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    np.testing.assert_array_equal(table[:, 0], [1, 2, 3])
+    for name, arr in src["metrics"].items():
+        flat = arr.reshape(arr.shape[0], -1)
+        idx = [k for k, h in enumerate(header) if h.split(" [")[0] in
+               ([name] if arr.ndim == 1 else [f"{name}_{i + 1}" for i in range(flat.shape[1])])]
+        assert len(idx) == flat.shape[1], name
+        np.testing.assert_array_equal(table[:, idx], flat, err_msg=name)
+    assert "wall_time [s]" in header and "sup_abs_u_1 [N m]" in header
+    meta = json.loads((tmp_path / "csv" / "meta.json").read_text())
+    assert meta["status"] == "complete" and meta["config"] == src["config"]
+    assert meta["units"]["signals"]["q_dot"] == "rad/s"
+
+
+def test_diverged_file_exports_what_it_holds_and_says_so(diverged_run, tmp_path):
+    src = _source(diverged_run)
+    assert src["diverged"] is not None and src["J"] == 1
+    result = runner.invoke(app, ["export", str(diverged_run), "--format", "mat", "-o", str(tmp_path / "d.mat")])
+    assert result.exit_code == 0, cli_output(result)
+    assert "status: diverged" in cli_output(result, collapse=True)
+    m = scipy.io.loadmat(tmp_path / "d.mat")
+    assert m["status"][0] == "diverged" and "iter_1" in m and "iter_2" not in m
+    div = m["diverged"]
+    assert int(_mat_field(div, "iteration")[0, 0]) == 2
+    for name, arr in src["diverged"].items():
+        got = _mat_field(_mat_field(div, "signals"), name)
+        np.testing.assert_array_equal(got.reshape(arr.shape), arr)
+    r = export_results(diverged_run, "csv", out=tmp_path / "c")
+    assert "diverged.csv" in [p.name for p in r.paths]
+    table = np.loadtxt(tmp_path / "c" / "diverged.csv", delimiter=",", skiprows=1)
+    header = next(csv.reader((tmp_path / "c" / "diverged.csv").open()))
+    np.testing.assert_array_equal(table[:, header.index("q_2 [rad]")], src["diverged"]["q"][:, 1])
+    assert json.loads((tmp_path / "c" / "meta.json").read_text())["diverged"]["iteration"] == 2
+
+
+def test_sweep_summary_exports_its_table(tmp_path):
+    sweep = tmp_path / "sweep"
+    shutil.copytree(ROOT / "tests" / "fixtures" / "sweep-main-aa824c1", sweep)
+    with h5py.File(sweep / "summary.h5", "r") as f:
+        cols = json.loads(f.attrs["columns"])
+        table = {c: (f["table"][c].asstr()[...] if h5py.check_string_dtype(f["table"][c].dtype)
+                     else f["table"][c][...]) for c in cols}
+        metrics = {k: d[...] for k, d in f["metrics"].items()}
+    r = export_results(sweep, "mat")
+    assert r.output == sweep / "summary-export.mat" and r.status == "sweep"
+    m = scipy.io.loadmat(r.output)
+    assert m["columns"].shape == (1, len(cols)) and [str(c[0]) for c in m["columns"][0]] == cols
+    for c, col in table.items():
+        got = _mat_field(m["summary"], matlab_name(c))
+        if col.dtype.kind in "OUS":
+            assert [str(x[0]) if x.size else "" for x in got.ravel()] == [str(x) for x in col], c
+        else:
+            np.testing.assert_array_equal(got.ravel(), col.astype(float), err_msg=c)
+    for name, arr in metrics.items():
+        np.testing.assert_array_equal(_mat_field(m["metrics"], matlab_name(name)), arr)
+    r = export_results(sweep, "csv", out=tmp_path / "s.csv")
+    rows = list(csv.reader((tmp_path / "s.csv").open()))
+    assert rows[0] == cols and len(rows) == 1 + len(table[cols[0]])
+    for k, c in enumerate(cols):
+        col = table[c]
+        got = [row[k] for row in rows[1:]]
+        if col.dtype.kind in "OUS":
+            assert got == [str(x) for x in col]
+        else:
+            np.testing.assert_array_equal(np.asarray(got, dtype=float), col.astype(float), err_msg=c)
+    r = export_results(sweep, "npz")
+    with np.load(r.output) as z:
+        for name, arr in metrics.items():
+            np.testing.assert_array_equal(z[f"metrics/{name}"], arr)
+        assert list(z["columns"]) == cols
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--format", "xlsx"], "Unknown export format 'xlsx'"),
+    (["--iteration", "9"], "--iteration 9 is out of range"),
+    (["--iteration", "0"], "--iteration 0 is out of range"),
+    (["--iteration", "last"], "neither a number nor 'all'"),
+])
+def test_bad_options_are_one_paragraph_exit_2(small_run, tmp_path, args, needle):
+    result = runner.invoke(app, ["export", str(small_run), *args, "-o", str(tmp_path / "x.mat")])
+    out = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and needle in out and "Fix:" in out and "Traceback" not in out
+    assert not (tmp_path / "x.mat").exists()
+
+
+def test_bad_sources_and_outputs(small_run, tmp_path):
+    garbage = tmp_path / "garbage.h5"
+    garbage.write_bytes(b"not hdf5 at all" * 10)
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(small_run.read_bytes()[:4096])
+    for bad in (tmp_path / "missing.h5", garbage, truncated, tmp_path):
+        result = runner.invoke(app, ["export", str(bad), "-o", str(tmp_path / "y.mat")])
+        assert result.exit_code == 2 and "Traceback" not in cli_output(result), (bad, cli_output(result))
+        assert "Fix:" in cli_output(result)
+        with pytest.raises(ResultsFileError):
+            export_results(bad, "mat", out=tmp_path / "y.mat")
+    export_results(small_run, "mat", out=tmp_path / "once.mat")
+    with pytest.raises(OutputExistsError):
+        export_results(small_run, "mat", out=tmp_path / "once.mat")
+    export_results(small_run, "mat", iteration=1, out=tmp_path / "once.mat", overwrite=True)
+    assert "iter_2" not in scipy.io.loadmat(tmp_path / "once.mat")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    for out in (blocker / "sub" / "z.mat", blocker):
+        with pytest.raises(AilcUserError, match="Fix:"):
+            export_results(small_run, "csv" if out == blocker else "mat", out=out)
+    if os.geteuid() != 0:
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o500)
+        try:
+            result = runner.invoke(app, ["export", str(small_run), "-o", str(locked / "z.mat")])
+            assert result.exit_code == 2 and "no permission" in cli_output(result, collapse=True)
+        finally:
+            locked.chmod(0o700)
+    assert not list(tmp_path.glob(".*.tmp"))
