@@ -305,6 +305,29 @@ def export(
     console.print(f"exported {what} -> {result.output}", soft_wrap=True)
 
 
+# -------------------------------------------------------------------- schema
+@app.command("schema")
+@user_errors
+def schema(
+    file_type: Annotated[str, typer.Argument(help="experiment, sweep or robot.")] = "experiment",
+    write: Annotated[Optional[Path], typer.Option("--write", help="Instead of printing: write every type's <type>.schema.json (shipped kinds only) into this folder, e.g. configs/schemas.", show_default=False)] = None,
+) -> None:
+    """Print the JSON Schema of a config file type (for editors: yaml-language-server, VS Code)."""
+    from .config.schemas import build_schema, write_schemas
+
+    if write is not None:
+        try:
+            for p in write_schemas(write):
+                err_console.print(f"wrote {p}")
+        except OSError as exc:
+            raise AilcUserError(f"Cannot write the schemas into '{write}' ({exc.strerror or exc}). "
+                                "Fix: name a folder you can write to.") from None
+        return
+    import json
+
+    typer.echo(json.dumps(build_schema(file_type), indent=2))
+
+
 # --------------------------------------------------------------------- sweep
 from .sweep.command import sweep_command  # noqa: E402
 

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/experiment.schema.json
 # The paper case with pure time-domain adaptation, gamma1 = gamma2 = 0 (spec 7).
 # Leakage 0 as in the paper: theta creeps up from iteration to iteration under
 # chattering (spec 7); try --set controller.adaptation.leakage=0.05.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/experiment.schema.json
 # The paper case with pure iteration-domain adaptation, gamma1 = gamma2 = 1:
 # the algebraic law W_j(t) = W_(j-1)(t) + beta1 xi_j ephi_j^T (spec 7).
 name: paper-gamma1

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/experiment.schema.json
 # The paper case with the matched observer gains Ko = [16, 32]:
 # C^T (sI - Ao)^-1 B = 1/(s + 10)^2 exactly (spec 2), checked strictly.
 name: paper-matched

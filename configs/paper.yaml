@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/experiment.schema.json
 # The paper's simulation (spec section 8) with the gains as printed.
 # Ko = [16, 9] violates the matching condition (the observer polynomial is
 # s^2 + 20 s + 77, not (s + 10)^2); matching: warn runs it anyway, as the

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/experiment.schema.json
 # The paper's controller (controller.kind: ailc_ffnn) on a 3-link arm in a
 # vertical plane under gravity (configs/robots/planar3.yaml). Measured, and
 # what it does NOT show: docs/robots.md, "The paper's controller on these robots".

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/experiment.schema.json
 # The paper's controller (controller.kind: ailc_ffnn) on the Puma 560 with
 # gravity (configs/robots/puma560.yaml). Measured, and what it does NOT show:
 # docs/robots.md, "The paper's controller on these robots". It tracks

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/robot.schema.json
 # The paper's two-link planar arm (spec section 8 of docs/spec/controller.md),
 # in its closed form (kind two_link_planar, spec 1). SI units. The paper's
 # arm moves in a horizontal plane (gravity 0); give gravity: 9.81 for a

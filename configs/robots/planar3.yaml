@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/robot.schema.json
 # A three-link planar arm in a vertical plane (kind planar): gravity along -y,
 # q1 from the x axis, q2, q3 relative, as in two_link_planar.
 # Not a published robot: the dimensions of a small laboratory arm, chosen for

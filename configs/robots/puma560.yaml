@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/robot.schema.json
 # Unimation Puma 560: standard DH kinematics and the dynamic parameters of
 #   B. Armstrong, O. Khatib and J. Burdick, "The explicit dynamic model and
 #   inertial parameters of the PUMA 560 arm", Proc. IEEE ICRA 1986, pp. 510-518,

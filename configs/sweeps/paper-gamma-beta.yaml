@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/sweep.schema.json
 # Learning gains on the paper case (spec 7-8): gamma in {0, 0.25, 0.5, 0.75, 1}
 # times beta in {50, 500, 5000}, 15 points. gamma1/gamma2 (W and theta laws)
 # move together, and so do beta1/beta2: each zip group advances its lists in

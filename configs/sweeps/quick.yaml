@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/sweep.schema.json
 # A small sweep to try the tool in under a minute: the paper case on a 2 s
 # horizon, 3 iterations, lam in {5, 10} times beta1 in {50, 500}: 4 points.
 #
