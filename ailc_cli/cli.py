@@ -176,6 +176,7 @@ def run(
     ratio: Annotated[Optional[float], typer.Option("--ratio", help="With --converge: the step is divided by this from level to level [default: 2].", show_default=False)] = None,
     workers: Annotated[Optional[int], typer.Option("--workers", help="With --converge: processes running levels at once (default: the number of cores; 1 runs them here).")] = None,
     force: Annotated[bool, typer.Option("--force", help="With --resume: continue although the file's iterations were computed by another ailc version or git commit (the file records it).")] = False,
+    json_: Annotated[bool, typer.Option("--json", help="Print a JSON summary (status, path, config hash, per-iteration metrics) on stdout instead of the table; the rest goes to stderr. Also for a diverged or interrupted run.")] = False,
 ) -> None:
     """Run an experiment and write its HDF5 results file, iteration by iteration."""
     from .config import diagnose, load_config, resolve
@@ -196,6 +197,10 @@ def run(
     from .convergence.command import check_converge_options, run_converge
 
     check_converge_options(converge, check_step, levels, ratio, workers)
+    if converge and json_:
+        raise AilcUserError("--json is not available with --converge (the study prints its own table). "
+                            "Fix: drop --json, or run the study and read its file with 'ailc export'.")
+    out = err_console if json_ else console  # with --json, stdout carries the JSON only
     if converge:  # the study's own module (ailc_cli.convergence) does the rest
         return run_converge(cfg, path, levels=levels, ratio=ratio, workers=workers, overwrite=overwrite,
                             resume=resume, console=console, err_console=err_console,
@@ -213,36 +218,54 @@ def run(
         raise AilcUserError(f"--resume: there is no '{path}' to continue. Fix: name the interrupted file with -o.")
     if not resume:
         check_output_path(path, overwrite)  # refuse before spending any time
-    console.print(f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
-                  f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}")
-    console.print(_line(HEADERS), markup=False)
-    with _TrialProgress(cfg) as bar:
-        summary = run_experiment(
-            cfg, path, check_step_too=check_step, overwrite=overwrite, resume=resume, force=force,
-            on_iteration=lambda it: bar.finished(_line(_iteration_row(it))), progress=bar.update,
-        )
+    out.print(f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
+              f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}")
+    out.print(_line(HEADERS), markup=False)
+    try:
+        with _TrialProgress(cfg, out) as bar:
+            summary = run_experiment(
+                cfg, path, check_step_too=check_step, overwrite=overwrite, resume=resume, force=force,
+                on_iteration=lambda it: bar.finished(_line(_iteration_row(it))), progress=bar.update,
+            )
+    except KeyboardInterrupt:
+        if json_ and path.exists():
+            _print_json(path)  # the file says interrupted, with what it kept
+        raise
     if summary.status == "diverged":
         err_console.print(f"[bold red]{summary.message}[/]; the file keeps the {summary.iterations_completed} finished iterations.")
     if summary.step_check is not None:
-        _print_step_check(summary.step_check)
+        _print_step_check(summary.step_check, out)
         from .convergence.command import print_marked_table
 
-        print_marked_table(console, path)
-    console.print(f"status: {summary.status}; results: {path}")
+        print_marked_table(out, path)
+    out.print(f"status: {summary.status}; results: {path}")
+    if json_:
+        _print_json(path)
     if summary.status != "complete":
         raise typer.Exit(code=1)
+
+
+def _print_json(path: Path) -> None:
+    """The results file's summary (:func:`ailc_cli.storage.summary.results_summary`) as one JSON document."""
+    import json
+
+    from .storage.summary import results_summary
+
+    typer.echo(json.dumps(results_summary(path), indent=2, allow_nan=False))
 
 
 class _TrialProgress:
     """A progress bar inside the trial being simulated (on a terminal only); finished rows print above it."""
 
-    def __init__(self, cfg) -> None:
+    def __init__(self, cfg, out: Console | None = None) -> None:
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        out = out or console
 
         self.T = cfg.simulation.T
         self.progress = Progress(TextColumn("  trial {task.fields[j]}"), BarColumn(), TextColumn("t = {task.fields[t]} s"),
-                                 TimeRemainingColumn(), console=console, transient=True,
-                                 disable=not console.is_terminal)
+                                 TimeRemainingColumn(), console=out, transient=True,
+                                 disable=not out.is_terminal)
         self.task = self.progress.add_task("trial", total=self.T, j="-", t="0")
 
     def __enter__(self) -> "_TrialProgress":
@@ -260,7 +283,7 @@ class _TrialProgress:
         self.progress.update(self.task, completed=0.0, t="0")
 
 
-def _print_step_check(check) -> None:
+def _print_step_check(check, console: Console = console) -> None:
     table = Table(title=f"Step check: dt = {check.dt:g} s against dt/2 = {check.dt_fine:g} s "
                         f"(tolerance {check.tolerance:g})")
     table.add_column("metric")

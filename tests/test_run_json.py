@@ -1,0 +1,82 @@
+"""ailc run --json: stdout is one JSON document (the file's gist), also when the run diverges or is interrupted."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ailc_cli.cli import app
+from conftest import CONFIGS, cli_output
+
+runner = CliRunner()
+SHORT = ["--set", "simulation.T=0.3", "--set", "simulation.t_settle=0.1", "--set", "simulation.iterations=2"]
+
+
+def _run(tmp_path, *extra: str):
+    path = tmp_path / "run.h5"
+    result = runner.invoke(app, ["run", str(CONFIGS / "paper.yaml"), *SHORT, *extra, "-o", str(path), "--json"])
+    return path, result
+
+
+def _same_as_file(doc: dict, path) -> None:
+    with h5py.File(path, "r") as f:
+        J = int(f.attrs["iterations_completed"])
+        assert doc["status"] == f.attrs["status"] and doc["config_sha256"] == f.attrs["config_sha256"]
+        assert doc["iterations_completed"] == J == len(doc["iterations"])
+        for j, it in enumerate(doc["iterations"]):
+            assert it["iteration"] == j + 1
+            assert set(it["metrics"]) == set(f["metrics"])
+            for name, d in f["metrics"].items():
+                want = d[j]
+                got = np.asarray([math.nan if v is None else v for v in np.atleast_1d(it["metrics"][name])])
+                np.testing.assert_array_equal(got.reshape(want.shape), want, err_msg=name)
+
+
+def test_complete_run_prints_only_json_on_stdout(tmp_path):
+    path, result = _run(tmp_path)
+    assert result.exit_code == 0, cli_output(result)
+    doc = json.loads(result.stdout)  # nothing but the document: no table, no progress, no status line
+    assert doc["status"] == "complete" and doc["path"] == str(path) and doc["diverged"] is None
+    _same_as_file(doc, path)
+    assert doc["metric_units"]["sup_abs_e_settled"] == "rad"
+    assert "status: complete" in result.stderr and "sup|e|" in result.stderr
+
+
+def test_diverged_run_json_says_how(tmp_path):
+    # iteration 2 starts at q0 = [0.25, 0.8], beyond the bound 0.7
+    path, result = _run(tmp_path, "--set", "simulation.divergence_bound=0.7")
+    assert result.exit_code == 1, cli_output(result)
+    doc = json.loads(result.stdout)
+    assert doc["status"] == "diverged" and doc["diverged"]["iteration"] == 2
+    assert "diverged in iteration 2" in doc["message"]
+    _same_as_file(doc, path)
+
+
+def test_interrupted_run_json_lists_the_kept_iterations(tmp_path, monkeypatch):
+    import ailc_cli.experiment
+
+    real = ailc_cli.experiment.iterate
+
+    def ctrl_c_after_one(*args, **kwargs):
+        for k, it in enumerate(real(*args, **kwargs)):
+            if k == 1:
+                raise KeyboardInterrupt
+            yield it
+
+    monkeypatch.setattr(ailc_cli.experiment, "iterate", ctrl_c_after_one)
+    path, result = _run(tmp_path)
+    assert result.exit_code == 130, cli_output(result)
+    doc = json.loads(result.stdout)
+    assert doc["status"] == "interrupted" and doc["iterations_completed"] == 1
+    _same_as_file(doc, path)
+
+
+def test_json_refused_with_converge(tmp_path):
+    _, result = _run(tmp_path, "--converge")
+    assert result.exit_code == 2 and "--json is not available with --converge" in cli_output(result, collapse=True)
+    assert result.stdout == ""
