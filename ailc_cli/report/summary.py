@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 from dataclasses import dataclass, field
 
 from .tables import Table
@@ -91,6 +92,47 @@ def render_markdown(doc: ReportDoc) -> str:
 
 
 # ---------------------------------------------------------------------- html
+_LINK = re.compile(r"\[([^\]\n]+)\]\(([^)\s]+)\)")
+_CODE = re.compile(r"`([^`\n]+)`")
+_BOLD = re.compile(r"\*\*([^*\n]+)\*\*")
+_SAFE_URL = re.compile(r"^(?![a-zA-Z][a-zA-Z0-9+.-]*:)|^(https?|mailto):", re.ASCII)
+
+
+def inline_html(text: str) -> str:
+    """Escape a paragraph, note or cell and render its inline Markdown: ``[text](url)``, `` `code` ``, ``**bold**``.
+
+    The page text is written once, as Markdown (``report.md`` shows it as
+    is); HTML gets the same text with these spans rendered, so a link is an
+    ``<a href>`` and never raw ``[...](...)``. Only relative, ``http(s)``
+    and ``mailto`` targets become links; any other (``javascript:``...)
+    stays text.
+    """
+    out: list[str] = []
+    pos = 0
+    for m in _LINK.finditer(text):
+        out.append(_spans(text[pos:m.start()]))
+        label, url = m.group(1), m.group(2)
+        if _SAFE_URL.match(url):
+            out.append(f'<a href="{html.escape(url, quote=True)}">{_spans(label)}</a>')
+        else:
+            out.append(_spans(m.group(0)))
+        pos = m.end()
+    out.append(_spans(text[pos:]))
+    return "".join(out)
+
+
+def _spans(text: str) -> str:
+    """Escaped text with `code` and **bold** rendered (no links)."""
+    parts = _CODE.split(text)  # odd indices: code
+    out = []
+    for k, part in enumerate(parts):
+        if k % 2:
+            out.append(f"<code>{html.escape(part)}</code>")
+        else:
+            out.append(_BOLD.sub(lambda m: f"<strong>{m.group(1)}</strong>", html.escape(part)))
+    return "".join(out)
+
+
 CSS = """
 body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; max-width: 1100px;
        margin: 2em auto; padding: 0 1em; color: #222; line-height: 1.45; }
@@ -114,8 +156,8 @@ def table_html(t: Table, css_class: str = "") -> str:
     cls = f' class="{css_class}"' if css_class else ""
     head = "".join("<th>" + "<br>".join(html.escape(x) for x in _header_lines(h) if x) + "</th>"
                    for h in t.headers)
-    body = "\n".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in t.rows)
-    notes = f'<p class="notes">{html.escape(" ".join(t.notes))}</p>' if t.notes else ""
+    body = "\n".join("<tr>" + "".join(f"<td>{inline_html(c)}</td>" for c in row) + "</tr>" for row in t.rows)
+    notes = f'<p class="notes">{inline_html(" ".join(t.notes))}</p>' if t.notes else ""
     return f"<table{cls}><thead><tr>{head}</tr></thead><tbody>\n{body}\n</tbody></table>{notes}"
 
 
@@ -125,17 +167,18 @@ def render_html(doc: ReportDoc) -> str:
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              f"<title>{esc(doc.title)}</title><style>{CSS}</style></head><body>"]
     if doc.status_line:
-        parts.append(f'<p class="status">{esc(doc.status_line)}</p>')
-    parts += [f"<h1>{esc(doc.title)}</h1>", f"<p>{esc(doc.intro)}</p>"]
+        parts.append(f'<p class="status">{inline_html(doc.status_line)}</p>')
+    parts += [f"<h1>{esc(doc.title)}</h1>", f"<p>{inline_html(doc.intro)}</p>"]
     for s in doc.sections:
         parts.append(f"<h2>{esc(s.heading)}</h2>")
-        parts += [f"<p>{esc(p)}</p>" for p in s.paragraphs]
+        parts += [f"<p>{inline_html(p)}</p>" for p in s.paragraphs]
         if s.table is not None:
             parts.append(table_html(s.table, "" if s.table.numeric else "kv"))
         for f in s.figures:
             data = base64.b64encode(f.png).decode("ascii")
             parts.append(f'<figure id="{esc(f.name)}"><h3>{esc(f.name)}</h3>'
                          f'<img alt="{esc(f.name)}: {esc(f.title)}" src="data:image/png;base64,{data}">'
-                         f"<figcaption>{esc(f.title)} (file: {esc(f.file)})</figcaption></figure>")
+                         f'<figcaption>{inline_html(f.title)} (file: <a href="{esc(f.file, quote=True)}">'
+                         f"{esc(f.file)}</a>)</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"
