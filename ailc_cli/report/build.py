@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..storage.results import RunData, load_results
+from . import diverged
 from .context import ReportError, RunView
 from .figures import FIGURES
 from .style import DEFAULT_DPI, FORMATS, png_bytes, save_figure
@@ -19,6 +20,8 @@ from .summary import FigureEntry, ReportDoc, Section, render_html, render_markdo
 from .tables import metrics_csv, metrics_table, provenance_table, settings_table
 
 MIN_DPI, MAX_DPI = 150, 1200
+#: File stem of the figure of a diverged run's diverged trial (:mod:`ailc_cli.report.diverged`).
+DIVERGED_FIGURE = "diverged_trial"
 
 
 @dataclass
@@ -31,7 +34,8 @@ class ReportResult:
     markdown, html, csv : Path
         ``report.md``, ``report.html`` and ``metrics.csv`` in ``out_dir``.
     figures : dict of str to Path
-        Figure name to file, in report order (empty without iterations).
+        Figure name to file, in report order; a diverged run adds ``diverged_trial`` when its trial
+        has a line to draw (empty without iterations and without one).
     iteration : int or None
         The iteration the time-signal figures show (``None`` without iterations).
     status : str
@@ -92,16 +96,17 @@ def build_doc(view: RunView, K: int | None, figures: list[FigureEntry], csv_name
     fig_section = Section("Figures", figures=figures)
     if not figures:
         fig_section.paragraphs.append("No figures: the file holds no finished iteration.")
+    elif not view.J:
+        fig_section.paragraphs.append("The file holds no finished iteration: the one figure is the diverged trial's.")
+    sections = [Section("Provenance", table=provenance_table(view)),
+                Section("Controller and plant settings", table=settings_table(view))]
+    if view.data.diverged is not None:
+        sections.append(Section("How it diverged", paragraphs=[diverged.describe(view.data)]))
     return ReportDoc(
         title=f"ailc report: {view.label}",
         status_line=view.status_line(),
         intro=intro,
-        sections=[
-            Section("Provenance", table=provenance_table(view)),
-            Section("Controller and plant settings", table=settings_table(view)),
-            metrics,
-            fig_section,
-        ],
+        sections=[*sections, metrics, fig_section],
     )
 
 
@@ -159,6 +164,14 @@ def write_report(
             files[spec.name] = target
             png = target.read_bytes() if fmt == "png" else png_bytes(fig, dpi)
             entries.append(FigureEntry(spec.name, spec.title, target.name, png))
+    if diverged.drawable(data):
+        trial = data.diverged
+        fig = diverged.fig_diverged(data, label=view.label)
+        target = save_figure(fig, out / f"{DIVERGED_FIGURE}.{fmt}", fmt, dpi)
+        files[DIVERGED_FIGURE] = target
+        png = target.read_bytes() if fmt == "png" else png_bytes(fig, dpi)
+        entries.append(FigureEntry(DIVERGED_FIGURE, f"The DIVERGED trial (iteration {trial.iteration}) up to its "
+                                   f"divergence at t = {trial.time:.4g} s.", target.name, png))
     csv_path = out / "metrics.csv"
     csv_path.write_text(metrics_csv(view), encoding="utf-8")
     doc = build_doc(view, K, entries, csv_path.name)

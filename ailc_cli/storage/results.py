@@ -580,12 +580,26 @@ class StepCheck:
 
 # ---------------------------------------------------------------------- read
 @dataclass
+class DivergedTrial:
+    """``/diverged``: the trial that diverged, up to its blow-up.
+
+    ``iteration`` is 1-based, ``time`` the divergence time (s); each
+    ``signals[name]`` is (N, k) (``m``: (N,)), NaN after the last healthy sample.
+    """
+
+    iteration: int
+    time: float
+    signals: dict[str, np.ndarray]
+
+
+@dataclass
 class RunData:
     """Everything in a results file, as numpy arrays (see module docstring).
 
     ``signals[name]`` is (J, N, n) (``m``: (J, N) or (J, N, n)), ``metrics[name]``
     (J, n) or (J,), ``parameters`` holds ``W_T, theta_T, W0, theta0`` and the
-    last profiles when present, ``step_check`` is ``None`` without one.
+    last profiles when present, ``step_check`` is ``None`` without one;
+    ``diverged`` is the :class:`DivergedTrial` of a diverged run (``None`` otherwise).
     """
 
     path: Path
@@ -599,6 +613,7 @@ class RunData:
     metrics: dict[str, np.ndarray]
     metric_descriptions: dict[str, str]
     step_check: dict[str, Any] | None
+    diverged: DivergedTrial | None = None
 
     @property
     def status(self) -> str:
@@ -790,6 +805,14 @@ def _load(path: Path) -> RunData:
                 metric_descriptions={k: str(_attr(d.attrs.get("description", ""))) for k, d in f["metrics"].items()},
                 step_check=None,
             )
+            if "diverged" in f and isinstance(f["diverged"], h5py.Group):
+                g = f["diverged"]
+                sig = g.get("signals")
+                data.diverged = DivergedTrial(
+                    iteration=int(_attr(g.attrs.get("iteration", 0))),
+                    time=float(_attr(g.attrs.get("time", np.nan))),
+                    signals={k: d[...] for k, d in sig.items()} if isinstance(sig, h5py.Group) else {},
+                )
             if "step_check" in f:
                 g = f["step_check"]
                 data.step_check = {
