@@ -234,3 +234,30 @@ def test_bad_sources_and_outputs(small_run, tmp_path):
         finally:
             locked.chmod(0o700)
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_full_disk_leaves_the_previous_export_and_no_temporary_file(small_run, tmp_path, monkeypatch):
+    import errno
+
+    import ailc_cli.storage.export as export
+
+    target = tmp_path / "run.npz"
+    export_results(small_run, "npz", iteration=1, out=target)
+    before = target.read_bytes()
+
+    def full(f, **content):
+        f.write(b"partial")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(export.np, "savez_compressed", full)
+    result = runner.invoke(app, ["export", str(small_run), "-f", "npz", "-o", str(target), "--overwrite"])
+    out = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and "No space left on device" in out and "Fix:" in out, out
+    assert target.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
+
+
+def test_iteration_does_not_apply_to_a_sweep(tmp_path):
+    sweep = tmp_path / "sweep"
+    shutil.copytree(ROOT / "tests" / "fixtures" / "sweep-main-aa824c1", sweep)
+    result = runner.invoke(app, ["export", str(sweep), "--iteration", "1"])
+    assert result.exit_code == 2 and "is a sweep folder" in cli_output(result, collapse=True)

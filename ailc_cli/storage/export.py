@@ -402,8 +402,8 @@ def export_results(source: str | Path, fmt: str = "mat", iteration: str | int | 
         A results file of ``ailc run``, or a sweep folder (``sweep.yaml`` and ``summary.h5``).
     fmt : {"mat", "csv", "npz"}
     iteration : int, "all" or None
-        1-based iteration to export; ``None``/``"all"``: every finished one.
-        Ignored for a sweep (its summary holds every point).
+        1-based iteration to export; ``None``/``"all"``: every finished one
+        (the only choice for a sweep, whose summary holds every point).
     out : str or Path, optional
         The ``.mat``/``.npz`` file (the suffix is added when missing) or the
         CSV folder; default next to the source (:func:`default_output`).
@@ -429,6 +429,10 @@ def export_results(source: str | Path, fmt: str = "mat", iteration: str | int | 
     sweep = source.is_dir() and (source / "sweep.yaml").is_file()
     target = _output_path(Path(out) if out is not None else default_output(source, fmt, sweep), fmt)
     if sweep:
+        if k is not None:
+            raise ExportError(f"--iteration {k}: '{source}' is a sweep folder, whose summary table holds every "
+                              "point's final iteration (and every iteration's metrics). Fix: leave out --iteration, "
+                              "or export one point's file from its points/ folder.")
         return _export_sweep(source, fmt, target, overwrite)
     data = load_results(source)
     J = data.iterations
