@@ -5,6 +5,11 @@ page when the run did not complete), and sections holding text, tables or
 figures. ``report.md`` links the figure files relatively; ``report.html``
 embeds a PNG rendition of each figure as base64 data, so the one file opens
 in any browser, offline, wherever it is copied.
+
+Both pages are Jinja2 templates beside this module (``templates/report.md.j2``,
+``templates/report.html.j2``, ``templates/report.css``); the HTML template
+escapes every text (autoescape) and renders its inline Markdown with
+:func:`inline_html`.
 """
 
 from __future__ import annotations
@@ -13,6 +18,10 @@ import base64
 import html
 import re
 from dataclasses import dataclass, field
+from functools import cache
+
+import jinja2
+from markupsafe import Markup
 
 from .tables import Table
 
@@ -73,22 +82,7 @@ def table_markdown(t: Table) -> str:
 
 def render_markdown(doc: ReportDoc) -> str:
     """The report as Markdown; the first line is the status line of an unfinished run."""
-    out: list[str] = []
-    if doc.status_line:
-        out += [f"**{doc.status_line}**", ""]
-    out += [f"# {doc.title}", "", doc.intro, ""]
-    for s in doc.sections:
-        out += [f"## {s.heading}", ""]
-        for p in s.paragraphs:
-            out += [p, ""]
-        if s.table is not None:
-            out += [table_markdown(s.table), ""]
-        for f in s.figures:
-            if f.file.endswith((".png", ".svg")):
-                out += [f"### {f.name}", "", f.title, "", f"![{f.name}: {f.title}]({f.file})", ""]
-            else:
-                out += [f"### {f.name}", "", f"{f.title} [{f.file}]({f.file})", ""]
-    return "\n".join(out).rstrip() + "\n"
+    return _environment().get_template("report.md.j2").render(doc=doc).rstrip() + "\n"
 
 
 # ---------------------------------------------------------------------- html
@@ -133,52 +127,24 @@ def _spans(text: str) -> str:
     return "".join(out)
 
 
-CSS = """
-body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; max-width: 1100px;
-       margin: 2em auto; padding: 0 1em; color: #222; line-height: 1.45; }
-h1 { font-size: 1.6em; } h2 { font-size: 1.25em; border-bottom: 1px solid #ddd; padding-bottom: .2em; }
-h3 { font-size: 1.05em; }
-.status { background: #fff3cd; border: 2px solid #b58100; padding: .6em 1em; font-weight: bold; }
-table { border-collapse: collapse; font-size: .85em; margin: .5em 0; display: block; overflow-x: auto; }
-th, td { border: 1px solid #ccc; padding: .25em .5em; }
-td { font-family: Menlo, Consolas, monospace; text-align: right; white-space: nowrap; }
-td:first-child { text-align: left; }
-th { background: #f3f3f3; }
-.kv td { text-align: left; white-space: normal; }
-.notes { font-size: .85em; color: #444; }
-figure { margin: 1em 0 2em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
-figcaption { font-size: .9em; color: #333; }
-"""
-
-
-def table_html(t: Table, css_class: str = "") -> str:
-    """An HTML table (escaped), notes as a paragraph under it."""
-    cls = f' class="{css_class}"' if css_class else ""
-    head = "".join("<th>" + "<br>".join(html.escape(x) for x in _header_lines(h) if x) + "</th>"
-                   for h in t.headers)
-    body = "\n".join("<tr>" + "".join(f"<td>{inline_html(c)}</td>" for c in row) + "</tr>" for row in t.rows)
-    notes = f'<p class="notes">{inline_html(" ".join(t.notes))}</p>' if t.notes else ""
-    return f"<table{cls}><thead><tr>{head}</tr></thead><tbody>\n{body}\n</tbody></table>{notes}"
+@cache
+def _environment() -> jinja2.Environment:
+    """The templates beside this module; HTML ones escape every value unless marked safe."""
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("ailc_cli.report", "templates"),
+        autoescape=jinja2.select_autoescape(enabled_extensions=("html.j2",), default_for_string=False),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+    )
+    env.filters.update(
+        md_table=table_markdown,
+        header_lines=_header_lines,
+        inline=lambda text: Markup(inline_html(str(text))),
+        b64=lambda data: base64.b64encode(data).decode("ascii"),
+    )
+    return env
 
 
 def render_html(doc: ReportDoc) -> str:
     """The report as one HTML file with every figure embedded (base64 PNG)."""
-    esc = html.escape
-    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-             f"<title>{esc(doc.title)}</title><style>{CSS}</style></head><body>"]
-    if doc.status_line:
-        parts.append(f'<p class="status">{inline_html(doc.status_line)}</p>')
-    parts += [f"<h1>{esc(doc.title)}</h1>", f"<p>{inline_html(doc.intro)}</p>"]
-    for s in doc.sections:
-        parts.append(f"<h2>{esc(s.heading)}</h2>")
-        parts += [f"<p>{inline_html(p)}</p>" for p in s.paragraphs]
-        if s.table is not None:
-            parts.append(table_html(s.table, "" if s.table.numeric else "kv"))
-        for f in s.figures:
-            data = base64.b64encode(f.png).decode("ascii")
-            parts.append(f'<figure id="{esc(f.name)}"><h3>{esc(f.name)}</h3>'
-                         f'<img alt="{esc(f.name)}: {esc(f.title)}" src="data:image/png;base64,{data}">'
-                         f'<figcaption>{inline_html(f.title)} (file: <a href="{esc(f.file, quote=True)}">'
-                         f"{esc(f.file)}</a>)</figcaption></figure>")
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
+    return _environment().get_template("report.html.j2").render(doc=doc).rstrip() + "\n"
