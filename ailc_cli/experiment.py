@@ -8,7 +8,10 @@ The library entry points the CLI, sweeps and notebooks share::
     summary.metrics["sup_abs_e_settled"]      # (J, n)
 
 :func:`simulate` runs in memory (no file), for workers that hand results to
-a coordinator; :func:`write_outcome` stores such a result.
+a coordinator; :func:`write_outcome` stores such a result. All three take
+their trials through one function (``_take``: append each finished
+iteration, stop at the diverged one) and end the file with one (``_close``),
+so a stored outcome is the file a live run writes (tests/test_one_path.py).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import time as _time
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -98,20 +101,52 @@ def simulate(cfg: ExperimentConfig, *, dt: float | None = None, on_iteration: It
     """
     setup = prepare(cfg, dt, fuse=fuse)
     out = RunOutcome(cfg, setup)
-    for it in iterate(cfg, setup=setup, progress=progress):
-        if it.status == "diverged":
-            out.status, out.diverged = "diverged", it
-            out.message = _diverged_message(it)
-            break
-        out.iterations.append(it)
-        if on_iteration is not None:
-            on_iteration(it)
+    taken = _take(iterate(cfg, setup=setup, progress=progress), keep=out.iterations, on_iteration=on_iteration)
+    out.status, out.message, out.diverged = taken.status, taken.message, taken.diverged
     return out
 
 
 def _diverged_message(it: IterationResult) -> str:
     return (f"diverged in iteration {it.j} near t = {it.diverged_at:.4g} s "
             "(non-finite state or |q| beyond simulation.divergence_bound)")
+
+
+@dataclass
+class _Trials:
+    """What :func:`_take` made of a run's trials: how it ended and what each finished iteration measured."""
+
+    status: str = "complete"
+    message: str = ""
+    diverged: IterationResult | None = None
+    metrics: list[dict[str, np.ndarray]] = field(default_factory=list)
+    wall_times: list[float] = field(default_factory=list)
+
+
+def _take(trials: Iterable[IterationResult], *, writer: ResultsWriter | None = None,
+          keep: list[IterationResult] | None = None, on_iteration: IterationCallback | None = None) -> _Trials:
+    """The one path from trials to a run's record: every route (live run, in-memory run, stored outcome) uses it.
+
+    Each finished trial is appended to ``writer`` (committed before the
+    next one runs, in a live run) and/or to ``keep``, then handed to
+    ``on_iteration``; the first diverged trial ends the run (status
+    ``diverged``, its message, the trial itself for ``/diverged``). Its
+    signals are released as soon as they are stored, unless kept.
+    """
+    out = _Trials()
+    for it in trials:
+        if it.status == "diverged":
+            out.status, out.message, out.diverged = "diverged", _diverged_message(it), it
+            break
+        out.metrics.append(it.metrics)
+        out.wall_times.append(it.wall_time)
+        if writer:
+            writer.append(it)
+        if keep is not None:
+            keep.append(it)
+        if on_iteration is not None:
+            on_iteration(it)
+        del it
+    return out
 
 
 def check_step(cfg: ExperimentConfig, metrics: dict[str, np.ndarray], *, dt_fine: float | None = None) -> StepCheck:
@@ -160,11 +195,12 @@ def write_outcome(outcome: RunOutcome, path: str | Path, *, overwrite: bool = Fa
     The file is written beside ``path`` and renamed into place once whole
     (one commit), so ``path`` holds either the old file or the complete new one.
     """
+    trials = [*outcome.iterations, *([outcome.diverged] if outcome.diverged is not None else [])]
     with ResultsWriter(path, outcome.cfg, outcome.setup, overwrite=overwrite, mirror=False) as w:
-        for it in outcome.iterations:
-            w.append(it)
-        wall = float(sum(it.wall_time for it in outcome.iterations))
-        _close(w, outcome.status, outcome.message, outcome.diverged, wall)
+        taken = _take(trials, writer=w)
+        status, message = ((taken.status, taken.message) if taken.diverged is not None
+                           else (outcome.status, outcome.message))
+        _close(w, status, message, taken.diverged, float(sum(taken.wall_times)))
     return Path(path)
 
 
@@ -209,8 +245,6 @@ def run_experiment(
         A ``KeyboardInterrupt`` still propagates, after the file was marked
         ``interrupted`` with every finished iteration in it.
     """
-    metrics: list[dict[str, np.ndarray]] = []  # only metrics: an iteration's signals are on disk once written
-    diverged: IterationResult | None = None
     summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()
@@ -225,22 +259,15 @@ def run_experiment(
         writer = nullcontext()
     # leaving the block by an exception marks the file interrupted or failed
     with writer as writer:
-        for it in iterate(cfg, setup=setup, resume=resume_from, progress=progress):
-            if it.status == "diverged":
-                diverged = it
-                summary.status = "diverged"
-                summary.message = _diverged_message(it)
-                summary.diverged_iteration, summary.diverged_time = it.j, it.diverged_at
-                break
-            metrics.append(it.metrics)
-            summary.wall_times.append(it.wall_time)
-            if writer:
-                writer.append(it)
-            if on_iteration is not None:
-                on_iteration(it)
-            del it
-        summary.metrics = stack_metrics(metrics)
-        summary.iterations_completed = writer.count if writer else len(metrics)
+        # only metrics are kept: an iteration's signals are on disk once written
+        taken = _take(iterate(cfg, setup=setup, resume=resume_from, progress=progress), writer=writer,
+                      on_iteration=on_iteration)
+        diverged = taken.diverged
+        summary.status, summary.message, summary.wall_times = taken.status, taken.message, taken.wall_times
+        if diverged is not None:
+            summary.diverged_iteration, summary.diverged_time = diverged.j, diverged.diverged_at
+        summary.metrics = stack_metrics(taken.metrics)
+        summary.iterations_completed = writer.count if writer else len(taken.metrics)
         if check_step_too and summary.iterations_completed:
             # compare every finished iteration, also those of an earlier session when resuming
             compared = writer.stored_metrics() if resume else summary.metrics
