@@ -161,6 +161,7 @@ def parse_iteration(value: str | int | None) -> int | None:
 
 
 def check_format(fmt: str) -> str:
+    """``fmt`` normalized (``".MAT"`` -> ``"mat"``); :class:`ExportError` unless mat, csv or npz."""
     f = str(fmt).lower().lstrip(".")
     if f not in FORMATS:
         raise ExportError(f"Unknown export format '{fmt}'. Fix: pass --format mat, csv or npz.")
