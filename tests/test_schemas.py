@@ -67,6 +67,26 @@ def test_every_shipped_file_passes_its_schema(file_type):
             config_from_dict(resolved, str(path))  # and the loader agrees
 
 
+def _refs_with_siblings(node) -> list:
+    if isinstance(node, dict):
+        here = [sorted(node)] if "$ref" in node and len(node) > 1 else []
+        return here + [x for v in node.values() for x in _refs_with_siblings(v)]
+    if isinstance(node, list):
+        return [x for v in node for x in _refs_with_siblings(v)]
+    return []
+
+
+@pytest.mark.parametrize("file_type", FILE_TYPES)
+def test_schemas_are_draft_7_for_the_yaml_language_server(file_type):
+    schema = json.loads((SCHEMAS / f"{file_type}.schema.json").read_text())
+    assert schema["$schema"] == "http://json-schema.org/draft-07/schema#"
+    assert jsonschema.validators.validator_for(schema) is jsonschema.Draft7Validator
+    assert _refs_with_siblings(schema) == []  # draft 7 ignores a $ref's siblings
+    text = json.dumps(schema)
+    for newer in ("prefixItems", "unevaluatedProperties", "dependentRequired", "dependentSchemas", "$anchor"):
+        assert f'"{newer}"' not in text, newer
+
+
 def test_the_unions_list_every_shipped_kind_with_kind_as_const():
     schema = build_schema("experiment", shipped_only=True)
     defs = schema["$defs"]
@@ -74,8 +94,9 @@ def test_the_unions_list_every_shipped_kind_with_kind_as_const():
     def kinds(prop):
         out = set()
         for branch in schema["properties"][prop]["anyOf"]:
-            if "$ref" in branch:
-                out.add(defs[branch["$ref"].rsplit("/", 1)[-1]]["properties"]["kind"]["const"])
+            ref = branch.get("$ref") or (branch.get("allOf") or [{}])[0].get("$ref")
+            if ref:
+                out.add(defs[ref.rsplit("/", 1)[-1]]["properties"]["kind"]["const"])
         return out
 
     shipped = lambda reg: {n for n, k in reg.items() if k.config.__module__.startswith("ailc_cli.")}  # noqa: E731

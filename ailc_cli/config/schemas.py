@@ -28,7 +28,9 @@ from pydantic.json_schema import models_json_schema
 from ..errors import AilcUserError
 
 FILE_TYPES = ("experiment", "sweep", "robot")
-DRAFT = "https://json-schema.org/draft/2020-12/schema"
+#: Draft 7: what the YAML language server (and VS Code's JSON service) implement; pydantic's ``$defs`` are
+#: reached by JSON pointer, and no ``$ref`` has siblings (draft 7 ignores them: they go in an ``allOf``).
+DRAFT = "http://json-schema.org/draft-07/schema#"
 
 #: The reference form of a plant block (keys beside ``from`` override the robot file's).
 PLANT_REFERENCE: dict[str, Any] = {
@@ -56,7 +58,7 @@ def _branches(models: list[type[BaseModel]], ref: dict, default: str) -> list[di
     out = []
     for m in models:
         kind = m.model_fields["kind"].default
-        out.append(dict(ref[m]) if kind == default else {**ref[m], "required": ["kind"]})
+        out.append(dict(ref[m]) if kind == default else {"allOf": [dict(ref[m])], "required": ["kind"]})
     return out
 
 
@@ -77,7 +79,7 @@ def _drop_unreferenced(schema: dict[str, Any]) -> None:
 
 
 def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -> dict[str, Any]:
-    """The JSON Schema (draft 2020-12) of a config file type.
+    """The JSON Schema (draft 7, see :data:`DRAFT`) of a config file type.
 
     Parameters
     ----------
