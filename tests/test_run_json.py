@@ -7,7 +7,6 @@ import math
 
 import h5py
 import numpy as np
-import pytest
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app

@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 
 from ..storage.results import DivergedTrial, RunData
 from .context import RunView
-from .style import BAND, NEUTRAL, add_caption, figure_legend, new_figure, series, style
+from .style import BAND, add_caption, figure_legend, new_figure, series, style
 
 #: Rows of the figure: (signal, y label with units, what it is); a row is drawn when the trial has its signal.
 ROWS = (
