@@ -150,7 +150,10 @@ def _single(path: Path, output: Optional[Path], fmt: str, iteration: Optional[in
     if result.status_line:
         _warn(result.status_line)
     print_table(metrics_table(view))
-    what = f"{len(result.figures)} figures ({fmt})" if result.figures else "no figures (no finished iteration)"
+    n = len(result.figures)
+    what = f"{n} figure{'s' if n != 1 else ''} ({fmt})" if result.figures else "no figures (no finished iteration)"
+    if "diverged_trial" in result.figures:
+        what += ": the diverged trial's" if n == 1 else ", the diverged trial's among them"
     shown = f", time signals at iteration {result.iteration}" if result.iteration is not None else ""
     console.print(f"report: {result.markdown}, {result.html.name}, {result.csv.name}, {what}{shown}", markup=False, soft_wrap=True)
 
