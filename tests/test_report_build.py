@@ -21,6 +21,7 @@ from ailc_cli.report.summary import table_markdown
 from ailc_cli.report.tables import METRIC_COLUMNS, metrics_table
 from ailc_cli.storage.results import load_results
 from conftest import small_config
+from html_helpers import check_page
 
 
 @pytest.fixture(scope="module")
@@ -160,6 +161,13 @@ def test_bad_options_are_refused_before_writing(small_run, tmp_path):
     blocker.write_text("x")
     with pytest.raises(ReportError, match="not a folder"):
         write_report(small_run, blocker)
+
+
+def test_report_html_links_the_metrics_csv_and_the_figures(report):
+    page = check_page(report.html)  # no raw Markdown: [metrics.csv](metrics.csv) was shown as text
+    hrefs = dict(page.links)
+    assert hrefs.get("metrics.csv") == "metrics.csv"
+    assert {p.name for p in report.figures.values()} <= set(hrefs)
 
 
 def test_diverged_run_is_reported_with_what_it_has(diverged_run, tmp_path):

@@ -15,6 +15,7 @@ from ailc_cli.report.diverged import fig_diverged, healthy_samples
 from ailc_cli.storage.export import export_results
 from ailc_cli.storage.results import load_results
 from conftest import small_config
+from html_helpers import check_page
 
 BOUND = 0.4  # iteration 1 starts at q0 = [0.05, 0.3] and its q_2 passes 0.4 near t = 0.37 s (of 0.5)
 
@@ -75,6 +76,7 @@ def test_report_draws_error_torque_and_layer_up_to_the_divergence(diverged_first
             if tag in ("figure", "img"):
                 self.found.append((tag, dict(a)))
 
+    check_page(r.html)  # no raw Markdown, every link names a file of the report
     p = Imgs()
     p.feed(r.html.read_text(encoding="utf-8"))
     assert ("figure", {"id": "diverged_trial"}) in p.found

@@ -1,82 +1,19 @@
-"""Every page of the report renders its Markdown: links are <a href>, no raw ``](``, ``**`` or backticks."""
+"""Every page of the report renders its Markdown: links are <a href>, no raw ``](``, ``**`` or backticks.
+
+The single-run page is checked in test_report_build.py, on the report made there once."""
 
 from __future__ import annotations
 
 import shutil
-from html.parser import HTMLParser
-from pathlib import Path
 
-import pytest
 
-from ailc_cli.report import write_report
 from ailc_cli.report.compare import write_compare
 from ailc_cli.report.summary import inline_html
 from ailc_cli.sweep.report import report_sweep
 from conftest import ROOT
+from html_helpers import check_page
 
 SWEEP = ROOT / "tests" / "fixtures" / "sweep-main-aa824c1"
-
-
-class Page(HTMLParser):
-    """The visible text and the links of an HTML page."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.text: list[str] = []
-        self.links: list[tuple[str, str]] = []
-        self._skip = 0
-        self._href: str | None = None
-        self._label: list[str] = []
-
-    def handle_starttag(self, tag, attrs):
-        if tag in ("style", "script"):
-            self._skip += 1
-        if tag == "a":
-            self._href, self._label = dict(attrs).get("href"), []
-
-    def handle_endtag(self, tag):
-        if tag in ("style", "script"):
-            self._skip -= 1
-        if tag == "a" and self._href is not None:
-            self.links.append((self._href, "".join(self._label)))
-            self._href = None
-
-    def handle_data(self, data):
-        if not self._skip:
-            self.text.append(data)
-            if self._href is not None:
-                self._label.append(data)
-
-
-def parse(path: Path) -> Page:
-    page = Page()
-    page.feed(path.read_text(encoding="utf-8"))
-    page.close()
-    return page
-
-
-def check_page(path: Path) -> Page:
-    """No Markdown left in the visible text; every relative link names a file of the report."""
-    page = parse(path)
-    text = "".join(page.text)
-    for raw in ("](", "**", "`", "&lt;", "&gt;"):
-        assert raw not in text, (path, raw, text[max(0, text.find(raw) - 80): text.find(raw) + 80])
-    for href, _ in page.links:
-        if "://" not in href and not href.startswith(("#", "mailto:")):
-            assert (path.parent / href).is_file(), (path, href)
-    return page
-
-
-@pytest.fixture(scope="module")
-def run_report(small_run, tmp_path_factory):
-    return write_report(small_run, tmp_path_factory.mktemp("links") / "rep")
-
-
-def test_run_report_links_the_metrics_csv_and_the_figures(run_report):
-    page = check_page(run_report.html)
-    hrefs = dict(page.links)
-    assert hrefs.get("metrics.csv") == "metrics.csv"
-    assert set(run_report.figures[n].name for n in run_report.figures) <= set(hrefs)
 
 
 def test_comparison_report_pages_render_their_links(small_run, tmp_path):
