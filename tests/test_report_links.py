@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import shutil
 
-
 from ailc_cli.report.compare import write_compare
 from ailc_cli.report.summary import inline_html
 from ailc_cli.sweep.report import report_sweep
