@@ -25,6 +25,7 @@ import numpy as np
 
 from .config.schema import ExperimentConfig
 from .controllers import controller_kind
+from .scenarios import trial
 from .controllers.base import carry_columns
 from .engine.compose import stepper_for
 from .engine.layout import Engine, build_engine, make_scratch
@@ -211,7 +212,6 @@ def iterate(
     eng = s.engine
     P, ctl = eng.params, eng.controller
     kind = controller_kind(cfg.controller.kind)
-    pkind = plant_kind(cfg.plant.kind)
     n, N, Np, S = P.n, P.n_samples, P.n_profile, P.size
     sim = cfg.simulation
     step_module = stepper_for(cfg.plant.kind, cfg.controller.kind)
@@ -228,15 +228,11 @@ def iterate(
     B = make_scratch(eng)
     cols = _signal_columns(eng)
     for j in range(first, sim.iterations + 1):
-        plant_p = np.ascontiguousarray(pkind.parameters(cfg.plant), dtype=float)
-        x0 = np.zeros(S)
-        x0[P.iq:P.iq + n] = s.q0[j - 1]
-        x0[P.iqd:P.iqd + n] = s.qdot0[j - 1]
-        kind.initial_state(ctl, j, x0, s.q0[j - 1].copy(), s.qd[0] - s.q0[j - 1], carry_prev)
+        x0, plant_p = start_trial(cfg, s, j, carry_prev)
         B.x[:] = x0
         sig = np.full((N, P.rec_size), np.nan)
         carry_cur = np.full((Np, cw), np.nan)
-        cursor = np.zeros(5, dtype=np.int64)
+        cursor = np.zeros(step_module.CURSOR_SIZE, dtype=np.int64)
 
         start = _time.perf_counter()
         while True:
@@ -262,6 +258,34 @@ def iterate(
         metrics.update(kind.metrics(ctl, s.time, signals, carry_T, B.x, sim))
         yield IterationResult(j, "ok", signals, carry_T, profiles, metrics=order_metrics(metrics), wall_time=wall)
         carry_prev = np.ascontiguousarray(kind.hand_over(ctl, carry_cur), dtype=float)
+
+
+def start_trial(cfg: ExperimentConfig, s: Setup, j: int, carry_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Trial ``j``'s initial state and plant parameters; its scenario draws go into the engine's arrays.
+
+    What the scenarios change per trial (B4, :mod:`ailc_cli.scenarios.trial`):
+    the measurement noise (``EA.noise``), an iteration-varying disturbance's
+    amplitude and phase (rows of ``EA.joint_p``) and the payload (the returned
+    ``p``). The controller starts from the *measured* ``q_j(0)``.
+    """
+    from .engine.stepper import JP_DIST_A, JP_DIST_PH
+
+    eng = s.engine
+    P, EA, ctl = eng.params, eng.arrays, eng.controller
+    n = P.n
+    if P.measured:
+        EA.noise[:] = trial.noise_table(cfg, j)
+    amp, phase = trial.disturbance(cfg, j)
+    EA.joint_p[JP_DIST_A] = amp
+    EA.joint_p[JP_DIST_PH] = phase
+    plant_p = trial.plant_parameters(cfg, j)
+    q0 = s.q0[j - 1]
+    y0 = trial.measure(q0, EA.noise[0], P.quant_step) if P.measured else q0.copy()
+    x0 = np.zeros(P.size)
+    x0[P.iq:P.iq + n] = q0
+    x0[P.iqd:P.iqd + n] = s.qdot0[j - 1]
+    controller_kind(cfg.controller.kind).initial_state(ctl, j, x0, y0, s.qd[0] - y0, carry_prev)
+    return x0, plant_p
 
 
 def _signal_columns(eng: Engine) -> dict[str, slice]:

@@ -18,12 +18,13 @@ def per_joint(value, n: int) -> np.ndarray:
 
 
 def reference_at(ref: Sinusoid, t: np.ndarray | float, n: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Analytic ``qd, qd', qd''`` of the sinusoidal reference.
+    """Analytic ``qd, qd', qd''`` of the reference.
 
     Parameters
     ----------
-    ref : Sinusoid
-        ``qd_i = offset_i + amplitude_i sin(frequency_i t + phase_i)`` (spec 8).
+    ref : Sinusoid, MinJerk, Multisine or Table
+        ``qd_i = offset_i + amplitude_i sin(frequency_i t + phase_i)`` (spec 8),
+        or another kind of B4 (:mod:`ailc_cli.scenarios.references`).
     t : float or ndarray, shape (N,)
     n : int
         Joints (values given once are broadcast).
@@ -32,6 +33,10 @@ def reference_at(ref: Sinusoid, t: np.ndarray | float, n: int = 2) -> tuple[np.n
     -------
     qd, qd_dot, qd_ddot : ndarray, shape (N, n) (or (n,) for a scalar t)
     """
+    if not isinstance(ref, Sinusoid):
+        from .scenarios.references import evaluate, reference_arrays  # imports this module
+
+        return evaluate(reference_arrays(ref, n, None), t)
     t_arr = np.asarray(t, dtype=float)
     a, w, ph, off = (per_joint(x, n) for x in (ref.amplitude, ref.frequency, ref.phase, ref.offset))
     arg = np.multiply.outer(t_arr, w) + ph

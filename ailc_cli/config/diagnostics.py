@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConfigIssue
+from ..errors import ConfigError, ConfigIssue
 from .schema import BoundaryLayer, ExperimentConfig
 
 #: RK4's stability interval on the negative real axis is about [-2.785, 0];
@@ -67,8 +67,15 @@ def check_per_joint(field: str, value: object, n: int, errors: list[ConfigIssue]
 
 
 def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> None:
-    for name in ("amplitude", "frequency", "phase", "offset"):
-        check_per_joint(f"reference.{name}", getattr(cfg.reference, name), n, errors)
+    ref = cfg.reference
+    for name in ("amplitude", "frequency", "phase", "offset", "start", "goal"):
+        value = getattr(ref, name, None)
+        if ref.kind == "multisine" and name in ("amplitude", "frequency", "phase"):
+            for k, term in enumerate(value or []):
+                check_per_joint(f"reference.{name}[{k}]", term, n, errors)
+        elif value is not None:
+            check_per_joint(f"reference.{name}", value, n, errors)
+    check_per_joint("measurement.noise.sigma", cfg.measurement.noise.sigma, n, errors)
     for name in ("viscous", "coulomb"):
         check_per_joint(f"plant.friction.{name}", getattr(cfg.plant.friction, name), n, errors)
     for name in ("amplitude", "frequency", "phase"):
@@ -96,6 +103,41 @@ def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> 
                 break
 
 
+def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
+    """B4: what the scenarios need from the rest of the config (a table that covers [0, T], ...)."""
+    from ..plants import plant_kind
+    from ..scenarios.references import reference_arrays
+
+    sim = cfg.simulation
+    if cfg.reference.kind == "table":
+        try:
+            reference_arrays(cfg.reference, cfg.n_joints, sim.T)
+        except ConfigError as exc:
+            errors.extend(exc.issues)
+    noise = cfg.measurement.noise
+    if noise.dt is not None:
+        r = noise.dt / sim.dt
+        if abs(r - round(r)) > 1e-9 * max(1.0, r) or round(r) < 1:
+            errors.append(ConfigIssue("measurement.noise.dt", f"{noise.dt:g} s is not a whole multiple of the step "
+                                      f"dt = {sim.dt:g} s: the noise is held from one step boundary to another.",
+                                      f"use e.g. {max(1, round(r)) * sim.dt:g}, or omit it (record_dt)."))
+    if noise.sigma != 0.0 and any(s < 0 for s in (noise.sigma if isinstance(noise.sigma, list) else [noise.sigma])):
+        errors.append(ConfigIssue("measurement.noise.sigma", "is negative.", "give a standard deviation >= 0."))
+    pl = cfg.plant.payload
+    if pl.mass > 0.0:
+        if plant_kind(cfg.plant.kind).with_payload is None:
+            errors.append(ConfigIssue("plant.payload", f"plant kind {cfg.plant.kind!r} cannot carry a payload.",
+                                      "use two_link_planar, planar or serial_dh, or remove plant.payload."))
+        if pl.mode == "step" and pl.from_iteration > sim.iterations:
+            errors.append(ConfigIssue("plant.payload.from_iteration", f"{pl.from_iteration} is after the last "
+                                      f"iteration ({sim.iterations}): the payload would never apply.",
+                                      "choose an iteration of the run, or remove plant.payload."))
+    d = cfg.plant.disturbance
+    if d.kind == "step" and d.t0 >= sim.T:
+        errors.append(ConfigIssue("plant.disturbance.t0", f"{d.t0:g} s is not inside the trial [0, {sim.T:g}) s.",
+                                  "choose t0 < T."))
+
+
 def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     """Check every design condition of the spec; never raises.
 
@@ -117,6 +159,8 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     _check_lengths(cfg, n, errors)
 
     controller_kind(ctl.kind).check(cfg, d)
+
+    _check_scenarios(cfg, errors)
 
     # ---- spec 9: step and recording
     ratio = sim.record_dt / sim.dt

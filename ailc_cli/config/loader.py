@@ -203,9 +203,17 @@ def load_config(
 def resolve_references(raw: dict[str, Any], base: Path, source: str | None = None) -> dict[str, Any]:
     """Replace ``plant: {from: FILE, ...}`` by the ``plant:`` block of FILE (relative to ``base``).
 
+    A ``reference: {kind: table, path: FILE}`` is made absolute, relative to ``base`` too.
+
     Keys given beside ``from`` override the file's, e.g.
     ``plant: {from: robots/puma560.yaml, friction: {viscous: 0.5}}``.
     """
+    ref = raw.get("reference")
+    if isinstance(ref, dict) and ref.get("kind") == "table" and isinstance(ref.get("path"), str):
+        # a table reference's file is relative to the config's folder, like a robot file
+        if not Path(ref["path"]).is_absolute():
+            raw = dict(raw)
+            raw["reference"] = {**ref, "path": str((base / ref["path"]).resolve())}
     plant = raw.get("plant")
     if not (isinstance(plant, dict) and "from" in plant):
         return raw
@@ -270,6 +278,12 @@ def config_to_yaml(cfg: ExperimentConfig) -> str:
 #: ``"section.key": neutral_value``, in the change that adds it.
 ADDED_OPTIONS: dict[str, Any] = {
     "controller.kind": "ailc_ffnn",  # controller kinds (issue 8): before them every run was the paper's controller
+    # scenarios (issue 10, spec B4): off, they simulate what ailc simulated before them
+    "measurement": {"noise": {"sigma": 0.0, "dt": None}, "quantization": {"counts_per_rev": None}},
+    "seed": 0,
+    "plant.payload": {"mass": 0.0, "mode": "step", "from_iteration": 1},
+    "plant.disturbance.t0": 0.0,
+    "plant.disturbance.spread": 0.2,
 }
 
 _HASH_EXCLUDED = {"output", "name"}
@@ -292,6 +306,12 @@ def _payload(cfg: ExperimentConfig) -> dict[str, Any]:
             node = node.get(part) if isinstance(node, dict) else None
         if isinstance(node, dict) and isinstance(node.get(leaf), (int, float)):
             node[leaf] = [float(node[leaf])] * n
+    ref = payload.get("reference")
+    if isinstance(ref, dict) and ref.get("kind") == "table":  # the samples, not where they were read from
+        from ..scenarios.references import table_digest
+
+        ref["sha256"] = table_digest(cfg.reference.path)
+        del ref["path"]
     return payload
 
 

@@ -40,15 +40,38 @@ class Friction(Strict):
 
 
 class Disturbance(Strict):
-    """Additive torque disturbance d(t) of spec 1; off by default.
+    """Additive torque disturbance ``d_j(t)`` of spec 1 and B4; off by default.
 
-    ``kind: sinusoid`` gives ``d_i(t) = amplitude_i sin(frequency_i t + phase_i)``.
+    - ``sinusoid``: ``d_i(t) = amplitude_i sin(frequency_i t + phase_i)``, the same every iteration;
+    - ``step``: ``d_i(t) = amplitude_i`` for ``t >= t0``, 0 before;
+    - ``iteration_varying``: the sinusoid with its amplitude and phase drawn per
+      iteration ``j``, uniformly: ``amplitude_i (1 + spread u1)`` and
+      ``phase_i + spread pi u2`` with ``u1, u2 ~ U(-1, 1)`` from
+      ``numpy.random.default_rng([seed, j, 2])`` (B4; ``seed`` is the config's).
     """
 
-    kind: Literal["none", "sinusoid"] = "none"
+    kind: Literal["none", "sinusoid", "step", "iteration_varying"] = "none"
     amplitude: PerJoint = Field(0.0, description="N m")
-    frequency: PerJoint = Field(1.0, description="rad/s")
-    phase: PerJoint = Field(0.0, description="rad")
+    frequency: PerJoint = Field(1.0, description="rad/s (sinusoid, iteration_varying)")
+    phase: PerJoint = Field(0.0, description="rad (sinusoid, iteration_varying)")
+    t0: NonNegativeFloat = Field(0.0, description="s: when the step starts (step)")
+    spread: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
+        0.2, description="iteration_varying: the amplitude varies by +-spread (a fraction), the phase by "
+        "+-spread pi rad")
+
+
+class Payload(Strict):
+    """A point mass at the tip of the last link (B4), unknown to the controller; off when ``mass`` is 0.
+
+    The tip is the origin of the last DH frame (for ``two_link_planar`` the
+    end of link 2). ``mode: step`` applies ``mass`` from iteration
+    ``from_iteration`` on; ``mode: drift`` grows it linearly,
+    ``mass (j - 1) / (J - 1)`` for iteration ``j`` of ``J``.
+    """
+
+    mass: NonNegativeFloat = Field(0.0, description="kg")
+    mode: Literal["step", "drift"] = "step"
+    from_iteration: PositiveInt = Field(1, description="first iteration with the payload (mode: step)")
 
 
 class PlantConfig(Strict):
@@ -62,6 +85,7 @@ class PlantConfig(Strict):
     kind: str
     friction: Friction = Field(default_factory=Friction)
     disturbance: Disturbance = Field(default_factory=Disturbance)
+    payload: Payload = Field(default_factory=Payload)
 
     @property
     def n_joints(self) -> int:  # pragma: no cover - every kind overrides it
@@ -86,6 +110,100 @@ class Sinusoid(Strict):
     frequency: PerJoint = Field(1.0, description="rad/s; one value for all joints or one per joint")
     phase: PerJoint = Field(0.0, description="rad; one value for all joints or one per joint")
     offset: PerJoint = Field(0.0, description="rad; one value for all joints or one per joint")
+
+
+class MinJerk(Strict):
+    """Rest to rest from ``start`` to ``goal`` over ``duration``, then hold (B4).
+
+    ``qd(t) = start + (goal - start)(10 s^3 - 15 s^4 + 6 s^5)``, ``s = t / duration``.
+    """
+
+    kind: Literal["min_jerk"]
+    start: PerJoint = Field(0.0, description="rad")
+    goal: PerJoint = Field(..., description="rad")
+    duration: PositiveFloat = Field(..., description="s; the reference holds the goal after it")
+
+
+class Multisine(Strict):
+    """``qd_i(t) = offset_i + sum_k amplitude_ki sin(frequency_ki t + phase_ki)`` (B4).
+
+    ``amplitude``, ``frequency`` and ``phase`` list the K terms; each term is
+    one value for every joint or a list of n.
+    """
+
+    kind: Literal["multisine"]
+    amplitude: list[PerJoint] = Field(..., min_length=1, description="rad, one entry per term")
+    frequency: list[PerJoint] = Field(..., min_length=1, description="rad/s, one entry per term")
+    phase: list[PerJoint] | None = Field(None, description="rad, one entry per term (default 0)")
+    offset: PerJoint = Field(0.0, description="rad")
+
+    @model_validator(mode="after")
+    def _terms_agree(self) -> "Multisine":
+        k = len(self.amplitude)
+        for name in ("frequency", "phase"):
+            v = getattr(self, name)
+            if v is not None and len(v) != k:
+                raise ValueError(f"reference.{name} lists {len(v)} terms but reference.amplitude lists {k}: "
+                                 "give one entry per term")
+        return self
+
+
+class Table(Strict):
+    """Samples ``t, q_1..q_n`` from a CSV or NPY file, interpolated by a cubic spline (B4).
+
+    ``path`` is relative to the config's folder. ``scipy.interpolate.CubicSpline``
+    gives ``qd``, ``qd'`` and ``qd''``. The samples must cover ``[0, T]``.
+    """
+
+    kind: Literal["table"]
+    path: str = Field(..., description="CSV (header optional) or NPY file, columns t, q_1..q_n")
+    bc_type: Literal["not-a-knot", "clamped", "natural"] = Field(
+        "not-a-knot", description="spline end conditions [choice]; clamped suits rest-to-rest data")
+
+
+REFERENCE_KINDS: dict[str, type] = {"sinusoid": Sinusoid, "min_jerk": MinJerk, "multisine": Multisine,
+                                    "table": Table}
+Reference = Sinusoid | MinJerk | Multisine | Table
+
+
+def _reference_block(value: Any) -> Any:
+    """Validate a ``reference:`` mapping as the block of its ``kind`` (default ``sinusoid``)."""
+    if isinstance(value, dict):
+        kind = value.get("kind", "sinusoid")
+        if kind not in REFERENCE_KINDS:
+            raise ValueError(f"reference.kind {kind!r} is not one of {', '.join(REFERENCE_KINDS)}")
+        return REFERENCE_KINDS[kind].model_validate(value)
+    return value
+
+
+# --------------------------------------------------------------- measurement
+class Noise(Strict):
+    """``q_m = q + n``, ``n ~ N(0, sigma^2)`` per joint, drawn every ``dt`` and held (B4)."""
+
+    sigma: PerJoint = Field(0.0, description="rad; one value for all joints or one per joint")
+    dt: PositiveFloat | None = Field(None, description="s between draws, a multiple of the step [choice: record_dt]")
+
+
+class Quantization(Strict):
+    """An encoder: ``q_m`` rounded to multiples of ``2 pi / counts_per_rev``, after the noise (B4)."""
+
+    counts_per_rev: PositiveInt | None = Field(None, description="counts per revolution; none is off")
+
+
+class Measurement(Strict):
+    """What the controller measures (B4): the true positions unless noise or quantization is on.
+
+    Oracle controllers read the true state anyway; the metrics always use the true positions.
+    """
+
+    noise: Noise = Field(default_factory=Noise)
+    quantization: Quantization = Field(default_factory=Quantization)
+
+    @property
+    def active(self) -> bool:
+        s = self.noise.sigma
+        noisy = any(v != 0.0 for v in (s if isinstance(s, list) else [s]))
+        return noisy or self.quantization.counts_per_rev is not None
 
 
 # -------------------------------------------------------- initial conditions
@@ -248,7 +366,11 @@ class ExperimentConfig(Strict):
     name: str = "experiment"
     plant: Annotated[SerializeAsAny[PlantConfig], BeforeValidator(_plant_block)] = Field(
         default_factory=lambda: _plant_block({}), description="the arm: a plant kind's block (plant.kind)")
-    reference: Sinusoid = Field(default_factory=Sinusoid)
+    reference: Annotated[Reference, BeforeValidator(_reference_block)] = Field(
+        default_factory=Sinusoid, description="qd(t): reference.kind sinusoid (default), min_jerk, multisine, table")
+    measurement: Measurement = Field(default_factory=Measurement,
+                                     description="measurement noise and quantization (B4); off by default")
+    seed: int = Field(0, description="seed of the scenarios' draws: numpy.random.default_rng([seed, j, stream])")
     initial_conditions: InitialConditions = Field(default_factory=InitialConditions)
     controller: Annotated[SerializeAsAny[ControllerConfig], BeforeValidator(_controller_block)] = Field(
         default_factory=lambda: _controller_block({}), description="the controller: a kind's block (controller.kind)")

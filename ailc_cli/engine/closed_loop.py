@@ -70,11 +70,9 @@ class ClosedLoop:
 
     def initial_state(self, j: int, carry_prev: np.ndarray) -> np.ndarray:
         """Trial ``j``'s initial state (the schedule's ``q(0)``, ``q'(0)`` and the controller's states)."""
-        P, s = self.engine.params, self.setup
-        x0 = np.zeros(P.size)
-        x0[P.iq:P.iq + P.n] = s.q0[j - 1]
-        x0[P.iqd:P.iqd + P.n] = s.qdot0[j - 1]
-        self.kind.initial_state(self.controller, j, x0, s.q0[j - 1].copy(), s.qd[0] - s.q0[j - 1], carry_prev)
+        from ..runner import start_trial
+
+        x0, self.plant_p = start_trial(self.cfg, self.setup, j, carry_prev)
         return x0
 
     def f(self, t: float, x: np.ndarray, carry_prev: np.ndarray) -> np.ndarray:
@@ -91,7 +89,7 @@ class ClosedLoop:
         B.x[:] = x0
         sig = np.full((P.n_samples, P.rec_size), np.nan)
         carry = np.full((P.n_profile, max(P.carry_width, 1)), np.nan)
-        cursor = np.zeros(5, dtype=np.int64)
+        cursor = np.zeros(self.module.CURSOR_SIZE, dtype=np.int64)
         n_steps = (P.n_samples - 1) * P.record_every
         status = self.module.simulate_chunk(P, self.engine.arrays, self.plant_p, B, ctl.params, ctl.arrays, ctl.work,
                                             np.ascontiguousarray(carry_prev), cursor, n_steps + 1, sig, carry)

@@ -15,7 +15,13 @@ Time-signal row::
 
 Record row (one per sample)::
 
-    q (n) | q' (n) | e = qd - q (n) | u (n, interval average) | the controller's signals
+    q (n) | q' (n) | e = qd - q (n) | u (n, interval average) | [q_m (n)] | the controller's signals
+
+``q_m``, the measured positions (B4), is recorded only when a measurement
+scenario is on. The reference is :mod:`ailc_cli.scenarios.references`'s
+generic form (``EA.ref_*``); what changes per trial (noise, disturbance,
+payload) is written into the arrays by the runner before each trial
+(:mod:`ailc_cli.scenarios.trial`).
 """
 
 from __future__ import annotations
@@ -28,25 +34,29 @@ import numpy as np
 from ..controllers import controller_kind
 from ..controllers.base import ControllerSetup, Offsets, SignalInfo
 from ..plants import plant_kind
+from ..scenarios import trial
+from ..scenarios.references import reference_arrays
 from ..schedule import per_joint
 
 #: float64 entries per 64-byte cache line.
 LINE = 8
-DISTURBANCE = {"none": 0, "sinusoid": 1}
+DISTURBANCE = {"none": 0, "sinusoid": 1, "step": 2, "iteration_varying": 1}  # iteration_varying: a sinusoid per trial
 
 #: Scalars of the engine.
 EngineParams = namedtuple(
     "EngineParams",
-    ["n", "size", "iq", "iqd", "iIu", "ic", "dist_kind", "ts_qd", "ts_qd_dot", "ts_qd_ddot", "ts_dist", "ts_size",
-     "rec_size", "carry_width", "dt", "record_every", "record_dt", "n_samples", "profile_every", "profile_dt",
-     "n_profile", "q_bound"],
+    ["n", "size", "iq", "iqd", "iIu", "ic", "dist_kind", "dist_t0", "ts_qd", "ts_qd_dot", "ts_qd_ddot", "ts_dist",
+     "ts_size", "rec_size", "rec_qm", "carry_width", "dt", "record_every", "record_dt", "n_samples", "profile_every",
+     "profile_dt", "n_profile", "q_bound", "measured", "quant_step", "noise_every", "noise_dt", "n_noise"],
 )
 
-#: Arrays of the engine: ``joint_p`` (9, n), rows ``JP_*`` of :mod:`.stepper`.
-EngineArrays = namedtuple("EngineArrays", ["joint_p"])
+#: Arrays of the engine: ``joint_p`` (5, n), rows ``JP_*`` of :mod:`.stepper` (friction, disturbance);
+#: the reference's generic form (:class:`~ailc_cli.scenarios.references.ReferenceArrays`); ``noise``
+#: (n_noise, n), the trial's measurement noise (zero-order hold).
+EngineArrays = namedtuple("EngineArrays", ["joint_p", "ref_sines", "ref_offset", "ref_breaks", "ref_coefs", "noise"])
 
-#: Buffers of the stepper, made once per run by :func:`make_scratch`.
-Scratch = namedtuple("Scratch", ["x", "dx", "ksum", "xs", "ts", "y", "u", "tq", "plant_work", "Iu_last"])
+#: Buffers of the stepper, made once per run by :func:`make_scratch`; ``noise_now`` holds the noise sample in force.
+Scratch = namedtuple("Scratch", ["x", "dx", "ksum", "xs", "ts", "y", "u", "tq", "plant_work", "Iu_last", "noise_now"])
 
 #: The engine's own recorded signals, in column order.
 ENGINE_SIGNALS = (
@@ -55,6 +65,9 @@ ENGINE_SIGNALS = (
     ("e", "output tracking error e = qd - q (true positions)", "rad"),
     ("u", "torque u_ij, the average over [t_(k-1), t_k] (sample 0: u(0))", "N m"),
 )
+
+#: Recorded when a measurement scenario is on (B4).
+MEASURED_SIGNAL = ("q_m", "measured position q_m = q + noise, quantized (what the controller sees)", "rad")
 
 #: Alignment of every scratch buffer, bytes: one cache line, so that no vector load straddles two.
 ALIGN = 8 * LINE
@@ -106,24 +119,32 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
     dt = float(sim.dt if dt is None else dt)
     profile_dt = float(sim.profile_dt or sim.record_dt)
     ts_ctl = 4 * n
-    rec_ctl = 4 * n
+    measured = cfg.measurement.active
+    rec_ctl = (5 if measured else 4) * n
     kind = controller_kind(cfg.controller.kind)
     ctl = kind.build(cfg, Offsets(state=3 * n, time_signal=ts_ctl, record=rec_ctl, reference=0),
                      dt=dt, profile_dt=profile_dt, aligned=aligned_zeros, fuse=fuse)
     dist = plant.disturbance
+    n_dt = trial.noise_dt(cfg)
     params = EngineParams(
         n=n, size=3 * n + ctl.n_states, iq=0, iqd=n, iIu=2 * n, ic=3 * n, dist_kind=DISTURBANCE[dist.kind],
-        ts_qd=0, ts_qd_dot=n, ts_qd_ddot=2 * n, ts_dist=3 * n, ts_size=ts_ctl + ctl.n_time_signals,
-        rec_size=rec_ctl + ctl.record_width, carry_width=ctl.carry_width,
+        dist_t0=float(dist.t0), ts_qd=0, ts_qd_dot=n, ts_qd_ddot=2 * n, ts_dist=3 * n,
+        ts_size=ts_ctl + ctl.n_time_signals, rec_size=rec_ctl + ctl.record_width, rec_qm=4 * n if measured else -1,
+        carry_width=ctl.carry_width, measured=measured, quant_step=trial.quantization_step(cfg),
+        noise_every=max(int(round(n_dt / dt)), 1), noise_dt=n_dt, n_noise=trial.noise_samples(cfg),
         dt=dt, record_every=int(round(sim.record_dt / dt)), record_dt=float(sim.record_dt),
         n_samples=int(round(sim.T / sim.record_dt)) + 1, profile_every=int(round(profile_dt / dt)),
         profile_dt=profile_dt, n_profile=int(round(sim.T / profile_dt)) + 1, q_bound=float(sim.divergence_bound),
     )
-    ref, fr = cfg.reference, plant.friction
-    rows = [ref.amplitude, ref.frequency, ref.phase, ref.offset, fr.viscous, fr.coulomb,
-            dist.amplitude, dist.frequency, dist.phase]
-    arrays = EngineArrays(joint_p=np.ascontiguousarray(np.array([per_joint(r, n) for r in rows])))
-    signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in ENGINE_SIGNALS) + ctl.signals
+    fr = plant.friction
+    rows = [fr.viscous, fr.coulomb, dist.amplitude, dist.frequency, dist.phase]
+    ref = reference_arrays(cfg.reference, n, sim.T)
+    c = np.ascontiguousarray
+    arrays = EngineArrays(joint_p=c(np.array([per_joint(r, n) for r in rows])), ref_sines=c(ref.sines),
+                          ref_offset=c(ref.offset), ref_breaks=c(ref.breaks), ref_coefs=c(ref.coefs),
+                          noise=np.zeros((params.n_noise if measured else 1, n)))
+    engine_signals = ENGINE_SIGNALS + ((MEASURED_SIGNAL,) if measured else ())
+    signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in engine_signals) + ctl.signals
     return Engine(params, arrays, ctl, signals, int(plant_kind(plant.kind).work_size(plant)))
 
 
@@ -134,4 +155,4 @@ def make_scratch(engine: Engine) -> Scratch:
     ts_row = -(-P.ts_size // LINE) * LINE
     z = aligned_zeros
     return Scratch(x=z(S), dx=z(S), ksum=z(S), xs=z(S), ts=z((3, ts_row)), y=z(n), u=z(n), tq=z(n),
-                   plant_work=z(max(engine.plant_work_size, 1)), Iu_last=z(n))
+                   plant_work=z(max(engine.plant_work_size, 1)), Iu_last=z(n), noise_now=z(n))

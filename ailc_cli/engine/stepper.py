@@ -13,8 +13,9 @@ The right-hand side :func:`closed_loop_rhs` composes (spec 1-9):
 1. the engine's time signals (:func:`reference_signals`: ``qd, qd', qd''`` of
    the reference and the disturbance ``d``) and the controller's
    (``ctl_time_signals``), evaluated twice per RK4 step, not four times;
-2. the measured positions ``y`` (today the true ``q``; the controller sees
-   nothing else unless it is an oracle);
+2. the measured positions ``y``: the true ``q``, or with a measurement
+   scenario (B4) ``q`` plus the noise sample in force, quantized; the
+   controller sees nothing else unless it is an oracle;
 3. the controller's ``rhs``: its states' derivatives and the torque ``u``;
 4. the plant: ``q' = q'``, ``q'' = forward_dynamics(q, q', u + d - F(q'))``
    with the joint-side friction ``F(q') = Fv q' + Fc sgn(q')``;
@@ -51,27 +52,68 @@ from ailc_cli.controllers.ailc_ffnn.kernel import (
 STATUS_RUNNING, STATUS_DONE, STATUS_DIVERGED = 0, 1, 2
 
 # Rows of the engine's per-joint parameter array ``EA.joint_p``.
-JP_REF_A, JP_REF_W, JP_REF_PH, JP_REF_OFF = 0, 1, 2, 3
-JP_FRIC_V, JP_FRIC_C, JP_DIST_A, JP_DIST_W, JP_DIST_PH = 4, 5, 6, 7, 8
+JP_FRIC_V, JP_FRIC_C, JP_DIST_A, JP_DIST_W, JP_DIST_PH = 0, 1, 2, 3, 4
 
 # Entries of the cursor that carries a trial from one chunk to the next.
-CUR_STEP, CUR_K, CUR_KP, CUR_UNTIL_RECORD, CUR_UNTIL_PROFILE = 0, 1, 2, 3, 4
+CUR_STEP, CUR_K, CUR_KP, CUR_UNTIL_RECORD, CUR_UNTIL_PROFILE, CUR_KN, CUR_UNTIL_NOISE = 0, 1, 2, 3, 4, 5, 6
+CURSOR_SIZE = 7
 
 
 @loop_kernel
 def reference_signals(t, EP, EA, ts):
-    """The reference ``qd, qd', qd''`` (spec 8) and the disturbance ``d`` (spec 1) at ``t``, into ``ts``."""
+    """The reference ``qd, qd', qd''`` (spec 8, B4) and the disturbance ``d`` (spec 1, B4) at ``t``, into ``ts``.
+
+    The reference is the generic form of :mod:`ailc_cli.scenarios.references`:
+    a sum of sinusoids plus a piecewise polynomial (Horner's rule, piece found
+    by bisection; past the last break the last piece continues).
+    """
+    n = EP.n
+    sines, coefs, breaks = EA.ref_sines, EA.ref_coefs, EA.ref_breaks
+    n_pieces = coefs.shape[1]
+    piece = 0
+    if n_pieces > 0:
+        lo, hi = 0, n_pieces - 1  # the last piece whose break is <= t (the first one before it)
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if breaks[mid] <= t:
+                lo = mid
+            else:
+                hi = mid - 1
+        piece = lo
+    h = t - breaks[piece]
     jp = EA.joint_p
-    for i in range(EP.n):
-        a, w = jp[JP_REF_A, i], jp[JP_REF_W, i]
-        arg = w * t + jp[JP_REF_PH, i]
-        s = np.sin(arg)
-        ts[EP.ts_qd + i] = jp[JP_REF_OFF, i] + a * s
-        ts[EP.ts_qd_dot + i] = a * w * np.cos(arg)
-        ts[EP.ts_qd_ddot + i] = -(a * w * w) * s
+    for i in range(n):
+        q, v, a = 0.0, 0.0, 0.0
+        for k in range(sines.shape[0]):
+            amp, w = sines[k, 0, i], sines[k, 1, i]
+            arg = w * t + sines[k, 2, i]
+            s = np.sin(arg)
+            if k == 0:  # the first term as the sinusoid of spec 8 always was: bit for bit
+                q = amp * s
+                v = amp * w * np.cos(arg)
+                a = -(amp * w * w) * s
+            else:
+                q += amp * s
+                v += amp * w * np.cos(arg)
+                a -= (amp * w * w) * s
+        q = EA.ref_offset[i] + q
+        if n_pieces > 0:
+            p0, p1, p2 = 0.0, 0.0, 0.0
+            for c in range(coefs.shape[0]):  # Horner for the value and both derivatives
+                p2 = p2 * h + 2.0 * p1
+                p1 = p1 * h + p0
+                p0 = p0 * h + coefs[c, piece, i]
+            q += p0
+            v += p1
+            a += p2
+        ts[EP.ts_qd + i] = q
+        ts[EP.ts_qd_dot + i] = v
+        ts[EP.ts_qd_ddot + i] = a
         d = 0.0
         if EP.dist_kind == 1:
             d = jp[JP_DIST_A, i] * np.sin(jp[JP_DIST_W, i] * t + jp[JP_DIST_PH, i])
+        elif EP.dist_kind == 2 and t >= EP.dist_t0:
+            d = jp[JP_DIST_A, i]
         ts[EP.ts_dist + i] = d
 
 
@@ -92,8 +134,13 @@ def closed_loop_rhs(ts, x, EP, EA, plant_p, B, CP, CA, CW, dx, rk_stage, rk_coef
     """
     n = EP.n
     y, u, tq = B.y, B.u, B.tq
-    for i in range(n):  # measured positions (measurement scenarios enter here)
-        y[i] = x[EP.iq + i]
+    for i in range(n):  # measured positions: the true ones, or with the noise in force, quantized (B4)
+        yi = x[EP.iq + i]
+        if EP.measured:
+            yi += B.noise_now[i]
+            if EP.quant_step > 0.0:
+                yi = np.rint(yi / EP.quant_step) * EP.quant_step
+        y[i] = yi
     ctl_rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next)
     # plant (spec 1): D q'' + C q' + G + F(q') = u + d
     jp = EA.joint_p
@@ -109,7 +156,14 @@ def closed_loop_rhs(ts, x, EP, EA, plant_p, B, CP, CA, CW, dx, rk_stage, rk_coef
 
 @stepper_kernel
 def rhs_at(t, x, EP, EA, plant_p, B, CP, CA, CW, carry_prev, dx):
-    """The plain closed-loop ``f(t, x)`` into ``dx`` (padding entries 0); ``x`` is not changed."""
+    """The plain closed-loop ``f(t, x)`` into ``dx`` (padding entries 0); ``x`` is not changed.
+
+    The noise in force at ``t`` is the sample of the interval holding ``t`` (right-continuous).
+    """
+    if EP.measured:
+        kn = min(int(t / EP.noise_dt + 1e-9), EP.n_noise - 1)
+        for i in range(EP.n):
+            B.noise_now[i] = EA.noise[kn, i]
     ts = B.ts[0]
     for c in range(ts.shape[0]):
         ts[c] = 0.0
@@ -133,6 +187,8 @@ def _record(k, ts, x, EP, B, CP, CA, CW, sig):
         else:  # interval average over [t_(k-1), t_k] (spec 9)
             row[3 * n + i] = (x[EP.iIu + i] - B.Iu_last[i]) / EP.record_dt
         B.Iu_last[i] = x[EP.iIu + i]
+        if EP.rec_qm >= 0:  # what the controller measured at t_k (stage 1 of the step from t_k wrote it)
+            row[EP.rec_qm + i] = B.y[i]
     ctl_record(k, x, CP, CA, CW, row)
 
 
@@ -164,8 +220,8 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
         The controller's parameters, arrays and scratch.
     carry_prev : ndarray, shape (N_p, carry_width)
         What the previous trial handed over (read by the controller's time signals).
-    cursor : ndarray of int64, shape (5,)
-        ``step, k, kp, until_record, until_profile``; all 0 before the first chunk.
+    cursor : ndarray of int64, shape (CURSOR_SIZE,)
+        ``step, k, kp, until_record, until_profile, kn, until_noise``; all 0 before the first chunk.
     max_steps : int
     sig : ndarray, shape (N, record_width)
         Output: the recorded samples.
@@ -191,6 +247,8 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
     kp = cursor[CUR_KP]
     until_record = cursor[CUR_UNTIL_RECORD]
     until_profile = cursor[CUR_UNTIL_PROFILE]
+    kn = cursor[CUR_KN]
+    until_noise = cursor[CUR_UNTIL_NOISE]
     if step == 0:
         for r in range(3):  # rows a law does not read stay zero
             row = B.ts[r]
@@ -208,6 +266,11 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
     stop = step + max_steps
     status = STATUS_RUNNING
     while True:
+        if EP.measured and until_noise == 0:  # the next noise sample, held until the one after (B4)
+            for i in range(EP.n):
+                B.noise_now[i] = EA.noise[kn, i]
+            kn += 1
+            until_noise = EP.noise_every
         # stage 1 writes k1 straight into ksum (ksum = k1 + 2 k2 + 2 k3 + k4 is built
         # in place; the last stage and the update share one pass)
         closed_loop_rhs(ts_start, x, EP, EA, plant_p, B, CP, CA, CW, ksum, 1, half, x, ksum, xs)
@@ -230,6 +293,7 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
             break
         until_record -= 1
         until_profile -= 1
+        until_noise -= 1
         all_time_signals((step + 0.5) * dt, EP, EA, CP, CA, CW, carry_prev, ts_mid)
         all_time_signals((step + 1) * dt, EP, EA, CP, CA, CW, carry_prev, ts_end)
         for c in range(generic):
@@ -252,4 +316,6 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
     cursor[CUR_KP] = kp
     cursor[CUR_UNTIL_RECORD] = until_record
     cursor[CUR_UNTIL_PROFILE] = until_profile
+    cursor[CUR_KN] = kn
+    cursor[CUR_UNTIL_NOISE] = until_noise
     return status

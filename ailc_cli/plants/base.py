@@ -34,6 +34,14 @@ numpy verbs of :class:`ailc_cli.plants.robot.Robot` (``inertia``,
 ``coriolis``, ``gravload``, ``rne``, ``accel``) are derived from these two
 functions, so a kind gets them for free.
 
+Two optional config transforms serve the scenarios of spec B4 and B3
+(a kind without them refuses those scenarios with a clear error):
+
+- ``with_payload(cfg, mass) -> cfg``: the same arm with a point mass (kg) at
+  the tip of its last link (the origin of the last DH frame);
+- ``scale_inertia(cfg, factor) -> cfg``: every mass, inertia and motor
+  inertia scaled by ``factor`` (the model error of computed torque).
+
 The controller never reads a plant's parameters unless it declares itself
 an oracle: the plant is unknown to it.
 """
@@ -73,6 +81,8 @@ class PlantKind:
     forward_dynamics: Any
     inverse_dynamics: Any
     description: str = ""
+    with_payload: Callable[[Any, float], Any] | None = None
+    scale_inertia: Callable[[Any, float], Any] | None = None
 
     @property
     def source_files(self) -> tuple[str, ...]:

@@ -75,6 +75,22 @@ def work_size(plant: Planar) -> int:
     return serial_dh.work_size(plant.to_serial_dh())
 
 
+def with_payload(plant: Planar, mass: float) -> Planar:
+    """The arm with a point mass ``mass`` (kg) at the end of its last link (B4)."""
+    last = plant.links[-1]
+    m = last.m + mass
+    lc = (last.m * last.lc + mass * last.l) / m
+    inertia = last.I + last.m * (last.lc - lc) ** 2 + mass * (last.l - lc) ** 2
+    link = last.model_copy(update={"m": m, "lc": lc, "I": inertia})
+    return plant.model_copy(update={"links": [*plant.links[:-1], link]})
+
+
+def scale_inertia(plant: Planar, factor: float) -> Planar:
+    """Every link's mass, inertia and motor inertia scaled by ``factor`` (B3's model error)."""
+    return plant.model_copy(update={"links": [lk.model_copy(update={"m": lk.m * factor, "I": lk.I * factor,
+                                                                    "Jm": lk.Jm * factor}) for lk in plant.links]})
+
+
 #: The registry entry of this kind (:func:`ailc_cli.plants.register_plant`).
 KIND = PlantKind(
     name="planar",
@@ -84,4 +100,6 @@ KIND = PlantKind(
     forward_dynamics=serial_dh.forward_dynamics,
     inverse_dynamics=serial_dh.inverse_dynamics,
     description="n-link planar arm in a vertical plane, gravity along -y, mapped onto serial_dh (docs/robots.md)",
+    with_payload=with_payload,
+    scale_inertia=scale_inertia,
 )

@@ -440,6 +440,30 @@ def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, p: np.ndarr
 
 
 #: The registry entry of this kind (:func:`ailc_cli.plants.register_plant`).
+def with_payload(plant: SerialDH, mass: float) -> SerialDH:
+    """The chain with a point mass ``mass`` (kg) at the origin of the last DH frame (B4).
+
+    The last link's mass, centre of mass and inertia about the new centre
+    (parallel axes), as robotics-toolbox-python's ``payload`` does.
+    """
+    last = plant.links[-1]
+    m = last.m + mass
+    r = np.asarray(last.r, dtype=float)
+    r_new = last.m * r / m
+    d = r - r_new
+    inertia = (last.inertia + last.m * (d @ d * np.eye(3) - np.outer(d, d))
+               + mass * (r_new @ r_new * np.eye(3) - np.outer(r_new, r_new)))
+    link = last.model_copy(update={"m": m, "r": [float(v) for v in r_new], "I": inertia.tolist()})
+    return plant.model_copy(update={"links": [*plant.links[:-1], link]})
+
+
+def scale_inertia(plant: SerialDH, factor: float) -> SerialDH:
+    """Every link's mass, inertia and motor inertia scaled by ``factor`` (B3's model error)."""
+    links = [lk.model_copy(update={"m": lk.m * factor, "I": (lk.inertia * factor).tolist(), "Jm": lk.Jm * factor})
+             for lk in plant.links]
+    return plant.model_copy(update={"links": links})
+
+
 KIND = PlantKind(
     name="serial_dh",
     config=SerialDH,
@@ -448,4 +472,6 @@ KIND = PlantKind(
     forward_dynamics=forward_dynamics,
     inverse_dynamics=inverse_dynamics,
     description="serial chain of revolute joints from a standard DH table, robotics-toolbox names (docs/robots.md)",
+    with_payload=with_payload,
+    scale_inertia=scale_inertia,
 )

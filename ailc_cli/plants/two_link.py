@@ -148,6 +148,19 @@ def potential_energy(q: np.ndarray, p: np.ndarray) -> float:
 
 
 #: The registry entry of this kind (:func:`ailc_cli.plants.register_plant`).
+def with_payload(plant: TwoLinkPlanar, mass: float) -> TwoLinkPlanar:
+    """The arm with a point mass ``mass`` (kg) at the end of link 2 (B4): link 2's mass, centre and inertia."""
+    m2 = plant.m2 + mass
+    lc2 = (plant.m2 * plant.lc2 + mass * plant.l2) / m2
+    I2 = plant.I2 + plant.m2 * (plant.lc2 - lc2) ** 2 + mass * (plant.l2 - lc2) ** 2
+    return plant.model_copy(update={"m2": m2, "lc2": lc2, "I2": I2})
+
+
+def scale_inertia(plant: TwoLinkPlanar, factor: float) -> TwoLinkPlanar:
+    """Masses and inertias scaled by ``factor`` (B3's model error); lengths and gravity unchanged."""
+    return plant.model_copy(update={k: getattr(plant, k) * factor for k in ("m1", "m2", "I1", "I2")})
+
+
 KIND = PlantKind(
     name="two_link_planar",
     config=TwoLinkPlanar,
@@ -156,4 +169,6 @@ KIND = PlantKind(
     forward_dynamics=forward_dynamics,
     inverse_dynamics=inverse_dynamics,
     description="two-link planar arm of the paper, closed form (spec 1, 8)",
+    with_payload=with_payload,
+    scale_inertia=scale_inertia,
 )
