@@ -1,8 +1,9 @@
 """Controllers: a registry of controller kinds, each one package or module (contract in :mod:`.base`).
 
 ``CONTROLLERS`` maps ``controller.kind`` to its :class:`~.base.ControllerKind`.
-The shipped kind is ``ailc_ffnn`` (:mod:`.ailc_ffnn`, the paper's
-controller). A new kind is one module plus one :func:`register_controller`
+The shipped kinds are ``ailc_ffnn`` (:mod:`.ailc_ffnn`, the paper's
+controller) and the baselines of spec B1-B3 (``computed_torque``:
+:mod:`.computed_torque`). A new kind is one module plus one :func:`register_controller`
 call, anywhere (a test file or a notebook will do).
 """
 
@@ -31,8 +32,10 @@ def controller_kind(name: str) -> ControllerKind:
 
 
 from .ailc_ffnn.kind import KIND as _AILC_FFNN  # noqa: E402  (shipped kinds register below)
+from .computed_torque import KIND as _COMPUTED_TORQUE  # noqa: E402
 
 register_controller(_AILC_FFNN)
+register_controller(_COMPUTED_TORQUE)
 
 __all__ = ["CONTROLLERS", "CarryInfo", "ControllerKind", "ControllerSetup", "Offsets", "SignalInfo",
            "controller_kind", "register_controller"]

@@ -60,6 +60,11 @@ A controller kind is **one package or module plus one registry entry**
    controller's: other kinds do not run them); ``resolve(cfg) -> cfg``
    fills in what the kind derives from other fields (``Ko: auto``).
 
+6. **A model of the plant** (oracles only): with ``model_torque = True``
+   the ``u`` that ``rhs`` writes is a commanded acceleration, which the
+   engine turns into the torque ``inverse_dynamics(q, q', u)`` of the plant
+   kind at the parameters ``model_parameters(cfg)`` (computed torque, B3).
+
 The engine composes a kind with a plant kind into one compiled stepper
 (:mod:`ailc_cli.engine.compose`); nothing else changes when a kind is added.
 """
@@ -101,13 +106,16 @@ class Offsets:
     """Where a controller's blocks start in the engine's flat arrays (absolute indices).
 
     ``reference`` is where the engine's ``qd`` starts in the time-signal row
-    (``qd'`` and ``qd''`` follow, n entries each).
+    (``qd'`` and ``qd''`` follow, n entries each). ``q`` and ``q_dot`` are
+    where the plant's true state lives in ``x``: only oracles may read it.
     """
 
     state: int
     time_signal: int
     record: int
     reference: int = 0
+    q: int = 0
+    q_dot: int = 0
 
 
 @dataclass
@@ -175,6 +183,8 @@ class ControllerKind:
     resolve: Callable[..., Any] = lambda cfg: cfg
     oracle: bool = False
     description: str = ""
+    model_torque: bool = False
+    model_parameters: Callable[..., np.ndarray] | None = None
 
     @property
     def compiled(self) -> tuple[Any, ...]:

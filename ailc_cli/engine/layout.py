@@ -52,11 +52,14 @@ EngineParams = namedtuple(
 
 #: Arrays of the engine: ``joint_p`` (5, n), rows ``JP_*`` of :mod:`.stepper` (friction, disturbance);
 #: the reference's generic form (:class:`~ailc_cli.scenarios.references.ReferenceArrays`); ``noise``
-#: (n_noise, n), the trial's measurement noise (zero-order hold).
-EngineArrays = namedtuple("EngineArrays", ["joint_p", "ref_sines", "ref_offset", "ref_breaks", "ref_coefs", "noise"])
+#: (n_noise, n), the trial's measurement noise (zero-order hold); ``model_p``, the plant model of a
+#: ``model_torque`` controller (B3; one 0 otherwise).
+EngineArrays = namedtuple("EngineArrays", ["joint_p", "ref_sines", "ref_offset", "ref_breaks", "ref_coefs", "noise",
+                                           "model_p"])
 
 #: Buffers of the stepper, made once per run by :func:`make_scratch`; ``noise_now`` holds the noise sample in force.
-Scratch = namedtuple("Scratch", ["x", "dx", "ksum", "xs", "ts", "y", "u", "tq", "plant_work", "Iu_last", "noise_now"])
+Scratch = namedtuple("Scratch", ["x", "dx", "ksum", "xs", "ts", "y", "u", "tq", "plant_work", "Iu_last", "noise_now",
+                                 "a_cmd"])
 
 #: The engine's own recorded signals, in column order.
 ENGINE_SIGNALS = (
@@ -122,7 +125,7 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
     measured = cfg.measurement.active
     rec_ctl = (5 if measured else 4) * n
     kind = controller_kind(cfg.controller.kind)
-    ctl = kind.build(cfg, Offsets(state=3 * n, time_signal=ts_ctl, record=rec_ctl, reference=0),
+    ctl = kind.build(cfg, Offsets(state=3 * n, time_signal=ts_ctl, record=rec_ctl, reference=0, q=0, q_dot=n),
                      dt=dt, profile_dt=profile_dt, aligned=aligned_zeros, fuse=fuse)
     dist = plant.disturbance
     n_dt = trial.noise_dt(cfg)
@@ -142,7 +145,8 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
     c = np.ascontiguousarray
     arrays = EngineArrays(joint_p=c(np.array([per_joint(r, n) for r in rows])), ref_sines=c(ref.sines),
                           ref_offset=c(ref.offset), ref_breaks=c(ref.breaks), ref_coefs=c(ref.coefs),
-                          noise=np.zeros((params.n_noise if measured else 1, n)))
+                          noise=np.zeros((params.n_noise if measured else 1, n)),
+                          model_p=c(kind.model_parameters(cfg)) if kind.model_torque else np.zeros(1))
     engine_signals = ENGINE_SIGNALS + ((MEASURED_SIGNAL,) if measured else ())
     signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in engine_signals) + ctl.signals
     return Engine(params, arrays, ctl, signals, int(plant_kind(plant.kind).work_size(plant)))
@@ -155,4 +159,5 @@ def make_scratch(engine: Engine) -> Scratch:
     ts_row = -(-P.ts_size // LINE) * LINE
     z = aligned_zeros
     return Scratch(x=z(S), dx=z(S), ksum=z(S), xs=z(S), ts=z((3, ts_row)), y=z(n), u=z(n), tq=z(n),
-                   plant_work=z(max(engine.plant_work_size, 1)), Iu_last=z(n), noise_now=z(n))
+                   plant_work=z(max(engine.plant_work_size, 1)), Iu_last=z(n), noise_now=z(n),
+                   a_cmd=z(n))

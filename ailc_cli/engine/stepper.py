@@ -43,10 +43,12 @@ from ailc_cli.jit import loop_kernel, stage_block
 # <bindings>
 from ailc_cli.jit import loop_kernel as stepper_kernel  # the composer binds the cached decorator
 from ailc_cli.plants.two_link import forward_dynamics as plant_forward_dynamics
+from ailc_cli.plants.two_link import inverse_dynamics as plant_inverse_dynamics
 from ailc_cli.controllers.ailc_ffnn.kernel import (
     fused_start as ctl_fused_start, record as ctl_record, record_carry as ctl_record_carry, rhs as ctl_rhs,
     time_signals as ctl_time_signals,
 )
+CTL_MODEL_TORQUE = False  # the controller's u is a torque, not an acceleration for the model (B3)
 # </bindings>
 
 STATUS_RUNNING, STATUS_DONE, STATUS_DIVERGED = 0, 1, 2
@@ -142,6 +144,10 @@ def closed_loop_rhs(ts, x, EP, EA, plant_p, B, CP, CA, CW, dx, rk_stage, rk_coef
                 yi = np.rint(yi / EP.quant_step) * EP.quant_step
         y[i] = yi
     ctl_rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next)
+    if CTL_MODEL_TORQUE:  # a compile-time constant: u holds accelerations, the model's inverse dynamics torques (B3)
+        for i in range(n):
+            B.a_cmd[i] = u[i]
+        plant_inverse_dynamics(x[EP.iq:EP.iq + n], x[EP.iqd:EP.iqd + n], B.a_cmd, EA.model_p, B.plant_work, u)
     # plant (spec 1): D q'' + C q' + G + F(q') = u + d
     jp = EA.joint_p
     for i in range(n):
