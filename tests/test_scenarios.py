@@ -1,0 +1,286 @@
+"""Scenarios of spec B4 and computed torque (B3): off they change nothing; on, each does what B4 says.
+
+Independent references: closed-form error dynamics of computed torque,
+scipy's ``solve_ivp`` on the numpy dynamics, closed-form point-mass gravity,
+the min-jerk polynomial, numpy's statistics of the drawn noise.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import yaml
+from scipy.integrate import solve_ivp
+
+from ailc_cli.config.loader import config_from_dict, config_hash, load_config
+from ailc_cli.engine.closed_loop import ClosedLoop
+from ailc_cli.errors import ConfigError
+from ailc_cli.plants import build as build_robot
+from ailc_cli.plants import plant_kind
+from ailc_cli.runner import iterate
+from ailc_cli.scenarios import trial
+from ailc_cli.scenarios.references import evaluate, reference_arrays
+from conftest import CONFIGS
+
+PAPER = yaml.safe_load((CONFIGS / "paper.yaml").read_text())
+
+
+def paper(**changes) -> dict:
+    """The paper config as plain data, short (T = 0.5 s), with top-level blocks replaced or merged."""
+    raw = copy.deepcopy(PAPER)
+    raw["simulation"].update(T=0.5, t_settle=0.2, iterations=2)
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(raw.get(key), dict) and key not in ("controller", "reference"):
+            raw[key] = {**raw[key], **value}
+        else:
+            raw[key] = value
+    return raw
+
+
+def run(raw: dict):
+    return list(iterate(config_from_dict(raw)))
+
+
+def ct(**kw) -> dict:
+    return {"kind": "computed_torque", **kw}
+
+
+def assert_same_run(a, b):
+    assert len(a) == len(b)
+    for ra, rb in zip(a, b):
+        assert ra.signals.keys() == rb.signals.keys()
+        for k in ra.signals:
+            np.testing.assert_array_equal(ra.signals[k], rb.signals[k], err_msg=k)
+        for k in ra.metrics:
+            np.testing.assert_array_equal(ra.metrics[k], rb.metrics[k], err_msg=k)
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return run(paper())
+
+
+# ----------------------------------------------------------------- off = before
+def test_every_scenario_written_out_but_off_is_bit_identical_and_hashes_alike(clean):
+    raw = paper(measurement={"noise": {"sigma": 0.0}, "quantization": {"counts_per_rev": None}}, seed=0,
+                plant={"payload": {"mass": 0.0, "from_iteration": 1}, "disturbance": {"kind": "none"}},
+                reference={**PAPER["reference"], "kind": "sinusoid"})
+    assert config_hash(config_from_dict(raw)) == config_hash(config_from_dict(paper()))
+    assert_same_run(run(raw), clean)
+    assert "q_m" not in clean[0].signals  # recorded only when a measurement scenario is on
+
+
+# ------------------------------------------------------------------ measurement
+NOISY = {"noise": {"sigma": 1.0e-3, "dt": 5.0e-3}, "quantization": {"counts_per_rev": 65536}}
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    return run(paper(measurement=NOISY, seed=3))
+
+
+def test_noise_is_reproducible_by_seed_and_independent_per_iteration(noisy):
+    assert_same_run(run(paper(measurement=NOISY, seed=3)), noisy)
+    cfg = config_from_dict(paper(measurement=NOISY, seed=3))
+    n1, n2 = trial.noise_table(cfg, 1), trial.noise_table(cfg, 2)
+    assert not np.allclose(n1, n2)
+    other = trial.noise_table(config_from_dict(paper(measurement=NOISY, seed=4)), 1)
+    assert not np.allclose(n1, other)
+    # trial j's draws do not depend on what ran before it (a resumed run draws the same)
+    np.testing.assert_array_equal(trial.noise_table(cfg, 2), n2)
+    assert abs(np.corrcoef(n1[:, 0], n2[:, 0])[0, 1]) < 0.5
+
+
+def test_noise_statistics_and_zero_order_hold():
+    cfg = config_from_dict(paper(measurement={"noise": {"sigma": [1e-3, 2e-3]}},
+                                 simulation={**PAPER["simulation"], "T": 200.0, "t_settle": 1.0}))
+    table = trial.noise_table(cfg, 1)
+    N = table.shape[0]
+    assert N == 200001
+    np.testing.assert_allclose(table.std(axis=0), [1e-3, 2e-3], rtol=4 / np.sqrt(2 * N))
+    assert np.all(np.abs(table.mean(axis=0)) < 4 * np.array([1e-3, 2e-3]) / np.sqrt(N))
+
+
+def test_the_controller_sees_held_quantized_noise_and_the_metrics_the_true_positions(noisy, clean):
+    r = noisy[0]
+    q, qm, e = r.signals["q"], r.signals["q_m"], r.signals["e"]
+    step = 2 * np.pi / 65536
+    np.testing.assert_allclose(qm, np.rint(qm / step) * step, rtol=0, atol=1e-15)  # on the encoder's grid
+    cfg = config_from_dict(paper(measurement=NOISY, seed=3))
+    table = trial.noise_table(cfg, 1)
+    k = np.arange(q.shape[0])
+    expected = trial.measure(q, table[k // 5], step)  # held for 5 record intervals (noise.dt = 5 record_dt)
+    np.testing.assert_allclose(qm, expected, rtol=0, atol=1e-15)
+    qd = clean[0].signals["e"] + clean[0].signals["q"]  # the reference at the samples
+    np.testing.assert_allclose(e, qd - q, rtol=0, atol=1e-15)  # the metrics' error uses the true q
+    assert not np.array_equal(r.signals["u"], clean[0].signals["u"])
+
+
+def test_chunks_continue_the_noise_exactly(noisy, monkeypatch):
+    import ailc_cli.runner as runner
+
+    monkeypatch.setattr(runner, "CHUNK_SECONDS", 0.0123)  # chunks ending between record and noise samples
+    assert_same_run(run(paper(measurement=NOISY, seed=3)), noisy)
+
+
+# ------------------------------------------------------------ computed torque
+@pytest.fixture(scope="module")
+def ct_clean():
+    return run(paper(controller=ct(), plant={"gravity": 9.81}))
+
+
+def test_computed_torque_with_the_exact_model_obeys_its_error_polynomial(ct_clean):
+    """e'' + 40 e' + 400 e = 0 exactly: e(t) = (e0 + (e0' + 20 e0) t) exp(-20 t), to RK4's accuracy."""
+    for r in ct_clean:
+        e = r.signals["e"]
+        t = np.arange(e.shape[0])[:, None] * 1e-3
+        e0, ed0 = e[0], 1.0 - r.signals["q_dot"][0]  # qd'(0) = amplitude x frequency = 1
+        np.testing.assert_allclose(e, (e0 + (ed0 + 20 * e0) * t) * np.exp(-20 * t), rtol=0, atol=1e-9)
+
+
+def test_computed_torque_is_an_oracle_that_noise_does_not_reach(ct_clean):
+    noisy = run(paper(controller=ct(), plant={"gravity": 9.81}, measurement=NOISY, seed=3))
+    for a, b in zip(ct_clean, noisy):
+        np.testing.assert_array_equal(a.signals["u"], b.signals["u"])
+        np.testing.assert_array_equal(a.signals["e"], b.signals["e"])
+
+
+def test_computed_torque_with_a_model_error_against_solve_ivp():
+    """Masses and inertias x 1.3: tau = 1.3 (M a + C q' + G), integrated independently by scipy."""
+    raw = paper(controller=ct(Kp=[100.0, 150.0], Kd=[20.0, 25.0], model_error=0.3), plant={"gravity": 9.81})
+    r = run(raw)[0]
+    cfg = config_from_dict(raw)
+    robot = build_robot(cfg.plant)
+    kp, kd = np.array([100.0, 150.0]), np.array([20.0, 25.0])
+
+    def f(t, s):
+        q, qd = s[:2], s[2:]
+        ref = np.array([np.sin(t), np.sin(t)]), np.array([np.cos(t), np.cos(t)]), -np.array([np.sin(t), np.sin(t)])
+        a = ref[2] + kd * (ref[1] - qd) + kp * (ref[0] - q)
+        tau = 1.3 * robot.rne(q, qd, a)
+        return np.concatenate([qd, robot.accel(q, qd, tau)])
+
+    t = np.arange(501) * 1e-3
+    sol = solve_ivp(f, (0, 0.5), np.concatenate([r.signals["q"][0], [0.0, 0.0]]), t_eval=t, method="DOP853",
+                    rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(r.signals["q"], sol.y[:2].T, rtol=0, atol=1e-9)
+
+
+def test_computed_torque_on_another_arm_needs_its_gains(tmp_path):
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "planar3.yaml").write_text((CONFIGS / "robots" / "planar3.yaml").read_text())
+    raw = paper(controller=ct())
+    raw["plant"] = {"from": "robots/planar3.yaml"}
+    raw["reference"] = {"amplitude": 0.5}
+    raw["initial_conditions"] = {"then": "random"}
+    path = tmp_path / "ct.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match=r"controller\.Kp.*paper's arm"):
+        load_config(path)
+    raw["controller"] = ct(Kp=400.0, Kd=40.0)
+    path.write_text(yaml.safe_dump(raw))
+    assert load_config(path).controller.Kp == 400.0
+
+
+# ------------------------------------------------------------------ references
+def test_min_jerk_is_the_quintic_and_rests_at_both_ends():
+    cfg = config_from_dict(paper(reference={"kind": "min_jerk", "start": [0.1, -0.2], "goal": [0.6, 0.3],
+                                            "duration": 0.4}))
+    arr = reference_arrays(cfg.reference, 2, 0.5)
+    t = np.linspace(0, 0.5, 101)
+    q, v, a = evaluate(arr, t)
+    s = np.clip(t / 0.4, 0, 1)[:, None]
+    np.testing.assert_allclose(q, [0.1, -0.2] + np.array([0.5, 0.5]) * (10 * s**3 - 15 * s**4 + 6 * s**5),
+                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(v[[0, 80, -1]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(a[[0, 80, -1]], 0.0, atol=1e-9)
+    h = 1e-6  # the derivatives are the value's
+    qp, _, _ = evaluate(arr, t[1:-1] + h)
+    qm, _, _ = evaluate(arr, t[1:-1] - h)
+    np.testing.assert_allclose(v[1:-1], (qp - qm) / (2 * h), atol=1e-7)
+
+
+@pytest.mark.parametrize("reference", [
+    {"kind": "min_jerk", "start": [0.1, -0.2], "goal": [0.6, 0.3], "duration": 0.3},
+    {"kind": "multisine", "amplitude": [0.3, [0.1, 0.2]], "frequency": [2.0, 7.0], "phase": [0.5, 0.0],
+     "offset": [0.1, 0.0]},
+], ids=["min_jerk", "multisine"])
+def test_the_compiled_reference_is_consistent_with_its_derivatives(reference):
+    """Computed torque from q(0) = qd(0), q'(0) = qd'(0) tracks exactly only if qd, qd', qd'' agree in the loop."""
+    cfg0 = config_from_dict(paper(reference=reference))
+    q0, v0, _ = evaluate(reference_arrays(cfg0.reference, 2, 0.5), 0.0)
+    raw = paper(controller=ct(), plant={"gravity": 9.81}, reference=reference,
+                initial_conditions={"positions": [list(q0)], "velocity": "match_reference"})
+    r = run(raw)[0]
+    assert np.max(np.abs(r.signals["e"])) < 1e-10
+
+
+def test_a_table_equal_to_the_sinusoid_reproduces_the_sinusoid_run(clean, tmp_path):
+    t = np.arange(0, 0.6 + 1e-12, 1e-3)
+    np.save(tmp_path / "sine.npy", np.column_stack([t, np.sin(t), np.sin(t)]))
+    raw = paper(reference={"kind": "table", "path": str(tmp_path / "sine.npy")})
+    table = run(raw)
+    for a, b in zip(clean, table):
+        np.testing.assert_allclose(b.signals["e"], a.signals["e"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(b.metrics["sup_abs_e"], a.metrics["sup_abs_e"], rtol=1e-8)
+
+
+def test_a_table_must_cover_the_trial_and_be_well_formed(tmp_path):
+    t = np.arange(0, 0.3, 1e-3)
+    np.save(tmp_path / "short.npy", np.column_stack([t, t, t]))
+    (tmp_path / "bad.csv").write_text("t,q1,q2\n0,0,0\n0.1,1,x\n")
+    (tmp_path / "cols.csv").write_text("t,q1\n0,0\n0.2,1\n0.4,1\n0.6,2\n")
+    cases = {"short.npy": "covers", "bad.csv": "cannot read", "cols.csv": "position columns", "nope.csv": "exist"}
+    for name, words in cases.items():
+        raw = paper(reference={"kind": "table", "path": str(tmp_path / name)})
+        raw["name"] = "t"
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(raw))
+        with pytest.raises(ConfigError, match=rf"reference\.path.*{words}"):
+            load_config(path)
+
+
+# ------------------------------------------------------------ disturbance, payload
+def test_a_step_disturbance_changes_nothing_before_it_starts(clean):
+    r = run(paper(plant={"disturbance": {"kind": "step", "amplitude": [5.0, -2.0], "t0": 0.25}}))
+    k = 250  # samples before t0 are the clean run's, bit for bit
+    np.testing.assert_array_equal(r[0].signals["q"][:k], clean[0].signals["q"][:k])
+    assert np.max(np.abs(r[0].signals["q"][k + 5:] - clean[0].signals["q"][k + 5:])) > 1e-6
+
+
+def test_iteration_varying_disturbance_draws_within_its_spread():
+    cfg = config_from_dict(paper(plant={"disturbance": {"kind": "iteration_varying", "amplitude": [2.0, 1.0],
+                                                         "phase": [0.5, 0.0], "spread": 0.25}}, seed=11))
+    draws = [trial.disturbance(cfg, j) for j in range(1, 41)]
+    amp = np.array([a for a, _ in draws])
+    ph = np.array([p for _, p in draws])
+    assert np.all(np.abs(amp / [2.0, 1.0] - 1) <= 0.25) and np.all(np.abs(ph - [0.5, 0.0]) <= 0.25 * np.pi)
+    assert np.std(amp[:, 0]) > 0.05 and len({round(a, 12) for a in amp[:, 0]}) == 40
+    np.testing.assert_array_equal(trial.disturbance(cfg, 7)[0], amp[6])  # reproducible per iteration
+
+
+def test_payload_gravity_is_a_point_mass_at_the_tip_for_every_planar_kind():
+    q = np.array([0.3, -0.7])
+    l1, l2, g, mp = 1.0, 0.5, 9.81, 2.0
+    tip = mp * g * np.array([l1 * np.cos(q[0]) + l2 * np.cos(q.sum()), l2 * np.cos(q.sum())])
+    two = config_from_dict(paper(plant={"gravity": g})).plant
+    planar = plant_kind("planar").config()  # the paper's arm, vertical, g = 9.81
+    for plant in (two, planar):
+        kind = plant_kind(plant.kind)
+        base, loaded = build_robot(plant), build_robot(kind.with_payload(plant, mp))
+        np.testing.assert_allclose(loaded.gravload(q) - base.gravload(q), tip, rtol=1e-12)
+    np.testing.assert_allclose(build_robot(plant_kind("two_link_planar").with_payload(two, mp)).inertia(q),
+                               build_robot(plant_kind("planar").with_payload(planar, mp)).inertia(q), rtol=1e-12)
+
+
+def test_payload_schedules_and_the_controller_is_not_told(clean):
+    step = config_from_dict(paper(plant={"payload": {"mass": 2.0, "from_iteration": 2}}))
+    drift = config_from_dict(paper(plant={"payload": {"mass": 2.0, "mode": "drift"}},
+                                   simulation={**PAPER["simulation"], "T": 0.5, "t_settle": 0.2, "iterations": 5}))
+    assert [trial.payload_mass(step, j) for j in (1, 2, 3)] == [0.0, 2.0, 2.0]
+    assert [trial.payload_mass(drift, j) for j in range(1, 6)] == [0.0, 0.5, 1.0, 1.5, 2.0]
+    r = run(paper(plant={"payload": {"mass": 2.0, "from_iteration": 2}}))
+    np.testing.assert_array_equal(r[0].signals["q"], clean[0].signals["q"])  # iteration 1 carries nothing
+    assert not np.array_equal(r[1].signals["q"], clean[1].signals["q"])
