@@ -107,7 +107,17 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
         console.print("[bold]Resolved config[/]")
         console.print(config_to_yaml(resolve(cfg)), markup=False)
     console.print("[bold]Diagnostics[/]")
-    console.print(f"  plant:                   {cfg.plant.kind}, {cfg.n_joints} joints; controller: {cfg.controller.kind}")
+    from .controllers import controller_kind
+
+    oracle = " (an ORACLE: it reads the true state" + (" and a model of the plant)" if controller_kind(
+        cfg.controller.kind).model_torque else ")") if controller_kind(cfg.controller.kind).oracle else ""
+    console.print(f"  plant:                   {cfg.plant.kind}, {cfg.n_joints} joints; controller: "
+                  f"{cfg.controller.kind}{oracle}")
+    from .scenarios import scenario_summary
+
+    scen = scenario_summary(cfg)
+    if scen:
+        console.print(f"  scenarios (B4):          {scen}")
     if d.ac_poles is not None:  # the observer checks of the paper's controller (other kinds have none)
         console.print(f"  poles of Ac (joint 1):   {np.round(d.ac_poles, 4).tolist()}")
         console.print(f"  poles of Ao (joint 1):   {np.round(d.ao_poles, 4).tolist()}")

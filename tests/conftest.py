@@ -8,11 +8,18 @@ Tests must not modify the file (copy it first).
 from __future__ import annotations
 
 import re
+import signal
 from pathlib import Path
 
 import pytest
 
 from ailc_cli import load_config, run_experiment
+
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    # Started in the background by a shell (`pytest &`, nohup): SIGINT arrives ignored and every child would
+    # inherit that, so the interrupt tests' Ctrl-C would do nothing. A handler (unlike SIG_IGN) is reset to
+    # the default in the children at exec.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"

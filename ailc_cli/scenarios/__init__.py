@@ -11,3 +11,29 @@ run or once per trial, that the compiled engine reads
   an iteration-varying disturbance, a payload), drawn from
   ``numpy.random.default_rng([seed, j, stream])``.
 """
+
+from __future__ import annotations
+
+
+def scenario_summary(cfg) -> str:
+    """One line naming the scenarios that are on (empty when none is): for ``ailc validate`` and reports."""
+    parts = []
+    if cfg.reference.kind != "sinusoid":
+        parts.append(f"reference {cfg.reference.kind}")
+    noise, quant = cfg.measurement.noise, cfg.measurement.quantization
+    sigma = noise.sigma if isinstance(noise.sigma, list) else [noise.sigma]
+    if any(s != 0.0 for s in sigma):
+        held = noise.dt or cfg.simulation.record_dt
+        parts.append(f"measurement noise sigma {', '.join(f'{s:g}' for s in sigma)} rad held {held:g} s")
+    if quant.counts_per_rev is not None:
+        parts.append(f"quantization {quant.counts_per_rev} counts/rev")
+    dist = cfg.plant.disturbance
+    if dist.kind != "none":
+        parts.append(f"disturbance {dist.kind}")
+    pl = cfg.plant.payload
+    if pl.mass > 0.0:
+        parts.append(f"payload {pl.mass:g} kg " + (f"from iteration {pl.from_iteration}" if pl.mode == "step"
+                                                     else "drifting in"))
+    if parts:
+        parts.append(f"seed {cfg.seed}")
+    return "; ".join(parts)

@@ -63,6 +63,8 @@ from ..errors import (
 )
 from ..metrics import METRICS
 from .commit import FilePair, is_locked, storage_error
+from ..controllers import controller_kind
+from ..scenarios import scenario_summary
 from .provenance import environment, utc_now
 
 SCHEMA_VERSION = 1
@@ -216,6 +218,9 @@ class ResultsWriter:
                                 or cfg.simulation.record_dt)
         env = environment()
         self._code = (env["ailc_version"], env["git_commit"])
+        engine = getattr(setup, "engine", None)
+        # descriptions and units of every signal: the engine's and the controller kind's, the historic texts first
+        self._info = {**{s.name: (s.description, s.units) for s in getattr(engine, "signals", ())}, **SIGNAL_INFO}
         if _pair is not None:  # see reopen()
             self.pair = _pair
             return
@@ -250,6 +255,10 @@ class ResultsWriter:
             "config_sha256": config_hash(cfg),
             "name": cfg.name,
             "n_joints": cfg.n_joints,
+            "plant_kind": cfg.plant.kind,
+            "controller_kind": cfg.controller.kind,
+            "oracle": bool(controller_kind(cfg.controller.kind).oracle),
+            "scenarios": scenario_summary(cfg),
             **env,
         }
         f.attrs.update(attrs)
@@ -433,8 +442,8 @@ class ResultsWriter:
                 new = name not in sig
                 d = _append_rows(sig, name, j, _signal_rows(name, arr),
                                  compression="gzip", compression_opts=4, shuffle=True)
-                if new and name in SIGNAL_INFO:
-                    d.attrs["description"], d.attrs["units"] = SIGNAL_INFO[name]
+                if new and name in self._info:
+                    d.attrs["description"], d.attrs["units"] = self._info[name]
             par = f["parameters"]
             for name, arr in it.carry_T.items():
                 _append_rows(par, f"{name}_T", j, np.asarray(arr, dtype=float))
@@ -479,8 +488,8 @@ class ResultsWriter:
                         shape = row.shape
                         d = f[group].create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype="f8",
                                                     chunks=(1, *shape), fillvalue=np.nan)
-                        if name in SIGNAL_INFO:
-                            d.attrs["description"], d.attrs["units"] = SIGNAL_INFO[name]
+                        if name in self._info:
+                            d.attrs["description"], d.attrs["units"] = self._info[name]
             g = f.require_group("diverged")
             g.attrs.update({"iteration": it.j, "time": float(it.diverged_at)})
             sig = g.require_group("signals")
