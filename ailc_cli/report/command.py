@@ -80,13 +80,14 @@ def _check_sweep_options(paths: list[Path], iteration: Optional[int], compare: b
             f"'{folder}' label each point by its swept values. Fix: drop --label.")
 
 
-def _report_sweep(folder: Path, output: Optional[Path], fmt: str, table_only: bool, dpi: int) -> None:
+def _report_sweep(folder: Path, output: Optional[Path], fmt: str, table_only: bool, dpi: int,
+                  iterations_to: Optional[float] = None) -> None:
     from ..sweep.report import report_sweep, sweep_table
 
     if table_only:
         print_table(sweep_table(folder))
         return
-    out = report_sweep(folder, output, fmt, dpi)
+    out = report_sweep(folder, output, fmt, dpi, iterations_to)
     console.print(f"sweep report: {out}")
 
 
@@ -108,6 +109,9 @@ def report_command(
         "--label", help="Short name of a run in legends, one per file in order (default: the config's name). "
                         "Repeatable. Not for a sweep folder.")] = None,
     dpi: Annotated[int, typer.Option("--dpi", help="Resolution of raster figures (150 to 1200).")] = 150,
+    iterations_to: Annotated[Optional[float], typer.Option(
+        "--iterations-to", help="Sweep folders: threshold (rad) of iterations_to, the iterations until the "
+        "settled error is below it on every joint (default the sweep file's, else 1e-3).")] = None,
 ) -> None:
     """Figures of the paper and a one-page summary (report.md, report.html) of a results file.
 
@@ -116,7 +120,7 @@ def report_command(
     """
     if any(is_sweep_folder(p) for p in paths):
         _check_sweep_options(paths, iteration, compare, label)
-        _report_sweep(paths[0], output, fmt, table_only, dpi)
+        _report_sweep(paths[0], output, fmt, table_only, dpi, iterations_to)
         return
     if compare:
         if iteration is not None:

@@ -71,7 +71,7 @@ class ConsoleEvents(SweepEvents):
         width = len(str(total))
         line = Text.assemble(
             f"[{finished:>{width}}/{total}] ", (f"{result.status:<11}", style), f" {point.id}  ",
-            format_values(point.values), "  ",
+            format_values(point.values, point.labels), "  ",
         )
         if result.ok:
             line.append(_headline(result.final))
@@ -87,15 +87,17 @@ class ConsoleEvents(SweepEvents):
 
 def _print_dry_run(prepared: Prepared, workers: int) -> None:
     keys = prepared.manifest.keys
+    axes = list(prepared.manifest.definition.get("axes") or {})
     table = Table(title=f"Sweep {prepared.sweep_dir}: {len(prepared.points)} points (dry run, nothing written)")
     table.add_column("point")
-    for k in keys:
+    for k in axes or keys:  # a sweep with axes lists its points by their variants
         table.add_column(k)
     table.add_column("state")
     run_ids = {p.id for p in prepared.to_run}
     for e in prepared.manifest.points:
         state = "to run" if e["id"] in run_ids else f"done ({e['status']})"
-        table.add_row(e["id"], *[escape(str(e["values"].get(k))) for k in keys], state)
+        cells = [e.get("labels", {}).get(a, "?") for a in axes] if axes else [str(e["values"].get(k)) for k in keys]
+        table.add_row(e["id"], *[escape(c) for c in cells], state)
     console.print(table)
     for p in prepared.invalid:
         err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"),
@@ -271,5 +273,5 @@ def _print_result(result) -> None:
         table.add_column("status")
         table.add_column("message")
         for e in result.failures:
-            table.add_row(e["id"], escape(format_values(e["values"])), e["status"], escape(e.get("message") or ""))
+            table.add_row(e["id"], escape(format_values(e["values"], e.get("labels"))), e["status"], escape(e.get("message") or ""))
         err_console.print(table)

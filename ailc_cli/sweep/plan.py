@@ -22,7 +22,7 @@ from ..config.diagnostics import diagnose
 from ..config.loader import config_hash, load_config, read_yaml, set_dotted
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
-from .spec import SEED_KEY, SweepError, SweepSpec
+from .spec import SEED_KEY, SweepError, SweepSpec, variant_labels
 
 ID_LENGTH = 16
 
@@ -42,12 +42,15 @@ class Point:
     stored_sha256 : str
         The hash the sweep folder records the point by, when an older ailc
         named its finished file (see :func:`known_hashes`); empty otherwise.
+    labels : dict
+        Its variant of every axis of the sweep, by axis name (empty without axes).
     """
 
     values: dict[str, Any]
     cfg: ExperimentConfig
     sha256: str
     stored_sha256: str = ""
+    labels: dict[str, str] = field(default_factory=dict)
 
     @property
     def recorded_sha256(self) -> str:
@@ -83,8 +86,13 @@ class Plan:
     base_hashes: list[str] = field(default_factory=list)
 
 
-def format_values(values: dict[str, Any]) -> str:
-    """``key=value`` pairs on one line, keys shortened to their last part when unique."""
+def format_values(values: dict[str, Any], labels: dict[str, str] | None = None) -> str:
+    """``key=value`` pairs on one line, keys shortened to their last part when unique.
+
+    A point of a sweep with ``axes`` is named by its variants instead (``labels``).
+    """
+    if labels:
+        return " ".join(f"{axis}={name or '?'}" for axis, name in labels.items())
     if not values:
         return "(base)"
     last = [k.rsplit(".", 1)[-1] for k in values]
@@ -92,9 +100,16 @@ def format_values(values: dict[str, Any]) -> str:
     return " ".join(f"{(k.rsplit('.', 1)[-1] if short else k)}={json.dumps(v)}" for k, v in values.items())
 
 
+#: The kind of a block whose config does not name one.
+DEFAULT_KINDS = {"controller": "ailc_ffnn", "plant": "two_link_planar", "reference": "sinusoid"}
+
+
 def base_data(spec: SweepSpec) -> dict[str, Any]:
-    """The base config as plain data with ``spec.set`` applied."""
+    """The base config as plain data with ``spec.set`` applied (robot and table files resolved beside it)."""
+    from pathlib import Path
+
     raw = read_yaml(spec.base)
+    raw = loader.resolve_references(raw, Path(spec.base).parent, spec.base)
     raw.pop("output", None)  # points are written under the sweep directory
     for key, value in spec.set.items():
         set_dotted(raw, key.split("."), value)
@@ -109,8 +124,15 @@ def point_config(base_raw: dict[str, Any], values: dict[str, Any]) -> Experiment
     ConfigError
     """
     data = json.loads(json.dumps(base_raw))
-    for key, value in values.items():
-        set_dotted(data, key.split("."), value)
+    # a block's kind first: another kind replaces the base's block (its keys belong to the base's kind)
+    for key, value in sorted(values.items(), key=lambda kv: kv[0].count(".") != 1 or not kv[0].endswith(".kind")):
+        parts = key.split(".")
+        if len(parts) == 2 and parts[1] == "kind" and parts[0] in DEFAULT_KINDS:
+            block = data.get(parts[0])
+            current = block.get("kind", DEFAULT_KINDS[parts[0]]) if isinstance(block, dict) else None
+            if current != value:
+                data[parts[0]] = {}
+        set_dotted(data, parts, value)
     return load_config(data=data)
 
 
@@ -148,7 +170,8 @@ def base_hashes(base_raw: dict[str, Any]) -> list[str]:
     return known_hashes(load_config(data=base_raw, check=False))
 
 
-def make_plan(base_raw: dict[str, Any], expanded: list[dict[str, Any]]) -> Plan:
+def make_plan(base_raw: dict[str, Any], expanded: list[dict[str, Any]],
+              axes: dict[str, dict[str, dict[str, Any]]] | None = None) -> Plan:
     """Validate every point; collect the invalid ones instead of stopping at the first.
 
     Raises
@@ -158,7 +181,7 @@ def make_plan(base_raw: dict[str, Any], expanded: list[dict[str, Any]]) -> Plan:
     """
     hashes = base_hashes(base_raw)
     plan = Plan(base_raw=base_raw, base_sha256=hashes[0], base_hashes=hashes)
-    seen: dict[str, dict[str, Any]] = {}
+    seen: dict[str, tuple[dict[str, Any], dict[str, str]]] = {}
     for values in expanded:
         try:
             cfg = point_config(base_raw, values)
@@ -167,12 +190,13 @@ def make_plan(base_raw: dict[str, Any], expanded: list[dict[str, Any]]) -> Plan:
             plan.invalid.append(InvalidPoint(values, detail))
             continue
         sha = config_hash(cfg)
+        labels = variant_labels(axes, values) if axes else {}
         if sha in seen:
-            raise SweepError(f"Points {format_values(seen[sha])} and {format_values(values)} resolve to the same "
+            raise SweepError(f"Points {format_values(*seen[sha])} and {format_values(values, labels)} resolve to the same "
                              "experiment (same config hash), so they would share one results file. "
                              "Fix: remove the duplicate value from the grid.")
-        seen[sha] = values
-        plan.points.append(Point(values, cfg, sha))
+        seen[sha] = (values, labels)
+        plan.points.append(Point(values, cfg, sha, labels=labels))
     return plan
 
 

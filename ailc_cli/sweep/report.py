@@ -273,7 +273,19 @@ def sweep_table(sweep_dir: Path):
     return _points_table(rows, manifest.keys)
 
 
-def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png", dpi: int | None = None) -> Path:
+def iterations_to_threshold(manifest, override: float | None = None) -> float:
+    """The threshold of ``iterations_to``: the report's option, else the sweep file's, else 1e-3 rad (B5)."""
+    from .spec import DEFAULT_ITERATIONS_TO
+
+    if override is not None:
+        if not override > 0:
+            raise AilcUserError(f"--iterations-to {override}: must be a positive error in rad. Fix: e.g. 1e-3.")
+        return float(override)
+    return float(manifest.definition.get("iterations_to") or DEFAULT_ITERATIONS_TO)
+
+
+def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png", dpi: int | None = None,
+                 iterations_to: float | None = None) -> Path:
     """Write the report of a sweep directory (see the module docstring).
 
     Parameters
@@ -286,6 +298,8 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
         Figure format: png, pdf or svg.
     dpi : int, optional
         Resolution of raster figures (default that of the single-run report).
+    iterations_to : float, optional
+        Threshold (rad) of ``iterations_to``; default the sweep file's, else 1e-3.
 
     Returns
     -------
@@ -311,12 +325,19 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
     out = Path(out_dir) if out_dir is not None else sweep_dir / "report"
     if out.exists() and not out.is_dir():
         raise AilcUserError(f"Report folder '{out}' exists and is not a folder. Fix: pass another -o DIR.")
-    rows = build_rows(manifest.points, sweep_dir, manifest.threshold)
+    to_threshold = iterations_to_threshold(manifest, iterations_to)
+    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, to_threshold)
     if not any(r.iterations_completed for r in rows):
         raise AilcUserError(f"Sweep '{sweep_dir}' has no point with a finished iteration yet, so there is nothing "
                             f"to plot. Fix: run or resume it (ailc sweep --resume {sweep_dir}).")
     out.mkdir(parents=True, exist_ok=True)
-    keys = [k for k in manifest.keys if len(_distinct(rows, k)) > 1]
+    axes = list(dict.fromkeys(a for r in rows for a in r.labels))
+    if axes:  # a comparison: the points are named by their variants, and the figures go by them
+        for r in rows:
+            r.values = {**r.values, **r.labels}
+        keys = [a for a in axes if len(_distinct(rows, a)) > 1]
+    else:
+        keys = [k for k in manifest.keys if len(_distinct(rows, k)) > 1]
     caption = (f"sweep {sweep_dir.name}: {len(rows)} points, base {Path(manifest.base_path).name} "
                f"(hash {manifest.base_sha256[:12]}); final iteration of each point")
 
@@ -339,6 +360,15 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
              lambda: figure_heatmap(rows, kx, ky, keys, caption))
     emit("convergence", "convergence", "Error measures against iteration, every point",
          lambda: figure_convergence(rows, keys, caption.replace("; final iteration of each point", "")))
+    if axes:
+        from .compare import figure_bars, figure_convergence_by
+
+        entries["compare"] = []
+        emit("compare", "compare_bars", f"Common metrics (B5) by {' x '.join(axes)}",
+             lambda: figure_bars(rows, axes, caption))
+        emit("compare", "compare_convergence", f"Settled error against iteration, by {axes[-1]}",
+             lambda: figure_convergence_by(rows, axes, caption.replace("; final iteration of each point", ""),
+                                           to_threshold))
 
     counts: dict[str, int] = {}
     for r in rows:
@@ -351,7 +381,16 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
     intro = (f"{len(rows)} points swept over {', '.join(manifest.keys) or '(no key)'} on the base config "
              f"{manifest.base_path} (hash {manifest.base_sha256[:16]}). Threshold of {FIRST_BELOW}: "
              f"{manifest.threshold:g}. Point files: {sweep_dir / 'points'}.")
-    sections = [Section("Points", table=_points_table(rows, manifest.keys))]
+    sections = []
+    if axes:
+        from .compare import comparison_table
+
+        sections.append(Section(f"Comparison: {' x '.join(axes)}", [
+            f"Points that differ in kind are compared on the common metrics of spec B5; iterations_to counts "
+            f"the iterations until the settled error is below {to_threshold:g} rad on every joint "
+            f"(ailc report --iterations-to changes it)."],
+            table=comparison_table(rows, axes, to_threshold), figures=entries["compare"]))
+    sections.append(Section("Points", table=_points_table(rows, keys if axes else manifest.keys)))
     failures = _failures_table(rows, manifest.keys)
     if failures is not None:
         sections.append(Section("Failures", table=failures))

@@ -31,6 +31,7 @@ from ..errors import ConfigError
 from .durable import fsync_dir, fsync_file, make_dirs_durably
 from .lock import SweepLock, coordinator_info
 from .manifest import MANIFEST, Manifest, load_manifest
+from .spec import variant_labels
 from .plan import (InvalidPoint, Plan, Point, base_data, check_invalid, format_values, known_hashes, make_plan,
                    point_config, seed_warning)
 from .spec import DEFAULT_THRESHOLD, SweepError, SweepSpec
@@ -52,6 +53,21 @@ def lookup(cfg: ExperimentConfig, key: str) -> Any:
             return None
         node = node[part]
     return node
+
+
+def point_values(cfg: ExperimentConfig, keys: list[str]) -> dict[str, Any]:
+    """The point's value of every key its config has (a key of another controller kind's block is left out)."""
+    data = cfg.model_dump(mode="json")
+    out: dict[str, Any] = {}
+    for key in keys:
+        node: Any = data
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                break
+            node = node[part]
+        else:
+            out[key] = node
+    return out
 
 
 @dataclass
@@ -98,6 +114,10 @@ class Prepared:
 
 def _definition(spec: SweepSpec) -> dict[str, Any]:
     out: dict[str, Any] = {"grid": spec.grid, "zip": spec.zip_groups, "set": spec.set}
+    if spec.axes:
+        out["axes"] = spec.axes
+    if spec.iterations_to is not None:
+        out["iterations_to"] = spec.iterations_to
     if spec.repeat is not None:
         out["repeat"] = {"seeds": spec.repeat.seeds}
     return out
@@ -105,7 +125,7 @@ def _definition(spec: SweepSpec) -> dict[str, Any]:
 
 def _entry(point: Point, keys: list[str]) -> dict[str, Any]:
     return {"id": point.id, "sha256": point.recorded_sha256, "file": point.file,
-            "values": {k: lookup(point.cfg, k) for k in keys}, "status": "pending", "message": "",
+            "values": point_values(point.cfg, keys), "status": "pending", "message": "",
             "iterations_completed": 0, "wall_time": None}
 
 
@@ -125,7 +145,7 @@ def _rebuild(manifest: Manifest, base_raw: dict[str, Any], warnings: list[str], 
             raise SweepError(f"Point {e['id']} of the manifest [{format_values(e['values'])}] no longer validates "
                              f"with this ailc: {exc} Fix: start the sweep in a new directory.") from None
         hashes = known_hashes(cfg)
-        p = Point(dict(e["values"]), cfg, hashes[0])
+        p = Point(dict(e["values"]), cfg, hashes[0], labels=dict(e.get("labels") or {}))
         if p.id != e["id"]:
             old = str(e.get("sha256", ""))
             if old in hashes[1:] and read_point_file(sweep_dir / e["file"], old).finished:
@@ -198,7 +218,7 @@ def prepare_sweep(
             manifest.threshold = threshold
     else:
         if plan is None:
-            plan = make_plan(base_data(spec), spec.expand())
+            plan = make_plan(base_data(spec), spec.expand(), spec.axes)
         base_raw = plan.base_raw
         check_invalid(plan, skip_invalid)
         invalid = plan.invalid
@@ -244,8 +264,11 @@ def prepare_sweep(
 
     settle_converge(manifest, existing, converge, resuming=spec is None)
     # every key for every point, taken from its config (old points gain new keys)
+    axes = manifest.definition.get("axes") or {}
     for e in manifest.points:
-        e["values"] = {k: lookup(points[e["id"]].cfg, k) for k in manifest.keys}
+        e["values"] = point_values(points[e["id"]].cfg, manifest.keys)
+        if axes:  # the variant of every axis, by name: what listings and the summary call the point
+            e["labels"] = variant_labels(axes, e["values"])
 
     to_run, resume = [], set()
     for e in manifest.points:

@@ -10,12 +10,26 @@ A sweep file is YAML with a top-level ``base:`` key::
       controller.adaptation.gamma1: [0, 0.5, 1]
       controller.adaptation.gamma2: [0, 0.5, 1]
     repeat: {seeds: [0, 1, 2]}          # or repeat: 3; sets initial_conditions.random.seed
+    axes:                               # named variants: partial configs merged into the base
+      controller:
+        ailc_ffnn: {controller: {kind: ailc_ffnn}}
+        computed_torque: {controller: {kind: computed_torque}}
+      scenario:
+        nominal: {}
+        noise: {measurement: {noise: {sigma: 1.0e-3}}}
     output: ../../outputs/sweeps/demo   # sweep directory (optional), relative to this file
     threshold: 1.0e-5                   # of first_iter_int_ephi_sq_below (optional)
+    iterations_to: 1.0e-3               # threshold of iterations_to, rad (optional; B5)
 
 The points are the Cartesian product of every ``grid`` list, every ``zip``
-group (its lists advance together, so they must have one length) and the
-``repeat`` seeds, in that order; the last key varies fastest. Nothing here
+group (its lists advance together, so they must have one length), every
+``axes`` axis and the ``repeat`` seeds, in that order; the last key varies
+fastest. A variant is a partial config: its leaves become dotted keys of the
+point (like a zip group that advances together), and a variant that names
+another ``kind`` for a block (``controller``, ``plant``, ``reference``)
+replaces that block of the base instead of merging into it. Each point's
+variant names (:func:`variant_labels`) name it in listings and label the
+summary's columns. Nothing here
 knows about experiment configs: :mod:`ailc_cli.sweep.plan` applies the
 values to the base config and validates every point.
 """
@@ -35,6 +49,8 @@ from ..errors import AilcUserError
 
 SEED_KEY = "initial_conditions.random.seed"
 DEFAULT_THRESHOLD = 1.0e-5
+#: B5: ``iterations_to`` counts iterations until every joint's settled error is below this, rad.
+DEFAULT_ITERATIONS_TO = 1.0e-3
 
 
 class SweepError(AilcUserError):
@@ -99,9 +115,22 @@ class SweepSpec(BaseModel):
     set: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, Values] = Field(default_factory=dict)
     zip: Union[ZipGroup, list[ZipGroup]] = Field(default_factory=list)
+    axes: dict[str, dict[str, dict[str, Any]]] = Field(default_factory=dict)
     repeat: Union[Repeat, int, None] = None
     output: str | None = None
     threshold: PositiveFloat | None = None
+    iterations_to: PositiveFloat | None = None
+
+    @field_validator("axes")
+    @classmethod
+    def _variants(cls, axes: dict[str, dict[str, dict[str, Any]]]) -> dict[str, dict[str, dict[str, Any]]]:
+        for axis, variants in axes.items():
+            if not variants:
+                raise ValueError(f"axis '{axis}' has no variants")
+            for name, partial in variants.items():
+                if not isinstance(partial, dict):
+                    raise ValueError(f"variant '{axis}.{name}' must be a partial config (a mapping), not {partial!r}")
+        return axes
 
     @field_validator("set")
     @classmethod
@@ -152,6 +181,8 @@ class SweepSpec(BaseModel):
         keys = list(self.grid)
         for group in self.zip_groups:
             keys.extend(group)
+        for variants in self.axes.values():
+            keys.extend(dict.fromkeys(k for partial in variants.values() for k in flatten_partial(partial)))
         if self.repeat is not None:
             keys.append(SEED_KEY)
         return keys
@@ -188,6 +219,8 @@ class SweepSpec(BaseModel):
         for group in self.zip_groups:
             n = len(next(iter(group.values())))
             axes.append([{k: vals[i] for k, vals in group.items()} for i in range(n)])
+        for variants in self.axes.values():
+            axes.append([flatten_partial(partial) for partial in variants.values()])
         if self.repeat is not None:
             axes.append([{SEED_KEY: s} for s in self.repeat.seeds])
         points = []
@@ -197,6 +230,41 @@ class SweepSpec(BaseModel):
                 values.update(part)
             points.append(values)
         return points
+
+
+def flatten_partial(partial: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A variant's partial config as ``{dotted key: value}`` (lists and scalars are leaves)."""
+    out: dict[str, Any] = {}
+    for key, value in partial.items():
+        dotted = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(value, dict) and value:
+            out.update(flatten_partial(value, dotted))
+        else:
+            out[dotted] = as_number(value)
+    return out
+
+
+def variant_labels(axes: dict[str, dict[str, dict[str, Any]]], values: dict[str, Any]) -> dict[str, str]:
+    """The variant of every axis that a point's values match (its leaves all equal), by axis name.
+
+    The most specific match wins (a variant with more keys; ``nominal: {}``
+    matches anything). ``""`` when none does (a point of an older sweep).
+    """
+    labels = {}
+    for axis, variants in axes.items():
+        best, size = "", -1
+        for name, partial in variants.items():
+            leaves = flatten_partial(partial)
+            if all(_same(values.get(k), v) for k, v in leaves.items()) and len(leaves) > size:
+                best, size = name, len(leaves)
+        labels[axis] = best
+    return labels
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return float(a) == float(b)
+    return a == b
 
 
 # ----------------------------------------------------------------- loading

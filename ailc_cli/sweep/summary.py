@@ -1,14 +1,18 @@
 """Point files as table rows: final-iteration metrics, ``summary.csv`` and ``summary.h5``.
 
-One row per point, columns in this order: ``point_id``, every swept key,
+One row per point, columns in this order: ``point_id``, the point's variant
+of every axis (sweeps with ``axes``, one column per axis), every swept key,
 ``status``, ``message``, ``iterations_completed``,
-``first_iter_int_ephi_sq_below``, then the final-iteration value of every
+``first_iter_int_ephi_sq_below``, ``iterations_to``, then the final-iteration value of every
 metric of :data:`ailc_cli.metrics.METRICS` (per joint as ``<metric>_j1``,
 ``<metric>_j2``; one value per iteration as ``<metric>``), then ``file``.
 
 ``first_iter_int_ephi_sq_below`` is the first iteration (1-based) at which
 ``int_ephi_sq`` summed over the joints is below the threshold, ``-1`` if it
-never is. ``summary.h5`` holds the same table as one dataset per column
+never is. ``iterations_to`` (spec B5, comparable across controller kinds)
+is the first iteration whose ``sup_abs_e_settled`` is below its threshold
+on every joint (default 1e-3 rad, :data:`~ailc_cli.sweep.spec.DEFAULT_ITERATIONS_TO`),
+``-1`` if none is. ``summary.h5`` holds the same table as one dataset per column
 under ``/table`` (attribute ``columns`` gives the order) and the metrics of
 every iteration under ``/metrics/<name>``, shape (P, J, n) or (P, J),
 NaN-padded where a point has fewer iterations.
@@ -31,8 +35,10 @@ from ..metrics import METRICS
 from ..storage.provenance import utc_now
 from ..storage.results import open_results
 from .durable import atomic_write_bytes, replace_durably, temporary_name
+from .spec import DEFAULT_ITERATIONS_TO
 
 FIRST_BELOW = "first_iter_int_ephi_sq_below"
+ITERATIONS_TO = "iterations_to"
 FINISHED = ("complete", "diverged")
 
 
@@ -43,6 +49,15 @@ def first_below(int_ephi_sq: np.ndarray, threshold: float) -> int:
         return -1
     total = arr.reshape(arr.shape[0], -1).sum(axis=1)
     hits = np.flatnonzero(total < threshold)
+    return int(hits[0]) + 1 if hits.size else -1
+
+
+def iterations_to(sup_abs_e_settled: np.ndarray, threshold: float) -> int:
+    """B5: the first iteration (1-based) whose settled error is below ``threshold`` on every joint; -1 if none."""
+    arr = np.asarray(sup_abs_e_settled, dtype=float)
+    if arr.size == 0:
+        return -1
+    hits = np.flatnonzero(np.all(arr.reshape(arr.shape[0], -1) < threshold, axis=1))
     return int(hits[0]) + 1 if hits.size else -1
 
 
@@ -131,9 +146,12 @@ class Row:
     final: dict[str, float]
     file: str
     metrics: dict[str, np.ndarray]
+    labels: dict[str, str] = field(default_factory=dict)
+    iterations_to: int = -1
 
 
-def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: float) -> list[Row]:
+def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: float,
+               iterations_to_threshold: float = DEFAULT_ITERATIONS_TO) -> list[Row]:
     """Rows from manifest point entries (``id``, ``sha256``, ``file``, ``values``, ``status``, ``message``).
 
     The file is the truth for status and metrics when it is usable (a file
@@ -162,7 +180,8 @@ def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: fl
             final.update(study_columns(sweep_dir / e["file"]))
         rows.append(Row(e["id"], dict(e.get("values", {})), status, message, its,
                         first_below(metrics.get("int_ephi_sq", np.empty((0,))), threshold),
-                        final, e["file"], metrics))
+                        final, e["file"], metrics, dict(e.get("labels") or {}),
+                        iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold)))
     _fill_missing_columns(rows)
     return rows
 
@@ -179,7 +198,9 @@ def _fill_missing_columns(rows: list[Row]) -> None:
 def columns(rows: list[Row], keys: list[str]) -> list[str]:
     """The column names of the summary table, in order."""
     metric_cols = list(rows[0].final) if rows else []
-    return ["point_id", *keys, "status", "message", "iterations_completed", FIRST_BELOW, *metric_cols, "file"]
+    axes = list(dict.fromkeys(a for r in rows for a in r.labels))
+    return ["point_id", *axes, *keys, "status", "message", "iterations_completed", FIRST_BELOW, ITERATIONS_TO,
+            *metric_cols, "file"]
 
 
 def _cell(row: Row, col: str, keys: list[str]) -> Any:
@@ -187,8 +208,11 @@ def _cell(row: Row, col: str, keys: list[str]) -> Any:
         return row.values.get(col)
     if col in row.final:
         return row.final[col]
+    if col in row.labels:
+        return row.labels[col]
     return {"point_id": row.point_id, "status": row.status, "message": row.message,
-            "iterations_completed": row.iterations_completed, FIRST_BELOW: row.first_below, "file": row.file}[col]
+            "iterations_completed": row.iterations_completed, FIRST_BELOW: row.first_below,
+            ITERATIONS_TO: row.iterations_to, "file": row.file}[col]
 
 
 def _csv_text(value: Any) -> str:
