@@ -1,0 +1,133 @@
+"""Sweeps that compare controllers (issue "Baselines, scenarios and comparisons"): axes of named variants.
+
+The points are the product of the axes; a variant naming another controller
+kind replaces the base's controller block; points are named by their
+variants; ``iterations_to`` (B5) compares kinds on their common metrics; the
+sweep report has the controller x scenario table.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from ailc_cli.cli import app
+from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_sweep
+from ailc_cli.sweep.plan import base_data, make_plan
+from ailc_cli.sweep.spec import SweepError, load_sweep_file, variant_labels
+from ailc_cli.sweep.summary import iterations_to
+from conftest import CONFIGS, cli_output
+
+runner = CliRunner()
+SHORT = {"simulation.T": 0.3, "simulation.t_settle": 0.1, "simulation.iterations": 2}
+AXES = {
+    "controller": {"ailc": {"controller": {"kind": "ailc_ffnn"}},
+                   "ct": {"controller": {"kind": "computed_torque", "Kp": 400.0}}},
+    "scenario": {"nominal": {}, "noise": {"measurement": {"noise": {"sigma": 1.0e-3}}}},
+}
+
+
+def sweep_file(tmp_path: Path, **extra) -> Path:
+    data = {"base": str(CONFIGS / "paper.yaml"), "set": SHORT, "axes": AXES, **extra}
+    path = tmp_path / "compare.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))  # variants keep their order
+    return path
+
+
+def test_axes_expand_to_the_product_and_a_new_kind_replaces_the_block(tmp_path):
+    spec = load_sweep_file(sweep_file(tmp_path))
+    plan = make_plan(base_data(spec), spec.expand(), spec.axes)
+    assert not plan.invalid
+    names = [(p.labels["controller"], p.labels["scenario"]) for p in plan.points]
+    assert names == [("ailc", "nominal"), ("ailc", "noise"), ("ct", "nominal"), ("ct", "noise")]
+    ct = plan.points[2].cfg.controller
+    assert ct.kind == "computed_torque" and ct.Kp == 400.0  # none of the base's ailc_ffnn keys came along
+    assert plan.points[0].cfg.controller.observer.Kc == [4.0, 4.0]  # the same kind merges into the base
+    assert plan.points[1].cfg.measurement.noise.sigma == 1.0e-3
+    assert len({p.sha256 for p in plan.points}) == 4
+
+
+def test_variant_labels_pick_the_most_specific_match():
+    axes = {"g": {"plain": {}, "half": {"controller": {"adaptation": {"gamma1": 0.5}}}}}
+    assert variant_labels(axes, {"controller.adaptation.gamma1": 0.5}) == {"g": "half"}
+    assert variant_labels(axes, {"controller.adaptation.gamma1": 0}) == {"g": "plain"}
+
+
+def test_a_variant_that_is_not_a_mapping_is_refused(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"base": str(CONFIGS / "paper.yaml"), "axes": {"controller": {"x": 3}}}))
+    with pytest.raises(SweepError, match="controller.x"):
+        load_sweep_file(path)
+
+
+def test_iterations_to_is_the_first_iteration_below_on_every_joint():
+    e = np.array([[2e-3, 5e-4], [9e-4, 2e-3], [9e-4, 9e-4], [1e-4, 1e-4]])
+    assert iterations_to(e, 1e-3) == 3
+    assert iterations_to(e, 1e-5) == -1
+    assert iterations_to(np.empty((0, 2)), 1e-3) == -1
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("compare")
+    spec = load_sweep_file(sweep_file(tmp, iterations_to=5.0e-3))
+    out = tmp / "sweep"
+    with SerialExecutor() as ex:
+        run_sweep(prepare_sweep(spec, out), ex)
+    return out
+
+
+def test_the_comparison_runs_and_its_summary_names_every_point(compared):
+    with open(compared / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["controller"], r["scenario"]) for r in rows] == [
+        ("ailc", "nominal"), ("ailc", "noise"), ("ct", "nominal"), ("ct", "noise")]
+    assert all(r["status"] == "complete" for r in rows)
+    ct = [r for r in rows if r["controller"] == "ct"]
+    assert ct[0]["sup_abs_e_settled_j1"] == ct[1]["sup_abs_e_settled_j1"]  # the oracle does not see the noise
+    for r in rows:  # iterations_to from the point's own metrics, with the sweep file's threshold
+        with __import__("h5py").File(compared / r["file"], "r") as f:
+            expected = iterations_to(f["metrics/sup_abs_e_settled"][...], 5.0e-3)
+        assert int(r["iterations_to"]) == expected
+    assert load_manifest(compared).points[0]["labels"] == {"controller": "ailc", "scenario": "nominal"}
+
+
+class _Cells(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.cells, self._in = [], False
+
+    def handle_starttag(self, tag, attrs):
+        self._in = tag in ("td", "th")
+
+    def handle_data(self, data):
+        if self._in and data.strip():
+            self.cells.append(data.strip())
+
+
+def test_the_report_has_the_controller_by_scenario_table_and_figures(compared, tmp_path):
+    result = runner.invoke(app, ["report", str(compared), "-o", str(tmp_path / "r"), "--iterations-to", "1e-2"])
+    assert result.exit_code == 0, cli_output(result)
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert "## Comparison: controller x scenario" in md and "settled |e| < 0.01 rad" in md.replace("\\|", "|")
+    assert (tmp_path / "r" / "compare_bars.png").stat().st_size > 0
+    assert (tmp_path / "r" / "compare_convergence.png").stat().st_size > 0
+    parser = _Cells()
+    parser.feed((tmp_path / "r" / "report.html").read_text())
+    assert "ct (oracle)" in parser.cells and "ailc" in parser.cells
+    bad = runner.invoke(app, ["report", str(compared), "--iterations-to", "-1"])
+    assert bad.exit_code == 2 and "iterations-to" in cli_output(bad) and "Traceback" not in cli_output(bad)
+
+
+def test_a_resumed_comparison_keeps_the_names(compared):
+    result = runner.invoke(app, ["sweep", "--resume", str(compared)])
+    assert result.exit_code == 0, cli_output(result)
+    assert re.search(r"4 points, 4 already\s+finished, 0 to run", cli_output(result))
+    assert [e["labels"]["controller"] for e in load_manifest(compared).points] == ["ailc", "ailc", "ct", "ct"]
