@@ -384,9 +384,12 @@ def config_differences(stored_yaml: str, stored_hash: str, cfg: ExperimentConfig
         pass
     old = _flatten({k: v for k, v in stored.items() if k not in _HASH_EXCLUDED})
     new = _flatten(_payload(cfg))
+    added: dict[str, Any] = {}  # the neutral values leaf by leaf (an option may be a whole block)
+    for k, v in ADDED_OPTIONS.items():
+        added.update(_flatten(v, k) if isinstance(v, dict) else {k: v})
     diffs = []
     for key in sorted(set(old) | set(new)):
         a, b = old.get(key, "(absent)"), new.get(key, "(absent)")
-        if a != b and not (key not in old and ADDED_OPTIONS.get(key, object()) == b):
+        if a != b and not (key not in old and added.get(key, object()) == b):
             diffs.append(f"{key}: {a!r} in the file, {b!r} now")
     return diffs or ["the stored config hash differs although every value is equal (a changed default?)"]
