@@ -105,7 +105,7 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
 
         schema = SweepSpec.model_json_schema()
         schema["title"] = "ailc sweep file"
-        return {"$schema": DRAFT, **schema}
+        return {"$schema": DRAFT, **_lone_refs(schema)}
     plants = _kinds(PLANTS, shipped_only)
     controllers = _kinds(CONTROLLERS, shipped_only) if file_type == "experiment" else []
     models = ([ExperimentConfig] if file_type == "experiment" else []) + plants + controllers
@@ -133,7 +133,20 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
                                      "default ailc_ffnn)")
         schema["$defs"] = defs
     _drop_unreferenced(schema)
-    return {"$schema": DRAFT, **schema}
+    return {"$schema": DRAFT, **_lone_refs(schema)}
+
+
+def _lone_refs(node: Any) -> Any:
+    """Every ``$ref`` with siblings (a field's description, default) as ``allOf: [{$ref}]`` beside them."""
+    if isinstance(node, dict):
+        out = {k: _lone_refs(v) for k, v in node.items()}
+        if "$ref" in out and len(out) > 1:
+            ref = out.pop("$ref")
+            out["allOf"] = [{"$ref": ref}, *out.get("allOf", [])]
+        return out
+    if isinstance(node, list):
+        return [_lone_refs(v) for v in node]
+    return node
 
 
 def schema_text(file_type: str = "experiment", *, shipped_only: bool = False) -> str:

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/sweep.schema.json
 # The comparison on the paper's arm (issue "Baselines, scenarios and comparisons"; spec B1-B5):
 # every controller variant in every scenario, 10 iterations of the paper's T = 15 s at dt = 2.5e-5 s.
 #
