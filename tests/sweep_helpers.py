@@ -27,6 +27,15 @@ def rows(sweep_dir: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
+#: Summary columns added after the fixture folders were made (aa824c1): absent from their summaries.
+NEWER_COLUMNS = ("iterations_to",)
+
+
+def old_rows(sweep_dir: Path) -> list[dict[str, str]]:
+    """:func:`rows` without the columns added since aa824c1, to compare with a fixture made by that version."""
+    return [{k: v for k, v in r.items() if k not in NEWER_COLUMNS} for r in rows(sweep_dir)]
+
+
 def start_coordinator(args: list[str]) -> subprocess.Popen:
     """``ailc sweep ARGS`` in a new process (its own process group, output captured)."""
     return subprocess.Popen([sys.executable, "-c", "from ailc_cli.cli import app; app()", "sweep", *args],

@@ -131,3 +131,15 @@ def test_a_resumed_comparison_keeps_the_names(compared):
     assert result.exit_code == 0, cli_output(result)
     assert re.search(r"4 points, 4 already\s+finished, 0 to run", cli_output(result))
     assert [e["labels"]["controller"] for e in load_manifest(compared).points] == ["ailc", "ailc", "ct", "ct"]
+
+
+def test_a_computed_torque_file_gets_a_report_that_calls_it_an_oracle(compared, tmp_path):
+    """The single-run report draws what the kind records and says which paper figures it leaves out."""
+    ct = [e for e in load_manifest(compared).points if e["labels"]["controller"] == "ct"][0]
+    result = runner.invoke(app, ["report", str(compared / ct["file"]), "-o", str(tmp_path / "ct")])
+    assert result.exit_code == 0, cli_output(result)
+    md = (tmp_path / "ct" / "report.md").read_text()
+    assert "computed_torque — ORACLE" in md
+    assert "Not drawn: boundary_layer, parameters, terms, observer" in md
+    assert (tmp_path / "ct" / "convergence.png").is_file() and not (tmp_path / "ct" / "observer.png").exists()
+    assert "Kp = 400" in md  # B3's defaults, resolved into the stored config

@@ -22,7 +22,7 @@ from ailc_cli.sweep.manifest import Manifest
 from ailc_cli.sweep.runner import _no_second_interrupt
 from ailc_cli.sweep.spec import spec_from_options
 from conftest import cli_output
-from sweep_helpers import GAMMA, PAPER, ROOT, interrupt_first_point_after, rows, set_opts
+from sweep_helpers import GAMMA, PAPER, ROOT, interrupt_first_point_after, old_rows, rows, set_opts
 
 SETS = ["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=3"]
 FIXTURE = ROOT / "tests" / "fixtures" / "sweep-main-aa824c1"
@@ -216,7 +216,8 @@ def test_a_folder_made_by_main_at_aa824c1_resumes_without_rerunning(old_folder):
         result = run_sweep(prepared, ex)
     assert result.exit_code == 0 and result.results == []
     assert _files(old_folder) == files
-    assert rows(old_folder) == rows(FIXTURE)
+    assert old_rows(old_folder) == rows(FIXTURE)  # the fixture's columns unchanged; newer ones added
+    assert all(r["iterations_to"] for r in rows(old_folder))
 
 
 def _new_hash_scheme(monkeypatch):
@@ -243,7 +244,7 @@ def test_points_named_by_the_older_hash_are_recognised_after_the_hash_changes(ol
     assert prepared.to_run == [] and prepared.added == 0 and len(prepared.manifest.points) == 2
     with SerialExecutor() as ex:
         assert run_sweep(prepared, ex).results == []
-    assert _files(old_folder) == files and rows(old_folder) == rows(FIXTURE)
+    assert _files(old_folder) == files and old_rows(old_folder) == rows(FIXTURE)
 
     # a point whose old file is gone is rerun, under the new name
     lost = load_manifest(old_folder).points[1]
@@ -256,9 +257,9 @@ def test_points_named_by_the_older_hash_are_recognised_after_the_hash_changes(ol
     with h5py.File(old_folder / point.file, "r") as f:
         assert f.attrs["config_sha256"] == point.sha256
     assert [r["status"] for r in rows(old_folder)] == ["complete", "complete"]
-    assert rows(old_folder)[0] == rows(FIXTURE)[0]
+    assert old_rows(old_folder)[0] == rows(FIXTURE)[0]
     keep = {k: v for k, v in rows(FIXTURE)[1].items() if k not in ("point_id", "file")}
-    assert {k: v for k, v in rows(old_folder)[1].items() if k not in ("point_id", "file")} == keep
+    assert {k: v for k, v in old_rows(old_folder)[1].items() if k not in ("point_id", "file")} == keep
 
 
 # ------------------------------------------------------------- full disk

@@ -92,12 +92,20 @@ class PlantConfig(Strict):
         raise TypeError(f"plant kind {self.kind!r} does not say how many joints it has")
 
 
+def _kind_name(block: dict, default: str, where: str) -> str:
+    """A block's ``kind``, which must be a name (a list or mapping there is a clear error, not a crash)."""
+    kind = block.get("kind", default)
+    if not isinstance(kind, str):
+        raise ValueError(f"{where}.kind must be the name of a kind, e.g. {default}, not {kind!r}")
+    return kind
+
+
 def _plant_block(value: Any) -> Any:
     """Validate a ``plant:`` mapping as the block of its ``kind`` (default ``two_link_planar``)."""
     if isinstance(value, dict):
         from ..plants import plant_kind  # the registry imports this module: import late
 
-        return plant_kind(value.get("kind", "two_link_planar")).config.model_validate(value)
+        return plant_kind(_kind_name(value, "two_link_planar", "plant")).config.model_validate(value)
     return value
 
 
@@ -169,7 +177,7 @@ Reference = Sinusoid | MinJerk | Multisine | Table
 def _reference_block(value: Any) -> Any:
     """Validate a ``reference:`` mapping as the block of its ``kind`` (default ``sinusoid``)."""
     if isinstance(value, dict):
-        kind = value.get("kind", "sinusoid")
+        kind = _kind_name(value, "sinusoid", "reference")
         if kind not in REFERENCE_KINDS:
             raise ValueError(f"reference.kind {kind!r} is not one of {', '.join(REFERENCE_KINDS)}")
         return REFERENCE_KINDS[kind].model_validate(value)
@@ -317,7 +325,7 @@ def _controller_block(value: Any) -> Any:
     if isinstance(value, dict):
         from ..controllers import controller_kind  # the registry imports this module: import late
 
-        return controller_kind(value.get("kind", "ailc_ffnn")).config.model_validate(value)
+        return controller_kind(_kind_name(value, "ailc_ffnn", "controller")).config.model_validate(value)
     return value
 
 

@@ -150,6 +150,18 @@ def check(cfg, d) -> None:
                                     "masses and inertias.", "use model_error: 0 with this plant."))
 
 
+def resolve(cfg):
+    """B3's default gains written into the config on the paper's arm, so that files and reports show them."""
+    c = cfg.controller
+    if cfg.plant.kind == "two_link_planar" and (c.Kp is None or c.Kd is None):
+        cfg = cfg.model_copy(deep=True)
+        if cfg.controller.Kp is None:
+            cfg.controller.Kp = DEFAULT_KP
+        if cfg.controller.Kd is None:
+            cfg.controller.Kd = DEFAULT_KD
+    return cfg
+
+
 def model_parameters(cfg) -> np.ndarray:
     """The controller's model ``p``: the plant's (without payload) with masses and inertias times ``1 + model_error``."""
     from ..plants import plant_kind
@@ -166,6 +178,6 @@ KIND = ControllerKind(
     initial_carry=lambda setup, n_profile: np.zeros((n_profile, 0)), hand_over=lambda setup, c: c,
     carry_arrays=lambda setup, rows: {}, carry_from_arrays=lambda setup, arrays: np.zeros((0, 0)),
     metrics=lambda setup, time, signals, carry_T, x_final, sim: {},
-    check=check, oracle=True, model_torque=True, model_parameters=model_parameters,
+    check=check, resolve=resolve, oracle=True, model_torque=True, model_parameters=model_parameters,
     description="computed torque with a model of the plant (B3): an oracle, the model-based upper bound",
 )

@@ -157,8 +157,12 @@ def write_report(
 
     entries: list[FigureEntry] = []
     files: dict[str, Path] = {}
+    skipped = []
     if view.J:
         for spec in FIGURES.values():
+            if not spec.drawable(data):  # another controller kind: it does not record what the figure reads
+                skipped.append(spec.name)
+                continue
             fig = spec.make(data, K, label=view.label)
             target = save_figure(fig, out / f"{spec.name}.{fmt}", fmt, dpi)
             files[spec.name] = target
@@ -175,6 +179,13 @@ def write_report(
     csv_path = out / "metrics.csv"
     csv_path.write_text(metrics_csv(view), encoding="utf-8")
     doc = build_doc(view, K, entries, csv_path.name)
+    if skipped:
+        kind = data.attrs.get("controller_kind", "this controller kind")
+        note = (f"Not drawn: {', '.join(skipped)}, which show signals of the paper's controller that "
+                f"{kind} does not have.")
+        for section in doc.sections:
+            if section.heading == "Figures":
+                section.paragraphs.append(note)
     md = out / "report.md"
     md.write_text(render_markdown(doc), encoding="utf-8")
     page = out / "report.html"

@@ -56,6 +56,8 @@ LABELS = {
     "sup_abs_ephi": r"$\sup_t\,|e_{\phi}|$ (rad)",
     "int_ephi_sq": r"$\int_0^T e_{\phi}^2\,dt$ (rad$^2$ s)",
     "sup_abs_e_settled": r"$\sup_{t \geq t_s}|e|$ (rad)",
+    "sup_abs_e": r"$\sup_t\,|e|$ (rad)",
+    "rms_e": r"rms$(e)$ (rad)",
     "sup_abs_fnn": r"$\sup_t\,|W^T\xi|$ (N m)",
     "sup_abs_robust": r"$\sup_t\,|\mathrm{sgn}(e_\phi)\,\theta^T Y|$ (N m)",
     "sup_abs_stab": r"$\sup_t\,|e_\phi\,Y^T Y|$ (N m)",
@@ -64,8 +66,12 @@ TITLES = {
     "sup_abs_ephi": "dead-zone error: peak",
     "int_ephi_sq": "dead-zone error: energy",
     "sup_abs_e_settled": "settled tracking error",
+    "sup_abs_e": "tracking error: peak",
+    "rms_e": "tracking error: rms",
 }
 CONVERGENCE = ("sup_abs_ephi", "int_ephi_sq", "sup_abs_e_settled")
+#: The convergence figure of a controller kind without the dead-zone error: the common metrics (B5).
+CONVERGENCE_COMMON = ("sup_abs_e", "rms_e", "sup_abs_e_settled")
 TERM_NAMES = {"sup_abs_fnn": "filtered FNN", "sup_abs_robust": "robust learning", "sup_abs_stab": "stabilization"}
 
 
@@ -190,7 +196,8 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
         fig = new_figure(2.6)
         axes = fig.subplots(1, 3)
         zeros = False
-        for ax, metric in zip(axes, CONVERGENCE):
+        shown = CONVERGENCE if all(m in data.metrics for m in CONVERGENCE) else CONVERGENCE_COMMON
+        for ax, metric in zip(axes, shown):
             values = data.metrics[metric]
             for i in range(view.n):
                 ax.plot(j, values[:, i], label=view.joint(i), **series(i).line(with_marker=True))
@@ -201,7 +208,7 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
             ax.set_title(TITLES[metric] + _step_note(view, metric))
             iteration_axis(ax)
         figure_legend(fig)
-        add_caption(fig, _caption(view, None, CONVERGENCE, f" · t_s = {view.t_settle:g} s", zeros))
+        add_caption(fig, _caption(view, None, shown, f" · t_s = {view.t_settle:g} s", zeros))
     return fig
 
 
@@ -410,6 +417,14 @@ class FigureSpec:
     make: FigureFunction
     at_iteration: bool
     title: str
+    #: what the figure reads, as ``group/name`` of the results file (``signals/ea``, ``metrics/norm_W``,
+    #: ``parameters/W0``): a controller kind that does not record them gets no such figure
+    needs: tuple[str, ...] = ()
+
+    def drawable(self, data: RunData) -> bool:
+        """Whether ``data`` holds everything the figure reads."""
+        groups = {"signals": data.signals, "metrics": data.metrics, "parameters": data.parameters}
+        return all(name in groups[group] for group, name in (n.split("/", 1) for n in self.needs))
 
 
 FIGURES: dict[str, FigureSpec] = {
@@ -418,13 +433,16 @@ FIGURES: dict[str, FigureSpec] = {
         FigureSpec("convergence", fig_convergence, False,
                    "Error measures against iteration (paper Figure 1)."),
         FigureSpec("boundary_layer", fig_boundary_layer, True,
-                   "Auxiliary error inside the boundary layer ±φ (paper Figure 2)."),
+                   "Auxiliary error inside the boundary layer ±φ (paper Figure 2).", ("signals/ea", "signals/phi")),
         FigureSpec("tracking_error", fig_tracking_error, True, "Tracking error (paper Figure 3)."),
         FigureSpec("tracking", fig_tracking, True, "Joint positions against the reference (paper Figure 4)."),
         FigureSpec("control", fig_control, True, "Control torque, interval-averaged (paper Figure 5)."),
         FigureSpec("parameters", fig_parameters, False,
-                   "Adaptive parameters at the end of each trial (boundedness)."),
-        FigureSpec("terms", fig_terms, False, "Peak size of each control-law term (what does the work)."),
-        FigureSpec("observer", fig_observer, True, "Observer output and observation error."),
+                   "Adaptive parameters at the end of each trial (boundedness).",
+                   ("parameters/W0", "parameters/theta0", "metrics/norm_W", "metrics/theta_1", "metrics/theta_m")),
+        FigureSpec("terms", fig_terms, False, "Peak size of each control-law term (what does the work).",
+                   tuple(f"metrics/{m}" for m in TERM_NAMES)),
+        FigureSpec("observer", fig_observer, True, "Observer output and observation error.",
+                   ("signals/e_tilde", "signals/e_hat")),
     ]
 }

@@ -163,6 +163,10 @@ def provenance_table(view: RunView) -> Table:
         ["run name", _or_unknown(a.get("name"))],
         ["status", status],
         ["iterations", f"{view.J}" + (f" of {planned} planned" if planned else "")],
+        *([["controller", str(a["controller_kind"]) + (" — ORACLE: it reads the true state (and a model of the "
+                                                       "plant), not the measured positions" if a.get("oracle")
+                                                       else "")]] if "controller_kind" in a else []),
+        *([["scenarios (B4)", str(a["scenarios"])]] if a.get("scenarios") else []),
         ["tool", f"ailc {_or_unknown(a.get('ailc_version'))}"],
         ["config sha256", _or_unknown(a.get("config_sha256"))],
         ["git commit", _or_unknown(a.get("git_commit"))],
