@@ -107,7 +107,11 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
         console.print("[bold]Resolved config[/]")
         console.print(config_to_yaml(resolve(cfg)), markup=False)
     console.print("[bold]Diagnostics[/]")
-    console.print(f"  plant:                   {cfg.plant.kind}, {cfg.n_joints} joints; controller: {cfg.controller.kind}")
+    from .controllers import is_oracle
+
+    oracle = " (an ORACLE: reads the true plant state)" if is_oracle(cfg) else ""
+    console.print(f"  plant:                   {cfg.plant.kind}, {cfg.n_joints} joints; controller: {cfg.controller.kind}"
+                  f"{oracle}", markup=False)
     if d.ac_poles is not None:  # the observer checks of the paper's controller (other kinds have none)
         console.print(f"  poles of Ac (joint 1):   {np.round(d.ac_poles, 4).tolist()}")
         console.print(f"  poles of Ao (joint 1):   {np.round(d.ao_poles, 4).tolist()}")
@@ -118,6 +122,8 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
                       f" (matched Ko = [{d.matched_Ko[0]:g}, {d.matched_Ko[1]:g}])")
     if d.n_rules is not None:
         console.print(f"  FNN rules:               {d.n_rules}")
+    for label, value in d.kind_lines:
+        console.print(f"  {label + ':':<24} {value}", markup=False)
     if d.memory_bytes is not None:
         console.print(f"  steps per iteration:     {d.n_steps} (dt = {cfg.simulation.dt:g} s), samples {d.n_samples}")
         console.print(f"  memory for the run:      {d.memory_bytes / 2**20:.1f} MiB;"

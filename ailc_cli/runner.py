@@ -223,7 +223,9 @@ def iterate(
         carry_prev = kind.initial_carry(ctl, Np) if ctl.carry else np.zeros((Np, cw))
     else:
         first = resume.next_iteration
-        carry_prev = kind.carry_from_arrays(ctl, resume.carry_profile) if ctl.carry else np.zeros((Np, cw))
+        # the stored profiles are trial next_iteration - 1's own: hand them over as after that trial
+        carry_prev = (kind.hand_over(ctl, kind.carry_from_arrays(ctl, resume.carry_profile)) if ctl.carry
+                      else np.zeros((Np, cw)))
     carry_prev = np.ascontiguousarray(carry_prev, dtype=float)
     B = make_scratch(eng)
     cols = _signal_columns(eng)

@@ -46,6 +46,8 @@ class Diagnostics:
     #: what the controller kind adds to the memory and file estimates (its signals and profiles)
     kind_memory_bytes: int = 0
     kind_file_bytes: int = 0
+    #: what ``ailc validate`` prints for the controller kind: (label, value) lines (e.g. B2's rho)
+    kind_lines: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:

@@ -1,8 +1,8 @@
 """Controllers: a registry of controller kinds, each one package or module (contract in :mod:`.base`).
 
 ``CONTROLLERS`` maps ``controller.kind`` to its :class:`~.base.ControllerKind`.
-The shipped kind is ``ailc_ffnn`` (:mod:`.ailc_ffnn`, the paper's
-controller). A new kind is one module plus one :func:`register_controller`
+The shipped kinds are ``ailc_ffnn`` (:mod:`.ailc_ffnn`, the paper's
+controller) and the baselines ``pd``, ``pd_ilc``, ``p_ilc`` (:mod:`.baselines`). A new kind is one module plus one :func:`register_controller`
 call, anywhere (a test file or a notebook will do).
 """
 
@@ -30,9 +30,18 @@ def controller_kind(name: str) -> ControllerKind:
         raise ValueError(f"unknown controller kind {name!r}; known kinds: {', '.join(sorted(CONTROLLERS))}") from None
 
 
+def is_oracle(cfg) -> bool:
+    """Whether ``cfg``'s controller reads the true plant state (an oracle: not realisable from positions)."""
+    kind = controller_kind(cfg.controller.kind)
+    return bool(kind.oracle and kind.uses_true_state(cfg))
+
+
 from .ailc_ffnn.kind import KIND as _AILC_FFNN  # noqa: E402  (shipped kinds register below)
+from .baselines.kind import P_ILC as _P_ILC, PD as _PD, PD_ILC as _PD_ILC  # noqa: E402
 
 register_controller(_AILC_FFNN)
+for _kind in (_PD, _PD_ILC, _P_ILC):
+    register_controller(_kind)
 
 __all__ = ["CONTROLLERS", "CarryInfo", "ControllerKind", "ControllerSetup", "Offsets", "SignalInfo",
-           "controller_kind", "register_controller"]
+           "controller_kind", "is_oracle", "register_controller"]

@@ -59,6 +59,11 @@ A controller kind is **one package or module plus one registry entry**
    validate`` prints for it (the observer and matching checks are the paper
    controller's: other kinds do not run them); ``resolve(cfg) -> cfg``
    fills in what the kind derives from other fields (``Ko: auto``).
+6. **Oracles**: ``oracle=True`` for a kind that may read the true plant
+   state, with ``uses_true_state(cfg)`` saying whether a given config does
+   (``pd`` reads ``q'`` only with ``velocity: measured``);
+   :func:`ailc_cli.controllers.is_oracle` combines the two, and ``ailc
+   validate`` and the results file (attribute ``oracle``) label it.
 
 The engine composes a kind with a plant kind into one compiled stepper
 (:mod:`ailc_cli.engine.compose`); nothing else changes when a kind is added.
@@ -174,6 +179,9 @@ class ControllerKind:
     check: Callable[..., None] = lambda cfg, d: None
     resolve: Callable[..., Any] = lambda cfg: cfg
     oracle: bool = False
+    #: for an ``oracle`` kind: whether a given config reads the true state (e.g. ``pd`` only with
+    #: ``velocity: measured``); :func:`ailc_cli.controllers.is_oracle` combines the two
+    uses_true_state: Callable[..., bool] = lambda cfg: True
     description: str = ""
 
     @property

@@ -61,6 +61,7 @@ from ..config.schema import ExperimentConfig
 from ..errors import (
     AilcUserError, CodeVersionError, FileInUseError, OutputExistsError, OutputPathError, ResultsFileError,
 )
+from ..controllers import is_oracle
 from ..metrics import METRICS
 from .commit import FilePair, is_locked, storage_error
 from .provenance import environment, utc_now
@@ -250,6 +251,8 @@ class ResultsWriter:
             "config_sha256": config_hash(cfg),
             "name": cfg.name,
             "n_joints": cfg.n_joints,
+            "controller_kind": cfg.controller.kind,
+            "oracle": is_oracle(cfg),  # the controller reads the true plant state (baselines B1, B3)
             **env,
         }
         f.attrs.update(attrs)

@@ -1,0 +1,134 @@
+"""Config blocks of the baseline kinds (baselines spec B1, B2) and their paper-arm defaults.
+
+Every gain is one number for all joints or one per joint. The defaults of
+B1 and B2 were chosen for the paper's arm only, so a gain left out
+(``None``) is filled in by :func:`resolve` on that arm and is an error on
+any other (:func:`missing_gains`, reported through the kind's ``check``).
+
+**The paper's arm** is ``plant.kind: two_link_planar`` with every
+parameter of the arm itself (``m1, m2, l1, l2, lc1, lc2, I1, I2,
+gravity``) at its default, which are the paper's (spec 8). Friction and
+the disturbance are conditions of an experiment, not of the arm, and do
+not matter.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, PositiveFloat, PositiveInt, field_validator
+
+from ...config.schema import ControllerConfig
+
+Gain = float | list[float] | None
+
+#: B1 feedback defaults and B2 learning defaults, valid on the paper's arm only.
+PAPER_DEFAULTS: dict[str, float | list[float]] = {
+    "Kp": 100.0, "Kd": [60.0, 20.0], "tau_d": 0.005, "Lp": [60.0, 30.0], "Ld": [3.0, 0.15],
+}
+#: Parameters that make the two-link arm the paper's (spec 8), i.e. the schema's defaults.
+PAPER_ARM_FIELDS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
+
+
+def is_paper_arm(plant) -> bool:
+    """Whether ``plant`` is the paper's arm (module docstring): two-link planar with the paper's parameters."""
+    if plant.kind != "two_link_planar":
+        return False
+    defaults = type(plant)()
+    return all(float(getattr(plant, k)) == float(getattr(defaults, k)) for k in PAPER_ARM_FIELDS)
+
+
+def _check_gain(value, *, positive: bool):
+    values = value if isinstance(value, list) else [value]
+    if value is None:
+        return value
+    if isinstance(value, list) and not value:
+        raise ValueError("must be one number or a list of one number per joint, not an empty list")
+    for v in values:
+        if positive and not v > 0:
+            raise ValueError(f"must be > 0 (got {v})")
+        if not positive and v < 0:
+            raise ValueError(f"must be >= 0 (got {v})")
+    return value
+
+
+class PdConfig(ControllerConfig):
+    """``controller.kind: pd``: ``tau = Kp e_m + Kd ed`` (B1)."""
+
+    kind: Literal["pd"] = "pd"
+    Kp: Gain = Field(None, description="N m/rad, one value or one per joint; default 100 on the paper's arm only")
+    Kd: Gain = Field(None, description="N m s/rad, one value or one per joint; default [60, 20] on the paper's arm only")
+    velocity: Literal["dirty_derivative", "measured"] = Field(
+        "dirty_derivative", description="ed from a dirty derivative of e_m [choice], or measured: qd' - q' (an oracle)")
+    tau_d: PositiveFloat | None = Field(
+        None, description="dirty-derivative time constant, s; default 0.005 on the paper's arm only")
+
+    @field_validator("Kp")
+    @classmethod
+    def _kp(cls, v):
+        return _check_gain(v, positive=True)
+
+    @field_validator("Kd")
+    @classmethod
+    def _kd(cls, v):
+        return _check_gain(v, positive=False)
+
+
+class PdIlcConfig(PdConfig):
+    """``controller.kind: pd_ilc``: B1 feedback plus ``uff_(j+1) = Q[uff_j + Lp e_m + Ld ed]`` (B2)."""
+
+    kind: Literal["pd_ilc"] = "pd_ilc"  # type: ignore[assignment]
+    Lp: Gain = Field(None, description="N m/rad, one value or one per joint; default [60, 30] on the paper's arm only")
+    Ld: Gain = Field(None, description="N m s/rad, one value or one per joint; default [3, 0.15] on the paper's arm only")
+    lead: int = Field(0, ge=0, description="samples of the profile grid by which e_m and ed are advanced [choice: 0]")
+    q_order: PositiveInt = Field(2, description="order of the Butterworth Q filter [choice: 2]")
+    q_cutoff: PositiveFloat | Literal["none"] = Field(
+        20.0, description="cutoff of Q, Hz, or none (Q = identity) [choice: 20]")
+
+    @field_validator("Lp", "Ld")
+    @classmethod
+    def _learning(cls, v):
+        return _check_gain(v, positive=False)
+
+
+class PIlcConfig(PdIlcConfig):
+    """``controller.kind: p_ilc``: ``pd_ilc`` with ``Ld = 0`` fixed (B2)."""
+
+    kind: Literal["p_ilc"] = "p_ilc"  # type: ignore[assignment]
+    Ld: Literal[0] = Field(0, description="fixed at 0 for p_ilc (a P-type law); use pd_ilc for a D term")  # type: ignore[assignment]
+
+    @field_validator("Ld", mode="before")
+    @classmethod
+    def _zero(cls, v):
+        if v not in (0, 0.0):
+            raise ValueError("is fixed at 0 for p_ilc; use controller.kind: pd_ilc for a D-type term")
+        return 0
+
+
+def gain_fields(ctl) -> tuple[str, ...]:
+    """The fields of ``ctl`` that have a paper-arm default."""
+    names = ["Kp", "Kd", "tau_d"]
+    if isinstance(ctl, PdIlcConfig):
+        names += ["Lp"] if isinstance(ctl, PIlcConfig) else ["Lp", "Ld"]
+    return tuple(names)
+
+
+def missing_gains(cfg) -> list[str]:
+    """The defaulted gains (``None``) of ``cfg.controller`` that only the paper's arm may leave out."""
+    if is_paper_arm(cfg.plant):
+        return []
+    ctl = cfg.controller
+    return [name for name in gain_fields(ctl)
+            if getattr(ctl, name) is None and not (name == "tau_d" and ctl.velocity == "measured")]
+
+
+def resolve(cfg):
+    """``cfg`` with the paper-arm defaults filled in where a gain is left out (only on the paper's arm)."""
+    ctl = cfg.controller
+    fill = {name: PAPER_DEFAULTS[name] for name in gain_fields(ctl) if getattr(ctl, name) is None}
+    if not fill or not is_paper_arm(cfg.plant):
+        return cfg
+    out = cfg.model_copy(deep=True)
+    for name, value in fill.items():
+        setattr(out.controller, name, value)
+    return out

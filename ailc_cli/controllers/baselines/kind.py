@@ -1,0 +1,233 @@
+"""The baseline kinds behind the controller contract: ``pd`` (B1), ``pd_ilc`` and ``p_ilc`` (B2).
+
+:func:`build` lays out what :mod:`.kernel` reads; the iteration domain of
+B2 is here: the first trial reads ``uff_1 = 0``, and :func:`hand_over`
+turns trial ``j``'s carry (``uff_j, e_m,j, ed_j`` on the profile grid) into
+``uff_(j+1)`` (:func:`.learning.update`). The design checks of
+:func:`check` (missing gains off the paper's arm, per-joint lengths, the
+dirty derivative against the step, the Q filter against the profile grid,
+the criterion ``rho``) are what ``ailc validate`` shows for these kinds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...config.diagnostics import RK4_ACCURACY_WARN, RK4_REAL_STABILITY, Diagnostics, check_per_joint
+from ...errors import ConfigIssue
+from ...metrics import MetricInfo
+from ...schedule import per_joint, reference_at
+from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
+from . import kernel
+from .config import PAPER_DEFAULTS, PdConfig, PdIlcConfig, PIlcConfig, gain_fields, missing_gains, resolve
+from .criterion import convergence_criterion
+from .learning import q_coefficients, update
+
+#: Where the engine keeps q' in the state vector (``q | q' | int u dt | ...``, :mod:`ailc_cli.engine.layout`):
+#: entry ``n`` on; only the measured-velocity (oracle) law reads it.
+ENGINE_QDOT_OFFSET_IN_JOINTS = 1
+
+LEARNING_METRICS = (
+    MetricInfo("sup_abs_uff", "sup_t |uff_ij(t)|, the learned feedforward the trial applied, N m"),
+    MetricInfo("l2_uff", "sqrt(int_0^T uff_ij^2 dt) of the learned feedforward, N m s^0.5"),
+)
+
+
+def learns(ctl) -> bool:
+    """Whether the block is a learning kind (``pd_ilc``, ``p_ilc``)."""
+    return isinstance(ctl, PdIlcConfig)
+
+
+def q_cutoff(ctl) -> float | None:
+    """``q_cutoff`` in Hz, or ``None`` for Q = identity."""
+    return None if ctl.q_cutoff == "none" else float(ctl.q_cutoff)
+
+
+def build(cfg, base: Offsets, *, dt: float, profile_dt: float, aligned=np.zeros, fuse: bool = True) -> ControllerSetup:
+    """The law of B1/B2 for ``cfg`` (validated and resolved) as plain data (contract: :mod:`..base`)."""
+    cfg = resolve(cfg)
+    ctl, n = cfg.controller, cfg.n_joints
+    measured = ctl.velocity == "measured"
+    learn = learns(ctl)
+    params = kernel.Params(
+        n=n, iw=base.state, iqd_plant=ENGINE_QDOT_OFFSET_IN_JOINTS * n, ts_qd=base.reference,
+        ts_qd_dot=base.reference + n, ts_uff=base.time_signal, rec=base.record,
+        inv_tau_d=0.0 if measured else 1.0 / float(ctl.tau_d), measured=measured, learn=learn,
+        inv_profile_dt=1.0 / profile_dt,
+    )
+    arrays = kernel.Arrays(Kp=per_joint(ctl.Kp, n), Kd=per_joint(ctl.Kd, n))
+    work = kernel.Work(em=aligned(n), ed=aligned(n), uff=aligned(n))
+    signals = (SignalInfo("ed", n, "velocity error as the controller knows it (B1)", "rad/s"),)
+    carry: tuple[CarryInfo, ...] = ()
+    extra: dict = {"profile_dt": profile_dt}
+    if learn:
+        signals += (SignalInfo("uff", n, "learned feedforward uff_j(t) the trial applied (B2)", "N m"),)
+        carry = (CarryInfo("uff", (n,), "learned feedforward uff_j on the profile grid (B2)"),
+                 CarryInfo("e_m", (n,), "measured error e_m,j on the profile grid, read by the update (B2)"),
+                 CarryInfo("ed", (n,), "velocity error ed_j on the profile grid, read by the update (B2)"))
+        extra.update(Lp=per_joint(ctl.Lp, n), Ld=per_joint(ctl.Ld, n), lead=int(ctl.lead),
+                     ba=q_coefficients(ctl.q_order, q_cutoff(ctl), profile_dt))
+    return ControllerSetup(params=params, arrays=arrays, work=work, n_states=0 if measured else n,
+                           n_time_signals=n if learn else 0, signals=signals, carry=carry, reads_carry=learn,
+                           extra=extra)
+
+
+def initial_state(setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray,
+                  carry_prev: np.ndarray) -> None:
+    """``w(0) = e_m(0)``: the dirty derivative starts without a kick (B1); nothing for measured velocity."""
+    P = setup.params
+    if not P.measured:
+        x0[P.iw:P.iw + P.n] = e0
+
+
+def initial_carry(setup: ControllerSetup, n_profile: int) -> np.ndarray:
+    """``uff_1 = 0`` (B2); the ``e_m`` and ``ed`` columns are not read by a trial."""
+    return np.zeros((n_profile, setup.carry_width))
+
+
+def hand_over(setup: ControllerSetup, carry_profile: np.ndarray) -> np.ndarray:
+    """``uff_(j+1) = Q[uff_j + Lp e_m,j(shifted) + Ld ed_j(shifted)]`` on the profile grid (B2)."""
+    if not setup.params.learn:  # pd carries nothing: the runner hands over its empty carry as is
+        return carry_profile
+    n, x = setup.params.n, setup.extra
+    rows = np.asarray(carry_profile, dtype=float)
+    out = np.zeros_like(rows)
+    out[:, :n] = update(rows[:, :n], rows[:, n:2 * n], rows[:, 2 * n:3 * n], x["Lp"], x["Ld"], x["lead"], x["ba"])
+    return out
+
+
+def carry_arrays(setup: ControllerSetup, rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Carry rows (..., 3n) as ``uff``, ``e_m``, ``ed`` (..., n)."""
+    n = setup.params.n
+    return {name: np.ascontiguousarray(rows[..., k * n:(k + 1) * n]) for k, name in enumerate(("uff", "e_m", "ed"))}
+
+
+def carry_from_arrays(setup: ControllerSetup, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """Inverse of :func:`carry_arrays` (``--resume``)."""
+    return np.ascontiguousarray(np.concatenate([np.asarray(arrays[k], dtype=float) for k in ("uff", "e_m", "ed")],
+                                               axis=-1))
+
+
+def metrics(setup: ControllerSetup, time: np.ndarray, signals: dict[str, np.ndarray], carry_T: dict[str, np.ndarray],
+            x_final: np.ndarray, sim) -> dict[str, np.ndarray]:
+    """``sup_abs_uff`` and ``l2_uff`` of the learning kinds (``uff`` sampled on the record grid); none for ``pd``."""
+    if not setup.params.learn:
+        return {}
+    uff = signals["uff"]
+    return {"sup_abs_uff": np.max(np.abs(uff), axis=0),
+            "l2_uff": np.sqrt(np.trapezoid(uff ** 2, time, axis=0))}
+
+
+def uses_true_state(cfg) -> bool:
+    """``velocity: measured`` reads the true ``q'``: that config is an oracle (B1)."""
+    return cfg.controller.velocity == "measured"
+
+
+def _check_step(cfg, errors, warnings) -> None:
+    ctl, dt = cfg.controller, cfg.simulation.dt
+    if ctl.velocity != "dirty_derivative":
+        return
+    r = dt / float(ctl.tau_d)
+    if r > RK4_REAL_STABILITY:
+        errors.append(ConfigIssue("simulation.dt", f"{dt:g} s is {r:.3g} times tau_d = {ctl.tau_d:g} s; RK4 is "
+                                  f"unstable on the dirty derivative above {RK4_REAL_STABILITY}.",
+                                  f"use dt <= {RK4_ACCURACY_WARN * ctl.tau_d:g} s, or raise controller.tau_d."))
+    elif r > RK4_ACCURACY_WARN:
+        warnings.append(ConfigIssue("simulation.dt", f"{dt:g} s is {r:.3g} times tau_d = {ctl.tau_d:g} s: stable, "
+                                    "but the dirty derivative is resolved poorly.",
+                                    f"use dt <= {RK4_ACCURACY_WARN * ctl.tau_d:g} s."))
+
+
+def _check_q(cfg, errors) -> None:
+    ctl, sim = cfg.controller, cfg.simulation
+    profile_dt = float(sim.profile_dt or sim.record_dt)
+    n_profile = int(round(sim.T / profile_dt)) + 1
+    fc = q_cutoff(ctl)
+    if fc is not None and fc >= 0.5 / profile_dt:
+        errors.append(ConfigIssue("controller.q_cutoff", f"{fc:g} Hz is not below the Nyquist frequency "
+                                  f"{0.5 / profile_dt:g} Hz of the profile grid (profile_dt = {profile_dt:g} s).",
+                                  "lower q_cutoff, use none (Q = identity), or refine simulation.profile_dt."))
+    elif fc is not None and n_profile <= 3 * (ctl.q_order + 1):
+        errors.append(ConfigIssue("controller.q_order", f"filtfilt pads {3 * (ctl.q_order + 1)} samples but the "
+                                  f"profile grid has only {n_profile}.", "lower q_order or refine simulation.profile_dt."))
+    if ctl.lead >= n_profile:
+        errors.append(ConfigIssue("controller.lead", f"{ctl.lead} samples is not shorter than the profile grid "
+                                  f"({n_profile} samples).", "use a lead of a few samples (default 0)."))
+
+
+def criterion(cfg):
+    """B2's ``rho`` per joint for a valid, resolved config of a learning kind (:mod:`.criterion`)."""
+    from ...plants import build as robot
+
+    ctl, n = cfg.controller, cfg.n_joints
+    sim = cfg.simulation
+    profile_dt = float(sim.profile_dt or sim.record_dt)
+    qd0 = reference_at(cfg.reference, np.array([0.0]), n)[0][0]
+    a = np.diag(np.linalg.inv(robot(cfg.plant).inertia(qd0)))
+    tau_d = 0.0 if ctl.velocity == "measured" else float(ctl.tau_d)
+    return convergence_criterion(a, per_joint(ctl.Kp, n), per_joint(ctl.Kd, n), per_joint(ctl.Lp, n),
+                                 per_joint(ctl.Ld, n), tau_d, q_coefficients(ctl.q_order, q_cutoff(ctl), profile_dt),
+                                 profile_dt)
+
+
+def check(cfg, d: Diagnostics) -> None:
+    """The baseline kinds' design checks and what ``ailc validate`` prints for them (module docstring)."""
+    errors, warnings = d.errors, d.warnings
+    n = cfg.n_joints
+    for name in missing_gains(cfg):
+        default = PAPER_DEFAULTS[name]
+        errors.append(ConfigIssue(
+            f"controller.{name}", f"is not given; its default ({default}) holds only for the paper's arm "
+            f"(two_link_planar with the paper's parameters), and this arm is {cfg.plant.kind} with {n} joints.",
+            f"give controller.{name}: one value for all joints or {n} values, one per joint (docs/baselines.md)."))
+    if errors:
+        return
+    cfg = resolve(cfg)
+    ctl = cfg.controller
+    for name in gain_fields(ctl):
+        if name != "tau_d":
+            check_per_joint(f"controller.{name}", getattr(ctl, name), n, errors)
+    if errors:
+        return
+    _check_step(cfg, errors, warnings)
+    sim = cfg.simulation
+    profile_dt = float(sim.profile_dt or sim.record_dt)
+    d.kind_memory_bytes = 2 * (2 if learns(ctl) else 1) * n * 8 * (int(round(sim.T / sim.record_dt)) + 1)
+    d.kind_file_bytes = sim.iterations * d.kind_memory_bytes // 2
+    if not learns(ctl):
+        return
+    _check_q(cfg, errors)
+    if errors:
+        return
+    n_profile = int(round(sim.T / profile_dt)) + 1
+    d.kind_memory_bytes += 3 * 3 * n * 8 * n_profile
+    d.kind_file_bytes += 3 * n * 8 * n_profile
+    c = criterion(cfg)
+    d.kind_lines.append(("rho per joint (B2)", "[" + ", ".join(f"{r:.4g}" for r in c.rho) + "] at ["
+                         + ", ".join(f"{f:.3g}" for f in c.freq_hz) + "] Hz"))
+    for i, (r, f) in enumerate(zip(c.rho, c.freq_hz)):
+        if r >= 1.0:
+            warnings.append(ConfigIssue(
+                f"controller (joint {i + 1})", f"the convergence criterion rho = {r:.4g} at {f:.3g} Hz is not below 1, "
+                "so monotone convergence of the linearised arm is not guaranteed (B2; it is sufficient, not necessary).",
+                "lower Lp or Ld of that joint, raise its Kd, or lower q_cutoff below that frequency."))
+
+
+_COMMON = dict(time_signals=kernel.time_signals, rhs=kernel.rhs, record=kernel.record,
+               record_carry=kernel.record_carry, fused_start=kernel.fused_start, initial_state=initial_state,
+               initial_carry=initial_carry, hand_over=hand_over, carry_arrays=carry_arrays,
+               carry_from_arrays=carry_from_arrays, metrics=metrics, check=check, resolve=resolve, oracle=True,
+               uses_true_state=uses_true_state)
+
+#: ``pd`` (B1); an oracle only with ``velocity: measured``.
+PD = ControllerKind(name="pd", config=PdConfig, build=build, metric_info=(), **_COMMON,
+                    description="PD feedback on the measured error, no learning (baselines B1); "
+                                "an oracle with velocity: measured (reads the true q')")
+#: ``pd_ilc`` (B2).
+PD_ILC = ControllerKind(name="pd_ilc", config=PdIlcConfig, build=build, metric_info=LEARNING_METRICS, **_COMMON,
+                        description="PD-type (Arimoto) ILC with a zero-phase Q filter and PD feedback (baselines B2); "
+                                    "an oracle with velocity: measured")
+#: ``p_ilc`` (B2 with Ld = 0).
+P_ILC = ControllerKind(name="p_ilc", config=PIlcConfig, build=build, metric_info=LEARNING_METRICS, **_COMMON,
+                       description="P-type ILC (pd_ilc with Ld = 0) and PD feedback (baselines B2); "
+                                   "an oracle with velocity: measured")
