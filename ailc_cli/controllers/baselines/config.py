@@ -38,6 +38,16 @@ def is_paper_arm(plant) -> bool:
     return all(float(getattr(plant, k)) == float(getattr(defaults, k)) for k in PAPER_ARM_FIELDS)
 
 
+def describe_arm(plant) -> str:
+    """How ``plant`` differs from the paper's arm, for an error message."""
+    if plant.kind != "two_link_planar":
+        return f"this arm is {plant.kind} with {plant.n_joints} joints"
+    defaults = type(plant)()
+    diff = [f"{k} = {getattr(plant, k):g}, not {getattr(defaults, k):g}" for k in PAPER_ARM_FIELDS
+            if float(getattr(plant, k)) != float(getattr(defaults, k))]
+    return "this two_link_planar arm has " + ", ".join(diff)
+
+
 def _check_gain(value, *, positive: bool):
     values = value if isinstance(value, list) else [value]
     if value is None:

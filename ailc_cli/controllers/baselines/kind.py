@@ -19,7 +19,7 @@ from ...metrics import MetricInfo
 from ...schedule import per_joint, reference_at
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
 from . import kernel
-from .config import PAPER_DEFAULTS, PdConfig, PdIlcConfig, PIlcConfig, gain_fields, missing_gains, resolve
+from .config import PAPER_DEFAULTS, describe_arm, PdConfig, PdIlcConfig, PIlcConfig, gain_fields, missing_gains, resolve
 from .criterion import convergence_criterion
 from .learning import q_coefficients, update
 
@@ -174,12 +174,16 @@ def check(cfg, d: Diagnostics) -> None:
     """The baseline kinds' design checks and what ``ailc validate`` prints for them (module docstring)."""
     errors, warnings = d.errors, d.warnings
     n = cfg.n_joints
+    if missing_gains(cfg):
+        arm = describe_arm(cfg.plant)
     for name in missing_gains(cfg):
         default = PAPER_DEFAULTS[name]
+        how = ("a time constant in seconds" if name == "tau_d"
+               else f"one value for all joints or {n} values, one per joint")
         errors.append(ConfigIssue(
             f"controller.{name}", f"is not given; its default ({default}) holds only for the paper's arm "
-            f"(two_link_planar with the paper's parameters), and this arm is {cfg.plant.kind} with {n} joints.",
-            f"give controller.{name}: one value for all joints or {n} values, one per joint (docs/baselines.md)."))
+            f"(two_link_planar with the paper's parameters), and {arm}.",
+            f"give controller.{name}: {how} (docs/baselines.md)."))
     if errors:
         return
     cfg = resolve(cfg)

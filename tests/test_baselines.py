@@ -1,0 +1,283 @@
+"""The baseline kinds pd (B1), pd_ilc and p_ilc (B2) against independent computations.
+
+- the closed loop of each law against the same equations integrated by
+  scipy's DOP853 at tight tolerance, with the two-link dynamics written out
+  here from the closed form (Spong & Vidyasagar), not the package's;
+- the between-trial update against scipy.signal directly, and Q's zero
+  phase and gain against the closed form of the bilinear Butterworth;
+- the criterion rho against a closed form and a polynomial evaluation;
+- what the theory and B2's independent implementation say about
+  convergence (pd_ilc at the defaults) and divergence (p_ilc, Lp > 2 Kp).
+
+Compiled pairs are shared: one short pd run (dirty derivative and measured
+velocity use the same stepper), one short pd_ilc run, the paper-horizon
+pd_ilc and p_ilc runs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+from scipy.integrate import solve_ivp
+
+from ailc_cli import load_config, simulate
+from ailc_cli.config import diagnose
+from ailc_cli.controllers.baselines import criterion as crit
+from ailc_cli.controllers.baselines.config import is_paper_arm
+from ailc_cli.controllers.baselines.kind import criterion, hand_over
+from ailc_cli.controllers.baselines.learning import q_coefficients, q_magnitude
+from ailc_cli.runner import Resume, iterate, prepare
+
+T_SHORT = 0.5
+KP, KD, TAU_D = 100.0, np.array([60.0, 20.0]), 0.005
+LP, LD = np.array([60.0, 30.0]), np.array([3.0, 0.15])
+
+
+def _short(kind: str, **ctl):
+    return load_config(None, data={
+        "name": f"short-{kind}", "controller": {"kind": kind, **ctl},
+        "simulation": {"T": T_SHORT, "t_settle": 0.25, "iterations": 2},
+    })
+
+
+# ----------------------------------------------------------- an independent arm
+P_ARM = dict(m1=10.0, m2=5.0, l1=1.0, lc1=0.5, lc2=0.25, I1=0.83, I2=0.3)  # the paper's (spec 8), gravity 0
+
+
+def arm_inertia(q):
+    m1, m2, l1, lc1, lc2, I1, I2 = (P_ARM[k] for k in ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2"))
+    c2 = np.cos(q[1])
+    d11 = m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * c2) + I1 + I2
+    d12 = m2 * (lc2**2 + l1 * lc2 * c2) + I2
+    d22 = m2 * lc2**2 + I2
+    return np.array([[d11, d12], [d12, d22]])
+
+
+def arm_accel(q, qd, tau):
+    h = P_ARM["m2"] * P_ARM["l1"] * P_ARM["lc2"] * np.sin(q[1])
+    C = np.array([[-h * qd[1], -h * (qd[0] + qd[1])], [h * qd[0], 0.0]])
+    return np.linalg.solve(arm_inertia(q), tau - C @ qd)
+
+
+def reference(t):
+    return np.array([np.sin(t), np.sin(t)]), np.array([np.cos(t), np.cos(t)])
+
+
+def scipy_trial(q0, time, *, measured=False, uff=None, grid=None):
+    """One trial of B1/B2's closed loop by DOP853: q, ed and the interval-average torque on ``time``."""
+    def tau_of(t, q, qd, w):
+        r, rd = reference(t)
+        em = r - q
+        ed = rd - qd if measured else (em - w) / TAU_D
+        ff = np.zeros(2) if uff is None else np.array([np.interp(t, grid, uff[:, i]) for i in range(2)])
+        return ff + KP * em + KD * ed, ed, em
+
+    def f(t, s):
+        q, qd, w = s[0:2], s[2:4], s[4:6]
+        tau, ed, _ = tau_of(t, q, qd, w)
+        return np.concatenate([qd, arm_accel(q, qd, tau), ed if not measured else np.zeros(2), tau])
+
+    r0, _ = reference(0.0)
+    s0 = np.concatenate([q0, [0.0, 0.0], r0 - q0, [0.0, 0.0]])  # w(0) = e_m(0): no kick
+    sol = solve_ivp(f, (0.0, time[-1]), s0, method="DOP853", rtol=1e-12, atol=1e-12, t_eval=time,
+                    max_step=np.inf if uff is None else grid[1] - grid[0])
+    assert sol.success
+    q, qd, w = sol.y[0:2].T, sol.y[2:4].T, sol.y[4:6].T
+    ed = np.array([tau_of(t, q[k], qd[k], w[k])[1] for k, t in enumerate(time)])
+    u_avg = np.diff(sol.y[6:8].T, axis=0) / np.diff(time)[:, None]
+    return q, ed, u_avg
+
+
+# ---------------------------------------------------------------- compiled runs
+@pytest.fixture(scope="module")
+def pd_runs():
+    return {v: simulate(_short("pd", velocity=v)) for v in ("dirty_derivative", "measured")}
+
+
+@pytest.fixture(scope="module")
+def pd_ilc_run():
+    return simulate(_short("pd_ilc"))
+
+
+@pytest.mark.parametrize("velocity", ["dirty_derivative", "measured"])
+def test_pd_law_matches_scipy(pd_runs, velocity):
+    out = pd_runs[velocity]
+    assert out.status == "complete"
+    time = out.setup.time
+    for it in out.iterations:
+        q0 = out.setup.q0[it.j - 1]
+        q, ed, u_avg = scipy_trial(q0, time, measured=velocity == "measured")
+        assert np.ptp(it.signals["q"][:, 0]) > 0.1  # it moved
+        np.testing.assert_allclose(it.signals["q"], q, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(it.signals["ed"], ed, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(it.signals["u"][1:], u_avg, rtol=0, atol=1e-6)
+        # u(0): Kp e(0), plus Kd qd'(0) = Kd for measured velocity (q'(0) = 0); no derivative kick otherwise
+        r0 = np.array([0.0, 0.0])
+        kick = KD * 1.0 if velocity == "measured" else 0.0
+        np.testing.assert_allclose(it.signals["u"][0], KP * (r0 - q0) + kick, rtol=1e-13)
+        assert "uff" not in it.signals and it.carry_T == {}
+
+
+def test_pd_ilc_first_trial_is_pd_and_second_applies_the_update(pd_runs, pd_ilc_run):
+    pd, ilc = pd_runs["dirty_derivative"], pd_ilc_run
+    first = ilc.iterations[0]
+    # uff_1 = 0: the first trial is the PD trial, bit for bit
+    np.testing.assert_array_equal(first.signals["uff"], 0.0)
+    np.testing.assert_array_equal(first.signals["q"], pd.iterations[0].signals["q"])
+    # the carry holds e_m and ed sampled on the profile grid (= the record grid here)
+    np.testing.assert_array_equal(first.carry_profile["e_m"], first.signals["e"])
+    np.testing.assert_array_equal(first.carry_profile["ed"], first.signals["ed"])
+    # uff_2 by hand: scipy's butter + filtfilt of Lp e_m + Ld ed, no shift
+    time = ilc.setup.time
+    b, a = signal.butter(2, 20.0, fs=1.0 / 1e-3)
+    uff2 = signal.filtfilt(b, a, LP * first.signals["e"] + LD * first.signals["ed"], axis=0)
+    second = ilc.iterations[1]
+    np.testing.assert_allclose(second.carry_profile["uff"], uff2, rtol=0, atol=1e-9 * np.max(np.abs(uff2)))
+    assert np.max(np.abs(uff2)) > 1.0  # a real feedforward
+    # and trial 2's closed loop with that feedforward, read by linear interpolation, against scipy
+    q, ed, u_avg = scipy_trial(ilc.setup.q0[1], time, uff=uff2, grid=time)
+    np.testing.assert_allclose(second.signals["q"], q, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(second.signals["u"][1:], u_avg, rtol=0, atol=1e-5)
+    # metrics of the learned feedforward
+    np.testing.assert_allclose(second.metrics["sup_abs_uff"], np.max(np.abs(second.signals["uff"]), axis=0))
+    assert set(second.metrics) >= {"sup_abs_e_settled", "l2_u", "sup_abs_uff", "l2_uff"}
+
+
+def test_pd_ilc_resume_is_bit_identical(pd_ilc_run):
+    """--resume hands the stored profiles of the last finished trial over, as the uninterrupted run did."""
+    cfg = _short("pd_ilc")
+    first = pd_ilc_run.iterations[0]
+    resumed = list(iterate(cfg, resume=Resume(2, first.carry_profile)))
+    assert [it.j for it in resumed] == [2]
+    for name in ("q", "u", "uff"):
+        np.testing.assert_array_equal(resumed[0].signals[name], pd_ilc_run.iterations[1].signals[name])
+
+
+# ---------------------------------------------------------------- the update (no loop)
+def _setup(**ctl):
+    cfg = load_config(None, data={"controller": {"kind": "pd_ilc", **ctl},
+                                  "simulation": {"T": 4.0, "t_settle": 1.0, "iterations": 2}})
+    return prepare(cfg).engine.controller
+
+
+def _stored_profile(rng, n_p=4001):
+    return rng.standard_normal((n_p, 6))  # uff | e_m | ed, 2 joints
+
+
+def test_update_identity_q_and_lead_by_hand():
+    rng = np.random.default_rng(1)
+    rows = _stored_profile(rng)
+    uff, em, ed = rows[:, :2], rows[:, 2:4], rows[:, 4:]
+    out = hand_over(_setup(q_cutoff="none"), rows)
+    np.testing.assert_allclose(out[:, :2], uff + LP * em + LD * ed, rtol=1e-15, atol=1e-15)
+    np.testing.assert_array_equal(out[:, 2:], 0.0)
+    lead = 3
+    out = hand_over(_setup(q_cutoff="none", lead=lead), rows)
+    for k in (0, 1, 2000, 3997):  # advanced by 3 samples
+        np.testing.assert_allclose(out[k, :2], uff[k] + LP * em[k + lead] + LD * ed[k + lead], rtol=1e-14)
+    for k in (3998, 3999, 4000):  # the last value held
+        np.testing.assert_allclose(out[k, :2], uff[k] + LP * em[-1] + LD * ed[-1], rtol=1e-14)
+
+
+def _bilinear_butterworth_gain(f, fc, fs, order):
+    """filtfilt's gain |H|^2 of a bilinear-transformed Butterworth low-pass, in closed form."""
+    return 1.0 / (1.0 + (np.tan(np.pi * f / fs) / np.tan(np.pi * fc / fs)) ** (2 * order))
+
+
+def _amplitude_phase(x, t, f):
+    """Least-squares amplitude and phase of a sinusoid of frequency f in x(t)."""
+    A = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t)])
+    (s, c), *_ = np.linalg.lstsq(A, x, rcond=None)
+    return np.hypot(s, c), np.arctan2(c, s)
+
+
+@pytest.mark.parametrize("f_hz", [1.0, 45.0])
+def test_q_is_zero_phase_and_attenuates_per_its_squared_magnitude(f_hz):
+    """A sinusoid passes Q with no phase shift and the gain |H|^2 (below cutoff: ~1; above: attenuated)."""
+    setup = _setup(Lp=1.0, Ld=0.0)  # out = Q[uff + e_m]
+    t = np.arange(4001) * 1e-3
+    x = np.sin(2 * np.pi * f_hz * t + 0.3)
+    rows = np.zeros((t.size, 6))
+    rows[:, 2] = rows[:, 3] = x
+    y = hand_over(setup, rows)[:, 0]
+    mid = slice(1000, 3000)  # away from the ends, where the padding matters
+    amp, ph = _amplitude_phase(y[mid], t[mid], f_hz)
+    gain = _bilinear_butterworth_gain(f_hz, 20.0, 1000.0, 2)
+    np.testing.assert_allclose(amp, gain, rtol=1e-4)
+    assert abs(ph - 0.3) < 1e-6
+    if f_hz > 20:
+        assert gain < 0.05
+    # the criterion's |Q| is the same closed form
+    np.testing.assert_allclose(q_magnitude(np.array([f_hz]), q_coefficients(2, 20.0, 1e-3), 1e-3), gain, rtol=1e-10)
+
+
+# ------------------------------------------------------------------ the criterion rho
+def test_rho_of_p_type_at_zero_frequency_is_one_minus_lp_over_kp():
+    """Q = identity, Ld = 0: 1 - Lp G(0) = 1 - Lp / Kp; with Lp = 2.5 Kp the maximum is there, 1.5 (B2)."""
+    cfg = load_config(None, data={"controller": {"kind": "p_ilc", "Lp": 250.0, "q_cutoff": "none"}})
+    c = criterion(cfg)
+    np.testing.assert_allclose(c.rho, 1.5, rtol=1e-6)
+    assert np.all(c.freq_hz < 1e-2)
+    # a_i = (M^-1)_ii at qd(0) = 0 from the closed-form inertia
+    np.testing.assert_allclose(c.a, np.diag(np.linalg.inv(arm_inertia(np.zeros(2)))), rtol=1e-12)
+    for lp in (30.0, 80.0, 170.0):
+        r0 = crit.ratio(np.array([1e-6]), c.a[0], KP, 0.0, lp, 0.0, TAU_D, None, 1e-3)[0]
+        np.testing.assert_allclose(r0, abs(1 - lp / KP), rtol=1e-9)
+
+
+def test_rho_curve_against_polynomial_evaluation():
+    """|Q| |1 - L G| from the closed-loop transfer function as polynomials, evaluated by scipy.signal.freqs."""
+    a, kp, kd, lp, ld, td = 0.17, 100.0, 60.0, 60.0, 3.0, 0.005
+    # 1 - L G = (s^2 + a C - a L) / (s^2 + a C), times (td s + 1) above and below
+    num = np.polyadd(np.polymul([1, 0, 0], [td, 1]), a * np.polysub([kp * td + kd, kp], [lp * td + ld, lp]))
+    den = np.polyadd(np.polymul([1, 0, 0], [td, 1]), a * np.array([kp * td + kd, kp]))
+    f = np.geomspace(1e-3, 499.0, 300)
+    _, h = signal.freqs(num, den, worN=2 * np.pi * f)
+    qgain = _bilinear_butterworth_gain(f, 20.0, 1000.0, 2)
+    ba = q_coefficients(2, 20.0, 1e-3)
+    np.testing.assert_allclose(crit.ratio(f, a, kp, kd, lp, ld, td, ba, 1e-3), qgain * np.abs(h), rtol=1e-9)
+    best = crit.convergence_criterion([a], [kp], [kd], [lp], [ld], td, ba, 1e-3)
+    assert best.rho[0] >= np.max(qgain * np.abs(h)) - 1e-12
+
+
+def test_validate_reports_rho_of_the_defaults():
+    """B2: rho about 1.02 at 1.5 Hz on joint 1 at the defaults (marginal): a warning, not an error."""
+    cfg = load_config(None, data={"controller": {"kind": "pd_ilc"}})
+    d = diagnose(cfg)
+    assert d.ok
+    c = criterion(cfg)
+    assert 1.0 < c.rho[0] < 1.05 and 1.0 < c.freq_hz[0] < 2.0
+    assert any("rho" in label for label, _ in d.kind_lines)
+    assert any("joint 1" in w.field and "rho" in w.message for w in d.warnings)
+    assert not any("joint 2" in w.field for w in d.warnings)  # rho_2 < 1
+
+
+# ------------------------------------------------------------ convergence theory
+@pytest.fixture(scope="module")
+def paper_pd_ilc():
+    """pd_ilc at the defaults on the paper's arm, reference, schedule and horizon: 10 iterations."""
+    cfg = load_config(None, data={"name": "paper-pd-ilc", "controller": {"kind": "pd_ilc"}})
+    assert is_paper_arm(cfg.plant) and cfg.simulation.T == 15.0 and cfg.simulation.iterations == 10
+    return simulate(cfg)
+
+
+def test_pd_ilc_defaults_lower_the_settled_error_every_iteration(paper_pd_ilc):
+    out = paper_pd_ilc
+    assert out.status == "complete"
+    settled = np.array([it.metrics["sup_abs_e_settled"] for it in out.iterations])
+    assert np.all(np.diff(settled, axis=0) < 0), settled
+    # B2's independent implementation: joint 1 starts at 0.11, joint 2 at 0.020 (and reach 0.0085, 0.0014 at 12)
+    np.testing.assert_allclose(settled[0], [0.11, 0.020], rtol=0.05)
+    assert np.all(settled[-1] < 0.1 * settled[0])
+
+
+def test_p_ilc_with_lp_above_twice_kp_diverges():
+    """Lp = 250 > 2 Kp: rho = 1.5 at low frequency, and the settled error grows (B2: from iteration 2)."""
+    cfg = load_config(None, data={"name": "p-ilc-diverges", "controller": {"kind": "p_ilc", "Lp": 250.0},
+                                  "simulation": {"iterations": 4}})
+    assert criterion(cfg).rho[0] > 1.4
+    out = simulate(cfg)
+    settled = np.array([it.metrics["sup_abs_e_settled"][0] for it in out.iterations if it.status == "ok"])
+    assert len(settled) >= 3
+    assert np.all(np.diff(settled) > 0) and settled[-1] > 2 * settled[0], settled
