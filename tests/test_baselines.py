@@ -16,18 +16,24 @@ pd_ilc and p_ilc runs.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy import signal
 from scipy.integrate import solve_ivp
+from typer.testing import CliRunner
 
 from ailc_cli import load_config, simulate
+from ailc_cli.cli import app
 from ailc_cli.config import diagnose
+from ailc_cli.controllers import is_oracle
 from ailc_cli.controllers.baselines import criterion as crit
 from ailc_cli.controllers.baselines.config import is_paper_arm
 from ailc_cli.controllers.baselines.kind import criterion, hand_over
 from ailc_cli.controllers.baselines.learning import q_coefficients, q_magnitude
 from ailc_cli.runner import Resume, iterate, prepare
+from conftest import cli_output
 
 T_SHORT = 0.5
 KP, KD, TAU_D = 100.0, np.array([60.0, 20.0]), 0.005
@@ -281,3 +287,70 @@ def test_p_ilc_with_lp_above_twice_kp_diverges():
     settled = np.array([it.metrics["sup_abs_e_settled"][0] for it in out.iterations if it.status == "ok"])
     assert len(settled) >= 3
     assert np.all(np.diff(settled) > 0) and settled[-1] > 2 * settled[0], settled
+
+
+# ------------------------------------------------------------------- bad configs
+ROBOTS = Path(__file__).resolve().parents[1] / "configs" / "robots"
+PUMA_POSITIONS = "initial_conditions: {positions: [[0.1, 0.6, 3.1, 0.0, 0.8, 0.0]]}\n"
+
+
+@pytest.mark.parametrize("content,needles", [
+    # a missing gain off the paper's arm: the field, the reason, the arm
+    ("plant: {kind: two_link_planar, m2: 6.0}\ncontroller: {kind: pd, Kd: 10.0}\n",
+     ["controller.Kp: is not given", "m2 = 6, not 5", "controller.tau_d: is not given"]),
+    (f"plant: {{from: {ROBOTS / 'puma560.yaml'}}}\n{PUMA_POSITIONS}"
+     "controller: {kind: pd_ilc, Kp: 50.0, Kd: 5.0, tau_d: 0.002, Lp: 10.0}\n",
+     ["controller.Ld: is not given", "serial_dh with 6 joints"]),
+    ("controller: {kind: pd, Kp: [100, 100, 100]}\n", ["controller.Kp: has 3 entries; the arm has 2 joints"]),
+    ("controller: {kind: pd_ilc, Lp: [1.0]}\n", ["controller.Lp: has 1 entries"]),
+    ("controller: {kind: pd, tau_d: -0.005}\n", ["controller.tau_d", "greater than 0"]),
+    ("controller: {kind: pd, Kp: -5}\n", ["controller.Kp", "must be > 0"]),
+    ("controller: {kind: pd_ilc, Ld: -1}\n", ["controller.Ld", "must be >= 0"]),
+    ("controller: {kind: p_ilc, Ld: 2.0}\n", ["controller.Ld", "fixed at 0 for p_ilc"]),
+    ("controller: {kind: pd_ilc, q_cutoff: 600}\n", ["controller.q_cutoff", "Nyquist"]),
+    ("controller: {kind: pd, tau_d: 5.0e-6}\n", ["simulation.dt", "unstable on the dirty derivative"]),
+    ("controller: {kind: pd, velocity: estimated}\n", ["controller.velocity"]),
+])
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_bad_baseline_configs_exit_2_naming_the_field(tmp_path, content, needles, command):
+    path = tmp_path / "bad.yaml"
+    path.write_text(content)
+    out = tmp_path / "never.h5"
+    args = [command, str(path)] + (["-o", str(out)] if command == "run" else [])
+    r = CliRunner().invoke(app, args)
+    text = " ".join(cli_output(r).split())
+    assert r.exit_code == 2, text
+    assert isinstance(r.exception, SystemExit) and "Traceback" not in text
+    for needle in needles:
+        assert needle in text, (needle, text)
+    assert not out.exists()
+
+
+def test_a_missing_gain_is_fine_when_given_on_another_arm():
+    cfg = load_config(None, data={"plant": {"kind": "two_link_planar", "m2": 6.0},
+                                  "controller": {"kind": "pd", "Kp": 80.0, "Kd": [40.0, 10.0], "tau_d": 0.004}})
+    assert not is_paper_arm(cfg.plant) and cfg.controller.Kp == 80.0
+    # measured velocity needs no tau_d
+    load_config(None, data={"plant": {"kind": "two_link_planar", "m2": 6.0},
+                            "controller": {"kind": "pd", "Kp": 80.0, "Kd": 40.0, "velocity": "measured"}})
+
+
+@pytest.mark.parametrize("velocity,oracle", [("dirty_derivative", False), ("measured", True)])
+def test_validate_labels_measured_velocity_an_oracle(tmp_path, velocity, oracle):
+    path = tmp_path / "pd.yaml"
+    path.write_text(f"controller: {{kind: pd, velocity: {velocity}}}\n")
+    r = CliRunner().invoke(app, ["validate", str(path)])
+    text = " ".join(cli_output(r).split())
+    assert r.exit_code == 0, text
+    assert ("ORACLE" in text) is oracle
+    assert is_oracle(load_config(path)) is oracle
+
+
+def test_results_file_of_measured_velocity_says_oracle(tmp_path):
+    from ailc_cli import load_results, run_experiment
+
+    cfg = _short("pd", velocity="measured")
+    run_experiment(cfg, tmp_path / "pd.h5")
+    data = load_results(tmp_path / "pd.h5")
+    assert bool(data.attrs["oracle"]) is True and data.attrs["controller_kind"] == "pd"
+    assert "ed" in data.signals and "uff" not in data.signals

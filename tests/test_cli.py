@@ -233,3 +233,33 @@ def test_no_args_shows_help():
     text = cli_output(r)
     assert "validate" in text and "run" in text
     assert "Traceback" not in text
+
+
+# ------------------------------------------------ every shipped controller kind, end to end
+def _shipped_kinds() -> list[str]:
+    from ailc_cli.controllers import CONTROLLERS
+
+    return sorted(k for k, v in CONTROLLERS.items() if v.build.__module__.startswith("ailc_cli."))
+
+
+@pytest.mark.parametrize("kind", _shipped_kinds())
+def test_every_shipped_controller_kind_runs_and_reads_back(scratch, kind):
+    """``ailc run`` of each registered kind on the paper's arm, short horizon; the file reads back."""
+    from ailc_cli import load_results
+    from ailc_cli.controllers import CONTROLLERS
+
+    cfg = scratch / f"{kind}.yaml"
+    cfg.write_text(f"name: {kind}\ncontroller: {{kind: {kind}}}\n")
+    out = scratch / f"{kind}.h5"
+    r = runner.invoke(app, ["run", str(cfg), *SHORT, "-o", str(out)])
+    text = cli_output(r)
+    assert r.exit_code == 0, text
+    data = load_results(out)
+    assert data.status == "complete" and data.iterations == 2
+    assert data.attrs["controller_kind"] == kind
+    assert not bool(data.attrs["oracle"])  # no shipped kind is an oracle with its defaults
+    assert data.signals["e"].shape == (2, 501, 2)
+    for name in ("sup_abs_e", "rms_e", "sup_abs_e_settled", "sup_abs_u", "l2_u"):  # B5, for every kind
+        assert data.metrics[name].shape == (2, 2) and np.all(np.isfinite(data.metrics[name]))
+    for info in CONTROLLERS[kind].metric_info:
+        assert info.name in data.metrics
