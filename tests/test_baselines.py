@@ -354,3 +354,22 @@ def test_results_file_of_measured_velocity_says_oracle(tmp_path):
     data = load_results(tmp_path / "pd.h5")
     assert bool(data.attrs["oracle"]) is True and data.attrs["controller_kind"] == "pd"
     assert "ed" in data.signals and "uff" not in data.signals
+
+
+def test_report_of_pd_ilc_draws_the_learned_feedforward(tmp_path):
+    """``ailc report`` of a pd_ilc file: its feedforward figure, none of the paper controller's own."""
+    from ailc_cli import load_results, run_experiment
+    from ailc_cli.report import write_report
+    from ailc_cli.report.feedforward import fig_feedforward
+
+    run_experiment(_short("pd_ilc"), tmp_path / "ilc.h5")
+    data = load_results(tmp_path / "ilc.h5")
+    result = write_report(data, tmp_path / "report")
+    assert {"convergence", "tracking", "control", "feedforward"} <= set(result.figures)
+    assert not {"boundary_layer", "observer", "parameters", "terms"} & set(result.figures)
+    fig = fig_feedforward(data)
+    for i, ax in enumerate(fig.axes[:2]):
+        drawn = [line.get_ydata() for line in ax.get_lines()]
+        assert len(drawn) == 2  # one line per iteration
+        for j, y in enumerate(drawn):
+            np.testing.assert_array_equal(y, data.signals["uff"][j, :, i])

@@ -153,7 +153,7 @@ def write_report(
     entries: list[FigureEntry] = []
     files: dict[str, Path] = {}
     if view.J:
-        for spec in FIGURES.values():
+        for spec in (s for s in FIGURES.values() if s.available(data)):
             fig = spec.make(data, K, label=view.label)
             target = save_figure(fig, out / f"{spec.name}.{fmt}", fmt, dpi)
             files[spec.name] = target

@@ -49,6 +49,7 @@ from matplotlib.ticker import FormatStrFormatter, LogFormatterSciNotation, LogLo
 
 from ..storage.results import RunData
 from .context import RunView
+from .feedforward import fig_feedforward
 from .style import BAND, NEUTRAL, add_caption, figure_legend, new_figure, series, style
 
 #: Axis label of each plotted quantity (mathtext), with its units.
@@ -188,9 +189,10 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
     j = _iterations(view)
     with style():
         fig = new_figure(2.6)
-        axes = fig.subplots(1, 3)
+        shown = tuple(m for m in CONVERGENCE if m in data.metrics)  # a kind without ephi has the settled error
+        axes = np.atleast_1d(fig.subplots(1, len(shown)))
         zeros = False
-        for ax, metric in zip(axes, CONVERGENCE):
+        for ax, metric in zip(axes, shown):
             values = data.metrics[metric]
             for i in range(view.n):
                 ax.plot(j, values[:, i], label=view.joint(i), **series(i).line(with_marker=True))
@@ -201,7 +203,7 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
             ax.set_title(TITLES[metric] + _step_note(view, metric))
             iteration_axis(ax)
         figure_legend(fig)
-        add_caption(fig, _caption(view, None, CONVERGENCE, f" · t_s = {view.t_settle:g} s", zeros))
+        add_caption(fig, _caption(view, None, shown, f" · t_s = {view.t_settle:g} s", zeros))
     return fig
 
 
@@ -410,21 +412,31 @@ class FigureSpec:
     make: FigureFunction
     at_iteration: bool
     title: str
+    #: signals or metrics the figure draws: it is made only for a file that has all of them
+    #: (the paper controller's figures are absent from a baseline kind's report)
+    requires: tuple[str, ...] = ()
+
+    def available(self, data: RunData) -> bool:
+        """Whether ``data`` holds what the figure draws."""
+        return all(k in data.signals or k in data.metrics for k in self.requires)
 
 
 FIGURES: dict[str, FigureSpec] = {
     s.name: s
     for s in [
         FigureSpec("convergence", fig_convergence, False,
-                   "Error measures against iteration (paper Figure 1)."),
+                   "Error measures against iteration (paper Figure 1).", ("sup_abs_e_settled",)),
         FigureSpec("boundary_layer", fig_boundary_layer, True,
-                   "Auxiliary error inside the boundary layer ±φ (paper Figure 2)."),
+                   "Auxiliary error inside the boundary layer ±φ (paper Figure 2).", ("ea", "phi")),
         FigureSpec("tracking_error", fig_tracking_error, True, "Tracking error (paper Figure 3)."),
         FigureSpec("tracking", fig_tracking, True, "Joint positions against the reference (paper Figure 4)."),
         FigureSpec("control", fig_control, True, "Control torque, interval-averaged (paper Figure 5)."),
         FigureSpec("parameters", fig_parameters, False,
-                   "Adaptive parameters at the end of each trial (boundedness)."),
-        FigureSpec("terms", fig_terms, False, "Peak size of each control-law term (what does the work)."),
-        FigureSpec("observer", fig_observer, True, "Observer output and observation error."),
+                   "Adaptive parameters at the end of each trial (boundedness).", ("norm_W", "norm_theta")),
+        FigureSpec("terms", fig_terms, False, "Peak size of each control-law term (what does the work).",
+                   tuple(TERM_NAMES)),
+        FigureSpec("observer", fig_observer, True, "Observer output and observation error.", ("e_tilde", "e_hat")),
+        FigureSpec("feedforward", fig_feedforward, False,
+                   "Learned feedforward uff_j(t) of every iteration (PD-type ILC, baselines B2).", ("uff",)),
     ]
 }
