@@ -368,6 +368,9 @@ def test_report_of_pd_ilc_draws_the_learned_feedforward(tmp_path):
     assert {"convergence", "tracking", "control", "feedforward"} <= set(result.figures)
     assert not {"boundary_layer", "observer", "parameters", "terms"} & set(result.figures)
     fig = fig_feedforward(data)
+    from ailc_cli.report.style import caption_of
+
+    assert "iterations 1–2" in caption_of(fig) and "status complete" in caption_of(fig)
     for i, ax in enumerate(fig.axes[:2]):
         drawn = [line.get_ydata() for line in ax.get_lines()]
         assert len(drawn) == 2  # one line per iteration

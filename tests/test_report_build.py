@@ -22,6 +22,9 @@ from ailc_cli.report.tables import METRIC_COLUMNS, metrics_table
 from ailc_cli.storage.results import load_results
 from conftest import small_config
 
+#: the figures of a paper-controller run: every one but pd_ilc's feedforward (tests/test_baselines.py)
+PAPER_FIGURES = {k for k in FIGURES if k != "feedforward"}
+
 
 @pytest.fixture(scope="module")
 def report(small_run, tmp_path_factory):
@@ -57,7 +60,7 @@ def _with_status(src: Path, dst: Path, **attrs) -> Path:
 
 
 def test_report_writes_every_figure_and_page(report):
-    assert set(report.figures) == set(FIGURES)
+    assert set(report.figures) == PAPER_FIGURES
     for path in [*report.figures.values(), report.markdown, report.html, report.csv]:
         assert path.parent == report.out_dir and path.stat().st_size > 0
     for path in report.figures.values():
@@ -84,7 +87,7 @@ def test_markdown_has_provenance_settings_metrics_and_relative_figure_links(repo
 def test_html_is_self_contained(report):
     page = report.html.read_text(encoding="utf-8")
     images = re.findall(r'<img [^>]*src="([^"]+)"', page)
-    assert len(images) == len(FIGURES)
+    assert len(images) == len(PAPER_FIGURES)
     for src in images:
         assert src.startswith("data:image/png;base64,")
         assert base64.b64decode(src.split(",", 1)[1])[:4] == b"\x89PNG"
@@ -132,7 +135,7 @@ def test_step_sensitive_metrics_are_flagged_in_the_table(small_run_checked):
 def test_vector_formats_are_written_and_html_still_embeds_png(small_run, tmp_path):
     r = write_report(small_run, tmp_path / "svg", fmt="SVG", iteration=1)
     assert all(p.suffix == ".svg" and p.read_bytes().startswith(b"<?xml") for p in r.figures.values())
-    assert r.html.read_text(encoding="utf-8").count("data:image/png;base64,") == len(FIGURES)
+    assert r.html.read_text(encoding="utf-8").count("data:image/png;base64,") == len(PAPER_FIGURES)
     assert r.iteration == 1
     assert "![convergence" in r.markdown.read_text(encoding="utf-8")
 
@@ -166,7 +169,7 @@ def test_diverged_run_is_reported_with_what_it_has(diverged_run, tmp_path):
     r = write_report(diverged_run, tmp_path / "rep")
     first = r.markdown.read_text(encoding="utf-8").splitlines()[0]
     assert "DIVERGED" in first and "iteration 2" in first and "1 finished iteration" in first
-    assert r.status == "diverged" and r.iteration == 1 and set(r.figures) == set(FIGURES)
+    assert r.status == "diverged" and r.iteration == 1 and set(r.figures) == PAPER_FIGURES
     page = r.html.read_text(encoding="utf-8")
     assert page.index('class="status"') < page.index("<h1>")
 
@@ -177,7 +180,7 @@ def test_interrupted_file_says_so_first(small_run, tmp_path):
     r = write_report(path, tmp_path / "rep")
     first = r.markdown.read_text(encoding="utf-8").splitlines()[0]
     assert "INTERRUPTED" in first and "3 finished iterations" in first
-    assert len(r.figures) == len(FIGURES)
+    assert len(r.figures) == len(PAPER_FIGURES)
 
 
 def test_running_file_status_line(small_run, tmp_path):
@@ -214,5 +217,5 @@ def test_file_killed_in_the_middle_of_an_append_shows_complete_iterations(small_
     assert view.J == 2
     assert view.data.signals["q"].shape[0] == 2 and view.data.metrics["norm_W"].shape == (2,)
     r = write_report(path, tmp_path / "rep")
-    assert r.iteration == 2 and len(r.figures) == len(FIGURES)
+    assert r.iteration == 2 and len(r.figures) == len(PAPER_FIGURES)
     assert "RUNNING" in r.markdown.read_text(encoding="utf-8").splitlines()[0]

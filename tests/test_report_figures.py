@@ -62,6 +62,9 @@ def assert_labelled(fig: Figure) -> None:
 @pytest.mark.parametrize("name", list(FIGURES))
 def test_every_figure_is_a_labelled_figure_with_caption(data, name):
     spec = FIGURES[name]
+    if not spec.available(data):  # a figure of another kind (pd_ilc's feedforward: tests/test_baselines.py)
+        assert name == "feedforward" and "uff" not in data.signals
+        return
     fig = spec.make(data, 2 if spec.at_iteration else None)
     assert isinstance(fig, Figure)
     assert_labelled(fig)
