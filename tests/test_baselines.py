@@ -376,3 +376,15 @@ def test_report_of_pd_ilc_draws_the_learned_feedforward(tmp_path):
         assert len(drawn) == 2  # one line per iteration
         for j, y in enumerate(drawn):
             np.testing.assert_array_equal(y, data.signals["uff"][j, :, i])
+
+
+def test_a_left_out_default_hashes_like_the_written_default():
+    """On the paper's arm, ``Kp`` left out is ``Kp: 100``: the same experiment, the same hash."""
+    from ailc_cli.config.loader import config_hash
+
+    short = {"kind": "pd_ilc"}
+    full = {"kind": "pd_ilc", "Kp": 100.0, "Kd": [60.0, 20.0], "tau_d": 0.005, "Lp": [60.0, 30.0], "Ld": [3.0, 0.15]}
+    a, b = (load_config(None, data={"controller": c}) for c in (short, full))
+    assert config_hash(a) == config_hash(b)
+    c = load_config(None, data={"controller": {**full, "Lp": [60.0, 31.0]}})
+    assert config_hash(c) != config_hash(a)
