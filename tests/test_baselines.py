@@ -150,14 +150,34 @@ def test_pd_ilc_first_trial_is_pd_and_second_applies_the_update(pd_runs, pd_ilc_
     assert set(second.metrics) >= {"sup_abs_e_settled", "l2_u", "sup_abs_uff", "l2_uff"}
 
 
-def test_pd_ilc_resume_is_bit_identical(pd_ilc_run):
-    """--resume hands the stored profiles of the last finished trial over, as the uninterrupted run did."""
+def test_pd_ilc_resume_is_bit_identical(pd_ilc_run, tmp_path):
+    """Interrupted after trial 1 and resumed from the file, pd_ilc's file equals an unbroken run's, bit for bit.
+
+    The file keeps trial 1's own uff, e_m, ed profiles; the resumed run must apply the update to
+    them (hand_over) before trial 2, as the unbroken run did.
+    """
+    import h5py
+
+    from ailc_cli import run_experiment
+
     cfg = _short("pd_ilc")
-    first = pd_ilc_run.iterations[0]
-    resumed = list(iterate(cfg, resume=Resume(2, first.carry_profile)))
-    assert [it.j for it in resumed] == [2]
-    for name in ("q", "u", "uff"):
-        np.testing.assert_array_equal(resumed[0].signals[name], pd_ilc_run.iterations[1].signals[name])
+    run_experiment(cfg, tmp_path / "whole.h5")
+
+    def stop(it):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(cfg, tmp_path / "cut.h5", on_iteration=stop)
+    assert run_experiment(cfg, tmp_path / "cut.h5", resume=True).status == "complete"
+    with h5py.File(tmp_path / "whole.h5", "r") as a, h5py.File(tmp_path / "cut.h5", "r") as b:
+        assert "uff_profile" in a["parameters"] and np.any(a["signals/uff"][1] != 0)
+        for group in ("signals", "metrics", "parameters"):
+            for name in a[group]:
+                if name != "wall_time":
+                    np.testing.assert_array_equal(a[group][name][...], b[group][name][...], err_msg=name)
+    # and the library's Resume from trial 1's profiles gives trial 2 of the fixture's run
+    resumed = list(iterate(cfg, resume=Resume(2, pd_ilc_run.iterations[0].carry_profile)))
+    np.testing.assert_array_equal(resumed[0].signals["uff"], pd_ilc_run.iterations[1].signals["uff"])
 
 
 # ---------------------------------------------------------------- the update (no loop)
