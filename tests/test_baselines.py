@@ -374,6 +374,10 @@ def test_results_file_of_measured_velocity_says_oracle(tmp_path):
     data = load_results(tmp_path / "pd.h5")
     assert bool(data.attrs["oracle"]) is True and data.attrs["controller_kind"] == "pd"
     assert "ed" in data.signals and "uff" not in data.signals
+    import h5py
+
+    with h5py.File(tmp_path / "pd.h5", "r") as f:
+        assert f["signals/ed"].attrs["units"] == "rad/s" and "B1" in f["signals/ed"].attrs["description"]
 
 
 def test_report_of_pd_ilc_draws_the_learned_feedforward(tmp_path):

@@ -85,6 +85,9 @@ SIGNAL_INFO: dict[str, tuple[str, str]] = {
     "fnn": ("filtered-FNN term W^T xi", "N m"),
     "robust": ("robust learning term sgn(ephi) theta^T Y", "N m"),
     "stab": ("stabilization term ephi Y^T Y", "N m"),
+    "ed": ("velocity error as the controller knows it: dirty derivative of e_m, or qd' - q' if measured "
+           "(baselines B1)", "rad/s"),
+    "uff": ("learned feedforward uff_j(t) the trial applied (baselines B2)", "N m"),
 }
 SQUEEZED = ("m",)  # signals stored (J, N) when they have one column (schema 1)
 
