@@ -105,7 +105,7 @@ def test_halving_the_step_changes_no_metric_of_the_smooth_loop():
     """With tanh switching the loop is smooth: every metric moves < 1e-3 (issue 2)."""
     a = _metrics(*SMOOTH)
     b = _metrics(*SMOOTH, dt=1.25e-5)
-    changes = {k: relative_change(a[k], b[k]) for k in METRICS}
+    changes = {k: relative_change(a[k], b[k]) for k in METRICS if k in a}  # the paper controller's metrics
     assert max(changes.values()) < 1e-3, changes
 
 
@@ -139,7 +139,7 @@ def test_finer_profile_grid_changes_nothing_reported():
     base = ["simulation.iterations=3", *SMOOTH]
     a = _metrics(*base)
     b = _metrics(*base, "simulation.profile_dt=5.0e-4")
-    changes = {k: relative_change(a[k], b[k]) for k in METRICS}
+    changes = {k: relative_change(a[k], b[k]) for k in METRICS if k in a}  # the paper controller's metrics
     assert max(changes.values()) < 1e-4, changes
 
 

@@ -47,10 +47,12 @@ def first_below(int_ephi_sq: np.ndarray, threshold: float) -> int:
 
 
 def final_values(metrics: dict[str, np.ndarray]) -> dict[str, float]:
-    """Final-iteration metric values as flat columns (``<m>_j1``... or ``<m>``); NaN without iterations."""
+    """Final-iteration values of the metrics the point has, as flat columns (``<m>_j1``... or ``<m>``)."""
     out: dict[str, float] = {}
-    for name in METRICS:
-        arr = np.asarray(metrics.get(name, np.empty((0,))), dtype=float)
+    # only the metrics the point has (a kind's own metrics are absent from another kind's run);
+    # the table's other columns are filled with NaN by _fill_missing_columns
+    for name in (n for n in METRICS if n in metrics):
+        arr = np.asarray(metrics[name], dtype=float)
         if arr.ndim == 2:
             last = arr[-1] if arr.shape[0] else np.full(arr.shape[1], np.nan)
             for i, v in enumerate(last):
@@ -244,7 +246,7 @@ def _write_h5(rows: list[Row], keys: list[str], cols: list[str], tmp: Path, attr
                 table.create_dataset(c, data=arr)
         met = f.create_group("metrics")
         J = max((r.iterations_completed for r in rows), default=0)
-        for name in METRICS:
+        for name in (n for n in METRICS if any(n in r.metrics for r in rows)):
             shapes = [r.metrics[name].shape[1:] for r in rows if name in r.metrics and r.metrics[name].size]
             tail = shapes[0] if shapes else ()
             out = np.full((len(rows), J, *tail), np.nan)
