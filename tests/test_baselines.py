@@ -275,8 +275,9 @@ def test_validate_reports_rho_of_the_defaults():
     c = criterion(cfg)
     assert 1.0 < c.rho[0] < 1.05 and 1.0 < c.freq_hz[0] < 2.0
     assert any("rho" in label for label, _ in d.kind_lines)
-    assert any("joint 1" in w.field and "rho" in w.message for w in d.warnings)
-    assert not any("joint 2" in w.field for w in d.warnings)  # rho_2 < 1
+    rho_warnings = [w.message for w in d.warnings if "rho" in w.message]
+    assert len(rho_warnings) == 1 and "joint 1 (1.02" in rho_warnings[0]
+    assert "joint 2" not in rho_warnings[0]  # rho_2 < 1
 
 
 # ------------------------------------------------------------ convergence theory

@@ -209,12 +209,12 @@ def check(cfg, d: Diagnostics) -> None:
     c = criterion(cfg)
     d.kind_lines.append(("rho per joint (B2)", "[" + ", ".join(f"{r:.4g}" for r in c.rho) + "] at ["
                          + ", ".join(f"{f:.3g}" for f in c.freq_hz) + "] Hz"))
-    for i, (r, f) in enumerate(zip(c.rho, c.freq_hz)):
-        if r >= 1.0:
-            warnings.append(ConfigIssue(
-                f"controller (joint {i + 1})", f"the convergence criterion rho = {r:.4g} at {f:.3g} Hz is not below 1, "
-                "so monotone convergence of the linearised arm is not guaranteed (B2; it is sufficient, not necessary).",
-                "lower Lp or Ld of that joint, raise its Kd, or lower q_cutoff below that frequency."))
+    above = [f"joint {i + 1} ({r:.4g} at {f:.3g} Hz)" for i, (r, f) in enumerate(zip(c.rho, c.freq_hz)) if r >= 1.0]
+    if above:
+        warnings.append(ConfigIssue(
+            "controller", f"the convergence criterion rho (B2) is not below 1 on {', '.join(above)}, so monotone "
+            "convergence of the linearised arm is not guaranteed (rho < 1 is sufficient, not necessary).",
+            "lower Lp or Ld of those joints, raise their Kd, or lower q_cutoff below those frequencies."))
 
 
 _COMMON = dict(time_signals=kernel.time_signals, rhs=kernel.rhs, record=kernel.record,
