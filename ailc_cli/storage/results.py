@@ -7,7 +7,9 @@ later tools rely on these names)::
                           status (running|complete|diverged|interrupted|failed),
                           message, iterations_completed, iterations_planned,
                           dt, record_dt, T, scheme, config_sha256, git_commit, name,
-                          n_joints, n_rules, python/numpy/numba/h5py/hdf5 versions,
+                          n_joints, n_rules, controller_kind, oracle (true when the
+                          controller reads the true plant state, e.g. pd with measured
+                          velocity), python/numpy/numba/h5py/hdf5 versions,
                           host, platform; when diverged: diverged_iteration, diverged_time;
                           when resumed: resumed_utc, resumed_ailc_version, resumed_git_commit,
                           and forced_resume when --force let other code continue it
@@ -58,10 +60,10 @@ import numpy as np
 from .. import interrupts
 from ..config.loader import config_differences, config_hash, config_to_yaml
 from ..config.schema import ExperimentConfig
+from ..controllers import is_oracle
 from ..errors import (
     AilcUserError, CodeVersionError, FileInUseError, OutputExistsError, OutputPathError, ResultsFileError,
 )
-from ..controllers import is_oracle
 from ..metrics import METRICS
 from .commit import FilePair, is_locked, storage_error
 from .provenance import environment, utc_now
