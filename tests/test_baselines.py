@@ -413,3 +413,22 @@ def test_a_left_out_default_hashes_like_the_written_default():
     assert config_hash(a) == config_hash(b)
     c = load_config(None, data={"controller": {**full, "Lp": [60.0, 31.0]}})
     assert config_hash(c) != config_hash(a)
+
+
+def test_report_compare_overlays_a_baseline_with_the_paper_run(tmp_path, small_run):
+    """``ailc report --compare`` of a paper run and a pd_ilc run: the measures each has, '–' where not."""
+    from ailc_cli import load_results, run_experiment
+    from ailc_cli.report import write_compare
+    from ailc_cli.report.compare import compare_table, fig_compare_convergence
+    from ailc_cli.report.context import RunView
+
+    run_experiment(_short("pd_ilc"), tmp_path / "ilc.h5")
+    paper, ilc = load_results(small_run), load_results(tmp_path / "ilc.h5")
+    views = [RunView(paper, "paper"), RunView(ilc, "pd_ilc")]
+    table = compare_table(views)
+    ephi = [k for k, h in enumerate(table.headers) if h[0] == "sup|eφ|"]
+    assert table.rows[1][ephi[0]] == "–" and table.rows[0][ephi[0]] != "–"
+    fig = fig_compare_convergence(views)
+    settled = [ax for ax in fig.axes if "settled" in ax.get_title() and ax.get_title().startswith("joint 1")][0]
+    np.testing.assert_array_equal(settled.get_lines()[1].get_ydata(), ilc.metrics["sup_abs_e_settled"][:, 0])
+    write_compare([small_run, tmp_path / "ilc.h5"], tmp_path / "cmp")

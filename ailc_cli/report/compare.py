@@ -76,15 +76,17 @@ def fig_compare_convergence(views: list[RunView]) -> Figure:
     """The convergence measures of several runs against iteration, one row per joint."""
     n = max(v.n for v in views)
     with style():
+        # the measures some run has (a baseline kind has no ephi); a run without one is left out of its panels
+        shown = [m for m in CONVERGENCE if any(m in v.data.metrics for v in views)]
         fig = new_figure(0.9 + 2.1 * n)
-        axes = np.atleast_2d(fig.subplots(n, 3, squeeze=False))
+        axes = np.atleast_2d(fig.subplots(n, len(shown), squeeze=False))
         zeros = False
         for i in range(n):
-            for c, metric in enumerate(CONVERGENCE):
+            for c, metric in enumerate(shown):
                 ax = axes[i, c]
                 values = []
                 for k, v in enumerate(views):
-                    if i >= v.n:
+                    if i >= v.n or metric not in v.data.metrics:
                         continue
                     j = np.arange(1, v.J + 1)
                     y = v.data.metrics[metric][:, i]
@@ -154,11 +156,13 @@ def compare_table(views: list[RunView]) -> Table:
         row = [v.label, v.status, str(v.J), f"{v.dt:g}", f"{v.t_settle:g}"]
         for metric in ("sup_abs_e_settled", "sup_abs_ephi"):
             for i in range(n):
-                row.append(f"{v.data.metrics[metric][-1, i]:.2e}" if v.J and i < v.n else "–")
-        row.append(f"{float(v.data.metrics['norm_theta'][-1]):.2e}" if v.J else "–")
+                has = v.J and i < v.n and metric in v.data.metrics
+                row.append(f"{v.data.metrics[metric][-1, i]:.2e}" if has else "–")
+        row.append(f"{float(v.data.metrics['norm_theta'][-1]):.2e}" if v.J and "norm_theta" in v.data.metrics else "–")
         row += [str(v.data.attrs.get("config_sha256", ""))[:12], str(v.data.path)]
         rows.append(row)
-    return Table(headers, rows, notes=["Error measures and θ are those of each run's last finished iteration."])
+    return Table(headers, rows, notes=["Error measures and θ are those of each run's last finished iteration; "
+                                        "– where a run's controller has no such measure."])
 
 
 @dataclass
