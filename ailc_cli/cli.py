@@ -107,17 +107,18 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
         console.print("[bold]Resolved config[/]")
         console.print(config_to_yaml(resolve(cfg)), markup=False)
     console.print("[bold]Diagnostics[/]")
-    from .controllers import controller_kind
-
-    oracle = " (an ORACLE: it reads the true state" + (" and a model of the plant)" if controller_kind(
-        cfg.controller.kind).model_torque else ")") if controller_kind(cfg.controller.kind).oracle else ""
-    console.print(f"  plant:                   {cfg.plant.kind}, {cfg.n_joints} joints; controller: "
-                  f"{cfg.controller.kind}{oracle}")
+    from .controllers import controller_kind, is_oracle
     from .scenarios import scenario_summary
 
+    oracle = ""
+    if is_oracle(cfg):
+        model = " and a model of the plant" if controller_kind(cfg.controller.kind).model_torque else ""
+        oracle = f" (an ORACLE: reads the true plant state{model})"
+    console.print(f"  plant:                   {cfg.plant.kind}, {cfg.n_joints} joints; controller: {cfg.controller.kind}"
+                  f"{oracle}", markup=False)
     scen = scenario_summary(cfg)
     if scen:
-        console.print(f"  scenarios (B4):          {scen}")
+        console.print(f"  scenarios (B4):          {scen}", markup=False)
     if d.ac_poles is not None:  # the observer checks of the paper's controller (other kinds have none)
         console.print(f"  poles of Ac (joint 1):   {np.round(d.ac_poles, 4).tolist()}")
         console.print(f"  poles of Ao (joint 1):   {np.round(d.ao_poles, 4).tolist()}")
@@ -128,6 +129,8 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
                       f" (matched Ko = [{d.matched_Ko[0]:g}, {d.matched_Ko[1]:g}])")
     if d.n_rules is not None:
         console.print(f"  FNN rules:               {d.n_rules}")
+    for label, value in d.kind_lines:
+        console.print(f"  {label + ':':<24} {value}", markup=False)
     if d.memory_bytes is not None:
         console.print(f"  steps per iteration:     {d.n_steps} (dt = {cfg.simulation.dt:g} s), samples {d.n_samples}")
         console.print(f"  memory for the run:      {d.memory_bytes / 2**20:.1f} MiB;"

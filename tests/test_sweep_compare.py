@@ -140,6 +140,6 @@ def test_a_computed_torque_file_gets_a_report_that_calls_it_an_oracle(compared, 
     assert result.exit_code == 0, cli_output(result)
     md = (tmp_path / "ct" / "report.md").read_text()
     assert "computed_torque — ORACLE" in md
-    assert "Not drawn: boundary_layer, parameters, terms, observer" in md
+    assert "Not drawn: boundary_layer, parameters, terms, observer" in md and "computed_torque does not record" in md
     assert (tmp_path / "ct" / "convergence.png").is_file() and not (tmp_path / "ct" / "observer.png").exists()
     assert "Kp = 400" in md  # B3's defaults, resolved into the stored config

@@ -2,8 +2,8 @@
 
 ``CONTROLLERS`` maps ``controller.kind`` to its :class:`~.base.ControllerKind`.
 The shipped kinds are ``ailc_ffnn`` (:mod:`.ailc_ffnn`, the paper's
-controller) and the baselines of spec B1-B3 (``computed_torque``:
-:mod:`.computed_torque`). A new kind is one module plus one :func:`register_controller`
+controller) and the baselines of spec B1-B3: ``pd``, ``pd_ilc``, ``p_ilc``
+(:mod:`.baselines`) and ``computed_torque`` (:mod:`.computed_torque`). A new kind is one module plus one :func:`register_controller`
 call, anywhere (a test file or a notebook will do).
 """
 
@@ -31,11 +31,18 @@ def controller_kind(name: str) -> ControllerKind:
         raise ValueError(f"unknown controller kind {name!r}; known kinds: {', '.join(sorted(CONTROLLERS))}") from None
 
 
+def is_oracle(cfg) -> bool:
+    """Whether ``cfg``'s controller reads the true plant state (an oracle: not realisable from positions)."""
+    kind = controller_kind(cfg.controller.kind)
+    return bool(kind.oracle and kind.uses_true_state(cfg))
+
+
 from .ailc_ffnn.kind import KIND as _AILC_FFNN  # noqa: E402  (shipped kinds register below)
+from .baselines.kind import P_ILC as _P_ILC, PD as _PD, PD_ILC as _PD_ILC  # noqa: E402
 from .computed_torque import KIND as _COMPUTED_TORQUE  # noqa: E402
 
-register_controller(_AILC_FFNN)
-register_controller(_COMPUTED_TORQUE)
+for _kind in (_AILC_FFNN, _PD, _PD_ILC, _P_ILC, _COMPUTED_TORQUE):
+    register_controller(_kind)
 
 __all__ = ["CONTROLLERS", "CarryInfo", "ControllerKind", "ControllerSetup", "Offsets", "SignalInfo",
-           "controller_kind", "register_controller"]
+           "controller_kind", "is_oracle", "register_controller"]

@@ -56,11 +56,16 @@ A controller kind is **one package or module plus one registry entry**
 5. **Diagnostics**: ``check(cfg, d)`` appends the kind's own design checks
    to ``d.errors`` / ``d.warnings`` of a
    :class:`ailc_cli.config.diagnostics.Diagnostics` and fills what ``ailc
-   validate`` prints for it (the observer and matching checks are the paper
+   validate`` prints for it (its own lines go to ``d.kind_lines``, e.g. B2's ``rho``) (the observer and matching checks are the paper
    controller's: other kinds do not run them); ``resolve(cfg) -> cfg``
    fills in what the kind derives from other fields (``Ko: auto``).
+6. **Oracles**: ``oracle=True`` for a kind that may read the true plant
+   state, with ``uses_true_state(cfg)`` saying whether a given config does
+   (``pd`` reads ``q'`` only with ``velocity: measured``);
+   :func:`ailc_cli.controllers.is_oracle` combines the two, and ``ailc
+   validate`` and the results file (attribute ``oracle``) label it.
 
-6. **A model of the plant** (oracles only): with ``model_torque = True``
+7. **A model of the plant** (oracles only): with ``model_torque = True``
    the ``u`` that ``rhs`` writes is a commanded acceleration, which the
    engine turns into the torque ``inverse_dynamics(q, q', u)`` of the plant
    kind at the parameters ``model_parameters(cfg)`` (computed torque, B3).
@@ -182,6 +187,9 @@ class ControllerKind:
     check: Callable[..., None] = lambda cfg, d: None
     resolve: Callable[..., Any] = lambda cfg: cfg
     oracle: bool = False
+    #: for an ``oracle`` kind: whether a given config reads the true state (e.g. ``pd`` only with
+    #: ``velocity: measured``); :func:`ailc_cli.controllers.is_oracle` combines the two
+    uses_true_state: Callable[..., bool] = lambda cfg: True
     description: str = ""
     model_torque: bool = False
     model_parameters: Callable[..., np.ndarray] | None = None

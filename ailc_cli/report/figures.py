@@ -49,6 +49,7 @@ from matplotlib.ticker import FormatStrFormatter, LogFormatterSciNotation, LogLo
 
 from ..storage.results import RunData
 from .context import RunView
+from .feedforward import fig_feedforward
 from .style import BAND, NEUTRAL, add_caption, figure_legend, new_figure, series, style
 
 #: Axis label of each plotted quantity (mathtext), with its units.
@@ -194,9 +195,11 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
     j = _iterations(view)
     with style():
         fig = new_figure(2.6)
-        axes = fig.subplots(1, 3)
+        # a kind without the dead-zone error (the baselines, computed torque) shows the common metrics (B5)
+        shown = CONVERGENCE if all(m in data.metrics for m in CONVERGENCE) else tuple(
+            m for m in CONVERGENCE_COMMON if m in data.metrics)
+        axes = np.atleast_1d(fig.subplots(1, len(shown)))
         zeros = False
-        shown = CONVERGENCE if all(m in data.metrics for m in CONVERGENCE) else CONVERGENCE_COMMON
         for ax, metric in zip(axes, shown):
             values = data.metrics[metric]
             for i in range(view.n):
@@ -417,32 +420,31 @@ class FigureSpec:
     make: FigureFunction
     at_iteration: bool
     title: str
-    #: what the figure reads, as ``group/name`` of the results file (``signals/ea``, ``metrics/norm_W``,
-    #: ``parameters/W0``): a controller kind that does not record them gets no such figure
-    needs: tuple[str, ...] = ()
+    #: signals or metrics the figure draws: it is made only for a file that has all of them
+    #: (the paper controller's figures are absent from a baseline kind's report)
+    requires: tuple[str, ...] = ()
 
-    def drawable(self, data: RunData) -> bool:
-        """Whether ``data`` holds everything the figure reads."""
-        groups = {"signals": data.signals, "metrics": data.metrics, "parameters": data.parameters}
-        return all(name in groups[group] for group, name in (n.split("/", 1) for n in self.needs))
+    def available(self, data: RunData) -> bool:
+        """Whether ``data`` holds what the figure draws."""
+        return all(k in data.signals or k in data.metrics for k in self.requires)
 
 
 FIGURES: dict[str, FigureSpec] = {
     s.name: s
     for s in [
         FigureSpec("convergence", fig_convergence, False,
-                   "Error measures against iteration (paper Figure 1)."),
+                   "Error measures against iteration (paper Figure 1).", ("sup_abs_e_settled",)),
         FigureSpec("boundary_layer", fig_boundary_layer, True,
-                   "Auxiliary error inside the boundary layer ±φ (paper Figure 2).", ("signals/ea", "signals/phi")),
+                   "Auxiliary error inside the boundary layer ±φ (paper Figure 2).", ("ea", "phi")),
         FigureSpec("tracking_error", fig_tracking_error, True, "Tracking error (paper Figure 3)."),
         FigureSpec("tracking", fig_tracking, True, "Joint positions against the reference (paper Figure 4)."),
         FigureSpec("control", fig_control, True, "Control torque, interval-averaged (paper Figure 5)."),
         FigureSpec("parameters", fig_parameters, False,
-                   "Adaptive parameters at the end of each trial (boundedness).",
-                   ("parameters/W0", "parameters/theta0", "metrics/norm_W", "metrics/theta_1", "metrics/theta_m")),
+                   "Adaptive parameters at the end of each trial (boundedness).", ("norm_W", "norm_theta")),
         FigureSpec("terms", fig_terms, False, "Peak size of each control-law term (what does the work).",
-                   tuple(f"metrics/{m}" for m in TERM_NAMES)),
-        FigureSpec("observer", fig_observer, True, "Observer output and observation error.",
-                   ("signals/e_tilde", "signals/e_hat")),
+                   tuple(TERM_NAMES)),
+        FigureSpec("observer", fig_observer, True, "Observer output and observation error.", ("e_tilde", "e_hat")),
+        FigureSpec("feedforward", fig_feedforward, False,
+                   "Learned feedforward uff_j(t) of every iteration (PD-type ILC, baselines B2).", ("uff",)),
     ]
 }

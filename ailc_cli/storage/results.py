@@ -7,7 +7,9 @@ later tools rely on these names)::
                           status (running|complete|diverged|interrupted|failed),
                           message, iterations_completed, iterations_planned,
                           dt, record_dt, T, scheme, config_sha256, git_commit, name,
-                          n_joints, n_rules, python/numpy/numba/h5py/hdf5 versions,
+                          n_joints, n_rules, controller_kind, oracle (true when the
+                          controller reads the true plant state, e.g. pd with measured
+                          velocity), python/numpy/numba/h5py/hdf5 versions,
                           host, platform; when diverged: diverged_iteration, diverged_time;
                           when resumed: resumed_utc, resumed_ailc_version, resumed_git_commit,
                           and forced_resume when --force let other code continue it
@@ -58,12 +60,12 @@ import numpy as np
 from .. import interrupts
 from ..config.loader import config_differences, config_hash, config_to_yaml
 from ..config.schema import ExperimentConfig
+from ..controllers import is_oracle
 from ..errors import (
     AilcUserError, CodeVersionError, FileInUseError, OutputExistsError, OutputPathError, ResultsFileError,
 )
 from ..metrics import METRICS
 from .commit import FilePair, is_locked, storage_error
-from ..controllers import controller_kind
 from ..scenarios import scenario_summary
 from .provenance import environment, utc_now
 
@@ -86,6 +88,9 @@ SIGNAL_INFO: dict[str, tuple[str, str]] = {
     "fnn": ("filtered-FNN term W^T xi", "N m"),
     "robust": ("robust learning term sgn(ephi) theta^T Y", "N m"),
     "stab": ("stabilization term ephi Y^T Y", "N m"),
+    "ed": ("velocity error as the controller knows it: dirty derivative of e_m, or qd' - q' if measured "
+           "(baselines B1)", "rad/s"),
+    "uff": ("learned feedforward uff_j(t) the trial applied (baselines B2)", "N m"),
 }
 SQUEEZED = ("m",)  # signals stored (J, N) when they have one column (schema 1)
 
@@ -257,7 +262,7 @@ class ResultsWriter:
             "n_joints": cfg.n_joints,
             "plant_kind": cfg.plant.kind,
             "controller_kind": cfg.controller.kind,
-            "oracle": bool(controller_kind(cfg.controller.kind).oracle),
+            "oracle": is_oracle(cfg),  # the controller reads the true plant state (baselines B1, B3)
             "scenarios": scenario_summary(cfg),
             **env,
         }
