@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/experiment.schema.json
 # PD feedback, no learning (controller.kind: pd; baselines spec B1, docs/baselines.md):
 # the floor that a learning controller must beat, on the paper's arm, reference
 # and initial conditions (the same as configs/paper.yaml).

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=schemas/experiment.schema.json
 # PD-type (Arimoto) iterative learning control with a zero-phase Q filter
 # (controller.kind: pd_ilc; baselines spec B2, docs/baselines.md), on the paper's
 # arm, reference and initial conditions (the same as configs/paper.yaml).

@@ -1,6 +1,6 @@
 # yaml-language-server: $schema=../schemas/sweep.schema.json
 # The comparison on the paper's arm (issue "Baselines, scenarios and comparisons"; spec B1-B5):
-# every controller variant in every scenario, 10 iterations of the paper's T = 15 s at dt = 2.5e-5 s.
+# 7 controller variants x 4 scenarios = 28 points, 10 iterations of the paper's T = 15 s at dt = 2.5e-5 s.
 #
 #   ailc sweep configs/compare/paper.yaml            # every core; --executor dask for a cluster
 #   ailc report outputs/sweeps/compare-paper         # comparison table, bars, convergence per scenario
@@ -14,6 +14,9 @@ axes:
     ailc_ffnn_g0:   {controller: {kind: ailc_ffnn, adaptation: {gamma1: 0.0, gamma2: 0.0}}}
     ailc_ffnn_g0.5: {controller: {kind: ailc_ffnn, adaptation: {gamma1: 0.5, gamma2: 0.5}}}
     ailc_ffnn_g1:   {controller: {kind: ailc_ffnn, adaptation: {gamma1: 1.0, gamma2: 1.0}}}
+    pd:             {controller: {kind: pd}}
+    pd_ilc:         {controller: {kind: pd_ilc}}
+    p_ilc:          {controller: {kind: p_ilc}}
     computed_torque: {controller: {kind: computed_torque}}
   scenario:
     nominal: {}
