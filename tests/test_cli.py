@@ -257,7 +257,8 @@ def test_every_shipped_controller_kind_runs_and_reads_back(scratch, kind):
     data = load_results(out)
     assert data.status == "complete" and data.iterations == 2
     assert data.attrs["controller_kind"] == kind
-    assert not bool(data.attrs["oracle"])  # no shipped kind is an oracle with its defaults
+    # computed torque is an oracle by definition (B3); the others are not with their defaults
+    assert bool(data.attrs["oracle"]) == (kind == "computed_torque")
     assert data.signals["e"].shape == (2, 501, 2)
     for name in ("sup_abs_e", "rms_e", "sup_abs_e_settled", "sup_abs_u", "l2_u"):  # B5, for every kind
         assert data.metrics[name].shape == (2, 2) and np.all(np.isfinite(data.metrics[name]))
