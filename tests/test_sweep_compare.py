@@ -129,7 +129,7 @@ def test_the_report_has_the_controller_by_scenario_table_and_figures(compared, t
 def test_a_resumed_comparison_keeps_the_names(compared):
     result = runner.invoke(app, ["sweep", "--resume", str(compared)])
     assert result.exit_code == 0, cli_output(result)
-    assert re.search(r"4 points, 4 already\s+finished, 0 to run", cli_output(result))
+    assert re.search(r"4 points,\s+4\s+already\s+finished,\s+0\s+to\s+run", cli_output(result))
     assert [e["labels"]["controller"] for e in load_manifest(compared).points] == ["ailc", "ailc", "ct", "ct"]
 
 

@@ -31,8 +31,8 @@ from types import ModuleType
 
 import numba
 
-from ..controllers import controller_kind
-from ..plants import plant_kind
+from ..controllers import CONTROLLERS, controller_kind
+from ..plants import PLANTS, plant_kind
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 _TEMPLATE = Path(__file__).with_name("stepper.py")
@@ -104,8 +104,29 @@ def _safe(name: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in name)
 
 
+def canonical_kinds(plant: str, controller: str) -> tuple[str, str]:
+    """The first registered kinds with the same compiled functions as ``plant`` and ``controller``.
+
+    Kinds that differ only in Python (``planar`` is ``serial_dh``'s dynamics
+    with another config block; ``pd``, ``pd_ilc`` and ``p_ilc`` share one law)
+    compile to the same machine code, so they share one stepper: one compile
+    instead of one per kind.
+    """
+    p = plant_kind(plant)
+    c = controller_kind(controller)
+    p_same = next(name for name, k in PLANTS.items()
+                  if (k.forward_dynamics, k.inverse_dynamics) == (p.forward_dynamics, p.inverse_dynamics))
+    c_same = next(name for name, k in CONTROLLERS.items()
+                  if k.compiled == c.compiled and bool(k.model_torque) == bool(c.model_torque))
+    return p_same, c_same
+
+
 def stepper_for(plant: str, controller: str) -> ModuleType:
-    """The compiled stepper module of this pair: :func:`~.stepper.simulate_chunk`, :func:`~.stepper.rhs_at`, ..."""
+    """The compiled stepper module of this pair: :func:`~.stepper.simulate_chunk`, :func:`~.stepper.rhs_at`, ...
+
+    Pairs of kinds with the same compiled functions share a module (:func:`canonical_kinds`).
+    """
+    plant, controller = canonical_kinds(plant, controller)
     key = stepper_key(plant, controller)
     name = f"ailc_stepper_{_safe(plant)}__{_safe(controller)}_{key}"
     if name in _LOADED:
