@@ -61,7 +61,7 @@ CUR_STEP, CUR_K, CUR_KP, CUR_UNTIL_RECORD, CUR_UNTIL_PROFILE, CUR_KN, CUR_UNTIL_
 CURSOR_SIZE = 7
 
 
-@loop_kernel
+@stage_block
 def reference_signals(t, EP, EA, ts):
     """The reference ``qd, qd', qd''`` (spec 8, B4) and the disturbance ``d`` (spec 1, B4) at ``t``, into ``ts``.
 
@@ -85,19 +85,21 @@ def reference_signals(t, EP, EA, ts):
     h = t - breaks[piece]
     jp = EA.joint_p
     for i in range(n):
-        q, v, a = 0.0, 0.0, 0.0
-        for k in range(sines.shape[0]):
+        # the first term (there is always one) as the sinusoid of spec 8 always was: bit for bit, and
+        # without a loop around it (a loop here cost 0.3 us per step, benchmarks/README.md)
+        amp, w = sines[0, 0, i], sines[0, 1, i]
+        arg = w * t + sines[0, 2, i]
+        s = np.sin(arg)
+        q = amp * s
+        v = amp * w * np.cos(arg)
+        a = -(amp * w * w) * s
+        for k in range(1, sines.shape[0]):
             amp, w = sines[k, 0, i], sines[k, 1, i]
             arg = w * t + sines[k, 2, i]
             s = np.sin(arg)
-            if k == 0:  # the first term as the sinusoid of spec 8 always was: bit for bit
-                q = amp * s
-                v = amp * w * np.cos(arg)
-                a = -(amp * w * w) * s
-            else:
-                q += amp * s
-                v += amp * w * np.cos(arg)
-                a -= (amp * w * w) * s
+            q += amp * s
+            v += amp * w * np.cos(arg)
+            a -= (amp * w * w) * s
         q = EA.ref_offset[i] + q
         if n_pieces > 0:
             p0, p1, p2 = 0.0, 0.0, 0.0

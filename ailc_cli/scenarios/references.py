@@ -44,8 +44,10 @@ class ReferenceArrays:
 
     Attributes
     ----------
-    sines : ndarray, shape (K, 3, n)
-        Rows amplitude (rad), angular frequency (rad/s), phase (rad) of each term.
+    sines : ndarray, shape (K, 3, n), K >= 1
+        Rows amplitude (rad), angular frequency (rad/s), phase (rad) of each term
+        (a kind without sinusoids has one of amplitude 0: the loop evaluates the
+        first term unconditionally).
     offset : ndarray, shape (n,)
     breaks : ndarray, shape (m + 1,)
         Piece boundaries (s); one entry and ``m = 0`` when there is no polynomial.
@@ -94,7 +96,7 @@ def _min_jerk(ref: MinJerk, n: int) -> ReferenceArrays:
     coefs[2, 0] = 10.0 * d / D**3   # t^3
     coefs[5, 0] = q0                # t^0
     coefs[5, 1] = q1                # the hold
-    return ReferenceArrays(np.zeros((0, 3, n)), np.zeros(n), np.array([0.0, D, np.inf]), coefs)
+    return ReferenceArrays(np.zeros((1, 3, n)), np.zeros(n), np.array([0.0, D, np.inf]), coefs)
 
 
 def read_table(path: str | Path, n: int | None = None) -> np.ndarray:
@@ -152,7 +154,7 @@ def _table(ref: Table, n: int, T: float | None) -> ReferenceArrays:
     spline = CubicSpline(t, data[:, 1:], axis=0, bc_type=ref.bc_type)
     coefs = np.zeros((PP_ORDER, t.size - 1, n))
     coefs[PP_ORDER - 4:] = spline.c  # cubic: the three highest powers stay 0
-    return ReferenceArrays(np.zeros((0, 3, n)), np.zeros(n), np.ascontiguousarray(t), coefs)
+    return ReferenceArrays(np.zeros((1, 3, n)), np.zeros(n), np.ascontiguousarray(t), coefs)
 
 
 def evaluate(arrays: ReferenceArrays, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
