@@ -143,3 +143,48 @@ def test_a_computed_torque_file_gets_a_report_that_calls_it_an_oracle(compared, 
     assert "Not drawn: boundary_layer, parameters, terms, observer" in md and "computed_torque does not record" in md
     assert (tmp_path / "ct" / "convergence.png").is_file() and not (tmp_path / "ct" / "observer.png").exists()
     assert "Kp = 400" in md  # B3's defaults, resolved into the stored config
+
+
+# ------------------------------------------------------------ the shipped comparisons
+TINY = {"simulation.T": 0.1, "simulation.t_settle": 0.05, "simulation.iterations": 6}
+
+
+def _shipped(name: str, tmp_path: Path, keep: dict[str, list[str]] | None = None):
+    """A shipped comparison on a tiny horizon (6 iterations: the payload starts at 6), optionally fewer variants."""
+    spec = load_sweep_file(CONFIGS / "compare" / name)
+    spec.set = {**spec.set, **TINY}
+    spec.output = str(tmp_path / "out")
+    if keep:
+        spec.axes = {a: {v: p for v, p in variants.items() if a not in keep or v in keep[a]}
+                     for a, variants in spec.axes.items()}
+    return spec
+
+
+@pytest.mark.parametrize("name", ["paper.yaml", "puma560/compare.yaml"])
+def test_every_point_of_the_shipped_comparisons_validates(name, tmp_path):
+    spec = _shipped(name, tmp_path)
+    plan = make_plan(base_data(spec), spec.expand(), spec.axes)
+    assert not plan.invalid, [p.error for p in plan.invalid]
+    assert len(plan.points) == 7 * 4
+    assert {p.labels["controller"] for p in plan.points} == {
+        "ailc_ffnn_g0", "ailc_ffnn_g0.5", "ailc_ffnn_g1", "pd", "pd_ilc", "p_ilc", "computed_torque"}
+    assert {p.labels["scenario"] for p in plan.points} == {"nominal", "noise", "payload", "varying_disturbance"}
+
+
+def test_the_paper_comparison_runs_end_to_end_on_a_short_horizon(tmp_path):
+    spec = _shipped("paper.yaml", tmp_path)
+    with SerialExecutor() as ex:
+        result = run_sweep(prepare_sweep(spec, tmp_path / "out"), ex)
+    assert result.exit_code == 0
+    with open(tmp_path / "out" / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 28 and {r["status"] for r in rows} == {"complete"}
+
+
+def test_the_puma_comparison_runs_its_learning_controller_on_a_short_horizon(tmp_path):
+    """The Puma's stepper for the paper's controller is compiled by the robot tests anyway; the baselines'
+    Puma steppers would add a minute of compiling, so their points are validated above, not run."""
+    spec = _shipped("puma560/compare.yaml", tmp_path, {"controller": ["ailc_ffnn_g0.5"]})
+    with SerialExecutor() as ex:
+        result = run_sweep(prepare_sweep(spec, tmp_path / "out"), ex)
+    assert result.exit_code == 0 and len(load_manifest(tmp_path / "out").points) == 4
