@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..controllers import CONTROLLERS
 from .summary import Row
 
 #: (metric, label, units) of the comparison, each reduced over joints by max.
@@ -41,11 +40,8 @@ def final_max(row: Row, metric: str) -> float:
 
 
 def oracle_mark(row: Row) -> str:
-    """`` (oracle)`` for a point whose controller reads the true state (B3, B1 with measured velocity)."""
-    kind = row.values.get("controller.kind")
-    k = CONTROLLERS.get(kind) if isinstance(kind, str) else None
-    velocity = row.values.get("controller.velocity")
-    return " (oracle)" if (k is not None and k.oracle) or velocity == "measured" else ""
+    """`` (oracle)`` for a point whose controller read the true state (its file says so: B3, B1 with measured velocity)."""
+    return " (oracle)" if row.oracle else ""
 
 
 def label(row: Row, axes: list[str]) -> str:

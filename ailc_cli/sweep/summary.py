@@ -92,6 +92,7 @@ class PointFile:
     metrics: dict[str, np.ndarray] = field(default_factory=dict)
     usable: bool = False
     problem: str = ""
+    oracle: bool = False
 
     @property
     def finished(self) -> bool:
@@ -119,6 +120,7 @@ def read_point_file(path: Path, sha256: str) -> PointFile:
                 iterations_planned=int(attrs.get("iterations_planned", 0)),
                 metrics={k: d[...] for k, d in f["metrics"].items() if k in METRICS},
                 usable=True,
+                oracle=bool(attrs.get("oracle", False)),  # the controller read the true state (B1, B3)
             )
             if _text(attrs.get("config_sha256", "")) != sha256:
                 return PointFile(status="stale", problem="the file holds another config (hash differs)")
@@ -150,6 +152,7 @@ class Row:
     metrics: dict[str, np.ndarray]
     labels: dict[str, str] = field(default_factory=dict)
     iterations_to: int = -1
+    oracle: bool = False
 
 
 def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: float,
@@ -183,7 +186,8 @@ def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: fl
         rows.append(Row(e["id"], dict(e.get("values", {})), status, message, its,
                         first_below(metrics.get("int_ephi_sq", np.empty((0,))), threshold),
                         final, e["file"], metrics, dict(e.get("labels") or {}),
-                        iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold)))
+                        iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold),
+                        pf.oracle))
     _fill_missing_columns(rows)
     return rows
 
