@@ -262,7 +262,8 @@ def _mat_value(v: Any) -> Any:
     return v
 
 
-def _run_mat(data: RunData, extras: _Extras, js: list[int]) -> dict[str, Any]:
+def _run_content(data: RunData, extras: _Extras, js: list[int]) -> dict[str, Any]:
+    """What both the .mat and the .npz export hold, before each format's naming and typing."""
     content: dict[str, Any] = {f"iter_{j + 1}": _iteration_content(data, extras, j) for j in js}
     content["reference"] = dict(data.reference)
     if extras.diverged is not None:
@@ -270,8 +271,13 @@ def _run_mat(data: RunData, extras: _Extras, js: list[int]) -> dict[str, Any]:
     content["units"] = _units(data, extras)
     content["descriptions"] = _descriptions(data, extras)
     content["config"] = data.config_yaml
-    content["provenance"] = _attrs(data)
     content["status"] = data.status
+    return content
+
+
+def _run_mat(data: RunData, extras: _Extras, js: list[int]) -> dict[str, Any]:
+    content = _run_content(data, extras, js)
+    content["provenance"] = _attrs(data)
     content["message"] = str(data.attrs.get("message", ""))
     content["iterations"] = np.asarray([j + 1 for j in js], dtype=float).reshape(1, -1)
     return {matlab_name(k): _mat_value(v) for k, v in content.items()}
@@ -289,15 +295,8 @@ def _flat(prefix: str, v: Any, out: dict[str, np.ndarray]) -> None:
 
 
 def _run_npz(data: RunData, extras: _Extras, js: list[int]) -> dict[str, np.ndarray]:
-    content: dict[str, Any] = {f"iter_{j + 1}": _iteration_content(data, extras, j) for j in js}
-    content["reference"] = dict(data.reference)
-    if extras.diverged is not None:
-        content["diverged"] = extras.diverged
-    content["units"] = _units(data, extras)
-    content["descriptions"] = _descriptions(data, extras)
-    content["config"] = data.config_yaml
+    content = _run_content(data, extras, js)
     content["attrs"] = _attrs(data)
-    content["status"] = data.status
     content["iterations"] = np.asarray([j + 1 for j in js], dtype=np.int64)
     out: dict[str, np.ndarray] = {}
     _flat("", content, out)

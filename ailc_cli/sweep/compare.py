@@ -44,9 +44,9 @@ def oracle_mark(row: Row) -> str:
     return " (oracle)" if row.oracle else ""
 
 
-def label(row: Row, axes: list[str]) -> str:
-    """The point's variants joined by " / ", with its oracle mark."""
-    return " / ".join(row.labels.get(a, "?") for a in axes) + oracle_mark(row)
+def _joined(row: Row, axes: list[str]) -> str:
+    """The point's variants of ``axes`` joined by " / " ("all" when there are none)."""
+    return " / ".join(row.labels.get(a, "?") for a in axes) or "all"
 
 
 def comparison_table(rows: list[Row], axes: list[str], threshold: float):
@@ -74,7 +74,7 @@ def figure_bars(rows: list[Row], axes: list[str], caption: str):
     from ..report.style import add_caption, figure_legend, new_figure, series
 
     first = list(dict.fromkeys(r.labels.get(axes[0], "?") for r in rows))
-    groups = list(dict.fromkeys(" / ".join(r.labels.get(a, "?") for a in axes[1:]) or "all" for r in rows))
+    groups = list(dict.fromkeys(_joined(r, axes[1:]) for r in rows))
     fig = new_figure(3.0 * 2)
     panels = fig.subplots(2, 2).ravel()
     width = 0.8 / max(len(first), 1)
@@ -82,8 +82,7 @@ def figure_bars(rows: list[Row], axes: list[str], caption: str):
         for k, v in enumerate(first):
             xs, ys = [], []
             for g, group in enumerate(groups):
-                match = [r for r in rows if r.labels.get(axes[0], "?") == v
-                         and (" / ".join(r.labels.get(a, "?") for a in axes[1:]) or "all") == group]
+                match = [r for r in rows if r.labels.get(axes[0], "?") == v and _joined(r, axes[1:]) == group]
                 if match:
                     xs.append(g + (k - (len(first) - 1) / 2) * width)
                     ys.append(final_max(match[0], metric))
@@ -107,7 +106,7 @@ def figure_convergence_by(rows: list[Row], axes: list[str], caption: str, thresh
 
     last = axes[-1]
     panels_of = list(dict.fromkeys(r.labels.get(last, "?") for r in rows))
-    lines_of = list(dict.fromkeys(" / ".join(r.labels.get(a, "?") for a in axes[:-1]) or "all" for r in rows))
+    lines_of = list(dict.fromkeys(_joined(r, axes[:-1]) for r in rows))
     ncols = min(len(panels_of), 2)
     nrows = -(-len(panels_of) // ncols)
     fig = new_figure(2.6 * nrows)
@@ -115,8 +114,7 @@ def figure_convergence_by(rows: list[Row], axes: list[str], caption: str, thresh
     for ax, panel in zip(panels, panels_of):
         for k, line in enumerate(lines_of):
             for r in rows:
-                name = " / ".join(r.labels.get(a, "?") for a in axes[:-1]) or "all"
-                if r.labels.get(last, "?") != panel or name != line:
+                if r.labels.get(last, "?") != panel or _joined(r, axes[:-1]) != line:
                     continue
                 arr = r.metrics.get("sup_abs_e_settled")
                 if arr is None or not np.size(arr):
