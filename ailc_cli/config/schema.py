@@ -92,6 +92,10 @@ class PlantConfig(Strict):
         raise TypeError(f"plant kind {self.kind!r} does not say how many joints it has")
 
 
+#: The kind of a block whose config does not name one (the loader's and the sweep's default).
+DEFAULT_KINDS = {"plant": "two_link_planar", "controller": "ailc_ffnn", "reference": "sinusoid"}
+
+
 def _kind_name(block: dict, default: str, where: str) -> str:
     """A block's ``kind``, which must be a name (a list or mapping there is a clear error, not a crash)."""
     kind = block.get("kind", default)
@@ -105,7 +109,7 @@ def _plant_block(value: Any) -> Any:
     if isinstance(value, dict):
         from ..plants import plant_kind  # the registry imports this module: import late
 
-        return plant_kind(_kind_name(value, "two_link_planar", "plant")).config.model_validate(value)
+        return plant_kind(_kind_name(value, DEFAULT_KINDS["plant"], "plant")).config.model_validate(value)
     return value
 
 
@@ -177,7 +181,7 @@ Reference = Sinusoid | MinJerk | Multisine | Table
 def _reference_block(value: Any) -> Any:
     """Validate a ``reference:`` mapping as the block of its ``kind`` (default ``sinusoid``)."""
     if isinstance(value, dict):
-        kind = _kind_name(value, "sinusoid", "reference")
+        kind = _kind_name(value, DEFAULT_KINDS["reference"], "reference")
         if kind not in REFERENCE_KINDS:
             raise ValueError(f"reference.kind {kind!r} is not one of {', '.join(REFERENCE_KINDS)}")
         return REFERENCE_KINDS[kind].model_validate(value)
@@ -325,7 +329,7 @@ def _controller_block(value: Any) -> Any:
     if isinstance(value, dict):
         from ..controllers import controller_kind  # the registry imports this module: import late
 
-        return controller_kind(_kind_name(value, "ailc_ffnn", "controller")).config.model_validate(value)
+        return controller_kind(_kind_name(value, DEFAULT_KINDS["controller"], "controller")).config.model_validate(value)
     return value
 
 

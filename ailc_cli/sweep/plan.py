@@ -20,7 +20,7 @@ from typing import Any
 from ..config import loader
 from ..config.diagnostics import diagnose
 from ..config.loader import config_hash, load_config, read_yaml, set_dotted
-from ..config.schema import ExperimentConfig
+from ..config.schema import DEFAULT_KINDS, ExperimentConfig
 from ..errors import ConfigError
 from .spec import SEED_KEY, SweepError, SweepSpec, variant_labels
 
@@ -98,10 +98,6 @@ def format_values(values: dict[str, Any], labels: dict[str, str] | None = None) 
     last = [k.rsplit(".", 1)[-1] for k in values]
     short = len(set(last)) == len(last)
     return " ".join(f"{(k.rsplit('.', 1)[-1] if short else k)}={json.dumps(v)}" for k, v in values.items())
-
-
-#: The kind of a block whose config does not name one.
-DEFAULT_KINDS = {"controller": "ailc_ffnn", "plant": "two_link_planar", "reference": "sinusoid"}
 
 
 def base_data(spec: SweepSpec) -> dict[str, Any]:
