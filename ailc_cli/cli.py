@@ -9,8 +9,9 @@ run leaves the results file marked ``interrupted`` and exits with 130.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Callable, Optional
+from typing import Annotated
 
 import numpy as np
 import typer
@@ -32,7 +33,7 @@ err_console = Console(stderr=True, highlight=False)
 
 ConfigArg = Annotated[Path, typer.Argument(help="Experiment config (YAML).", show_default=False)]
 SetOpt = Annotated[
-    Optional[list[str]],
+    list[str] | None,
     typer.Option("--set", help="Override a config value: path.to.key=value (YAML value). Repeatable."),
 ]
 
@@ -143,7 +144,7 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
 
 
 # ----------------------------------------------------------------------- run
-def _default_output(cfg, output: Optional[Path]) -> Path:
+def _default_output(cfg, output: Path | None) -> Path:
     if output is not None:
         return output
     if cfg.output.path:
@@ -179,23 +180,22 @@ def _line(cells: list[str]) -> str:
 @user_errors
 def run(
     config: ConfigArg,
-    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="Results file (default: output.path of the config, else outputs/<name>.h5).")] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="Results file (default: output.path of the config, else outputs/<name>.h5).")] = None,
     set_: SetOpt = None,
     check_step: Annotated[bool, typer.Option("--check-step", help="Also run at dt/2 and flag the metrics that move more than simulation.step_tolerance.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing results file.")] = False,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the interrupted run in the output file (same config) from its last finished iteration.")] = False,
     converge: Annotated[bool, typer.Option("--converge", help="Step-convergence study: run at dt, dt/r, dt/r^2, ... and store the observed order, extrapolated values, GCI and verdicts.")] = False,
-    levels: Annotated[Optional[int], typer.Option("--levels", help="With --converge: number of steps (at least 3) [default: 3].", show_default=False)] = None,
-    ratio: Annotated[Optional[float], typer.Option("--ratio", help="With --converge: the step is divided by this from level to level [default: 2].", show_default=False)] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", help="With --converge: processes running levels at once (default: the number of cores; 1 runs them here).")] = None,
+    levels: Annotated[int | None, typer.Option("--levels", help="With --converge: number of steps (at least 3) [default: 3].", show_default=False)] = None,
+    ratio: Annotated[float | None, typer.Option("--ratio", help="With --converge: the step is divided by this from level to level [default: 2].", show_default=False)] = None,
+    workers: Annotated[int | None, typer.Option("--workers", help="With --converge: processes running levels at once (default: the number of cores; 1 runs them here).")] = None,
     force: Annotated[bool, typer.Option("--force", help="With --resume: continue although the file's iterations were computed by another ailc version or git commit (the file records it).")] = False,
     json_: Annotated[bool, typer.Option("--json", help="Print a JSON summary (status, path, config hash, per-iteration metrics) on stdout instead of the table; the rest goes to stderr. Also for a diverged or interrupted run.")] = False,
 ) -> None:
     """Run an experiment and write its HDF5 results file, iteration by iteration."""
     from .config import diagnose, load_config, resolve
-    from .errors import ConfigError
+    from .errors import ConfigError, OutputPathError
     from .experiment import run_experiment
-    from .errors import OutputPathError
     from .storage.results import check_output_path
 
     sigterm_as_keyboard_interrupt()  # before anything is written (commits hold both signals back)
@@ -281,7 +281,7 @@ class _TrialProgress:
                                  disable=not out.is_terminal)
         self.task = self.progress.add_task("trial", total=self.T, j="-", t="0")
 
-    def __enter__(self) -> "_TrialProgress":
+    def __enter__(self) -> _TrialProgress:
         self.progress.start()
         return self
 
@@ -321,7 +321,7 @@ def export(
     source: Annotated[Path, typer.Argument(help="Results file of 'ailc run', or a sweep folder (its summary table).", show_default=False)],
     fmt: Annotated[str, typer.Option("--format", "-f", help="mat (MATLAB, scipy.io.savemat), csv (a folder: a file per iteration, metrics.csv, meta.json) or npz.")] = "mat",
     iteration: Annotated[str, typer.Option("--iteration", help="1-based iteration to export, or 'all'.")] = "all",
-    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="Output file (.mat/.npz) or folder (csv); default next to the source.", show_default=False)] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="Output file (.mat/.npz) or folder (csv); default next to the source.", show_default=False)] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing export.")] = False,
 ) -> None:
     """Export a results file (signals, metrics, parameters, units, config, provenance) to MATLAB, CSV or npz."""
@@ -346,7 +346,7 @@ def export(
 @user_errors
 def schema(
     file_type: Annotated[str, typer.Argument(help="experiment, sweep or robot.")] = "experiment",
-    write: Annotated[Optional[Path], typer.Option("--write", help="Instead of printing: write every type's <type>.schema.json (shipped kinds only) into this folder, e.g. configs/schemas.", show_default=False)] = None,
+    write: Annotated[Path | None, typer.Option("--write", help="Instead of printing: write every type's <type>.schema.json (shipped kinds only) into this folder, e.g. configs/schemas.", show_default=False)] = None,
 ) -> None:
     """Print the JSON Schema of a config file type (for editors: yaml-language-server, VS Code)."""
     from .config.schemas import build_schema, write_schemas

@@ -17,10 +17,10 @@ so a stored outcome is the file a live run writes (tests/test_one_path.py).
 from __future__ import annotations
 
 import time as _time
+from collections.abc import Callable, Iterable
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
 

@@ -19,7 +19,7 @@ import os
 import signal
 import sys
 import threading
-from typing import Iterator
+from collections.abc import Iterator
 
 _DEFERRED = (signal.SIGINT, signal.SIGTERM)
 _depth = 0

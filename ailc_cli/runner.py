@@ -18,19 +18,18 @@ parameters per trial, the recording and the divergence check.
 from __future__ import annotations
 
 import time as _time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Callable, Iterator
 
 import numpy as np
 
 from .config.schema import ExperimentConfig
 from .controllers import controller_kind
-from .scenarios import trial
 from .controllers.base import carry_columns
 from .engine.compose import stepper_for
 from .engine.layout import Engine, build_engine, make_scratch
 from .metrics import common_metrics, order_metrics
-from .plants import plant_kind
+from .scenarios import trial
 from .schedule import initial_positions, initial_velocities, reference_at
 
 #: Simulated seconds per compiled call (progress and interrupts are handled between calls).
@@ -181,7 +180,7 @@ class Resume:
     carry_profile: dict[str, np.ndarray]
 
     @classmethod
-    def from_profiles(cls, next_iteration: int, W_profile: np.ndarray, theta_profile: np.ndarray) -> "Resume":
+    def from_profiles(cls, next_iteration: int, W_profile: np.ndarray, theta_profile: np.ndarray) -> Resume:
         """The paper controller's profiles by their former names."""
         return cls(next_iteration, {"W": W_profile, "theta": theta_profile})
 

@@ -32,10 +32,11 @@ def main() -> None:
     ap.add_argument("--figure", default=None, help="also save the report's convergence figure (with GCI bands) here")
     args = ap.parse_args()
     if args.figure:
+        from pathlib import Path
+
         from ailc_cli.report.figures import fig_convergence
         from ailc_cli.report.style import save_figure
         from ailc_cli.storage.results import load_results
-        from pathlib import Path
 
         out = Path(args.figure)
         save_figure(fig_convergence(load_results(args.path)), out, out.suffix.lstrip(".") or "png")

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import cli_output
 from scipy import signal
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
@@ -33,7 +34,6 @@ from ailc_cli.controllers.baselines.config import is_paper_arm
 from ailc_cli.controllers.baselines.kind import criterion, hand_over
 from ailc_cli.controllers.baselines.learning import q_coefficients, q_magnitude
 from ailc_cli.runner import Resume, iterate, prepare
-from conftest import cli_output
 
 T_SHORT = 0.5
 KP, KD, TAU_D = 100.0, np.array([60.0, 20.0]), 0.005

@@ -12,24 +12,31 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from scipy import signal
 from scipy.integrate import solve_ivp
 
-from ailc_cli.controllers.ailc_ffnn.observer import joint_matrices, matched_observer_gains
 from ailc_cli.config.schema import FNN
 from ailc_cli.controllers.ailc_ffnn.adaptive_law import adaptive_rate, iteration_update
 from ailc_cli.controllers.ailc_ffnn.boundary_layer import dead_zone, layer_width
 from ailc_cli.controllers.ailc_ffnn.control_law import SAT, SIGN, TANH, control_terms, switch
 from ailc_cli.controllers.ailc_ffnn.filters import (
-    augmented_derivative, averaging_filter_derivative, averaging_filter_output, basis_filter_derivative,
+    augmented_derivative,
+    averaging_filter_derivative,
+    averaging_filter_output,
+    basis_filter_derivative,
 )
 from ailc_cli.controllers.ailc_ffnn.fnn import (
-    DIAGONAL, GRID, build_layout, memberships, rule_layer, rule_outputs, scratch_size,
+    DIAGONAL,
+    GRID,
+    build_layout,
+    memberships,
+    rule_layer,
+    rule_outputs,
+    scratch_size,
 )
 from ailc_cli.controllers.ailc_ffnn.normalization import normalization_derivative
-from ailc_cli.controllers.ailc_ffnn.observer import observer_derivative
+from ailc_cli.controllers.ailc_ffnn.observer import joint_matrices, matched_observer_gains, observer_derivative
 
 HYP = settings(max_examples=50, deadline=None)
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)

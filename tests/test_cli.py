@@ -15,10 +15,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from conftest import cli_output
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
-from conftest import cli_output
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"

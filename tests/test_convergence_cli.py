@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import cli_output
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
 from ailc_cli.convergence import VERDICTS, load_convergence
 from ailc_cli.convergence.command import RUN_COLUMNS
-from conftest import cli_output
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"

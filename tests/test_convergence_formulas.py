@@ -22,8 +22,18 @@ import numpy as np
 import pytest
 
 from ailc_cli.convergence.richardson import (
-    CONVERGED, DIVERGENT, MISSING, NOT_ASYMPTOTIC, OSCILLATORY, VERDICTS, analyse, extrapolate,
-    gci_fine, observed_order, observed_order_unequal, triple,
+    CONVERGED,
+    DIVERGENT,
+    MISSING,
+    NOT_ASYMPTOTIC,
+    OSCILLATORY,
+    VERDICTS,
+    analyse,
+    extrapolate,
+    gci_fine,
+    observed_order,
+    observed_order_unequal,
+    triple,
 )
 
 

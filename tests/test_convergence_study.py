@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import CONFIGS
 
 from ailc_cli import load_config, load_results
 from ailc_cli.convergence import VERDICTS, load_convergence, run_study
 from ailc_cli.convergence.levels import levels_dir
 from ailc_cli.convergence.study import level_state
-from conftest import CONFIGS
 
 SMOOTH = ["controller.robust.switching=tanh", "controller.robust.width=0.01",
           "initial_conditions.positions=[[0.0, 0.0]]", "initial_conditions.boundary_layer={width: [0.0, 0.0]}",

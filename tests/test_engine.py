@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import small_config
 from scipy.integrate import solve_ivp
 
 from ailc_cli import load_results, run_experiment, simulate
@@ -21,7 +22,6 @@ from ailc_cli.controllers.ailc_ffnn.kind import weights_to_loop
 from ailc_cli.engine.closed_loop import ClosedLoop
 from ailc_cli.metrics import METRICS, relative_change, stack_metrics
 from ailc_cli.runner import prepare
-from conftest import small_config
 
 SMOOTH = ["controller.robust.switching=tanh", "controller.robust.width=1.0e-3"]
 

@@ -12,13 +12,13 @@ import h5py
 import numpy as np
 import pytest
 import scipy.io
+from conftest import ROOT, cli_output, small_config
 from typer.testing import CliRunner
 
 from ailc_cli import run_experiment
 from ailc_cli.cli import app
 from ailc_cli.errors import AilcUserError, OutputExistsError, ResultsFileError
 from ailc_cli.storage.export import export_results, matlab_name
-from conftest import ROOT, cli_output, small_config
 
 runner = CliRunner()
 

@@ -18,13 +18,12 @@ import os
 from pathlib import Path
 
 import yaml
-from hypothesis import HealthCheck, Phase, given, settings
-from hypothesis import strategies as st
+from conftest import cli_output
+from hypothesis import HealthCheck, Phase, given, settings, strategies as st
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
 from ailc_cli.config.loader import read_yaml
-from conftest import cli_output
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"

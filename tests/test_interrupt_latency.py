@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import small_config
 
 from ailc_cli import load_results, simulate
-from conftest import small_config
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import CONFIGS, small_config
+from test_plugins import PENDULUM  # noqa: F401  (registers the one-joint test plant)
 
 from ailc_cli import load_config, simulate
 from ailc_cli.config import diagnose
 from ailc_cli.errors import ConfigError
-from conftest import CONFIGS, small_config
-from test_plugins import PENDULUM  # noqa: F401  (registers the one-joint test plant)
 
 ONE_JOINT = {"plant": {"kind": "test_pendulum"}, "simulation": {"T": 0.5, "t_settle": 0.2, "iterations": 2}}
 

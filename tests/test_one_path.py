@@ -5,9 +5,9 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
+from conftest import small_config
 
 from ailc_cli import run_experiment, simulate, write_outcome
-from conftest import small_config
 
 SHORT = ("simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=3")
 TIMES = {"created_utc", "finished_utc", "wall_time_total"}  # when and how long: the only differences allowed

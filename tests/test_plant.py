@@ -10,13 +10,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
 from ailc_cli.plants import PLANTS, two_link
 from ailc_cli.plants.two_link import (
-    TwoLinkPlanar, coriolis, forward_dynamics, gravity, inertia, inverse_dynamics, parameters, potential_energy,
+    TwoLinkPlanar,
+    coriolis,
+    forward_dynamics,
+    gravity,
+    inertia,
+    inverse_dynamics,
+    parameters,
+    potential_energy,
 )
 
 PAPER = parameters(TwoLinkPlanar())  # spec 8 values

@@ -11,6 +11,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from conftest import small_config
+from html_helpers import check_page
 
 from ailc_cli import run_experiment
 from ailc_cli.report import ReportError, default_out_dir, write_report
@@ -20,8 +22,6 @@ from ailc_cli.report.style import save_figure
 from ailc_cli.report.summary import table_markdown
 from ailc_cli.report.tables import METRIC_COLUMNS, metrics_table
 from ailc_cli.storage.results import load_results
-from conftest import small_config
-from html_helpers import check_page
 
 #: the figures of a paper-controller run: every one but pd_ilc's feedforward (tests/test_baselines.py)
 PAPER_FIGURES = {k for k in FIGURES if k != "feedforward"}

@@ -8,6 +8,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from conftest import CONFIGS, SMALL
 from typer.testing import CliRunner
 
 from ailc_cli import run_experiment
@@ -22,7 +23,6 @@ from ailc_cli.report.compare import (
 from ailc_cli.report.context import ReportError
 from ailc_cli.report.style import caption_of
 from ailc_cli.storage.results import load_results
-from conftest import CONFIGS, SMALL
 
 runner = CliRunner()
 

@@ -21,6 +21,7 @@ import h5py
 import numpy as np
 import pytest
 import yaml
+from conftest import CONFIGS, cli_output, small_config
 from typer.testing import CliRunner
 
 from ailc_cli import interrupts, load_results, run_experiment
@@ -31,7 +32,6 @@ from ailc_cli.errors import CodeVersionError, DiskFullError, FileInUseError, Out
 from ailc_cli.runner import prepare
 from ailc_cli.storage import results as results_mod
 from ailc_cli.storage.results import ResultsWriter
-from conftest import CONFIGS, cli_output, small_config
 
 FIXTURE = Path(__file__).parent / "fixtures" / "schema1-interrupted.h5"
 FIXTURE_SETS = ["simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=3"]  # make_schema1.py

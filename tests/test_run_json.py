@@ -7,10 +7,10 @@ import math
 
 import h5py
 import numpy as np
+from conftest import CONFIGS, cli_output
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
-from conftest import CONFIGS, cli_output
 
 runner = CliRunner()
 SHORT = ["--set", "simulation.T=0.3", "--set", "simulation.t_settle=0.1", "--set", "simulation.iterations=2"]

@@ -12,17 +12,15 @@ import copy
 import numpy as np
 import pytest
 import yaml
+from conftest import CONFIGS
 from scipy.integrate import solve_ivp
 
 from ailc_cli.config.loader import config_from_dict, config_hash, load_config
-from ailc_cli.engine.closed_loop import ClosedLoop
 from ailc_cli.errors import ConfigError
-from ailc_cli.plants import build as build_robot
-from ailc_cli.plants import plant_kind
+from ailc_cli.plants import build as build_robot, plant_kind
 from ailc_cli.runner import iterate
 from ailc_cli.scenarios import trial
 from ailc_cli.scenarios.references import evaluate, reference_arrays
-from conftest import CONFIGS
 
 PAPER = yaml.safe_load((CONFIGS / "paper.yaml").read_text())
 

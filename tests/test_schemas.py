@@ -10,6 +10,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 import yaml
+from conftest import CONFIGS, cli_output
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
@@ -18,7 +19,6 @@ from ailc_cli.config.schemas import FILE_TYPES, build_schema, schema_text
 from ailc_cli.controllers import CONTROLLERS
 from ailc_cli.errors import AilcUserError
 from ailc_cli.plants import PLANTS
-from conftest import CONFIGS, cli_output
 
 SCHEMAS = CONFIGS / "schemas"
 REGENERATE = "ailc schema --write configs/schemas"

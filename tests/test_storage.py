@@ -11,12 +11,12 @@ import shutil
 import h5py
 import numpy as np
 import pytest
+from conftest import CONFIGS, small_config
 from typer.testing import CliRunner
 
 from ailc_cli import load_results
 from ailc_cli.cli import app
 from ailc_cli.errors import ConfigError, ResultsFileError
-from conftest import CONFIGS, small_config
 
 runner = CliRunner()
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import CONFIGS, cli_output
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
@@ -23,7 +24,6 @@ from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_swe
 from ailc_cli.sweep.plan import base_data, make_plan
 from ailc_cli.sweep.spec import SweepError, load_sweep_file, variant_labels
 from ailc_cli.sweep.summary import iterations_to
-from conftest import CONFIGS, cli_output
 
 runner = CliRunner()
 SHORT = {"simulation.T": 0.3, "simulation.t_settle": 0.1, "simulation.iterations": 2}

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import h5py
 import pytest
+from conftest import cli_output
 from typer.testing import CliRunner
 
 import ailc_cli.experiment as experiment
@@ -18,7 +19,6 @@ from ailc_cli.cli import app
 from ailc_cli.errors import AilcUserError
 from ailc_cli.sweep import load_manifest, prepare_sweep, run_sweep
 from ailc_cli.sweep.spec import spec_from_options
-from conftest import cli_output
 
 distributed = pytest.importorskip("distributed")
 
@@ -66,9 +66,10 @@ def test_dask_executor_on_a_running_scheduler_survives_a_killed_worker_and_conti
     """``--executor dask --scheduler ADDR`` (the library path against an existing cluster): a worker
     killed mid-point loses nothing (the scheduler reruns the point elsewhere), and a point left with
     finished iterations by an interrupted local sweep is continued on the cluster from its file."""
+    from sweep_helpers import alive, interrupt_first_point_after, rows
+
     from ailc_cli.sweep import SerialExecutor
     from ailc_cli.sweep.dask_executor import DaskExecutor
-    from sweep_helpers import alive, interrupt_first_point_after, rows
 
     sets = ["simulation.T=1.0", "simulation.t_settle=0.5", "simulation.iterations=2"]
     spec = spec_from_options(PAPER, [f"{GAMMA}=0,0.5,1"], set_=sets)

@@ -16,13 +16,12 @@ import tempfile
 from pathlib import Path
 
 import yaml
-from hypothesis import HealthCheck, event, given, settings
-from hypothesis import strategies as st
+from conftest import cli_output
+from hypothesis import HealthCheck, event, given, settings, strategies as st
+from sweep_helpers import PAPER
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
-from conftest import cli_output
-from sweep_helpers import PAPER
 
 EXAMPLES = int(os.environ.get("AILC_FUZZ_EXAMPLES", "25"))
 CAPS = ["--workers", "1", "--set", "simulation.T=0.05", "--set", "simulation.t_settle=0.0",

@@ -14,13 +14,13 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import cli_output
+from sweep_helpers import GAMMA, PAPER, children, rows, set_opts, start_coordinator, wait_gone, wait_until_running
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
 from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_sweep
 from ailc_cli.sweep.spec import spec_from_options
-from conftest import cli_output
-from sweep_helpers import GAMMA, PAPER, children, rows, set_opts, start_coordinator, wait_gone, wait_until_running
 
 SETS = ["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=3"]
 GRID = [f"{GAMMA}=0,1", "controller.adaptation.beta1=50,5000"]

@@ -8,12 +8,12 @@ import struct
 from pathlib import Path
 
 import pytest
+from conftest import cli_output
+from sweep_helpers import ROOT
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
 from ailc_cli.sweep import load_manifest
-from conftest import cli_output
-from sweep_helpers import ROOT
 
 FIXTURE = ROOT / "tests" / "fixtures" / "sweep-main-aa824c1"
 runner = CliRunner()

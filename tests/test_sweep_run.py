@@ -11,6 +11,7 @@ import h5py
 import numpy as np
 import pytest
 import yaml
+from conftest import cli_output
 from typer.testing import CliRunner
 
 import ailc_cli.experiment as experiment
@@ -20,7 +21,6 @@ from ailc_cli.sweep import LocalExecutor, SerialExecutor, load_manifest, prepare
 from ailc_cli.sweep.runner import write_summary
 from ailc_cli.sweep.spec import SweepError, spec_from_options
 from ailc_cli.sweep.summary import FIRST_BELOW, first_below, read_point_file
-from conftest import cli_output
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"

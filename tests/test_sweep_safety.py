@@ -12,6 +12,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from conftest import cli_output
+from sweep_helpers import GAMMA, PAPER, ROOT, interrupt_first_point_after, old_rows, rows, set_opts
 from typer.testing import CliRunner
 
 import ailc_cli.experiment as experiment
@@ -21,8 +23,6 @@ from ailc_cli.sweep import SerialExecutor, SweepBusyError, SweepLock, load_manif
 from ailc_cli.sweep.manifest import Manifest
 from ailc_cli.sweep.runner import _no_second_interrupt
 from ailc_cli.sweep.spec import spec_from_options
-from conftest import cli_output
-from sweep_helpers import GAMMA, PAPER, ROOT, interrupt_first_point_after, old_rows, rows, set_opts
 
 SETS = ["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=3"]
 FIXTURE = ROOT / "tests" / "fixtures" / "sweep-main-aa824c1"

@@ -6,11 +6,11 @@ from __future__ import annotations
 import pickle
 
 import h5py
+from sweep_helpers import GAMMA, PAPER
 
 from ailc_cli.sweep import prepare_sweep
 from ailc_cli.sweep.spec import spec_from_options
 from ailc_cli.sweep.tasks import PointTask, run_point_detached, store_detached
-from sweep_helpers import GAMMA, PAPER
 
 
 def test_a_worker_answer_is_the_point_file_and_nothing_more(scratch):

@@ -14,7 +14,14 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import (
-    BaseModel, BeforeValidator, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt, SerializeAsAny,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    PositiveInt,
+    SerializeAsAny,
     model_validator,
 )
 
@@ -150,7 +157,7 @@ class Multisine(Strict):
     offset: PerJoint = Field(0.0, description="rad")
 
     @model_validator(mode="after")
-    def _terms_agree(self) -> "Multisine":
+    def _terms_agree(self) -> Multisine:
         k = len(self.amplitude)
         for name in ("frequency", "phase"):
             v = getattr(self, name)
@@ -394,7 +401,7 @@ class ExperimentConfig(Strict):
         return self.plant.n_joints
 
     @model_validator(mode="after")
-    def _defaults_follow_the_joint_count(self) -> "ExperimentConfig":
+    def _defaults_follow_the_joint_count(self) -> ExperimentConfig:
         # the paper's five initial positions are two-joint rows: another arm lists its own
         ic = self.initial_conditions
         if self.plant.n_joints != 2 and "positions" not in ic.model_fields_set:

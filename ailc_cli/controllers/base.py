@@ -76,8 +76,9 @@ The engine composes a kind with a plant kind into one compiled stepper
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

@@ -8,8 +8,8 @@ after any run whose file has a convergence study or a step check.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import typer

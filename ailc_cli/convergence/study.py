@@ -27,15 +27,15 @@ does not exist or is whole.
 from __future__ import annotations
 
 import concurrent.futures as cf
-from concurrent.futures.process import BrokenProcessPool
 import multiprocessing as mp
 import os
 import shutil
 import signal
 import time
+from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import h5py
 import numpy as np
@@ -174,7 +174,7 @@ def _on_signal(signum, frame) -> None:
         raise KeyboardInterrupt
 
 
-def _pool_run_level(task: "LevelTask") -> "LevelOutcome":
+def _pool_run_level(task: LevelTask) -> LevelOutcome:
     _state["in_level"] = True
     try:
         return run_level(task)

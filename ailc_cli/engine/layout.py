@@ -93,8 +93,8 @@ def aligned_zeros(shape, align: int = ALIGN) -> np.ndarray:
 class Engine:
     """Everything the stepper needs that is fixed for a run."""
 
-    params: "EngineParams"
-    arrays: "EngineArrays"
+    params: EngineParams
+    arrays: EngineArrays
     controller: ControllerSetup
     signals: tuple[SignalInfo, ...]
     plant_work_size: int

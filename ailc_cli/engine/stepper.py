@@ -40,6 +40,8 @@ import numpy as np
 
 from ailc_cli.jit import loop_kernel, stage_block
 
+# the composer replaces the bindings block whole: its imports stay inside it
+# isort: off
 # <bindings>
 from ailc_cli.jit import loop_kernel as stepper_kernel  # the composer binds the cached decorator
 from ailc_cli.plants.two_link import forward_dynamics as plant_forward_dynamics
@@ -50,6 +52,7 @@ from ailc_cli.controllers.ailc_ffnn.kernel import (
 )
 CTL_MODEL_TORQUE = False  # the controller's u is a torque, not an acceleration for the model (B3)
 # </bindings>
+# isort: on
 
 STATUS_RUNNING, STATUS_DONE, STATUS_DIVERGED = 0, 1, 2
 

@@ -34,7 +34,7 @@ def plant_kind(name: str) -> PlantKind:
         raise ValueError(f"unknown plant kind {name!r}; known kinds: {', '.join(sorted(PLANTS))}") from None
 
 
-def build(plant: Any) -> "Robot":
+def build(plant: Any) -> Robot:
     """The numpy verbs (``inertia``, ``coriolis``, ``gravload``, ``rne``, ``accel``) of a plant config block.
 
     Parameters

@@ -159,7 +159,7 @@ class SerialDH(PlantConfig):
         return len(self.links)
 
     @model_validator(mode="after")
-    def _invertible(self) -> "SerialDH":
+    def _invertible(self) -> SerialDH:
         # A joint that moves nothing (no mass, inertia or motor beyond it) makes
         # M singular and the loop would produce NaN: say which one.
         n = len(self.links)

@@ -24,7 +24,7 @@ import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
 from ..config.schema import PlantConfig
-from ..jit import stage_block, scalar_block
+from ..jit import scalar_block, stage_block
 from .base import PlantKind
 
 PARAM_NAMES = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")

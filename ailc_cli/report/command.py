@@ -9,7 +9,7 @@ modules (and matplotlib) are imported only when the command runs.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich import box
@@ -60,8 +60,8 @@ def is_sweep_folder(path: Path) -> bool:
     return path.is_dir() and (path / "sweep.yaml").is_file()
 
 
-def _check_sweep_options(paths: list[Path], iteration: Optional[int], compare: bool,
-                         label: Optional[list[str]]) -> None:
+def _check_sweep_options(paths: list[Path], iteration: int | None, compare: bool,
+                         label: list[str] | None) -> None:
     """Refuse the options that have no meaning for a sweep folder (one paragraph each)."""
     folder = next(p for p in paths if is_sweep_folder(p))
     if len(paths) > 1 or compare:
@@ -80,8 +80,8 @@ def _check_sweep_options(paths: list[Path], iteration: Optional[int], compare: b
             f"'{folder}' label each point by its swept values. Fix: drop --label.")
 
 
-def _report_sweep(folder: Path, output: Optional[Path], fmt: str, table_only: bool, dpi: int,
-                  iterations_to: Optional[float] = None) -> None:
+def _report_sweep(folder: Path, output: Path | None, fmt: str, table_only: bool, dpi: int,
+                  iterations_to: float | None = None) -> None:
     from ..sweep.report import report_sweep, sweep_table
 
     if table_only:
@@ -93,11 +93,11 @@ def _report_sweep(folder: Path, output: Optional[Path], fmt: str, table_only: bo
 
 def report_command(
     paths: PathsArg,
-    output: Annotated[Optional[Path], typer.Option(
+    output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Report folder (default: <file stem>-report/ next to the file; "
                                "with --compare, compare-report/ next to the first file).")] = None,
     fmt: Annotated[str, typer.Option("--format", help="Figure files: png, pdf or svg.")] = "png",
-    iteration: Annotated[Optional[int], typer.Option(
+    iteration: Annotated[int | None, typer.Option(
         "--iteration", help="Iteration shown by the time-signal figures (1-based; default the last). "
                             "The paper shows 5. Not for a sweep folder.")] = None,
     table_only: Annotated[bool, typer.Option(
@@ -105,11 +105,11 @@ def report_command(
                              "write no files.")] = False,
     compare: Annotated[bool, typer.Option(
         "--compare", help="Overlay several runs in one figure set (results files, not a sweep folder).")] = False,
-    label: Annotated[Optional[list[str]], typer.Option(
+    label: Annotated[list[str] | None, typer.Option(
         "--label", help="Short name of a run in legends, one per file in order (default: the config's name). "
                         "Repeatable. Not for a sweep folder.")] = None,
     dpi: Annotated[int, typer.Option("--dpi", help="Resolution of raster figures (150 to 1200).")] = 150,
-    iterations_to: Annotated[Optional[float], typer.Option(
+    iterations_to: Annotated[float | None, typer.Option(
         "--iterations-to", help="Sweep folders: threshold (rad) of iterations_to, the iterations until the "
         "settled error is below it on every joint (default the sweep file's, else 1e-3).")] = None,
 ) -> None:
@@ -136,7 +136,7 @@ def report_command(
     _single(paths[0], output, fmt, iteration, label[0] if label else None, table_only, dpi)
 
 
-def _single(path: Path, output: Optional[Path], fmt: str, iteration: Optional[int], label: Optional[str],
+def _single(path: Path, output: Path | None, fmt: str, iteration: int | None, label: str | None,
             table_only: bool, dpi: int) -> None:
     from ..storage.results import load_results
     from .build import write_report
@@ -162,7 +162,7 @@ def _single(path: Path, output: Optional[Path], fmt: str, iteration: Optional[in
     console.print(f"report: {result.markdown}, {result.html.name}, {result.csv.name}, {what}{shown}", markup=False, soft_wrap=True)
 
 
-def _compare(paths: list[Path], output: Optional[Path], fmt: str, labels: Optional[list[str]],
+def _compare(paths: list[Path], output: Path | None, fmt: str, labels: list[str] | None,
              table_only: bool, dpi: int) -> None:
     from .compare import compare_table, load_views, write_compare
 

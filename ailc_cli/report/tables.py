@@ -81,8 +81,7 @@ def metrics_table(view: RunView) -> Table:
     and rows under the iterations give the study's extrapolated value, GCI,
     order and verdict (:mod:`ailc_cli.convergence.report`).
     """
-    from ..convergence.report import footer_rows
-    from ..convergence.report import notes as study_notes
+    from ..convergence.report import footer_rows, notes as study_notes
 
     flagged = _flagged(view)
     metrics = view.data.metrics

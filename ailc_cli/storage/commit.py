@@ -44,8 +44,8 @@ from __future__ import annotations
 import errno
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import h5py
 
@@ -159,7 +159,7 @@ class _Copy:
         self.path, self.fd, self.f = path, fd, f
 
     @classmethod
-    def create(cls, path: Path) -> "_Copy":
+    def create(cls, path: Path) -> _Copy:
         fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
         try:
             lock_fd(fd, path)
@@ -170,7 +170,7 @@ class _Copy:
         return cls(path, fd, f)
 
     @classmethod
-    def open(cls, path: Path) -> "_Copy":
+    def open(cls, path: Path) -> _Copy:
         fd = os.open(path, os.O_RDWR)
         try:
             lock_fd(fd, path)
@@ -222,7 +222,7 @@ class FilePair:
 
     # ------------------------------------------------------------- opening
     @classmethod
-    def create(cls, target: Path, *, overwrite: bool = False, mirror: bool = True) -> "FilePair":
+    def create(cls, target: Path, *, overwrite: bool = False, mirror: bool = True) -> FilePair:
         """A new working copy beside ``target`` (refused if ``target`` exists, unless ``overwrite``)."""
         if target.exists() and not overwrite:
             raise OutputExistsError(
@@ -239,7 +239,7 @@ class FilePair:
         return pair
 
     @classmethod
-    def reopen(cls, target: Path) -> "FilePair":
+    def reopen(cls, target: Path) -> FilePair:
         """Both copies of an existing committed ``target`` (the working one made by copying it)."""
         pair = cls(target, mirror=True)
         pair.done = _Copy.open(target)

@@ -50,9 +50,10 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import h5py
 import numpy as np
@@ -62,11 +63,16 @@ from ..config.loader import config_differences, config_hash, config_to_yaml
 from ..config.schema import ExperimentConfig
 from ..controllers import is_oracle
 from ..errors import (
-    AilcUserError, CodeVersionError, FileInUseError, OutputExistsError, OutputPathError, ResultsFileError,
+    AilcUserError,
+    CodeVersionError,
+    FileInUseError,
+    OutputExistsError,
+    OutputPathError,
+    ResultsFileError,
 )
 from ..metrics import METRICS
-from .commit import FilePair, is_locked, storage_error
 from ..scenarios import scenario_summary
+from .commit import FilePair, is_locked, storage_error
 from .provenance import environment, utc_now
 
 SCHEMA_VERSION = 1
@@ -285,7 +291,7 @@ class ResultsWriter:
 
     @classmethod
     def reopen(cls, path: str | Path, cfg: ExperimentConfig, setup: Any, *,
-               force: bool = False) -> tuple["ResultsWriter", Any]:
+               force: bool = False) -> tuple[ResultsWriter, Any]:
         """Reopen an unfinished file of the same config to continue its run.
 
         Returns the writer and an :class:`ailc_cli.runner.Resume` (``None``
@@ -512,7 +518,7 @@ class ResultsWriter:
         f = self.pair.latest
         return {k: d[: self.count] for k, d in f["metrics"].items() if k != "wall_time"}
 
-    def write_step_check(self, check: "StepCheck") -> None:
+    def write_step_check(self, check: StepCheck) -> None:
         """Store the ``--check-step`` comparison (see :class:`StepCheck`)."""
         def change(f: h5py.File) -> None:
             g = f.require_group("step_check")
@@ -556,7 +562,7 @@ class ResultsWriter:
             pair.close(commit=False)
             raise
 
-    def __enter__(self) -> "ResultsWriter":
+    def __enter__(self) -> ResultsWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -9,9 +9,9 @@ directory, :mod:`.durable` makes its writes survive a crash.
 """
 
 from .executors import LocalExecutor, SerialExecutor, default_workers
+from .lock import SweepBusyError, SweepLock
 from .manifest import Manifest, load_manifest
 from .plan import Point, make_plan
-from .lock import SweepBusyError, SweepLock
 from .runner import Prepared, SweepEvents, SweepResult, prepare_sweep, run_sweep, write_summary
 from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
 from .summary import read_summary

@@ -69,7 +69,7 @@ class DaskExecutor:
         self._client: Any = None
         self._distributed: Any = None
 
-    def __enter__(self) -> "DaskExecutor":
+    def __enter__(self) -> DaskExecutor:
         distributed = self._distributed = _import_distributed()
         if self.scheduler is None:
             self._cluster = distributed.LocalCluster(

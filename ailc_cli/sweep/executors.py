@@ -32,9 +32,9 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Iterator
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-from typing import Iterator
 
 from .tasks import PointResult, PointTask, run_point
 
@@ -64,7 +64,7 @@ class SerialExecutor:
         self.description = "this process (1 worker)"
         self._pending: dict[cf.Future, PointTask] = {}
 
-    def __enter__(self) -> "SerialExecutor":
+    def __enter__(self) -> SerialExecutor:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -200,7 +200,7 @@ class LocalExecutor:
         return cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=mp.get_context(self.start_method),
                                       initializer=_init_worker, initargs=(parent,))
 
-    def __enter__(self) -> "LocalExecutor":
+    def __enter__(self) -> LocalExecutor:
         self._env.__enter__()  # workers spawn lazily, so the variables stay set while the pool lives
         self._pool = self._new_pool()
         return self

@@ -58,7 +58,7 @@ class SweepLock:
         self._holder = holder
         self._lock: FileLock | None = None
 
-    def acquire(self) -> "SweepLock":
+    def acquire(self) -> SweepLock:
         """Take the lock now, or raise :class:`SweepBusyError` (never waits)."""
         lock = FileLock(str(self.path), timeout=0)
         try:
@@ -91,7 +91,7 @@ class SweepLock:
     def held(self) -> bool:
         return self._lock is not None and self._lock.is_locked
 
-    def __enter__(self) -> "SweepLock":
+    def __enter__(self) -> SweepLock:
         return self.acquire()
 
     def __exit__(self, *exc) -> None:

@@ -31,8 +31,8 @@ from typing import Any
 import yaml
 
 from ..storage.provenance import utc_now
-from .spec import SweepError
 from .durable import atomic_write_bytes
+from .spec import SweepError
 
 MANIFEST = "sweep.yaml"
 FORMAT_VERSION = 1

@@ -10,9 +10,8 @@ an older ailc may name its points by the hash that version computed
 
 from __future__ import annotations
 
-import math
-
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -250,10 +249,9 @@ class Estimate:
 
 def _throughput(cfg: ExperimentConfig) -> float:
     """Integration steps per second of ``cfg``'s structure, from a short timed run."""
-    from ..experiment import simulate
-
     from ..config.loader import check_runnable
     from ..errors import ConfigError
+    from ..experiment import simulate
 
     sim = cfg.simulation
     short = cfg.model_copy(deep=True)

@@ -21,20 +21,30 @@ from __future__ import annotations
 
 import re
 import signal
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from .durable import fsync_dir, fsync_file, make_dirs_durably
 from .lock import SweepLock, coordinator_info
 from .manifest import MANIFEST, Manifest, load_manifest
-from .spec import variant_labels
-from .plan import (InvalidPoint, Plan, Point, base_data, check_invalid, format_values, known_hashes, make_plan,
-                   point_config, seed_warning)
-from .spec import DEFAULT_THRESHOLD, SweepError, SweepSpec
+from .plan import (
+    InvalidPoint,
+    Plan,
+    Point,
+    base_data,
+    check_invalid,
+    format_values,
+    known_hashes,
+    make_plan,
+    point_config,
+    seed_warning,
+)
+from .spec import DEFAULT_THRESHOLD, SweepError, SweepSpec, variant_labels
 from .summary import build_rows, read_point_file, write_csv, write_h5
 from .tasks import PointResult, PointTask
 

@@ -39,7 +39,7 @@ from __future__ import annotations
 import itertools
 import re
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator
@@ -114,9 +114,9 @@ class SweepSpec(BaseModel):
     base: str
     set: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, Values] = Field(default_factory=dict)
-    zip: Union[ZipGroup, list[ZipGroup]] = Field(default_factory=list)
+    zip: ZipGroup | list[ZipGroup] = Field(default_factory=list)
     axes: dict[str, dict[str, dict[str, Any]]] = Field(default_factory=dict)
-    repeat: Union[Repeat, int, None] = None
+    repeat: Repeat | int | None = None
     output: str | None = None
     threshold: PositiveFloat | None = None
     iterations_to: PositiveFloat | None = None

@@ -16,8 +16,7 @@ default ``record_dt``), interpolated linearly.
 
 from __future__ import annotations
 
-
-from ...jit import stage_block, scalar_block
+from ...jit import scalar_block, stage_block
 
 
 @scalar_block

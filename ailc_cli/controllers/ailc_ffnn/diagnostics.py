@@ -15,7 +15,13 @@ import os
 import numpy as np
 
 from ...config.diagnostics import (
-    MEMORY_WARN_BYTES, RK4_ACCURACY_WARN, RK4_REAL_STABILITY, Diagnostics, _flatten, _fmt, _fmt_list, format_polynomial,
+    RK4_ACCURACY_WARN,
+    RK4_REAL_STABILITY,
+    Diagnostics,
+    _flatten,
+    _fmt,
+    _fmt_list,
+    format_polynomial,
 )
 from ...config.schema import BoundaryLayer
 from ...errors import ConfigIssue

@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-
 from ...jit import scalar_block
 
 

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...jit import stage_block
 from ...config.schema import FNN
+from ...jit import stage_block
 
 DIAGONAL, GRID = 0, 1
 

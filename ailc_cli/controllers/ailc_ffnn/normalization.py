@@ -8,7 +8,6 @@ Euclidean norm, or one ``m_i`` per joint driven by ``|s_i|``
 
 from __future__ import annotations
 
-
 from ...jit import scalar_block
 
 

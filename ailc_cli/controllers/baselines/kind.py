@@ -19,7 +19,7 @@ from ...metrics import MetricInfo
 from ...schedule import per_joint, reference_at
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
 from . import kernel
-from .config import PAPER_DEFAULTS, describe_arm, PdConfig, PdIlcConfig, PIlcConfig, gain_fields, missing_gains, resolve
+from .config import PAPER_DEFAULTS, PdConfig, PdIlcConfig, PIlcConfig, describe_arm, gain_fields, missing_gains, resolve
 from .criterion import convergence_criterion
 from .learning import q_coefficients, update
 
