@@ -173,7 +173,7 @@ WIDTHS = [5, 19, 11, 11, 11, 7]
 
 
 def _line(cells: list[str]) -> str:
-    return "  ".join(c.rjust(w) for c, w in zip(cells, WIDTHS))
+    return "  ".join(c.rjust(w) for c, w in zip(cells, WIDTHS, strict=True))
 
 
 @app.command()

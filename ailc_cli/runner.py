@@ -211,7 +211,7 @@ def iterate(
     eng = s.engine
     P, ctl = eng.params, eng.controller
     kind = controller_kind(cfg.controller.kind)
-    n, N, Np, S = P.n, P.n_samples, P.n_profile, P.size
+    N, Np = P.n_samples, P.n_profile
     sim = cfg.simulation
     step_module = stepper_for(cfg.plant.kind, cfg.controller.kind)
     chunk_steps = max(1, int(round(CHUNK_SECONDS / P.dt)))

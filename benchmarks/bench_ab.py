@@ -90,7 +90,7 @@ def main() -> int:
     print(f"case {args.case}, best of {args.repeats} interleaved trials per tree, one process; "
           f"load average {load[0]:.2f} on {os.cpu_count()} cores")
     print(f"{'tree':<14}{'us per step':>12}{'vs work':>10}")
-    for (label, _, _), b in zip(runs, best):
+    for (label, _, _), b in zip(runs, best, strict=True):
         print(f"{label:<14}{b * 1e6:>12.3f}{b / best[0]:>9.3f}x")
     return 0
 

@@ -53,7 +53,7 @@ def main() -> None:
         j = (args.iteration or J) - 1
         joints = [None] if m.finest.ndim == 1 else range(m.finest.shape[1])
         for i in joints:
-            def at(a):
+            def at(a, j=j, i=i):
                 a = np.asarray(a)[j]
                 return float(a if i is None else a[i])
             f3, fe, gci, v = at(m.finest), at(m.f_ext), at(m.gci), str(np.asarray(m.verdict)[j] if i is None else m.verdict[j][i])

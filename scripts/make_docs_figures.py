@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
         report = write_report(results, Path(tmp) / "report", "png", ITERATION)
         args.out.mkdir(parents=True, exist_ok=True)
-        for name, path in report.figures.items():
+        for path in report.figures.values():
             shutil.copy(path, args.out / path.name)
             print(f"wrote {(args.out / path.name)} ({path.stat().st_size // 1024} KiB)")
     return 0

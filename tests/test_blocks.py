@@ -147,7 +147,7 @@ def test_averaging_filter_step_response(tau):
     np.testing.assert_allclose(sol.y[0], ub_closed, atol=1e-8)
     np.testing.assert_allclose(sol.y[1] * tau, ubd_closed * tau, atol=1e-8)  # ubar' is O(1/tau)
 
-    u = np.array([averaging_filter_output(a, b, l0) for a, b in zip(sol.y[0], sol.y[1])])
+    u = np.array([averaging_filter_output(a, b, l0) for a, b in zip(sol.y[0], sol.y[1], strict=True)])
     # u = (L(s)/F(tau s))[v] = ((s + l0) / (tau s + 1)^2)[step]
     _, u_step = signal.step(signal.TransferFunction([1.0, l0], [tau**2, 2 * tau, 1.0]), T=t)
     scale = 1.0 / tau  # peak of u is ~ 1/(e tau)

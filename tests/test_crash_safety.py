@@ -183,7 +183,8 @@ def test_stops_at_any_instant_leave_a_file_that_resumes_to_the_clean_run(tmp_pat
     rng = random.Random(SEED)
     kills = [(signal.SIGKILL, i % 3 != 0) for i in range(KILLS)]  # two of three inside a commit
     soft = [(s, i % 2 == 0) for i in range(SIGNALS) for s in (signal.SIGINT, signal.SIGTERM)]
-    plan = [p for pair in zip(kills, soft) for p in pair] + kills[len(soft):] + soft[len(kills):]
+    # pairs alternate while both lists last, then the longer one's tail follows
+    plan = [p for pair in zip(kills, soft, strict=False) for p in pair] + kills[len(soft):] + soft[len(kills):]
     log = _chain(tmp_path, plan, rng)
     inside = sum("inside" in line for line in log)
     print("\n".join(["", f"{KILLS} SIGKILL, {SIGNALS} SIGINT, {SIGNALS} SIGTERM ({inside} inside a commit):", *log]))

@@ -148,7 +148,7 @@ def test_parameters_hand_over_between_iterations():
     out = simulate(small_config())
     its = out.iterations
     assert its[0].theta_profile[0] == pytest.approx(out.setup.theta0)
-    for prev, cur in zip(its, its[1:]):
+    for prev, cur in zip(its, its[1:], strict=False):
         np.testing.assert_array_equal(cur.W_profile[0], prev.W_profile[-1])
         np.testing.assert_array_equal(cur.theta_profile[0], prev.theta_profile[-1])
 
@@ -166,7 +166,7 @@ def test_gamma_one_is_the_algebraic_iteration_law(m_per_joint):
     out = simulate(cfg)
     assert out.status == "complete"
     b2 = cfg.controller.adaptation.beta2
-    for prev, cur in zip(out.iterations, out.iterations[1:]):
+    for prev, cur in zip(out.iterations, out.iterations[1:], strict=False):
         abs_ephi = np.abs(cur.signals["ephi"])  # (N, n)
         m = cur.m if m_per_joint else cur.m[:, :1]  # (N, n) or (N, 1)
         expected_1 = prev.theta_profile[:, 0, 0] + b2 * np.sum(abs_ephi, axis=1)
@@ -248,7 +248,7 @@ def test_same_config_same_numbers():
     ov = ["initial_conditions.then=random", "initial_conditions.random.seed=7", "simulation.iterations=2",
           "initial_conditions.positions=[[0.05, 0.3]]"]
     a, b = simulate(small_config(*ov)), simulate(small_config(*ov))
-    for x, y in zip(a.iterations, b.iterations):
+    for x, y in zip(a.iterations, b.iterations, strict=True):
         for name in x.signals:
             np.testing.assert_array_equal(x.signals[name], y.signals[name])
 

@@ -31,7 +31,7 @@ def test_every_chunk_of_a_grid_trial_returns_within_a_fraction_of_a_second():
     simulate(cfg)  # compile or load the stepper first
     stamps: list[float] = []
     simulate(cfg, progress=lambda j, t: stamps.append(time.perf_counter()))
-    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    gaps = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
     assert len(stamps) >= 3
     # measured about 0.06 s per chunk on an idle 2-core machine; 0.5 s is the promise
     assert max(gaps) < 0.5, gaps

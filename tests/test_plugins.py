@@ -158,7 +158,7 @@ def test_a_test_defined_plant_and_controller_run_and_match_scipy():
         return [qd, qdd, v]
 
     time = out.setup.time
-    for it, q0 in zip(out.iterations, (0.2, -0.1)):
+    for it, q0 in zip(out.iterations, (0.2, -0.1), strict=True):
         ref = solve_ivp(f, (0, 2.0), [q0, 0.0, q0], method="DOP853", rtol=1e-11, atol=1e-12, t_eval=time)
         assert ref.success
         np.testing.assert_allclose(it.signals["q"][:, 0], ref.y[0], rtol=0, atol=1e-8)

@@ -54,7 +54,7 @@ def test_report_draws_error_torque_and_layer_up_to_the_divergence(diverged_first
     titles = [ax.get_title() for ax in axes]
     assert titles == [f"DIVERGED trial, iteration 1: {w}" for w in
                       ("tracking error", "torque", "auxiliary error in the boundary layer")]
-    for ax, name in zip(axes, ("e", "u", "ea")):
+    for ax, name in zip(axes, ("e", "u", "ea"), strict=True):
         joints = [ln for ln in ax.lines if ln.get_label().startswith("joint")]
         assert len(joints) == 2
         for i, ln in enumerate(joints):

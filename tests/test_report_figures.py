@@ -76,7 +76,7 @@ def test_every_figure_is_a_labelled_figure_with_caption(data, name):
 def test_convergence_lines_are_the_stored_metrics(data):
     fig = fig_convergence(data)
     j = np.arange(1, 4)
-    for ax, metric in zip(fig.axes, ("sup_abs_ephi", "int_ephi_sq", "sup_abs_e_settled")):
+    for ax, metric in zip(fig.axes, ("sup_abs_ephi", "int_ephi_sq", "sup_abs_e_settled"), strict=True):
         assert ax.get_yscale() == "log"
         assert "iteration" in ax.get_xlabel()
         for i in range(2):
@@ -172,7 +172,7 @@ def test_terms_show_each_term_size(data):
 def test_step_sensitive_metrics_are_marked_from_the_step_check(checked):
     flagged = checked.step_check["flagged"]
     fig = fig_convergence(checked)
-    for ax, metric in zip(fig.axes, ("sup_abs_ephi", "int_ephi_sq", "sup_abs_e_settled")):
+    for ax, metric in zip(fig.axes, ("sup_abs_ephi", "int_ephi_sq", "sup_abs_e_settled"), strict=True):
         assert ax.get_title().endswith("†") == flagged[metric]
     assert ("step-sensitive" in caption_of(fig)) == any(flagged[m] for m in ("sup_abs_ephi", "int_ephi_sq"))
 

@@ -33,7 +33,7 @@ def test_puma560_is_the_toolbox_model():
     cfg = _plant("puma560.yaml")
     assert cfg.kind == "serial_dh" and len(cfg.links) == ref.n == 6
     np.testing.assert_array_equal(cfg.gravity, ref.gravity)
-    for ours, theirs in zip(cfg.links, ref.links):
+    for ours, theirs in zip(cfg.links, ref.links, strict=True):
         for name in ("a", "alpha", "d", "offset", "m", "Jm", "G"):
             np.testing.assert_allclose(getattr(ours, name), getattr(theirs, name), rtol=1e-15, atol=0, err_msg=name)
         np.testing.assert_allclose(ours.r, theirs.r, rtol=1e-15, atol=0)

@@ -47,7 +47,7 @@ def ct(**kw) -> dict:
 
 def assert_same_run(a, b):
     assert len(a) == len(b)
-    for ra, rb in zip(a, b):
+    for ra, rb in zip(a, b, strict=True):
         assert ra.signals.keys() == rb.signals.keys()
         for k in ra.signals:
             np.testing.assert_array_equal(ra.signals[k], rb.signals[k], err_msg=k)
@@ -140,7 +140,7 @@ def test_computed_torque_with_the_exact_model_obeys_its_error_polynomial(ct_clea
 
 def test_computed_torque_is_an_oracle_that_noise_does_not_reach(ct_clean):
     noisy = run(paper(controller=ct(), plant={"gravity": 9.81}, measurement=NOISY, seed=3))
-    for a, b in zip(ct_clean, noisy):
+    for a, b in zip(ct_clean, noisy, strict=True):
         np.testing.assert_array_equal(a.signals["u"], b.signals["u"])
         np.testing.assert_array_equal(a.signals["e"], b.signals["e"])
 
@@ -220,7 +220,7 @@ def test_a_table_equal_to_the_sinusoid_reproduces_the_sinusoid_run(clean, tmp_pa
     np.save(tmp_path / "sine.npy", np.column_stack([t, np.sin(t), np.sin(t)]))
     raw = paper(reference={"kind": "table", "path": str(tmp_path / "sine.npy")})
     table = run(raw)
-    for a, b in zip(clean, table):
+    for a, b in zip(clean, table, strict=True):
         np.testing.assert_allclose(b.signals["e"], a.signals["e"], rtol=0, atol=1e-9)
         np.testing.assert_allclose(b.metrics["sup_abs_e"], a.metrics["sup_abs_e"], rtol=1e-8)
 

@@ -203,7 +203,7 @@ def _potential(cfg: SerialDH, q) -> float:
     T = np.eye(4)
     g = np.asarray(cfg.gravity)
     P = 0.0
-    for lk, qj in zip(cfg.links, q):
+    for lk, qj in zip(cfg.links, q, strict=True):
         th = qj + lk.offset
         ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(lk.alpha), np.sin(lk.alpha)
         A = np.array([[ct, -st * ca, st * sa, lk.a * ct], [st, ct * ca, -ct * sa, lk.a * st],

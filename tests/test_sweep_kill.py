@@ -76,7 +76,7 @@ def test_random_kill_9_of_the_coordinator_then_resume_gives_the_unbroken_summary
     assert (out / "summary.csv").is_file()
 
     # 2. kill -9 at random instants while points run; every worker dies with its coordinator
-    for k in range(KILLS):
+    for _ in range(KILLS):
         proc = start_coordinator(resume)
         if not wait_until_running(proc, out):
             break  # nothing left to run

@@ -70,7 +70,7 @@ def test_2x2_sweep_with_the_local_pool_end_to_end(scratch):
 
     rows = _rows(out)
     assert [(float(r[GAMMA]), float(r[BETA])) for r in rows] == [(0, 50), (0, 5000), (1, 50), (1, 5000)]
-    for r, e in zip(rows, manifest.points):
+    for r, e in zip(rows, manifest.points, strict=True):
         assert r["point_id"] == e["id"] and r["status"] == "complete" and r["iterations_completed"] == "2"
         with h5py.File(out / r["file"], "r") as f:
             # the file is the core run's format, named by the hash of its own config
@@ -133,7 +133,7 @@ def test_resume_reruns_points_left_running_missing_or_corrupted(scratch):
     assert "0 already finished, 3 to run" in text
     assert [e["status"] for e in load_manifest(out).points] == ["complete"] * 3
     assert all(read_point_file(out / "points" / f"{i}.h5", e["sha256"]).finished
-               for i, e in zip(ids, load_manifest(out).points))
+               for i, e in zip(ids, load_manifest(out).points, strict=True))
 
 
 def test_resume_skips_finished_and_reruns_only_the_broken_point(scratch):

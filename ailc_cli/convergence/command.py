@@ -71,7 +71,7 @@ def study_table(conv: ConvergenceData) -> Table:
 
 
 def _line(cells: list[str], widths: list[int]) -> str:
-    return "  ".join(c.rjust(w) for c, w in zip(cells, widths))
+    return "  ".join(c.rjust(w) for c, w in zip(cells, widths, strict=True))
 
 
 def marked_lines(metrics: dict[str, np.ndarray], wall: np.ndarray, found: dict[str, Mark]) -> list[str]:

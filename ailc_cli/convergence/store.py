@@ -83,7 +83,7 @@ class ConvergenceData:
         out: dict[str, dict[str, int]] = {}
         for name, m in self.metrics.items():
             names, counts = np.unique(m.verdict.astype(str), return_counts=True)
-            tally = {str(k): int(c) for k, c in zip(names, counts)}
+            tally = {str(k): int(c) for k, c in zip(names, counts, strict=True)}
             if set(tally) - {"converged"}:
                 out[name] = tally
         return out

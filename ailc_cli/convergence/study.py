@@ -243,7 +243,7 @@ def _level_metrics(level: Level) -> tuple[dict[str, np.ndarray], dict]:
 def collect(levels: list[Level], ratio: float, tolerance: float, iterations: int
             ) -> tuple[StudyInfo, dict[str, Analysis]]:
     """Read every level's metrics and study them (missing iterations are NaN)."""
-    per_level, attrs = zip(*(_level_metrics(lv) for lv in levels))
+    per_level, attrs = zip(*(_level_metrics(lv) for lv in levels), strict=True)
     info = StudyInfo(ratio=ratio, tolerance=tolerance, dt=[lv.dt for lv in levels],
                      level_status=[str(a.get("status", "")) for a in attrs],
                      level_iterations=[int(a.get("iterations_completed", 0)) for a in attrs],
@@ -275,7 +275,7 @@ def _assemble(cfg: ExperimentConfig, output: Path, levels: list[Level], info: St
             f.attrs["config_sha256"] = config_hash(cfg)
             f.attrs["convergence_levels"] = len(levels)
             if not info.complete:
-                late = [f"level {k} (dt = {lv.dt:g} s) {s}" for k, (lv, s) in enumerate(zip(levels, info.level_status))
+                late = [f"level {k} (dt = {lv.dt:g} s) {s}" for k, (lv, s) in enumerate(zip(levels, info.level_status, strict=True))
                         if s != "complete"]
                 msg = str(_attr(f.attrs.get("message", "")))
                 f.attrs["message"] = (msg + "; " if msg else "") + "convergence study incomplete: " + ", ".join(late)
@@ -322,7 +322,7 @@ def prepare_outputs(output: Path, levels: list[Level], *, overwrite: bool, resum
         raise AilcUserError(f"--resume: there is no study to continue in '{folder}'. "
                             "Fix: name the study's output file with -o, or start it without --resume.")
     states = [level_state(lv) for lv in levels]
-    foreign = [lv for lv, s in zip(levels, states) if s == "foreign"]
+    foreign = [lv for lv, s in zip(levels, states, strict=True) if s == "foreign"]
     if foreign:
         raise AilcUserError(f"Cannot resume the study: '{foreign[0].path}' was written by a different config, step "
                             "or ratio (its config_sha256 differs). Fix: resume with the same config, --levels and "
@@ -375,8 +375,8 @@ def run_study(
         states = prepare_outputs(output, lv, overwrite=overwrite, resume=resume)
     levels_dir(output).mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    todo = [level for level, s in zip(lv, states) if s != "finished"]
-    reused = [level.index for level, s in zip(lv, states) if s == "finished"]
+    todo = [level for level, s in zip(lv, states, strict=True) if s != "finished"]
+    reused = [level.index for level, s in zip(lv, states, strict=True) if s == "finished"]
     for k in reused:
         if on_level is not None:
             on_level(lv[k], "reused")

@@ -53,7 +53,7 @@ def resolve_labels(datas: list[RunData], labels: list[str] | None) -> list[str]:
         return list(labels)
     names = [str(d.attrs.get("name") or d.path.stem) for d in datas]
     counts = Counter(names)
-    names = [d.path.stem if counts[n] > 1 else n for n, d in zip(names, datas)]
+    names = [d.path.stem if counts[n] > 1 else n for n, d in zip(names, datas, strict=True)]
     counts = Counter(names)
     seen: Counter[str] = Counter()
     out = []
@@ -148,7 +148,7 @@ def compare_table(views: list[RunView]) -> Table:
     """One row per run: status, iterations, step, and its last-iteration error measures."""
     n = max(v.n for v in views)
     headers: list[tuple[str, ...]] = [("run",), ("status",), ("iterations",), ("dt (s)",), ("t_s (s)",)]
-    for metric, head in (("sup_abs_e_settled", "sup|e| t≥t_s"), ("sup_abs_ephi", "sup|eφ|")):
+    for _metric, head in (("sup_abs_e_settled", "sup|e| t≥t_s"), ("sup_abs_ephi", "sup|eφ|")):
         headers += [(head, "rad", f"joint {i + 1}") for i in range(n)]
     headers += [("‖θ(T)‖", "N m", ""), ("config sha256",), ("file",)]
     rows = []
@@ -189,7 +189,7 @@ def load_views(paths: list[str | Path], labels: list[str] | None = None) -> list
         raise ReportError("--compare needs at least two results files. Fix: name two or more .h5 files, "
                           "or drop --compare to report one run.")
     datas = [load_results(p) for p in paths]
-    return [RunView(d, lab) for d, lab in zip(datas, resolve_labels(datas, labels))]
+    return [RunView(d, lab) for d, lab in zip(datas, resolve_labels(datas, labels), strict=True)]
 
 
 def write_compare(

@@ -86,7 +86,7 @@ def fig_diverged(data: RunData, iteration: int | None = None, *, label: str | No
     with style():
         fig = new_figure(0.9 + 1.6 * len(rows))
         axes = np.atleast_2d(fig.subplots(len(rows), 1, sharex=True, squeeze=False))[:, 0]
-        for ax, (name, ylabel, what) in zip(axes, rows):
+        for ax, (name, ylabel, what) in zip(axes, rows, strict=True):
             arr = np.asarray(trial.signals[name], dtype=float)[:n_ok]
             arr = arr.reshape(n_ok, -1)
             if name == "ea":

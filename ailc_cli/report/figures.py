@@ -200,7 +200,7 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
             m for m in CONVERGENCE_COMMON if m in data.metrics)
         axes = np.atleast_1d(fig.subplots(1, len(shown)))
         zeros = False
-        for ax, metric in zip(axes, shown):
+        for ax, metric in zip(axes, shown, strict=True):
             values = data.metrics[metric]
             for i in range(view.n):
                 ax.plot(j, values[:, i], label=view.joint(i), **series(i).line(with_marker=True))

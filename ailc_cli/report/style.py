@@ -111,7 +111,7 @@ def figure_legend(fig: Figure, ncols: int | None = None) -> None:
     """
     handles, labels = [], []
     for ax in fig.axes:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)

@@ -394,7 +394,7 @@ class ResultsWriter:
         else:
             return ""
         mine_v, mine_c = self._code
-        other = sorted({(v, c) for v, c in zip(versions, commits)
+        other = sorted({(v, c) for v, c in zip(versions, commits, strict=True)
                         if v != mine_v or (c and mine_c and c != mine_c) or bool(c) != bool(mine_c)})
         return ", ".join(f"ailc {v} at git commit {c or 'unknown'}" for v, c in other)
 

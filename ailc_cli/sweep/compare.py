@@ -78,7 +78,7 @@ def figure_bars(rows: list[Row], axes: list[str], caption: str):
     fig = new_figure(3.0 * 2)
     panels = fig.subplots(2, 2).ravel()
     width = 0.8 / max(len(first), 1)
-    for ax, (metric, name, units) in zip(panels, NUMBERS):
+    for ax, (metric, name, units) in zip(panels, NUMBERS, strict=True):
         for k, v in enumerate(first):
             xs, ys = [], []
             for g, group in enumerate(groups):
@@ -111,7 +111,7 @@ def figure_convergence_by(rows: list[Row], axes: list[str], caption: str, thresh
     nrows = -(-len(panels_of) // ncols)
     fig = new_figure(2.6 * nrows)
     panels = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False).ravel())
-    for ax, panel in zip(panels, panels_of):
+    for ax, panel in zip(panels, panels_of, strict=False):  # an odd count leaves the last panel empty
         for k, line in enumerate(lines_of):
             for r in rows:
                 if r.labels.get(last, "?") != panel or _joined(r, axes[:-1]) != line:

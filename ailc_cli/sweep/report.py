@@ -133,7 +133,7 @@ def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str
 
     fig = new_figure(4.6)
     axes = fig.subplots(2, 3).ravel()
-    for ax, m in zip(axes, MEASURES):
+    for ax, m in zip(axes, MEASURES, strict=True):
         if len(groups) <= MAX_LINES:
             for k, (label, members) in enumerate(groups.items()):
                 pts = sorted((pos[_hashable(r.values.get(key))], _final(r, m)) for r in members)
@@ -173,7 +173,7 @@ def figure_heatmap(rows: list[Row], kx: str, ky: str, keys: list[str], caption: 
     fig = new_figure(5.2)
     axes = fig.subplots(2, 2).ravel()
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d9d9d9")
-    for ax, m in zip(axes, HEATMAP_MEASURES):
+    for ax, m in zip(axes, HEATMAP_MEASURES, strict=True):
         cells: dict[tuple[int, int], list[float]] = {}
         for r in rows:
             cells.setdefault((iy[_hashable(r.values.get(ky))], ix[_hashable(r.values.get(kx))]), []).append(_final(r, m))
@@ -214,7 +214,7 @@ def figure_convergence(rows: list[Row], keys: list[str], caption: str):
     fig = new_figure(3.4)
     axes = fig.subplots(1, 2)
     legend = len(rows) <= MAX_LEGEND_POINTS
-    for ax, m in zip(axes, CONVERGENCE_MEASURES):
+    for ax, m in zip(axes, CONVERGENCE_MEASURES, strict=True):
         for k, r in enumerate(rows):
             arr = r.metrics.get(m.metric)
             if arr is None or not np.size(arr):
@@ -355,10 +355,10 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
 
     for key in keys:
         emit("lines", f"final_vs_{_slug(key)}", f"Final-iteration metrics against {key}",
-             lambda: figure_final_vs_key(rows, key, keys, caption))
+             lambda key=key: figure_final_vs_key(rows, key, keys, caption))
     for kx, ky in list(itertools.combinations(keys, 2))[:MAX_PAIRS]:
         emit("heatmaps", f"heatmap_{_slug(kx)}__{_slug(ky)}", f"Final-iteration metrics over {kx} x {ky}",
-             lambda: figure_heatmap(rows, kx, ky, keys, caption))
+             lambda kx=kx, ky=ky: figure_heatmap(rows, kx, ky, keys, caption))
     emit("convergence", "convergence", "Error measures against iteration, every point",
          lambda: figure_convergence(rows, keys, caption.replace("; final iteration of each point", "")))
     if axes:

@@ -479,7 +479,7 @@ def _run_locked(prepared: Prepared, executor, events: SweepEvents) -> SweepResul
                     record(point, executor.collect(handle, task))
                 except Exception as exc:
                     record(point, PointResult(point.id, "interrupted", f"{type(exc).__name__}: {exc}"))
-            for point, _task_ in inflight.values():
+            for point, _ in inflight.values():
                 manifest.set_status(point.id, "interrupted", "the sweep was interrupted before this point finished")
             for point in queue:
                 manifest.set_status(point.id, "pending", "not started: the sweep was interrupted")

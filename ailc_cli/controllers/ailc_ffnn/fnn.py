@@ -91,7 +91,7 @@ def build_layout(fnn: FNN, n_joints: int) -> FNNLayout:
     sig_rows = _per_input(fnn.sigmas, n_inputs, "sigmas")
     counts = np.array([len(c) for c in centers], dtype=np.int64)
     sigmas: list[list[float]] = []
-    for i, (c, s) in enumerate(zip(centers, sig_rows)):
+    for i, (c, s) in enumerate(zip(centers, sig_rows, strict=True)):
         if len(s) == 1:
             s = s * len(c)
         if len(s) != len(c):

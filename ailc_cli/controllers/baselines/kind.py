@@ -205,7 +205,7 @@ def check(cfg, d: Diagnostics) -> None:
     c = criterion(cfg)
     d.kind_lines.append(("rho per joint (B2)", "[" + ", ".join(f"{r:.4g}" for r in c.rho) + "] at ["
                          + ", ".join(f"{f:.3g}" for f in c.freq_hz) + "] Hz"))
-    above = [f"joint {i + 1} ({r:.4g} at {f:.3g} Hz)" for i, (r, f) in enumerate(zip(c.rho, c.freq_hz)) if r >= 1.0]
+    above = [f"joint {i + 1} ({r:.4g} at {f:.3g} Hz)" for i, (r, f) in enumerate(zip(c.rho, c.freq_hz, strict=True)) if r >= 1.0]
     if above:
         warnings.append(ConfigIssue(
             "controller", f"the convergence criterion rho (B2) is not below 1 on {', '.join(above)}, so monotone "
