@@ -74,7 +74,9 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def main(
-    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")] = False,
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+    ] = False,
 ) -> None:
     """Adaptive iterative learning control experiments (see README.md)."""
 
@@ -115,8 +117,11 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
     if is_oracle(cfg):
         model = " and a model of the plant" if controller_kind(cfg.controller.kind).model_torque else ""
         oracle = f" (an ORACLE: reads the true plant state{model})"
-    console.print(f"  plant:                   {cfg.plant.kind}, {cfg.n_joints} joints; controller: {cfg.controller.kind}"
-                  f"{oracle}", markup=False)
+    console.print(
+        f"  plant:                   {cfg.plant.kind}, {cfg.n_joints} joints; controller: {cfg.controller.kind}"
+        f"{oracle}",
+        markup=False,
+    )
     scen = scenario_summary(cfg)
     if scen:
         console.print(f"  scenarios (B4):          {scen}", markup=False)
@@ -180,17 +185,72 @@ def _line(cells: list[str]) -> str:
 @user_errors
 def run(
     config: ConfigArg,
-    output: Annotated[Path | None, typer.Option("-o", "--output", help="Results file (default: output.path of the config, else outputs/<name>.h5).")] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o", "--output", help="Results file (default: output.path of the config, else outputs/<name>.h5)."
+        ),
+    ] = None,
     set_: SetOpt = None,
-    check_step: Annotated[bool, typer.Option("--check-step", help="Also run at dt/2 and flag the metrics that move more than simulation.step_tolerance.")] = False,
+    check_step: Annotated[
+        bool,
+        typer.Option(
+            "--check-step", help="Also run at dt/2 and flag the metrics that move more than simulation.step_tolerance."
+        ),
+    ] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing results file.")] = False,
-    resume: Annotated[bool, typer.Option("--resume", help="Continue the interrupted run in the output file (same config) from its last finished iteration.")] = False,
-    converge: Annotated[bool, typer.Option("--converge", help="Step-convergence study: run at dt, dt/r, dt/r^2, ... and store the observed order, extrapolated values, GCI and verdicts.")] = False,
-    levels: Annotated[int | None, typer.Option("--levels", help="With --converge: number of steps (at least 3) [default: 3].", show_default=False)] = None,
-    ratio: Annotated[float | None, typer.Option("--ratio", help="With --converge: the step is divided by this from level to level [default: 2].", show_default=False)] = None,
-    workers: Annotated[int | None, typer.Option("--workers", help="With --converge: processes running levels at once (default: the number of cores; 1 runs them here).")] = None,
-    force: Annotated[bool, typer.Option("--force", help="With --resume: continue although the file's iterations were computed by another ailc version or git commit (the file records it).")] = False,
-    json_: Annotated[bool, typer.Option("--json", help="Print a JSON summary (status, path, config hash, per-iteration metrics) on stdout instead of the table; the rest goes to stderr. Also for a diverged or interrupted run.")] = False,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            "--resume",
+            help="Continue the interrupted run in the output file (same config) from its last finished iteration.",
+        ),
+    ] = False,
+    converge: Annotated[
+        bool,
+        typer.Option(
+            "--converge",
+            help="Step-convergence study: run at dt, dt/r, dt/r^2, ... and store the observed order, "
+            "extrapolated values, GCI and verdicts.",
+        ),
+    ] = False,
+    levels: Annotated[
+        int | None,
+        typer.Option(
+            "--levels", help="With --converge: number of steps (at least 3) [default: 3].", show_default=False
+        ),
+    ] = None,
+    ratio: Annotated[
+        float | None,
+        typer.Option(
+            "--ratio",
+            help="With --converge: the step is divided by this from level to level [default: 2].",
+            show_default=False,
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers",
+            help="With --converge: processes running levels at once (default: the number of cores; 1 runs them here).",
+        ),
+    ] = None,
+    force: Annotated[
+        bool,
+        typer.Option(
+            "--force",
+            help="With --resume: continue although the file's iterations were computed by another ailc version "
+            "or git commit (the file records it).",
+        ),
+    ] = False,
+    json_: Annotated[
+        bool,
+        typer.Option(
+            "--json",
+            help="Print a JSON summary (status, path, config hash, per-iteration metrics) on stdout instead of "
+            "the table; the rest goes to stderr. Also for a diverged or interrupted run.",
+        ),
+    ] = False,
 ) -> None:
     """Run an experiment and write its HDF5 results file, iteration by iteration."""
     from .config import diagnose, load_config, resolve
@@ -245,7 +305,9 @@ def run(
             _print_json(path)  # the file says interrupted, with what it kept
         raise
     if summary.status == "diverged":
-        err_console.print(f"[bold red]{summary.message}[/]; the file keeps the {summary.iterations_completed} finished iterations.")
+        err_console.print(
+            f"[bold red]{summary.message}[/]; the file keeps the {summary.iterations_completed} finished iterations."
+        )
     if summary.step_check is not None:
         _print_step_check(summary.step_check, out)
         from .convergence.command import print_marked_table
@@ -276,9 +338,15 @@ class _TrialProgress:
         out = out or console
 
         self.T = cfg.simulation.T
-        self.progress = Progress(TextColumn("  trial {task.fields[j]}"), BarColumn(), TextColumn("t = {task.fields[t]} s"),
-                                 TimeRemainingColumn(), console=out, transient=True,
-                                 disable=not out.is_terminal)
+        self.progress = Progress(
+            TextColumn("  trial {task.fields[j]}"),
+            BarColumn(),
+            TextColumn("t = {task.fields[t]} s"),
+            TimeRemainingColumn(),
+            console=out,
+            transient=True,
+            disable=not out.is_terminal,
+        )
         self.task = self.progress.add_task("trial", total=self.T, j="-", t="0")
 
     def __enter__(self) -> _TrialProgress:
@@ -318,10 +386,28 @@ def _print_step_check(check, console: Console = console) -> None:
 @app.command("export")
 @user_errors
 def export(
-    source: Annotated[Path, typer.Argument(help="Results file of 'ailc run', or a sweep folder (its summary table).", show_default=False)],
-    fmt: Annotated[str, typer.Option("--format", "-f", help="mat (MATLAB, scipy.io.savemat), csv (a folder: a file per iteration, metrics.csv, meta.json) or npz.")] = "mat",
+    source: Annotated[
+        Path,
+        typer.Argument(help="Results file of 'ailc run', or a sweep folder (its summary table).", show_default=False),
+    ],
+    fmt: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            "-f",
+            help="mat (MATLAB, scipy.io.savemat), csv (a folder: a file per iteration, metrics.csv, meta.json) or npz.",
+        ),
+    ] = "mat",
     iteration: Annotated[str, typer.Option("--iteration", help="1-based iteration to export, or 'all'.")] = "all",
-    output: Annotated[Path | None, typer.Option("-o", "--output", help="Output file (.mat/.npz) or folder (csv); default next to the source.", show_default=False)] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--output",
+            help="Output file (.mat/.npz) or folder (csv); default next to the source.",
+            show_default=False,
+        ),
+    ] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing export.")] = False,
 ) -> None:
     """Export a results file (signals, metrics, parameters, units, config, provenance) to MATLAB, CSV or npz."""
@@ -346,7 +432,15 @@ def export(
 @user_errors
 def schema(
     file_type: Annotated[str, typer.Argument(help="experiment, sweep or robot.")] = "experiment",
-    write: Annotated[Path | None, typer.Option("--write", help="Instead of printing: write every type's <type>.schema.json (shipped kinds only) into this folder, e.g. configs/schemas.", show_default=False)] = None,
+    write: Annotated[
+        Path | None,
+        typer.Option(
+            "--write",
+            help="Instead of printing: write every type's <type>.schema.json (shipped kinds only) into this "
+            "folder, e.g. configs/schemas.",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Print the JSON Schema of a config file type (for editors: yaml-language-server, VS Code)."""
     from .config.schemas import build_schema, write_schemas

@@ -37,8 +37,8 @@ may regroup it into partial sums on vector registers, which only
 reassociation allows: about 3x for the 625 terms of ``W^T xi`` with grid
 rules. Only two functions use it, both for M >= 64 rules (in practice grid
 rules): ``W^T xi`` and the fused weight stage (``W^T xi``, the weight law and
-the weights' RK4 update) in :mod:`ailc_cli.controllers.ailc_ffnn.kernel`. The grouping is fixed when the loop is compiled for a processor, so a
-machine reproduces its own numbers bit for bit; a processor with other
+the weights' RK4 update) in :mod:`ailc_cli.controllers.ailc_ffnn.kernel`. The grouping is fixed
+when the loop is compiled for a processor, so a machine reproduces its own numbers bit for bit; a processor with other
 vector widths may differ in the last bits. Such functions are not inlined
 (an inlined function takes its caller's flags), so only long loops use them.
 

@@ -204,8 +204,16 @@ def _worker_puma(job: dict) -> dict:
             start = time.perf_counter()
             sweep(Q, QD, TAU, p, work, q, qdd, 4 * steps)
             timed[name].append(time.perf_counter() - start)
-    return {"walls": walls, "steps": steps, "dynamics": timed["dynamics"], "harness": timed["harness"], "kind": cfg.plant.kind, "n": int(Q.shape[1]),
-            "T": cfg.simulation.T, "dt": cfg.simulation.dt}
+    return {
+        "walls": walls,
+        "steps": steps,
+        "dynamics": timed["dynamics"],
+        "harness": timed["harness"],
+        "kind": cfg.plant.kind,
+        "n": int(Q.shape[1]),
+        "T": cfg.simulation.T,
+        "dt": cfg.simulation.dt,
+    }
 
 
 def worker_main(job: dict) -> None:

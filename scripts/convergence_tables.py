@@ -42,8 +42,10 @@ def main() -> None:
         save_figure(fig_convergence(load_results(args.path)), out, out.suffix.lstrip(".") or "png")
     conv = load_convergence(args.path)
     info = conv.info
-    print(f"levels dt = {', '.join(f'{d:g}' for d in info.dt)} s, ratio {info.ratio:g}, "
-          f"status {', '.join(info.level_status)}; level wall times {', '.join(f'{w:.0f}' for w in info.wall_time)} s\n")
+    print(
+        f"levels dt = {', '.join(f'{d:g}' for d in info.dt)} s, ratio {info.ratio:g}, "
+        f"status {', '.join(info.level_status)}; level wall times {', '.join(f'{w:.0f}' for w in info.wall_time)} s\n"
+    )
     print("| metric | joint | order p | finest level | extrapolated | GCI band (finest ± GCI) | verdict |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     names = [k for k in METRICS if k in conv.metrics and (args.all or k in HEADLINE)]
@@ -56,7 +58,13 @@ def main() -> None:
             def at(a, j=j, i=i):
                 a = np.asarray(a)[j]
                 return float(a if i is None else a[i])
-            f3, fe, gci, v = at(m.finest), at(m.f_ext), at(m.gci), str(np.asarray(m.verdict)[j] if i is None else m.verdict[j][i])
+
+            f3, fe, gci, v = (
+                at(m.finest),
+                at(m.f_ext),
+                at(m.gci),
+                str(np.asarray(m.verdict)[j] if i is None else m.verdict[j][i]),
+            )
             orders = ", ".join(_g(at(o)) for o in m.orders)
             if math.isfinite(gci):
                 band = f"{_g(f3 - gci * abs(f3))} – {_g(f3 + gci * abs(f3))} ({gci:.2g})"

@@ -249,7 +249,9 @@ def test_layer_width_decays_exponentially():
     dphi = np.array([(layer_width(eps, lam, s + h) - layer_width(eps, lam, s - h)) / (2 * h) for s in t[1:]])
     np.testing.assert_allclose(dphi, -lam * phi[1:], rtol=1e-6, atol=1e-12)
     # semigroup property phi(t + s) eps = phi(t) phi(s)
-    assert layer_width(eps, lam, 0.7) * eps == pytest.approx(layer_width(eps, lam, 0.3) * layer_width(eps, lam, 0.4), rel=1e-14)
+    assert layer_width(eps, lam, 0.7) * eps == pytest.approx(
+        layer_width(eps, lam, 0.3) * layer_width(eps, lam, 0.4), rel=1e-14
+    )
     # spec 10: phi falls to ~1e-60 at T = 15 s with lam = 10 (e^-150 = 7e-66 times eps)
     assert 0.0 < layer_width(1.0, 10.0, 15.0) < 1e-60
 
@@ -305,8 +307,17 @@ def test_grid_rules_every_combination_once_and_products():
 def _run_rule_layer(lay, x, uniform=None):
     O3 = np.full(lay.n_rules, np.nan)
     mu = np.full(scratch_size(lay), np.nan)
-    rule_layer(np.ascontiguousarray(x, dtype=float), lay.centers, 1.0 / lay.sigmas, lay.rule_table, lay.structure, mu, O3,
-               lay.uniform if uniform is None else uniform, lay.chain)
+    rule_layer(
+        np.ascontiguousarray(x, dtype=float),
+        lay.centers,
+        1.0 / lay.sigmas,
+        lay.rule_table,
+        lay.structure,
+        mu,
+        O3,
+        lay.uniform if uniform is None else uniform,
+        lay.chain,
+    )
     return O3
 
 
@@ -666,7 +677,9 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
 
     # control law (spec 6) per joint
     width = ctl.robust.width
-    sw = {"sign": np.sign(ephi), "sat": np.clip(ephi / width, -1, 1), "tanh": np.tanh(ephi / width)}[ctl.robust.switching]
+    sw = {"sign": np.sign(ephi), "sat": np.clip(ephi / width, -1, 1), "tanh": np.tanh(ephi / width)}[
+        ctl.robust.switching
+    ]
     m_joint = m if per_m else np.full(n, m[0])
     th_joint = th if per_th else np.tile(th, (1, n))
     v = W.T @ xi + sw * (th_joint[0] + th_joint[1] * m_joint) + ephi * (1.0 + m_joint**2)

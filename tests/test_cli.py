@@ -153,7 +153,9 @@ def test_run_refuses_existing_output_then_overwrite(short_run):
     # and nothing ran: no iteration rows
     assert not re.search(r"^\s+1\s+\d\.\d{3}e", again.output, re.M)
 
-    ok = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", str(out), "--overwrite"])
+    ok = runner.invoke(
+        app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", str(out), "--overwrite"]
+    )
     assert ok.exit_code == 0, cli_output(ok)
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "complete"
@@ -162,7 +164,9 @@ def test_run_refuses_existing_output_then_overwrite(short_run):
 
 def test_run_check_step(scratch):
     out = scratch / "c.h5"
-    r = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", str(out), "--check-step"])
+    r = runner.invoke(
+        app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", str(out), "--check-step"]
+    )
     text = cli_output(r)
     assert r.exit_code == 0, text
     with h5py.File(out, "r") as f:

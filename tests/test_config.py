@@ -259,12 +259,18 @@ def test_theta0_bad_shapes(overrides):
     _assert_names(_error(overrides), "controller.robust.theta0")
 
 
-@pytest.mark.parametrize("overrides,expected", [
-    (["controller.robust.theta0=0.3"], [[0.3], [0.3]]),
-    (["controller.robust.theta0=[0.1, 0.2]"], [[0.1], [0.2]]),
-    (["controller.robust.per_joint=true", "controller.robust.theta0=[[0.1, 0.2], [0.3, 0.4]]"], [[0.1, 0.2], [0.3, 0.4]]),
-    (["controller.robust.per_joint=true", "controller.robust.theta0=[0.1, 0.2]"], [[0.1, 0.1], [0.2, 0.2]]),
-])
+@pytest.mark.parametrize(
+    "overrides,expected",
+    [
+        (["controller.robust.theta0=0.3"], [[0.3], [0.3]]),
+        (["controller.robust.theta0=[0.1, 0.2]"], [[0.1], [0.2]]),
+        (
+            ["controller.robust.per_joint=true", "controller.robust.theta0=[[0.1, 0.2], [0.3, 0.4]]"],
+            [[0.1, 0.2], [0.3, 0.4]],
+        ),
+        (["controller.robust.per_joint=true", "controller.robust.theta0=[0.1, 0.2]"], [[0.1, 0.1], [0.2, 0.2]]),
+    ],
+)
 def test_theta0_good_shapes(overrides, expected):
     from ailc_cli.controllers.ailc_ffnn.kind import theta0_matrix
 

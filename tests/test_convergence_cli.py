@@ -100,7 +100,9 @@ def test_bad_study_options_exit_2(args, needles, tmp_path):
 
 def test_check_step_run_table_marks_the_flagged_columns(tmp_path):
     out = tmp_path / "c.h5"
-    r = runner.invoke(app, ["run", str(PAPER), *TINY, "--set", "simulation.iterations=1", "-o", str(out), "--check-step"])
+    r = runner.invoke(
+        app, ["run", str(PAPER), *TINY, "--set", "simulation.iterations=1", "-o", str(out), "--check-step"]
+    )
     text = cli_output(r)
     assert r.exit_code == 0, text
     import h5py

@@ -123,7 +123,9 @@ def broken_configs(draw):
                     parent = parent[part]
                 target = parent[path[-1]] if isinstance(parent[path[-1]], dict) else parent
                 if isinstance(target, dict):
-                    target[draw(st.sampled_from(["bogus", "Kc ", "lamda", "kind2"]))] = copy.deepcopy(draw(broken_value))
+                    target[draw(st.sampled_from(["bogus", "Kc ", "lamda", "kind2"]))] = copy.deepcopy(
+                        draw(broken_value)
+                    )
         except (KeyError, IndexError, TypeError):
             pass
     _cap(cfg)

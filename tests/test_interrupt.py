@@ -25,8 +25,19 @@ pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def _start(tmp_path: Path, iterations: int = 50) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / "run.h5"
     ailc = Path(sys.executable).with_name("ailc")
-    cmd = [str(ailc), "run", str(ROOT / "configs" / "paper.yaml"), "-o", str(out),
-           "--set", "simulation.T=3.0", "--set", "simulation.t_settle=1.0", "--set", f"simulation.iterations={iterations}"]
+    cmd = [
+        str(ailc),
+        "run",
+        str(ROOT / "configs" / "paper.yaml"),
+        "-o",
+        str(out),
+        "--set",
+        "simulation.T=3.0",
+        "--set",
+        "simulation.t_settle=1.0",
+        "--set",
+        f"simulation.iterations={iterations}",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
                             env={**os.environ, "COLUMNS": "120"})
     return proc, out

@@ -84,8 +84,12 @@ def test_inertia_symmetric_positive_definite_with_bounds(q1, q2):
     m1, m2, l1, lc1, lc2, I1, I2 = 10.0, 5.0, 1.0, 0.5, 0.25, 0.83, 0.3
     lo, hi = np.inf, -np.inf
     for c in np.linspace(-1.0, 1.0, 401):
-        Dc = np.array([[m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * c) + I1 + I2, m2 * (lc2**2 + l1 * lc2 * c) + I2],
-                       [m2 * (lc2**2 + l1 * lc2 * c) + I2, m2 * lc2**2 + I2]])
+        Dc = np.array(
+            [
+                [m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * c) + I1 + I2, m2 * (lc2**2 + l1 * lc2 * c) + I2],
+                [m2 * (lc2**2 + l1 * lc2 * c) + I2, m2 * lc2**2 + I2],
+            ]
+        )
         ev = np.linalg.eigvalsh(Dc)
         lo, hi = min(lo, ev[0]), max(hi, ev[1])
     assert eig[0] > 0

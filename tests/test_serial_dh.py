@@ -52,9 +52,19 @@ def random_chain(seed: int, n: int | None = None) -> SerialDH:
         I = (np.diag(inertia).tolist() if form == 0 else
              [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[1, 2], inertia[0, 2]] if form == 1
              else inertia.tolist())
-        links.append(dict(a=rng.uniform(-1, 1), alpha=rng.uniform(-np.pi, np.pi), d=rng.uniform(-1, 1),
-                          offset=rng.uniform(-np.pi, np.pi), m=rng.uniform(0.1, 5.0), r=rng.uniform(-0.5, 0.5, 3).tolist(),
-                          I=I, Jm=rng.uniform(0.0, 1e-4), G=rng.uniform(-50.0, 50.0)))
+        links.append(
+            dict(
+                a=rng.uniform(-1, 1),
+                alpha=rng.uniform(-np.pi, np.pi),
+                d=rng.uniform(-1, 1),
+                offset=rng.uniform(-np.pi, np.pi),
+                m=rng.uniform(0.1, 5.0),
+                r=rng.uniform(-0.5, 0.5, 3).tolist(),
+                I=I,
+                Jm=rng.uniform(0.0, 1e-4),
+                G=rng.uniform(-50.0, 50.0),
+            )
+        )
     return SerialDH(links=links, gravity=(9.81 * rng.normal(size=3)).tolist())
 
 

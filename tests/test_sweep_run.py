@@ -156,7 +156,9 @@ def test_resume_skips_finished_and_reruns_only_the_broken_point(scratch):
 def test_resume_of_a_directory_without_manifest_is_refused(scratch):
     result = runner.invoke(app, ["sweep", "--resume", str(scratch)])
     assert result.exit_code == 2
-    assert "Nothing to resume" in cli_output(result, collapse=True) and "Traceback" not in cli_output(result, collapse=True)
+    assert "Nothing to resume" in cli_output(result, collapse=True) and "Traceback" not in cli_output(
+        result, collapse=True
+    )
 
 
 def test_ctrl_c_keeps_finished_points_and_the_manifest_says_which(scratch, monkeypatch):
@@ -268,7 +270,9 @@ def test_changed_base_is_refused_on_the_command_line(scratch):
     result = runner.invoke(app, ["sweep", str(PAPER), *SHORT_OPTS, "--set", "controller.l0=5",
                                  "--grid", f"{GAMMA}=0,1", "-o", str(out)])
     assert result.exit_code == 2
-    assert "base config differs" in cli_output(result, collapse=True) and "Traceback" not in cli_output(result, collapse=True)
+    assert "base config differs" in cli_output(result, collapse=True) and "Traceback" not in cli_output(
+        result, collapse=True
+    )
 
 
 @pytest.mark.parametrize(("args", "needle"), [

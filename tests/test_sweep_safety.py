@@ -168,7 +168,9 @@ def test_every_file_is_fsynced_before_it_is_renamed_or_named_finished(scratch, m
         while k < len(log) and log[k][0] == "replace" and os.path.dirname(log[k][1].split(" -> ")[1]) == \
                 os.path.dirname(dst):
             k += 1
-        assert k < len(log) and log[k] == ("fsync", os.path.dirname(dst)), f"folder of {dst} not synced after the rename"
+        assert k < len(log) and log[k] == ("fsync", os.path.dirname(dst)), (
+            f"folder of {dst} not synced after the rename"
+        )
 
 
 # ---------------------------------------------------------------- signals

@@ -84,24 +84,35 @@ def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> 
         check_per_joint(f"plant.disturbance.{name}", getattr(cfg.plant.disturbance, name), n, errors)
     ic = cfg.initial_conditions
     if not ic.positions and ic.then != "random":
-        errors.append(ConfigIssue("initial_conditions.positions",
-                                  f"is empty or not given; the paper's five initial positions are the default for 2 joints only, "
-                                  f"and this arm has {n}.",
-                                  f"list q_j(0) per iteration ({n} values each), or set initial_conditions.then: random."))
+        errors.append(
+            ConfigIssue(
+                "initial_conditions.positions",
+                f"is empty or not given; the paper's five initial positions are the default for 2 joints only, "
+                f"and this arm has {n}.",
+                f"list q_j(0) per iteration ({n} values each), or set initial_conditions.then: random.",
+            )
+        )
     for j, row in enumerate(ic.positions):
         if len(row) != n:
             errors.append(ConfigIssue(f"initial_conditions.positions[{j}]",
                                       f"has {len(row)} joints; the arm has {n}.", f"give {n} positions per iteration."))
     b = ic.random.bound
     if isinstance(b, list) and len(b) not in (1, n):
-        errors.append(ConfigIssue("initial_conditions.random.bound", f"needs 1 or {n} entries.", "give one bound per joint."))
+        errors.append(
+            ConfigIssue("initial_conditions.random.bound", f"needs 1 or {n} entries.", "give one bound per joint.")
+        )
     layer = ic.boundary_layer
     if isinstance(layer, BoundaryLayer) and layer.width != "auto":
         rows = layer.width if layer.width and isinstance(layer.width[0], list) else [layer.width]
         for r in rows:
             if len(r) != n:
-                errors.append(ConfigIssue("initial_conditions.boundary_layer.width",
-                                          f"a row has {len(r)} entries; the arm has {n} joints.", "give one width per joint."))
+                errors.append(
+                    ConfigIssue(
+                        "initial_conditions.boundary_layer.width",
+                        f"a row has {len(r)} entries; the arm has {n} joints.",
+                        "give one width per joint.",
+                    )
+                )
                 break
 
 
@@ -167,18 +178,33 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     # ---- spec 9: step and recording
     ratio = sim.record_dt / sim.dt
     if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-        errors.append(ConfigIssue("simulation.record_dt", f"{sim.record_dt:g} s is not a whole multiple of dt = {sim.dt:g} s.",
-                                  f"use e.g. record_dt = {max(1, round(ratio)) * sim.dt:g}."))
+        errors.append(
+            ConfigIssue(
+                "simulation.record_dt",
+                f"{sim.record_dt:g} s is not a whole multiple of dt = {sim.dt:g} s.",
+                f"use e.g. record_dt = {max(1, round(ratio)) * sim.dt:g}.",
+            )
+        )
     if sim.profile_dt is not None:
         pr = sim.profile_dt / sim.dt
         ps = sim.T / sim.profile_dt
         if abs(pr - round(pr)) > 1e-9 * max(1.0, pr) or round(pr) < 1 or abs(ps - round(ps)) > 1e-9 * max(1.0, ps):
-            errors.append(ConfigIssue("simulation.profile_dt", f"{sim.profile_dt:g} s must be a whole multiple of dt "
-                                      f"= {sim.dt:g} s and divide T = {sim.T:g} s.", "use e.g. the record_dt, or omit it."))
+            errors.append(
+                ConfigIssue(
+                    "simulation.profile_dt",
+                    f"{sim.profile_dt:g} s must be a whole multiple of dt = {sim.dt:g} s and divide T = {sim.T:g} s.",
+                    "use e.g. the record_dt, or omit it.",
+                )
+            )
     samples = sim.T / sim.record_dt
     if abs(samples - round(samples)) > 1e-9 * max(1.0, samples) or round(samples) < 1:
-        errors.append(ConfigIssue("simulation.T", f"{sim.T:g} s is not a whole multiple of record_dt = {sim.record_dt:g} s.",
-                                  "choose T and record_dt so that T / record_dt is an integer."))
+        errors.append(
+            ConfigIssue(
+                "simulation.T",
+                f"{sim.T:g} s is not a whole multiple of record_dt = {sim.record_dt:g} s.",
+                "choose T and record_dt so that T / record_dt is an integer.",
+            )
+        )
     if sim.t_settle >= sim.T:
         errors.append(ConfigIssue("simulation.t_settle", f"{sim.t_settle:g} s is not inside [0, T = {sim.T:g} s).",
                                   "choose t_settle < T."))
@@ -188,8 +214,13 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
         d.n_steps = int(round(sim.T / sim.dt))
         d.memory_bytes = 2 * N_COMMON_SIGNALS * d.n_samples * n * 8 + d.kind_memory_bytes
         if d.memory_bytes > MEMORY_WARN_BYTES:
-            warnings.append(ConfigIssue("simulation", f"the run needs about {d.memory_bytes / 2**30:.1f} GiB of memory.",
-                                        "raise simulation.record_dt or simulation.profile_dt, shorten T, or use a smaller controller."))
+            warnings.append(
+                ConfigIssue(
+                    "simulation",
+                    f"the run needs about {d.memory_bytes / 2**30:.1f} GiB of memory.",
+                    "raise simulation.record_dt or simulation.profile_dt, shorten T, or use a smaller controller.",
+                )
+            )
         d.file_bytes_uncompressed = sim.iterations * N_COMMON_SIGNALS * d.n_samples * n * 8 + d.kind_file_bytes
     return d
 

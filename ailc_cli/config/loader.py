@@ -85,9 +85,13 @@ def set_dotted(data: dict[str, Any], parts: list[str], value: Any) -> None:
         elif child == "auto" and part == "boundary_layer":
             child = node[part] = {"width": "auto"}  # the section's short form
         if not isinstance(child, dict):
-            raise ConfigError(ConfigIssue(".".join(parts[: depth + 1]),
-                                          f"is a value ({child!r}), not a section, so it has no key '{parts[depth + 1]}'.",
-                                          "set the value itself."))
+            raise ConfigError(
+                ConfigIssue(
+                    ".".join(parts[: depth + 1]),
+                    f"is a value ({child!r}), not a section, so it has no key '{parts[depth + 1]}'.",
+                    "set the value itself.",
+                )
+            )
         node = child
     node[parts[-1]] = value
 
@@ -136,7 +140,9 @@ def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
     for err in exc.errors():
         field = format_location(tuple(err["loc"]))
         if err["type"] == "extra_forbidden":
-            issue = ConfigIssue(field, "unknown key.", "remove it or check its spelling against the README's config reference.")
+            issue = ConfigIssue(
+                field, "unknown key.", "remove it or check its spelling against the README's config reference."
+            )
         elif err["type"] == "missing":
             issue = ConfigIssue(field, "is required.", "add it.")
         else:

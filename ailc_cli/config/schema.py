@@ -336,7 +336,9 @@ def _controller_block(value: Any) -> Any:
     if isinstance(value, dict):
         from ..controllers import controller_kind  # the registry imports this module: import late
 
-        return controller_kind(_kind_name(value, DEFAULT_KINDS["controller"], "controller")).config.model_validate(value)
+        return controller_kind(_kind_name(value, DEFAULT_KINDS["controller"], "controller")).config.model_validate(
+            value
+        )
     return value
 
 

@@ -3,8 +3,8 @@
 ``CONTROLLERS`` maps ``controller.kind`` to its :class:`~.base.ControllerKind`.
 The shipped kinds are ``ailc_ffnn`` (:mod:`.ailc_ffnn`, the paper's
 controller) and the baselines of spec B1-B3: ``pd``, ``pd_ilc``, ``p_ilc``
-(:mod:`.baselines`) and ``computed_torque`` (:mod:`.computed_torque`). A new kind is one module plus one :func:`register_controller`
-call, anywhere (a test file or a notebook will do).
+(:mod:`.baselines`) and ``computed_torque`` (:mod:`.computed_torque`). A new kind is one module plus
+one :func:`register_controller` call, anywhere (a test file or a notebook will do).
 """
 
 from __future__ import annotations

@@ -56,8 +56,8 @@ A controller kind is **one package or module plus one registry entry**
 5. **Diagnostics**: ``check(cfg, d)`` appends the kind's own design checks
    to ``d.errors`` / ``d.warnings`` of a
    :class:`ailc_cli.config.diagnostics.Diagnostics` and fills what ``ailc
-   validate`` prints for it (its own lines go to ``d.kind_lines``, e.g. B2's ``rho``) (the observer and matching checks are the paper
-   controller's: other kinds do not run them); ``resolve(cfg) -> cfg``
+   validate`` prints for it (its own lines go to ``d.kind_lines``, e.g. B2's ``rho``) (the observer and
+   matching checks are the paper controller's: other kinds do not run them); ``resolve(cfg) -> cfg``
    fills in what the kind derives from other fields (``Ko: auto``).
 6. **Oracles**: ``oracle=True`` for a kind that may read the true plant
    state, with ``uses_true_state(cfg)`` saying whether a given config does

@@ -163,7 +163,7 @@ def resolve(cfg):
 
 
 def model_parameters(cfg) -> np.ndarray:
-    """The controller's model ``p``: the plant's (without payload) with masses and inertias times ``1 + model_error``."""
+    """The controller's model ``p``: the plant's (without payload), masses and inertias times ``1 + model_error``."""
     from ..plants import plant_kind
 
     kind = plant_kind(cfg.plant.kind)

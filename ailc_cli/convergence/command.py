@@ -177,7 +177,9 @@ def check_converge_options(converge: bool, check_step: bool, levels: int | None,
     from ..errors import AilcUserError
 
     if not converge:
-        given = [name for name, v in (("--levels", levels), ("--ratio", ratio), ("--workers", workers)) if v is not None]
+        given = [
+            name for name, v in (("--levels", levels), ("--ratio", ratio), ("--workers", workers)) if v is not None
+        ]
         if given:
             raise AilcUserError(f"{', '.join(given)} only apply to a convergence study. Fix: add --converge, "
                                 "or drop them.")

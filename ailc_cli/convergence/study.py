@@ -275,8 +275,11 @@ def _assemble(cfg: ExperimentConfig, output: Path, levels: list[Level], info: St
             f.attrs["config_sha256"] = config_hash(cfg)
             f.attrs["convergence_levels"] = len(levels)
             if not info.complete:
-                late = [f"level {k} (dt = {lv.dt:g} s) {s}" for k, (lv, s) in enumerate(zip(levels, info.level_status, strict=True))
-                        if s != "complete"]
+                late = [
+                    f"level {k} (dt = {lv.dt:g} s) {s}"
+                    for k, (lv, s) in enumerate(zip(levels, info.level_status, strict=True))
+                    if s != "complete"
+                ]
                 msg = str(_attr(f.attrs.get("message", "")))
                 f.attrs["message"] = (msg + "; " if msg else "") + "convergence study incomplete: " + ", ".join(late)
             write_convergence(f, info, analyses)

@@ -35,7 +35,9 @@ def converge_setting(converge: bool, levels: int | None, ratio: float | None) ->
     levels = 3 if levels is None else int(levels)
     ratio = 2.0 if ratio is None else float(ratio)
     if levels < 3 or levels > MAX_LEVELS:
-        raise AilcUserError(f"--levels {levels}: a convergence study needs 3 to {MAX_LEVELS} levels. Fix: e.g. --levels 3.")
+        raise AilcUserError(
+            f"--levels {levels}: a convergence study needs 3 to {MAX_LEVELS} levels. Fix: e.g. --levels 3."
+        )
     if not (math.isfinite(ratio) and ratio > 1):
         raise AilcUserError(f"--ratio {ratio}: must exceed 1. Fix: e.g. --ratio 2.")
     return {"levels": levels, "ratio": ratio}

@@ -76,7 +76,7 @@ class ClosedLoop:
         return x0
 
     def f(self, t: float, x: np.ndarray, carry_prev: np.ndarray) -> np.ndarray:
-        """The plain closed-loop derivative at ``(t, x)``; the controller's intermediate signals are left in its work."""
+        """The plain closed-loop derivative at ``(t, x)``; the controller's intermediate signals stay in its work."""
         ctl, B = self.controller, self.scratch
         dx = np.empty(self.engine.params.size)
         self.module.rhs_at(float(t), np.ascontiguousarray(x, dtype=float), self.engine.params, self.engine.arrays,

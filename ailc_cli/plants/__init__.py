@@ -70,11 +70,15 @@ def build(plant: Any) -> Robot:
         except ValidationError as exc:
             first = exc.errors()[0]
             where = ".".join(str(x) for x in ("plant", *first["loc"]))
-            raise AilcUserError(f"{where}: {first['msg']} ({exc.error_count()} problem(s) in the plant block).") from None
+            raise AilcUserError(
+                f"{where}: {first['msg']} ({exc.error_count()} problem(s) in the plant block)."
+            ) from None
     if isinstance(getattr(plant, "plant", None), PlantConfig):  # an ExperimentConfig
         plant = plant.plant
     if not isinstance(plant, PlantConfig):
-        raise AilcUserError(f"build() takes a plant config block (cfg.plant) or its data as a dict, not {type(plant).__name__}.")
+        raise AilcUserError(
+            f"build() takes a plant config block (cfg.plant) or its data as a dict, not {type(plant).__name__}."
+        )
     return Robot(plant_kind(plant.kind), plant)
 
 

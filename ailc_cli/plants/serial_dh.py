@@ -165,7 +165,10 @@ class SerialDH(PlantConfig):
         n = len(self.links)
         for j in range(n):
             tail = self.links[j:]
-            if all(lk.m == 0.0 and not np.any(lk.inertia) for lk in tail) and self.links[j].G ** 2 * self.links[j].Jm == 0.0:
+            if (
+                all(lk.m == 0.0 and not np.any(lk.inertia) for lk in tail)
+                and self.links[j].G ** 2 * self.links[j].Jm == 0.0
+            ):
                 which = f"links {j + 1}..{n} have" if j + 1 < n else f"link {j + 1} has"
                 raise ValueError(
                     f"joint {j + 1} moves nothing: {which} no mass or inertia and link {j + 1} no motor inertia "

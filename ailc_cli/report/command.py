@@ -159,7 +159,9 @@ def _single(path: Path, output: Path | None, fmt: str, iteration: int | None, la
     if "diverged_trial" in result.figures:
         what += ": the diverged trial's" if n == 1 else ", the diverged trial's among them"
     shown = f", time signals at iteration {result.iteration}" if result.iteration is not None else ""
-    console.print(f"report: {result.markdown}, {result.html.name}, {result.csv.name}, {what}{shown}", markup=False, soft_wrap=True)
+    console.print(
+        f"report: {result.markdown}, {result.html.name}, {result.csv.name}, {what}{shown}", markup=False, soft_wrap=True
+    )
 
 
 def _compare(paths: list[Path], output: Path | None, fmt: str, labels: list[str] | None,

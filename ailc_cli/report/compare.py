@@ -140,7 +140,10 @@ def fig_compare_settled(views: list[RunView]) -> Figure:
 
 COMPARE_FIGURES = {
     "convergence": (fig_compare_convergence, "Error measures against iteration, every run overlaid."),
-    "settled_error": (fig_compare_settled, "Settled tracking error at the last iteration (bars) and at iteration 1 (◇)."),
+    "settled_error": (
+        fig_compare_settled,
+        "Settled tracking error at the last iteration (bars) and at iteration 1 (◇).",
+    ),
 }
 
 

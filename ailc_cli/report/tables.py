@@ -181,9 +181,14 @@ def provenance_table(view: RunView) -> Table:
     if check:
         ca = check["attrs"]
         flagged = [k for k, v in check["flagged"].items() if v]
-        rows.append(["step check", f"dt/2 = {float(ca.get('dt_fine', float('nan'))):g} s, tolerance "
-                                   f"{float(ca.get('tolerance', float('nan'))):g}, dt/2 run {ca.get('status_fine', '?')}; "
-                                   f"step-sensitive: {', '.join(flagged) if flagged else 'none'}"])
+        rows.append(
+            [
+                "step check",
+                f"dt/2 = {float(ca.get('dt_fine', float('nan'))):g} s, tolerance "
+                f"{float(ca.get('tolerance', float('nan'))):g}, dt/2 run {ca.get('status_fine', '?')}; "
+                f"step-sensitive: {', '.join(flagged) if flagged else 'none'}",
+            ]
+        )
     else:
         rows.append(["step check", "none (ailc run --check-step)"])
     from ..convergence.report import study_of

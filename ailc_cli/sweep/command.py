@@ -139,44 +139,97 @@ def _check_options(target, resume, grid, zip_, set_, executor, scheduler, worker
 
 
 def sweep_command(
-    target: Annotated[Path | None, typer.Argument(
-        help="Experiment config (with --grid/--zip) or sweep file (a YAML with a top-level 'base:').",
-        show_default=False, metavar="CONFIG_OR_SWEEPFILE")] = None,
-    grid: Annotated[list[str] | None, typer.Option(
-        "--grid", help="Swept key and its values: path.to.key=v1,v2,... (YAML values; list values in brackets). "
-                       "Repeatable; the points are the Cartesian product.")] = None,
-    zip_: Annotated[list[str] | None, typer.Option(
-        "--zip", help="Like --grid, but all --zip keys advance together (one group; equal lengths).")] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", help="Override a base config value: path.to.key=value (YAML value). Repeatable.")] = None,
-    output: Annotated[Path | None, typer.Option(
-        "-o", "--output", help="Sweep directory (default: the sweep file's output, else outputs/sweeps/<name>).")] = None,
-    workers: Annotated[int | None, typer.Option(
-        "--workers", help="Worker processes (default: the number of cores); 1 runs in this process.")] = None,
-    executor: Annotated[ExecutorKind, typer.Option(
-        "--executor", help="local: a process pool; dask: a running Dask cluster (--scheduler); "
-                           "dask-local: a distributed.LocalCluster of --workers processes.")] = ExecutorKind.local,
-    scheduler: Annotated[str | None, typer.Option(
-        "--scheduler", help="Dask scheduler address tcp://HOST:PORT (with --executor dask).")] = None,
-    dry_run: Annotated[bool, typer.Option(
-        "--dry-run", help="List the points with an estimate of time (from a short timed run) and disk; run nothing.")] = False,
-    skip_invalid: Annotated[bool, typer.Option(
-        "--skip-invalid", help="Run the valid points when some are invalid (default: refuse to start).")] = False,
-    resume: Annotated[Path | None, typer.Option(
-        "--resume", help="Continue the sweep recorded in this directory: interrupted points continue from their "
-                         "finished iterations, missing or corrupted ones are rerun.")] = None,
-    force: Annotated[bool, typer.Option(
-        "--force", help="Accept a base config that differs from the one the directory was made with.")] = False,
-    converge: Annotated[bool, typer.Option(
-        "--converge", help="Run each point's step-convergence study (ailc run --converge); the summary gains "
-                           "extrapolated values, GCIs and verdicts.")] = False,
-    levels: Annotated[int | None, typer.Option(
-        "--levels", help="With --converge: steps per study [default: 3].", show_default=False)] = None,
-    ratio: Annotated[float | None, typer.Option(
-        "--ratio", help="With --converge: step ratio between levels [default: 2].", show_default=False)] = None,
-    threshold: Annotated[float | None, typer.Option(
-        "--threshold", help="Threshold on int ephi^2 (summed over joints) for first_iter_int_ephi_sq_below "
-                            "[default: the sweep file's, else 1e-5].", show_default=False)] = None,
+    target: Annotated[
+        Path | None,
+        typer.Argument(
+            help="Experiment config (with --grid/--zip) or sweep file (a YAML with a top-level 'base:').",
+            show_default=False,
+            metavar="CONFIG_OR_SWEEPFILE",
+        ),
+    ] = None,
+    grid: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--grid",
+            help="Swept key and its values: path.to.key=v1,v2,... (YAML values; list values in brackets). "
+            "Repeatable; the points are the Cartesian product.",
+        ),
+    ] = None,
+    zip_: Annotated[
+        list[str] | None,
+        typer.Option("--zip", help="Like --grid, but all --zip keys advance together (one group; equal lengths)."),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Override a base config value: path.to.key=value (YAML value). Repeatable."),
+    ] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o", "--output", help="Sweep directory (default: the sweep file's output, else outputs/sweeps/<name>)."
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", help="Worker processes (default: the number of cores); 1 runs in this process."),
+    ] = None,
+    executor: Annotated[
+        ExecutorKind,
+        typer.Option(
+            "--executor",
+            help="local: a process pool; dask: a running Dask cluster (--scheduler); "
+            "dask-local: a distributed.LocalCluster of --workers processes.",
+        ),
+    ] = ExecutorKind.local,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask scheduler address tcp://HOST:PORT (with --executor dask).")
+    ] = None,
+    dry_run: Annotated[
+        bool,
+        typer.Option(
+            "--dry-run", help="List the points with an estimate of time (from a short timed run) and disk; run nothing."
+        ),
+    ] = False,
+    skip_invalid: Annotated[
+        bool,
+        typer.Option("--skip-invalid", help="Run the valid points when some are invalid (default: refuse to start)."),
+    ] = False,
+    resume: Annotated[
+        Path | None,
+        typer.Option(
+            "--resume",
+            help="Continue the sweep recorded in this directory: interrupted points continue from their "
+            "finished iterations, missing or corrupted ones are rerun.",
+        ),
+    ] = None,
+    force: Annotated[
+        bool,
+        typer.Option("--force", help="Accept a base config that differs from the one the directory was made with."),
+    ] = False,
+    converge: Annotated[
+        bool,
+        typer.Option(
+            "--converge",
+            help="Run each point's step-convergence study (ailc run --converge); the summary gains "
+            "extrapolated values, GCIs and verdicts.",
+        ),
+    ] = False,
+    levels: Annotated[
+        int | None, typer.Option("--levels", help="With --converge: steps per study [default: 3].", show_default=False)
+    ] = None,
+    ratio: Annotated[
+        float | None,
+        typer.Option("--ratio", help="With --converge: step ratio between levels [default: 2].", show_default=False),
+    ] = None,
+    threshold: Annotated[
+        float | None,
+        typer.Option(
+            "--threshold",
+            help="Threshold on int ephi^2 (summed over joints) for first_iter_int_ephi_sq_below "
+            "[default: the sweep file's, else 1e-5].",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Run a grid of experiments, one HDF5 file per point, with a manifest and a summary table.
 
@@ -273,5 +326,10 @@ def _print_result(result) -> None:
         table.add_column("status")
         table.add_column("message")
         for e in result.failures:
-            table.add_row(e["id"], escape(format_values(e["values"], e.get("labels"))), e["status"], escape(e.get("message") or ""))
+            table.add_row(
+                e["id"],
+                escape(format_values(e["values"], e.get("labels"))),
+                e["status"],
+                escape(e.get("message") or ""),
+            )
         err_console.print(table)

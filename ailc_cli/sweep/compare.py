@@ -8,7 +8,8 @@ point to those numbers, joints reduced by their maximum, and lays them out
 by the sweep's axes, for example controller x scenario:
 
 - :func:`comparison_table`: one row per point, its variants, then the numbers;
-- :func:`figure_bars`: the same numbers as grouped bars (first axis within a group, one group per value of the other axes);
+- :func:`figure_bars`: the same numbers as grouped bars (first axis within a group, one group per value of the
+  other axes);
 - :func:`figure_convergence_by`: the settled error against iteration, one panel per value of the last axis
   (the scenario), one line per value of the others (the controller).
 
@@ -40,7 +41,8 @@ def final_max(row: Row, metric: str) -> float:
 
 
 def oracle_mark(row: Row) -> str:
-    """`` (oracle)`` for a point whose controller read the true state (its file says so: B3, B1 with measured velocity)."""
+    """`` (oracle)`` for a point whose controller read the true state (its file says so: B3, B1 with measured
+    velocity)."""
     return " (oracle)" if row.oracle else ""
 
 

@@ -187,9 +187,11 @@ def make_plan(base_raw: dict[str, Any], expanded: list[dict[str, Any]],
         sha = config_hash(cfg)
         labels = variant_labels(axes, values) if axes else {}
         if sha in seen:
-            raise SweepError(f"Points {format_values(*seen[sha])} and {format_values(values, labels)} resolve to the same "
-                             "experiment (same config hash), so they would share one results file. "
-                             "Fix: remove the duplicate value from the grid.")
+            raise SweepError(
+                f"Points {format_values(*seen[sha])} and {format_values(values, labels)} resolve to the same "
+                "experiment (same config hash), so they would share one results file. "
+                "Fix: remove the duplicate value from the grid."
+            )
         seen[sha] = (values, labels)
         plan.points.append(Point(values, cfg, sha, labels=labels))
     return plan
@@ -211,7 +213,9 @@ def check_invalid(plan: Plan, skip_invalid: bool) -> None:
                          f"so the sweep did not start: {lines}{more}. Fix for the sweep: change those values, or pass "
                          "--skip-invalid to run only the valid points.")
     if not plan.points:
-        raise SweepError("No valid point to run. Fix: check the grid values against 'ailc validate' of the base config.")
+        raise SweepError(
+            "No valid point to run. Fix: check the grid values against 'ailc validate' of the base config."
+        )
 
 
 def seed_warning(spec: SweepSpec, plan: Plan) -> str | None:

@@ -176,7 +176,9 @@ def figure_heatmap(rows: list[Row], kx: str, ky: str, keys: list[str], caption: 
     for ax, m in zip(axes, HEATMAP_MEASURES, strict=True):
         cells: dict[tuple[int, int], list[float]] = {}
         for r in rows:
-            cells.setdefault((iy[_hashable(r.values.get(ky))], ix[_hashable(r.values.get(kx))]), []).append(_final(r, m))
+            cells.setdefault((iy[_hashable(r.values.get(ky))], ix[_hashable(r.values.get(kx))]), []).append(
+                _final(r, m)
+            )
         grid = np.full((len(ys), len(xs)), np.nan)
         for (i, j), vals in cells.items():
             vals_a = np.array(vals)

@@ -200,7 +200,9 @@ class SweepSpec(BaseModel):
                 raise SweepError(f"Sweep key '{key}' is not a dotted config key. Fix: write e.g. controller.lam.")
             if key in seen:
                 where = "repeat sets it" if key == SEED_KEY else "it appears twice in grid/zip"
-                raise SweepError(f"Sweep key '{key}' is swept more than once ({where}). Fix: give each key in one place.")
+                raise SweepError(
+                    f"Sweep key '{key}' is swept more than once ({where}). Fix: give each key in one place."
+                )
             seen.add(key)
         clash = seen & set(self.set)
         if clash:

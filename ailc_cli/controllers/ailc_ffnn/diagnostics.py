@@ -81,8 +81,13 @@ def check(cfg, d: Diagnostics) -> None:
                 errors.append(ConfigIssue("controller.robust.theta0", f"must be 2 x {n} (rows: constant term, m term).",
                                           "give two rows of one value per joint."))
         elif len(th) != 2:
-            errors.append(ConfigIssue("controller.robust.theta0", f"has {len(th)} entries; theta multiplies Y = [1, m].",
-                                      "give one value or [theta_1, theta_m]."))
+            errors.append(
+                ConfigIssue(
+                    "controller.robust.theta0",
+                    f"has {len(th)} entries; theta multiplies Y = [1, m].",
+                    "give one value or [theta_1, theta_m].",
+                )
+            )
 
     # ---- spec 2: gains, one pair for all joints or one per joint
     obs = ctl.observer
@@ -96,7 +101,11 @@ def check(cfg, d: Diagnostics) -> None:
         Kc, Ko = list(Kc_rows[i]), list(Ko_rows[i])
         if i > 0 and Kc == list(Kc_rows[0]) and Ko == list(Ko_rows[0]):
             continue
-        joint = f" (joint {i + 1})" if n > 1 and not (np.all(Kc_rows == Kc_rows[0]) and np.all(Ko_rows == Ko_rows[0])) else ""
+        joint = (
+            f" (joint {i + 1})"
+            if n > 1 and not (np.all(Kc_rows == Kc_rows[0]) and np.all(Ko_rows == Ko_rows[0]))
+            else ""
+        )
         k1c, k2c = observer_gains(Kc)
         Ac, Ao = joint_matrices(Kc, Ko)
         ac_poles = np.sort_complex(np.linalg.eigvals(Ac))
@@ -105,41 +114,68 @@ def check(cfg, d: Diagnostics) -> None:
         if i == 0:
             d.ac_poles, d.ao_poles, d.observer_polynomial = ac_poles, ao_poles, poly
         if not np.all(ac_poles.real < 0):
-            errors.append(ConfigIssue("controller.observer.Kc", f"Ac = A - B Kc^T is not Hurwitz{joint} (poles {_fmt(ac_poles)}).",
-                                      "both entries [k2c, k1c] must be positive, e.g. [4.0, 4.0]."))
+            errors.append(
+                ConfigIssue(
+                    "controller.observer.Kc",
+                    f"Ac = A - B Kc^T is not Hurwitz{joint} (poles {_fmt(ac_poles)}).",
+                    "both entries [k2c, k1c] must be positive, e.g. [4.0, 4.0].",
+                )
+            )
         if not np.all(ao_poles.real < 0):
-            errors.append(ConfigIssue("controller.observer.Ko", f"Ao = Ac - Ko C^T is not Hurwitz{joint} (poles {_fmt(ao_poles)}).",
-                                      f"use Ko: auto, or the matched gains {_fmt_list(matched[i])}."))
+            errors.append(
+                ConfigIssue(
+                    "controller.observer.Ko",
+                    f"Ao = Ac - Ko C^T is not Hurwitz{joint} (poles {_fmt(ao_poles)}).",
+                    f"use Ko: auto, or the matched gains {_fmt_list(matched[i])}.",
+                )
+            )
         if not np.allclose(poly, d.target_polynomial, rtol=1e-9, atol=1e-9):
             d.matching_holds = False
             issue = ConfigIssue(
                 "controller.observer.Ko",
-                f"violates the matching condition{joint}: C^T (sI - Ao)^-1 B has denominator {format_polynomial(poly)}, "
+                f"violates the matching condition{joint}: C^T (sI - Ao)^-1 B has denominator "
+                f"{format_polynomial(poly)}, "
                 f"not l(s) L(s) = {format_polynomial(d.target_polynomial)}.",
                 f"use Ko: auto or {_fmt_list(matched[i])}"
-                + (", or matching: warn to run anyway." if obs.matching == "strict" else " (running anyway: matching is 'warn')."),
+                + (
+                    ", or matching: warn to run anyway."
+                    if obs.matching == "strict"
+                    else " (running anyway: matching is 'warn')."
+                ),
             )
             (errors if obs.matching == "strict" else warnings).append(issue)
 
     # ---- spec 5: boundary layer
     layer = cfg.initial_conditions.boundary_layer
     if isinstance(layer, BoundaryLayer) and layer.rate is not None and not np.isclose(layer.rate, ctl.lam, rtol=1e-12):
-        errors.append(ConfigIssue("initial_conditions.boundary_layer.rate",
-                                  f"is {layer.rate}, but the boundary layer must decay at lam = {ctl.lam} (the error model of spec 5 needs it).",
-                                  "remove rate (it defaults to controller.lam) or set it equal to controller.lam."))
+        errors.append(
+            ConfigIssue(
+                "initial_conditions.boundary_layer.rate",
+                f"is {layer.rate}, but the boundary layer must decay at lam = {ctl.lam} "
+                "(the error model of spec 5 needs it).",
+                "remove rate (it defaults to controller.lam) or set it equal to controller.lam.",
+            )
+        )
     if not errors:
         q0 = initial_positions(cfg.initial_conditions, cfg.reference, n, sim.iterations)
         e0 = np.abs(reference_at(cfg.reference, 0.0, n)[0] - q0)
         eps = boundary_widths(cfg.initial_conditions, cfg.reference, n, sim.iterations)
 
         if np.any(eps < 0):
-            errors.append(ConfigIssue("initial_conditions.boundary_layer.width", "has a negative width.", "widths are >= 0."))
+            errors.append(
+                ConfigIssue("initial_conditions.boundary_layer.width", "has a negative width.", "widths are >= 0.")
+            )
         bad = np.argwhere(eps < e0 * (1 - 1e-12))
         if bad.size:
             j, i = bad[0]
-            errors.append(ConfigIssue("initial_conditions.boundary_layer.width",
-                                      f"eps = {eps[j, i]:g} at iteration {j + 1}, joint {i + 1} is below |e(0)| = {e0[j, i]:g}; "
-                                      "ea(0) would start outside the layer.", "use width: auto, or widths >= |qd(0) - q(0)|."))
+            errors.append(
+                ConfigIssue(
+                    "initial_conditions.boundary_layer.width",
+                    f"eps = {eps[j, i]:g} at iteration {j + 1}, joint {i + 1} is below |e(0)| = {e0[j, i]:g}; "
+                    "ea(0) would start outside the layer.",
+                    "use width: auto, or widths >= |qd(0) - q(0)|.",
+                )
+            )
 
     # ---- spec 4: FNN
     fnn = ctl.fnn
@@ -158,34 +194,65 @@ def check(cfg, d: Diagnostics) -> None:
         need = 3 * n_prof * M_grid * n * 8
         available = _physical_memory()
         if available and need > 0.8 * available:
-            errors.append(ConfigIssue("controller.fnn.rules",
-                                      f"grid rules give {M_grid:.3g} rules for {2 * n} inputs; their weight profiles need about "
-                                      f"{need / 2**30:.3g} GiB, more than this machine's {available / 2**30:.1f} GiB.",
-                                      "use rules: diagonal, or fewer memberships per input."))
+            errors.append(
+                ConfigIssue(
+                    "controller.fnn.rules",
+                    f"grid rules give {M_grid:.3g} rules for {2 * n} inputs; their weight profiles need about "
+                    f"{need / 2**30:.3g} GiB, more than this machine's {available / 2**30:.1f} GiB.",
+                    "use rules: diagonal, or fewer memberships per input.",
+                )
+            )
     if not any(e.field.startswith("controller.fnn") for e in errors):
         try:
             layout = build_layout(fnn, n)
             d.n_rules = layout.n_rules
         except ValueError as exc:
-            errors.append(ConfigIssue("controller.fnn", f"{exc}.", "give centers/sigmas once for all inputs or one row per input (2 per joint)."))
+            errors.append(
+                ConfigIssue(
+                    "controller.fnn",
+                    f"{exc}.",
+                    "give centers/sigmas once for all inputs or one row per input (2 per joint).",
+                )
+            )
     if d.n_rules is not None and d.n_rules > 5000:
-        warnings.append(ConfigIssue("controller.fnn.rules", f"the network has {d.n_rules} rules; each step costs O(M n).",
-                                    "expect a slow run, or use rules: diagonal."))
+        warnings.append(
+            ConfigIssue(
+                "controller.fnn.rules",
+                f"the network has {d.n_rules} rules; each step costs O(M n).",
+                "expect a slow run, or use rules: diagonal.",
+            )
+        )
 
     # ---- spec 5: normalization
     if ctl.normalization.signal == "u":
-        warnings.append(ConfigIssue("controller.normalization.signal",
-                                    "driving m by |u| diverges in the first iteration on the paper case (spec 5): each switch of v is a torque pulse of about dv/tau.",
-                                    "use signal: ubar (default) or v."))
+        warnings.append(
+            ConfigIssue(
+                "controller.normalization.signal",
+                "driving m by |u| diverges in the first iteration on the paper case (spec 5): each switch of v "
+                "is a torque pulse of about dv/tau.",
+                "use signal: ubar (default) or v.",
+            )
+        )
 
 
     if sim.dt > RK4_REAL_STABILITY * ctl.tau:
-        errors.append(ConfigIssue("simulation.dt", f"{sim.dt:g} s is beyond RK4's stability bound for the averaging filter 1/F(tau s) "
-                                  f"(about {RK4_REAL_STABILITY} tau = {RK4_REAL_STABILITY * ctl.tau:g} s).",
-                                  f"use dt <= {RK4_ACCURACY_WARN * ctl.tau:g} s (tau/2; the default 2.5e-5 is tau/4)."))
+        errors.append(
+            ConfigIssue(
+                "simulation.dt",
+                f"{sim.dt:g} s is beyond RK4's stability bound for the averaging filter 1/F(tau s) "
+                f"(about {RK4_REAL_STABILITY} tau = {RK4_REAL_STABILITY * ctl.tau:g} s).",
+                f"use dt <= {RK4_ACCURACY_WARN * ctl.tau:g} s (tau/2; the default 2.5e-5 is tau/4).",
+            )
+        )
     elif sim.dt > RK4_ACCURACY_WARN * ctl.tau:
-        warnings.append(ConfigIssue("simulation.dt", f"{sim.dt:g} s is above tau/2 = {RK4_ACCURACY_WARN * ctl.tau:g} s: stable, but the filter is poorly resolved.",
-                                    "use dt <= tau/2 and check with --check-step."))
+        warnings.append(
+            ConfigIssue(
+                "simulation.dt",
+                f"{sim.dt:g} s is above tau/2 = {RK4_ACCURACY_WARN * ctl.tau:g} s: stable, but the filter is "
+                "poorly resolved.",
+                "use dt <= tau/2 and check with --check-step.",
+            )
+        )
 
     if not errors:
         n_samples = int(round(sim.T / sim.record_dt)) + 1
@@ -200,7 +267,11 @@ def check(cfg, d: Diagnostics) -> None:
         d.kind_file_bytes = sim.iterations * per_iter_signals + profile
         available = _physical_memory()
         if available and d.kind_memory_bytes > 0.8 * available:
-            errors.append(ConfigIssue("controller.fnn.rules",
-                                      f"the controller needs about {d.kind_memory_bytes / 2**30:.1f} GiB ({M} rules x {n} joints, "
-                                      f"profiles on {n_prof} samples), more than this machine's {available / 2**30:.1f} GiB.",
-                                      "use rules: diagonal, fewer memberships per input, or a coarser simulation.profile_dt."))
+            errors.append(
+                ConfigIssue(
+                    "controller.fnn.rules",
+                    f"the controller needs about {d.kind_memory_bytes / 2**30:.1f} GiB ({M} rules x {n} joints, "
+                    f"profiles on {n_prof} samples), more than this machine's {available / 2**30:.1f} GiB.",
+                    "use rules: diagonal, fewer memberships per input, or a coarser simulation.profile_dt.",
+                )
+            )

@@ -19,7 +19,9 @@ from ...jit import scalar_block
 
 
 @scalar_block
-def observer_derivative(eh: float, eh_dot: float, et: float, k1c: float, k2c: float, k1o: float, k2o: float) -> tuple[float, float]:
+def observer_derivative(
+    eh: float, eh_dot: float, et: float, k1c: float, k2c: float, k1o: float, k2o: float
+) -> tuple[float, float]:
     """``(eh', eh_dot')`` of one joint's observer (spec 3).
 
     Parameters

@@ -67,7 +67,9 @@ class PdConfig(ControllerConfig):
 
     kind: Literal["pd"] = "pd"
     Kp: Gain = Field(None, description="N m/rad, one value or one per joint; default 100 on the paper's arm only")
-    Kd: Gain = Field(None, description="N m s/rad, one value or one per joint; default [60, 20] on the paper's arm only")
+    Kd: Gain = Field(
+        None, description="N m s/rad, one value or one per joint; default [60, 20] on the paper's arm only"
+    )
     velocity: Literal["dirty_derivative", "measured"] = Field(
         "dirty_derivative", description="ed from a dirty derivative of e_m [choice], or measured: qd' - q' (an oracle)")
     tau_d: PositiveFloat | None = Field(
@@ -89,7 +91,9 @@ class PdIlcConfig(PdConfig):
 
     kind: Literal["pd_ilc"] = "pd_ilc"  # type: ignore[assignment]
     Lp: Gain = Field(None, description="N m/rad, one value or one per joint; default [60, 30] on the paper's arm only")
-    Ld: Gain = Field(None, description="N m s/rad, one value or one per joint; default [3, 0.15] on the paper's arm only")
+    Ld: Gain = Field(
+        None, description="N m s/rad, one value or one per joint; default [3, 0.15] on the paper's arm only"
+    )
     lead: int = Field(0, ge=0, description="samples of the profile grid by which e_m and ed are advanced [choice: 0]")
     q_order: PositiveInt = Field(2, description="order of the Butterworth Q filter [choice: 2]")
     q_cutoff: PositiveFloat | Literal["none"] = Field(

@@ -62,8 +62,12 @@ def convergence_criterion(a, Kp, Kd, Lp, Ld, tau_d: float, ba, profile_dt: float
         best_f, best = grid[k], r[k]
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, N_GRID - 1)]
         if hi > lo:
-            res = minimize_scalar(lambda f, args=args: -ratio(np.array([f]), *args)[0], bounds=(lo, hi), method="bounded",
-                                  options={"xatol": 1e-9 * hi})
+            res = minimize_scalar(
+                lambda f, args=args: -ratio(np.array([f]), *args)[0],
+                bounds=(lo, hi),
+                method="bounded",
+                options={"xatol": 1e-9 * hi},
+            )
             if -res.fun > best:
                 best_f, best = float(res.x), float(-res.fun)
         rho.append(best)

@@ -144,8 +144,13 @@ def _check_q(cfg, errors) -> None:
                                   f"{0.5 / profile_dt:g} Hz of the profile grid (profile_dt = {profile_dt:g} s).",
                                   "lower q_cutoff, use none (Q = identity), or refine simulation.profile_dt."))
     elif fc is not None and n_profile <= 3 * (ctl.q_order + 1):
-        errors.append(ConfigIssue("controller.q_order", f"filtfilt pads {3 * (ctl.q_order + 1)} samples but the "
-                                  f"profile grid has only {n_profile}.", "lower q_order or refine simulation.profile_dt."))
+        errors.append(
+            ConfigIssue(
+                "controller.q_order",
+                f"filtfilt pads {3 * (ctl.q_order + 1)} samples but the profile grid has only {n_profile}.",
+                "lower q_order or refine simulation.profile_dt.",
+            )
+        )
     if ctl.lead >= n_profile:
         errors.append(ConfigIssue("controller.lead", f"{ctl.lead} samples is not shorter than the profile grid "
                                   f"({n_profile} samples).", "use a lead of a few samples (default 0)."))
@@ -205,7 +210,11 @@ def check(cfg, d: Diagnostics) -> None:
     c = criterion(cfg)
     d.kind_lines.append(("rho per joint (B2)", "[" + ", ".join(f"{r:.4g}" for r in c.rho) + "] at ["
                          + ", ".join(f"{f:.3g}" for f in c.freq_hz) + "] Hz"))
-    above = [f"joint {i + 1} ({r:.4g} at {f:.3g} Hz)" for i, (r, f) in enumerate(zip(c.rho, c.freq_hz, strict=True)) if r >= 1.0]
+    above = [
+        f"joint {i + 1} ({r:.4g} at {f:.3g} Hz)"
+        for i, (r, f) in enumerate(zip(c.rho, c.freq_hz, strict=True))
+        if r >= 1.0
+    ]
     if above:
         warnings.append(ConfigIssue(
             "controller", f"the convergence criterion rho (B2) is not below 1 on {', '.join(above)}, so monotone "
