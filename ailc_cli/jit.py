@@ -67,26 +67,29 @@ that the loop functions are compiled without the runtime.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from numba import njit
+
+if TYPE_CHECKING:  # numba's stubs: a decorator that keeps the function's signature (a Dispatcher of it)
+    from numba.core.decorators import _JITWrapper
 
 #: numba's private CPU-target option that compiles without the runtime (module docstring). numba's own
 #: stubs list only the public options of ``njit``, so it is passed through this mapping.
 _NO_RUNTIME: dict[str, Any] = {"_nrt": False}
 
 #: Decorator of the step-loop functions (see the module docstring).
-loop_kernel = njit(error_model="numpy", **_NO_RUNTIME)
+loop_kernel: _JITWrapper = njit(error_model="numpy", **_NO_RUNTIME)
 
 #: Decorator of the blocks evaluated at every RK4 stage: a loop kernel inlined into its caller.
-stage_block = njit(error_model="numpy", inline="always", **_NO_RUNTIME)
+stage_block: _JITWrapper = njit(error_model="numpy", inline="always", **_NO_RUNTIME)
 
 #: Decorator of the few long loops with a sum (grid rules' ``W^T xi``): a loop
 #: kernel whose additions may be reassociated (see the module docstring).
-vector_kernel = njit(error_model="numpy", fastmath={"reassoc"}, **_NO_RUNTIME)
+vector_kernel: _JITWrapper = njit(error_model="numpy", fastmath={"reassoc"}, **_NO_RUNTIME)
 
 #: Decorator of scalar helpers (no arrays: the runtime flag does not matter to them).
-scalar_block = njit(error_model="numpy")
+scalar_block: _JITWrapper = njit(error_model="numpy")
 
 #: Decorator of the generated steppers' entry points, the only cached functions (module docstring).
-stepper_kernel = njit(cache=True, error_model="numpy", **_NO_RUNTIME)
+stepper_kernel: _JITWrapper = njit(cache=True, error_model="numpy", **_NO_RUNTIME)
