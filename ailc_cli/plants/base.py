@@ -50,9 +50,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # the config schema imports the registries: no import cycle at run time
+    from ..config.schema import PlantConfig
 
 
 @dataclass(frozen=True)
@@ -76,7 +79,7 @@ class PlantKind:
     """
 
     name: str
-    config: type
+    config: type[PlantConfig]
     parameters: Callable[[Any], np.ndarray]
     work_size: Callable[[Any], int]
     forward_dynamics: Any
@@ -88,6 +91,14 @@ class PlantKind:
     @property
     def source_files(self) -> tuple[str, ...]:
         """Source files of the compiled functions: the engine keys its compile cache on them."""
-        import inspect
+        return tuple(sorted({_source_file(f) for f in (self.forward_dynamics, self.inverse_dynamics)}))
 
-        return tuple(sorted({inspect.getsourcefile(f.py_func) for f in (self.forward_dynamics, self.inverse_dynamics)}))
+
+def _source_file(f: Any) -> str:
+    """The file that defines a compiled function (its Python function's), which every kind's function has."""
+    import inspect
+
+    path = inspect.getsourcefile(f.py_func)
+    if path is None:
+        raise ValueError(f"{f.py_func.__qualname__} has no source file: a kind's compiled functions live in a module")
+    return path

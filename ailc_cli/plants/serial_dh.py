@@ -203,7 +203,7 @@ def work_size(plant: SerialDH) -> int:
 # frame j-1; the joint axis z_{j-1} in frame j is u_j = (0, sin alpha, cos alpha).
 
 @stage_block
-def _rot(ct, st, ca, sa, x, y, z):
+def _rot(ct: float, st: float, ca: float, sa: float, x: float, y: float, z: float) -> tuple[float, float, float]:
     """``R v`` with ``R = Rz(theta) Rx(alpha)``."""
     y1 = ca * y - sa * z
     z1 = sa * y + ca * z
@@ -211,7 +211,7 @@ def _rot(ct, st, ca, sa, x, y, z):
 
 
 @stage_block
-def _rot_t(ct, st, ca, sa, x, y, z):
+def _rot_t(ct: float, st: float, ca: float, sa: float, x: float, y: float, z: float) -> tuple[float, float, float]:
     """``R^T v`` with ``R = Rz(theta) Rx(alpha)``."""
     x1 = ct * x + st * y
     y1 = ct * y - st * x
@@ -219,13 +219,14 @@ def _rot_t(ct, st, ca, sa, x, y, z):
 
 
 @stage_block
-def _cross(ax, ay, az, bx, by, bz):
+def _cross(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> tuple[float, float, float]:
     """``a x b``."""
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
 @stage_block
-def _newton_euler(q, qd, qdd, use_qdd, p, work, tau):
+def _newton_euler(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, use_qdd: bool, p: np.ndarray, work: np.ndarray,
+                  tau: np.ndarray) -> None:
     """Recursive Newton-Euler: ``tau = M q'' + C q' + G`` (``q'' = 0`` unless ``use_qdd``)."""
     n = tau.shape[0]
     wx = wy = wz = 0.0  # angular velocity and acceleration of the previous link, its frame
@@ -300,7 +301,7 @@ def _newton_euler(q, qd, qdd, use_qdd, p, work, tau):
 
 
 @stage_block
-def _composite_inertia(p, work, n, mat):
+def _composite_inertia(p: np.ndarray, work: np.ndarray, n: int, mat: np.ndarray) -> None:
     """``M(q)`` (with ``G^2 Jm``) into ``mat`` (n x n, lower and upper) by composite rigid bodies.
 
     Needs cos/sin of the joint angles in ``work`` (left there by :func:`_newton_euler`).
