@@ -8,7 +8,9 @@ the FNN's rule count and the memory a run needs.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -225,7 +227,7 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     return d
 
 
-def _flatten(x) -> list[float]:
+def _flatten(x: Any) -> list[float]:
     if isinstance(x, (int, float)):
         return [float(x)]
     out: list[float] = []
@@ -241,7 +243,7 @@ def _fmt(z: np.ndarray) -> str:
     return "[" + ", ".join(parts) + "]"
 
 
-def _fmt_list(v) -> str:
+def _fmt_list(v: Iterable[float]) -> str:
     return "[" + ", ".join(f"{x:g}" for x in v) + "]"
 
 

@@ -18,7 +18,7 @@ import yaml
 from pydantic import ValidationError
 
 from ..errors import ConfigError, ConfigIssue
-from .schema import ExperimentConfig
+from .schema import ExperimentConfig, Table
 
 
 def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
@@ -308,13 +308,13 @@ def _payload(cfg: ExperimentConfig) -> dict[str, Any]:
     n = cfg.n_joints
     for dotted in PER_JOINT_FIELDS:
         *parents, leaf = dotted.split(".")
-        node = payload
+        node: Any = payload  # a mapping of the dump, or None where the path leaves it
         for part in parents:
             node = node.get(part) if isinstance(node, dict) else None
         if isinstance(node, dict) and isinstance(node.get(leaf), (int, float)):
             node[leaf] = [float(node[leaf])] * n
     ref = payload.get("reference")
-    if isinstance(ref, dict) and ref.get("kind") == "table":  # the samples, not where they were read from
+    if isinstance(ref, dict) and isinstance(cfg.reference, Table):  # the samples, not where they were read from
         from ..scenarios.references import table_digest
 
         ref["sha256"] = table_digest(cfg.reference.path)
@@ -346,7 +346,7 @@ def config_hash(cfg: ExperimentConfig) -> str:
     """
     payload = _payload(cfg)
     for dotted, neutral in ADDED_OPTIONS.items():
-        node = payload
+        node: Any = payload
         *parents, leaf = dotted.split(".")
         for part in parents:
             node = node.get(part) if isinstance(node, dict) else None

@@ -103,7 +103,7 @@ class PlantConfig(Strict):
 DEFAULT_KINDS = {"plant": "two_link_planar", "controller": "ailc_ffnn", "reference": "sinusoid"}
 
 
-def _kind_name(block: dict, default: str, where: str) -> str:
+def _kind_name(block: dict[str, Any], default: str, where: str) -> str:
     """A block's ``kind``, which must be a name (a list or mapping there is a clear error, not a crash)."""
     kind = block.get("kind", default)
     if not isinstance(kind, str):
@@ -180,7 +180,7 @@ class Table(Strict):
         "not-a-knot", description="spline end conditions [choice]; clamped suits rest-to-rest data")
 
 
-REFERENCE_KINDS: dict[str, type] = {"sinusoid": Sinusoid, "min_jerk": MinJerk, "multisine": Multisine,
+REFERENCE_KINDS: dict[str, type[Strict]] = {"sinusoid": Sinusoid, "min_jerk": MinJerk, "multisine": Multisine,
                                     "table": Table}
 Reference = Sinusoid | MinJerk | Multisine | Table
 

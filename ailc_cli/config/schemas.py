@@ -19,6 +19,7 @@ kinds shipped with ailc; :func:`write_schemas` regenerates them
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +54,7 @@ def _kinds(registry: dict[str, Any], shipped_only: bool) -> list[type[BaseModel]
             if not shipped_only or k.config.__module__.startswith("ailc_cli.")]
 
 
-def _branches(models: list[type[BaseModel]], ref: dict, default: str) -> list[dict[str, Any]]:
+def _branches(models: list[type[BaseModel]], ref: dict[type[BaseModel], Any], default: str) -> list[dict[str, Any]]:
     """One ``$ref`` per kind; a kind other than the loader's default must name its ``kind``."""
     out = []
     for m in models:
@@ -62,7 +63,7 @@ def _branches(models: list[type[BaseModel]], ref: dict, default: str) -> list[di
     return out
 
 
-def _union(refs: list[dict[str, Any]], description: str, extra: list[dict[str, Any]] = ()) -> dict[str, Any]:
+def _union(refs: list[dict[str, Any]], description: str, extra: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
     return {"anyOf": [*refs, *extra], "description": description}
 
 
@@ -103,9 +104,9 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
     if file_type == "sweep":
         from ..sweep.spec import SweepSpec
 
-        schema = SweepSpec.model_json_schema()
-        schema["title"] = "ailc sweep file"
-        return {"$schema": DRAFT, **_lone_refs(schema)}
+        sweep = SweepSpec.model_json_schema()
+        sweep["title"] = "ailc sweep file"
+        return {"$schema": DRAFT, **_lone_refs(sweep)}
     plants = _kinds(PLANTS, shipped_only)
     controllers = _kinds(CONTROLLERS, shipped_only) if file_type == "experiment" else []
     models = ([ExperimentConfig] if file_type == "experiment" else []) + plants + controllers
