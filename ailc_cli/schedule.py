@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config.schema import BoundaryLayer, InitialConditions, Sinusoid
+from .config.schema import BoundaryLayer, InitialConditions, Reference, Sinusoid
 
 
 def per_joint(value, n: int) -> np.ndarray:
@@ -17,7 +17,7 @@ def per_joint(value, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float).reshape(-1), (n,)).copy())
 
 
-def reference_at(ref: Sinusoid, t: np.ndarray | float, n: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def reference_at(ref: Reference, t: np.ndarray | float, n: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Analytic ``qd, qd', qd''`` of the reference.
 
     Parameters
@@ -44,7 +44,7 @@ def reference_at(ref: Sinusoid, t: np.ndarray | float, n: int = 2) -> tuple[np.n
     return off + a * s, a * w * c, -a * w**2 * s
 
 
-def initial_positions(ic: InitialConditions, ref: Sinusoid, n_joints: int, iterations: int) -> np.ndarray:
+def initial_positions(ic: InitialConditions, ref: Reference, n_joints: int, iterations: int) -> np.ndarray:
     """Initial joint positions ``q_j(0)`` of iterations ``1..iterations``.
 
     Returns
@@ -73,14 +73,14 @@ def initial_positions(ic: InitialConditions, ref: Sinusoid, n_joints: int, itera
     return out
 
 
-def initial_velocities(ic: InitialConditions, ref: Sinusoid, n_joints: int, iterations: int) -> np.ndarray:
+def initial_velocities(ic: InitialConditions, ref: Reference, n_joints: int, iterations: int) -> np.ndarray:
     """Initial joint velocities ``q_j'(0)``: zero [choice] or ``qd'(0)``; shape (iterations, n)."""
     if ic.velocity == "zero":
         return np.zeros((iterations, n_joints))
     return np.tile(reference_at(ref, 0.0, n_joints)[1], (iterations, 1))
 
 
-def boundary_widths(ic: InitialConditions, ref: Sinusoid, n_joints: int, iterations: int) -> np.ndarray:
+def boundary_widths(ic: InitialConditions, ref: Reference, n_joints: int, iterations: int) -> np.ndarray:
     """Widths ``eps_ij`` of the boundary layer ``phi_ij = eps_ij exp(-lam t)``.
 
     ``auto`` gives ``eps_ij = |e_ij(0)| = |qd_i(0) - q_ij(0)|`` (spec 5).

@@ -78,9 +78,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from ..jit import source_file
+
+if TYPE_CHECKING:  # the config schema imports the registries: no import cycle at run time
+    from ..config.diagnostics import Diagnostics
+    from ..config.schema import ControllerConfig, ExperimentConfig
+    from ..metrics import MetricInfo
 
 
 @dataclass(frozen=True)
@@ -171,7 +178,7 @@ class ControllerKind:
     """One registered controller kind: the contract of the module docstring in one place."""
 
     name: str
-    config: type
+    config: type[ControllerConfig]
     build: Callable[..., ControllerSetup]
     time_signals: Any
     rhs: Any
@@ -184,13 +191,13 @@ class ControllerKind:
     carry_arrays: Callable[..., dict[str, np.ndarray]]
     carry_from_arrays: Callable[..., np.ndarray]
     metrics: Callable[..., dict[str, np.ndarray]]
-    metric_info: tuple = ()
-    check: Callable[..., None] = lambda cfg, d: None
-    resolve: Callable[..., Any] = lambda cfg: cfg
+    metric_info: tuple[MetricInfo, ...] = ()
+    check: Callable[[ExperimentConfig, Diagnostics], None] = lambda cfg, d: None
+    resolve: Callable[[ExperimentConfig], ExperimentConfig] = lambda cfg: cfg
     oracle: bool = False
     #: for an ``oracle`` kind: whether a given config reads the true state (e.g. ``pd`` only with
     #: ``velocity: measured``); :func:`ailc_cli.controllers.is_oracle` combines the two
-    uses_true_state: Callable[..., bool] = lambda cfg: True
+    uses_true_state: Callable[[ExperimentConfig], bool] = lambda cfg: True
     description: str = ""
     model_torque: bool = False
     model_parameters: Callable[..., np.ndarray] | None = None
@@ -203,9 +210,7 @@ class ControllerKind:
     @property
     def source_files(self) -> tuple[str, ...]:
         """Source files of the compiled functions: the engine keys its compile cache on them."""
-        import inspect
-
-        return tuple(sorted({inspect.getsourcefile(f.py_func) for f in self.compiled}))
+        return tuple(sorted({source_file(f) for f in self.compiled}))
 
 
 def carry_columns(carry: tuple[CarryInfo, ...]) -> dict[str, slice]:

@@ -54,6 +54,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..jit import source_file
+
 if TYPE_CHECKING:  # the config schema imports the registries: no import cycle at run time
     from ..config.schema import PlantConfig
 
@@ -91,14 +93,5 @@ class PlantKind:
     @property
     def source_files(self) -> tuple[str, ...]:
         """Source files of the compiled functions: the engine keys its compile cache on them."""
-        return tuple(sorted({_source_file(f) for f in (self.forward_dynamics, self.inverse_dynamics)}))
+        return tuple(sorted({source_file(f) for f in (self.forward_dynamics, self.inverse_dynamics)}))
 
-
-def _source_file(f: Any) -> str:
-    """The file that defines a compiled function (its Python function's), which every kind's function has."""
-    import inspect
-
-    path = inspect.getsourcefile(f.py_func)
-    if path is None:
-        raise ValueError(f"{f.py_func.__qualname__} has no source file: a kind's compiled functions live in a module")
-    return path

@@ -18,7 +18,8 @@ from typing import Literal
 
 from pydantic import Field, PositiveFloat, PositiveInt, field_validator
 
-from ...config.schema import ControllerConfig
+from ...config.schema import ControllerConfig, ExperimentConfig, PlantConfig
+from ...plants.two_link import TwoLinkPlanar
 
 Gain = float | list[float] | None
 
@@ -30,28 +31,28 @@ PAPER_DEFAULTS: dict[str, float | list[float]] = {
 PAPER_ARM_FIELDS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
 
 
-def is_paper_arm(plant) -> bool:
+def is_paper_arm(plant: PlantConfig) -> bool:
     """Whether ``plant`` is the paper's arm (module docstring): two-link planar with the paper's parameters."""
-    if plant.kind != "two_link_planar":
+    if plant.kind != "two_link_planar" or not isinstance(plant, TwoLinkPlanar):
         return False
-    defaults = type(plant)()
+    defaults = TwoLinkPlanar()
     return all(float(getattr(plant, k)) == float(getattr(defaults, k)) for k in PAPER_ARM_FIELDS)
 
 
-def describe_arm(plant) -> str:
+def describe_arm(plant: PlantConfig) -> str:
     """How ``plant`` differs from the paper's arm, for an error message."""
-    if plant.kind != "two_link_planar":
+    if plant.kind != "two_link_planar" or not isinstance(plant, TwoLinkPlanar):
         return f"this arm is {plant.kind} with {plant.n_joints} joints"
-    defaults = type(plant)()
+    defaults = TwoLinkPlanar()
     diff = [f"{k} = {getattr(plant, k):g}, not {getattr(defaults, k):g}" for k in PAPER_ARM_FIELDS
             if float(getattr(plant, k)) != float(getattr(defaults, k))]
     return "this two_link_planar arm has " + ", ".join(diff)
 
 
-def _check_gain(value, *, positive: bool):
-    values = value if isinstance(value, list) else [value]
+def _check_gain(value: Gain, *, positive: bool) -> Gain:
     if value is None:
         return value
+    values = value if isinstance(value, list) else [value]
     if isinstance(value, list) and not value:
         raise ValueError("must be one number or a list of one number per joint, not an empty list")
     for v in values:
@@ -77,12 +78,12 @@ class PdConfig(ControllerConfig):
 
     @field_validator("Kp")
     @classmethod
-    def _kp(cls, v):
+    def _kp(cls, v: Gain) -> Gain:
         return _check_gain(v, positive=True)
 
     @field_validator("Kd")
     @classmethod
-    def _kd(cls, v):
+    def _kd(cls, v: Gain) -> Gain:
         return _check_gain(v, positive=False)
 
 
@@ -101,7 +102,7 @@ class PdIlcConfig(PdConfig):
 
     @field_validator("Lp", "Ld")
     @classmethod
-    def _learning(cls, v):
+    def _learning(cls, v: Gain) -> Gain:
         return _check_gain(v, positive=False)
 
 
@@ -109,17 +110,40 @@ class PIlcConfig(PdIlcConfig):
     """``controller.kind: p_ilc``: ``pd_ilc`` with ``Ld = 0`` fixed (B2)."""
 
     kind: Literal["p_ilc"] = "p_ilc"  # type: ignore[assignment]
-    Ld: Literal[0] = Field(0, description="fixed at 0 for p_ilc (a P-type law); use pd_ilc for a D term")  # type: ignore[assignment]
+    Ld: Literal[0] = Field(0, description="fixed at 0 for p_ilc (a P-type law); use pd_ilc for a D term")
 
     @field_validator("Ld", mode="before")
     @classmethod
-    def _zero(cls, v):
+    def _zero(cls, v: object) -> Literal[0]:
         if v not in (0, 0.0):
             raise ValueError("is fixed at 0 for p_ilc; use controller.kind: pd_ilc for a D-type term")
         return 0
 
 
-def gain_fields(ctl) -> tuple[str, ...]:
+def block(cfg: ExperimentConfig) -> PdConfig:
+    """``cfg.controller`` as the baseline block it is (the registry picked this kind by its ``kind``)."""
+    ctl = cfg.controller
+    if not isinstance(ctl, PdConfig):
+        raise TypeError(f"controller.kind {ctl.kind!r} is not a baseline kind (pd, pd_ilc, p_ilc)")
+    return ctl
+
+
+def learning_block(cfg: ExperimentConfig) -> PdIlcConfig:
+    """``cfg.controller`` as the block of a learning kind (``pd_ilc``, ``p_ilc``)."""
+    ctl = cfg.controller
+    if not isinstance(ctl, PdIlcConfig):
+        raise TypeError(f"controller.kind {ctl.kind!r} is not a learning kind (pd_ilc, p_ilc)")
+    return ctl
+
+
+def tau_d(ctl: PdConfig) -> float:
+    """``tau_d`` of a resolved block (:func:`resolve` fills it in on the paper's arm; ``check`` asks for it)."""
+    if ctl.tau_d is None:
+        raise ValueError("controller.tau_d is not set: resolve and check the config first (ailc_cli.config.diagnose)")
+    return float(ctl.tau_d)
+
+
+def gain_fields(ctl: PdConfig) -> tuple[str, ...]:
     """The fields of ``ctl`` that have a paper-arm default."""
     names = ["Kp", "Kd", "tau_d"]
     if isinstance(ctl, PdIlcConfig):
@@ -127,18 +151,18 @@ def gain_fields(ctl) -> tuple[str, ...]:
     return tuple(names)
 
 
-def missing_gains(cfg) -> list[str]:
+def missing_gains(cfg: ExperimentConfig) -> list[str]:
     """The defaulted gains (``None``) of ``cfg.controller`` that only the paper's arm may leave out."""
     if is_paper_arm(cfg.plant):
         return []
-    ctl = cfg.controller
+    ctl = block(cfg)
     return [name for name in gain_fields(ctl)
             if getattr(ctl, name) is None and not (name == "tau_d" and ctl.velocity == "measured")]
 
 
-def resolve(cfg):
+def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
     """``cfg`` with the paper-arm defaults filled in where a gain is left out (only on the paper's arm)."""
-    ctl = cfg.controller
+    ctl = block(cfg)
     fill = {name: PAPER_DEFAULTS[name] for name in gain_fields(ctl) if getattr(ctl, name) is None}
     if not fill or not is_paper_arm(cfg.plant):
         return cfg

@@ -11,16 +11,32 @@ the criterion ``rho``) are what ``ailc validate`` shows for these kinds.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from ...config.diagnostics import RK4_ACCURACY_WARN, RK4_REAL_STABILITY, Diagnostics, check_per_joint
+from ...config.schema import ExperimentConfig, Simulation
 from ...errors import ConfigIssue
 from ...metrics import MetricInfo
 from ...schedule import per_joint, reference_at
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
 from . import kernel
-from .config import PAPER_DEFAULTS, PdConfig, PdIlcConfig, PIlcConfig, describe_arm, gain_fields, missing_gains, resolve
-from .criterion import convergence_criterion
+from .config import (
+    PAPER_DEFAULTS,
+    PdConfig,
+    PdIlcConfig,
+    PIlcConfig,
+    block,
+    describe_arm,
+    gain_fields,
+    learning_block,
+    missing_gains,
+    resolve,
+    tau_d,
+)
+from .criterion import Criterion, convergence_criterion
 from .learning import q_coefficients, update
 
 LEARNING_METRICS = (
@@ -29,34 +45,35 @@ LEARNING_METRICS = (
 )
 
 
-def learns(ctl) -> bool:
+def learns(ctl: PdConfig) -> bool:
     """Whether the block is a learning kind (``pd_ilc``, ``p_ilc``)."""
     return isinstance(ctl, PdIlcConfig)
 
 
-def q_cutoff(ctl) -> float | None:
+def q_cutoff(ctl: PdIlcConfig) -> float | None:
     """``q_cutoff`` in Hz, or ``None`` for Q = identity."""
     return None if ctl.q_cutoff == "none" else float(ctl.q_cutoff)
 
 
-def build(cfg, base: Offsets, *, dt: float, profile_dt: float, aligned=np.zeros, fuse: bool = True) -> ControllerSetup:
+def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
+          aligned: Callable[[int], np.ndarray] = np.zeros, fuse: bool = True) -> ControllerSetup:
     """The law of B1/B2 for ``cfg`` (validated and resolved) as plain data (contract: :mod:`..base`)."""
     cfg = resolve(cfg)
-    ctl, n = cfg.controller, cfg.n_joints
+    ctl, n = block(cfg), cfg.n_joints
     measured = ctl.velocity == "measured"
     learn = learns(ctl)
     params = kernel.Params(
         n=n, iw=base.state, iqd_plant=base.q_dot, ts_qd=base.reference,
         ts_qd_dot=base.reference + n, ts_uff=base.time_signal, rec=base.record,
-        inv_tau_d=0.0 if measured else 1.0 / float(ctl.tau_d), measured=measured, learn=learn,
+        inv_tau_d=0.0 if measured else 1.0 / tau_d(ctl), measured=measured, learn=learn,
         inv_profile_dt=1.0 / profile_dt,
     )
     arrays = kernel.Arrays(Kp=per_joint(ctl.Kp, n), Kd=per_joint(ctl.Kd, n))
     work = kernel.Work(em=aligned(n), ed=aligned(n), uff=aligned(n))
-    signals = (SignalInfo("ed", n, "velocity error as the controller knows it (B1)", "rad/s"),)
+    signals: tuple[SignalInfo, ...] = (SignalInfo("ed", n, "velocity error as the controller knows it (B1)", "rad/s"),)
     carry: tuple[CarryInfo, ...] = ()
-    extra: dict = {"profile_dt": profile_dt}
-    if learn:
+    extra: dict[str, Any] = {"profile_dt": profile_dt}
+    if isinstance(ctl, PdIlcConfig):  # = learns(ctl), written out so that the type narrows
         signals += (SignalInfo("uff", n, "learned feedforward uff_j(t) the trial applied (B2)", "N m"),)
         carry = (CarryInfo("uff", (n,), "learned feedforward uff_j on the profile grid (B2)"),
                  CarryInfo("e_m", (n,), "measured error e_m,j on the profile grid, read by the update (B2)"),
@@ -105,7 +122,7 @@ def carry_from_arrays(setup: ControllerSetup, arrays: dict[str, np.ndarray]) -> 
 
 
 def metrics(setup: ControllerSetup, time: np.ndarray, signals: dict[str, np.ndarray], carry_T: dict[str, np.ndarray],
-            x_final: np.ndarray, sim) -> dict[str, np.ndarray]:
+            x_final: np.ndarray, sim: Simulation) -> dict[str, np.ndarray]:
     """``sup_abs_uff`` and ``l2_uff`` of the learning kinds (``uff`` sampled on the record grid); none for ``pd``."""
     if not setup.params.learn:
         return {}
@@ -114,28 +131,28 @@ def metrics(setup: ControllerSetup, time: np.ndarray, signals: dict[str, np.ndar
             "l2_uff": np.sqrt(np.trapezoid(uff ** 2, time, axis=0))}
 
 
-def uses_true_state(cfg) -> bool:
+def uses_true_state(cfg: ExperimentConfig) -> bool:
     """``velocity: measured`` reads the true ``q'``: that config is an oracle (B1)."""
-    return cfg.controller.velocity == "measured"
+    return block(cfg).velocity == "measured"
 
 
-def _check_step(cfg, errors, warnings) -> None:
-    ctl, dt = cfg.controller, cfg.simulation.dt
+def _check_step(cfg: ExperimentConfig, errors: list[ConfigIssue], warnings: list[ConfigIssue]) -> None:
+    ctl, dt = block(cfg), cfg.simulation.dt
     if ctl.velocity != "dirty_derivative":
         return
-    r = dt / float(ctl.tau_d)
+    r = dt / tau_d(ctl)
     if r > RK4_REAL_STABILITY:
-        errors.append(ConfigIssue("simulation.dt", f"{dt:g} s is {r:.3g} times tau_d = {ctl.tau_d:g} s; RK4 is "
+        errors.append(ConfigIssue("simulation.dt", f"{dt:g} s is {r:.3g} times tau_d = {tau_d(ctl):g} s; RK4 is "
                                   f"unstable on the dirty derivative above {RK4_REAL_STABILITY}.",
-                                  f"use dt <= {RK4_ACCURACY_WARN * ctl.tau_d:g} s, or raise controller.tau_d."))
+                                  f"use dt <= {RK4_ACCURACY_WARN * tau_d(ctl):g} s, or raise controller.tau_d."))
     elif r > RK4_ACCURACY_WARN:
-        warnings.append(ConfigIssue("simulation.dt", f"{dt:g} s is {r:.3g} times tau_d = {ctl.tau_d:g} s: stable, "
+        warnings.append(ConfigIssue("simulation.dt", f"{dt:g} s is {r:.3g} times tau_d = {tau_d(ctl):g} s: stable, "
                                     "but the dirty derivative is resolved poorly.",
-                                    f"use dt <= {RK4_ACCURACY_WARN * ctl.tau_d:g} s."))
+                                    f"use dt <= {RK4_ACCURACY_WARN * tau_d(ctl):g} s."))
 
 
-def _check_q(cfg, errors) -> None:
-    ctl, sim = cfg.controller, cfg.simulation
+def _check_q(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
+    ctl, sim = learning_block(cfg), cfg.simulation
     profile_dt = float(sim.profile_dt or sim.record_dt)
     n_profile = int(round(sim.T / profile_dt)) + 1
     fc = q_cutoff(ctl)
@@ -156,22 +173,22 @@ def _check_q(cfg, errors) -> None:
                                   f"({n_profile} samples).", "use a lead of a few samples (default 0)."))
 
 
-def criterion(cfg):
+def criterion(cfg: ExperimentConfig) -> Criterion:
     """B2's ``rho`` per joint for a valid, resolved config of a learning kind (:mod:`.criterion`)."""
     from ...plants import build as robot
 
-    ctl, n = cfg.controller, cfg.n_joints
+    ctl, n = learning_block(cfg), cfg.n_joints
     sim = cfg.simulation
     profile_dt = float(sim.profile_dt or sim.record_dt)
     qd0 = reference_at(cfg.reference, np.array([0.0]), n)[0][0]
     a = np.diag(np.linalg.inv(robot(cfg.plant).inertia(qd0)))
-    tau_d = 0.0 if ctl.velocity == "measured" else float(ctl.tau_d)
+    td = 0.0 if ctl.velocity == "measured" else tau_d(ctl)
     return convergence_criterion(a, per_joint(ctl.Kp, n), per_joint(ctl.Kd, n), per_joint(ctl.Lp, n),
-                                 per_joint(ctl.Ld, n), tau_d, q_coefficients(ctl.q_order, q_cutoff(ctl), profile_dt),
+                                 per_joint(ctl.Ld, n), td, q_coefficients(ctl.q_order, q_cutoff(ctl), profile_dt),
                                  profile_dt)
 
 
-def check(cfg, d: Diagnostics) -> None:
+def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     """The baseline kinds' design checks and what ``ailc validate`` prints for them (module docstring)."""
     errors, warnings = d.errors, d.warnings
     n = cfg.n_joints
@@ -188,7 +205,7 @@ def check(cfg, d: Diagnostics) -> None:
     if errors:
         return
     cfg = resolve(cfg)
-    ctl = cfg.controller
+    ctl = block(cfg)
     for name in gain_fields(ctl):
         if name != "tau_d":
             check_per_joint(f"controller.{name}", getattr(ctl, name), n, errors)
@@ -222,7 +239,7 @@ def check(cfg, d: Diagnostics) -> None:
             "lower Lp or Ld of those joints, raise their Kd, or lower q_cutoff below those frequencies."))
 
 
-_COMMON = dict(time_signals=kernel.time_signals, rhs=kernel.rhs, record=kernel.record,
+_COMMON: dict[str, Any] = dict(time_signals=kernel.time_signals, rhs=kernel.rhs, record=kernel.record,
                record_carry=kernel.record_carry, fused_start=kernel.fused_start, initial_state=initial_state,
                initial_carry=initial_carry, hand_over=hand_over, carry_arrays=carry_arrays,
                carry_from_arrays=carry_from_arrays, metrics=metrics, check=check, resolve=resolve, oracle=True,

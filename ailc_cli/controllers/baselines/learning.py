@@ -49,4 +49,4 @@ def q_magnitude(freq_hz: np.ndarray, ba: tuple[np.ndarray, np.ndarray] | None, p
     if ba is None:
         return np.ones_like(freq_hz)
     _, h = signal.freqz(ba[0], ba[1], worN=freq_hz, fs=1.0 / profile_dt)
-    return np.abs(h) ** 2
+    return np.asarray(np.abs(h) ** 2)
