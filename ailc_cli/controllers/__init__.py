@@ -9,7 +9,12 @@ one :func:`register_controller` call, anywhere (a test file or a notebook will d
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
+
+if TYPE_CHECKING:  # the config schema imports this registry
+    from ..config.schema import ExperimentConfig
 
 #: controller ``kind:`` -> its registered :class:`~.base.ControllerKind`
 CONTROLLERS: dict[str, ControllerKind] = {}
@@ -31,7 +36,7 @@ def controller_kind(name: str) -> ControllerKind:
         raise ValueError(f"unknown controller kind {name!r}; known kinds: {', '.join(sorted(CONTROLLERS))}") from None
 
 
-def is_oracle(cfg) -> bool:
+def is_oracle(cfg: ExperimentConfig) -> bool:
     """Whether ``cfg``'s controller reads the true plant state (an oracle: not realisable from positions)."""
     kind = controller_kind(cfg.controller.kind)
     return bool(kind.oracle and kind.uses_true_state(cfg))

@@ -76,7 +76,7 @@ The engine composes a kind with a plant kind into one compiled stepper
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -190,7 +190,7 @@ class ControllerKind:
     hand_over: Callable[..., np.ndarray]
     carry_arrays: Callable[..., dict[str, np.ndarray]]
     carry_from_arrays: Callable[..., np.ndarray]
-    metrics: Callable[..., dict[str, np.ndarray]]
+    metrics: Callable[..., Mapping[str, np.ndarray | np.float64]]
     metric_info: tuple[MetricInfo, ...] = ()
     check: Callable[[ExperimentConfig, Diagnostics], None] = lambda cfg, d: None
     resolve: Callable[[ExperimentConfig], ExperimentConfig] = lambda cfg: cfg

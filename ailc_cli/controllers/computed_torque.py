@@ -23,12 +23,14 @@ one trial to the next: computed torque does not learn.
 from __future__ import annotations
 
 from collections import namedtuple
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
 from pydantic import Field
 
-from ..config.schema import ControllerConfig, PerJoint
+from ..config.diagnostics import Diagnostics
+from ..config.schema import ControllerConfig, ExperimentConfig, PerJoint
 from ..errors import ConfigIssue
 from ..jit import stage_block
 from ..schedule import per_joint
@@ -57,15 +59,24 @@ Arrays = namedtuple("Arrays", ["Kp", "Kd"])
 Work = namedtuple("Work", ["a_cmd"])
 
 
-def gains(cfg) -> tuple[np.ndarray, np.ndarray]:
+def block(cfg: ExperimentConfig) -> ComputedTorque:
+    """``cfg.controller`` as this kind's block (the registry picked this kind by its ``kind``)."""
+    ctl = cfg.controller
+    if not isinstance(ctl, ComputedTorque):
+        raise TypeError(f"controller.kind {ctl.kind!r} is not computed_torque")
+    return ctl
+
+
+def gains(cfg: ExperimentConfig) -> tuple[np.ndarray, np.ndarray]:
     """``Kp, Kd`` per joint: the given ones, or B3's defaults on the paper's arm."""
-    c, n = cfg.controller, cfg.n_joints
+    c, n = block(cfg), cfg.n_joints
     kp = c.Kp if c.Kp is not None else DEFAULT_KP
     kd = c.Kd if c.Kd is not None else DEFAULT_KD
     return per_joint(kp, n), per_joint(kd, n)
 
 
-def build(cfg, base: Offsets, *, dt, profile_dt, aligned=np.zeros, fuse=True) -> ControllerSetup:
+def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
+          aligned: Callable[..., np.ndarray] = np.zeros, fuse: bool = True) -> ControllerSetup:
     """No states, no time signals; records the commanded acceleration."""
     n = cfg.n_joints
     kp, kd = gains(cfg)
@@ -79,13 +90,14 @@ def build(cfg, base: Offsets, *, dt, profile_dt, aligned=np.zeros, fuse=True) ->
 
 
 @stage_block
-def time_signals(t, CP, CA, CW, carry_prev, ts):
+def time_signals(t: float, CP: Params, CA: Arrays, CW: Work, carry_prev: np.ndarray, ts: np.ndarray) -> None:
     """Nothing of its own depends on time only (the engine provides qd, qd', qd'')."""
     return
 
 
 @stage_block
-def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
+def rhs(ts: np.ndarray, y: np.ndarray, x: np.ndarray, CP: Params, CA: Arrays, CW: Work, dx: np.ndarray, u: np.ndarray,
+        rk_stage: int, rk_coef: float, x_base: np.ndarray, ksum: np.ndarray, xs_next: np.ndarray) -> None:
     """The commanded acceleration from the **true** state (an oracle), into ``u``; the engine applies the model."""
     for i in range(CP.n):
         e = ts[CP.ts_qd + i] - x[CP.iq + i]
@@ -96,32 +108,33 @@ def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
 
 
 @stage_block
-def record(k, x, CP, CA, CW, row):
+def record(k: int, x: np.ndarray, CP: Params, CA: Arrays, CW: Work, row: np.ndarray) -> None:
     """``a_cmd`` into its columns."""
     for i in range(CP.n):
         row[CP.rec + i] = CW.a_cmd[i]
 
 
 @stage_block
-def record_carry(x, CP, CA, CW, row):
+def record_carry(x: np.ndarray, CP: Params, CA: Arrays, CW: Work, row: np.ndarray) -> None:
     """Computed torque carries nothing."""
     return
 
 
 @stage_block
-def fused_start(CP):
+def fused_start(CP: Params) -> int:
     """No fused states."""
     return -1
 
 
-def initial_state(setup, j, x0, y0, e0, carry_prev) -> None:
+def initial_state(setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray,
+                  carry_prev: np.ndarray) -> None:
     """No states of its own."""
     return None
 
 
-def check(cfg, d) -> None:
+def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     """Gains on another arm than the paper's must be given; they must make ``s^2 + Kd s + Kp`` Hurwitz."""
-    c = cfg.controller
+    c = block(cfg)
     paper_arm = cfg.plant.kind == "two_link_planar"
     for name in ("Kp", "Kd"):
         value = getattr(c, name)
@@ -150,25 +163,31 @@ def check(cfg, d) -> None:
                                     "masses and inertias.", "use model_error: 0 with this plant."))
 
 
-def resolve(cfg):
+def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
     """B3's default gains written into the config on the paper's arm, so that files and reports show them."""
-    c = cfg.controller
+    c = block(cfg)
     if cfg.plant.kind == "two_link_planar" and (c.Kp is None or c.Kd is None):
         cfg = cfg.model_copy(deep=True)
-        if cfg.controller.Kp is None:
-            cfg.controller.Kp = DEFAULT_KP
-        if cfg.controller.Kd is None:
-            cfg.controller.Kd = DEFAULT_KD
+        c = block(cfg)
+        if c.Kp is None:
+            c.Kp = DEFAULT_KP
+        if c.Kd is None:
+            c.Kd = DEFAULT_KD
     return cfg
 
 
-def model_parameters(cfg) -> np.ndarray:
+def model_parameters(cfg: ExperimentConfig) -> np.ndarray:
     """The controller's model ``p``: the plant's (without payload), masses and inertias times ``1 + model_error``."""
     from ..plants import plant_kind
 
     kind = plant_kind(cfg.plant.kind)
-    e = cfg.controller.model_error
-    plant = cfg.plant if e == 0.0 else kind.scale_inertia(cfg.plant, 1.0 + e)
+    e = block(cfg).model_error
+    if e == 0.0:
+        plant = cfg.plant
+    elif kind.scale_inertia is None:  # check() refuses such a config
+        raise ValueError(f"plant kind {cfg.plant.kind!r} cannot scale its masses and inertias (controller.model_error)")
+    else:
+        plant = kind.scale_inertia(cfg.plant, 1.0 + e)
     return np.ascontiguousarray(kind.parameters(plant), dtype=float)
 
 

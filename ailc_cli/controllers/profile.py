@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..jit import loop_kernel
 
 
 @loop_kernel
-def profile_at(profile, c0, c1, t, inv_profile_dt, out, o) -> None:
+def profile_at(profile: np.ndarray, c0: int, c1: int, t: float, inv_profile_dt: float, out: np.ndarray, o: int) -> None:
     """Linear interpolation at ``t`` of columns ``c0:c1`` of a (N_p, k) profile, into ``out[o:o + c1 - c0]``.
 
     The profile is sampled every ``1 / inv_profile_dt`` s from ``t = 0``;

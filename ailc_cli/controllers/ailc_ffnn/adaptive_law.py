@@ -16,6 +16,8 @@ default ``record_dt``), interpolated linearly.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ...jit import scalar_block, stage_block
 
 
@@ -53,7 +55,8 @@ def iteration_update_scaled(w_prev: float, drive: float, scale: float) -> float:
 
 
 @stage_block
-def adaptive_rate_row(w, w_prev, xi, drive, g, leak, scale, out) -> None:
+def adaptive_rate_row(w: np.ndarray, w_prev: np.ndarray, xi: np.ndarray, drive: float, g: float, leak: float,
+                      scale: float, out: np.ndarray) -> None:
     """:func:`adaptive_rate_scaled` for one column of ``W``: entries ``k`` of a joint,
     driven by ``drive * xi_k`` (``drive = b1 ephi_i``), into ``out`` (spec 7).
 
@@ -64,7 +67,7 @@ def adaptive_rate_row(w, w_prev, xi, drive, g, leak, scale, out) -> None:
 
 
 @stage_block
-def iteration_update_row(w_prev, xi, drive, keep, out) -> None:
+def iteration_update_row(w_prev: np.ndarray, xi: np.ndarray, drive: float, keep: float, out: np.ndarray) -> None:
     """:func:`iteration_update_scaled` for one column of ``W`` (``g = 1``), into ``out`` (spec 7)."""
     for k in range(w_prev.shape[0]):
         out[k] = iteration_update_scaled(w_prev[k], drive * xi[k], keep)

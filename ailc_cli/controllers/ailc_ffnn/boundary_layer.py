@@ -15,7 +15,7 @@ from ...jit import scalar_block
 @scalar_block
 def layer_decay(lam: float, t: float) -> float:
     """``exp(-lam t)``, shared by the layers of all joints: ``phi_i(t) = eps_i layer_decay(lam, t)``."""
-    return np.exp(-lam * t)
+    return float(np.exp(-lam * t))
 
 
 @scalar_block

@@ -28,7 +28,7 @@ def switch(x: float, kind: int, width: float) -> float:
     if kind == SAT:
         y = x / width
         return 1.0 if y > 1.0 else (-1.0 if y < -1.0 else y)
-    return np.tanh(x / width)
+    return float(np.tanh(x / width))
 
 
 @scalar_block

@@ -11,6 +11,7 @@ normalization signal (spec 5), RK4's bound against the averaging filter
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from ...config.diagnostics import (
     _fmt_list,
     format_polynomial,
 )
-from ...config.schema import BoundaryLayer
+from ...config.schema import AilcFfnn, BoundaryLayer, ExperimentConfig
 from ...errors import ConfigIssue
 from ...schedule import boundary_widths, initial_positions, reference_at
 from .fnn import build_layout
@@ -33,7 +34,15 @@ from .observer import joint_matrices, matched_observer_gains, observer_gains
 SIGNALS = ("e_hat", "e_tilde", "ea", "phi", "ephi", "v", "fnn", "robust", "stab")
 
 
-def per_joint_pairs(value, n: int) -> np.ndarray:
+def block(cfg: ExperimentConfig) -> AilcFfnn:
+    """``cfg.controller`` as the paper controller's block (the registry picked this kind by its ``kind``)."""
+    ctl = cfg.controller
+    if not isinstance(ctl, AilcFfnn):
+        raise TypeError(f"controller.kind {ctl.kind!r} is not ailc_ffnn")
+    return ctl
+
+
+def per_joint_pairs(value: Any, n: int) -> np.ndarray:
     """A gain pair given once, or one pair per joint, as an (n, 2) array."""
     a = np.asarray(value, dtype=float)
     return np.tile(a, (n, 1)) if a.ndim == 1 else a
@@ -46,23 +55,24 @@ def _physical_memory() -> int:
         return 0
 
 
-def resolve(cfg):
+def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
     """``cfg`` with ``observer.Ko: auto`` replaced by the matched gains (one pair, or one per joint)."""
-    obs = cfg.controller.observer
+    ctl = block(cfg)
+    obs = ctl.observer
     if obs.Ko != "auto":
         return cfg
-    rows = [list(matched_observer_gains(list(r), cfg.controller.lam, cfg.controller.l0))
+    rows = [list(matched_observer_gains(list(r), ctl.lam, ctl.l0))
             for r in per_joint_pairs(obs.Kc, cfg.n_joints)]
     out = cfg.model_copy(deep=True)
-    out.controller.observer.Ko = rows[0] if np.asarray(obs.Kc).ndim == 1 else rows
+    block(out).observer.Ko = rows[0] if np.asarray(obs.Kc).ndim == 1 else rows
     return out
 
 
-def check(cfg, d: Diagnostics) -> None:
+def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     """Append the paper controller's design checks to ``d`` (see the module docstring)."""
     errors, warnings = d.errors, d.warnings
     n = cfg.n_joints
-    ctl, sim = cfg.controller, cfg.simulation
+    ctl, sim = block(cfg), cfg.simulation
     for name in ("Kc", "Ko"):
         value = getattr(ctl.observer, name)
         if value != "auto" and isinstance(value[0], list) and len(value) != n:
@@ -70,8 +80,8 @@ def check(cfg, d: Diagnostics) -> None:
                                       "give one pair for all joints, or one pair per joint."))
     if errors:
         return
-    th = cfg.controller.robust.theta0
-    per_joint = cfg.controller.robust.per_joint
+    th = ctl.robust.theta0
+    per_joint = ctl.robust.per_joint
     if isinstance(th, list):
         if th and isinstance(th[0], list):
             if not per_joint:

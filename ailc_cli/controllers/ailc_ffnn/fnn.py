@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -67,7 +68,7 @@ class FNNLayout:
         return int(self.centers.shape[0])
 
 
-def _per_input(value, n_inputs: int, name: str) -> list[list[float]]:
+def _per_input(value: Any, n_inputs: int, name: str) -> list[list[float]]:
     if isinstance(value, (int, float)):
         return [[float(value)]] * n_inputs  # broadcast later against centers
     if value and isinstance(value[0], (int, float)):
@@ -141,14 +142,14 @@ def _uniform_spacing(C: np.ndarray, S: np.ndarray, counts: np.ndarray) -> tuple[
 def memberships(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
     """Layer 2: ``mu[i, k] = exp(-((x_i - m_ik)/sigma_ik)^2)``, shape (2n, K)."""
     x = np.asarray(x, dtype=float)
-    return np.exp(-(((x[:, None] - layout.centers) / layout.sigmas) ** 2))
+    return np.asarray(np.exp(-(((x[:, None] - layout.centers) / layout.sigmas) ** 2)))
 
 
 def rule_outputs(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
     """Layer 3: ``O3_k = prod_i mu_{i, r(k,i)}(x_i)``, shape (M,)."""
     mu = memberships(layout, x)
     idx = np.arange(layout.n_inputs)
-    return np.prod(mu[idx[None, :], layout.rule_table], axis=1)
+    return np.asarray(np.prod(mu[idx[None, :], layout.rule_table], axis=1))
 
 
 @stage_block
@@ -226,15 +227,15 @@ def scratch_size(layout: FNNLayout) -> int:
     """Entries of the ``mu`` scratch :func:`rule_layer` needs: ``2n K + M1 + M2`` (grid; diagonal: ``2n K``)."""
     n_in, K = layout.centers.shape
     if layout.structure == DIAGONAL:
-        return n_in * K
+        return int(n_in * K)
     c = layout.n_memberships
     M1 = int(np.prod(c[: n_in // 2]))
     M2 = int(np.prod(c[n_in // 2:]))
-    return n_in * K + M1 + M2
+    return int(n_in * K + M1 + M2)
 
 
 @stage_block
-def _outer_in_place(mu, K, counts, first, last, out) -> None:
+def _outer_in_place(mu: np.ndarray, K: int, counts: np.ndarray, first: int, last: int, out: np.ndarray) -> None:
     """``out = mu_first (x) ... (x) mu_(last-1)`` (last input fastest), built in place.
 
     After input ``i``, ``out[:size]`` holds the products over inputs
@@ -263,7 +264,7 @@ def _nearest(kf: float, K: int) -> int:
 
 
 @stage_block
-def _exp_chain(top, g, A, q, kstar, out) -> None:
+def _exp_chain(top: float, g: float, A: float, q: float, kstar: int, out: np.ndarray) -> None:
     """``out[k] = exp(-s(k))`` for a quadratic exponent, with one ``exp`` call (and ``top``) instead of K.
 
     ``top = exp(-s(k*))`` is given (1 for values relative to the largest);
@@ -305,7 +306,8 @@ def _exp_chain(top, g, A, q, kstar, out) -> None:
 
 
 @stage_block
-def _uniform_diagonal(xin, centers, inv_sigmas, chain, O3) -> None:
+def _uniform_diagonal(xin: np.ndarray, centers: np.ndarray, inv_sigmas: np.ndarray, chain: np.ndarray,
+                      O3: np.ndarray) -> None:
     """Diagonal rules on equally spaced memberships: one :func:`_exp_chain` over the rules.
 
     With ``m_ik = m_i0 + k Delta_i`` and one ``sigma_i`` per input,

@@ -10,15 +10,17 @@ laws read trial ``j - 1``'s profiles.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from ...config.schema import AilcFfnn
+from ...config.schema import AilcFfnn, ExperimentConfig, Simulation
 from ...metrics import MetricInfo
 from ...schedule import boundary_widths
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
 from . import kernel
 from .control_law import SAT, SIGN, TANH
-from .diagnostics import check, per_joint_pairs, resolve
+from .diagnostics import block, check, per_joint_pairs, resolve
 from .fnn import build_layout, scratch_size
 from .observer import observer_gains
 
@@ -80,7 +82,8 @@ def theta0_matrix(ctl: AilcFfnn, n: int) -> np.ndarray:
     return a.copy()
 
 
-def build(cfg, base: Offsets, *, dt: float, profile_dt: float, aligned=np.zeros, fuse: bool = True) -> ControllerSetup:
+def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
+          aligned: Callable[..., np.ndarray] = np.zeros, fuse: bool = True) -> ControllerSetup:
     """The paper's controller for ``cfg`` as plain data (contract: :mod:`ailc_cli.controllers.base`).
 
     Parameters
@@ -96,7 +99,7 @@ def build(cfg, base: Offsets, *, dt: float, profile_dt: float, aligned=np.zeros,
     fuse : bool
         Allow the fused RK4 path for long blocks (tests turn it off to compare with plain ``f(t, x)``).
     """
-    ctl, n = cfg.controller, cfg.n_joints
+    ctl, n = block(cfg), cfg.n_joints
     fnn = build_layout(ctl.fnn, n)
     M = fnn.n_rules
     n_m = n if ctl.normalization.per_joint else 1
@@ -212,12 +215,14 @@ def carry_from_arrays(setup: ControllerSetup, arrays: dict[str, np.ndarray]) -> 
 
 
 def metrics(setup: ControllerSetup, time: np.ndarray, signals: dict[str, np.ndarray], carry_T: dict[str, np.ndarray],
-            x_final: np.ndarray, sim) -> dict[str, np.ndarray]:
+            x_final: np.ndarray, sim: Simulation) -> dict[str, np.ndarray | np.float64]:
     """The paper controller's own metrics of spec 10 (the common ones are :mod:`ailc_cli.metrics`')."""
     P = setup.params
     ephi, ea, phi = signals["ephi"], signals["ea"], signals["phi"]
     theta_T = np.asarray(carry_T["theta"])
-    squeeze = (lambda a: a[0]) if theta_T.shape[1] == 1 else (lambda a: a)
+
+    def squeeze(a: np.ndarray) -> np.ndarray:  # one theta pair for all joints: a scalar per iteration
+        return a[0] if theta_T.shape[1] == 1 else a
     return {
         "sup_abs_ephi": np.max(np.abs(ephi), axis=0),
         "int_ephi_sq": np.asarray(x_final[P.iIe:P.iIe + P.n], dtype=float).copy(),

@@ -56,7 +56,7 @@ def q_cutoff(ctl: PdIlcConfig) -> float | None:
 
 
 def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
-          aligned: Callable[[int], np.ndarray] = np.zeros, fuse: bool = True) -> ControllerSetup:
+          aligned: Callable[..., np.ndarray] = np.zeros, fuse: bool = True) -> ControllerSetup:
     """The law of B1/B2 for ``cfg`` (validated and resolved) as plain data (contract: :mod:`..base`)."""
     cfg = resolve(cfg)
     ctl, n = block(cfg), cfg.n_joints
