@@ -182,7 +182,7 @@ def check_step(cfg: ExperimentConfig, metrics: dict[str, np.ndarray], *, dt_fine
 
 def _close(writer: ResultsWriter, status: str, message: str, diverged: IterationResult | None, wall: float) -> None:
     """Final attributes of a results file, the same for a live run and a stored outcome."""
-    extra: dict[str, float] = {"wall_time_total": wall}
+    extra: dict[str, float | None] = {"wall_time_total": wall}
     if diverged is not None:
         writer.write_diverged(diverged)
         extra.update(diverged_iteration=diverged.j, diverged_time=diverged.diverged_at)
@@ -249,16 +249,15 @@ def run_experiment(
     setup = prepare(cfg)
     start = _time.perf_counter()
     resume_from = None
+    writer: ResultsWriter | None = None
     if resume:
         if not output:
             raise ValueError("resume needs an output file")
         writer, resume_from = ResultsWriter.reopen(output, cfg, setup, force=force)
     elif output:
         writer = ResultsWriter(output, cfg, setup, overwrite=overwrite)
-    else:
-        writer = nullcontext()
     # leaving the block by an exception marks the file interrupted or failed
-    with writer as writer:
+    with writer if writer is not None else nullcontext():
         # only metrics are kept: an iteration's signals are on disk once written
         taken = _take(iterate(cfg, setup=setup, resume=resume_from, progress=progress), writer=writer,
                       on_iteration=on_iteration)
@@ -267,19 +266,19 @@ def run_experiment(
         if diverged is not None:
             summary.diverged_iteration, summary.diverged_time = diverged.j, diverged.diverged_at
         summary.metrics = stack_metrics(taken.metrics)
-        summary.iterations_completed = writer.count if writer else len(taken.metrics)
+        summary.iterations_completed = writer.count if writer is not None else len(taken.metrics)
         if check_step_too and summary.iterations_completed:
             # compare every finished iteration, also those of an earlier session when resuming
-            compared = writer.stored_metrics() if resume else summary.metrics
+            compared = writer.stored_metrics() if resume and writer is not None else summary.metrics
             try:
                 summary.step_check = check_step(cfg, compared)
             except KeyboardInterrupt:
-                if writer:
+                if writer is not None:
                     writer.finish("interrupted", f"interrupted during the --check-step run at dt/2; the "
                                   f"{summary.iterations_completed} iterations at dt are complete and stored")
                 raise
-            if writer:
+            if writer is not None:
                 writer.write_step_check(summary.step_check)
-        if writer:
+        if writer is not None:
             _close(writer, summary.status, summary.message, diverged, _time.perf_counter() - start)
     return summary

@@ -273,7 +273,14 @@ class FilePair:
     @property
     def latest(self) -> h5py.File:
         """The working copy: everything written so far, committed or not."""
-        return self.work.f
+        return self._work().f
+
+    def _work(self) -> _Copy:
+        """The working copy, which a closed pair, or one committed once without a mirror, no longer has."""
+        if self.work is None:
+            raise RuntimeError(f"'{self.target}': no working copy (the pair is closed, or was committed once "
+                               "without a mirror)")
+        return self.work
 
     # -------------------------------------------------------------- writing
     def write(self, change: Change) -> None:
@@ -281,7 +288,7 @@ class FilePair:
         if not self.clean:
             self._repair()
         self.clean = False
-        change(self.work.f)
+        change(self._work().f)
         self._uncommitted.append(change)
         self.clean = True
 
@@ -297,7 +304,7 @@ class FilePair:
             if not self.clean:
                 self._repair()
             self.clean = False
-            self.work.sync()
+            self._work().sync()
             first = self.done is None
             self._swap()
             changes, self._uncommitted = self._uncommitted, []
@@ -305,14 +312,16 @@ class FilePair:
                 return
             if first:  # the second copy: a new file with every change so far
                 self.work = _Copy.create(partial_path(self.target))
+            work = self._work()
             for c in changes:
-                c(self.work.f)
-            self.work.f.flush()
+                c(work.f)
+            work.f.flush()
             self.clean = True
 
     def _swap(self) -> None:
         """Put the synced working copy at the target; the former target copy becomes the working one."""
-        target, work, spare = self.target, self.work.path, spare_path(self.target)
+        synced = self._work()
+        target, work, spare = self.target, synced.path, spare_path(self.target)
         if self.done is None:
             if self.overwrite:
                 os.replace(work, target)
@@ -325,8 +334,8 @@ class FilePair:
                         "(another run writes to the same path). Fix: use another path with -o.") from None
                 os.unlink(work)
             fsync_dir(target.parent)
-            self.done, self.work = self.work, None
-            self.done.path = target
+            synced.path = target
+            self.done, self.work = synced, None
             return
         try:
             os.link(target, spare)
@@ -339,13 +348,15 @@ class FilePair:
         if linked:
             os.replace(spare, work)
             fsync_dir(target.parent)
-            self.done, self.work = self.work, self.done
-            self.done.path, self.work.path = target, work
+            former = self.done
+            synced.path, former.path = target, work
+            self.done, self.work = synced, former
             return
         # no hard links here: the old copy lost its name; the new working copy is a whole copy of the target
         fsync_dir(target.parent)
-        old, self.done = self.done, self.work
-        self.done.path = target
+        old = self.done
+        synced.path = target
+        self.done = synced
         old.close()
         self.work = self._copy_of_target()
         self._uncommitted = []
@@ -355,8 +366,9 @@ class FilePair:
         if self.done is None:
             raise AilcUserError(f"The results file '{self.target}' could not be written and nothing of it was "
                                 "committed. Fix: see the error before this one.")
-        self.work.close()
-        self.work.path.unlink(missing_ok=True)
+        broken = self._work()
+        broken.close()
+        broken.path.unlink(missing_ok=True)
         self.done.f.flush()
         self.work = self._copy_of_target()
         for c in self._uncommitted:

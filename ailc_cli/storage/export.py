@@ -51,6 +51,7 @@ import io
 import json
 import os
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -120,7 +121,7 @@ def _read_extras(path: Path, count: int) -> _Extras:
         if "provenance" in f:
             for name, d in f["provenance"].items():
                 prov[name] = [str(_attr(v)) for v in d[:count]]
-        div = None
+        div: dict[str, Any] | None = None
         if "diverged" in f:
             g = f["diverged"]
             div = {"iteration": int(_attr(g.attrs.get("iteration", 0))),
@@ -357,7 +358,7 @@ def _metrics_csv(data: RunData, js: list[int]) -> bytes:
 
 
 # --------------------------------------------------------------------- writes
-def _atomic(path: Path, write) -> None:
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
     """Write through a temporary file beside ``path``, then rename it into place."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -371,13 +372,12 @@ def _atomic(path: Path, write) -> None:
 def _write_mat(path: Path, content: dict[str, Any]) -> None:
     from scipy.io import savemat
 
-    def write(tmp: Path) -> None:
-        with open(tmp, "wb") as f:
-            savemat(f, content, oned_as="column", long_field_names=True, do_compression=True)
+    def write(tmp: Path) -> None:  # appendmat=False: the temporary name is written as it is
+        savemat(tmp, content, appendmat=False, oned_as="column", long_field_names=True, do_compression=True)
     _atomic(path, write)
 
 
-def _write_npz(path: Path, content: dict[str, np.ndarray]) -> None:
+def _write_npz(path: Path, content: Mapping[str, Any]) -> None:
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **content)
@@ -385,7 +385,9 @@ def _write_npz(path: Path, content: dict[str, np.ndarray]) -> None:
 
 
 def _write_bytes(path: Path, data: bytes) -> None:
-    _atomic(path, lambda tmp: tmp.write_bytes(data))
+    def write(tmp: Path) -> None:
+        tmp.write_bytes(data)
+    _atomic(path, write)
 
 
 def _output_path(out: Path, fmt: str) -> Path:

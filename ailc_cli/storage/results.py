@@ -48,11 +48,11 @@ says ``running``. SIGINT and SIGTERM wait for a commit to end.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import TracebackType
 from typing import Any
 
 import h5py
@@ -325,6 +325,8 @@ class ResultsWriter:
             raise err from None
         try:
             f = pair.committed
+            if f is None:  # reopen opens the committed copy first
+                raise RuntimeError(f"'{path}': reopened without its committed copy")
             status = str(_attr(f.attrs.get("status", "")))
             diffs = config_differences(_text(f["config"][()]), str(_attr(f.attrs.get("config_sha256", ""))), cfg)
             if diffs:
@@ -352,11 +354,7 @@ class ResultsWriter:
             if count:
                 from ..runner import Resume
 
-                names = {fl.name for fl in dataclasses.fields(Resume)}
-                if "carry_profile" in names:
-                    resume = Resume(count + 1, carry_profile=profiles)
-                else:
-                    resume = Resume(count + 1, **{f"{k}_profile": v for k, v in profiles.items()})
+                resume = Resume(count + 1, carry_profile=profiles)
             env = environment()
             note = (f"resumed at iteration {count + 1} by ailc {env['ailc_version']} ({env['git_commit'] or 'no git'})"
                     f" with --force although iterations were computed by {others}") if others else ""
@@ -565,7 +563,8 @@ class ResultsWriter:
     def __enter__(self) -> ResultsWriter:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
         pair = getattr(self, "pair", None)
         if pair is None or pair.work is None and pair.done is None:
             return
@@ -775,7 +774,7 @@ def _text(value: Any) -> str:
 
 
 def _rows(d: h5py.Dataset, count: int, per_iteration: bool) -> np.ndarray:
-    return d[:count] if per_iteration and d.ndim and d.maxshape and d.maxshape[0] is None else d[...]
+    return np.asarray(d[:count] if per_iteration and d.ndim and d.maxshape and d.maxshape[0] is None else d[...])
 
 
 def _stamp(path: Path) -> tuple[int, int, int, int] | None:
