@@ -26,7 +26,7 @@ import numpy as np
 
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
-from .metrics import relative_change, stack_metrics
+from .metrics import MetricValue, relative_change, stack_metrics
 from .runner import IterationResult, ProgressCallback, Setup, iterate, prepare
 from .storage.results import ResultsWriter, StepCheck
 
@@ -118,7 +118,7 @@ class _Trials:
     status: str = "complete"
     message: str = ""
     diverged: IterationResult | None = None
-    metrics: list[dict[str, np.ndarray]] = field(default_factory=list)
+    metrics: list[dict[str, MetricValue]] = field(default_factory=list)
     wall_times: list[float] = field(default_factory=list)
 
 

@@ -77,5 +77,5 @@ def deferred() -> Iterator[None]:
         for s, handler in previous.items():
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)
         pending, _pending[:] = list(_pending), []
-        for s in pending:
-            os.kill(os.getpid(), s)  # delivered to the restored handler at the next bytecode
+        for signum in pending:
+            os.kill(os.getpid(), signum)  # delivered to the restored handler at the next bytecode

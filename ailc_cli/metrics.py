@@ -13,6 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: One iteration's value of a metric: per joint (an array), or one number (a numpy scalar).
+MetricValue = np.ndarray | np.float64
+
 
 @dataclass(frozen=True)
 class MetricInfo:
@@ -98,7 +101,7 @@ METRIC_UNITS: dict[str, str] = {
 METRICS: dict[str, MetricInfo] = _MetricTable()
 
 
-def order_metrics(metrics: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+def order_metrics(metrics: dict[str, MetricValue]) -> dict[str, MetricValue]:
     """The same dict in display order (spec 10 first)."""
     rank = {name: i for i, name in enumerate(_ORDER)}
     return {k: metrics[k] for k in sorted(metrics, key=lambda k: rank.get(k, len(rank)))}
@@ -127,7 +130,7 @@ def common_metrics(time: np.ndarray, signals: dict[str, np.ndarray], *, t_settle
     }
 
 
-def stack_metrics(per_iteration: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+def stack_metrics(per_iteration: list[dict[str, MetricValue]]) -> dict[str, np.ndarray]:
     """Stack per-iteration metric dicts into arrays (J, n) or (J,); empty (0,) arrays for J = 0."""
     if not per_iteration:
         return {}

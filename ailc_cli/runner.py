@@ -28,7 +28,7 @@ from .controllers import controller_kind
 from .controllers.base import carry_columns
 from .engine.compose import stepper_for
 from .engine.layout import Engine, build_engine, make_scratch
-from .metrics import common_metrics, order_metrics
+from .metrics import MetricValue, common_metrics, order_metrics
 from .scenarios import trial
 from .schedule import initial_positions, initial_velocities, reference_at
 
@@ -71,7 +71,7 @@ class IterationResult:
     signals: dict[str, np.ndarray]
     carry_T: dict[str, np.ndarray]
     carry_profile: dict[str, np.ndarray]
-    metrics: dict[str, np.ndarray] = field(default_factory=dict)
+    metrics: dict[str, MetricValue] = field(default_factory=dict)
     wall_time: float = 0.0
     diverged_at: float | None = None
 
@@ -255,7 +255,8 @@ def iterate(
                                   diverged_at=float(s.time[k_last]))
             return
         carry_T = {k: v[-1].copy() for k, v in profiles.items()}
-        metrics = common_metrics(s.time, signals, t_settle=sim.t_settle, record_dt=sim.record_dt)
+        metrics: dict[str, MetricValue] = dict(common_metrics(s.time, signals, t_settle=sim.t_settle,
+                                                              record_dt=sim.record_dt))
         metrics.update(kind.metrics(ctl, s.time, signals, carry_T, B.x, sim))
         yield IterationResult(j, "ok", signals, carry_T, profiles, metrics=order_metrics(metrics), wall_time=wall)
         carry_prev = np.ascontiguousarray(kind.hand_over(ctl, carry_cur), dtype=float)

@@ -202,6 +202,11 @@ class ControllerKind:
     model_torque: bool = False
     model_parameters: Callable[..., np.ndarray] | None = None
 
+    def __post_init__(self) -> None:
+        if self.model_torque != (self.model_parameters is not None):
+            raise ValueError(f"controller kind {self.name!r}: model_torque and model_parameters go together (the "
+                             "engine applies the model's inverse dynamics to the kind's u)")
+
     @property
     def compiled(self) -> tuple[Any, ...]:
         """The compiled functions the stepper calls."""

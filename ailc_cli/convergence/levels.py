@@ -44,7 +44,7 @@ def _whole(x: float) -> bool:
     return abs(x - round(x)) <= 1e-9 * max(1.0, abs(x))
 
 
-def check_study(cfg: ExperimentConfig, levels: int, ratio: float) -> None:
+def check_study(cfg: ExperimentConfig, levels: object, ratio: float) -> None:  # levels: checked to be an int
     """Refuse a study whose levels cannot run (exit code 2 in the CLI).
 
     Every level's step must divide ``record_dt`` (and ``profile_dt``), so that

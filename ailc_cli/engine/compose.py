@@ -137,6 +137,8 @@ def stepper_for(plant: str, controller: str) -> ModuleType:
         tmp.write_text(stepper_source(plant, controller), encoding="utf-8")
         os.replace(tmp, path)  # atomic: concurrent sweep workers see a whole file or none
     spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot load the generated stepper {path}")
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # numba's cache looks the module up by name
     spec.loader.exec_module(module)

@@ -146,7 +146,7 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
     arrays = EngineArrays(joint_p=c(np.array([per_joint(r, n) for r in rows])), ref_sines=c(ref.sines),
                           ref_offset=c(ref.offset), ref_breaks=c(ref.breaks), ref_coefs=c(ref.coefs),
                           noise=np.zeros((params.n_noise if measured else 1, n)),
-                          model_p=c(kind.model_parameters(cfg)) if kind.model_torque else np.zeros(1))
+                          model_p=c(kind.model_parameters(cfg)) if kind.model_parameters is not None else np.zeros(1))
     engine_signals = ENGINE_SIGNALS + ((MEASURED_SIGNAL,) if measured else ())
     signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in engine_signals) + ctl.signals
     return Engine(params, arrays, ctl, signals, int(plant_kind(plant.kind).work_size(plant)))

@@ -19,6 +19,7 @@ from typing import Any
 import matplotlib
 from matplotlib.figure import Figure
 from matplotlib.text import Text
+from matplotlib.typing import RcKeyType
 
 #: Okabe-Ito colours, ordered so that neighbours differ in lightness too.
 OKABE_ITO = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442")
@@ -33,7 +34,7 @@ FORMATS = ("png", "pdf", "svg")
 DEFAULT_DPI = 150
 WIDTH_IN = 7.0  # a two-column journal text width
 
-RC: dict[str, Any] = {
+RC: dict[RcKeyType, Any] = {
     "font.size": 9,
     "axes.titlesize": 9,
     "axes.labelsize": 9,
@@ -121,7 +122,7 @@ def figure_legend(fig: Figure, ncols: int | None = None) -> None:
 def caption_of(fig: Figure) -> str:
     """The caption line of a report figure ('' when it has none)."""
     found = fig.findobj(lambda a: isinstance(a, Text) and a.get_gid() == "caption")
-    return found[0].get_text() if found else ""
+    return found[0].get_text() if found and isinstance(found[0], Text) else ""
 
 
 def save_figure(fig: Figure, path: Path, fmt: str, dpi: int = DEFAULT_DPI) -> Path:
@@ -132,9 +133,10 @@ def save_figure(fig: Figure, path: Path, fmt: str, dpi: int = DEFAULT_DPI) -> Pa
     """
     from .. import __version__
 
-    meta: dict[str, Any] = {"png": {"Software": f"ailc {__version__}"},
-                            "pdf": {"Creator": f"ailc {__version__}", "CreationDate": None},
-                            "svg": {"Creator": f"ailc {__version__}", "Date": None}}[fmt]
+    metas: dict[str, dict[str, Any]] = {"png": {"Software": f"ailc {__version__}"},
+                                        "pdf": {"Creator": f"ailc {__version__}", "CreationDate": None},
+                                        "svg": {"Creator": f"ailc {__version__}", "Date": None}}
+    meta = metas[fmt]
     with style():
         fig.savefig(path, format=fmt, dpi=dpi, metadata=meta)
     return path

@@ -39,7 +39,12 @@ def plant_parameters(cfg, j: int) -> np.ndarray:
     """The plant's parameter vector ``p`` in trial ``j``: with the payload of that trial, if any."""
     kind = plant_kind(cfg.plant.kind)
     mass = payload_mass(cfg, j)
-    plant = cfg.plant if mass == 0.0 else kind.with_payload(cfg.plant, mass)
+    if mass == 0.0:
+        plant = cfg.plant
+    elif kind.with_payload is None:  # the config's check refuses a payload on such a kind
+        raise ValueError(f"plant kind {cfg.plant.kind!r} cannot carry a payload (plant.payload)")
+    else:
+        plant = kind.with_payload(cfg.plant, mass)
     return np.ascontiguousarray(kind.parameters(plant), dtype=float)
 
 

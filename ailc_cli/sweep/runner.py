@@ -44,7 +44,7 @@ from .plan import (
     point_config,
     seed_warning,
 )
-from .spec import DEFAULT_THRESHOLD, SweepError, SweepSpec, variant_labels
+from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, variant_labels
 from .summary import build_rows, read_point_file, write_csv, write_h5
 from .tasks import PointResult, PointTask
 
@@ -128,7 +128,7 @@ def _definition(spec: SweepSpec) -> dict[str, Any]:
         out["axes"] = spec.axes
     if spec.iterations_to is not None:
         out["iterations_to"] = spec.iterations_to
-    if spec.repeat is not None:
+    if isinstance(spec.repeat, Repeat):  # a count was made a Repeat by the validator
         out["repeat"] = {"seeds": spec.repeat.seeds}
     return out
 
@@ -244,22 +244,22 @@ def prepare_sweep(
                 f"{existing.base_path}). Mixing bases would make the summary compare unlike experiments. "
                 "Fix: write to another directory with -o, restore the base config, or pass --force to rebuild the "
                 "manifest for the new base (point files whose config is unchanged are reused).")
-        keep_old = same_base
-        keys = list(dict.fromkeys([*(existing.keys if keep_old else []), *spec.keys]))
+        old = existing if same_base else None  # a manifest of the same base: its keys and threshold carry over
+        keys = list(dict.fromkeys([*(old.keys if old is not None else []), *spec.keys]))
         manifest = Manifest(
             base_path=str(Path(spec.base).resolve()),
             base_sha256=plan.base_sha256,
             base_config=base_raw,
             definition=_definition(spec),
             keys=keys,
-            threshold=chosen if chosen is not None else (existing.threshold if keep_old else DEFAULT_THRESHOLD),
+            threshold=chosen if chosen is not None else (old.threshold if old is not None else DEFAULT_THRESHOLD),
             skipped_invalid=[{"values": p.values, "error": p.error} for p in plan.invalid],
         )
         points = {}
         if existing is not None:
             manifest.created_utc = existing.created_utc
             manifest.coordinator = existing.coordinator
-            if keep_old:
+            if old is not None:
                 manifest.points = existing.points
                 points = _rebuild(manifest, base_raw, warnings, sweep_dir)
         current = {p.sha256 for p in points.values()}  # a point kept under an older hash is not added again
@@ -268,7 +268,7 @@ def prepare_sweep(
                 points[p.id] = p
                 manifest.points.append(_entry(p, keys))
                 added += 1
-        if existing is not None and not keep_old:
+        if existing is not None and old is None:
             dropped = len(existing.ids() - set(points))
     from ..convergence.sweep import settle_converge
 

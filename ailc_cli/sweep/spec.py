@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import itertools
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -223,14 +224,14 @@ class SweepSpec(BaseModel):
             axes.append([{k: vals[i] for k, vals in group.items()} for i in range(n)])
         for variants in self.axes.values():
             axes.append([flatten_partial(partial) for partial in variants.values()])
-        if self.repeat is not None:
+        if isinstance(self.repeat, Repeat):  # a count was made a Repeat by the validator
             axes.append([{SEED_KEY: s} for s in self.repeat.seeds])
         points = []
         for combo in itertools.product(*axes):
-            values: dict[str, Any] = {}
+            point: dict[str, Any] = {}
             for part in combo:
-                values.update(part)
-            points.append(values)
+                point.update(part)
+            points.append(point)
         return points
 
 
@@ -353,9 +354,9 @@ def parse_values_option(text: str, option: str = "--grid") -> tuple[str, list[An
 
 def spec_from_options(
     base: str | Path,
-    grid: list[str] = (),
-    zip_: list[str] = (),
-    set_: list[str] = (),
+    grid: Sequence[str] = (),
+    zip_: Sequence[str] = (),
+    set_: Sequence[str] = (),
 ) -> SweepSpec:
     """Build a sweep from an experiment config and ``--grid``/``--zip``/``--set`` options.
 

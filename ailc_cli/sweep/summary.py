@@ -280,9 +280,9 @@ def _write_h5(rows: list[Row], keys: list[str], cols: list[str], tmp: Path, attr
             tail = shapes[0] if shapes else ()
             out = np.full((len(rows), J, *tail), np.nan)
             for i, r in enumerate(rows):
-                arr = r.metrics.get(name)
-                if arr is not None and arr.size and arr.shape[1:] == tail:
-                    out[i, : arr.shape[0]] = arr
+                got = r.metrics.get(name)
+                if got is not None and got.size and got.shape[1:] == tail:
+                    out[i, : got.shape[0]] = got
             met.create_dataset(name, data=out)
 
 

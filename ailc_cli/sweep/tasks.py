@@ -183,7 +183,7 @@ def run_point_detached(task: PointTask) -> DetachedPoint:
         path = Path(tmp) / f"{task.id}.h5"
         local = PointTask(task.id, task.sha256, task.config, str(path), task.threshold,
                           resume=task.resume and task.data is not None)
-        if local.resume:
+        if local.resume and task.data is not None:  # resume is only asked with the data
             path.write_bytes(task.data)
         try:
             result = _run_file(local, path, start)
