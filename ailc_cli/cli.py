@@ -126,9 +126,11 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
     if scen:
         console.print(f"  scenarios (B4):          {scen}", markup=False)
     if d.ac_poles is not None:  # the observer checks of the paper's controller (other kinds have none)
+        p, q = d.observer_polynomial, d.target_polynomial
+        # the paper's check fills these in together
+        assert d.ao_poles is not None and p is not None and q is not None and d.matched_Ko is not None
         console.print(f"  poles of Ac (joint 1):   {np.round(d.ac_poles, 4).tolist()}")
         console.print(f"  poles of Ao (joint 1):   {np.round(d.ao_poles, 4).tolist()}")
-        p, q = d.observer_polynomial, d.target_polynomial
         console.print(f"  observer polynomial:     {format_polynomial(p)}")
         console.print(f"  l(s) L(s):               {format_polynomial(q)}")
         console.print(f"  matching condition:      {'holds' if d.matching_holds else 'VIOLATED'}"
@@ -138,6 +140,7 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
     for label, value in d.kind_lines:
         console.print(f"  {label + ':':<24} {value}", markup=False)
     if d.memory_bytes is not None:
+        assert d.file_bytes_uncompressed is not None  # estimated with the memory
         console.print(f"  steps per iteration:     {d.n_steps} (dt = {cfg.simulation.dt:g} s), samples {d.n_samples}")
         console.print(f"  memory for the run:      {d.memory_bytes / 2**20:.1f} MiB;"
                       f" results file <= {d.file_bytes_uncompressed / 2**20:.1f} MiB before compression")

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import typer
 from rich import box
-from rich.console import Console
+from rich.console import Console, JustifyMethod
 from rich.table import Table
 
 from ..config.schema import ExperimentConfig
@@ -46,8 +46,11 @@ def study_table(conv: ConvergenceData) -> Table:
     last = max((final_row(conv, name, None) or {"iteration": 0})["iteration"] for name in conv.metrics)
     table = Table(title=f"Convergence study, dt = {steps} s (ratio {info.ratio:g}), iteration {last}: "
                         f"converged means GCI < {info.tolerance:g}", box=box.SIMPLE_HEAD, pad_edge=False)
-    for col, just in (("metric", "left"), ("j", "right"), ("verdict", "left"), ("p of each triple", "right"),
-                      ("finest", "right"), ("f_ext", "right"), ("GCI", "right")):
+    columns: tuple[tuple[str, JustifyMethod], ...] = (
+        ("metric", "left"), ("j", "right"), ("verdict", "left"), ("p of each triple", "right"),
+        ("finest", "right"), ("f_ext", "right"), ("GCI", "right"),
+    )
+    for col, just in columns:
         table.add_column(col, justify=just, no_wrap=True)
     for name in METRICS:
         m = conv.metrics.get(name)
@@ -161,6 +164,8 @@ def run_converge(cfg: ExperimentConfig, path: Path, *, levels: int | None, ratio
                           f"{levels_dir(path)}/. Continue with the same command plus --resume.", soft_wrap=True)
         raise
     conv = load_convergence(path)
+    if conv is None:  # run_study writes the study into the file it returns from
+        raise RuntimeError(f"'{path}' holds no convergence study after the study ran")
     # a console at least 110 columns wide: the table's cells are never cut (long lines rather than lost digits)
     Console(highlight=False, width=max(console.width, 110)).print(study_table(conv))
     print_marked_table(console, path)

@@ -168,8 +168,8 @@ def write_report(
             files[spec.name] = target
             png = target.read_bytes() if fmt == "png" else png_bytes(fig, dpi)
             entries.append(FigureEntry(spec.name, spec.title, target.name, png))
-    if diverged.drawable(data):
-        trial = data.diverged
+    trial = data.diverged
+    if trial is not None and diverged.drawable(data):
         fig = diverged.fig_diverged(data, label=view.label)
         target = save_figure(fig, out / f"{DIVERGED_FIGURE}.{fmt}", fmt, dpi)
         files[DIVERGED_FIGURE] = target

@@ -146,8 +146,9 @@ def _single(path: Path, output: Path | None, fmt: str, iteration: int | None, la
     data = load_results(path)
     view = RunView(data, label)
     if table_only:
-        if view.status_line():
-            _warn(view.status_line())
+        status = view.status_line()
+        if status:
+            _warn(status)
         print_table(metrics_table(view))
         return
     result = write_report(data, output, fmt, iteration, dpi=dpi, label=label)

@@ -21,11 +21,15 @@ from __future__ import annotations
 
 import textwrap
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from ..storage.results import RunData, load_results
 from .build import check_dpi, check_format, prepare_out_dir
@@ -110,8 +114,10 @@ def fig_compare_settled(views: list[RunView]) -> Figure:
         fig = new_figure(3.0)
         ax = fig.subplots()
         ax.set_yscale("log", nonpositive="clip")  # before the bars, so that they start at the axis
-        handles, names, shown = [], [], []
-        marker = None
+        handles: list[Artist | tuple[Artist, ...]] = []  # a BarContainer is a tuple of bars
+        names: list[str] = []
+        shown: list[np.ndarray] = []
+        marker: Line2D | None = None
         for k, v in enumerate(views):
             s = series(k)
             values = v.data.metrics["sup_abs_e_settled"]
@@ -132,8 +138,11 @@ def fig_compare_settled(views: list[RunView]) -> Figure:
         ax.grid(axis="x", visible=False)
         ax.set_ylabel(LABELS["sup_abs_e_settled"])
         ax.set_title("settled tracking error: last iteration (bars), iteration 1 (◇)")
-        fig.legend(handles + [marker], names + ["iteration 1"], loc="outside upper center",
-                   ncols=min(len(handles) + 1, 4))
+        if marker is not None:  # there are runs
+            handles.append(marker)
+            names.append("iteration 1")
+        # matplotlib's stubs take Artists only; its legend draws a BarContainer (its default handler map has one)
+        fig.legend(cast(list[Artist], handles), names, loc="outside upper center", ncols=min(len(handles), 4))
         add_caption(fig, _runs_caption(views))
     return fig
 
@@ -186,7 +195,7 @@ def default_compare_dir(paths: list[Path]) -> Path:
     return paths[0].parent / "compare-report"
 
 
-def load_views(paths: list[str | Path], labels: list[str] | None = None) -> list[RunView]:
+def load_views(paths: Sequence[str | Path], labels: list[str] | None = None) -> list[RunView]:
     """Load every file (clear errors for bad ones) and label the runs."""
     if len(paths) < 2:
         raise ReportError("--compare needs at least two results files. Fix: name two or more .h5 files, "
@@ -196,7 +205,7 @@ def load_views(paths: list[str | Path], labels: list[str] | None = None) -> list
 
 
 def write_compare(
-    paths: list[str | Path],
+    paths: Sequence[str | Path],
     out_dir: str | Path | None = None,
     fmt: str = "png",
     *,

@@ -150,7 +150,7 @@ def draw_band(ax: Axes, view: RunView, metric: str, i: int | None, k: int | None
     b = band(view, metric, i)
     if b is None or not np.any(b.usable):
         return
-    color = series(i if k is None else k).color
+    color = series(k if k is not None else i if i is not None else 0).color
     ext = np.where(b.usable, b.f_ext, np.nan)
     ax.fill_between(b.j, np.where(b.usable, b.low, np.nan), np.where(b.usable, b.high, np.nan), color=color,
                     alpha=0.18, linewidth=0, label="_band")

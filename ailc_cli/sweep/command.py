@@ -14,7 +14,15 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 from rich.text import Text
 
@@ -57,7 +65,7 @@ class ConsoleEvents(SweepEvents):
             TextColumn("points"), BarColumn(), MofNCompleteColumn(), TextColumn("elapsed"), TimeElapsedColumn(),
             TextColumn("ETA"), TimeRemainingColumn(), console=console, transient=False,
         )
-        self.bar = None
+        self.bar: TaskID | None = None
 
     def started(self, prepared: Prepared, executor_description: str) -> None:
         total = len(prepared.points)
@@ -79,7 +87,8 @@ class ConsoleEvents(SweepEvents):
             line.append(result.message or "(no message)", style=style)
         line.append(f"  ({result.wall_time:.1f} s)")
         self.progress.console.print(line, soft_wrap=True)
-        self.progress.advance(self.bar)
+        if self.bar is not None:
+            self.progress.advance(self.bar)
 
     def stop(self) -> None:
         self.progress.stop()
@@ -249,6 +258,8 @@ def sweep_command(
     if resume is not None:
         spec, sweep_dir = None, resume
     else:
+        if target is None:  # _check_options asks for one without --resume
+            raise SweepError("Name a config or sweep file, or --resume DIR.")
         data = read_yaml(target)
         if is_sweep_file(data):
             if grid or zip_:

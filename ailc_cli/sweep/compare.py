@@ -55,7 +55,8 @@ def comparison_table(rows: list[Row], axes: list[str], threshold: float):
     """The B5 numbers of every point, by its variants (a :class:`~ailc_cli.report.tables.Table`)."""
     from ..report.tables import Table
 
-    headers = [(a,) for a in axes] + [(name, units, "final, max over joints") for _, name, units in NUMBERS]
+    headers: list[tuple[str, ...]] = [(a,) for a in axes]
+    headers += [(name, units, "final, max over joints") for _, name, units in NUMBERS]
     headers.append(("iterations to", "", f"settled |e| < {threshold:g} rad"))
     body = []
     for r in rows:
