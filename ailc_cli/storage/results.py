@@ -392,7 +392,8 @@ class ResultsWriter:
         else:
             return ""
         mine_v, mine_c = self._code
-        other = sorted({(v, c) for v, c in zip(versions, commits, strict=True)
+        # strict=False: a damaged file's columns may differ in length; the shorter one decides, as before
+        other = sorted({(v, c) for v, c in zip(versions, commits, strict=False)
                         if v != mine_v or (c and mine_c and c != mine_c) or bool(c) != bool(mine_c)})
         return ", ".join(f"ailc {v} at git commit {c or 'unknown'}" for v, c in other)
 
