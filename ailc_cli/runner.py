@@ -2,10 +2,12 @@
 
 :func:`iterate` yields one :class:`IterationResult` per finished trial, so a
 caller (the results writer, a notebook, a sweep worker) decides what to keep
-and can stop between trials. Each trial runs in chunks of about
-:data:`CHUNK_SECONDS` of simulated time per compiled call, continuing the
-state exactly (bit-identical to one call), so that progress can be shown
-and Ctrl-C or SIGTERM take effect within a chunk's wall time.
+and can stop between trials. Each trial runs in chunks, continuing the
+state exactly (bit-identical to one call, wherever the chunks end), so that
+progress can be shown and Ctrl-C or SIGTERM take effect between two compiled
+calls: at most :data:`CHUNK_SECONDS` of simulated time per call, and fewer
+steps when a call takes longer than :data:`CHUNK_WALL_SECONDS` of wall time
+(a slow plant, grid rules, a loaded machine; :class:`ChunkSizer`).
 
 The iteration domain is the controller kind's (contract in
 :mod:`ailc_cli.controllers.base`): its initial carry (for the paper's
@@ -33,8 +35,33 @@ from .metrics import common_metrics, order_metrics
 from .plants import plant_kind
 from .schedule import initial_positions, initial_velocities, reference_at
 
-#: Simulated seconds per compiled call (progress and interrupts are handled between calls).
+#: Simulated seconds per compiled call at most (progress and interrupts are handled between calls).
 CHUNK_SECONDS = 0.25
+
+#: Wall seconds a compiled call aims at: longer calls make the next ones shorter (:class:`ChunkSizer`).
+CHUNK_WALL_SECONDS = 0.1
+
+
+class ChunkSizer:
+    """Steps per compiled call: at most ``cap``, fewer when a call took longer than :data:`CHUNK_WALL_SECONDS`.
+
+    The first call of a trial is an eighth of the cap; each call that took
+    more than the target shrinks the next in proportion, each that took less
+    than half of it doubles the next (up to ``cap``). Where the chunks end
+    does not change the results, only how soon a signal is seen.
+    """
+
+    def __init__(self, cap: int) -> None:
+        self.cap = max(1, cap)
+        self.steps = max(1, self.cap // 8)
+
+    def update(self, wall: float) -> int:
+        """The next call's steps, after a call of ``self.steps`` steps took ``wall`` seconds."""
+        if wall > CHUNK_WALL_SECONDS:
+            self.steps = max(1, int(self.steps * CHUNK_WALL_SECONDS / wall))
+        elif wall < 0.5 * CHUNK_WALL_SECONDS:
+            self.steps = min(self.cap, 2 * self.steps)
+        return self.steps
 
 #: ``progress(j, t)``: trial ``j`` has been simulated up to ``t`` seconds.
 ProgressCallback = Callable[[int, float], None]
@@ -215,7 +242,7 @@ def iterate(
     n, N, Np, S = P.n, P.n_samples, P.n_profile, P.size
     sim = cfg.simulation
     step_module = stepper_for(cfg.plant.kind, cfg.controller.kind)
-    chunk_steps = max(1, int(round(CHUNK_SECONDS / P.dt)))
+    cap_steps = max(1, int(round(CHUNK_SECONDS / P.dt)))
     cw = max(P.carry_width, 1)
 
     if resume is None:
@@ -237,11 +264,14 @@ def iterate(
         cursor = np.zeros(step_module.CURSOR_SIZE, dtype=np.int64)
 
         start = _time.perf_counter()
+        chunks = ChunkSizer(cap_steps)
         while True:
+            called = _time.perf_counter()
             status = step_module.simulate_chunk(P, eng.arrays, plant_p, B, ctl.params, ctl.arrays, ctl.work,
-                                                carry_prev, cursor, chunk_steps, sig, carry_cur)
+                                                carry_prev, cursor, chunks.steps, sig, carry_cur)
             if status != step_module.STATUS_RUNNING:
                 break
+            chunks.update(_time.perf_counter() - called)
             if progress is not None:
                 progress(j, float(cursor[0] * P.dt))
         wall = _time.perf_counter() - start
@@ -299,4 +329,4 @@ def _signal_columns(eng: Engine) -> dict[str, slice]:
     return out
 
 
-__all__ = ["CHUNK_SECONDS", "IterationResult", "Resume", "Setup", "carry_columns", "iterate", "prepare"]
+__all__ = ["CHUNK_SECONDS", "CHUNK_WALL_SECONDS", "ChunkSizer", "IterationResult", "Resume", "Setup", "carry_columns", "iterate", "prepare"]

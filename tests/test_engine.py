@@ -538,11 +538,32 @@ def test_chunked_trial_is_bit_identical_to_one_call(monkeypatch):
     seen = []
     chunked = simulate(cfg, progress=lambda j, t: seen.append((j, t)))
     assert len(seen) > 40 and all(0 < t < 0.3 for _, t in seen)
-    for a, b in zip(whole.iterations, chunked.iterations, strict=True):
+    # a machine too slow for any chunk: every call overruns the wall target, so the sizer keeps cutting the
+    # chunks down (to single steps), at places that depend on timing alone
+    monkeypatch.setattr(runner, "CHUNK_SECONDS", 0.25)
+    monkeypatch.setattr(runner, "CHUNK_WALL_SECONDS", 1e-9)
+    tiny = []
+    cut = simulate(cfg, progress=lambda j, t: tiny.append(t))
+    assert len(tiny) > 5000
+    for a, b, c in zip(whole.iterations, chunked.iterations, cut.iterations, strict=True):
         for name in a.signals:
             np.testing.assert_array_equal(a.signals[name], b.signals[name], err_msg=name)
+            np.testing.assert_array_equal(a.signals[name], c.signals[name], err_msg=name)
         for name in a.carry_profile:
             np.testing.assert_array_equal(a.carry_profile[name], b.carry_profile[name], err_msg=name)
+            np.testing.assert_array_equal(a.carry_profile[name], c.carry_profile[name], err_msg=name)
+
+
+def test_the_chunk_sizer_shrinks_slow_calls_to_the_wall_target_and_grows_fast_ones_to_the_cap():
+    from ailc_cli.runner import CHUNK_WALL_SECONDS, ChunkSizer
+
+    sizer = ChunkSizer(8000)
+    assert sizer.steps == 1000  # a trial starts with an eighth of the cap
+    assert sizer.update(10 * CHUNK_WALL_SECONDS) == 100  # ten times too slow: a tenth of the steps
+    assert sizer.update(0.8 * CHUNK_WALL_SECONDS) == 100  # near the target: kept
+    grown = [sizer.update(0.1 * CHUNK_WALL_SECONDS) for _ in range(8)]
+    assert grown[:4] == [200, 400, 800, 1600] and grown[-1] == 8000  # doubling, up to the cap
+    assert sizer.update(1e6) == 1  # never below one step
 
 
 def test_the_sweep_dry_run_times_a_shortened_trial_on_a_valid_time_base():

@@ -9,9 +9,10 @@ from ailc_cli import load_config, simulate
 from ailc_cli.config import diagnose
 from ailc_cli.errors import ConfigError
 from conftest import CONFIGS, small_config
-from test_plugins import PENDULUM  # noqa: F401  (registers the one-joint test plant)
-
-ONE_JOINT = {"plant": {"kind": "test_pendulum"}, "simulation": {"T": 0.5, "t_settle": 0.2, "iterations": 2}}
+# A one-link planar arm (a pendulum in the vertical plane): its stepper is serial_dh's, which the robot
+# tests compile anyway, so this file adds no compile of its own.
+ONE_LINK = {"kind": "planar", "links": [{"l": 0.5, "m": 1.0, "lc": 0.25, "I": 0.02}]}
+ONE_JOINT = {"plant": ONE_LINK, "simulation": {"T": 0.5, "t_settle": 0.2, "iterations": 2}}
 
 
 def _fields(exc: ConfigError) -> list[str]:
@@ -20,8 +21,8 @@ def _fields(exc: ConfigError) -> list[str]:
 
 def test_a_one_joint_arm_runs_the_paper_controller_with_values_given_once():
     cfg = load_config(None, data={**ONE_JOINT, "initial_conditions": {"positions": [[0.1]]},
-                                  "reference": {"amplitude": 0.5}, "plant": {"kind": "test_pendulum",
-                                                                              "friction": {"viscous": 0.1}}})
+                                  "reference": {"amplitude": 0.5},
+                                  "plant": {**ONE_LINK, "friction": {"viscous": 0.1}}})
     out = simulate(cfg)
     assert out.status == "complete"
     assert out.iterations[0].signals["q"].shape[1] == 1 and out.iterations[0].carry_T["W"].shape == (5, 1)
