@@ -245,7 +245,6 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
     """
     S = EP.size
     x, dx, ksum, xs = B.x, B.dx, B.ksum, B.xs
-    ts_start, ts_mid, ts_end = B.ts[0], B.ts[1], B.ts[2]
     dt = EP.dt
     half = 0.5 * dt
     sixth = dt / 6.0
@@ -267,57 +266,70 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
             ksum[c] = 0.0
         for i in range(EP.n):
             B.Iu_last[i] = 0.0
-    # the step's start time signals (recomputed at every chunk: a function of t only)
-    all_time_signals(step * dt, EP, EA, CP, CA, CW, carry_prev, ts_start)
     fs = ctl_fused_start(CP)
     generic = S if fs < 0 else fs
     stop = step + max_steps
     status = STATUS_RUNNING
+    # Rows of B.ts: the step's start, middle and end. The end row becomes the next step's start.
+    # Each block below has ONE call site (numba builds an inlined callee anew at every site, so a
+    # second site of the right-hand side doubled the compile time, benchmarks/README.md).
+    r_start, r_end = 0, 2
+    first_row = 0  # the chunk's first step also evaluates its start row (a function of t only)
+    finished = False
     while True:
         if EP.measured and until_noise == 0:  # the next noise sample, held until the one after (B4)
             for i in range(EP.n):
                 B.noise_now[i] = EA.noise[kn, i]
             kn += 1
             until_noise = EP.noise_every
-        # stage 1 writes k1 straight into ksum (ksum = k1 + 2 k2 + 2 k3 + k4 is built
-        # in place; the last stage and the update share one pass)
-        closed_loop_rhs(ts_start, x, EP, EA, plant_p, B, CP, CA, CW, ksum, 1, half, x, ksum, xs)
-        if until_profile == 0:
-            if EP.carry_width > 0:
-                ctl_record_carry(x, CP, CA, CW, carry_out[kp])
-            kp += 1
-            until_profile = EP.profile_every
-        if until_record == 0:
-            if not _healthy(x, EP):
-                status = STATUS_DIVERGED
-                break
-            _record(k, ts_start, x, EP, B, CP, CA, CW, sig)
-            k += 1
-            until_record = EP.record_every
-            if step == n_steps:
-                status = STATUS_DONE
-                break
-        if step == stop:
-            break
-        until_record -= 1
-        until_profile -= 1
-        until_noise -= 1
-        all_time_signals((step + 0.5) * dt, EP, EA, CP, CA, CW, carry_prev, ts_mid)
-        all_time_signals((step + 1) * dt, EP, EA, CP, CA, CW, carry_prev, ts_end)
-        for c in range(generic):
-            xs[c] = x[c] + half * ksum[c]
-        for stage in range(2, 5):
-            h = half if stage == 2 else (dt if stage == 3 else sixth)
-            closed_loop_rhs(ts_end if stage == 4 else ts_mid, xs, EP, EA, plant_p, B, CP, CA, CW, dx, stage, h, x,
-                            ksum, xs)
-            if stage < 4:
+        for r in range(first_row, 3):
+            row_t = r_start if r == 0 else (1 if r == 1 else r_end)
+            all_time_signals((step + 0.5 * r) * dt, EP, EA, CP, CA, CW, carry_prev, B.ts[row_t])
+        first_row = 1
+        for stage in range(1, 5):
+            # stage 1 writes k1 straight into ksum (ksum = k1 + 2 k2 + 2 k3 + k4 is built
+            # in place; the last stage and the update share one pass)
+            h = half if stage <= 2 else (dt if stage == 3 else sixth)
+            row_s = r_start if stage == 1 else (1 if stage < 4 else r_end)
+            x_in = x if stage == 1 else xs
+            d_out = ksum if stage == 1 else dx
+            closed_loop_rhs(B.ts[row_s], x_in, EP, EA, plant_p, B, CP, CA, CW, d_out, stage, h, x, ksum, xs)
+            if stage == 1:
+                if until_profile == 0:
+                    if EP.carry_width > 0:
+                        ctl_record_carry(x, CP, CA, CW, carry_out[kp])
+                    kp += 1
+                    until_profile = EP.profile_every
+                if until_record == 0:
+                    if not _healthy(x, EP):
+                        status = STATUS_DIVERGED
+                        finished = True
+                        break
+                    _record(k, B.ts[r_start], x, EP, B, CP, CA, CW, sig)
+                    k += 1
+                    until_record = EP.record_every
+                    if step == n_steps:
+                        status = STATUS_DONE
+                        finished = True
+                        break
+                if step == stop:
+                    finished = True
+                    break
+                until_record -= 1
+                until_profile -= 1
+                until_noise -= 1
+                for c in range(generic):
+                    xs[c] = x[c] + half * ksum[c]
+            elif stage < 4:
                 for c in range(generic):
                     ksum[c] += 2.0 * dx[c]
                     xs[c] = x[c] + h * dx[c]
             else:
                 for c in range(generic):
                     x[c] += sixth * (ksum[c] + dx[c])
-        ts_start, ts_end = ts_end, ts_start
+        if finished:
+            break
+        r_start, r_end = r_end, r_start
         step += 1
     cursor[CUR_STEP] = step
     cursor[CUR_K] = k
