@@ -8,13 +8,13 @@ The CLI (``ailc``) is a thin shell over this library::
     summary = run_experiment(cfg, "outputs/paper.h5", overwrite=True)
     data = load_results("outputs/paper.h5")
 
-Flow: config -> plants, controller -> engine -> runner -> storage -> report, sweep -> cli.
+Flow: config -> plants, controller -> engine -> iteration loop (iterations) -> storage -> report, sweep -> cli.
 """
 
 from .config import ExperimentConfig, config_hash, diagnose, load_config
 from .errors import AilcUserError, ConfigError, ResultsFileError
-from .experiment import RunOutcome, RunSummary, run_experiment, simulate, write_outcome
-from .runner import IterationResult, iterate, prepare
+from .experiment import RunOutcome, RunSummary, run_experiment, simulate_experiment, write_outcome
+from .iterations import IterationResult, iterate, prepare
 from .storage.provenance import ailc_version
 from .storage.results import RunData, load_results
 
@@ -36,6 +36,6 @@ __all__ = [
     "load_results",
     "prepare",
     "run_experiment",
-    "simulate",
+    "simulate_experiment",
     "write_outcome",
 ]

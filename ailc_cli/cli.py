@@ -207,7 +207,7 @@ def run(
     for w in diagnostics.warnings:
         _warn(w)
     path = _default_output(cfg, output)
-    from .convergence.command import check_converge_options, run_converge
+    from .convergence.command import check_converge_options, converge_command
 
     check_converge_options(converge, check_step, levels, ratio, workers)
     if converge and json_:
@@ -215,7 +215,7 @@ def run(
                             "Fix: drop --json, or run the study and read its file with 'ailc export'.")
     out = err_console if json_ else console  # with --json, stdout carries the JSON only
     if converge:  # the study's own module (ailc_cli.convergence) does the rest
-        return run_converge(cfg, path, levels=levels, ratio=ratio, workers=workers, overwrite=overwrite,
+        return converge_command(cfg, path, levels=levels, ratio=ratio, workers=workers, overwrite=overwrite,
                             resume=resume, console=console, err_console=err_console,
                             print_row=lambda it: console.print(_line(_iteration_row(it)), markup=False),
                             header=_line(HEADERS))

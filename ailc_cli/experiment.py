@@ -7,11 +7,19 @@ The library entry points the CLI, sweeps and notebooks share::
     summary = run_experiment(cfg, "outputs/paper.h5", overwrite=True)
     summary.metrics["sup_abs_e_settled"]      # (J, n)
 
-:func:`simulate` runs in memory (no file), for workers that hand results to
-a coordinator; :func:`write_outcome` stores such a result. All three take
+:func:`simulate_experiment` runs in memory (no file), for workers that hand results
+to a coordinator; :func:`write_outcome` stores such a result. All three take
 their trials through one function (``_take``: append each finished
 iteration, stop at the diverged one) and end the file with one (``_close``),
 so a stored outcome is the file a live run writes (tests/test_one_path.py).
+
+Names across the library: ``run_*`` ends in a results file
+(:func:`run_experiment`, :func:`~ailc_cli.convergence.run_study`,
+:func:`~ailc_cli.sweep.run_sweep`); ``simulate_*`` computes in memory and
+writes nothing; ``execute_*`` is a worker carrying out one task shipped to it
+as plain data (:func:`~ailc_cli.sweep.tasks.execute_point`,
+:func:`~ailc_cli.convergence.study.execute_level`). The trials of one run
+are the iteration loop's (:mod:`ailc_cli.iterations`).
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ import numpy as np
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .metrics import relative_change, stack_metrics
-from .runner import IterationResult, ProgressCallback, Setup, iterate, prepare
+from .iterations import IterationResult, ProgressCallback, Setup, iterate, prepare
 from .storage.results import ResultsWriter, StepCheck
 
 IterationCallback = Callable[[IterationResult], None]
@@ -82,8 +90,9 @@ class RunOutcome:
     diverged: IterationResult | None = None
 
 
-def simulate(cfg: ExperimentConfig, *, dt: float | None = None, on_iteration: IterationCallback | None = None,
-             progress: ProgressCallback | None = None, fuse: bool = True) -> RunOutcome:
+def simulate_experiment(cfg: ExperimentConfig, *, dt: float | None = None,
+                        on_iteration: IterationCallback | None = None, progress: ProgressCallback | None = None,
+                        fuse: bool = True) -> RunOutcome:
     """Run every iteration in memory (all signals kept); stop at divergence.
 
     Parameters
@@ -95,7 +104,7 @@ def simulate(cfg: ExperimentConfig, *, dt: float | None = None, on_iteration: It
     on_iteration : callable, optional
         Called with each finished :class:`IterationResult`.
     progress : callable, optional
-        ``progress(j, t)`` inside each trial (:func:`~ailc_cli.runner.iterate`).
+        ``progress(j, t)`` inside each trial (:func:`~ailc_cli.iterations.iterate`).
     fuse : bool
         Allow a controller's fused RK4 fast path (``False``: plain RK4 on f(t, x)).
     """

@@ -34,6 +34,14 @@ CASES = {"paper": ["simulation.T=1.0", "simulation.t_settle=0.5"],
          "grid": ["controller.fnn.rules=grid", "simulation.T=0.25", "simulation.t_settle=0.1"]}
 
 
+def _iteration_loop(package: str):
+    """The tree's iteration loop module: ``iterations`` (``runner`` in trees older than the rename)."""
+    try:
+        return importlib.import_module(f"{package}.iterations")
+    except ModuleNotFoundError:
+        return importlib.import_module(f"{package}.runner")
+
+
 def copy_renamed(tree: Path, name: str, into: Path) -> None:
     """``tree/ailc_cli`` as package ``name`` in ``into`` (every ``ailc_cli`` in its text replaced)."""
     dst = into / name
@@ -73,16 +81,16 @@ def main() -> int:
         runs = []
         for k, (label, _) in enumerate(trees):
             loader = importlib.import_module(f"ailc_t{k}.config.loader")
-            runner = importlib.import_module(f"ailc_t{k}.runner")
+            loop = _iteration_loop(f"ailc_t{k}")
             cfg = loader.load_config(str(ROOT / "configs" / "paper.yaml"),
                                      CASES[args.case] + ["simulation.iterations=1"])
-            for _ in runner.iterate(cfg):  # compile or load the cache: untimed
+            for _ in loop.iterate(cfg):  # compile or load the cache: untimed
                 pass
-            runs.append((label, runner, cfg))
+            runs.append((label, loop, cfg))
         best = [float("inf")] * len(runs)
         for _ in range(args.repeats):
-            for k, (_, runner, cfg) in enumerate(runs):
-                for r in runner.iterate(cfg):
+            for k, (_, loop, cfg) in enumerate(runs):
+                for r in loop.iterate(cfg):
                     best[k] = min(best[k], r.wall_time / round(cfg.simulation.T / cfg.simulation.dt))
         for _, wt in trees[1:]:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(wt)], capture_output=True)

@@ -18,7 +18,7 @@ Run from the repository root::
     .venv/bin/python benchmarks/bench_compare.py --ref HEAD~3 --no-puma
 
 Measures, through the library API both trees have (``load_config``,
-``ailc_cli.runner.iterate``, ``IterationResult.wall_time`` = seconds in the
+``ailc_cli.iterations.iterate``, ``IterationResult.wall_time`` = seconds in the
 compiled loop):
 
 1. the paper case (``configs/paper.yaml``, T = 15 s, dt = 2.5e-5 s):
@@ -115,7 +115,7 @@ def _worker_cases(job: dict) -> dict:
     """Time the cases of ``job["cases"]`` in this process: each iteration's seconds in the loop."""
     _import_from(job["tree"])
     from ailc_cli import load_config
-    from ailc_cli.runner import iterate
+    from ailc_cli.iterations import iterate
 
     return {name: _iteration_times(load_config, iterate, PAPER, CASES[name][0], job["iterations"])
             for name in job["cases"]}
@@ -166,7 +166,7 @@ def _worker_puma(job: dict) -> dict:
     from ailc_cli import load_config
     from ailc_cli.errors import AilcUserError
     from ailc_cli.plants import PLANTS
-    from ailc_cli.runner import iterate
+    from ailc_cli.iterations import iterate
 
     path = job["config"]
     try:

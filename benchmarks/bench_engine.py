@@ -36,13 +36,13 @@ def seconds_per_step(T: float, extra: list[str], disable_jit: bool) -> float:
     """Wall time per RK4 step of one iteration of horizon T, in a fresh process."""
     code = (
         "import sys\n"
-        "from ailc_cli import load_config, simulate\n"
+        "from ailc_cli import load_config, simulate_experiment\n"
         f"T = {T!r}\n"
         f"over = ['simulation.T=' + repr(T), 'simulation.t_settle=' + repr(T / 2), 'simulation.iterations=1'] + {extra!r}\n"
         f"cfg = load_config({str(PAPER)!r}, over)\n"
-        "simulate(load_config(" + repr(str(PAPER)) + ", over[:0] + ['simulation.T=0.01', 'simulation.t_settle=0.005', "
-        "'simulation.iterations=1'] + " + repr(extra) + "))  # warm-up: compile or load the cache\n"
-        "best = min(simulate(cfg).iterations[0].wall_time for _ in range(3 if T > 1 else 1))\n"
+        "simulate_experiment(load_config(" + repr(str(PAPER)) + ", over[:0] + ['simulation.T=0.01', "
+        "'simulation.t_settle=0.005', 'simulation.iterations=1'] + " + repr(extra) + "))  # warm-up: compile or load\n"
+        "best = min(simulate_experiment(cfg).iterations[0].wall_time for _ in range(3 if T > 1 else 1))\n"
         "print(best / round(T / cfg.simulation.dt))\n"
     )
     env = dict(os.environ)

@@ -49,7 +49,7 @@ def main() -> None:
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from ailc_cli.controllers import CONTROLLERS
-    from ailc_cli.runner import iterate
+    from ailc_cli.iterations import iterate
 
     T, repeats = (0.5, 3) if args.quick else (2.0, 7)
     kinds = [k for k in KINDS if k in CONTROLLERS]

@@ -24,7 +24,7 @@ from scipy import signal
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
-from ailc_cli import load_config, simulate
+from ailc_cli import load_config, simulate_experiment
 from ailc_cli.cli import app
 from ailc_cli.config import diagnose
 from ailc_cli.controllers import is_oracle
@@ -32,7 +32,7 @@ from ailc_cli.controllers.baselines import criterion as crit
 from ailc_cli.controllers.baselines.config import is_paper_arm
 from ailc_cli.controllers.baselines.kind import criterion, hand_over
 from ailc_cli.controllers.baselines.learning import q_coefficients, q_magnitude
-from ailc_cli.runner import Resume, iterate, prepare
+from ailc_cli.iterations import Resume, iterate, prepare
 from conftest import cli_output
 
 T_SHORT = 0.5
@@ -98,12 +98,12 @@ def scipy_trial(q0, time, *, measured=False, uff=None, grid=None):
 # ---------------------------------------------------------------- compiled runs
 @pytest.fixture(scope="module")
 def pd_runs():
-    return {v: simulate(_short("pd", velocity=v)) for v in ("dirty_derivative", "measured")}
+    return {v: simulate_experiment(_short("pd", velocity=v)) for v in ("dirty_derivative", "measured")}
 
 
 @pytest.fixture(scope="module")
 def pd_ilc_run():
-    return simulate(_short("pd_ilc"))
+    return simulate_experiment(_short("pd_ilc"))
 
 
 @pytest.mark.parametrize("velocity", ["dirty_derivative", "measured"])
@@ -286,7 +286,7 @@ def paper_pd_ilc():
     """pd_ilc at the defaults on the paper's arm, reference, schedule and horizon: 10 iterations."""
     cfg = load_config(None, data={"name": "paper-pd-ilc", "controller": {"kind": "pd_ilc"}})
     assert is_paper_arm(cfg.plant) and cfg.simulation.T == 15.0 and cfg.simulation.iterations == 10
-    return simulate(cfg)
+    return simulate_experiment(cfg)
 
 
 def test_pd_ilc_defaults_lower_the_settled_error_every_iteration(paper_pd_ilc):
@@ -304,7 +304,7 @@ def test_p_ilc_with_lp_above_twice_kp_diverges():
     cfg = load_config(None, data={"name": "p-ilc-diverges", "controller": {"kind": "p_ilc", "Lp": 250.0},
                                   "simulation": {"iterations": 4}})
     assert criterion(cfg).rho[0] > 1.4
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     settled = np.array([it.metrics["sup_abs_e_settled"][0] for it in out.iterations if it.status == "ok"])
     assert len(settled) >= 3
     assert np.all(np.diff(settled) > 0) and settled[-1] > 2 * settled[0], settled

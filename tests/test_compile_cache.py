@@ -85,13 +85,13 @@ KIND = textwrap.dedent('''
 RUN = textwrap.dedent('''
     import json, sys
     import cache_kind  # registers the pair
-    from ailc_cli import load_config, simulate
+    from ailc_cli import load_config, simulate_experiment
     from ailc_cli.engine.compose import stepper_for
     cfg = load_config(None, data={"plant": {"kind": "cache_arm"}, "controller": {"kind": "cache_p"},
                                   "initial_conditions": {"positions": [[0.0]]},
                                   "simulation": {"T": 0.2, "dt": 1e-3, "record_dt": 1e-2, "iterations": 1,
                                                  "t_settle": 0.1}})
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     mod = stepper_for("cache_arm", "cache_p")
     hits = sum(mod.simulate_chunk.stats.cache_hits.values())
     print(json.dumps({"q_end": float(out.iterations[0].signals["q"][-1, 0]), "cache_hits": hits,

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ailc_cli import load_results, run_experiment, simulate
+from ailc_cli import load_results, run_experiment, simulate_experiment
 from ailc_cli.controllers.ailc_ffnn.kind import weights_to_loop
 from ailc_cli.engine.closed_loop import ClosedLoop
 from ailc_cli.metrics import METRICS, relative_change, stack_metrics
-from ailc_cli.runner import prepare
+from ailc_cli.iterations import prepare
 from conftest import small_config
 
 SMOOTH = ["controller.robust.switching=tanh", "controller.robust.width=1.0e-3"]
@@ -61,7 +61,7 @@ def test_engine_matches_solve_ivp_over_two_iterations(rules, extra):
                        "simulation.t_settle=0.1", "simulation.iterations=2", f"controller.fnn.rules={rules}", *extra)
     loop = ClosedLoop(cfg)
     setup, off = loop.setup, loop.offsets
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     assert out.status == "complete"
     P, C = loop.params, loop.controller.params
     n, M, n_theta = P.n, C.M, C.n_theta
@@ -96,7 +96,7 @@ def test_engine_matches_solve_ivp_over_two_iterations(rules, extra):
 
 def _metrics(*overrides, dt=None):
     cfg = small_config("simulation.T=2.0", "simulation.t_settle=1.0", "simulation.iterations=2", *overrides)
-    out = simulate(cfg, dt=dt)
+    out = simulate_experiment(cfg, dt=dt)
     assert out.status == "complete"
     return stack_metrics([it.metrics for it in out.iterations])
 
@@ -145,7 +145,7 @@ def test_finer_profile_grid_changes_nothing_reported():
 
 def test_parameters_hand_over_between_iterations():
     """W_j(0) = W_(j-1)(T) and theta_j(0) = theta_(j-1)(T) for gamma < 1 (spec 7)."""
-    out = simulate(small_config())
+    out = simulate_experiment(small_config())
     its = out.iterations
     assert its[0].theta_profile[0] == pytest.approx(out.setup.theta0)
     for prev, cur in zip(its, its[1:]):
@@ -163,7 +163,7 @@ def test_gamma_one_is_the_algebraic_iteration_law(m_per_joint):
     """
     cfg = small_config("controller.adaptation.gamma1=1.0", "controller.adaptation.gamma2=1.0",
                        f"controller.normalization.per_joint={str(m_per_joint).lower()}")
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     assert out.status == "complete"
     b2 = cfg.controller.adaptation.beta2
     for prev, cur in zip(out.iterations, out.iterations[1:]):
@@ -185,7 +185,7 @@ def test_gamma_zero_integrates_the_drive():
     """
     cfg = small_config("controller.adaptation.gamma1=0.0", "controller.adaptation.gamma2=0.0",
                        "simulation.record_dt=5.0e-5", "simulation.iterations=1", *SMOOTH)
-    it = simulate(cfg).iterations[0]
+    it = simulate_experiment(cfg).iterations[0]
     drive = np.sum(np.abs(it.signals["ephi"]), axis=1)
     integral = np.trapezoid(drive, dx=cfg.simulation.record_dt)
     gain = it.theta_T[0, 0] - it.theta_profile[0, 0, 0]
@@ -247,7 +247,7 @@ def test_same_config_same_numbers():
     """Deterministic, also with a seeded random schedule."""
     ov = ["initial_conditions.then=random", "initial_conditions.random.seed=7", "simulation.iterations=2",
           "initial_conditions.positions=[[0.05, 0.3]]"]
-    a, b = simulate(small_config(*ov)), simulate(small_config(*ov))
+    a, b = simulate_experiment(small_config(*ov)), simulate_experiment(small_config(*ov))
     for x, y in zip(a.iterations, b.iterations):
         for name in x.signals:
             np.testing.assert_array_equal(x.signals[name], y.signals[name])
@@ -256,7 +256,7 @@ def test_same_config_same_numbers():
 @pytest.mark.parametrize("rules", ["diagonal", "grid"])
 def test_rule_structures_run_and_stay_bounded(rules):
     cfg = small_config(f"controller.fnn.rules={rules}", "simulation.iterations=2")
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     assert out.status == "complete"
     assert out.setup.layout.M == (5 if rules == "diagonal" else 625)
     assert all(np.all(np.isfinite(it.W_T)) for it in out.iterations)
@@ -265,7 +265,7 @@ def test_rule_structures_run_and_stay_bounded(rules):
 def test_per_joint_options_run():
     cfg = small_config("controller.robust.per_joint=true", "controller.normalization.per_joint=true",
                        "controller.robust.theta0=[[0.1, 0.1], [0.1, 0.1]]", "simulation.iterations=2")
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     assert out.status == "complete"
     assert out.iterations[-1].theta_T.shape == (2, 2) and out.iterations[-1].m.shape[1] == 2
 
@@ -299,7 +299,7 @@ def test_paper_experiment_end_to_end(tmp_path):
 def test_observer_initial_state(initial_state):
     """Eh_j(0) = 0 [choice] gives et_j(0) = e_j(0); 'output' gives eh_j(0) = e_j(0), et_j(0) = 0 (spec 3)."""
     cfg = small_config(f"controller.observer.initial_state={initial_state}", "simulation.iterations=1")
-    it = simulate(cfg).iterations[0]
+    it = simulate_experiment(cfg).iterations[0]
     e0 = it.signals["e"][0]
     assert np.all(np.abs(e0) > 0)
     expected = e0 if initial_state == "zero" else np.zeros_like(e0)
@@ -319,7 +319,7 @@ def test_gamma_one_weight_law_is_rank_one_in_xi_and_ephi():
     cfg = small_config("controller.adaptation.gamma1=1.0", "simulation.iterations=2",
                        "initial_conditions.positions=[[0.0, 0.0]]",
                        "controller.fnn.centers=[-0.2, -0.1, 0.0, 0.1, 0.2]", "controller.fnn.sigmas=1.0")
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     prev, cur = out.iterations
     diff = cur.W_profile - prev.W_profile  # (N, M, n)
     ephi = cur.signals["ephi"]  # (N, n)
@@ -339,7 +339,7 @@ def test_step_check_is_inconclusive_when_the_fine_run_diverges(monkeypatch):
     import ailc_cli.experiment as experiment
 
     cfg = small_config("simulation.iterations=2")
-    metrics = stack_metrics([it.metrics for it in simulate(cfg).iterations])
+    metrics = stack_metrics([it.metrics for it in simulate_experiment(cfg).iterations])
     real = experiment.iterate
 
     def fine_diverges_in_iteration_2(cfg, **kw):  # the fine run blows up after its first trial
@@ -365,7 +365,7 @@ def test_a_step_the_loop_cannot_run_is_refused_at_every_entry_point(dt, tmp_path
 
     cfg = small_config()
     with pytest.raises(ConfigError, match="simulation"):
-        simulate(cfg, dt=dt)  # a step override
+        simulate_experiment(cfg, dt=dt)  # a step override
     with pytest.raises(ConfigError, match="simulation"):
         check_step(cfg, {}, dt_fine=dt)
     mutated = small_config()
@@ -377,7 +377,7 @@ def test_a_step_the_loop_cannot_run_is_refused_at_every_entry_point(dt, tmp_path
     assert not (tmp_path / "never.h5").exists()
     unchecked = load_config(None, [f"simulation.dt={dt}"], check=False)
     with pytest.raises(ConfigError, match="simulation"):
-        simulate(unchecked)
+        simulate_experiment(unchecked)
 
 
 def test_resumed_run_is_identical_to_an_unbroken_one(tmp_path):
@@ -519,7 +519,7 @@ def test_fused_path_equals_plain_path_step_for_step(rules):
     """
     cfg = small_config("controller.robust.switching=tanh", "controller.robust.width=0.01", "simulation.T=0.05",
                        "simulation.t_settle=0.02", "simulation.iterations=2", f"controller.fnn.rules={rules}")
-    fused, plain = simulate(cfg), simulate(cfg, fuse=False)
+    fused, plain = simulate_experiment(cfg), simulate_experiment(cfg, fuse=False)
     assert prepare(cfg).engine.controller.params.fuse == (rules == "grid")
     for a, b in zip(fused.iterations, plain.iterations, strict=True):
         for name, sig in a.signals.items():
@@ -529,14 +529,14 @@ def test_fused_path_equals_plain_path_step_for_step(rules):
 
 def test_chunked_trial_is_bit_identical_to_one_call(monkeypatch):
     """Running a trial in chunks (progress, interrupts) continues the state exactly."""
-    import ailc_cli.runner as runner
+    import ailc_cli.iterations as iterations
 
     cfg = small_config("simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=2")
-    monkeypatch.setattr(runner, "CHUNK_SECONDS", 10.0)  # one chunk per trial
-    whole = simulate(cfg)
-    monkeypatch.setattr(runner, "CHUNK_SECONDS", 0.0123)  # 25 chunks, ending between record samples
+    monkeypatch.setattr(iterations, "CHUNK_SECONDS", 10.0)  # one chunk per trial
+    whole = simulate_experiment(cfg)
+    monkeypatch.setattr(iterations, "CHUNK_SECONDS", 0.0123)  # 25 chunks, ending between record samples
     seen = []
-    chunked = simulate(cfg, progress=lambda j, t: seen.append((j, t)))
+    chunked = simulate_experiment(cfg, progress=lambda j, t: seen.append((j, t)))
     assert len(seen) > 40 and all(0 < t < 0.3 for _, t in seen)
     for a, b in zip(whole.iterations, chunked.iterations, strict=True):
         for name in a.signals:

@@ -1,6 +1,6 @@
 """Ctrl-C and SIGTERM take effect within a chunk of the trial, not at the end of an iteration.
 
-A trial runs in compiled chunks of ``runner.CHUNK_SECONDS`` of simulated time;
+A trial runs in compiled chunks of ``iterations.CHUNK_SECONDS`` of simulated time;
 Python's signal handlers run between chunks. The bound is therefore the
 wall time of one chunk (plus the results write in progress, if any): these
 tests measure it on the real command with grid rules (the slowest per step
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from ailc_cli import load_results, simulate
+from ailc_cli import load_results, simulate_experiment
 from conftest import small_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,9 +28,9 @@ pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_every_chunk_of_a_grid_trial_returns_within_a_fraction_of_a_second():
     cfg = small_config("controller.fnn.rules=grid", "simulation.T=1.0", "simulation.t_settle=0.5",
                        "simulation.iterations=1")
-    simulate(cfg)  # compile or load the stepper first
+    simulate_experiment(cfg)  # compile or load the stepper first
     stamps: list[float] = []
-    simulate(cfg, progress=lambda j, t: stamps.append(time.perf_counter()))
+    simulate_experiment(cfg, progress=lambda j, t: stamps.append(time.perf_counter()))
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
     assert len(stamps) >= 3
     # measured about 0.06 s per chunk on an idle 2-core machine; 0.5 s is the promise

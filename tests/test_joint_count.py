@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ailc_cli import load_config, simulate
+from ailc_cli import load_config, simulate_experiment
 from ailc_cli.config import diagnose
 from ailc_cli.errors import ConfigError
 from conftest import CONFIGS, small_config
@@ -22,7 +22,7 @@ def test_a_one_joint_arm_runs_the_paper_controller_with_values_given_once():
     cfg = load_config(None, data={**ONE_JOINT, "initial_conditions": {"positions": [[0.1]]},
                                   "reference": {"amplitude": 0.5}, "plant": {"kind": "test_pendulum",
                                                                               "friction": {"viscous": 0.1}}})
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     assert out.status == "complete"
     assert out.iterations[0].signals["q"].shape[1] == 1 and out.iterations[0].carry_T["W"].shape == (5, 1)
 
@@ -33,7 +33,7 @@ def test_the_paper_positions_are_the_default_for_two_joints_only():
     assert "initial_conditions.positions" in _fields(info.value)
     assert "1" in str(info.value) and "then: random" in str(info.value)
     cfg = load_config(None, data={**ONE_JOINT, "initial_conditions": {"then": "random", "random": {"bound": 0.1}}})
-    assert cfg.initial_conditions.positions == [] and simulate(cfg).status == "complete"
+    assert cfg.initial_conditions.positions == [] and simulate_experiment(cfg).status == "complete"
 
 
 @pytest.mark.parametrize("override,field", [
@@ -51,8 +51,8 @@ def test_a_wrong_length_names_the_field_and_the_joint_count(override, field):
 
 
 def test_one_gain_pair_per_joint_equals_the_shared_pair_bit_for_bit():
-    shared = simulate(small_config("simulation.iterations=1"))
-    per_joint = simulate(small_config("simulation.iterations=1", "controller.observer.Kc=[[4, 4], [4, 4]]",
+    shared = simulate_experiment(small_config("simulation.iterations=1"))
+    per_joint = simulate_experiment(small_config("simulation.iterations=1", "controller.observer.Kc=[[4, 4], [4, 4]]",
                                       "controller.observer.Ko=[[16, 9], [16, 9]]"))
     for name, sig in shared.iterations[0].signals.items():
         np.testing.assert_array_equal(sig, per_joint.iterations[0].signals[name], err_msg=name)
@@ -67,8 +67,8 @@ def test_per_joint_gains_are_used_per_joint_and_checked_per_joint():
                                                  "controller.observer.Ko=auto"])
     assert np.asarray(auto.controller.observer.Ko).shape == (2, 2)
     assert diagnose(auto).matching_holds
-    a = simulate(small_config("simulation.iterations=1", "controller.observer.Kc=[[4, 4], [9, 6]]"))
-    b = simulate(small_config("simulation.iterations=1"))
+    a = simulate_experiment(small_config("simulation.iterations=1", "controller.observer.Kc=[[4, 4], [9, 6]]"))
+    b = simulate_experiment(small_config("simulation.iterations=1"))
     assert not np.array_equal(a.iterations[0].signals["e_hat"][:, 1], b.iterations[0].signals["e_hat"][:, 1])
     np.testing.assert_array_equal(a.iterations[0].signals["e_hat"][:5, 0], b.iterations[0].signals["e_hat"][:5, 0])
 

@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
-from ailc_cli import run_experiment, simulate, write_outcome
+from ailc_cli import run_experiment, simulate_experiment, write_outcome
 from conftest import small_config
 
 SHORT = ("simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=3")
@@ -33,7 +33,7 @@ def _contents(path) -> tuple[dict, dict]:
 def test_stored_outcome_equals_the_live_file(tmp_path, bound, status, J):
     cfg = small_config(*SHORT, f"simulation.divergence_bound={bound}")
     live = run_experiment(cfg, tmp_path / "live.h5")
-    outcome = simulate(cfg)
+    outcome = simulate_experiment(cfg)
     assert live.status == outcome.status == status and len(outcome.iterations) == J
     write_outcome(outcome, tmp_path / "stored.h5")
     a_attrs, a = _contents(tmp_path / "live.h5")

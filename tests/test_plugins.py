@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ailc_cli import load_config, load_results, run_experiment, simulate
+from ailc_cli import load_config, load_results, run_experiment, simulate_experiment
 from ailc_cli.config.schema import ControllerConfig, PlantConfig
 from ailc_cli.controllers import ControllerKind, ControllerSetup, SignalInfo, register_controller
 from ailc_cli.jit import stage_block
@@ -144,7 +144,7 @@ def _config(**sim):
 
 def test_a_test_defined_plant_and_controller_run_and_match_scipy():
     cfg = _config()
-    out = simulate(cfg)
+    out = simulate_experiment(cfg)
     assert out.status == "complete" and len(out.iterations) == 2
     p = np.array([1.5, 0.7, 0.3, 9.81])
     kp, kd, tf = 40.0, 8.0, 0.01

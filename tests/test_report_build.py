@@ -31,14 +31,14 @@ PAPER_FIGURES = {k for k in FIGURES if k != "feedforward"}
 def report(small_run, tmp_path_factory):
     """The report of the golden run, made with every simulation entry point disabled."""
     import ailc_cli.experiment
-    import ailc_cli.runner
+    import ailc_cli.iterations
 
     def boom(*args, **kwargs):
         raise AssertionError("the report ran the simulation")
 
     with pytest.MonkeyPatch.context() as mp:
-        for mod, name in ((ailc_cli.runner, "iterate"), (ailc_cli.runner, "prepare"),
-                          (ailc_cli.experiment, "simulate"), (ailc_cli.experiment, "run_experiment")):
+        for mod, name in ((ailc_cli.iterations, "iterate"), (ailc_cli.iterations, "prepare"),
+                          (ailc_cli.experiment, "simulate_experiment"), (ailc_cli.experiment, "run_experiment")):
             mp.setattr(mod, name, boom)
         return write_report(small_run, tmp_path_factory.mktemp("rep") / "out")
 

@@ -28,7 +28,7 @@ from ailc_cli.cli import app
 from ailc_cli.config import loader
 from ailc_cli.config.loader import config_differences, config_hash, legacy_config_hash
 from ailc_cli.errors import CodeVersionError, DiskFullError, FileInUseError, OutputExistsError
-from ailc_cli.runner import prepare
+from ailc_cli.iterations import prepare
 from ailc_cli.storage import results as results_mod
 from ailc_cli.storage.results import ResultsWriter
 from conftest import CONFIGS, cli_output, small_config

@@ -19,7 +19,7 @@ from ailc_cli.engine.closed_loop import ClosedLoop
 from ailc_cli.errors import ConfigError
 from ailc_cli.plants import build as build_robot
 from ailc_cli.plants import plant_kind
-from ailc_cli.runner import iterate
+from ailc_cli.iterations import iterate
 from ailc_cli.scenarios import trial
 from ailc_cli.scenarios.references import evaluate, reference_arrays
 from conftest import CONFIGS
@@ -119,9 +119,9 @@ def test_the_controller_sees_held_quantized_noise_and_the_metrics_the_true_posit
 
 
 def test_chunks_continue_the_noise_exactly(noisy, monkeypatch):
-    import ailc_cli.runner as runner
+    import ailc_cli.iterations as iterations
 
-    monkeypatch.setattr(runner, "CHUNK_SECONDS", 0.0123)  # chunks ending between record and noise samples
+    monkeypatch.setattr(iterations, "CHUNK_SECONDS", 0.0123)  # chunks ending between record and noise samples
     assert_same_run(run(paper(measurement=NOISY, seed=3)), noisy)
 
 

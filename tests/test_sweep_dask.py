@@ -54,7 +54,7 @@ def test_dask_local_cluster_runs_the_points_and_the_coordinator_writes(scratch):
             assert f.attrs["status"] == e["status"]
             assert f.attrs["config_sha256"] == e["sha256"]
             assert f.attrs["iterations_completed"] == (2 if e["status"] == "complete" else 0)
-    # the points ran in the cluster's worker processes (run_point_detached writes nothing there; the
+    # the points ran in the cluster's worker processes (execute_point_detached writes nothing there; the
     # coordinator, this process, wrote the files above)
     pids = {int(e["worker"].rsplit(":", 1)[1]) for e in manifest.points}
     assert os.getpid() not in pids and 1 <= len(pids) <= 2

@@ -19,7 +19,7 @@ from ailc_cli.cli import app
 from ailc_cli.config import loader
 from ailc_cli.sweep import SerialExecutor, SweepBusyError, SweepLock, load_manifest, prepare_sweep, run_sweep
 from ailc_cli.sweep.manifest import Manifest
-from ailc_cli.sweep.runner import _no_second_interrupt
+from ailc_cli.sweep.coordinator import _no_second_interrupt
 from ailc_cli.sweep.spec import spec_from_options
 from conftest import cli_output
 from sweep_helpers import GAMMA, PAPER, ROOT, interrupt_first_point_after, old_rows, rows, set_opts

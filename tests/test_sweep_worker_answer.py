@@ -9,7 +9,7 @@ import h5py
 
 from ailc_cli.sweep import prepare_sweep
 from ailc_cli.sweep.spec import spec_from_options
-from ailc_cli.sweep.tasks import PointTask, run_point_detached, store_detached
+from ailc_cli.sweep.tasks import PointTask, execute_point_detached, store_detached
 from sweep_helpers import GAMMA, PAPER
 
 
@@ -18,7 +18,7 @@ def test_a_worker_answer_is_the_point_file_and_nothing_more(scratch):
                              "simulation.t_settle=0.25", "simulation.iterations=3"]), scratch / "s")
     (point,) = prepared.to_run
     task = PointTask(point.id, point.sha256, point.cfg.model_dump(mode="json"), str(scratch / "p.h5"), 1e-5)
-    answer = run_point_detached(task)
+    answer = execute_point_detached(task)
     assert answer.result.status == "complete" and answer.result.iterations_completed == 3
     shipped = len(pickle.dumps(answer))
     assert shipped <= len(answer.data) + 8192  # the file, plus a small record

@@ -1,6 +1,6 @@
 """``ailc run --converge`` and the marked run table: the CLI's side of the study (formatting only).
 
-:func:`run_converge` is called by :func:`ailc_cli.cli.run`; :func:`print_marked_table`
+:func:`converge_command` is called by :func:`ailc_cli.cli.run`; :func:`print_marked_table`
 prints a results file's iterations with the columns that are not converged marked,
 after any run whose file has a convergence study or a step check.
 """
@@ -117,7 +117,7 @@ def print_marked_table(console: Console, path: Path) -> dict[str, Mark]:
     return found
 
 
-def run_converge(cfg: ExperimentConfig, path: Path, *, levels: int | None, ratio: float | None, workers: int | None,
+def converge_command(cfg: ExperimentConfig, path: Path, *, levels: int | None, ratio: float | None, workers: int | None,
                  overwrite: bool,
                  resume: bool, console: Console, err_console: Console, print_row: Callable[[object], None],
                  header: str) -> None:

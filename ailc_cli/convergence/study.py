@@ -130,7 +130,7 @@ class LevelOutcome:
     wall_time: float
 
 
-def run_level(task: LevelTask, on_iteration=None) -> LevelOutcome:
+def execute_level(task: LevelTask, on_iteration=None) -> LevelOutcome:
     """Run (or continue) one level and write its results file."""
     from ..experiment import run_experiment
 
@@ -174,10 +174,10 @@ def _on_signal(signum, frame) -> None:
         raise KeyboardInterrupt
 
 
-def _pool_run_level(task: "LevelTask") -> "LevelOutcome":
+def _pool_execute_level(task: "LevelTask") -> "LevelOutcome":
     _state["in_level"] = True
     try:
-        return run_level(task)
+        return execute_level(task)
     finally:
         _state["in_level"] = False
 
@@ -191,13 +191,13 @@ def _task(level: Level, resume: bool) -> LevelTask:
     return LevelTask(level.index, level.cfg.model_dump(mode="json"), level.sha256, str(level.path.resolve()), resume)
 
 
-def _run_parallel(tasks: list[LevelTask], workers: int, on_level: Callable[[LevelOutcome], None]) -> None:
+def _execute_in_pool(tasks: list[LevelTask], workers: int, on_level: Callable[[LevelOutcome], None]) -> None:
     """Run ``tasks`` in a pool of spawned processes (finest first: it takes longest)."""
     from ..sweep.executors import pinned_threads
 
     with pinned_threads():
         pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker)
-        futures = {pool.submit(_pool_run_level, t): t for t in sorted(tasks, key=lambda t: -t.index)}
+        futures = {pool.submit(_pool_execute_level, t): t for t in sorted(tasks, key=lambda t: -t.index)}
         try:
             for fut in cf.as_completed(futures):
                 try:
@@ -382,13 +382,13 @@ def run_study(
             on_level(lv[k], "reused")
     tasks = [_task(level, states[level.index] == "resumable") for level in todo]
     if workers > 1 and len(tasks) > 1:
-        _run_parallel(tasks, min(workers, len(tasks)),
+        _execute_in_pool(tasks, min(workers, len(tasks)),
                       lambda o: on_level(lv[o.index], o.status) if on_level is not None else None)
     else:
         for t in tasks:
             level = lv[t.index]
             cb = (lambda it, level=level: on_iteration(level, it)) if on_iteration is not None else None
-            outcome = run_level(t, on_iteration=cb)
+            outcome = execute_level(t, on_iteration=cb)
             if on_level is not None:
                 on_level(level, outcome.status)
     info, analyses = collect(lv, ratio, cfg.simulation.step_tolerance, cfg.simulation.iterations)

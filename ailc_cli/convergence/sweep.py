@@ -61,7 +61,7 @@ def settle_converge(manifest: Any, existing: Any, converge: dict[str, Any] | Non
     manifest.definition["converge"] = converge
 
 
-def run_study_point(task: Any) -> Any:
+def execute_study_point(task: Any) -> Any:
     """Run one point's study (the local pool route): levels one after the other in this worker."""
     from ..storage.results import load_results
     from ..sweep.summary import final_values, first_below

@@ -1,6 +1,6 @@
 """The composed closed loop of a config as plain Python calls: ``f(t, x)`` and one trial, for tests and notebooks.
 
-The runner (:mod:`ailc_cli.runner`) drives the same compiled functions in
+The iteration loop (:mod:`ailc_cli.iterations`) drives the same compiled functions in
 chunks; this class exposes them one call at a time::
 
     loop = ClosedLoop(cfg)
@@ -33,7 +33,7 @@ class ClosedLoop:
     """
 
     def __init__(self, cfg, *, dt: float | None = None, fuse: bool = True):
-        from ..runner import prepare
+        from ..iterations import prepare
 
         self.cfg = cfg
         self.setup = prepare(cfg, dt, fuse=fuse)
@@ -70,7 +70,7 @@ class ClosedLoop:
 
     def initial_state(self, j: int, carry_prev: np.ndarray) -> np.ndarray:
         """Trial ``j``'s initial state (the schedule's ``q(0)``, ``q'(0)`` and the controller's states)."""
-        from ..runner import start_trial
+        from ..iterations import start_trial
 
         x0, self.plant_p = start_trial(self.cfg, self.setup, j, carry_prev)
         return x0

@@ -20,7 +20,7 @@ Record row (one per sample)::
 ``q_m``, the measured positions (B4), is recorded only when a measurement
 scenario is on. The reference is :mod:`ailc_cli.scenarios.references`'s
 generic form (``EA.ref_*``); what changes per trial (noise, disturbance,
-payload) is written into the arrays by the runner before each trial
+payload) is written into the arrays by the iteration loop before each trial
 (:mod:`ailc_cli.scenarios.trial`).
 """
 
@@ -113,7 +113,7 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
         Validated and resolved.
     dt : float, optional
         Override of ``cfg.simulation.dt`` (``--check-step``); the caller
-        validates it (:func:`ailc_cli.runner.prepare`).
+        validates it (:func:`ailc_cli.iterations.prepare`).
     fuse : bool
         Let the controller fuse RK4 bookkeeping into its right-hand side.
     """

@@ -9,7 +9,7 @@ A plant kind is **one module plus one registry entry**
    they are joint-side and handled by the engine, not by the plant.
 2. ``parameters(cfg) -> ndarray``: the block as one flat float64 array ``p``
    (any layout the kind likes; the compiled functions are its only readers).
-   The runner asks for ``p`` once per iteration, so a scenario may change the
+   The iteration loop asks for ``p`` once per iteration, so a scenario may change the
    plant between iterations (a payload) without the compiled code knowing.
 3. ``work_size(cfg) -> int``: how many float64 entries of scratch the compiled
    functions need (0 is fine). The engine allocates it once per run.

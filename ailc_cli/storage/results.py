@@ -197,7 +197,7 @@ class ResultsWriter:
     path : str or Path
     cfg : ExperimentConfig
         Resolved config (stored as YAML and hashed).
-    setup : ailc_cli.runner.Setup
+    setup : ailc_cli.iterations.Setup
         Time grid, reference and schedule of the run.
     overwrite : bool
         Replace an existing file (otherwise :class:`OutputExistsError`). The
@@ -288,7 +288,7 @@ class ResultsWriter:
                force: bool = False) -> tuple["ResultsWriter", Any]:
         """Reopen an unfinished file of the same config to continue its run.
 
-        Returns the writer and an :class:`ailc_cli.runner.Resume` (``None``
+        Returns the writer and an :class:`ailc_cli.iterations.Resume` (``None``
         when no iteration had finished). Rows past ``iterations_completed``
         (a write of an older ailc cut short) and any ``/step_check`` or
         ``/diverged`` are dropped; the status goes back to ``running``.
@@ -344,7 +344,7 @@ class ResultsWriter:
             profiles = writer._profiles(f, count)
             resume = None
             if count:
-                from ..runner import Resume
+                from ..iterations import Resume
 
                 names = {fl.name for fl in dataclasses.fields(Resume)}
                 if "carry_profile" in names:

@@ -1,7 +1,7 @@
 """Parameter sweeps: grid/zip/repeat expansion, executors (local pool, Dask), resume, summary, plots.
 
 Flow: :mod:`.spec` (what varies) -> :mod:`.plan` (validated points) ->
-:mod:`.runner` (manifest, resume, the loop) with an executor from
+:mod:`.coordinator` (manifest, resume, the loop) with an executor from
 :mod:`.executors` or :mod:`.dask_executor` -> :mod:`.summary` (tables) ->
 :mod:`.report` (figures). :mod:`.lock` keeps one coordinator per
 directory, :mod:`.durable` makes its writes survive a crash.
@@ -12,7 +12,7 @@ from .executors import LocalExecutor, SerialExecutor, default_workers
 from .manifest import Manifest, load_manifest
 from .plan import Point, make_plan
 from .lock import SweepBusyError, SweepLock
-from .runner import Prepared, SweepEvents, SweepResult, prepare_sweep, run_sweep, write_summary
+from .coordinator import Prepared, SweepEvents, SweepResult, prepare_sweep, run_sweep, write_summary
 from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
 from .summary import read_summary
 

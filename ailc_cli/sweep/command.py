@@ -1,4 +1,4 @@
-"""``ailc sweep``: the thin command over :mod:`ailc_cli.sweep.runner`; it only parses and prints.
+"""``ailc sweep``: the thin command over :mod:`ailc_cli.sweep.coordinator`; it only parses and prints.
 
 Registered in :mod:`ailc_cli.cli` as ``app.command("sweep")(user_errors(sweep_command))``,
 so a :class:`~ailc_cli.errors.AilcUserError` exits 2 without a traceback and
@@ -21,7 +21,7 @@ from rich.text import Text
 from ..config.loader import parse_override, read_yaml
 from ..interrupts import sigterm_as_keyboard_interrupt
 from .plan import Point, estimate, format_values
-from .runner import Prepared, SweepEvents, prepare_sweep, run_sweep
+from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
 from .spec import SweepError, is_sweep_file, spec_from_dict, spec_from_options
 from .tasks import PointResult
 

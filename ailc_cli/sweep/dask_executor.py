@@ -1,6 +1,6 @@
 """Points on a Dask cluster through ``dask.distributed`` (the optional extra ``ailc[dask]``).
 
-Workers run :func:`~ailc_cli.sweep.tasks.run_point_detached` and return
+Workers run :func:`~ailc_cli.sweep.tasks.execute_point_detached` and return
 the bytes of the point's results file (what the coordinator stores, no
 more: not the in-memory iterations); the coordinator writes each point file
 itself, durably, so no two processes write one file and workers need no
@@ -28,7 +28,7 @@ from typing import Any
 
 from ..errors import AilcUserError
 from .executors import interrupted_result
-from .tasks import PointResult, PointTask, run_point_detached, store_detached
+from .tasks import PointResult, PointTask, execute_point_detached, store_detached
 
 CONNECT_TIMEOUT = "20s"
 
@@ -57,7 +57,7 @@ class DaskExecutor:
         more keeps workers busy while the coordinator writes files).
     """
 
-    ships_files = True  # the runner puts an unfinished point file's bytes in the task
+    ships_files = True  # the coordinator puts an unfinished point file's bytes in the task
 
     def __init__(self, scheduler: str | None = None, workers: int = 2, in_flight_per_thread: int = 1) -> None:
         self.scheduler = scheduler
@@ -103,7 +103,7 @@ class DaskExecutor:
             self._cluster = None
 
     def submit(self, task: PointTask):
-        return self._client.submit(run_point_detached, task, pure=False, key=f"ailc-point-{task.id}")
+        return self._client.submit(execute_point_detached, task, pure=False, key=f"ailc-point-{task.id}")
 
     def wait(self, handles: list, timeout: float) -> list:
         if not handles:

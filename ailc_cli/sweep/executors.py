@@ -1,10 +1,10 @@
 """Where points run: in this process, or on a local pool of worker processes.
 
-An executor has a small written contract, which the runner relies on and
+An executor has a small written contract, which the coordinator relies on and
 :mod:`ailc_cli.sweep.dask_executor` also follows:
 
 1. It is a context manager; resources (processes, a cluster) live inside.
-2. ``capacity`` is how many points it runs at once; the runner never has
+2. ``capacity`` is how many points it runs at once; the coordinator never has
    more than that many submitted, so "submitted" means "running".
 3. ``submit(task)`` returns a handle; ``wait(handles, timeout)`` returns
    the handles that are done (possibly none after ``timeout`` seconds).
@@ -36,7 +36,7 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Iterator
 
-from .tasks import PointResult, PointTask, run_point
+from .tasks import PointResult, PointTask, execute_point
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 
@@ -82,7 +82,7 @@ class SerialExecutor:
         for fut in handles:
             task = self._pending.pop(fut, None)
             if task is not None:
-                fut.set_result(run_point(task))  # a KeyboardInterrupt propagates: the file says 'interrupted'
+                fut.set_result(execute_point(task))  # a KeyboardInterrupt propagates: the file says 'interrupted'
                 return [fut]
         return []
 
@@ -148,11 +148,11 @@ def _init_worker(parent_pid: int | None = None) -> None:
         die_with_parent(parent_pid)
 
 
-def _pool_run(task: PointTask) -> PointResult:
+def _pool_execute(task: PointTask) -> PointResult:
     global _IN_POINT
     _IN_POINT = True
     try:
-        return run_point(task)
+        return execute_point(task)
     finally:
         _IN_POINT = False
 
@@ -216,11 +216,11 @@ class LocalExecutor:
     def submit(self, task: PointTask) -> cf.Future:
         assert self._pool is not None, "use the executor as a context manager"
         try:
-            return self._pool.submit(_pool_run, task)
+            return self._pool.submit(_pool_execute, task)
         except BrokenProcessPool:  # a worker died earlier: start a fresh pool
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = self._new_pool()
-            return self._pool.submit(_pool_run, task)
+            return self._pool.submit(_pool_execute, task)
 
     def wait(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
         done, _ = cf.wait(handles, timeout=timeout, return_when=cf.FIRST_COMPLETED)

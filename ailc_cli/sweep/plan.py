@@ -250,7 +250,7 @@ class Estimate:
 
 def _throughput(cfg: ExperimentConfig) -> float:
     """Integration steps per second of ``cfg``'s structure, from a short timed run."""
-    from ..experiment import simulate
+    from ..experiment import simulate_experiment
 
     from ..config.loader import check_runnable
     from ..errors import ConfigError
@@ -266,9 +266,9 @@ def _throughput(cfg: ExperimentConfig) -> float:
         check_runnable(short)
     except ConfigError:  # the grids do not nest: time one full trial instead
         short.simulation.T, short.simulation.t_settle = sim.T, sim.t_settle
-    simulate(short)  # loads or compiles the engine
+    simulate_experiment(short)  # loads or compiles the engine
     start = time.perf_counter()
-    simulate(short)
+    simulate_experiment(short)
     elapsed = max(time.perf_counter() - start, 1e-6)
     return round(short.simulation.T / short.simulation.dt) / elapsed
 

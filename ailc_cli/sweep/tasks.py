@@ -2,10 +2,10 @@
 
 Two routes, one per kind of executor:
 
-- :func:`run_point` (local pool, or in process): the worker runs the point
+- :func:`execute_point` (local pool, or in process): the worker runs the point
   and writes its own results file with
   :func:`~ailc_cli.experiment.run_experiment`, one writer per file.
-- :func:`run_point_detached` (Dask): the worker runs the point into a
+- :func:`execute_point_detached` (Dask): the worker runs the point into a
   results file in its own temporary folder and returns that file's bytes
   (compressed HDF5: exactly what the coordinator stores, never the
   in-memory iterations); the coordinator writes them with
@@ -61,7 +61,7 @@ class PointTask:
         cannot read the coordinator's disk).
     converge : dict, optional
         ``{levels, ratio}`` of ``--converge``: the point is a convergence study
-        (:func:`ailc_cli.convergence.sweep.run_study_point`).
+        (:func:`ailc_cli.convergence.sweep.execute_study_point`).
     """
 
     id: str
@@ -151,16 +151,16 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
     )
 
 
-def run_point(task: PointTask) -> PointResult:
+def execute_point(task: PointTask) -> PointResult:
     """Run a point and write its results file (local pool route).
 
     A ``KeyboardInterrupt`` propagates after the file was marked
     ``interrupted``; any other exception becomes a ``failed`` result.
     """
     if task.converge:
-        from ..convergence.sweep import run_study_point
+        from ..convergence.sweep import execute_study_point
 
-        return run_study_point(task)
+        return execute_study_point(task)
     start = time.perf_counter()
     try:
         return _run_file(task, Path(task.path), start)
@@ -176,7 +176,7 @@ class DetachedPoint:
     data: bytes | None
 
 
-def run_point_detached(task: PointTask) -> DetachedPoint:
+def execute_point_detached(task: PointTask) -> DetachedPoint:
     """Run a point into a private temporary file and return its bytes (Dask route)."""
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="ailc-point-") as tmp:

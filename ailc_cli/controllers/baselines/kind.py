@@ -83,7 +83,7 @@ def initial_carry(setup: ControllerSetup, n_profile: int) -> np.ndarray:
 
 def hand_over(setup: ControllerSetup, carry_profile: np.ndarray) -> np.ndarray:
     """``uff_(j+1) = Q[uff_j + Lp e_m,j(shifted) + Ld ed_j(shifted)]`` on the profile grid (B2)."""
-    if not setup.params.learn:  # pd carries nothing: the runner hands over its empty carry as is
+    if not setup.params.learn:  # pd carries nothing: the iteration loop hands over its empty carry as is
         return carry_profile
     n, x = setup.params.n, setup.extra
     rows = np.asarray(carry_profile, dtype=float)

@@ -1,4 +1,4 @@
-"""The iteration runner: trials 1..J, hand-over between trials, divergence, for any plant and controller.
+"""The iteration loop: trials 1..J, hand-over between trials, divergence, for any plant and controller.
 
 :func:`iterate` yields one :class:`IterationResult` per finished trial, so a
 caller (the results writer, a notebook, a sweep worker) decides what to keep
@@ -11,7 +11,7 @@ The iteration domain is the controller kind's (contract in
 :mod:`ailc_cli.controllers.base`): its initial carry (for the paper's
 controller ``W_0(t) = W0``, ``theta_0(t) = theta0``), its hand-over from one
 trial's carry profile to what the next one reads, its initial states. The
-runner owns the schedule of initial conditions (spec 8), the plant's
+loop owns the schedule of initial conditions (spec 8), the plant's
 parameters per trial, the recording and the divergence check.
 """
 

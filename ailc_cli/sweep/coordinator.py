@@ -293,7 +293,7 @@ def prepare_sweep(
 
 # --------------------------------------------------------------------- run
 class SweepEvents:
-    """Hooks the runner calls; the CLI overrides them to print. All no-ops here."""
+    """Hooks the coordinator calls; the CLI overrides them to print. All no-ops here."""
 
     def started(self, prepared: Prepared, executor_description: str) -> None:
         """Before the first point is submitted."""
