@@ -32,6 +32,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from ._deprecated import renamed_attributes as _renamed
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .metrics import relative_change, stack_metrics
@@ -39,6 +40,9 @@ from .iterations import IterationResult, ProgressCallback, Setup, iterate, prepa
 from .storage.results import ResultsWriter, StepCheck
 
 IterationCallback = Callable[[IterationResult], None]
+
+#: ``ailc_cli.experiment.simulate`` (deprecated) is :func:`simulate_experiment`, with a ``DeprecationWarning``.
+__getattr__ = _renamed(__name__, {"simulate": "ailc_cli.experiment:simulate_experiment"})
 
 
 @dataclass
