@@ -37,7 +37,9 @@ from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .metrics import relative_change, stack_metrics
 from .iterations import IterationResult, ProgressCallback, Setup, iterate, prepare
+from .errors import AilcUserError
 from .storage.results import ResultsWriter, StepCheck
+from .storage.sink import ResultsSink
 
 IterationCallback = Callable[[IterationResult], None]
 
@@ -135,7 +137,7 @@ class _Trials:
     wall_times: list[float] = field(default_factory=list)
 
 
-def _take(trials: Iterable[IterationResult], *, writer: ResultsWriter | None = None,
+def _take(trials: Iterable[IterationResult], *, writer: ResultsSink | None = None,
           keep: list[IterationResult] | None = None, on_iteration: IterationCallback | None = None) -> _Trials:
     """The one path from trials to a run's record: every route (live run, in-memory run, stored outcome) uses it.
 
@@ -152,7 +154,7 @@ def _take(trials: Iterable[IterationResult], *, writer: ResultsWriter | None = N
             break
         out.metrics.append(it.metrics)
         out.wall_times.append(it.wall_time)
-        if writer:
+        if writer is not None:
             writer.append(it)
         if keep is not None:
             keep.append(it)
@@ -193,12 +195,14 @@ def check_step(cfg: ExperimentConfig, metrics: dict[str, np.ndarray], *, dt_fine
     return check
 
 
-def _close(writer: ResultsWriter, status: str, message: str, diverged: IterationResult | None, wall: float) -> None:
-    """Final attributes of a results file, the same for a live run and a stored outcome."""
+def _close(writer: ResultsSink, status: str, message: str, diverged: IterationResult | None, wall: float) -> None:
+    """How a run ended, the same for a live run and a stored outcome: its diverged trial, status and numbers."""
     extra: dict[str, float] = {"wall_time_total": wall}
     if diverged is not None:
         writer.write_diverged(diverged)
-        extra.update(diverged_iteration=diverged.j, diverged_time=diverged.diverged_at)
+        extra["diverged_iteration"] = diverged.j
+        if diverged.diverged_at is not None:
+            extra["diverged_time"] = diverged.diverged_at
     writer.finish(status, message, **extra)
 
 
@@ -227,6 +231,7 @@ def run_experiment(
     force: bool = False,
     on_iteration: IterationCallback | None = None,
     progress: ProgressCallback | None = None,
+    sink: ResultsSink | None = None,
 ) -> RunSummary:
     """Run ``cfg``, writing the results file iteration by iteration.
 
@@ -234,7 +239,8 @@ def run_experiment(
     ----------
     cfg : ExperimentConfig
     output : str or Path, optional
-        Results file; ``None`` runs in memory only.
+        Results file; ``None`` keeps only the summary's metrics (or hands
+        every trial to ``sink``).
     check_step_too : bool
         Also run at ``dt/2`` and store the comparison (``--check-step``).
     overwrite : bool
@@ -251,27 +257,42 @@ def run_experiment(
         Called with every finished iteration (the CLI's live table).
     progress : callable, optional
         ``progress(j, t)`` inside each trial (the CLI's progress bar).
+    sink : ResultsSink, optional
+        Instead of ``output``: any object with the members of
+        :class:`~ailc_cli.storage.sink.ResultsSink` takes the run, in the order
+        that protocol states (the results file's writer is one).
 
     Returns
     -------
     RunSummary
-        A ``KeyboardInterrupt`` still propagates, after the file was marked
-        ``interrupted`` with every finished iteration in it.
+        A ``KeyboardInterrupt`` still propagates, after the file (or the
+        sink's ``__exit__``) was told, with every finished iteration in it.
+
+    Raises
+    ------
+    AilcUserError
+        ``sink`` together with ``output`` or ``resume``, or ``resume`` without ``output``.
     """
+    if sink is not None and (output or resume):
+        raise AilcUserError("run_experiment: 'sink' takes the place of 'output', and 'resume' continues the results "
+                            "file named by 'output'. Fix: pass output=PATH (with resume=True to continue it) or "
+                            "sink=YOUR_SINK, not both.")
+    if resume and not output:
+        raise AilcUserError("run_experiment: 'resume' continues the results file named by 'output', and none was "
+                            "given. Fix: pass output=PATH of the unfinished run.")
     summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()
     resume_from = None
-    if resume:
-        if not output:
-            raise ValueError("resume needs an output file")
-        writer, resume_from = ResultsWriter.reopen(output, cfg, setup, force=force)
+    reopened: ResultsWriter | None = None
+    writer: ResultsSink | None = sink
+    if resume and output:
+        reopened, resume_from = ResultsWriter.reopen(output, cfg, setup, force=force)
+        writer = reopened
     elif output:
         writer = ResultsWriter(output, cfg, setup, overwrite=overwrite)
-    else:
-        writer = nullcontext()
     # leaving the block by an exception marks the file interrupted or failed
-    with writer as writer:
+    with writer if writer is not None else nullcontext():
         # only metrics are kept: an iteration's signals are on disk once written
         taken = _take(iterate(cfg, setup=setup, resume=resume_from, progress=progress), writer=writer,
                       on_iteration=on_iteration)
@@ -280,19 +301,19 @@ def run_experiment(
         if diverged is not None:
             summary.diverged_iteration, summary.diverged_time = diverged.j, diverged.diverged_at
         summary.metrics = stack_metrics(taken.metrics)
-        summary.iterations_completed = writer.count if writer else len(taken.metrics)
+        summary.iterations_completed = writer.count if writer is not None else len(taken.metrics)
         if check_step_too and summary.iterations_completed:
             # compare every finished iteration, also those of an earlier session when resuming
-            compared = writer.stored_metrics() if resume else summary.metrics
+            compared = reopened.stored_metrics() if reopened is not None else summary.metrics
             try:
                 summary.step_check = check_step(cfg, compared)
             except KeyboardInterrupt:
-                if writer:
+                if writer is not None:
                     writer.finish("interrupted", f"interrupted during the --check-step run at dt/2; the "
                                   f"{summary.iterations_completed} iterations at dt are complete and stored")
                 raise
-            if writer:
+            if writer is not None:
                 writer.write_step_check(summary.step_check)
-        if writer:
+        if writer is not None:
             _close(writer, summary.status, summary.message, diverged, _time.perf_counter() - start)
     return summary

@@ -48,11 +48,11 @@ says ``running``. SIGINT and SIGTERM wait for a commit to end.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, Callable
 
 import h5py
 import numpy as np
@@ -68,6 +68,9 @@ from ..metrics import METRICS
 from .commit import FilePair, is_locked, storage_error
 from ..scenarios import scenario_summary
 from .provenance import environment, utc_now
+
+if TYPE_CHECKING:  # the iteration loop's plain data (importing the loop here would load the engine for a report)
+    from ..iterations import IterationResult, Resume, Setup
 
 SCHEMA_VERSION = 1
 SCHEME = "rk4-fixed-step, v re-evaluated at every stage"
@@ -192,6 +195,8 @@ def _truncate(f: h5py.File, count: int) -> None:
 class ResultsWriter:
     """Create a results file and commit iterations to it as they finish.
 
+    The results sink ailc ships (:class:`~ailc_cli.storage.sink.ResultsSink`).
+
     Parameters
     ----------
     path : str or Path
@@ -214,7 +219,7 @@ class ResultsWriter:
     the name is claimed exclusively before any time is spent.
     """
 
-    def __init__(self, path: str | Path, cfg: ExperimentConfig, setup: Any, *, overwrite: bool = False,
+    def __init__(self, path: str | Path, cfg: ExperimentConfig, setup: Setup, *, overwrite: bool = False,
                  mirror: bool = True, _pair: FilePair | None = None):
         self.path = Path(path)
         self.cfg = cfg
@@ -244,7 +249,7 @@ class ResultsWriter:
                 raise
             raise err from None
 
-    def _header(self, f: h5py.File, cfg: ExperimentConfig, setup: Any, env: dict[str, str]) -> None:
+    def _header(self, f: h5py.File, cfg: ExperimentConfig, setup: Setup, env: dict[str, str]) -> None:
         attrs: dict[str, Any] = {
             "schema_version": SCHEMA_VERSION,
             "created_utc": utc_now(),
@@ -284,8 +289,8 @@ class ResultsWriter:
         f.create_group("provenance")
 
     @classmethod
-    def reopen(cls, path: str | Path, cfg: ExperimentConfig, setup: Any, *,
-               force: bool = False) -> tuple["ResultsWriter", Any]:
+    def reopen(cls, path: str | Path, cfg: ExperimentConfig, setup: Setup, *,
+               force: bool = False) -> tuple[ResultsWriter, Resume | None]:
         """Reopen an unfinished file of the same config to continue its run.
 
         Returns the writer and an :class:`ailc_cli.iterations.Resume` (``None``
@@ -342,15 +347,11 @@ class ResultsWriter:
                     "a file whose iterations no single version reproduces. Fix: resume with the code that made "
                     "it, or pass --force to continue anyway (the file then records it), or run to a new file.")
             profiles = writer._profiles(f, count)
-            resume = None
+            resume: Resume | None = None
             if count:
                 from ..iterations import Resume
 
-                names = {fl.name for fl in dataclasses.fields(Resume)}
-                if "carry_profile" in names:
-                    resume = Resume(count + 1, carry_profile=profiles)
-                else:
-                    resume = Resume(count + 1, **{f"{k}_profile": v for k, v in profiles.items()})
+                resume = Resume(count + 1, carry_profile=profiles)
             env = environment()
             note = (f"resumed at iteration {count + 1} by ailc {env['ailc_version']} ({env['git_commit'] or 'no git'})"
                     f" with --force although iterations were computed by {others}") if others else ""
@@ -435,7 +436,7 @@ class ResultsWriter:
                 raise
             raise err from None
 
-    def append(self, it: Any) -> None:
+    def append(self, it: IterationResult) -> None:
         """Commit one finished iteration (an ``IterationResult``): after it returns, it is on disk."""
         j = self.count
         code = self._code
@@ -482,8 +483,12 @@ class ResultsWriter:
         self._write(change)
         self.count = j + 1
 
-    def write_diverged(self, it: Any) -> None:
+    def write_diverged(self, it: IterationResult) -> None:
         """Keep the signals of the trial that diverged (NaN after its last healthy sample)."""
+        if it.diverged_at is None:
+            raise ValueError(f"write_diverged: iteration {it.j} did not diverge (its diverged_at is None)")
+        diverged_at = float(it.diverged_at)
+
         def change(f: h5py.File) -> None:
             # a run that diverged in its first iteration still names what it records, with 0 rows
             for group, rows in (("signals", {k: _signal_rows(k, v) for k, v in it.signals.items()}),
@@ -496,7 +501,7 @@ class ResultsWriter:
                         if name in self._info:
                             d.attrs["description"], d.attrs["units"] = self._info[name]
             g = f.require_group("diverged")
-            g.attrs.update({"iteration": it.j, "time": float(it.diverged_at)})
+            g.attrs.update({"iteration": it.j, "time": diverged_at})
             sig = g.require_group("signals")
             for name, arr in it.signals.items():
                 sig.create_dataset(name, data=_signal_rows(name, arr), compression="gzip", compression_opts=4,
@@ -512,7 +517,7 @@ class ResultsWriter:
         f = self.pair.latest
         return {k: d[: self.count] for k, d in f["metrics"].items() if k != "wall_time"}
 
-    def write_step_check(self, check: "StepCheck") -> None:
+    def write_step_check(self, check: StepCheck) -> None:
         """Store the ``--check-step`` comparison (see :class:`StepCheck`)."""
         def change(f: h5py.File) -> None:
             g = f.require_group("step_check")
@@ -556,10 +561,11 @@ class ResultsWriter:
             pair.close(commit=False)
             raise
 
-    def __enter__(self) -> "ResultsWriter":
+    def __enter__(self) -> ResultsWriter:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
         pair = getattr(self, "pair", None)
         if pair is None or pair.work is None and pair.done is None:
             return

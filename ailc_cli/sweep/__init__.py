@@ -1,13 +1,15 @@
 """Parameter sweeps: grid/zip/repeat expansion, executors (local pool, Dask), resume, summary, plots.
 
 Flow: :mod:`.spec` (what varies) -> :mod:`.plan` (validated points) ->
-:mod:`.coordinator` (manifest, resume, the loop) with an executor from
-:mod:`.executors` or :mod:`.dask_executor` -> :mod:`.summary` (tables) ->
+:mod:`.coordinator` (manifest, resume, the loop) with an executor (the protocol
+:class:`.executor.Executor`) from :mod:`.executors` or :mod:`.dask_executor`;
+workers execute :mod:`.tasks` -> :mod:`.summary` (tables) ->
 :mod:`.report` (figures). :mod:`.lock` keeps one coordinator per
 directory, :mod:`.durable` makes its writes survive a crash.
 :mod:`.command` is the ``ailc sweep`` CLI. The user guide is ``docs/sweep.md``.
 """
 
+from .executor import Executor
 from .executors import LocalExecutor, SerialExecutor, default_workers
 from .manifest import Manifest, load_manifest
 from .plan import Point, make_plan
@@ -17,6 +19,7 @@ from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
 from .summary import read_summary
 
 __all__ = [
+    "Executor",
     "LocalExecutor",
     "Manifest",
     "Point",

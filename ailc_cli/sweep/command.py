@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 from rich.console import Console
@@ -22,6 +22,7 @@ from ..config.loader import parse_override, read_yaml
 from ..interrupts import sigterm_as_keyboard_interrupt
 from .plan import Point, estimate, format_values
 from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
+from .executor import Executor
 from .spec import SweepError, is_sweep_file, spec_from_dict, spec_from_options
 from .tasks import PointResult
 
@@ -112,7 +113,7 @@ def _print_dry_run(prepared: Prepared, workers: int) -> None:
                   f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression.")
 
 
-def _make_executor(kind: ExecutorKind, workers: int, scheduler: Optional[str]):
+def _make_executor(kind: ExecutorKind, workers: int, scheduler: Optional[str]) -> Executor[Any]:
     if kind is ExecutorKind.local:
         from .executors import LocalExecutor, SerialExecutor
 

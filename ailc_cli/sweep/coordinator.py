@@ -36,6 +36,7 @@ from .plan import (InvalidPoint, Plan, Point, base_data, check_invalid, format_v
                    point_config, seed_warning)
 from .spec import DEFAULT_THRESHOLD, SweepError, SweepSpec
 from .summary import build_rows, read_point_file, write_csv, write_h5
+from .executor import Executor, H
 from .tasks import PointResult, PointTask
 
 RESUMABLE = ("running", "interrupted", "failed")
@@ -377,7 +378,7 @@ def write_summary(sweep_dir: Path, manifest: Manifest) -> list:
     return rows
 
 
-def run_sweep(prepared: Prepared, executor, events: SweepEvents | None = None) -> SweepResult:
+def run_sweep(prepared: Prepared, executor: Executor[H], events: SweepEvents | None = None) -> SweepResult:
     """Lock the folder, run the points of ``prepared`` that are not finished, then write the summary.
 
     Parameters
@@ -386,8 +387,11 @@ def run_sweep(prepared: Prepared, executor, events: SweepEvents | None = None) -
         From :func:`prepare_sweep`; merged again with the folder under its
         lock (another sweep may have finished points since), and updated in
         place.
-    executor
-        An entered executor (see :mod:`ailc_cli.sweep.executors`).
+    executor : Executor
+        An entered executor: :class:`~ailc_cli.sweep.executors.SerialExecutor`,
+        :class:`~ailc_cli.sweep.executors.LocalExecutor`,
+        :class:`~ailc_cli.sweep.dask_executor.DaskExecutor` or any object
+        with the members of the protocol :class:`~ailc_cli.sweep.executor.Executor`.
     events : SweepEvents, optional
 
     Returns
@@ -415,7 +419,7 @@ def _remove_stale_temporaries(sweep_dir: Path) -> None:
                 p.unlink(missing_ok=True)
 
 
-def _run_locked(prepared: Prepared, executor, events: SweepEvents) -> SweepResult:
+def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) -> SweepResult:
     sweep_dir, manifest = prepared.sweep_dir, prepared.manifest
     make_dirs_durably(sweep_dir / "points")
     _remove_stale_temporaries(sweep_dir)
@@ -423,9 +427,9 @@ def _run_locked(prepared: Prepared, executor, events: SweepEvents) -> SweepResul
     manifest.save(sweep_dir)
     queue = list(prepared.to_run)
     total = len(queue)
-    inflight: dict[Any, tuple[Point, PointTask]] = {}
+    inflight: dict[H, tuple[Point, PointTask]] = {}
     results: list[PointResult] = []
-    ships = bool(getattr(executor, "ships_files", False))
+    ships = bool(getattr(executor, "ships_files", False))  # executors written before the protocol may lack it
     events.started(prepared, executor.description)
 
     def record(point: Point, result: PointResult) -> None:

@@ -13,7 +13,8 @@ needs the same ailc version installed (a worker whose ailc hashes a point
 differently reports the point ``failed``). Dask is imported here only,
 when the executor starts.
 
-The executor follows the contract in :mod:`ailc_cli.sweep.executors`.
+The executor implements :class:`~ailc_cli.sweep.executor.Executor`; its
+handles are ``distributed.Future``.
 ``--executor dask-local`` starts a :class:`distributed.LocalCluster` of
 single-threaded worker processes on the loopback interface (the Nanny
 already pins OMP/MKL/OpenBLAS threads to 1 through
@@ -24,11 +25,15 @@ tcp://HOST:PORT`` connects to a running cluster.
 from __future__ import annotations
 
 import logging
-from typing import Any
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
 
 from ..errors import AilcUserError
 from .executors import interrupted_result
 from .tasks import PointResult, PointTask, execute_point_detached, store_detached
+
+if TYPE_CHECKING:
+    from distributed import Future
 
 CONNECT_TIMEOUT = "20s"
 
@@ -94,7 +99,8 @@ class DaskExecutor:
         self.description = f"{where} ({threads} worker threads)"
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
         if self._client is not None:
             self._client.close()
             self._client = None
@@ -102,10 +108,10 @@ class DaskExecutor:
             self._cluster.close()
             self._cluster = None
 
-    def submit(self, task: PointTask):
+    def submit(self, task: PointTask) -> "Future":
         return self._client.submit(execute_point_detached, task, pure=False, key=f"ailc-point-{task.id}")
 
-    def wait(self, handles: list, timeout: float) -> list:
+    def wait(self, handles: list["Future"], timeout: float) -> list["Future"]:
         if not handles:
             return []
         try:
@@ -114,7 +120,7 @@ class DaskExecutor:
             return []
         return list(done)
 
-    def collect(self, handle, task: PointTask) -> PointResult:
+    def collect(self, handle: "Future", task: PointTask) -> PointResult:
         """Fetch the file's bytes and write the point file here, in the coordinator."""
         if handle.status == "cancelled":
             return interrupted_result(task)
@@ -126,7 +132,7 @@ class DaskExecutor:
             handle.release()
         return store_detached(task, answer)
 
-    def interrupt(self, handles: list, timeout: float) -> list:
+    def interrupt(self, handles: list["Future"], timeout: float) -> list["Future"]:
         """Cancel the submitted points; nothing of theirs was written, so none reports back."""
         if handles and self._client is not None:
             self._client.cancel(handles)

@@ -1,17 +1,8 @@
 """Where points run: in this process, or on a local pool of worker processes.
 
-An executor has a small written contract, which the coordinator relies on and
-:mod:`ailc_cli.sweep.dask_executor` also follows:
-
-1. It is a context manager; resources (processes, a cluster) live inside.
-2. ``capacity`` is how many points it runs at once; the coordinator never has
-   more than that many submitted, so "submitted" means "running".
-3. ``submit(task)`` returns a handle; ``wait(handles, timeout)`` returns
-   the handles that are done (possibly none after ``timeout`` seconds).
-4. ``collect(handle, task)`` returns the :class:`~ailc_cli.sweep.tasks.PointResult`
-   (writing the point's file first when the worker did not).
-5. ``interrupt(handles, timeout)`` stops the running points after Ctrl-C
-   and returns the handles that still reported back.
+Both follow the executor contract, :class:`~ailc_cli.sweep.executor.Executor`
+(a protocol, as :mod:`ailc_cli.sweep.dask_executor` also implements it);
+their handles are :class:`concurrent.futures.Future`.
 
 The local pool uses :class:`concurrent.futures.ProcessPoolExecutor` with
 the ``spawn`` start method (no fork of a process that holds numba, HDF5 and
@@ -34,6 +25,7 @@ import sys
 import time
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
+from types import TracebackType
 from typing import Iterator
 
 from .tasks import PointResult, PointTask, execute_point
@@ -56,9 +48,13 @@ def interrupted_result(task: PointTask, message: str = "") -> PointResult:
 
 # ---------------------------------------------------------------- serial
 class SerialExecutor:
-    """Runs points one by one in this process (``--workers 1``)."""
+    """Runs points one by one in this process (``--workers 1``).
+
+    An :class:`~ailc_cli.sweep.executor.Executor` whose handles are futures it resolves itself, in :meth:`wait`.
+    """
 
     capacity = 1
+    ships_files = False  # the point runs here, next to its file
 
     def __init__(self) -> None:
         self.description = "this process (1 worker)"
@@ -67,7 +63,8 @@ class SerialExecutor:
     def __enter__(self) -> "SerialExecutor":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
         self._pending.clear()
 
     def submit(self, task: PointTask) -> cf.Future:
@@ -176,6 +173,8 @@ def pinned_threads() -> Iterator[None]:
 class LocalExecutor:
     """A pool of ``workers`` processes on this machine, one point per task.
 
+    An :class:`~ailc_cli.sweep.executor.Executor` whose handles are the pool's futures.
+
     Parameters
     ----------
     workers : int
@@ -183,6 +182,8 @@ class LocalExecutor:
     start_method : str
         ``spawn`` (default) or ``forkserver``.
     """
+
+    ships_files = False  # the workers share this machine's disk
 
     def __init__(self, workers: int, start_method: str = "spawn") -> None:
         if workers < 1:
@@ -205,7 +206,8 @@ class LocalExecutor:
         self._pool = self._new_pool()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
         try:
             if self._pool is not None:
                 self._pool.shutdown(wait=True, cancel_futures=True)
