@@ -11,7 +11,7 @@ The CLI (``ailc``) is a thin shell over this library::
 Flow: config -> plants, controller -> engine -> iteration loop (iterations) -> storage -> report, sweep -> cli.
 """
 
-from ._deprecated import renamed_attributes as _renamed
+from ._deprecated import install_moved_modules as _install_moved_modules, renamed_attributes as _renamed
 from .config import ExperimentConfig, config_hash, diagnose, load_config
 from .errors import AilcUserError, ConfigError, ResultsFileError
 from .experiment import RunOutcome, RunSummary, run_experiment, simulate_experiment, write_outcome
@@ -23,6 +23,7 @@ __version__ = ailc_version()
 
 #: Deprecated names (issue 11), still resolved with a ``DeprecationWarning`` that names the new one.
 __getattr__ = _renamed(__name__, {"simulate": "ailc_cli:simulate_experiment"})
+_install_moved_modules()  # ailc_cli.runner, ailc_cli.sweep.runner
 
 __all__ = [
     "AilcUserError",

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 import ailc_cli
-from ailc_cli._deprecated import MOVED_MODULES
 from ailc_cli.config.schema import PlantConfig
 from ailc_cli.plants import PLANTS
 
@@ -41,8 +40,6 @@ def test_plant_kinds_keep_the_contract(kind):
 
 def _public_functions():
     for info in pkgutil.walk_packages(ailc_cli.__path__, prefix="ailc_cli."):
-        if info.name in MOVED_MODULES:  # deprecated shims: importing one warns (tests/test_deprecated.py)
-            continue
         module = importlib.import_module(info.name)
         yield module.__name__, module
         for name, obj in vars(module).items():

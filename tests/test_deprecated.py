@@ -6,6 +6,7 @@ No simulation runs here: an alias that *is* the new object returns what the new 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 import warnings
 
@@ -74,8 +75,18 @@ def test_the_current_names_do_not_warn():
         from ailc_cli.sweep import prepare_sweep, run_sweep  # noqa: F401
 
 
+def test_the_finder_is_installed_once_and_leaves_other_names_alone():
+    from ailc_cli._deprecated import MovedModules, install_moved_modules
+
+    install_moved_modules()
+    assert sum(isinstance(f, MovedModules) for f in sys.meta_path) == 1
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("ailc_cli.no_such_module")
+
+
 @pytest.mark.parametrize("old", sorted(MOVED_MODULES))
 def test_a_moved_module_warns_on_import_and_forwards_every_name(old, monkeypatch):
+    assert importlib.util.find_spec(old) is not None
     new = importlib.import_module(MOVED_MODULES[old])
     monkeypatch.delitem(sys.modules, old, raising=False)  # import it afresh: a module warns once, when first imported
     with warnings.catch_warnings(record=True) as record:
@@ -84,7 +95,7 @@ def test_a_moved_module_warns_on_import_and_forwards_every_name(old, monkeypatch
     w = _only_deprecation(record)
     assert f"module {old} is deprecated: import {new.__name__} instead" in str(w.message)
     shim = sys.modules[old]
-    assert shim.__all__
+    assert shim.__all__ and shim.__spec__.origin is None  # made by the finder: no file at the old path
     for name in shim.__all__:
         assert getattr(shim, name) is getattr(new, name), name
     namespace: dict = {}

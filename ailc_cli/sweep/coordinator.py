@@ -486,3 +486,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             manifest.save(sweep_dir)
             write_summary(sweep_dir, manifest)
     return SweepResult(sweep_dir, manifest, results, prepared.done)
+
+
+__all__ = ["Prepared", "SweepEvents", "SweepResult", "lookup", "point_values", "prepare_sweep", "run_sweep",
+           "write_summary"]
