@@ -7,11 +7,19 @@ The library entry points the CLI, sweeps and notebooks share::
     summary = run_experiment(cfg, "outputs/paper.h5", overwrite=True)
     summary.metrics["sup_abs_e_settled"]      # (J, n)
 
-:func:`simulate` runs in memory (no file), for workers that hand results to
-a coordinator; :func:`write_outcome` stores such a result. All three take
+:func:`simulate_experiment` runs in memory (no file), for workers that hand results
+to a coordinator; :func:`write_outcome` stores such a result. All three take
 their trials through one function (``_take``: append each finished
 iteration, stop at the diverged one) and end the file with one (``_close``),
 so a stored outcome is the file a live run writes (tests/test_one_path.py).
+
+Names across the library: ``run_*`` ends in a results file
+(:func:`run_experiment`, :func:`~ailc_cli.convergence.run_study`,
+:func:`~ailc_cli.sweep.run_sweep`); ``simulate_*`` computes in memory and
+writes nothing; ``execute_*`` is a worker carrying out one task shipped to it
+as plain data (:func:`~ailc_cli.sweep.tasks.execute_point`,
+:func:`~ailc_cli.convergence.study.execute_level`). The trials of one run
+are the iteration loop's (:mod:`ailc_cli.iterations`).
 """
 
 from __future__ import annotations
@@ -24,13 +32,19 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from ._deprecated import renamed_attributes as _renamed
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .metrics import relative_change, stack_metrics
-from .runner import IterationResult, ProgressCallback, Setup, iterate, prepare
+from .iterations import IterationResult, ProgressCallback, Setup, iterate, prepare
+from .errors import AilcUserError
 from .storage.results import ResultsWriter, StepCheck
+from .storage.sink import ResultsSink
 
 IterationCallback = Callable[[IterationResult], None]
+
+#: ``ailc_cli.experiment.simulate`` (deprecated) is :func:`simulate_experiment`, with a ``DeprecationWarning``.
+__getattr__ = _renamed(__name__, {"simulate": "ailc_cli.experiment:simulate_experiment"})
 
 
 @dataclass
@@ -82,8 +96,9 @@ class RunOutcome:
     diverged: IterationResult | None = None
 
 
-def simulate(cfg: ExperimentConfig, *, dt: float | None = None, on_iteration: IterationCallback | None = None,
-             progress: ProgressCallback | None = None, fuse: bool = True) -> RunOutcome:
+def simulate_experiment(cfg: ExperimentConfig, *, dt: float | None = None,
+                        on_iteration: IterationCallback | None = None, progress: ProgressCallback | None = None,
+                        fuse: bool = True) -> RunOutcome:
     """Run every iteration in memory (all signals kept); stop at divergence.
 
     Parameters
@@ -95,7 +110,7 @@ def simulate(cfg: ExperimentConfig, *, dt: float | None = None, on_iteration: It
     on_iteration : callable, optional
         Called with each finished :class:`IterationResult`.
     progress : callable, optional
-        ``progress(j, t)`` inside each trial (:func:`~ailc_cli.runner.iterate`).
+        ``progress(j, t)`` inside each trial (:func:`~ailc_cli.iterations.iterate`).
     fuse : bool
         Allow a controller's fused RK4 fast path (``False``: plain RK4 on f(t, x)).
     """
@@ -122,7 +137,7 @@ class _Trials:
     wall_times: list[float] = field(default_factory=list)
 
 
-def _take(trials: Iterable[IterationResult], *, writer: ResultsWriter | None = None,
+def _take(trials: Iterable[IterationResult], *, writer: ResultsSink | None = None,
           keep: list[IterationResult] | None = None, on_iteration: IterationCallback | None = None) -> _Trials:
     """The one path from trials to a run's record: every route (live run, in-memory run, stored outcome) uses it.
 
@@ -139,7 +154,7 @@ def _take(trials: Iterable[IterationResult], *, writer: ResultsWriter | None = N
             break
         out.metrics.append(it.metrics)
         out.wall_times.append(it.wall_time)
-        if writer:
+        if writer is not None:
             writer.append(it)
         if keep is not None:
             keep.append(it)
@@ -180,12 +195,14 @@ def check_step(cfg: ExperimentConfig, metrics: dict[str, np.ndarray], *, dt_fine
     return check
 
 
-def _close(writer: ResultsWriter, status: str, message: str, diverged: IterationResult | None, wall: float) -> None:
-    """Final attributes of a results file, the same for a live run and a stored outcome."""
+def _close(writer: ResultsSink, status: str, message: str, diverged: IterationResult | None, wall: float) -> None:
+    """How a run ended, the same for a live run and a stored outcome: its diverged trial, status and numbers."""
     extra: dict[str, float] = {"wall_time_total": wall}
     if diverged is not None:
         writer.write_diverged(diverged)
-        extra.update(diverged_iteration=diverged.j, diverged_time=diverged.diverged_at)
+        extra["diverged_iteration"] = diverged.j
+        if diverged.diverged_at is not None:
+            extra["diverged_time"] = diverged.diverged_at
     writer.finish(status, message, **extra)
 
 
@@ -214,6 +231,7 @@ def run_experiment(
     force: bool = False,
     on_iteration: IterationCallback | None = None,
     progress: ProgressCallback | None = None,
+    sink: ResultsSink | None = None,
 ) -> RunSummary:
     """Run ``cfg``, writing the results file iteration by iteration.
 
@@ -221,7 +239,8 @@ def run_experiment(
     ----------
     cfg : ExperimentConfig
     output : str or Path, optional
-        Results file; ``None`` runs in memory only.
+        Results file; ``None`` keeps only the summary's metrics (or hands
+        every trial to ``sink``).
     check_step_too : bool
         Also run at ``dt/2`` and store the comparison (``--check-step``).
     overwrite : bool
@@ -238,27 +257,42 @@ def run_experiment(
         Called with every finished iteration (the CLI's live table).
     progress : callable, optional
         ``progress(j, t)`` inside each trial (the CLI's progress bar).
+    sink : ResultsSink, optional
+        Instead of ``output``: any object with the members of
+        :class:`~ailc_cli.storage.sink.ResultsSink` takes the run, in the order
+        that protocol states (the results file's writer is one).
 
     Returns
     -------
     RunSummary
-        A ``KeyboardInterrupt`` still propagates, after the file was marked
-        ``interrupted`` with every finished iteration in it.
+        A ``KeyboardInterrupt`` still propagates, after the file (or the
+        sink's ``__exit__``) was told, with every finished iteration in it.
+
+    Raises
+    ------
+    AilcUserError
+        ``sink`` together with ``output`` or ``resume``, or ``resume`` without ``output``.
     """
+    if sink is not None and (output or resume):
+        raise AilcUserError("run_experiment: 'sink' takes the place of 'output', and 'resume' continues the results "
+                            "file named by 'output'. Fix: pass output=PATH (with resume=True to continue it) or "
+                            "sink=YOUR_SINK, not both.")
+    if resume and not output:
+        raise AilcUserError("run_experiment: 'resume' continues the results file named by 'output', and none was "
+                            "given. Fix: pass output=PATH of the unfinished run.")
     summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()
     resume_from = None
-    if resume:
-        if not output:
-            raise ValueError("resume needs an output file")
-        writer, resume_from = ResultsWriter.reopen(output, cfg, setup, force=force)
+    reopened: ResultsWriter | None = None
+    writer: ResultsSink | None = sink
+    if resume and output:
+        reopened, resume_from = ResultsWriter.reopen(output, cfg, setup, force=force)
+        writer = reopened
     elif output:
         writer = ResultsWriter(output, cfg, setup, overwrite=overwrite)
-    else:
-        writer = nullcontext()
     # leaving the block by an exception marks the file interrupted or failed
-    with writer as writer:
+    with writer if writer is not None else nullcontext():
         # only metrics are kept: an iteration's signals are on disk once written
         taken = _take(iterate(cfg, setup=setup, resume=resume_from, progress=progress), writer=writer,
                       on_iteration=on_iteration)
@@ -267,19 +301,19 @@ def run_experiment(
         if diverged is not None:
             summary.diverged_iteration, summary.diverged_time = diverged.j, diverged.diverged_at
         summary.metrics = stack_metrics(taken.metrics)
-        summary.iterations_completed = writer.count if writer else len(taken.metrics)
+        summary.iterations_completed = writer.count if writer is not None else len(taken.metrics)
         if check_step_too and summary.iterations_completed:
             # compare every finished iteration, also those of an earlier session when resuming
-            compared = writer.stored_metrics() if resume else summary.metrics
+            compared = reopened.stored_metrics() if reopened is not None else summary.metrics
             try:
                 summary.step_check = check_step(cfg, compared)
             except KeyboardInterrupt:
-                if writer:
+                if writer is not None:
                     writer.finish("interrupted", f"interrupted during the --check-step run at dt/2; the "
                                   f"{summary.iterations_completed} iterations at dt are complete and stored")
                 raise
-            if writer:
+            if writer is not None:
                 writer.write_step_check(summary.step_check)
-        if writer:
+        if writer is not None:
             _close(writer, summary.status, summary.message, diverged, _time.perf_counter() - start)
     return summary
