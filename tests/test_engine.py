@@ -540,10 +540,10 @@ def test_chunked_trial_is_bit_identical_to_one_call(monkeypatch):
     assert len(seen) > 40 and all(0 < t < 0.3 for _, t in seen)
     # a machine too slow for any chunk: every call overruns the wall target, so the sizer keeps cutting the
     # chunks down (to single steps), at places that depend on timing alone
-    monkeypatch.setattr(runner, "CHUNK_SECONDS", 0.25)
-    monkeypatch.setattr(runner, "CHUNK_WALL_SECONDS", 1e-9)
+    monkeypatch.setattr(iterations, "CHUNK_SECONDS", 0.25)
+    monkeypatch.setattr(iterations, "CHUNK_WALL_SECONDS", 1e-9)
     tiny = []
-    cut = simulate(cfg, progress=lambda j, t: tiny.append(t))
+    cut = simulate_experiment(cfg, progress=lambda j, t: tiny.append(t))
     assert len(tiny) > 5000
     for a, b, c in zip(whole.iterations, chunked.iterations, cut.iterations, strict=True):
         for name in a.signals:
