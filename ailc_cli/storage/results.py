@@ -53,7 +53,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import h5py
 import numpy as np
@@ -74,6 +74,9 @@ from ..metrics import METRICS
 from ..scenarios import scenario_summary
 from .commit import FilePair, is_locked, storage_error
 from .provenance import environment, utc_now
+
+if TYPE_CHECKING:  # the iteration loop's plain data (importing the loop here would load the engine for a report)
+    from ..iterations import IterationResult, Resume, Setup
 
 SCHEMA_VERSION = 1
 SCHEME = "rk4-fixed-step, v re-evaluated at every stage"
@@ -198,12 +201,14 @@ def _truncate(f: h5py.File, count: int) -> None:
 class ResultsWriter:
     """Create a results file and commit iterations to it as they finish.
 
+    The results sink ailc ships (:class:`~ailc_cli.storage.sink.ResultsSink`).
+
     Parameters
     ----------
     path : str or Path
     cfg : ExperimentConfig
         Resolved config (stored as YAML and hashed).
-    setup : ailc_cli.runner.Setup
+    setup : ailc_cli.iterations.Setup
         Time grid, reference and schedule of the run.
     overwrite : bool
         Replace an existing file (otherwise :class:`OutputExistsError`). The
@@ -220,7 +225,7 @@ class ResultsWriter:
     the name is claimed exclusively before any time is spent.
     """
 
-    def __init__(self, path: str | Path, cfg: ExperimentConfig, setup: Any, *, overwrite: bool = False,
+    def __init__(self, path: str | Path, cfg: ExperimentConfig, setup: Setup, *, overwrite: bool = False,
                  mirror: bool = True, _pair: FilePair | None = None):
         self.path = Path(path)
         self.cfg = cfg
@@ -250,7 +255,7 @@ class ResultsWriter:
                 raise
             raise err from None
 
-    def _header(self, f: h5py.File, cfg: ExperimentConfig, setup: Any, env: dict[str, str]) -> None:
+    def _header(self, f: h5py.File, cfg: ExperimentConfig, setup: Setup, env: dict[str, str]) -> None:
         attrs: dict[str, Any] = {
             "schema_version": SCHEMA_VERSION,
             "created_utc": utc_now(),
@@ -290,11 +295,11 @@ class ResultsWriter:
         f.create_group("provenance")
 
     @classmethod
-    def reopen(cls, path: str | Path, cfg: ExperimentConfig, setup: Any, *,
-               force: bool = False) -> tuple[ResultsWriter, Any]:
+    def reopen(cls, path: str | Path, cfg: ExperimentConfig, setup: Setup, *,
+               force: bool = False) -> tuple[ResultsWriter, Resume | None]:
         """Reopen an unfinished file of the same config to continue its run.
 
-        Returns the writer and an :class:`ailc_cli.runner.Resume` (``None``
+        Returns the writer and an :class:`ailc_cli.iterations.Resume` (``None``
         when no iteration had finished). Rows past ``iterations_completed``
         (a write of an older ailc cut short) and any ``/step_check`` or
         ``/diverged`` are dropped; the status goes back to ``running``.
@@ -350,9 +355,9 @@ class ResultsWriter:
                     "a file whose iterations no single version reproduces. Fix: resume with the code that made "
                     "it, or pass --force to continue anyway (the file then records it), or run to a new file.")
             profiles = writer._profiles(f, count)
-            resume = None
+            resume: Resume | None = None
             if count:
-                from ..runner import Resume
+                from ..iterations import Resume
 
                 resume = Resume(count + 1, carry_profile=profiles)
             env = environment()
@@ -440,7 +445,7 @@ class ResultsWriter:
                 raise
             raise err from None
 
-    def append(self, it: Any) -> None:
+    def append(self, it: IterationResult) -> None:
         """Commit one finished iteration (an ``IterationResult``): after it returns, it is on disk."""
         j = self.count
         code = self._code
@@ -460,9 +465,9 @@ class ResultsWriter:
             if j == 0 and "W" in it.carry_T and "n_rules" not in f.attrs:
                 f.attrs["n_rules"] = int(np.shape(it.carry_T["W"])[0])
             met = f["metrics"]
-            for name, arr in it.metrics.items():
+            for name, value in it.metrics.items():
                 new = name not in met
-                d = _append_rows(met, name, j, np.asarray(arr, dtype=float))
+                d = _append_rows(met, name, j, np.asarray(value, dtype=float))
                 if new:
                     d.attrs["description"] = _describe(name)
             new = "wall_time" not in met
@@ -487,8 +492,12 @@ class ResultsWriter:
         self._write(change)
         self.count = j + 1
 
-    def write_diverged(self, it: Any) -> None:
+    def write_diverged(self, it: IterationResult) -> None:
         """Keep the signals of the trial that diverged (NaN after its last healthy sample)."""
+        if it.diverged_at is None:
+            raise ValueError(f"write_diverged: iteration {it.j} did not diverge (its diverged_at is None)")
+        diverged_at = float(it.diverged_at)
+
         def change(f: h5py.File) -> None:
             # a run that diverged in its first iteration still names what it records, with 0 rows
             for group, rows in (("signals", {k: _signal_rows(k, v) for k, v in it.signals.items()}),
@@ -501,7 +510,7 @@ class ResultsWriter:
                         if name in self._info:
                             d.attrs["description"], d.attrs["units"] = self._info[name]
             g = f.require_group("diverged")
-            g.attrs.update({"iteration": it.j, "time": float(it.diverged_at)})
+            g.attrs.update({"iteration": it.j, "time": diverged_at})
             sig = g.require_group("signals")
             for name, arr in it.signals.items():
                 sig.create_dataset(name, data=_signal_rows(name, arr), compression="gzip", compression_opts=4,

@@ -1,4 +1,4 @@
-"""``ailc sweep``: the thin command over :mod:`ailc_cli.sweep.runner`; it only parses and prints.
+"""``ailc sweep``: the thin command over :mod:`ailc_cli.sweep.coordinator`; it only parses and prints.
 
 Registered in :mod:`ailc_cli.cli` as ``app.command("sweep")(user_errors(sweep_command))``,
 so a :class:`~ailc_cli.errors.AilcUserError` exits 2 without a traceback and
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -28,8 +28,9 @@ from rich.text import Text
 
 from ..config.loader import parse_override, read_yaml
 from ..interrupts import sigterm_as_keyboard_interrupt
+from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
+from .executor import Executor
 from .plan import Point, estimate, format_values
-from .runner import Prepared, SweepEvents, prepare_sweep, run_sweep
 from .spec import SweepError, is_sweep_file, spec_from_dict, spec_from_options
 from .tasks import PointResult
 
@@ -121,7 +122,7 @@ def _print_dry_run(prepared: Prepared, workers: int) -> None:
                   f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression.")
 
 
-def _make_executor(kind: ExecutorKind, workers: int, scheduler: str | None):
+def _make_executor(kind: ExecutorKind, workers: int, scheduler: str | None) -> Executor[Any]:
     if kind is ExecutorKind.local:
         from .executors import LocalExecutor, SerialExecutor
 
