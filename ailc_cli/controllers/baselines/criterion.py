@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .learning import q_magnitude
 
@@ -62,6 +61,8 @@ def convergence_criterion(a, Kp, Kd, Lp, Ld, tau_d: float, ba, profile_dt: float
         best_f, best = grid[k], r[k]
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, N_GRID - 1)]
         if hi > lo:
+            from scipy.optimize import minimize_scalar  # imported when used: slow to import
+
             res = minimize_scalar(lambda f: -ratio(np.array([f]), *args)[0], bounds=(lo, hi), method="bounded",
                                   options={"xatol": 1e-9 * hi})
             if -res.fun > best:

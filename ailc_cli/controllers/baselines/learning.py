@@ -10,7 +10,8 @@ Plain numpy and scipy, run once per trial.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
+
+# scipy.signal is imported where it is used: it takes 1-3 s to import, which every `ailc` command paid
 
 
 def shift(x: np.ndarray, lead: int) -> np.ndarray:
@@ -26,6 +27,8 @@ def q_coefficients(q_order: int, q_cutoff: float | None, profile_dt: float) -> t
     """``(b, a)`` of the Butterworth low-pass of Q, or ``None`` for Q = identity (``q_cutoff`` None)."""
     if q_cutoff is None:
         return None
+    from scipy import signal
+
     return signal.butter(q_order, q_cutoff, fs=1.0 / profile_dt)
 
 
@@ -33,6 +36,8 @@ def q_filter(x: np.ndarray, ba: tuple[np.ndarray, np.ndarray] | None) -> np.ndar
     """Q applied to ``x`` (N, n) along time: zero-phase filtfilt with its default padding, or a copy."""
     if ba is None:
         return np.array(x, dtype=float)
+    from scipy import signal
+
     return signal.filtfilt(ba[0], ba[1], x, axis=0)
 
 
@@ -48,5 +53,7 @@ def q_magnitude(freq_hz: np.ndarray, ba: tuple[np.ndarray, np.ndarray] | None, p
     freq_hz = np.asarray(freq_hz, dtype=float)
     if ba is None:
         return np.ones_like(freq_hz)
+    from scipy import signal
+
     _, h = signal.freqz(ba[0], ba[1], worN=freq_hz, fs=1.0 / profile_dt)
     return np.abs(h) ** 2
