@@ -11,7 +11,7 @@ Dynamics ``D(q) q'' + C(q, q') q' + G(q) + F(q') = u + d(t)`` with::
 
 (the standard model of Spong & Vidyasagar, *Robot Dynamics and Control*,
 sec. 6.4). Parameters travel as a plain array ``p`` in the order of
-:data:`PARAM_NAMES`, SI units. The compiled :func:`acceleration` is what the
+:data:`PARAM_NAMES`, SI units. The compiled :func:`forward_dynamics` is what the
 closed loop calls; :func:`inertia`, :func:`coriolis` and :func:`gravity` are
 the numpy verbs for tests and notebooks.
 """

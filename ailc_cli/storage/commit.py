@@ -206,6 +206,8 @@ class FilePair:
         ``False`` keeps only the working copy, for a file committed once
         (a whole stored outcome).
 
+    Notes
+    -----
     A change is a function of an open :class:`h5py.File`; :meth:`write`
     applies it to the working copy, :meth:`commit` makes every change so
     far the committed file and replays them into the other copy.

@@ -207,6 +207,8 @@ class ResultsWriter:
         writes everything to the working copy and commits once, in
         :meth:`finish` (:func:`~ailc_cli.experiment.write_outcome`).
 
+    Notes
+    -----
     Use as a context manager; :meth:`finish` sets the final status. Leaving
     the block with ``KeyboardInterrupt`` marks the file ``interrupted``, with
     any other exception ``failed``; committed iterations are kept either way.
