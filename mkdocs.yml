@@ -1,0 +1,84 @@
+# The API reference and the hand-written guides: `mkdocs build --strict` (README, "API reference").
+# Offline by construction: no intersphinx-like inventories, no CDN assets (the theme's highlight.js is off;
+# code is coloured by Pygments at build time), no analytics.
+site_name: ailc
+site_description: Adaptive iterative learning control experiments for robot manipulators
+docs_dir: docs
+site_dir: site
+strict: true
+use_directory_urls: false
+
+theme:
+  name: mkdocs
+  highlightjs: false
+  navigation_depth: 3
+
+hooks:
+  - scripts/mkdocs_offline_check.py  # fails the strict build on any asset the pages would fetch from the network
+
+extra_css:
+  - css/pygments.css
+  - css/api.css
+
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - admonition
+  - pymdownx.highlight:
+      use_pygments: true
+  - pymdownx.superfences
+
+plugins:
+  - search
+  - autorefs
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            extensions:
+              - scripts/griffe_sphinx_roles.py  # Sphinx roles (:func:`x`) in the docstrings become links
+            docstring_style: numpy
+            docstring_section_style: table
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            show_symbol_type_heading: true
+            show_symbol_type_toc: true
+            heading_level: 2
+            members_order: source
+            merge_init_into_class: true
+            separate_signature: true
+            show_signature_annotations: true
+            signature_crossrefs: true
+            show_if_no_docstring: false
+            filters: ["!^_"]
+
+nav:
+  - Home: index.md
+  - Guides:
+      - Extending (new plant, new controller): extending.md
+      - Robots (serial_dh, robot files): robots.md
+      - Baselines: baselines.md
+      - Scenarios: scenarios.md
+      - Reports: report.md
+      - Sweeps: sweep.md
+      - Convergence studies: convergence.md
+      - MATLAB, CSV, editors, scripts: toolbox.md
+      - "Spec: the controller": spec/controller.md
+  - API reference:
+      - Overview: api/index.md
+      - ailc_cli (top level): api/ailc_cli.md
+      - Config: api/config.md
+      - Plants: api/plants.md
+      - Controllers: api/controllers.md
+      - Scenarios: api/scenarios.md
+      - Engine: api/engine.md
+      - Experiment and iteration loop: api/experiment.md
+      - Storage: api/storage.md
+      - Report: api/report.md
+      - Sweep: api/sweep.md
+      - Convergence: api/convergence.md
+      - Errors: api/errors.md
