@@ -131,3 +131,59 @@ def test_an_edit_in_a_callee_file_recompiles_and_an_unchanged_tree_loads_from_ca
     third = _run(tmp_path)  # nothing edited: the same stepper, loaded from the disk cache
     assert third["module"] == second["module"] and third["q_end"] == second["q_end"]
     assert third["cache_hits"] >= 1
+
+
+CELL = textwrap.dedent('''
+    from ailc_cli.jit import stage_block
+
+    @stage_block
+    def fd(q, qd, tau, p, work, qdd):
+        qdd[0] = tau[0] - DAMPING * qd[0]
+
+    @stage_block
+    def inv(q, qd, qdd, p, work, tau):
+        tau[0] = qdd[0] + DAMPING * qd[0]
+''')
+
+
+def _cell_kind(damping: float, filename: str):
+    """A plant kind whose functions come from a "notebook cell": code compiled under a file name that does not
+    exist, its text kept in linecache (what IPython does), so that nothing can be read from disk."""
+    import linecache
+
+    import numpy as np
+
+    from ailc_cli.config.schema import PlantConfig
+    from ailc_cli.plants import PlantKind
+
+    text = CELL.replace("DAMPING", repr(damping))
+    linecache.cache[filename] = (len(text), None, text.splitlines(keepends=True), filename)
+    ns: dict = {}
+    exec(compile(text, filename, "exec"), ns)
+    return PlantKind("cell_arm", PlantConfig, lambda c: np.zeros(1), lambda c: 0, ns["fd"], ns["inv"])
+
+
+def test_a_kind_defined_in_a_notebook_cell_is_keyed_on_the_cell_text():
+    # The cell's file does not exist: the key must come from the text linecache keeps (it raised
+    # FileNotFoundError before), change when the text changes, and not when it does not.
+    import linecache
+
+    from ailc_cli.engine.compose import loop_sources, stepper_key
+    from ailc_cli.plants import PLANTS, register_plant
+
+    cell = "/nonexistent/ipykernel_0/1234.py"
+    assert not Path(cell).exists()
+    try:
+        register_plant(_cell_kind(0.5, cell))
+        assert Path(cell) in loop_sources("cell_arm", "pd")
+        key = stepper_key("cell_arm", "pd")
+        register_plant(_cell_kind(0.5, cell), replace=True)  # the same cell run again
+        assert stepper_key("cell_arm", "pd") == key
+        register_plant(_cell_kind(0.7, cell), replace=True)  # the cell edited
+        assert stepper_key("cell_arm", "pd") != key
+        register_plant(_cell_kind(0.5, "/nonexistent/ipykernel_1/1234.py"), replace=True)  # another kernel
+        assert stepper_key("cell_arm", "pd") != key
+    finally:
+        PLANTS.pop("cell_arm", None)
+        for name in (cell, "/nonexistent/ipykernel_1/1234.py"):
+            linecache.cache.pop(name, None)

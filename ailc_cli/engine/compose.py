@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import linecache
 import os
 import sys
 import tempfile
@@ -61,7 +62,7 @@ def loop_sources(plant: str, controller: str) -> list[Path]:
     files = {p for sub in ("engine", "controllers", "plants") for p in (_PACKAGE / sub).rglob("*.py")}
     files.add(_PACKAGE / "jit.py")
     files.update(Path(f) for f in plant_kind(plant).source_files + controller_kind(controller).source_files)
-    return sorted(p.resolve() for p in files)
+    return sorted(p.resolve() if p.exists() else p for p in files)  # a notebook cell: the name linecache knows
 
 
 def _bindings(plant: str, controller: str) -> str:
@@ -96,8 +97,23 @@ def stepper_key(plant: str, controller: str) -> str:
     h.update(numba.__version__.encode())
     for path in loop_sources(plant, controller):
         h.update(str(path).encode())
-        h.update(path.read_bytes())
+        kept = None if path.is_file() else _kept_source(path)
+        h.update(path.read_bytes() if kept is None else kept)
     return h.hexdigest()[:16]
+
+
+def _kept_source(path: Path) -> bytes | None:
+    """The text Python keeps of code that has no file on disk (a Jupyter cell, ``exec``), via ``linecache``.
+
+    A kind defined in a notebook has its compiled functions in cells, which
+    IPython registers in :mod:`linecache` under a file name that does not
+    exist; ``None`` when there is no such text either. The name (one per
+    kernel) stays in the key, so a new kernel compiles afresh: constants a
+    cell's function reads from another cell cannot reach it through a stale
+    cache.
+    """
+    lines = linecache.getlines(str(path))
+    return "".join(lines).encode() if lines else None
 
 
 def _safe(name: str) -> str:
