@@ -6,6 +6,15 @@ site_description: Adaptive iterative learning control experiments for robot mani
 docs_dir: docs
 site_dir: site
 strict: true
+validation:  # every link of a page checked, its #anchor included; --strict makes each finding an error
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
 use_directory_urls: false
 
 theme:

@@ -7,7 +7,9 @@ loaded the package, every role is resolved the way Sphinx resolves it (the
 object's own class, its module, the enclosing packages, then a unique suffix
 match anywhere in ``ailc_cli``) and replaced by an optional autorefs link; a
 resolved object that the site does not render (a private helper) shows as
-code. A role whose target names nothing in the package and is not another
+code. reST's ``text::`` before a literal block becomes ``text:`` (the
+indented block is a Markdown code block as it stands), and Sphinx's ``#:``
+comments above an attribute become its docstring. A role whose target names nothing in the package and is not another
 library's (``h5py.File``, ``numpy.random.default_rng``) is a warning, so
 ``mkdocs build --strict`` fails on a stale reference.
 """
@@ -21,6 +23,7 @@ from typing import Any
 import griffe
 
 _ROLE = re.compile(r":(?:py:)?(mod|class|func|data|meth|attr|exc|obj|const):`(~?)([^`<>]+?)`")
+_LITERAL = re.compile(r"^(.*?)\s*::$(?=\n\s*\n)", re.MULTILINE)  # reST "text::" before a literal block
 _TYPE_LINE = re.compile(r"^\s*\**[A-Za-z_][\w, *]*\s:\s")
 _OTHER_LIBRARIES = ("numpy", "np.", "scipy", "h5py", "numba", "pydantic", "dask", "matplotlib", "typer",
                     "filelock", "distributed", "yaml", "jinja2", "roboticstoolbox", "concurrent", "multiprocessing", "os.",
@@ -53,7 +56,8 @@ class SphinxRoles(griffe.Extension):
                 # a numpydoc ``name : type`` line: its type is shown as code, where a link cannot go
                 as_text = _TYPE_LINE.match(line) is not None
                 lines[i] = _ROLE.sub(lambda m: self._replace(m, obj, objects, as_text), line)
-            obj.docstring.value = "\n".join(lines)
+            obj.docstring.value = _LITERAL.sub(lambda m: m.group(1) + (":" if m.group(1).strip() else ""),
+                                               "\n".join(lines))
 
     def _replace(self, match: re.Match[str], obj: griffe.Object, objects: dict[str, Any], as_text: bool) -> str:
         role, short, target = match.groups()
