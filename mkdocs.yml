@@ -49,6 +49,8 @@ plugins:
           options:
             extensions:
               - scripts/griffe_sphinx_roles.py  # Sphinx roles (:func:`x`) in the docstrings become links
+              - griffe_pydantic:  # config blocks: each field with its type, default and Field(description=...)
+                  schema: false
             docstring_style: numpy
             docstring_section_style: table
             show_source: false
