@@ -16,7 +16,9 @@ library's (``h5py.File``, ``numpy.random.default_rng``) is a warning, so
 
 from __future__ import annotations
 
+import builtins
 import html
+import importlib.util
 import re
 from typing import Any
 
@@ -25,9 +27,7 @@ import griffe
 _ROLE = re.compile(r":(?:py:)?(mod|class|func|data|meth|attr|exc|obj|const):`(~?)([^`<>]+?)`")
 _LITERAL = re.compile(r"^(.*?)\s*::$(?=\n\s*\n)", re.MULTILINE)  # reST "text::" before a literal block
 _TYPE_LINE = re.compile(r"^\s*\**[A-Za-z_][\w, *]*\s:\s")
-_OTHER_LIBRARIES = ("numpy", "np.", "scipy", "h5py", "numba", "pydantic", "dask", "matplotlib", "typer",
-                    "filelock", "distributed", "yaml", "jinja2", "roboticstoolbox", "concurrent", "multiprocessing", "os.",
-                    "pathlib", "typing", "collections", "dataclasses", "signal.", "subprocess", "json.", "io.")
+_ALIASES = {"np": "numpy", "mpl": "matplotlib", "plt": "matplotlib"}  # how the docstrings abbreviate
 
 
 def _walk(obj: griffe.Object, out: dict[str, griffe.Object | griffe.Alias]) -> None:
@@ -68,7 +68,7 @@ class SphinxRoles(griffe.Extension):
         path = _resolve(target, obj, objects)
         code = shown if as_text else f"<code>{html.escape(shown)}</code>"
         if path is None:
-            if not target.startswith(_OTHER_LIBRARIES):
+            if not _elsewhere(target):
                 where = obj.relative_filepath if obj.filepath else obj.path
                 griffe.logger.warning(f"{where}:{obj.docstring.lineno}: {match.group(0)} in the docstring of {obj.path} "
                                       "names nothing in the package")
@@ -89,6 +89,19 @@ def _comment_docstring(attr: griffe.Attribute, loader: griffe.GriffeLoader) -> N
     if comment:
         attr.docstring = griffe.Docstring("\n".join(comment), lineno=i + 2, endlineno=attr.lineno - 1, parent=attr,
                                           parser=loader.docstring_parser, parser_options=loader.docstring_options)
+
+
+def _elsewhere(target: str) -> bool:
+    """Whether ``target`` names a builtin or another library's object (``h5py.File``, ``np.ndarray``)."""
+    first = target.split(".", 1)[0]
+    if target.startswith(".") or not first.isidentifier():
+        return False
+    if "." not in target and hasattr(builtins, target):
+        return True
+    try:
+        return importlib.util.find_spec(_ALIASES.get(first, first)) is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def _scopes(obj: griffe.Object) -> list[str]:
