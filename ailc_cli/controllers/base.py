@@ -20,30 +20,30 @@ A controller kind is **one package or module plus one registry entry**
    or :data:`~ailc_cli.jit.loop_kernel`: no numba runtime, no allocation),
    each taking ``(CP, CA, CW)`` = ``params, arrays, work``:
 
-   - ``time_signals(t, CP, CA, CW, carry_prev, ts)``: what depends on time
-     only (e.g. a boundary layer, the previous iteration's profile at ``t``)
-     into its entries of the time-signal row ``ts``; the engine evaluates it
-     twice per RK4 step, not four times;
-   - ``rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next)``:
-     the controller's part of ``f(t, x)``. It reads the time signals ``ts``
-     (the engine's reference ``qd, qd', qd''`` at ``EP.ts_qd...``, its own
-     entries), the **measured positions** ``y`` and its own states in ``x``;
-     it writes its states' derivatives into ``dx`` and the torque into ``u``
-     (length n). It must not read the plant's states in ``x`` unless the kind
-     is an ``oracle`` (computed torque, measured-velocity PD), which may also
-     read the plant model's parameters (``CA`` may hold a copy).
-     ``rk_stage = 0`` asks for the plain derivative (every entry written,
-     ``x`` untouched): that is ``f(t, x)``. A kind may fuse the RK4
-     bookkeeping of a tail of its states into this call (see ``fused_start``);
-     it then gets the RK4 stage (1-4) and coefficient and the stepper's
-     ``x_base, ksum, xs_next`` buffers;
-   - ``record(k, x, CP, CA, CW, row)``: its recorded signals at sample ``k``
-     into its columns of the record row;
-   - ``record_carry(x, CP, CA, CW, row)``: what it hands to the next
-     iteration, sampled on the profile grid, into ``row`` (``carry_width``
-     entries; not called when that is 0);
-   - ``fused_start(CP) -> int``: the first state entry whose RK4 update
-     ``rhs`` does itself (the state size when none: the plain path).
+    - ``time_signals(t, CP, CA, CW, carry_prev, ts)``: what depends on time
+      only (e.g. a boundary layer, the previous iteration's profile at ``t``)
+      into its entries of the time-signal row ``ts``; the engine evaluates it
+      twice per RK4 step, not four times;
+    - ``rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next)``:
+      the controller's part of ``f(t, x)``. It reads the time signals ``ts``
+      (the engine's reference ``qd, qd', qd''`` at ``EP.ts_qd...``, its own
+      entries), the **measured positions** ``y`` and its own states in ``x``;
+      it writes its states' derivatives into ``dx`` and the torque into ``u``
+      (length n). It must not read the plant's states in ``x`` unless the kind
+      is an ``oracle`` (computed torque, measured-velocity PD), which may also
+      read the plant model's parameters (``CA`` may hold a copy).
+      ``rk_stage = 0`` asks for the plain derivative (every entry written,
+      ``x`` untouched): that is ``f(t, x)``. A kind may fuse the RK4
+      bookkeeping of a tail of its states into this call (see ``fused_start``);
+      it then gets the RK4 stage (1-4) and coefficient and the stepper's
+      ``x_base, ksum, xs_next`` buffers;
+    - ``record(k, x, CP, CA, CW, row)``: its recorded signals at sample ``k``
+      into its columns of the record row;
+    - ``record_carry(x, CP, CA, CW, row)``: what it hands to the next
+      iteration, sampled on the profile grid, into ``row`` (``carry_width``
+      entries; not called when that is 0);
+    - ``fused_start(CP) -> int``: the first state entry whose RK4 update
+      ``rhs`` does itself (the state size when none: the plain path).
 
 4. **The Python side of the iteration domain**: ``initial_state(setup, j,
    x0, y0, e0, carry_prev)`` (its states at ``t = 0`` of trial ``j`` into

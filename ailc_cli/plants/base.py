@@ -17,10 +17,10 @@ A plant kind is **one module plus one registry entry**
    :data:`ailc_cli.jit.stage_block` or :data:`ailc_cli.jit.loop_kernel`, so
    that they are compiled without numba's runtime and cannot allocate):
 
-   - ``forward_dynamics(q, qd, tau, p, work, qdd)``: write
-     ``q'' = M(q)^-1 (tau - C(q, q') q' - G(q))`` into ``qdd``;
-   - ``inverse_dynamics(q, qd, qdd, p, work, tau)``: write
-     ``tau = M(q) q'' + C(q, q') q' + G(q)`` into ``tau``.
+    - ``forward_dynamics(q, qd, tau, p, work, qdd)``: write
+      ``q'' = M(q)^-1 (tau - C(q, q') q' - G(q))`` into ``qdd``;
+    - ``inverse_dynamics(q, qd, qdd, p, work, tau)``: write
+      ``tau = M(q) q'' + C(q, q') q' + G(q)`` into ``tau``.
 
    All arguments but ``p``/``work`` are 1-D float64 arrays of length n
    (possibly views into the engine's state). ``tau`` already holds the net
