@@ -1,6 +1,7 @@
 """A mkdocs hook (``mkdocs.yml``): the built site loads nothing from the network.
 
-After the build, every page's ``<script src>``, ``<link href>``, ``<img src>``,
+After the build, every page's ``<script src>``, ``<link href>`` (but for a
+``rel`` that only names an address, such as ``canonical``), ``<img src>``,
 ``<iframe src>`` and every stylesheet's ``@import`` / ``url(...)`` must be a
 path inside the site. An absolute URL (a CDN, web fonts, analytics) is a
 warning, so ``mkdocs build --strict`` fails on it: the API reference is read
@@ -16,8 +17,11 @@ from typing import Any
 
 log = logging.getLogger("mkdocs.hooks.offline_check")
 
-_HTML = re.compile(r"<(?:script|link|img|iframe|source)\b[^>]*?\b(?:src|href)\s*=\s*[\"']((?:[a-z][a-z0-9+.-]*:)?//[^\"']*)",
-                   re.IGNORECASE)
+_TAG = re.compile(r"<(script|link|img|iframe|source|audio|video|embed)\b[^>]*>", re.IGNORECASE)
+_URL_ATTR = re.compile(r"\b(?:src|href)\s*=\s*[\"']((?:[a-z][a-z0-9+.-]*:)?//[^\"']*)", re.IGNORECASE)
+_REL = re.compile(r"\brel\s*=\s*[\"']([^\"']*)", re.IGNORECASE)
+# a <link> the browser only names (the page's canonical address, the next page), never loads
+_NAMING_RELS = {"canonical", "alternate", "next", "prev", "author", "license", "help", "search", "bookmark"}
 _CSS = re.compile(r"(?:@import\s+(?:url\()?|url\()\s*[\"']?((?:[a-z][a-z0-9+.-]*:)?//[^\"')\s]*)", re.IGNORECASE)
 
 
@@ -25,11 +29,22 @@ def external_assets(site_dir: Path) -> list[tuple[Path, str]]:
     """Every (file, URL) of the built site that would be fetched from the network when a page is opened."""
     found = []
     for path in sorted(site_dir.rglob("*")):
-        pattern = _HTML if path.suffix == ".html" else _CSS if path.suffix == ".css" else None
-        if pattern is not None:
-            text = path.read_text(encoding="utf-8", errors="replace")
-            found.extend((path.relative_to(site_dir), url) for url in pattern.findall(text))
+        if path.suffix == ".html":
+            found.extend((path.relative_to(site_dir), url) for url in _fetched_by_page(path.read_text("utf-8", "replace")))
+        elif path.suffix == ".css":
+            found.extend((path.relative_to(site_dir), url) for url in _CSS.findall(path.read_text("utf-8", "replace")))
     return found
+
+
+def _fetched_by_page(text: str) -> list[str]:
+    urls = []
+    for tag in _TAG.finditer(text):
+        if tag.group(1).lower() == "link":
+            rel = _REL.search(tag.group(0))
+            if rel and set(rel.group(1).lower().split()) <= _NAMING_RELS:
+                continue
+        urls.extend(_URL_ATTR.findall(tag.group(0)))
+    return urls
 
 
 def on_post_build(config: Any, **kwargs: Any) -> None:

@@ -126,7 +126,9 @@ def test_a_role_naming_nothing_is_a_warning(caplog):
     ('<script src="https://cdn.example.org/x.js"></script>', "https://cdn.example.org/x.js"),
     ('<link rel="stylesheet" href="//fonts.example.org/f.css">', "//fonts.example.org/f.css"),
     ("<img alt='x' src='http://example.org/a.png'>", "http://example.org/a.png"),
+    ('<link rel="preload" as="font" href="https://fonts.example.org/f.woff2">', "https://fonts.example.org/f.woff2"),
     ('<script src="js/local.js"></script><a href="https://example.org/">a link is not fetched</a>', None),
+    ('<link rel="canonical" href="http://127.0.0.1:8000/api/">', None),  # mkdocs serve names its address
 ])
 def test_the_offline_hook_finds_what_a_page_would_fetch(tmp_path, html, found):
     (tmp_path / "page.html").write_text(f"<html><head>{html}</head></html>")
