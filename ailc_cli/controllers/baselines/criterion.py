@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .learning import q_magnitude
 
@@ -65,6 +64,8 @@ def convergence_criterion(a: np.ndarray, Kp: np.ndarray, Kd: np.ndarray, Lp: np.
         best_f, best = grid[k], r[k]
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, N_GRID - 1)]
         if hi > lo:
+            from scipy.optimize import minimize_scalar  # imported when used: slow to import
+
             res = minimize_scalar(
                 lambda f, args=args: -ratio(np.array([f]), *args)[0],
                 bounds=(lo, hi),
