@@ -76,6 +76,7 @@ nav:
       - Scenarios: scenarios.md
       - Reports: report.md
       - Sweeps: sweep.md
+      - "Comparison: step check": compare-step-check.md
       - Convergence studies: convergence.md
       - MATLAB, CSV, editors, scripts: toolbox.md
       - "Spec: the controller": spec/controller.md
