@@ -71,3 +71,16 @@ def cli_output(result, collapse: bool = False) -> str:
 def scratch(tmp_path) -> Path:
     """A fresh directory for one test's files."""
     return tmp_path
+
+
+# Files that take longest go first, so that the two xdist workers do not end with one of them alone on a long
+# file (--dist loadfile hands out whole files in collection order). test_compile_cache second: it compiles
+# its own small pair, so the two workers do not both start by compiling the paper's stepper.
+LONG_FIRST = ["test_engine.py", "test_compile_cache.py", "test_convergence_study.py", "test_blocks.py",
+              "test_interrupt.py", "test_report_build.py", "test_sweep_compare.py", "test_sweep_report.py",
+              "test_sweep_dask.py", "test_crash_safety.py", "test_sweep_kill.py", "test_sweep_run.py"]
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: k for k, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FIRST)))  # stable: the rest keep their order
