@@ -32,15 +32,21 @@ KINDS = ("ailc_ffnn", "pd", "pd_ilc", "p_ilc", "computed_torque")
 
 
 def config(kind: str, T: float):
-    from ailc_cli.config.loader import config_from_dict
+    """The paper's config with ``kind``'s default gains (B1-B3), then gravity on.
+
+    The defaults hold only on the paper's arm, which has no gravity; so they are
+    resolved there first and then given explicitly to the arm with gravity.
+    """
+    from ailc_cli.config.loader import load_config
 
     raw = yaml.safe_load(PAPER.read_text())
     raw = copy.deepcopy(raw)
     raw["simulation"].update(T=T, t_settle=T / 2, iterations=1)
-    raw["plant"]["gravity"] = 9.81
     if kind != "ailc_ffnn":
         raw["controller"] = {"kind": kind}
-    return config_from_dict(raw)
+        raw["controller"] = load_config(None, data=raw).controller.model_dump(mode="json")
+    raw["plant"]["gravity"] = 9.81
+    return load_config(None, data=raw)
 
 
 def main() -> None:
