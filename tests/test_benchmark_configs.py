@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import bench_kinds  # noqa: E402
+import bench_kinds
 
-from ailc_cli.config.loader import check_runnable  # noqa: E402
+from ailc_cli.config.loader import check_runnable
 
 
 @pytest.mark.parametrize("kind", bench_kinds.KINDS)
