@@ -62,8 +62,12 @@ def renamed_attributes(module: str, renamed: dict[str, str]) -> Callable[[str], 
             raise AttributeError(f"module {module!r} has no attribute {name!r}")
         target_module, target = renamed[name].split(":")
         # frames: this function, then the code that looked the name up (an import statement calls it directly)
-        warnings.warn(f"{module}.{name} is deprecated: use {target_module}.{target} (the same object under its "
-                      f"new name; {REMOVAL}).", DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            f"{module}.{name} is deprecated: use {target_module}.{target} (the same object under its "
+            f"new name; {REMOVAL}).",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return getattr(importlib.import_module(target_module), target)
 
     return __getattr__
@@ -78,8 +82,9 @@ class MovedModules(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     ``__all__``. Setting an attribute on it does not change the new module.
     """
 
-    def find_spec(self, fullname: str, path: Sequence[str] | None, target: ModuleType | None = None
-                  ) -> ModuleSpec | None:
+    def find_spec(
+        self, fullname: str, path: Sequence[str] | None, target: ModuleType | None = None
+    ) -> ModuleSpec | None:
         if fullname not in MOVED_MODULES:
             return None
         return importlib.util.spec_from_loader(fullname, self)
@@ -98,8 +103,11 @@ class MovedModules(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
         module.__getattr__ = __getattr__  # type: ignore[method-assign]
         # frames: this method, then the importer (warnings skips the import machinery's frames)
-        warnings.warn(f"module {old} is deprecated: import {new.__name__} instead (same contents; {REMOVAL}).",
-                      DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            f"module {old} is deprecated: import {new.__name__} instead (same contents; {REMOVAL}).",
+            DeprecationWarning,
+            stacklevel=2,
+        )
 
 
 def install_moved_modules() -> None:

@@ -133,8 +133,10 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
         console.print(f"  poles of Ao (joint 1):   {np.round(d.ao_poles, 4).tolist()}")
         console.print(f"  observer polynomial:     {format_polynomial(p)}")
         console.print(f"  l(s) L(s):               {format_polynomial(q)}")
-        console.print(f"  matching condition:      {'holds' if d.matching_holds else 'VIOLATED'}"
-                      f" (matched Ko = [{d.matched_Ko[0]:g}, {d.matched_Ko[1]:g}])")
+        console.print(
+            f"  matching condition:      {'holds' if d.matching_holds else 'VIOLATED'}"
+            f" (matched Ko = [{d.matched_Ko[0]:g}, {d.matched_Ko[1]:g}])"
+        )
     if d.n_rules is not None:
         console.print(f"  FNN rules:               {d.n_rules}")
     for label, value in d.kind_lines:
@@ -142,8 +144,10 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
     if d.memory_bytes is not None:
         assert d.file_bytes_uncompressed is not None  # estimated with the memory
         console.print(f"  steps per iteration:     {d.n_steps} (dt = {cfg.simulation.dt:g} s), samples {d.n_samples}")
-        console.print(f"  memory for the run:      {d.memory_bytes / 2**20:.1f} MiB;"
-                      f" results file <= {d.file_bytes_uncompressed / 2**20:.1f} MiB before compression")
+        console.print(
+            f"  memory for the run:      {d.memory_bytes / 2**20:.1f} MiB;"
+            f" results file <= {d.file_bytes_uncompressed / 2**20:.1f} MiB before compression"
+        )
     for w in d.warnings:
         _warn(w)
     if not d.ok:
@@ -274,34 +278,55 @@ def run(
 
     check_converge_options(converge, check_step, levels, ratio, workers)
     if converge and json_:
-        raise AilcUserError("--json is not available with --converge (the study prints its own table). "
-                            "Fix: drop --json, or run the study and read its file with 'ailc export'.")
+        raise AilcUserError(
+            "--json is not available with --converge (the study prints its own table). "
+            "Fix: drop --json, or run the study and read its file with 'ailc export'."
+        )
     out = err_console if json_ else console  # with --json, stdout carries the JSON only
     if converge:  # the study's own module (ailc_cli.convergence) does the rest
-        return converge_command(cfg, path, levels=levels, ratio=ratio, workers=workers, overwrite=overwrite,
-                            resume=resume, console=console, err_console=err_console,
-                            print_row=lambda it: console.print(_line(_iteration_row(it)), markup=False),
-                            header=_line(HEADERS))
+        return converge_command(
+            cfg,
+            path,
+            levels=levels,
+            ratio=ratio,
+            workers=workers,
+            overwrite=overwrite,
+            resume=resume,
+            console=console,
+            err_console=err_console,
+            print_row=lambda it: console.print(_line(_iteration_row(it)), markup=False),
+            header=_line(HEADERS),
+        )
     if resume and overwrite:
         raise AilcUserError("--resume continues a file and --overwrite replaces it. Fix: pass one of them.")
     if force and not resume:
-        raise AilcUserError("--force only lets --resume continue a file made by other code. Fix: add --resume, "
-                            "or drop --force.")
+        raise AilcUserError(
+            "--force only lets --resume continue a file made by other code. Fix: add --resume, or drop --force."
+        )
     if resume and path.is_dir():
-        raise OutputPathError(f"--resume: '{path}' is a folder, not a results file. "
-                              "Fix: name the interrupted .h5 file with -o.")
+        raise OutputPathError(
+            f"--resume: '{path}' is a folder, not a results file. Fix: name the interrupted .h5 file with -o."
+        )
     if resume and not path.exists():
         raise AilcUserError(f"--resume: there is no '{path}' to continue. Fix: name the interrupted file with -o.")
     if not resume:
         check_output_path(path, overwrite)  # refuse before spending any time
-    out.print(f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
-              f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}")
+    out.print(
+        f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
+        f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}"
+    )
     out.print(_line(HEADERS), markup=False)
     try:
         with _TrialProgress(cfg, out) as bar:
             summary = run_experiment(
-                cfg, path, check_step_too=check_step, overwrite=overwrite, resume=resume, force=force,
-                on_iteration=lambda it: bar.finished(_line(_iteration_row(it))), progress=bar.update,
+                cfg,
+                path,
+                check_step_too=check_step,
+                overwrite=overwrite,
+                resume=resume,
+                force=force,
+                on_iteration=lambda it: bar.finished(_line(_iteration_row(it))),
+                progress=bar.update,
             )
     except KeyboardInterrupt:
         if json_ and path.exists():
@@ -368,8 +393,9 @@ class _TrialProgress:
 
 
 def _print_step_check(check, console: Console = console) -> None:
-    table = Table(title=f"Step check: dt = {check.dt:g} s against dt/2 = {check.dt_fine:g} s "
-                        f"(tolerance {check.tolerance:g})")
+    table = Table(
+        title=f"Step check: dt = {check.dt:g} s against dt/2 = {check.dt_fine:g} s (tolerance {check.tolerance:g})"
+    )
     table.add_column("metric")
     table.add_column("relative change", justify="right")
     table.add_column("")
@@ -378,9 +404,11 @@ def _print_step_check(check, console: Console = console) -> None:
         table.add_row(name, f"{value:.2e}", "[red]STEP-SENSITIVE[/]" if flagged else "[green]ok[/]")
     console.print(table)
     if check.flagged:
-        console.print("[yellow]Metrics marked STEP-SENSITIVE moved more than the tolerance when the step was halved: "
-                      "do not report them at this step (spec 9: under sign switching ephi, u and theta converge "
-                      "only at steps far below tau).[/]")
+        console.print(
+            "[yellow]Metrics marked STEP-SENSITIVE moved more than the tolerance when the step was halved: "
+            "do not report them at this step (spec 9: under sign switching ephi, u and theta converge "
+            "only at steps far below tau).[/]"
+        )
     if check.status_fine != "complete":
         console.print(f"[red]The dt/2 run ended '{check.status_fine}'.[/]")
 
@@ -420,8 +448,9 @@ def export(
     if result.status == "sweep":
         console.print(f"sweep summary ({result.message}) -> {result.output}")
         return
-    what = (f"{len(result.iterations)} iteration{'s' if len(result.iterations) != 1 else ''}"
-            + (" and the diverged trial" if result.diverged else ""))
+    what = f"{len(result.iterations)} iteration{'s' if len(result.iterations) != 1 else ''}" + (
+        " and the diverged trial" if result.diverged else ""
+    )
     line = f"status: {result.status}" + (f" ({result.message})" if result.message else "")
     if result.status != "complete":
         err_console.print(f"[yellow]{line}[/]: exported what the file holds.", soft_wrap=True)
@@ -453,8 +482,9 @@ def schema(
             for p in write_schemas(write):
                 err_console.print(f"wrote {p}")
         except OSError as exc:
-            raise AilcUserError(f"Cannot write the schemas into '{write}' ({exc.strerror or exc}). "
-                                "Fix: name a folder you can write to.") from None
+            raise AilcUserError(
+                f"Cannot write the schemas into '{write}' ({exc.strerror or exc}). Fix: name a folder you can write to."
+            ) from None
         return
     import json
 

@@ -96,9 +96,14 @@ class RunOutcome:
     diverged: IterationResult | None = None
 
 
-def simulate_experiment(cfg: ExperimentConfig, *, dt: float | None = None,
-                        on_iteration: IterationCallback | None = None, progress: ProgressCallback | None = None,
-                        fuse: bool = True) -> RunOutcome:
+def simulate_experiment(
+    cfg: ExperimentConfig,
+    *,
+    dt: float | None = None,
+    on_iteration: IterationCallback | None = None,
+    progress: ProgressCallback | None = None,
+    fuse: bool = True,
+) -> RunOutcome:
     """Run every iteration in memory (all signals kept); stop at divergence.
 
     Parameters
@@ -122,8 +127,10 @@ def simulate_experiment(cfg: ExperimentConfig, *, dt: float | None = None,
 
 
 def _diverged_message(it: IterationResult) -> str:
-    return (f"diverged in iteration {it.j} near t = {it.diverged_at:.4g} s "
-            "(non-finite state or |q| beyond simulation.divergence_bound)")
+    return (
+        f"diverged in iteration {it.j} near t = {it.diverged_at:.4g} s "
+        "(non-finite state or |q| beyond simulation.divergence_bound)"
+    )
 
 
 @dataclass
@@ -137,8 +144,13 @@ class _Trials:
     wall_times: list[float] = field(default_factory=list)
 
 
-def _take(trials: Iterable[IterationResult], *, writer: ResultsSink | None = None,
-          keep: list[IterationResult] | None = None, on_iteration: IterationCallback | None = None) -> _Trials:
+def _take(
+    trials: Iterable[IterationResult],
+    *,
+    writer: ResultsSink | None = None,
+    keep: list[IterationResult] | None = None,
+    on_iteration: IterationCallback | None = None,
+) -> _Trials:
     """The one path from trials to a run's record: every route (live run, in-memory run, stored outcome) uses it.
 
     Each finished trial is appended to ``writer`` (committed before the
@@ -184,8 +196,9 @@ def check_step(cfg: ExperimentConfig, metrics: dict[str, np.ndarray], *, dt_fine
             break
         fine.append(it.metrics)
     fine_metrics = stack_metrics(fine)
-    check = StepCheck(dt=dt, dt_fine=dt_fine, tolerance=cfg.simulation.step_tolerance, status_fine=status,
-                      metrics_fine=fine_metrics)
+    check = StepCheck(
+        dt=dt, dt_fine=dt_fine, tolerance=cfg.simulation.step_tolerance, status_fine=status, metrics_fine=fine_metrics
+    )
     J = len(next(iter(metrics.values()))) if metrics else 0
     for name in metrics:
         if len(fine) < J or name not in fine_metrics:
@@ -215,8 +228,9 @@ def write_outcome(outcome: RunOutcome, path: str | Path, *, overwrite: bool = Fa
     trials = [*outcome.iterations, *([outcome.diverged] if outcome.diverged is not None else [])]
     with ResultsWriter(path, outcome.cfg, outcome.setup, overwrite=overwrite, mirror=False) as w:
         taken = _take(trials, writer=w)
-        status, message = ((taken.status, taken.message) if taken.diverged is not None
-                           else (outcome.status, outcome.message))
+        status, message = (
+            (taken.status, taken.message) if taken.diverged is not None else (outcome.status, outcome.message)
+        )
         _close(w, status, message, taken.diverged, float(sum(taken.wall_times)))
     return Path(path)
 
@@ -274,12 +288,16 @@ def run_experiment(
         ``sink`` together with ``output`` or ``resume``, or ``resume`` without ``output``.
     """
     if sink is not None and (output or resume):
-        raise AilcUserError("run_experiment: 'sink' takes the place of 'output', and 'resume' continues the results "
-                            "file named by 'output'. Fix: pass output=PATH (with resume=True to continue it) or "
-                            "sink=YOUR_SINK, not both.")
+        raise AilcUserError(
+            "run_experiment: 'sink' takes the place of 'output', and 'resume' continues the results "
+            "file named by 'output'. Fix: pass output=PATH (with resume=True to continue it) or "
+            "sink=YOUR_SINK, not both."
+        )
     if resume and not output:
-        raise AilcUserError("run_experiment: 'resume' continues the results file named by 'output', and none was "
-                            "given. Fix: pass output=PATH of the unfinished run.")
+        raise AilcUserError(
+            "run_experiment: 'resume' continues the results file named by 'output', and none was "
+            "given. Fix: pass output=PATH of the unfinished run."
+        )
     summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()
@@ -294,8 +312,9 @@ def run_experiment(
     # leaving the block by an exception marks the file interrupted or failed
     with writer if writer is not None else nullcontext():
         # only metrics are kept: an iteration's signals are on disk once written
-        taken = _take(iterate(cfg, setup=setup, resume=resume_from, progress=progress), writer=writer,
-                      on_iteration=on_iteration)
+        taken = _take(
+            iterate(cfg, setup=setup, resume=resume_from, progress=progress), writer=writer, on_iteration=on_iteration
+        )
         diverged = taken.diverged
         summary.status, summary.message, summary.wall_times = taken.status, taken.message, taken.wall_times
         if diverged is not None:
@@ -309,8 +328,11 @@ def run_experiment(
                 summary.step_check = check_step(cfg, compared)
             except KeyboardInterrupt:
                 if writer is not None:
-                    writer.finish("interrupted", f"interrupted during the --check-step run at dt/2; the "
-                                  f"{summary.iterations_completed} iterations at dt are complete and stored")
+                    writer.finish(
+                        "interrupted",
+                        f"interrupted during the --check-step run at dt/2; the "
+                        f"{summary.iterations_completed} iterations at dt are complete and stored",
+                    )
                 raise
             if writer is not None:
                 writer.write_step_check(summary.step_check)

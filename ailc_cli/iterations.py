@@ -62,6 +62,7 @@ class ChunkSizer:
             self.steps = min(self.cap, 2 * self.steps)
         return self.steps
 
+
 #: ``progress(j, t)``: trial ``j`` has been simulated up to ``t`` seconds.
 ProgressCallback = Callable[[int, float], None]
 
@@ -188,9 +189,15 @@ def prepare(cfg: ExperimentConfig, dt: float | None = None, *, fuse: bool = True
     ctl = engine.controller
     carry0 = kind.carry_arrays(ctl, kind.initial_carry(ctl, P.n_profile)[0]) if ctl.carry else {}
     return Setup(
-        engine=engine, time=time, qd=qd, qd_dot=qd_dot, qd_ddot=qd_ddot,
-        q0=initial_positions(ic, cfg.reference, n, J), qdot0=initial_velocities(ic, cfg.reference, n, J),
-        carry0=carry0, eps=ctl.extra.get("eps"),
+        engine=engine,
+        time=time,
+        qd=qd,
+        qd_dot=qd_dot,
+        qd_ddot=qd_ddot,
+        q0=initial_positions(ic, cfg.reference, n, J),
+        qdot0=initial_velocities(ic, cfg.reference, n, J),
+        carry0=carry0,
+        eps=ctl.extra.get("eps"),
     )
 
 
@@ -213,7 +220,11 @@ class Resume:
 
 
 def iterate(
-    cfg: ExperimentConfig, *, dt: float | None = None, setup: Setup | None = None, resume: Resume | None = None,
+    cfg: ExperimentConfig,
+    *,
+    dt: float | None = None,
+    setup: Setup | None = None,
+    resume: Resume | None = None,
     progress: ProgressCallback | None = None,
 ) -> Iterator[IterationResult]:
     """Run trials ``1..cfg.simulation.iterations``, yielding each when done.
@@ -250,8 +261,9 @@ def iterate(
     else:
         first = resume.next_iteration
         # the stored profiles are trial next_iteration - 1's own: hand them over as after that trial
-        carry_prev = (kind.hand_over(ctl, kind.carry_from_arrays(ctl, resume.carry_profile)) if ctl.carry
-                      else np.zeros((Np, cw)))
+        carry_prev = (
+            kind.hand_over(ctl, kind.carry_from_arrays(ctl, resume.carry_profile)) if ctl.carry else np.zeros((Np, cw))
+        )
     carry_prev = np.ascontiguousarray(carry_prev, dtype=float)
     B = make_scratch(eng)
     cols = _signal_columns(eng)
@@ -266,8 +278,20 @@ def iterate(
         chunks = ChunkSizer(cap_steps)
         while True:
             called = _time.perf_counter()
-            status = step_module.simulate_chunk(P, eng.arrays, plant_p, B, ctl.params, ctl.arrays, ctl.work,
-                                                carry_prev, cursor, chunks.steps, sig, carry_cur)
+            status = step_module.simulate_chunk(
+                P,
+                eng.arrays,
+                plant_p,
+                B,
+                ctl.params,
+                ctl.arrays,
+                ctl.work,
+                carry_prev,
+                cursor,
+                chunks.steps,
+                sig,
+                carry_cur,
+            )
             if status != step_module.STATUS_RUNNING:
                 break
             chunks.update(_time.perf_counter() - called)
@@ -276,17 +300,19 @@ def iterate(
         wall = _time.perf_counter() - start
 
         signals = {name: np.ascontiguousarray(sig[:, c]) for name, c in cols.items()}
-        profiles = kind.carry_arrays(ctl, carry_cur[:, :P.carry_width]) if ctl.carry else {}
+        profiles = kind.carry_arrays(ctl, carry_cur[:, : P.carry_width]) if ctl.carry else {}
         if status == step_module.STATUS_DIVERGED:
             k_last = max(int(cursor[1]) - 1, 0)
             kp = min(int(s.time[k_last] / P.profile_dt + 1e-9), Np - 1)
             carry_T = {k: v[kp].copy() for k, v in profiles.items()}
-            yield IterationResult(j, "diverged", signals, carry_T, profiles, wall_time=wall,
-                                  diverged_at=float(s.time[k_last]))
+            yield IterationResult(
+                j, "diverged", signals, carry_T, profiles, wall_time=wall, diverged_at=float(s.time[k_last])
+            )
             return
         carry_T = {k: v[-1].copy() for k, v in profiles.items()}
-        metrics: dict[str, MetricValue] = dict(common_metrics(s.time, signals, t_settle=sim.t_settle,
-                                                              record_dt=sim.record_dt))
+        metrics: dict[str, MetricValue] = dict(
+            common_metrics(s.time, signals, t_settle=sim.t_settle, record_dt=sim.record_dt)
+        )
         metrics.update(kind.metrics(ctl, s.time, signals, carry_T, B.x, sim))
         yield IterationResult(j, "ok", signals, carry_T, profiles, metrics=order_metrics(metrics), wall_time=wall)
         carry_prev = np.ascontiguousarray(kind.hand_over(ctl, carry_cur), dtype=float)
@@ -314,8 +340,8 @@ def start_trial(cfg: ExperimentConfig, s: Setup, j: int, carry_prev: np.ndarray)
     q0 = s.q0[j - 1]
     y0 = trial.measure(q0, EA.noise[0], P.quant_step) if P.measured else q0.copy()
     x0 = np.zeros(P.size)
-    x0[P.iq:P.iq + n] = q0
-    x0[P.iqd:P.iqd + n] = s.qdot0[j - 1]
+    x0[P.iq : P.iq + n] = q0
+    x0[P.iqd : P.iqd + n] = s.qdot0[j - 1]
     controller_kind(cfg.controller.kind).initial_state(ctl, j, x0, y0, s.qd[0] - y0, carry_prev)
     return x0, plant_p
 

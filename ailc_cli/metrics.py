@@ -36,9 +36,24 @@ COMMON_METRICS: tuple[MetricInfo, ...] = (
 )
 
 #: Display order of the paper's metrics (spec 10); other kinds' come after, in their own order.
-_ORDER = ("sup_abs_e", "rms_e", "sup_abs_e_settled", "sup_abs_ephi", "int_ephi_sq", "ea_in_layer", "sup_abs_u",
-          "l2_u", "sup_abs_fnn", "sup_abs_robust", "sup_abs_stab", "norm_W", "norm_theta", "theta_1", "theta_m",
-          "max_m")
+_ORDER = (
+    "sup_abs_e",
+    "rms_e",
+    "sup_abs_e_settled",
+    "sup_abs_ephi",
+    "int_ephi_sq",
+    "ea_in_layer",
+    "sup_abs_u",
+    "l2_u",
+    "sup_abs_fnn",
+    "sup_abs_robust",
+    "sup_abs_stab",
+    "norm_W",
+    "norm_theta",
+    "theta_1",
+    "theta_m",
+    "max_m",
+)
 
 
 class _MetricTable(dict):
@@ -91,10 +106,23 @@ class _MetricTable(dict):
 #: Units of every metric a shipped kind produces (``ailc export`` states them; spec 10). A metric of a
 #: plug-in kind without an entry is exported with an empty unit and its description.
 METRIC_UNITS: dict[str, str] = {
-    "sup_abs_e": "rad", "rms_e": "rad", "sup_abs_e_settled": "rad", "sup_abs_u": "N m", "l2_u": "N m s^0.5",
-    "sup_abs_ephi": "rad", "int_ephi_sq": "rad^2 s", "ea_in_layer": "1", "sup_abs_fnn": "N m",
-    "sup_abs_robust": "N m", "sup_abs_stab": "N m", "norm_W": "N m", "norm_theta": "N m", "theta_1": "N m",
-    "theta_m": "N m", "max_m": "1", "wall_time": "s",
+    "sup_abs_e": "rad",
+    "rms_e": "rad",
+    "sup_abs_e_settled": "rad",
+    "sup_abs_u": "N m",
+    "l2_u": "N m s^0.5",
+    "sup_abs_ephi": "rad",
+    "int_ephi_sq": "rad^2 s",
+    "ea_in_layer": "1",
+    "sup_abs_fnn": "N m",
+    "sup_abs_robust": "N m",
+    "sup_abs_stab": "N m",
+    "norm_W": "N m",
+    "norm_theta": "N m",
+    "theta_1": "N m",
+    "theta_m": "N m",
+    "max_m": "1",
+    "wall_time": "s",
 }
 
 #: name -> :class:`MetricInfo` of every metric a registered kind can produce.
@@ -107,8 +135,9 @@ def order_metrics(metrics: dict[str, MetricValue]) -> dict[str, MetricValue]:
     return {k: metrics[k] for k in sorted(metrics, key=lambda k: rank.get(k, len(rank)))}
 
 
-def common_metrics(time: np.ndarray, signals: dict[str, np.ndarray], *, t_settle: float,
-                   record_dt: float) -> dict[str, np.ndarray]:
+def common_metrics(
+    time: np.ndarray, signals: dict[str, np.ndarray], *, t_settle: float, record_dt: float
+) -> dict[str, np.ndarray]:
     """The metrics of :data:`COMMON_METRICS` for one iteration.
 
     Parameters

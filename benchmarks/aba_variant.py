@@ -52,9 +52,9 @@ def _spatial_inertia(p, b, out, o):
 def forward_dynamics(q, qd, tau, p, work, qdd):
     """``q'' = M^-1 (tau - C q' - G)`` by the articulated-body algorithm (module docstring)."""
     n = qdd.shape[0]
-    tmp = W * n          # a 6-vector
-    tmp2 = tmp + 6       # a 6-vector
-    tm = tmp2 + 6        # a 6x6
+    tmp = W * n  # a 6-vector
+    tmp2 = tmp + 6  # a 6-vector
+    tm = tmp2 + 6  # a 6x6
     # pass 1: velocities, velocity-product accelerations, bias forces
     for j in range(n):
         b, o = HEADER + STRIDE * j, W * j
@@ -89,8 +89,14 @@ def forward_dynamics(q, qd, tau, p, work, qdd):
         wx, wy, wz = work[o + V_], work[o + V_ + 1], work[o + V_ + 2]
         vx, vy, vz = work[o + V_ + 3], work[o + V_ + 4], work[o + V_ + 5]
         # c = v x_m (S qd)
-        a0, a1, a2, a3, a4, a5 = (s6[0] * qd[j], s6[1] * qd[j], s6[2] * qd[j],
-                                  s6[3] * qd[j], s6[4] * qd[j], s6[5] * qd[j])
+        a0, a1, a2, a3, a4, a5 = (
+            s6[0] * qd[j],
+            s6[1] * qd[j],
+            s6[2] * qd[j],
+            s6[3] * qd[j],
+            s6[4] * qd[j],
+            s6[5] * qd[j],
+        )
         work[o + C_ + 0] = wy * a2 - wz * a1
         work[o + C_ + 1] = wz * a0 - wx * a2
         work[o + C_ + 2] = wx * a1 - wy * a0

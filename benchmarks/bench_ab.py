@@ -30,8 +30,10 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = {"paper": ["simulation.T=1.0", "simulation.t_settle=0.5"],
-         "grid": ["controller.fnn.rules=grid", "simulation.T=0.25", "simulation.t_settle=0.1"]}
+CASES = {
+    "paper": ["simulation.T=1.0", "simulation.t_settle=0.5"],
+    "grid": ["controller.fnn.rules=grid", "simulation.T=0.25", "simulation.t_settle=0.1"],
+}
 
 
 def _iteration_loop(package: str):
@@ -65,8 +67,9 @@ def main() -> int:
         trees = [("work", ROOT)]
         for k, ref in enumerate(refs):
             wt = tmp / f"ref{k}"
-            res = subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(wt), ref],
-                                 capture_output=True, text=True)
+            res = subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(wt), ref], capture_output=True, text=True
+            )
             if res.returncode:
                 print(f"Cannot check out '{ref}': {res.stderr.strip()} Fix: give a commit, branch or tag.")
                 return 2
@@ -82,8 +85,9 @@ def main() -> int:
         for k, (label, _) in enumerate(trees):
             loader = importlib.import_module(f"ailc_t{k}.config.loader")
             loop = _iteration_loop(f"ailc_t{k}")
-            cfg = loader.load_config(str(ROOT / "configs" / "paper.yaml"),
-                                     CASES[args.case] + ["simulation.iterations=1"])
+            cfg = loader.load_config(
+                str(ROOT / "configs" / "paper.yaml"), CASES[args.case] + ["simulation.iterations=1"]
+            )
             for _ in loop.iterate(cfg):  # compile or load the cache: untimed
                 pass
             runs.append((label, loop, cfg))
@@ -95,8 +99,10 @@ def main() -> int:
         for _, wt in trees[1:]:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(wt)], capture_output=True)
     load = os.getloadavg()
-    print(f"case {args.case}, best of {args.repeats} interleaved trials per tree, one process; "
-          f"load average {load[0]:.2f} on {os.cpu_count()} cores")
+    print(
+        f"case {args.case}, best of {args.repeats} interleaved trials per tree, one process; "
+        f"load average {load[0]:.2f} on {os.cpu_count()} cores"
+    )
     print(f"{'tree':<14}{'us per step':>12}{'vs work':>10}")
     for (label, _, _), b in zip(runs, best, strict=True):
         print(f"{label:<14}{b * 1e6:>12.3f}{b / best[0]:>9.3f}x")

@@ -79,15 +79,18 @@ class BenchError(Exception):
 # Worker side: runs in a fresh subprocess whose PYTHONPATH starts with one tree.
 # --------------------------------------------------------------------------------------------------
 
+
 def _import_from(tree: str):
     """Import ``ailc_cli`` and check that it is the copy in ``tree``, not a shadowing install."""
     import ailc_cli
 
     got = Path(ailc_cli.__file__).resolve()
     if not got.is_relative_to(Path(tree).resolve()):
-        raise BenchError(f"the subprocess for {tree} imported ailc_cli from {got}, not from that tree: "
-                         "another install shadows PYTHONPATH. Fix: run the benchmark with an interpreter "
-                         "whose site-packages has no path-first install of ailc (e.g. a fresh venv).")
+        raise BenchError(
+            f"the subprocess for {tree} imported ailc_cli from {got}, not from that tree: "
+            "another install shadows PYTHONPATH. Fix: run the benchmark with an interpreter "
+            "whose site-packages has no path-first install of ailc (e.g. a fresh venv)."
+        )
     return ailc_cli
 
 
@@ -117,8 +120,9 @@ def _worker_cases(job: dict) -> dict:
     from ailc_cli import load_config
     from ailc_cli.iterations import iterate
 
-    return {name: _iteration_times(load_config, iterate, PAPER, CASES[name][0], job["iterations"])
-            for name in job["cases"]}
+    return {
+        name: _iteration_times(load_config, iterate, PAPER, CASES[name][0], job["iterations"]) for name in job["cases"]
+    }
 
 
 def _dynamics_sweep(forward_dynamics):
@@ -180,12 +184,16 @@ def _worker_puma(job: dict) -> dict:
         walls.append(r.wall_time)
         last = r
     if last.status != "ok":
-        raise BenchError(f"{path}: iteration {last.j} ended {last.status!r}; the per-step cost of a diverged "
-                         "iteration means nothing. Fix: use a config that runs.")
+        raise BenchError(
+            f"{path}: iteration {last.j} ended {last.status!r}; the per-step cost of a diverged "
+            "iteration means nothing. Fix: use a config that runs."
+        )
     missing = [k for k in ("q", "q_dot", "u") if k not in last.signals]
     if missing:
-        raise BenchError(f"{path}: the iteration recorded no {missing} signals, which the dynamics timing "
-                         f"replays (it has {sorted(last.signals)}).")
+        raise BenchError(
+            f"{path}: the iteration recorded no {missing} signals, which the dynamics timing "
+            f"replays (it has {sorted(last.signals)})."
+        )
     kind = PLANTS[cfg.plant.kind]
     p = np.ascontiguousarray(kind.parameters(cfg.plant), dtype=np.float64)
     work = np.zeros(max(int(kind.work_size(cfg.plant)), 1))
@@ -228,6 +236,7 @@ def worker_main(job: dict) -> None:
 # --------------------------------------------------------------------------------------------------
 # Driver side.
 # --------------------------------------------------------------------------------------------------
+
 
 @dataclass
 class Tree:
@@ -273,14 +282,17 @@ def run_worker(tree: Tree, job: dict, timeout: float = 900.0) -> dict:
     try:
         res = subprocess.run(cmd, cwd=tree.path, env=tree.env(), capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
-        raise BenchError(f"a {job['kind']} job for {tree.label} took over {timeout:.0f} s; the machine is "
-                         "overloaded or the loop hangs.") from None
+        raise BenchError(
+            f"a {job['kind']} job for {tree.label} took over {timeout:.0f} s; the machine is "
+            "overloaded or the loop hangs."
+        ) from None
     lines = [ln for ln in res.stdout.splitlines() if ln.startswith(RESULT)]
     if res.returncode or not lines:
         tail = "\n".join(res.stderr.strip().splitlines()[-15:])
-        raise BenchError(f"the {job['kind']} job for {tree.label} ({tree.path}) failed with exit code "
-                         f"{res.returncode}:\n{tail}")
-    out = json.loads(lines[-1][len(RESULT):])
+        raise BenchError(
+            f"the {job['kind']} job for {tree.label} ({tree.path}) failed with exit code {res.returncode}:\n{tail}"
+        )
+    out = json.loads(lines[-1][len(RESULT) :])
     if "error" in out:
         raise BenchError(out["error"])
     return out
@@ -288,12 +300,14 @@ def run_worker(tree: Tree, job: dict, timeout: float = 900.0) -> dict:
 
 def full_run(tree: Tree, tmp: Path, overrides: list[str] = ()) -> float:
     """Wall clock of ``ailc run configs/paper.yaml -o TMP --overwrite`` in a fresh process of ``tree``."""
-    code = ("import sys, pathlib, ailc_cli\n"
-            f"if not pathlib.Path(ailc_cli.__file__).resolve().is_relative_to({str(tree.path.resolve())!r}):\n"
-            "    sys.exit('ailc_cli imported from ' + ailc_cli.__file__ + ', not from the tree under test')\n"
-            "from ailc_cli.cli import app\n"
-            "sys.argv[0] = 'ailc'\n"
-            "app()\n")
+    code = (
+        "import sys, pathlib, ailc_cli\n"
+        f"if not pathlib.Path(ailc_cli.__file__).resolve().is_relative_to({str(tree.path.resolve())!r}):\n"
+        "    sys.exit('ailc_cli imported from ' + ailc_cli.__file__ + ', not from the tree under test')\n"
+        "from ailc_cli.cli import app\n"
+        "sys.argv[0] = 'ailc'\n"
+        "app()\n"
+    )
     sets = [a for o in overrides for a in ("--set", o)]
     cmd = [sys.executable, "-c", code, "run", PAPER, "-o", str(tmp / f"{tree.label}.h5"), "--overwrite", *sets]
     start = time.perf_counter()
@@ -324,8 +338,11 @@ def compare(ref: Tree, work: Tree, repeats: int, iterations: int, full_repeats: 
                 tree.runs.setdefault(name, []).append(min(got["walls"]))
                 tree.cpus.setdefault(name, []).append(min(got["cpus"]))
                 tree.steps[name] = got["steps"]
-        _progress(f"run {r + 1}/{repeats}: " + ", ".join(
-            f"{n} {ref.runs[n][-1]:.3f}/{work.runs[n][-1]:.3f} s" for n in CASES) + " (ref/work)")
+        _progress(
+            f"run {r + 1}/{repeats}: "
+            + ", ".join(f"{n} {ref.runs[n][-1]:.3f}/{work.runs[n][-1]:.3f} s" for n in CASES)
+            + " (ref/work)"
+        )
     for r in range(full_repeats):
         for tree in (ref, work) if r % 2 == 0 else (work, ref):
             tree.full.append(full_run(tree, tmp))
@@ -363,13 +380,19 @@ def puma(work: Tree, config: Path, paper_per_step: float, iterations: int, repea
     raw, harness = min(out["dynamics"]), min(out["harness"])
     dyn = max(raw - harness, 0.0)
     per_step = wall / steps
-    print(f"\nPuma 560 ({config.name}: plant {out['kind']}, n = {out['n']}, T = {out['T']:g} s, "
-          f"dt = {out['dt']:g} s, {steps} RK4 steps), working tree only:")
-    print(f"  one iteration: {wall:.3f} s (best of {len(out['walls'])}), {per_step * 1e6:.3f} us per step "
-          f"= {per_step / paper_per_step:.2f}x the paper arm's {paper_per_step * 1e6:.3f} us")
-    print(f"  forward_dynamics alone, 4 x {steps} dependent calls on the iteration's recorded (q, q_dot, u): "
-          f"{dyn:.3f} s = {dyn / wall:.0%} of the iteration ({dyn / steps * 1e6:.3f} us per step; "
-          f"{raw:.3f} s minus {harness:.3f} s of harness)")
+    print(
+        f"\nPuma 560 ({config.name}: plant {out['kind']}, n = {out['n']}, T = {out['T']:g} s, "
+        f"dt = {out['dt']:g} s, {steps} RK4 steps), working tree only:"
+    )
+    print(
+        f"  one iteration: {wall:.3f} s (best of {len(out['walls'])}), {per_step * 1e6:.3f} us per step "
+        f"= {per_step / paper_per_step:.2f}x the paper arm's {paper_per_step * 1e6:.3f} us"
+    )
+    print(
+        f"  forward_dynamics alone, 4 x {steps} dependent calls on the iteration's recorded (q, q_dot, u): "
+        f"{dyn:.3f} s = {dyn / wall:.0%} of the iteration ({dyn / steps * 1e6:.3f} us per step; "
+        f"{raw:.3f} s minus {harness:.3f} s of harness)"
+    )
 
 
 def load_average() -> str:
@@ -393,8 +416,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", type=Path, default=ROOT, help="the tree under test (default: this checkout)")
     ap.add_argument("--quick", action="store_true", help="3 runs instead of 5, one full run: rougher numbers")
     ap.add_argument("--repeats", type=int, help="alternated runs of each tree (default 5, --quick 3)")
-    ap.add_argument("--puma-config", type=Path,
-                    help=f"the Puma 560 experiment config (default: {PUMA} of the working tree)")
+    ap.add_argument(
+        "--puma-config", type=Path, help=f"the Puma 560 experiment config (default: {PUMA} of the working tree)"
+    )
     ap.add_argument("--no-puma", action="store_true", help="skip the Puma 560 part")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -412,13 +436,16 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_puma:
         puma_config = (args.puma_config or work_path / PUMA).resolve()
         if not puma_config.is_file():
-            raise BenchError(f"the Puma 560 config {puma_config} does not exist. The Puma part needs the working "
-                             f"tree's {PUMA} and its plant kind serial_dh (branch 'plants'). Fix: merge them, "
-                             "pass --puma-config PATH, or skip the part with --no-puma.")
+            raise BenchError(
+                f"the Puma 560 config {puma_config} does not exist. The Puma part needs the working "
+                f"tree's {PUMA} and its plant kind serial_dh (branch 'plants'). Fix: merge them, "
+                "pass --puma-config PATH, or skip the part with --no-puma."
+            )
     if not (work_path / "ailc_cli" / "__init__.py").is_file():
         raise BenchError(f"--work {work_path} has no ailc_cli package. Fix: point --work at a checkout of ailc.")
-    found = subprocess.run(["git", "rev-parse", "--verify", "--quiet", f"{args.ref}^{{commit}}"], cwd=ROOT,
-                           capture_output=True, text=True)
+    found = subprocess.run(
+        ["git", "rev-parse", "--verify", "--quiet", f"{args.ref}^{{commit}}"], cwd=ROOT, capture_output=True, text=True
+    )
     sha = found.stdout.strip()
     if found.returncode or not sha:
         raise BenchError(f"--ref {args.ref!r} is not a commit of {ROOT}. Fix: pass a commit, branch or tag.")
@@ -430,12 +457,16 @@ def main(argv: list[str] | None = None) -> int:
         _git("worktree", "add", "--detach", str(ref_dir), sha)
         ref = Tree("ref", ref_dir, tmp / "numba-ref")
         work = Tree("work", work_path, tmp / "numba-work")
-        print(f"python {sys.version.split()[0]} ({sys.executable}), {os.cpu_count()} cores, "
-              f"load average {load_average()}")
+        print(
+            f"python {sys.version.split()[0]} ({sys.executable}), {os.cpu_count()} cores, load average {load_average()}"
+        )
         print(f"ref : {args.ref} = {sha[:10]} (checked out in {ref_dir})")
         print(f"work: {work_path} ({describe(work_path)})")
-        print(f"{repeats} alternated runs per tree, {iterations} timed iterations per run; "
-              f"'ailc run' best of {full_repeats}", flush=True)
+        print(
+            f"{repeats} alternated runs per tree, {iterations} timed iterations per run; "
+            f"'ailc run' best of {full_repeats}",
+            flush=True,
+        )
         start = time.perf_counter()
         with ThreadPoolExecutor(2) as pool:  # both trees compile at once (untimed): one core each
             for done in [pool.submit(warm_up, tree, tmp) for tree in (ref, work)]:
@@ -444,16 +475,27 @@ def main(argv: list[str] | None = None) -> int:
         compare(ref, work, repeats, iterations, full_repeats, tmp)
         ok = report(ref, work)
         if puma_config is not None:
-            puma(work, puma_config, min(work.runs["paper"]) / work.steps["paper"], iterations=2 if args.quick else 3,
-                 repeats=3)
+            puma(
+                work,
+                puma_config,
+                min(work.runs["paper"]) / work.steps["paper"],
+                iterations=2 if args.quick else 3,
+                repeats=3,
+            )
         print(f"\nload average at the end: {load_average()}")
         if busy or overloaded():
-            print(f"WARNING: the machine was busier than its {os.cpu_count()} cores during the run: every process "
-                  "got a fraction of a core, so the wall-clock times are inflated and their ratios noisy. The "
-                  "'CPU s per iteration' rows (the worker's CPU time, blind to waiting for a core) are often, "
-                  "not always, steadier; rerun on a quieter machine before trusting a FAIL (or a PASS).")
-        print("verdict: " + ("PASS" if ok else "FAIL") + " (limits: paper 1.05x, grid 1.10x the ref"
-              + (f"; only {repeats} runs per tree, the issue asks for at least 5)" if repeats < 5 else ")"))
+            print(
+                f"WARNING: the machine was busier than its {os.cpu_count()} cores during the run: every process "
+                "got a fraction of a core, so the wall-clock times are inflated and their ratios noisy. The "
+                "'CPU s per iteration' rows (the worker's CPU time, blind to waiting for a core) are often, "
+                "not always, steadier; rerun on a quieter machine before trusting a FAIL (or a PASS)."
+            )
+        print(
+            "verdict: "
+            + ("PASS" if ok else "FAIL")
+            + " (limits: paper 1.05x, grid 1.10x the ref"
+            + (f"; only {repeats} runs per tree, the issue asks for at least 5)" if repeats < 5 else ")")
+        )
         return 0 if ok else 1
     finally:
         subprocess.run(["git", "worktree", "remove", "--force", str(ref_dir)], cwd=ROOT, capture_output=True)

@@ -103,7 +103,7 @@ def pinocchio_model(cfg: serial_dh.SerialDH):
         inertia = rot @ lk.inertia @ rot.T
         model.appendBodyToJoint(jid, pin.Inertia(lk.m, com, inertia), pin.SE3.Identity())
         parent, placement = jid, pin.SE3(rot, trans)
-        armature.append(lk.G ** 2 * lk.Jm)
+        armature.append(lk.G**2 * lk.Jm)
     model.armature = np.array(armature)
     model.gravity.linear = np.asarray(cfg.gravity, dtype=float)
     return model
@@ -113,8 +113,22 @@ def toolbox_robot(cfg: serial_dh.SerialDH):
     """robotics-toolbox-python's DHRobot of a serial_dh table, motor friction off."""
     import roboticstoolbox as rtb
 
-    links = [rtb.RevoluteDH(a=lk.a, alpha=lk.alpha, d=lk.d, offset=lk.offset, m=lk.m, r=lk.r, I=lk.I,
-                            Jm=lk.Jm, G=lk.G, B=0.0, Tc=[0.0, 0.0]) for lk in cfg.links]
+    links = [
+        rtb.RevoluteDH(
+            a=lk.a,
+            alpha=lk.alpha,
+            d=lk.d,
+            offset=lk.offset,
+            m=lk.m,
+            r=lk.r,
+            I=lk.I,
+            Jm=lk.Jm,
+            G=lk.G,
+            B=0.0,
+            Tc=[0.0, 0.0],
+        )
+        for lk in cfg.links
+    ]
     robot = rtb.DHRobot(links, name="puma560")
     robot.gravity = cfg.gravity
     return robot
@@ -162,8 +176,9 @@ def main() -> None:
     for _ in range(repeats):
         t_py = min(t_py, best_time(lambda: fwd(q, qd, tau, p, work, qdd), calls, 1))
         t_pin = min(t_pin, best_time(lambda: pin.aba(model, pdata, q, qd, tau), calls, 1))
-        t_aba_py = min(t_aba_py, best_time(lambda: aba_variant.forward_dynamics(q, qd, tau, p, work_aba, qdd_aba),
-                                           calls, 1))
+        t_aba_py = min(
+            t_aba_py, best_time(lambda: aba_variant.forward_dynamics(q, qd, tau, p, work_aba, qdd_aba), calls, 1)
+        )
         t_loop = min(t_loop, time_compiled(loop, q, qd, tau, p, work, qdd, 10 * calls, 1))
         t_aba = min(t_aba, time_compiled(loop_aba, q, qd, tau, p, work_aba, qdd_aba, 10 * calls, 1))
     print("\n1. Puma 560 forward dynamics, per call")
@@ -179,10 +194,10 @@ def main() -> None:
     dh2 = serial_dh.SerialDH()  # the paper's arm as a DH table
     pd2, wd2 = serial_dh.parameters(dh2), np.zeros(serial_dh.work_size(dh2))
     q2, qd2, tau2, out2 = q[:2].copy(), qd[:2].copy(), tau[:2].copy(), np.zeros(2)
-    t_closed = time_compiled(compiled_loop(two_link.forward_dynamics), q2, qd2, tau2, p2, np.zeros(0), out2,
-                             10 * calls, repeats)
-    t_dh2 = time_compiled(compiled_loop(serial_dh.forward_dynamics), q2, qd2, tau2, pd2, wd2, out2,
-                          10 * calls, repeats)
+    t_closed = time_compiled(
+        compiled_loop(two_link.forward_dynamics), q2, qd2, tau2, p2, np.zeros(0), out2, 10 * calls, repeats
+    )
+    t_dh2 = time_compiled(compiled_loop(serial_dh.forward_dynamics), q2, qd2, tau2, pd2, wd2, out2, 10 * calls, repeats)
     print("\n2. paper's two-link arm, forward dynamics in a compiled loop, per call")
     print(f"   two_link_planar (closed form) {t_closed * 1e9:8.1f} ns")
     print(f"   serial_dh                     {t_dh2 * 1e9:8.1f} ns   ratio {t_dh2 / t_closed:5.2f}")
@@ -203,8 +218,10 @@ def main() -> None:
         n_calls = max(200, calls // (50 if name == "coriolis" else 10))
         t_ours = best_time(ours, n_calls, repeats)
         t_theirs = best_time(theirs, max(50, n_calls // 10), repeats)
-        print(f"   {name:9s} ailc {t_ours * 1e6:9.2f} us   toolbox {t_theirs * 1e6:9.2f} us   "
-              f"toolbox / ailc {t_theirs / t_ours:7.1f}")
+        print(
+            f"   {name:9s} ailc {t_ours * 1e6:9.2f} us   toolbox {t_theirs * 1e6:9.2f} us   "
+            f"toolbox / ailc {t_theirs / t_ours:7.1f}"
+        )
     print("\n(the machine may be shared: compare ratios within one run, not across runs)")
 
 

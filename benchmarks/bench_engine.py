@@ -32,6 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"
 
+
 def seconds_per_step(T: float, extra: list[str], disable_jit: bool) -> float:
     """Wall time per RK4 step of one iteration of horizon T, in a fresh process."""
     code = (
@@ -73,16 +74,22 @@ def main() -> None:
 
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores; paper case, dt = 2.5e-5 s")
     jit = seconds_per_step(T_jit, [], disable_jit=False)
-    print(f"1. compiled, diagonal rules: {jit * 600_000:8.3f} s per 15 s iteration "
-          f"({jit * 1e6:.2f} us per step; target < 0.5 s)")
+    print(
+        f"1. compiled, diagonal rules: {jit * 600_000:8.3f} s per 15 s iteration "
+        f"({jit * 1e6:.2f} us per step; target < 0.5 s)"
+    )
     py = seconds_per_step(T_py, [], disable_jit=True)
-    print(f"2. interpreted (NUMBA_DISABLE_JIT=1, T = {T_py} s): {py * 600_000:8.1f} s per 15 s iteration "
-          f"-> compiled is {py / jit:,.0f}x faster")
+    print(
+        f"2. interpreted (NUMBA_DISABLE_JIT=1, T = {T_py} s): {py * 600_000:8.1f} s per 15 s iteration "
+        f"-> compiled is {py / jit:,.0f}x faster"
+    )
     full = full_run_seconds()
     print(f"3. 'ailc run configs/paper.yaml', 10 iterations, fresh process: {full:6.2f} s (target < 10 s)")
     grid = seconds_per_step(T_jit / 5, ["controller.fnn.rules=grid"], disable_jit=False)
-    print(f"4. grid rules (625): {grid * 600_000:8.3f} s per 15 s iteration -> {grid / jit:.1f}x the diagonal case "
-          "(target <= 10x)")
+    print(
+        f"4. grid rules (625): {grid * 600_000:8.3f} s per 15 s iteration -> {grid / jit:.1f}x the diagonal case "
+        "(target <= 10x)"
+    )
 
 
 if __name__ == "__main__":

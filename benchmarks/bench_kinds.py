@@ -70,8 +70,10 @@ def main() -> None:
     steps = round(T / cfgs[kinds[0]].simulation.dt)
     ref = best["ailc_ffnn"] / steps
     load = os.getloadavg()
-    print(f"paper arm with gravity, T = {T:g} s, {steps} RK4 steps per trial, best of {repeats} alternated trials; "
-          f"load average {load[0]:.2f} on {os.cpu_count()} cores")
+    print(
+        f"paper arm with gravity, T = {T:g} s, {steps} RK4 steps per trial, best of {repeats} alternated trials; "
+        f"load average {load[0]:.2f} on {os.cpu_count()} cores"
+    )
     print(f"{'kind':<18}{'us per step':>12}{'vs ailc_ffnn':>14}")
     for k in kinds:
         us = best[k] / steps * 1e6

@@ -34,9 +34,11 @@ GRID = ["controller.adaptation.gamma1=0,0.25,0.5,0.75", "controller.adaptation.b
 
 def timed_sweep(executor, T: float, iterations: int) -> tuple[float, int]:
     """Wall time of the whole 16-point sweep on ``executor`` (pool start-up included)."""
-    spec = spec_from_options(ROOT / "configs" / "paper.yaml", GRID,
-                             set_=[f"simulation.T={T}", f"simulation.t_settle={T / 2}",
-                                   f"simulation.iterations={iterations}"])
+    spec = spec_from_options(
+        ROOT / "configs" / "paper.yaml",
+        GRID,
+        set_=[f"simulation.T={T}", f"simulation.t_settle={T / 2}", f"simulation.iterations={iterations}"],
+    )
     work = Path(tempfile.mkdtemp(prefix="ailc-bench-"))
     try:
         prepared = prepare_sweep(spec, work / "sweep")
@@ -67,8 +69,10 @@ def main() -> None:
     print(f"  pool of 1 worker process : {pool1:7.2f} s")
     pooln, _ = timed_sweep(LocalExecutor(args.workers), args.T, args.iterations)
     print(f"  pool of {args.workers} worker processes: {pooln:7.2f} s")
-    print(f"speed-up, {args.workers} workers against 1: {pool1 / pooln:.2f}x over the pool of 1, "
-          f"{serial / pooln:.2f}x over the in-process run (ideal {args.workers}x)")
+    print(
+        f"speed-up, {args.workers} workers against 1: {pool1 / pooln:.2f}x over the pool of 1, "
+        f"{serial / pooln:.2f}x over the in-process run (ideal {args.workers}x)"
+    )
 
 
 if __name__ == "__main__":

@@ -16,8 +16,19 @@ import numpy as np
 from ailc_cli.convergence import load_convergence
 from ailc_cli.metrics import METRICS
 
-HEADLINE = ("sup_abs_e", "rms_e", "sup_abs_e_settled", "sup_abs_ephi", "int_ephi_sq", "sup_abs_u", "l2_u",
-            "norm_W", "theta_1", "theta_m", "max_m")
+HEADLINE = (
+    "sup_abs_e",
+    "rms_e",
+    "sup_abs_e_settled",
+    "sup_abs_ephi",
+    "int_ephi_sq",
+    "sup_abs_u",
+    "l2_u",
+    "norm_W",
+    "theta_1",
+    "theta_m",
+    "max_m",
+)
 
 
 def _g(x: float) -> str:
@@ -55,6 +66,7 @@ def main() -> None:
         j = (args.iteration or J) - 1
         joints = [None] if m.finest.ndim == 1 else range(m.finest.shape[1])
         for i in joints:
+
             def at(a, j=j, i=i):
                 a = np.asarray(a)[j]
                 return float(a if i is None else a[i])
@@ -74,8 +86,10 @@ def main() -> None:
     m = conv.metrics["sup_abs_e_settled"]
     print("\nsettled error, joint 1, per iteration: finest / extrapolated / GCI / verdict")
     for j in range(m.finest.shape[0]):
-        print(f"  {j + 1}: {m.finest[j, 0]:.3e}  {m.f_ext[j, 0]:.3e}  {m.gci[j, 0]:.2g}  {m.verdict[j, 0]}  "
-              f"p {m.p[j, 0]:.2f}  values {np.array2string(m.values[:, j, 0], precision=4)}")
+        print(
+            f"  {j + 1}: {m.finest[j, 0]:.3e}  {m.f_ext[j, 0]:.3e}  {m.gci[j, 0]:.2g}  {m.verdict[j, 0]}  "
+            f"p {m.p[j, 0]:.2f}  values {np.array2string(m.values[:, j, 0], precision=4)}"
+        )
 
 
 if __name__ == "__main__":

@@ -56,8 +56,9 @@ class SphinxRoles(griffe.Extension):
                 # a numpydoc ``name : type`` line: its type is shown as code, where a link cannot go
                 as_text = _TYPE_LINE.match(line) is not None
                 lines[i] = _ROLE.sub(lambda m, obj=obj, as_text=as_text: self._replace(m, obj, objects, as_text), line)
-            obj.docstring.value = _LITERAL.sub(lambda m: m.group(1) + (":" if m.group(1).strip() else ""),
-                                               "\n".join(lines))
+            obj.docstring.value = _LITERAL.sub(
+                lambda m: m.group(1) + (":" if m.group(1).strip() else ""), "\n".join(lines)
+            )
 
     def _replace(self, match: re.Match[str], obj: griffe.Object, objects: dict[str, Any], as_text: bool) -> str:
         role, short, target = match.groups()
@@ -70,8 +71,10 @@ class SphinxRoles(griffe.Extension):
         if path is None:
             if not _elsewhere(target):
                 where = obj.relative_filepath if obj.filepath else obj.path
-                griffe.logger.warning(f"{where}:{obj.docstring.lineno}: {match.group(0)} in the docstring of "
-                                      f"{obj.path} names nothing in the package")
+                griffe.logger.warning(
+                    f"{where}:{obj.docstring.lineno}: {match.group(0)} in the docstring of "
+                    f"{obj.path} names nothing in the package"
+                )
         if path is None or as_text:
             return code
         return f'<autoref identifier="{html.escape(path)}" optional>{code}</autoref>'
@@ -87,8 +90,14 @@ def _comment_docstring(attr: griffe.Attribute, loader: griffe.GriffeLoader) -> N
         comment.insert(0, lines[i].strip()[2:].strip())
         i -= 1
     if comment:
-        attr.docstring = griffe.Docstring("\n".join(comment), lineno=i + 2, endlineno=attr.lineno - 1, parent=attr,
-                                          parser=loader.docstring_parser, parser_options=loader.docstring_options)
+        attr.docstring = griffe.Docstring(
+            "\n".join(comment),
+            lineno=i + 2,
+            endlineno=attr.lineno - 1,
+            parent=attr,
+            parser=loader.docstring_parser,
+            parser_options=loader.docstring_options,
+        )
 
 
 def _elsewhere(target: str) -> bool:

@@ -76,9 +76,20 @@ def scratch(tmp_path) -> Path:
 # Files that take longest go first, so that the two xdist workers do not end with one of them alone on a long
 # file (--dist loadfile hands out whole files in collection order). test_compile_cache second: it compiles
 # its own small pair, so the two workers do not both start by compiling the paper's stepper.
-LONG_FIRST = ["test_engine.py", "test_compile_cache.py", "test_convergence_study.py", "test_blocks.py",
-              "test_interrupt.py", "test_report_build.py", "test_sweep_compare.py", "test_sweep_report.py",
-              "test_sweep_dask.py", "test_crash_safety.py", "test_sweep_kill.py", "test_sweep_run.py"]
+LONG_FIRST = [
+    "test_engine.py",
+    "test_compile_cache.py",
+    "test_convergence_study.py",
+    "test_blocks.py",
+    "test_interrupt.py",
+    "test_report_build.py",
+    "test_sweep_compare.py",
+    "test_sweep_report.py",
+    "test_sweep_dask.py",
+    "test_crash_safety.py",
+    "test_sweep_kill.py",
+    "test_sweep_run.py",
+]
 
 
 def pytest_collection_modifyitems(session, config, items):

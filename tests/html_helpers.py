@@ -49,7 +49,7 @@ def check_page(path: Path) -> Page:
     page = parse(path)
     text = "".join(page.text)
     for raw in ("](", "**", "`", "&lt;", "&gt;"):
-        assert raw not in text, (path, raw, text[max(0, text.find(raw) - 80): text.find(raw) + 80])
+        assert raw not in text, (path, raw, text[max(0, text.find(raw) - 80) : text.find(raw) + 80])
     for href, _ in page.links:
         if "://" not in href and not href.startswith(("#", "mailto:")):
             assert (path.parent / href).is_file(), (path, href)

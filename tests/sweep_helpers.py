@@ -38,9 +38,14 @@ def old_rows(sweep_dir: Path) -> list[dict[str, str]]:
 
 def start_coordinator(args: list[str]) -> subprocess.Popen:
     """``ailc sweep ARGS`` in a new process (its own process group, output captured)."""
-    return subprocess.Popen([sys.executable, "-c", "from ailc_cli.cli import app; app()", "sweep", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
-                            start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-c", "from ailc_cli.cli import app; app()", "sweep", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=ROOT,
+        start_new_session=True,
+    )
 
 
 def wait_until_running(proc: subprocess.Popen, sweep_dir: Path, timeout: float = 120.0) -> bool:

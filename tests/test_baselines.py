@@ -41,10 +41,14 @@ LP, LD = np.array([60.0, 30.0]), np.array([3.0, 0.15])
 
 
 def _short(kind: str, **ctl):
-    return load_config(None, data={
-        "name": f"short-{kind}", "controller": {"kind": kind, **ctl},
-        "simulation": {"T": T_SHORT, "t_settle": 0.25, "iterations": 2},
-    })
+    return load_config(
+        None,
+        data={
+            "name": f"short-{kind}",
+            "controller": {"kind": kind, **ctl},
+            "simulation": {"T": T_SHORT, "t_settle": 0.25, "iterations": 2},
+        },
+    )
 
 
 # ----------------------------------------------------------- an independent arm
@@ -72,6 +76,7 @@ def reference(t):
 
 def scipy_trial(q0, time, *, measured=False, uff=None, grid=None):
     """One trial of B1/B2's closed loop by DOP853: q, ed and the interval-average torque on ``time``."""
+
     def tau_of(t, q, qd, w):
         r, rd = reference(t)
         em = r - q
@@ -86,8 +91,16 @@ def scipy_trial(q0, time, *, measured=False, uff=None, grid=None):
 
     r0, _ = reference(0.0)
     s0 = np.concatenate([q0, [0.0, 0.0], r0 - q0, [0.0, 0.0]])  # w(0) = e_m(0): no kick
-    sol = solve_ivp(f, (0.0, time[-1]), s0, method="DOP853", rtol=1e-12, atol=1e-12, t_eval=time,
-                    max_step=np.inf if uff is None else grid[1] - grid[0])
+    sol = solve_ivp(
+        f,
+        (0.0, time[-1]),
+        s0,
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+        t_eval=time,
+        max_step=np.inf if uff is None else grid[1] - grid[0],
+    )
     assert sol.success
     q, qd, w = sol.y[0:2].T, sol.y[2:4].T, sol.y[4:6].T
     ed = np.array([tau_of(t, q[k], qd[k], w[k])[1] for k, t in enumerate(time)])
@@ -182,8 +195,9 @@ def test_pd_ilc_resume_is_bit_identical(pd_ilc_run, tmp_path):
 
 # ---------------------------------------------------------------- the update (no loop)
 def _setup(**ctl):
-    cfg = load_config(None, data={"controller": {"kind": "pd_ilc", **ctl},
-                                  "simulation": {"T": 4.0, "t_settle": 1.0, "iterations": 2}})
+    cfg = load_config(
+        None, data={"controller": {"kind": "pd_ilc", **ctl}, "simulation": {"T": 4.0, "t_settle": 1.0, "iterations": 2}}
+    )
     return prepare(cfg).engine.controller
 
 
@@ -301,8 +315,10 @@ def test_pd_ilc_defaults_lower_the_settled_error_every_iteration(paper_pd_ilc):
 
 def test_p_ilc_with_lp_above_twice_kp_diverges():
     """Lp = 250 > 2 Kp: rho = 1.5 at low frequency, and the settled error grows (B2: from iteration 2)."""
-    cfg = load_config(None, data={"name": "p-ilc-diverges", "controller": {"kind": "p_ilc", "Lp": 250.0},
-                                  "simulation": {"iterations": 4}})
+    cfg = load_config(
+        None,
+        data={"name": "p-ilc-diverges", "controller": {"kind": "p_ilc", "Lp": 250.0}, "simulation": {"iterations": 4}},
+    )
     assert criterion(cfg).rho[0] > 1.4
     out = simulate_experiment(cfg)
     settled = np.array([it.metrics["sup_abs_e_settled"][0] for it in out.iterations if it.status == "ok"])
@@ -315,23 +331,30 @@ ROBOTS = Path(__file__).resolve().parents[1] / "configs" / "robots"
 PUMA_POSITIONS = "initial_conditions: {positions: [[0.1, 0.6, 3.1, 0.0, 0.8, 0.0]]}\n"
 
 
-@pytest.mark.parametrize("content,needles", [
-    # a missing gain off the paper's arm: the field, the reason, the arm
-    ("plant: {kind: two_link_planar, m2: 6.0}\ncontroller: {kind: pd, Kd: 10.0}\n",
-     ["controller.Kp: is not given", "m2 = 6, not 5", "controller.tau_d: is not given"]),
-    (f"plant: {{from: {ROBOTS / 'puma560.yaml'}}}\n{PUMA_POSITIONS}"
-     "controller: {kind: pd_ilc, Kp: 50.0, Kd: 5.0, tau_d: 0.002, Lp: 10.0}\n",
-     ["controller.Ld: is not given", "serial_dh with 6 joints"]),
-    ("controller: {kind: pd, Kp: [100, 100, 100]}\n", ["controller.Kp: has 3 entries; the arm has 2 joints"]),
-    ("controller: {kind: pd_ilc, Lp: [1.0]}\n", ["controller.Lp: has 1 entries"]),
-    ("controller: {kind: pd, tau_d: -0.005}\n", ["controller.tau_d", "greater than 0"]),
-    ("controller: {kind: pd, Kp: -5}\n", ["controller.Kp", "must be > 0"]),
-    ("controller: {kind: pd_ilc, Ld: -1}\n", ["controller.Ld", "must be >= 0"]),
-    ("controller: {kind: p_ilc, Ld: 2.0}\n", ["controller.Ld", "fixed at 0 for p_ilc"]),
-    ("controller: {kind: pd_ilc, q_cutoff: 600}\n", ["controller.q_cutoff", "Nyquist"]),
-    ("controller: {kind: pd, tau_d: 5.0e-6}\n", ["simulation.dt", "unstable on the dirty derivative"]),
-    ("controller: {kind: pd, velocity: estimated}\n", ["controller.velocity"]),
-])
+@pytest.mark.parametrize(
+    "content,needles",
+    [
+        # a missing gain off the paper's arm: the field, the reason, the arm
+        (
+            "plant: {kind: two_link_planar, m2: 6.0}\ncontroller: {kind: pd, Kd: 10.0}\n",
+            ["controller.Kp: is not given", "m2 = 6, not 5", "controller.tau_d: is not given"],
+        ),
+        (
+            f"plant: {{from: {ROBOTS / 'puma560.yaml'}}}\n{PUMA_POSITIONS}"
+            "controller: {kind: pd_ilc, Kp: 50.0, Kd: 5.0, tau_d: 0.002, Lp: 10.0}\n",
+            ["controller.Ld: is not given", "serial_dh with 6 joints"],
+        ),
+        ("controller: {kind: pd, Kp: [100, 100, 100]}\n", ["controller.Kp: has 3 entries; the arm has 2 joints"]),
+        ("controller: {kind: pd_ilc, Lp: [1.0]}\n", ["controller.Lp: has 1 entries"]),
+        ("controller: {kind: pd, tau_d: -0.005}\n", ["controller.tau_d", "greater than 0"]),
+        ("controller: {kind: pd, Kp: -5}\n", ["controller.Kp", "must be > 0"]),
+        ("controller: {kind: pd_ilc, Ld: -1}\n", ["controller.Ld", "must be >= 0"]),
+        ("controller: {kind: p_ilc, Ld: 2.0}\n", ["controller.Ld", "fixed at 0 for p_ilc"]),
+        ("controller: {kind: pd_ilc, q_cutoff: 600}\n", ["controller.q_cutoff", "Nyquist"]),
+        ("controller: {kind: pd, tau_d: 5.0e-6}\n", ["simulation.dt", "unstable on the dirty derivative"]),
+        ("controller: {kind: pd, velocity: estimated}\n", ["controller.velocity"]),
+    ],
+)
 @pytest.mark.parametrize("command", ["validate", "run"])
 def test_bad_baseline_configs_exit_2_naming_the_field(tmp_path, content, needles, command):
     path = tmp_path / "bad.yaml"
@@ -348,12 +371,22 @@ def test_bad_baseline_configs_exit_2_naming_the_field(tmp_path, content, needles
 
 
 def test_a_missing_gain_is_fine_when_given_on_another_arm():
-    cfg = load_config(None, data={"plant": {"kind": "two_link_planar", "m2": 6.0},
-                                  "controller": {"kind": "pd", "Kp": 80.0, "Kd": [40.0, 10.0], "tau_d": 0.004}})
+    cfg = load_config(
+        None,
+        data={
+            "plant": {"kind": "two_link_planar", "m2": 6.0},
+            "controller": {"kind": "pd", "Kp": 80.0, "Kd": [40.0, 10.0], "tau_d": 0.004},
+        },
+    )
     assert not is_paper_arm(cfg.plant) and cfg.controller.Kp == 80.0
     # measured velocity needs no tau_d
-    load_config(None, data={"plant": {"kind": "two_link_planar", "m2": 6.0},
-                            "controller": {"kind": "pd", "Kp": 80.0, "Kd": 40.0, "velocity": "measured"}})
+    load_config(
+        None,
+        data={
+            "plant": {"kind": "two_link_planar", "m2": 6.0},
+            "controller": {"kind": "pd", "Kp": 80.0, "Kd": 40.0, "velocity": "measured"},
+        },
+    )
 
 
 @pytest.mark.parametrize("velocity,oracle", [("dirty_derivative", False), ("measured", True)])

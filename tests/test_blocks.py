@@ -169,7 +169,7 @@ def test_augmented_signal_matches_lsim():
     sol = solve_ivp(f, (0.0, 2.0), [0.0, 0.0, 0.0], method="DOP853", t_eval=t[::500], **TIGHT)
     assert sol.success
     # ya = (1/l(s)) [ubar - v] = (1/(s + lam)) (1/F - 1)[v] = -(tau^2 s^2 + 2 tau s) / ((s + lam) F) [v]
-    num = [-tau**2, -2 * tau, 0.0]
+    num = [-(tau**2), -2 * tau, 0.0]
     den = np.polymul([1.0, lam], [tau**2, 2 * tau, 1.0])
     _, ya_lsim, _ = signal.lsim(signal.TransferFunction(num, den), v_of(t), t)
     assert np.ptp(sol.y[2]) > 1e-2
@@ -202,8 +202,14 @@ def test_augmented_signal_closed_form_for_step():
 def test_basis_filter_closed_form(a):
     # xi = (1/(s + l0))[e^{-a t}] = (e^{-a t} - e^{-l0 t}) / (l0 - a)
     l0 = 10.0
-    sol = solve_ivp(lambda t, s: [basis_filter_derivative(s[0], math.exp(-a * t), l0)], (0.0, 1.0), [0.0],
-                    method="DOP853", t_eval=np.linspace(0, 1, 21), **TIGHT)
+    sol = solve_ivp(
+        lambda t, s: [basis_filter_derivative(s[0], math.exp(-a * t), l0)],
+        (0.0, 1.0),
+        [0.0],
+        method="DOP853",
+        t_eval=np.linspace(0, 1, 21),
+        **TIGHT,
+    )
     t = sol.t
     np.testing.assert_allclose(sol.y[0], (np.exp(-a * t) - np.exp(-l0 * t)) / (l0 - a), atol=1e-10)
 
@@ -343,13 +349,19 @@ def test_uniform_chain_equals_direct_rules(x, rules):
     np.testing.assert_allclose(chain, rule_outputs(lay, np.array(x)), rtol=1e-11, atol=1e-290)
 
 
-@pytest.mark.parametrize("centers,sigmas,uniform", [
-    (np.linspace(-1.3, 0.9, 7).tolist(), 0.3, True),                        # not exact in binary
-    ([[-1.0, 0.0, 1.0], [-0.5, 0.0, 0.5], [0.0, 0.3, 0.6], [-2.0, 0.0, 2.0]], [0.5, 0.25, 0.125], False),
-    ([[-1.0, 0.0, 1.0], [-0.5, 0.0, 0.5], [0.0, 0.3, 0.6], [-2.0, 0.0, 2.0]],
-     [[0.5], [0.25], [0.1], [1.5]], True),                                  # per-input spacing and width
-    ([-1.0, -0.4, 0.0, 0.5, 1.0], 0.25, False),                             # unequal spacing
-])
+@pytest.mark.parametrize(
+    "centers,sigmas,uniform",
+    [
+        (np.linspace(-1.3, 0.9, 7).tolist(), 0.3, True),  # not exact in binary
+        ([[-1.0, 0.0, 1.0], [-0.5, 0.0, 0.5], [0.0, 0.3, 0.6], [-2.0, 0.0, 2.0]], [0.5, 0.25, 0.125], False),
+        (
+            [[-1.0, 0.0, 1.0], [-0.5, 0.0, 0.5], [0.0, 0.3, 0.6], [-2.0, 0.0, 2.0]],
+            [[0.5], [0.25], [0.1], [1.5]],
+            True,
+        ),  # per-input spacing and width
+        ([-1.0, -0.4, 0.0, 0.5, 1.0], 0.25, False),  # unequal spacing
+    ],
+)
 @pytest.mark.parametrize("rules", ["diagonal", "grid"])
 def test_uniform_chain_detection_and_agreement(centers, sigmas, uniform, rules):
     lay = build_layout(FNN(centers=centers, sigmas=sigmas, rules=rules), 2)
@@ -370,7 +382,7 @@ def test_uniform_chain_handles_non_finite_inputs_within_its_buffers(rules, bad):
     pad = 16
     O3_buf = np.full(M + 2 * pad, -7.0)
     mu_buf = np.full(S + 2 * pad, -7.0)
-    O3, mu = O3_buf[pad:pad + M], mu_buf[pad:pad + S]
+    O3, mu = O3_buf[pad : pad + M], mu_buf[pad : pad + S]
     x = np.array([bad, 0.1, -0.2, 0.3])
     rule_layer(x, lay.centers, 1.0 / lay.sigmas, lay.rule_table, lay.structure, mu, O3, True, lay.chain)
     for buf in (O3_buf, mu_buf):
@@ -409,12 +421,15 @@ def test_per_input_centers_and_sigmas():
     np.testing.assert_allclose(_run_rule_layer(lay2, x), O3d, rtol=1e-12)
 
 
-@pytest.mark.parametrize("kw,match", [
-    (dict(centers=[[0.0, 1.0]] * 3), "rows"),                                # 3 rows for 4 inputs
-    (dict(centers=[[0.0, 1.0]] * 4, sigmas=[[0.1, 0.2, 0.3]] * 4), "sigmas"),  # 2 centers, 3 sigmas
-    (dict(centers=[[0.0, 1.0], [0.0], [0.0, 1.0], [0.0, 1.0]], rules="diagonal"), "same number"),
-    (dict(sigmas=[[0.2]] * 5), "rows"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(centers=[[0.0, 1.0]] * 3), "rows"),  # 3 rows for 4 inputs
+        (dict(centers=[[0.0, 1.0]] * 4, sigmas=[[0.1, 0.2, 0.3]] * 4), "sigmas"),  # 2 centers, 3 sigmas
+        (dict(centers=[[0.0, 1.0], [0.0], [0.0, 1.0], [0.0, 1.0]], rules="diagonal"), "same number"),
+        (dict(sigmas=[[0.2]] * 5), "rows"),
+    ],
+)
 def test_build_layout_rejects_mismatched_lists(kw, match):
     with pytest.raises(ValueError, match=match):
         build_layout(FNN(**kw), 2)
@@ -437,8 +452,15 @@ def test_sign_of_zero_is_zero():
 
 
 @HYP
-@given(fnn=finite, ephi=finite, th1=finite, thm=finite, m=st.floats(1.0, 1e3),
-       kind=st.sampled_from([SIGN, SAT, TANH]), width=positive)
+@given(
+    fnn=finite,
+    ephi=finite,
+    th1=finite,
+    thm=finite,
+    m=st.floats(1.0, 1e3),
+    kind=st.sampled_from([SIGN, SAT, TANH]),
+    width=positive,
+)
 def test_control_terms_spec6(fnn, ephi, th1, thm, m, kind, width):
     robust, stab, v = control_terms(fnn, ephi, th1, thm, m, kind, width)
     sg = {SIGN: float(np.sign(ephi)), SAT: float(np.clip(ephi / width, -1, 1)), TANH: math.tanh(ephi / width)}[kind]
@@ -457,8 +479,14 @@ def test_adaptive_rate_g0_is_integrator():
         return 3.0 * np.cos(2.0 * t) + 0.5 * t
 
     # w_prev must not matter for g = 0
-    sol = solve_ivp(lambda t, s: [adaptive_rate(s[0], 1e6, drive(t), 0.0, 0.0)], (0.0, 2.0), [0.7],
-                    method="DOP853", t_eval=np.linspace(0, 2, 21), **TIGHT)
+    sol = solve_ivp(
+        lambda t, s: [adaptive_rate(s[0], 1e6, drive(t), 0.0, 0.0)],
+        (0.0, 2.0),
+        [0.7],
+        method="DOP853",
+        t_eval=np.linspace(0, 2, 21),
+        **TIGHT,
+    )
     t = sol.t
     np.testing.assert_allclose(sol.y[0], 0.7 + 1.5 * np.sin(2.0 * t) + 0.25 * t**2, atol=1e-9)
 
@@ -471,8 +499,14 @@ def test_adaptive_rate_constant_inputs_closed_form(g, sigma):
     wp, r, w0 = 0.4, 1.3, -0.2
     k = (g + sigma) / (1.0 - g)
     wstar = (g * wp + r) / (g + sigma)
-    sol = solve_ivp(lambda t, s: [adaptive_rate(s[0], wp, r, g, sigma)], (0.0, 5.0), [w0],
-                    method="DOP853", t_eval=np.linspace(0, 5, 26), **TIGHT)
+    sol = solve_ivp(
+        lambda t, s: [adaptive_rate(s[0], wp, r, g, sigma)],
+        (0.0, 5.0),
+        [w0],
+        method="DOP853",
+        t_eval=np.linspace(0, 5, 26),
+        **TIGHT,
+    )
     expected = wstar + (w0 - wstar) * np.exp(-k * sol.t)
     np.testing.assert_allclose(sol.y[0], expected, rtol=1e-9, atol=1e-9)
     if sigma == 0.0:
@@ -502,8 +536,14 @@ def test_algebraic_law_is_the_g_to_1_limit_of_the_ode(sigma):
 # ------------------------------------------------------------------ spec 5
 @pytest.mark.parametrize("d1,d2,size", [(0.01, 0.01, 3.0), (0.5, 0.2, 1.7), (2.0, 0.01, 0.0)])
 def test_normalization_constant_size_closed_form(d1, d2, size):
-    sol = solve_ivp(lambda t, s: [normalization_derivative(s[0], size, d1, d2)], (0.0, 10.0), [1.0],
-                    method="DOP853", t_eval=np.linspace(0, 10, 21), **TIGHT)
+    sol = solve_ivp(
+        lambda t, s: [normalization_derivative(s[0], size, d1, d2)],
+        (0.0, 10.0),
+        [1.0],
+        method="DOP853",
+        t_eval=np.linspace(0, 10, 21),
+        **TIGHT,
+    )
     expected = 1.0 + (d2 * size / d1) * (1.0 - np.exp(-d1 * sol.t))
     np.testing.assert_allclose(sol.y[0], expected, rtol=1e-9)
 
@@ -524,30 +564,56 @@ def test_normalization_equals_textbook_form_when_deltas_equal():
     np.testing.assert_allclose(sol.y[0], sol.y[1], rtol=1e-9)
     # and with delta1 != delta2 the textbook form (m(0) = d2/d1) is a different signal
     d1, d2 = 0.3, 0.6
-    sol2 = solve_ivp(lambda t, s: [normalization_derivative(s[0], size(t), d1, d2), -d1 * s[1] + d2 * (1.0 + size(t))],
-                     (0.0, 5.0), [1.0, d2 / d1], method="DOP853", t_eval=[5.0], **TIGHT)
+    sol2 = solve_ivp(
+        lambda t, s: [normalization_derivative(s[0], size(t), d1, d2), -d1 * s[1] + d2 * (1.0 + size(t))],
+        (0.0, 5.0),
+        [1.0, d2 / d1],
+        method="DOP853",
+        t_eval=[5.0],
+        **TIGHT,
+    )
     assert abs(sol2.y[0, -1] - sol2.y[1, -1]) > 0.1
 
 
 # --------------------------------------------- assembled right-hand side
 RHS_VARIANTS = {
     "paper": (),
-    "gamma1-leak": ("controller.adaptation.gamma1=1.0", "controller.adaptation.gamma2=1.0",
-                    "controller.adaptation.leakage=0.1"),
-    "per-joint-v-sat-friction-gravity": (
-        "controller.robust.per_joint=true", "controller.normalization.per_joint=true",
-        "controller.robust.theta0=[[0.1, 0.2], [0.3, 0.4]]", "controller.normalization.signal=v",
-        "controller.robust.switching=sat", "controller.robust.width=0.05",
-        "plant.gravity=9.81", "plant.friction.viscous=[0.5, 0.2]", "plant.friction.coulomb=[0.3, 0.1]",
-        "plant.disturbance.kind=sinusoid", "plant.disturbance.amplitude=[1.0, -2.0]",
-        "plant.disturbance.frequency=[3.0, 5.0]", "plant.disturbance.phase=[0.1, 0.2]",
-        "reference.phase=[0.3, -0.2]", "reference.offset=[0.1, 0.05]", "reference.amplitude=[0.8, 1.2]",
-        "controller.observer.Kc=[3.0, 7.0]", "controller.observer.Ko=auto",
-        "controller.adaptation.gamma1=0.3", "controller.adaptation.gamma2=0.7", "controller.adaptation.leakage=0.05",
+    "gamma1-leak": (
+        "controller.adaptation.gamma1=1.0",
+        "controller.adaptation.gamma2=1.0",
+        "controller.adaptation.leakage=0.1",
     ),
-    "grid-u-tanh-gamma0": ("controller.fnn.rules=grid", "controller.normalization.signal=u",
-                           "controller.robust.switching=tanh", "controller.adaptation.gamma1=0.0",
-                           "controller.adaptation.gamma2=0.0", "controller.robust.theta0=[0.2, 0.05]"),
+    "per-joint-v-sat-friction-gravity": (
+        "controller.robust.per_joint=true",
+        "controller.normalization.per_joint=true",
+        "controller.robust.theta0=[[0.1, 0.2], [0.3, 0.4]]",
+        "controller.normalization.signal=v",
+        "controller.robust.switching=sat",
+        "controller.robust.width=0.05",
+        "plant.gravity=9.81",
+        "plant.friction.viscous=[0.5, 0.2]",
+        "plant.friction.coulomb=[0.3, 0.1]",
+        "plant.disturbance.kind=sinusoid",
+        "plant.disturbance.amplitude=[1.0, -2.0]",
+        "plant.disturbance.frequency=[3.0, 5.0]",
+        "plant.disturbance.phase=[0.1, 0.2]",
+        "reference.phase=[0.3, -0.2]",
+        "reference.offset=[0.1, 0.05]",
+        "reference.amplitude=[0.8, 1.2]",
+        "controller.observer.Kc=[3.0, 7.0]",
+        "controller.observer.Ko=auto",
+        "controller.adaptation.gamma1=0.3",
+        "controller.adaptation.gamma2=0.7",
+        "controller.adaptation.leakage=0.05",
+    ),
+    "grid-u-tanh-gamma0": (
+        "controller.fnn.rules=grid",
+        "controller.normalization.signal=u",
+        "controller.robust.switching=tanh",
+        "controller.adaptation.gamma1=0.0",
+        "controller.adaptation.gamma2=0.0",
+        "controller.robust.theta0=[0.2, 0.05]",
+    ),
     "theta-per-joint-m-shared": ("controller.robust.per_joint=true",),
 }
 
@@ -573,8 +639,8 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     n_m, n_th = (n if per_m else 1), (n if per_th else 1)
     rng = np.random.default_rng(1234)
     x = rng.normal(scale=0.5, size=P.size)
-    x[off["im"]:off["im"] + n_m] = [1.7, 2.3][:n_m]  # m >= 1
-    x[off["ixi"]:off["ixi"] + M] = rng.uniform(0.0, 0.1, size=M)
+    x[off["im"] : off["im"] + n_m] = [1.7, 2.3][:n_m]  # m >= 1
+    x[off["ixi"] : off["ixi"] + M] = rng.uniform(0.0, 0.1, size=M)
     Np = P.n_profile
     W_prev = rng.normal(scale=0.1, size=(Np, M * n))
     th_prev = rng.normal(scale=0.1, size=(Np, 2 * n_th))
@@ -588,11 +654,11 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     ref = cfg.reference
     a_, w_, ph_, of_ = (np.array(v, dtype=float) for v in (ref.amplitude, ref.frequency, ref.phase, ref.offset))
     qd_t, qd_dot_t = of_ + a_ * np.sin(w_ * t + ph_), a_ * w_ * np.cos(w_ * t + ph_)
-    x[off["ieh"]:off["ieh"] + n] = qd_t - np.array([0.45, 0.55])
-    x[off["ieh"] + n:off["ieh"] + 2 * n] = qd_dot_t - np.array([0.52, 0.47])
-    e_t = qd_t - x[off["iq"]:off["iq"] + n]
+    x[off["ieh"] : off["ieh"] + n] = qd_t - np.array([0.45, 0.55])
+    x[off["ieh"] + n : off["ieh"] + 2 * n] = qd_dot_t - np.array([0.52, 0.47])
+    e_t = qd_t - x[off["iq"] : off["iq"] + n]
     phi_t = eps * np.exp(-ctl.lam * t)
-    x[off["iya"]:off["iya"] + n] = -(e_t - x[off["ieh"]:off["ieh"] + n]) + np.array([1.0, -1.0]) * (phi_t + 0.3)
+    x[off["iya"] : off["iya"] + n] = -(e_t - x[off["ieh"] : off["ieh"] + n]) + np.array([1.0, -1.0]) * (phi_t + 0.3)
     dx = loop.f(t, x, carry)
     aux, B = loop.controller.work.aux, loop.scratch
     assert np.all(np.isfinite(dx))
@@ -601,12 +667,12 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     k2c, k1c = ctl.observer.Kc
     k1o, k2o = ctl.observer.Ko
     lam, l0, tau = ctl.lam, ctl.l0, ctl.tau
-    q, qdot = x[off["iq"]:off["iq"] + n], x[off["iqd"]:off["iqd"] + n]
-    eh, ehd = x[off["ieh"]:off["ieh"] + n], x[off["ieh"] + n:off["ieh"] + 2 * n]
-    xi = x[off["ixi"]:off["ixi"] + M]
-    ub, ubd = x[off["iub"]:off["iub"] + n], x[off["iubd"]:off["iubd"] + n]
-    ya = x[off["iya"]:off["iya"] + n]
-    m = x[off["im"]:off["im"] + n_m]
+    q, qdot = x[off["iq"] : off["iq"] + n], x[off["iqd"] : off["iqd"] + n]
+    eh, ehd = x[off["ieh"] : off["ieh"] + n], x[off["ieh"] + n : off["ieh"] + 2 * n]
+    xi = x[off["ixi"] : off["ixi"] + M]
+    ub, ubd = x[off["iub"] : off["iub"] + n], x[off["iubd"] : off["iubd"] + n]
+    ya = x[off["iya"] : off["iya"] + n]
+    m = x[off["im"] : off["im"] + n_m]
     qd = of_ + a_ * np.sin(w_ * t + ph_)
     qd_dot = a_ * w_ * np.cos(w_ * t + ph_)
     e = qd - q
@@ -620,19 +686,22 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     Ac = np.array([[0.0, 1.0], [-k2c, -k1c]])
     Ko = np.array([k1o, k2o])
     dEh = np.array([Ac @ np.array([eh[i], ehd[i]]) + Ko * et[i] for i in range(n)])
-    np.testing.assert_allclose(dx[off["ieh"]:off["ieh"] + n], dEh[:, 0], rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(dx[off["ieh"] + n:off["ieh"] + 2 * n], dEh[:, 1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(dx[off["ieh"] : off["ieh"] + n], dEh[:, 0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(dx[off["ieh"] + n : off["ieh"] + 2 * n], dEh[:, 1], rtol=1e-12, atol=1e-12)
 
     # plant rows (spec 1): D q'' + C q' + G + Fv q' + Fc sgn(q') = u + d, u = ubar' + l0 ubar
     u = ubd + l0 * ub
     np.testing.assert_allclose(B.u, u, rtol=1e-14)
-    np.testing.assert_array_equal(dx[off["iq"]:off["iq"] + n], qdot)
+    np.testing.assert_array_equal(dx[off["iq"] : off["iq"] + n], qdot)
     fr, dist = plant.friction, plant.disturbance
-    d = (np.array(dist.amplitude) * np.sin(np.array(dist.frequency) * t + np.array(dist.phase))
-         if dist.kind == "sinusoid" else np.zeros(n))
+    d = (
+        np.array(dist.amplitude) * np.sin(np.array(dist.frequency) * t + np.array(dist.phase))
+        if dist.kind == "sinusoid"
+        else np.zeros(n)
+    )
     tau_net = u + d - np.array(fr.viscous) * qdot - np.array(fr.coulomb) * np.sign(qdot)
     qdd = np.linalg.solve(inertia(q, plant_p), tau_net - coriolis(q, qdot, plant_p) @ qdot - gravity(q, plant_p))
-    np.testing.assert_allclose(dx[off["iqd"]:off["iqd"] + n], qdd, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(dx[off["iqd"] : off["iqd"] + n], qdd, rtol=1e-11, atol=1e-12)
 
     # FNN basis rows (spec 4): xi' = -l0 xi + O3(Xh), Xh = Xd - Eh, Gaussian memberships
     xh = np.concatenate([qd - eh, qd_dot - ehd])
@@ -643,7 +712,7 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     else:  # rule order is the layout's (its set of combinations is tested above)
         O3 = np.array([np.prod([mu[i, r[i]] for i in range(2 * n)]) for r in rule_table])
     assert O3.max() > 0.3  # the basis is exercised
-    np.testing.assert_allclose(dx[off["ixi"]:off["ixi"] + M], -l0 * xi + O3, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(dx[off["ixi"] : off["ixi"] + M], -l0 * xi + O3, rtol=1e-12, atol=1e-14)
 
     # W(t), theta(t): states (gamma < 1) or the algebraic law on the interpolated profile (gamma = 1)
     tgrid = np.arange(Np) * P.profile_dt
@@ -661,17 +730,17 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
         drive_th = (b2 * np.array([1.0, m[0]]) * np.abs(ephi).sum())[:, None]  # (2, 1)
     if g1 < 1:
         # the loop stores W (and its profiles) joint by joint: weights_from_loop gives (M, n)
-        W = weights_from_loop(x[off["iW"]:off["iW"] + M * n], M, n)
+        W = weights_from_loop(x[off["iW"] : off["iW"] + M * n], M, n)
         Wp = weights_from_loop(prev_at(W_prev), M, n) if g1 > 0 else np.zeros((M, n))
         dW = (g1 * (Wp - W) + drive_W - sig * W) / (1 - g1)
-        np.testing.assert_allclose(dx[off["iW"]:off["iW"] + M * n], weights_to_loop(dW), rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(dx[off["iW"] : off["iW"] + M * n], weights_to_loop(dW), rtol=1e-11, atol=1e-12)
     else:
         W = (weights_from_loop(prev_at(W_prev), M, n) + drive_W) / (1 + sig)
     if g2 < 1:
-        th = x[off["ith"]:off["ith"] + 2 * n_th].reshape(2, n_th)
+        th = x[off["ith"] : off["ith"] + 2 * n_th].reshape(2, n_th)
         thp = prev_at(th_prev).reshape(2, n_th) if g2 > 0 else np.zeros((2, n_th))
         dth = (g2 * (thp - th) + drive_th - sig * th) / (1 - g2)
-        np.testing.assert_allclose(dx[off["ith"]:off["ith"] + 2 * n_th], dth.ravel(), rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(dx[off["ith"] : off["ith"] + 2 * n_th], dth.ravel(), rtol=1e-11, atol=1e-12)
     else:
         th = (prev_at(th_prev).reshape(2, n_th) + drive_th) / (1 + sig)
 
@@ -686,18 +755,20 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     np.testing.assert_allclose(aux[AUX_EPHI], ephi, rtol=1e-12)
     np.testing.assert_allclose(aux[AUX_V], v, rtol=1e-11, atol=1e-12)
     # filters driven by v (spec 5)
-    np.testing.assert_array_equal(dx[off["iub"]:off["iub"] + n], ubd)
+    np.testing.assert_array_equal(dx[off["iub"] : off["iub"] + n], ubd)
     # ubar'' is O(v / tau^2) = O(1e8): compare tau^2 ubar'' at rtol 1e-9 (cancellation of O(1) terms)
-    np.testing.assert_allclose(dx[off["iubd"]:off["iubd"] + n] * tau**2, v - ub - 2 * tau * ubd, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(dx[off["iya"]:off["iya"] + n], -lam * ya + ub - v, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(
+        dx[off["iubd"] : off["iubd"] + n] * tau**2, v - ub - 2 * tau * ubd, rtol=1e-9, atol=1e-12
+    )
+    np.testing.assert_allclose(dx[off["iya"] : off["iya"] + n], -lam * ya + ub - v, rtol=1e-11, atol=1e-12)
     # normalization (spec 5): m' = -delta1 (m - 1) + delta2 ||s|| (or |s_i| per joint)
     src = {"ubar": ub, "v": v, "u": u}[ctl.normalization.signal]
     size = np.abs(src) if per_m else np.array([np.linalg.norm(src)])
     nm = ctl.normalization
-    np.testing.assert_allclose(dx[off["im"]:off["im"] + n_m], -nm.delta1 * (m - 1) + nm.delta2 * size, rtol=1e-12)
+    np.testing.assert_allclose(dx[off["im"] : off["im"] + n_m], -nm.delta1 * (m - 1) + nm.delta2 * size, rtol=1e-12)
     # quadrature states
-    np.testing.assert_allclose(dx[off["iIu"]:off["iIu"] + n], u, rtol=1e-14)
-    np.testing.assert_allclose(dx[off["iIe"]:off["iIe"] + n], ephi**2, rtol=1e-12)
+    np.testing.assert_allclose(dx[off["iIu"] : off["iIu"] + n], u, rtol=1e-14)
+    np.testing.assert_allclose(dx[off["iIe"] : off["iIe"] + n], ephi**2, rtol=1e-12)
 
 
 def test_spec2_claim_printed_gains_not_rescued_by_reversal_or_other_convention():

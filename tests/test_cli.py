@@ -27,10 +27,6 @@ SHORT = ["--set", "simulation.T=0.5", "--set", "simulation.t_settle=0.25", "--se
 runner = CliRunner()
 
 
-
-
-
-
 def _compact(text: str) -> str:
     """Whitespace removed: rich wraps long lines (paths) at the console width."""
     return "".join(text.split())
@@ -82,9 +78,23 @@ def test_validate_grid_rules_count():
 
 
 def test_validate_prints_resolved_auto_gains_and_step_warning():
-    r = runner.invoke(app, ["validate", str(PAPER), "--set", "controller.observer.Ko=auto",
-                            "--set", "simulation.dt=6e-5", "--set", "simulation.record_dt=1.2e-3",
-                            "--set", "simulation.T=1.2", "--set", "simulation.t_settle=0.5"])
+    r = runner.invoke(
+        app,
+        [
+            "validate",
+            str(PAPER),
+            "--set",
+            "controller.observer.Ko=auto",
+            "--set",
+            "simulation.dt=6e-5",
+            "--set",
+            "simulation.record_dt=1.2e-3",
+            "--set",
+            "simulation.T=1.2",
+            "--set",
+            "simulation.t_settle=0.5",
+        ],
+    )
     text = cli_output(r)
     assert r.exit_code == 0, text
     assert re.search(r"Ko: \[16\.0, 32\.0\]", text)  # spec 2 matched gains, resolved in the printed config
@@ -92,12 +102,15 @@ def test_validate_prints_resolved_auto_gains_and_step_warning():
     assert "warning: simulation.dt" in cli_output(r)  # dt = 6e-5 > tau/2 = 5e-5
 
 
-@pytest.mark.parametrize("overrides,field", [
-    (["--set", "controller.observer.Kc=[4.0, -1.0]"], "controller.observer.Kc"),
-    (["--set", "controller.observer.matching=strict"], "controller.observer.Ko"),
-    (["--set", "controller.bogus=1"], "controller.bogus"),
-    (["--set", "simulation.t_settle=20"], "simulation.t_settle"),
-])
+@pytest.mark.parametrize(
+    "overrides,field",
+    [
+        (["--set", "controller.observer.Kc=[4.0, -1.0]"], "controller.observer.Kc"),
+        (["--set", "controller.observer.matching=strict"], "controller.observer.Ko"),
+        (["--set", "controller.bogus=1"], "controller.bogus"),
+        (["--set", "simulation.t_settle=20"], "simulation.t_settle"),
+    ],
+)
 def test_validate_bad_config_exits_2(overrides, field):
     r = runner.invoke(app, ["validate", str(PAPER), *overrides])
     _assert_user_error(r, field)
@@ -197,11 +210,14 @@ def test_run_check_step(scratch):
         assert mark in ("STEP-SENSITIVE", "ok")
 
 
-@pytest.mark.parametrize("content,needle", [
-    ("name: x\ncontroller:\n  lam: 10\n   l0: 3\n", "line 4"),                 # malformed YAML
-    ("name: x\ncontroler: {lam: 10}\n", "controler"),                          # unknown key
-    ("name: x\ncontroller: {observer: {Kc: [-4.0, 4.0]}}\n", "controller.observer.Kc"),  # non-Hurwitz Ac
-])
+@pytest.mark.parametrize(
+    "content,needle",
+    [
+        ("name: x\ncontroller:\n  lam: 10\n   l0: 3\n", "line 4"),  # malformed YAML
+        ("name: x\ncontroler: {lam: 10}\n", "controler"),  # unknown key
+        ("name: x\ncontroller: {observer: {Kc: [-4.0, 4.0]}}\n", "controller.observer.Kc"),  # non-Hurwitz Ac
+    ],
+)
 def test_run_bad_configs_exit_2(scratch, content, needle):
     cfg = scratch / "bad.yaml"
     cfg.write_text(content)

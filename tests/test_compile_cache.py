@@ -22,7 +22,7 @@ import ailc_cli
 
 # A small pair (pendulum, P-controller) keeps the two compiles short; the controller calls
 # dead_zone from the package (a scalar block compiled out of line, in another file).
-KIND = textwrap.dedent('''
+KIND = textwrap.dedent("""
     from collections import namedtuple
     from typing import Literal
     import numpy as np
@@ -80,9 +80,9 @@ KIND = textwrap.dedent('''
         "cache_p", P, build, ts_, rhs, rec, rec_carry, fused, lambda *a: None,
         lambda s, n: np.zeros((n, 0)), lambda s, c: c, lambda s, r: {}, lambda s, a: np.zeros((0, 0)),
         lambda *a: {}))
-''')
+""")
 
-RUN = textwrap.dedent('''
+RUN = textwrap.dedent("""
     import json, sys
     import cache_kind  # registers the pair
     from ailc_cli import load_config, simulate_experiment
@@ -96,15 +96,29 @@ RUN = textwrap.dedent('''
     hits = sum(mod.simulate_chunk.stats.cache_hits.values())
     print(json.dumps({"q_end": float(out.iterations[0].signals["q"][-1, 0]), "cache_hits": hits,
                       "module": mod.__name__}))
-''')
+""")
 
 
 def _run(root: Path) -> dict:
-    env = {"PYTHONPATH": f"{root}:{root / 'pkg'}", "AILC_CACHE_DIR": str(root / "cache"), "PATH": "/usr/bin:/bin",
-           "PYTHONDONTWRITEBYTECODE": "1"}
-    proc = subprocess.run([sys.executable, "-I", "-c", f"import sys; sys.path[:0] = {str(root)!r}.split(':') + "
-                           f"[{str(root / 'pkg')!r}]; exec(open({str(root / 'run.py')!r}).read())"],
-                          capture_output=True, text=True, env=env, timeout=900)
+    env = {
+        "PYTHONPATH": f"{root}:{root / 'pkg'}",
+        "AILC_CACHE_DIR": str(root / "cache"),
+        "PATH": "/usr/bin:/bin",
+        "PYTHONDONTWRITEBYTECODE": "1",
+    }
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-I",
+            "-c",
+            f"import sys; sys.path[:0] = {str(root)!r}.split(':') + "
+            f"[{str(root / 'pkg')!r}]; exec(open({str(root / 'run.py')!r}).read())",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -133,7 +147,7 @@ def test_an_edit_in_a_callee_file_recompiles_and_an_unchanged_tree_loads_from_ca
     assert third["cache_hits"] >= 1
 
 
-CELL = textwrap.dedent('''
+CELL = textwrap.dedent("""
     from ailc_cli.jit import stage_block
 
     @stage_block
@@ -143,7 +157,7 @@ CELL = textwrap.dedent('''
     @stage_block
     def inv(q, qd, qdd, p, work, tau):
         tau[0] = qdd[0] + DAMPING * qd[0]
-''')
+""")
 
 
 def _cell_kind(damping: float, filename: str):

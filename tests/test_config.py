@@ -27,8 +27,6 @@ PAPER_Q0 = [[0.05, 0.3], [0.25, 0.8], [0.14, 0.6], [0.09, 0.4], [-0.1, 0.5]]  # 
 SHORT = ["simulation.T=1.0", "simulation.t_settle=0.5"]
 
 
-
-
 def _error(overrides, path=PAPER) -> ConfigError:
     with pytest.raises(ConfigError) as info:
         load_config(path, overrides)
@@ -79,24 +77,30 @@ def test_empty_file_is_all_defaults(scratch):
     assert cfg.initial_conditions.positions == PAPER_Q0
 
 
-@pytest.mark.parametrize("override,field", [
-    ("bogus=1", "bogus"),
-    ("controller.observer.bogus=1", "controller.observer.bogus"),
-    ("simulation.step=1e-5", "simulation.step"),
-])
+@pytest.mark.parametrize(
+    "override,field",
+    [
+        ("bogus=1", "bogus"),
+        ("controller.observer.bogus=1", "controller.observer.bogus"),
+        ("simulation.step=1e-5", "simulation.step"),
+    ],
+)
 def test_unknown_key(override, field):
     err = _error([override])
     _assert_names(err, field)
     assert "unknown key" in str(err)
 
 
-@pytest.mark.parametrize("override,field", [
-    ("controller.lam=abc", "controller.lam"),
-    ("simulation.iterations=2.5", "simulation.iterations"),
-    ("controller.observer.Kc=[4]", "controller.observer.Kc"),
-    ("controller.adaptation.leakage=-1", "controller.adaptation.leakage"),
-    ("controller.adaptation.gamma1=1.5", "controller.adaptation.gamma1"),
-])
+@pytest.mark.parametrize(
+    "override,field",
+    [
+        ("controller.lam=abc", "controller.lam"),
+        ("simulation.iterations=2.5", "simulation.iterations"),
+        ("controller.observer.Kc=[4]", "controller.observer.Kc"),
+        ("controller.adaptation.leakage=-1", "controller.adaptation.leakage"),
+        ("controller.adaptation.gamma1=1.5", "controller.adaptation.gamma1"),
+    ],
+)
 def test_wrong_type_or_range_names_field(override, field):
     _assert_names(_error([override]), field, fix=False)
 
@@ -145,9 +149,16 @@ def test_Ko_auto_resolves_to_matched_gains():
 
 
 def test_Ko_auto_general_gains():
-    cfg = load_config(PAPER, ["controller.observer.Ko=auto", "controller.observer.Kc=[3.0, 7.0]",
-                              "controller.lam=6.0", "controller.l0=9.0",
-                              "initial_conditions.boundary_layer.width=auto"])
+    cfg = load_config(
+        PAPER,
+        [
+            "controller.observer.Ko=auto",
+            "controller.observer.Kc=[3.0, 7.0]",
+            "controller.lam=6.0",
+            "controller.l0=9.0",
+            "initial_conditions.boundary_layer.width=auto",
+        ],
+    )
     k2c, k1c, lam, l0 = 3.0, 7.0, 6.0, 9.0
     k1o = lam + l0 - k1c
     assert cfg.controller.observer.Ko == pytest.approx([k1o, lam * l0 - k1o * k1c - k2c], abs=1e-12)
@@ -199,8 +210,9 @@ def test_dt_beyond_rk4_stability_refused():
 
 
 def test_dt_above_half_tau_warns():
-    cfg = load_config(PAPER, ["simulation.dt=6e-5", "simulation.record_dt=1.2e-3", "simulation.T=1.2",
-                              "simulation.t_settle=0.5"])
+    cfg = load_config(
+        PAPER, ["simulation.dt=6e-5", "simulation.record_dt=1.2e-3", "simulation.T=1.2", "simulation.t_settle=0.5"]
+    )
     d = diagnose(cfg)
     assert d.ok
     assert any(w.field == "simulation.dt" for w in d.warnings)
@@ -239,22 +251,28 @@ def test_reference_list_wrong_length(name):
     _assert_names(_error([f"reference.{name}=[1.0, 1.0, 1.0]"]), f"reference.{name}")
 
 
-@pytest.mark.parametrize("override,field", [
-    ("plant.friction.viscous=[0.1]", "plant.friction.viscous"),
-    ("plant.friction.coulomb=[0.1, 0.2, 0.3]", "plant.friction.coulomb"),
-    ("plant.disturbance.amplitude=[1.0]", "plant.disturbance.amplitude"),
-    ("initial_conditions.boundary_layer.width=[0.3, 0.8, 0.1]", "initial_conditions.boundary_layer.width"),
-])
+@pytest.mark.parametrize(
+    "override,field",
+    [
+        ("plant.friction.viscous=[0.1]", "plant.friction.viscous"),
+        ("plant.friction.coulomb=[0.1, 0.2, 0.3]", "plant.friction.coulomb"),
+        ("plant.disturbance.amplitude=[1.0]", "plant.disturbance.amplitude"),
+        ("initial_conditions.boundary_layer.width=[0.3, 0.8, 0.1]", "initial_conditions.boundary_layer.width"),
+    ],
+)
 def test_per_joint_lists_wrong_length(override, field):
     _assert_names(_error([override]), field)
 
 
-@pytest.mark.parametrize("overrides", [
-    ["controller.robust.theta0=[0.1, 0.2, 0.3]"],
-    ["controller.robust.theta0=[[0.1, 0.1], [0.1, 0.1]]"],  # matrix without per_joint
-    ["controller.robust.per_joint=true", "controller.robust.theta0=[[0.1, 0.1], [0.1]]"],
-    ["controller.robust.per_joint=true", "controller.robust.theta0=[[0.1, 0.1], [0.2, 0.2], [1.0, 1.0]]"],
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["controller.robust.theta0=[0.1, 0.2, 0.3]"],
+        ["controller.robust.theta0=[[0.1, 0.1], [0.1, 0.1]]"],  # matrix without per_joint
+        ["controller.robust.per_joint=true", "controller.robust.theta0=[[0.1, 0.1], [0.1]]"],
+        ["controller.robust.per_joint=true", "controller.robust.theta0=[[0.1, 0.1], [0.2, 0.2], [1.0, 1.0]]"],
+    ],
+)
 def test_theta0_bad_shapes(overrides):
     _assert_names(_error(overrides), "controller.robust.theta0")
 
@@ -279,8 +297,10 @@ def test_theta0_good_shapes(overrides, expected):
 
 
 def test_random_bound_wrong_length():
-    _assert_names(_error(["initial_conditions.then=random", "initial_conditions.random.bound=[0.1, 0.2, 0.3]"]),
-                  "initial_conditions.random.bound")
+    _assert_names(
+        _error(["initial_conditions.then=random", "initial_conditions.random.bound=[0.1, 0.2, 0.3]"]),
+        "initial_conditions.random.bound",
+    )
 
 
 def test_random_bound_one_entry_list_accepted():
@@ -314,12 +334,15 @@ def test_set_into_boundary_layer_short_form():
     assert cfg.initial_conditions.boundary_layer.width == [0.3, 0.8]
 
 
-@pytest.mark.parametrize("text,field", [
-    ("controller.lam", "--set"),           # no '='
-    ("=3", "--set"),                        # empty key
-    ("controller.fnn.centers=[1, 2", "controller.fnn.centers"),  # bad YAML value
-    ("controller.lam.x=1", "controller.lam"),  # key under a scalar
-])
+@pytest.mark.parametrize(
+    "text,field",
+    [
+        ("controller.lam", "--set"),  # no '='
+        ("=3", "--set"),  # empty key
+        ("controller.fnn.centers=[1, 2", "controller.fnn.centers"),  # bad YAML value
+        ("controller.lam.x=1", "controller.lam"),  # key under a scalar
+    ],
+)
 def test_set_bad_syntax(text, field):
     err = _error([text])
     _assert_names(err, field)
@@ -350,8 +373,13 @@ def test_schedule_shorter_than_list():
 
 @pytest.mark.parametrize("bound", [0.2, [0.05, 0.3], [0.1]])
 def test_schedule_random_seeded_and_bounded(bound):
-    ov = ["simulation.iterations=30", "initial_conditions.then=random", f"initial_conditions.random.bound={bound}",
-          "reference.offset=[0.4, -0.2]", "initial_conditions.boundary_layer=auto"]
+    ov = [
+        "simulation.iterations=30",
+        "initial_conditions.then=random",
+        f"initial_conditions.random.bound={bound}",
+        "reference.offset=[0.4, -0.2]",
+        "initial_conditions.boundary_layer=auto",
+    ]
     _, a = _schedule([*ov, "initial_conditions.random.seed=7"])
     _, b = _schedule([*ov, "initial_conditions.random.seed=7"])
     _, c = _schedule([*ov, "initial_conditions.random.seed=8"])
@@ -366,9 +394,15 @@ def test_schedule_random_seeded_and_bounded(bound):
 
 
 def test_velocity_schedule():
-    cfg = load_config(PAPER, ["reference.frequency=[2.0, 0.5]", "reference.phase=[0.0, 1.0]",
-                              "initial_conditions.velocity=match_reference",
-                              "initial_conditions.boundary_layer=auto"])
+    cfg = load_config(
+        PAPER,
+        [
+            "reference.frequency=[2.0, 0.5]",
+            "reference.phase=[0.0, 1.0]",
+            "initial_conditions.velocity=match_reference",
+            "initial_conditions.boundary_layer=auto",
+        ],
+    )
     v = initial_velocities(cfg.initial_conditions, cfg.reference, 2, 4)
     # qd'(0) = amplitude * frequency * cos(phase)
     np.testing.assert_allclose(v, np.tile([2.0, 0.5 * np.cos(1.0)], (4, 1)), rtol=1e-14)
@@ -387,8 +421,15 @@ def test_boundary_widths_auto_is_initial_error():
 
 
 def test_reference_analytic():
-    cfg = load_config(PAPER, ["reference.amplitude=[1.0, 0.5]", "reference.frequency=[1.0, 3.0]",
-                              "reference.phase=[0.0, 0.2]", "reference.offset=[0.0, 0.1]"])
+    cfg = load_config(
+        PAPER,
+        [
+            "reference.amplitude=[1.0, 0.5]",
+            "reference.frequency=[1.0, 3.0]",
+            "reference.phase=[0.0, 0.2]",
+            "reference.offset=[0.0, 0.1]",
+        ],
+    )
     t = np.array([0.0, 0.7, 2.0])
     qd, qdd, qddd = reference_at(cfg.reference, t)
     np.testing.assert_allclose(qd[:, 1], 0.1 + 0.5 * np.sin(3 * t + 0.2), rtol=1e-14)
@@ -416,8 +457,9 @@ def test_config_hash_ignores_output_and_name():
     assert config_hash(load_config(data=raw)) == config_hash(load_config(data=other))
 
 
-@pytest.mark.parametrize("override", ["controller.observer.Kc=[4.0, 4.5]", "controller.adaptation.beta1=499",
-                                      "simulation.dt=1.25e-5"])
+@pytest.mark.parametrize(
+    "override", ["controller.observer.Kc=[4.0, 4.5]", "controller.adaptation.beta1=499", "simulation.dt=1.25e-5"]
+)
 def test_config_hash_changes_with_content(override):
     raw = _raw()
     assert config_hash(load_config(data=raw)) != config_hash(load_config(data=apply_overrides(raw, [override])))

@@ -50,7 +50,7 @@ def test_run_converge_prints_the_study_and_marks_the_table(cli_study):
         verdicts = m.verdict[-1].astype(str).ravel().tolist() if m.verdict.ndim == 2 else [str(m.verdict[-1])]
         assert [row[2] if m.verdict.ndim == 2 else row[1] for row in rows] == verdicts, name
     # the run table marks exactly the columns whose metric is not converged somewhere
-    marked = text[text.index("columns marked"):]
+    marked = text[text.index("columns marked") :]
     header = next(ln for ln in marked.splitlines() if ln.strip().startswith("iter") and "wall s" in ln)
     bad = set(conv.not_converged())
     for head, metric, _ in RUN_COLUMNS:
@@ -79,19 +79,36 @@ def test_resume_of_a_study_through_the_cli(cli_study, tmp_path):
     _user_error(r, "already complete")
     r = runner.invoke(app, ["run", str(PAPER), *TINY, "--converge", "-o", str(tmp_path / "none.h5"), "--resume"])
     _user_error(r, "no study to continue")
-    r = runner.invoke(app, ["run", str(PAPER), *TINY, "--set", "simulation.iterations=3", "--converge",
-                            "--levels", "3", "-o", str(out), "--resume"])
+    r = runner.invoke(
+        app,
+        [
+            "run",
+            str(PAPER),
+            *TINY,
+            "--set",
+            "simulation.iterations=3",
+            "--converge",
+            "--levels",
+            "3",
+            "-o",
+            str(out),
+            "--resume",
+        ],
+    )
     _user_error(r, "already complete")
 
 
-@pytest.mark.parametrize("args,needles", [
-    (["--converge", "--levels", "2"], ["--levels 2", "3 to 8"]),
-    (["--converge", "--ratio", "1.0"], ["--ratio 1", "exceed 1"]),
-    (["--converge", "--ratio", "1.7"], ["--ratio 1.7", "simulation.record_dt"]),
-    (["--converge", "--check-step"], ["--check-step and --converge"]),
-    (["--levels", "4"], ["--levels only apply to a convergence study"]),
-    (["--converge", "--workers", "0"], ["--workers 0"]),
-])
+@pytest.mark.parametrize(
+    "args,needles",
+    [
+        (["--converge", "--levels", "2"], ["--levels 2", "3 to 8"]),
+        (["--converge", "--ratio", "1.0"], ["--ratio 1", "exceed 1"]),
+        (["--converge", "--ratio", "1.7"], ["--ratio 1.7", "simulation.record_dt"]),
+        (["--converge", "--check-step"], ["--check-step and --converge"]),
+        (["--levels", "4"], ["--levels only apply to a convergence study"]),
+        (["--converge", "--workers", "0"], ["--workers 0"]),
+    ],
+)
 def test_bad_study_options_exit_2(args, needles, tmp_path):
     r = runner.invoke(app, ["run", str(PAPER), *TINY, *args, "-o", str(tmp_path / "x.h5")])
     _user_error(r, *needles)
@@ -109,7 +126,7 @@ def test_check_step_run_table_marks_the_flagged_columns(tmp_path):
 
     with h5py.File(out, "r") as f:
         flagged = {k for k, d in f["step_check"]["relative_change"].items() if d.attrs["flagged"]}
-    marked = text[text.index("columns marked"):]
+    marked = text[text.index("columns marked") :]
     header = next(ln for ln in marked.splitlines() if ln.strip().startswith("iter") and "wall s" in ln)
     for head, metric, _ in RUN_COLUMNS:
         assert (f"{head} *" in header) == (metric in flagged), (head, header)
@@ -117,9 +134,22 @@ def test_check_step_run_table_marks_the_flagged_columns(tmp_path):
 
 def test_sweep_converge_adds_study_columns_and_never_mixes(tmp_path):
     sweep_dir = tmp_path / "sw"
-    args = ["sweep", str(PAPER), "--set", "simulation.T=0.5", "--set", "simulation.t_settle=0.25",
-            "--set", "simulation.iterations=1", "--grid", "controller.robust.theta0=0.1,0.2", "--workers", "1",
-            "-o", str(sweep_dir)]
+    args = [
+        "sweep",
+        str(PAPER),
+        "--set",
+        "simulation.T=0.5",
+        "--set",
+        "simulation.t_settle=0.25",
+        "--set",
+        "simulation.iterations=1",
+        "--grid",
+        "controller.robust.theta0=0.1,0.2",
+        "--workers",
+        "1",
+        "-o",
+        str(sweep_dir),
+    ]
     r = runner.invoke(app, [*args, "--converge"])
     assert r.exit_code == 0, cli_output(r)
     with open(sweep_dir / "summary.csv") as fh:
@@ -130,8 +160,9 @@ def test_sweep_converge_adds_study_columns_and_never_mixes(tmp_path):
         m = conv.metrics["sup_abs_e_settled"]
         assert float(row["sup_abs_e_settled_ext_j1"]) == pytest.approx(float(m.f_ext[-1, 0]), rel=1e-15)
         gci = float(m.gci[-1, 0])
-        assert (np.isnan(gci) and row["sup_abs_e_settled_gci_j1"] == "") or \
-            float(row["sup_abs_e_settled_gci_j1"]) == pytest.approx(gci, rel=1e-15)
+        assert (np.isnan(gci) and row["sup_abs_e_settled_gci_j1"] == "") or float(
+            row["sup_abs_e_settled_gci_j1"]
+        ) == pytest.approx(gci, rel=1e-15)
         assert row["sup_abs_e_settled_verdict_j1"] == str(m.verdict[-1, 0])
         # the summary's plain metrics are the finest level's
         assert float(row["sup_abs_e_settled_j1"]) == float(m.finest[-1, 0])

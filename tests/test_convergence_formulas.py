@@ -38,7 +38,7 @@ from ailc_cli.convergence.richardson import (
 
 
 def _levels(f0, C, p, h0, r, L=3, sign=1.0):
-    return np.array([f0 + C * (sign ** k) * (h0 / r**k) ** p for k in range(L)])
+    return np.array([f0 + C * (sign**k) * (h0 / r**k) ** p for k in range(L)])
 
 
 @pytest.mark.parametrize("p", [0.7, 1.0, 2.0, 3.0, 4.0, 5.5])
@@ -121,7 +121,7 @@ def test_entries_are_independent_and_shapes_are_kept():
 
 def test_gci_of_the_worked_example_of_celik_et_al_2008():
     """Celik et al. (2008), Table 1, first column: unequal ratios, monotone convergence."""
-    h = [n ** -0.5 for n in (4500, 8000, 18000)]  # coarsest first, as in this module
+    h = [n**-0.5 for n in (4500, 8000, 18000)]  # coarsest first, as in this module
     phi = (5.863, 5.972, 6.063)
     r_coarse, r_fine = h[0] / h[1], h[1] / h[2]
     assert r_fine == pytest.approx(1.5) and r_coarse == pytest.approx(4 / 3)
@@ -135,7 +135,7 @@ def test_gci_of_the_worked_example_of_celik_et_al_2008():
 
 
 def test_gci_of_the_oscillatory_column_of_celik_et_al_2008():
-    h = [n ** -0.5 for n in (980, 4500, 18000)]
+    h = [n**-0.5 for n in (980, 4500, 18000)]
     phi = (6.0909, 5.9624, 6.0042)
     r_coarse, r_fine = h[0] / h[1], h[1] / h[2]
     p = observed_order_unequal(*phi, r_coarse=r_coarse, r_fine=r_fine)
@@ -148,5 +148,6 @@ def test_gci_of_the_oscillatory_column_of_celik_et_al_2008():
 def test_equal_ratios_reduce_celiks_iteration_to_the_closed_form():
     f = (5.863, 5.972, 6.063)
     for r in (1.5, 2.0, 3.0):
-        assert observed_order_unequal(*f, r_coarse=r, r_fine=r) == pytest.approx(float(observed_order(*f, r)),
-                                                                                  rel=1e-12)
+        assert observed_order_unequal(*f, r_coarse=r, r_fine=r) == pytest.approx(
+            float(observed_order(*f, r)), rel=1e-12
+        )

@@ -19,11 +19,23 @@ from ailc_cli.convergence import VERDICTS, load_convergence, run_study
 from ailc_cli.convergence.levels import levels_dir
 from ailc_cli.convergence.study import level_state
 
-SMOOTH = ["controller.robust.switching=tanh", "controller.robust.width=0.01",
-          "initial_conditions.positions=[[0.0, 0.0]]", "initial_conditions.boundary_layer={width: [0.0, 0.0]}",
-          "simulation.T=3.0", "simulation.t_settle=1.5", "simulation.iterations=2", "simulation.dt=1.0e-4"]
-KINK = ["controller.robust.switching=tanh", "controller.robust.width=1.0e-3",
-        "simulation.T=2.0", "simulation.t_settle=1.0", "simulation.iterations=1"]
+SMOOTH = [
+    "controller.robust.switching=tanh",
+    "controller.robust.width=0.01",
+    "initial_conditions.positions=[[0.0, 0.0]]",
+    "initial_conditions.boundary_layer={width: [0.0, 0.0]}",
+    "simulation.T=3.0",
+    "simulation.t_settle=1.5",
+    "simulation.iterations=2",
+    "simulation.dt=1.0e-4",
+]
+KINK = [
+    "controller.robust.switching=tanh",
+    "controller.robust.width=1.0e-3",
+    "simulation.T=2.0",
+    "simulation.t_settle=1.0",
+    "simulation.iterations=1",
+]
 SIGN = ["simulation.T=1.0", "simulation.t_settle=0.5", "simulation.iterations=2"]
 
 
@@ -63,7 +75,7 @@ def _crossing_share(sig_coarse, sig_fine, ephi_fine, joint):
     cross = np.flatnonzero(inside[1:] != inside[:-1]) + 1
     near = np.zeros(inside.shape, dtype=bool)
     for c in cross:
-        near[max(c - 1, 0):c + 2] = True
+        near[max(c - 1, 0) : c + 2] = True
     dq = np.abs(sig_coarse[:, joint] - sig_fine[:, joint])
     growth = np.clip(np.diff(dq), 0.0, None)
     return cross.size, float(growth[near[1:]].sum() / growth.sum()), float(near.mean())
@@ -94,8 +106,10 @@ def test_the_dead_zone_kink_lowers_the_order_and_the_study_says_so(tmp_path):
         assert n_cross >= 2 and fraction < 0.02
         assert share > 0.8, (k, share)  # measured 0.94-0.96
 
-    smooth = load_config(CONFIGS / "paper.yaml", [*KINK, "initial_conditions.boundary_layer={width: [0.0, 0.0]}",
-                                                  "initial_conditions.positions=[[0.0, 0.0]]"])
+    smooth = load_config(
+        CONFIGS / "paper.yaml",
+        [*KINK, "initial_conditions.boundary_layer={width: [0.0, 0.0]}", "initial_conditions.positions=[[0.0, 0.0]]"],
+    )
     ctrl = run_study(smooth, tmp_path / "nolayer.h5", levels=3)
     p = ctrl.analyses["l2_u"].finest.p
     assert np.all((p > 3.5) & (p < 5.0)), p  # measured 4.1-4.2
@@ -180,8 +194,18 @@ def test_a_study_killed_mid_level_resumes_to_the_same_numbers(sign_study, tmp_pa
 
     cfg, ref_out, _ = sign_study
     out = tmp_path / "k.h5"
-    args = [sys.executable, "-m", "ailc_cli.cli", "run", str(CONFIGS / "paper.yaml"), "--converge", "--workers", "1",
-            "-o", str(out)] + [a for s in SIGN for a in ("--set", s)]
+    args = [
+        sys.executable,
+        "-m",
+        "ailc_cli.cli",
+        "run",
+        str(CONFIGS / "paper.yaml"),
+        "--converge",
+        "--workers",
+        "1",
+        "-o",
+        str(out),
+    ] + [a for s in SIGN for a in ("--set", s)]
     level1 = levels_dir(out) / "level-1.h5"
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -223,8 +247,18 @@ def test_sigterm_to_a_parallel_study_marks_the_running_levels_interrupted(tmp_pa
 
     out = tmp_path / "t.h5"
     sets = ["simulation.T=2.0", "simulation.t_settle=1.0", "simulation.iterations=4"]
-    args = [sys.executable, "-m", "ailc_cli.cli", "run", str(CONFIGS / "paper.yaml"), "--converge", "--workers", "2",
-            "-o", str(out)] + [a for s in sets for a in ("--set", s)]
+    args = [
+        sys.executable,
+        "-m",
+        "ailc_cli.cli",
+        "run",
+        str(CONFIGS / "paper.yaml"),
+        "--converge",
+        "--workers",
+        "2",
+        "-o",
+        str(out),
+    ] + [a for s in sets for a in ("--set", s)]
     finest = levels_dir(out) / "level-2.h5"
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:

@@ -45,8 +45,14 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PO
 KILLS = int(os.environ.get("AILC_CRASH_KILLS", "3"))
 SIGNALS = int(os.environ.get("AILC_CRASH_SIGNALS", "1"))
 SEED = int(os.environ.get("AILC_CRASH_SEED", "9"))
-SETS = ["controller.fnn.rules=grid", "simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=3",
-        "simulation.record_dt=2.5e-5", "simulation.profile_dt=1e-3"]
+SETS = [
+    "controller.fnn.rules=grid",
+    "simulation.T=0.3",
+    "simulation.t_settle=0.1",
+    "simulation.iterations=3",
+    "simulation.record_dt=2.5e-5",
+    "simulation.profile_dt=1e-3",
+]
 
 
 def _cmd(out: Path, *extra: str) -> list[str]:
@@ -70,8 +76,9 @@ def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _stop(proc: subprocess.Popen, sig: int, during_write: bool, rng: random.Random, window: float,
-          remaining: int) -> str:
+def _stop(
+    proc: subprocess.Popen, sig: int, during_write: bool, rng: random.Random, window: float, remaining: int
+) -> str:
     """Send ``sig`` at a random instant, or inside a random iteration's commit; say which."""
     start = time.monotonic()
     while proc.poll() is None and time.monotonic() - start < 120:  # past imports and config: the header line
@@ -149,8 +156,14 @@ def _chain(tmp_path: Path, plan: list[tuple[int, bool]], rng: random.Random) -> 
                 mode, extra, old_sha = "overwrite", ["--overwrite"], _sha(out)
             else:
                 mode, extra = "resume", ["--resume"]
-        proc = subprocess.Popen(_cmd(out, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                cwd=ROOT, env={**os.environ, "COLUMNS": "160"})
+        proc = subprocess.Popen(
+            _cmd(out, *extra),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+            env={**os.environ, "COLUMNS": "160"},
+        )
         if queue:
             sig, during_write = queue.pop(0)
             done = load_results(out).iterations if mode == "resume" else 0
@@ -159,8 +172,10 @@ def _chain(tmp_path: Path, plan: list[tuple[int, bool]], rng: random.Random) -> 
             sig, what = None, "not stopped"
         stdout, stderr = proc.communicate(timeout=600)
         k = _check_prefix(out, clean) if out.exists() else None
-        log.append(f"{mode:9s} {signal.Signals(sig).name if sig else '-':7s} {what:20s} -> exit {proc.returncode},"
-                   f" {k} iterations kept")
+        log.append(
+            f"{mode:9s} {signal.Signals(sig).name if sig else '-':7s} {what:20s} -> exit {proc.returncode},"
+            f" {k} iterations kept"
+        )
         if sig in (signal.SIGINT, signal.SIGTERM):
             assert "Traceback" not in stderr, stderr
             assert proc.returncode in (130, 0), (proc.returncode, stderr)
@@ -184,7 +199,7 @@ def test_stops_at_any_instant_leave_a_file_that_resumes_to_the_clean_run(tmp_pat
     kills = [(signal.SIGKILL, i % 3 != 0) for i in range(KILLS)]  # two of three inside a commit
     soft = [(s, i % 2 == 0) for i in range(SIGNALS) for s in (signal.SIGINT, signal.SIGTERM)]
     # pairs alternate while both lists last, then the longer one's tail follows
-    plan = [p for pair in zip(kills, soft, strict=False) for p in pair] + kills[len(soft):] + soft[len(kills):]
+    plan = [p for pair in zip(kills, soft, strict=False) for p in pair] + kills[len(soft) :] + soft[len(kills) :]
     log = _chain(tmp_path, plan, rng)
     inside = sum("inside" in line for line in log)
     print("\n".join(["", f"{KILLS} SIGKILL, {SIGNALS} SIGINT, {SIGNALS} SIGTERM ({inside} inside a commit):", *log]))

@@ -24,15 +24,18 @@ def _only_deprecation(record) -> warnings.WarningMessage:
     in the import system, then the import itself): the same warning on the same line, which Python's default
     filters show once."""
     assert len({(str(w.message), w.category, w.filename, w.lineno) for w in record}) == 1, [
-        str(w.message) for w in record]
+        str(w.message) for w in record
+    ]
     w = record[0]
     assert w.category is DeprecationWarning
     assert w.filename == __file__, f"the warning should name the line that used the old name, not {w.filename}"
     return w
 
 
-@pytest.mark.parametrize("module, new", [(ailc_cli, "ailc_cli.simulate_experiment"),
-                                         (ailc_cli.experiment, "ailc_cli.experiment.simulate_experiment")])
+@pytest.mark.parametrize(
+    "module, new",
+    [(ailc_cli, "ailc_cli.simulate_experiment"), (ailc_cli.experiment, "ailc_cli.experiment.simulate_experiment")],
+)
 def test_simulate_is_simulate_experiment_with_a_warning_naming_it(module, new):
     with warnings.catch_warnings(record=True) as record:
         warnings.simplefilter("always")

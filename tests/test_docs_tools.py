@@ -83,8 +83,11 @@ def _visit(modules: dict[str, str]):
     import textwrap
 
     return griffe.temporary_visited_package(
-        "pkg", {k: textwrap.dedent(v) for k, v in modules.items()},
-        extensions=griffe.load_extensions(ROLES.SphinxRoles), docstring_parser="numpy")
+        "pkg",
+        {k: textwrap.dedent(v) for k, v in modules.items()},
+        extensions=griffe.load_extensions(ROLES.SphinxRoles),
+        docstring_parser="numpy",
+    )
 
 
 def _link(path: str, shown: str) -> str:
@@ -122,14 +125,20 @@ def test_a_role_naming_nothing_is_a_warning(caplog):
     assert any(":func:`acceleration`" in m and "pkg.extra" in m and "names nothing" in m for m in messages)
 
 
-@pytest.mark.parametrize("html, found", [
-    ('<script src="https://cdn.example.org/x.js"></script>', "https://cdn.example.org/x.js"),
-    ('<link rel="stylesheet" href="//fonts.example.org/f.css">', "//fonts.example.org/f.css"),
-    ("<img alt='x' src='http://example.org/a.png'>", "http://example.org/a.png"),
-    ('<link rel="preload" as="font" href="https://fonts.example.org/f.woff2">', "https://fonts.example.org/f.woff2"),
-    ('<script src="js/local.js"></script><a href="https://example.org/">a link is not fetched</a>', None),
-    ('<link rel="canonical" href="http://127.0.0.1:8000/api/">', None),  # mkdocs serve names its address
-])
+@pytest.mark.parametrize(
+    "html, found",
+    [
+        ('<script src="https://cdn.example.org/x.js"></script>', "https://cdn.example.org/x.js"),
+        ('<link rel="stylesheet" href="//fonts.example.org/f.css">', "//fonts.example.org/f.css"),
+        ("<img alt='x' src='http://example.org/a.png'>", "http://example.org/a.png"),
+        (
+            '<link rel="preload" as="font" href="https://fonts.example.org/f.woff2">',
+            "https://fonts.example.org/f.woff2",
+        ),
+        ('<script src="js/local.js"></script><a href="https://example.org/">a link is not fetched</a>', None),
+        ('<link rel="canonical" href="http://127.0.0.1:8000/api/">', None),  # mkdocs serve names its address
+    ],
+)
 def test_the_offline_hook_finds_what_a_page_would_fetch(tmp_path, html, found):
     (tmp_path / "page.html").write_text(f"<html><head>{html}</head></html>")
     (tmp_path / "css").mkdir()

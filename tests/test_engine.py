@@ -34,12 +34,20 @@ def _carry(W: np.ndarray, theta: np.ndarray, n_profile: int) -> np.ndarray:
 
 def _reference_solution(loop, x0, carry_prev, t_eval):
     """The closed loop integrated by scipy's DOP853 (rtol 1e-11) on the plain f(t, x)."""
-    return solve_ivp(lambda t, x: loop.f(t, x, carry_prev), (0.0, t_eval[-1]), x0, method="DOP853", rtol=1e-11,
-                     atol=1e-13, t_eval=t_eval)
+    return solve_ivp(
+        lambda t, x: loop.f(t, x, carry_prev),
+        (0.0, t_eval[-1]),
+        x0,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-13,
+        t_eval=t_eval,
+    )
 
 
-@pytest.mark.parametrize("rules,extra", [("diagonal", []), ("grid", []),
-                                         ("grid", ["controller.adaptation.gamma1=0.0"])])
+@pytest.mark.parametrize(
+    "rules,extra", [("diagonal", []), ("grid", []), ("grid", ["controller.adaptation.gamma1=0.0"])]
+)
 def test_engine_matches_solve_ivp_over_two_iterations(rules, extra):
     """RK4 at dt = 2.5e-5 against DOP853 at rtol 1e-11, smooth loop, T = 0.2 s.
 
@@ -57,8 +65,15 @@ def test_engine_matches_solve_ivp_over_two_iterations(rules, extra):
     smooth on the scale of the step and RK4 is in its fourth-order regime
     (measured error ratio ~40 per halving).
     """
-    cfg = small_config("controller.robust.switching=tanh", "controller.robust.width=0.1", "simulation.T=0.2",
-                       "simulation.t_settle=0.1", "simulation.iterations=2", f"controller.fnn.rules={rules}", *extra)
+    cfg = small_config(
+        "controller.robust.switching=tanh",
+        "controller.robust.width=0.1",
+        "simulation.T=0.2",
+        "simulation.t_settle=0.1",
+        "simulation.iterations=2",
+        f"controller.fnn.rules={rules}",
+        *extra,
+    )
     loop = ClosedLoop(cfg)
     setup, off = loop.setup, loop.offsets
     out = simulate_experiment(cfg)
@@ -73,25 +88,28 @@ def test_engine_matches_solve_ivp_over_two_iterations(rules, extra):
         assert ref.success, ref.message
         for name, block in (("q", "iq"), ("q_dot", "iqd")):
             mine = it.signals[name]
-            theirs = ref.y[off[block]:off[block] + n].T
+            theirs = ref.y[off[block] : off[block] + n].T
             scale = np.max(np.abs(theirs))
             assert np.max(np.abs(mine - theirs)) <= 1e-6 * scale, name
-        e_ref = setup.qd - ref.y[off["iq"]:off["iq"] + n].T
+        e_ref = setup.qd - ref.y[off["iq"] : off["iq"] + n].T
         assert np.max(np.abs(it.signals["e"] - e_ref)) <= 1e-6 * np.max(np.abs(e_ref))
-        W_ref = ref.y[off["iW"]:off["iW"] + M * n, -1]
+        W_ref = ref.y[off["iW"] : off["iW"] + M * n, -1]
         assert np.max(np.abs(W_ref)) > 1e-6  # the weights did learn: the comparison is not vacuous
-        th_ref = ref.y[off["ith"]:off["ith"] + 2 * n_theta, -1]
+        th_ref = ref.y[off["ith"] : off["ith"] + 2 * n_theta, -1]
         assert np.allclose(it.carry_T["theta"].reshape(-1), th_ref, rtol=1e-6, atol=0)
         assert np.allclose(weights_to_loop(it.carry_T["W"]), W_ref, rtol=1e-6, atol=1e-6 * np.max(np.abs(W_ref)))
         # The interval-averaged torque is the difference of the quadrature state
         # int u dt. u = ubar' + l0 ubar is a derivative of the filter state and
         # peaks in the first milliseconds, where the step error is largest:
         # measured 4e-6 of its peak, so the bound here is 1e-5.
-        Iu = ref.y[off["iIu"]:off["iIu"] + n].T
+        Iu = ref.y[off["iIu"] : off["iIu"] + n].T
         u_avg = np.diff(Iu, axis=0) / cfg.simulation.record_dt
         assert np.max(np.abs(it.signals["u"][1:] - u_avg)) <= 1e-5 * np.max(np.abs(u_avg))
-        carry = np.ascontiguousarray(np.concatenate(
-            [weights_to_loop(it.carry_profile["W"]), it.carry_profile["theta"].reshape(P.n_profile, -1)], axis=1))
+        carry = np.ascontiguousarray(
+            np.concatenate(
+                [weights_to_loop(it.carry_profile["W"]), it.carry_profile["theta"].reshape(P.n_profile, -1)], axis=1
+            )
+        )
 
 
 def _metrics(*overrides, dt=None):
@@ -161,8 +179,11 @@ def test_gamma_one_is_the_algebraic_iteration_law(m_per_joint):
     each joint contributes the Y_i = [1, m_i] that multiplies theta in its
     own control law.
     """
-    cfg = small_config("controller.adaptation.gamma1=1.0", "controller.adaptation.gamma2=1.0",
-                       f"controller.normalization.per_joint={str(m_per_joint).lower()}")
+    cfg = small_config(
+        "controller.adaptation.gamma1=1.0",
+        "controller.adaptation.gamma2=1.0",
+        f"controller.normalization.per_joint={str(m_per_joint).lower()}",
+    )
     out = simulate_experiment(cfg)
     assert out.status == "complete"
     b2 = cfg.controller.adaptation.beta2
@@ -183,8 +204,13 @@ def test_gamma_zero_integrates_the_drive():
     Smooth loop on a fine record grid, so the trapezoid of the recorded
     |ephi| is an independent quadrature (error O(record_dt^2)).
     """
-    cfg = small_config("controller.adaptation.gamma1=0.0", "controller.adaptation.gamma2=0.0",
-                       "simulation.record_dt=5.0e-5", "simulation.iterations=1", *SMOOTH)
+    cfg = small_config(
+        "controller.adaptation.gamma1=0.0",
+        "controller.adaptation.gamma2=0.0",
+        "simulation.record_dt=5.0e-5",
+        "simulation.iterations=1",
+        *SMOOTH,
+    )
     it = simulate_experiment(cfg).iterations[0]
     drive = np.sum(np.abs(it.signals["ephi"]), axis=1)
     integral = np.trapezoid(drive, dx=cfg.simulation.record_dt)
@@ -211,13 +237,14 @@ def test_normalization_driven_by_u_diverges_and_is_reported(tmp_path):
         assert g.attrs["iteration"] == 1 and g.attrs["time"] == pytest.approx(data.attrs["diverged_time"])
         k = int(round(g.attrs["time"] / cfg.simulation.record_dt))
         q = g["signals/q"][...]
-        assert np.all(np.isfinite(q[: k + 1])) and np.all(np.isnan(q[k + 2:]))
+        assert np.all(np.isfinite(q[: k + 1])) and np.all(np.isnan(q[k + 2 :]))
 
 
 def test_divergence_keeps_finished_iterations(tmp_path):
     """A later iteration beyond the divergence bound stops the run; earlier ones stay."""
-    cfg = small_config("initial_conditions.positions=[[0.05, 0.3], [0.05, 0.3], [3.0, 0.3]]",
-                       "simulation.divergence_bound=2.0")
+    cfg = small_config(
+        "initial_conditions.positions=[[0.05, 0.3], [0.05, 0.3], [3.0, 0.3]]", "simulation.divergence_bound=2.0"
+    )
     summary = run_experiment(cfg, tmp_path / "d.h5")
     assert summary.status == "diverged" and summary.diverged_iteration == 3
     data = load_results(tmp_path / "d.h5")
@@ -245,8 +272,12 @@ def test_interrupt_leaves_a_readable_file(tmp_path):
 
 def test_same_config_same_numbers():
     """Deterministic, also with a seeded random schedule."""
-    ov = ["initial_conditions.then=random", "initial_conditions.random.seed=7", "simulation.iterations=2",
-          "initial_conditions.positions=[[0.05, 0.3]]"]
+    ov = [
+        "initial_conditions.then=random",
+        "initial_conditions.random.seed=7",
+        "simulation.iterations=2",
+        "initial_conditions.positions=[[0.05, 0.3]]",
+    ]
     a, b = simulate_experiment(small_config(*ov)), simulate_experiment(small_config(*ov))
     for x, y in zip(a.iterations, b.iterations, strict=True):
         for name in x.signals:
@@ -263,8 +294,12 @@ def test_rule_structures_run_and_stay_bounded(rules):
 
 
 def test_per_joint_options_run():
-    cfg = small_config("controller.robust.per_joint=true", "controller.normalization.per_joint=true",
-                       "controller.robust.theta0=[[0.1, 0.1], [0.1, 0.1]]", "simulation.iterations=2")
+    cfg = small_config(
+        "controller.robust.per_joint=true",
+        "controller.normalization.per_joint=true",
+        "controller.robust.theta0=[[0.1, 0.1], [0.1, 0.1]]",
+        "simulation.iterations=2",
+    )
     out = simulate_experiment(cfg)
     assert out.status == "complete"
     assert out.iterations[-1].theta_T.shape == (2, 2) and out.iterations[-1].m.shape[1] == 2
@@ -316,9 +351,13 @@ def test_gamma_one_weight_law_is_rank_one_in_xi_and_ephi():
     the reference (q(0) = qd(0) = 0) makes the layer width 0, so ephi = ea
     is non-zero on both joints at once and the columns can be compared.
     """
-    cfg = small_config("controller.adaptation.gamma1=1.0", "simulation.iterations=2",
-                       "initial_conditions.positions=[[0.0, 0.0]]",
-                       "controller.fnn.centers=[-0.2, -0.1, 0.0, 0.1, 0.2]", "controller.fnn.sigmas=1.0")
+    cfg = small_config(
+        "controller.adaptation.gamma1=1.0",
+        "simulation.iterations=2",
+        "initial_conditions.positions=[[0.0, 0.0]]",
+        "controller.fnn.centers=[-0.2, -0.1, 0.0, 0.1, 0.2]",
+        "controller.fnn.sigmas=1.0",
+    )
     out = simulate_experiment(cfg)
     prev, cur = out.iterations
     diff = cur.W_profile - prev.W_profile  # (N, M, n)
@@ -425,13 +464,28 @@ def test_step_loop_is_compiled_without_the_runtime():
     from ailc_cli.plants import PLANTS
 
     mod = stepper_for("two_link_planar", "ailc_ffnn")
-    kernels = [mod.simulate_chunk, mod.rhs_at, mod.closed_loop_rhs, mod.reference_signals, mod.all_time_signals,
-               mod._record, mod._healthy, profile_at, kernel._theta_drive, kernel._norm_source, kernel._dot,
-               kernel._dot_vectorised, kernel._weight_column_stage, kernel._basis_stage, rule_layer]
+    kernels = [
+        mod.simulate_chunk,
+        mod.rhs_at,
+        mod.closed_loop_rhs,
+        mod.reference_signals,
+        mod.all_time_signals,
+        mod._record,
+        mod._healthy,
+        profile_at,
+        kernel._theta_drive,
+        kernel._norm_source,
+        kernel._dot,
+        kernel._dot_vectorised,
+        kernel._weight_column_stage,
+        kernel._basis_stage,
+        rule_layer,
+    ]
     kernels += [f for k in CONTROLLERS.values() for f in k.compiled]
     kernels += [f for k in PLANTS.values() for f in (k.forward_dynamics, k.inverse_dynamics)]
     for fn in kernels:
         assert fn.targetoptions.get("_nrt") is False, fn.py_func.__name__
+
     # only the generated steppers' entry points are cached on disk (ailc_cli.jit: no stale callee)
     def cached(fn):
         return type(fn._cache).__name__ != "NullCache"
@@ -468,7 +522,7 @@ def test_scratch_buffers_are_cache_line_aligned():
         assert getattr(W, name).ctypes.data % ALIGN == 0, name
     assert B.ts.shape[1] >= P.ts_size and B.ts.shape[1] % (ALIGN // 8) == 0  # padded rows
     for r in range(3):
-        assert B.ts[r, C.ts_W:].ctypes.data % ALIGN == 0
+        assert B.ts[r, C.ts_W :].ctypes.data % ALIGN == 0
     a = aligned_zeros((3, 5))
     assert a.shape == (3, 5) and a.ctypes.data % ALIGN == 0
 
@@ -482,18 +536,29 @@ def test_stepper_is_classic_rk4_of_the_right_hand_side(rules, gamma1):
     and the previous profiles are nonzero, so that every block moves from the
     first step (inside the layer W would not learn at all).
     """
-    cfg = small_config(*SMOOTH, "controller.robust.width=0.1", "simulation.T=0.004", "simulation.t_settle=0.002",
-                       "simulation.iterations=1", f"controller.fnn.rules={rules}", "controller.fnn.W0=0.05",
-                       f"controller.adaptation.gamma1={gamma1}")
+    cfg = small_config(
+        *SMOOTH,
+        "controller.robust.width=0.1",
+        "simulation.T=0.004",
+        "simulation.t_settle=0.002",
+        "simulation.iterations=1",
+        f"controller.fnn.rules={rules}",
+        "controller.fnn.W0=0.05",
+        f"controller.adaptation.gamma1={gamma1}",
+    )
     loop = ClosedLoop(cfg)
     P, C, off = loop.params, loop.controller.params, loop.offsets
     assert C.fuse == (rules == "grid")
     rng = np.random.default_rng(11)
     Np, Mn = P.n_profile, C.M * C.n
-    carry = np.ascontiguousarray(np.concatenate([0.05 + 0.01 * np.cumsum(rng.normal(size=(Np, Mn)), axis=0),
-                                                 0.1 + 0.01 * rng.random((Np, 2 * C.n_theta))], axis=1))
+    carry = np.ascontiguousarray(
+        np.concatenate(
+            [0.05 + 0.01 * np.cumsum(rng.normal(size=(Np, Mn)), axis=0), 0.1 + 0.01 * rng.random((Np, 2 * C.n_theta))],
+            axis=1,
+        )
+    )
     x0 = loop.initial_state(1, carry)
-    x0[off["iya"]:off["iya"] + P.n] = [0.4, -0.5]  # ea outside the layer: ephi != 0
+    x0[off["iya"] : off["iya"] + P.n] = [0.4, -0.5]  # ea outside the layer: ephi != 0
     status, _, _, x_final = loop.trial(x0, carry)
     assert status == loop.module.STATUS_DONE
 
@@ -517,14 +582,21 @@ def test_fused_path_equals_plain_path_step_for_step(rules):
     from the plain right-hand side; the records agree to rounding at every
     sample (the fused path regroups the sum W^T xi, ailc_cli.jit).
     """
-    cfg = small_config("controller.robust.switching=tanh", "controller.robust.width=0.01", "simulation.T=0.05",
-                       "simulation.t_settle=0.02", "simulation.iterations=2", f"controller.fnn.rules={rules}")
+    cfg = small_config(
+        "controller.robust.switching=tanh",
+        "controller.robust.width=0.01",
+        "simulation.T=0.05",
+        "simulation.t_settle=0.02",
+        "simulation.iterations=2",
+        f"controller.fnn.rules={rules}",
+    )
     fused, plain = simulate_experiment(cfg), simulate_experiment(cfg, fuse=False)
     assert prepare(cfg).engine.controller.params.fuse == (rules == "grid")
     for a, b in zip(fused.iterations, plain.iterations, strict=True):
         for name, sig in a.signals.items():
-            np.testing.assert_allclose(sig, b.signals[name], rtol=1e-11, atol=1e-13 * max(1.0, np.max(np.abs(sig))),
-                                       err_msg=name)
+            np.testing.assert_allclose(
+                sig, b.signals[name], rtol=1e-11, atol=1e-13 * max(1.0, np.max(np.abs(sig))), err_msg=name
+            )
 
 
 def test_chunked_trial_is_bit_identical_to_one_call(monkeypatch):

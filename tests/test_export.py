@@ -28,7 +28,9 @@ def _source(path: Path) -> dict:
     with h5py.File(path, "r") as f:
         J = int(f.attrs["iterations_completed"])
         out = {
-            "J": J, "status": f.attrs["status"], "time": f["time"][...],
+            "J": J,
+            "status": f.attrs["status"],
+            "time": f["time"][...],
             "signals": {k: d[:J] for k, d in f["signals"].items()},
             "units": {k: d.attrs.get("units", "") for k, d in f["signals"].items()},
             "metrics": {k: d[:J] for k, d in f["metrics"].items()},
@@ -46,8 +48,9 @@ def _source(path: Path) -> dict:
 def diverged_run(tmp_path_factory) -> Path:
     """A real run whose iteration 2 diverges (q0 = [0.25, 0.8] beyond the bound 0.7): 1 finished + /diverged."""
     path = tmp_path_factory.mktemp("div") / "diverged.h5"
-    summary = run_experiment(small_config("simulation.T=0.5", "simulation.t_settle=0.25",
-                                          "simulation.divergence_bound=0.7"), path)
+    summary = run_experiment(
+        small_config("simulation.T=0.5", "simulation.t_settle=0.25", "simulation.divergence_bound=0.7"), path
+    )
     assert summary.status == "diverged" and summary.iterations_completed == 1
     return path
 
@@ -111,8 +114,11 @@ def test_csv_round_trip_every_signal_and_metric(small_run, tmp_path):
         np.testing.assert_array_equal(table[:, 0], src["time"])
         for name, arr in src["signals"].items():
             rows = arr[j].reshape(arr.shape[1], -1)
-            cols = ([f"{name} [{src['units'][name]}]"] if arr.ndim == 2 else
-                    [f"{name}_{i + 1} [{src['units'][name]}]" for i in range(rows.shape[1])])
+            cols = (
+                [f"{name} [{src['units'][name]}]"]
+                if arr.ndim == 2
+                else [f"{name}_{i + 1} [{src['units'][name]}]" for i in range(rows.shape[1])]
+            )
             idx = [header.index(c) for c in cols]
             np.testing.assert_array_equal(table[:, idx], rows, err_msg=name)
         assert len(header) == 1 + sum(a[0].reshape(a.shape[1], -1).shape[1] for a in src["signals"].values())
@@ -122,8 +128,11 @@ def test_csv_round_trip_every_signal_and_metric(small_run, tmp_path):
     np.testing.assert_array_equal(table[:, 0], [1, 2, 3])
     for name, arr in src["metrics"].items():
         flat = arr.reshape(arr.shape[0], -1)
-        idx = [k for k, h in enumerate(header) if h.split(" [")[0] in
-               ([name] if arr.ndim == 1 else [f"{name}_{i + 1}" for i in range(flat.shape[1])])]
+        idx = [
+            k
+            for k, h in enumerate(header)
+            if h.split(" [")[0] in ([name] if arr.ndim == 1 else [f"{name}_{i + 1}" for i in range(flat.shape[1])])
+        ]
         assert len(idx) == flat.shape[1], name
         np.testing.assert_array_equal(table[:, idx], flat, err_msg=name)
     assert "wall_time [s]" in header and "sup_abs_u_1 [N m]" in header
@@ -158,8 +167,10 @@ def test_sweep_summary_exports_its_table(tmp_path):
     shutil.copytree(ROOT / "tests" / "fixtures" / "sweep-main-aa824c1", sweep)
     with h5py.File(sweep / "summary.h5", "r") as f:
         cols = json.loads(f.attrs["columns"])
-        table = {c: (f["table"][c].asstr()[...] if h5py.check_string_dtype(f["table"][c].dtype)
-                     else f["table"][c][...]) for c in cols}
+        table = {
+            c: (f["table"][c].asstr()[...] if h5py.check_string_dtype(f["table"][c].dtype) else f["table"][c][...])
+            for c in cols
+        }
         metrics = {k: d[...] for k, d in f["metrics"].items()}
     r = export_results(sweep, "mat")
     assert r.output == sweep / "summary-export.mat" and r.status == "sweep"
@@ -190,12 +201,15 @@ def test_sweep_summary_exports_its_table(tmp_path):
         assert list(z["columns"]) == cols
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["--format", "xlsx"], "Unknown export format 'xlsx'"),
-    (["--iteration", "9"], "--iteration 9 is out of range"),
-    (["--iteration", "0"], "--iteration 0 is out of range"),
-    (["--iteration", "last"], "neither a number nor 'all'"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--format", "xlsx"], "Unknown export format 'xlsx'"),
+        (["--iteration", "9"], "--iteration 9 is out of range"),
+        (["--iteration", "0"], "--iteration 0 is out of range"),
+        (["--iteration", "last"], "neither a number nor 'all'"),
+    ],
+)
 def test_bad_options_are_one_paragraph_exit_2(small_run, tmp_path, args, needle):
     result = runner.invoke(app, ["export", str(small_run), *args, "-o", str(tmp_path / "x.mat")])
     out = cli_output(result, collapse=True)

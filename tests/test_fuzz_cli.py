@@ -28,9 +28,14 @@ from ailc_cli.config.loader import read_yaml
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"
 EXAMPLES = int(os.environ.get("AILC_FUZZ_EXAMPLES", "30"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
-                phases=[Phase.explicit, Phase.generate],  # no shrinking: each case is a whole command
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    phases=[Phase.explicit, Phase.generate],  # no shrinking: each case is a whole command
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 
 runner = CliRunner()
 
@@ -45,15 +50,33 @@ def _short(cfg: dict) -> dict:
 BASE = _short(read_yaml(PAPER))
 
 broken_scalar = st.one_of(
-    st.none(), st.booleans(), st.just(float("nan")), st.just(float("inf")), st.just(-float("inf")),
-    st.just(1e308), st.just(-1e308), st.just(10**40), st.just(0), st.just(-1), st.just(""), st.just("auto"),
-    st.text(max_size=8), st.integers(-3, 3), st.floats(allow_nan=True, allow_infinity=True),
+    st.none(),
+    st.booleans(),
+    st.just(float("nan")),
+    st.just(float("inf")),
+    st.just(-float("inf")),
+    st.just(1e308),
+    st.just(-1e308),
+    st.just(10**40),
+    st.just(0),
+    st.just(-1),
+    st.just(""),
+    st.just("auto"),
+    st.text(max_size=8),
+    st.integers(-3, 3),
+    st.floats(allow_nan=True, allow_infinity=True),
 )
 broken_value = st.one_of(
     broken_scalar,
-    st.just([]), st.just([[]]), st.just([[], [], [], []]), st.just([[1.0, 2.0, 3.0]]), st.just([[0.1], []]),
-    st.just({}), st.just({"unknown": 1}),
-    st.lists(broken_scalar, max_size=4), st.lists(st.lists(broken_scalar, max_size=3), max_size=3),
+    st.just([]),
+    st.just([[]]),
+    st.just([[], [], [], []]),
+    st.just([[1.0, 2.0, 3.0]]),
+    st.just([[0.1], []]),
+    st.just({}),
+    st.just({"unknown": 1}),
+    st.lists(broken_scalar, max_size=4),
+    st.lists(st.lists(broken_scalar, max_size=3), max_size=3),
 )
 
 
@@ -92,8 +115,10 @@ def _cap(cfg):
         return
     sim.setdefault("T", 0.02)
     sim.setdefault("iterations", 2)
+
     def num(x):
         return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
     if num(sim.get("T")) and sim["T"] > 0.02:
         sim["T"] = 0.02
     if num(sim.get("iterations")) and sim["iterations"] > 2:
@@ -167,10 +192,41 @@ def test_broken_configs_are_refused_cleanly(tmp_path_factory, text):
     _check(runner.invoke(app, ["run", str(config), "-o", str(out)]), out)
 
 
-KEYS = ["simulation.T", "controller.lam", "controller.fnn.centers", "plant", "a..b", ".", "", "controller",
-        "initial_conditions.positions", "simulation.iterations", "controller.observer.Ko", "nope.deeper.key"]
-VALUES = ["", "[", "]]", "{a: 1", ".nan", ".inf", "1e999", "[[], []]", "[[1, 2, 3]]", "abc", "null", "-1",
-          "0", "{}", "[]", "'unterminated", "!!python/object:os.system", "auto", "5"]
+KEYS = [
+    "simulation.T",
+    "controller.lam",
+    "controller.fnn.centers",
+    "plant",
+    "a..b",
+    ".",
+    "",
+    "controller",
+    "initial_conditions.positions",
+    "simulation.iterations",
+    "controller.observer.Ko",
+    "nope.deeper.key",
+]
+VALUES = [
+    "",
+    "[",
+    "]]",
+    "{a: 1",
+    ".nan",
+    ".inf",
+    "1e999",
+    "[[], []]",
+    "[[1, 2, 3]]",
+    "abc",
+    "null",
+    "-1",
+    "0",
+    "{}",
+    "[]",
+    "'unterminated",
+    "!!python/object:os.system",
+    "auto",
+    "5",
+]
 
 
 @st.composite
@@ -189,8 +245,9 @@ def broken_arguments(draw, folder: Path):
         "empty": Path(""),
     }
     args += ["-o", str(outputs[out])]
-    args += draw(st.lists(st.sampled_from(["--overwrite", "--resume", "--force", "--check-step"]), max_size=3,
-                          unique=True))
+    args += draw(
+        st.lists(st.sampled_from(["--overwrite", "--resume", "--force", "--check-step"]), max_size=3, unique=True)
+    )
     return args
 
 
@@ -210,5 +267,13 @@ def test_broken_arguments_are_refused_cleanly(tmp_path_factory, data):
         after = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
         assert after == before, sorted(set(after) ^ set(before))
     if "--set" in args or data.draw(st.booleans()):
-        _check(runner.invoke(app, ["validate", str(config), *[a for a in args if a not in (
-            "--overwrite", "--resume", "--force", "--check-step")][:-2]]))
+        _check(
+            runner.invoke(
+                app,
+                [
+                    "validate",
+                    str(config),
+                    *[a for a in args if a not in ("--overwrite", "--resume", "--force", "--check-step")][:-2],
+                ],
+            )
+        )

@@ -60,5 +60,4 @@ def test_a_model_torque_kind_must_give_its_model():
     with pytest.raises(ValueError, match="model_torque and model_parameters go together"):
         dataclasses.replace(ct, name="ct_without_model", model_parameters=None)
     with pytest.raises(ValueError, match="model_torque and model_parameters go together"):
-        dataclasses.replace(controller_kind("pd"), name="pd_with_model",
-                            model_parameters=lambda cfg: np.zeros(8))
+        dataclasses.replace(controller_kind("pd"), name="pd_with_model", model_parameters=lambda cfg: np.zeros(8))

@@ -38,8 +38,9 @@ def _start(tmp_path: Path, iterations: int = 50) -> tuple[subprocess.Popen, Path
         "--set",
         f"simulation.iterations={iterations}",
     ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                            env={**os.environ, "COLUMNS": "120"})
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env={**os.environ, "COLUMNS": "120"}
+    )
     return proc, out
 
 

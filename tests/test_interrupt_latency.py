@@ -26,8 +26,9 @@ pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
 
 def test_every_chunk_of_a_grid_trial_returns_within_a_fraction_of_a_second():
-    cfg = small_config("controller.fnn.rules=grid", "simulation.T=1.0", "simulation.t_settle=0.5",
-                       "simulation.iterations=1")
+    cfg = small_config(
+        "controller.fnn.rules=grid", "simulation.T=1.0", "simulation.t_settle=0.5", "simulation.iterations=1"
+    )
     simulate_experiment(cfg)  # compile or load the stepper first
     stamps: list[float] = []
     simulate_experiment(cfg, progress=lambda j, t: stamps.append(time.perf_counter()))
@@ -41,10 +42,24 @@ def test_every_chunk_of_a_grid_trial_returns_within_a_fraction_of_a_second():
 def test_a_signal_inside_a_long_grid_iteration_stops_the_run_quickly(tmp_path, sig):
     out = tmp_path / "grid.h5"
     ailc = Path(sys.executable).with_name("ailc")
-    cmd = [str(ailc), "run", str(ROOT / "configs" / "paper.yaml"), "-o", str(out), "--set", "controller.fnn.rules=grid",
-           "--set", "simulation.T=4.0", "--set", "simulation.t_settle=1.0", "--set", "simulation.iterations=4"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                            env={**os.environ, "COLUMNS": "120"})
+    cmd = [
+        str(ailc),
+        "run",
+        str(ROOT / "configs" / "paper.yaml"),
+        "-o",
+        str(out),
+        "--set",
+        "controller.fnn.rules=grid",
+        "--set",
+        "simulation.T=4.0",
+        "--set",
+        "simulation.t_settle=1.0",
+        "--set",
+        "simulation.iterations=4",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env={**os.environ, "COLUMNS": "120"}
+    )
     rows = 0
     deadline = time.monotonic() + 600
     while rows < 1 and time.monotonic() < deadline:  # iteration 1 done: the stepper is compiled

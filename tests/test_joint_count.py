@@ -21,9 +21,15 @@ def _fields(exc: ConfigError) -> list[str]:
 
 
 def test_a_one_joint_arm_runs_the_paper_controller_with_values_given_once():
-    cfg = load_config(None, data={**ONE_JOINT, "initial_conditions": {"positions": [[0.1]]},
-                                  "reference": {"amplitude": 0.5},
-                                  "plant": {**ONE_LINK, "friction": {"viscous": 0.1}}})
+    cfg = load_config(
+        None,
+        data={
+            **ONE_JOINT,
+            "initial_conditions": {"positions": [[0.1]]},
+            "reference": {"amplitude": 0.5},
+            "plant": {**ONE_LINK, "friction": {"viscous": 0.1}},
+        },
+    )
     out = simulate_experiment(cfg)
     assert out.status == "complete"
     assert out.iterations[0].signals["q"].shape[1] == 1 and out.iterations[0].carry_T["W"].shape == (5, 1)
@@ -38,12 +44,15 @@ def test_the_paper_positions_are_the_default_for_two_joints_only():
     assert cfg.initial_conditions.positions == [] and simulate_experiment(cfg).status == "complete"
 
 
-@pytest.mark.parametrize("override,field", [
-    ("reference.amplitude=[1, 1]", "reference.amplitude"),
-    ("plant.friction.coulomb=[0.1, 0.2]", "plant.friction.coulomb"),
-    ("initial_conditions.positions=[[0.1, 0.2]]", "initial_conditions.positions[0]"),
-    ("controller.observer.Kc=[[4, 4], [4, 4]]", "controller.observer.Kc"),
-])
+@pytest.mark.parametrize(
+    "override,field",
+    [
+        ("reference.amplitude=[1, 1]", "reference.amplitude"),
+        ("plant.friction.coulomb=[0.1, 0.2]", "plant.friction.coulomb"),
+        ("initial_conditions.positions=[[0.1, 0.2]]", "initial_conditions.positions[0]"),
+        ("controller.observer.Kc=[[4, 4], [4, 4]]", "controller.observer.Kc"),
+    ],
+)
 def test_a_wrong_length_names_the_field_and_the_joint_count(override, field):
     data = {**ONE_JOINT, "initial_conditions": {"positions": [[0.1]]}}
     with pytest.raises(ConfigError) as info:
@@ -54,8 +63,13 @@ def test_a_wrong_length_names_the_field_and_the_joint_count(override, field):
 
 def test_one_gain_pair_per_joint_equals_the_shared_pair_bit_for_bit():
     shared = simulate_experiment(small_config("simulation.iterations=1"))
-    per_joint = simulate_experiment(small_config("simulation.iterations=1", "controller.observer.Kc=[[4, 4], [4, 4]]",
-                                      "controller.observer.Ko=[[16, 9], [16, 9]]"))
+    per_joint = simulate_experiment(
+        small_config(
+            "simulation.iterations=1",
+            "controller.observer.Kc=[[4, 4], [4, 4]]",
+            "controller.observer.Ko=[[16, 9], [16, 9]]",
+        )
+    )
     for name, sig in shared.iterations[0].signals.items():
         np.testing.assert_array_equal(sig, per_joint.iterations[0].signals[name], err_msg=name)
 
@@ -65,8 +79,9 @@ def test_per_joint_gains_are_used_per_joint_and_checked_per_joint():
     d = diagnose(load_config(CONFIGS / "paper.yaml", ["controller.observer.Ko=[[16, 9], [16, 32]]"], check=False))
     assert d.ok and not d.matching_holds
     assert any("joint 1" in w.message for w in d.warnings) and not any("joint 2" in w.message for w in d.warnings)
-    auto = load_config(CONFIGS / "paper.yaml", ["controller.observer.Kc=[[4, 4], [9, 6]]",
-                                                 "controller.observer.Ko=auto"])
+    auto = load_config(
+        CONFIGS / "paper.yaml", ["controller.observer.Kc=[[4, 4], [9, 6]]", "controller.observer.Ko=auto"]
+    )
     assert np.asarray(auto.controller.observer.Ko).shape == (2, 2)
     assert diagnose(auto).matching_holds
     a = simulate_experiment(small_config("simulation.iterations=1", "controller.observer.Kc=[[4, 4], [9, 6]]"))

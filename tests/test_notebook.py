@@ -18,8 +18,9 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 def _execute(name: str) -> tuple[list, str]:
     """Run ``examples/NAME`` in a fresh kernel; its code cells' outputs and their printed text."""
     nb = nbformat.read(EXAMPLES / name, as_version=4)
-    NotebookClient(nb, timeout=300, kernel_name="python3",
-                   resources={"metadata": {"path": str(EXAMPLES)}}).execute()  # raises on a failing cell
+    NotebookClient(
+        nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(EXAMPLES)}}
+    ).execute()  # raises on a failing cell
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
     return outputs, "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
@@ -37,5 +38,7 @@ def test_custom_plant_notebook_executes():
     outputs, text = _execute("custom_plant.ipynb")
     assert sum("image/png" in o.get("data", {}) for o in outputs) == 2  # convergence, tracking error
     assert "geared_link.h5 complete" in text
-    assert [line.startswith(f"iteration {j}:") for j, line in
-            enumerate((l for l in text.splitlines() if l.startswith("iteration ")), start=1)] == [True] * 4
+    assert [
+        line.startswith(f"iteration {j}:")
+        for j, line in enumerate((l for l in text.splitlines() if l.startswith("iteration ")), start=1)
+    ] == [True] * 4

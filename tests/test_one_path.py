@@ -16,12 +16,14 @@ TIMES = {"created_utc", "finished_utc", "wall_time_total"}  # when and how long:
 def _contents(path) -> tuple[dict, dict]:
     attrs, arrays = {}, {}
     with h5py.File(path, "r") as f:
+
         def visit(name, obj):
             for k, v in obj.attrs.items():
                 if k not in TIMES:
                     attrs[f"{name}@{k}"] = v.decode() if isinstance(v, bytes) else v
             if isinstance(obj, h5py.Dataset) and name != "metrics/wall_time":
                 arrays[name] = obj[()]
+
         for k, v in f.attrs.items():
             if k not in TIMES:
                 attrs[k] = v

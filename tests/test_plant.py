@@ -40,14 +40,15 @@ WORK = np.zeros(0)
 
 def _accel(q, qd, tau, p) -> np.ndarray:
     out = np.full(2, np.nan)
-    forward_dynamics(np.asarray(q, dtype=float), np.asarray(qd, dtype=float), np.asarray(tau, dtype=float), p,
-                     WORK, out)
+    forward_dynamics(
+        np.asarray(q, dtype=float), np.asarray(qd, dtype=float), np.asarray(tau, dtype=float), p, WORK, out
+    )
     return out
 
 
 def acceleration(x, iq, iqd, tau, p, out, iout):
     """The state-vector form the energy tests use: q at x[iq:], q' at x[iqd:], q'' into out[iout:]."""
-    forward_dynamics(x[iq:iq + 2], x[iqd:iqd + 2], tau, p, WORK, out[iout:iout + 2])
+    forward_dynamics(x[iq : iq + 2], x[iqd : iqd + 2], tau, p, WORK, out[iout : iout + 2])
 
 
 def test_parameter_order_matches_spec8():
@@ -115,8 +116,15 @@ def test_Ddot_minus_2C_is_skew_symmetric(q1, q2, qd1, qd2):
 
 
 @HYP
-@given(q1=angles, q2=angles, qd1=rates, qd2=rates,
-       t1=st.floats(-50, 50), t2=st.floats(-50, 50), g=st.sampled_from([0.0, 9.81]))
+@given(
+    q1=angles,
+    q2=angles,
+    qd1=rates,
+    qd2=rates,
+    t1=st.floats(-50, 50),
+    t2=st.floats(-50, 50),
+    g=st.sampled_from([0.0, 9.81]),
+)
 def test_acceleration_equals_linear_solve(q1, q2, qd1, qd2, t1, t2, g):
     p = _params(g)
     q, qd, tau = np.array([q1, q2]), np.array([qd1, qd2]), np.array([t1, t2])
@@ -191,8 +199,9 @@ def test_energy_conserved_without_torque(g):
         return [s[2], s[3], out[0], out[1]]
 
     s0 = np.array([0.3, -0.8, 1.5, -2.0])
-    sol = solve_ivp(f, (0.0, 3.0), s0, method="DOP853", rtol=1e-11, atol=1e-12, dense_output=False,
-                    t_eval=np.linspace(0, 3.0, 61))
+    sol = solve_ivp(
+        f, (0.0, 3.0), s0, method="DOP853", rtol=1e-11, atol=1e-12, dense_output=False, t_eval=np.linspace(0, 3.0, 61)
+    )
     assert sol.success
     E = np.array([_energy(sol.y[:2, k], sol.y[2:, k], p) for k in range(sol.y.shape[1])])
     # the motion is non-trivial (energy is exchanged between links)

@@ -52,11 +52,17 @@ def pendulum_inverse(q, qd, qdd, p, work, tau):
     tau[0] = m * l * l * qdd[0] + b * qd[0] + m * g * l * np.sin(q[0])
 
 
-PENDULUM = register_plant(PlantKind(
-    name="test_pendulum", config=Pendulum,
-    parameters=lambda c: np.array([c.m, c.l, c.b, c.g]), work_size=lambda c: 0,
-    forward_dynamics=pendulum_forward, inverse_dynamics=pendulum_inverse,
-), replace=True)
+PENDULUM = register_plant(
+    PlantKind(
+        name="test_pendulum",
+        config=Pendulum,
+        parameters=lambda c: np.array([c.m, c.l, c.b, c.g]),
+        work_size=lambda c: 0,
+        forward_dynamics=pendulum_forward,
+        inverse_dynamics=pendulum_inverse,
+    ),
+    replace=True,
+)
 
 
 # ------------------------------------------------------------- the controller
@@ -76,8 +82,14 @@ PDWork = namedtuple("PDWork", ["v_hat"])
 def pd_build(cfg, base, *, dt, profile_dt, aligned=np.zeros, fuse=True):
     n, c = cfg.n_joints, cfg.controller
     P = PDParams(n, base.state, base.reference, base.reference + n, base.record, float(c.kp), float(c.kd), 1.0 / c.tf)
-    return ControllerSetup(params=P, arrays=(np.zeros(1),), work=PDWork(aligned(n)), n_states=n, n_time_signals=0,
-                           signals=(SignalInfo("v_hat", n, "dirty-derivative velocity estimate", "rad/s"),))
+    return ControllerSetup(
+        params=P,
+        arrays=(np.zeros(1),),
+        work=PDWork(aligned(n)),
+        n_states=n,
+        n_time_signals=0,
+        signals=(SignalInfo("v_hat", n, "dirty-derivative velocity estimate", "rad/s"),),
+    )
 
 
 @stage_block
@@ -118,16 +130,28 @@ def pd_fused_start(CP):
 def pd_initial_state(setup, j, x0, y0, e0, carry_prev):
     """z(0) = y(0): no derivative kick."""
     P = setup.params
-    x0[P.iz:P.iz + P.n] = y0
+    x0[P.iz : P.iz + P.n] = y0
 
 
-TEST_PD = register_controller(ControllerKind(
-    name="test_pd", config=PDConfig, build=pd_build, time_signals=pd_time_signals, rhs=pd_rhs, record=pd_record,
-    record_carry=pd_record_carry, fused_start=pd_fused_start, initial_state=pd_initial_state,
-    initial_carry=lambda setup, n_profile: np.zeros((n_profile, 0)), hand_over=lambda setup, c: c,
-    carry_arrays=lambda setup, rows: {}, carry_from_arrays=lambda setup, arrays: np.zeros((0, 0)),
-    metrics=lambda setup, time, signals, carry_T, x_final, sim: {},
-), replace=True)
+TEST_PD = register_controller(
+    ControllerKind(
+        name="test_pd",
+        config=PDConfig,
+        build=pd_build,
+        time_signals=pd_time_signals,
+        rhs=pd_rhs,
+        record=pd_record,
+        record_carry=pd_record_carry,
+        fused_start=pd_fused_start,
+        initial_state=pd_initial_state,
+        initial_carry=lambda setup, n_profile: np.zeros((n_profile, 0)),
+        hand_over=lambda setup, c: c,
+        carry_arrays=lambda setup, rows: {},
+        carry_from_arrays=lambda setup, arrays: np.zeros((0, 0)),
+        metrics=lambda setup, time, signals, carry_T, x_final, sim: {},
+    ),
+    replace=True,
+)
 
 
 def _config(**sim):

@@ -88,12 +88,15 @@ def test_the_structural_check_finds_a_missing_method_and_a_renamed_parameter():
             return None
 
     assert not isinstance(Almost(), Executor)  # no interrupt
-    assert sorted(protocol_mismatches(Almost(), Executor)) == ["no method interrupt",
-                                                               "submit() lacks parameter task (positional or keyword)"]
+    assert sorted(protocol_mismatches(Almost(), Executor)) == [
+        "no method interrupt",
+        "submit() lacks parameter task (positional or keyword)",
+    ]
 
 
-@pytest.mark.parametrize("make", [SerialExecutor, lambda: LocalExecutor(2), DaskExecutor],
-                         ids=["serial", "local", "dask"])
+@pytest.mark.parametrize(
+    "make", [SerialExecutor, lambda: LocalExecutor(2), DaskExecutor], ids=["serial", "local", "dask"]
+)
 def test_the_three_executors_are_executors(make):
     ex = make()  # not entered: no process or cluster is started
     assert isinstance(ex, Executor)
@@ -139,8 +142,9 @@ class InProcessTickets:
         self.open = True
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.open = False
 
     def submit(self, task: PointTask) -> Ticket:
@@ -230,8 +234,9 @@ class MemorySink:
         self.calls.append("enter")
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.calls.append("exit")
         self.exit_with = exc_type
 

@@ -37,8 +37,12 @@ def report(small_run, tmp_path_factory):
         raise AssertionError("the report ran the simulation")
 
     with pytest.MonkeyPatch.context() as mp:
-        for mod, name in ((ailc_cli.iterations, "iterate"), (ailc_cli.iterations, "prepare"),
-                          (ailc_cli.experiment, "simulate_experiment"), (ailc_cli.experiment, "run_experiment")):
+        for mod, name in (
+            (ailc_cli.iterations, "iterate"),
+            (ailc_cli.iterations, "prepare"),
+            (ailc_cli.experiment, "simulate_experiment"),
+            (ailc_cli.experiment, "run_experiment"),
+        ):
             mp.setattr(mod, name, boom)
         return write_report(small_run, tmp_path_factory.mktemp("rep") / "out")
 
@@ -73,12 +77,24 @@ def test_markdown_has_provenance_settings_metrics_and_relative_figure_links(repo
     md = report.markdown.read_text(encoding="utf-8")
     data = load_results(small_run)
     assert md.splitlines()[0] == "# ailc report: paper"
-    for needle in (data.attrs["config_sha256"], str(data.attrs["git_commit"]), "2.5e-05 s", "0.001 s",
-                   data.attrs["scheme"], "ailc 0.1.0", "controller.observer", "Ko = [16.0, 9.0]", "plant",
-                   "m1 = 10", "## Per-iteration metrics"):
+    for needle in (
+        data.attrs["config_sha256"],
+        str(data.attrs["git_commit"]),
+        "2.5e-05 s",
+        "0.001 s",
+        data.attrs["scheme"],
+        "ailc 0.1.0",
+        "controller.observer",
+        "Ko = [16.0, 9.0]",
+        "plant",
+        "m1 = 10",
+        "## Per-iteration metrics",
+    ):
         assert needle in md, needle
-    order = [md.index(h) for h in ("## Provenance", "## Controller and plant settings",
-                                   "## Per-iteration metrics", "## Figures")]
+    order = [
+        md.index(h)
+        for h in ("## Provenance", "## Controller and plant settings", "## Per-iteration metrics", "## Figures")
+    ]
     assert order == sorted(order)
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
     assert sorted(links) == sorted(p.name for p in report.figures.values())
@@ -183,8 +199,9 @@ def test_diverged_run_is_reported_with_what_it_has(diverged_run, tmp_path):
 
 
 def test_interrupted_file_says_so_first(small_run, tmp_path):
-    path = _with_status(small_run, tmp_path / "interrupted.h5", status="interrupted",
-                        message="interrupted after 3 finished iterations")
+    path = _with_status(
+        small_run, tmp_path / "interrupted.h5", status="interrupted", message="interrupted after 3 finished iterations"
+    )
     r = write_report(path, tmp_path / "rep")
     first = r.markdown.read_text(encoding="utf-8").splitlines()[0]
     assert "INTERRUPTED" in first and "3 finished iterations" in first
@@ -209,8 +226,6 @@ def test_file_without_finished_iterations_gets_a_report_without_figures(tmp_path
     assert "No figures" in md and "No finished iteration" in md
     with pytest.raises(ReportError, match="no finished iteration"):
         write_report(path, tmp_path / "rep2", iteration=1)
-
-
 
 
 def test_file_killed_in_the_middle_of_an_append_shows_complete_iterations(small_run, tmp_path):

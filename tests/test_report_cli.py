@@ -98,13 +98,16 @@ def test_newer_schema_version(small_run, tmp_path):
     assert_user_error(invoke(newer), "newer", "schema_version")
 
 
-@pytest.mark.parametrize("args, needles", [
-    (["--iteration", "9"], ["out of range", "1 to 3"]),
-    (["--iteration", "0"], ["out of range"]),
-    (["--format", "jpg"], ["Unknown figure format 'jpg'", "png, pdf or svg"]),
-    (["--dpi", "20"], ["--dpi 20"]),
-    (["--label", "a", "--label", "b"], ["--label"]),
-])
+@pytest.mark.parametrize(
+    "args, needles",
+    [
+        (["--iteration", "9"], ["out of range", "1 to 3"]),
+        (["--iteration", "0"], ["out of range"]),
+        (["--format", "jpg"], ["Unknown figure format 'jpg'", "png, pdf or svg"]),
+        (["--dpi", "20"], ["--dpi 20"]),
+        (["--label", "a", "--label", "b"], ["--label"]),
+    ],
+)
 def test_bad_options(small_run, tmp_path, args, needles):
     assert_user_error(invoke(small_run, "-o", tmp_path / "r", *args), *needles)
     assert not (tmp_path / "r").exists()

@@ -100,20 +100,39 @@ def test_write_compare_files_and_unfinished_run(small_run, gamma0_run, tmp_path)
 
 def test_cli_compare_with_labels(small_run, gamma0_run, tmp_path):
     out = tmp_path / "cmp"
-    result = runner.invoke(app, ["report", str(small_run), str(gamma0_run), "--compare", "-o", str(out),
-                                 "--label", "g=0.5", "--label", "g=0", "--format", "svg"])
+    result = runner.invoke(
+        app,
+        [
+            "report",
+            str(small_run),
+            str(gamma0_run),
+            "--compare",
+            "-o",
+            str(out),
+            "--label",
+            "g=0.5",
+            "--label",
+            "g=0",
+            "--format",
+            "svg",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert (out / "convergence.svg").is_file() and (out / "settled_error.svg").is_file()
     assert "g=0.5" in result.output and "g=0" in result.output
 
 
-@pytest.mark.parametrize("extra, needle", [
-    (["--label", "only-one"], "1 --label given for 2"),
-    (["--format", "gif"], "Unknown figure format"),
-])
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--label", "only-one"], "1 --label given for 2"),
+        (["--format", "gif"], "Unknown figure format"),
+    ],
+)
 def test_cli_compare_errors(small_run, gamma0_run, tmp_path, extra, needle):
-    result = runner.invoke(app, ["report", str(small_run), str(gamma0_run), "--compare",
-                                 "-o", str(tmp_path / "c"), *extra])
+    result = runner.invoke(
+        app, ["report", str(small_run), str(gamma0_run), "--compare", "-o", str(tmp_path / "c"), *extra]
+    )
     assert result.exit_code == 2 and needle in result.output and "Traceback" not in result.output
 
 
@@ -125,6 +144,7 @@ def test_cli_compare_needs_two_files_and_good_files(small_run, tmp_path):
 
 
 def test_cli_compare_refuses_iteration(small_run, gamma0_run, tmp_path):
-    result = runner.invoke(app, ["report", str(small_run), str(gamma0_run), "--compare", "--iteration", "2",
-                                 "-o", str(tmp_path / "c")])
+    result = runner.invoke(
+        app, ["report", str(small_run), str(gamma0_run), "--compare", "--iteration", "2", "-o", str(tmp_path / "c")]
+    )
     assert result.exit_code == 2 and "--iteration" in result.output and not (tmp_path / "c").exists()

@@ -23,8 +23,9 @@ BOUND = 0.4  # iteration 1 starts at q0 = [0.05, 0.3] and its q_2 passes 0.4 nea
 @pytest.fixture(scope="module")
 def diverged_first(tmp_path_factory):
     path = tmp_path_factory.mktemp("div1") / "div1.h5"
-    s = run_experiment(small_config("simulation.T=0.5", "simulation.t_settle=0.25",
-                                    f"simulation.divergence_bound={BOUND}"), path)
+    s = run_experiment(
+        small_config("simulation.T=0.5", "simulation.t_settle=0.25", f"simulation.divergence_bound={BOUND}"), path
+    )
     assert s.status == "diverged" and s.iterations_completed == 0 and s.diverged_iteration == 1
     assert 0.0 < s.diverged_time < 0.5
     return path
@@ -52,8 +53,10 @@ def test_report_draws_error_torque_and_layer_up_to_the_divergence(diverged_first
     fig = fig_diverged(load_results(diverged_first))
     axes = [ax for ax in fig.axes if ax.get_title()]
     titles = [ax.get_title() for ax in axes]
-    assert titles == [f"DIVERGED trial, iteration 1: {w}" for w in
-                      ("tracking error", "torque", "auxiliary error in the boundary layer")]
+    assert titles == [
+        f"DIVERGED trial, iteration 1: {w}"
+        for w in ("tracking error", "torque", "auxiliary error in the boundary layer")
+    ]
     for ax, name in zip(axes, ("e", "u", "ea"), strict=True):
         joints = [ln for ln in ax.lines if ln.get_label().startswith("joint")]
         assert len(joints) == 2
@@ -95,8 +98,9 @@ def test_export_of_the_diverged_trial(diverged_first, tmp_path):
 
 def test_divergence_at_t0_says_there_is_nothing_to_draw(tmp_path):
     path = tmp_path / "dead.h5"
-    run_experiment(small_config("simulation.T=0.5", "simulation.t_settle=0.25", "simulation.divergence_bound=0.2"),
-                   path)
+    run_experiment(
+        small_config("simulation.T=0.5", "simulation.t_settle=0.25", "simulation.divergence_bound=0.2"), path
+    )
     r = write_report(path, tmp_path / "rep")
     md = r.markdown.read_text(encoding="utf-8")
     assert r.figures == {} and "## How it diverged" in md and "no trial to draw" in md

@@ -164,8 +164,11 @@ def test_parameters_start_from_the_initial_values(data):
 def test_terms_show_each_term_size(data):
     fig = fig_terms(data)
     for i, ax in enumerate(fig.axes):
-        for prefix, metric in (("filtered FNN", "sup_abs_fnn"), ("robust", "sup_abs_robust"),
-                               ("stabilization", "sup_abs_stab")):
+        for prefix, metric in (
+            ("filtered FNN", "sup_abs_fnn"),
+            ("robust", "sup_abs_robust"),
+            ("stabilization", "sup_abs_stab"),
+        ):
             np.testing.assert_array_equal(one_line(ax, prefix).get_ydata(), data.metrics[metric][:, i])
 
 

@@ -10,13 +10,16 @@ from ailc_cli.report.summary import FigureEntry, ReportDoc, Section, render_html
 from ailc_cli.report.tables import Table
 
 PNG = b"\x89PNG\r\n\x1a\n" + bytes(range(256))
-HOSTILE = 'q < 1 & "quoted" \'single\' <script>alert(1)</script>'
+HOSTILE = "q < 1 & \"quoted\" 'single' <script>alert(1)</script>"
 
 
 def _doc() -> ReportDoc:
-    numeric = Table(headers=[("iter",), ("sup|e|", "rad", "joint 1"), ("sup|e|", "rad", "joint 2")],
-                    rows=[["1", "1.0e-01", "2.0e-01"], ["2", "5.0e-02", HOSTILE]], numeric=True,
-                    notes=["Every metric: [metrics.csv](metrics.csv).", "`code` and **bold**."])
+    numeric = Table(
+        headers=[("iter",), ("sup|e|", "rad", "joint 1"), ("sup|e|", "rad", "joint 2")],
+        rows=[["1", "1.0e-01", "2.0e-01"], ["2", "5.0e-02", HOSTILE]],
+        numeric=True,
+        notes=["Every metric: [metrics.csv](metrics.csv).", "`code` and **bold**."],
+    )
     kv = Table(headers=[("block",), ("settings",)], rows=[["plant", "m1 = 10 | m2 = 2"]], numeric=False, notes=[])
     return ReportDoc(
         title="ailc report: <demo>",
@@ -25,8 +28,13 @@ def _doc() -> ReportDoc:
         sections=[
             Section("Provenance", paragraphs=["first paragraph", "second [link](other.md)"], table=kv),
             Section("Per-iteration metrics", table=numeric),
-            Section("Figures", figures=[FigureEntry("convergence", "Error measures.", "convergence.png", PNG),
-                                        FigureEntry("control", "Torque & more.", "control.pdf", PNG)]),
+            Section(
+                "Figures",
+                figures=[
+                    FigureEntry("convergence", "Error measures.", "convergence.png", PNG),
+                    FigureEntry("control", "Torque & more.", "control.pdf", PNG),
+                ],
+            ),
         ],
     )
 

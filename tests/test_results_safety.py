@@ -120,9 +120,22 @@ def test_cli_refuses_a_file_held_by_a_live_run(small_run, tmp_path):
     cfg = small_config()
     with ResultsWriter(target, cfg, prepare(cfg)) as live:
         for flag in ("--resume", "--overwrite"):
-            r = runner.invoke(app, ["run", str(CONFIGS / "paper.yaml"), "-o", str(target), flag,
-                                    "--set", "simulation.T=1.0", "--set", "simulation.t_settle=0.5",
-                                    "--set", "simulation.iterations=3"])
+            r = runner.invoke(
+                app,
+                [
+                    "run",
+                    str(CONFIGS / "paper.yaml"),
+                    "-o",
+                    str(target),
+                    flag,
+                    "--set",
+                    "simulation.T=1.0",
+                    "--set",
+                    "simulation.t_settle=0.5",
+                    "--set",
+                    "simulation.iterations=3",
+                ],
+            )
             _user_error(r, "held by a live ailc run")
         live.finish("interrupted")
 
@@ -156,9 +169,22 @@ def test_a_file_from_a_newer_ailc_is_refused_for_resume_and_report(small_run, tm
     with h5py.File(path, "a") as f:
         f.attrs["schema_version"] = 99
         f.attrs["status"] = "interrupted"
-    r = runner.invoke(app, ["run", str(CONFIGS / "paper.yaml"), "-o", str(path), "--resume",
-                            "--set", "simulation.T=1.0", "--set", "simulation.t_settle=0.5",
-                            "--set", "simulation.iterations=3"])
+    r = runner.invoke(
+        app,
+        [
+            "run",
+            str(CONFIGS / "paper.yaml"),
+            "-o",
+            str(path),
+            "--resume",
+            "--set",
+            "simulation.T=1.0",
+            "--set",
+            "simulation.t_settle=0.5",
+            "--set",
+            "simulation.iterations=3",
+        ],
+    )
     _user_error(r, "newer ailc", "upgrade")
     _user_error(runner.invoke(app, ["report", str(path), "--table-only"]), "newer")
 
@@ -171,8 +197,10 @@ def test_a_full_disk_keeps_the_committed_iterations(tmp_path, monkeypatch, fixtu
 
     def fill_up(group, name, j, row, **kw):
         if j == 2:
-            raise OSError(errno.ENOSPC, "Can't write data (file write failed: errno = 28, "
-                          "error message = 'No space left on device')")
+            raise OSError(
+                errno.ENOSPC,
+                "Can't write data (file write failed: errno = 28, error message = 'No space left on device')",
+            )
         return real(group, name, j, row, **kw)
 
     monkeypatch.setattr(results_mod, "_append_rows", fill_up)
@@ -199,8 +227,21 @@ def test_a_real_full_disk_is_a_user_error_and_the_file_opens(tmp_path):
         pytest.skip("mount refused")
     try:
         out = mnt / "r.h5"
-        r = runner.invoke(app, ["run", str(CONFIGS / "paper.yaml"), "-o", str(out), "--set", "simulation.T=1.0",
-                                "--set", "simulation.t_settle=0.5", "--set", "simulation.iterations=30"])
+        r = runner.invoke(
+            app,
+            [
+                "run",
+                str(CONFIGS / "paper.yaml"),
+                "-o",
+                str(out),
+                "--set",
+                "simulation.T=1.0",
+                "--set",
+                "simulation.t_settle=0.5",
+                "--set",
+                "simulation.iterations=30",
+            ],
+        )
         _user_error(r, "is full", "--resume")
         data = load_results(out)
         assert 1 <= data.iterations < 30
@@ -223,8 +264,17 @@ def test_schema1_fixture_reads_and_resume_checks_the_code_version(tmp_path, fixt
     with pytest.raises(CodeVersionError, match="aa824c1"):
         run_experiment(fixture_cfg, path, resume=True)
     assert _sha(path) == _sha(FIXTURE)  # the refusal changed nothing
-    r = runner.invoke(app, ["run", str(CONFIGS / "paper.yaml"), "-o", str(path), "--resume",
-                            *[a for s in FIXTURE_SETS for a in ("--set", s)]])
+    r = runner.invoke(
+        app,
+        [
+            "run",
+            str(CONFIGS / "paper.yaml"),
+            "-o",
+            str(path),
+            "--resume",
+            *[a for s in FIXTURE_SETS for a in ("--set", s)],
+        ],
+    )
     _user_error(r, "--force")
     run_experiment(fixture_cfg, path, resume=True, force=True)
     done = load_results(path)
@@ -262,8 +312,7 @@ def test_same_code_resumes_without_force_and_records_each_iteration(tmp_path):
         assert len(commits) == 3 and len(set(commits)) == 1 and "forced_resume" not in f.attrs
 
 
-def test_an_old_file_without_a_later_metric_reads_it_as_absent_and_resumes(tmp_path, fixture_cfg,
-                                                                          clean_fixture_run):
+def test_an_old_file_without_a_later_metric_reads_it_as_absent_and_resumes(tmp_path, fixture_cfg, clean_fixture_run):
     path = tmp_path / "old.h5"
     shutil.copy(FIXTURE, path)
     with h5py.File(path, "a") as f:  # as if sup_abs_stab had been added after this file was written

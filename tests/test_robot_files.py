@@ -49,4 +49,4 @@ def test_planar3_links_are_the_uniform_rods_its_comment_says():
     assert cfg.kind == "planar" and cfg.n_joints == 3 and cfg.gravity == 9.81
     for lk in cfg.links:
         assert lk.lc == pytest.approx(lk.l / 2, rel=1e-15)
-        assert lk.I == pytest.approx(lk.m * lk.l ** 2 / 12, rel=1e-15)
+        assert lk.I == pytest.approx(lk.m * lk.l**2 / 12, rel=1e-15)

@@ -62,9 +62,12 @@ def clean():
 
 # ----------------------------------------------------------------- off = before
 def test_every_scenario_written_out_but_off_is_bit_identical_and_hashes_alike(clean):
-    raw = paper(measurement={"noise": {"sigma": 0.0}, "quantization": {"counts_per_rev": None}}, seed=0,
-                plant={"payload": {"mass": 0.0, "from_iteration": 1}, "disturbance": {"kind": "none"}},
-                reference={**PAPER["reference"], "kind": "sinusoid"})
+    raw = paper(
+        measurement={"noise": {"sigma": 0.0}, "quantization": {"counts_per_rev": None}},
+        seed=0,
+        plant={"payload": {"mass": 0.0, "from_iteration": 1}, "disturbance": {"kind": "none"}},
+        reference={**PAPER["reference"], "kind": "sinusoid"},
+    )
     assert config_hash(config_from_dict(raw)) == config_hash(config_from_dict(paper()))
     assert_same_run(run(raw), clean)
     assert "q_m" not in clean[0].signals  # recorded only when a measurement scenario is on
@@ -92,8 +95,12 @@ def test_noise_is_reproducible_by_seed_and_independent_per_iteration(noisy):
 
 
 def test_noise_statistics_and_zero_order_hold():
-    cfg = config_from_dict(paper(measurement={"noise": {"sigma": [1e-3, 2e-3]}},
-                                 simulation={**PAPER["simulation"], "T": 200.0, "t_settle": 1.0}))
+    cfg = config_from_dict(
+        paper(
+            measurement={"noise": {"sigma": [1e-3, 2e-3]}},
+            simulation={**PAPER["simulation"], "T": 200.0, "t_settle": 1.0},
+        )
+    )
     table = trial.noise_table(cfg, 1)
     N = table.shape[0]
     assert N == 200001
@@ -161,8 +168,9 @@ def test_computed_torque_with_a_model_error_against_solve_ivp():
         return np.concatenate([qd, robot.accel(q, qd, tau)])
 
     t = np.arange(501) * 1e-3
-    sol = solve_ivp(f, (0, 0.5), np.concatenate([r.signals["q"][0], [0.0, 0.0]]), t_eval=t, method="DOP853",
-                    rtol=1e-12, atol=1e-12)
+    sol = solve_ivp(
+        f, (0, 0.5), np.concatenate([r.signals["q"][0], [0.0, 0.0]]), t_eval=t, method="DOP853", rtol=1e-12, atol=1e-12
+    )
     np.testing.assert_allclose(r.signals["q"], sol.y[:2].T, rtol=0, atol=1e-9)
 
 
@@ -184,14 +192,16 @@ def test_computed_torque_on_another_arm_needs_its_gains(tmp_path):
 
 # ------------------------------------------------------------------ references
 def test_min_jerk_is_the_quintic_and_rests_at_both_ends():
-    cfg = config_from_dict(paper(reference={"kind": "min_jerk", "start": [0.1, -0.2], "goal": [0.6, 0.3],
-                                            "duration": 0.4}))
+    cfg = config_from_dict(
+        paper(reference={"kind": "min_jerk", "start": [0.1, -0.2], "goal": [0.6, 0.3], "duration": 0.4})
+    )
     arr = reference_arrays(cfg.reference, 2, 0.5)
     t = np.linspace(0, 0.5, 101)
     q, v, a = evaluate(arr, t)
     s = np.clip(t / 0.4, 0, 1)[:, None]
-    np.testing.assert_allclose(q, [0.1, -0.2] + np.array([0.5, 0.5]) * (10 * s**3 - 15 * s**4 + 6 * s**5),
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        q, [0.1, -0.2] + np.array([0.5, 0.5]) * (10 * s**3 - 15 * s**4 + 6 * s**5), rtol=0, atol=1e-14
+    )
     np.testing.assert_allclose(v[[0, 80, -1]], 0.0, atol=1e-12)
     np.testing.assert_allclose(a[[0, 80, -1]], 0.0, atol=1e-9)
     h = 1e-6  # the derivatives are the value's
@@ -200,17 +210,30 @@ def test_min_jerk_is_the_quintic_and_rests_at_both_ends():
     np.testing.assert_allclose(v[1:-1], (qp - qm) / (2 * h), atol=1e-7)
 
 
-@pytest.mark.parametrize("reference", [
-    {"kind": "min_jerk", "start": [0.1, -0.2], "goal": [0.6, 0.3], "duration": 0.3},
-    {"kind": "multisine", "amplitude": [0.3, [0.1, 0.2]], "frequency": [2.0, 7.0], "phase": [0.5, 0.0],
-     "offset": [0.1, 0.0]},
-], ids=["min_jerk", "multisine"])
+@pytest.mark.parametrize(
+    "reference",
+    [
+        {"kind": "min_jerk", "start": [0.1, -0.2], "goal": [0.6, 0.3], "duration": 0.3},
+        {
+            "kind": "multisine",
+            "amplitude": [0.3, [0.1, 0.2]],
+            "frequency": [2.0, 7.0],
+            "phase": [0.5, 0.0],
+            "offset": [0.1, 0.0],
+        },
+    ],
+    ids=["min_jerk", "multisine"],
+)
 def test_the_compiled_reference_is_consistent_with_its_derivatives(reference):
     """Computed torque from q(0) = qd(0), q'(0) = qd'(0) tracks exactly only if qd, qd', qd'' agree in the loop."""
     cfg0 = config_from_dict(paper(reference=reference))
     q0, v0, _ = evaluate(reference_arrays(cfg0.reference, 2, 0.5), 0.0)
-    raw = paper(controller=ct(), plant={"gravity": 9.81}, reference=reference,
-                initial_conditions={"positions": [list(q0)], "velocity": "match_reference"})
+    raw = paper(
+        controller=ct(),
+        plant={"gravity": 9.81},
+        reference=reference,
+        initial_conditions={"positions": [list(q0)], "velocity": "match_reference"},
+    )
     r = run(raw)[0]
     assert np.max(np.abs(r.signals["e"])) < 1e-10
 
@@ -245,12 +268,23 @@ def test_a_step_disturbance_changes_nothing_before_it_starts(clean):
     r = run(paper(plant={"disturbance": {"kind": "step", "amplitude": [5.0, -2.0], "t0": 0.25}}))
     k = 250  # samples before t0 are the clean run's, bit for bit
     np.testing.assert_array_equal(r[0].signals["q"][:k], clean[0].signals["q"][:k])
-    assert np.max(np.abs(r[0].signals["q"][k + 5:] - clean[0].signals["q"][k + 5:])) > 1e-6
+    assert np.max(np.abs(r[0].signals["q"][k + 5 :] - clean[0].signals["q"][k + 5 :])) > 1e-6
 
 
 def test_iteration_varying_disturbance_draws_within_its_spread():
-    cfg = config_from_dict(paper(plant={"disturbance": {"kind": "iteration_varying", "amplitude": [2.0, 1.0],
-                                                         "phase": [0.5, 0.0], "spread": 0.25}}, seed=11))
+    cfg = config_from_dict(
+        paper(
+            plant={
+                "disturbance": {
+                    "kind": "iteration_varying",
+                    "amplitude": [2.0, 1.0],
+                    "phase": [0.5, 0.0],
+                    "spread": 0.25,
+                }
+            },
+            seed=11,
+        )
+    )
     draws = [trial.disturbance(cfg, j) for j in range(1, 41)]
     amp = np.array([a for a, _ in draws])
     ph = np.array([p for _, p in draws])
@@ -269,14 +303,21 @@ def test_payload_gravity_is_a_point_mass_at_the_tip_for_every_planar_kind():
         kind = plant_kind(plant.kind)
         base, loaded = build_robot(plant), build_robot(kind.with_payload(plant, mp))
         np.testing.assert_allclose(loaded.gravload(q) - base.gravload(q), tip, rtol=1e-12)
-    np.testing.assert_allclose(build_robot(plant_kind("two_link_planar").with_payload(two, mp)).inertia(q),
-                               build_robot(plant_kind("planar").with_payload(planar, mp)).inertia(q), rtol=1e-12)
+    np.testing.assert_allclose(
+        build_robot(plant_kind("two_link_planar").with_payload(two, mp)).inertia(q),
+        build_robot(plant_kind("planar").with_payload(planar, mp)).inertia(q),
+        rtol=1e-12,
+    )
 
 
 def test_payload_schedules_and_the_controller_is_not_told(clean):
     step = config_from_dict(paper(plant={"payload": {"mass": 2.0, "from_iteration": 2}}))
-    drift = config_from_dict(paper(plant={"payload": {"mass": 2.0, "mode": "drift"}},
-                                   simulation={**PAPER["simulation"], "T": 0.5, "t_settle": 0.2, "iterations": 5}))
+    drift = config_from_dict(
+        paper(
+            plant={"payload": {"mass": 2.0, "mode": "drift"}},
+            simulation={**PAPER["simulation"], "T": 0.5, "t_settle": 0.2, "iterations": 5},
+        )
+    )
     assert [trial.payload_mass(step, j) for j in (1, 2, 3)] == [0.0, 2.0, 2.0]
     assert [trial.payload_mass(drift, j) for j in range(1, 6)] == [0.0, 0.5, 1.0, 1.5, 2.0]
     r = run(paper(plant={"payload": {"mass": 2.0, "from_iteration": 2}}))

@@ -40,7 +40,8 @@ def _validator(file_type: str) -> jsonschema.protocols.Validator:
 def test_shipped_schema_is_current(file_type):
     shipped = (SCHEMAS / f"{file_type}.schema.json").read_text(encoding="utf-8")
     assert shipped == schema_text(file_type, shipped_only=True), (
-        f"configs/schemas/{file_type}.schema.json is stale: regenerate it with '{REGENERATE}'")
+        f"configs/schemas/{file_type}.schema.json is stale: regenerate it with '{REGENERATE}'"
+    )
 
 
 def test_every_shipped_config_names_its_schema_on_its_first_line():
@@ -50,7 +51,7 @@ def test_every_shipped_config_names_its_schema_on_its_first_line():
             first = path.read_text(encoding="utf-8").splitlines()[0]
             prefix = "# yaml-language-server: $schema="
             assert first.startswith(prefix), path
-            target = (path.parent / first[len(prefix):]).resolve()
+            target = (path.parent / first[len(prefix) :]).resolve()
             assert target == (SCHEMAS / f"{file_type}.schema.json").resolve(), path
 
 
@@ -120,17 +121,20 @@ def _set(raw: dict, dotted: str, value) -> dict:
     return raw
 
 
-@pytest.mark.parametrize("dotted, value", [
-    ("simulation.dt", -1.0),                      # PositiveFloat
-    ("simulation.iterations", 0),                 # PositiveInt
-    ("controller.adaptation.gamma1", 2.0),        # le=1
-    ("controller.adaptation.betta1", 5.0),        # a typo: extra="forbid"
-    ("controller.kind", "pid_of_my_dreams"),      # no such controller kind
-    ("plant.kind", "scara"),                      # no such plant kind
-    ("plant.links", [{"a": 1.0}]),                # serial_dh's field in the default two-link block
-    ("plant.m1", "heavy"),                        # a string for a number
-    ("initial_conditions.then", "shuffle"),       # not one of the Literal choices
-])
+@pytest.mark.parametrize(
+    "dotted, value",
+    [
+        ("simulation.dt", -1.0),  # PositiveFloat
+        ("simulation.iterations", 0),  # PositiveInt
+        ("controller.adaptation.gamma1", 2.0),  # le=1
+        ("controller.adaptation.betta1", 5.0),  # a typo: extra="forbid"
+        ("controller.kind", "pid_of_my_dreams"),  # no such controller kind
+        ("plant.kind", "scara"),  # no such plant kind
+        ("plant.links", [{"a": 1.0}]),  # serial_dh's field in the default two-link block
+        ("plant.m1", "heavy"),  # a string for a number
+        ("initial_conditions.then", "shuffle"),  # not one of the Literal choices
+    ],
+)
 def test_schema_refuses_what_the_loader_refuses(dotted, value):
     bad = _set(_paper(), dotted, value)
     v = _validator("experiment")

@@ -49,9 +49,13 @@ def random_chain(seed: int, n: int | None = None) -> SerialDH:
         a = rng.normal(size=(3, 3))
         inertia = 0.1 * a @ a.T + 0.01 * np.eye(3)
         form = j % 3
-        I = (np.diag(inertia).tolist() if form == 0 else
-             [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[1, 2], inertia[0, 2]] if form == 1
-             else inertia.tolist())
+        I = (
+            np.diag(inertia).tolist()
+            if form == 0
+            else [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[1, 2], inertia[0, 2]]
+            if form == 1
+            else inertia.tolist()
+        )
         links.append(
             dict(
                 a=rng.uniform(-1, 1),
@@ -70,8 +74,22 @@ def random_chain(seed: int, n: int | None = None) -> SerialDH:
 
 def toolbox(cfg: SerialDH):
     """The toolbox's DHRobot of the same table, its motor-side friction off."""
-    links = [rtb.RevoluteDH(a=lk.a, alpha=lk.alpha, d=lk.d, offset=lk.offset, m=lk.m, r=lk.r, I=lk.I, Jm=lk.Jm,
-                            G=lk.G, B=0.0, Tc=[0.0, 0.0]) for lk in cfg.links]
+    links = [
+        rtb.RevoluteDH(
+            a=lk.a,
+            alpha=lk.alpha,
+            d=lk.d,
+            offset=lk.offset,
+            m=lk.m,
+            r=lk.r,
+            I=lk.I,
+            Jm=lk.Jm,
+            G=lk.G,
+            B=0.0,
+            Tc=[0.0, 0.0],
+        )
+        for lk in cfg.links
+    ]
     robot = rtb.DHRobot(links)
     robot.gravity = cfg.gravity
     return robot
@@ -121,19 +139,32 @@ def test_six_value_inertia_uses_the_toolbox_order():
 
 
 # ------------------------------------------------------- closed form (spec 1)
-arm = st.fixed_dictionaries({
-    "m1": st.floats(0.5, 20), "m2": st.floats(0.5, 20), "l1": st.floats(0.2, 2), "l2": st.floats(0.2, 2),
-    "lc1": st.floats(0.05, 1), "lc2": st.floats(0.05, 1), "I1": st.floats(0.01, 2), "I2": st.floats(0.01, 2),
-    "gravity": st.sampled_from([0.0, 9.81])})
+arm = st.fixed_dictionaries(
+    {
+        "m1": st.floats(0.5, 20),
+        "m2": st.floats(0.5, 20),
+        "l1": st.floats(0.2, 2),
+        "l2": st.floats(0.2, 2),
+        "lc1": st.floats(0.05, 1),
+        "lc2": st.floats(0.05, 1),
+        "I1": st.floats(0.01, 2),
+        "I2": st.floats(0.01, 2),
+        "gravity": st.sampled_from([0.0, 9.81]),
+    }
+)
 
 
 @HYP
 @given(arm, st.integers(0, 2**32 - 1))
 def test_two_link_planar_equals_planar_and_serial_dh(params, seed):
     closed = two_link.TwoLinkPlanar(**params)
-    planar = Planar(gravity=params["gravity"], links=[
-        {"l": params["l1"], "m": params["m1"], "lc": params["lc1"], "I": params["I1"]},
-        {"l": params["l2"], "m": params["m2"], "lc": params["lc2"], "I": params["I2"]}])
+    planar = Planar(
+        gravity=params["gravity"],
+        links=[
+            {"l": params["l1"], "m": params["m1"], "lc": params["lc1"], "I": params["I1"]},
+            {"l": params["l2"], "m": params["m2"], "lc": params["lc2"], "I": params["I2"]},
+        ],
+    )
     dh = planar.to_serial_dh()
     kinds = [(PLANTS["two_link_planar"], closed), (PLANTS["planar"], planar), (PLANTS["serial_dh"], dh)]
     rng = np.random.default_rng(seed)
@@ -184,8 +215,9 @@ def test_inertia_is_symmetric_positive_definite(seed):
     assert np.linalg.eigvalsh(M)[0] > 0
     # the motors are on the diagonal: G^2 Jm is part of M
     no_motor = build(cfg.model_copy(update={"links": [lk.model_copy(update={"Jm": 0.0}) for lk in cfg.links]}))
-    np.testing.assert_allclose(np.diag(M - no_motor.inertia(q)), [lk.G ** 2 * lk.Jm for lk in cfg.links],
-                               rtol=1e-9, atol=1e-12 * np.abs(M).max())
+    np.testing.assert_allclose(
+        np.diag(M - no_motor.inertia(q)), [lk.G**2 * lk.Jm for lk in cfg.links], rtol=1e-9, atol=1e-12 * np.abs(M).max()
+    )
 
 
 @HYP
@@ -204,8 +236,9 @@ def test_Mdot_minus_2C_is_skew_symmetric(seed):
     scale = np.abs(robot.inertia(q)).max() * np.abs(qd).max()  # the size of M' (which may vanish: n = 1)
     assert np.abs(N + N.T).max() < 1e-7 * scale
     # and C q' is the velocity term of rne
-    assert_rel(robot.coriolis(q, qd) @ qd, robot.rne(q, qd, 0 * q) - robot.gravload(q), 1e-10,
-               scale=scale * np.abs(qd).max())
+    assert_rel(
+        robot.coriolis(q, qd) @ qd, robot.rne(q, qd, 0 * q) - robot.gravload(q), 1e-10, scale=scale * np.abs(qd).max()
+    )
 
 
 def _potential(cfg: SerialDH, q) -> float:
@@ -216,8 +249,14 @@ def _potential(cfg: SerialDH, q) -> float:
     for lk, qj in zip(cfg.links, q, strict=True):
         th = qj + lk.offset
         ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(lk.alpha), np.sin(lk.alpha)
-        A = np.array([[ct, -st * ca, st * sa, lk.a * ct], [st, ct * ca, -ct * sa, lk.a * st],
-                      [0.0, sa, ca, lk.d], [0.0, 0.0, 0.0, 1.0]])
+        A = np.array(
+            [
+                [ct, -st * ca, st * sa, lk.a * ct],
+                [st, ct * ca, -ct * sa, lk.a * st],
+                [0.0, sa, ca, lk.d],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
         T = T @ A
         P -= lk.m * g @ (T[:3, :3] @ np.asarray(lk.r) + T[:3, 3])
     return P
@@ -277,16 +316,19 @@ def _plant_error(plant: dict) -> str:
     return str(info.value)
 
 
-@pytest.mark.parametrize("link, words", [
-    ({"I": [1.0, 2.0]}, ["plant.links", "I", "3 values", "6 values", "3x3"]),
-    ({"I": [[1, 0, 0], [0.5, 1, 0], [0, 0, 1]]}, ["plant.links", "not symmetric"]),
-    ({"I": [1.0, -2.0, 1.0]}, ["plant.links", "negative principal moment"]),
-    ({"m": -1.0}, ["plant.links", "m", "greater than or equal to 0"]),
-    ({"m": 1.0, "B": 1e-3}, ["B", "not used", "plant.friction"]),
-    ({"m": 1.0, "Tc": [0.1, -0.1]}, ["Tc", "not used", "plant.friction"]),
-    ({"m": 1.0, "r": [0.0, 0.0]}, ["plant.links", "r"]),
-    ({"m": 1.0, "speed": 3}, ["speed", "unknown key"]),
-])
+@pytest.mark.parametrize(
+    "link, words",
+    [
+        ({"I": [1.0, 2.0]}, ["plant.links", "I", "3 values", "6 values", "3x3"]),
+        ({"I": [[1, 0, 0], [0.5, 1, 0], [0, 0, 1]]}, ["plant.links", "not symmetric"]),
+        ({"I": [1.0, -2.0, 1.0]}, ["plant.links", "negative principal moment"]),
+        ({"m": -1.0}, ["plant.links", "m", "greater than or equal to 0"]),
+        ({"m": 1.0, "B": 1e-3}, ["B", "not used", "plant.friction"]),
+        ({"m": 1.0, "Tc": [0.1, -0.1]}, ["Tc", "not used", "plant.friction"]),
+        ({"m": 1.0, "r": [0.0, 0.0]}, ["plant.links", "r"]),
+        ({"m": 1.0, "speed": 3}, ["speed", "unknown key"]),
+    ],
+)
 def test_bad_links_get_clear_errors(link, words):
     message = _plant_error({"kind": "serial_dh", "links": [{"a": 1.0, "m": 1.0}, link]})
     for w in words:
@@ -327,10 +369,17 @@ def test_numpy_verbs_refuse_wrong_shapes_with_one_paragraph():
         build([1.0, 2.0])
 
 
-junk = st.one_of(st.none(), st.booleans(), st.text(max_size=3), st.floats(allow_nan=True, allow_infinity=True),
-                 st.lists(st.floats(-2, 2), max_size=10), st.lists(st.lists(st.floats(-2, 2), max_size=4), max_size=4))
-link_data = st.dictionaries(st.sampled_from(["a", "alpha", "d", "offset", "m", "r", "I", "Jm", "G", "B", "Tc", "x"]),
-                            junk, max_size=6)
+junk = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.text(max_size=3),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.lists(st.floats(-2, 2), max_size=10),
+    st.lists(st.lists(st.floats(-2, 2), max_size=4), max_size=4),
+)
+link_data = st.dictionaries(
+    st.sampled_from(["a", "alpha", "d", "offset", "m", "r", "I", "Jm", "G", "B", "Tc", "x"]), junk, max_size=6
+)
 
 
 @settings(max_examples=60, deadline=None)

@@ -34,17 +34,20 @@ def test_complete_file_reads_back(small_run, small_cfg):
     np.testing.assert_allclose(data.reference["qd"][:, 0], np.sin(data.time))
 
 
-@pytest.mark.parametrize("damage, expected", [
-    (lambda f: f.attrs.__setitem__("schema_version", "abc"), "not a number"),
-    (lambda f: f.attrs.__setitem__("schema_version", 99), "newer"),
-    (lambda f: f.attrs.__delitem__("schema_version"), "schema_version"),
-    (lambda f: f["metrics"]["sup_abs_ephi"].resize(2, axis=0), "/metrics/sup_abs_ephi holds 2 iterations"),
-    (lambda f: f["signals"]["e"].resize(1, axis=0), "/signals/e holds 1 iterations"),
-    (lambda f: f["parameters"]["W_T"].resize(0, axis=0), "/parameters/W_T holds 0 iterations"),
-    (lambda f: f.__delitem__("metrics"), "/metrics"),
-    (lambda f: (f.__delitem__("config"), f.create_group("config")), "/config is not a dataset"),
-    (lambda f: f.__delitem__("time"), "/time"),
-])
+@pytest.mark.parametrize(
+    "damage, expected",
+    [
+        (lambda f: f.attrs.__setitem__("schema_version", "abc"), "not a number"),
+        (lambda f: f.attrs.__setitem__("schema_version", 99), "newer"),
+        (lambda f: f.attrs.__delitem__("schema_version"), "schema_version"),
+        (lambda f: f["metrics"]["sup_abs_ephi"].resize(2, axis=0), "/metrics/sup_abs_ephi holds 2 iterations"),
+        (lambda f: f["signals"]["e"].resize(1, axis=0), "/signals/e holds 1 iterations"),
+        (lambda f: f["parameters"]["W_T"].resize(0, axis=0), "/parameters/W_T holds 0 iterations"),
+        (lambda f: f.__delitem__("metrics"), "/metrics"),
+        (lambda f: (f.__delitem__("config"), f.create_group("config")), "/config is not a dataset"),
+        (lambda f: f.__delitem__("time"), "/time"),
+    ],
+)
 def test_foreign_or_damaged_layout_is_a_user_error(small_run, tmp_path, damage, expected):
     path = _copy(small_run, tmp_path)
     with h5py.File(path, "a") as f:
@@ -70,12 +73,15 @@ def test_a_directory_is_neither_a_results_file_nor_a_sweep(tmp_path):
         load_results(tmp_path)
 
 
-@pytest.mark.parametrize("override, field", [
-    ("simulation.T=.inf", "simulation.T"),
-    ("controller.tau=.nan", "controller.tau"),
-    ("plant.m1=.inf", "plant.m1"),
-    ("initial_conditions.positions=[[.nan, 0.0]]", "initial_conditions.positions[0][0]"),
-])
+@pytest.mark.parametrize(
+    "override, field",
+    [
+        ("simulation.T=.inf", "simulation.T"),
+        ("controller.tau=.nan", "controller.tau"),
+        ("plant.m1=.inf", "plant.m1"),
+        ("initial_conditions.positions=[[.nan, 0.0]]", "initial_conditions.positions[0][0]"),
+    ],
+)
 def test_infinite_and_nan_values_are_refused(override, field):
     with pytest.raises(ConfigError, match=field.replace("[", r"\[").replace("]", r"\]")) as err:
         small_config(override)

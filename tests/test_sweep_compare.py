@@ -28,8 +28,10 @@ from ailc_cli.sweep.summary import iterations_to
 runner = CliRunner()
 SHORT = {"simulation.T": 0.3, "simulation.t_settle": 0.1, "simulation.iterations": 2}
 AXES = {
-    "controller": {"ailc": {"controller": {"kind": "ailc_ffnn"}},
-                   "ct": {"controller": {"kind": "computed_torque", "Kp": 400.0}}},
+    "controller": {
+        "ailc": {"controller": {"kind": "ailc_ffnn"}},
+        "ct": {"controller": {"kind": "computed_torque", "Kp": 400.0}},
+    },
     "scenario": {"nominal": {}, "noise": {"measurement": {"noise": {"sigma": 1.0e-3}}}},
 }
 
@@ -88,7 +90,11 @@ def test_the_comparison_runs_and_its_summary_names_every_point(compared):
     with open(compared / "summary.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["controller"], r["scenario"]) for r in rows] == [
-        ("ailc", "nominal"), ("ailc", "noise"), ("ct", "nominal"), ("ct", "noise")]
+        ("ailc", "nominal"),
+        ("ailc", "noise"),
+        ("ct", "nominal"),
+        ("ct", "noise"),
+    ]
     assert all(r["status"] == "complete" for r in rows)
     ct = [r for r in rows if r["controller"] == "ct"]
     assert ct[0]["sup_abs_e_settled_j1"] == ct[1]["sup_abs_e_settled_j1"]  # the oracle does not see the noise
@@ -155,8 +161,9 @@ def _shipped(name: str, tmp_path: Path, keep: dict[str, list[str]] | None = None
     spec.set = {**spec.set, **TINY}
     spec.output = str(tmp_path / "out")
     if keep:
-        spec.axes = {a: {v: p for v, p in variants.items() if a not in keep or v in keep[a]}
-                     for a, variants in spec.axes.items()}
+        spec.axes = {
+            a: {v: p for v, p in variants.items() if a not in keep or v in keep[a]} for a, variants in spec.axes.items()
+        }
     return spec
 
 
@@ -167,7 +174,14 @@ def test_every_point_of_the_shipped_comparisons_validates(name, tmp_path):
     assert not plan.invalid, [p.error for p in plan.invalid]
     assert len(plan.points) == 7 * 4
     assert {p.labels["controller"] for p in plan.points} == {
-        "ailc_ffnn_g0", "ailc_ffnn_g0.5", "ailc_ffnn_g1", "pd", "pd_ilc", "p_ilc", "computed_torque"}
+        "ailc_ffnn_g0",
+        "ailc_ffnn_g0.5",
+        "ailc_ffnn_g1",
+        "pd",
+        "pd_ilc",
+        "p_ilc",
+        "computed_torque",
+    }
     assert {p.labels["scenario"] for p in plan.points} == {"nominal", "noise", "payload", "varying_disturbance"}
 
 

@@ -30,15 +30,23 @@ GAMMA = "controller.adaptation.gamma1"
 runner = CliRunner()
 
 
-
-
-
-
 def test_dask_local_cluster_runs_the_points_and_the_coordinator_writes(scratch):
     out = scratch / "s"
-    args = ["sweep", str(PAPER), *[a for s in SHORT for a in ("--set", s)], "--grid", f"{GAMMA}=0,0.5,1",
-            "--grid", "simulation.divergence_bound=100,0.01", "-o", str(out), "--executor", "dask-local",
-            "--workers", "2"]
+    args = [
+        "sweep",
+        str(PAPER),
+        *[a for s in SHORT for a in ("--set", s)],
+        "--grid",
+        f"{GAMMA}=0,0.5,1",
+        "--grid",
+        "simulation.divergence_bound=100,0.01",
+        "-o",
+        str(out),
+        "--executor",
+        "dask-local",
+        "--workers",
+        "2",
+    ]
     result = runner.invoke(app, args)
     text = cli_output(result, collapse=True)
     assert result.exit_code == 1, text  # the points with divergence_bound 0.01 diverge
@@ -62,7 +70,8 @@ def test_dask_local_cluster_runs_the_points_and_the_coordinator_writes(scratch):
 
 
 def test_dask_executor_on_a_running_scheduler_survives_a_killed_worker_and_continues_a_partial_point(
-        scratch, monkeypatch):
+    scratch, monkeypatch
+):
     """``--executor dask --scheduler ADDR`` (the library path against an existing cluster): a worker
     killed mid-point loses nothing (the scheduler reruns the point elsewhere), and a point left with
     finished iterations by an interrupted local sweep is continued on the cluster from its file."""
@@ -84,8 +93,9 @@ def test_dask_executor_on_a_running_scheduler_survives_a_killed_worker_and_conti
     partial = load_manifest(out).points[0]["id"]
 
     killed: list[int] = []
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         prepared = prepare_sweep(spec, out)
         assert prepared.resume == {partial}
         with DaskExecutor(scheduler=cluster.scheduler_address) as ex:
@@ -129,8 +139,21 @@ def test_unreachable_scheduler_is_a_user_error(scratch, monkeypatch):
     import ailc_cli.sweep.dask_executor as de
 
     monkeypatch.setattr(de, "CONNECT_TIMEOUT", "1s")
-    result = runner.invoke(app, ["sweep", str(PAPER), *[a for s in SHORT for a in ("--set", s)],
-                                 "--grid", f"{GAMMA}=0,1", "-o", str(scratch / "s"),
-                                 "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"])
+    result = runner.invoke(
+        app,
+        [
+            "sweep",
+            str(PAPER),
+            *[a for s in SHORT for a in ("--set", s)],
+            "--grid",
+            f"{GAMMA}=0,1",
+            "-o",
+            str(scratch / "s"),
+            "--executor",
+            "dask",
+            "--scheduler",
+            "tcp://127.0.0.1:9",
+        ],
+    )
     assert result.exit_code == 2, cli_output(result, collapse=True)
     assert "Cannot connect to the Dask scheduler" in cli_output(result, collapse=True)

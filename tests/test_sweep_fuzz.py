@@ -24,21 +24,51 @@ from typer.testing import CliRunner
 from ailc_cli.cli import app
 
 EXAMPLES = int(os.environ.get("AILC_FUZZ_EXAMPLES", "25"))
-CAPS = ["--workers", "1", "--set", "simulation.T=0.05", "--set", "simulation.t_settle=0.0",
-        "--set", "simulation.iterations=1"]
-KEYS = ["controller.lam", "controller.adaptation.gamma1", "controller.adaptation.beta1", "controller.tau",
-        "controller.observer.Ko", "initial_conditions.random.seed", "initial_conditions.then",
-        "simulation.divergence_bound", "no.such.key", "controller", "", "controller..lam"]
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+CAPS = [
+    "--workers",
+    "1",
+    "--set",
+    "simulation.T=0.05",
+    "--set",
+    "simulation.t_settle=0.0",
+    "--set",
+    "simulation.iterations=1",
+]
+KEYS = [
+    "controller.lam",
+    "controller.adaptation.gamma1",
+    "controller.adaptation.beta1",
+    "controller.tau",
+    "controller.observer.Ko",
+    "initial_conditions.random.seed",
+    "initial_conditions.then",
+    "simulation.divergence_bound",
+    "no.such.key",
+    "controller",
+    "",
+    "controller..lam",
+]
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=False,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 runner = CliRunner()
 
-scalars = (st.none() | st.booleans() | st.integers(-2, 20) | st.integers(-10**30, 10**30)
-           | st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, 1.0, 5.0, 1e-6, 1e308, -0.0])
-           | st.text(max_size=6))
-junk = st.recursive(scalars, lambda c: st.lists(c, max_size=3) | st.dictionaries(st.text(max_size=4), c, max_size=2),
-                    max_leaves=6)
+scalars = (
+    st.none()
+    | st.booleans()
+    | st.integers(-2, 20)
+    | st.integers(-(10**30), 10**30)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.sampled_from([0.0, 1.0, 5.0, 1e-6, 1e308, -0.0])
+    | st.text(max_size=6)
+)
+junk = st.recursive(
+    scalars, lambda c: st.lists(c, max_size=3) | st.dictionaries(st.text(max_size=4), c, max_size=2), max_leaves=6
+)
 value_lists = st.lists(junk, max_size=3)
 grids = st.dictionaries(st.sampled_from(KEYS), value_lists | junk, max_size=2)
 documents = st.fixed_dictionaries(
@@ -55,13 +85,15 @@ documents = st.fixed_dictionaries(
 )
 
 # near-valid documents, so that the fuzz also runs sweeps and not only refuses them
-GAINS = ["controller.adaptation.gamma1", "controller.adaptation.beta1", "controller.lam",
-         "simulation.divergence_bound"]
+GAINS = ["controller.adaptation.gamma1", "controller.adaptation.beta1", "controller.lam", "simulation.divergence_bound"]
 numbers = st.floats(0.0, 100.0) | st.integers(0, 100) | st.sampled_from([0.01, 1e-6, -1.0, math.nan])
 near_valid = st.fixed_dictionaries(
-    {"base": st.just(str(PAPER)),
-     "grid": st.dictionaries(st.sampled_from(GAINS), st.lists(numbers, min_size=1, max_size=2, unique=True),
-                             min_size=1, max_size=2)},
+    {
+        "base": st.just(str(PAPER)),
+        "grid": st.dictionaries(
+            st.sampled_from(GAINS), st.lists(numbers, min_size=1, max_size=2, unique=True), min_size=1, max_size=2
+        ),
+    },
     optional={"repeat": st.integers(1, 2), "threshold": numbers, "bogus": st.just(1)},
 )
 documents = near_valid | documents
@@ -97,12 +129,47 @@ def test_fuzzed_sweep_files(doc, cut, dry):
         shutil.rmtree(d, ignore_errors=True)
 
 
-TOKENS = ["--grid", "--zip", "--set", "--workers", "--threshold", "--executor", "--scheduler", "--resume",
-          "--dry-run", "--skip-invalid", "--force", "controller.lam=5,10", "controller.lam=", "=1",
-          "controller.lam", "controller.lam=[1,2", "controller.adaptation.gamma1=0,1", "controller.lam=nan",
-          "controller.lam=.inf", "controller.lam=1e400", "controller.lam=-1", "simulation.nope=1",
-          "controller.observer.Ko=[[1,2],[3]]", "controller.tau=1e-4,1e-6", "local", "dask", "bogus",
-          "tcp://127.0.0.1:9", "0", "-1", "1", "abc", "nan", "inf", "1e-5", "", "PAPER", "MISSING", "DIR"]
+TOKENS = [
+    "--grid",
+    "--zip",
+    "--set",
+    "--workers",
+    "--threshold",
+    "--executor",
+    "--scheduler",
+    "--resume",
+    "--dry-run",
+    "--skip-invalid",
+    "--force",
+    "controller.lam=5,10",
+    "controller.lam=",
+    "=1",
+    "controller.lam",
+    "controller.lam=[1,2",
+    "controller.adaptation.gamma1=0,1",
+    "controller.lam=nan",
+    "controller.lam=.inf",
+    "controller.lam=1e400",
+    "controller.lam=-1",
+    "simulation.nope=1",
+    "controller.observer.Ko=[[1,2],[3]]",
+    "controller.tau=1e-4,1e-6",
+    "local",
+    "dask",
+    "bogus",
+    "tcp://127.0.0.1:9",
+    "0",
+    "-1",
+    "1",
+    "abc",
+    "nan",
+    "inf",
+    "1e-5",
+    "",
+    "PAPER",
+    "MISSING",
+    "DIR",
+]
 
 
 @FUZZ
@@ -130,8 +197,11 @@ def test_the_strategies_reach_valid_sweeps_too():
     d = Path(tempfile.mkdtemp(prefix="fuzz-ok-"))
     try:
         f = d / "s.yaml"
-        f.write_text(yaml.safe_dump({"base": str(PAPER), "grid": {"controller.adaptation.gamma1": [0.0, 1.0]},
-                                     "threshold": math.inf}))
+        f.write_text(
+            yaml.safe_dump(
+                {"base": str(PAPER), "grid": {"controller.adaptation.gamma1": [0.0, 1.0]}, "threshold": math.inf}
+            )
+        )
         result = runner.invoke(app, ["sweep", str(f), *CAPS, "-o", str(d / "out")])
         assert result.exit_code == 0, cli_output(result)
     finally:

@@ -44,11 +44,16 @@ def test_two_key_sweep_gives_lines_per_key_a_heatmap_convergence_and_a_page(two_
     out = report_sweep(two_keys, scratch / "rep2", "png")
     assert out == scratch / "rep2"
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted([
-        "final_vs_controller_adaptation_gamma1.png", "final_vs_controller_adaptation_beta1.png",
-        "heatmap_controller_adaptation_gamma1__controller_adaptation_beta1.png", "convergence.png",
-        "report.md", "report.html",
-    ])
+    assert names == sorted(
+        [
+            "final_vs_controller_adaptation_gamma1.png",
+            "final_vs_controller_adaptation_beta1.png",
+            "heatmap_controller_adaptation_gamma1__controller_adaptation_beta1.png",
+            "convergence.png",
+            "report.md",
+            "report.html",
+        ]
+    )
     for p in out.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
     md = (out / "report.md").read_text()

@@ -61,12 +61,15 @@ def test_dpi_sets_the_resolution_of_the_sweep_figures(folder, scratch):
     assert not (scratch / "x").exists()
 
 
-@pytest.mark.parametrize(("extra", "needle"), [
-    (["--iteration", "1"], "--iteration selects the time signals of one run"),
-    (["--label", "a"], "--label names runs"),
-    (["--compare"], "a sweep is reported on its own"),
-    (["OTHER"], "a sweep is reported on its own"),
-])
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--iteration", "1"], "--iteration selects the time signals of one run"),
+        (["--label", "a"], "--label names runs"),
+        (["--compare"], "a sweep is reported on its own"),
+        (["OTHER"], "a sweep is reported on its own"),
+    ],
+)
 def test_options_without_meaning_for_a_sweep_folder_are_refused(folder, scratch, extra, needle):
     extra = [str(FIXTURE / "points" / "de85144dfe3349de.h5") if a == "OTHER" else a for a in extra]
     before = _snapshot(folder)

@@ -32,10 +32,6 @@ BETA = "controller.adaptation.beta1"
 runner = CliRunner()
 
 
-
-
-
-
 def _rows(sweep_dir: Path) -> list[dict[str, str]]:
     with open(sweep_dir / "summary.csv", newline="") as fh:
         return list(csv.DictReader(fh))
@@ -54,8 +50,19 @@ def _serial(spec, sweep_dir: Path, **kw):
 # ------------------------------------------------------------ end to end
 def test_2x2_sweep_with_the_local_pool_end_to_end(scratch):
     out = scratch / "s"
-    args = ["sweep", str(PAPER), *SHORT_OPTS, "--grid", f"{GAMMA}=0,1", "--grid", f"{BETA}=50,5000",
-            "-o", str(out), "--workers", "2"]
+    args = [
+        "sweep",
+        str(PAPER),
+        *SHORT_OPTS,
+        "--grid",
+        f"{GAMMA}=0,1",
+        "--grid",
+        f"{BETA}=50,5000",
+        "-o",
+        str(out),
+        "--workers",
+        "2",
+    ]
     result = runner.invoke(app, args)
     text = cli_output(result, collapse=True)
     assert result.exit_code == 0, text
@@ -132,8 +139,10 @@ def test_resume_reruns_points_left_running_missing_or_corrupted(scratch):
     assert result.exit_code == 0, text
     assert "0 already finished, 3 to run" in text
     assert [e["status"] for e in load_manifest(out).points] == ["complete"] * 3
-    assert all(read_point_file(out / "points" / f"{i}.h5", e["sha256"]).finished
-               for i, e in zip(ids, load_manifest(out).points, strict=True))
+    assert all(
+        read_point_file(out / "points" / f"{i}.h5", e["sha256"]).finished
+        for i, e in zip(ids, load_manifest(out).points, strict=True)
+    )
 
 
 def test_resume_skips_finished_and_reruns_only_the_broken_point(scratch):
@@ -199,8 +208,19 @@ def test_a_diverging_and_a_raising_point_do_not_stop_the_others(scratch, monkeyp
         return real(cfg, path, **kw)
 
     monkeypatch.setattr(experiment, "run_experiment", raise_for_gamma_one)
-    args = ["sweep", str(PAPER), *SHORT_OPTS, "--grid", f"{GAMMA}=0,1",
-            "--grid", "simulation.divergence_bound=100,0.01", "-o", str(out), "--workers", "1"]
+    args = [
+        "sweep",
+        str(PAPER),
+        *SHORT_OPTS,
+        "--grid",
+        f"{GAMMA}=0,1",
+        "--grid",
+        "simulation.divergence_bound=100,0.01",
+        "-o",
+        str(out),
+        "--workers",
+        "1",
+    ]
     result = runner.invoke(app, args)
     text = cli_output(result, collapse=True)
     assert result.exit_code == 1, text
@@ -236,8 +256,9 @@ def test_an_invalid_point_stops_the_sweep_before_anything_runs(scratch):
 
 def test_dry_run_lists_points_and_estimates_without_writing(scratch):
     out = scratch / "s"
-    result = runner.invoke(app, ["sweep", str(PAPER), *SHORT_OPTS, "--grid", f"{GAMMA}=0,1", "-o", str(out),
-                                 "--dry-run", "--workers", "2"])
+    result = runner.invoke(
+        app, ["sweep", str(PAPER), *SHORT_OPTS, "--grid", f"{GAMMA}=0,1", "-o", str(out), "--dry-run", "--workers", "2"]
+    )
     text = cli_output(result, collapse=True)
     assert result.exit_code == 0, text
     assert "2 points to run" in text and "on one core" in text and "MiB" in text
@@ -267,22 +288,26 @@ def test_a_larger_grid_adds_points_and_a_new_base_is_refused_without_force(scrat
 def test_changed_base_is_refused_on_the_command_line(scratch):
     out = scratch / "s"
     _serial(_spec([f"{GAMMA}=0,1"]), out)
-    result = runner.invoke(app, ["sweep", str(PAPER), *SHORT_OPTS, "--set", "controller.l0=5",
-                                 "--grid", f"{GAMMA}=0,1", "-o", str(out)])
+    result = runner.invoke(
+        app, ["sweep", str(PAPER), *SHORT_OPTS, "--set", "controller.l0=5", "--grid", f"{GAMMA}=0,1", "-o", str(out)]
+    )
     assert result.exit_code == 2
     assert "base config differs" in cli_output(result, collapse=True) and "Traceback" not in cli_output(
         result, collapse=True
     )
 
 
-@pytest.mark.parametrize(("args", "needle"), [
-    (["sweep"], "Name a config or sweep file"),
-    (["sweep", str(PAPER), "--grid", "controller.lam"], "not of the form key=v1,v2"),
-    (["sweep", str(PAPER), "--executor", "dask"], "needs --scheduler"),
-    (["sweep", str(PAPER), "--scheduler", "tcp://127.0.0.1:1"], "only used with --executor dask"),
-    (["sweep", str(PAPER), "--workers", "0"], "need at least 1"),
-    (["sweep", str(PAPER), "--resume", "x"], "takes no CONFIG"),
-])
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["sweep"], "Name a config or sweep file"),
+        (["sweep", str(PAPER), "--grid", "controller.lam"], "not of the form key=v1,v2"),
+        (["sweep", str(PAPER), "--executor", "dask"], "needs --scheduler"),
+        (["sweep", str(PAPER), "--scheduler", "tcp://127.0.0.1:1"], "only used with --executor dask"),
+        (["sweep", str(PAPER), "--workers", "0"], "need at least 1"),
+        (["sweep", str(PAPER), "--resume", "x"], "takes no CONFIG"),
+    ],
+)
 def test_bad_command_lines_exit_2_with_one_message(args, needle):
     result = runner.invoke(app, args)
     assert result.exit_code == 2, cli_output(result, collapse=True)
@@ -299,10 +324,17 @@ def test_sweep_file_with_unknown_key_exits_2(scratch):
 
 def test_sweep_file_runs_with_its_output_and_threshold(scratch):
     f = scratch / "s.yaml"
-    f.write_text(yaml.safe_dump({
-        "base": str(PAPER), "set": {"simulation.T": 0.5, "simulation.t_settle": 0.25, "simulation.iterations": 2},
-        "grid": {GAMMA: [0.0, 1.0]}, "output": "out", "threshold": 1.0e-12,
-    }))
+    f.write_text(
+        yaml.safe_dump(
+            {
+                "base": str(PAPER),
+                "set": {"simulation.T": 0.5, "simulation.t_settle": 0.25, "simulation.iterations": 2},
+                "grid": {GAMMA: [0.0, 1.0]},
+                "output": "out",
+                "threshold": 1.0e-12,
+            }
+        )
+    )
     result = runner.invoke(app, ["sweep", str(f), "--workers", "1", "--set", "simulation.iterations=1"])
     assert result.exit_code == 0, cli_output(result, collapse=True)
     rows = _rows(scratch / "out")

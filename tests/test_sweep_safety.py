@@ -165,8 +165,11 @@ def test_every_file_is_fsynced_before_it_is_renamed_or_named_finished(scratch, m
         # the folder is synced right after the rename, or after the renames of the same swap
         # (the results file's commit renames twice in one folder, then syncs it once: storage/commit.py)
         k = i + 1
-        while k < len(log) and log[k][0] == "replace" and os.path.dirname(log[k][1].split(" -> ")[1]) == \
-                os.path.dirname(dst):
+        while (
+            k < len(log)
+            and log[k][0] == "replace"
+            and os.path.dirname(log[k][1].split(" -> ")[1]) == os.path.dirname(dst)
+        ):
             k += 1
         assert k < len(log) and log[k] == ("fsync", os.path.dirname(dst)), (
             f"folder of {dst} not synced after the rename"
@@ -281,8 +284,17 @@ def test_a_full_disk_stops_the_sweep_with_one_paragraph_and_resume_finishes_it(s
 
     monkeypatch.setattr(manifest_module, "atomic_write_bytes", full_after_two)
     out = scratch / "s"
-    args = ["sweep", str(PAPER), *set_opts(FIXTURE_SETS), "--grid", f"{GAMMA}=0,1,0.5", "-o", str(out),
-            "--workers", "1"]
+    args = [
+        "sweep",
+        str(PAPER),
+        *set_opts(FIXTURE_SETS),
+        "--grid",
+        f"{GAMMA}=0,1,0.5",
+        "-o",
+        str(out),
+        "--workers",
+        "1",
+    ]
     result = runner.invoke(app, args)
     text = cli_output(result, collapse=True)
     assert result.exit_code == 2, text

@@ -35,8 +35,14 @@ def spec(**kw) -> SweepSpec:
 # ----------------------------------------------------------------- expansion
 def test_grid_is_the_cartesian_product_last_key_fastest():
     points = spec(grid={"a.x": [1, 2, 3], "b.y": ["p", "q"]}).expand()
-    assert points == [{"a.x": 1, "b.y": "p"}, {"a.x": 1, "b.y": "q"}, {"a.x": 2, "b.y": "p"},
-                      {"a.x": 2, "b.y": "q"}, {"a.x": 3, "b.y": "p"}, {"a.x": 3, "b.y": "q"}]
+    assert points == [
+        {"a.x": 1, "b.y": "p"},
+        {"a.x": 1, "b.y": "q"},
+        {"a.x": 2, "b.y": "p"},
+        {"a.x": 2, "b.y": "q"},
+        {"a.x": 3, "b.y": "p"},
+        {"a.x": 3, "b.y": "q"},
+    ]
 
 
 def test_zip_group_advances_together_and_multiplies_with_the_grid():
@@ -86,27 +92,33 @@ def test_empty_value_list_is_refused():
 
 
 # ------------------------------------------------------------------ parsing
-@pytest.mark.parametrize(("text", "key", "values"), [
-    ("controller.adaptation.gamma1=0,0.5,1", "controller.adaptation.gamma1", [0, 0.5, 1]),
-    ("controller.tau=1e-4,5e-5", "controller.tau", [1e-4, 5e-5]),  # YAML 1.1 would read 1e-4 as text
-    ("controller.robust.switching=sign,tanh", "controller.robust.switching", ["sign", "tanh"]),
-    ("controller.observer.Ko=[16,9],[16,32]", "controller.observer.Ko", [[16, 9], [16, 32]]),
-    ("controller.observer.Ko=auto,[16,9]", "controller.observer.Ko", ["auto", [16, 9]]),
-])
+@pytest.mark.parametrize(
+    ("text", "key", "values"),
+    [
+        ("controller.adaptation.gamma1=0,0.5,1", "controller.adaptation.gamma1", [0, 0.5, 1]),
+        ("controller.tau=1e-4,5e-5", "controller.tau", [1e-4, 5e-5]),  # YAML 1.1 would read 1e-4 as text
+        ("controller.robust.switching=sign,tanh", "controller.robust.switching", ["sign", "tanh"]),
+        ("controller.observer.Ko=[16,9],[16,32]", "controller.observer.Ko", [[16, 9], [16, 32]]),
+        ("controller.observer.Ko=auto,[16,9]", "controller.observer.Ko", ["auto", [16, 9]]),
+    ],
+)
 def test_grid_option_values_are_yaml(text, key, values):
     k, v = parse_values_option(text)
     spec_values = spec_from_options(PAPER, [text]).grid[k]
     assert k == key and spec_values == values and len(v) == len(values)
 
 
-@pytest.mark.parametrize(("text", "needle"), [
-    ("controller.lam", "not of the form key=v1,v2"),
-    ("=1,2", "no valid dotted key"),
-    ("controller.lam=", "no values"),
-    ("controller.lam=1,,2", "not a comma-separated list"),
-    ("controller.lam=1,~", "empty value"),
-    ("controller.lam=[1,2", "not a comma-separated list"),
-])
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("controller.lam", "not of the form key=v1,v2"),
+        ("=1,2", "no valid dotted key"),
+        ("controller.lam=", "no values"),
+        ("controller.lam=1,,2", "not a comma-separated list"),
+        ("controller.lam=1,~", "empty value"),
+        ("controller.lam=[1,2", "not a comma-separated list"),
+    ],
+)
 def test_bad_grid_option_names_the_problem_and_a_fix(text, needle):
     with pytest.raises(SweepError, match="Fix:") as info:
         parse_values_option(text)
@@ -133,11 +145,15 @@ def _write(tmp: Path, name: str, text: str) -> Path:
 
 def test_sweep_file_paths_are_relative_to_the_file(tmp_path):
     base = _write(tmp_path, "cfgs/base.yaml", "name: b\nsimulation: {T: 0.5, t_settle: 0.25, iterations: 2}\n")
-    sweep = _write(tmp_path, "cfgs/sweeps/s.yaml", """\
+    sweep = _write(
+        tmp_path,
+        "cfgs/sweeps/s.yaml",
+        """\
         base: ../base.yaml
         grid: {controller.lam: [5, 10]}
         output: ../../out/s
-    """)
+    """,
+    )
     s = load_sweep_file(sweep)
     assert Path(s.base).resolve() == base.resolve()
     assert Path(s.output).resolve() == (tmp_path / "out" / "s").resolve()

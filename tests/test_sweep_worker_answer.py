@@ -14,8 +14,12 @@ from ailc_cli.sweep.tasks import PointTask, execute_point_detached, store_detach
 
 
 def test_a_worker_answer_is_the_point_file_and_nothing_more(scratch):
-    prepared = prepare_sweep(spec_from_options(PAPER, [f"{GAMMA}=1"], set_=["simulation.T=0.5",
-                             "simulation.t_settle=0.25", "simulation.iterations=3"]), scratch / "s")
+    prepared = prepare_sweep(
+        spec_from_options(
+            PAPER, [f"{GAMMA}=1"], set_=["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=3"]
+        ),
+        scratch / "s",
+    )
     (point,) = prepared.to_run
     task = PointTask(point.id, point.sha256, point.cfg.model_dump(mode="json"), str(scratch / "p.h5"), 1e-5)
     answer = execute_point_detached(task)

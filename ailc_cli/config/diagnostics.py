@@ -66,8 +66,13 @@ def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
 def check_per_joint(field: str, value: object, n: int, errors: list[ConfigIssue]) -> None:
     """A per-joint value is one number (for every joint) or a list of ``n``; anything else is an error."""
     if isinstance(value, list) and len(value) != n:
-        errors.append(ConfigIssue(field, f"has {len(value)} entries; the arm has {n} joints.",
-                                  f"give one value for all joints or {n} values, one per joint."))
+        errors.append(
+            ConfigIssue(
+                field,
+                f"has {len(value)} entries; the arm has {n} joints.",
+                f"give one value for all joints or {n} values, one per joint.",
+            )
+        )
 
 
 def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> None:
@@ -96,8 +101,13 @@ def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> 
         )
     for j, row in enumerate(ic.positions):
         if len(row) != n:
-            errors.append(ConfigIssue(f"initial_conditions.positions[{j}]",
-                                      f"has {len(row)} joints; the arm has {n}.", f"give {n} positions per iteration."))
+            errors.append(
+                ConfigIssue(
+                    f"initial_conditions.positions[{j}]",
+                    f"has {len(row)} joints; the arm has {n}.",
+                    f"give {n} positions per iteration.",
+                )
+            )
     b = ic.random.bound
     if isinstance(b, list) and len(b) not in (1, n):
         errors.append(
@@ -133,24 +143,42 @@ def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
     if noise.dt is not None:
         r = noise.dt / sim.dt
         if abs(r - round(r)) > 1e-9 * max(1.0, r) or round(r) < 1:
-            errors.append(ConfigIssue("measurement.noise.dt", f"{noise.dt:g} s is not a whole multiple of the step "
-                                      f"dt = {sim.dt:g} s: the noise is held from one step boundary to another.",
-                                      f"use e.g. {max(1, round(r)) * sim.dt:g}, or omit it (record_dt)."))
+            errors.append(
+                ConfigIssue(
+                    "measurement.noise.dt",
+                    f"{noise.dt:g} s is not a whole multiple of the step "
+                    f"dt = {sim.dt:g} s: the noise is held from one step boundary to another.",
+                    f"use e.g. {max(1, round(r)) * sim.dt:g}, or omit it (record_dt).",
+                )
+            )
     if noise.sigma != 0.0 and any(s < 0 for s in (noise.sigma if isinstance(noise.sigma, list) else [noise.sigma])):
         errors.append(ConfigIssue("measurement.noise.sigma", "is negative.", "give a standard deviation >= 0."))
     pl = cfg.plant.payload
     if pl.mass > 0.0:
         if plant_kind(cfg.plant.kind).with_payload is None:
-            errors.append(ConfigIssue("plant.payload", f"plant kind {cfg.plant.kind!r} cannot carry a payload.",
-                                      "use two_link_planar, planar or serial_dh, or remove plant.payload."))
+            errors.append(
+                ConfigIssue(
+                    "plant.payload",
+                    f"plant kind {cfg.plant.kind!r} cannot carry a payload.",
+                    "use two_link_planar, planar or serial_dh, or remove plant.payload.",
+                )
+            )
         if pl.mode == "step" and pl.from_iteration > sim.iterations:
-            errors.append(ConfigIssue("plant.payload.from_iteration", f"{pl.from_iteration} is after the last "
-                                      f"iteration ({sim.iterations}): the payload would never apply.",
-                                      "choose an iteration of the run, or remove plant.payload."))
+            errors.append(
+                ConfigIssue(
+                    "plant.payload.from_iteration",
+                    f"{pl.from_iteration} is after the last "
+                    f"iteration ({sim.iterations}): the payload would never apply.",
+                    "choose an iteration of the run, or remove plant.payload.",
+                )
+            )
     d = cfg.plant.disturbance
     if d.kind == "step" and d.t0 >= sim.T:
-        errors.append(ConfigIssue("plant.disturbance.t0", f"{d.t0:g} s is not inside the trial [0, {sim.T:g}) s.",
-                                  "choose t0 < T."))
+        errors.append(
+            ConfigIssue(
+                "plant.disturbance.t0", f"{d.t0:g} s is not inside the trial [0, {sim.T:g}) s.", "choose t0 < T."
+            )
+        )
 
 
 def diagnose(cfg: ExperimentConfig) -> Diagnostics:
@@ -208,8 +236,11 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
             )
         )
     if sim.t_settle >= sim.T:
-        errors.append(ConfigIssue("simulation.t_settle", f"{sim.t_settle:g} s is not inside [0, T = {sim.T:g} s).",
-                                  "choose t_settle < T."))
+        errors.append(
+            ConfigIssue(
+                "simulation.t_settle", f"{sim.t_settle:g} s is not inside [0, T = {sim.T:g} s).", "choose t_settle < T."
+            )
+        )
 
     if not errors:
         d.n_samples = int(round(samples)) + 1
@@ -249,6 +280,7 @@ def _fmt_list(v: Iterable[float]) -> str:
 
 def format_polynomial(p: np.ndarray) -> str:
     """``[1, a1, a0]`` as ``s^2 + a1 s + a0``, with the signs written as signs."""
+
     def term(c: float, suffix: str) -> str:
         return f" {'-' if c < 0 else '+'} {abs(c):g}{suffix}"
 

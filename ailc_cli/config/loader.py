@@ -25,24 +25,27 @@ def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
     mark = getattr(exc, "problem_mark", None)
     where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
     problem = getattr(exc, "problem", None) or str(exc)
-    return ConfigError(
-        ConfigIssue("", f"malformed YAML{where}: {problem}.", "correct the YAML syntax there."), source
-    )
+    return ConfigError(ConfigIssue("", f"malformed YAML{where}: {problem}.", "correct the YAML syntax there."), source)
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping from ``path``; errors name the line."""
     path = Path(path)
     if path.is_dir():
-        raise ConfigError(ConfigIssue("", f"'{path}' is a directory, not a config file.",
-                                      "name a YAML file, e.g. configs/paper.yaml."), None)
+        raise ConfigError(
+            ConfigIssue(
+                "", f"'{path}' is a directory, not a config file.", "name a YAML file, e.g. configs/paper.yaml."
+            ),
+            None,
+        )
     if not path.is_file():
         raise ConfigError(ConfigIssue("", f"no such file '{path}'.", "check the path."), None)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(ConfigIssue("", f"cannot read '{path}' as text ({exc}).", "name a UTF-8 YAML file."),
-                          None) from None
+        raise ConfigError(
+            ConfigIssue("", f"cannot read '{path}' as text ({exc}).", "name a UTF-8 YAML file."), None
+        ) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -51,8 +54,11 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(
-            ConfigIssue("", f"the top level must be a mapping, not {type(data).__name__}.",
-                        "start the file with keys such as 'name:', 'controller:'."),
+            ConfigIssue(
+                "",
+                f"the top level must be a mapping, not {type(data).__name__}.",
+                "start the file with keys such as 'name:', 'controller:'.",
+            ),
             str(path),
         )
     return data
@@ -61,8 +67,11 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
 def parse_override(text: str) -> tuple[list[str], Any]:
     """Split ``a.b.c=value`` into its key path and a YAML-parsed value."""
     if "=" not in text:
-        raise ConfigError(ConfigIssue("--set", f"'{text}' is not of the form path.to.key=value.",
-                                      "write e.g. --set controller.lam=5."))
+        raise ConfigError(
+            ConfigIssue(
+                "--set", f"'{text}' is not of the form path.to.key=value.", "write e.g. --set controller.lam=5."
+            )
+        )
     key, raw = text.split("=", 1)
     parts = [p for p in key.strip().split(".") if p]
     if not parts:
@@ -70,8 +79,9 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     try:
         value = yaml.safe_load(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
-        raise ConfigError(ConfigIssue(key, f"the value '{raw}' is not valid YAML ({exc}).",
-                                      "quote it or fix its brackets.")) from None
+        raise ConfigError(
+            ConfigIssue(key, f"the value '{raw}' is not valid YAML ({exc}).", "quote it or fix its brackets.")
+        ) from None
     return parts, value
 
 
@@ -226,19 +236,34 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
         return raw
     ref = plant["from"]
     if not isinstance(ref, str) or not ref:
-        raise ConfigError(ConfigIssue("plant.from", f"must be a file name, not {ref!r}.",
-                                      "write e.g. plant: {from: robots/puma560.yaml}."), source)
+        raise ConfigError(
+            ConfigIssue(
+                "plant.from", f"must be a file name, not {ref!r}.", "write e.g. plant: {from: robots/puma560.yaml}."
+            ),
+            source,
+        )
     target = (base / ref) if not Path(ref).is_absolute() else Path(ref)
     try:
         robot = read_yaml(target)
     except ConfigError as exc:
-        raise ConfigError(ConfigIssue("plant.from", f"cannot read the robot file '{target}': {exc.issues[0].message}",
-                                      "give a path relative to this config's folder, e.g. robots/puma560.yaml."),
-                          source) from None
+        raise ConfigError(
+            ConfigIssue(
+                "plant.from",
+                f"cannot read the robot file '{target}': {exc.issues[0].message}",
+                "give a path relative to this config's folder, e.g. robots/puma560.yaml.",
+            ),
+            source,
+        ) from None
     block = robot.get("plant")
     if not isinstance(block, dict) or set(robot) - {"plant"}:
-        raise ConfigError(ConfigIssue("plant.from", f"'{target}' must hold exactly one 'plant:' mapping.",
-                                      "write the robot file as plant: {kind: ..., ...}."), source)
+        raise ConfigError(
+            ConfigIssue(
+                "plant.from",
+                f"'{target}' must hold exactly one 'plant:' mapping.",
+                "write the robot file as plant: {kind: ..., ...}.",
+            ),
+            source,
+        )
     merged = copy.deepcopy(block)
     for key, value in plant.items():
         if key != "from":
@@ -297,9 +322,17 @@ _HASH_EXCLUDED = {"output", "name"}
 
 #: Per-joint values that may be given once for every joint (issue 8); before, they were lists of n.
 #: The hash payload writes them as lists of n, so a value given once hashes like the same list.
-PER_JOINT_FIELDS = ("reference.amplitude", "reference.frequency", "reference.phase", "reference.offset",
-                    "plant.friction.viscous", "plant.friction.coulomb", "plant.disturbance.amplitude",
-                    "plant.disturbance.frequency", "plant.disturbance.phase")
+PER_JOINT_FIELDS = (
+    "reference.amplitude",
+    "reference.frequency",
+    "reference.phase",
+    "reference.offset",
+    "plant.friction.viscous",
+    "plant.friction.coulomb",
+    "plant.disturbance.amplitude",
+    "plant.disturbance.frequency",
+    "plant.disturbance.phase",
+)
 
 
 def _payload(cfg: ExperimentConfig) -> dict[str, Any]:

@@ -63,8 +63,9 @@ class Disturbance(Strict):
     phase: PerJoint = Field(0.0, description="rad (sinusoid, iteration_varying)")
     t0: NonNegativeFloat = Field(0.0, description="s: when the step starts (step)")
     spread: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
-        0.2, description="iteration_varying: the amplitude varies by +-spread (a fraction), the phase by "
-        "+-spread pi rad")
+        0.2,
+        description="iteration_varying: the amplitude varies by +-spread (a fraction), the phase by +-spread pi rad",
+    )
 
 
 class Payload(Strict):
@@ -162,8 +163,9 @@ class Multisine(Strict):
         for name in ("frequency", "phase"):
             v = getattr(self, name)
             if v is not None and len(v) != k:
-                raise ValueError(f"reference.{name} lists {len(v)} terms but reference.amplitude lists {k}: "
-                                 "give one entry per term")
+                raise ValueError(
+                    f"reference.{name} lists {len(v)} terms but reference.amplitude lists {k}: give one entry per term"
+                )
         return self
 
 
@@ -177,11 +179,16 @@ class Table(Strict):
     kind: Literal["table"]
     path: str = Field(..., description="CSV (header optional) or NPY file, columns t, q_1..q_n")
     bc_type: Literal["not-a-knot", "clamped", "natural"] = Field(
-        "not-a-knot", description="spline end conditions [choice]; clamped suits rest-to-rest data")
+        "not-a-knot", description="spline end conditions [choice]; clamped suits rest-to-rest data"
+    )
 
 
-REFERENCE_KINDS: dict[str, type[Strict]] = {"sinusoid": Sinusoid, "min_jerk": MinJerk, "multisine": Multisine,
-                                    "table": Table}
+REFERENCE_KINDS: dict[str, type[Strict]] = {
+    "sinusoid": Sinusoid,
+    "min_jerk": MinJerk,
+    "multisine": Multisine,
+    "table": Table,
+}
 Reference = Sinusoid | MinJerk | Multisine | Table
 
 
@@ -271,15 +278,17 @@ class Observer(Strict):
     Each is one pair for all joints or one pair per joint (a list of n pairs).
     """
 
-    Kc: GainPair | list[GainPair] = Field(default_factory=lambda: [4.0, 4.0],
-                                          description="[k2c, k1c], or one pair per joint")
+    Kc: GainPair | list[GainPair] = Field(
+        default_factory=lambda: [4.0, 4.0], description="[k2c, k1c], or one pair per joint"
+    )
     Ko: GainPair | list[GainPair] | Literal["auto"] = Field(
         default_factory=lambda: [16.0, 9.0],
         description="[k1o, k2o] (or one pair per joint), or auto to solve the matching condition",
     )
     matching: Literal["strict", "warn"] = Field("warn", description="what to do when Ko violates matching")
     initial_state: Literal["zero", "output"] = Field(
-        "zero", description="Eh_j(0): zero [choice] (so et_j(0) = e_j(0)), or output: eh_j(0) = e_j(0), eh_j'(0) = 0")
+        "zero", description="Eh_j(0): zero [choice] (so et_j(0) = e_j(0)), or output: eh_j(0) = e_j(0), eh_j'(0) = 0"
+    )
 
 
 class Normalization(Strict):
@@ -365,8 +374,10 @@ class Simulation(Strict):
     record_dt: PositiveFloat = Field(1.0e-3, description="recording interval, a multiple of dt, s")
     iterations: PositiveInt = 10
     profile_dt: PositiveFloat | None = Field(
-        None, description="grid on which W and theta profiles are stored for the next iteration's law; "
-        "a multiple of dt, default record_dt (spec 7)")
+        None,
+        description="grid on which W and theta profiles are stored for the next iteration's law; "
+        "a multiple of dt, default record_dt (spec 7)",
+    )
     t_settle: NonNegativeFloat = Field(5.0, description="start of the settled window of sup_abs_e_settled, s")
     in_layer_tol: NonNegativeFloat = Field(1.0e-4, description="tolerance of the ea_in_layer metric")
     divergence_bound: PositiveFloat = Field(100.0, description="|q| beyond this (rad) counts as divergence")
@@ -386,15 +397,19 @@ class ExperimentConfig(Strict):
 
     name: str = "experiment"
     plant: Annotated[SerializeAsAny[PlantConfig], BeforeValidator(_plant_block)] = Field(
-        default_factory=lambda: _plant_block({}), description="the arm: a plant kind's block (plant.kind)")
+        default_factory=lambda: _plant_block({}), description="the arm: a plant kind's block (plant.kind)"
+    )
     reference: Annotated[Reference, BeforeValidator(_reference_block)] = Field(
-        default_factory=Sinusoid, description="qd(t): reference.kind sinusoid (default), min_jerk, multisine, table")
-    measurement: Measurement = Field(default_factory=Measurement,
-                                     description="measurement noise and quantization (B4); off by default")
+        default_factory=Sinusoid, description="qd(t): reference.kind sinusoid (default), min_jerk, multisine, table"
+    )
+    measurement: Measurement = Field(
+        default_factory=Measurement, description="measurement noise and quantization (B4); off by default"
+    )
     seed: int = Field(0, description="seed of the scenarios' draws: numpy.random.default_rng([seed, j, stream])")
     initial_conditions: InitialConditions = Field(default_factory=InitialConditions)
     controller: Annotated[SerializeAsAny[ControllerConfig], BeforeValidator(_controller_block)] = Field(
-        default_factory=lambda: _controller_block({}), description="the controller: a kind's block (controller.kind)")
+        default_factory=lambda: _controller_block({}), description="the controller: a kind's block (controller.kind)"
+    )
     simulation: Simulation = Field(default_factory=Simulation)
     output: Output = Field(default_factory=Output)
 

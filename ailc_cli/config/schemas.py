@@ -38,7 +38,7 @@ PLANT_REFERENCE: dict[str, Any] = {
     "title": "PlantReference",
     "type": "object",
     "description": "plant: {from: robots/FILE.yaml}: the plant block of a robot file, relative to this "
-                   "config's folder; other keys beside 'from' override the file's",
+    "config's folder; other keys beside 'from' override the file's",
     "properties": {"from": {"type": "string", "description": "robot file, e.g. robots/puma560.yaml"}},
     "required": ["from"],
     "additionalProperties": True,
@@ -50,8 +50,9 @@ class SchemaError(AilcUserError):
 
 
 def _kinds(registry: dict[str, Any], shipped_only: bool) -> list[type[BaseModel]]:
-    return [k.config for _, k in sorted(registry.items())
-            if not shipped_only or k.config.__module__.startswith("ailc_cli.")]
+    return [
+        k.config for _, k in sorted(registry.items()) if not shipped_only or k.config.__module__.startswith("ailc_cli.")
+    ]
 
 
 def _branches(models: list[type[BaseModel]], ref: dict[type[BaseModel], Any], default: str) -> list[dict[str, Any]]:
@@ -99,8 +100,10 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
     from .schema import ExperimentConfig
 
     if file_type not in FILE_TYPES:
-        raise SchemaError(f"Unknown config file type '{file_type}'. Fix: pass one of {', '.join(FILE_TYPES)} "
-                          "(ailc schema experiment is the default).")
+        raise SchemaError(
+            f"Unknown config file type '{file_type}'. Fix: pass one of {', '.join(FILE_TYPES)} "
+            "(ailc schema experiment is the default)."
+        )
     if file_type == "sweep":
         from ..sweep.spec import SweepSpec
 
@@ -113,15 +116,20 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
     keys, top = models_json_schema([(m, "validation") for m in models], ref_template="#/$defs/{model}")
     defs = top.get("$defs", {})
     ref = {m: keys[(m, "validation")] for m in models}
-    plant = _union(_branches(plants, ref, "two_link_planar"),
-                   "the arm: the block of a plant kind (plant.kind, default two_link_planar), or "
-                   "{from: robots/FILE.yaml}", [PLANT_REFERENCE])
+    plant = _union(
+        _branches(plants, ref, "two_link_planar"),
+        "the arm: the block of a plant kind (plant.kind, default two_link_planar), or {from: robots/FILE.yaml}",
+        [PLANT_REFERENCE],
+    )
     if file_type == "robot":
         schema: dict[str, Any] = {
-            "title": "ailc robot file", "type": "object",
+            "title": "ailc robot file",
+            "type": "object",
             "description": "One plant block, used by experiment configs as plant: {from: robots/FILE.yaml}.",
             "properties": {"plant": {**plant, "anyOf": _branches(plants, ref, "two_link_planar")}},
-            "required": ["plant"], "additionalProperties": False, "$defs": defs,
+            "required": ["plant"],
+            "additionalProperties": False,
+            "$defs": defs,
         }
     else:
         name = ref[ExperimentConfig]["$ref"].rsplit("/", 1)[-1]
@@ -129,9 +137,10 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
         schema["title"] = "ailc experiment config"
         props = schema["properties"]
         props["plant"] = plant
-        props["controller"] = _union(_branches(controllers, ref, "ailc_ffnn"),
-                                     "the controller: the block of a controller kind (controller.kind, "
-                                     "default ailc_ffnn)")
+        props["controller"] = _union(
+            _branches(controllers, ref, "ailc_ffnn"),
+            "the controller: the block of a controller kind (controller.kind, default ailc_ffnn)",
+        )
         schema["$defs"] = defs
     _drop_unreferenced(schema)
     return {"$schema": DRAFT, **_lone_refs(schema)}

@@ -49,5 +49,14 @@ from .computed_torque import KIND as _COMPUTED_TORQUE  # noqa: E402
 for _kind in (_AILC_FFNN, _PD, _PD_ILC, _P_ILC, _COMPUTED_TORQUE):
     register_controller(_kind)
 
-__all__ = ["CONTROLLERS", "CarryInfo", "ControllerKind", "ControllerSetup", "Offsets", "SignalInfo",
-           "controller_kind", "is_oracle", "register_controller"]
+__all__ = [
+    "CONTROLLERS",
+    "CarryInfo",
+    "ControllerKind",
+    "ControllerSetup",
+    "Offsets",
+    "SignalInfo",
+    "controller_kind",
+    "is_oracle",
+    "register_controller",
+]

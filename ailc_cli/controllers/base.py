@@ -204,8 +204,10 @@ class ControllerKind:
 
     def __post_init__(self) -> None:
         if self.model_torque != (self.model_parameters is not None):
-            raise ValueError(f"controller kind {self.name!r}: model_torque and model_parameters go together (the "
-                             "engine applies the model's inverse dynamics to the kind's u)")
+            raise ValueError(
+                f"controller kind {self.name!r}: model_torque and model_parameters go together (the "
+                "engine applies the model's inverse dynamics to the kind's u)"
+            )
 
     @property
     def compiled(self) -> tuple[Any, ...]:

@@ -50,8 +50,9 @@ class ComputedTorque(ControllerConfig):
     kind: Literal["computed_torque"] = "computed_torque"
     Kp: PerJoint | None = Field(None, description="1/s^2; default 400 on the paper's arm, else required")
     Kd: PerJoint | None = Field(None, description="1/s; default 40 on the paper's arm, else required")
-    model_error: float = Field(0.0, gt=-1.0, description="the model's masses and inertias are the plant's "
-                               "times (1 + model_error) [choice: 0]")
+    model_error: float = Field(
+        0.0, gt=-1.0, description="the model's masses and inertias are the plant's times (1 + model_error) [choice: 0]"
+    )
 
 
 Params = namedtuple("Params", ["n", "iq", "iqd", "ts_qd", "ts_qd_dot", "ts_qd_ddot", "rec"])
@@ -75,16 +76,33 @@ def gains(cfg: ExperimentConfig) -> tuple[np.ndarray, np.ndarray]:
     return per_joint(kp, n), per_joint(kd, n)
 
 
-def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
-          aligned: Callable[..., np.ndarray] = np.zeros, fuse: bool = True) -> ControllerSetup:
+def build(
+    cfg: ExperimentConfig,
+    base: Offsets,
+    *,
+    dt: float,
+    profile_dt: float,
+    aligned: Callable[..., np.ndarray] = np.zeros,
+    fuse: bool = True,
+) -> ControllerSetup:
     """No states, no time signals; records the commanded acceleration."""
     n = cfg.n_joints
     kp, kd = gains(cfg)
-    P = Params(n=n, iq=base.q, iqd=base.q_dot, ts_qd=base.reference, ts_qd_dot=base.reference + n,
-               ts_qd_ddot=base.reference + 2 * n, rec=base.record)
+    P = Params(
+        n=n,
+        iq=base.q,
+        iqd=base.q_dot,
+        ts_qd=base.reference,
+        ts_qd_dot=base.reference + n,
+        ts_qd_ddot=base.reference + 2 * n,
+        rec=base.record,
+    )
     return ControllerSetup(
-        params=P, arrays=Arrays(np.ascontiguousarray(kp), np.ascontiguousarray(kd)), work=Work(aligned(n)),
-        n_states=0, n_time_signals=0,
+        params=P,
+        arrays=Arrays(np.ascontiguousarray(kp), np.ascontiguousarray(kd)),
+        work=Work(aligned(n)),
+        n_states=0,
+        n_time_signals=0,
         signals=(SignalInfo("a_cmd", n, "commanded acceleration qd'' + Kd (qd' - q') + Kp e", "rad/s^2"),),
     )
 
@@ -96,8 +114,21 @@ def time_signals(t: float, CP: Params, CA: Arrays, CW: Work, carry_prev: np.ndar
 
 
 @stage_block
-def rhs(ts: np.ndarray, y: np.ndarray, x: np.ndarray, CP: Params, CA: Arrays, CW: Work, dx: np.ndarray, u: np.ndarray,
-        rk_stage: int, rk_coef: float, x_base: np.ndarray, ksum: np.ndarray, xs_next: np.ndarray) -> None:
+def rhs(
+    ts: np.ndarray,
+    y: np.ndarray,
+    x: np.ndarray,
+    CP: Params,
+    CA: Arrays,
+    CW: Work,
+    dx: np.ndarray,
+    u: np.ndarray,
+    rk_stage: int,
+    rk_coef: float,
+    x_base: np.ndarray,
+    ksum: np.ndarray,
+    xs_next: np.ndarray,
+) -> None:
     """The commanded acceleration from the **true** state (an oracle), into ``u``; the engine applies the model."""
     for i in range(CP.n):
         e = ts[CP.ts_qd + i] - x[CP.iq + i]
@@ -126,8 +157,9 @@ def fused_start(CP: Params) -> int:
     return -1
 
 
-def initial_state(setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray,
-                  carry_prev: np.ndarray) -> None:
+def initial_state(
+    setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray, carry_prev: np.ndarray
+) -> None:
     """No states of its own."""
     return None
 
@@ -139,28 +171,46 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     for name in ("Kp", "Kd"):
         value = getattr(c, name)
         if value is None and not paper_arm:
-            d.errors.append(ConfigIssue(
-                f"controller.{name}", f"is not given; B3's default ({DEFAULT_KP if name == 'Kp' else DEFAULT_KD:g}) "
-                "is for the paper's arm (two_link_planar), and this arm is "
-                f"{cfg.plant.kind} with {cfg.n_joints} joints.",
-                f"give controller.{name}, one value or one per joint (e.g. Kp: 400, Kd: 40 for an error "
-                "polynomial s^2 + 40 s + 400)."))
+            d.errors.append(
+                ConfigIssue(
+                    f"controller.{name}",
+                    f"is not given; B3's default ({DEFAULT_KP if name == 'Kp' else DEFAULT_KD:g}) "
+                    "is for the paper's arm (two_link_planar), and this arm is "
+                    f"{cfg.plant.kind} with {cfg.n_joints} joints.",
+                    f"give controller.{name}, one value or one per joint (e.g. Kp: 400, Kd: 40 for an error "
+                    "polynomial s^2 + 40 s + 400).",
+                )
+            )
         elif isinstance(value, list) and len(value) != cfg.n_joints:
-            d.errors.append(ConfigIssue(f"controller.{name}", f"has {len(value)} entries; the arm has "
-                                        f"{cfg.n_joints} joints.", "give one value or one per joint."))
+            d.errors.append(
+                ConfigIssue(
+                    f"controller.{name}",
+                    f"has {len(value)} entries; the arm has {cfg.n_joints} joints.",
+                    "give one value or one per joint.",
+                )
+            )
     if d.errors:
         return
     kp, kd = gains(cfg)
     for i in range(cfg.n_joints):
         if not (kp[i] > 0.0 and kd[i] > 0.0):
-            d.errors.append(ConfigIssue(f"controller.{'Kp' if kp[i] <= 0 else 'Kd'}",
-                                        f"joint {i + 1}: s^2 + {kd[i]:g} s + {kp[i]:g} is not Hurwitz.",
-                                        "give Kp > 0 and Kd > 0."))
+            d.errors.append(
+                ConfigIssue(
+                    f"controller.{'Kp' if kp[i] <= 0 else 'Kd'}",
+                    f"joint {i + 1}: s^2 + {kd[i]:g} s + {kp[i]:g} is not Hurwitz.",
+                    "give Kp > 0 and Kd > 0.",
+                )
+            )
     from ..plants import plant_kind
 
     if plant_kind(cfg.plant.kind).scale_inertia is None and c.model_error != 0.0:
-        d.errors.append(ConfigIssue("controller.model_error", f"plant kind {cfg.plant.kind!r} cannot scale its "
-                                    "masses and inertias.", "use model_error: 0 with this plant."))
+        d.errors.append(
+            ConfigIssue(
+                "controller.model_error",
+                f"plant kind {cfg.plant.kind!r} cannot scale its masses and inertias.",
+                "use model_error: 0 with this plant.",
+            )
+        )
 
 
 def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
@@ -192,11 +242,24 @@ def model_parameters(cfg: ExperimentConfig) -> np.ndarray:
 
 
 KIND = ControllerKind(
-    name="computed_torque", config=ComputedTorque, build=build, time_signals=time_signals, rhs=rhs, record=record,
-    record_carry=record_carry, fused_start=fused_start, initial_state=initial_state,
-    initial_carry=lambda setup, n_profile: np.zeros((n_profile, 0)), hand_over=lambda setup, c: c,
-    carry_arrays=lambda setup, rows: {}, carry_from_arrays=lambda setup, arrays: np.zeros((0, 0)),
+    name="computed_torque",
+    config=ComputedTorque,
+    build=build,
+    time_signals=time_signals,
+    rhs=rhs,
+    record=record,
+    record_carry=record_carry,
+    fused_start=fused_start,
+    initial_state=initial_state,
+    initial_carry=lambda setup, n_profile: np.zeros((n_profile, 0)),
+    hand_over=lambda setup, c: c,
+    carry_arrays=lambda setup, rows: {},
+    carry_from_arrays=lambda setup, arrays: np.zeros((0, 0)),
     metrics=lambda setup, time, signals, carry_T, x_final, sim: {},
-    check=check, resolve=resolve, oracle=True, model_torque=True, model_parameters=model_parameters,
+    check=check,
+    resolve=resolve,
+    oracle=True,
+    model_torque=True,
+    model_parameters=model_parameters,
     description="computed torque with a model of the plant (B3): an oracle, the model-based upper bound",
 )

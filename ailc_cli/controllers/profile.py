@@ -26,6 +26,6 @@ def profile_at(profile: np.ndarray, c0: int, c1: int, t: float, inv_profile_dt: 
         f = 1.0
     g = 1.0 - f
     lo, hi = profile[k, c0:c1], profile[k + 1, c0:c1]
-    dst = out[o:o + (c1 - c0)]
+    dst = out[o : o + (c1 - c0)]
     for c in range(dst.shape[0]):  # contiguous rows indexed from 0: vectorised
         dst[c] = g * lo[c] + f * hi[c]

@@ -14,5 +14,14 @@ from .richardson import VERDICTS, Analysis, Triple, analyse, triple
 from .store import ConvergenceData, load_convergence
 from .study import StudyResult, run_study
 
-__all__ = ["VERDICTS", "Analysis", "ConvergenceData", "StudyResult", "Triple", "analyse", "load_convergence",
-           "run_study", "triple"]
+__all__ = [
+    "VERDICTS",
+    "Analysis",
+    "ConvergenceData",
+    "StudyResult",
+    "Triple",
+    "analyse",
+    "load_convergence",
+    "run_study",
+    "triple",
+]

@@ -26,8 +26,12 @@ from .study import run_study
 from .trust import Mark, final_row, marks
 
 #: The run table's metric columns (as ailc_cli.cli.HEADERS): header, metric, reduction over joints.
-RUN_COLUMNS = (("sup|e| t>=t_settle", "sup_abs_e_settled", np.max), ("sup|ephi|", "sup_abs_ephi", np.max),
-               ("int ephi^2", "int_ephi_sq", np.sum), ("sup|u|", "sup_abs_u", np.max))
+RUN_COLUMNS = (
+    ("sup|e| t>=t_settle", "sup_abs_e_settled", np.max),
+    ("sup|ephi|", "sup_abs_ephi", np.max),
+    ("int ephi^2", "int_ephi_sq", np.sum),
+    ("sup|u|", "sup_abs_u", np.max),
+)
 MARK = " *"
 
 
@@ -44,11 +48,20 @@ def study_table(conv: ConvergenceData) -> Table:
     info = conv.info
     steps = ", ".join(f"{dt:g}" for dt in info.dt)
     last = max((final_row(conv, name, None) or {"iteration": 0})["iteration"] for name in conv.metrics)
-    table = Table(title=f"Convergence study, dt = {steps} s (ratio {info.ratio:g}), iteration {last}: "
-                        f"converged means GCI < {info.tolerance:g}", box=box.SIMPLE_HEAD, pad_edge=False)
+    table = Table(
+        title=f"Convergence study, dt = {steps} s (ratio {info.ratio:g}), iteration {last}: "
+        f"converged means GCI < {info.tolerance:g}",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+    )
     columns: tuple[tuple[str, JustifyMethod], ...] = (
-        ("metric", "left"), ("j", "right"), ("verdict", "left"), ("p of each triple", "right"),
-        ("finest", "right"), ("f_ext", "right"), ("GCI", "right"),
+        ("metric", "left"),
+        ("j", "right"),
+        ("verdict", "left"),
+        ("p of each triple", "right"),
+        ("finest", "right"),
+        ("f_ext", "right"),
+        ("GCI", "right"),
     )
     for col, just in columns:
         table.add_column(col, justify=just, no_wrap=True)
@@ -67,9 +80,17 @@ def study_table(conv: ConvergenceData) -> Table:
             style = "green" if verdict == "converged" else ("yellow" if verdict == "asymptotic" else "red")
             orders = " ".join("-" if not math.isfinite(p) else f"{p:.2f}" for p in row["orders"])
             gci = row["gci"]
-            table.add_row(name, j, f"[{style}]{verdict}[/]", orders, _short(row["finest"]), _short(row["f_ext"]),
-                          "round-off" if not math.isfinite(gci) and verdict == "converged" else
-                          ("-" if not math.isfinite(gci) else f"{gci:.2g}"))
+            table.add_row(
+                name,
+                j,
+                f"[{style}]{verdict}[/]",
+                orders,
+                _short(row["finest"]),
+                _short(row["f_ext"]),
+                "round-off"
+                if not math.isfinite(gci) and verdict == "converged"
+                else ("-" if not math.isfinite(gci) else f"{gci:.2g}"),
+            )
     return table
 
 
@@ -105,25 +126,40 @@ def print_marked_table(console: Console, path: Path) -> dict[str, Mark]:
     found = marks(conv, data.step_check)
     shown = [metric for _, metric, _ in RUN_COLUMNS if metric in found]
     what = "convergence study" if conv is not None else "step check (--check-step)"
-    console.print(f"[bold]Iterations at dt = {float(data.attrs.get('dt', float('nan'))):g} s[/], columns marked "
-                  f"'*' are not converged according to the file's {what}:")
+    console.print(
+        f"[bold]Iterations at dt = {float(data.attrs.get('dt', float('nan'))):g} s[/], columns marked "
+        f"'*' are not converged according to the file's {what}:"
+    )
     for line in marked_lines(data.metrics, data.metrics.get("wall_time", np.zeros(data.iterations)), found):
         console.print(line, markup=False, highlight=False)
     for metric in shown:
         console.print(f"  * {metric}: {found[metric].reason}", markup=False, highlight=False)
     others = [k for k in found if k not in shown]
     if others:
-        console.print(f"  also not converged (not in this table; see ailc report): {', '.join(others)}",
-                      markup=False, highlight=False)
+        console.print(
+            f"  also not converged (not in this table; see ailc report): {', '.join(others)}",
+            markup=False,
+            highlight=False,
+        )
     if not found:
         console.print("  every metric is converged.", markup=False)
     return found
 
 
-def converge_command(cfg: ExperimentConfig, path: Path, *, levels: int | None, ratio: float | None, workers: int | None,
-                 overwrite: bool,
-                 resume: bool, console: Console, err_console: Console, print_row: Callable[[object], None],
-                 header: str) -> None:
+def converge_command(
+    cfg: ExperimentConfig,
+    path: Path,
+    *,
+    levels: int | None,
+    ratio: float | None,
+    workers: int | None,
+    overwrite: bool,
+    resume: bool,
+    console: Console,
+    err_console: Console,
+    print_row: Callable[[object], None],
+    header: str,
+) -> None:
     """``ailc run CONFIG --converge``: run the study, print its table and the marked run table.
 
     Raises ``typer.Exit(1)`` when a level did not complete; a ``KeyboardInterrupt``
@@ -139,9 +175,11 @@ def converge_command(cfg: ExperimentConfig, path: Path, *, levels: int | None, r
     steps = ", ".join(f"{level.dt:g}" for level in lv)
     runs = 1 + sum(ratio**k for k in range(1, levels))
     mode = f"{workers} worker processes" if workers > 1 else "one after the other"
-    console.print(f"[bold]{cfg.name}[/]: convergence study, {cfg.simulation.iterations} iterations of "
-                  f"T = {cfg.simulation.T:g} s at dt = {steps} s (ratio {ratio:g}; about {runs:g} times one run), "
-                  f"levels {mode} -> {path} (level files in {levels_dir(path)}/)")
+    console.print(
+        f"[bold]{cfg.name}[/]: convergence study, {cfg.simulation.iterations} iterations of "
+        f"T = {cfg.simulation.T:g} s at dt = {steps} s (ratio {ratio:g}; about {runs:g} times one run), "
+        f"levels {mode} -> {path} (level files in {levels_dir(path)}/)"
+    )
 
     current = {"level": None}
 
@@ -157,11 +195,23 @@ def converge_command(cfg: ExperimentConfig, path: Path, *, levels: int | None, r
         console.print(f"level {level.index} (dt = {level.dt:g} s): {word}")
 
     try:
-        study = run_study(cfg, path, levels=levels, ratio=ratio, workers=workers, overwrite=overwrite,
-                          resume=resume, on_iteration=on_iteration if workers <= 1 else None, on_level=on_level)
+        study = run_study(
+            cfg,
+            path,
+            levels=levels,
+            ratio=ratio,
+            workers=workers,
+            overwrite=overwrite,
+            resume=resume,
+            on_iteration=on_iteration if workers <= 1 else None,
+            on_level=on_level,
+        )
     except KeyboardInterrupt:
-        err_console.print(f"[yellow]study interrupted[/]: finished levels and iterations are kept in "
-                          f"{levels_dir(path)}/. Continue with the same command plus --resume.", soft_wrap=True)
+        err_console.print(
+            f"[yellow]study interrupted[/]: finished levels and iterations are kept in "
+            f"{levels_dir(path)}/. Continue with the same command plus --resume.",
+            soft_wrap=True,
+        )
         raise
     conv = load_convergence(path)
     if conv is None:  # run_study writes the study into the file it returns from
@@ -169,15 +219,17 @@ def converge_command(cfg: ExperimentConfig, path: Path, *, levels: int | None, r
     # a console at least 110 columns wide: the table's cells are never cut (long lines rather than lost digits)
     Console(highlight=False, width=max(console.width, 110)).print(study_table(conv))
     print_marked_table(console, path)
-    console.print(f"study: {'complete' if study.complete else 'incomplete'} in {study.wall_time:.1f} s "
-                  f"(levels {', '.join(study.info.level_status)}); results: {path}")
+    console.print(
+        f"study: {'complete' if study.complete else 'incomplete'} in {study.wall_time:.1f} s "
+        f"(levels {', '.join(study.info.level_status)}); results: {path}"
+    )
     if not study.complete:
         raise typer.Exit(code=1)
 
 
-
-def check_converge_options(converge: bool, check_step: bool, levels: int | None, ratio: float | None,
-                           workers: int | None) -> None:
+def check_converge_options(
+    converge: bool, check_step: bool, levels: int | None, ratio: float | None, workers: int | None
+) -> None:
     """Refuse option combinations ``ailc run`` cannot honour (exit code 2)."""
     from ..errors import AilcUserError
 
@@ -186,11 +238,14 @@ def check_converge_options(converge: bool, check_step: bool, levels: int | None,
             name for name, v in (("--levels", levels), ("--ratio", ratio), ("--workers", workers)) if v is not None
         ]
         if given:
-            raise AilcUserError(f"{', '.join(given)} only apply to a convergence study. Fix: add --converge, "
-                                "or drop them.")
+            raise AilcUserError(
+                f"{', '.join(given)} only apply to a convergence study. Fix: add --converge, or drop them."
+            )
         return
     if check_step:
-        raise AilcUserError("--check-step and --converge: the study already compares every step with the next "
-                            "(--check-step is the quick two-level check). Fix: pass one of them.")
+        raise AilcUserError(
+            "--check-step and --converge: the study already compares every step with the next "
+            "(--check-step is the quick two-level check). Fix: pass one of them."
+        )
     if workers is not None and workers < 1:
         raise AilcUserError(f"--workers {workers}: need at least 1. Fix: e.g. --workers 2.")

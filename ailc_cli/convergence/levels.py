@@ -51,11 +51,15 @@ def check_study(cfg: ExperimentConfig, levels: object, ratio: float) -> None:  #
     every level records the same instants.
     """
     if not isinstance(levels, int) or levels < 3 or levels > MAX_LEVELS:
-        raise AilcUserError(f"--levels {levels}: a convergence study needs 3 to {MAX_LEVELS} levels (three give the "
-                            "observed order, more show whether it settles). Fix: e.g. --levels 3.")
+        raise AilcUserError(
+            f"--levels {levels}: a convergence study needs 3 to {MAX_LEVELS} levels (three give the "
+            "observed order, more show whether it settles). Fix: e.g. --levels 3."
+        )
     if not (math.isfinite(ratio) and ratio > 1.0):
-        raise AilcUserError(f"--ratio {ratio}: the step is divided by the ratio from level to level, so it must "
-                            "exceed 1. Fix: e.g. --ratio 2.")
+        raise AilcUserError(
+            f"--ratio {ratio}: the step is divided by the ratio from level to level, so it must "
+            "exceed 1. Fix: e.g. --ratio 2."
+        )
     sim = cfg.simulation
     for k in range(1, levels):
         dt = sim.dt / ratio**k
@@ -65,7 +69,8 @@ def check_study(cfg: ExperimentConfig, levels: object, ratio: float) -> None:  #
                     f"--ratio {ratio:g}: level {k} would step dt / {ratio:g}^{k} = {dt:.6g} s, which does not divide "
                     f"simulation.{name} = {grid:g} s, so the levels would not record the same instants. "
                     f"Fix: use a ratio for which every level's step divides {name} (2 does for the defaults), "
-                    "or fewer --levels.")
+                    "or fewer --levels."
+                )
 
 
 def study_levels(cfg: ExperimentConfig, output: Path, levels: int = 3, ratio: float = 2.0) -> list[Level]:

@@ -19,8 +19,13 @@ from .store import ConvergenceData, load_convergence
 from .trust import Mark, marks
 
 #: Footer rows of the metrics table: label and the field of :func:`~ailc_cli.convergence.trust.final_row`.
-FOOTER = (("finest level", "finest"), ("extrapolated", "f_ext"), ("GCI", "gci"), ("order p", "p"),
-          ("verdict", "verdict"))
+FOOTER = (
+    ("finest level", "finest"),
+    ("extrapolated", "f_ext"),
+    ("GCI", "gci"),
+    ("order p", "p"),
+    ("verdict", "verdict"),
+)
 
 
 @lru_cache(maxsize=16)
@@ -90,18 +95,27 @@ def notes(view: Any) -> list[str]:
         return []
     info = conv.info
     steps = ", ".join(f"{dt:g}" for dt in info.dt)
-    text = [f"Convergence study at dt = {steps} s (ratio {info.ratio:g}); the rows above are the finest level. "
-            "Under the table, per column: the extrapolated (Richardson) value, Roache's GCI of the finest level "
-            "(the 95 % band is the finest value ± GCI), the observed order and the verdict."]
+    text = [
+        f"Convergence study at dt = {steps} s (ratio {info.ratio:g}); the rows above are the finest level. "
+        "Under the table, per column: the extrapolated (Richardson) value, Roache's GCI of the finest level "
+        "(the 95 % band is the finest value ± GCI), the observed order and the verdict."
+    ]
     bad = conv.not_converged()
     if bad:
-        text.append("† not converged somewhere (GCI above the tolerance " f"{info.tolerance:g}, or oscillatory, "
-                    "divergent, not asymptotic): " + "; ".join(f"{k}: {m.reason}" for k, m in untrusted(view).items())
-                    + ". Report the extrapolated value with its band where the verdict is asymptotic; "
-                    "do not report a value at all where it is oscillatory, divergent or not asymptotic.")
+        text.append(
+            "† not converged somewhere (GCI above the tolerance "
+            f"{info.tolerance:g}, or oscillatory, "
+            "divergent, not asymptotic): "
+            + "; ".join(f"{k}: {m.reason}" for k, m in untrusted(view).items())
+            + ". Report the extrapolated value with its band where the verdict is asymptotic; "
+            "do not report a value at all where it is oscillatory, divergent or not asymptotic."
+        )
     if not info.complete:
-        text.append("The study is incomplete: " + ", ".join(f"level {k} {s}" for k, s in enumerate(info.level_status)
-                                                             if s != "complete") + ".")
+        text.append(
+            "The study is incomplete: "
+            + ", ".join(f"level {k} {s}" for k, s in enumerate(info.level_status) if s != "complete")
+            + "."
+        )
     return text
 
 

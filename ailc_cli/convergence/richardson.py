@@ -95,8 +95,9 @@ def observed_order(f1, f2, f3, r: float) -> np.ndarray:
         return np.log(np.abs(f2 - f1) / np.abs(f3 - f2)) / np.log(r)
 
 
-def observed_order_unequal(f1, f2, f3, r_coarse: float, r_fine: float, *, tol: float = 1e-14,
-                           max_iter: int = 500) -> float:
+def observed_order_unequal(
+    f1, f2, f3, r_coarse: float, r_fine: float, *, tol: float = 1e-14, max_iter: int = 500
+) -> float:
     """Observed order for unequal ratios by Celik et al. (2008), eqs. 3a-3c (one entry).
 
     ``r_coarse = h1 / h2`` and ``r_fine = h2 / h3`` (``f1`` coarsest). Solves

@@ -95,16 +95,23 @@ def write_convergence(f: h5py.File, info: StudyInfo, analyses: dict[str, Analysi
     if tmp in f:
         del f[tmp]
     g = f.create_group(tmp)
-    g.attrs.update({
-        "levels": info.levels, "ratio": float(info.ratio), "tolerance": float(info.tolerance),
-        "dt": np.asarray(info.dt, dtype=float), "level_status": list(info.level_status),
-        "level_iterations": np.asarray(info.level_iterations, dtype=np.int64),
-        "level_config_sha256": list(info.level_config_sha256),
-        "wall_time": np.asarray(info.wall_time or [np.nan] * info.levels, dtype=float),
-        "study_status": "complete" if info.complete else "incomplete",
-        "verdict_names": list(VERDICTS), "round_off": ROUND_OFF, "safety_factor": SAFETY_FACTOR,
-        "order_range": np.asarray(ORDER_RANGE, dtype=float),
-    })
+    g.attrs.update(
+        {
+            "levels": info.levels,
+            "ratio": float(info.ratio),
+            "tolerance": float(info.tolerance),
+            "dt": np.asarray(info.dt, dtype=float),
+            "level_status": list(info.level_status),
+            "level_iterations": np.asarray(info.level_iterations, dtype=np.int64),
+            "level_config_sha256": list(info.level_config_sha256),
+            "wall_time": np.asarray(info.wall_time or [np.nan] * info.levels, dtype=float),
+            "study_status": "complete" if info.complete else "incomplete",
+            "verdict_names": list(VERDICTS),
+            "round_off": ROUND_OFF,
+            "safety_factor": SAFETY_FACTOR,
+            "order_range": np.asarray(ORDER_RANGE, dtype=float),
+        }
+    )
     for name, a in analyses.items():
         m = g.create_group(name)
         m.create_dataset("values", data=a.values)
@@ -130,7 +137,9 @@ def read_convergence(f: h5py.File) -> ConvergenceData | None:
     g = f[GROUP]
     a = g.attrs
     info = StudyInfo(
-        ratio=float(a["ratio"]), tolerance=float(a["tolerance"]), dt=[float(x) for x in a["dt"]],
+        ratio=float(a["ratio"]),
+        tolerance=float(a["tolerance"]),
+        dt=[float(x) for x in a["dt"]],
         level_status=[_text(s) for s in a["level_status"]],
         level_iterations=[int(x) for x in a["level_iterations"]],
         level_config_sha256=[_text(s) for s in a["level_config_sha256"]],
@@ -140,8 +149,10 @@ def read_convergence(f: h5py.File) -> ConvergenceData | None:
     metrics = {}
     for name, m in g.items():
         metrics[name] = MetricStudy(
-            values=m["values"][...], **{q: m[q][...] for q in QUANTITIES},
-            verdict=names[m["verdict"][...].astype(int)], orders=m["orders"][...],
+            values=m["values"][...],
+            **{q: m[q][...] for q in QUANTITIES},
+            verdict=names[m["verdict"][...].astype(int)],
+            orders=m["orders"][...],
         )
     return ConvergenceData(info, metrics)
 
@@ -161,5 +172,7 @@ def load_convergence(path: str | Path) -> ConvergenceData | None:
         try:
             return read_convergence(f)
         except (KeyError, OSError, TypeError, ValueError) as exc:
-            raise ResultsFileError(f"Cannot read results file '{path}': its /convergence group is damaged ({exc}). "
-                                   "Fix: re-run the study with ailc run CONFIG --converge --overwrite.") from None
+            raise ResultsFileError(
+                f"Cannot read results file '{path}': its /convergence group is damaged ({exc}). "
+                "Fix: re-run the study with ailc run CONFIG --converge --overwrite."
+            ) from None

@@ -136,8 +136,10 @@ def execute_level(task: LevelTask, on_iteration=None) -> LevelOutcome:
 
     cfg = load_config(data=task.config, check=False)
     if config_hash(cfg) != task.sha256:
-        raise RuntimeError(f"level {task.index}: the worker resolves the config to another hash; "
-                           "run the study with the same ailc in every process")
+        raise RuntimeError(
+            f"level {task.index}: the worker resolves the config to another hash; "
+            "run the study with the same ailc in every process"
+        )
     start = time.perf_counter()
     resume = task.resume
     if resume:
@@ -147,8 +149,9 @@ def execute_level(task: LevelTask, on_iteration=None) -> LevelOutcome:
             resume = False
     if not resume:
         summary = run_experiment(cfg, task.path, overwrite=True, on_iteration=on_iteration)
-    return LevelOutcome(task.index, summary.status, summary.message, summary.iterations_completed,
-                        time.perf_counter() - start)
+    return LevelOutcome(
+        task.index, summary.status, summary.message, summary.iterations_completed, time.perf_counter() - start
+    )
 
 
 DEBOUNCE_SECONDS = 0.5
@@ -203,8 +206,10 @@ def _execute_in_pool(tasks: list[LevelTask], workers: int, on_level: Callable[[L
                 try:
                     outcome = fut.result()
                 except BrokenProcessPool:
-                    raise RuntimeError(f"the process running level {futures[fut].index} died (killed, or out of "
-                                       "memory?); finished levels are kept: continue with --resume") from None
+                    raise RuntimeError(
+                        f"the process running level {futures[fut].index} died (killed, or out of "
+                        "memory?); finished levels are kept: continue with --resume"
+                    ) from None
                 on_level(outcome)
         except BaseException as exc:
             if not isinstance(exc, KeyboardInterrupt):
@@ -240,15 +245,20 @@ def _level_metrics(level: Level) -> tuple[dict[str, np.ndarray], dict]:
     return metrics, attrs
 
 
-def collect(levels: list[Level], ratio: float, tolerance: float, iterations: int
-            ) -> tuple[StudyInfo, dict[str, Analysis]]:
+def collect(
+    levels: list[Level], ratio: float, tolerance: float, iterations: int
+) -> tuple[StudyInfo, dict[str, Analysis]]:
     """Read every level's metrics and study them (missing iterations are NaN)."""
     per_level, attrs = zip(*(_level_metrics(lv) for lv in levels), strict=True)
-    info = StudyInfo(ratio=ratio, tolerance=tolerance, dt=[lv.dt for lv in levels],
-                     level_status=[str(a.get("status", "")) for a in attrs],
-                     level_iterations=[int(a.get("iterations_completed", 0)) for a in attrs],
-                     level_config_sha256=[lv.sha256 for lv in levels],
-                     wall_time=[float(a.get("wall_time_total", np.nan)) for a in attrs])
+    info = StudyInfo(
+        ratio=ratio,
+        tolerance=tolerance,
+        dt=[lv.dt for lv in levels],
+        level_status=[str(a.get("status", "")) for a in attrs],
+        level_iterations=[int(a.get("iterations_completed", 0)) for a in attrs],
+        level_config_sha256=[lv.sha256 for lv in levels],
+        wall_time=[float(a.get("wall_time_total", np.nan)) for a in attrs],
+    )
     analyses = {}
     for name in per_level[-1]:
         if not all(name in m for m in per_level):
@@ -258,13 +268,19 @@ def collect(levels: list[Level], ratio: float, tolerance: float, iterations: int
         for k, m in enumerate(per_level):
             arr = m[name]
             if arr.shape[1:] == tail:
-                values[k, :arr.shape[0]] = arr[:iterations]
+                values[k, : arr.shape[0]] = arr[:iterations]
         analyses[name] = analyse(values, ratio, tolerance)
     return info, analyses
 
 
-def _assemble(cfg: ExperimentConfig, output: Path, levels: list[Level], info: StudyInfo,
-              analyses: dict[str, Analysis], wall: float) -> None:
+def _assemble(
+    cfg: ExperimentConfig,
+    output: Path,
+    levels: list[Level],
+    info: StudyInfo,
+    analyses: dict[str, Analysis],
+    wall: float,
+) -> None:
     """The output file: a copy of the finest level's, with the study's config and ``/convergence``."""
     tmp = output.with_name(f".{output.name}.{os.getpid()}.tmp")
     shutil.copyfile(levels[-1].path, tmp)
@@ -315,21 +331,28 @@ def prepare_outputs(output: Path, levels: list[Level], *, overwrite: bool, resum
             what = f"'{output}'" if output.exists() else f"level files in '{folder}'"
             raise OutputExistsError(
                 f"A convergence study is already on disk ({what}) and is never overwritten silently. "
-                "Fix: add --resume to continue it, --overwrite to start again, or choose another -o.")
+                "Fix: add --resume to continue it, --overwrite to start again, or choose another -o."
+            )
         output.parent.mkdir(parents=True, exist_ok=True)
         return ["missing"] * len(levels)
     if output.exists():
-        raise AilcUserError(f"Cannot resume the study '{output}': it is already complete (the file exists only once "
-                            "every level has finished). Fix: nothing to do, or --overwrite to run it again.")
+        raise AilcUserError(
+            f"Cannot resume the study '{output}': it is already complete (the file exists only once "
+            "every level has finished). Fix: nothing to do, or --overwrite to run it again."
+        )
     if not existing:
-        raise AilcUserError(f"--resume: there is no study to continue in '{folder}'. "
-                            "Fix: name the study's output file with -o, or start it without --resume.")
+        raise AilcUserError(
+            f"--resume: there is no study to continue in '{folder}'. "
+            "Fix: name the study's output file with -o, or start it without --resume."
+        )
     states = [level_state(lv) for lv in levels]
     foreign = [lv for lv, s in zip(levels, states, strict=True) if s == "foreign"]
     if foreign:
-        raise AilcUserError(f"Cannot resume the study: '{foreign[0].path}' was written by a different config, step "
-                            "or ratio (its config_sha256 differs). Fix: resume with the same config, --levels and "
-                            "--ratio, or --overwrite to start again.")
+        raise AilcUserError(
+            f"Cannot resume the study: '{foreign[0].path}' was written by a different config, step "
+            "or ratio (its config_sha256 differs). Fix: resume with the same config, --levels and "
+            "--ratio, or --overwrite to start again."
+        )
     return states
 
 
@@ -385,8 +408,9 @@ def run_study(
             on_level(lv[k], "reused")
     tasks = [_task(level, states[level.index] == "resumable") for level in todo]
     if workers > 1 and len(tasks) > 1:
-        _execute_in_pool(tasks, min(workers, len(tasks)),
-                      lambda o: on_level(lv[o.index], o.status) if on_level is not None else None)
+        _execute_in_pool(
+            tasks, min(workers, len(tasks)), lambda o: on_level(lv[o.index], o.status) if on_level is not None else None
+        )
     else:
         for t in tasks:
             level = lv[t.index]

@@ -29,8 +29,9 @@ def converge_setting(converge: bool, levels: int | None, ratio: float | None) ->
 
     if not converge:
         if levels is not None or ratio is not None:
-            raise AilcUserError("--levels and --ratio only apply to a convergence study. Fix: add --converge, "
-                                "or drop them.")
+            raise AilcUserError(
+                "--levels and --ratio only apply to a convergence study. Fix: add --converge, or drop them."
+            )
         return None
     levels = 3 if levels is None else int(levels)
     ratio = 2.0 if ratio is None else float(ratio)
@@ -55,11 +56,15 @@ def settle_converge(manifest: Any, existing: Any, converge: dict[str, Any] | Non
         return
     has_points = existing is not None and bool(existing.points)
     if has_points and recorded != converge:
+
         def say(c):
             return "plain runs" if not c else f"convergence studies ({c['levels']} levels, ratio {c['ratio']:g})"
-        raise AilcUserError(f"This sweep directory holds {say(recorded)}, and the command asks for {say(converge)}; "
-                            "one directory never mixes them. Fix: write to another directory with -o, or repeat "
-                            "the directory's setting.")
+
+        raise AilcUserError(
+            f"This sweep directory holds {say(recorded)}, and the command asks for {say(converge)}; "
+            "one directory never mixes them. Fix: write to another directory with -o, or repeat "
+            "the directory's setting."
+        )
     manifest.definition["converge"] = converge
 
 
@@ -84,9 +89,16 @@ def execute_study_point(task: Any) -> Any:
         return _failed(task, exc, start)
     msg = "" if study.complete else "convergence study incomplete: levels " + ", ".join(study.info.level_status)
     its = int(next(iter(metrics.values())).shape[0]) if metrics else 0
-    return PointResult(task.id, study.status, msg, its, final_values(metrics) if its else {},
-                       first_below(metrics.get("int_ephi_sq", np.empty((0,))), task.threshold),
-                       time.perf_counter() - start, _worker_name())
+    return PointResult(
+        task.id,
+        study.status,
+        msg,
+        its,
+        final_values(metrics) if its else {},
+        first_below(metrics.get("int_ephi_sq", np.empty((0,))), task.threshold),
+        time.perf_counter() - start,
+        _worker_name(),
+    )
 
 
 def study_columns(path: Path) -> dict[str, Any]:

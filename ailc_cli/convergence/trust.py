@@ -71,6 +71,12 @@ def final_row(convergence: ConvergenceData, name: str, joint: int | None) -> dic
         a = a[j]
         return a[joint] if (joint is not None and np.ndim(a)) else (a if np.ndim(a) == 0 else a[0])
 
-    return {"iteration": j + 1, "finest": float(pick(m.finest)), "p": float(pick(m.p)), "f_ext": float(pick(m.f_ext)),
-            "gci": float(pick(m.gci)), "verdict": str(pick(m.verdict)),
-            "orders": [float(pick(o)) for o in m.orders]}
+    return {
+        "iteration": j + 1,
+        "finest": float(pick(m.finest)),
+        "p": float(pick(m.p)),
+        "f_ext": float(pick(m.f_ext)),
+        "gci": float(pick(m.gci)),
+        "verdict": str(pick(m.verdict)),
+        "orders": [float(pick(o)) for o in m.orders],
+    }

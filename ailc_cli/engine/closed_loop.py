@@ -57,8 +57,13 @@ class ClosedLoop:
     def offsets(self) -> dict[str, int]:
         """Every block's start in the state vector: the engine's ``iq, iqd, iIu`` and the controller's ``i*``."""
         out = {k: v for k, v in self.engine.params._asdict().items() if k in ("iq", "iqd", "iIu")}
-        out.update({k: v for k, v in self.controller.params._asdict().items()
-                    if k.startswith("i") and isinstance(v, int) and not isinstance(v, bool)})
+        out.update(
+            {
+                k: v
+                for k, v in self.controller.params._asdict().items()
+                if k.startswith("i") and isinstance(v, int) and not isinstance(v, bool)
+            }
+        )
         return out
 
     def initial_carry(self) -> np.ndarray:
@@ -79,8 +84,19 @@ class ClosedLoop:
         """The plain closed-loop derivative at ``(t, x)``; the controller's intermediate signals stay in its work."""
         ctl, B = self.controller, self.scratch
         dx = np.empty(self.engine.params.size)
-        self.module.rhs_at(float(t), np.ascontiguousarray(x, dtype=float), self.engine.params, self.engine.arrays,
-                           self.plant_p, B, ctl.params, ctl.arrays, ctl.work, np.ascontiguousarray(carry_prev), dx)
+        self.module.rhs_at(
+            float(t),
+            np.ascontiguousarray(x, dtype=float),
+            self.engine.params,
+            self.engine.arrays,
+            self.plant_p,
+            B,
+            ctl.params,
+            ctl.arrays,
+            ctl.work,
+            np.ascontiguousarray(carry_prev),
+            dx,
+        )
         return dx
 
     def trial(self, x0: np.ndarray, carry_prev: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
@@ -91,6 +107,18 @@ class ClosedLoop:
         carry = np.full((P.n_profile, max(P.carry_width, 1)), np.nan)
         cursor = np.zeros(self.module.CURSOR_SIZE, dtype=np.int64)
         n_steps = (P.n_samples - 1) * P.record_every
-        status = self.module.simulate_chunk(P, self.engine.arrays, self.plant_p, B, ctl.params, ctl.arrays, ctl.work,
-                                            np.ascontiguousarray(carry_prev), cursor, n_steps + 1, sig, carry)
+        status = self.module.simulate_chunk(
+            P,
+            self.engine.arrays,
+            self.plant_p,
+            B,
+            ctl.params,
+            ctl.arrays,
+            ctl.work,
+            np.ascontiguousarray(carry_prev),
+            cursor,
+            n_steps + 1,
+            sig,
+            carry,
+        )
         return int(status), sig, carry, B.x.copy()

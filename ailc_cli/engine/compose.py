@@ -66,19 +66,21 @@ def loop_sources(plant: str, controller: str) -> list[Path]:
 
 
 def _bindings(plant: str, controller: str) -> str:
-    return "\n".join([
-        _BEGIN,
-        "from ailc_cli.jit import stepper_kernel",
-        "from ailc_cli.plants import PLANTS as _PLANTS",
-        "from ailc_cli.controllers import CONTROLLERS as _CONTROLLERS",
-        f"plant_forward_dynamics = _PLANTS[{plant!r}].forward_dynamics",
-        f"plant_inverse_dynamics = _PLANTS[{plant!r}].inverse_dynamics",
-        f"_ctl = _CONTROLLERS[{controller!r}]",
-        f"CTL_MODEL_TORQUE = {bool(controller_kind(controller).model_torque)!r}",
-        "ctl_time_signals, ctl_rhs, ctl_record = _ctl.time_signals, _ctl.rhs, _ctl.record",
-        "ctl_record_carry, ctl_fused_start = _ctl.record_carry, _ctl.fused_start",
-        _END,
-    ])
+    return "\n".join(
+        [
+            _BEGIN,
+            "from ailc_cli.jit import stepper_kernel",
+            "from ailc_cli.plants import PLANTS as _PLANTS",
+            "from ailc_cli.controllers import CONTROLLERS as _CONTROLLERS",
+            f"plant_forward_dynamics = _PLANTS[{plant!r}].forward_dynamics",
+            f"plant_inverse_dynamics = _PLANTS[{plant!r}].inverse_dynamics",
+            f"_ctl = _CONTROLLERS[{controller!r}]",
+            f"CTL_MODEL_TORQUE = {bool(controller_kind(controller).model_torque)!r}",
+            "ctl_time_signals, ctl_rhs, ctl_record = _ctl.time_signals, _ctl.rhs, _ctl.record",
+            "ctl_record_carry, ctl_fused_start = _ctl.record_carry, _ctl.fused_start",
+            _END,
+        ]
+    )
 
 
 def stepper_source(plant: str, controller: str) -> str:
@@ -130,10 +132,16 @@ def canonical_kinds(plant: str, controller: str) -> tuple[str, str]:
     """
     p = plant_kind(plant)
     c = controller_kind(controller)
-    p_same = next(name for name, k in PLANTS.items()
-                  if (k.forward_dynamics, k.inverse_dynamics) == (p.forward_dynamics, p.inverse_dynamics))
-    c_same = next(name for name, k in CONTROLLERS.items()
-                  if k.compiled == c.compiled and bool(k.model_torque) == bool(c.model_torque))
+    p_same = next(
+        name
+        for name, k in PLANTS.items()
+        if (k.forward_dynamics, k.inverse_dynamics) == (p.forward_dynamics, p.inverse_dynamics)
+    )
+    c_same = next(
+        name
+        for name, k in CONTROLLERS.items()
+        if k.compiled == c.compiled and bool(k.model_torque) == bool(c.model_torque)
+    )
     return p_same, c_same
 
 

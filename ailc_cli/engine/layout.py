@@ -45,21 +45,51 @@ DISTURBANCE = {"none": 0, "sinusoid": 1, "step": 2, "iteration_varying": 1}  # i
 #: Scalars of the engine.
 EngineParams = namedtuple(
     "EngineParams",
-    ["n", "size", "iq", "iqd", "iIu", "ic", "dist_kind", "dist_t0", "ts_qd", "ts_qd_dot", "ts_qd_ddot", "ts_dist",
-     "ts_size", "rec_size", "rec_qm", "carry_width", "dt", "record_every", "record_dt", "n_samples", "profile_every",
-     "profile_dt", "n_profile", "q_bound", "measured", "quant_step", "noise_every", "noise_dt", "n_noise"],
+    [
+        "n",
+        "size",
+        "iq",
+        "iqd",
+        "iIu",
+        "ic",
+        "dist_kind",
+        "dist_t0",
+        "ts_qd",
+        "ts_qd_dot",
+        "ts_qd_ddot",
+        "ts_dist",
+        "ts_size",
+        "rec_size",
+        "rec_qm",
+        "carry_width",
+        "dt",
+        "record_every",
+        "record_dt",
+        "n_samples",
+        "profile_every",
+        "profile_dt",
+        "n_profile",
+        "q_bound",
+        "measured",
+        "quant_step",
+        "noise_every",
+        "noise_dt",
+        "n_noise",
+    ],
 )
 
 #: Arrays of the engine: ``joint_p`` (5, n), rows ``JP_*`` of :mod:`.stepper` (friction, disturbance);
 #: the reference's generic form (:class:`~ailc_cli.scenarios.references.ReferenceArrays`); ``noise``
 #: (n_noise, n), the trial's measurement noise (zero-order hold); ``model_p``, the plant model of a
 #: ``model_torque`` controller (B3; one 0 otherwise).
-EngineArrays = namedtuple("EngineArrays", ["joint_p", "ref_sines", "ref_offset", "ref_breaks", "ref_coefs", "noise",
-                                           "model_p"])
+EngineArrays = namedtuple(
+    "EngineArrays", ["joint_p", "ref_sines", "ref_offset", "ref_breaks", "ref_coefs", "noise", "model_p"]
+)
 
 #: Buffers of the stepper, made once per run by :func:`make_scratch`; ``noise_now`` holds the noise sample in force.
-Scratch = namedtuple("Scratch", ["x", "dx", "ksum", "xs", "ts", "y", "u", "tq", "plant_work", "Iu_last", "noise_now",
-                                 "a_cmd"])
+Scratch = namedtuple(
+    "Scratch", ["x", "dx", "ksum", "xs", "ts", "y", "u", "tq", "plant_work", "Iu_last", "noise_now", "a_cmd"]
+)
 
 #: The engine's own recorded signals, in column order.
 ENGINE_SIGNALS = (
@@ -86,7 +116,7 @@ def aligned_zeros(shape, align: int = ALIGN) -> np.ndarray:
     size = int(np.prod(shape))
     raw = np.zeros(size + align // 8)
     skip = (-raw.ctypes.data % align) // 8
-    return raw[skip:skip + size].reshape(shape)
+    return raw[skip : skip + size].reshape(shape)
 
 
 @dataclass
@@ -125,28 +155,60 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
     measured = cfg.measurement.active
     rec_ctl = (5 if measured else 4) * n
     kind = controller_kind(cfg.controller.kind)
-    ctl = kind.build(cfg, Offsets(state=3 * n, time_signal=ts_ctl, record=rec_ctl, reference=0, q=0, q_dot=n),
-                     dt=dt, profile_dt=profile_dt, aligned=aligned_zeros, fuse=fuse)
+    ctl = kind.build(
+        cfg,
+        Offsets(state=3 * n, time_signal=ts_ctl, record=rec_ctl, reference=0, q=0, q_dot=n),
+        dt=dt,
+        profile_dt=profile_dt,
+        aligned=aligned_zeros,
+        fuse=fuse,
+    )
     dist = plant.disturbance
     n_dt = trial.noise_dt(cfg)
     params = EngineParams(
-        n=n, size=3 * n + ctl.n_states, iq=0, iqd=n, iIu=2 * n, ic=3 * n, dist_kind=DISTURBANCE[dist.kind],
-        dist_t0=float(dist.t0), ts_qd=0, ts_qd_dot=n, ts_qd_ddot=2 * n, ts_dist=3 * n,
-        ts_size=ts_ctl + ctl.n_time_signals, rec_size=rec_ctl + ctl.record_width, rec_qm=4 * n if measured else -1,
-        carry_width=ctl.carry_width, measured=measured, quant_step=trial.quantization_step(cfg),
-        noise_every=max(int(round(n_dt / dt)), 1), noise_dt=n_dt, n_noise=trial.noise_samples(cfg),
-        dt=dt, record_every=int(round(sim.record_dt / dt)), record_dt=float(sim.record_dt),
-        n_samples=int(round(sim.T / sim.record_dt)) + 1, profile_every=int(round(profile_dt / dt)),
-        profile_dt=profile_dt, n_profile=int(round(sim.T / profile_dt)) + 1, q_bound=float(sim.divergence_bound),
+        n=n,
+        size=3 * n + ctl.n_states,
+        iq=0,
+        iqd=n,
+        iIu=2 * n,
+        ic=3 * n,
+        dist_kind=DISTURBANCE[dist.kind],
+        dist_t0=float(dist.t0),
+        ts_qd=0,
+        ts_qd_dot=n,
+        ts_qd_ddot=2 * n,
+        ts_dist=3 * n,
+        ts_size=ts_ctl + ctl.n_time_signals,
+        rec_size=rec_ctl + ctl.record_width,
+        rec_qm=4 * n if measured else -1,
+        carry_width=ctl.carry_width,
+        measured=measured,
+        quant_step=trial.quantization_step(cfg),
+        noise_every=max(int(round(n_dt / dt)), 1),
+        noise_dt=n_dt,
+        n_noise=trial.noise_samples(cfg),
+        dt=dt,
+        record_every=int(round(sim.record_dt / dt)),
+        record_dt=float(sim.record_dt),
+        n_samples=int(round(sim.T / sim.record_dt)) + 1,
+        profile_every=int(round(profile_dt / dt)),
+        profile_dt=profile_dt,
+        n_profile=int(round(sim.T / profile_dt)) + 1,
+        q_bound=float(sim.divergence_bound),
     )
     fr = plant.friction
     rows = [fr.viscous, fr.coulomb, dist.amplitude, dist.frequency, dist.phase]
     ref = reference_arrays(cfg.reference, n, sim.T)
     c = np.ascontiguousarray
-    arrays = EngineArrays(joint_p=c(np.array([per_joint(r, n) for r in rows])), ref_sines=c(ref.sines),
-                          ref_offset=c(ref.offset), ref_breaks=c(ref.breaks), ref_coefs=c(ref.coefs),
-                          noise=np.zeros((params.n_noise if measured else 1, n)),
-                          model_p=c(kind.model_parameters(cfg)) if kind.model_parameters is not None else np.zeros(1))
+    arrays = EngineArrays(
+        joint_p=c(np.array([per_joint(r, n) for r in rows])),
+        ref_sines=c(ref.sines),
+        ref_offset=c(ref.offset),
+        ref_breaks=c(ref.breaks),
+        ref_coefs=c(ref.coefs),
+        noise=np.zeros((params.n_noise if measured else 1, n)),
+        model_p=c(kind.model_parameters(cfg)) if kind.model_parameters is not None else np.zeros(1),
+    )
     engine_signals = ENGINE_SIGNALS + ((MEASURED_SIGNAL,) if measured else ())
     signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in engine_signals) + ctl.signals
     return Engine(params, arrays, ctl, signals, int(plant_kind(plant.kind).work_size(plant)))
@@ -158,6 +220,17 @@ def make_scratch(engine: Engine) -> Scratch:
     n, S = P.n, P.size
     ts_row = -(-P.ts_size // LINE) * LINE
     z = aligned_zeros
-    return Scratch(x=z(S), dx=z(S), ksum=z(S), xs=z(S), ts=z((3, ts_row)), y=z(n), u=z(n), tq=z(n),
-                   plant_work=z(max(engine.plant_work_size, 1)), Iu_last=z(n), noise_now=z(n),
-                   a_cmd=z(n))
+    return Scratch(
+        x=z(S),
+        dx=z(S),
+        ksum=z(S),
+        xs=z(S),
+        ts=z((3, ts_row)),
+        y=z(n),
+        u=z(n),
+        tq=z(n),
+        plant_work=z(max(engine.plant_work_size, 1)),
+        Iu_last=z(n),
+        noise_now=z(n),
+        a_cmd=z(n),
+    )

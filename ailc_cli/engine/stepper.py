@@ -47,9 +47,13 @@ from ailc_cli.jit import loop_kernel as stepper_kernel  # the composer binds the
 from ailc_cli.plants.two_link import forward_dynamics as plant_forward_dynamics
 from ailc_cli.plants.two_link import inverse_dynamics as plant_inverse_dynamics
 from ailc_cli.controllers.ailc_ffnn.kernel import (
-    fused_start as ctl_fused_start, record as ctl_record, record_carry as ctl_record_carry, rhs as ctl_rhs,
+    fused_start as ctl_fused_start,
+    record as ctl_record,
+    record_carry as ctl_record_carry,
+    rhs as ctl_rhs,
     time_signals as ctl_time_signals,
 )
+
 CTL_MODEL_TORQUE = False  # the controller's u is a torque, not an acceleration for the model (B3)
 # </bindings>
 # isort: on
@@ -152,7 +156,7 @@ def closed_loop_rhs(ts, x, EP, EA, plant_p, B, CP, CA, CW, dx, rk_stage, rk_coef
     if CTL_MODEL_TORQUE:  # a compile-time constant: u holds accelerations, the model's inverse dynamics torques (B3)
         for i in range(n):
             B.a_cmd[i] = u[i]
-        plant_inverse_dynamics(x[EP.iq:EP.iq + n], x[EP.iqd:EP.iqd + n], B.a_cmd, EA.model_p, B.plant_work, u)
+        plant_inverse_dynamics(x[EP.iq : EP.iq + n], x[EP.iqd : EP.iqd + n], B.a_cmd, EA.model_p, B.plant_work, u)
     # plant (spec 1): D q'' + C q' + G + F(q') = u + d
     jp = EA.joint_p
     for i in range(n):
@@ -161,8 +165,9 @@ def closed_loop_rhs(ts, x, EP, EA, plant_p, B, CP, CA, CW, dx, rk_stage, rk_coef
         tq[i] = u[i] - jp[JP_FRIC_V, i] * qd_i - jp[JP_FRIC_C, i] * sgn_qd + ts[EP.ts_dist + i]
         dx[EP.iq + i] = qd_i
         dx[EP.iIu + i] = u[i]
-    plant_forward_dynamics(x[EP.iq:EP.iq + n], x[EP.iqd:EP.iqd + n], tq, plant_p, B.plant_work,
-                           dx[EP.iqd:EP.iqd + n])
+    plant_forward_dynamics(
+        x[EP.iq : EP.iq + n], x[EP.iqd : EP.iqd + n], tq, plant_p, B.plant_work, dx[EP.iqd : EP.iqd + n]
+    )
 
 
 @stepper_kernel

@@ -94,4 +94,3 @@ class PlantKind:
     def source_files(self) -> tuple[str, ...]:
         """Source files of the compiled functions: the engine keys its compile cache on them."""
         return tuple(sorted({source_file(f) for f in (self.forward_dynamics, self.inverse_dynamics)}))
-

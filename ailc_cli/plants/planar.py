@@ -57,8 +57,10 @@ class Planar(PlantConfig):
     def to_serial_dh(self) -> serial_dh.SerialDH:
         """The same arm as a :class:`~.serial_dh.SerialDH` block (same friction and disturbance)."""
         return serial_dh.SerialDH(
-            links=[serial_dh.Link(a=lk.l, m=lk.m, r=[lk.lc - lk.l, 0.0, 0.0], I=[0.0, 0.0, lk.I], Jm=lk.Jm, G=lk.G)
-                   for lk in self.links],
+            links=[
+                serial_dh.Link(a=lk.l, m=lk.m, r=[lk.lc - lk.l, 0.0, 0.0], I=[0.0, 0.0, lk.I], Jm=lk.Jm, G=lk.G)
+                for lk in self.links
+            ],
             gravity=[0.0, -self.gravity, 0.0],
             friction=self.friction,
             disturbance=self.disturbance,
@@ -87,8 +89,14 @@ def with_payload(plant: Planar, mass: float) -> Planar:
 
 def scale_inertia(plant: Planar, factor: float) -> Planar:
     """Every link's mass, inertia and motor inertia scaled by ``factor`` (B3's model error)."""
-    return plant.model_copy(update={"links": [lk.model_copy(update={"m": lk.m * factor, "I": lk.I * factor,
-                                                                    "Jm": lk.Jm * factor}) for lk in plant.links]})
+    return plant.model_copy(
+        update={
+            "links": [
+                lk.model_copy(update={"m": lk.m * factor, "I": lk.I * factor, "Jm": lk.Jm * factor})
+                for lk in plant.links
+            ]
+        }
+    )
 
 
 #: The registry entry of this kind (:func:`ailc_cli.plants.register_plant`).

@@ -75,7 +75,8 @@ class Robot:
             return np.ascontiguousarray(a), False
         raise AilcUserError(
             f"{name} has shape {a.shape}; this {self.kind.name} arm has n = {self.n} joints, so give shape "
-            f"({self.n},) for one state or (k, {self.n}) for k states.")
+            f"({self.n},) for one state or (k, {self.n}) for k states."
+        )
 
     def _same(self, q: np.ndarray, *others: tuple[str, Any]) -> list[np.ndarray]:
         rows = []

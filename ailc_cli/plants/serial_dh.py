@@ -49,8 +49,25 @@ from .base import PlantKind
 #: Entries of ``p`` before the first link: ``n``, ``gravity`` (3).
 HEADER = 4
 #: Per-link entries of ``p``, in this order.
-LINK_FIELDS = ("cos_alpha", "sin_alpha", "offset", "px", "py", "pz", "m", "hx", "hy", "hz",
-               "Ixx", "Iyy", "Izz", "Ixy", "Iyz", "Ixz", "G2Jm")
+LINK_FIELDS = (
+    "cos_alpha",
+    "sin_alpha",
+    "offset",
+    "px",
+    "py",
+    "pz",
+    "m",
+    "hx",
+    "hy",
+    "hz",
+    "Ixx",
+    "Iyy",
+    "Izz",
+    "Ixy",
+    "Iyz",
+    "Ixz",
+    "G2Jm",
+)
 STRIDE = len(LINK_FIELDS)
 #: Per-link scratch entries of ``work``: cos/sin of the joint angle, the link's
 #: Newton-Euler force and moment (6), and its composite inertia (10).
@@ -67,12 +84,12 @@ class Link(Strict):
     d: float = Field(0.0, description="link offset: distance along z_{j-1}, m")
     offset: float = Field(0.0, description="joint angle offset: theta_j = q_j + offset, rad")
     m: NonNegativeFloat = Field(0.0, description="link mass, kg")
-    r: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
-                       description="centre of mass in the link frame j, m")
+    r: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0], description="centre of mass in the link frame j, m")
     I: list[float] | list[list[float]] = Field(
         default_factory=lambda: [0.0, 0.0, 0.0],
         description="inertia about the centre of mass, link-frame axes, kg m^2: [Ixx, Iyy, Izz], "
-        "[Ixx, Iyy, Izz, Ixy, Iyz, Ixz] (the toolbox's order) or a symmetric 3x3")
+        "[Ixx, Iyy, Izz, Ixy, Iyz, Ixz] (the toolbox's order) or a symmetric 3x3",
+    )
     Jm: NonNegativeFloat = Field(0.0, description="motor (armature) inertia, kg m^2, motor side")
     G: float = Field(1.0, description="gear ratio; G^2 Jm is added to the diagonal of the inertia matrix")
 
@@ -86,7 +103,8 @@ class Link(Strict):
                 raise ValueError(
                     f"{names} (the toolbox's motor-side friction) {verb} not used here; friction is joint-side: "
                     "remove it and give plant.friction.viscous (Fv = G^2 B) and plant.friction.coulomb "
-                    "(Fc = |G| Tc) instead (docs/robots.md)")
+                    "(Fc = |G| Tc) instead (docs/robots.md)"
+                )
             if "qlim" in data:
                 raise ValueError("qlim (joint limits) is not part of the dynamics; remove it")
         return data
@@ -124,20 +142,25 @@ def inertia_matrix(value: Any) -> np.ndarray:
     else:
         raise ValueError(
             f"I has shape {a.shape}; give 3 values [Ixx, Iyy, Izz], 6 values [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] "
-            "or a symmetric 3x3 (kg m^2, about the centre of mass)")
+            "or a symmetric 3x3 (kg m^2, about the centre of mass)"
+        )
     if not np.all(np.isfinite(mat)):
         raise ValueError("I must be finite")
     eig = np.linalg.eigvalsh(mat)
     if eig[0] < -1e-12 * max(1.0, float(np.abs(eig).max())):
-        raise ValueError(f"the inertia {mat.tolist()} has a negative principal moment ({eig[0]:.3g}); "
-                         "an inertia about the centre of mass is positive semi-definite")
+        raise ValueError(
+            f"the inertia {mat.tolist()} has a negative principal moment ({eig[0]:.3g}); "
+            "an inertia about the centre of mass is positive semi-definite"
+        )
     return mat
 
 
 def _paper_arm() -> list[Link]:
     """The paper's two-link arm (spec 8) as a DH table: it moves in the base x-y plane."""
-    return [Link(a=1.0, m=10.0, r=[-0.5, 0.0, 0.0], I=[0.0, 0.0, 0.83]),
-            Link(a=0.5, m=5.0, r=[-0.25, 0.0, 0.0], I=[0.0, 0.0, 0.3])]
+    return [
+        Link(a=1.0, m=10.0, r=[-0.5, 0.0, 0.0], I=[0.0, 0.0, 0.83]),
+        Link(a=0.5, m=5.0, r=[-0.25, 0.0, 0.0], I=[0.0, 0.0, 0.3]),
+    ]
 
 
 class SerialDH(PlantConfig):
@@ -149,10 +172,12 @@ class SerialDH(PlantConfig):
     """
 
     kind: Literal["serial_dh"] = "serial_dh"
-    links: list[Link] = Field(default_factory=_paper_arm, min_length=1,
-                              description="the DH table, base to tip, one block per revolute joint")
-    gravity: Vector3 = Field(default_factory=lambda: [0.0, 0.0, -9.81],
-                             description="gravitational acceleration in the base frame, m/s^2")
+    links: list[Link] = Field(
+        default_factory=_paper_arm, min_length=1, description="the DH table, base to tip, one block per revolute joint"
+    )
+    gravity: Vector3 = Field(
+        default_factory=lambda: [0.0, 0.0, -9.81], description="gravitational acceleration in the base frame, m/s^2"
+    )
 
     @property
     def n_joints(self) -> int:
@@ -172,7 +197,8 @@ class SerialDH(PlantConfig):
                 which = f"links {j + 1}..{n} have" if j + 1 < n else f"link {j + 1} has"
                 raise ValueError(
                     f"joint {j + 1} moves nothing: {which} no mass or inertia and link {j + 1} no motor inertia "
-                    "(G^2 Jm), so the inertia matrix is singular; give them m, I or Jm")
+                    "(G^2 Jm), so the inertia matrix is singular; give them m, I or Jm"
+                )
         return self
 
 
@@ -186,9 +212,23 @@ def parameters(plant: SerialDH) -> np.ndarray:
         r = np.asarray(lk.r, dtype=float)
         i_o = lk.inertia + lk.m * (r @ r * np.eye(3) - np.outer(r, r))  # parallel axes: about the link origin
         ca, sa = np.cos(lk.alpha), np.sin(lk.alpha)
-        p[HEADER + STRIDE * j: HEADER + STRIDE * (j + 1)] = [
-            ca, sa, lk.offset, lk.a, lk.d * sa, lk.d * ca, lk.m, *(lk.m * r),
-            i_o[0, 0], i_o[1, 1], i_o[2, 2], i_o[0, 1], i_o[1, 2], i_o[0, 2], lk.G ** 2 * lk.Jm]
+        p[HEADER + STRIDE * j : HEADER + STRIDE * (j + 1)] = [
+            ca,
+            sa,
+            lk.offset,
+            lk.a,
+            lk.d * sa,
+            lk.d * ca,
+            lk.m,
+            *(lk.m * r),
+            i_o[0, 0],
+            i_o[1, 1],
+            i_o[2, 2],
+            i_o[0, 1],
+            i_o[1, 2],
+            i_o[0, 2],
+            lk.G**2 * lk.Jm,
+        ]
     return p
 
 
@@ -201,6 +241,7 @@ def work_size(plant: SerialDH) -> int:
 # ------------------------------------------------------------------ compiled
 # Link j's rotation R_j = Rz(theta_j) Rx(alpha_j) maps frame-j coordinates to
 # frame j-1; the joint axis z_{j-1} in frame j is u_j = (0, sin alpha, cos alpha).
+
 
 @stage_block
 def _rot(ct: float, st: float, ca: float, sa: float, x: float, y: float, z: float) -> tuple[float, float, float]:
@@ -225,8 +266,9 @@ def _cross(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> 
 
 
 @stage_block
-def _newton_euler(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, use_qdd: bool, p: np.ndarray, work: np.ndarray,
-                  tau: np.ndarray) -> None:
+def _newton_euler(
+    q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, use_qdd: bool, p: np.ndarray, work: np.ndarray, tau: np.ndarray
+) -> None:
     """Recursive Newton-Euler: ``tau = M q'' + C q' + G`` (``q'' = 0`` unless ``use_qdd``)."""
     n = tau.shape[0]
     wx = wy = wz = 0.0  # angular velocity and acceleration of the previous link, its frame
@@ -317,8 +359,14 @@ def _composite_inertia(p: np.ndarray, work: np.ndarray, n: int, mat: np.ndarray)
             ct, st, ca, sa = work[o1 - 8], work[o1 - 7], p[b1], p[b1 + 1]
             cm = work[o1]
             chx, chy, chz = _rot(ct, st, ca, sa, work[o1 + 1], work[o1 + 2], work[o1 + 3])
-            cxx, cyy, czz, cxy, cyz, cxz = (work[o1 + 4], work[o1 + 5], work[o1 + 6],
-                                             work[o1 + 7], work[o1 + 8], work[o1 + 9])
+            cxx, cyy, czz, cxy, cyz, cxz = (
+                work[o1 + 4],
+                work[o1 + 5],
+                work[o1 + 6],
+                work[o1 + 7],
+                work[o1 + 8],
+                work[o1 + 9],
+            )
             # rotate about x by alpha ...
             ca2, sa2, csa = ca * ca, sa * sa, ca * sa
             nxy = ca * cxy - sa * cxz
@@ -388,8 +436,9 @@ def _composite_inertia(p: np.ndarray, work: np.ndarray, n: int, mat: np.ndarray)
 
 
 @loop_kernel
-def forward_dynamics(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p: np.ndarray, work: np.ndarray,
-                     qdd: np.ndarray) -> None:
+def forward_dynamics(
+    q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p: np.ndarray, work: np.ndarray, qdd: np.ndarray
+) -> None:
     """Write ``q'' = M(q)^-1 (tau - C(q, q') q' - G(q))`` into ``qdd`` (contract: :mod:`.base`).
 
     Parameters
@@ -407,8 +456,8 @@ def forward_dynamics(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p: np.ndarr
     """
     n = qdd.shape[0]
     base = WORK_STRIDE * n
-    mat = work[base:base + n * n].reshape((n, n))
-    bias = work[base + n * n:base + n * n + n]
+    mat = work[base : base + n * n].reshape((n, n))
+    bias = work[base + n * n : base + n * n + n]
     _newton_euler(q, qd, qd, False, p, work, bias)
     _composite_inertia(p, work, n, mat)
     # Cholesky M = L L^T in the lower triangle, then two triangular solves
@@ -437,8 +486,9 @@ def forward_dynamics(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p: np.ndarr
 
 
 @loop_kernel
-def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, p: np.ndarray, work: np.ndarray,
-                     tau: np.ndarray) -> None:
+def inverse_dynamics(
+    q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, p: np.ndarray, work: np.ndarray, tau: np.ndarray
+) -> None:
     """Write ``tau = M(q) q'' + C(q, q') q' + G(q)`` into ``tau`` by Newton-Euler (contract: :mod:`.base`)."""
     _newton_euler(q, qd, qdd, True, p, work, tau)
 
@@ -455,16 +505,21 @@ def with_payload(plant: SerialDH, mass: float) -> SerialDH:
     r = np.asarray(last.r, dtype=float)
     r_new = last.m * r / m
     d = r - r_new
-    inertia = (last.inertia + last.m * (d @ d * np.eye(3) - np.outer(d, d))
-               + mass * (r_new @ r_new * np.eye(3) - np.outer(r_new, r_new)))
+    inertia = (
+        last.inertia
+        + last.m * (d @ d * np.eye(3) - np.outer(d, d))
+        + mass * (r_new @ r_new * np.eye(3) - np.outer(r_new, r_new))
+    )
     link = last.model_copy(update={"m": m, "r": [float(v) for v in r_new], "I": inertia.tolist()})
     return plant.model_copy(update={"links": [*plant.links[:-1], link]})
 
 
 def scale_inertia(plant: SerialDH, factor: float) -> SerialDH:
     """Every link's mass, inertia and motor inertia scaled by ``factor`` (B3's model error)."""
-    links = [lk.model_copy(update={"m": lk.m * factor, "I": (lk.inertia * factor).tolist(), "Jm": lk.Jm * factor})
-             for lk in plant.links]
+    links = [
+        lk.model_copy(update={"m": lk.m * factor, "I": (lk.inertia * factor).tolist(), "Jm": lk.Jm * factor})
+        for lk in plant.links
+    ]
     return plant.model_copy(update={"links": links})
 
 

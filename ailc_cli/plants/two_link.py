@@ -71,8 +71,9 @@ def _inertia_entries(c2: float, p: np.ndarray) -> tuple[float, float, float]:
 
 
 @stage_block
-def forward_dynamics(q: np.ndarray, qd: np.ndarray, torque: np.ndarray, p: np.ndarray, work: np.ndarray,
-                     qdd: np.ndarray) -> None:
+def forward_dynamics(
+    q: np.ndarray, qd: np.ndarray, torque: np.ndarray, p: np.ndarray, work: np.ndarray, qdd: np.ndarray
+) -> None:
     """Write ``q'' = D(q)^-1 (torque - C(q, q') q' - G(q))`` into ``qdd`` (contract: :mod:`.base`).
 
     Parameters
@@ -105,8 +106,9 @@ def forward_dynamics(q: np.ndarray, qd: np.ndarray, torque: np.ndarray, p: np.nd
 
 
 @stage_block
-def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, p: np.ndarray, work: np.ndarray,
-                     tau: np.ndarray) -> None:
+def inverse_dynamics(
+    q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, p: np.ndarray, work: np.ndarray, tau: np.ndarray
+) -> None:
     """Write ``tau = D(q) q'' + C(q, q') q' + G(q)`` into ``tau`` (contract: :mod:`.base`)."""
     m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[4], p[5], p[8]
     q1, q2, qd1, qd2 = q[0], q[1], qd[0], qd[1]

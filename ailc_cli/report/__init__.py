@@ -21,8 +21,14 @@ from typing import Any
 
 __all__ = ["ReportError", "ReportResult", "RunView", "default_out_dir", "write_compare", "write_report"]
 
-_WHERE = {"ReportResult": "build", "default_out_dir": "build", "write_report": "build",
-          "ReportError": "context", "RunView": "context", "write_compare": "compare"}
+_WHERE = {
+    "ReportResult": "build",
+    "default_out_dir": "build",
+    "write_report": "build",
+    "ReportError": "context",
+    "RunView": "context",
+    "write_compare": "compare",
+}
 
 
 def __getattr__(name: str) -> Any:

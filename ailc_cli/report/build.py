@@ -85,21 +85,26 @@ def prepare_out_dir(out_dir: Path) -> Path:
 def build_doc(view: RunView, K: int | None, figures: list[FigureEntry], csv_name: str) -> ReportDoc:
     """The report page of one run (see :mod:`ailc_cli.report.summary`)."""
     a = view.data.attrs
-    intro = (f"Results file {view.data.path}: {view.J} finished iteration{'s' if view.J != 1 else ''} of "
-             f"T = {float(a.get('T', float('nan'))):g} s at dt = {view.dt:g} s, recorded every {view.record_dt:g} s; "
-             + (f"time-signal figures show iteration {K}." if K is not None else "no time signals to show."))
+    intro = (
+        f"Results file {view.data.path}: {view.J} finished iteration{'s' if view.J != 1 else ''} of "
+        f"T = {float(a.get('T', float('nan'))):g} s at dt = {view.dt:g} s, recorded every {view.record_dt:g} s; "
+        + (f"time-signal figures show iteration {K}." if K is not None else "no time signals to show.")
+    )
     table = metrics_table(view)
     if view.J:
-        table.notes.append(f"Every metric of every iteration, per joint: [{csv_name}]({csv_name}) "
-                           "(definitions in spec section 10).")
+        table.notes.append(
+            f"Every metric of every iteration, per joint: [{csv_name}]({csv_name}) (definitions in spec section 10)."
+        )
     metrics = Section("Per-iteration metrics", table=table)
     fig_section = Section("Figures", figures=figures)
     if not figures:
         fig_section.paragraphs.append("No figures: the file holds no finished iteration.")
     elif not view.J:
         fig_section.paragraphs.append("The file holds no finished iteration: the one figure is the diverged trial's.")
-    sections = [Section("Provenance", table=provenance_table(view)),
-                Section("Controller and plant settings", table=settings_table(view))]
+    sections = [
+        Section("Provenance", table=provenance_table(view)),
+        Section("Controller and plant settings", table=settings_table(view)),
+    ]
     if view.data.diverged is not None:
         sections.append(Section("How it diverged", paragraphs=[diverged.describe(view.data)]))
     return ReportDoc(
@@ -174,8 +179,14 @@ def write_report(
         target = save_figure(fig, out / f"{DIVERGED_FIGURE}.{fmt}", fmt, dpi)
         files[DIVERGED_FIGURE] = target
         png = target.read_bytes() if fmt == "png" else png_bytes(fig, dpi)
-        entries.append(FigureEntry(DIVERGED_FIGURE, f"The DIVERGED trial (iteration {trial.iteration}) up to its "
-                                   f"divergence at t = {trial.time:.4g} s.", target.name, png))
+        entries.append(
+            FigureEntry(
+                DIVERGED_FIGURE,
+                f"The DIVERGED trial (iteration {trial.iteration}) up to its divergence at t = {trial.time:.4g} s.",
+                target.name,
+                png,
+            )
+        )
     csv_path = out / "metrics.csv"
     csv_path.write_text(metrics_csv(view), encoding="utf-8")
     doc = build_doc(view, K, entries, csv_path.name)

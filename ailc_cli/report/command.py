@@ -23,8 +23,12 @@ from ..errors import AilcUserError
 console = Console(highlight=False)
 err_console = Console(stderr=True, highlight=False)
 
-PathsArg = Annotated[list[Path], typer.Argument(
-    help="Results file(s) written by 'ailc run' (or one sweep folder holding sweep.yaml).", show_default=False)]
+PathsArg = Annotated[
+    list[Path],
+    typer.Argument(
+        help="Results file(s) written by 'ailc run' (or one sweep folder holding sweep.yaml).", show_default=False
+    ),
+]
 
 
 def print_table(table, out: Console | None = None) -> None:
@@ -60,28 +64,31 @@ def is_sweep_folder(path: Path) -> bool:
     return path.is_dir() and (path / "sweep.yaml").is_file()
 
 
-def _check_sweep_options(paths: list[Path], iteration: int | None, compare: bool,
-                         label: list[str] | None) -> None:
+def _check_sweep_options(paths: list[Path], iteration: int | None, compare: bool, label: list[str] | None) -> None:
     """Refuse the options that have no meaning for a sweep folder (one paragraph each)."""
     folder = next(p for p in paths if is_sweep_folder(p))
     if len(paths) > 1 or compare:
         raise AilcUserError(
             f"'{folder}' is a sweep folder, and a sweep is reported on its own: its report already compares "
             "every point. Fix: run 'ailc report' on the sweep folder alone (without --compare), or compare "
-            f"chosen points with 'ailc report --compare {folder}/points/<id>.h5 ...'.")
+            f"chosen points with 'ailc report --compare {folder}/points/<id>.h5 ...'."
+        )
     if iteration is not None:
         raise AilcUserError(
             f"--iteration selects the time signals of one run, and the report of sweep folder '{folder}' shows "
             "each point's final iteration and the convergence over all iterations, no time signals. Fix: drop "
-            f"--iteration, or report one point with 'ailc report {folder}/points/<id>.h5 --iteration N'.")
+            f"--iteration, or report one point with 'ailc report {folder}/points/<id>.h5 --iteration N'."
+        )
     if label:
         raise AilcUserError(
             f"--label names runs in the legends of a single or --compare report; the figures of sweep folder "
-            f"'{folder}' label each point by its swept values. Fix: drop --label.")
+            f"'{folder}' label each point by its swept values. Fix: drop --label."
+        )
 
 
-def _report_sweep(folder: Path, output: Path | None, fmt: str, table_only: bool, dpi: int,
-                  iterations_to: float | None = None) -> None:
+def _report_sweep(
+    folder: Path, output: Path | None, fmt: str, table_only: bool, dpi: int, iterations_to: float | None = None
+) -> None:
     from ..sweep.report import report_sweep, sweep_table
 
     if table_only:
@@ -93,25 +100,52 @@ def _report_sweep(folder: Path, output: Path | None, fmt: str, table_only: bool,
 
 def report_command(
     paths: PathsArg,
-    output: Annotated[Path | None, typer.Option(
-        "-o", "--output", help="Report folder (default: <file stem>-report/ next to the file; "
-                               "with --compare, compare-report/ next to the first file).")] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--output",
+            help="Report folder (default: <file stem>-report/ next to the file; "
+            "with --compare, compare-report/ next to the first file).",
+        ),
+    ] = None,
     fmt: Annotated[str, typer.Option("--format", help="Figure files: png, pdf or svg.")] = "png",
-    iteration: Annotated[int | None, typer.Option(
-        "--iteration", help="Iteration shown by the time-signal figures (1-based; default the last). "
-                            "The paper shows 5. Not for a sweep folder.")] = None,
-    table_only: Annotated[bool, typer.Option(
-        "--table-only", help="Only print the per-iteration metrics table (a sweep folder: the points table); "
-                             "write no files.")] = False,
-    compare: Annotated[bool, typer.Option(
-        "--compare", help="Overlay several runs in one figure set (results files, not a sweep folder).")] = False,
-    label: Annotated[list[str] | None, typer.Option(
-        "--label", help="Short name of a run in legends, one per file in order (default: the config's name). "
-                        "Repeatable. Not for a sweep folder.")] = None,
+    iteration: Annotated[
+        int | None,
+        typer.Option(
+            "--iteration",
+            help="Iteration shown by the time-signal figures (1-based; default the last). "
+            "The paper shows 5. Not for a sweep folder.",
+        ),
+    ] = None,
+    table_only: Annotated[
+        bool,
+        typer.Option(
+            "--table-only",
+            help="Only print the per-iteration metrics table (a sweep folder: the points table); write no files.",
+        ),
+    ] = False,
+    compare: Annotated[
+        bool,
+        typer.Option("--compare", help="Overlay several runs in one figure set (results files, not a sweep folder)."),
+    ] = False,
+    label: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--label",
+            help="Short name of a run in legends, one per file in order (default: the config's name). "
+            "Repeatable. Not for a sweep folder.",
+        ),
+    ] = None,
     dpi: Annotated[int, typer.Option("--dpi", help="Resolution of raster figures (150 to 1200).")] = 150,
-    iterations_to: Annotated[float | None, typer.Option(
-        "--iterations-to", help="Sweep folders: threshold (rad) of iterations_to, the iterations until the "
-        "settled error is below it on every joint (default the sweep file's, else 1e-3).")] = None,
+    iterations_to: Annotated[
+        float | None,
+        typer.Option(
+            "--iterations-to",
+            help="Sweep folders: threshold (rad) of iterations_to, the iterations until the "
+            "settled error is below it on every joint (default the sweep file's, else 1e-3).",
+        ),
+    ] = None,
 ) -> None:
     """Figures of the paper and a one-page summary (report.md, report.html) of a results file.
 
@@ -124,20 +158,25 @@ def report_command(
         return
     if compare:
         if iteration is not None:
-            raise AilcUserError("--iteration applies to the report of one run; the --compare figures show "
-                                "every iteration. Fix: drop --iteration.")
+            raise AilcUserError(
+                "--iteration applies to the report of one run; the --compare figures show "
+                "every iteration. Fix: drop --iteration."
+            )
         _compare(paths, output, fmt, label, table_only, dpi)
         return
     if len(paths) > 1:
-        raise AilcUserError(f"{len(paths)} results files given without --compare. Fix: add --compare to "
-                            "overlay them, or run 'ailc report' once per file.")
+        raise AilcUserError(
+            f"{len(paths)} results files given without --compare. Fix: add --compare to "
+            "overlay them, or run 'ailc report' once per file."
+        )
     if label and len(label) > 1:
         raise AilcUserError(f"{len(label)} --label given for one results file. Fix: give at most one.")
     _single(paths[0], output, fmt, iteration, label[0] if label else None, table_only, dpi)
 
 
-def _single(path: Path, output: Path | None, fmt: str, iteration: int | None, label: str | None,
-            table_only: bool, dpi: int) -> None:
+def _single(
+    path: Path, output: Path | None, fmt: str, iteration: int | None, label: str | None, table_only: bool, dpi: int
+) -> None:
     from ..storage.results import load_results
     from .build import write_report
     from .context import RunView
@@ -165,8 +204,9 @@ def _single(path: Path, output: Path | None, fmt: str, iteration: int | None, la
     )
 
 
-def _compare(paths: list[Path], output: Path | None, fmt: str, labels: list[str] | None,
-             table_only: bool, dpi: int) -> None:
+def _compare(
+    paths: list[Path], output: Path | None, fmt: str, labels: list[str] | None, table_only: bool, dpi: int
+) -> None:
     from .compare import compare_table, load_views, write_compare
 
     if table_only:
@@ -177,5 +217,8 @@ def _compare(paths: list[Path], output: Path | None, fmt: str, labels: list[str]
         _warn(result.status_line)
     if result.table is not None:
         print_table(result.table)
-    console.print(f"comparison report: {result.markdown}, {result.html.name}, "
-                  f"{len(result.figures)} figures ({fmt})", markup=False, soft_wrap=True)
+    console.print(
+        f"comparison report: {result.markdown}, {result.html.name}, {len(result.figures)} figures ({fmt})",
+        markup=False,
+        soft_wrap=True,
+    )

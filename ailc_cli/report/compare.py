@@ -49,8 +49,10 @@ def resolve_labels(datas: list[RunData], labels: list[str] | None) -> list[str]:
     """
     if labels:
         if len(labels) != len(datas):
-            raise ReportError(f"{len(labels)} --label given for {len(datas)} results files. "
-                              "Fix: give one --label per file, in the order of the files, or none.")
+            raise ReportError(
+                f"{len(labels)} --label given for {len(datas)} results files. "
+                "Fix: give one --label per file, in the order of the files, or none."
+            )
         dup = [k for k, c in Counter(labels).items() if c > 1]
         if dup:
             raise ReportError(f"--label {dup[0]!r} is given twice. Fix: give each run its own label.")
@@ -67,8 +69,11 @@ def resolve_labels(datas: list[RunData], labels: list[str] | None) -> list[str]:
     return out
 
 
-SHORT_TITLES = {"sup_abs_ephi": r"peak $|e_\phi|$", "int_ephi_sq": r"$e_\phi$ energy",
-                "sup_abs_e_settled": r"settled $|e|$"}
+SHORT_TITLES = {
+    "sup_abs_ephi": r"peak $|e_\phi|$",
+    "int_ephi_sq": r"$e_\phi$ energy",
+    "sup_abs_e_settled": r"settled $|e|$",
+}
 
 
 def _runs_caption(views: list[RunView]) -> str:
@@ -122,10 +127,28 @@ def fig_compare_settled(views: list[RunView]) -> Figure:
             s = series(k)
             values = v.data.metrics["sup_abs_e_settled"]
             x = np.arange(v.n) + (k - (len(views) - 1) / 2) * width
-            bars = ax.bar(x, values[-1], width=width * 0.92, color=s.color, hatch=s.hatch, edgecolor="black",
-                          linewidth=0.6, label=f"{v.label}, iteration {v.J}", gid=f"bars:{v.label}")
-            (marker,) = ax.plot(x, values[0], linestyle="none", marker="D", markersize=4.5, markerfacecolor="white",
-                                markeredgecolor="black", label="_first", gid=f"first:{v.label}")
+            bars = ax.bar(
+                x,
+                values[-1],
+                width=width * 0.92,
+                color=s.color,
+                hatch=s.hatch,
+                edgecolor="black",
+                linewidth=0.6,
+                label=f"{v.label}, iteration {v.J}",
+                gid=f"bars:{v.label}",
+            )
+            (marker,) = ax.plot(
+                x,
+                values[0],
+                linestyle="none",
+                marker="D",
+                markersize=4.5,
+                markerfacecolor="white",
+                markeredgecolor="black",
+                label="_first",
+                gid=f"first:{v.label}",
+            )
             handles.append(bars)
             names.append(f"{v.label}, iteration {v.J}")
             shown += [values[0], values[-1]]
@@ -173,8 +196,14 @@ def compare_table(views: list[RunView]) -> Table:
         row.append(f"{float(v.data.metrics['norm_theta'][-1]):.2e}" if v.J and "norm_theta" in v.data.metrics else "–")
         row += [str(v.data.attrs.get("config_sha256", ""))[:12], str(v.data.path)]
         rows.append(row)
-    return Table(headers, rows, notes=["Error measures and θ are those of each run's last finished iteration; "
-                                        "– where a run's controller has no such measure."])
+    return Table(
+        headers,
+        rows,
+        notes=[
+            "Error measures and θ are those of each run's last finished iteration; "
+            "– where a run's controller has no such measure."
+        ],
+    )
 
 
 @dataclass
@@ -198,8 +227,10 @@ def default_compare_dir(paths: list[Path]) -> Path:
 def load_views(paths: Sequence[str | Path], labels: list[str] | None = None) -> list[RunView]:
     """Load every file (clear errors for bad ones) and label the runs."""
     if len(paths) < 2:
-        raise ReportError("--compare needs at least two results files. Fix: name two or more .h5 files, "
-                          "or drop --compare to report one run.")
+        raise ReportError(
+            "--compare needs at least two results files. Fix: name two or more .h5 files, "
+            "or drop --compare to report one run."
+        )
     datas = [load_results(p) for p in paths]
     return [RunView(d, lab) for d, lab in zip(datas, resolve_labels(datas, labels), strict=True)]
 
@@ -242,9 +273,14 @@ def write_compare(
     incomplete = [v for v in views if v.status != "complete"]
     status_line = None
     if incomplete:
-        status_line = ("Not every run completed: " + "; ".join(
-            f"{v.label} is {v.status.upper()} with {v.J} finished iteration{'s' if v.J != 1 else ''}"
-            for v in incomplete) + ". Each run is shown with the iterations its file holds.")
+        status_line = (
+            "Not every run completed: "
+            + "; ".join(
+                f"{v.label} is {v.status.upper()} with {v.J} finished iteration{'s' if v.J != 1 else ''}"
+                for v in incomplete
+            )
+            + ". Each run is shown with the iterations its file holds."
+        )
     entries, files = [], {}
     for name, (make, title) in COMPARE_FIGURES.items():
         fig = make(shown)

@@ -42,8 +42,9 @@ def _complete_iterations(d: RunData) -> int:
 def _trimmed(d: RunData) -> RunData:
     """``d`` with every per-iteration array cut to the complete iterations (``d`` itself if they agree)."""
     J = _complete_iterations(d)
-    arrays = [*d.signals.values(), *d.metrics.values()] + [d.parameters[k] for k in PER_ITERATION_PARAMETERS
-                                                            if k in d.parameters]
+    arrays = [*d.signals.values(), *d.metrics.values()] + [
+        d.parameters[k] for k in PER_ITERATION_PARAMETERS if k in d.parameters
+    ]
     if all(np.asarray(a).shape[0] == J for a in arrays):
         return d
     return dataclasses.replace(
@@ -91,8 +92,10 @@ class RunView:
         try:
             cfg = yaml.safe_load(self.data.config_yaml) or {}
         except yaml.YAMLError as exc:
-            raise ReportError(f"Results file '{self.data.path}' holds a config that is not valid YAML ({exc}). "
-                              "Fix: re-run the experiment.") from None
+            raise ReportError(
+                f"Results file '{self.data.path}' holds a config that is not valid YAML ({exc}). "
+                "Fix: re-run the experiment."
+            ) from None
         return cfg if isinstance(cfg, dict) else {}
 
     @property
@@ -123,22 +126,27 @@ class RunView:
             No finished iteration, or ``K`` outside ``1..J``.
         """
         if self.J == 0:
-            raise ReportError(f"Results file '{self.data.path}' holds no finished iteration, "
-                              "so there are no time signals to plot.")
+            raise ReportError(
+                f"Results file '{self.data.path}' holds no finished iteration, so there are no time signals to plot."
+            )
         if K is None:
             return self.J
         if not 1 <= int(K) <= self.J:
-            raise ReportError(f"--iteration {K} is out of range: '{self.data.path}' holds iterations 1 to {self.J}. "
-                              f"Fix: pass --iteration between 1 and {self.J}, or leave it out for the last.")
+            raise ReportError(
+                f"--iteration {K} is out of range: '{self.data.path}' holds iterations 1 to {self.J}. "
+                f"Fix: pass --iteration between 1 and {self.J}, or leave it out for the last."
+            )
         return int(K)
 
     # ---------------------------------------------------------------- labels
     def caption(self, iteration: int | None = None) -> str:
         """Provenance line of a figure: run, step, record interval, iteration(s), status."""
-        what = (f"iteration {iteration} of {self.J}" if iteration is not None
-                else (f"iterations 1–{self.J}" if self.J > 1 else f"iteration {self.J}"))
-        return (f"{self.label} · dt = {self.dt:g} s · record_dt = {self.record_dt:g} s · "
-                f"{what} · status {self.status}")
+        what = (
+            f"iteration {iteration} of {self.J}"
+            if iteration is not None
+            else (f"iterations 1–{self.J}" if self.J > 1 else f"iteration {self.J}")
+        )
+        return f"{self.label} · dt = {self.dt:g} s · record_dt = {self.record_dt:g} s · {what} · status {self.status}"
 
     def status_line(self) -> str | None:
         """One sentence for a run that did not complete, ``None`` if it did."""
@@ -149,8 +157,10 @@ class RunView:
         of = f" (of {planned} planned)" if planned else ""
         message = str(self.data.attrs.get("message") or "").strip().rstrip(".")
         if not message and self.status == "diverged" and "diverged_iteration" in self.data.attrs:
-            message = (f"diverged in iteration {self.data.attrs['diverged_iteration']} near "
-                       f"t = {float(self.data.attrs.get('diverged_time', float('nan'))):.4g} s")
+            message = (
+                f"diverged in iteration {self.data.attrs['diverged_iteration']} near "
+                f"t = {float(self.data.attrs.get('diverged_time', float('nan'))):.4g} s"
+            )
         head = {
             "diverged": "This run DIVERGED",
             "interrupted": "This run was INTERRUPTED",

@@ -52,15 +52,20 @@ def describe(data: RunData) -> str:
     n_ok = healthy_samples(trial)
     head = f"Iteration {trial.iteration} diverged at t = {trial.time:.4g} s"
     if not drawable(data):
-        return (f"{head}, before a second healthy sample was recorded: its initial state was already beyond "
-                "simulation.divergence_bound, or it blew up within the first record interval, so there is no "
-                "trial to draw. The file's /diverged group holds what was recorded.")
+        return (
+            f"{head}, before a second healthy sample was recorded: its initial state was already beyond "
+            "simulation.divergence_bound, or it blew up within the first record interval, so there is no "
+            "trial to draw. The file's /diverged group holds what was recorded."
+        )
     shown = [what for name, _, what in ROWS if name in trial.signals and (name != "ea" or "phi" in trial.signals)]
     t_last = float(data.time[n_ok - 1])
     last = f" (last healthy sample at t = {t_last:.4g} s)" if f"{t_last:.4g}" != f"{trial.time:.4g}" else ""
-    return (f"{head}{last}. The figure diverged_trial shows its "
-            + ", ".join(shown) + " up to the divergence, from the file's /diverged group; this trial is not "
-            "counted among the finished iterations.")
+    return (
+        f"{head}{last}. The figure diverged_trial shows its "
+        + ", ".join(shown)
+        + " up to the divergence, from the file's /diverged group; this trial is not "
+        "counted among the finished iterations."
+    )
 
 
 def fig_diverged(data: RunData, iteration: int | None = None, *, label: str | None = None) -> Figure:
@@ -92,17 +97,27 @@ def fig_diverged(data: RunData, iteration: int | None = None, *, label: str | No
             if name == "ea":
                 phi = np.asarray(trial.signals["phi"], dtype=float)[:n_ok].reshape(n_ok, -1)
                 for i in range(phi.shape[1]):
-                    ax.fill_between(t, -phi[:, i], phi[:, i], color=BAND, linewidth=0,
-                                    label=r"layer $\pm\phi_i(t)$" if i == 0 else "_layer")
+                    ax.fill_between(
+                        t,
+                        -phi[:, i],
+                        phi[:, i],
+                        color=BAND,
+                        linewidth=0,
+                        label=r"layer $\pm\phi_i(t)$" if i == 0 else "_layer",
+                    )
             for i in range(arr.shape[1]):
                 ax.plot(t, arr[:, i], label=view.joint(i), **series(i).line())
-            ax.axvline(trial.time, color="#b00020", linewidth=1.0, linestyle="--",
-                       label=f"divergence, t = {trial.time:.4g} s")
+            ax.axvline(
+                trial.time, color="#b00020", linewidth=1.0, linestyle="--", label=f"divergence, t = {trial.time:.4g} s"
+            )
             ax.set_xlim(t[0], max(trial.time, t[-1]))
             ax.set_ylabel(ylabel)
             ax.set_title(f"DIVERGED trial, iteration {trial.iteration}: {what}")
         axes[-1].set_xlabel("time $t$ (s)")
         figure_legend(fig)
-        add_caption(fig, f"{view.label} · dt = {view.dt:g} s · record_dt = {view.record_dt:g} s · diverged trial "
-                         f"(iteration {trial.iteration}) up to t = {trial.time:.4g} s · status {view.status}")
+        add_caption(
+            fig,
+            f"{view.label} · dt = {view.dt:g} s · record_dt = {view.record_dt:g} s · diverged trial "
+            f"(iteration {trial.iteration}) up to t = {trial.time:.4g} s · status {view.status}",
+        )
     return fig

@@ -36,8 +36,14 @@ def fig_feedforward(data: RunData, iteration: int | None = None, *, label: str |
             for j in range(J):
                 shade = 0.25 + 0.75 * (j + 1) / J
                 last = j == J - 1
-                ax.plot(t, uff[j, :, i], color=base.color, alpha=shade, linewidth=1.2 if last else 0.7,
-                        label=(f"iteration {j + 1}" if (last or j == 0) and i == 0 else "_nolegend_"))
+                ax.plot(
+                    t,
+                    uff[j, :, i],
+                    color=base.color,
+                    alpha=shade,
+                    linewidth=1.2 if last else 0.7,
+                    label=(f"iteration {j + 1}" if (last or j == 0) and i == 0 else "_nolegend_"),
+                )
             ax.set_xlim(t[0], t[-1])
             ax.set_ylabel(rf"$u_{{ff,{i + 1}}}(t)$ (N m)")
             ax.set_title(f"{view.joint(i)}: learned feedforward, iterations 1–{J} (darker: later)")

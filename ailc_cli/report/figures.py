@@ -94,8 +94,7 @@ def _step_note(view: RunView, metric: str) -> str:
     return STEP_MARK if _flagged(view, metric) else ""
 
 
-def _caption(view: RunView, K: int | None, metrics: tuple[str, ...] = (), extra: str = "",
-             zeros: bool = False) -> str:
+def _caption(view: RunView, K: int | None, metrics: tuple[str, ...] = (), extra: str = "", zeros: bool = False) -> str:
     """Caption line; a second line explains the dagger and the zero mark when used."""
     from ..convergence.report import study_of
 
@@ -131,8 +130,18 @@ def mark_zeros(ax: Axes, j: np.ndarray, values: np.ndarray, k: int) -> bool:
     bad = ~(np.asarray(values) > 0)
     if not np.any(bad):
         return False
-    ax.plot(j[bad], np.zeros(int(bad.sum())), transform=ax.get_xaxis_transform(), linestyle="none",
-            marker="v", markersize=6, clip_on=False, color=series(k).color, label="_zero", zorder=5)
+    ax.plot(
+        j[bad],
+        np.zeros(int(bad.sum())),
+        transform=ax.get_xaxis_transform(),
+        linestyle="none",
+        marker="v",
+        markersize=6,
+        clip_on=False,
+        color=series(k).color,
+        label="_zero",
+        zorder=5,
+    )
     return True
 
 
@@ -152,8 +161,15 @@ def draw_band(ax: Axes, view: RunView, metric: str, i: int | None, k: int | None
         return
     color = series(k if k is not None else i if i is not None else 0).color
     ext = np.where(b.usable, b.f_ext, np.nan)
-    ax.fill_between(b.j, np.where(b.usable, b.low, np.nan), np.where(b.usable, b.high, np.nan), color=color,
-                    alpha=0.18, linewidth=0, label="_band")
+    ax.fill_between(
+        b.j,
+        np.where(b.usable, b.low, np.nan),
+        np.where(b.usable, b.high, np.nan),
+        color=color,
+        alpha=0.18,
+        linewidth=0,
+        label="_band",
+    )
     ax.plot(b.j, ext, linestyle=":", linewidth=0.8, color=color, marker="x", markersize=5, label="_extrapolated")
 
 
@@ -196,8 +212,11 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
     with style():
         fig = new_figure(2.6)
         # a kind without the dead-zone error (the baselines, computed torque) shows the common metrics (B5)
-        shown = CONVERGENCE if all(m in data.metrics for m in CONVERGENCE) else tuple(
-            m for m in CONVERGENCE_COMMON if m in data.metrics)
+        shown = (
+            CONVERGENCE
+            if all(m in data.metrics for m in CONVERGENCE)
+            else tuple(m for m in CONVERGENCE_COMMON if m in data.metrics)
+        )
         axes = np.atleast_1d(fig.subplots(1, len(shown)))
         zeros = False
         for ax, metric in zip(axes, shown, strict=True):
@@ -237,8 +256,12 @@ def fig_parameters(data: RunData, iteration: int | None = None, *, label: str | 
         for row, name in enumerate(("1", "m")):
             for c in range(n_theta):
                 who = f", joint {c + 1}" if n_theta > 1 else ""
-                ax_t.plot(j0, theta[:, row, c], label=rf"$\theta_{{{name}}}$ (multiplies {name}{who})",
-                          **series(k).line(with_marker=True))
+                ax_t.plot(
+                    j0,
+                    theta[:, row, c],
+                    label=rf"$\theta_{{{name}}}$ (multiplies {name}{who})",
+                    **series(k).line(with_marker=True),
+                )
                 k += 1
         ax_t.set_ylabel(r"$\theta_j(T)$ (N m)")
         ax_t.set_title("robust-term gains at the end of each trial" + _step_note(view, "norm_theta"))
@@ -262,8 +285,9 @@ def fig_terms(data: RunData, iteration: int | None = None, *, label: str | None 
         for i, ax in enumerate(axes):
             for k, metric in enumerate(TERM_NAMES):
                 values = data.metrics[metric][:, i]
-                ax.plot(j, values, label=TERM_NAMES[metric] + _step_note(view, metric),
-                        **series(k).line(with_marker=True))
+                ax.plot(
+                    j, values, label=TERM_NAMES[metric] + _step_note(view, metric), **series(k).line(with_marker=True)
+                )
                 zeros |= mark_zeros(ax, j, values, k)
                 draw_band(ax, view, metric, i, k)
             log_axis(ax, np.stack([data.metrics[m][:, i] for m in TERM_NAMES]))
@@ -376,8 +400,13 @@ def fig_control(data: RunData, iteration: int | None = None, *, label: str | Non
         axes = np.atleast_1d(fig.subplots(view.n, 1, sharex=True))
         for i, ax in enumerate(axes):
             # solid for every joint: a chattering signal drawn dashed is unreadable
-            ax.plot(t, u[:, i], linewidth=0.6, color=series(i).color,
-                    label=rf"$u_{{{i + 1}}}(t)$, mean over each {view.record_dt:g} s interval")
+            ax.plot(
+                t,
+                u[:, i],
+                linewidth=0.6,
+                color=series(i).color,
+                label=rf"$u_{{{i + 1}}}(t)$, mean over each {view.record_dt:g} s interval",
+            )
             ax.set_xlim(t[0], t[-1])
             ax.set_ylabel(rf"$u_{{{i + 1}}}(t)$ (N m)")
             ax.set_title(f"{view.joint(i)} torque" + _step_note(view, "sup_abs_u"))
@@ -432,19 +461,40 @@ class FigureSpec:
 FIGURES: dict[str, FigureSpec] = {
     s.name: s
     for s in [
-        FigureSpec("convergence", fig_convergence, False,
-                   "Error measures against iteration (paper Figure 1).", ("sup_abs_e_settled",)),
-        FigureSpec("boundary_layer", fig_boundary_layer, True,
-                   "Auxiliary error inside the boundary layer ±φ (paper Figure 2).", ("ea", "phi")),
+        FigureSpec(
+            "convergence",
+            fig_convergence,
+            False,
+            "Error measures against iteration (paper Figure 1).",
+            ("sup_abs_e_settled",),
+        ),
+        FigureSpec(
+            "boundary_layer",
+            fig_boundary_layer,
+            True,
+            "Auxiliary error inside the boundary layer ±φ (paper Figure 2).",
+            ("ea", "phi"),
+        ),
         FigureSpec("tracking_error", fig_tracking_error, True, "Tracking error (paper Figure 3)."),
         FigureSpec("tracking", fig_tracking, True, "Joint positions against the reference (paper Figure 4)."),
         FigureSpec("control", fig_control, True, "Control torque, interval-averaged (paper Figure 5)."),
-        FigureSpec("parameters", fig_parameters, False,
-                   "Adaptive parameters at the end of each trial (boundedness).", ("norm_W", "norm_theta")),
-        FigureSpec("terms", fig_terms, False, "Peak size of each control-law term (what does the work).",
-                   tuple(TERM_NAMES)),
+        FigureSpec(
+            "parameters",
+            fig_parameters,
+            False,
+            "Adaptive parameters at the end of each trial (boundedness).",
+            ("norm_W", "norm_theta"),
+        ),
+        FigureSpec(
+            "terms", fig_terms, False, "Peak size of each control-law term (what does the work).", tuple(TERM_NAMES)
+        ),
         FigureSpec("observer", fig_observer, True, "Observer output and observation error.", ("e_tilde", "e_hat")),
-        FigureSpec("feedforward", fig_feedforward, False,
-                   "Learned feedforward uff_j(t) of every iteration (PD-type ILC, baselines B2).", ("uff",)),
+        FigureSpec(
+            "feedforward",
+            fig_feedforward,
+            False,
+            "Learned feedforward uff_j(t) of every iteration (PD-type ILC, baselines B2).",
+            ("uff",),
+        ),
     ]
 }

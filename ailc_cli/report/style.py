@@ -78,8 +78,12 @@ class SeriesStyle:
 
 def series(k: int) -> SeriesStyle:
     """Style of series ``k`` (0-based); cycles after eight series."""
-    return SeriesStyle(OKABE_ITO[k % len(OKABE_ITO)], LINESTYLES[k % len(LINESTYLES)],
-                       MARKERS[k % len(MARKERS)], HATCHES[k % len(HATCHES)])
+    return SeriesStyle(
+        OKABE_ITO[k % len(OKABE_ITO)],
+        LINESTYLES[k % len(LINESTYLES)],
+        MARKERS[k % len(MARKERS)],
+        HATCHES[k % len(HATCHES)],
+    )
 
 
 @contextlib.contextmanager
@@ -133,9 +137,11 @@ def save_figure(fig: Figure, path: Path, fmt: str, dpi: int = DEFAULT_DPI) -> Pa
     """
     from .. import __version__
 
-    metas: dict[str, dict[str, Any]] = {"png": {"Software": f"ailc {__version__}"},
-                                        "pdf": {"Creator": f"ailc {__version__}", "CreationDate": None},
-                                        "svg": {"Creator": f"ailc {__version__}", "Date": None}}
+    metas: dict[str, dict[str, Any]] = {
+        "png": {"Software": f"ailc {__version__}"},
+        "pdf": {"Creator": f"ailc {__version__}", "CreationDate": None},
+        "svg": {"Creator": f"ailc {__version__}", "Date": None},
+    }
     meta = metas[fmt]
     with style():
         fig.savefig(path, format=fmt, dpi=dpi, metadata=meta)

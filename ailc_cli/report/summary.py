@@ -72,8 +72,10 @@ def _md_cell(text: str) -> str:
 def table_markdown(t: Table) -> str:
     """A GitHub-flavoured Markdown table, notes as a paragraph under it."""
     head = ["<br>".join(_md_cell(x) for x in _header_lines(h) if x) for h in t.headers]
-    lines = ["| " + " | ".join(head) + " |",
-             "|" + "|".join(":---" if k == 0 or not t.numeric else "---:" for k in range(len(head))) + "|"]
+    lines = [
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join(":---" if k == 0 or not t.numeric else "---:" for k in range(len(head))) + "|",
+    ]
     lines += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in t.rows]
     if t.notes:
         lines += ["", " ".join(t.notes)]
@@ -104,7 +106,7 @@ def inline_html(text: str) -> str:
     out: list[str] = []
     pos = 0
     for m in _LINK.finditer(text):
-        out.append(_spans(text[pos:m.start()]))
+        out.append(_spans(text[pos : m.start()]))
         label, url = m.group(1), m.group(2)
         if _SAFE_URL.match(url):
             out.append(f'<a href="{html.escape(url, quote=True)}">{_spans(label)}</a>')

@@ -113,16 +113,23 @@ def metrics_table(view: RunView) -> Table:
     elif view.data.step_check:
         tol = view.data.step_check["attrs"].get("tolerance")
         if any(flagged.get(c.name) for c in METRIC_COLUMNS):
-            notes.append(f"† step-sensitive: moved more than the tolerance ({float(tol):.2g} relative) when the step "
-                         "was halved (ailc run --check-step); do not report it at this step (spec section 9).")
+            notes.append(
+                f"† step-sensitive: moved more than the tolerance ({float(tol):.2g} relative) when the step "
+                "was halved (ailc run --check-step); do not report it at this step (spec section 9)."
+            )
         else:
-            notes.append(f"Every metric shown moved less than the tolerance ({float(tol):.2g} relative) "
-                         "when the step was halved.")
+            notes.append(
+                f"Every metric shown moved less than the tolerance ({float(tol):.2g} relative) "
+                "when the step was halved."
+            )
     else:
-        notes.append("No step check in this file: run with --check-step to learn which metrics "
-                     "are step-sensitive (spec section 9).")
-    notes.append(f"t_s = t_settle = {view.t_settle:g} s; u is the average over each record interval "
-                 f"({view.record_dt:g} s).")
+        notes.append(
+            "No step check in this file: run with --check-step to learn which metrics "
+            "are step-sensitive (spec section 9)."
+        )
+    notes.append(
+        f"t_s = t_settle = {view.t_settle:g} s; u is the average over each record interval ({view.record_dt:g} s)."
+    )
     return Table(headers, rows, notes)
 
 
@@ -162,9 +169,21 @@ def provenance_table(view: RunView) -> Table:
         ["run name", _or_unknown(a.get("name"))],
         ["status", status],
         ["iterations", f"{view.J}" + (f" of {planned} planned" if planned else "")],
-        *([["controller", str(a["controller_kind"]) + (" — ORACLE: it reads the true state (and a model of the "
-                                                       "plant), not the measured positions" if a.get("oracle")
-                                                       else "")]] if "controller_kind" in a else []),
+        *(
+            [
+                [
+                    "controller",
+                    str(a["controller_kind"])
+                    + (
+                        " — ORACLE: it reads the true state (and a model of the plant), not the measured positions"
+                        if a.get("oracle")
+                        else ""
+                    ),
+                ]
+            ]
+            if "controller_kind" in a
+            else []
+        ),
         *([["scenarios (B4)", str(a["scenarios"])]] if a.get("scenarios") else []),
         ["tool", f"ailc {_or_unknown(a.get('ailc_version'))}"],
         ["config sha256", _or_unknown(a.get("config_sha256"))],
@@ -196,14 +215,28 @@ def provenance_table(view: RunView) -> Table:
     conv = study_of(view)
     if conv is not None:
         info = conv.info
-        rows.append(["convergence study", f"{info.levels} levels dt = {', '.join(f'{d:g}' for d in info.dt)} s "
-                     f"(ratio {info.ratio:g}), levels {', '.join(info.level_status)}; signals and rows of the "
-                     "finest level (ailc run --converge)"])
-    env = [f"{k.removesuffix('_version')} {a[k]}" for k in
-           ("python_version", "numpy_version", "numba_version", "h5py_version", "hdf5_version") if k in a]
+        rows.append(
+            [
+                "convergence study",
+                f"{info.levels} levels dt = {', '.join(f'{d:g}' for d in info.dt)} s "
+                f"(ratio {info.ratio:g}), levels {', '.join(info.level_status)}; signals and rows of the "
+                "finest level (ailc run --converge)",
+            ]
+        )
+    env = [
+        f"{k.removesuffix('_version')} {a[k]}"
+        for k in ("python_version", "numpy_version", "numba_version", "h5py_version", "hdf5_version")
+        if k in a
+    ]
     if env:
-        rows.append(["environment", ", ".join(env) + (f"; {a['platform']}" if a.get("platform") else "")
-                     + (f"; host {a['host']}" if a.get("host") else "")])
+        rows.append(
+            [
+                "environment",
+                ", ".join(env)
+                + (f"; {a['platform']}" if a.get("platform") else "")
+                + (f"; host {a['host']}" if a.get("host") else ""),
+            ]
+        )
     return Table([("item",), ("value",)], rows, numeric=False)
 
 
@@ -243,5 +276,9 @@ def settings_table(view: RunView) -> Table:
     for section in SETTINGS_SECTIONS:
         if section in cfg:
             rows.extend(_section_rows(section, cfg[section]))
-    return Table([("setting",), ("value",)], rows, numeric=False,
-                 notes=["The resolved config stored in the results file (defaults filled in)."])
+    return Table(
+        [("setting",), ("value",)],
+        rows,
+        numeric=False,
+        notes=["The resolved config stored in the results file (defaults filled in)."],
+    )

@@ -32,8 +32,9 @@ def scenario_summary(cfg) -> str:
         parts.append(f"disturbance {dist.kind}")
     pl = cfg.plant.payload
     if pl.mass > 0.0:
-        parts.append(f"payload {pl.mass:g} kg " + (f"from iteration {pl.from_iteration}" if pl.mode == "step"
-                                                     else "drifting in"))
+        parts.append(
+            f"payload {pl.mass:g} kg " + (f"from iteration {pl.from_iteration}" if pl.mode == "step" else "drifting in")
+        )
     if parts:
         parts.append(f"seed {cfg.seed}")
     return "; ".join(parts)

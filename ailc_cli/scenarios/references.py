@@ -76,8 +76,12 @@ def reference_arrays(ref, n: int, T: float | None) -> ReferenceArrays:
     if isinstance(ref, Multisine):
         K = len(ref.amplitude)
         phases = ref.phase if ref.phase is not None else [0.0] * K
-        sines = np.array([[per_joint(ref.amplitude[k], n), per_joint(ref.frequency[k], n), per_joint(phases[k], n)]
-                          for k in range(K)])
+        sines = np.array(
+            [
+                [per_joint(ref.amplitude[k], n), per_joint(ref.frequency[k], n), per_joint(phases[k], n)]
+                for k in range(K)
+            ]
+        )
         return ReferenceArrays(sines, per_joint(ref.offset, n), *_no_pp(n))
     if isinstance(ref, MinJerk):
         return _min_jerk(ref, n)
@@ -91,11 +95,11 @@ def _min_jerk(ref: MinJerk, n: int) -> ReferenceArrays:
     q0, q1, D = per_joint(ref.start, n), per_joint(ref.goal, n), float(ref.duration)
     d = q1 - q0
     coefs = np.zeros((PP_ORDER, 2, n))
-    coefs[0, 0] = 6.0 * d / D**5   # t^5
+    coefs[0, 0] = 6.0 * d / D**5  # t^5
     coefs[1, 0] = -15.0 * d / D**4  # t^4
-    coefs[2, 0] = 10.0 * d / D**3   # t^3
-    coefs[5, 0] = q0                # t^0
-    coefs[5, 1] = q1                # the hold
+    coefs[2, 0] = 10.0 * d / D**3  # t^3
+    coefs[5, 0] = q0  # t^0
+    coefs[5, 1] = q1  # the hold
     return ReferenceArrays(np.zeros((1, 3, n)), np.zeros(n), np.array([0.0, D, np.inf]), coefs)
 
 
@@ -122,11 +126,17 @@ def read_table(path: str | Path, n: int | None = None) -> np.ndarray:
         raise _refused("reference.path", f"cannot read the table '{p}': {exc}.", fix) from None
     data = np.asarray(data, dtype=float)
     if data.ndim != 2 or data.shape[0] < 4 or data.shape[1] < 2:
-        raise _refused("reference.path", f"the table '{p}' has shape {data.shape}; it needs at least 4 rows "
-                             "and the columns t, q_1..q_n.", fix)
+        raise _refused(
+            "reference.path",
+            f"the table '{p}' has shape {data.shape}; it needs at least 4 rows and the columns t, q_1..q_n.",
+            fix,
+        )
     if n is not None and data.shape[1] != n + 1:
-        raise _refused("reference.path", f"the table '{p}' has {data.shape[1] - 1} position columns; the "
-                             f"arm has {n} joints.", f"give the columns t, q_1..q_{n}.")
+        raise _refused(
+            "reference.path",
+            f"the table '{p}' has {data.shape[1] - 1} position columns; the arm has {n} joints.",
+            f"give the columns t, q_1..q_{n}.",
+        )
     if not np.all(np.isfinite(data)):
         raise _refused("reference.path", f"the table '{p}' holds a value that is not a finite number.", fix)
     if not np.all(np.diff(data[:, 0]) > 0):
@@ -149,11 +159,14 @@ def _table(ref: Table, n: int, T: float | None) -> ReferenceArrays:
     data = read_table(ref.path, n)
     t = data[:, 0]
     if T is not None and (t[0] > 0.0 or t[-1] < T):
-        raise _refused("reference.path", f"the table '{ref.path}' covers [{t[0]:g}, {t[-1]:g}] s, not the "
-                             f"trial [0, {T:g}] s.", "extend the samples to cover [0, T], or shorten simulation.T.")
+        raise _refused(
+            "reference.path",
+            f"the table '{ref.path}' covers [{t[0]:g}, {t[-1]:g}] s, not the trial [0, {T:g}] s.",
+            "extend the samples to cover [0, T], or shorten simulation.T.",
+        )
     spline = CubicSpline(t, data[:, 1:], axis=0, bc_type=ref.bc_type)
     coefs = np.zeros((PP_ORDER, t.size - 1, n))
-    coefs[PP_ORDER - 4:] = spline.c  # cubic: the three highest powers stay 0
+    coefs[PP_ORDER - 4 :] = spline.c  # cubic: the three highest powers stay 0
     return ReferenceArrays(np.zeros((1, 3, n)), np.zeros(n), np.ascontiguousarray(t), coefs)
 
 
@@ -183,9 +196,9 @@ def evaluate(arrays: ReferenceArrays, t: np.ndarray | float) -> tuple[np.ndarray
             power = PP_ORDER - 1 - k
             p0 += c[k] * x**power
             if power >= 1:
-                p1 += power * c[k] * x**(power - 1)
+                p1 += power * c[k] * x ** (power - 1)
             if power >= 2:
-                p2 += power * (power - 1) * c[k] * x**(power - 2)
+                p2 += power * (power - 1) * c[k] * x ** (power - 2)
         q += p0
         v += p1
         a += p2

@@ -144,11 +144,13 @@ def storage_error(exc: OSError, path: Path) -> AilcUserError | None:
         return DiskFullError(
             f"The disk holding '{path}' is full (or over quota). Everything committed before is kept in "
             f"'{path}' (status still 'running' if it could not be updated). Fix: free space, then continue "
-            "with --resume, or write elsewhere with -o.")
+            "with --resume, or write elsewhere with -o."
+        )
     if code in (errno.EACCES, errno.EPERM, errno.EROFS):
         return AilcUserError(
             f"Cannot write '{path}': permission denied or read-only file system ({exc.strerror or exc}). "
-            "Fix: choose a folder you can write to with -o.")
+            "Fix: choose a folder you can write to with -o."
+        )
     return None
 
 
@@ -229,11 +231,13 @@ class FilePair:
         if target.exists() and not overwrite:
             raise OutputExistsError(
                 f"Output file '{target}' already exists and is never overwritten silently. "
-                "Fix: choose another path with -o, or pass --overwrite to replace it.")
+                "Fix: choose another path with -o, or pass --overwrite to replace it."
+            )
         if overwrite and is_locked(target):
             raise FileInUseError(
                 f"'{target}' is held by a live ailc run, so --overwrite would replace a file that is still "
-                "being written. Fix: wait for that run to end (or stop it), or write to another file with -o.")
+                "being written. Fix: wait for that run to end (or stop it), or write to another file with -o."
+            )
         remove_stale(spare_path(target))
         remove_stale(partial_path(target))
         pair = cls(target, overwrite=overwrite, mirror=mirror)
@@ -280,8 +284,9 @@ class FilePair:
     def _work(self) -> _Copy:
         """The working copy, which a closed pair, or one committed once without a mirror, no longer has."""
         if self.work is None:
-            raise RuntimeError(f"'{self.target}': no working copy (the pair is closed, or was committed once "
-                               "without a mirror)")
+            raise RuntimeError(
+                f"'{self.target}': no working copy (the pair is closed, or was committed once without a mirror)"
+            )
         return self.work
 
     # -------------------------------------------------------------- writing
@@ -333,7 +338,8 @@ class FilePair:
                 except FileExistsError:
                     raise OutputExistsError(
                         f"Output file '{target}' appeared while this run computed its first iteration "
-                        "(another run writes to the same path). Fix: use another path with -o.") from None
+                        "(another run writes to the same path). Fix: use another path with -o."
+                    ) from None
                 os.unlink(work)
             fsync_dir(target.parent)
             synced.path = target
@@ -366,8 +372,10 @@ class FilePair:
     def _repair(self) -> None:
         """Rebuild the working copy from the committed one (after a write that failed half way)."""
         if self.done is None:
-            raise AilcUserError(f"The results file '{self.target}' could not be written and nothing of it was "
-                                "committed. Fix: see the error before this one.")
+            raise AilcUserError(
+                f"The results file '{self.target}' could not be written and nothing of it was "
+                "committed. Fix: see the error before this one."
+            )
         broken = self._work()
         broken.close()
         broken.path.unlink(missing_ok=True)

@@ -124,9 +124,11 @@ def _read_extras(path: Path, count: int) -> _Extras:
         div: dict[str, Any] | None = None
         if "diverged" in f:
             g = f["diverged"]
-            div = {"iteration": int(_attr(g.attrs.get("iteration", 0))),
-                   "time": float(_attr(g.attrs.get("time", np.nan))),
-                   "signals": {k: d[...] for k, d in g["signals"].items()} if "signals" in g else {}}
+            div = {
+                "iteration": int(_attr(g.attrs.get("iteration", 0))),
+                "time": float(_attr(g.attrs.get("time", np.nan))),
+                "signals": {k: d[...] for k, d in g["signals"].items()} if "signals" in g else {},
+            }
             for name in div["signals"]:
                 units.setdefault(name, SIGNAL_INFO.get(name, ("", ""))[1])
                 desc.setdefault(name, SIGNAL_INFO.get(name, ("", ""))[0])
@@ -153,11 +155,15 @@ def parse_iteration(value: str | int | None) -> int | None:
     try:
         k = int(value)
     except (TypeError, ValueError):
-        raise ExportError(f"--iteration {value!r} is neither a number nor 'all'. "
-                          "Fix: pass --iteration K (1-based) or --iteration all.") from None
+        raise ExportError(
+            f"--iteration {value!r} is neither a number nor 'all'. "
+            "Fix: pass --iteration K (1-based) or --iteration all."
+        ) from None
     if k < 1:
-        raise ExportError(f"--iteration {k} is out of range: iterations count from 1. "
-                          "Fix: pass --iteration K with K >= 1, or --iteration all.")
+        raise ExportError(
+            f"--iteration {k} is out of range: iterations count from 1. "
+            "Fix: pass --iteration K with K >= 1, or --iteration all."
+        )
     return k
 
 
@@ -179,31 +185,39 @@ def default_output(source: Path, fmt: str, sweep: bool) -> Path:
 def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
     if is_folder:
         if out.exists() and not out.is_dir():
-            raise OutputPathError(f"CSV export folder '{out}' exists and is not a folder. "
-                                  "Fix: pass another -o DIR.")
+            raise OutputPathError(f"CSV export folder '{out}' exists and is not a folder. Fix: pass another -o DIR.")
         if out.is_dir() and any(out.iterdir()) and not overwrite:
-            raise OutputExistsError(f"CSV export folder '{out}' exists and is not empty; ailc never overwrites "
-                                    "silently. Fix: pass another -o DIR, or --overwrite to replace its files.")
+            raise OutputExistsError(
+                f"CSV export folder '{out}' exists and is not empty; ailc never overwrites "
+                "silently. Fix: pass another -o DIR, or --overwrite to replace its files."
+            )
     else:
         if out.is_dir():
             raise OutputPathError(f"Export path '{out}' is a folder. Fix: name a file, e.g. -o {out / 'run'}.")
         if out.exists() and not overwrite:
-            raise OutputExistsError(f"Export file '{out}' already exists; ailc never overwrites silently. "
-                                    "Fix: pass another -o PATH, or --overwrite to replace it.")
+            raise OutputExistsError(
+                f"Export file '{out}' already exists; ailc never overwrites silently. "
+                "Fix: pass another -o PATH, or --overwrite to replace it."
+            )
     folder = out if is_folder else out.parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputPathError(f"Cannot create the export folder '{folder}' ({exc.strerror or exc}). "
-                              "Fix: choose a folder you can write to with -o.") from None
+        raise OutputPathError(
+            f"Cannot create the export folder '{folder}' ({exc.strerror or exc}). "
+            "Fix: choose a folder you can write to with -o."
+        ) from None
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputPathError(f"Cannot write into the folder '{folder}' (no permission). "
-                              "Fix: choose a folder you can write to with -o.")
+        raise OutputPathError(
+            f"Cannot write into the folder '{folder}' (no permission). Fix: choose a folder you can write to with -o."
+        )
 
 
 def _write_error(exc: OSError, out: Path) -> OutputPathError:
-    return OutputPathError(f"Cannot write the export '{out}' ({exc.strerror or exc}): a full disk, a read-only "
-                           "file system or no permission. Fix: free space, or choose another path with -o.")
+    return OutputPathError(
+        f"Cannot write the export '{out}' ({exc.strerror or exc}): a full disk, a read-only "
+        "file system or no permission. Fix: free space, or choose another path with -o."
+    )
 
 
 # --------------------------------------------------------------- the content
@@ -242,8 +256,10 @@ def _units(data: RunData, extras: _Extras) -> dict[str, Any]:
 
 
 def _descriptions(data: RunData, extras: _Extras) -> dict[str, Any]:
-    return {"signals": dict(extras.signal_descriptions),
-            "metrics": {k: _metric_description(data, k) for k in data.metrics}}
+    return {
+        "signals": dict(extras.signal_descriptions),
+        "metrics": {k: _metric_description(data, k) for k in data.metrics},
+    }
 
 
 def _attrs(data: RunData) -> dict[str, Any]:
@@ -317,8 +333,7 @@ def _columns(name: str, arr: np.ndarray, unit: str) -> tuple[list[str], np.ndarr
     if arr.ndim == 2:
         names = [f"{name}_{i + 1}{_unit_label(unit)}" for i in range(arr.shape[1])]
     else:  # a signal with more than one axis per sample: C order, indices joined by '_'
-        names = ["_".join([name, *(str(i + 1) for i in idx)]) + _unit_label(unit)
-                 for idx in np.ndindex(*arr.shape[1:])]
+        names = ["_".join([name, *(str(i + 1) for i in idx)]) + _unit_label(unit) for idx in np.ndindex(*arr.shape[1:])]
     return names, flat
 
 
@@ -374,6 +389,7 @@ def _write_mat(path: Path, content: dict[str, Any]) -> None:
 
     def write(tmp: Path) -> None:  # appendmat=False: the temporary name is written as it is
         savemat(tmp, content, appendmat=False, oned_as="column", long_field_names=True, do_compression=True)
+
     _atomic(path, write)
 
 
@@ -381,12 +397,14 @@ def _write_npz(path: Path, content: Mapping[str, Any]) -> None:
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **content)
+
     _atomic(path, write)
 
 
 def _write_bytes(path: Path, data: bytes) -> None:
     def write(tmp: Path) -> None:
         tmp.write_bytes(data)
+
     _atomic(path, write)
 
 
@@ -394,8 +412,14 @@ def _output_path(out: Path, fmt: str) -> Path:
     return out if fmt == "csv" or out.suffix == f".{fmt}" else out.with_name(out.name + f".{fmt}")
 
 
-def export_results(source: str | Path, fmt: str = "mat", iteration: str | int | None = None,
-                   out: str | Path | None = None, *, overwrite: bool = False) -> Export:
+def export_results(
+    source: str | Path,
+    fmt: str = "mat",
+    iteration: str | int | None = None,
+    out: str | Path | None = None,
+    *,
+    overwrite: bool = False,
+) -> Export:
     """Export a results file, or a sweep folder's summary, as ``.mat``, CSV or ``.npz``.
 
     Parameters
@@ -432,22 +456,36 @@ def export_results(source: str | Path, fmt: str = "mat", iteration: str | int | 
     target = _output_path(Path(out) if out is not None else default_output(source, fmt, sweep), fmt)
     if sweep:
         if k is not None:
-            raise ExportError(f"--iteration {k}: '{source}' is a sweep folder, whose summary table holds every "
-                              "point's final iteration (and every iteration's metrics). Fix: leave out --iteration, "
-                              "or export one point's file from its points/ folder.")
+            raise ExportError(
+                f"--iteration {k}: '{source}' is a sweep folder, whose summary table holds every "
+                "point's final iteration (and every iteration's metrics). Fix: leave out --iteration, "
+                "or export one point's file from its points/ folder."
+            )
         return _export_sweep(source, fmt, target, overwrite)
     data = load_results(source)
     J = data.iterations
     if k is not None and k > J:
-        raise ExportError(f"--iteration {k} is out of range: '{source}' holds {J} finished iteration"
-                          f"{'s' if J != 1 else ''} (status {data.status}). "
-                          + (f"Fix: pass --iteration 1 to {J}, or --iteration all." if J else
-                             "Fix: export with --iteration all (only the diverged trial, if any, is there)."))
+        raise ExportError(
+            f"--iteration {k} is out of range: '{source}' holds {J} finished iteration"
+            f"{'s' if J != 1 else ''} (status {data.status}). "
+            + (
+                f"Fix: pass --iteration 1 to {J}, or --iteration all."
+                if J
+                else "Fix: export with --iteration all (only the diverged trial, if any, is there)."
+            )
+        )
     js = list(range(J)) if k is None else [k - 1]
     extras = _read_extras(source, J)
     _check_output(target, fmt == "csv", overwrite)
-    result = Export(source, fmt, target, status=data.status, message=str(data.attrs.get("message", "")),
-                    iterations=[j + 1 for j in js], diverged=extras.diverged is not None)
+    result = Export(
+        source,
+        fmt,
+        target,
+        status=data.status,
+        message=str(data.attrs.get("message", "")),
+        iterations=[j + 1 for j in js],
+        diverged=extras.diverged is not None,
+    )
     try:
         if fmt == "mat":
             _write_mat(target, _run_mat(data, extras, js))
@@ -476,13 +514,20 @@ def _write_run_csv(folder: Path, data: RunData, extras: _Extras, js: list[int]) 
         _write_bytes(p, _trial_csv(data.time, extras.diverged["signals"], extras.signal_units))
         paths.append(p)
     meta = {
-        "source": str(data.path), "status": data.status, "message": str(data.attrs.get("message", "")),
+        "source": str(data.path),
+        "status": data.status,
+        "message": str(data.attrs.get("message", "")),
         "iterations": [j + 1 for j in js],
-        "diverged": None if extras.diverged is None else
-        {"iteration": extras.diverged["iteration"], "time": extras.diverged["time"], "file": "diverged.csv"},
-        "files": [x.name for x in paths], "units": _units(data, extras), "descriptions": _descriptions(data, extras),
-        "provenance": {"file": _attrs(data), "per_iteration": {k: [v[j] for j in js if j < len(v)]
-                                                               for k, v in extras.provenance.items()}},
+        "diverged": None
+        if extras.diverged is None
+        else {"iteration": extras.diverged["iteration"], "time": extras.diverged["time"], "file": "diverged.csv"},
+        "files": [x.name for x in paths],
+        "units": _units(data, extras),
+        "descriptions": _descriptions(data, extras),
+        "provenance": {
+            "file": _attrs(data),
+            "per_iteration": {k: [v[j] for j in js if j < len(v)] for k, v in extras.provenance.items()},
+        },
         "config": data.config_yaml,
         "not_in_csv": sorted(k for k in data.parameters) + sorted(f"reference/{k}" for k in data.reference),
     }
@@ -504,18 +549,27 @@ def _export_sweep(folder: Path, fmt: str, target: Path, overwrite: bool) -> Expo
             summary = {}
             for c in table.columns:
                 col = table.table[c]
-                summary[matlab_name(c)] = (np.asarray(col, dtype=object) if col.dtype.kind in "OUS"
-                                           else np.asarray(col, dtype=float))
-            content = {"summary": summary, "columns": np.asarray(table.columns, dtype=object).reshape(1, -1),
-                       "keys": np.asarray(table.keys, dtype=object).reshape(1, -1),
-                       "metrics": {matlab_name(k): v for k, v in table.metrics.items()},
-                       "units": {"metrics": {matlab_name(k): metric_units(k) for k in table.metrics}},
-                       "attrs": {matlab_name(k): (v if isinstance(v, (str, int, float)) else str(v))
-                                 for k, v in table.attrs.items()}}
+                summary[matlab_name(c)] = (
+                    np.asarray(col, dtype=object) if col.dtype.kind in "OUS" else np.asarray(col, dtype=float)
+                )
+            content = {
+                "summary": summary,
+                "columns": np.asarray(table.columns, dtype=object).reshape(1, -1),
+                "keys": np.asarray(table.keys, dtype=object).reshape(1, -1),
+                "metrics": {matlab_name(k): v for k, v in table.metrics.items()},
+                "units": {"metrics": {matlab_name(k): metric_units(k) for k in table.metrics}},
+                "attrs": {
+                    matlab_name(k): (v if isinstance(v, (str, int, float)) else str(v)) for k, v in table.attrs.items()
+                },
+            }
             _write_mat(target, content)
         elif fmt == "npz":
-            content = {f"table/{c}": np.asarray(table.table[c]).astype(str) if table.table[c].dtype.kind in "OS"
-                       else np.asarray(table.table[c]) for c in table.columns}
+            content = {
+                f"table/{c}": np.asarray(table.table[c]).astype(str)
+                if table.table[c].dtype.kind in "OS"
+                else np.asarray(table.table[c])
+                for c in table.columns
+            }
             content.update({f"metrics/{k}": v for k, v in table.metrics.items()})
             content["columns"] = np.asarray(table.columns, dtype=str)
             content["keys"] = np.asarray(table.keys, dtype=str)

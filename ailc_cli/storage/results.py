@@ -97,8 +97,10 @@ SIGNAL_INFO: dict[str, tuple[str, str]] = {
     "fnn": ("filtered-FNN term W^T xi", "N m"),
     "robust": ("robust learning term sgn(ephi) theta^T Y", "N m"),
     "stab": ("stabilization term ephi Y^T Y", "N m"),
-    "ed": ("velocity error as the controller knows it: dirty derivative of e_m, or qd' - q' if measured "
-           "(baselines B1)", "rad/s"),
+    "ed": (
+        "velocity error as the controller knows it: dirty derivative of e_m, or qd' - q' if measured (baselines B1)",
+        "rad/s",
+    ),
     "uff": ("learned feedforward uff_j(t) the trial applied (baselines B2)", "N m"),
 }
 SQUEEZED = ("m",)  # signals stored (J, N) when they have one column (schema 1)
@@ -119,36 +121,43 @@ def check_output_path(path: Path, overwrite: bool) -> None:
     path = Path(path)
     if path.is_dir():
         raise OutputPathError(
-            f"Output path '{path}' is a folder, not a results file. "
-            f"Fix: name a file, e.g. -o {path / 'run.h5'}.")
+            f"Output path '{path}' is a folder, not a results file. Fix: name a file, e.g. -o {path / 'run.h5'}."
+        )
     if path.exists() and not overwrite:
         raise OutputExistsError(
             f"Output file '{path}' already exists and is never overwritten silently. "
-            "Fix: choose another path with -o, or pass --overwrite to replace it.")
+            "Fix: choose another path with -o, or pass --overwrite to replace it."
+        )
     if overwrite and is_locked(path):
         raise FileInUseError(
             f"'{path}' is held by a live ailc run, so --overwrite would replace a file that is still being "
-            "written. Fix: wait for that run to end (or stop it), or write to another file with -o.")
+            "written. Fix: wait for that run to end (or stop it), or write to another file with -o."
+        )
     folder = path.parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
-        raise OutputPathError(f"Cannot create the folder of '{path}': '{folder}' (or a folder above it) is a file. "
-                              "Fix: choose another path with -o.") from None
+        raise OutputPathError(
+            f"Cannot create the folder of '{path}': '{folder}' (or a folder above it) is a file. "
+            "Fix: choose another path with -o."
+        ) from None
     except OSError as exc:
         raise OutputPathError(
             f"Cannot create the folder '{folder}' for '{path}' ({exc.strerror or exc}): a missing drive, "
-            "a read-only file system or no permission. Fix: choose a folder you can write to with -o.") from None
+            "a read-only file system or no permission. Fix: choose a folder you can write to with -o."
+        ) from None
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputPathError(f"Cannot write into the folder '{folder}' (no permission). "
-                              "Fix: choose a folder you can write to with -o.")
+        raise OutputPathError(
+            f"Cannot write into the folder '{folder}' (no permission). Fix: choose a folder you can write to with -o."
+        )
 
 
 def _user_error(exc: OSError, path: Path) -> AilcUserError | None:
     err = storage_error(exc, path)
     if err is None and isinstance(exc, (PermissionError, FileNotFoundError, NotADirectoryError, IsADirectoryError)):
-        err = OutputPathError(f"Cannot write '{path}' ({exc.strerror or exc}). "
-                              "Fix: choose a folder you can write to with -o.")
+        err = OutputPathError(
+            f"Cannot write '{path}' ({exc.strerror or exc}). Fix: choose a folder you can write to with -o."
+        )
     return err
 
 
@@ -166,14 +175,23 @@ def _describe(name: str) -> str:
 def _append_rows(group: h5py.Group, name: str, j: int, row: np.ndarray, **create: Any) -> h5py.Dataset:
     """Set row ``j`` (0-based) of the resizable ``group/name``, made from the row's shape when absent."""
     if 0 in row.shape:
-        raise AilcUserError(f"Cannot store {group.name}/{name}: its iteration rows are empty (shape {row.shape}), "
-                            "so the config gives an empty layout (e.g. controller.fnn.centers without centers). "
-                            "Fix: give every FNN input at least one center.")
+        raise AilcUserError(
+            f"Cannot store {group.name}/{name}: its iteration rows are empty (shape {row.shape}), "
+            "so the config gives an empty layout (e.g. controller.fnn.centers without centers). "
+            "Fix: give every FNN input at least one center."
+        )
     d = group.get(name)
     if d is None:
         # rows of iterations that did not compute it (a resumed older file) read NaN, never 0
-        d = group.create_dataset(name, shape=(0, *row.shape), maxshape=(None, *row.shape), dtype=row.dtype,
-                                 chunks=(1, *row.shape) if row.shape else (1024,), fillvalue=np.nan, **create)
+        d = group.create_dataset(
+            name,
+            shape=(0, *row.shape),
+            maxshape=(None, *row.shape),
+            dtype=row.dtype,
+            chunks=(1, *row.shape) if row.shape else (1024,),
+            fillvalue=np.nan,
+            **create,
+        )
     if tuple(d.shape[1:]) != tuple(row.shape):
         raise ValueError(f"/{group.name}/{name}: iteration rows of shape {row.shape}, the file has {d.shape[1:]}")
     d.resize(j + 1, axis=0)
@@ -227,13 +245,22 @@ class ResultsWriter:
     the name is claimed exclusively before any time is spent.
     """
 
-    def __init__(self, path: str | Path, cfg: ExperimentConfig, setup: Setup, *, overwrite: bool = False,
-                 mirror: bool = True, _pair: FilePair | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        cfg: ExperimentConfig,
+        setup: Setup,
+        *,
+        overwrite: bool = False,
+        mirror: bool = True,
+        _pair: FilePair | None = None,
+    ):
         self.path = Path(path)
         self.cfg = cfg
         self.count = 0
-        self.profile_dt = float(getattr(setup.params, "profile_dt", None) or cfg.simulation.profile_dt
-                                or cfg.simulation.record_dt)
+        self.profile_dt = float(
+            getattr(setup.params, "profile_dt", None) or cfg.simulation.profile_dt or cfg.simulation.record_dt
+        )
         env = environment()
         self._code = (env["ailc_version"], env["git_commit"])
         engine = getattr(setup, "engine", None)
@@ -297,8 +324,9 @@ class ResultsWriter:
         f.create_group("provenance")
 
     @classmethod
-    def reopen(cls, path: str | Path, cfg: ExperimentConfig, setup: Setup, *,
-               force: bool = False) -> tuple[ResultsWriter, Resume | None]:
+    def reopen(
+        cls, path: str | Path, cfg: ExperimentConfig, setup: Setup, *, force: bool = False
+    ) -> tuple[ResultsWriter, Resume | None]:
         """Reopen an unfinished file of the same config to continue its run.
 
         Returns the writer and an :class:`ailc_cli.iterations.Resume` (``None``
@@ -337,15 +365,22 @@ class ResultsWriter:
             status = str(_attr(f.attrs.get("status", "")))
             diffs = config_differences(_text(f["config"][()]), str(_attr(f.attrs.get("config_sha256", ""))), cfg)
             if diffs:
-                raise AilcUserError(f"Cannot resume '{path}': it was written by a different config ("
-                                    + "; ".join(diffs[:6]) + ("; ..." if len(diffs) > 6 else "")
-                                    + "). Fix: resume with the config that made it, or run to a new file with -o.")
+                raise AilcUserError(
+                    f"Cannot resume '{path}': it was written by a different config ("
+                    + "; ".join(diffs[:6])
+                    + ("; ..." if len(diffs) > 6 else "")
+                    + "). Fix: resume with the config that made it, or run to a new file with -o."
+                )
             if status == "complete":
-                raise AilcUserError(f"Cannot resume '{path}': the run is already complete. Fix: nothing to do, "
-                                    "or run to a new file with -o.")
+                raise AilcUserError(
+                    f"Cannot resume '{path}': the run is already complete. Fix: nothing to do, "
+                    "or run to a new file with -o."
+                )
             if status == "diverged":
-                raise AilcUserError(f"Cannot resume '{path}': the run diverged, and continuing would diverge again. "
-                                    "Fix: change the config and run to a new file with -o.")
+                raise AilcUserError(
+                    f"Cannot resume '{path}': the run diverged, and continuing would diverge again. "
+                    "Fix: change the config and run to a new file with -o."
+                )
             count = int(f.attrs.get("iterations_completed", 0))
             writer = cls(path, cfg, setup, _pair=pair)
             writer.count = count
@@ -355,7 +390,8 @@ class ResultsWriter:
                     f"Cannot resume '{path}': its iterations were computed by other code ({others}), this is "
                     f"ailc {writer._code[0]} at git commit {writer._code[1] or 'unknown'}. Mixing them would give "
                     "a file whose iterations no single version reproduces. Fix: resume with the code that made "
-                    "it, or pass --force to continue anyway (the file then records it), or run to a new file.")
+                    "it, or pass --force to continue anyway (the file then records it), or run to a new file."
+                )
             profiles = writer._profiles(f, count)
             resume: Resume | None = None
             if count:
@@ -363,8 +399,14 @@ class ResultsWriter:
 
                 resume = Resume(count + 1, carry_profile=profiles)
             env = environment()
-            note = (f"resumed at iteration {count + 1} by ailc {env['ailc_version']} ({env['git_commit'] or 'no git'})"
-                    f" with --force although iterations were computed by {others}") if others else ""
+            note = (
+                (
+                    f"resumed at iteration {count + 1} by ailc {env['ailc_version']} ({env['git_commit'] or 'no git'})"
+                    f" with --force although iterations were computed by {others}"
+                )
+                if others
+                else ""
+            )
             old_note = str(_attr(f.attrs.get("forced_resume", "")))
 
             def reopened(g: h5py.File) -> None:
@@ -375,9 +417,16 @@ class ResultsWriter:
                 for group in ("signals", "parameters", "metrics", "provenance"):
                     g.require_group(group)
                 extra = {"forced_resume": (old_note + "; " if old_note else "") + note} if note else {}
-                g.attrs.update({"status": "running", "message": "", "resumed_utc": utc_now(),
-                                "resumed_ailc_version": env["ailc_version"], "resumed_git_commit": env["git_commit"],
-                                **extra})
+                g.attrs.update(
+                    {
+                        "status": "running",
+                        "message": "",
+                        "resumed_utc": utc_now(),
+                        "resumed_ailc_version": env["ailc_version"],
+                        "resumed_git_commit": env["git_commit"],
+                        **extra,
+                    }
+                )
                 for k in ("finished_utc", "diverged_iteration", "diverged_time", "wall_time_total"):
                     if k in g.attrs:
                         del g.attrs[k]
@@ -400,8 +449,13 @@ class ResultsWriter:
             return ""
         mine_v, mine_c = self._code
         # strict=False: a damaged file's columns may differ in length; the shorter one decides, as before
-        other = sorted({(v, c) for v, c in zip(versions, commits, strict=False)
-                        if v != mine_v or (c and mine_c and c != mine_c) or bool(c) != bool(mine_c)})
+        other = sorted(
+            {
+                (v, c)
+                for v, c in zip(versions, commits, strict=False)
+                if v != mine_v or (c and mine_c and c != mine_c) or bool(c) != bool(mine_c)
+            }
+        )
         return ", ".join(f"ailc {v} at git commit {c or 'unknown'}" for v, c in other)
 
     def _profiles(self, f: h5py.File, count: int) -> dict[str, np.ndarray]:
@@ -416,12 +470,15 @@ class ResultsWriter:
             label = int(d.attrs.get("iteration", -1)) if d is not None else None
             if label != count:
                 have = "none" if d is None else f"iteration {label}'s"
-                raise AilcUserError(f"Cannot resume '{self.path}': it lacks the {name} profile of iteration {count} "
-                                    f"(it has {have}). Fix: run to a new file with -o.")
+                raise AilcUserError(
+                    f"Cannot resume '{self.path}': it lacks the {name} profile of iteration {count} "
+                    f"(it has {have}). Fix: run to a new file with -o."
+                )
             profiles[name] = d[...]
         if not profiles:
-            raise AilcUserError(f"Cannot resume '{self.path}': it holds no profiles to continue from. "
-                                "Fix: run to a new file with -o.")
+            raise AilcUserError(
+                f"Cannot resume '{self.path}': it holds no profiles to continue from. Fix: run to a new file with -o."
+            )
         return profiles
 
     # ------------------------------------------------------------------ writes
@@ -457,8 +514,9 @@ class ResultsWriter:
             sig = f["signals"]
             for name, arr in it.signals.items():
                 new = name not in sig
-                d = _append_rows(sig, name, j, _signal_rows(name, arr),
-                                 compression="gzip", compression_opts=4, shuffle=True)
+                d = _append_rows(
+                    sig, name, j, _signal_rows(name, arr), compression="gzip", compression_opts=4, shuffle=True
+                )
                 if new and name in self._info:
                     d.attrs["description"], d.attrs["units"] = self._info[name]
             par = f["parameters"]
@@ -502,21 +560,30 @@ class ResultsWriter:
 
         def change(f: h5py.File) -> None:
             # a run that diverged in its first iteration still names what it records, with 0 rows
-            for group, rows in (("signals", {k: _signal_rows(k, v) for k, v in it.signals.items()}),
-                                ("parameters", {f"{k}_T": np.asarray(v, dtype=float) for k, v in it.carry_T.items()})):
+            for group, rows in (
+                ("signals", {k: _signal_rows(k, v) for k, v in it.signals.items()}),
+                ("parameters", {f"{k}_T": np.asarray(v, dtype=float) for k, v in it.carry_T.items()}),
+            ):
                 for name, row in rows.items():
                     if name not in f[group] and 0 not in row.shape:
                         shape = row.shape
-                        d = f[group].create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype="f8",
-                                                    chunks=(1, *shape), fillvalue=np.nan)
+                        d = f[group].create_dataset(
+                            name,
+                            shape=(0, *shape),
+                            maxshape=(None, *shape),
+                            dtype="f8",
+                            chunks=(1, *shape),
+                            fillvalue=np.nan,
+                        )
                         if name in self._info:
                             d.attrs["description"], d.attrs["units"] = self._info[name]
             g = f.require_group("diverged")
             g.attrs.update({"iteration": it.j, "time": diverged_at})
             sig = g.require_group("signals")
             for name, arr in it.signals.items():
-                sig.create_dataset(name, data=_signal_rows(name, arr), compression="gzip", compression_opts=4,
-                                   shuffle=True)
+                sig.create_dataset(
+                    name, data=_signal_rows(name, arr), compression="gzip", compression_opts=4, shuffle=True
+                )
 
         self._write(change)
 
@@ -530,10 +597,17 @@ class ResultsWriter:
 
     def write_step_check(self, check: StepCheck) -> None:
         """Store the ``--check-step`` comparison (see :class:`StepCheck`)."""
+
         def change(f: h5py.File) -> None:
             g = f.require_group("step_check")
-            g.attrs.update({"dt": check.dt, "dt_fine": check.dt_fine, "tolerance": check.tolerance,
-                            "status_fine": check.status_fine})
+            g.attrs.update(
+                {
+                    "dt": check.dt,
+                    "dt_fine": check.dt_fine,
+                    "tolerance": check.tolerance,
+                    "status_fine": check.status_fine,
+                }
+            )
             rel = g.require_group("relative_change")
             for name, value in check.relative_change.items():
                 d = rel.create_dataset(name, data=value)
@@ -575,8 +649,9 @@ class ResultsWriter:
     def __enter__(self) -> ResultsWriter:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         pair = getattr(self, "pair", None)
         if pair is None or pair.work is None and pair.done is None:
             return
@@ -584,8 +659,11 @@ class ResultsWriter:
             self.finish("interrupted", "the writer was closed without a final status")
             return
         kind = "interrupted" if issubclass(exc_type, KeyboardInterrupt) else "failed"
-        message = (f"interrupted after {self.count} finished iterations" if kind == "interrupted"
-                   else f"{exc_type.__name__}: {exc}")
+        message = (
+            f"interrupted after {self.count} finished iterations"
+            if kind == "interrupted"
+            else f"{exc_type.__name__}: {exc}"
+        )
         try:
             with interrupts.deferred():
                 self.finish(kind, message)
@@ -690,8 +768,10 @@ def _layout_problem(f: h5py.File) -> str | None:
             if ranks and d.ndim not in ranks:
                 return f"/{group}/{name} has {d.ndim} dimensions, not {' or '.join(map(str, ranks))}."
             if d.ndim == 0 or d.shape[0] < count:
-                return (f"/{group}/{name} holds {d.shape[0] if d.ndim else 0} iterations, "
-                        f"but iterations_completed says {count}.")
+                return (
+                    f"/{group}/{name} holds {d.shape[0] if d.ndim else 0} iterations, "
+                    f"but iterations_completed says {count}."
+                )
     return None
 
 
@@ -738,28 +818,42 @@ def open_results(path: str | Path) -> h5py.File:
     if not path.exists():
         raise _fail(path, "no such file.", "check the path (ailc run prints where it wrote).")
     if path.is_dir():
-        raise _fail(path, "it is a directory without a sweep.yaml, so neither a results file nor a sweep.",
-                    "name a .h5 file made by 'ailc run', or a folder made by 'ailc sweep'.")
+        raise _fail(
+            path,
+            "it is a directory without a sweep.yaml, so neither a results file nor a sweep.",
+            "name a .h5 file made by 'ailc run', or a folder made by 'ailc sweep'.",
+        )
     if not _has_hdf5_signature(path):
         raise _fail(path, "it is not an HDF5 file.", "name a .h5 file made by 'ailc run'.")
     try:
         f = h5py.File(path, "r", locking=False)
     except OSError as exc:
-        raise _fail(path, f"HDF5 could not open it ({exc}); it is probably truncated or corrupted.",
-                    "re-run the experiment.") from None
+        raise _fail(
+            path, f"HDF5 could not open it ({exc}); it is probably truncated or corrupted.", "re-run the experiment."
+        ) from None
     try:
         version = f.attrs.get("schema_version")
         if version is None:
-            raise _fail(path, "it has no 'schema_version' attribute, so it was not written by ailc.",
-                        "name a file made by 'ailc run'.")
+            raise _fail(
+                path,
+                "it has no 'schema_version' attribute, so it was not written by ailc.",
+                "name a file made by 'ailc run'.",
+            )
         try:
             version = int(version)
         except (TypeError, ValueError):
-            raise _fail(path, f"its schema_version {version!r} is not a number, so it was not written by ailc.",
-                        "name a file made by 'ailc run'.") from None
+            raise _fail(
+                path,
+                f"its schema_version {version!r} is not a number, so it was not written by ailc.",
+                "name a file made by 'ailc run'.",
+            ) from None
         if version > SCHEMA_VERSION:
-            raise _fail(path, f"its schema_version {version} is newer than this ailc reads ({SCHEMA_VERSION}), "
-                        "so it was written by a newer ailc.", "upgrade ailc (pip install -U ailc).")
+            raise _fail(
+                path,
+                f"its schema_version {version} is newer than this ailc reads ({SCHEMA_VERSION}), "
+                "so it was written by a newer ailc.",
+                "upgrade ailc (pip install -U ailc).",
+            )
         problem = _layout_problem(f)
         if problem:
             raise _fail(path, problem, "name a complete file made by 'ailc run'.")
@@ -768,8 +862,9 @@ def open_results(path: str | Path) -> h5py.File:
         raise
     except Exception as exc:  # HDF5 errors reading damaged metadata
         f.close()
-        raise _fail(path, f"HDF5 could not read its layout ({exc}); it is probably corrupted.",
-                    "re-run the experiment.") from None
+        raise _fail(
+            path, f"HDF5 could not read its layout ({exc}); it is probably corrupted.", "re-run the experiment."
+        ) from None
     return f
 
 

@@ -50,8 +50,9 @@ class ResultsSink(Protocol):
     def __enter__(self) -> Self:
         """Open the sink before the first trial."""
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         """Close it; ``exc_type`` is set when the run was left by an exception (nothing called ``finish``)."""
 
     def append(self, it: IterationResult) -> None:

@@ -63,9 +63,11 @@ def results_summary(path: str | Path) -> dict[str, Any]:
         diverged = {"iteration": _plain(a.get("diverged_iteration")), "time": _plain(a.get("diverged_time"))}
     step = None
     if data.step_check is not None:
-        step = {"tolerance": _plain(data.step_check["attrs"].get("tolerance")),
-                "relative_change": {k: _plain(v) for k, v in data.step_check["relative_change"].items()},
-                "flagged": sorted(k for k, v in data.step_check["flagged"].items() if v)}
+        step = {
+            "tolerance": _plain(data.step_check["attrs"].get("tolerance")),
+            "relative_change": {k: _plain(v) for k, v in data.step_check["relative_change"].items()},
+            "flagged": sorted(k for k, v in data.step_check["flagged"].items() if v),
+        }
     return {
         "summary_version": SUMMARY_VERSION,
         "status": data.status,
@@ -79,7 +81,8 @@ def results_summary(path: str | Path) -> dict[str, Any]:
         "iterations_planned": _plain(a.get("iterations_planned")),
         "diverged": diverged,
         "metric_units": {k: METRIC_UNITS.get(k, "") for k in data.metrics},
-        "iterations": [{"iteration": j + 1, "metrics": {k: _plain(v[j]) for k, v in data.metrics.items()}}
-                       for j in range(J)],
+        "iterations": [
+            {"iteration": j + 1, "metrics": {k: _plain(v[j]) for k, v in data.metrics.items()}} for j in range(J)
+        ],
         "step_check": step,
     }

@@ -63,15 +63,24 @@ class ConsoleEvents(SweepEvents):
 
     def __init__(self) -> None:
         self.progress = Progress(
-            TextColumn("points"), BarColumn(), MofNCompleteColumn(), TextColumn("elapsed"), TimeElapsedColumn(),
-            TextColumn("ETA"), TimeRemainingColumn(), console=console, transient=False,
+            TextColumn("points"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("elapsed"),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=console,
+            transient=False,
         )
         self.bar: TaskID | None = None
 
     def started(self, prepared: Prepared, executor_description: str) -> None:
         total = len(prepared.points)
-        console.print(f"[bold]sweep[/] {prepared.sweep_dir}: {total} points, {prepared.done} already finished, "
-                      f"{len(prepared.to_run)} to run on {executor_description}")
+        console.print(
+            f"[bold]sweep[/] {prepared.sweep_dir}: {total} points, {prepared.done} already finished, "
+            f"{len(prepared.to_run)} to run on {executor_description}"
+        )
         self.progress.start()
         self.bar = self.progress.add_task("points", total=len(prepared.to_run))
 
@@ -79,8 +88,11 @@ class ConsoleEvents(SweepEvents):
         style = STYLE.get(result.status, "")
         width = len(str(total))
         line = Text.assemble(
-            f"[{finished:>{width}}/{total}] ", (f"{result.status:<11}", style), f" {point.id}  ",
-            format_values(point.values, point.labels), "  ",
+            f"[{finished:>{width}}/{total}] ",
+            (f"{result.status:<11}", style),
+            f" {point.id}  ",
+            format_values(point.values, point.labels),
+            "  ",
         )
         if result.ok:
             line.append(_headline(result.final))
@@ -110,16 +122,19 @@ def _print_dry_run(prepared: Prepared, workers: int) -> None:
         table.add_row(e["id"], *[escape(c) for c in cells], state)
     console.print(table)
     for p in prepared.invalid:
-        err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"),
-                          soft_wrap=True)
+        err_console.print(
+            Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"), soft_wrap=True
+        )
     if not prepared.to_run:
         console.print("Every point is finished; nothing to run.")
         return
     est = estimate(prepared.to_run, workers)
     rates = ", ".join(f"{r:,.0f} steps/s with {m} rules" for m, r in est.steps_per_second.items())
-    console.print(f"{len(prepared.to_run)} points to run; estimated {est.seconds_serial:,.1f} s on one core, "
-                  f"about {est.seconds_wall:,.1f} s with {workers} workers (measured {rates}); "
-                  f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression.")
+    console.print(
+        f"{len(prepared.to_run)} points to run; estimated {est.seconds_serial:,.1f} s on one core, "
+        f"about {est.seconds_wall:,.1f} s with {workers} workers (measured {rates}); "
+        f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression."
+    )
 
 
 def _make_executor(kind: ExecutorKind, workers: int, scheduler: str | None) -> Executor[Any]:
@@ -134,14 +149,20 @@ def _make_executor(kind: ExecutorKind, workers: int, scheduler: str | None) -> E
 
 def _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers) -> None:
     if resume is not None and (target is not None or grid or zip_ or set_):
-        raise SweepError("--resume DIR continues the sweep recorded in DIR and takes no CONFIG, --grid, --zip or "
-                         "--set. Fix: drop them, or re-run the full sweep command with -o DIR to add points.")
+        raise SweepError(
+            "--resume DIR continues the sweep recorded in DIR and takes no CONFIG, --grid, --zip or "
+            "--set. Fix: drop them, or re-run the full sweep command with -o DIR to add points."
+        )
     if resume is None and target is None:
-        raise SweepError("Name a config or sweep file, or --resume DIR. "
-                         "Fix: e.g. ailc sweep configs/paper.yaml --grid controller.lam=5,10 -o outputs/sweep-lam.")
+        raise SweepError(
+            "Name a config or sweep file, or --resume DIR. "
+            "Fix: e.g. ailc sweep configs/paper.yaml --grid controller.lam=5,10 -o outputs/sweep-lam."
+        )
     if executor is ExecutorKind.dask and not scheduler:
-        raise SweepError("--executor dask needs --scheduler tcp://HOST:PORT. "
-                         "Fix: give the scheduler address, or use --executor dask-local for a local cluster.")
+        raise SweepError(
+            "--executor dask needs --scheduler tcp://HOST:PORT. "
+            "Fix: give the scheduler address, or use --executor dask-local for a local cluster."
+        )
     if scheduler and executor is not ExecutorKind.dask:
         raise SweepError("--scheduler is only used with --executor dask. Fix: add --executor dask.")
     if workers is not None and workers < 1:
@@ -264,8 +285,10 @@ def sweep_command(
         data = read_yaml(target)
         if is_sweep_file(data):
             if grid or zip_:
-                raise SweepError(f"'{target}' is a sweep file; --grid and --zip go with an experiment config. "
-                                 "Fix: put the values in the sweep file's grid/zip.")
+                raise SweepError(
+                    f"'{target}' is a sweep file; --grid and --zip go with an experiment config. "
+                    "Fix: put the values in the sweep file's grid/zip."
+                )
             spec = spec_from_dict(data, str(target), target.parent)  # the file as written, checked first
             if set_:
                 sets = dict(spec.set)
@@ -283,24 +306,36 @@ def sweep_command(
 
     study = converge_setting(converge, levels, ratio)
     if resume is not None and study is not None:
-        raise SweepError("--resume DIR continues the sweep with the setting recorded in DIR. Fix: drop --converge, "
-                         "--levels and --ratio.")
-    prepared = prepare_sweep(spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold,
-                             converge=study)
+        raise SweepError(
+            "--resume DIR continues the sweep with the setting recorded in DIR. Fix: drop --converge, "
+            "--levels and --ratio."
+        )
+    prepared = prepare_sweep(
+        spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold, converge=study
+    )
     if prepared.manifest.definition.get("converge") and executor is not ExecutorKind.local:
-        raise SweepError("A --converge sweep runs each point's levels in the worker that writes its files, so it "
-                         "needs the local executor. Fix: drop --executor (and --scheduler).")
+        raise SweepError(
+            "A --converge sweep runs each point's levels in the worker that writes its files, so it "
+            "needs the local executor. Fix: drop --executor (and --scheduler)."
+        )
     for w in prepared.warnings:
         err_console.print(Text.assemble(("warning: ", "yellow"), w), soft_wrap=True)
     if prepared.dropped:
-        err_console.print(Text.assemble(("warning: ", "yellow"), f"--force: {prepared.dropped} points of the old base "
-                          "are no longer listed in the manifest; their files stay in points/."), soft_wrap=True)
+        err_console.print(
+            Text.assemble(
+                ("warning: ", "yellow"),
+                f"--force: {prepared.dropped} points of the old base "
+                "are no longer listed in the manifest; their files stay in points/.",
+            ),
+            soft_wrap=True,
+        )
     if dry_run:
         _print_dry_run(prepared, n_workers)
         return
     for p in prepared.invalid:
-        err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"),
-                          soft_wrap=True)
+        err_console.print(
+            Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"), soft_wrap=True
+        )
 
     sigterm_as_keyboard_interrupt()
     events = ConsoleEvents()
@@ -313,14 +348,19 @@ def sweep_command(
     except KeyboardInterrupt:
         counts = prepared.manifest.counts()
         done = counts.get("complete", 0) + counts.get("diverged", 0)
-        err_console.print(f"[yellow]sweep interrupted[/]: {done} of {len(prepared.points)} points finished and kept; "
-                          f"{prepared.sweep_dir / 'sweep.yaml'} says which. Resume with: "
-                          f"ailc sweep --resume {prepared.sweep_dir}", soft_wrap=True)
+        err_console.print(
+            f"[yellow]sweep interrupted[/]: {done} of {len(prepared.points)} points finished and kept; "
+            f"{prepared.sweep_dir / 'sweep.yaml'} says which. Resume with: "
+            f"ailc sweep --resume {prepared.sweep_dir}",
+            soft_wrap=True,
+        )
         raise
     except OSError as exc:  # the coordinator's own writes: a full disk, a folder made read-only, ...
-        raise SweepError(f"The sweep stopped: cannot write in '{prepared.sweep_dir}' ({exc}). Every point that "
-                         "finished before is kept in its file. Fix: free disk space or restore write access, then "
-                         f"ailc sweep --resume {prepared.sweep_dir}.") from None
+        raise SweepError(
+            f"The sweep stopped: cannot write in '{prepared.sweep_dir}' ({exc}). Every point that "
+            "finished before is kept in its file. Fix: free disk space or restore write access, then "
+            f"ailc sweep --resume {prepared.sweep_dir}."
+        ) from None
     _print_result(result)
     if result.exit_code:
         raise typer.Exit(code=result.exit_code)
@@ -329,8 +369,10 @@ def sweep_command(
 def _print_result(result) -> None:
     counts = result.manifest.counts()
     text = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
-    console.print(f"[bold]done[/]: {text}; summary: {result.sweep_dir / 'summary.csv'}, "
-                  f"{result.sweep_dir / 'summary.h5'}; manifest: {result.sweep_dir / 'sweep.yaml'}")
+    console.print(
+        f"[bold]done[/]: {text}; summary: {result.sweep_dir / 'summary.csv'}, "
+        f"{result.sweep_dir / 'summary.h5'}; manifest: {result.sweep_dir / 'sweep.yaml'}"
+    )
     if result.failures:
         table = Table(title="Points that did not complete", title_style="bold red")
         table.add_column("point")

@@ -66,9 +66,11 @@ def comparison_table(rows: list[Row], axes: list[str], threshold: float):
         if r.status != "complete":
             cells[-1] += f" ({r.status})"
         body.append(cells)
-    notes = ["Common metrics of spec B5 only: every controller kind has them. Final iteration of each point; "
-             "(oracle) marks a controller that reads the true state (and, for computed torque, a model).",
-             "Every metric per joint is in summary.csv and summary.h5."]
+    notes = [
+        "Common metrics of spec B5 only: every controller kind has them. Final iteration of each point; "
+        "(oracle) marks a controller that reads the true state (and, for computed torque, a model).",
+        "Every metric per joint is in summary.csv and summary.h5.",
+    ]
     return Table(headers, body, notes, numeric=True)
 
 
@@ -91,8 +93,16 @@ def figure_bars(rows: list[Row], axes: list[str], caption: str):
                     ys.append(final_max(match[0], metric))
             st = series(k)
             oracle = any(oracle_mark(r) for r in rows if r.labels.get(axes[0], "?") == v)
-            ax.bar(xs, ys, width, color=st.color, hatch=st.hatch, edgecolor="black", linewidth=0.4,
-                   label=v + (" (oracle)" if oracle else ""))
+            ax.bar(
+                xs,
+                ys,
+                width,
+                color=st.color,
+                hatch=st.hatch,
+                edgecolor="black",
+                linewidth=0.4,
+                label=v + (" (oracle)" if oracle else ""),
+            )
         ax.set_xticks(range(len(groups)), groups, rotation=20, fontsize=7)
         ax.set_yscale("log")
         ax.set_ylabel(f"{name} ({units})")
@@ -124,15 +134,22 @@ def figure_convergence_by(rows: list[Row], axes: list[str], caption: str, thresh
                     continue
                 y = np.max(np.asarray(arr, dtype=float).reshape(len(arr), -1), axis=1)
                 st = series(k)
-                ax.plot(np.arange(1, len(y) + 1), y, color=st.color, linestyle=st.linestyle, marker=st.marker,
-                        markersize=3, label=line + oracle_mark(r))
+                ax.plot(
+                    np.arange(1, len(y) + 1),
+                    y,
+                    color=st.color,
+                    linestyle=st.linestyle,
+                    marker=st.marker,
+                    markersize=3,
+                    label=line + oracle_mark(r),
+                )
         ax.axhline(threshold, color="0.5", linewidth=0.6, linestyle=":", label="_threshold")
         ax.set_yscale("log")
         ax.set_title(f"{last}: {panel}", fontsize=8)
         ax.set_xlabel("iteration")
         ax.set_ylabel("settled |e|, max over joints (rad)")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    for ax in panels[len(panels_of):]:
+    for ax in panels[len(panels_of) :]:
         ax.set_visible(False)
     figure_legend(fig, ncols=min(len(lines_of), 4))
     add_caption(fig, caption)

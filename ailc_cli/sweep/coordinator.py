@@ -135,9 +135,16 @@ def _definition(spec: SweepSpec) -> dict[str, Any]:
 
 
 def _entry(point: Point, keys: list[str]) -> dict[str, Any]:
-    return {"id": point.id, "sha256": point.recorded_sha256, "file": point.file,
-            "values": point_values(point.cfg, keys), "status": "pending", "message": "",
-            "iterations_completed": 0, "wall_time": None}
+    return {
+        "id": point.id,
+        "sha256": point.recorded_sha256,
+        "file": point.file,
+        "values": point_values(point.cfg, keys),
+        "status": "pending",
+        "message": "",
+        "iterations_completed": 0,
+        "wall_time": None,
+    }
 
 
 def _rebuild(manifest: Manifest, base_raw: dict[str, Any], warnings: list[str], sweep_dir: Path) -> dict[str, Point]:
@@ -153,8 +160,10 @@ def _rebuild(manifest: Manifest, base_raw: dict[str, Any], warnings: list[str], 
         try:
             cfg = point_config(base_raw, e["values"])
         except ConfigError as exc:
-            raise SweepError(f"Point {e['id']} of the manifest [{format_values(e['values'])}] no longer validates "
-                             f"with this ailc: {exc} Fix: start the sweep in a new directory.") from None
+            raise SweepError(
+                f"Point {e['id']} of the manifest [{format_values(e['values'])}] no longer validates "
+                f"with this ailc: {exc} Fix: start the sweep in a new directory."
+            ) from None
         hashes = known_hashes(cfg)
         p = Point(dict(e["values"]), cfg, hashes[0], labels=dict(e.get("labels") or {}))
         if p.id != e["id"]:
@@ -162,8 +171,10 @@ def _rebuild(manifest: Manifest, base_raw: dict[str, Any], warnings: list[str], 
             if old in hashes[1:] and read_point_file(sweep_dir / e["file"], old).finished:
                 p.stored_sha256 = old  # named by an older ailc's hash: finished, so kept as it is
             else:
-                warnings.append(f"point {e['id']} [{format_values(e['values'])}] resolves to another config hash "
-                                f"under this ailc version; it is rerun as {p.id}.")
+                warnings.append(
+                    f"point {e['id']} [{format_values(e['values'])}] resolves to another config hash "
+                    f"under this ailc version; it is rerun as {p.id}."
+                )
                 e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending")
         points[p.id] = p
     return points
@@ -221,8 +232,10 @@ def prepare_sweep(
 
     if spec is None:
         if existing is None:
-            raise SweepError(f"Nothing to resume in '{sweep_dir}': it has no {MANIFEST}. "
-                             "Fix: name a directory made by 'ailc sweep', or start the sweep with a config.")
+            raise SweepError(
+                f"Nothing to resume in '{sweep_dir}': it has no {MANIFEST}. "
+                "Fix: name a directory made by 'ailc sweep', or start the sweep with a config."
+            )
         manifest = existing
         points = _rebuild(manifest, manifest.base_config, warnings, sweep_dir)
         if threshold is not None:
@@ -244,7 +257,8 @@ def prepare_sweep(
                 f"(base hash {existing.base_sha256[:16]} recorded, {plan.base_sha256[:16]} now; recorded base: "
                 f"{existing.base_path}). Mixing bases would make the summary compare unlike experiments. "
                 "Fix: write to another directory with -o, restore the base config, or pass --force to rebuild the "
-                "manifest for the new base (point files whose config is unchanged are reused).")
+                "manifest for the new base (point files whose config is unchanged are reused)."
+            )
         old = existing if same_base else None  # a manifest of the same base: its keys and threshold carry over
         keys = list(dict.fromkeys([*(old.keys if old is not None else []), *spec.keys]))
         manifest = Manifest(
@@ -287,19 +301,22 @@ def prepare_sweep(
         if pf.finished:
             e.update(status=pf.status, message=pf.message, iterations_completed=pf.iterations_completed)
         elif pf.usable and pf.status in RESUMABLE and pf.iterations_completed > 0:
-            e.update(status="pending", message=f"resume: {pf.iterations_completed} of {pf.iterations_planned} "
-                     f"iterations are finished in its file (it said '{pf.status}')",
-                     iterations_completed=pf.iterations_completed)
+            e.update(
+                status="pending",
+                message=f"resume: {pf.iterations_completed} of {pf.iterations_planned} "
+                f"iterations are finished in its file (it said '{pf.status}')",
+                iterations_completed=pf.iterations_completed,
+            )
             to_run.append(points[e["id"]])
             resume.add(e["id"])
         else:
             reason = {"missing": "", "corrupt": f"rerun: {pf.problem}", "stale": f"rerun: {pf.problem}"}.get(
-                pf.status, f"rerun: its file says '{pf.status}'")
+                pf.status, f"rerun: its file says '{pf.status}'"
+            )
             e.update(status="pending", message=reason, iterations_completed=0)
             to_run.append(points[e["id"]])
     options = {"force": force, "skip_invalid": skip_invalid, "threshold": threshold, "converge": converge}
-    return Prepared(sweep_dir, manifest, points, to_run, added, dropped, invalid, warnings, resume, spec, options,
-                    plan)
+    return Prepared(sweep_dir, manifest, points, to_run, added, dropped, invalid, warnings, resume, spec, options, plan)
 
 
 # --------------------------------------------------------------------- run
@@ -336,12 +353,26 @@ class SweepResult:
         return 0 if not self.failures else 1
 
 
-def _task(point: Point, sweep_dir: Path, threshold: float, resume: bool, ships_files: bool,
-          converge: dict[str, Any] | None = None) -> PointTask:
+def _task(
+    point: Point,
+    sweep_dir: Path,
+    threshold: float,
+    resume: bool,
+    ships_files: bool,
+    converge: dict[str, Any] | None = None,
+) -> PointTask:
     path = (sweep_dir / point.file).resolve()
     data = path.read_bytes() if resume and ships_files else None
-    return PointTask(point.id, point.sha256, point.cfg.model_dump(mode="json"), str(path), threshold,
-                     resume=resume, data=data, converge=converge)
+    return PointTask(
+        point.id,
+        point.sha256,
+        point.cfg.model_dump(mode="json"),
+        str(path),
+        threshold,
+        resume=resume,
+        data=data,
+        converge=converge,
+    )
 
 
 GUARDED_SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None)
@@ -383,8 +414,12 @@ def write_summary(sweep_dir: Path, manifest: Manifest) -> list:
     """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files."""
     rows = build_rows(manifest.points, sweep_dir, manifest.threshold)
     write_csv(rows, manifest.keys, sweep_dir / "summary.csv")
-    write_h5(rows, manifest.keys, sweep_dir / "summary.h5",
-             {"threshold": manifest.threshold, "base_sha256": manifest.base_sha256, "base_path": manifest.base_path})
+    write_h5(
+        rows,
+        manifest.keys,
+        sweep_dir / "summary.h5",
+        {"threshold": manifest.threshold, "base_sha256": manifest.base_sha256, "base_path": manifest.base_path},
+    )
     return rows
 
 
@@ -444,10 +479,15 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
 
     def record(point: Point, result: PointResult) -> None:
         _make_durable(sweep_dir, point.file)
-        manifest.set_status(point.id, result.status, result.message,
-                            iterations_completed=result.iterations_completed,
-                            wall_time=round(result.wall_time, 3), worker=result.worker,
-                            resumed_from=result.resumed_from)
+        manifest.set_status(
+            point.id,
+            result.status,
+            result.message,
+            iterations_completed=result.iterations_completed,
+            wall_time=round(result.wall_time, 3),
+            worker=result.worker,
+            resumed_from=result.resumed_from,
+        )
         results.append(result)
         events.point_finished(point, result, len(results), total)
 
@@ -456,8 +496,14 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             submitted = False
             while queue and len(inflight) < executor.capacity:
                 point = queue.pop(0)
-                task = _task(point, sweep_dir, manifest.threshold, point.id in prepared.resume, ships,
-                             manifest.definition.get("converge"))
+                task = _task(
+                    point,
+                    sweep_dir,
+                    manifest.threshold,
+                    point.id in prepared.resume,
+                    ships,
+                    manifest.definition.get("converge"),
+                )
                 inflight[executor.submit(task)] = (point, task)
                 manifest.set_status(point.id, "running", "")
                 events.point_started(point)
@@ -498,5 +544,13 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
     return SweepResult(sweep_dir, manifest, results, prepared.done)
 
 
-__all__ = ["Prepared", "SweepEvents", "SweepResult", "lookup", "point_values", "prepare_sweep", "run_sweep",
-           "write_summary"]
+__all__ = [
+    "Prepared",
+    "SweepEvents",
+    "SweepResult",
+    "lookup",
+    "point_values",
+    "prepare_sweep",
+    "run_sweep",
+    "write_summary",
+]

@@ -42,8 +42,10 @@ def _import_distributed():
     try:
         import distributed
     except ImportError:
-        raise AilcUserError("The Dask executors need dask.distributed, which is not installed. "
-                            "Fix: pip install 'ailc[dask]', or use the local pool (--executor local).") from None
+        raise AilcUserError(
+            "The Dask executors need dask.distributed, which is not installed. "
+            "Fix: pip install 'ailc[dask]', or use the local pool (--executor local)."
+        ) from None
     return distributed
 
 
@@ -78,8 +80,12 @@ class DaskExecutor:
         distributed = self._distributed = _import_distributed()
         if self.scheduler is None:
             self._cluster = distributed.LocalCluster(
-                n_workers=self.workers, threads_per_worker=1, processes=True,
-                host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                n_workers=self.workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
             )
             address = self._cluster.scheduler_address
         else:
@@ -88,8 +94,10 @@ class DaskExecutor:
             self._client = distributed.Client(address, timeout=CONNECT_TIMEOUT)  # default client for distributed.wait
         except (OSError, TimeoutError) as exc:
             self.__exit__(None, None, None)
-            raise AilcUserError(f"Cannot connect to the Dask scheduler at {address} ({exc}). "
-                                "Fix: check the address (tcp://HOST:PORT) and that the scheduler runs.") from None
+            raise AilcUserError(
+                f"Cannot connect to the Dask scheduler at {address} ({exc}). "
+                "Fix: check the address (tcp://HOST:PORT) and that the scheduler runs."
+            ) from None
         threads = sum(self._client.nthreads().values())
         if threads == 0:
             self._client.wait_for_workers(1, timeout=60)
@@ -99,8 +107,9 @@ class DaskExecutor:
         self.description = f"{where} ({threads} worker threads)"
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if self._client is not None:
             self._client.close()
             self._client = None

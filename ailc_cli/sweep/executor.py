@@ -58,8 +58,9 @@ class Executor(Protocol[H]):
     def __enter__(self) -> Self:
         """Start the resources (processes, a cluster connection)."""
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         """Release them; points still running are stopped."""
 
     def submit(self, task: PointTask) -> H:

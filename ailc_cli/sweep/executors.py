@@ -63,8 +63,9 @@ class SerialExecutor:
     def __enter__(self) -> SerialExecutor:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self._pending.clear()
 
     def submit(self, task: PointTask) -> cf.Future:
@@ -198,16 +199,21 @@ class LocalExecutor:
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         # spawn: the worker is a child of this process (forkserver's are children of the server)
         parent = os.getpid() if self.start_method == "spawn" else None
-        return cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=mp.get_context(self.start_method),
-                                      initializer=_init_worker, initargs=(parent,))
+        return cf.ProcessPoolExecutor(
+            max_workers=self.capacity,
+            mp_context=mp.get_context(self.start_method),
+            initializer=_init_worker,
+            initargs=(parent,),
+        )
 
     def __enter__(self) -> LocalExecutor:
         self._env.__enter__()  # workers spawn lazily, so the variables stay set while the pool lives
         self._pool = self._new_pool()
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         try:
             if self._pool is not None:
                 self._pool.shutdown(wait=True, cancel_futures=True)

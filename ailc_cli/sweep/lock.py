@@ -75,10 +75,13 @@ class SweepLock:
                 f"Sweep folder '{self.sweep_dir}' is in use by another 'ailc sweep'{who}; two coordinators "
                 "would race on its sweep.yaml and point files, so this one did not start and wrote nothing. "
                 "Fix: wait for that sweep to finish (or stop it with Ctrl-C), then resume with "
-                f"'ailc sweep --resume {self.sweep_dir}', or write to another folder with -o.") from None
+                f"'ailc sweep --resume {self.sweep_dir}', or write to another folder with -o."
+            ) from None
         except OSError as exc:
-            raise SweepError(f"Cannot create or lock the sweep folder '{self.sweep_dir}' ({exc.strerror or exc}). "
-                             "Fix: choose a folder you can write to with -o.") from None
+            raise SweepError(
+                f"Cannot create or lock the sweep folder '{self.sweep_dir}' ({exc.strerror or exc}). "
+                "Fix: choose a folder you can write to with -o."
+            ) from None
         self._lock = lock
         return self
 

@@ -108,8 +108,10 @@ class Manifest:
 
 
 def _bad(path: Path, what: str) -> SweepError:
-    return SweepError(f"Cannot read sweep manifest '{path}': {what} Fix: point at a directory made by 'ailc sweep', "
-                      "or start a new sweep in another directory.")
+    return SweepError(
+        f"Cannot read sweep manifest '{path}': {what} Fix: point at a directory made by 'ailc sweep', "
+        "or start a new sweep in another directory."
+    )
 
 
 def load_manifest(sweep_dir: Path) -> Manifest:
@@ -137,8 +139,10 @@ def load_manifest(sweep_dir: Path) -> Manifest:
     except (TypeError, ValueError):
         raise _bad(path, f"its 'ailc_sweep' version {data['ailc_sweep']!r} is not a number.") from None
     if version > FORMAT_VERSION:
-        raise SweepError(f"Sweep manifest '{path}' has format {data['ailc_sweep']}, newer than this ailc reads "
-                         f"({FORMAT_VERSION}). Fix: upgrade ailc.")
+        raise SweepError(
+            f"Sweep manifest '{path}' has format {data['ailc_sweep']}, newer than this ailc reads "
+            f"({FORMAT_VERSION}). Fix: upgrade ailc."
+        )
     try:
         base = data["base"]
         points = list(data.get("points") or [])

@@ -165,8 +165,9 @@ def base_hashes(base_raw: dict[str, Any]) -> list[str]:
     return known_hashes(load_config(data=base_raw, check=False))
 
 
-def make_plan(base_raw: dict[str, Any], expanded: list[dict[str, Any]],
-              axes: dict[str, dict[str, dict[str, Any]]] | None = None) -> Plan:
+def make_plan(
+    base_raw: dict[str, Any], expanded: list[dict[str, Any]], axes: dict[str, dict[str, dict[str, Any]]] | None = None
+) -> Plan:
     """Validate every point; collect the invalid ones instead of stopping at the first.
 
     Raises
@@ -209,9 +210,11 @@ def check_invalid(plan: Plan, skip_invalid: bool) -> None:
         shown = plan.invalid[:10]
         lines = "; ".join(f"[{format_values(p.values)}] {p.error.rstrip('.')}" for p in shown)
         more = f" (and {len(plan.invalid) - len(shown)} more)" if len(plan.invalid) > len(shown) else ""
-        raise SweepError(f"{len(plan.invalid)} of {len(plan.invalid) + len(plan.points)} sweep points are invalid, "
-                         f"so the sweep did not start: {lines}{more}. Fix for the sweep: change those values, or pass "
-                         "--skip-invalid to run only the valid points.")
+        raise SweepError(
+            f"{len(plan.invalid)} of {len(plan.invalid) + len(plan.points)} sweep points are invalid, "
+            f"so the sweep did not start: {lines}{more}. Fix for the sweep: change those values, or pass "
+            "--skip-invalid to run only the valid points."
+        )
     if not plan.points:
         raise SweepError(
             "No valid point to run. Fix: check the grid values against 'ailc validate' of the base config."
@@ -224,8 +227,10 @@ def seed_warning(spec: SweepSpec, plan: Plan) -> str | None:
         return None
     if any(p.cfg.initial_conditions.then == "random" for p in plan.points):
         return None
-    return ("the sweep varies initial_conditions.random.seed but initial_conditions.then is not 'random', so the "
-            "seed changes nothing and repeats run the same experiment. Fix: set initial_conditions.then=random.")
+    return (
+        "the sweep varies initial_conditions.random.seed but initial_conditions.then is not 'random', so the "
+        "seed changes nothing and repeats run the same experiment. Fix: set initial_conditions.then=random."
+    )
 
 
 # ---------------------------------------------------------------- estimate
@@ -292,4 +297,3 @@ def estimate(points: list[Point], workers: int) -> Estimate:
         i = lanes.index(min(lanes))
         lanes[i] += c
     return Estimate(sum(costs), max(lanes), total_bytes, rates)
-

@@ -186,14 +186,24 @@ def figure_heatmap(rows: list[Row], kx: str, ky: str, keys: list[str], caption: 
                 grid[i, j] = np.nanmedian(vals_a)
         finite = grid[np.isfinite(grid)]
         use_log = finite.size and np.all(finite > 0) and finite.max() / finite.min() >= 100
-        norm = LogNorm(finite.min(), finite.max()) if use_log else (
-            Normalize(finite.min(), finite.max()) if finite.size else Normalize(0, 1))
+        norm = (
+            LogNorm(finite.min(), finite.max())
+            if use_log
+            else (Normalize(finite.min(), finite.max()) if finite.size else Normalize(0, 1))
+        )
         im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap, norm=norm)
         if len(xs) * len(ys) <= 64:
             for (i, j), v in np.ndenumerate(grid):
                 text = "n/a" if not np.isfinite(v) else f"{v:.3g}"
-                ax.text(j, i, text, ha="center", va="center", fontsize=6,
-                        color="black" if not np.isfinite(v) or norm(v) > 0.5 else "white")
+                ax.text(
+                    j,
+                    i,
+                    text,
+                    ha="center",
+                    va="center",
+                    fontsize=6,
+                    color="black" if not np.isfinite(v) or norm(v) > 0.5 else "white",
+                )
         ax.set_xticks(range(len(xs)), [f"{v:g}" if _numeric([v]) else json.dumps(v) for v in xs], rotation=30)
         ax.set_yticks(range(len(ys)), [f"{v:g}" if _numeric([v]) else json.dumps(v) for v in ys])
         ax.set_xlabel(_short(kx, keys))
@@ -223,8 +233,12 @@ def figure_convergence(rows: list[Row], keys: list[str], caption: str):
                 continue
             y = m.per_iteration(arr)
             style = series(k).line(with_marker=len(y) <= 20) if legend else {"color": "#0072B2", "alpha": 0.35}
-            ax.plot(np.arange(1, len(y) + 1), y, label=format_values({_short(q, keys): r.values.get(q) for q in keys}),
-                    **style)
+            ax.plot(
+                np.arange(1, len(y) + 1),
+                y,
+                label=format_values({_short(q, keys): r.values.get(q) for q in keys}),
+                **style,
+            )
         ax.set_yscale("log")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_xlabel("iteration j")
@@ -243,13 +257,29 @@ def _fmt(v: float) -> str:
 def _points_table(rows: list[Row], keys: list[str]):
     from ..report.tables import Table
 
-    headers = [("point",), *[(_short(k, keys),) for k in keys], ("status",), ("iterations",),
-               *[(m.name, "final") for m in MEASURES[:4]], ("first iter", "int ephi^2 < thr")]
-    body = [[r.point_id, *[json.dumps(r.values.get(k)) for k in keys], r.status, str(r.iterations_completed),
-             *[_fmt(_final(r, m)) for m in MEASURES[:4]], "never" if r.first_below < 0 else str(r.first_below)]
-            for r in rows]
-    notes = ["Final iteration of each point; joints reduced as in the figure titles (max, or sum for int ephi^2).",
-             f"Every metric per joint is in summary.csv and summary.h5 ({FIRST_BELOW})."]
+    headers = [
+        ("point",),
+        *[(_short(k, keys),) for k in keys],
+        ("status",),
+        ("iterations",),
+        *[(m.name, "final") for m in MEASURES[:4]],
+        ("first iter", "int ephi^2 < thr"),
+    ]
+    body = [
+        [
+            r.point_id,
+            *[json.dumps(r.values.get(k)) for k in keys],
+            r.status,
+            str(r.iterations_completed),
+            *[_fmt(_final(r, m)) for m in MEASURES[:4]],
+            "never" if r.first_below < 0 else str(r.first_below),
+        ]
+        for r in rows
+    ]
+    notes = [
+        "Final iteration of each point; joints reduced as in the figure titles (max, or sum for int ephi^2).",
+        f"Every metric per joint is in summary.csv and summary.h5 ({FIRST_BELOW}).",
+    ]
     return Table(headers, body, notes)
 
 
@@ -259,8 +289,11 @@ def _failures_table(rows: list[Row], keys: list[str]):
     bad = [r for r in rows if r.status != "complete"]
     if not bad:
         return None
-    return Table([("point",), ("values",), ("status",), ("message",)],
-                 [[r.point_id, format_values(r.values), r.status, r.message] for r in bad], numeric=False)
+    return Table(
+        [("point",), ("values",), ("status",), ("message",)],
+        [[r.point_id, format_values(r.values), r.status, r.message] for r in bad],
+        numeric=False,
+    )
 
 
 def sweep_table(sweep_dir: Path):
@@ -287,8 +320,13 @@ def iterations_to_threshold(manifest, override: float | None = None) -> float:
     return float(manifest.definition.get("iterations_to") or DEFAULT_ITERATIONS_TO)
 
 
-def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png", dpi: int | None = None,
-                 iterations_to: float | None = None) -> Path:
+def report_sweep(
+    sweep_dir: Path,
+    out_dir: Path | None = None,
+    fmt: str = "png",
+    dpi: int | None = None,
+    iterations_to: float | None = None,
+) -> Path:
     """Write the report of a sweep directory (see the module docstring).
 
     Parameters
@@ -331,8 +369,10 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
     to_threshold = iterations_to_threshold(manifest, iterations_to)
     rows = build_rows(manifest.points, sweep_dir, manifest.threshold, to_threshold)
     if not any(r.iterations_completed for r in rows):
-        raise AilcUserError(f"Sweep '{sweep_dir}' has no point with a finished iteration yet, so there is nothing "
-                            f"to plot. Fix: run or resume it (ailc sweep --resume {sweep_dir}).")
+        raise AilcUserError(
+            f"Sweep '{sweep_dir}' has no point with a finished iteration yet, so there is nothing "
+            f"to plot. Fix: run or resume it (ailc sweep --resume {sweep_dir})."
+        )
     out.mkdir(parents=True, exist_ok=True)
     axes = list(dict.fromkeys(a for r in rows for a in r.labels))
     if axes:  # a comparison: the points are named by their variants, and the figures go by them
@@ -341,8 +381,10 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
         keys = [a for a in axes if len(_distinct(rows, a)) > 1]
     else:
         keys = [k for k in manifest.keys if len(_distinct(rows, k)) > 1]
-    caption = (f"sweep {sweep_dir.name}: {len(rows)} points, base {Path(manifest.base_path).name} "
-               f"(hash {manifest.base_sha256[:12]}); final iteration of each point")
+    caption = (
+        f"sweep {sweep_dir.name}: {len(rows)} points, base {Path(manifest.base_path).name} "
+        f"(hash {manifest.base_sha256[:12]}); final iteration of each point"
+    )
 
     entries: dict[str, list[FigureEntry]] = {"lines": [], "heatmaps": [], "convergence": []}
 
@@ -356,22 +398,43 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
     from ..report.style import style
 
     for key in keys:
-        emit("lines", f"final_vs_{_slug(key)}", f"Final-iteration metrics against {key}",
-             lambda key=key: figure_final_vs_key(rows, key, keys, caption))
+        emit(
+            "lines",
+            f"final_vs_{_slug(key)}",
+            f"Final-iteration metrics against {key}",
+            lambda key=key: figure_final_vs_key(rows, key, keys, caption),
+        )
     for kx, ky in list(itertools.combinations(keys, 2))[:MAX_PAIRS]:
-        emit("heatmaps", f"heatmap_{_slug(kx)}__{_slug(ky)}", f"Final-iteration metrics over {kx} x {ky}",
-             lambda kx=kx, ky=ky: figure_heatmap(rows, kx, ky, keys, caption))
-    emit("convergence", "convergence", "Error measures against iteration, every point",
-         lambda: figure_convergence(rows, keys, caption.replace("; final iteration of each point", "")))
+        emit(
+            "heatmaps",
+            f"heatmap_{_slug(kx)}__{_slug(ky)}",
+            f"Final-iteration metrics over {kx} x {ky}",
+            lambda kx=kx, ky=ky: figure_heatmap(rows, kx, ky, keys, caption),
+        )
+    emit(
+        "convergence",
+        "convergence",
+        "Error measures against iteration, every point",
+        lambda: figure_convergence(rows, keys, caption.replace("; final iteration of each point", "")),
+    )
     if axes:
         from .compare import figure_bars, figure_convergence_by
 
         entries["compare"] = []
-        emit("compare", "compare_bars", f"Common metrics (B5) by {' x '.join(axes)}",
-             lambda: figure_bars(rows, axes, caption))
-        emit("compare", "compare_convergence", f"Settled error against iteration, by {axes[-1]}",
-             lambda: figure_convergence_by(rows, axes, caption.replace("; final iteration of each point", ""),
-                                           to_threshold))
+        emit(
+            "compare",
+            "compare_bars",
+            f"Common metrics (B5) by {' x '.join(axes)}",
+            lambda: figure_bars(rows, axes, caption),
+        )
+        emit(
+            "compare",
+            "compare_convergence",
+            f"Settled error against iteration, by {axes[-1]}",
+            lambda: figure_convergence_by(
+                rows, axes, caption.replace("; final iteration of each point", ""), to_threshold
+            ),
+        )
 
     counts: dict[str, int] = {}
     for r in rows:
@@ -381,28 +444,43 @@ def report_sweep(sweep_dir: Path, out_dir: Path | None = None, fmt: str = "png",
     if bad:
         detail = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()) if s != "complete")
         status_line = f"{bad} of {len(rows)} points did not complete ({detail}); they are listed under Failures."
-    intro = (f"{len(rows)} points swept over {', '.join(manifest.keys) or '(no key)'} on the base config "
-             f"{manifest.base_path} (hash {manifest.base_sha256[:16]}). Threshold of {FIRST_BELOW}: "
-             f"{manifest.threshold:g}. Point files: {sweep_dir / 'points'}.")
+    intro = (
+        f"{len(rows)} points swept over {', '.join(manifest.keys) or '(no key)'} on the base config "
+        f"{manifest.base_path} (hash {manifest.base_sha256[:16]}). Threshold of {FIRST_BELOW}: "
+        f"{manifest.threshold:g}. Point files: {sweep_dir / 'points'}."
+    )
     sections = []
     if axes:
         from .compare import comparison_table
 
-        sections.append(Section(f"Comparison: {' x '.join(axes)}", [
-            f"Points that differ in kind are compared on the common metrics of spec B5; iterations_to counts "
-            f"the iterations until the settled error is below {to_threshold:g} rad on every joint "
-            f"(ailc report --iterations-to changes it)."],
-            table=comparison_table(rows, axes, to_threshold), figures=entries["compare"]))
+        sections.append(
+            Section(
+                f"Comparison: {' x '.join(axes)}",
+                [
+                    f"Points that differ in kind are compared on the common metrics of spec B5; iterations_to counts "
+                    f"the iterations until the settled error is below {to_threshold:g} rad on every joint "
+                    f"(ailc report --iterations-to changes it)."
+                ],
+                table=comparison_table(rows, axes, to_threshold),
+                figures=entries["compare"],
+            )
+        )
     sections.append(Section("Points", table=_points_table(rows, keys if axes else manifest.keys)))
     failures = _failures_table(rows, manifest.keys)
     if failures is not None:
         sections.append(Section("Failures", table=failures))
     if entries["lines"]:
-        sections.append(Section("Final metrics against each swept key",
-                                ["One line per combination of the other swept keys."], figures=entries["lines"]))
+        sections.append(
+            Section(
+                "Final metrics against each swept key",
+                ["One line per combination of the other swept keys."],
+                figures=entries["lines"],
+            )
+        )
     if entries["heatmaps"]:
-        sections.append(Section("Pairs of swept keys", ["Median over the other swept keys, if any."],
-                                figures=entries["heatmaps"]))
+        sections.append(
+            Section("Pairs of swept keys", ["Median over the other swept keys, if any."], figures=entries["heatmaps"])
+        )
     sections.append(Section("Convergence", figures=entries["convergence"]))
     doc = ReportDoc(f"Sweep {sweep_dir.name}", status_line, intro, sections)
     (out / "report.md").write_text(render_markdown(doc), encoding="utf-8")

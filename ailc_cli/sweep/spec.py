@@ -207,8 +207,10 @@ class SweepSpec(BaseModel):
             seen.add(key)
         clash = seen & set(self.set)
         if clash:
-            raise SweepError(f"Key(s) {', '.join(sorted(clash))} are both set and swept. "
-                             "Fix: drop them from set/--set, or from the grid.")
+            raise SweepError(
+                f"Key(s) {', '.join(sorted(clash))} are both set and swept. "
+                "Fix: drop them from set/--set, or from the grid."
+            )
 
     def expand(self) -> list[dict[str, Any]]:
         """The points as ``{dotted key: value}`` mappings, last key fastest.
@@ -276,8 +278,10 @@ def _spec_error(exc: ValidationError, source: str) -> SweepError:
     for err in exc.errors():
         field = format_location(tuple(err["loc"])) or "(top level)"
         if err["type"] == "extra_forbidden":
-            parts.append(f"{field}: unknown key. Fix: a sweep file has only base, set, grid, zip, repeat, "
-                         "output and threshold; put config keys under set or grid as dotted keys.")
+            parts.append(
+                f"{field}: unknown key. Fix: a sweep file has only base, set, grid, zip, repeat, "
+                "output and threshold; put config keys under set or grid as dotted keys."
+            )
         elif err["type"] == "missing":
             parts.append(f"{field}: is required. Fix: add it (base: path/to/config.yaml).")
         else:
@@ -344,9 +348,11 @@ def parse_values_option(text: str, option: str = "--grid") -> tuple[str, list[An
     try:
         values = yaml.safe_load(f"[{raw}]")
     except yaml.YAMLError:
-        raise SweepError(f"{option} '{text}': the values '{raw}' are not a comma-separated list of YAML values. "
-                         "Fix: separate values by commas and write list values in brackets, e.g. "
-                         f"{option} controller.observer.Ko=[16,9],[16,32].") from None
+        raise SweepError(
+            f"{option} '{text}': the values '{raw}' are not a comma-separated list of YAML values. "
+            "Fix: separate values by commas and write list values in brackets, e.g. "
+            f"{option} controller.observer.Ko=[16,9],[16,32]."
+        ) from None
     if not isinstance(values, list) or not values or any(v is None for v in values):
         raise SweepError(f"{option} '{text}' has an empty value. Fix: remove the stray comma.")
     return key, values

@@ -156,8 +156,12 @@ class Row:
     oracle: bool = False
 
 
-def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: float,
-               iterations_to_threshold: float = DEFAULT_ITERATIONS_TO) -> list[Row]:
+def build_rows(
+    entries: Iterable[dict[str, Any]],
+    sweep_dir: Path,
+    threshold: float,
+    iterations_to_threshold: float = DEFAULT_ITERATIONS_TO,
+) -> list[Row]:
     """Rows from manifest point entries (``id``, ``sha256``, ``file``, ``values``, ``status``, ``message``).
 
     The file is the truth for status and metrics when it is usable (a file
@@ -184,11 +188,22 @@ def build_rows(entries: Iterable[dict[str, Any]], sweep_dir: Path, threshold: fl
             from ..convergence.sweep import study_columns
 
             final.update(study_columns(sweep_dir / e["file"]))
-        rows.append(Row(e["id"], dict(e.get("values", {})), status, message, its,
-                        first_below(metrics.get("int_ephi_sq", np.empty((0,))), threshold),
-                        final, e["file"], metrics, dict(e.get("labels") or {}),
-                        iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold),
-                        pf.oracle))
+        rows.append(
+            Row(
+                e["id"],
+                dict(e.get("values", {})),
+                status,
+                message,
+                its,
+                first_below(metrics.get("int_ephi_sq", np.empty((0,))), threshold),
+                final,
+                e["file"],
+                metrics,
+                dict(e.get("labels") or {}),
+                iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold),
+                pf.oracle,
+            )
+        )
     _fill_missing_columns(rows)
     return rows
 
@@ -206,8 +221,18 @@ def columns(rows: list[Row], keys: list[str]) -> list[str]:
     """The column names of the summary table, in order."""
     metric_cols = list(rows[0].final) if rows else []
     axes = list(dict.fromkeys(a for r in rows for a in r.labels))
-    return ["point_id", *axes, *keys, "status", "message", "iterations_completed", FIRST_BELOW, ITERATIONS_TO,
-            *metric_cols, "file"]
+    return [
+        "point_id",
+        *axes,
+        *keys,
+        "status",
+        "message",
+        "iterations_completed",
+        FIRST_BELOW,
+        ITERATIONS_TO,
+        *metric_cols,
+        "file",
+    ]
 
 
 def _cell(row: Row, col: str, keys: list[str]) -> Any:
@@ -217,9 +242,15 @@ def _cell(row: Row, col: str, keys: list[str]) -> Any:
         return row.final[col]
     if col in row.labels:
         return row.labels[col]
-    return {"point_id": row.point_id, "status": row.status, "message": row.message,
-            "iterations_completed": row.iterations_completed, FIRST_BELOW: row.first_below,
-            ITERATIONS_TO: row.iterations_to, "file": row.file}[col]
+    return {
+        "point_id": row.point_id,
+        "status": row.status,
+        "message": row.message,
+        "iterations_completed": row.iterations_completed,
+        FIRST_BELOW: row.first_below,
+        ITERATIONS_TO: row.iterations_to,
+        "file": row.file,
+    }[col]
 
 
 def _csv_text(value: Any) -> str:
@@ -264,8 +295,15 @@ def write_h5(rows: list[Row], keys: list[str], path: Path, attrs: dict[str, Any]
 
 def _write_h5(rows: list[Row], keys: list[str], cols: list[str], tmp: Path, attrs: dict[str, Any]) -> None:
     with h5py.File(tmp, "w") as f:
-        f.attrs.update({**attrs, "columns": json.dumps(cols), "keys": json.dumps(keys),
-                        "n_points": len(rows), "created_utc": utc_now()})
+        f.attrs.update(
+            {
+                **attrs,
+                "columns": json.dumps(cols),
+                "keys": json.dumps(keys),
+                "n_points": len(rows),
+                "created_utc": utc_now(),
+            }
+        )
         table = f.create_group("table")
         for c in cols:
             arr = _column_array([_cell(r, c, keys) for r in rows])
@@ -318,8 +356,10 @@ def read_summary(path: Path) -> SummaryTable:
                 d = f["table"][c]
                 table[c] = d.asstr()[...] if h5py.check_string_dtype(d.dtype) else d[...]
             attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-            return SummaryTable(cols, json.loads(f.attrs["keys"]), table,
-                                {k: d[...] for k, d in f["metrics"].items()}, attrs)
+            return SummaryTable(
+                cols, json.loads(f.attrs["keys"]), table, {k: d[...] for k, d in f["metrics"].items()}, attrs
+            )
     except (OSError, KeyError, ValueError) as exc:
-        raise ResultsFileError(f"Cannot read sweep summary '{path}' ({exc}). "
-                               "Fix: rebuild it with ailc sweep --resume DIR.") from None
+        raise ResultsFileError(
+            f"Cannot read sweep summary '{path}' ({exc}). Fix: rebuild it with ailc sweep --resume DIR."
+        ) from None

@@ -113,14 +113,17 @@ def task_config(task: PointTask) -> ExperimentConfig:
     cfg = load_config(data=task.config, check=False)
     got = config_hash(cfg)
     if got != task.sha256:
-        raise RuntimeError(f"the worker's ailc resolves this point to config hash {got[:16]}, not {task.id}; "
-                           "install the same ailc version on the coordinator and every worker")
+        raise RuntimeError(
+            f"the worker's ailc resolves this point to config hash {got[:16]}, not {task.id}; "
+            "install the same ailc version on the coordinator and every worker"
+        )
     return cfg
 
 
 def _failed(task: PointTask, exc: BaseException, start: float) -> PointResult:
-    return PointResult(task.id, "failed", f"{type(exc).__name__}: {exc}", wall_time=time.perf_counter() - start,
-                       worker=_worker_name())
+    return PointResult(
+        task.id, "failed", f"{type(exc).__name__}: {exc}", wall_time=time.perf_counter() - start, worker=_worker_name()
+    )
 
 
 def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
@@ -144,10 +147,15 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
     its = pf.iterations_completed if pf.usable else summary.iterations_completed
     message = summary.message if not note else (f"{summary.message}; {note}" if summary.message else note)
     return PointResult(
-        task.id, summary.status, message, its,
+        task.id,
+        summary.status,
+        message,
+        its,
         final_values(metrics) if its else {},
         first_below(metrics.get("int_ephi_sq", np.empty((0,))), task.threshold),
-        time.perf_counter() - start, _worker_name(), resumed_from,
+        time.perf_counter() - start,
+        _worker_name(),
+        resumed_from,
     )
 
 
@@ -181,8 +189,9 @@ def execute_point_detached(task: PointTask) -> DetachedPoint:
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="ailc-point-") as tmp:
         path = Path(tmp) / f"{task.id}.h5"
-        local = PointTask(task.id, task.sha256, task.config, str(path), task.threshold,
-                          resume=task.resume and task.data is not None)
+        local = PointTask(
+            task.id, task.sha256, task.config, str(path), task.threshold, resume=task.resume and task.data is not None
+        )
         if local.resume and task.data is not None:  # resume is only asked with the data
             path.write_bytes(task.data)
         try:

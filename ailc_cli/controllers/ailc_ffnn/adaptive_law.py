@@ -55,8 +55,16 @@ def iteration_update_scaled(w_prev: float, drive: float, scale: float) -> float:
 
 
 @stage_block
-def adaptive_rate_row(w: np.ndarray, w_prev: np.ndarray, xi: np.ndarray, drive: float, g: float, leak: float,
-                      scale: float, out: np.ndarray) -> None:
+def adaptive_rate_row(
+    w: np.ndarray,
+    w_prev: np.ndarray,
+    xi: np.ndarray,
+    drive: float,
+    g: float,
+    leak: float,
+    scale: float,
+    out: np.ndarray,
+) -> None:
     """:func:`adaptive_rate_scaled` for one column of ``W``: entries ``k`` of a joint,
     driven by ``drive * xi_k`` (``drive = b1 ephi_i``), into ``out`` (spec 7).
 

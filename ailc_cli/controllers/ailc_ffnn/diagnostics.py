@@ -61,8 +61,7 @@ def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
     obs = ctl.observer
     if obs.Ko != "auto":
         return cfg
-    rows = [list(matched_observer_gains(list(r), ctl.lam, ctl.l0))
-            for r in per_joint_pairs(obs.Kc, cfg.n_joints)]
+    rows = [list(matched_observer_gains(list(r), ctl.lam, ctl.l0)) for r in per_joint_pairs(obs.Kc, cfg.n_joints)]
     out = cfg.model_copy(deep=True)
     block(out).observer.Ko = rows[0] if np.asarray(obs.Kc).ndim == 1 else rows
     return out
@@ -76,8 +75,13 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     for name in ("Kc", "Ko"):
         value = getattr(ctl.observer, name)
         if value != "auto" and isinstance(value[0], list) and len(value) != n:
-            errors.append(ConfigIssue(f"controller.observer.{name}", f"has {len(value)} pairs; the arm has {n} joints.",
-                                      "give one pair for all joints, or one pair per joint."))
+            errors.append(
+                ConfigIssue(
+                    f"controller.observer.{name}",
+                    f"has {len(value)} pairs; the arm has {n} joints.",
+                    "give one pair for all joints, or one pair per joint.",
+                )
+            )
     if errors:
         return
     th = ctl.robust.theta0
@@ -85,11 +89,21 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     if isinstance(th, list):
         if th and isinstance(th[0], list):
             if not per_joint:
-                errors.append(ConfigIssue("controller.robust.theta0", "is a 2 x n matrix but per_joint is false.",
-                                          "set controller.robust.per_joint: true, or give [theta_1, theta_m]."))
+                errors.append(
+                    ConfigIssue(
+                        "controller.robust.theta0",
+                        "is a 2 x n matrix but per_joint is false.",
+                        "set controller.robust.per_joint: true, or give [theta_1, theta_m].",
+                    )
+                )
             elif len(th) != 2 or any(len(r) != n for r in th):
-                errors.append(ConfigIssue("controller.robust.theta0", f"must be 2 x {n} (rows: constant term, m term).",
-                                          "give two rows of one value per joint."))
+                errors.append(
+                    ConfigIssue(
+                        "controller.robust.theta0",
+                        f"must be 2 x {n} (rows: constant term, m term).",
+                        "give two rows of one value per joint.",
+                    )
+                )
         elif len(th) != 2:
             errors.append(
                 ConfigIssue(
@@ -192,12 +206,22 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     for name in ("sigmas",):
         vals = np.asarray(_flatten(getattr(fnn, name)), dtype=float)
         if vals.size and np.any(vals <= 0):
-            errors.append(ConfigIssue(f"controller.fnn.{name}", "every sigma must be > 0 (it divides x - m).",
-                                      "give positive widths, e.g. 0.25."))
+            errors.append(
+                ConfigIssue(
+                    f"controller.fnn.{name}",
+                    "every sigma must be > 0 (it divides x - m).",
+                    "give positive widths, e.g. 0.25.",
+                )
+            )
     rows = fnn.centers if fnn.centers and isinstance(fnn.centers[0], list) else [fnn.centers] * (2 * n)
     if any(len(r) == 0 for r in rows):
-        errors.append(ConfigIssue("controller.fnn.centers", "has an input with no membership function (an empty list).",
-                                  "give at least one centre per input, e.g. [-1, -0.5, 0, 0.5, 1]."))
+        errors.append(
+            ConfigIssue(
+                "controller.fnn.centers",
+                "has an input with no membership function (an empty list).",
+                "give at least one centre per input, e.g. [-1, -0.5, 0, 0.5, 1].",
+            )
+        )
     elif fnn.rules == "grid" and len(rows) == 2 * n:
         M_grid = int(np.prod([float(len(r)) for r in rows]))
         n_prof = int(round(sim.T / (sim.profile_dt or sim.record_dt))) + 1
@@ -243,7 +267,6 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
                 "use signal: ubar (default) or v.",
             )
         )
-
 
     if sim.dt > RK4_REAL_STABILITY * ctl.tau:
         errors.append(

@@ -154,8 +154,15 @@ def rule_outputs(layout: FNNLayout, x: np.ndarray) -> np.ndarray:
 
 @stage_block
 def rule_layer(
-    xin: np.ndarray, centers: np.ndarray, inv_sigmas: np.ndarray, rule_table: np.ndarray, structure: int,
-    mu: np.ndarray, O3: np.ndarray, uniform: bool, chain: np.ndarray,
+    xin: np.ndarray,
+    centers: np.ndarray,
+    inv_sigmas: np.ndarray,
+    rule_table: np.ndarray,
+    structure: int,
+    mu: np.ndarray,
+    O3: np.ndarray,
+    uniform: bool,
+    chain: np.ndarray,
 ) -> None:
     """Layers 2-3 into ``O3`` (shape (M,)), without allocating (spec 4).
 
@@ -193,7 +200,7 @@ def rule_layer(
     K = centers.shape[1]
     zz = 0.0  # uniform: sum of the inputs' smallest z^2; each row is relative to its largest membership
     for i in range(n_in):
-        row = mu[i * K:(i + 1) * K]
+        row = mu[i * K : (i + 1) * K]
         if uniform:
             d, inv_d, q = chain[i, 0], chain[i, 1], chain[i, 2]
             u = (xin[i] - centers[i, 0]) * inv_sigmas[i, 0]
@@ -211,14 +218,14 @@ def rule_layer(
     for i in range(half):
         M1 *= counts[i] + 1
     M2 = M // M1
-    H1 = mu[n_in * K:n_in * K + M1]
-    H2 = mu[n_in * K + M1:n_in * K + M1 + M2]
+    H1 = mu[n_in * K : n_in * K + M1]
+    H2 = mu[n_in * K + M1 : n_in * K + M1 + M2]
     _outer_in_place(mu, K, counts, 0, half, H1)
     _outer_in_place(mu, K, counts, half, n_in, H2)
     scale = np.exp(-zz)  # the product of the rows' largest memberships (1 unless uniform)
     for a in range(M1):
         h = H1[a] * scale
-        dst = O3[a * M2:(a + 1) * M2]
+        dst = O3[a * M2 : (a + 1) * M2]
         for b in range(M2):
             dst[b] = h * H2[b]
 
@@ -230,7 +237,7 @@ def scratch_size(layout: FNNLayout) -> int:
         return int(n_in * K)
     c = layout.n_memberships
     M1 = int(np.prod(c[: n_in // 2]))
-    M2 = int(np.prod(c[n_in // 2:]))
+    M2 = int(np.prod(c[n_in // 2 :]))
     return int(n_in * K + M1 + M2)
 
 
@@ -306,8 +313,9 @@ def _exp_chain(top: float, g: float, A: float, q: float, kstar: int, out: np.nda
 
 
 @stage_block
-def _uniform_diagonal(xin: np.ndarray, centers: np.ndarray, inv_sigmas: np.ndarray, chain: np.ndarray,
-                      O3: np.ndarray) -> None:
+def _uniform_diagonal(
+    xin: np.ndarray, centers: np.ndarray, inv_sigmas: np.ndarray, chain: np.ndarray, O3: np.ndarray
+) -> None:
     """Diagonal rules on equally spaced memberships: one :func:`_exp_chain` over the rules.
 
     With ``m_ik = m_i0 + k Delta_i`` and one ``sigma_i`` per input,

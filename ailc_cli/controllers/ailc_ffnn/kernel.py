@@ -64,21 +64,62 @@ Params = namedtuple(
     "Params",
     [
         # sizes and state offsets
-        "n", "M", "n_m", "n_theta", "ieh", "iub", "iubd", "iya", "im", "ith", "iIe", "ixi", "iW",
-        "ipad_xi", "npad_xi", "ipad_W", "npad_W",
+        "n",
+        "M",
+        "n_m",
+        "n_theta",
+        "ieh",
+        "iub",
+        "iubd",
+        "iya",
+        "im",
+        "ith",
+        "iIe",
+        "ixi",
+        "iW",
+        "ipad_xi",
+        "npad_xi",
+        "ipad_W",
+        "npad_W",
         # engine offsets it reads: the reference in the time signals
-        "ts_qd", "ts_qd_dot",
+        "ts_qd",
+        "ts_qd_dot",
         # its own time signals and recorded columns
-        "ts_phi", "ts_W", "ts_th", "ts_W_used", "ts_th_used", "rec",
+        "ts_phi",
+        "ts_W",
+        "ts_th",
+        "ts_W_used",
+        "ts_th_used",
+        "rec",
         # filters (spec 4, 5), normalization (spec 5)
-        "lam", "l0", "tau", "delta1", "delta2", "norm_signal", "m_per_joint",
+        "lam",
+        "l0",
+        "tau",
+        "delta1",
+        "delta2",
+        "norm_signal",
+        "m_per_joint",
         # FNN (spec 4)
-        "K", "rule_structure", "fnn_uniform",
+        "K",
+        "rule_structure",
+        "fnn_uniform",
         # robust term (spec 6)
-        "switching", "width", "theta_per_joint",
+        "switching",
+        "width",
+        "theta_per_joint",
         # adaptive laws (spec 7); 1/(1 - g) (0 for an algebraic law) and 1/(1 + leak)
-        "g1", "g2", "b1", "b2", "leak", "W_algebraic", "theta_algebraic", "W_rate_scale", "theta_rate_scale",
-        "leak_keep", "inv_profile_dt", "fuse",
+        "g1",
+        "g2",
+        "b1",
+        "b2",
+        "leak",
+        "W_algebraic",
+        "theta_algebraic",
+        "W_rate_scale",
+        "theta_rate_scale",
+        "leak_keep",
+        "inv_profile_dt",
+        "fuse",
     ],
 )
 
@@ -138,16 +179,22 @@ def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
     for i in range(n):
         xin[i] = ts[CP.ts_qd + i] - x[CP.ieh + i]
         xin[n + i] = ts[CP.ts_qd_dot + i] - x[CP.ieh + n + i]
-    rule_layer(xin, CA.centers, CA.inv_sigmas, CA.rule_table, CP.rule_structure, CW.mu, O3, CP.fnn_uniform,
-               CA.fnn_chain)
+    rule_layer(
+        xin, CA.centers, CA.inv_sigmas, CA.rule_table, CP.rule_structure, CW.mu, O3, CP.fnn_uniform, CA.fnn_chain
+    )
 
     # --- W(t), theta(t): states, or the algebraic law for gamma = 1 (spec 7)
-    xi = x[CP.ixi:CP.ixi + M]
+    xi = x[CP.ixi : CP.ixi + M]
     keep = CP.leak_keep
     if CP.W_algebraic:
         for i in range(n):
-            iteration_update_row(ts[CP.ts_W + i * M:CP.ts_W + (i + 1) * M], xi, CP.b1 * aux[AUX_EPHI, i], keep,
-                                 W_buf[i * M:(i + 1) * M])
+            iteration_update_row(
+                ts[CP.ts_W + i * M : CP.ts_W + (i + 1) * M],
+                xi,
+                CP.b1 * aux[AUX_EPHI, i],
+                keep,
+                W_buf[i * M : (i + 1) * M],
+            )
     nt = CP.n_theta
     if CP.theta_algebraic:
         for c in range(nt):
@@ -159,21 +206,31 @@ def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
             th_buf[c] = x[CP.ith + c]
 
     # --- control law (spec 6) and torque u = (L(s)/F(tau s))[v] (spec 5)
-    W = W_buf if CP.W_algebraic else x[CP.iW:CP.iW + n * M]
+    W = W_buf if CP.W_algebraic else x[CP.iW : CP.iW + n * M]
     fused = rk_stage > 0 and CP.fuse
     for i in range(n):
         if fused:  # (W^T xi)_i, and column i of W through this RK4 stage (spec 7, 9)
             a, b = CP.iW + i * M, CP.ts_W + i * M
-            fnn = _weight_column_stage(rk_stage, rk_coef, x[a:a + M], ts[b:b + M], xi, CP.b1 * aux[AUX_EPHI, i],
-                                       CP.g1, CP.leak, CP.W_rate_scale, x_base[a:a + M], ksum[a:a + M],
-                                       xs_next[a:a + M])
+            fnn = _weight_column_stage(
+                rk_stage,
+                rk_coef,
+                x[a : a + M],
+                ts[b : b + M],
+                xi,
+                CP.b1 * aux[AUX_EPHI, i],
+                CP.g1,
+                CP.leak,
+                CP.W_rate_scale,
+                x_base[a : a + M],
+                ksum[a : a + M],
+                xs_next[a : a + M],
+            )
         else:
-            fnn = _dot(W[i * M:(i + 1) * M], xi)  # (W^T xi)_i
+            fnn = _dot(W[i * M : (i + 1) * M], xi)  # (W^T xi)_i
         aux[AUX_FNN, i] = fnn
         m_i = x[CP.im + (i if CP.m_per_joint else 0)]
         c = i if CP.theta_per_joint else 0
-        robust, stab, v = control_terms(fnn, aux[AUX_EPHI, i], th_buf[c], th_buf[nt + c], m_i, CP.switching,
-                                        CP.width)
+        robust, stab, v = control_terms(fnn, aux[AUX_EPHI, i], th_buf[c], th_buf[nt + c], m_i, CP.switching, CP.width)
         aux[AUX_ROBUST, i] = robust
         aux[AUX_STAB, i] = stab
         aux[AUX_V, i] = v
@@ -181,8 +238,9 @@ def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
 
     # --- observer (spec 3), filters (spec 4, 5)
     for i in range(n):
-        d_eh, d_ehd = observer_derivative(x[CP.ieh + i], x[CP.ieh + n + i], aux[AUX_ET, i],
-                                          CA.k1c[i], CA.k2c[i], CA.k1o[i], CA.k2o[i])
+        d_eh, d_ehd = observer_derivative(
+            x[CP.ieh + i], x[CP.ieh + n + i], aux[AUX_ET, i], CA.k1c[i], CA.k2c[i], CA.k1o[i], CA.k2o[i]
+        )
         dx[CP.ieh + i] = d_eh
         dx[CP.ieh + n + i] = d_ehd
         v = aux[AUX_V, i]
@@ -192,9 +250,9 @@ def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
         dx[CP.iya + i] = augmented_derivative(x[CP.iya + i], x[CP.iub + i], v, CP.lam)
     if fused:  # xi through this RK4 stage, after its last reader (the weight stage above)
         a = CP.ixi
-        _basis_stage(rk_stage, rk_coef, xi, O3, CP.l0, x_base[a:a + M], ksum[a:a + M], xs_next[a:a + M])
+        _basis_stage(rk_stage, rk_coef, xi, O3, CP.l0, x_base[a : a + M], ksum[a : a + M], xs_next[a : a + M])
     else:
-        dxi = dx[CP.ixi:CP.ixi + M]
+        dxi = dx[CP.ixi : CP.ixi + M]
         for k in range(M):
             dxi[k] = basis_filter_derivative(xi[k], O3[k], CP.l0)
 
@@ -215,8 +273,16 @@ def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
         # (with g1 = 0 the profile rows of ts stay zero: g1 (0 - W) adds nothing)
         for i in range(n):
             a, b = CP.iW + i * M, CP.ts_W + i * M
-            adaptive_rate_row(x[a:a + M], ts[b:b + M], xi, CP.b1 * aux[AUX_EPHI, i], CP.g1, CP.leak,
-                              CP.W_rate_scale, dx[a:a + M])
+            adaptive_rate_row(
+                x[a : a + M],
+                ts[b : b + M],
+                xi,
+                CP.b1 * aux[AUX_EPHI, i],
+                CP.g1,
+                CP.leak,
+                CP.W_rate_scale,
+                dx[a : a + M],
+            )
     if not CP.theta_algebraic:
         scale = CP.theta_rate_scale
         for c in range(nt):

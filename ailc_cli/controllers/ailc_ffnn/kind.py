@@ -50,10 +50,12 @@ METRICS = (
     MetricInfo("sup_abs_stab", "sup_t |ephi_i Y^T Y|, the stabilization term"),
     MetricInfo("norm_W", "Frobenius norm ||W_j(T)||", per_joint=False),
     MetricInfo("norm_theta", "Euclidean norm ||theta_j(T)||", per_joint=False),
-    MetricInfo("theta_1", "theta_j(T) entry multiplying 1 in Y = [1, m] (per joint if robust.per_joint)",
-               per_joint=False),
-    MetricInfo("theta_m", "theta_j(T) entry multiplying m in Y = [1, m] (per joint if robust.per_joint)",
-               per_joint=False),
+    MetricInfo(
+        "theta_1", "theta_j(T) entry multiplying 1 in Y = [1, m] (per joint if robust.per_joint)", per_joint=False
+    ),
+    MetricInfo(
+        "theta_m", "theta_j(T) entry multiplying m in Y = [1, m] (per joint if robust.per_joint)", per_joint=False
+    ),
     MetricInfo("max_m", "max_t m_j(t), the normalization signal", per_joint=False),
 )
 
@@ -82,8 +84,15 @@ def theta0_matrix(ctl: AilcFfnn, n: int) -> np.ndarray:
     return a.copy()
 
 
-def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
-          aligned: Callable[..., np.ndarray] = np.zeros, fuse: bool = True) -> ControllerSetup:
+def build(
+    cfg: ExperimentConfig,
+    base: Offsets,
+    *,
+    dt: float,
+    profile_dt: float,
+    aligned: Callable[..., np.ndarray] = np.zeros,
+    fuse: bool = True,
+) -> ControllerSetup:
     """The paper's controller for ``cfg`` as plain data (contract: :mod:`ailc_cli.controllers.base`).
 
     Parameters
@@ -107,8 +116,17 @@ def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
     W_alg = ctl.adaptation.gamma1 >= 1.0
     th_alg = ctl.adaptation.gamma2 >= 1.0
 
-    sizes = [("ieh", 2 * n), ("iub", n), ("iubd", n), ("iya", n), ("im", n_m), ("ith", 0 if th_alg else 2 * n_theta),
-             ("iIe", n), ("ixi", M), ("iW", 0 if W_alg else M * n)]
+    sizes = [
+        ("ieh", 2 * n),
+        ("iub", n),
+        ("iubd", n),
+        ("iya", n),
+        ("im", n_m),
+        ("ith", 0 if th_alg else 2 * n_theta),
+        ("iIe", n),
+        ("ixi", M),
+        ("iW", 0 if W_alg else M * n),
+    ]
     off: dict[str, int] = {}
     pads: list[tuple[int, int]] = []  # (start, length) of the padding before each O(M) block
     pos = base.state
@@ -128,43 +146,95 @@ def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
     g1, g2 = float(ctl.adaptation.gamma1), float(ctl.adaptation.gamma2)
     fuse_on = bool(fuse and not W_alg and M >= kernel.DOT_VECTORISE_FROM)
     params = kernel.Params(
-        n=n, M=M, n_m=n_m, n_theta=n_theta, **off,
-        ipad_xi=pads[0][0], npad_xi=pads[0][1], ipad_W=pads[1][0], npad_W=pads[1][1],
-        ts_qd=base.reference, ts_qd_dot=base.reference + n,
-        ts_phi=ts_phi, ts_W=ts_W, ts_th=ts_W + M * n,
-        ts_W_used=bool(W_alg or g1 > 0.0), ts_th_used=bool(th_alg or g2 > 0.0), rec=base.record,
-        lam=float(ctl.lam), l0=float(ctl.l0), tau=float(ctl.tau),
-        delta1=float(ctl.normalization.delta1), delta2=float(ctl.normalization.delta2),
-        norm_signal=NORM_SIGNAL[ctl.normalization.signal], m_per_joint=bool(ctl.normalization.per_joint),
-        K=int(fnn.centers.shape[1]), rule_structure=int(fnn.structure), fnn_uniform=bool(fnn.uniform),
-        switching=SWITCHING[ctl.robust.switching], width=float(ctl.robust.width),
+        n=n,
+        M=M,
+        n_m=n_m,
+        n_theta=n_theta,
+        **off,
+        ipad_xi=pads[0][0],
+        npad_xi=pads[0][1],
+        ipad_W=pads[1][0],
+        npad_W=pads[1][1],
+        ts_qd=base.reference,
+        ts_qd_dot=base.reference + n,
+        ts_phi=ts_phi,
+        ts_W=ts_W,
+        ts_th=ts_W + M * n,
+        ts_W_used=bool(W_alg or g1 > 0.0),
+        ts_th_used=bool(th_alg or g2 > 0.0),
+        rec=base.record,
+        lam=float(ctl.lam),
+        l0=float(ctl.l0),
+        tau=float(ctl.tau),
+        delta1=float(ctl.normalization.delta1),
+        delta2=float(ctl.normalization.delta2),
+        norm_signal=NORM_SIGNAL[ctl.normalization.signal],
+        m_per_joint=bool(ctl.normalization.per_joint),
+        K=int(fnn.centers.shape[1]),
+        rule_structure=int(fnn.structure),
+        fnn_uniform=bool(fnn.uniform),
+        switching=SWITCHING[ctl.robust.switching],
+        width=float(ctl.robust.width),
         theta_per_joint=bool(ctl.robust.per_joint),
-        g1=g1, g2=g2, b1=float(ctl.adaptation.beta1), b2=float(ctl.adaptation.beta2),
-        leak=float(ctl.adaptation.leakage), W_algebraic=bool(W_alg), theta_algebraic=bool(th_alg),
-        W_rate_scale=0.0 if W_alg else 1.0 / (1.0 - g1), theta_rate_scale=0.0 if th_alg else 1.0 / (1.0 - g2),
-        leak_keep=1.0 / (1.0 + ctl.adaptation.leakage), inv_profile_dt=1.0 / profile_dt, fuse=fuse_on,
+        g1=g1,
+        g2=g2,
+        b1=float(ctl.adaptation.beta1),
+        b2=float(ctl.adaptation.beta2),
+        leak=float(ctl.adaptation.leakage),
+        W_algebraic=bool(W_alg),
+        theta_algebraic=bool(th_alg),
+        W_rate_scale=0.0 if W_alg else 1.0 / (1.0 - g1),
+        theta_rate_scale=0.0 if th_alg else 1.0 / (1.0 - g2),
+        leak_keep=1.0 / (1.0 + ctl.adaptation.leakage),
+        inv_profile_dt=1.0 / profile_dt,
+        fuse=fuse_on,
     )
     c = np.ascontiguousarray
     arrays = kernel.Arrays(
-        k1c=c(kc[:, 0]), k2c=c(kc[:, 1]), k1o=c(ko[:, 0]), k2o=c(ko[:, 1]),
-        centers=c(fnn.centers), inv_sigmas=c(1.0 / fnn.sigmas), rule_table=fnn.rule_table,
+        k1c=c(kc[:, 0]),
+        k2c=c(kc[:, 1]),
+        k1o=c(ko[:, 0]),
+        k2o=c(ko[:, 1]),
+        centers=c(fnn.centers),
+        inv_sigmas=c(1.0 / fnn.sigmas),
+        rule_table=fnn.rule_table,
         fnn_chain=c(fnn.chain, dtype=float),
     )
-    work = kernel.Work(aux=aligned((kernel.N_AUX, n)), O3=aligned(M), W_buf=aligned(M * n),
-                       th_buf=aligned(2 * n_theta), xin=aligned(2 * n), mu=aligned(scratch_size(fnn)),
-                       eps=aligned(n))
+    work = kernel.Work(
+        aux=aligned((kernel.N_AUX, n)),
+        O3=aligned(M),
+        W_buf=aligned(M * n),
+        th_buf=aligned(2 * n_theta),
+        xin=aligned(2 * n),
+        mu=aligned(scratch_size(fnn)),
+        eps=aligned(n),
+    )
     signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in SIGNALS) + (
-        SignalInfo("m", n_m, "normalization signal m(t)", ""),)
-    carry = (CarryInfo("W", (M, n), "FNN weights W (spec 4, 7)"),
-             CarryInfo("theta", (2, n_theta), "robust parameters theta; rows multiply Y = [1, m] (spec 6, 7)"))
+        SignalInfo("m", n_m, "normalization signal m(t)", ""),
+    )
+    carry = (
+        CarryInfo("W", (M, n), "FNN weights W (spec 4, 7)"),
+        CarryInfo("theta", (2, n_theta), "robust parameters theta; rows multiply Y = [1, m] (spec 6, 7)"),
+    )
     J = cfg.simulation.iterations
     eps = boundary_widths(cfg.initial_conditions, cfg.reference, n, J)
     W0 = np.full((M, n), float(ctl.fnn.W0))
     return ControllerSetup(
-        params=params, arrays=arrays, work=work, n_states=pos - base.state, n_time_signals=ts_end - ts_phi,
-        signals=signals, carry=carry, reads_carry=bool(params.ts_W_used or params.ts_th_used),
-        extra={"eps": eps, "W0": W0, "theta0": theta0_matrix(ctl, n), "n_rules": M,
-               "output_initial_state": ctl.observer.initial_state == "output"},
+        params=params,
+        arrays=arrays,
+        work=work,
+        n_states=pos - base.state,
+        n_time_signals=ts_end - ts_phi,
+        signals=signals,
+        carry=carry,
+        reads_carry=bool(params.ts_W_used or params.ts_th_used),
+        extra={
+            "eps": eps,
+            "W0": W0,
+            "theta0": theta0_matrix(ctl, n),
+            "n_rules": M,
+            "output_initial_state": ctl.observer.initial_state == "output",
+        },
     )
 
 
@@ -174,8 +244,9 @@ def initial_carry(setup: ControllerSetup, n_profile: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(row, (n_profile, row.size)).copy())
 
 
-def initial_state(setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray,
-                  carry_prev: np.ndarray) -> None:
+def initial_state(
+    setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray, carry_prev: np.ndarray
+) -> None:
     """Trial ``j``'s controller states at ``t = 0`` (spec 3-7), into ``x0``; sets its boundary layer.
 
     ``m(0) = 1``; ``Eh(0) = 0`` [choice] or ``eh(0) = e(0)``; ``W_j(0) = W_(j-1)(T)``,
@@ -183,13 +254,13 @@ def initial_state(setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray
     """
     P = setup.params
     n, M, nW = P.n, P.M, P.M * P.n
-    x0[P.im:P.im + P.n_m] = 1.0
+    x0[P.im : P.im + P.n_m] = 1.0
     if setup.extra["output_initial_state"]:
-        x0[P.ieh:P.ieh + n] = e0
+        x0[P.ieh : P.ieh + n] = e0
     if not P.W_algebraic:
-        x0[P.iW:P.iW + M * n] = carry_prev[-1, :nW]
+        x0[P.iW : P.iW + M * n] = carry_prev[-1, :nW]
     if not P.theta_algebraic:
-        x0[P.ith:P.ith + 2 * P.n_theta] = carry_prev[-1, nW:]
+        x0[P.ith : P.ith + 2 * P.n_theta] = carry_prev[-1, nW:]
     setup.work.eps[:] = setup.extra["eps"][j - 1]
 
 
@@ -202,8 +273,10 @@ def carry_arrays(setup: ControllerSetup, rows: np.ndarray) -> dict[str, np.ndarr
     """Carry rows (..., M n + 2 n_theta) as ``W`` (..., M, n) and ``theta`` (..., 2, n_theta)."""
     P = setup.params
     nW = P.M * P.n
-    return {"W": weights_from_loop(rows[..., :nW], P.M, P.n),
-            "theta": np.ascontiguousarray(rows[..., nW:].reshape(*rows.shape[:-1], 2, P.n_theta))}
+    return {
+        "W": weights_from_loop(rows[..., :nW], P.M, P.n),
+        "theta": np.ascontiguousarray(rows[..., nW:].reshape(*rows.shape[:-1], 2, P.n_theta)),
+    }
 
 
 def carry_from_arrays(setup: ControllerSetup, arrays: dict[str, np.ndarray]) -> np.ndarray:
@@ -214,8 +287,14 @@ def carry_from_arrays(setup: ControllerSetup, arrays: dict[str, np.ndarray]) -> 
     return np.ascontiguousarray(np.concatenate([W, th], axis=-1))
 
 
-def metrics(setup: ControllerSetup, time: np.ndarray, signals: dict[str, np.ndarray], carry_T: dict[str, np.ndarray],
-            x_final: np.ndarray, sim: Simulation) -> dict[str, np.ndarray | np.float64]:
+def metrics(
+    setup: ControllerSetup,
+    time: np.ndarray,
+    signals: dict[str, np.ndarray],
+    carry_T: dict[str, np.ndarray],
+    x_final: np.ndarray,
+    sim: Simulation,
+) -> dict[str, np.ndarray | np.float64]:
     """The paper controller's own metrics of spec 10 (the common ones are :mod:`ailc_cli.metrics`')."""
     P = setup.params
     ephi, ea, phi = signals["ephi"], signals["ea"], signals["phi"]
@@ -223,9 +302,10 @@ def metrics(setup: ControllerSetup, time: np.ndarray, signals: dict[str, np.ndar
 
     def squeeze(a: np.ndarray) -> np.ndarray:  # one theta pair for all joints: a scalar per iteration
         return a[0] if theta_T.shape[1] == 1 else a
+
     return {
         "sup_abs_ephi": np.max(np.abs(ephi), axis=0),
-        "int_ephi_sq": np.asarray(x_final[P.iIe:P.iIe + P.n], dtype=float).copy(),
+        "int_ephi_sq": np.asarray(x_final[P.iIe : P.iIe + P.n], dtype=float).copy(),
         "ea_in_layer": np.mean(np.abs(ea) <= phi + sim.in_layer_tol, axis=0),
         "sup_abs_fnn": np.max(np.abs(signals["fnn"]), axis=0),
         "sup_abs_robust": np.max(np.abs(signals["robust"]), axis=0),

@@ -25,7 +25,11 @@ Gain = float | list[float] | None
 
 #: B1 feedback defaults and B2 learning defaults, valid on the paper's arm only.
 PAPER_DEFAULTS: dict[str, float | list[float]] = {
-    "Kp": 100.0, "Kd": [60.0, 20.0], "tau_d": 0.005, "Lp": [60.0, 30.0], "Ld": [3.0, 0.15],
+    "Kp": 100.0,
+    "Kd": [60.0, 20.0],
+    "tau_d": 0.005,
+    "Lp": [60.0, 30.0],
+    "Ld": [3.0, 0.15],
 }
 #: Parameters that make the two-link arm the paper's (spec 8), i.e. the schema's defaults.
 PAPER_ARM_FIELDS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
@@ -44,8 +48,11 @@ def describe_arm(plant: PlantConfig) -> str:
     if plant.kind != "two_link_planar" or not isinstance(plant, TwoLinkPlanar):
         return f"this arm is {plant.kind} with {plant.n_joints} joints"
     defaults = TwoLinkPlanar()
-    diff = [f"{k} = {getattr(plant, k):g}, not {getattr(defaults, k):g}" for k in PAPER_ARM_FIELDS
-            if float(getattr(plant, k)) != float(getattr(defaults, k))]
+    diff = [
+        f"{k} = {getattr(plant, k):g}, not {getattr(defaults, k):g}"
+        for k in PAPER_ARM_FIELDS
+        if float(getattr(plant, k)) != float(getattr(defaults, k))
+    ]
     return "this two_link_planar arm has " + ", ".join(diff)
 
 
@@ -72,9 +79,11 @@ class PdConfig(ControllerConfig):
         None, description="N m s/rad, one value or one per joint; default [60, 20] on the paper's arm only"
     )
     velocity: Literal["dirty_derivative", "measured"] = Field(
-        "dirty_derivative", description="ed from a dirty derivative of e_m [choice], or measured: qd' - q' (an oracle)")
+        "dirty_derivative", description="ed from a dirty derivative of e_m [choice], or measured: qd' - q' (an oracle)"
+    )
     tau_d: PositiveFloat | None = Field(
-        None, description="dirty-derivative time constant, s; default 0.005 on the paper's arm only")
+        None, description="dirty-derivative time constant, s; default 0.005 on the paper's arm only"
+    )
 
     @field_validator("Kp")
     @classmethod
@@ -98,7 +107,8 @@ class PdIlcConfig(PdConfig):
     lead: int = Field(0, ge=0, description="samples of the profile grid by which e_m and ed are advanced [choice: 0]")
     q_order: PositiveInt = Field(2, description="order of the Butterworth Q filter [choice: 2]")
     q_cutoff: PositiveFloat | Literal["none"] = Field(
-        20.0, description="cutoff of Q, Hz, or none (Q = identity) [choice: 20]")
+        20.0, description="cutoff of Q, Hz, or none (Q = identity) [choice: 20]"
+    )
 
     @field_validator("Lp", "Ld")
     @classmethod
@@ -156,8 +166,11 @@ def missing_gains(cfg: ExperimentConfig) -> list[str]:
     if is_paper_arm(cfg.plant):
         return []
     ctl = block(cfg)
-    return [name for name in gain_fields(ctl)
-            if getattr(ctl, name) is None and not (name == "tau_d" and ctl.velocity == "measured")]
+    return [
+        name
+        for name in gain_fields(ctl)
+        if getattr(ctl, name) is None and not (name == "tau_d" and ctl.velocity == "measured")
+    ]
 
 
 def resolve(cfg: ExperimentConfig) -> ExperimentConfig:

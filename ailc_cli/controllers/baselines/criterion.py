@@ -39,8 +39,17 @@ class Criterion:
     a: np.ndarray
 
 
-def ratio(freq_hz: np.ndarray, a: float, Kp: float, Kd: float, Lp: float, Ld: float, tau_d: float,
-          ba: tuple[np.ndarray, np.ndarray] | None, profile_dt: float) -> np.ndarray:
+def ratio(
+    freq_hz: np.ndarray,
+    a: float,
+    Kp: float,
+    Kd: float,
+    Lp: float,
+    Ld: float,
+    tau_d: float,
+    ba: tuple[np.ndarray, np.ndarray] | None,
+    profile_dt: float,
+) -> np.ndarray:
     """``|Q(jw)| |1 - L(jw) G(jw)|`` of one joint at ``freq_hz`` (array)."""
     s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
     deriv = s / (tau_d * s + 1.0)
@@ -50,8 +59,16 @@ def ratio(freq_hz: np.ndarray, a: float, Kp: float, Kd: float, Lp: float, Ld: fl
     return q_magnitude(freq_hz, ba, profile_dt) * np.abs(1.0 - L * G)
 
 
-def convergence_criterion(a: np.ndarray, Kp: np.ndarray, Kd: np.ndarray, Lp: np.ndarray, Ld: np.ndarray, tau_d: float,
-                          ba: tuple[np.ndarray, np.ndarray] | None, profile_dt: float) -> Criterion:
+def convergence_criterion(
+    a: np.ndarray,
+    Kp: np.ndarray,
+    Kd: np.ndarray,
+    Lp: np.ndarray,
+    Ld: np.ndarray,
+    tau_d: float,
+    ba: tuple[np.ndarray, np.ndarray] | None,
+    profile_dt: float,
+) -> Criterion:
     """``rho_i`` and the frequency of its maximum for every joint (per-joint arrays of length n)."""
     nyquist = 0.5 / profile_dt
     grid = np.geomspace(F_MIN, nyquist, N_GRID)

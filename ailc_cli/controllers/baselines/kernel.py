@@ -24,8 +24,10 @@ from ...jit import loop_kernel, stage_block
 from ..profile import profile_at
 
 #: Scalars and absolute offsets (one numba specialisation for the three kinds).
-Params = namedtuple("Params", ["n", "iw", "iqd_plant", "ts_qd", "ts_qd_dot", "ts_uff", "rec", "inv_tau_d",
-                               "measured", "learn", "inv_profile_dt"])
+Params = namedtuple(
+    "Params",
+    ["n", "iw", "iqd_plant", "ts_qd", "ts_qd_dot", "ts_uff", "rec", "inv_tau_d", "measured", "learn", "inv_profile_dt"],
+)
 #: Per-joint gains.
 Arrays = namedtuple("Arrays", ["Kp", "Kd"])
 #: The current stage's ``e_m``, ``ed`` and ``uff`` (read by :func:`record` and :func:`record_carry`).

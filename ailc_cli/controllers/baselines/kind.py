@@ -55,17 +55,31 @@ def q_cutoff(ctl: PdIlcConfig) -> float | None:
     return None if ctl.q_cutoff == "none" else float(ctl.q_cutoff)
 
 
-def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
-          aligned: Callable[..., np.ndarray] = np.zeros, fuse: bool = True) -> ControllerSetup:
+def build(
+    cfg: ExperimentConfig,
+    base: Offsets,
+    *,
+    dt: float,
+    profile_dt: float,
+    aligned: Callable[..., np.ndarray] = np.zeros,
+    fuse: bool = True,
+) -> ControllerSetup:
     """The law of B1/B2 for ``cfg`` (validated and resolved) as plain data (contract: :mod:`..base`)."""
     cfg = resolve(cfg)
     ctl, n = block(cfg), cfg.n_joints
     measured = ctl.velocity == "measured"
     learn = learns(ctl)
     params = kernel.Params(
-        n=n, iw=base.state, iqd_plant=base.q_dot, ts_qd=base.reference,
-        ts_qd_dot=base.reference + n, ts_uff=base.time_signal, rec=base.record,
-        inv_tau_d=0.0 if measured else 1.0 / tau_d(ctl), measured=measured, learn=learn,
+        n=n,
+        iw=base.state,
+        iqd_plant=base.q_dot,
+        ts_qd=base.reference,
+        ts_qd_dot=base.reference + n,
+        ts_uff=base.time_signal,
+        rec=base.record,
+        inv_tau_d=0.0 if measured else 1.0 / tau_d(ctl),
+        measured=measured,
+        learn=learn,
         inv_profile_dt=1.0 / profile_dt,
     )
     arrays = kernel.Arrays(Kp=per_joint(ctl.Kp, n), Kd=per_joint(ctl.Kd, n))
@@ -75,22 +89,37 @@ def build(cfg: ExperimentConfig, base: Offsets, *, dt: float, profile_dt: float,
     extra: dict[str, Any] = {"profile_dt": profile_dt}
     if isinstance(ctl, PdIlcConfig):  # = learns(ctl), written out so that the type narrows
         signals += (SignalInfo("uff", n, "learned feedforward uff_j(t) the trial applied (B2)", "N m"),)
-        carry = (CarryInfo("uff", (n,), "learned feedforward uff_j on the profile grid (B2)"),
-                 CarryInfo("e_m", (n,), "measured error e_m,j on the profile grid, read by the update (B2)"),
-                 CarryInfo("ed", (n,), "velocity error ed_j on the profile grid, read by the update (B2)"))
-        extra.update(Lp=per_joint(ctl.Lp, n), Ld=per_joint(ctl.Ld, n), lead=int(ctl.lead),
-                     ba=q_coefficients(ctl.q_order, q_cutoff(ctl), profile_dt))
-    return ControllerSetup(params=params, arrays=arrays, work=work, n_states=0 if measured else n,
-                           n_time_signals=n if learn else 0, signals=signals, carry=carry, reads_carry=learn,
-                           extra=extra)
+        carry = (
+            CarryInfo("uff", (n,), "learned feedforward uff_j on the profile grid (B2)"),
+            CarryInfo("e_m", (n,), "measured error e_m,j on the profile grid, read by the update (B2)"),
+            CarryInfo("ed", (n,), "velocity error ed_j on the profile grid, read by the update (B2)"),
+        )
+        extra.update(
+            Lp=per_joint(ctl.Lp, n),
+            Ld=per_joint(ctl.Ld, n),
+            lead=int(ctl.lead),
+            ba=q_coefficients(ctl.q_order, q_cutoff(ctl), profile_dt),
+        )
+    return ControllerSetup(
+        params=params,
+        arrays=arrays,
+        work=work,
+        n_states=0 if measured else n,
+        n_time_signals=n if learn else 0,
+        signals=signals,
+        carry=carry,
+        reads_carry=learn,
+        extra=extra,
+    )
 
 
-def initial_state(setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray,
-                  carry_prev: np.ndarray) -> None:
+def initial_state(
+    setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray, carry_prev: np.ndarray
+) -> None:
     """``w(0) = e_m(0)``: the dirty derivative starts without a kick (B1); nothing for measured velocity."""
     P = setup.params
     if not P.measured:
-        x0[P.iw:P.iw + P.n] = e0
+        x0[P.iw : P.iw + P.n] = e0
 
 
 def initial_carry(setup: ControllerSetup, n_profile: int) -> np.ndarray:
@@ -105,30 +134,36 @@ def hand_over(setup: ControllerSetup, carry_profile: np.ndarray) -> np.ndarray:
     n, x = setup.params.n, setup.extra
     rows = np.asarray(carry_profile, dtype=float)
     out = np.zeros_like(rows)
-    out[:, :n] = update(rows[:, :n], rows[:, n:2 * n], rows[:, 2 * n:3 * n], x["Lp"], x["Ld"], x["lead"], x["ba"])
+    out[:, :n] = update(rows[:, :n], rows[:, n : 2 * n], rows[:, 2 * n : 3 * n], x["Lp"], x["Ld"], x["lead"], x["ba"])
     return out
 
 
 def carry_arrays(setup: ControllerSetup, rows: np.ndarray) -> dict[str, np.ndarray]:
     """Carry rows (..., 3n) as ``uff``, ``e_m``, ``ed`` (..., n)."""
     n = setup.params.n
-    return {name: np.ascontiguousarray(rows[..., k * n:(k + 1) * n]) for k, name in enumerate(("uff", "e_m", "ed"))}
+    return {name: np.ascontiguousarray(rows[..., k * n : (k + 1) * n]) for k, name in enumerate(("uff", "e_m", "ed"))}
 
 
 def carry_from_arrays(setup: ControllerSetup, arrays: dict[str, np.ndarray]) -> np.ndarray:
     """Inverse of :func:`carry_arrays` (``--resume``)."""
-    return np.ascontiguousarray(np.concatenate([np.asarray(arrays[k], dtype=float) for k in ("uff", "e_m", "ed")],
-                                               axis=-1))
+    return np.ascontiguousarray(
+        np.concatenate([np.asarray(arrays[k], dtype=float) for k in ("uff", "e_m", "ed")], axis=-1)
+    )
 
 
-def metrics(setup: ControllerSetup, time: np.ndarray, signals: dict[str, np.ndarray], carry_T: dict[str, np.ndarray],
-            x_final: np.ndarray, sim: Simulation) -> dict[str, np.ndarray]:
+def metrics(
+    setup: ControllerSetup,
+    time: np.ndarray,
+    signals: dict[str, np.ndarray],
+    carry_T: dict[str, np.ndarray],
+    x_final: np.ndarray,
+    sim: Simulation,
+) -> dict[str, np.ndarray]:
     """``sup_abs_uff`` and ``l2_uff`` of the learning kinds (``uff`` sampled on the record grid); none for ``pd``."""
     if not setup.params.learn:
         return {}
     uff = signals["uff"]
-    return {"sup_abs_uff": np.max(np.abs(uff), axis=0),
-            "l2_uff": np.sqrt(np.trapezoid(uff ** 2, time, axis=0))}
+    return {"sup_abs_uff": np.max(np.abs(uff), axis=0), "l2_uff": np.sqrt(np.trapezoid(uff**2, time, axis=0))}
 
 
 def uses_true_state(cfg: ExperimentConfig) -> bool:
@@ -142,13 +177,23 @@ def _check_step(cfg: ExperimentConfig, errors: list[ConfigIssue], warnings: list
         return
     r = dt / tau_d(ctl)
     if r > RK4_REAL_STABILITY:
-        errors.append(ConfigIssue("simulation.dt", f"{dt:g} s is {r:.3g} times tau_d = {tau_d(ctl):g} s; RK4 is "
-                                  f"unstable on the dirty derivative above {RK4_REAL_STABILITY}.",
-                                  f"use dt <= {RK4_ACCURACY_WARN * tau_d(ctl):g} s, or raise controller.tau_d."))
+        errors.append(
+            ConfigIssue(
+                "simulation.dt",
+                f"{dt:g} s is {r:.3g} times tau_d = {tau_d(ctl):g} s; RK4 is "
+                f"unstable on the dirty derivative above {RK4_REAL_STABILITY}.",
+                f"use dt <= {RK4_ACCURACY_WARN * tau_d(ctl):g} s, or raise controller.tau_d.",
+            )
+        )
     elif r > RK4_ACCURACY_WARN:
-        warnings.append(ConfigIssue("simulation.dt", f"{dt:g} s is {r:.3g} times tau_d = {tau_d(ctl):g} s: stable, "
-                                    "but the dirty derivative is resolved poorly.",
-                                    f"use dt <= {RK4_ACCURACY_WARN * tau_d(ctl):g} s."))
+        warnings.append(
+            ConfigIssue(
+                "simulation.dt",
+                f"{dt:g} s is {r:.3g} times tau_d = {tau_d(ctl):g} s: stable, "
+                "but the dirty derivative is resolved poorly.",
+                f"use dt <= {RK4_ACCURACY_WARN * tau_d(ctl):g} s.",
+            )
+        )
 
 
 def _check_q(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
@@ -157,9 +202,14 @@ def _check_q(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
     n_profile = int(round(sim.T / profile_dt)) + 1
     fc = q_cutoff(ctl)
     if fc is not None and fc >= 0.5 / profile_dt:
-        errors.append(ConfigIssue("controller.q_cutoff", f"{fc:g} Hz is not below the Nyquist frequency "
-                                  f"{0.5 / profile_dt:g} Hz of the profile grid (profile_dt = {profile_dt:g} s).",
-                                  "lower q_cutoff, use none (Q = identity), or refine simulation.profile_dt."))
+        errors.append(
+            ConfigIssue(
+                "controller.q_cutoff",
+                f"{fc:g} Hz is not below the Nyquist frequency "
+                f"{0.5 / profile_dt:g} Hz of the profile grid (profile_dt = {profile_dt:g} s).",
+                "lower q_cutoff, use none (Q = identity), or refine simulation.profile_dt.",
+            )
+        )
     elif fc is not None and n_profile <= 3 * (ctl.q_order + 1):
         errors.append(
             ConfigIssue(
@@ -169,8 +219,13 @@ def _check_q(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
             )
         )
     if ctl.lead >= n_profile:
-        errors.append(ConfigIssue("controller.lead", f"{ctl.lead} samples is not shorter than the profile grid "
-                                  f"({n_profile} samples).", "use a lead of a few samples (default 0)."))
+        errors.append(
+            ConfigIssue(
+                "controller.lead",
+                f"{ctl.lead} samples is not shorter than the profile grid ({n_profile} samples).",
+                "use a lead of a few samples (default 0).",
+            )
+        )
 
 
 def criterion(cfg: ExperimentConfig) -> Criterion:
@@ -183,9 +238,16 @@ def criterion(cfg: ExperimentConfig) -> Criterion:
     qd0 = reference_at(cfg.reference, np.array([0.0]), n)[0][0]
     a = np.diag(np.linalg.inv(robot(cfg.plant).inertia(qd0)))
     td = 0.0 if ctl.velocity == "measured" else tau_d(ctl)
-    return convergence_criterion(a, per_joint(ctl.Kp, n), per_joint(ctl.Kd, n), per_joint(ctl.Lp, n),
-                                 per_joint(ctl.Ld, n), td, q_coefficients(ctl.q_order, q_cutoff(ctl), profile_dt),
-                                 profile_dt)
+    return convergence_criterion(
+        a,
+        per_joint(ctl.Kp, n),
+        per_joint(ctl.Kd, n),
+        per_joint(ctl.Lp, n),
+        per_joint(ctl.Ld, n),
+        td,
+        q_coefficients(ctl.q_order, q_cutoff(ctl), profile_dt),
+        profile_dt,
+    )
 
 
 def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
@@ -196,12 +258,19 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
         arm = describe_arm(cfg.plant)
     for name in missing_gains(cfg):
         default = PAPER_DEFAULTS[name]
-        how = ("a time constant in seconds" if name == "tau_d"
-               else f"one value for all joints or {n} values, one per joint")
-        errors.append(ConfigIssue(
-            f"controller.{name}", f"is not given; its default ({default}) holds only for the paper's arm "
-            f"(two_link_planar with the paper's parameters), and {arm}.",
-            f"give controller.{name}: {how} (docs/baselines.md)."))
+        how = (
+            "a time constant in seconds"
+            if name == "tau_d"
+            else f"one value for all joints or {n} values, one per joint"
+        )
+        errors.append(
+            ConfigIssue(
+                f"controller.{name}",
+                f"is not given; its default ({default}) holds only for the paper's arm "
+                f"(two_link_planar with the paper's parameters), and {arm}.",
+                f"give controller.{name}: {how} (docs/baselines.md).",
+            )
+        )
     if errors:
         return
     cfg = resolve(cfg)
@@ -225,35 +294,72 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     d.kind_memory_bytes += 3 * 3 * n * 8 * n_profile
     d.kind_file_bytes += 3 * n * 8 * n_profile
     c = criterion(cfg)
-    d.kind_lines.append(("rho per joint (B2)", "[" + ", ".join(f"{r:.4g}" for r in c.rho) + "] at ["
-                         + ", ".join(f"{f:.3g}" for f in c.freq_hz) + "] Hz"))
+    d.kind_lines.append(
+        (
+            "rho per joint (B2)",
+            "[" + ", ".join(f"{r:.4g}" for r in c.rho) + "] at [" + ", ".join(f"{f:.3g}" for f in c.freq_hz) + "] Hz",
+        )
+    )
     above = [
         f"joint {i + 1} ({r:.4g} at {f:.3g} Hz)"
         for i, (r, f) in enumerate(zip(c.rho, c.freq_hz, strict=True))
         if r >= 1.0
     ]
     if above:
-        warnings.append(ConfigIssue(
-            "controller", f"the convergence criterion rho (B2) is not below 1 on {', '.join(above)}, so monotone "
-            "convergence of the linearised arm is not guaranteed (rho < 1 is sufficient, not necessary).",
-            "lower Lp or Ld of those joints, raise their Kd, or lower q_cutoff below those frequencies."))
+        warnings.append(
+            ConfigIssue(
+                "controller",
+                f"the convergence criterion rho (B2) is not below 1 on {', '.join(above)}, so monotone "
+                "convergence of the linearised arm is not guaranteed (rho < 1 is sufficient, not necessary).",
+                "lower Lp or Ld of those joints, raise their Kd, or lower q_cutoff below those frequencies.",
+            )
+        )
 
 
-_COMMON: dict[str, Any] = dict(time_signals=kernel.time_signals, rhs=kernel.rhs, record=kernel.record,
-               record_carry=kernel.record_carry, fused_start=kernel.fused_start, initial_state=initial_state,
-               initial_carry=initial_carry, hand_over=hand_over, carry_arrays=carry_arrays,
-               carry_from_arrays=carry_from_arrays, metrics=metrics, check=check, resolve=resolve, oracle=True,
-               uses_true_state=uses_true_state)
+_COMMON: dict[str, Any] = dict(
+    time_signals=kernel.time_signals,
+    rhs=kernel.rhs,
+    record=kernel.record,
+    record_carry=kernel.record_carry,
+    fused_start=kernel.fused_start,
+    initial_state=initial_state,
+    initial_carry=initial_carry,
+    hand_over=hand_over,
+    carry_arrays=carry_arrays,
+    carry_from_arrays=carry_from_arrays,
+    metrics=metrics,
+    check=check,
+    resolve=resolve,
+    oracle=True,
+    uses_true_state=uses_true_state,
+)
 
 #: ``pd`` (B1); an oracle only with ``velocity: measured``.
-PD = ControllerKind(name="pd", config=PdConfig, build=build, metric_info=(), **_COMMON,
-                    description="PD feedback on the measured error, no learning (baselines B1); "
-                                "an oracle with velocity: measured (reads the true q')")
+PD = ControllerKind(
+    name="pd",
+    config=PdConfig,
+    build=build,
+    metric_info=(),
+    **_COMMON,
+    description="PD feedback on the measured error, no learning (baselines B1); "
+    "an oracle with velocity: measured (reads the true q')",
+)
 #: ``pd_ilc`` (B2).
-PD_ILC = ControllerKind(name="pd_ilc", config=PdIlcConfig, build=build, metric_info=LEARNING_METRICS, **_COMMON,
-                        description="PD-type (Arimoto) ILC with a zero-phase Q filter and PD feedback (baselines B2); "
-                                    "an oracle with velocity: measured")
+PD_ILC = ControllerKind(
+    name="pd_ilc",
+    config=PdIlcConfig,
+    build=build,
+    metric_info=LEARNING_METRICS,
+    **_COMMON,
+    description="PD-type (Arimoto) ILC with a zero-phase Q filter and PD feedback (baselines B2); "
+    "an oracle with velocity: measured",
+)
 #: ``p_ilc`` (B2 with Ld = 0).
-P_ILC = ControllerKind(name="p_ilc", config=PIlcConfig, build=build, metric_info=LEARNING_METRICS, **_COMMON,
-                       description="P-type ILC (pd_ilc with Ld = 0) and PD feedback (baselines B2); "
-                                   "an oracle with velocity: measured")
+P_ILC = ControllerKind(
+    name="p_ilc",
+    config=PIlcConfig,
+    build=build,
+    metric_info=LEARNING_METRICS,
+    **_COMMON,
+    description="P-type ILC (pd_ilc with Ld = 0) and PD feedback (baselines B2); an oracle with velocity: measured",
+)

@@ -41,8 +41,15 @@ def q_filter(x: np.ndarray, ba: tuple[np.ndarray, np.ndarray] | None) -> np.ndar
     return signal.filtfilt(ba[0], ba[1], x, axis=0)
 
 
-def update(uff: np.ndarray, em: np.ndarray, ed: np.ndarray, Lp: np.ndarray, Ld: np.ndarray, lead: int,
-           ba: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+def update(
+    uff: np.ndarray,
+    em: np.ndarray,
+    ed: np.ndarray,
+    Lp: np.ndarray,
+    Ld: np.ndarray,
+    lead: int,
+    ba: tuple[np.ndarray, np.ndarray] | None,
+) -> np.ndarray:
     """The next trial's feedforward (B2) from this trial's ``uff``, ``e_m``, ``ed``, each (N_p, n)."""
     raw = np.asarray(uff, dtype=float) + Lp * shift(em, lead) + Ld * shift(ed, lead)
     return np.ascontiguousarray(q_filter(raw, ba))
