@@ -44,7 +44,7 @@ CHUNK_WALL_SECONDS = 0.1
 class ChunkSizer:
     """Steps per compiled call: at most ``cap``, fewer when a call took longer than :data:`CHUNK_WALL_SECONDS`.
 
-    The first call of a trial is an eighth of the cap; each call that took
+    The first call of a run is an eighth of the cap; each call that took
     more than the target shrinks the next in proportion, each that took less
     than half of it doubles the next (up to ``cap``). Where the chunks end
     does not change the results, only how soon a signal is seen.
@@ -267,6 +267,7 @@ def iterate(
     carry_prev = np.ascontiguousarray(carry_prev, dtype=float)
     B = make_scratch(eng)
     cols = _signal_columns(eng)
+    chunks = ChunkSizer(cap_steps)  # one for the run: a trial starts from what the last one measured
     for j in range(first, sim.iterations + 1):
         x0, plant_p = start_trial(cfg, s, j, carry_prev)
         B.x[:] = x0
@@ -275,7 +276,6 @@ def iterate(
         cursor = np.zeros(step_module.CURSOR_SIZE, dtype=np.int64)
 
         start = _time.perf_counter()
-        chunks = ChunkSizer(cap_steps)
         while True:
             called = _time.perf_counter()
             status = step_module.simulate_chunk(

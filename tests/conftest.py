@@ -74,8 +74,10 @@ def scratch(tmp_path) -> Path:
 
 
 # Files that take longest go first, so that the two xdist workers do not end with one of them alone on a long
-# file (--dist loadfile hands out whole files in collection order). test_compile_cache second: it compiles
-# its own small pair, so the two workers do not both start by compiling the paper's stepper.
+# file (--dist loadfile with --no-loadscope-reorder, pyproject.toml, hands out whole files in collection order;
+# without that flag xdist would put the files with the most tests first, which are not the longest).
+# test_compile_cache second: it compiles its own small pair, so the two workers do not both start by
+# compiling the paper's stepper.
 LONG_FIRST = [
     "test_engine.py",
     "test_compile_cache.py",

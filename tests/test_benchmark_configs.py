@@ -1,7 +1,7 @@
 """The benchmarks' configs stay valid (they are run by hand, so nothing else would notice them rot).
 
 bench_kinds.py once failed after its run had started: the baselines' default gains were restricted to the
-paper's arm (no gravity) and the benchmark turned gravity on. Building its configs costs no compile.
+paper's arm (no gravity) and the benchmark turned gravity on. Building its configs compiles no stepper.
 """
 
 from __future__ import annotations

@@ -606,7 +606,8 @@ def test_chunked_trial_is_bit_identical_to_one_call(monkeypatch):
     cfg = small_config("simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=2")
     monkeypatch.setattr(iterations, "CHUNK_SECONDS", 10.0)  # one chunk per trial
     whole = simulate_experiment(cfg)
-    monkeypatch.setattr(iterations, "CHUNK_SECONDS", 0.0123)  # 25 chunks, ending between record samples
+    # chunks of at most 0.0123 s, ending between record samples
+    monkeypatch.setattr(iterations, "CHUNK_SECONDS", 0.0123)
     seen = []
     chunked = simulate_experiment(cfg, progress=lambda j, t: seen.append((j, t)))
     assert len(seen) > 40 and all(0 < t < 0.3 for _, t in seen)

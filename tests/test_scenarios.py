@@ -126,7 +126,8 @@ def test_the_controller_sees_held_quantized_noise_and_the_metrics_the_true_posit
 def test_chunks_continue_the_noise_exactly(noisy, monkeypatch):
     import ailc_cli.iterations as iterations
 
-    monkeypatch.setattr(iterations, "CHUNK_SECONDS", 0.0123)  # chunks ending between record and noise samples
+    # chunks of at most 0.0123 s: ending between record and noise samples
+    monkeypatch.setattr(iterations, "CHUNK_SECONDS", 0.0123)
     assert_same_run(run(paper(measurement=NOISY, seed=3)), noisy)
 
 

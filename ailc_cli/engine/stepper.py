@@ -290,7 +290,9 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
                 B.noise_now[i] = EA.noise[kn, i]
             kn += 1
             until_noise = EP.noise_every
-        for r in range(first_row, 3):
+        # the middle and end rows only for a step that is taken: never past the chunk's stop or past T
+        last_row = 3 if (step < stop and step < n_steps) else 1
+        for r in range(first_row, last_row):
             row_t = r_start if r == 0 else (1 if r == 1 else r_end)
             all_time_signals((step + 0.5 * r) * dt, EP, EA, CP, CA, CW, carry_prev, B.ts[row_t])
         first_row = 1
