@@ -11,6 +11,7 @@ import copy
 import hashlib
 import json
 from collections.abc import Iterable
+from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -417,11 +418,9 @@ def config_differences(stored_yaml: str, stored_hash: str, cfg: ExperimentConfig
         stored = None
     if not isinstance(stored, dict):
         return ["/config: the file's stored config is not a YAML mapping"]
-    try:
+    with suppress(ConfigError):  # a stored config that no longer validates is compared key by key below
         if config_hash(load_config(data=stored, check=False)) == config_hash(cfg):
             return []
-    except ConfigError:  # the stored config no longer validates: compare it key by key below
-        pass
     old = _flatten({k: v for k, v in stored.items() if k not in _HASH_EXCLUDED})
     new = _flatten(_payload(cfg))
     added: dict[str, Any] = {}  # the neutral values leaf by leaf (an option may be a whole block)

@@ -27,6 +27,7 @@ import linecache
 import os
 import sys
 import tempfile
+from contextlib import suppress
 from pathlib import Path
 from types import ModuleType
 
@@ -46,12 +47,10 @@ def cache_dir() -> Path:
     env = os.environ.get("AILC_CACHE_DIR")
     base = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ailc"
     path = base / "steppers"
-    try:
+    with suppress(OSError):  # an unwritable cache folder: a temporary one below
         path.mkdir(parents=True, exist_ok=True)
         if os.access(path, os.W_OK):
             return path
-    except OSError:  # an unwritable cache folder: a temporary one below
-        pass
     path = Path(tempfile.gettempdir()) / f"ailc-steppers-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
     path.mkdir(parents=True, exist_ok=True)
     return path

@@ -45,6 +45,7 @@ import errno
 import os
 import shutil
 from collections.abc import Callable
+from contextlib import suppress
 from pathlib import Path
 
 import h5py
@@ -129,9 +130,8 @@ def fsync_dir(folder: Path) -> None:
     except OSError:  # pragma: no cover - e.g. Windows
         return
     try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover - some file systems refuse fsync on folders
-        pass
+        with suppress(OSError):  # some file systems refuse fsync on folders
+            os.fsync(fd)
     finally:
         os.close(fd)
 
@@ -400,10 +400,8 @@ class FilePair:
             finally:
                 for copy in (self.work, self.done):
                     if copy is not None:
-                        try:
+                        with suppress(Exception):  # closing after a failed write: the committed file is already safe
                             copy.close()
-                        except Exception:  # closing after a failed write: the committed file is already safe
-                            pass
                 if self.work is not None:
                     self.work.path.unlink(missing_ok=True)
                 self.work = self.done = None

@@ -22,7 +22,7 @@ from __future__ import annotations
 import re
 import signal
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -382,11 +382,9 @@ GUARDED_SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", No
 def _no_second_interrupt() -> Iterator[None]:
     """Ignore Ctrl-C and SIGTERM while the manifest and summary are written after an interrupt."""
     previous = {}
-    try:
+    with suppress(ValueError):  # not the main thread: signals cannot be changed there
         for sig in GUARDED_SIGNALS:
             previous[sig] = signal.signal(sig, signal.SIG_IGN)
-    except ValueError:  # not the main thread
-        pass
     try:
         yield
     finally:
