@@ -30,7 +30,7 @@ from ailc_cli.config import loader
 from ailc_cli.config.loader import config_differences, config_hash, legacy_config_hash
 from ailc_cli.errors import CodeVersionError, DiskFullError, FileInUseError, OutputExistsError
 from ailc_cli.iterations import prepare
-from ailc_cli.storage import results as results_mod
+from ailc_cli.storage import commit as commit_mod, results as results_mod
 from ailc_cli.storage.results import ResultsWriter
 
 FIXTURE = Path(__file__).parent / "fixtures" / "schema1-interrupted.h5"
@@ -42,15 +42,28 @@ def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+#: Metrics that files written before the norms were correctly rounded hold as the BLAS of the machine that
+#: wrote them computed them (last bit; see ``ailc_cli.metrics.euclidean_norm``). The parameters they are norms
+#: of are compared bit for bit.
+BLAS_NORMS = ("norm_W", "norm_theta")
+
+
+def _same_values(group: str, name: str, x, y) -> None:
+    if group == "metrics" and name in BLAS_NORMS:
+        np.testing.assert_allclose(x, y, rtol=4.5e-16, atol=0, err_msg=f"{group}/{name}")
+    else:
+        np.testing.assert_array_equal(x, y, err_msg=f"{group}/{name}")
+
+
 def _same_run(a, b) -> None:
-    """Bit-identical signals, metrics (but wall time) and parameters."""
+    """Bit-identical signals, metrics (but wall time; the old norms to the last bit) and parameters."""
     assert a.iterations == b.iterations
     for group in ("signals", "metrics", "parameters"):
         x, y = getattr(a, group), getattr(b, group)
         assert set(x) == set(y), (group, set(x) ^ set(y))
         for k in x:
             if k != "wall_time":
-                np.testing.assert_array_equal(x[k], y[k], err_msg=f"{group}/{k}")
+                _same_values(group, k, x[k], y[k])
 
 
 def _user_error(result, *needles: str) -> str:
@@ -138,6 +151,47 @@ def test_cli_refuses_a_file_held_by_a_live_run(small_run, tmp_path):
             )
             _user_error(r, "held by a live ailc run")
         live.finish("interrupted")
+
+
+def _status(path: Path) -> str | None:
+    try:
+        with h5py.File(path, "r", locking=False) as f:
+            return str(f.attrs.get("status"))
+    except (OSError, FileNotFoundError):
+        return None
+
+
+@pytest.mark.parametrize("overwrite", [False, True])
+def test_a_finished_file_never_has_a_working_copy_beside_it(small_run, tmp_path, monkeypatch, overwrite):
+    """After every rename, link and unlink of a run: if ``run.h5`` says complete, no ``.partial`` exists.
+
+    A SIGKILL can fall between any two of those calls, so each instant is a
+    state a killed run could leave (the CI failure of stop 15: a kill after
+    the final commit's swap left ``run.h5.partial`` beside a complete file,
+    which no later command would remove).
+    """
+    target = tmp_path / "run.h5"
+    if overwrite:
+        shutil.copy(small_run, target)
+    states: list[tuple[str, str | None, list[str]]] = []
+
+    def watched(name, real):
+        def call(*args, **kwargs):
+            out = real(*args, **kwargs)
+            states.append((name, _status(target), sorted(p.name for p in tmp_path.iterdir())))
+            return out
+
+        return call
+
+    for name in ("replace", "link", "unlink"):
+        monkeypatch.setattr(commit_mod.os, name, watched(name, getattr(os, name)))
+    monkeypatch.setattr(Path, "unlink", watched("Path.unlink", Path.unlink))
+    run_experiment(small_config("simulation.iterations=2"), target, overwrite=overwrite)
+    assert states and load_results(target).status == "complete"
+    finished = [s for s in states if s[1] == "complete"]
+    assert finished, states  # the watch saw the final commit
+    assert all(s[2] == ["run.h5"] for s in finished), finished
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
 
 
 # ---------------------------------------------------------- user errors
@@ -291,7 +345,7 @@ def _same_prefix(data, clean, k):
         assert set(x) == set(y)
         for n in x:
             if n != "wall_time":
-                np.testing.assert_array_equal(x[n], y[n][:k], err_msg=n)
+                _same_values(group, n, x[n], y[n][:k])
     for n in ("W_T", "theta_T"):
         np.testing.assert_array_equal(data.parameters[n], clean.parameters[n][:k])
 

@@ -23,6 +23,11 @@ copy: the old one until the rename, the new one after it. Leftover
 ``.partial`` or ``.spare`` files of a killed run are removed by the next run
 or ``--resume`` on the same path.
 
+The last commit of a pair (:meth:`FilePair.close`, which sets ``mirror``
+false) needs no old copy, so it is the single ``rename(NAME.h5.partial,
+NAME.h5)``: the instant the final status is committed the working copy is
+gone too, and a finished file never has a ``.partial`` beside it.
+
 The first commit of a new file links the working copy to ``NAME.h5``
 (``os.link`` fails if the name exists, so creating a results file is
 exclusive), or with ``overwrite`` renames it over the old file, which is
@@ -344,6 +349,15 @@ class FilePair:
             fsync_dir(target.parent)
             synced.path = target
             self.done, self.work = synced, None
+            return
+        if not self.mirror:  # the last commit: the old copy is not needed, so one rename also drops .partial
+            os.replace(work, target)
+            fsync_dir(target.parent)
+            old = self.done
+            synced.path = target
+            self.done, self.work = synced, None
+            with suppress(Exception):  # its name is gone already; closing only frees the descriptor
+                old.close()
             return
         try:
             os.link(target, spare)
