@@ -9,6 +9,7 @@ the HDF5 ``description`` attribute) and whether it is per joint.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,6 +128,20 @@ METRIC_UNITS: dict[str, str] = {
 
 #: name -> :class:`MetricInfo` of every metric a registered kind can produce.
 METRICS: dict[str, MetricInfo] = _MetricTable()
+
+
+def euclidean_norm(a: np.ndarray) -> np.float64:
+    """``||a||_2`` of all entries, correctly rounded and the same on every processor.
+
+    ``np.linalg.norm`` goes through the BLAS dot product, whose kernel (and
+    so its last bit) depends on the processor: a results file written on one
+    machine then differed from the same run on another (``norm_theta`` of
+    ``tests/fixtures/schema1-interrupted.h5``, by one unit in the last place).
+    The squares are exact up to their own rounding, :func:`math.fsum` adds
+    them exactly rounded, so the value depends only on ``a``.
+    """
+    squares = np.square(np.asarray(a, dtype=float)).ravel()
+    return np.float64(math.sqrt(math.fsum(squares.tolist())))
 
 
 def order_metrics(metrics: dict[str, MetricValue]) -> dict[str, MetricValue]:

@@ -21,7 +21,7 @@ from ailc_cli import load_results, run_experiment, simulate_experiment
 from ailc_cli.controllers.ailc_ffnn.kind import weights_to_loop
 from ailc_cli.engine.closed_loop import ClosedLoop
 from ailc_cli.iterations import prepare
-from ailc_cli.metrics import METRICS, relative_change, stack_metrics
+from ailc_cli.metrics import METRICS, euclidean_norm, relative_change, stack_metrics
 
 SMOOTH = ["controller.robust.switching=tanh", "controller.robust.width=1.0e-3"]
 
@@ -159,6 +159,30 @@ def test_finer_profile_grid_changes_nothing_reported():
     b = _metrics(*base, "simulation.profile_dt=5.0e-4")
     changes = {k: relative_change(a[k], b[k]) for k in METRICS if k in a}  # the paper controller's metrics
     assert max(changes.values()) < 1e-4, changes
+
+
+def test_the_stored_norms_are_correctly_rounded_whatever_the_order_of_the_entries():
+    """``norm_W`` and ``norm_theta`` do not depend on the BLAS kernel of the processor.
+
+    Checked against closed forms (3-4-5; four entries of 1e150), against
+    the exact sum of the rounded squares in :class:`fractions.Fraction`
+    (rounded once to float, then square-rooted), and by the property a BLAS
+    dot product does not have: any permutation of the entries gives the
+    same bits.
+    """
+    from fractions import Fraction
+
+    assert euclidean_norm(np.array([3.0, 4.0])) == 5.0
+    assert euclidean_norm(np.array([[1e150, 1e150], [1e150, 1e150]])) == 2e150
+    rng = np.random.default_rng(7)
+    for shape in [(625, 2), (2, 2), (1, 1), (40,)]:
+        a = rng.standard_normal(shape) * rng.choice([1e-8, 1.0, 1e6], size=shape)
+        exact = sum((Fraction(float(v) * float(v)) for v in a.ravel()), Fraction(0))  # rounded squares, exact sum
+        got = euclidean_norm(a)
+        assert got == np.sqrt(float(exact)), shape  # sqrt of the exactly rounded sum, one rounding more
+        np.testing.assert_allclose(got, np.linalg.norm(a), rtol=4e-16)
+        for _ in range(5):
+            assert euclidean_norm(rng.permutation(a.ravel()).reshape(shape)) == got, shape
 
 
 def test_parameters_hand_over_between_iterations():

@@ -47,6 +47,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import FormatStrFormatter, LogFormatterSciNotation, LogLocator, MaxNLocator, NullFormatter
 
+from ..metrics import euclidean_norm
 from ..storage.results import RunData
 from .context import RunView
 from .feedforward import fig_feedforward
@@ -244,7 +245,7 @@ def fig_parameters(data: RunData, iteration: int | None = None, *, label: str | 
     with style():
         fig = new_figure(2.6)
         ax_w, ax_t = fig.subplots(1, 2)
-        w = np.concatenate([[np.linalg.norm(par["W0"])], data.metrics["norm_W"]])
+        w = np.concatenate([[euclidean_norm(par["W0"])], data.metrics["norm_W"]])
         ax_w.plot(j0, w, label=r"$\|W_j(T)\|_F$", **series(2).line(with_marker=True))
         draw_band(ax_w, view, "norm_W", None, 2)
         ax_w.set_ylabel(r"$\|W_j(T)\|_F$ (N m)")

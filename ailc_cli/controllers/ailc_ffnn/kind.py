@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ...config.schema import AilcFfnn, ExperimentConfig, Simulation
-from ...metrics import MetricInfo
+from ...metrics import MetricInfo, euclidean_norm
 from ...schedule import boundary_widths
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
 from . import kernel
@@ -310,8 +310,8 @@ def metrics(
         "sup_abs_fnn": np.max(np.abs(signals["fnn"]), axis=0),
         "sup_abs_robust": np.max(np.abs(signals["robust"]), axis=0),
         "sup_abs_stab": np.max(np.abs(signals["stab"]), axis=0),
-        "norm_W": np.float64(np.linalg.norm(carry_T["W"])),
-        "norm_theta": np.float64(np.linalg.norm(theta_T)),
+        "norm_W": euclidean_norm(carry_T["W"]),
+        "norm_theta": euclidean_norm(theta_T),
         "theta_1": squeeze(theta_T[0]).copy(),
         "theta_m": squeeze(theta_T[1]).copy(),
         "max_m": np.float64(np.max(signals["m"])),
