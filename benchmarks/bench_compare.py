@@ -114,11 +114,27 @@ def _iteration_times(load_config, iterate, path: str, overrides: list[str], iter
     return {"walls": walls, "cpus": cpus, "steps": round(cfg.simulation.T / cfg.simulation.dt)}
 
 
+def _iterate_of_tree():
+    """The tree's ``iterate``: in ``ailc_cli.iterations``, or ``ailc_cli.runner`` in trees older than the rename.
+
+    Decided by the file, not by trying the import: the working tree's editable
+    install finds ``ailc_cli.iterations`` for any tree, in the working tree.
+    """
+    import importlib
+
+    import ailc_cli
+
+    here = Path(ailc_cli.__file__).parent
+    name = "iterations" if (here / "iterations.py").exists() else "runner"
+    return importlib.import_module(f"ailc_cli.{name}").iterate
+
+
 def _worker_cases(job: dict) -> dict:
     """Time the cases of ``job["cases"]`` in this process: each iteration's seconds in the loop."""
     _import_from(job["tree"])
     from ailc_cli import load_config
-    from ailc_cli.iterations import iterate
+
+    iterate = _iterate_of_tree()
 
     return {
         name: _iteration_times(load_config, iterate, PAPER, CASES[name][0], job["iterations"]) for name in job["cases"]
