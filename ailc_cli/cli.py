@@ -20,7 +20,7 @@ from rich.table import Table
 from rich.text import Text
 
 from .errors import AilcUserError
-from .interrupts import sigterm_as_keyboard_interrupt
+from .interrupts import ignore_from_now, sigterm_as_keyboard_interrupt
 
 app = typer.Typer(
     help="Adaptive iterative learning control experiments for robot manipulators.",
@@ -38,13 +38,22 @@ SetOpt = Annotated[
 ]
 
 
+#: Set by :func:`entry`, the console script: only a process of its own may ignore signals once a command ends
+#: (the wrapper also runs inside notebooks and test runners, through the library and typer's ``CliRunner``).
+_console_script = False
+
+
 def user_errors(func: Callable) -> Callable:
     """Turn user errors into exit code 2 and interrupts into 130, without tracebacks."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
         try:
-            return func(*args, **kwargs)
+            try:
+                return func(*args, **kwargs)
+            finally:
+                if _console_script:  # the command is over, however it ended: only printing and teardown are left
+                    ignore_from_now()
         except AilcUserError as exc:
             err_console.print(Text.assemble(("error: ", "bold red"), str(exc)), soft_wrap=True)
             raise typer.Exit(code=exc.exit_code) from None
@@ -503,5 +512,24 @@ from .report.command import report_command  # noqa: E402
 app.command("report")(user_errors(report_command))
 
 
+def entry() -> None:
+    """The ``ailc`` console script: the app, then a teardown that a late Ctrl-C or SIGTERM cannot disturb.
+
+    The command itself handles interrupts (exit 130, the file marked
+    ``interrupted``). Once it has returned, or exited, everything is on disk
+    and the process only prints and tears down, so the signals are ignored
+    from then on (:func:`ailc_cli.interrupts.ignore_from_now`): first inside
+    :func:`user_errors`, where a signal that comes during that call is
+    still an orderly exit 130, and again here, for commands without it.
+    Tested by ``tests/test_interrupt.py``.
+    """
+    global _console_script
+    _console_script = True
+    try:
+        app()
+    finally:
+        ignore_from_now()
+
+
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    entry()

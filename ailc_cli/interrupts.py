@@ -40,6 +40,22 @@ def sigterm_as_keyboard_interrupt() -> None:
         return
 
 
+def ignore_from_now() -> None:
+    """Ignore SIGINT and SIGTERM from here on: for a process whose work is over and that only tears down.
+
+    The ``ailc`` console script calls it when its command has returned.
+    Python's teardown (joining threads, finalizing modules, HDF5 and numba
+    closing) takes tens of milliseconds after the last line is printed; a
+    Ctrl-C there used to end in a ``KeyboardInterrupt`` traceback from
+    ``threading._shutdown`` or in death by the signal (exit -2), although
+    everything was committed. Main thread only (a no-op elsewhere).
+    """
+    if sys.platform == "win32" or threading.current_thread() is not threading.main_thread():
+        return
+    for s in _DEFERRED:
+        signal.signal(s, signal.SIG_IGN)
+
+
 def _record(signum, frame):
     if signum not in _pending:
         _pending.append(signum)

@@ -118,3 +118,36 @@ def test_killed_run_leaves_a_readable_file(tmp_path):
     assert data.status == "running"  # it could not say otherwise
     assert data.iterations >= 2
     assert data.metrics["sup_abs_e"].shape == (data.iterations, 2)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_after_the_run_has_ended_changes_nothing(tmp_path, sig):
+    """Signals every 2 ms from ``status: complete`` on, until the process is gone: no traceback, file complete.
+
+    Python's teardown takes tens of milliseconds. Before ``ailc_cli.cli.entry``
+    ignored the signals there, a Ctrl-C at that moment gave a
+    ``KeyboardInterrupt`` traceback from ``threading._shutdown`` or death by
+    the signal (exit -2), in six tries out of six (the crash-safety soak found
+    it: its signals often come just as the process ends).
+    """
+    out = tmp_path / "run.h5"
+    ailc = Path(sys.executable).with_name("ailc")
+    sets = ["simulation.T=0.2", "simulation.t_settle=0.1", "simulation.iterations=1"]
+    cmd = [str(ailc), "run", str(ROOT / "configs" / "paper.yaml"), "-o", str(out)]
+    proc = subprocess.Popen(
+        cmd + [a for s in sets for a in ("--set", s)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    sent = 0
+    for line in proc.stdout:
+        if line.startswith("status:"):
+            while proc.poll() is None and sent < 200:  # one every 2 ms until the process is gone
+                proc.send_signal(sig)
+                sent += 1
+                time.sleep(0.002)
+            break
+    stdout, stderr = proc.communicate(timeout=60)
+    assert sent > 0, stdout  # the signals did reach a live process
+    # 130 when the first signal still found the command printing (an orderly interrupt); never a death by signal
+    assert proc.returncode in (0, 130), (proc.returncode, stderr)
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    assert load_results(out).status == "complete"
