@@ -16,6 +16,15 @@ the paper case, 40 000 RK4 steps; grid rules: T = 0.25 s), so that a slow
 minute slows every tree alike. Each tree's number is its fastest trial
 (``wall_time``, the seconds in the compiled loop) per RK4 step; the ratio is
 against the first tree (the working tree).
+
+**Not for a few per cent.** Identical copies of one tree in one process
+measured up to 1.21x apart, best of 20-30 trials each (four runs on the
+2-core AMD EPYC machine; the fastest copy was the first imported in three of
+them and the third in the fourth), so each copy's compiled code has its own
+speed, whatever the order. Decide a few per cent with
+``bench_instructions.py`` (instruction counts, repeatable to 0.3 %) and
+``bench_compare.py`` (fresh processes, which the users run); this script
+shows how trees drift together.
 """
 
 from __future__ import annotations
