@@ -623,11 +623,28 @@ def test_fused_path_equals_plain_path_step_for_step(rules):
             )
 
 
-def test_chunked_trial_is_bit_identical_to_one_call(monkeypatch):
+CHUNKED_CASES = {
+    "paper": [],
+    # the noise table's cursor (sample in force, steps to the next) crosses the chunk boundaries too
+    "noise and quantization": [
+        "measurement.noise.sigma=1e-3",
+        "measurement.noise.dt=5e-3",
+        "measurement.quantization.counts_per_rev=65536",
+        "seed=3",
+    ],
+    # the fused W and xi stages, and the reassociated weight pass
+    "grid rules": ["controller.fnn.rules=grid"],
+}
+
+
+@pytest.mark.parametrize("case", sorted(CHUNKED_CASES))
+def test_chunked_trial_is_bit_identical_to_one_call(monkeypatch, case):
     """Running a trial in chunks (progress, interrupts) continues the state exactly."""
     import ailc_cli.iterations as iterations
 
-    cfg = small_config("simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=2")
+    cfg = small_config("simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=2", *CHUNKED_CASES[case])
+    if case != "paper":  # the case is really on
+        assert cfg.controller.fnn.rules == "grid" or cfg.measurement.noise.sigma > 0
     monkeypatch.setattr(iterations, "CHUNK_SECONDS", 10.0)  # one chunk per trial
     whole = simulate_experiment(cfg)
     # chunks of at most 0.0123 s, ending between record samples
