@@ -173,23 +173,27 @@ def _default_output(cfg, output: Path | None) -> Path:
     return Path("outputs") / f"{cfg.name}.h5"
 
 
-def _iteration_row(it) -> list[str]:
+def _columns(cfg) -> tuple:
+    """The run table's metric columns for the config's controller kind (:func:`ailc_cli.metrics.run_columns`)."""
+    from .controllers import controller_kind
+    from .metrics import run_columns
+
+    return run_columns(info.name for info in controller_kind(cfg.controller.kind).metric_info)
+
+
+def _iteration_row(it, columns) -> list[str]:
     m = it.metrics
 
-    def cell(name: str, reduce) -> str:  # a metric the controller kind does not have is shown as '-'
+    def cell(name: str, reduce) -> str:  # a metric missing from one iteration (it diverged) is shown as '-'
         return _fmt(float(reduce(m[name]))) if name in m else "-"
 
-    return [
-        str(it.j),
-        cell("sup_abs_e_settled", np.max),
-        cell("sup_abs_ephi", np.max),
-        cell("int_ephi_sq", np.sum),
-        cell("sup_abs_u", np.max),
-        f"{it.wall_time:.2f}",
-    ]
+    return [str(it.j), *(cell(metric, reduce) for _, metric, reduce in columns), f"{it.wall_time:.2f}"]
 
 
-HEADERS = ["iter", "sup|e| t>=t_settle", "sup|ephi|", "int ephi^2", "sup|u|", "wall s"]
+def _headers(columns) -> list[str]:
+    return ["iter", *(header for header, _, _ in columns), "wall s"]
+
+
 WIDTHS = [5, 19, 11, 11, 11, 7]
 
 
@@ -292,6 +296,7 @@ def run(
             "Fix: drop --json, or run the study and read its file with 'ailc export'."
         )
     out = err_console if json_ else console  # with --json, stdout carries the JSON only
+    columns = _columns(cfg)
     if converge:  # the study's own module (ailc_cli.convergence) does the rest
         return converge_command(
             cfg,
@@ -303,8 +308,8 @@ def run(
             resume=resume,
             console=console,
             err_console=err_console,
-            print_row=lambda it: console.print(_line(_iteration_row(it)), markup=False),
-            header=_line(HEADERS),
+            print_row=lambda it: console.print(_line(_iteration_row(it, columns)), markup=False),
+            header=_line(_headers(columns)),
         )
     if resume and overwrite:
         raise AilcUserError("--resume continues a file and --overwrite replaces it. Fix: pass one of them.")
@@ -324,7 +329,7 @@ def run(
         f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
         f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}"
     )
-    out.print(_line(HEADERS), markup=False)
+    out.print(_line(_headers(columns)), markup=False)
     try:
         with _TrialProgress(cfg, out) as bar:
             summary = run_experiment(
@@ -334,7 +339,7 @@ def run(
                 overwrite=overwrite,
                 resume=resume,
                 force=force,
-                on_iteration=lambda it: bar.finished(_line(_iteration_row(it))),
+                on_iteration=lambda it: bar.finished(_line(_iteration_row(it, columns))),
                 progress=bar.update,
             )
     except KeyboardInterrupt:

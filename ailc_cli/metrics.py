@@ -10,6 +10,7 @@ the HDF5 ``description`` attribute) and whether it is per joint.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +129,31 @@ METRIC_UNITS: dict[str, str] = {
 
 #: name -> :class:`MetricInfo` of every metric a registered kind can produce.
 METRICS: dict[str, MetricInfo] = _MetricTable()
+
+
+#: One column of the run table that ``ailc run`` prints per iteration: header, metric, reduction over joints.
+RunColumn = tuple[str, str, Callable[[np.ndarray], float]]
+
+#: The paper controller's columns (spec 10): the settled error, its boundary-layer error and the torque.
+PAPER_RUN_COLUMNS: tuple[RunColumn, ...] = (
+    ("sup|e| t>=t_settle", "sup_abs_e_settled", np.max),
+    ("sup|ephi|", "sup_abs_ephi", np.max),
+    ("int ephi^2", "int_ephi_sq", np.sum),
+    ("sup|u|", "sup_abs_u", np.max),
+)
+
+#: Columns for a kind without the boundary-layer error: the common metrics of B5 only.
+COMMON_RUN_COLUMNS: tuple[RunColumn, ...] = (
+    ("sup|e| t>=t_settle", "sup_abs_e_settled", np.max),
+    ("rms e", "rms_e", np.max),
+    ("sup|u|", "sup_abs_u", np.max),
+    ("l2 u", "l2_u", np.max),
+)
+
+
+def run_columns(metric_names: Iterable[str]) -> tuple[RunColumn, ...]:
+    """The run table's columns for a kind with these metrics: the paper's if it has ``sup_abs_ephi``, else B5's."""
+    return PAPER_RUN_COLUMNS if "sup_abs_ephi" in set(metric_names) else COMMON_RUN_COLUMNS
 
 
 def euclidean_norm(a: np.ndarray) -> np.float64:

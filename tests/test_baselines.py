@@ -465,3 +465,21 @@ def test_report_compare_overlays_a_baseline_with_the_paper_run(tmp_path, small_r
     settled = [ax for ax in fig.axes if "settled" in ax.get_title() and ax.get_title().startswith("joint 1")][0]
     np.testing.assert_array_equal(settled.get_lines()[1].get_ydata(), ilc.metrics["sup_abs_e_settled"][:, 0])
     write_compare([small_run, tmp_path / "ilc.h5"], tmp_path / "cmp")
+
+
+def test_the_run_table_of_a_baseline_shows_its_own_metrics_not_dashes(tmp_path):
+    """``ailc run`` of a kind without ``ephi`` prints B5's common metrics, every cell a number."""
+    from ailc_cli.cli import app
+
+    path = tmp_path / "pd.yaml"
+    path.write_text(
+        f"name: pd-short\ncontroller: {{kind: pd}}\nsimulation: {{T: {T_SHORT}, t_settle: 0.25, iterations: 2}}\n"
+    )
+    r = CliRunner().invoke(app, ["run", str(path), "-o", str(tmp_path / "pd.h5")])
+    text = cli_output(r)
+    assert r.exit_code == 0, text
+    lines = text.splitlines()
+    header = next(line for line in lines if line.split()[:1] == ["iter"])
+    assert header.split() == ["iter", "sup|e|", "t>=t_settle", "rms", "e", "sup|u|", "l2", "u", "wall", "s"], header
+    rows = [line.split() for line in lines if line.split()[:1] in (["1"], ["2"])]
+    assert len(rows) == 2 and all(len(row) == 6 and "-" not in row for row in rows), rows

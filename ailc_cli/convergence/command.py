@@ -18,20 +18,16 @@ from rich.console import Console, JustifyMethod
 from rich.table import Table
 
 from ..config.schema import ExperimentConfig
-from ..metrics import METRICS
+from ..metrics import METRICS, PAPER_RUN_COLUMNS, run_columns
 from ..storage.results import load_results
 from .levels import levels_dir
 from .store import ConvergenceData, load_convergence
 from .study import run_study
 from .trust import Mark, final_row, marks
 
-#: The run table's metric columns (as ailc_cli.cli.HEADERS): header, metric, reduction over joints.
-RUN_COLUMNS = (
-    ("sup|e| t>=t_settle", "sup_abs_e_settled", np.max),
-    ("sup|ephi|", "sup_abs_ephi", np.max),
-    ("int ephi^2", "int_ephi_sq", np.sum),
-    ("sup|u|", "sup_abs_u", np.max),
-)
+#: The paper controller's run-table columns (header, metric, reduction over joints); other kinds get
+#: :data:`ailc_cli.metrics.COMMON_RUN_COLUMNS` (:func:`ailc_cli.metrics.run_columns`).
+RUN_COLUMNS = PAPER_RUN_COLUMNS
 MARK = " *"
 
 
@@ -100,13 +96,14 @@ def _line(cells: list[str], widths: list[int]) -> str:
 
 def marked_lines(metrics: dict[str, np.ndarray], wall: np.ndarray, found: dict[str, Mark]) -> list[str]:
     """The run table (iteration rows) with the headers of untrusted columns marked ``*``."""
-    headers = ["iter"] + [h + (MARK if metric in found else "") for h, metric, _ in RUN_COLUMNS] + ["wall s"]
+    columns = run_columns(metrics)
+    headers = ["iter"] + [h + (MARK if metric in found else "") for h, metric, _ in columns] + ["wall s"]
     widths = [max(5, len(headers[0]))] + [max(11, len(h)) for h in headers[1:-1]] + [7]
     J = len(wall)
     lines = [_line(headers, widths)]
     for j in range(J):
         cells = [str(j + 1)]
-        for _, metric, reduce in RUN_COLUMNS:
+        for _, metric, reduce in columns:
             arr = np.asarray(metrics[metric][j]) if metric in metrics else np.array(np.nan)
             cells.append(_g(float(reduce(arr))))
         cells.append(f"{float(wall[j]):.2f}")
@@ -124,7 +121,7 @@ def print_marked_table(console: Console, path: Path) -> dict[str, Mark]:
     if conv is None and data.step_check is None:
         return {}
     found = marks(conv, data.step_check)
-    shown = [metric for _, metric, _ in RUN_COLUMNS if metric in found]
+    shown = [metric for _, metric, _ in run_columns(data.metrics) if metric in found]
     what = "convergence study" if conv is not None else "step check (--check-step)"
     console.print(
         f"[bold]Iterations at dt = {float(data.attrs.get('dt', float('nan'))):g} s[/], columns marked "
