@@ -184,7 +184,7 @@ def _columns(cfg) -> tuple:
 def _iteration_row(it, columns) -> list[str]:
     m = it.metrics
 
-    def cell(name: str, reduce) -> str:  # a metric missing from one iteration (it diverged) is shown as '-'
+    def cell(name: str, reduce) -> str:  # a metric this iteration lacks is shown as '-'
         return _fmt(float(reduce(m[name]))) if name in m else "-"
 
     return [str(it.j), *(cell(metric, reduce) for _, metric, reduce in columns), f"{it.wall_time:.2f}"]

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from ailc_cli.cli import app
 from ailc_cli.convergence import VERDICTS, load_convergence
-from ailc_cli.convergence.command import RUN_COLUMNS
+from ailc_cli.metrics import PAPER_RUN_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"
@@ -53,7 +53,7 @@ def test_run_converge_prints_the_study_and_marks_the_table(cli_study):
     marked = text[text.index("columns marked") :]
     header = next(ln for ln in marked.splitlines() if ln.strip().startswith("iter") and "wall s" in ln)
     bad = set(conv.not_converged())
-    for head, metric, _ in RUN_COLUMNS:
+    for head, metric, _ in PAPER_RUN_COLUMNS:
         assert (f"{head} *" in header) == (metric in bad), (head, header)
 
 
@@ -128,7 +128,7 @@ def test_check_step_run_table_marks_the_flagged_columns(tmp_path):
         flagged = {k for k, d in f["step_check"]["relative_change"].items() if d.attrs["flagged"]}
     marked = text[text.index("columns marked") :]
     header = next(ln for ln in marked.splitlines() if ln.strip().startswith("iter") and "wall s" in ln)
-    for head, metric, _ in RUN_COLUMNS:
+    for head, metric, _ in PAPER_RUN_COLUMNS:
         assert (f"{head} *" in header) == (metric in flagged), (head, header)
 
 

@@ -194,6 +194,34 @@ def test_a_finished_file_never_has_a_working_copy_beside_it(small_run, tmp_path,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
 
 
+def test_without_hard_links_the_run_commits_by_whole_copies_and_ends_the_same(tmp_path, monkeypatch):
+    """A file system that refuses ``link(NAME.h5, NAME.h5.spare)``: each commit's second copy is a whole copy.
+
+    The results equal those of the normal protocol bit for bit, and nothing but the file is left.
+    """
+    cfg = small_config("simulation.iterations=2")
+    clean = tmp_path / "clean" / "run.h5"
+    clean.parent.mkdir()
+    run_experiment(cfg, clean)
+    real_link, refused = os.link, []
+
+    def link(src, dst, *args, **kwargs):
+        if str(dst).endswith(".spare"):
+            refused.append(dst)
+            raise OSError(errno.EPERM, "Operation not permitted", str(dst))
+        return real_link(src, dst, *args, **kwargs)
+
+    monkeypatch.setattr(commit_mod.os, "link", link)
+    out = tmp_path / "nolinks" / "run.h5"
+    out.parent.mkdir()
+    run_experiment(cfg, out)
+    assert refused  # the fallback was taken
+    data = load_results(out)
+    assert data.status == "complete"
+    _same_run(data, load_results(clean))
+    assert sorted(p.name for p in out.parent.iterdir()) == ["run.h5"]
+
+
 # ---------------------------------------------------------- user errors
 SHORT = ["--set", "simulation.T=0.2", "--set", "simulation.t_settle=0.1", "--set", "simulation.iterations=1"]
 

@@ -18,16 +18,13 @@ from rich.console import Console, JustifyMethod
 from rich.table import Table
 
 from ..config.schema import ExperimentConfig
-from ..metrics import METRICS, PAPER_RUN_COLUMNS, run_columns
+from ..metrics import METRICS, run_columns
 from ..storage.results import load_results
 from .levels import levels_dir
 from .store import ConvergenceData, load_convergence
 from .study import run_study
 from .trust import Mark, final_row, marks
 
-#: The paper controller's run-table columns (header, metric, reduction over joints); other kinds get
-#: :data:`ailc_cli.metrics.COMMON_RUN_COLUMNS` (:func:`ailc_cli.metrics.run_columns`).
-RUN_COLUMNS = PAPER_RUN_COLUMNS
 MARK = " *"
 
 

@@ -350,22 +350,14 @@ class FilePair:
             synced.path = target
             self.done, self.work = synced, None
             return
-        if not self.mirror:  # the last commit: the old copy is not needed, so one rename also drops .partial
-            os.replace(work, target)
-            fsync_dir(target.parent)
-            old = self.done
-            synced.path = target
-            self.done, self.work = synced, None
-            with suppress(Exception):  # its name is gone already; closing only frees the descriptor
-                old.close()
-            return
-        try:
-            os.link(target, spare)
-            linked = True
-        except OSError as exc:
-            if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EMLINK, errno.EXDEV):
-                raise
-            linked = False
+        linked = False
+        if self.mirror:  # the old copy becomes the next working copy: a second name keeps it through the rename
+            try:
+                os.link(target, spare)
+                linked = True
+            except OSError as exc:
+                if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EMLINK, errno.EXDEV):
+                    raise
         os.replace(work, target)
         if linked:
             os.replace(spare, work)
@@ -374,14 +366,16 @@ class FilePair:
             synced.path, former.path = target, work
             self.done, self.work = synced, former
             return
-        # no hard links here: the old copy lost its name; the new working copy is a whole copy of the target
+        # The old copy lost its name. The last commit (no mirror) needs no working copy, so this one rename
+        # also leaves no .partial; without hard links the next working copy is a whole copy of the target.
         fsync_dir(target.parent)
         old = self.done
         synced.path = target
-        self.done = synced
+        self.done, self.work = synced, None
         old.close()
-        self.work = self._copy_of_target()
-        self._uncommitted = []
+        if self.mirror:
+            self.work = self._copy_of_target()
+            self._uncommitted = []
 
     def _repair(self) -> None:
         """Rebuild the working copy from the committed one (after a write that failed half way)."""
