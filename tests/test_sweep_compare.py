@@ -202,3 +202,27 @@ def test_the_puma_comparison_runs_its_learning_controller_on_a_short_horizon(tmp
     with SerialExecutor() as ex:
         result = run_sweep(prepare_sweep(spec, tmp_path / "out"), ex)
     assert result.exit_code == 0 and len(load_manifest(tmp_path / "out").points) == 4
+
+
+def test_an_invalid_variant_is_named_by_its_variants_not_its_raw_values(tmp_path):
+    axes = {
+        **AXES,
+        "controller": {**AXES["controller"], "bad_ct": {"controller": {"kind": "computed_torque", "Kp": -1.0}}},
+    }
+    path = sweep_file(tmp_path, axes=axes)
+    result = runner.invoke(app, ["sweep", str(path), "--dry-run", "-o", str(tmp_path / "out")])
+    out = cli_output(result)
+    assert result.exit_code == 2, out
+    assert "2 of 6 sweep points are invalid" in out
+    assert "[controller=bad_ct scenario=nominal]" in out and "[controller=bad_ct scenario=noise]" in out
+    assert "controller.kind" not in out.split("invalid", 1)[1]  # no raw dotted values in the listing
+    assert "Kp" in out  # the reason still names the field
+    # skipped, they are named the same way on the terminal and in the manifest
+    result = runner.invoke(app, ["sweep", str(path), "--skip-invalid", "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, cli_output(result)
+    assert "[controller=bad_ct scenario=noise]" in cli_output(result)
+    skipped = load_manifest(tmp_path / "out").skipped_invalid
+    assert [s["labels"] for s in skipped] == [
+        {"controller": "bad_ct", "scenario": "nominal"},
+        {"controller": "bad_ct", "scenario": "noise"},
+    ]

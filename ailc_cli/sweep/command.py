@@ -107,6 +107,12 @@ class ConsoleEvents(SweepEvents):
         self.progress.stop()
 
 
+def _print_skipped(prepared: Prepared) -> None:
+    """The invalid points ``--skip-invalid`` leaves out, each with its reason (on stderr)."""
+    for p in prepared.invalid:
+        err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{p.describe()}] {p.error}"), soft_wrap=True)
+
+
 def _print_dry_run(prepared: Prepared, workers: int) -> None:
     keys = prepared.manifest.keys
     axes = list(prepared.manifest.definition.get("axes") or {})
@@ -121,10 +127,7 @@ def _print_dry_run(prepared: Prepared, workers: int) -> None:
         cells = [e.get("labels", {}).get(a, "?") for a in axes] if axes else [str(e["values"].get(k)) for k in keys]
         table.add_row(e["id"], *[escape(c) for c in cells], state)
     console.print(table)
-    for p in prepared.invalid:
-        err_console.print(
-            Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"), soft_wrap=True
-        )
+    _print_skipped(prepared)
     if not prepared.to_run:
         console.print("Every point is finished; nothing to run.")
         return
@@ -332,10 +335,7 @@ def sweep_command(
     if dry_run:
         _print_dry_run(prepared, n_workers)
         return
-    for p in prepared.invalid:
-        err_console.print(
-            Text.assemble(("skipped invalid: ", "yellow"), f"[{format_values(p.values)}] {p.error}"), soft_wrap=True
-        )
+    _print_skipped(prepared)
 
     sigterm_as_keyboard_interrupt()
     events = ConsoleEvents()

@@ -268,7 +268,10 @@ def prepare_sweep(
             definition=_definition(spec),
             keys=keys,
             threshold=chosen if chosen is not None else (old.threshold if old is not None else DEFAULT_THRESHOLD),
-            skipped_invalid=[{"values": p.values, "error": p.error} for p in plan.invalid],
+            skipped_invalid=[
+                {"values": p.values, "error": p.error, **({"labels": p.labels} if p.labels else {})}
+                for p in plan.invalid
+            ],
         )
         points = {}
         if existing is not None:

@@ -15,7 +15,7 @@ Layout::
     coordinator: {host, pid, started_utc}   # the latest process that ran the sweep (see .lock)
     points:
       - {id, sha256, file, values, status, message, iterations_completed, wall_time, resumed_from}
-    skipped_invalid: [{values, error}]
+    skipped_invalid: [{values, error, labels (a sweep with axes only)}]
 
 ``status`` is one of ``pending``, ``running``, ``complete``, ``diverged``,
 ``interrupted`` or ``failed``; the point files stay the truth (a resumed

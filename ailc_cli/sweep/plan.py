@@ -68,10 +68,18 @@ class Point:
 
 @dataclass
 class InvalidPoint:
-    """A point whose config does not validate, with the reason."""
+    """A point whose config does not validate, with the reason.
+
+    ``labels`` names its variants in a sweep with ``axes`` (as :attr:`Point.labels`).
+    """
 
     values: dict[str, Any]
     error: str
+    labels: dict[str, str] = field(default_factory=dict)
+
+    def describe(self) -> str:
+        """The point as messages show it: its variants when it has them, else its ``key=value`` pairs."""
+        return format_values(self.values, self.labels)
 
 
 @dataclass
@@ -179,14 +187,14 @@ def make_plan(
     plan = Plan(base_raw=base_raw, base_sha256=hashes[0], base_hashes=hashes)
     seen: dict[str, tuple[dict[str, Any], dict[str, str]]] = {}
     for values in expanded:
+        labels = variant_labels(axes, values) if axes else {}
         try:
             cfg = point_config(base_raw, values)
         except ConfigError as exc:
             detail = " ".join(str(i) for i in exc.issues)
-            plan.invalid.append(InvalidPoint(values, detail))
+            plan.invalid.append(InvalidPoint(values, detail, labels))
             continue
         sha = config_hash(cfg)
-        labels = variant_labels(axes, values) if axes else {}
         if sha in seen:
             raise SweepError(
                 f"Points {format_values(*seen[sha])} and {format_values(values, labels)} resolve to the same "
@@ -208,7 +216,7 @@ def check_invalid(plan: Plan, skip_invalid: bool) -> None:
     """
     if plan.invalid and not skip_invalid:
         shown = plan.invalid[:10]
-        lines = "; ".join(f"[{format_values(p.values)}] {p.error.rstrip('.')}" for p in shown)
+        lines = "; ".join(f"[{p.describe()}] {p.error.rstrip('.')}" for p in shown)
         more = f" (and {len(plan.invalid) - len(shown)} more)" if len(plan.invalid) > len(shown) else ""
         raise SweepError(
             f"{len(plan.invalid)} of {len(plan.invalid) + len(plan.points)} sweep points are invalid, "
