@@ -9,6 +9,7 @@ sweep report has the controller x scenario table.
 from __future__ import annotations
 
 import csv
+import math
 import re
 from html.parser import HTMLParser
 from pathlib import Path
@@ -195,13 +196,18 @@ def test_the_paper_comparison_runs_end_to_end_on_a_short_horizon(tmp_path):
     assert len(rows) == 28 and {r["status"] for r in rows} == {"complete"}
 
 
-def test_the_puma_comparison_runs_its_learning_controller_on_a_short_horizon(tmp_path):
-    """The Puma's stepper for the paper's controller is compiled by the robot tests anyway; the baselines'
-    Puma steppers would add a minute of compiling, so their points are validated above, not run."""
-    spec = _shipped("puma560/compare.yaml", tmp_path, {"controller": ["ailc_ffnn_g0.5"]})
+def test_the_puma_comparison_runs_end_to_end_on_a_short_horizon(tmp_path):
+    """Every point of the shipped Puma comparison: its baselines' steppers (the PD family's and computed
+    torque's on serial_dh) are compiled here and nowhere else in the suite."""
+    spec = _shipped("puma560/compare.yaml", tmp_path)
     with SerialExecutor() as ex:
         result = run_sweep(prepare_sweep(spec, tmp_path / "out"), ex)
-    assert result.exit_code == 0 and len(load_manifest(tmp_path / "out").points) == 4
+    assert result.exit_code == 0
+    with open(tmp_path / "out" / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 28 and {r["status"] for r in rows} == {"complete"}
+    assert {r["controller.kind"] for r in rows} == {"ailc_ffnn", "pd", "pd_ilc", "p_ilc", "computed_torque"}
+    assert all(r["sup_abs_e_j6"] not in ("", "nan") for r in rows)  # six joints, each with its metric
 
 
 def test_an_invalid_variant_is_named_by_its_variants_not_its_raw_values(tmp_path):
@@ -226,3 +232,62 @@ def test_an_invalid_variant_is_named_by_its_variants_not_its_raw_values(tmp_path
         {"controller": "bad_ct", "scenario": "nominal"},
         {"controller": "bad_ct", "scenario": "noise"},
     ]
+
+
+# ------------------------------------------------------------ scripts/compare_step_check.py
+def _step_check_script():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "compare_step_check.py"
+    spec = importlib.util.spec_from_file_location("compare_step_check", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_step_check_script_compares_a_comparison_with_itself_at_half_the_step(compared, tmp_path, capsys):
+    script = _step_check_script()
+    fine = tmp_path / "fine"
+    path = sweep_file(tmp_path, iterations_to=5.0e-3)
+    result = runner.invoke(app, ["sweep", str(path), "--set", "simulation.dt=1.25e-5", "-o", str(fine)])
+    assert result.exit_code == 0, cli_output(result)
+    rows, names, dt_a, dt_b = script.compare(compared, fine)
+    assert names == ["controller", "scenario"] and (dt_a, dt_b) == (2.5e-5, 1.25e-5)
+
+    def csv_rows(d):
+        with open(d / "summary.csv", newline="") as fh:
+            return {(r["controller"], r["scenario"]): r for r in csv.DictReader(fh)}
+
+    a, b = csv_rows(compared), csv_rows(fine)
+    seen = set()
+    for ctl, scen, col, va, vb, change, flagged in rows:
+        assert va == float(a[ctl, scen][col]) and vb == float(b[ctl, scen][col])
+        assert change == pytest.approx(abs(va - vb) / max(abs(va), abs(vb), 1e-12), rel=1e-12)
+        assert flagged == (change > 0.02)
+        seen.add((ctl, scen, col))
+    for key in a:  # every point, its counts and every joint of the three B5 metrics
+        for col in ("iterations_completed", "iterations_to", "sup_abs_e_settled_j2", "l2_u_j1", "sup_abs_u_j2"):
+            assert (*key, col) in seen
+    # the counts of these short runs do not move; the paper controller's switching effort does, and the smooth
+    # loop of computed torque (an oracle, exact model) is step-converged in every number
+    assert not any(r[-1] for r in rows if r[2] in ("iterations_completed", "iterations_to"))
+    assert any(r[-1] for r in rows if r[0] == "ailc" and r[2].startswith(("l2_u", "sup_abs_u")))
+    assert not any(r[-1] for r in rows if r[0] == "ct")
+    assert not any(r[-1] for r in script.compare(compared, fine, tolerance=math.inf)[0])
+
+    assert script.main([str(compared), str(fine)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("| controller | scenario | column | dt = 2.5e-05 | dt = 1.25e-05 | relative change |")
+    assert f"{sum(r[-1] for r in rows)} of {len(rows)} numbers change by more than 2 %" in out
+
+
+def test_the_step_check_script_refuses_sweeps_with_other_points(compared, tmp_path, capsys):
+    script = _step_check_script()
+    other = tmp_path / "other"
+    axes = {"controller": {"ailc": AXES["controller"]["ailc"]}, "scenario": AXES["scenario"]}
+    result = runner.invoke(app, ["sweep", str(sweep_file(tmp_path, axes=axes)), "-o", str(other)])
+    assert result.exit_code == 0, cli_output(result)
+    assert script.main([str(compared), str(other)]) == 2
+    assert "do not have the same points" in capsys.readouterr().err
+    assert script.main([str(compared), str(tmp_path / "nowhere")]) == 2
+    assert "sweep.yaml" in capsys.readouterr().err
