@@ -330,6 +330,7 @@ def run(
         f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}"
     )
     out.print(_line(_headers(columns)), markup=False)
+    previous = _file_identity(path) if overwrite else None  # the file --overwrite replaces at its first commit
     try:
         with _TrialProgress(cfg, out) as bar:
             summary = run_experiment(
@@ -343,7 +344,9 @@ def run(
                 progress=bar.update,
             )
     except KeyboardInterrupt:
-        if json_ and path.exists():
+        if json_ and previous is not None and _file_identity(path) == previous:
+            _print_unwritten_json(cfg, path)  # the previous file, untouched: its summary is another run's
+        elif json_ and path.exists():
             _print_json(path)  # the file says interrupted, with what it kept
         raise
     if summary.status == "diverged":
@@ -360,6 +363,28 @@ def run(
         _print_json(path)
     if summary.status != "complete":
         raise typer.Exit(code=1)
+
+
+def _file_identity(path: Path) -> tuple[int, int, int, int] | None:
+    """Device, inode, size and modification time of ``path`` (``None`` if absent): a replaced file differs."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def _print_unwritten_json(cfg, path: Path) -> None:
+    """The JSON summary of an ``--overwrite`` run interrupted before its first commit (nothing of it on disk)."""
+    import json
+
+    from .storage.summary import unwritten_summary
+
+    message = (
+        f"interrupted before the first iteration was committed; '{path}' is the previous file, untouched "
+        "(--overwrite replaces it only at the first commit)"
+    )
+    typer.echo(json.dumps(unwritten_summary(cfg, path, "interrupted", message), indent=2, allow_nan=False))
 
 
 def _print_json(path: Path) -> None:

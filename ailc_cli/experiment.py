@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import interrupts
 from ._deprecated import renamed_attributes as _renamed
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
@@ -155,7 +156,8 @@ def _take(
 
     Each finished trial is appended to ``writer`` (committed before the
     next one runs, in a live run) and/or to ``keep``, then handed to
-    ``on_iteration``; the first diverged trial ends the run (status
+    ``on_iteration`` (signals held back meanwhile: see
+    :func:`ailc_cli.interrupts.deferred`); the first diverged trial ends the run (status
     ``diverged``, its message, the trial itself for ``/diverged``). Its
     signals are released as soon as they are stored, unless kept.
     """
@@ -164,14 +166,17 @@ def _take(
         if it.status == "diverged":
             out.status, out.message, out.diverged = "diverged", _diverged_message(it), it
             break
-        out.metrics.append(it.metrics)
-        out.wall_times.append(it.wall_time)
-        if writer is not None:
-            writer.append(it)
-        if keep is not None:
-            keep.append(it)
-        if on_iteration is not None:
-            on_iteration(it)
+        # a Ctrl-C or SIGTERM during the commit takes effect once the trial is counted and reported, so that
+        # the file, the writer's count (the "interrupted after N" message) and the printed rows agree
+        with interrupts.deferred():
+            out.metrics.append(it.metrics)
+            out.wall_times.append(it.wall_time)
+            if writer is not None:
+                writer.append(it)
+            if keep is not None:
+                keep.append(it)
+            if on_iteration is not None:
+                on_iteration(it)
         del it
     return out
 

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
+import signal
 
 import h5py
 import numpy as np
+import pytest
 from conftest import CONFIGS, cli_output
 from typer.testing import CliRunner
 
@@ -79,3 +83,56 @@ def test_json_refused_with_converge(tmp_path):
     _, result = _run(tmp_path, "--converge")
     assert result.exit_code == 2 and "--json is not available with --converge" in cli_output(result, collapse=True)
     assert result.stdout == ""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_during_a_commit_counts_the_iteration_it_committed(tmp_path, monkeypatch, sig):
+    """The signal arrives inside the second iteration's commit: that iteration is in the file, so the message,
+    the JSON, the file's count and the printed rows all say 2 (they said 1 while the file held 2)."""
+    from ailc_cli.storage.commit import FilePair
+
+    real = FilePair.commit
+    calls = []
+
+    def commit(self, change=None):
+        if change is None:
+            return real(self)
+
+        def change_and_signal(f):
+            change(f)
+            if f.attrs.get("iterations_completed") == 2 and not calls:
+                calls.append(1)
+                os.kill(os.getpid(), sig)  # held back by the commit, raised when it ends
+
+        return real(self, change_and_signal)
+
+    monkeypatch.setattr(FilePair, "commit", commit)
+    path, result = _run(tmp_path, "--set", "simulation.iterations=3")
+    assert calls and result.exit_code == 130, cli_output(result)
+    doc = json.loads(result.stdout)
+    assert doc["status"] == "interrupted" and doc["iterations_completed"] == 2
+    assert doc["message"] == "interrupted after 2 finished iterations", doc["message"]
+    _same_as_file(doc, path)
+    rows = [line for line in result.stderr.splitlines() if re.match(r"\s*\d+\s+\S*\d\.\d+e[-+]\d\d", line)]
+    assert len(rows) == 2, result.stderr
+
+
+def test_overwrite_interrupted_before_its_first_commit_does_not_print_the_old_files_summary(tmp_path, monkeypatch):
+    path, result = _run(tmp_path)  # a complete file, which the next run is to replace
+    assert result.exit_code == 0, cli_output(result)
+    before, old_doc = path.read_bytes(), json.loads(result.stdout)
+    import ailc_cli.experiment
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+        yield  # a generator, as iterate is
+
+    monkeypatch.setattr(ailc_cli.experiment, "iterate", interrupted)
+    result = runner.invoke(app, ["run", str(CONFIGS / "paper.yaml"), *SHORT, "-o", str(path), "--json", "--overwrite"])
+    assert result.exit_code == 130, cli_output(result)
+    doc = json.loads(result.stdout)
+    assert doc["status"] == "interrupted" and doc["iterations_completed"] == 0 and doc["iterations"] == []
+    assert "previous file, untouched" in doc["message"] and doc["path"] == str(path.resolve())
+    assert doc["iterations_planned"] == 2 and doc["config_sha256"] == h5py.File(path, "r").attrs["config_sha256"]
+    assert path.read_bytes() == before  # the old result is kept, byte for byte
+    assert set(doc) == set(old_doc)  # the keys of a file's summary

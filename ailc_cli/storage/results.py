@@ -549,8 +549,9 @@ class ResultsWriter:
                 d.attrs["dt"] = profile_dt
             f.attrs["iterations_completed"] = j + 1
 
-        self._write(change)
-        self.count = j + 1
+        with interrupts.deferred():  # a signal during the commit is raised once the count says what the file holds
+            self._write(change)
+            self.count = j + 1
 
     def write_diverged(self, it: IterationResult) -> None:
         """Keep the signals of the trial that diverged (NaN after its last healthy sample)."""

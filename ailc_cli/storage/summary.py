@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..metrics import METRIC_UNITS
 from .results import load_results
+
+if TYPE_CHECKING:
+    from ..config.schema import ExperimentConfig
 
 #: Version of the summary's layout; a key is only ever added.
 SUMMARY_VERSION = 1
@@ -41,7 +44,7 @@ def results_summary(path: str | Path) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``summary_version``, ``status``, ``message``, ``path``, ``name``,
+        ``summary_version``, ``status``, ``message``, ``path`` (absolute), ``name``,
         ``config_sha256``, ``git_commit``, ``ailc_version``,
         ``iterations_completed``, ``iterations_planned``, ``diverged``
         (``None`` or ``{"iteration", "time"}``, 1-based iteration, s),
@@ -72,7 +75,7 @@ def results_summary(path: str | Path) -> dict[str, Any]:
         "summary_version": SUMMARY_VERSION,
         "status": data.status,
         "message": str(a.get("message", "")),
-        "path": str(Path(path)),
+        "path": str(Path(path).resolve()),
         "name": str(a.get("name", "")),
         "config_sha256": str(a.get("config_sha256", "")),
         "git_commit": str(a.get("git_commit", "")),
@@ -85,4 +88,32 @@ def results_summary(path: str | Path) -> dict[str, Any]:
             {"iteration": j + 1, "metrics": {k: _plain(v[j]) for k, v in data.metrics.items()}} for j in range(J)
         ],
         "step_check": step,
+    }
+
+
+def unwritten_summary(cfg: ExperimentConfig, path: str | Path, status: str, message: str) -> dict[str, Any]:
+    """The summary of a run that ended before it committed anything to ``path`` (the keys of :func:`results_summary`).
+
+    ``ailc run --overwrite`` interrupted before its first iteration was
+    committed leaves the previous file at ``path`` untouched: its summary
+    would be another run's, so this one is made from the config instead.
+    """
+    from ..config.loader import config_hash
+    from .provenance import ailc_version, git_commit
+
+    return {
+        "summary_version": SUMMARY_VERSION,
+        "status": status,
+        "message": message,
+        "path": str(Path(path).resolve()),
+        "name": cfg.name,
+        "config_sha256": config_hash(cfg),
+        "git_commit": git_commit(),
+        "ailc_version": ailc_version(),
+        "iterations_completed": 0,
+        "iterations_planned": cfg.simulation.iterations,
+        "diverged": None,
+        "metric_units": {},
+        "iterations": [],
+        "step_check": None,
     }
