@@ -514,7 +514,7 @@ def schema(
     ] = None,
 ) -> None:
     """Print the JSON Schema of a config file type (for editors: yaml-language-server, VS Code)."""
-    from .config.schemas import build_schema, write_schemas
+    from .config.schemas import schema_text, write_schemas
 
     if write is not None:
         try:
@@ -525,9 +525,8 @@ def schema(
                 f"Cannot write the schemas into '{write}' ({exc.strerror or exc}). Fix: name a folder you can write to."
             ) from None
         return
-    import json
-
-    typer.echo(json.dumps(build_schema(file_type), indent=2))
+    # the shipped files' text (sorted keys): `ailc schema sweep > configs/schemas/sweep.schema.json` is --write's
+    typer.echo(schema_text(file_type), nl=False)
 
 
 # --------------------------------------------------------------------- sweep

@@ -25,7 +25,7 @@ REGENERATE = "ailc schema --write configs/schemas"
 SHIPPED = {
     "experiment": sorted(CONFIGS.glob("*.yaml")),
     "robot": sorted((CONFIGS / "robots").glob("*.yaml")),
-    "sweep": sorted((CONFIGS / "sweeps").glob("*.yaml")),
+    "sweep": sorted((CONFIGS / "sweeps").glob("*.yaml")) + sorted((CONFIGS / "compare").rglob("*.yaml")),
 }
 
 
@@ -42,6 +42,9 @@ def test_shipped_schema_is_current(file_type):
     assert shipped == schema_text(file_type, shipped_only=True), (
         f"configs/schemas/{file_type}.schema.json is stale: regenerate it with '{REGENERATE}'"
     )
+    # what `ailc schema TYPE` prints is the shipped file, byte for byte (so `> FILE` regenerates it too)
+    result = CliRunner().invoke(app, ["schema", file_type])
+    assert result.exit_code == 0 and result.stdout == shipped
 
 
 def test_every_shipped_config_names_its_schema_on_its_first_line():
@@ -169,3 +172,13 @@ def test_write_regenerates_the_shipped_files(tmp_path: Path):
     assert result.exit_code == 0, cli_output(result)
     for t in FILE_TYPES:
         assert (tmp_path / f"{t}.schema.json").read_text() == (SCHEMAS / f"{t}.schema.json").read_text()
+
+
+@pytest.mark.parametrize("file_type", ["experiment", "robot"])
+def test_every_field_has_a_description(file_type):
+    """What an editor shows on hover: every property of every block says what it is."""
+    schema = build_schema(file_type, shipped_only=True)
+    models = {"(top)": schema, **schema.get("$defs", {})}
+    missing = [f"{name}.{key}" for name, m in models.items() for key, p in m.get("properties", {}).items()]
+    missing = [k for k in missing if "description" not in models[k.split(".")[0]]["properties"][k.split(".", 1)[1]]]
+    assert not missing, missing

@@ -57,7 +57,9 @@ class Disturbance(Strict):
       ``numpy.random.default_rng([seed, j, 2])`` (B4; ``seed`` is the config's).
     """
 
-    kind: Literal["none", "sinusoid", "step", "iteration_varying"] = "none"
+    kind: Literal["none", "sinusoid", "step", "iteration_varying"] = Field(
+        "none", description="none (off), sinusoid, step or iteration_varying"
+    )
     amplitude: PerJoint = Field(0.0, description="N m")
     frequency: PerJoint = Field(1.0, description="rad/s (sinusoid, iteration_varying)")
     phase: PerJoint = Field(0.0, description="rad (sinusoid, iteration_varying)")
@@ -78,7 +80,9 @@ class Payload(Strict):
     """
 
     mass: NonNegativeFloat = Field(0.0, description="kg")
-    mode: Literal["step", "drift"] = "step"
+    mode: Literal["step", "drift"] = Field(
+        "step", description="step: mass from from_iteration on; drift: mass (j - 1) / (J - 1) in iteration j"
+    )
     from_iteration: PositiveInt = Field(1, description="first iteration with the payload (mode: step)")
 
 
@@ -91,9 +95,11 @@ class PlantConfig(Strict):
     """
 
     kind: str
-    friction: Friction = Field(default_factory=Friction)
-    disturbance: Disturbance = Field(default_factory=Disturbance)
-    payload: Payload = Field(default_factory=Payload)
+    friction: Friction = Field(default_factory=Friction, description="joint friction (spec 1); off by default")
+    disturbance: Disturbance = Field(
+        default_factory=Disturbance, description="additive torque disturbance (spec 1, B4); off by default"
+    )
+    payload: Payload = Field(default_factory=Payload, description="tip payload unknown to the controller (B4)")
 
     @property
     def n_joints(self) -> int:  # pragma: no cover - every kind overrides it
@@ -222,8 +228,10 @@ class Measurement(Strict):
     Oracle controllers read the true state anyway; the metrics always use the true positions.
     """
 
-    noise: Noise = Field(default_factory=Noise)
-    quantization: Quantization = Field(default_factory=Quantization)
+    noise: Noise = Field(default_factory=Noise, description="Gaussian noise on q_m, held for noise.dt (B4)")
+    quantization: Quantization = Field(
+        default_factory=Quantization, description="encoder rounding of q_m, after the noise (B4)"
+    )
 
     @property
     def active(self) -> bool:
@@ -237,7 +245,7 @@ class RandomSchedule(Strict):
     """Positions drawn uniformly within ``qd(0) +- bound`` after the listed ones."""
 
     bound: float | FloatList = Field(0.1, description="rad, per joint or one for all")
-    seed: int = 0
+    seed: int = Field(0, description="seed of the drawn positions (numpy default_rng)")
 
 
 class BoundaryLayer(Strict):
@@ -249,8 +257,12 @@ class BoundaryLayer(Strict):
     value is refused, since the error model needs the layer to decay at lam.
     """
 
-    width: Literal["auto"] | FloatList | list[FloatList] = "auto"
-    rate: PositiveFloat | None = None
+    width: Literal["auto"] | FloatList | list[FloatList] = Field(
+        "auto",
+        description="eps_ij: auto (|e_ij(0)|), one per joint for every iteration, or one row per iteration "
+        "(the last repeats)",
+    )
+    rate: PositiveFloat | None = Field(None, description="decay rate of the layer; only controller.lam is accepted")
 
 
 class InitialConditions(Strict):
@@ -263,9 +275,13 @@ class InitialConditions(Strict):
     then: Literal["repeat_last", "cycle", "random"] = Field(
         "repeat_last", description="after the list: repeat the last one [choice], cycle, or random"
     )
-    random: RandomSchedule = Field(default_factory=RandomSchedule)
+    random: RandomSchedule = Field(
+        default_factory=RandomSchedule, description="with then: random, the bound and seed of the drawn positions"
+    )
     velocity: Literal["zero", "match_reference"] = Field("zero", description="q_j'(0) [choice]")
-    boundary_layer: Literal["auto"] | BoundaryLayer = "auto"
+    boundary_layer: Literal["auto"] | BoundaryLayer = Field(
+        "auto", description="widths eps_ij of the boundary layer phi_ij(t) (spec 5): auto, or width and rate"
+    )
 
 
 # ---------------------------------------------------------------- controller
@@ -294,8 +310,8 @@ class Observer(Strict):
 class Normalization(Strict):
     """``m' = -delta1 (m - 1) + delta2 ||s||``, ``m(0) = 1`` (spec 5 [choice])."""
 
-    delta1: NonNegativeFloat = 0.01
-    delta2: NonNegativeFloat = 0.01
+    delta1: NonNegativeFloat = Field(0.01, description="decay of m towards 1, 1/s")
+    delta2: NonNegativeFloat = Field(0.01, description="gain of ||s|| in m'")
     signal: Literal["ubar", "v", "u"] = Field("ubar", description="s: ubar [choice], v, or u (diverges)")
     per_joint: bool = Field(False, description="one m_i per joint driven by |s_i|")
 
@@ -307,8 +323,13 @@ class FNN(Strict):
     (a list of lists). Inputs are ordered ``[qh_1..qh_n, qh'_1..qh'_n]``.
     """
 
-    centers: FloatList | list[FloatList] = Field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
-    sigmas: float | FloatList | list[FloatList] = 0.25
+    centers: FloatList | list[FloatList] = Field(
+        default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0],
+        description="membership centers m_ik: one list for all 2n inputs, or one list per input",
+    )
+    sigmas: float | FloatList | list[FloatList] = Field(
+        0.25, description="membership widths sigma_ik: one for all, one per membership, or one list per input"
+    )
     rules: Literal["diagonal", "grid"] = Field("diagonal", description="rule structure [choice]")
     W0: float = Field(0.0, description="initial weights W_0 (all entries) [choice]")
 
@@ -327,10 +348,12 @@ class Robust(Strict):
 class Adaptation(Strict):
     """Combined time/iteration-domain adaptive laws of spec 7."""
 
-    gamma1: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
-    gamma2: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
-    beta1: NonNegativeFloat = 500.0
-    beta2: NonNegativeFloat = 500.0
+    gamma1: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
+        0.5, description="g1 of W's law: 0 time domain, 1 iteration domain (algebraic), between them both"
+    )
+    gamma2: Annotated[float, Field(ge=0.0, le=1.0)] = Field(0.5, description="g2 of theta's law, as gamma1")
+    beta1: NonNegativeFloat = Field(500.0, description="b1: learning gain of the FNN weights W")
+    beta2: NonNegativeFloat = Field(500.0, description="b2: learning gain of the robust term's theta")
     leakage: NonNegativeFloat = Field(0.0, description="sigma-modification; 0 is the paper's law")
 
 
@@ -355,14 +378,14 @@ class AilcFfnn(ControllerConfig):
     """Observer-based AILC with filtered-FNN (spec 2-7): ``controller.kind: ailc_ffnn``, the default."""
 
     kind: Literal["ailc_ffnn"] = "ailc_ffnn"
-    observer: Observer = Field(default_factory=Observer)
+    observer: Observer = Field(default_factory=Observer, description="state tracking error observer (spec 2-3)")
     lam: PositiveFloat = Field(10.0, description="l(s) = s + lam, and the boundary layer's decay rate")
     l0: PositiveFloat = Field(10.0, description="L(s) = s + l0")
     tau: PositiveFloat = Field(1.0e-4, description="F(tau s) = (tau s + 1)^2")
-    normalization: Normalization = Field(default_factory=Normalization)
-    fnn: FNN = Field(default_factory=FNN)
-    robust: Robust = Field(default_factory=Robust)
-    adaptation: Adaptation = Field(default_factory=Adaptation)
+    normalization: Normalization = Field(default_factory=Normalization, description="normalization signal m (spec 5)")
+    fnn: FNN = Field(default_factory=FNN, description="filtered fuzzy neural network (spec 4)")
+    robust: Robust = Field(default_factory=Robust, description="robust learning term (spec 6)")
+    adaptation: Adaptation = Field(default_factory=Adaptation, description="adaptive laws of W and theta (spec 7)")
 
 
 # ---------------------------------------------------------------- simulation
@@ -372,7 +395,7 @@ class Simulation(Strict):
     T: PositiveFloat = Field(15.0, description="trial length, s")
     dt: PositiveFloat = Field(2.5e-5, description="RK4 step, s")
     record_dt: PositiveFloat = Field(1.0e-3, description="recording interval, a multiple of dt, s")
-    iterations: PositiveInt = 10
+    iterations: PositiveInt = Field(10, description="trials of the task, J")
     profile_dt: PositiveFloat | None = Field(
         None,
         description="grid on which W and theta profiles are stored for the next iteration's law; "
@@ -389,13 +412,13 @@ class Simulation(Strict):
 class Output(Strict):
     """Where ``ailc run`` writes; ``None`` means ``outputs/<name>.h5``."""
 
-    path: str | None = None
+    path: str | None = Field(None, description="results file; default outputs/<name>.h5 (ailc run -o overrides)")
 
 
 class ExperimentConfig(Strict):
     """One experiment: a plant, a reference, a schedule, a controller, a simulation."""
 
-    name: str = "experiment"
+    name: str = Field("experiment", description="the experiment's name (the default output file's stem)")
     plant: Annotated[SerializeAsAny[PlantConfig], BeforeValidator(_plant_block)] = Field(
         default_factory=lambda: _plant_block({}), description="the arm: a plant kind's block (plant.kind)"
     )
@@ -406,12 +429,16 @@ class ExperimentConfig(Strict):
         default_factory=Measurement, description="measurement noise and quantization (B4); off by default"
     )
     seed: int = Field(0, description="seed of the scenarios' draws: numpy.random.default_rng([seed, j, stream])")
-    initial_conditions: InitialConditions = Field(default_factory=InitialConditions)
+    initial_conditions: InitialConditions = Field(
+        default_factory=InitialConditions, description="q_j(0), q_j'(0) and boundary layer per iteration (spec 8)"
+    )
     controller: Annotated[SerializeAsAny[ControllerConfig], BeforeValidator(_controller_block)] = Field(
         default_factory=lambda: _controller_block({}), description="the controller: a kind's block (controller.kind)"
     )
-    simulation: Simulation = Field(default_factory=Simulation)
-    output: Output = Field(default_factory=Output)
+    simulation: Simulation = Field(
+        default_factory=Simulation, description="horizon, step, recording, iterations (spec 9-10)"
+    )
+    output: Output = Field(default_factory=Output, description="where ailc run writes")
 
     @property
     def n_joints(self) -> int:

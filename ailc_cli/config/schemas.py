@@ -143,7 +143,16 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
         )
         schema["$defs"] = defs
     _drop_unreferenced(schema)
+    _describe_kinds(schema)
     return {"$schema": DRAFT, **_lone_refs(schema)}
+
+
+def _describe_kinds(schema: dict[str, Any]) -> None:
+    """A description for every kind model's ``kind`` field (the name an editor completes), where it has none."""
+    for model in schema.get("$defs", {}).values():
+        kind = model.get("properties", {}).get("kind")
+        if kind is not None and "description" not in kind and "const" in kind:
+            kind["description"] = f"the kind of this block: {kind['const']}"
 
 
 def _lone_refs(node: Any) -> Any:
