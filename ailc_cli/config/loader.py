@@ -418,10 +418,17 @@ def config_differences(stored_yaml: str, stored_hash: str, cfg: ExperimentConfig
         stored = None
     if not isinstance(stored, dict):
         return ["/config: the file's stored config is not a YAML mapping"]
+    stored_cfg = None
     with suppress(ConfigError):  # a stored config that no longer validates is compared key by key below
-        if config_hash(load_config(data=stored, check=False)) == config_hash(cfg):
+        stored_cfg = load_config(data=stored, check=False)
+        if config_hash(stored_cfg) == config_hash(cfg):
             return []
-    old = _flatten({k: v for k, v in stored.items() if k not in _HASH_EXCLUDED})
+    # both sides in the hash's own form (per-joint values written per joint), so that only real changes show
+    old = (
+        _flatten(_payload(stored_cfg))
+        if stored_cfg is not None
+        else _flatten({k: v for k, v in stored.items() if k not in _HASH_EXCLUDED})
+    )
     new = _flatten(_payload(cfg))
     added: dict[str, Any] = {}  # the neutral values leaf by leaf (an option may be a whole block)
     for k, v in ADDED_OPTIONS.items():
