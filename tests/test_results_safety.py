@@ -446,7 +446,6 @@ def test_an_option_added_later_keeps_old_files_resumable(monkeypatch):
     assert changed == ["controller.lam: 10.0 in the file, 11.0 now"]
 
 
-
 def test_a_refused_resume_lists_only_the_keys_that_differ():
     """A stored config keeps per-joint values as written (friction: 0.0); the differences compare both sides in
     the hash's form, so the scalars and today's per-joint lists are not listed as changes."""
@@ -458,6 +457,7 @@ def test_a_refused_resume_lists_only_the_keys_that_differ():
     assert config_differences(stored, "x", small_config("plant.friction.viscous=[0.0, 0.5]")) == [
         "plant.friction.viscous: [0.0, 0.0] in the file, [0.0, 0.5] now"
     ]
+
 
 # -------------------------------------------------------------- interrupts
 def test_deferred_holds_sigint_and_sigterm_until_the_block_ends():
