@@ -23,6 +23,8 @@ def _execute(name: str) -> tuple[list, str]:
     ).execute()  # raises on a failing cell
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
+    warnings = [o["text"] for o in outputs if o.output_type == "stream" and o.get("name") == "stderr"]
+    assert not [w for w in warnings if "Warning" in w], warnings  # nothing a reader would take for a problem
     return outputs, "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
 
 
@@ -30,7 +32,7 @@ def test_paper_notebook_executes():
     outputs, text = _execute("paper.ipynb")
     assert sum("image/png" in o.get("data", {}) for o in outputs) == 3  # two report figures, one comparison
     assert "paper.h5 complete" in text and "beta50.h5 complete" in text
-    assert "beta1 = 50," in text and "beta1 = 500," in text
+    assert "beta2 = 50," in text and "beta2 = 500," in text
 
 
 def test_custom_plant_notebook_executes():
