@@ -489,3 +489,34 @@ def test_paper_matched_satisfies_matching_and_paper_warns():
     np.testing.assert_allclose(np.sort(p.ao_poles.real), [-14.796, -5.204], atol=5e-4)
     # spec 10: double pole at -2; a defective eigenvalue is computed to ~sqrt(eps) = 1.5e-8
     np.testing.assert_allclose(p.ac_poles, [-2.0, -2.0], atol=1e-6)
+
+
+def test_a_bad_assignment_from_python_is_a_config_error_naming_the_field():
+    """The library's other entry: a notebook changing a gain in place (examples/paper.ipynb does)."""
+    cfg = load_config(CONFIGS / "paper.yaml")
+    cfg.controller.adaptation.beta1 = 50.0  # a valid one is kept
+    assert cfg.controller.adaptation.beta1 == 50.0
+    with pytest.raises(ConfigError, match=r"Adaptation\.beta1: Input should be greater than or equal to 0 \(got -5\)"):
+        cfg.controller.adaptation.beta1 = -5
+    with pytest.raises(ConfigError, match=r"Simulation\.T: .*\(got 'abc'\)\. Fix: write a value of that type") as exc:
+        cfg.simulation.T = "abc"
+    assert "pydantic" not in str(exc.value) and "\n" not in str(exc.value)
+    assert cfg.controller.adaptation.beta1 == 50.0 and cfg.simulation.T == 15.0  # refused values are not kept
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        # a union's member tag ('constrained-float') is not part of the field's path, and the first member's
+        # reason is the one given
+        ("controller={kind: pd_ilc, q_cutoff: -1}", "controller.q_cutoff: Input should be greater than 0 (got -1)."),
+        # a validator's own message already says what it got: said once, without pydantic's 'Value error, '
+        ("controller={kind: pd, Kp: -1}", "controller.Kp: must be > 0 (got -1.0). Fix:"),
+    ],
+)
+def test_messages_name_the_field_as_written_and_say_the_value_once(override, message):
+    with pytest.raises(ConfigError) as exc:
+        load_config(CONFIGS / "paper.yaml", [override])
+    text = str(exc.value)
+    assert message in text and "constrained" not in text and "Value error" not in text
+    assert text.count("(got ") == 1, text

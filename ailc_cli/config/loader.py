@@ -124,7 +124,7 @@ def format_location(loc: tuple[Any, ...]) -> str:
     for item in loc:
         if isinstance(item, int):
             out.append(f"[{item}]")
-        elif isinstance(item, str) and ("[" in item or item in {"function-after", "function-before"}):
+        elif isinstance(item, str) and ("[" in item or "-" in item):  # 'constrained-float', 'function-after'
             continue
         else:
             out.append(("." if out else "") + str(item))
@@ -158,11 +158,20 @@ def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
             issue = ConfigIssue(field, "is required.", "add it.")
         else:
             got = err.get("input")
-            got_txt = f" (got {got!r})" if not isinstance(got, dict) else ""
-            issue = ConfigIssue(field, f"{err['msg']}{got_txt}.", _fix_for(err["type"]))
+            msg = err["msg"].removeprefix("Value error, ")  # a validator's own message
+            got_txt = f" (got {got!r})" if not isinstance(got, dict) and "(got " not in msg else ""
+            issue = ConfigIssue(field, f"{msg}{got_txt}.", _fix_for(err["type"]))
         # a union reports one error per member; keep the first per field
         seen.setdefault(field, issue)
     return list(seen.values())
+
+
+def assignment_error(block: str, exc: ValidationError) -> ConfigError:
+    """A rejected assignment to a config block from Python, as the :class:`ConfigError` a file would give."""
+    issues = [
+        ConfigIssue(f"{block}.{i.field}" if i.field else block, i.message, i.fix) for i in _issues_from_validation(exc)
+    ]
+    return ConfigError(issues, "(assignment)")
 
 
 def config_from_dict(data: dict[str, Any], source: str | None = None) -> ExperimentConfig:

@@ -22,6 +22,7 @@ from pydantic import (
     PositiveFloat,
     PositiveInt,
     SerializeAsAny,
+    ValidationError,
     model_validator,
 )
 
@@ -29,9 +30,22 @@ FloatList = list[float]
 
 
 class Strict(BaseModel):
-    """Base of every config block: unknown keys are errors."""
+    """Base of every config block: unknown keys are errors, and assignments are validated.
+
+    A bad assignment from Python (``cfg.controller.adaptation.beta1 = -5``)
+    raises :class:`~ailc_cli.errors.ConfigError` naming the block and the
+    field, as a bad file does, instead of pydantic's ``ValidationError``.
+    """
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        try:
+            super().__setattr__(name, value)
+        except ValidationError as exc:
+            from .loader import assignment_error  # the loader imports this module
+
+            raise assignment_error(type(self).__name__, exc) from None
 
 
 # --------------------------------------------------------------------- plant
