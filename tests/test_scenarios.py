@@ -191,6 +191,14 @@ def test_computed_torque_on_another_arm_needs_its_gains(tmp_path):
     assert load_config(path).controller.Kp == 400.0
 
 
+def test_computed_torque_on_a_two_link_arm_that_is_not_the_papers_needs_its_gains_as_the_baselines_do():
+    """The paper's arm is two_link_planar with the paper's parameters, for B3's defaults as for B1-B2's."""
+    for name in ("computed_torque", "pd", "pd_ilc"):
+        with pytest.raises(ConfigError, match=r"controller\.Kp.*m2 = 6, not 5"):
+            load_config(data=paper(controller={"kind": name}, plant={"m2": 6.0}))
+    assert load_config(data=paper(controller=ct())).controller.Kp == 400.0  # the paper's arm: the defaults
+
+
 # ------------------------------------------------------------------ references
 def test_min_jerk_is_the_quintic_and_rests_at_both_ends():
     cfg = config_from_dict(

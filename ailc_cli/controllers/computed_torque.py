@@ -35,6 +35,7 @@ from ..errors import ConfigIssue
 from ..jit import stage_block
 from ..schedule import per_joint
 from .base import ControllerKind, ControllerSetup, Offsets, SignalInfo
+from .baselines.config import describe_arm, is_paper_arm  # the paper's arm, as B1-B2's defaults define it
 
 #: B3's defaults: the error polynomial s^2 + 40 s + 400, critically damped at 20 rad/s (for the paper's arm).
 DEFAULT_KP, DEFAULT_KD = 400.0, 40.0
@@ -43,8 +44,9 @@ DEFAULT_KP, DEFAULT_KD = 400.0, 40.0
 class ComputedTorque(ControllerConfig):
     """Computed torque (B3), an oracle: ``controller.kind: computed_torque``.
 
-    The gains default to B3's on the paper's arm (``two_link_planar``); on
-    any other arm give them.
+    The gains default to B3's on the paper's arm (``two_link_planar`` with
+    the paper's parameters, :func:`~ailc_cli.controllers.baselines.config.is_paper_arm`,
+    as for B1-B2); on any other arm give them.
     """
 
     kind: Literal["computed_torque"] = "computed_torque"
@@ -167,7 +169,7 @@ def initial_state(
 def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     """Gains on another arm than the paper's must be given; they must make ``s^2 + Kd s + Kp`` Hurwitz."""
     c = block(cfg)
-    paper_arm = cfg.plant.kind == "two_link_planar"
+    paper_arm = is_paper_arm(cfg.plant)
     for name in ("Kp", "Kd"):
         value = getattr(c, name)
         if value is None and not paper_arm:
@@ -175,8 +177,8 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
                 ConfigIssue(
                     f"controller.{name}",
                     f"is not given; B3's default ({DEFAULT_KP if name == 'Kp' else DEFAULT_KD:g}) "
-                    "is for the paper's arm (two_link_planar), and this arm is "
-                    f"{cfg.plant.kind} with {cfg.n_joints} joints.",
+                    "is for the paper's arm (two_link_planar with the paper's parameters), and "
+                    f"{describe_arm(cfg.plant)}.",
                     f"give controller.{name}, one value or one per joint (e.g. Kp: 400, Kd: 40 for an error "
                     "polynomial s^2 + 40 s + 400).",
                 )
@@ -216,7 +218,7 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
 def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
     """B3's default gains written into the config on the paper's arm, so that files and reports show them."""
     c = block(cfg)
-    if cfg.plant.kind == "two_link_planar" and (c.Kp is None or c.Kd is None):
+    if is_paper_arm(cfg.plant) and (c.Kp is None or c.Kd is None):
         cfg = cfg.model_copy(deep=True)
         c = block(cfg)
         if c.Kp is None:
