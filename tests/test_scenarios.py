@@ -15,6 +15,7 @@ import yaml
 from conftest import CONFIGS
 from scipy.integrate import solve_ivp
 
+from ailc_cli.config import diagnose
 from ailc_cli.config.loader import config_from_dict, config_hash, load_config
 from ailc_cli.errors import ConfigError
 from ailc_cli.iterations import iterate
@@ -134,7 +135,7 @@ def test_chunks_continue_the_noise_exactly(noisy, monkeypatch):
 # ------------------------------------------------------------ computed torque
 @pytest.fixture(scope="module")
 def ct_clean():
-    return run(paper(controller=ct(), plant={"gravity": 9.81}))
+    return run(paper(controller=ct(Kp=400.0, Kd=40.0), plant={"gravity": 9.81}))
 
 
 def test_computed_torque_with_the_exact_model_obeys_its_error_polynomial(ct_clean):
@@ -147,7 +148,7 @@ def test_computed_torque_with_the_exact_model_obeys_its_error_polynomial(ct_clea
 
 
 def test_computed_torque_is_an_oracle_that_noise_does_not_reach(ct_clean):
-    noisy = run(paper(controller=ct(), plant={"gravity": 9.81}, measurement=NOISY, seed=3))
+    noisy = run(paper(controller=ct(Kp=400.0, Kd=40.0), plant={"gravity": 9.81}, measurement=NOISY, seed=3))
     for a, b in zip(ct_clean, noisy, strict=True):
         np.testing.assert_array_equal(a.signals["u"], b.signals["u"])
         np.testing.assert_array_equal(a.signals["e"], b.signals["e"])
@@ -199,6 +200,34 @@ def test_computed_torque_on_a_two_link_arm_that_is_not_the_papers_needs_its_gain
     assert load_config(data=paper(controller=ct())).controller.Kp == 400.0  # the paper's arm: the defaults
 
 
+def test_computed_torque_gains_beyond_rk4s_stability_are_refused_and_do_diverge(monkeypatch):
+    """B3's error polynomial is exact with the exact model, so RK4's stability of its poles decides the run."""
+    from ailc_cli.controllers.computed_torque import max_stable_step, rk4_growth
+
+    # the known bounds: -2.785 on the real axis, 2 sqrt(2) on the imaginary one
+    assert rk4_growth(-2.78) < 1.0 < rk4_growth(-2.79) and rk4_growth(2.82j) < 1.0 < rk4_growth(2.84j)
+    stiff = paper(controller=ct(Kp=400.0, Kd=2.0e5))
+    stiff["simulation"].update(T=0.01, t_settle=0.005, iterations=1)
+    with pytest.raises(
+        ConfigError, match=r"controller\.Kd: joint 1: .*outside RK4's stability region.*dt <= 1\.39e-05"
+    ):
+        load_config(data=stiff)
+    import ailc_cli.controllers.computed_torque as ct_module
+
+    with monkeypatch.context() as m:  # without the check, the run: the refusal was right
+        m.setattr(ct_module, "_check_step", lambda *args: None)
+        assert run(stiff)[0].status == "diverged"
+    dt_max = max_stable_step(np.roots([1.0, 2.0e5, 400.0]))
+    assert dt_max == pytest.approx(2.785 / 2.0e5, rel=1e-3)  # the fast pole on RK4's real-axis bound
+    ok = copy.deepcopy(stiff)
+    ok["simulation"].update(dt=1.0e-5, record_dt=1.0e-4)
+    load_config(data=ok)
+    assert run(ok)[0].status == "ok"
+    warned = copy.deepcopy(stiff)
+    warned["controller"]["model_error"] = 0.1  # not the exact polynomial any more: a warning, not a refusal
+    assert any("RK4" in str(w) for w in diagnose(config_from_dict(warned)).warnings)
+
+
 # ------------------------------------------------------------------ references
 def test_min_jerk_is_the_quintic_and_rests_at_both_ends():
     cfg = config_from_dict(
@@ -238,7 +267,7 @@ def test_the_compiled_reference_is_consistent_with_its_derivatives(reference):
     cfg0 = config_from_dict(paper(reference=reference))
     q0, v0, _ = evaluate(reference_arrays(cfg0.reference, 2, 0.5), 0.0)
     raw = paper(
-        controller=ct(),
+        controller=ct(Kp=400.0, Kd=40.0),
         plant={"gravity": 9.81},
         reference=reference,
         initial_conditions={"positions": [list(q0)], "velocity": "match_reference"},

@@ -203,6 +203,8 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
                     "give Kp > 0 and Kd > 0.",
                 )
             )
+    if not d.errors:
+        _check_step(cfg, kp, kd, d)
     from ..plants import plant_kind
 
     if plant_kind(cfg.plant.kind).scale_inertia is None and c.model_error != 0.0:
@@ -213,6 +215,39 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
                 "use model_error: 0 with this plant.",
             )
         )
+
+
+def rk4_growth(z: complex | np.ndarray) -> np.ndarray:
+    """``|R(z)|`` of RK4's stability function ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``; stable where ``<= 1``."""
+    z = np.asarray(z, dtype=complex)
+    return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+
+
+def max_stable_step(poles: np.ndarray) -> float:
+    """The largest ``dt`` with every ``pole * dt`` inside RK4's stability region (bisection on ``|R| <= 1``)."""
+    lo, hi = 0.0, 3.0 / float(np.max(np.abs(poles)))  # beyond 2.83 / |pole| no direction is stable
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if np.all(rk4_growth(poles * mid) <= 1.0) else (lo, mid)
+    return lo
+
+
+def _check_step(cfg: ExperimentConfig, kp: np.ndarray, kd: np.ndarray, d: Diagnostics) -> None:
+    """With the exact model the error obeys ``e'' + Kd e' + Kp e = 0`` (B3): its poles times ``dt`` must lie
+    in RK4's stability region, or the run diverges by the step alone. An error with the exact model, a
+    warning with ``model_error`` (the loop is then only close to that polynomial)."""
+    dt = cfg.simulation.dt
+    for i in range(cfg.n_joints):
+        poles = np.roots([1.0, kd[i], kp[i]])
+        if np.all(rk4_growth(poles * dt) <= 1.0):
+            continue
+        issue = ConfigIssue(
+            "controller.Kd" if kd[i] ** 2 >= 4 * kp[i] else "controller.Kp",
+            f"joint {i + 1}: the error poles of s^2 + {kd[i]:g} s + {kp[i]:g} ({', '.join(f'{p:.4g}' for p in poles)})"
+            f" times dt = {dt:g} s are outside RK4's stability region, so the run would diverge by the step alone.",
+            f"lower Kp and Kd, or use simulation.dt <= {max_stable_step(poles):.3g} s.",
+        )
+        (d.errors if block(cfg).model_error == 0.0 else d.warnings).append(issue)
 
 
 def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
