@@ -124,6 +124,8 @@ METRIC_UNITS: dict[str, str] = {
     "theta_1": "N m",
     "theta_m": "N m",
     "max_m": "1",
+    "sup_abs_uff": "N m",
+    "l2_uff": "N m s^0.5",
     "wall_time": "s",
 }
 

@@ -15,9 +15,11 @@ import scipy.io
 from conftest import ROOT, cli_output, small_config
 from typer.testing import CliRunner
 
-from ailc_cli import run_experiment
+from ailc_cli import load_config, run_experiment
 from ailc_cli.cli import app
+from ailc_cli.controllers import CONTROLLERS
 from ailc_cli.errors import AilcUserError, OutputExistsError, ResultsFileError
+from ailc_cli.metrics import COMMON_METRICS, METRIC_UNITS
 from ailc_cli.storage.export import export_results, matlab_name
 
 runner = CliRunner()
@@ -275,3 +277,45 @@ def test_iteration_does_not_apply_to_a_sweep(tmp_path):
     shutil.copytree(ROOT / "tests" / "fixtures" / "sweep-main-aa824c1", sweep)
     result = runner.invoke(app, ["export", str(sweep), "--iteration", "1"])
     assert result.exit_code == 2 and "is a sweep folder" in cli_output(result, collapse=True)
+
+
+def _kind_run(root: Path, kind: str) -> Path:
+    """A short run of controller ``kind`` at its defaults on the default arm."""
+    cfg = root / f"{kind}.yaml"
+    cfg.write_text(f"name: {kind}\ncontroller: {{kind: {kind}}}\n")
+    path = root / f"{kind}.h5"
+    summary = run_experiment(
+        load_config(cfg, ["simulation.T=0.5", "simulation.t_settle=0.2", "simulation.iterations=2"]), path
+    )
+    assert summary.status == "complete"
+    return path
+
+
+@pytest.fixture(scope="module")
+def pd_ilc_run(tmp_path_factory) -> Path:
+    """A short pd_ilc run: its /parameters hold uff0, uff_T, uff_profile and the error's e_m/ed."""
+    return _kind_run(tmp_path_factory.mktemp("pd_ilc"), "pd_ilc")
+
+
+@pytest.fixture(scope="module")
+def computed_torque_run(tmp_path_factory) -> Path:
+    """A short computed_torque run: no carried parameters, only the common metrics."""
+    return _kind_run(tmp_path_factory.mktemp("ct"), "computed_torque")
+
+
+def test_every_metric_a_shipped_kind_can_record_has_a_unit():
+    shipped = [k for k in CONTROLLERS.values() if k.config.__module__.startswith("ailc_cli.")]
+    assert {k.name for k in shipped} >= {"ailc_ffnn", "pd", "pd_ilc", "p_ilc", "computed_torque"}
+    names = {m.name for k in shipped for m in k.metric_info} | {m.name for m in COMMON_METRICS} | {"wall_time"}
+    assert sorted(n for n in names if not METRIC_UNITS.get(n)) == []
+
+
+def test_every_metric_of_a_run_file_is_exported_with_its_unit(small_run, pd_ilc_run, computed_torque_run, tmp_path):
+    for run in (small_run, pd_ilc_run, computed_torque_run):
+        with h5py.File(run, "r") as f:
+            names = list(f["metrics"])
+        export_results(run, "npz", out=tmp_path / f"{run.stem}.npz")
+        with np.load(tmp_path / f"{run.stem}.npz") as z:
+            assert {n: str(z[f"units/metrics/{n}"]) for n in names if not str(z[f"units/metrics/{n}"])} == {}, run
+    with np.load(tmp_path / "pd_ilc.npz") as z:
+        assert str(z["units/metrics/l2_uff"]) == "N m s^0.5" and str(z["units/metrics/sup_abs_uff"]) == "N m"
