@@ -319,3 +319,56 @@ def test_every_metric_of_a_run_file_is_exported_with_its_unit(small_run, pd_ilc_
             assert {n: str(z[f"units/metrics/{n}"]) for n in names if not str(z[f"units/metrics/{n}"])} == {}, run
     with np.load(tmp_path / "pd_ilc.npz") as z:
         assert str(z["units/metrics/l2_uff"]) == "N m s^0.5" and str(z["units/metrics/sup_abs_uff"]) == "N m"
+
+
+@pytest.mark.parametrize("fmt", ["mat", "npz"])
+def test_an_existing_folder_as_output_is_refused_not_written_beside(small_run, tmp_path, fmt):
+    folder = tmp_path / "outd"
+    folder.mkdir()
+    result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", f"{folder}/"])
+    out = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and "is a folder" in out and f"-o {folder / f'small.{fmt}'}" in out, out
+    assert "Traceback" not in out and sorted(p.name for p in tmp_path.iterdir()) == ["outd"]
+    assert not any(folder.iterdir())
+
+
+@pytest.mark.parametrize("fmt", ["mat", "npz"])
+def test_exporting_a_file_onto_itself_is_refused(small_run, tmp_path, fmt):
+    source = tmp_path / f"r.{fmt}"
+    shutil.copy(small_run, source)
+    before = source.read_bytes()
+    for args in ([], ["-o", str(source)], ["-o", str(tmp_path / "r")]):
+        result = runner.invoke(app, ["export", str(source), "-f", fmt, "--overwrite", *args])
+        out = cli_output(result, collapse=True)
+        assert result.exit_code == 2 and "is the file being exported" in out and "Fix:" in out, (args, out)
+    assert source.read_bytes() == before
+
+
+def test_a_sweep_summary_is_not_overwritten_by_its_csv_export(tmp_path):
+    sweep = tmp_path / "sweep"
+    shutil.copytree(ROOT / "tests" / "fixtures" / "sweep-main-aa824c1", sweep)
+    before = (sweep / "summary.h5").read_bytes()
+    result = runner.invoke(app, ["export", str(sweep), "-f", "csv", "-o", str(sweep / "summary.h5"), "--overwrite"])
+    assert result.exit_code == 2 and "is the file being exported" in cli_output(result, collapse=True)
+    assert (sweep / "summary.h5").read_bytes() == before
+
+
+@pytest.mark.parametrize("name", ["F3.MAT", "F3.Mat", "F3.mat"])
+def test_the_suffix_is_matched_in_any_case(small_run, tmp_path, name):
+    r = export_results(small_run, "mat", iteration=1, out=tmp_path / name)
+    assert r.output == tmp_path / name and [p.name for p in tmp_path.iterdir()] == [name]
+    assert "iter_1" in scipy.io.loadmat(tmp_path / name)
+
+
+@pytest.mark.parametrize("fmt", ["mat", "npz"])
+def test_a_write_error_names_the_path_and_the_os_reason(small_run, tmp_path, fmt):
+    target = tmp_path / f"x.{fmt}"
+    (tmp_path / f".x.{fmt}.{os.getpid()}.tmp").mkdir()  # the temporary file cannot be opened: a folder is there
+    result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", str(target)])
+    out = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and f"'{target}' (Is a directory)" in out and "Fix:" in out, out
+    assert "Reader needs" not in out and not target.exists()
+    if Path("/proc/self").is_dir():  # procfs: no files can be made there, whoever runs the tests
+        result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", f"/proc/x.{fmt}"])
+        out = cli_output(result, collapse=True)
+        assert result.exit_code == 2 and f"/proc/x.{fmt}" in out and "Reader needs" not in out, out

@@ -192,8 +192,8 @@ def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
                 "silently. Fix: pass another -o DIR, or --overwrite to replace its files."
             )
     else:
-        if out.is_dir():
-            raise OutputPathError(f"Export path '{out}' is a folder. Fix: name a file, e.g. -o {out / 'run'}.")
+        if out.is_dir():  # _output_path refuses a folder given as -o; this is a folder named like the file
+            raise OutputPathError(f"Export path '{out}' is a folder. Fix: name a file with -o, or remove the folder.")
         if out.exists() and not overwrite:
             raise OutputExistsError(
                 f"Export file '{out}' already exists; ailc never overwrites silently. "
@@ -213,10 +213,24 @@ def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
         )
 
 
+def _check_not_source(target: Path, source: Path) -> None:
+    """:class:`OutputPathError` when ``target`` is ``source`` (``--overwrite`` would replace the input)."""
+    try:
+        same = os.path.samefile(target, source)
+    except OSError:  # either does not exist: not the same file
+        same = False
+    if same:
+        other = source.with_name(f"{source.stem}-export{target.suffix or ''}")
+        raise OutputPathError(
+            f"Export path '{target}' is the file being exported ('{source}'); writing it would replace "
+            f"the results with their export. Fix: pass another -o PATH, e.g. -o {other}."
+        )
+
+
 def _write_error(exc: OSError, out: Path) -> OutputPathError:
     return OutputPathError(
-        f"Cannot write the export '{out}' ({exc.strerror or exc}): a full disk, a read-only "
-        "file system or no permission. Fix: free space, or choose another path with -o."
+        f"Cannot write the export '{out}' ({exc.strerror or exc}). Fix: free space if the disk is "
+        "full, or choose with -o a path you can write to."
     )
 
 
@@ -387,8 +401,10 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> None:
 def _write_mat(path: Path, content: dict[str, Any]) -> None:
     from scipy.io import savemat
 
-    def write(tmp: Path) -> None:  # appendmat=False: the temporary name is written as it is
-        savemat(tmp, content, appendmat=False, oned_as="column", long_field_names=True, do_compression=True)
+    def write(tmp: Path) -> None:  # opened here: savemat would replace the OS error by its own words
+        with open(tmp, "wb") as f:
+            # scipy takes an open file (documented), its type stubs only a path
+            savemat(f, content, oned_as="column", long_field_names=True, do_compression=True)  # type: ignore[arg-type]
 
     _atomic(path, write)
 
@@ -408,8 +424,24 @@ def _write_bytes(path: Path, data: bytes) -> None:
     _atomic(path, write)
 
 
-def _output_path(out: Path, fmt: str) -> Path:
-    return out if fmt == "csv" or out.suffix == f".{fmt}" else out.with_name(out.name + f".{fmt}")
+def _output_path(source: Path, fmt: str, out: str | Path | None, sweep: bool) -> Path:
+    """The file or folder to write: ``out`` (default :func:`default_output`) with ``.<fmt>`` added.
+
+    The suffix is added unless the name ends with it in any case; a run's CSV
+    folder and a sweep's CSV file are taken as they are. An existing folder
+    given for a single file is an :class:`OutputPathError`, not ``<folder>.<fmt>``.
+    """
+    default = default_output(source, fmt, sweep)
+    if out is None:
+        return default
+    out = Path(out)
+    if fmt == "csv" and not sweep:
+        return out
+    if out.is_dir():
+        raise OutputPathError(
+            f"-o '{out}' is a folder, but a {fmt} export is one file. Fix: name a file, e.g. -o {out / default.name}."
+        )
+    return out if fmt == "csv" or out.suffix.lower() == f".{fmt}" else out.with_name(out.name + f".{fmt}")
 
 
 def export_results(
@@ -431,8 +463,9 @@ def export_results(
         1-based iteration to export; ``None``/``"all"``: every finished one
         (the only choice for a sweep, whose summary holds every point).
     out : str or Path, optional
-        The ``.mat``/``.npz`` file (the suffix is added when missing) or the
-        CSV folder; default next to the source (:func:`default_output`).
+        The ``.mat``/``.npz`` file (the suffix is added when missing, in any
+        case; an existing folder is refused) or the CSV folder; default next
+        to the source (:func:`default_output`). Never the source itself.
     overwrite : bool
         Replace an existing export (otherwise :class:`OutputExistsError`).
 
@@ -453,7 +486,6 @@ def export_results(
     k = parse_iteration(iteration)
     source = Path(source)
     sweep = source.is_dir() and (source / "sweep.yaml").is_file()
-    target = _output_path(Path(out) if out is not None else default_output(source, fmt, sweep), fmt)
     if sweep:
         if k is not None:
             raise ExportError(
@@ -461,8 +493,9 @@ def export_results(
                 "point's final iteration (and every iteration's metrics). Fix: leave out --iteration, "
                 "or export one point's file from its points/ folder."
             )
-        return _export_sweep(source, fmt, target, overwrite)
+        return _export_sweep(source, fmt, _output_path(source, fmt, out, True), overwrite)
     data = load_results(source)
+    target = _output_path(source, fmt, out, False)
     J = data.iterations
     if k is not None and k > J:
         raise ExportError(
@@ -476,6 +509,7 @@ def export_results(
         )
     js = list(range(J)) if k is None else [k - 1]
     extras = _read_extras(source, J)
+    _check_not_source(target, source)
     _check_output(target, fmt == "csv", overwrite)
     result = Export(
         source,
@@ -541,6 +575,7 @@ def _export_sweep(folder: Path, fmt: str, target: Path, overwrite: bool) -> Expo
     from ..sweep.summary import read_summary
 
     table = read_summary(folder / "summary.h5")
+    _check_not_source(target, folder / "summary.h5")
     _check_output(target, False, overwrite)  # every format is one file here
     n = len(table)
     result = Export(folder, fmt, target, status="sweep", message=f"{n} point{'s' if n != 1 else ''}")
