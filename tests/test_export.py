@@ -372,3 +372,74 @@ def test_a_write_error_names_the_path_and_the_os_reason(small_run, tmp_path, fmt
         result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", f"/proc/x.{fmt}"])
         out = cli_output(result, collapse=True)
         assert result.exit_code == 2 and f"/proc/x.{fmt}" in out and "Reader needs" not in out, out
+
+
+@pytest.fixture(scope="module")
+def diverged_first_run(tmp_path_factory) -> Path:
+    """A real run whose iteration 1 diverges (|q| beyond 0.4): no finished iteration, only /diverged."""
+    path = tmp_path_factory.mktemp("div1") / "d.h5"
+    summary = run_experiment(
+        small_config("simulation.T=0.5", "simulation.t_settle=0.2", "simulation.divergence_bound=0.4"), path
+    )
+    assert summary.status == "diverged" and summary.iterations_completed == 0
+    return path
+
+
+def test_the_time_vector_is_exported_when_no_iteration_finished(diverged_first_run, tmp_path):
+    with h5py.File(diverged_first_run, "r") as f:
+        time, at = f["time"][...], float(f["diverged"].attrs["time"])
+        q = f["diverged/signals/q"][...]
+    assert q.shape[0] == time.shape[0] and 0 < at < time[-1]
+    m = scipy.io.loadmat(export_results(diverged_first_run, "mat", out=tmp_path / "d.mat").output)
+    assert not any(k.startswith("iter_") for k in m)
+    np.testing.assert_array_equal(m["time"], time[:, None])
+    assert set(m["diverged"].dtype.names) == {"iteration", "diverged_at", "signals"}  # no 'time' to mistake
+    assert float(_mat_field(m["diverged"], "diverged_at")[0, 0]) == at
+    np.testing.assert_array_equal(_mat_field(_mat_field(m["diverged"], "signals"), "q"), q)
+    with np.load(export_results(diverged_first_run, "npz", out=tmp_path / "d.npz").output) as z:
+        np.testing.assert_array_equal(z["time"], time)
+        assert float(z["diverged/diverged_at"]) == at and "diverged/time" not in z
+        np.testing.assert_array_equal(z["diverged/signals/q"], q)
+    export_results(diverged_first_run, "csv", out=tmp_path / "c")
+    assert json.loads((tmp_path / "c" / "meta.json").read_text())["diverged"]["diverged_at"] == at
+
+
+def test_the_time_vector_is_at_top_level_of_a_finished_run(small_run, tmp_path):
+    with h5py.File(small_run, "r") as f:
+        time = f["time"][...]
+    m = scipy.io.loadmat(export_results(small_run, "mat", iteration=2, out=tmp_path / "r.mat").output)
+    np.testing.assert_array_equal(m["time"], time[:, None])
+    with np.load(export_results(small_run, "npz", iteration=2, out=tmp_path / "r.npz").output) as z:
+        np.testing.assert_array_equal(z["time"], time)
+
+
+@pytest.mark.parametrize("run", ["small_run", "pd_ilc_run", "diverged_first_run"])
+def test_every_parameter_dataset_is_exported_with_its_attributes(run, request, tmp_path):
+    path = request.getfixturevalue(run)
+    with h5py.File(path, "r") as f:
+        J = int(f.attrs["iterations_completed"])
+        want = {k: (d[:J] if k.endswith("_T") else d[...]) for k, d in f["parameters"].items()}
+        attrs = {k: dict(d.attrs) for k, d in f["parameters"].items() if d.attrs}
+    assert want
+    if run != "diverged_first_run":  # the learned profile the next trial would apply, with its grid
+        assert any(k.endswith("_profile") for k in want) and attrs
+        assert all(set(a) == {"iteration", "dt"} for a in attrs.values())
+    if run == "pd_ilc_run":
+        assert {"uff0", "uff_T", "uff_profile"} <= set(want)
+    m = scipy.io.loadmat(export_results(path, "mat", out=tmp_path / "r.mat").output)
+    assert set(m["parameters"].dtype.names) == set(want)
+    for name, arr in want.items():
+        got = _mat_field(m["parameters"], name)
+        assert got.shape == (arr.shape if arr.ndim >= 2 else (arr.size, 1)), name
+        np.testing.assert_array_equal(got.reshape(arr.shape), arr, err_msg=name)
+    for name, a in attrs.items():
+        for key, value in a.items():
+            assert _mat_field(_mat_field(m["parameter_attrs"], name), key)[0, 0] == value, (name, key)
+    with np.load(export_results(path, "npz", out=tmp_path / "r.npz").output) as z:
+        assert {k.split("/", 1)[1] for k in z if k.startswith("parameters/")} == set(want)
+        for name, arr in want.items():
+            assert z[f"parameters/{name}"].shape == arr.shape
+            np.testing.assert_array_equal(z[f"parameters/{name}"], arr, err_msg=name)
+        for name, a in attrs.items():
+            for key, value in a.items():
+                assert z[f"parameter_attrs/{name}/{key}"] == value, (name, key)

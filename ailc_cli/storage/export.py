@@ -15,9 +15,15 @@ replacing other characters with ``_``):
     ``iter_K``: struct with ``iteration``, ``time`` (N, 1) s, ``signals.<name>``
     (N, k) as stored, ``metrics.<name>`` (n, 1) or scalar, ``parameters.<c>_T``,
     ``schedule.<q0|qdot0|eps>`` (n, 1), ``provenance.{ailc_version,git_commit}``;
-    ``reference.{qd,qd_dot,qd_ddot}`` (N, n); ``diverged`` (when the run
-    diverged): ``iteration``, ``time`` and the trial's ``signals``, NaN after
-    the last healthy sample; ``units.{time,signals,metrics,reference}.<name>``
+    ``time`` (N, 1) s, the record's time vector (also when no iteration
+    finished); ``reference.{qd,qd_dot,qd_ddot}`` (N, n); ``parameters.<name>``:
+    every dataset of ``/parameters`` as stored (``<c>0``, ``<c>_T`` (J, ...),
+    ``<c>_profile``, the profile the next trial would apply) and
+    ``parameter_attrs.<name>.<attr>`` their attributes (a profile's
+    ``iteration`` and ``dt``); ``diverged`` (when the run diverged):
+    ``iteration``, ``diverged_at`` (s, the trial's last healthy sample) and
+    the trial's ``signals`` on ``time``, NaN after the last healthy sample;
+    ``units.{time,signals,metrics,reference}.<name>``
     and ``descriptions.{signals,metrics}.<name>`` as strings; ``config``
     (the resolved config, YAML text); ``provenance``: every file attribute
     (status, message, config_sha256, git_commit, versions, dt, ...);
@@ -31,10 +37,11 @@ CSV (a folder)
     then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
     ``iter_K.csv`` for the diverged trial; ``meta.json``: status, message,
     config text, provenance, units, descriptions and the file names.
-    Parameters (``W_T``, ...) have no time axis and are in ``.mat``/``.npz`` only.
+    Parameters (``W_T``, ``uff_profile``, ...) are in ``.mat``/``.npz`` only.
 ``.npz`` (``numpy.savez_compressed``, no pickled objects)
-    the ``.mat`` content as flat keys: ``iter_K/time``, ``iter_K/signals/<name>``,
+    the ``.mat`` content as flat keys: ``time``, ``iter_K/time``, ``iter_K/signals/<name>``,
     ``iter_K/metrics/<name>``, ``iter_K/parameters/<name>``, ``reference/<name>``,
+    ``parameters/<name>``, ``parameter_attrs/<name>/<attr>``, ``diverged/diverged_at``,
     ``diverged/signals/<name>``, ``units/signals/<name>``, ``config``,
     ``attrs/<name>``; arrays keep their HDF5 shapes.
 
@@ -102,12 +109,27 @@ class Export:
 # ------------------------------------------------------------ what a file holds
 @dataclass
 class _Extras:
-    """What :func:`load_results` leaves out: units, descriptions, per-iteration provenance, the diverged trial."""
+    """What :func:`load_results` leaves out.
+
+    Attributes
+    ----------
+    signal_units, signal_descriptions : dict of str
+        Per signal name (of ``/signals`` and ``/diverged/signals``).
+    provenance : dict of list of str
+        ``/provenance/<name>`` of the finished iterations.
+    diverged : dict or None
+        The diverged trial: ``iteration``, ``diverged_at`` (s, its last healthy
+        sample; the file's ``/diverged`` attribute ``time``) and ``signals``.
+    parameter_attrs : dict of dict
+        The attributes of each ``/parameters`` dataset that has any (a
+        profile's ``iteration`` and ``dt``).
+    """
 
     signal_units: dict[str, str]
     signal_descriptions: dict[str, str]
     provenance: dict[str, list[str]]
     diverged: dict[str, Any] | None
+    parameter_attrs: dict[str, dict[str, Any]]
 
 
 def _read_extras(path: Path, count: int) -> _Extras:
@@ -126,13 +148,14 @@ def _read_extras(path: Path, count: int) -> _Extras:
             g = f["diverged"]
             div = {
                 "iteration": int(_attr(g.attrs.get("iteration", 0))),
-                "time": float(_attr(g.attrs.get("time", np.nan))),
+                "diverged_at": float(_attr(g.attrs.get("time", np.nan))),
                 "signals": {k: d[...] for k, d in g["signals"].items()} if "signals" in g else {},
             }
             for name in div["signals"]:
                 units.setdefault(name, SIGNAL_INFO.get(name, ("", ""))[1])
                 desc.setdefault(name, SIGNAL_INFO.get(name, ("", ""))[0])
-    return _Extras(units, desc, prov, div)
+        par_attrs = {k: {a: _attr(v) for a, v in d.attrs.items()} for k, d in f["parameters"].items() if d.attrs}
+    return _Extras(units, desc, prov, div, par_attrs)
 
 
 def metric_units(name: str) -> str:
@@ -294,9 +317,17 @@ def _mat_value(v: Any) -> Any:
 
 
 def _run_content(data: RunData, extras: _Extras, js: list[int]) -> dict[str, Any]:
-    """What both the .mat and the .npz export hold, before each format's naming and typing."""
+    """What both the .mat and the .npz export hold, before each format's naming and typing.
+
+    ``time`` is the record's time vector, also of the diverged trial, whatever
+    was exported; ``parameters`` every dataset of ``/parameters`` as stored
+    (``<c>_T`` up to the finished iterations), ``parameter_attrs`` their attributes.
+    """
     content: dict[str, Any] = {f"iter_{j + 1}": _iteration_content(data, extras, j) for j in js}
+    content["time"] = data.time
     content["reference"] = dict(data.reference)
+    content["parameters"] = dict(data.parameters)
+    content["parameter_attrs"] = dict(extras.parameter_attrs)
     if extras.diverged is not None:
         content["diverged"] = extras.diverged
     content["units"] = _units(data, extras)
@@ -554,7 +585,11 @@ def _write_run_csv(folder: Path, data: RunData, extras: _Extras, js: list[int]) 
         "iterations": [j + 1 for j in js],
         "diverged": None
         if extras.diverged is None
-        else {"iteration": extras.diverged["iteration"], "time": extras.diverged["time"], "file": "diverged.csv"},
+        else {
+            "iteration": extras.diverged["iteration"],
+            "diverged_at": extras.diverged["diverged_at"],
+            "file": "diverged.csv",
+        },
         "files": [x.name for x in paths],
         "units": _units(data, extras),
         "descriptions": _descriptions(data, extras),
