@@ -443,3 +443,65 @@ def test_every_parameter_dataset_is_exported_with_its_attributes(run, request, t
         for name, a in attrs.items():
             for key, value in a.items():
                 assert z[f"parameter_attrs/{name}/{key}"] == value, (name, key)
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_csv_overwrite_replaces_the_whole_earlier_export(small_run, tmp_path):
+    export_results(small_run, "csv", out=tmp_path / "c")
+    r = runner.invoke(
+        app, ["export", str(small_run), "-f", "csv", "--iteration", "2", "-o", str(tmp_path / "c"), "--overwrite"]
+    )
+    assert r.exit_code == 0, cli_output(r)
+    assert sorted(_tree(tmp_path / "c")) == ["iter_2.csv", "meta.json", "metrics.csv"]  # no stale iter_1, iter_3
+    assert json.loads((tmp_path / "c" / "meta.json").read_text())["files"] == ["iter_2.csv", "metrics.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c"]  # no temporary or old folder left
+
+
+def test_csv_overwrite_refuses_a_folder_holding_other_files(small_run, tmp_path):
+    export_results(small_run, "csv", iteration=1, out=tmp_path / "c")
+    (tmp_path / "c" / "notes.txt").write_text("mine")
+    before = _tree(tmp_path / "c")
+    r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(tmp_path / "c"), "--overwrite"])
+    out = cli_output(r, collapse=True)
+    assert r.exit_code == 2 and "notes.txt" in out and "Fix:" in out, out
+    assert _tree(tmp_path / "c") == before
+
+
+@pytest.mark.parametrize("fail", ["disk", "rename"])
+def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
+    small_run, diverged_run, tmp_path, monkeypatch, fail
+):
+    import errno
+
+    import ailc_cli.storage.export as export
+
+    folder = tmp_path / "c"
+    export_results(diverged_run, "csv", out=folder)  # another run's export: the new one differs file by file
+    before = _tree(folder)
+    if fail == "disk":  # the second file finds the disk full, half written
+        write, calls = export._write_bytes, []
+
+        def full(path, data):
+            calls.append(path)
+            if len(calls) == 2:
+                path.write_bytes(data[:10])
+                raise OSError(errno.ENOSPC, "No space left on device")
+            write(path, data)
+
+        monkeypatch.setattr(export, "_write_bytes", full)
+    else:  # every file written, the new folder cannot be renamed into place
+        rename = os.rename
+
+        def refuse(src, dst):
+            if Path(src).name.endswith(".tmp"):
+                raise OSError(errno.ENOSPC, "No space left on device")
+            rename(src, dst)
+
+        monkeypatch.setattr(export.os, "rename", refuse)
+    r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(folder), "--overwrite"])
+    out = cli_output(r, collapse=True)
+    assert r.exit_code == 2 and "No space left on device" in out and "Fix:" in out, out
+    assert _tree(folder) == before and sorted(p.name for p in tmp_path.iterdir()) == ["c"]

@@ -36,7 +36,9 @@ CSV (a folder)
     1-based; ``metrics.csv``: a row per exported iteration, ``iteration``
     then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
     ``iter_K.csv`` for the diverged trial; ``meta.json``: status, message,
-    config text, provenance, units, descriptions and the file names.
+    config text, provenance, units, descriptions and the file names. The
+    folder is written whole beside its target, then swapped in for an earlier
+    export (:func:`_swap_in_folder`).
     Parameters (``W_T``, ``uff_profile``, ...) are in ``.mat``/``.npz`` only.
 ``.npz`` (``numpy.savez_compressed``, no pickled objects)
     the ``.mat`` content as flat keys: ``time``, ``iter_K/time``, ``iter_K/signals/<name>``,
@@ -58,6 +60,7 @@ import io
 import json
 import os
 import re
+import shutil
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -205,14 +208,26 @@ def default_output(source: Path, fmt: str, sweep: bool) -> Path:
     return source.with_name(f"{source.stem}-csv") if fmt == "csv" else source.with_suffix(f".{fmt}")
 
 
+#: The names a CSV export writes into its folder; ``--overwrite`` replaces a folder holding only these.
+_CSV_EXPORT_FILE = re.compile(r"iter_[1-9][0-9]*\.csv|metrics\.csv|diverged\.csv|meta\.json")
+
+
 def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
     if is_folder:
         if out.exists() and not out.is_dir():
             raise OutputPathError(f"CSV export folder '{out}' exists and is not a folder. Fix: pass another -o DIR.")
-        if out.is_dir() and any(out.iterdir()) and not overwrite:
+        held = sorted(p.name + ("/" if p.is_dir() else "") for p in out.iterdir()) if out.is_dir() else []
+        if held and not overwrite:
             raise OutputExistsError(
                 f"CSV export folder '{out}' exists and is not empty; ailc never overwrites "
-                "silently. Fix: pass another -o DIR, or --overwrite to replace its files."
+                "silently. Fix: pass another -o DIR, or --overwrite to replace the earlier export."
+            )
+        foreign = [name for name in held if not _CSV_EXPORT_FILE.fullmatch(name)]
+        if foreign:
+            raise OutputPathError(
+                f"CSV export folder '{out}' holds files that are not a CSV export's ({', '.join(foreign[:5])}"
+                f"{', ...' if len(foreign) > 5 else ''}); --overwrite replaces the whole folder. "
+                "Fix: pass another -o DIR, or move those files out."
             )
     else:
         if out.is_dir():  # _output_path refuses a folder given as -o; this is a folder named like the file
@@ -222,7 +237,7 @@ def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
                 f"Export file '{out}' already exists; ailc never overwrites silently. "
                 "Fix: pass another -o PATH, or --overwrite to replace it."
             )
-    folder = out if is_folder else out.parent
+    folder = out.parent  # a CSV folder is written beside its target, then renamed into place
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -565,7 +580,46 @@ def export_results(
     return result
 
 
-def _write_run_csv(folder: Path, data: RunData, extras: _Extras, js: list[int]) -> list[Path]:
+def _swap_in_folder(folder: Path, write: Callable[[Path], list[Path]]) -> list[Path]:
+    """Write a folder's files with ``write(tmp)`` into a temporary sibling, then put it in ``folder``'s place.
+
+    An existing ``folder`` is renamed aside, the new one renamed in, the old
+    one removed: on any failure the previous folder is left as it was (no
+    mixture of two exports, no stale files) and the temporary one removed.
+
+    Returns
+    -------
+    list of Path
+        The written files, under ``folder``.
+    """
+    place = Path(os.path.abspath(folder))  # "-o ." has a name to build on
+    tmp = place.with_name(f".{place.name}.{os.getpid()}.tmp")
+    old = place.with_name(f".{place.name}.{os.getpid()}.old")
+    try:
+        tmp.mkdir()
+        names = [p.name for p in write(tmp)]
+        if place.exists():
+            os.rename(place, old)
+            try:
+                os.rename(tmp, place)
+            except BaseException:
+                os.rename(old, place)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, place)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return [folder / name for name in names]
+
+
+def _write_run_csv(target: Path, data: RunData, extras: _Extras, js: list[int]) -> list[Path]:
+    """The CSV export's files, written as a whole in ``target``'s place (:func:`_swap_in_folder`)."""
+    return _swap_in_folder(target, lambda folder: _write_csv_files(folder, data, extras, js))
+
+
+def _write_csv_files(folder: Path, data: RunData, extras: _Extras, js: list[int]) -> list[Path]:
     paths = []
     for j in js:
         p = folder / f"iter_{j + 1}.csv"
