@@ -505,3 +505,9 @@ def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
     out = cli_output(r, collapse=True)
     assert r.exit_code == 2 and "No space left on device" in out and "Fix:" in out, out
     assert _tree(folder) == before and sorted(p.name for p in tmp_path.iterdir()) == ["c"]
+
+
+def test_metrics_csv_writes_the_iteration_as_an_integer(small_run, tmp_path):
+    export_results(small_run, "csv", out=tmp_path / "c")
+    rows = list(csv.reader((tmp_path / "c" / "metrics.csv").open()))
+    assert rows[0][0] == "iteration" and [row[0] for row in rows[1:]] == ["1", "2", "3"]

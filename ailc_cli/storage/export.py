@@ -34,7 +34,7 @@ CSV (a folder)
     ``iter_K.csv``: a header row ``t [s],q_1 [rad],q_2 [rad],...,m [1],...``
     then one row per sample, every signal of the file, joint columns
     1-based; ``metrics.csv``: a row per exported iteration, ``iteration``
-    then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
+    (an integer) then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
     ``iter_K.csv`` for the diverged trial; ``meta.json``: status, message,
     config text, provenance, units, descriptions and the file names. The
     folder is written whole beside its target, then swapped in for an earlier
@@ -397,12 +397,16 @@ def _columns(name: str, arr: np.ndarray, unit: str) -> tuple[list[str], np.ndarr
     return names, flat
 
 
-def _csv_bytes(header: list[str], table: np.ndarray) -> bytes:
+def _csv_bytes(header: list[str], table: np.ndarray, index: list[int] | None = None) -> bytes:
+    """``header`` then a row per row of ``table``, numbers as ``repr(float)`` (exact round trip).
+
+    ``index``, when given, is a leading integer column (``metrics.csv``'s iteration).
+    """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
-    for row in table:
-        w.writerow([repr(float(x)) for x in row])
+    for i, row in enumerate(table):
+        w.writerow([*([str(index[i])] if index is not None else []), *(repr(float(x)) for x in row)])
     return buf.getvalue().encode("utf-8")
 
 
@@ -418,7 +422,7 @@ def _trial_csv(time: np.ndarray, signals: dict[str, np.ndarray], units: dict[str
 
 
 def _metrics_csv(data: RunData, js: list[int]) -> bytes:
-    header, blocks = ["iteration"], [np.asarray([j + 1 for j in js], dtype=float)[:, None]]
+    header, blocks = ["iteration"], [np.empty((len(js), 0))]
     for name, arr in data.metrics.items():
         rows = np.asarray(arr, dtype=float)[js]
         unit = metric_units(name)
@@ -429,7 +433,7 @@ def _metrics_csv(data: RunData, js: list[int]) -> bytes:
             flat = rows.reshape(rows.shape[0], -1)
             header += [f"{name}_{i + 1}{_unit_label(unit)}" for i in range(flat.shape[1])]
             blocks.append(flat)
-    return _csv_bytes(header, np.hstack(blocks))
+    return _csv_bytes(header, np.hstack(blocks), [j + 1 for j in js])
 
 
 # --------------------------------------------------------------------- writes
