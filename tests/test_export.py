@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -511,3 +512,22 @@ def test_metrics_csv_writes_the_iteration_as_an_integer(small_run, tmp_path):
     export_results(small_run, "csv", out=tmp_path / "c")
     rows = list(csv.reader((tmp_path / "c" / "metrics.csv").open()))
     assert rows[0][0] == "iteration" and [row[0] for row in rows[1:]] == ["1", "2", "3"]
+
+
+def test_the_documented_csv_header_is_the_real_one(small_run, tmp_path):
+    doc = (ROOT / "docs" / "toolbox.md").read_text()
+    example = re.search(r"a header row (?:\(the paper\s+controller's\) )?`([^`]+)`", doc)
+    assert example, "docs/toolbox.md lost its CSV header example"
+    shown = example.group(1).split(",")
+    export_results(small_run, "csv", iteration=1, out=tmp_path / "c")
+    header = next(csv.reader((tmp_path / "c" / "iter_1.csv").open()))
+    head = shown[: shown.index("...")]
+    assert header[: len(head)] == head and header[-1] == shown[-1] and shown[shown.index("...") + 1] in header
+    signals = [re.sub(r"_\d+$", "", h.split(" [")[0]) for h in header[1:]]
+    assert signals == sorted(signals)  # alphabetical, as the docs say
+
+
+def test_the_toolbox_page_names_every_example_notebook():
+    doc = (ROOT / "docs" / "toolbox.md").read_text()
+    notebooks = sorted(p.name for p in (ROOT / "examples").glob("*.ipynb"))
+    assert "custom_plant.ipynb" in notebooks and [n for n in notebooks if f"examples/{n}" not in doc] == []

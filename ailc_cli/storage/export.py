@@ -31,9 +31,9 @@ replacing other characters with ``_``):
     ``scipy.io.loadmat`` gives every array of two or more dimensions back in
     its HDF5 shape; a 1-D array of length N comes back as (N, 1).
 CSV (a folder)
-    ``iter_K.csv``: a header row ``t [s],q_1 [rad],q_2 [rad],...,m [1],...``
-    then one row per sample, every signal of the file, joint columns
-    1-based; ``metrics.csv``: a row per exported iteration, ``iteration``
+    ``iter_K.csv``: a header row ``t [s],e_1 [rad],e_2 [rad],...,m [1],...``
+    then one row per sample, every signal of the file in alphabetical order
+    (the file's), joint columns 1-based; ``metrics.csv``: a row per exported iteration, ``iteration``
     (an integer) then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
     ``iter_K.csv`` for the diverged trial; ``meta.json``: status, message,
     config text, provenance, units, descriptions and the file names. The
