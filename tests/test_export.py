@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -15,9 +16,11 @@ import scipy.io
 from conftest import ROOT, cli_output, small_config
 from typer.testing import CliRunner
 
-from ailc_cli import run_experiment
+from ailc_cli import load_config, run_experiment
 from ailc_cli.cli import app
+from ailc_cli.controllers import CONTROLLERS
 from ailc_cli.errors import AilcUserError, OutputExistsError, ResultsFileError
+from ailc_cli.metrics import COMMON_METRICS, METRIC_UNITS
 from ailc_cli.storage.export import export_results, matlab_name
 
 runner = CliRunner()
@@ -275,3 +278,256 @@ def test_iteration_does_not_apply_to_a_sweep(tmp_path):
     shutil.copytree(ROOT / "tests" / "fixtures" / "sweep-main-aa824c1", sweep)
     result = runner.invoke(app, ["export", str(sweep), "--iteration", "1"])
     assert result.exit_code == 2 and "is a sweep folder" in cli_output(result, collapse=True)
+
+
+def _kind_run(root: Path, kind: str) -> Path:
+    """A short run of controller ``kind`` at its defaults on the default arm."""
+    cfg = root / f"{kind}.yaml"
+    cfg.write_text(f"name: {kind}\ncontroller: {{kind: {kind}}}\n")
+    path = root / f"{kind}.h5"
+    summary = run_experiment(
+        load_config(cfg, ["simulation.T=0.5", "simulation.t_settle=0.2", "simulation.iterations=2"]), path
+    )
+    assert summary.status == "complete"
+    return path
+
+
+@pytest.fixture(scope="module")
+def pd_ilc_run(tmp_path_factory) -> Path:
+    """A short pd_ilc run: its /parameters hold uff0, uff_T, uff_profile and the error's e_m/ed."""
+    return _kind_run(tmp_path_factory.mktemp("pd_ilc"), "pd_ilc")
+
+
+@pytest.fixture(scope="module")
+def computed_torque_run(tmp_path_factory) -> Path:
+    """A short computed_torque run: no carried parameters, only the common metrics."""
+    return _kind_run(tmp_path_factory.mktemp("ct"), "computed_torque")
+
+
+def test_every_metric_a_shipped_kind_can_record_has_a_unit():
+    shipped = [k for k in CONTROLLERS.values() if k.config.__module__.startswith("ailc_cli.")]
+    assert {k.name for k in shipped} >= {"ailc_ffnn", "pd", "pd_ilc", "p_ilc", "computed_torque"}
+    names = {m.name for k in shipped for m in k.metric_info} | {m.name for m in COMMON_METRICS} | {"wall_time"}
+    assert sorted(n for n in names if not METRIC_UNITS.get(n)) == []
+
+
+def test_every_metric_of_a_run_file_is_exported_with_its_unit(small_run, pd_ilc_run, computed_torque_run, tmp_path):
+    for run in (small_run, pd_ilc_run, computed_torque_run):
+        with h5py.File(run, "r") as f:
+            names = list(f["metrics"])
+        export_results(run, "npz", out=tmp_path / f"{run.stem}.npz")
+        with np.load(tmp_path / f"{run.stem}.npz") as z:
+            assert {n: str(z[f"units/metrics/{n}"]) for n in names if not str(z[f"units/metrics/{n}"])} == {}, run
+    with np.load(tmp_path / "pd_ilc.npz") as z:
+        assert str(z["units/metrics/l2_uff"]) == "N m s^0.5" and str(z["units/metrics/sup_abs_uff"]) == "N m"
+
+
+@pytest.mark.parametrize("fmt", ["mat", "npz"])
+def test_an_existing_folder_as_output_is_refused_not_written_beside(small_run, tmp_path, fmt):
+    folder = tmp_path / "outd"
+    folder.mkdir()
+    result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", f"{folder}/"])
+    out = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and "is a folder" in out and f"-o {folder / f'small.{fmt}'}" in out, out
+    assert "Traceback" not in out and sorted(p.name for p in tmp_path.iterdir()) == ["outd"]
+    assert not any(folder.iterdir())
+
+
+@pytest.mark.parametrize("fmt", ["mat", "npz"])
+def test_exporting_a_file_onto_itself_is_refused(small_run, tmp_path, fmt):
+    source = tmp_path / f"r.{fmt}"
+    shutil.copy(small_run, source)
+    before = source.read_bytes()
+    for args in ([], ["-o", str(source)], ["-o", str(tmp_path / "r")]):
+        result = runner.invoke(app, ["export", str(source), "-f", fmt, "--overwrite", *args])
+        out = cli_output(result, collapse=True)
+        assert result.exit_code == 2 and "is the file being exported" in out and "Fix:" in out, (args, out)
+    assert source.read_bytes() == before
+
+
+def test_a_sweep_summary_is_not_overwritten_by_its_csv_export(tmp_path):
+    sweep = tmp_path / "sweep"
+    shutil.copytree(ROOT / "tests" / "fixtures" / "sweep-main-aa824c1", sweep)
+    before = (sweep / "summary.h5").read_bytes()
+    result = runner.invoke(app, ["export", str(sweep), "-f", "csv", "-o", str(sweep / "summary.h5"), "--overwrite"])
+    assert result.exit_code == 2 and "is the file being exported" in cli_output(result, collapse=True)
+    assert (sweep / "summary.h5").read_bytes() == before
+
+
+@pytest.mark.parametrize("name", ["F3.MAT", "F3.Mat", "F3.mat"])
+def test_the_suffix_is_matched_in_any_case(small_run, tmp_path, name):
+    r = export_results(small_run, "mat", iteration=1, out=tmp_path / name)
+    assert r.output == tmp_path / name and [p.name for p in tmp_path.iterdir()] == [name]
+    assert "iter_1" in scipy.io.loadmat(tmp_path / name)
+
+
+@pytest.mark.parametrize("fmt", ["mat", "npz"])
+def test_a_write_error_names_the_path_and_the_os_reason(small_run, tmp_path, fmt):
+    target = tmp_path / f"x.{fmt}"
+    (tmp_path / f".x.{fmt}.{os.getpid()}.tmp").mkdir()  # the temporary file cannot be opened: a folder is there
+    result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", str(target)])
+    out = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and f"'{target}' (Is a directory)" in out and "Fix:" in out, out
+    assert "Reader needs" not in out and not target.exists()
+    if Path("/proc/self").is_dir():  # procfs: no files can be made there, whoever runs the tests
+        result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", f"/proc/x.{fmt}"])
+        out = cli_output(result, collapse=True)
+        assert result.exit_code == 2 and f"/proc/x.{fmt}" in out and "Reader needs" not in out, out
+
+
+@pytest.fixture(scope="module")
+def diverged_first_run(tmp_path_factory) -> Path:
+    """A real run whose iteration 1 diverges (|q| beyond 0.4): no finished iteration, only /diverged."""
+    path = tmp_path_factory.mktemp("div1") / "d.h5"
+    summary = run_experiment(
+        small_config("simulation.T=0.5", "simulation.t_settle=0.2", "simulation.divergence_bound=0.4"), path
+    )
+    assert summary.status == "diverged" and summary.iterations_completed == 0
+    return path
+
+
+def test_the_time_vector_is_exported_when_no_iteration_finished(diverged_first_run, tmp_path):
+    with h5py.File(diverged_first_run, "r") as f:
+        time, at = f["time"][...], float(f["diverged"].attrs["time"])
+        q = f["diverged/signals/q"][...]
+    assert q.shape[0] == time.shape[0] and 0 < at < time[-1]
+    m = scipy.io.loadmat(export_results(diverged_first_run, "mat", out=tmp_path / "d.mat").output)
+    assert not any(k.startswith("iter_") for k in m)
+    np.testing.assert_array_equal(m["time"], time[:, None])
+    assert set(m["diverged"].dtype.names) == {"iteration", "diverged_at", "signals"}  # no 'time' to mistake
+    assert float(_mat_field(m["diverged"], "diverged_at")[0, 0]) == at
+    np.testing.assert_array_equal(_mat_field(_mat_field(m["diverged"], "signals"), "q"), q)
+    with np.load(export_results(diverged_first_run, "npz", out=tmp_path / "d.npz").output) as z:
+        np.testing.assert_array_equal(z["time"], time)
+        assert float(z["diverged/diverged_at"]) == at and "diverged/time" not in z
+        np.testing.assert_array_equal(z["diverged/signals/q"], q)
+    export_results(diverged_first_run, "csv", out=tmp_path / "c")
+    assert json.loads((tmp_path / "c" / "meta.json").read_text())["diverged"]["diverged_at"] == at
+
+
+def test_the_time_vector_is_at_top_level_of_a_finished_run(small_run, tmp_path):
+    with h5py.File(small_run, "r") as f:
+        time = f["time"][...]
+    m = scipy.io.loadmat(export_results(small_run, "mat", iteration=2, out=tmp_path / "r.mat").output)
+    np.testing.assert_array_equal(m["time"], time[:, None])
+    with np.load(export_results(small_run, "npz", iteration=2, out=tmp_path / "r.npz").output) as z:
+        np.testing.assert_array_equal(z["time"], time)
+
+
+@pytest.mark.parametrize("run", ["small_run", "pd_ilc_run", "diverged_first_run"])
+def test_every_parameter_dataset_is_exported_with_its_attributes(run, request, tmp_path):
+    path = request.getfixturevalue(run)
+    with h5py.File(path, "r") as f:
+        J = int(f.attrs["iterations_completed"])
+        want = {k: (d[:J] if k.endswith("_T") else d[...]) for k, d in f["parameters"].items()}
+        attrs = {k: dict(d.attrs) for k, d in f["parameters"].items() if d.attrs}
+    assert want
+    if run != "diverged_first_run":  # the learned profile the next trial would apply, with its grid
+        assert any(k.endswith("_profile") for k in want) and attrs
+        assert all(set(a) == {"iteration", "dt"} for a in attrs.values())
+    if run == "pd_ilc_run":
+        assert {"uff0", "uff_T", "uff_profile"} <= set(want)
+    m = scipy.io.loadmat(export_results(path, "mat", out=tmp_path / "r.mat").output)
+    assert set(m["parameters"].dtype.names) == set(want)
+    for name, arr in want.items():
+        got = _mat_field(m["parameters"], name)
+        assert got.shape == (arr.shape if arr.ndim >= 2 else (arr.size, 1)), name
+        np.testing.assert_array_equal(got.reshape(arr.shape), arr, err_msg=name)
+    for name, a in attrs.items():
+        for key, value in a.items():
+            assert _mat_field(_mat_field(m["parameter_attrs"], name), key)[0, 0] == value, (name, key)
+    with np.load(export_results(path, "npz", out=tmp_path / "r.npz").output) as z:
+        assert {k.split("/", 1)[1] for k in z if k.startswith("parameters/")} == set(want)
+        for name, arr in want.items():
+            assert z[f"parameters/{name}"].shape == arr.shape
+            np.testing.assert_array_equal(z[f"parameters/{name}"], arr, err_msg=name)
+        for name, a in attrs.items():
+            for key, value in a.items():
+                assert z[f"parameter_attrs/{name}/{key}"] == value, (name, key)
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_csv_overwrite_replaces_the_whole_earlier_export(small_run, tmp_path):
+    export_results(small_run, "csv", out=tmp_path / "c")
+    r = runner.invoke(
+        app, ["export", str(small_run), "-f", "csv", "--iteration", "2", "-o", str(tmp_path / "c"), "--overwrite"]
+    )
+    assert r.exit_code == 0, cli_output(r)
+    assert sorted(_tree(tmp_path / "c")) == ["iter_2.csv", "meta.json", "metrics.csv"]  # no stale iter_1, iter_3
+    assert json.loads((tmp_path / "c" / "meta.json").read_text())["files"] == ["iter_2.csv", "metrics.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c"]  # no temporary or old folder left
+
+
+def test_csv_overwrite_refuses_a_folder_holding_other_files(small_run, tmp_path):
+    export_results(small_run, "csv", iteration=1, out=tmp_path / "c")
+    (tmp_path / "c" / "notes.txt").write_text("mine")
+    before = _tree(tmp_path / "c")
+    r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(tmp_path / "c"), "--overwrite"])
+    out = cli_output(r, collapse=True)
+    assert r.exit_code == 2 and "notes.txt" in out and "Fix:" in out, out
+    assert _tree(tmp_path / "c") == before
+
+
+@pytest.mark.parametrize("fail", ["disk", "rename"])
+def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
+    small_run, diverged_run, tmp_path, monkeypatch, fail
+):
+    import errno
+
+    import ailc_cli.storage.export as export
+
+    folder = tmp_path / "c"
+    export_results(diverged_run, "csv", out=folder)  # another run's export: the new one differs file by file
+    before = _tree(folder)
+    if fail == "disk":  # the second file finds the disk full, half written
+        write, calls = export._write_bytes, []
+
+        def full(path, data):
+            calls.append(path)
+            if len(calls) == 2:
+                path.write_bytes(data[:10])
+                raise OSError(errno.ENOSPC, "No space left on device")
+            write(path, data)
+
+        monkeypatch.setattr(export, "_write_bytes", full)
+    else:  # every file written, the new folder cannot be renamed into place
+        rename = os.rename
+
+        def refuse(src, dst):
+            if Path(src).name.endswith(".tmp"):
+                raise OSError(errno.ENOSPC, "No space left on device")
+            rename(src, dst)
+
+        monkeypatch.setattr(export.os, "rename", refuse)
+    r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(folder), "--overwrite"])
+    out = cli_output(r, collapse=True)
+    assert r.exit_code == 2 and "No space left on device" in out and "Fix:" in out, out
+    assert _tree(folder) == before and sorted(p.name for p in tmp_path.iterdir()) == ["c"]
+
+
+def test_metrics_csv_writes_the_iteration_as_an_integer(small_run, tmp_path):
+    export_results(small_run, "csv", out=tmp_path / "c")
+    rows = list(csv.reader((tmp_path / "c" / "metrics.csv").open()))
+    assert rows[0][0] == "iteration" and [row[0] for row in rows[1:]] == ["1", "2", "3"]
+
+
+def test_the_documented_csv_header_is_the_real_one(small_run, tmp_path):
+    doc = (ROOT / "docs" / "toolbox.md").read_text()
+    example = re.search(r"a header row (?:\(the paper\s+controller's\) )?`([^`]+)`", doc)
+    assert example, "docs/toolbox.md lost its CSV header example"
+    shown = example.group(1).split(",")
+    export_results(small_run, "csv", iteration=1, out=tmp_path / "c")
+    header = next(csv.reader((tmp_path / "c" / "iter_1.csv").open()))
+    head = shown[: shown.index("...")]
+    assert header[: len(head)] == head and header[-1] == shown[-1] and shown[shown.index("...") + 1] in header
+    signals = [re.sub(r"_\d+$", "", h.split(" [")[0]) for h in header[1:]]
+    assert signals == sorted(signals)  # alphabetical, as the docs say
+
+
+def test_the_toolbox_page_names_every_example_notebook():
+    doc = (ROOT / "docs" / "toolbox.md").read_text()
+    notebooks = sorted(p.name for p in (ROOT / "examples").glob("*.ipynb"))
+    assert "custom_plant.ipynb" in notebooks and [n for n in notebooks if f"examples/{n}" not in doc] == []

@@ -15,9 +15,15 @@ replacing other characters with ``_``):
     ``iter_K``: struct with ``iteration``, ``time`` (N, 1) s, ``signals.<name>``
     (N, k) as stored, ``metrics.<name>`` (n, 1) or scalar, ``parameters.<c>_T``,
     ``schedule.<q0|qdot0|eps>`` (n, 1), ``provenance.{ailc_version,git_commit}``;
-    ``reference.{qd,qd_dot,qd_ddot}`` (N, n); ``diverged`` (when the run
-    diverged): ``iteration``, ``time`` and the trial's ``signals``, NaN after
-    the last healthy sample; ``units.{time,signals,metrics,reference}.<name>``
+    ``time`` (N, 1) s, the record's time vector (also when no iteration
+    finished); ``reference.{qd,qd_dot,qd_ddot}`` (N, n); ``parameters.<name>``:
+    every dataset of ``/parameters`` as stored (``<c>0``, ``<c>_T`` (J, ...),
+    ``<c>_profile``, the profile the next trial would apply) and
+    ``parameter_attrs.<name>.<attr>`` their attributes (a profile's
+    ``iteration`` and ``dt``); ``diverged`` (when the run diverged):
+    ``iteration``, ``diverged_at`` (s, the trial's last healthy sample) and
+    the trial's ``signals`` on ``time``, NaN after the last healthy sample;
+    ``units.{time,signals,metrics,reference}.<name>``
     and ``descriptions.{signals,metrics}.<name>`` as strings; ``config``
     (the resolved config, YAML text); ``provenance``: every file attribute
     (status, message, config_sha256, git_commit, versions, dt, ...);
@@ -25,16 +31,19 @@ replacing other characters with ``_``):
     ``scipy.io.loadmat`` gives every array of two or more dimensions back in
     its HDF5 shape; a 1-D array of length N comes back as (N, 1).
 CSV (a folder)
-    ``iter_K.csv``: a header row ``t [s],q_1 [rad],q_2 [rad],...,m [1],...``
-    then one row per sample, every signal of the file, joint columns
-    1-based; ``metrics.csv``: a row per exported iteration, ``iteration``
-    then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
+    ``iter_K.csv``: a header row ``t [s],e_1 [rad],e_2 [rad],...,m [1],...``
+    then one row per sample, every signal of the file in alphabetical order
+    (the file's), joint columns 1-based; ``metrics.csv``: a row per exported iteration, ``iteration``
+    (an integer) then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
     ``iter_K.csv`` for the diverged trial; ``meta.json``: status, message,
-    config text, provenance, units, descriptions and the file names.
-    Parameters (``W_T``, ...) have no time axis and are in ``.mat``/``.npz`` only.
+    config text, provenance, units, descriptions and the file names. The
+    folder is written whole beside its target, then swapped in for an earlier
+    export (:func:`_swap_in_folder`).
+    Parameters (``W_T``, ``uff_profile``, ...) are in ``.mat``/``.npz`` only.
 ``.npz`` (``numpy.savez_compressed``, no pickled objects)
-    the ``.mat`` content as flat keys: ``iter_K/time``, ``iter_K/signals/<name>``,
+    the ``.mat`` content as flat keys: ``time``, ``iter_K/time``, ``iter_K/signals/<name>``,
     ``iter_K/metrics/<name>``, ``iter_K/parameters/<name>``, ``reference/<name>``,
+    ``parameters/<name>``, ``parameter_attrs/<name>/<attr>``, ``diverged/diverged_at``,
     ``diverged/signals/<name>``, ``units/signals/<name>``, ``config``,
     ``attrs/<name>``; arrays keep their HDF5 shapes.
 
@@ -51,6 +60,7 @@ import io
 import json
 import os
 import re
+import shutil
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -102,12 +112,27 @@ class Export:
 # ------------------------------------------------------------ what a file holds
 @dataclass
 class _Extras:
-    """What :func:`load_results` leaves out: units, descriptions, per-iteration provenance, the diverged trial."""
+    """What :func:`load_results` leaves out.
+
+    Attributes
+    ----------
+    signal_units, signal_descriptions : dict of str
+        Per signal name (of ``/signals`` and ``/diverged/signals``).
+    provenance : dict of list of str
+        ``/provenance/<name>`` of the finished iterations.
+    diverged : dict or None
+        The diverged trial: ``iteration``, ``diverged_at`` (s, its last healthy
+        sample; the file's ``/diverged`` attribute ``time``) and ``signals``.
+    parameter_attrs : dict of dict
+        The attributes of each ``/parameters`` dataset that has any (a
+        profile's ``iteration`` and ``dt``).
+    """
 
     signal_units: dict[str, str]
     signal_descriptions: dict[str, str]
     provenance: dict[str, list[str]]
     diverged: dict[str, Any] | None
+    parameter_attrs: dict[str, dict[str, Any]]
 
 
 def _read_extras(path: Path, count: int) -> _Extras:
@@ -126,13 +151,14 @@ def _read_extras(path: Path, count: int) -> _Extras:
             g = f["diverged"]
             div = {
                 "iteration": int(_attr(g.attrs.get("iteration", 0))),
-                "time": float(_attr(g.attrs.get("time", np.nan))),
+                "diverged_at": float(_attr(g.attrs.get("time", np.nan))),
                 "signals": {k: d[...] for k, d in g["signals"].items()} if "signals" in g else {},
             }
             for name in div["signals"]:
                 units.setdefault(name, SIGNAL_INFO.get(name, ("", ""))[1])
                 desc.setdefault(name, SIGNAL_INFO.get(name, ("", ""))[0])
-    return _Extras(units, desc, prov, div)
+        par_attrs = {k: {a: _attr(v) for a, v in d.attrs.items()} for k, d in f["parameters"].items() if d.attrs}
+    return _Extras(units, desc, prov, div, par_attrs)
 
 
 def metric_units(name: str) -> str:
@@ -182,24 +208,36 @@ def default_output(source: Path, fmt: str, sweep: bool) -> Path:
     return source.with_name(f"{source.stem}-csv") if fmt == "csv" else source.with_suffix(f".{fmt}")
 
 
+#: The names a CSV export writes into its folder; ``--overwrite`` replaces a folder holding only these.
+_CSV_EXPORT_FILE = re.compile(r"iter_[1-9][0-9]*\.csv|metrics\.csv|diverged\.csv|meta\.json")
+
+
 def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
     if is_folder:
         if out.exists() and not out.is_dir():
             raise OutputPathError(f"CSV export folder '{out}' exists and is not a folder. Fix: pass another -o DIR.")
-        if out.is_dir() and any(out.iterdir()) and not overwrite:
+        held = sorted(p.name + ("/" if p.is_dir() else "") for p in out.iterdir()) if out.is_dir() else []
+        if held and not overwrite:
             raise OutputExistsError(
                 f"CSV export folder '{out}' exists and is not empty; ailc never overwrites "
-                "silently. Fix: pass another -o DIR, or --overwrite to replace its files."
+                "silently. Fix: pass another -o DIR, or --overwrite to replace the earlier export."
+            )
+        foreign = [name for name in held if not _CSV_EXPORT_FILE.fullmatch(name)]
+        if foreign:
+            raise OutputPathError(
+                f"CSV export folder '{out}' holds files that are not a CSV export's ({', '.join(foreign[:5])}"
+                f"{', ...' if len(foreign) > 5 else ''}); --overwrite replaces the whole folder. "
+                "Fix: pass another -o DIR, or move those files out."
             )
     else:
-        if out.is_dir():
-            raise OutputPathError(f"Export path '{out}' is a folder. Fix: name a file, e.g. -o {out / 'run'}.")
+        if out.is_dir():  # _output_path refuses a folder given as -o; this is a folder named like the file
+            raise OutputPathError(f"Export path '{out}' is a folder. Fix: name a file with -o, or remove the folder.")
         if out.exists() and not overwrite:
             raise OutputExistsError(
                 f"Export file '{out}' already exists; ailc never overwrites silently. "
                 "Fix: pass another -o PATH, or --overwrite to replace it."
             )
-    folder = out if is_folder else out.parent
+    folder = out.parent  # a CSV folder is written beside its target, then renamed into place
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -213,10 +251,24 @@ def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
         )
 
 
+def _check_not_source(target: Path, source: Path) -> None:
+    """:class:`OutputPathError` when ``target`` is ``source`` (``--overwrite`` would replace the input)."""
+    try:
+        same = os.path.samefile(target, source)
+    except OSError:  # either does not exist: not the same file
+        same = False
+    if same:
+        other = source.with_name(f"{source.stem}-export{target.suffix or ''}")
+        raise OutputPathError(
+            f"Export path '{target}' is the file being exported ('{source}'); writing it would replace "
+            f"the results with their export. Fix: pass another -o PATH, e.g. -o {other}."
+        )
+
+
 def _write_error(exc: OSError, out: Path) -> OutputPathError:
     return OutputPathError(
-        f"Cannot write the export '{out}' ({exc.strerror or exc}): a full disk, a read-only "
-        "file system or no permission. Fix: free space, or choose another path with -o."
+        f"Cannot write the export '{out}' ({exc.strerror or exc}). Fix: free space if the disk is "
+        "full, or choose with -o a path you can write to."
     )
 
 
@@ -280,9 +332,17 @@ def _mat_value(v: Any) -> Any:
 
 
 def _run_content(data: RunData, extras: _Extras, js: list[int]) -> dict[str, Any]:
-    """What both the .mat and the .npz export hold, before each format's naming and typing."""
+    """What both the .mat and the .npz export hold, before each format's naming and typing.
+
+    ``time`` is the record's time vector, also of the diverged trial, whatever
+    was exported; ``parameters`` every dataset of ``/parameters`` as stored
+    (``<c>_T`` up to the finished iterations), ``parameter_attrs`` their attributes.
+    """
     content: dict[str, Any] = {f"iter_{j + 1}": _iteration_content(data, extras, j) for j in js}
+    content["time"] = data.time
     content["reference"] = dict(data.reference)
+    content["parameters"] = dict(data.parameters)
+    content["parameter_attrs"] = dict(extras.parameter_attrs)
     if extras.diverged is not None:
         content["diverged"] = extras.diverged
     content["units"] = _units(data, extras)
@@ -337,12 +397,16 @@ def _columns(name: str, arr: np.ndarray, unit: str) -> tuple[list[str], np.ndarr
     return names, flat
 
 
-def _csv_bytes(header: list[str], table: np.ndarray) -> bytes:
+def _csv_bytes(header: list[str], table: np.ndarray, index: list[int] | None = None) -> bytes:
+    """``header`` then a row per row of ``table``, numbers as ``repr(float)`` (exact round trip).
+
+    ``index``, when given, is a leading integer column (``metrics.csv``'s iteration).
+    """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
-    for row in table:
-        w.writerow([repr(float(x)) for x in row])
+    for i, row in enumerate(table):
+        w.writerow([*([str(index[i])] if index is not None else []), *(repr(float(x)) for x in row)])
     return buf.getvalue().encode("utf-8")
 
 
@@ -358,7 +422,7 @@ def _trial_csv(time: np.ndarray, signals: dict[str, np.ndarray], units: dict[str
 
 
 def _metrics_csv(data: RunData, js: list[int]) -> bytes:
-    header, blocks = ["iteration"], [np.asarray([j + 1 for j in js], dtype=float)[:, None]]
+    header, blocks = ["iteration"], [np.empty((len(js), 0))]
     for name, arr in data.metrics.items():
         rows = np.asarray(arr, dtype=float)[js]
         unit = metric_units(name)
@@ -369,7 +433,7 @@ def _metrics_csv(data: RunData, js: list[int]) -> bytes:
             flat = rows.reshape(rows.shape[0], -1)
             header += [f"{name}_{i + 1}{_unit_label(unit)}" for i in range(flat.shape[1])]
             blocks.append(flat)
-    return _csv_bytes(header, np.hstack(blocks))
+    return _csv_bytes(header, np.hstack(blocks), [j + 1 for j in js])
 
 
 # --------------------------------------------------------------------- writes
@@ -387,8 +451,10 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> None:
 def _write_mat(path: Path, content: dict[str, Any]) -> None:
     from scipy.io import savemat
 
-    def write(tmp: Path) -> None:  # appendmat=False: the temporary name is written as it is
-        savemat(tmp, content, appendmat=False, oned_as="column", long_field_names=True, do_compression=True)
+    def write(tmp: Path) -> None:  # opened here: savemat would replace the OS error by its own words
+        with open(tmp, "wb") as f:
+            # scipy takes an open file (documented), its type stubs only a path
+            savemat(f, content, oned_as="column", long_field_names=True, do_compression=True)  # type: ignore[arg-type]
 
     _atomic(path, write)
 
@@ -408,8 +474,24 @@ def _write_bytes(path: Path, data: bytes) -> None:
     _atomic(path, write)
 
 
-def _output_path(out: Path, fmt: str) -> Path:
-    return out if fmt == "csv" or out.suffix == f".{fmt}" else out.with_name(out.name + f".{fmt}")
+def _output_path(source: Path, fmt: str, out: str | Path | None, sweep: bool) -> Path:
+    """The file or folder to write: ``out`` (default :func:`default_output`) with ``.<fmt>`` added.
+
+    The suffix is added unless the name ends with it in any case; a run's CSV
+    folder and a sweep's CSV file are taken as they are. An existing folder
+    given for a single file is an :class:`OutputPathError`, not ``<folder>.<fmt>``.
+    """
+    default = default_output(source, fmt, sweep)
+    if out is None:
+        return default
+    out = Path(out)
+    if fmt == "csv" and not sweep:
+        return out
+    if out.is_dir():
+        raise OutputPathError(
+            f"-o '{out}' is a folder, but a {fmt} export is one file. Fix: name a file, e.g. -o {out / default.name}."
+        )
+    return out if fmt == "csv" or out.suffix.lower() == f".{fmt}" else out.with_name(out.name + f".{fmt}")
 
 
 def export_results(
@@ -431,8 +513,9 @@ def export_results(
         1-based iteration to export; ``None``/``"all"``: every finished one
         (the only choice for a sweep, whose summary holds every point).
     out : str or Path, optional
-        The ``.mat``/``.npz`` file (the suffix is added when missing) or the
-        CSV folder; default next to the source (:func:`default_output`).
+        The ``.mat``/``.npz`` file (the suffix is added when missing, in any
+        case; an existing folder is refused) or the CSV folder; default next
+        to the source (:func:`default_output`). Never the source itself.
     overwrite : bool
         Replace an existing export (otherwise :class:`OutputExistsError`).
 
@@ -453,7 +536,6 @@ def export_results(
     k = parse_iteration(iteration)
     source = Path(source)
     sweep = source.is_dir() and (source / "sweep.yaml").is_file()
-    target = _output_path(Path(out) if out is not None else default_output(source, fmt, sweep), fmt)
     if sweep:
         if k is not None:
             raise ExportError(
@@ -461,8 +543,9 @@ def export_results(
                 "point's final iteration (and every iteration's metrics). Fix: leave out --iteration, "
                 "or export one point's file from its points/ folder."
             )
-        return _export_sweep(source, fmt, target, overwrite)
+        return _export_sweep(source, fmt, _output_path(source, fmt, out, True), overwrite)
     data = load_results(source)
+    target = _output_path(source, fmt, out, False)
     J = data.iterations
     if k is not None and k > J:
         raise ExportError(
@@ -476,6 +559,7 @@ def export_results(
         )
     js = list(range(J)) if k is None else [k - 1]
     extras = _read_extras(source, J)
+    _check_not_source(target, source)
     _check_output(target, fmt == "csv", overwrite)
     result = Export(
         source,
@@ -500,7 +584,46 @@ def export_results(
     return result
 
 
-def _write_run_csv(folder: Path, data: RunData, extras: _Extras, js: list[int]) -> list[Path]:
+def _swap_in_folder(folder: Path, write: Callable[[Path], list[Path]]) -> list[Path]:
+    """Write a folder's files with ``write(tmp)`` into a temporary sibling, then put it in ``folder``'s place.
+
+    An existing ``folder`` is renamed aside, the new one renamed in, the old
+    one removed: on any failure the previous folder is left as it was (no
+    mixture of two exports, no stale files) and the temporary one removed.
+
+    Returns
+    -------
+    list of Path
+        The written files, under ``folder``.
+    """
+    place = Path(os.path.abspath(folder))  # "-o ." has a name to build on
+    tmp = place.with_name(f".{place.name}.{os.getpid()}.tmp")
+    old = place.with_name(f".{place.name}.{os.getpid()}.old")
+    try:
+        tmp.mkdir()
+        names = [p.name for p in write(tmp)]
+        if place.exists():
+            os.rename(place, old)
+            try:
+                os.rename(tmp, place)
+            except BaseException:
+                os.rename(old, place)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, place)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return [folder / name for name in names]
+
+
+def _write_run_csv(target: Path, data: RunData, extras: _Extras, js: list[int]) -> list[Path]:
+    """The CSV export's files, written as a whole in ``target``'s place (:func:`_swap_in_folder`)."""
+    return _swap_in_folder(target, lambda folder: _write_csv_files(folder, data, extras, js))
+
+
+def _write_csv_files(folder: Path, data: RunData, extras: _Extras, js: list[int]) -> list[Path]:
     paths = []
     for j in js:
         p = folder / f"iter_{j + 1}.csv"
@@ -520,7 +643,11 @@ def _write_run_csv(folder: Path, data: RunData, extras: _Extras, js: list[int]) 
         "iterations": [j + 1 for j in js],
         "diverged": None
         if extras.diverged is None
-        else {"iteration": extras.diverged["iteration"], "time": extras.diverged["time"], "file": "diverged.csv"},
+        else {
+            "iteration": extras.diverged["iteration"],
+            "diverged_at": extras.diverged["diverged_at"],
+            "file": "diverged.csv",
+        },
         "files": [x.name for x in paths],
         "units": _units(data, extras),
         "descriptions": _descriptions(data, extras),
@@ -541,6 +668,7 @@ def _export_sweep(folder: Path, fmt: str, target: Path, overwrite: bool) -> Expo
     from ..sweep.summary import read_summary
 
     table = read_summary(folder / "summary.h5")
+    _check_not_source(target, folder / "summary.h5")
     _check_output(target, False, overwrite)  # every format is one file here
     n = len(table)
     result = Export(folder, fmt, target, status="sweep", message=f"{n} point{'s' if n != 1 else ''}")
