@@ -33,6 +33,7 @@ from ailc_cli.controllers.baselines import criterion as crit
 from ailc_cli.controllers.baselines.config import is_paper_arm
 from ailc_cli.controllers.baselines.kind import criterion, hand_over
 from ailc_cli.controllers.baselines.learning import q_coefficients, q_magnitude
+from ailc_cli.errors import ConfigError
 from ailc_cli.iterations import Resume, iterate, prepare
 
 T_SHORT = 0.5
@@ -292,6 +293,74 @@ def test_validate_reports_rho_of_the_defaults():
     rho_warnings = [w.message for w in d.warnings if "rho" in w.message]
     assert len(rho_warnings) == 1 and "joint 1 (1.02" in rho_warnings[0]
     assert "joint 2" not in rho_warnings[0]  # rho_2 < 1
+
+
+# ------------------------------------------------- Q's (b, a) form against second-order sections
+def _q_config(q_order, q_cutoff, T=2.0):
+    return {
+        "controller": {"kind": "pd_ilc", "q_order": q_order, "q_cutoff": q_cutoff},
+        "simulation": {"T": T, "t_settle": 0.2, "iterations": 2},
+    }
+
+
+@pytest.mark.parametrize("q_order", range(1, 13))
+@pytest.mark.parametrize("q_cutoff", [0.5, 1.0, 2.0, 5.0, 20.0, 100.0])
+def test_an_accepted_q_filter_is_the_butterworth_its_sos_form_is(q_order, q_cutoff):
+    """B2's ``filtfilt(b, a)`` is accepted only where it equals scipy's second-order-sections Butterworth.
+
+    The reference is ``butter(..., output='sos')`` with ``sosfiltfilt`` (the same padding length) and
+    ``sosfreqz``. Accepted: the filtered signal and ``rho`` agree with it to 1e-6. Refused: the (b, a)
+    form is unstable or its gain departs from the sos form's by more than 1e-6, and the message names
+    both fields and the fix.
+    """
+    fs = 1000.0  # the profile grid: record_dt = 1 ms
+    b, a = signal.butter(q_order, q_cutoff, fs=fs)
+    sos = signal.butter(q_order, q_cutoff, fs=fs, output="sos")
+    f = np.geomspace(1e-4, fs / 2, 4000)
+    _, h_ba = signal.freqz(b, a, worN=f, fs=fs)
+    _, h_sos = signal.sosfreqz(sos, worN=f, fs=fs)
+    unsound = np.max(np.abs(np.roots(a))) >= 1 - 1e-6 or not np.max(np.abs(np.abs(h_ba) - np.abs(h_sos))) <= 1e-6
+    try:
+        cfg = load_config(None, data=_q_config(q_order, q_cutoff))
+    except ConfigError as exc:
+        text = str(exc)
+        assert unsound, text
+        assert "controller.q_order" in text and "controller.q_cutoff" in text and "Fix:" in text
+        return
+    assert not unsound
+    x = np.random.default_rng(3).standard_normal((2001, 2)).cumsum(axis=0)
+    y_ba = signal.filtfilt(b, a, x, axis=0)
+    y_sos = signal.sosfiltfilt(sos, x, axis=0, padlen=3 * (q_order + 1))
+    assert np.max(np.abs(y_ba - y_sos)) <= 1e-6 * np.max(np.abs(x))
+    rho_sos = [
+        np.max(np.abs(h_sos) ** 2 * crit.ratio(f, a_i, KP, KD[i], LP[i], LD[i], TAU_D, None, 1e-3))
+        for i, a_i in enumerate(criterion(cfg).a)
+    ]
+    rho_ba = [
+        np.max(crit.ratio(f, a_i, KP, KD[i], LP[i], LD[i], TAU_D, (b, a), 1e-3))
+        for i, a_i in enumerate(criterion(cfg).a)
+    ]
+    np.testing.assert_allclose(rho_ba, rho_sos, rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "sets,needles",
+    [
+        (["controller.q_order=16"], ["unstable", "q_order <= 8"]),
+        (["controller.q_order=8", "controller.q_cutoff=1", "simulation.T=2"], ["|z| = 1.016", "q_order <= 4"]),
+        (["controller.q_order=5", "controller.q_cutoff=0.5", "simulation.T=2"], ["inaccurate", "q_order <= 3"]),
+    ],
+)
+def test_validate_refuses_an_unstable_or_inaccurate_q_filter(tmp_path, sets, needles):
+    """The reviewer's cases: ``ailc validate`` printed a nonsense rho and exited 0; the run diverged."""
+    path = tmp_path / "ilc.yaml"
+    path.write_text("controller: {kind: pd_ilc}\nsimulation: {T: 0.5, t_settle: 0.2, iterations: 2}\n")
+    r = CliRunner().invoke(app, ["validate", str(path), *[a for s in sets for a in ("--set", s)]])
+    text = " ".join(cli_output(r).split())
+    assert r.exit_code == 2, text
+    assert isinstance(r.exception, SystemExit) and "Traceback" not in text
+    for needle in ["controller.q_order", "controller.q_cutoff", "higher controller.q_cutoff", *needles]:
+        assert needle in text, (needle, text)
 
 
 # ------------------------------------------------------------ convergence theory

@@ -30,6 +30,11 @@ N_GRID = 4000
 F_MIN = 1.0e-4
 
 
+def frequency_grid(profile_dt: float) -> np.ndarray:
+    """The log-spaced frequencies (Hz) on which ``rho`` is sought: ``F_MIN`` to the profile grid's Nyquist."""
+    return np.geomspace(F_MIN, 0.5 / profile_dt, N_GRID)
+
+
 @dataclass(frozen=True)
 class Criterion:
     """``rho_i`` per joint, the frequency of each maximum (Hz) and the ``a_i`` used."""
@@ -70,8 +75,7 @@ def convergence_criterion(
     profile_dt: float,
 ) -> Criterion:
     """``rho_i`` and the frequency of its maximum for every joint (per-joint arrays of length n)."""
-    nyquist = 0.5 / profile_dt
-    grid = np.geomspace(F_MIN, nyquist, N_GRID)
+    grid = frequency_grid(profile_dt)
     rho: list[float] = []
     at: list[float] = []
     for i in range(len(a)):

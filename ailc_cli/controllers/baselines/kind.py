@@ -36,8 +36,8 @@ from .config import (
     resolve,
     tau_d,
 )
-from .criterion import Criterion, convergence_criterion
-from .learning import q_coefficients, update
+from .criterion import Criterion, convergence_criterion, frequency_grid
+from .learning import Q_GAIN_TOLERANCE, Q_POLE_MARGIN, q_coefficients, q_defects, q_sound, update
 
 LEARNING_METRICS = (
     MetricInfo("sup_abs_uff", "sup_t |uff_ij(t)|, the learned feedforward the trial applied, N m"),
@@ -218,6 +218,8 @@ def _check_q(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
                 "lower q_order or refine simulation.profile_dt.",
             )
         )
+    elif fc is not None:
+        _check_q_form(ctl.q_order, fc, profile_dt, errors)
     if ctl.lead >= n_profile:
         errors.append(
             ConfigIssue(
@@ -226,6 +228,30 @@ def _check_q(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
                 "use a lead of a few samples (default 0).",
             )
         )
+
+
+def _check_q_form(q_order: int, fc: float, profile_dt: float, errors: list[ConfigIssue]) -> None:
+    """Refuse a Q whose ``(b, a)`` form (B2) is unstable or inaccurate: the run would diverge, ``rho`` mislead."""
+    grid = frequency_grid(profile_dt)
+    pole, gain_error = q_defects(q_order, fc, profile_dt, grid)
+    if pole < 1.0 - Q_POLE_MARGIN and gain_error <= Q_GAIN_TOLERANCE:
+        return
+    what = (
+        f"unstable (a pole at |z| = {pole:.6g})"
+        if pole >= 1.0 - Q_POLE_MARGIN
+        else f"inaccurate (its gain is off by {gain_error:.2g} against the second-order-sections form)"
+    )
+    lower = next((k for k in range(q_order - 1, 0, -1) if q_sound(k, fc, profile_dt, grid)), None)
+    order_fix = f"q_order <= {lower}" if lower is not None else "a lower q_order"
+    errors.append(
+        ConfigIssue(
+            "controller.q_order",
+            f"{q_order} with controller.q_cutoff = {fc:g} Hz on the profile grid (profile_dt = {profile_dt:g} s) "
+            f"makes the Butterworth's (b, a) form, which Q runs through filtfilt (B2), numerically {what}; "
+            "Q would not be that Butterworth (a run can diverge) and rho would mean nothing.",
+            f"use {order_fix} at this cutoff, or a higher controller.q_cutoff (docs/baselines.md).",
+        )
+    )
 
 
 def criterion(cfg: ExperimentConfig) -> Criterion:

@@ -13,6 +13,11 @@ import numpy as np
 
 # scipy.signal is imported where it is used: it takes 1-3 s to import, which every `ailc` command paid
 
+#: Q's (b, a) form is refused when a root of ``a`` lies within this of the unit circle (unstable or nearly).
+Q_POLE_MARGIN = 1.0e-6
+#: ... or when its gain ``|H|`` departs from the second-order-sections form's by more than this (``|H| <= 1``).
+Q_GAIN_TOLERANCE = 1.0e-6
+
 
 def shift(x: np.ndarray, lead: int) -> np.ndarray:
     """``x`` (N, n) advanced by ``lead`` samples along axis 0, its last row held at the end."""
@@ -30,6 +35,49 @@ def q_coefficients(q_order: int, q_cutoff: float | None, profile_dt: float) -> t
     from scipy import signal
 
     return signal.butter(q_order, q_cutoff, fs=1.0 / profile_dt)
+
+
+def q_defects(q_order: int, q_cutoff: float, profile_dt: float, freq_hz: np.ndarray) -> tuple[float, float]:
+    """How far B2's ``(b, a)`` form of Q is from the filter it stands for.
+
+    B2 runs Q as ``filtfilt(b, a, x)`` with ``b, a = butter(q_order,
+    q_cutoff, fs=1/profile_dt)``. For a high order or a cutoff far below
+    the profile grid's Nyquist frequency, the polynomial coefficients lose
+    the poles to rounding: the filter is unstable or its gain is wrong.
+    The reference is the same Butterworth as second-order sections
+    (``butter(..., output='sos')``, ``sosfreqz``), which stays accurate.
+
+    Parameters
+    ----------
+    q_order, q_cutoff, profile_dt
+        The Q filter (B2): order, cutoff (Hz) and the profile grid's step (s).
+    freq_hz : numpy.ndarray
+        Frequencies (Hz) at which the gains are compared (the grid of ``rho``).
+
+    Returns
+    -------
+    pole : float
+        The largest modulus of the roots of ``a`` (``>= 1``: unstable).
+    gain_error : float
+        ``max | |H_ba| - |H_sos| |`` over ``freq_hz``; the passband gain is 1,
+        so this is relative to it.
+    """
+    from scipy import signal
+
+    fs = 1.0 / profile_dt
+    b, a = signal.butter(q_order, q_cutoff, fs=fs)
+    sos = signal.butter(q_order, q_cutoff, fs=fs, output="sos")
+    _, h_ba = signal.freqz(b, a, worN=freq_hz, fs=fs)
+    _, h_sos = signal.sosfreqz(sos, worN=freq_hz, fs=fs)
+    pole = float(np.max(np.abs(np.roots(a))))
+    gain_error = float(np.max(np.abs(np.abs(h_ba) - np.abs(h_sos))))
+    return pole, gain_error if np.isfinite(gain_error) else float("inf")
+
+
+def q_sound(q_order: int, q_cutoff: float, profile_dt: float, freq_hz: np.ndarray) -> bool:
+    """Whether B2's ``(b, a)`` form of Q is stable and accurate (:func:`q_defects` within the tolerances)."""
+    pole, gain_error = q_defects(q_order, q_cutoff, profile_dt, freq_hz)
+    return pole < 1.0 - Q_POLE_MARGIN and gain_error <= Q_GAIN_TOLERANCE
 
 
 def q_filter(x: np.ndarray, ba: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
