@@ -8,6 +8,8 @@ the min-jerk polynomial, numpy's statistics of the drawn noise.
 from __future__ import annotations
 
 import copy
+import re
+import warnings
 
 import numpy as np
 import pytest
@@ -262,6 +264,67 @@ def test_a_table_must_cover_the_trial_and_be_well_formed(tmp_path):
         path.write_text(yaml.safe_dump(raw))
         with pytest.raises(ConfigError, match=rf"reference\.path.*{words}"):
             load_config(path)
+
+
+def _table_file(tmp_path, name: str) -> None:
+    """The reviewer's tables that gave a traceback, a warning, or were read wrongly."""
+    t = np.arange(0, 0.61, 0.01)
+    good = np.column_stack([t, t, t])
+    if name == "text.npy":
+        np.save(tmp_path / name, np.array([["a", "b", "c"]] * 10))
+    elif name == "records.npy":
+        np.save(tmp_path / name, np.zeros(10, dtype=[("t", "f8"), ("q1", "f8"), ("q2", "f8")]))
+    elif name == "complex.npy":
+        np.save(tmp_path / name, good.astype(complex))
+    elif name == "folder.npy":
+        (tmp_path / name).mkdir()
+    elif name == "empty.csv":
+        (tmp_path / name).write_text("")
+    elif name == "nan_first.csv":  # before t = 0: it was taken for a header and dropped, and the rest covers [0, T]
+        (tmp_path / name).write_text("-0.01,nan,0.3\n" + "".join(f"{x:g},0,0\n" for x in t))
+    elif name == "inf_at_0.csv":  # at t = 0: dropped too, then refused as not covering [0, T]
+        (tmp_path / name).write_text("0,inf,0.3\n" + "".join(f"{x:g},0,0\n" for x in t[1:]))
+
+
+@pytest.mark.parametrize(
+    "name,words",
+    [
+        ("text.npy", "holds text"),
+        ("records.npy", "structured array"),
+        ("complex.npy", "complex numbers"),
+        ("folder.npy", "is a folder"),
+        ("empty.csv", "has shape"),
+        ("nan_first.csv", "not a finite number: nan in sample row 1, column 2"),
+        ("inf_at_0.csv", "not a finite number: inf in sample row 1, column 2"),
+    ],
+)
+def test_a_bad_table_is_refused_naming_reference_path_without_a_traceback_or_warning(tmp_path, name, words):
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    _table_file(tmp_path, name)
+    raw = paper(reference={"kind": "table", "path": str(tmp_path / name)})
+    path = tmp_path / "table.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's ComplexWarning, loadtxt's "input contained no data"
+        with pytest.raises(ConfigError, match=rf"reference\.path: .*{re.escape(words)}"):
+            load_config(path)
+    r = CliRunner().invoke(app, ["validate", str(path)])
+    assert r.exit_code == 2 and isinstance(r.exception, SystemExit), r.output
+    assert words in " ".join(r.output.split()) and "Traceback" not in r.output
+
+
+def test_a_header_and_a_header_less_table_read_alike(tmp_path):
+    """The header rule changed only for rows of numbers: a header row is still skipped, a number row kept."""
+    from ailc_cli.scenarios.references import read_table
+
+    body = "".join(f"{x:g},{2 * x:g},1e-3\n" for x in np.arange(0, 0.61, 0.01))
+    (tmp_path / "head.csv").write_text("t,q1,q2\n" + body)
+    (tmp_path / "bare.csv").write_text(body)
+    np.testing.assert_array_equal(read_table(tmp_path / "head.csv"), read_table(tmp_path / "bare.csv"))
+    assert read_table(tmp_path / "bare.csv").shape == (61, 3)
 
 
 # ------------------------------------------------------------ disturbance, payload
