@@ -119,3 +119,21 @@ def test_several_files_need_compare(small_run):
 
 def test_directory_that_is_not_a_sweep(tmp_path):
     assert_user_error(invoke(tmp_path), "directory")
+
+
+def _unmakeable(tmp_path, where: str):
+    if where == "under a file":
+        (tmp_path / "afile").write_text("x")
+        return tmp_path / "afile" / "sub"
+    return "/proc/ailc-report"  # a file system that takes no folder
+
+
+@pytest.mark.parametrize("where", ["under a file", "/proc"])
+@pytest.mark.parametrize("compare", [False, True])
+def test_a_report_folder_that_cannot_be_made_is_a_user_error(small_run, tmp_path, where, compare):
+    """``-o`` under a file or on /proc: exit 2 and one paragraph (was a FileNotFoundError/NotADirectoryError)."""
+    files = [small_run, small_run] if compare else [small_run]
+    extra = ["--compare", "--label", "a", "--label", "b"] if compare else []
+    result = invoke(*files, *extra, "-o", _unmakeable(tmp_path, where))
+    assert_user_error(result, "Cannot create the report folder", "Fix:")
+    assert "\n\n" not in result.output.strip()

@@ -92,3 +92,20 @@ def test_bad_format_and_unfinished_sweep_are_user_errors(two_keys, scratch):
     only_diverged = _sweep(scratch / "all-div", ["simulation.divergence_bound=0.01,0.02"])
     with pytest.raises(AilcUserError, match="no point with a finished iteration"):
         report_sweep(only_diverged, None, "png")
+
+
+@pytest.mark.parametrize("where", ["under a file", "/proc"])
+def test_a_sweep_report_folder_that_cannot_be_made_is_a_user_error(scratch, where):
+    """``ailc report DIR -o X`` where X cannot be made: exit 2 with the fix (was a FileNotFoundError traceback)."""
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    sweep = scratch / "one"
+    if not (sweep / "sweep.yaml").exists():
+        _sweep(sweep, [f"{GAMMA}=0"])
+    (scratch / "afile").write_text("x")
+    out = scratch / "afile" / "sub" if where == "under a file" else Path("/proc/ailc-report")
+    result = CliRunner().invoke(app, ["report", str(sweep), "-o", str(out)])
+    assert result.exit_code == 2 and isinstance(result.exception, SystemExit), result.output
+    assert "Cannot create the report folder" in result.output and "Traceback" not in result.output

@@ -8,9 +8,11 @@ with the iterations it holds, saying so in the first line of the page.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..errors import OutputPathError
 from ..storage.results import RunData, load_results
 from . import diverged
 from .context import ReportError, RunView
@@ -75,10 +77,44 @@ def check_dpi(dpi: int) -> int:
 
 
 def prepare_out_dir(out_dir: Path) -> Path:
-    """Create the output folder; refuse a path that is an existing file."""
+    """Create the report folder ``out_dir`` (``-o``) and return it.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The folder to write the report into; made with its parents.
+
+    Returns
+    -------
+    Path
+        ``out_dir``, an existing folder that can be written into.
+
+    Raises
+    ------
+    ReportError
+        ``out_dir`` is an existing file.
+    OutputPathError
+        It cannot be made (a file above it, a missing drive, a read-only file
+        system, no permission) or written into, as ``ailc run -o`` says it.
+    """
     if out_dir.exists() and not out_dir.is_dir():
         raise ReportError(f"Report folder '{out_dir}' exists and is not a folder. Fix: pass another -o DIR.")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise OutputPathError(
+            f"Cannot create the report folder '{out_dir}': a folder above it is a file. Fix: pass another -o DIR."
+        ) from None
+    except OSError as exc:
+        raise OutputPathError(
+            f"Cannot create the report folder '{out_dir}' ({exc.strerror or exc}): a missing drive, a read-only "
+            "file system or no permission. Fix: choose a folder you can write to with -o."
+        ) from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise OutputPathError(
+            f"Cannot write into the report folder '{out_dir}' (no permission). "
+            "Fix: choose a folder you can write to with -o."
+        )
     return out_dir
 
 

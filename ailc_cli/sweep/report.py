@@ -353,7 +353,7 @@ def report_sweep(
         Bad format, unreadable manifest, an output path that is a file, or a
         sweep without any finished point.
     """
-    from ..report.build import check_dpi
+    from ..report.build import check_dpi, prepare_out_dir
     from ..report.style import DEFAULT_DPI, FORMATS, png_bytes, save_figure
     from ..report.summary import FigureEntry, ReportDoc, Section, render_html, render_markdown
 
@@ -373,7 +373,7 @@ def report_sweep(
             f"Sweep '{sweep_dir}' has no point with a finished iteration yet, so there is nothing "
             f"to plot. Fix: run or resume it (ailc sweep --resume {sweep_dir})."
         )
-    out.mkdir(parents=True, exist_ok=True)
+    prepare_out_dir(out)
     axes = list(dict.fromkeys(a for r in rows for a in r.labels))
     if axes:  # a comparison: the points are named by their variants, and the figures go by them
         for r in rows:
