@@ -357,6 +357,18 @@ def test_iteration_varying_disturbance_draws_within_its_spread():
     np.testing.assert_array_equal(trial.disturbance(cfg, 7)[0], amp[6])  # reproducible per iteration
 
 
+def test_a_drifting_payload_needs_two_iterations():
+    """B4's drift ``mass (j - 1) / (J - 1)`` is 0 (or 0/0) in every iteration of a one-iteration run: refused."""
+    raw = paper(plant={"payload": {"mass": 2.0, "mode": "drift"}})
+    raw["simulation"]["iterations"] = 1
+    with pytest.raises(
+        ConfigError, match=r"plant\.payload\.mode: drift .*simulation\.iterations is 1.*Fix: run at least 2"
+    ):
+        load_config(None, data=raw)
+    raw["simulation"]["iterations"] = 2
+    assert trial.payload_mass(load_config(None, data=raw), 2) == 2.0
+
+
 def test_payload_gravity_is_a_point_mass_at_the_tip_for_every_planar_kind():
     q = np.array([0.3, -0.7])
     l1, l2, g, mp = 1.0, 0.5, 9.81, 2.0

@@ -172,6 +172,15 @@ def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
                     "choose an iteration of the run, or remove plant.payload.",
                 )
             )
+        if pl.mode == "drift" and sim.iterations < 2:
+            errors.append(
+                ConfigIssue(
+                    "plant.payload.mode",
+                    f"drift grows the payload as mass (j - 1) / (J - 1) over the J iterations (B4), but "
+                    f"simulation.iterations is {sim.iterations}: the payload would never apply.",
+                    "run at least 2 iterations, or use mode: step (with from_iteration: 1 the mass applies at once).",
+                )
+            )
     d = cfg.plant.disturbance
     if d.kind == "step" and d.t0 >= sim.T:
         errors.append(
