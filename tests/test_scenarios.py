@@ -213,6 +213,18 @@ def test_min_jerk_is_the_quintic_and_rests_at_both_ends():
     np.testing.assert_allclose(v[1:-1], (qp - qm) / (2 * h), atol=1e-7)
 
 
+@pytest.mark.parametrize("duration", [1e-300, 1e-5])
+def test_a_min_jerk_shorter_than_the_step_is_refused(duration):
+    """A move inside one step of dt = 2.5e-5 s: its coefficients overflow (divide-by-zero warnings, divergence)."""
+    raw = paper(reference={"kind": "min_jerk", "goal": 1.0, "duration": duration})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy warning on the way to the error
+        with pytest.raises(ConfigError, match=r"reference\.duration: .* shorter than the step simulation\.dt.*Fix:"):
+            load_config(None, data=raw)
+    raw["reference"]["duration"] = 2.5e-5  # one step: a steep move, but computable
+    load_config(None, data=raw)
+
+
 @pytest.mark.parametrize(
     "reference",
     [

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, ConfigIssue
-from .schema import BoundaryLayer, ExperimentConfig
+from .schema import BoundaryLayer, ExperimentConfig, MinJerk
 
 #: RK4's stability interval on the negative real axis is about [-2.785, 0];
 #: the averaging filter 1/F(tau s) has a double pole at -1/tau (spec 9).
@@ -128,17 +128,32 @@ def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> 
                 break
 
 
-def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
-    """B4: what the scenarios need from the rest of the config (a table that covers [0, T], ...)."""
-    from ..plants import plant_kind
+def _check_reference(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
+    """B4: a reference that cannot be evaluated on the trial (a table that does not cover [0, T], ...)."""
     from ..scenarios.references import reference_arrays
 
-    sim = cfg.simulation
-    if cfg.reference.kind == "table":
+    sim, ref = cfg.simulation, cfg.reference
+    if ref.kind == "table":
         try:
-            reference_arrays(cfg.reference, cfg.n_joints, sim.T)
+            reference_arrays(ref, cfg.n_joints, sim.T)
         except ConfigError as exc:
             errors.extend(exc.issues)
+    if isinstance(ref, MinJerk) and ref.duration < sim.dt:
+        errors.append(
+            ConfigIssue(
+                "reference.duration",
+                f"{ref.duration:g} s is shorter than the step simulation.dt = {sim.dt:g} s: the move from start "
+                "to goal would be a jump inside one step, and its derivatives overflow.",
+                f"give a duration of at least dt (a move of many steps, e.g. {1000 * sim.dt:g} s).",
+            )
+        )
+
+
+def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
+    """B4: what the scenarios need from the rest of the config (noise on the step grid, a payload that applies, ...)."""
+    from ..plants import plant_kind
+
+    sim = cfg.simulation
     noise = cfg.measurement.noise
     if noise.dt is not None:
         r = noise.dt / sim.dt
@@ -210,8 +225,11 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     ctl, sim = cfg.controller, cfg.simulation
     _check_lengths(cfg, n, errors)
 
-    controller_kind(ctl.kind).check(cfg, d)
-
+    reference_errors: list[ConfigIssue] = []
+    _check_reference(cfg, reference_errors)
+    errors.extend(reference_errors)
+    if not reference_errors:  # the controller's checks evaluate the reference
+        controller_kind(ctl.kind).check(cfg, d)
     _check_scenarios(cfg, errors)
 
     # ---- spec 9: step and recording
