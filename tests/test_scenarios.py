@@ -96,6 +96,23 @@ def test_noise_is_reproducible_by_seed_and_independent_per_iteration(noisy):
     assert abs(np.corrcoef(n1[:, 0], n2[:, 0])[0, 1]) < 0.5
 
 
+@pytest.mark.parametrize("key,seed", [("seed", -5), ("seed", 2**32 + 7), ("initial_conditions.random.seed", -5)])
+def test_a_seed_outside_its_range_is_refused(tmp_path, key, seed):
+    """``seed`` -5 drew the noise of 4294967291 (masked to 32 bits) under another hash; a negative
+    ``initial_conditions.random.seed`` was a numpy traceback. Both are refused at load, exit 2."""
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    path = tmp_path / "seed.yaml"
+    path.write_text(yaml.safe_dump(paper(measurement=NOISY, initial_conditions={"then": "random"})))
+    with pytest.raises(ConfigError, match=rf"{re.escape(key)}: "):
+        load_config(path, [f"{key}={seed}"])
+    r = CliRunner().invoke(app, ["validate", str(path), "--set", f"{key}={seed}"])
+    assert r.exit_code == 2 and isinstance(r.exception, SystemExit) and key in r.output, r.output
+    assert load_config(path, ["seed=4294967295"]).seed == 2**32 - 1  # the largest
+
+
 def test_noise_statistics_and_zero_order_hold():
     cfg = config_from_dict(
         paper(

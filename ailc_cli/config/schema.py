@@ -237,7 +237,7 @@ class RandomSchedule(Strict):
     """Positions drawn uniformly within ``qd(0) +- bound`` after the listed ones."""
 
     bound: float | FloatList = Field(0.1, description="rad, per joint or one for all")
-    seed: int = 0
+    seed: int = Field(0, ge=0, description="seed of numpy.random.default_rng(seed), >= 0")
 
 
 class BoundaryLayer(Strict):
@@ -392,6 +392,20 @@ class Output(Strict):
     path: str | None = None
 
 
+#: Scenario seeds lie in [0, SEED_LIMIT): the draws take them as 32 bits (B4).
+SEED_LIMIT = 2**32
+
+
+def _seed_in_range(value: Any) -> Any:
+    """Refuse a ``seed`` outside [0, 2**32): the draws mask it to 32 bits, so it would alias a seed inside (B4)."""
+    if isinstance(value, int) and not isinstance(value, bool) and not 0 <= value < SEED_LIMIT:
+        raise ValueError(
+            f"must be an integer from 0 to 2**32 - 1 = {SEED_LIMIT - 1}: the scenarios' draws take it as 32 bits, "
+            f"so {value} would draw the same noise as seed {value % SEED_LIMIT}"
+        )
+    return value
+
+
 class ExperimentConfig(Strict):
     """One experiment: a plant, a reference, a schedule, a controller, a simulation."""
 
@@ -405,7 +419,13 @@ class ExperimentConfig(Strict):
     measurement: Measurement = Field(
         default_factory=Measurement, description="measurement noise and quantization (B4); off by default"
     )
-    seed: int = Field(0, description="seed of the scenarios' draws: numpy.random.default_rng([seed, j, stream])")
+    seed: Annotated[int, BeforeValidator(_seed_in_range)] = Field(
+        0,
+        ge=0,
+        lt=SEED_LIMIT,
+        description="seed of the scenarios' draws: numpy.random.default_rng([seed, j, stream]); "
+        "0 to 2**32 - 1 (the draws take it as 32 bits: a seed outside would repeat another's noise)",
+    )
     initial_conditions: InitialConditions = Field(default_factory=InitialConditions)
     controller: Annotated[SerializeAsAny[ControllerConfig], BeforeValidator(_controller_block)] = Field(
         default_factory=lambda: _controller_block({}), description="the controller: a kind's block (controller.kind)"
