@@ -210,10 +210,28 @@ class Noise(Strict):
     dt: PositiveFloat | None = Field(None, description="s between draws, a multiple of the step [choice: record_dt]")
 
 
+def _encoder_counts(value: Any) -> Any:
+    """Refuse ``counts_per_rev`` true/false (not taken as 1/0) and below 2 (q_m only 0 or 2 pi) (B4)."""
+    if isinstance(value, bool):
+        raise ValueError(
+            f"must be a whole number of counts per revolution (e.g. 4096), not {str(value).lower()}; "
+            "none to switch quantization off"
+        )
+    if isinstance(value, int) and value < 2:
+        turns = " (1 rounds q_m to multiples of 2 pi: the controller would see only whole turns)" if value == 1 else ""
+        raise ValueError(
+            f"must be at least 2{turns}; give the encoder's counts per revolution (e.g. 4096), "
+            "or none to switch quantization off"
+        )
+    return value
+
+
 class Quantization(Strict):
     """An encoder: ``q_m`` rounded to multiples of ``2 pi / counts_per_rev``, after the noise (B4)."""
 
-    counts_per_rev: PositiveInt | None = Field(None, description="counts per revolution; none is off")
+    counts_per_rev: Annotated[Annotated[int, Field(ge=2)] | None, BeforeValidator(_encoder_counts)] = Field(
+        None, description="counts per revolution, >= 2; none is off"
+    )
 
 
 class Measurement(Strict):
