@@ -148,3 +148,30 @@ def test_cli_compare_refuses_iteration(small_run, gamma0_run, tmp_path):
         app, ["report", str(small_run), str(gamma0_run), "--compare", "--iteration", "2", "-o", str(tmp_path / "c")]
     )
     assert result.exit_code == 2 and "--iteration" in result.output and not (tmp_path / "c").exists()
+
+
+def test_compare_names_the_controller_kind_and_marks_oracles(small_run, tmp_path):
+    """Computed torque (B3) and pd with measured velocity (B1) are oracles: the compare report says so in its
+    table, legends, captions and title, as validate, the single-run report and the sweep report do."""
+    from ailc_cli import load_config
+
+    runs = {}
+    for name, ctl in {"ct": {"kind": "computed_torque"}, "pdm": {"kind": "pd", "velocity": "measured"}}.items():
+        runs[name] = tmp_path / f"{name}.h5"
+        data = {"name": name, "controller": ctl, "simulation": {"T": 1.0, "t_settle": 0.5, "iterations": 3}}
+        run_experiment(load_config(None, data=data), runs[name])
+    paths = [small_run, runs["ct"], runs["pdm"]]
+    r = write_compare(paths, tmp_path / "cmp")
+    head = [h[0] for h in r.table.headers]
+    cells = [row[head.index("controller")] for row in r.table.rows]
+    assert cells == ["ailc_ffnn", "computed_torque (oracle)", "pd (oracle)"]
+    md = r.markdown.read_text(encoding="utf-8")
+    assert "computed_torque (oracle)" in md and "ct (oracle) vs pdm (oracle)" in md
+    views = load_views(paths)
+    fig = fig_compare_convergence(views)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["paper", "ct (oracle)", "pdm (oracle)"]
+    assert "ct (oracle): dt = " in caption_of(fig) and "paper: dt = " in caption_of(fig)
+    bars = fig_compare_settled(views)
+    assert "ct (oracle), iteration 3" in [t.get_text() for t in bars.legends[0].get_texts()]
+    out = runner.invoke(app, ["report", *map(str, paths), "--compare", "--table-only"])
+    assert out.exit_code == 0 and "computed_torque (oracle)" in " ".join(out.output.split()), out.output

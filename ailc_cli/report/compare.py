@@ -14,7 +14,10 @@ attribute (the config's ``name:``), unless ``--label`` gives one per file.
 
 A run that did not complete is drawn with the iterations it has, and the
 first line of the page says so; a file without any finished iteration is
-left out of the figures, with a note.
+left out of the figures, with a note. The table names each run's
+controller kind; a controller that read the true state (computed torque,
+B3; a baseline with ``velocity: measured``, B1) is marked ``(oracle)``
+there, in the legends and in the captions, as everywhere else.
 """
 
 from __future__ import annotations
@@ -69,6 +72,22 @@ def resolve_labels(datas: list[RunData], labels: list[str] | None) -> list[str]:
     return out
 
 
+def oracle_mark(view: RunView) -> str:
+    """`` (oracle)`` for a run whose controller read the true state (its file's ``oracle``: B1, B3), else ``""``."""
+    return " (oracle)" if bool(view.data.attrs.get("oracle", False)) else ""
+
+
+def shown_label(view: RunView) -> str:
+    """The run's label as legends and captions show it: with the oracle mark."""
+    return view.label + oracle_mark(view)
+
+
+def controller_cell(view: RunView) -> str:
+    """The run's ``controller_kind`` with the oracle mark, ``–`` for a file that does not name it."""
+    kind = view.data.attrs.get("controller_kind")
+    return f"{kind}{oracle_mark(view)}" if kind else "–"
+
+
 SHORT_TITLES = {
     "sup_abs_ephi": r"peak $|e_\phi|$",
     "int_ephi_sq": r"$e_\phi$ energy",
@@ -77,7 +96,7 @@ SHORT_TITLES = {
 
 
 def _runs_caption(views: list[RunView]) -> str:
-    parts = [f"{v.label}: dt = {v.dt:g} s, t_s = {v.t_settle:g} s, {v.J} it., {v.status}" for v in views]
+    parts = [f"{shown_label(v)}: dt = {v.dt:g} s, t_s = {v.t_settle:g} s, {v.J} it., {v.status}" for v in views]
     return "\n".join(textwrap.wrap(" · ".join(parts), width=120))
 
 
@@ -99,7 +118,7 @@ def fig_compare_convergence(views: list[RunView]) -> Figure:
                         continue
                     j = np.arange(1, v.J + 1)
                     y = v.data.metrics[metric][:, i]
-                    ax.plot(j, y, label=v.label, **series(k).line(with_marker=True))
+                    ax.plot(j, y, label=shown_label(v), **series(k).line(with_marker=True))
                     zeros |= mark_zeros(ax, j, y, k)
                     values.append(y)
                 log_axis(ax, np.concatenate(values) if values else np.array([]))
@@ -135,7 +154,7 @@ def fig_compare_settled(views: list[RunView]) -> Figure:
                 hatch=s.hatch,
                 edgecolor="black",
                 linewidth=0.6,
-                label=f"{v.label}, iteration {v.J}",
+                label=f"{shown_label(v)}, iteration {v.J}",
                 gid=f"bars:{v.label}",
             )
             (marker,) = ax.plot(
@@ -150,7 +169,7 @@ def fig_compare_settled(views: list[RunView]) -> Figure:
                 gid=f"first:{v.label}",
             )
             handles.append(bars)
-            names.append(f"{v.label}, iteration {v.J}")
+            names.append(f"{shown_label(v)}, iteration {v.J}")
             shown += [values[0], values[-1]]
         allv = np.concatenate(shown)
         log_axis(ax, allv, nonpositive="clip")
@@ -180,15 +199,22 @@ COMPARE_FIGURES = {
 
 
 def compare_table(views: list[RunView]) -> Table:
-    """One row per run: status, iterations, step, and its last-iteration error measures."""
+    """One row per run: controller (oracle marked), status, iterations, step, its last-iteration error measures."""
     n = max(v.n for v in views)
-    headers: list[tuple[str, ...]] = [("run",), ("status",), ("iterations",), ("dt (s)",), ("t_s (s)",)]
+    headers: list[tuple[str, ...]] = [
+        ("run",),
+        ("controller",),
+        ("status",),
+        ("iterations",),
+        ("dt (s)",),
+        ("t_s (s)",),
+    ]
     for _metric, head in (("sup_abs_e_settled", "sup|e| t≥t_s"), ("sup_abs_ephi", "sup|eφ|")):
         headers += [(head, "rad", f"joint {i + 1}") for i in range(n)]
     headers += [("‖θ(T)‖", "N m", ""), ("config sha256",), ("file",)]
     rows = []
     for v in views:
-        row = [v.label, v.status, str(v.J), f"{v.dt:g}", f"{v.t_settle:g}"]
+        row = [v.label, controller_cell(v), v.status, str(v.J), f"{v.dt:g}", f"{v.t_settle:g}"]
         for metric in ("sup_abs_e_settled", "sup_abs_ephi"):
             for i in range(n):
                 has = v.J and i < v.n and metric in v.data.metrics
@@ -201,7 +227,8 @@ def compare_table(views: list[RunView]) -> Table:
         rows,
         notes=[
             "Error measures and θ are those of each run's last finished iteration; "
-            "– where a run's controller has no such measure."
+            "– where a run's controller has no such measure. (oracle) marks a controller that reads the "
+            "true state (and, for computed torque, a model of the plant)."
         ],
     )
 
@@ -293,7 +320,7 @@ def write_compare(
     if left_out:
         table.notes.append(f"Left out of the figures (no finished iteration): {', '.join(left_out)}.")
     doc = ReportDoc(
-        title="ailc report: " + " vs ".join(v.label for v in views),
+        title="ailc report: " + " vs ".join(shown_label(v) for v in views),
         status_line=status_line,
         intro=f"Comparison of {len(views)} runs, read from their results files.",
         sections=[Section("Runs", table=table), Section("Figures", figures=entries)],
