@@ -8,6 +8,8 @@ the min-jerk polynomial, numpy's statistics of the drawn noise.
 from __future__ import annotations
 
 import copy
+import re
+import warnings
 
 import numpy as np
 import pytest
@@ -93,6 +95,35 @@ def test_noise_is_reproducible_by_seed_and_independent_per_iteration(noisy):
     # trial j's draws do not depend on what ran before it (a resumed run draws the same)
     np.testing.assert_array_equal(trial.noise_table(cfg, 2), n2)
     assert abs(np.corrcoef(n1[:, 0], n2[:, 0])[0, 1]) < 0.5
+
+
+@pytest.mark.parametrize("key,seed", [("seed", -5), ("seed", 2**32 + 7), ("initial_conditions.random.seed", -5)])
+def test_a_seed_outside_its_range_is_refused(tmp_path, key, seed):
+    """``seed`` -5 drew the noise of 4294967291 (masked to 32 bits) under another hash; a negative
+    ``initial_conditions.random.seed`` was a numpy traceback. Both are refused at load, exit 2."""
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    path = tmp_path / "seed.yaml"
+    path.write_text(yaml.safe_dump(paper(measurement=NOISY, initial_conditions={"then": "random"})))
+    with pytest.raises(ConfigError, match=rf"{re.escape(key)}: "):
+        load_config(path, [f"{key}={seed}"])
+    r = CliRunner().invoke(app, ["validate", str(path), "--set", f"{key}={seed}"])
+    assert r.exit_code == 2 and isinstance(r.exception, SystemExit) and key in r.output, r.output
+    assert load_config(path, ["seed=4294967295"]).seed == 2**32 - 1  # the largest
+
+
+@pytest.mark.parametrize(
+    "counts,words", [(True, "not true"), (False, "not false"), (1, "whole turns"), (0, "at least 2")]
+)
+def test_an_encoder_of_fewer_than_two_counts_or_a_bool_is_refused(counts, words):
+    """``counts_per_rev: true`` was taken as 1, which gives q_m only in {0, 2 pi}: both refused, naming the field."""
+    raw = paper(measurement={"quantization": {"counts_per_rev": counts}})
+    with pytest.raises(ConfigError, match=rf"measurement\.quantization\.counts_per_rev: .*{words}.*none to switch"):
+        config_from_dict(raw)
+    raw["measurement"]["quantization"]["counts_per_rev"] = 2
+    assert config_from_dict(raw).measurement.quantization.counts_per_rev == 2
 
 
 def test_noise_statistics_and_zero_order_hold():
@@ -248,6 +279,18 @@ def test_min_jerk_is_the_quintic_and_rests_at_both_ends():
     np.testing.assert_allclose(v[1:-1], (qp - qm) / (2 * h), atol=1e-7)
 
 
+@pytest.mark.parametrize("duration", [1e-300, 1e-5])
+def test_a_min_jerk_shorter_than_the_step_is_refused(duration):
+    """A move inside one step of dt = 2.5e-5 s: its coefficients overflow (divide-by-zero warnings, divergence)."""
+    raw = paper(reference={"kind": "min_jerk", "goal": 1.0, "duration": duration})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy warning on the way to the error
+        with pytest.raises(ConfigError, match=r"reference\.duration: .* shorter than the step simulation\.dt.*Fix:"):
+            load_config(None, data=raw)
+    raw["reference"]["duration"] = 2.5e-5  # one step: a steep move, but computable
+    load_config(None, data=raw)
+
+
 @pytest.mark.parametrize(
     "reference",
     [
@@ -301,6 +344,67 @@ def test_a_table_must_cover_the_trial_and_be_well_formed(tmp_path):
             load_config(path)
 
 
+def _table_file(tmp_path, name: str) -> None:
+    """The reviewer's tables that gave a traceback, a warning, or were read wrongly."""
+    t = np.arange(0, 0.61, 0.01)
+    good = np.column_stack([t, t, t])
+    if name == "text.npy":
+        np.save(tmp_path / name, np.array([["a", "b", "c"]] * 10))
+    elif name == "records.npy":
+        np.save(tmp_path / name, np.zeros(10, dtype=[("t", "f8"), ("q1", "f8"), ("q2", "f8")]))
+    elif name == "complex.npy":
+        np.save(tmp_path / name, good.astype(complex))
+    elif name == "folder.npy":
+        (tmp_path / name).mkdir()
+    elif name == "empty.csv":
+        (tmp_path / name).write_text("")
+    elif name == "nan_first.csv":  # before t = 0: it was taken for a header and dropped, and the rest covers [0, T]
+        (tmp_path / name).write_text("-0.01,nan,0.3\n" + "".join(f"{x:g},0,0\n" for x in t))
+    elif name == "inf_at_0.csv":  # at t = 0: dropped too, then refused as not covering [0, T]
+        (tmp_path / name).write_text("0,inf,0.3\n" + "".join(f"{x:g},0,0\n" for x in t[1:]))
+
+
+@pytest.mark.parametrize(
+    "name,words",
+    [
+        ("text.npy", "holds text"),
+        ("records.npy", "structured array"),
+        ("complex.npy", "complex numbers"),
+        ("folder.npy", "is a folder"),
+        ("empty.csv", "has shape"),
+        ("nan_first.csv", "not a finite number: nan in sample row 1, column 2"),
+        ("inf_at_0.csv", "not a finite number: inf in sample row 1, column 2"),
+    ],
+)
+def test_a_bad_table_is_refused_naming_reference_path_without_a_traceback_or_warning(tmp_path, name, words):
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    _table_file(tmp_path, name)
+    raw = paper(reference={"kind": "table", "path": str(tmp_path / name)})
+    path = tmp_path / "table.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's ComplexWarning, loadtxt's "input contained no data"
+        with pytest.raises(ConfigError, match=rf"reference\.path: .*{re.escape(words)}"):
+            load_config(path)
+    r = CliRunner().invoke(app, ["validate", str(path)])
+    assert r.exit_code == 2 and isinstance(r.exception, SystemExit), r.output
+    assert words in " ".join(r.output.split()) and "Traceback" not in r.output
+
+
+def test_a_header_and_a_header_less_table_read_alike(tmp_path):
+    """The header rule changed only for rows of numbers: a header row is still skipped, a number row kept."""
+    from ailc_cli.scenarios.references import read_table
+
+    body = "".join(f"{x:g},{2 * x:g},1e-3\n" for x in np.arange(0, 0.61, 0.01))
+    (tmp_path / "head.csv").write_text("t,q1,q2\n" + body)
+    (tmp_path / "bare.csv").write_text(body)
+    np.testing.assert_array_equal(read_table(tmp_path / "head.csv"), read_table(tmp_path / "bare.csv"))
+    assert read_table(tmp_path / "bare.csv").shape == (61, 3)
+
+
 # ------------------------------------------------------------ disturbance, payload
 def test_a_step_disturbance_changes_nothing_before_it_starts(clean):
     r = run(paper(plant={"disturbance": {"kind": "step", "amplitude": [5.0, -2.0], "t0": 0.25}}))
@@ -329,6 +433,18 @@ def test_iteration_varying_disturbance_draws_within_its_spread():
     assert np.all(np.abs(amp / [2.0, 1.0] - 1) <= 0.25) and np.all(np.abs(ph - [0.5, 0.0]) <= 0.25 * np.pi)
     assert np.std(amp[:, 0]) > 0.05 and len({round(a, 12) for a in amp[:, 0]}) == 40
     np.testing.assert_array_equal(trial.disturbance(cfg, 7)[0], amp[6])  # reproducible per iteration
+
+
+def test_a_drifting_payload_needs_two_iterations():
+    """B4's drift ``mass (j - 1) / (J - 1)`` is 0 (or 0/0) in every iteration of a one-iteration run: refused."""
+    raw = paper(plant={"payload": {"mass": 2.0, "mode": "drift"}})
+    raw["simulation"]["iterations"] = 1
+    with pytest.raises(
+        ConfigError, match=r"plant\.payload\.mode: drift .*simulation\.iterations is 1.*Fix: run at least 2"
+    ):
+        load_config(None, data=raw)
+    raw["simulation"]["iterations"] = 2
+    assert trial.payload_mass(load_config(None, data=raw), 2) == 2.0
 
 
 def test_payload_gravity_is_a_point_mass_at_the_tip_for_every_planar_kind():

@@ -230,10 +230,28 @@ class Noise(Strict):
     dt: PositiveFloat | None = Field(None, description="s between draws, a multiple of the step [choice: record_dt]")
 
 
+def _encoder_counts(value: Any) -> Any:
+    """Refuse ``counts_per_rev`` true/false (not taken as 1/0) and below 2 (q_m only 0 or 2 pi) (B4)."""
+    if isinstance(value, bool):
+        raise ValueError(
+            f"must be a whole number of counts per revolution (e.g. 4096), not {str(value).lower()}; "
+            "none to switch quantization off"
+        )
+    if isinstance(value, int) and value < 2:
+        turns = " (1 rounds q_m to multiples of 2 pi: the controller would see only whole turns)" if value == 1 else ""
+        raise ValueError(
+            f"must be at least 2{turns}; give the encoder's counts per revolution (e.g. 4096), "
+            "or none to switch quantization off"
+        )
+    return value
+
+
 class Quantization(Strict):
     """An encoder: ``q_m`` rounded to multiples of ``2 pi / counts_per_rev``, after the noise (B4)."""
 
-    counts_per_rev: PositiveInt | None = Field(None, description="counts per revolution; none is off")
+    counts_per_rev: Annotated[Annotated[int, Field(ge=2)] | None, BeforeValidator(_encoder_counts)] = Field(
+        None, description="counts per revolution, >= 2; none is off"
+    )
 
 
 class Measurement(Strict):
@@ -259,7 +277,7 @@ class RandomSchedule(Strict):
     """Positions drawn uniformly within ``qd(0) +- bound`` after the listed ones."""
 
     bound: float | FloatList = Field(0.1, description="rad, per joint or one for all")
-    seed: int = Field(0, description="seed of the drawn positions (numpy default_rng)")
+    seed: int = Field(0, ge=0, description="seed of the drawn positions: numpy.random.default_rng(seed), >= 0")
 
 
 class BoundaryLayer(Strict):
@@ -429,6 +447,20 @@ class Output(Strict):
     path: str | None = Field(None, description="results file; default outputs/<name>.h5 (ailc run -o overrides)")
 
 
+#: Scenario seeds lie in [0, SEED_LIMIT): the draws take them as 32 bits (B4).
+SEED_LIMIT = 2**32
+
+
+def _seed_in_range(value: Any) -> Any:
+    """Refuse a ``seed`` outside [0, 2**32): the draws mask it to 32 bits, so it would alias a seed inside (B4)."""
+    if isinstance(value, int) and not isinstance(value, bool) and not 0 <= value < SEED_LIMIT:
+        raise ValueError(
+            f"must be an integer from 0 to 2**32 - 1 = {SEED_LIMIT - 1}: the scenarios' draws take it as 32 bits, "
+            f"so {value} would draw the same noise as seed {value % SEED_LIMIT}"
+        )
+    return value
+
+
 class ExperimentConfig(Strict):
     """One experiment: a plant, a reference, a schedule, a controller, a simulation."""
 
@@ -442,7 +474,13 @@ class ExperimentConfig(Strict):
     measurement: Measurement = Field(
         default_factory=Measurement, description="measurement noise and quantization (B4); off by default"
     )
-    seed: int = Field(0, description="seed of the scenarios' draws: numpy.random.default_rng([seed, j, stream])")
+    seed: Annotated[int, BeforeValidator(_seed_in_range)] = Field(
+        0,
+        ge=0,
+        lt=SEED_LIMIT,
+        description="seed of the scenarios' draws: numpy.random.default_rng([seed, j, stream]); "
+        "0 to 2**32 - 1 (the draws take it as 32 bits: a seed outside would repeat another's noise)",
+    )
     initial_conditions: InitialConditions = Field(
         default_factory=InitialConditions, description="q_j(0), q_j'(0) and boundary layer per iteration (spec 8)"
     )
