@@ -24,7 +24,7 @@ from ailc_cli.cli import app
 from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_sweep
 from ailc_cli.sweep.plan import base_data, make_plan
 from ailc_cli.sweep.spec import SweepError, load_sweep_file, variant_labels
-from ailc_cli.sweep.summary import iterations_to
+from ailc_cli.sweep.summary import iterations_to, read_summary
 
 runner = CliRunner()
 SHORT = {"simulation.T": 0.3, "simulation.t_settle": 0.1, "simulation.iterations": 2}
@@ -291,3 +291,21 @@ def test_the_step_check_script_refuses_sweeps_with_other_points(compared, tmp_pa
     assert "do not have the same points" in capsys.readouterr().err
     assert script.main([str(compared), str(tmp_path / "nowhere")]) == 2
     assert "sweep.yaml" in capsys.readouterr().err
+
+
+def test_the_summary_counts_iterations_to_with_the_sweep_files_threshold_also_on_resume(tmp_path):
+    """10 rad: every point is below it at its first iteration (the default 1e-3 would give -1)."""
+    out = tmp_path / "sweep"
+    result = runner.invoke(
+        app, ["sweep", str(sweep_file(tmp_path, iterations_to=10.0)), "-o", str(out), "--workers", "1"]
+    )
+    assert result.exit_code == 0, cli_output(result)
+    for rebuilt in (False, True):
+        if rebuilt:  # the summary is rebuilt by a resume, from the threshold the manifest recorded
+            (out / "summary.csv").unlink()
+            (out / "summary.h5").unlink()
+            result = runner.invoke(app, ["sweep", "--resume", str(out), "--workers", "1"])
+            assert result.exit_code == 0, cli_output(result)
+        with open(out / "summary.csv", newline="") as fh:
+            assert [r["iterations_to"] for r in csv.DictReader(fh)] == ["1"] * 4
+        assert read_summary(out / "summary.h5").attrs["iterations_to_threshold"] == 10.0

@@ -412,15 +412,20 @@ def _make_durable(sweep_dir: Path, file: str) -> None:
 
 
 def write_summary(sweep_dir: Path, manifest: Manifest) -> list:
-    """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files."""
-    rows = build_rows(manifest.points, sweep_dir, manifest.threshold)
+    """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files.
+
+    Both thresholds are the manifest's (``threshold``, and the sweep file's
+    ``iterations_to``); ``summary.h5`` records them as attributes.
+    """
+    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, manifest.iterations_to)
     write_csv(rows, manifest.keys, sweep_dir / "summary.csv")
-    write_h5(
-        rows,
-        manifest.keys,
-        sweep_dir / "summary.h5",
-        {"threshold": manifest.threshold, "base_sha256": manifest.base_sha256, "base_path": manifest.base_path},
-    )
+    attrs = {
+        "threshold": manifest.threshold,
+        "iterations_to_threshold": manifest.iterations_to,
+        "base_sha256": manifest.base_sha256,
+        "base_path": manifest.base_path,
+    }
+    write_h5(rows, manifest.keys, sweep_dir / "summary.h5", attrs)
     return rows
 
 

@@ -9,7 +9,7 @@ Layout::
     ailc_sweep: 1                     # manifest format version
     created_utc, updated_utc
     base: {path, sha256, config}      # config: the base as plain data, set applied
-    definition: {grid, zip, repeat, set}   # of the latest command
+    definition: {grid, zip, repeat, set, axes, iterations_to}   # of the latest command
     keys: [dotted keys]               # every key swept so far, in column order
     threshold: 1.0e-05
     coordinator: {host, pid, started_utc}   # the latest process that ran the sweep (see .lock)
@@ -32,7 +32,7 @@ import yaml
 
 from ..storage.provenance import utc_now
 from .durable import atomic_write_bytes
-from .spec import SweepError
+from .spec import DEFAULT_ITERATIONS_TO, SweepError
 
 MANIFEST = "sweep.yaml"
 FORMAT_VERSION = 1
@@ -74,6 +74,11 @@ class Manifest:
         e["status"] = status
         e["message"] = message
         e.update(extra)
+
+    @property
+    def iterations_to(self) -> float:
+        """Threshold (rad) of the summary's ``iterations_to``: the sweep file's, else 1e-3 (B5)."""
+        return float(self.definition.get("iterations_to") or DEFAULT_ITERATIONS_TO)
 
     def counts(self) -> dict[str, int]:
         """Number of points per status."""

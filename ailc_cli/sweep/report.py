@@ -311,13 +311,11 @@ def sweep_table(sweep_dir: Path):
 
 def iterations_to_threshold(manifest, override: float | None = None) -> float:
     """The threshold of ``iterations_to``: the report's option, else the sweep file's, else 1e-3 rad (B5)."""
-    from .spec import DEFAULT_ITERATIONS_TO
-
     if override is not None:
         if not override > 0:
             raise AilcUserError(f"--iterations-to {override}: must be a positive error in rad. Fix: e.g. 1e-3.")
         return float(override)
-    return float(manifest.definition.get("iterations_to") or DEFAULT_ITERATIONS_TO)
+    return float(manifest.iterations_to)
 
 
 def report_sweep(

@@ -11,9 +11,11 @@ metric of :data:`ailc_cli.metrics.METRICS` (per joint as ``<metric>_j1``,
 ``int_ephi_sq`` summed over the joints is below the threshold, ``-1`` if it
 never is. ``iterations_to`` (spec B5, comparable across controller kinds)
 is the first iteration whose ``sup_abs_e_settled`` is below its threshold
-on every joint (default 1e-3 rad, :data:`~ailc_cli.sweep.spec.DEFAULT_ITERATIONS_TO`),
+on every joint (the sweep file's ``iterations_to``, recorded in the
+manifest; default 1e-3 rad, :data:`~ailc_cli.sweep.spec.DEFAULT_ITERATIONS_TO`),
 ``-1`` if none is. ``summary.h5`` holds the same table as one dataset per column
-under ``/table`` (attribute ``columns`` gives the order) and the metrics of
+under ``/table`` (attribute ``columns`` gives the order; ``threshold`` and
+``iterations_to_threshold`` the thresholds used) and the metrics of
 every iteration under ``/metrics/<name>``, shape (P, J, n) or (P, J),
 NaN-padded where a point has fewer iterations.
 """
