@@ -82,8 +82,16 @@ def test_a_key_swept_twice_or_both_set_and_swept_is_refused():
         spec(grid={"a.x": [1]}, zip={"a.x": [2]})
     with pytest.raises(SweepError, match="both set and swept"):
         spec(grid={"a.x": [1]}, set={"a.x": 3})
-    with pytest.raises(SweepError, match="repeat sets it"):
+    with pytest.raises(SweepError, match="by grid and by repeat"):
         spec(grid={SEED_KEY: [1, 2]}, repeat=2)
+    with pytest.raises(SweepError, match="by zip group 1 and by zip group 2"):
+        spec(zip=[{"a.x": [1]}, {"a.x": [2]}])
+
+
+def test_two_axes_setting_one_key_are_named():
+    axes = {"a": {"pd": {"controller": {"kind": "pd"}}}, "b": {"ct": {"controller": {"kind": "computed_torque"}}}}
+    with pytest.raises(SweepError, match=r"'controller\.kind' is swept more than once \(by axis 'a' and by axis 'b'\)"):
+        spec(axes=axes)
 
 
 def test_empty_value_list_is_refused():
@@ -161,8 +169,10 @@ def test_sweep_file_paths_are_relative_to_the_file(tmp_path):
 
 def test_unknown_key_in_sweep_file_is_named(tmp_path):
     sweep = _write(tmp_path, "s.yaml", "base: x.yaml\ngrids: {controller.lam: [5]}\n")
-    with pytest.raises(SweepError, match=r"grids: unknown key.*Fix:"):
+    with pytest.raises(SweepError, match=r"grids: unknown key.*Fix:") as info:
         load_sweep_file(sweep)
+    # the list of keys is the model's: axes and iterations_to are in it
+    assert "base, set, grid, zip, axes, repeat, output, threshold and iterations_to;" in str(info.value)
 
 
 def test_sweep_file_needs_lists(tmp_path):

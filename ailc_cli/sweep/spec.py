@@ -102,12 +102,16 @@ class SweepSpec(BaseModel):
         Dotted keys to lists of values, combined as a Cartesian product.
     zip : list of dict
         Groups of dotted keys whose lists advance together.
+    axes : dict
+        Axis name -> variant name -> partial config.
     repeat : Repeat or None
         Seeds for ``initial_conditions.random.seed``.
     output : str or None
         Sweep directory.
     threshold : float or None
         Threshold of ``first_iter_int_ephi_sq_below``.
+    iterations_to : float or None
+        Threshold (rad) of the summary's ``iterations_to``.
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -178,15 +182,26 @@ class SweepSpec(BaseModel):
 
     @property
     def keys(self) -> list[str]:
-        """Every swept key, in expansion order (grid, zip groups, seed)."""
-        keys = list(self.grid)
-        for group in self.zip_groups:
-            keys.extend(group)
-        for variants in self.axes.values():
-            keys.extend(dict.fromkeys(k for partial in variants.values() for k in flatten_partial(partial)))
+        """Every swept key, in expansion order (grid, zip groups, axes, seed)."""
+        return list(self.key_sources())
+
+    def key_sources(self) -> dict[str, list[str]]:
+        """Every swept key, in expansion order, with what sweeps it (``grid``, ``zip``, ``axis 'a'``, ``repeat``).
+
+        A key with more than one source is swept twice (:meth:`check_keys` refuses it).
+        """
+        sources: dict[str, list[str]] = {}
+        groups = self.zip_groups
+        parts: list[tuple[str, list[str]]] = [("grid", list(self.grid))]
+        parts += [("zip" if len(groups) == 1 else f"zip group {i + 1}", list(g)) for i, g in enumerate(groups)]
+        for axis, variants in self.axes.items():
+            parts.append((f"axis '{axis}'", [k for partial in variants.values() for k in flatten_partial(partial)]))
         if self.repeat is not None:
-            keys.append(SEED_KEY)
-        return keys
+            parts.append(("repeat", [SEED_KEY]))
+        for where, keys in parts:
+            for key in dict.fromkeys(keys):  # the variants of one axis may all set a key: one source
+                sources.setdefault(key, []).append(where)
+        return sources
 
     def check_keys(self) -> None:
         """Refuse a key swept twice, or both swept and set.
@@ -195,16 +210,16 @@ class SweepSpec(BaseModel):
         ------
         SweepError
         """
-        seen: set[str] = set()
-        for key in self.keys:
+        sources = self.key_sources()
+        for key, where in sources.items():
             if not key or any(not part for part in key.split(".")):
                 raise SweepError(f"Sweep key '{key}' is not a dotted config key. Fix: write e.g. controller.lam.")
-            if key in seen:
-                where = "repeat sets it" if key == SEED_KEY else "it appears twice in grid/zip"
+            if len(where) > 1:
                 raise SweepError(
-                    f"Sweep key '{key}' is swept more than once ({where}). Fix: give each key in one place."
+                    f"Sweep key '{key}' is swept more than once (by {' and by '.join(where)}). "
+                    "Fix: give each key in one place."
                 )
-            seen.add(key)
+        seen = set(sources)
         clash = seen & set(self.set)
         if clash:
             raise SweepError(
@@ -278,9 +293,10 @@ def _spec_error(exc: ValidationError, source: str) -> SweepError:
     for err in exc.errors():
         field = format_location(tuple(err["loc"])) or "(top level)"
         if err["type"] == "extra_forbidden":
+            names = list(SweepSpec.model_fields)
             parts.append(
-                f"{field}: unknown key. Fix: a sweep file has only base, set, grid, zip, repeat, "
-                "output and threshold; put config keys under set or grid as dotted keys."
+                f"{field}: unknown key. Fix: a sweep file has only {', '.join(names[:-1])} and {names[-1]}; "
+                "put config keys under set or grid as dotted keys."
             )
         elif err["type"] == "missing":
             parts.append(f"{field}: is required. Fix: add it (base: path/to/config.yaml).")
