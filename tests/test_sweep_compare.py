@@ -309,3 +309,51 @@ def test_the_summary_counts_iterations_to_with_the_sweep_files_threshold_also_on
         with open(out / "summary.csv", newline="") as fh:
             assert [r["iterations_to"] for r in csv.DictReader(fh)] == ["1"] * 4
         assert read_summary(out / "summary.h5").attrs["iterations_to_threshold"] == 10.0
+
+
+@pytest.mark.parametrize(
+    ("axis", "clash"),
+    [
+        ("status", "the summary column 'status'"),
+        ("point_id", "the summary column 'point_id'"),
+        ("file", "the summary column 'file'"),
+        ("iterations_to", "the summary column 'iterations_to'"),
+        ("message", "the summary column 'message'"),
+        ("controller.kind", "the swept key 'controller.kind'"),
+        ("sup_abs_e_j1", "the metric column 'sup_abs_e_j1'"),
+    ],
+)
+def test_an_axis_named_like_a_summary_column_is_refused_when_the_file_is_loaded(tmp_path, axis, clash):
+    path = sweep_file(tmp_path, axes={"controller": AXES["controller"], axis: AXES["scenario"]})
+    with pytest.raises(SweepError, match=re.escape(f"Axis '{axis}' is named like {clash}")):
+        load_sweep_file(path)
+    result = runner.invoke(app, ["sweep", str(path), "-o", str(tmp_path / "out")])
+    out = cli_output(result)
+    assert result.exit_code == 2 and f"Axis '{axis}'" in out and "Fix:" in out and "Traceback" not in out
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("axes", "needle"),
+    [
+        ({"": AXES["scenario"]}, "An axis of the sweep has an empty name"),
+        ({"scenario": {"": {}, "noise": AXES["scenario"]["noise"]}}, "A variant of axis 'scenario' has an empty name"),
+    ],
+)
+def test_an_axis_or_variant_without_a_name_is_refused(tmp_path, axes, needle):
+    with pytest.raises(SweepError, match=needle):
+        load_sweep_file(sweep_file(tmp_path, axes=axes))
+
+
+def test_resuming_a_folder_whose_axis_clashes_with_a_column_is_refused_without_a_traceback(compared, tmp_path):
+    """A folder made before the check (its axis 'status' crashed every summary) gets one paragraph, exit 2."""
+    import shutil
+
+    folder = tmp_path / "old"
+    shutil.copytree(compared, folder)
+    text = (folder / "sweep.yaml").read_text().replace("scenario:", "status:")
+    (folder / "sweep.yaml").write_text(text)
+    result = runner.invoke(app, ["sweep", "--resume", str(folder)])
+    out = cli_output(result)
+    assert result.exit_code == 2, out
+    assert "Axis 'status' is named like the summary column 'status'" in out and "Traceback" not in out

@@ -45,7 +45,7 @@ from .plan import (
     point_config,
     seed_warning,
 )
-from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, variant_labels
+from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, check_axis_names, variant_labels
 from .summary import build_rows, read_point_file, write_csv, write_h5
 from .tasks import PointResult, PointTask
 
@@ -291,8 +291,9 @@ def prepare_sweep(
     from ..convergence.sweep import settle_converge
 
     settle_converge(manifest, existing, converge, resuming=spec is None)
-    # every key for every point, taken from its config (old points gain new keys)
     axes = manifest.definition.get("axes") or {}
+    check_axis_names(axes, manifest.keys)  # also against the keys of earlier sweeps in this folder
+    # every key for every point, taken from its config (old points gain new keys)
     for e in manifest.points:
         e["values"] = point_values(points[e["id"]].cfg, manifest.keys)
         if axes:  # the variant of every axis, by name: what listings and the summary call the point

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import itertools
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -219,6 +219,7 @@ class SweepSpec(BaseModel):
                     f"Sweep key '{key}' is swept more than once (by {' and by '.join(where)}). "
                     "Fix: give each key in one place."
                 )
+        check_axis_names(self.axes, sources)
         seen = set(sources)
         clash = seen & set(self.set)
         if clash:
@@ -262,6 +263,33 @@ def flatten_partial(partial: dict[str, Any], prefix: str = "") -> dict[str, Any]
         else:
             out[dotted] = as_number(value)
     return out
+
+
+def check_axis_names(axes: dict[str, dict[str, dict[str, Any]]], keys: Iterable[str]) -> None:
+    """Refuse an axis or variant without a name, and an axis named like another column of the summary.
+
+    The summary has a column per axis beside ``point_id``, the swept keys,
+    ``status``, ... and the metrics; an axis of one of those names would give
+    it two columns of one name, which ``summary.h5`` cannot hold.
+
+    Raises
+    ------
+    SweepError
+    """
+    from .summary import column_clash  # the summary's columns; that module imports this one
+
+    keys = list(keys)
+    for axis, variants in axes.items():
+        if not axis.strip():
+            raise SweepError("An axis of the sweep has an empty name. Fix: name it, e.g. controller or scenario.")
+        if any(not name.strip() for name in variants):
+            raise SweepError(f"A variant of axis '{axis}' has an empty name. Fix: name it, e.g. pd or nominal.")
+        clash = column_clash(axis, keys)
+        if clash is not None:
+            raise SweepError(
+                f"Axis '{axis}' is named like {clash}, and the summary gives every axis a column beside that "
+                "one: two columns of one name. Fix: give the axis another name, e.g. controller or scenario."
+            )
 
 
 def variant_labels(axes: dict[str, dict[str, dict[str, Any]]], values: dict[str, Any]) -> dict[str, str]:

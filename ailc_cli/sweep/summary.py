@@ -25,6 +25,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +44,29 @@ from .spec import DEFAULT_ITERATIONS_TO
 FIRST_BELOW = "first_iter_int_ephi_sq_below"
 ITERATIONS_TO = "iterations_to"
 FINISHED = ("complete", "diverged")
+#: The columns of every summary besides the axes, the swept keys and the metrics.
+FIXED_COLUMNS = ("point_id", "status", "message", "iterations_completed", FIRST_BELOW, ITERATIONS_TO, "file")
+#: A metric's column: ``<metric>``, ``<metric>_j1``, and a study's ``<metric>_ext_j1``, ``_gci``, ``_verdict``.
+METRIC_COLUMN = re.compile(rf"({'|'.join(map(re.escape, METRICS))})(_ext|_gci|_verdict)?(_j\d+)?")
+
+
+def column_clash(name: str, keys: Iterable[str]) -> str | None:
+    """The summary column an axis named ``name`` would collide with (``None`` when it is free).
+
+    Parameters
+    ----------
+    name : str
+        An axis name (the summary gives every axis a column).
+    keys : iterable of str
+        The swept keys, each a column too.
+    """
+    if name in FIXED_COLUMNS:
+        return f"the summary column '{name}'"
+    if name in set(keys):
+        return f"the swept key '{name}'"
+    if METRIC_COLUMN.fullmatch(name):
+        return f"the metric column '{name}'"
+    return None
 
 
 def first_below(int_ephi_sq: np.ndarray, threshold: float) -> int:
@@ -223,18 +247,8 @@ def columns(rows: list[Row], keys: list[str]) -> list[str]:
     """The column names of the summary table, in order."""
     metric_cols = list(rows[0].final) if rows else []
     axes = list(dict.fromkeys(a for r in rows for a in r.labels))
-    return [
-        "point_id",
-        *axes,
-        *keys,
-        "status",
-        "message",
-        "iterations_completed",
-        FIRST_BELOW,
-        ITERATIONS_TO,
-        *metric_cols,
-        "file",
-    ]
+    point_id, *fixed, file = FIXED_COLUMNS
+    return [point_id, *axes, *keys, *fixed, *metric_cols, file]
 
 
 def _cell(row: Row, col: str, keys: list[str]) -> Any:
