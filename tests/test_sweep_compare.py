@@ -22,8 +22,8 @@ from typer.testing import CliRunner
 
 from ailc_cli.cli import app
 from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_sweep
-from ailc_cli.sweep.plan import base_data, make_plan
-from ailc_cli.sweep.spec import SweepError, load_sweep_file, variant_labels
+from ailc_cli.sweep.plan import plan_sweep
+from ailc_cli.sweep.spec import SweepError, load_sweep_file
 from ailc_cli.sweep.summary import iterations_to, read_summary
 
 runner = CliRunner()
@@ -46,7 +46,7 @@ def sweep_file(tmp_path: Path, **extra) -> Path:
 
 def test_axes_expand_to_the_product_and_a_new_kind_replaces_the_block(tmp_path):
     spec = load_sweep_file(sweep_file(tmp_path))
-    plan = make_plan(base_data(spec), spec.expand(), spec.axes)
+    plan = plan_sweep(spec)
     assert not plan.invalid
     names = [(p.labels["controller"], p.labels["scenario"]) for p in plan.points]
     assert names == [("ailc", "nominal"), ("ailc", "noise"), ("ct", "nominal"), ("ct", "noise")]
@@ -57,10 +57,23 @@ def test_axes_expand_to_the_product_and_a_new_kind_replaces_the_block(tmp_path):
     assert len({p.sha256 for p in plan.points}) == 4
 
 
-def test_variant_labels_pick_the_most_specific_match():
-    axes = {"g": {"plain": {}, "half": {"controller": {"adaptation": {"gamma1": 0.5}}}}}
-    assert variant_labels(axes, {"controller.adaptation.gamma1": 0.5}) == {"g": "half"}
-    assert variant_labels(axes, {"controller.adaptation.gamma1": 0}) == {"g": "plain"}
+def test_points_are_named_by_the_variants_they_were_expanded_from_not_by_their_resolved_values(tmp_path):
+    """A robot file's block replaces plant.from when the config resolves: its values no longer look like the
+    variant's, and the old guess named the point after the {} variant."""
+    robot = str(CONFIGS / "robots" / "paper_two_link.yaml")
+    axes = {"plant": {"nominal": {}, "heavy": {"plant": {"from": robot, "m2": 6.0}}}, "scenario": AXES["scenario"]}
+    spec = load_sweep_file(sweep_file(tmp_path, axes=axes))
+    plan = plan_sweep(spec)
+    assert [p.labels["plant"] for p in plan.points] == ["nominal", "nominal", "heavy", "heavy"]
+    assert plan.points[2].cfg.plant.m2 == 6.0
+    manifest = prepare_sweep(spec, tmp_path / "out").manifest  # what the summary's columns say
+    assert [e["labels"]["plant"] for e in manifest.points] == ["nominal", "nominal", "heavy", "heavy"]
+
+
+def test_two_empty_variants_are_named_apart_when_they_resolve_to_one_experiment(tmp_path):
+    axes = {"controller": {"a": {}, "b": {}}}
+    with pytest.raises(SweepError, match="Points controller=a and controller=b resolve to the same experiment"):
+        plan_sweep(load_sweep_file(sweep_file(tmp_path, axes=axes)))
 
 
 def test_a_variant_that_is_not_a_mapping_is_refused(tmp_path):
@@ -171,7 +184,7 @@ def _shipped(name: str, tmp_path: Path, keep: dict[str, list[str]] | None = None
 @pytest.mark.parametrize("name", ["paper.yaml", "puma560/compare.yaml"])
 def test_every_point_of_the_shipped_comparisons_validates(name, tmp_path):
     spec = _shipped(name, tmp_path)
-    plan = make_plan(base_data(spec), spec.expand(), spec.axes)
+    plan = plan_sweep(spec)
     assert not plan.invalid, [p.error for p in plan.invalid]
     assert len(plan.points) == 7 * 4
     assert {p.labels["controller"] for p in plan.points} == {

@@ -14,7 +14,7 @@ from .executor import Executor
 from .executors import LocalExecutor, SerialExecutor, default_workers
 from .lock import SweepBusyError, SweepLock
 from .manifest import Manifest, load_manifest
-from .plan import Point, make_plan
+from .plan import Point, make_plan, plan_sweep
 from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
 from .summary import read_summary
 
@@ -35,6 +35,7 @@ __all__ = [
     "load_manifest",
     "load_sweep_file",
     "make_plan",
+    "plan_sweep",
     "prepare_sweep",
     "read_summary",
     "run_sweep",

@@ -37,15 +37,14 @@ from .plan import (
     InvalidPoint,
     Plan,
     Point,
-    base_data,
     check_invalid,
     format_values,
     known_hashes,
-    make_plan,
+    plan_sweep,
     point_config,
     seed_warning,
 )
-from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, check_axis_names, variant_labels
+from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, check_axis_names
 from .summary import build_rows, read_point_file, write_csv, write_h5
 from .tasks import PointResult, PointTask
 
@@ -242,7 +241,7 @@ def prepare_sweep(
             manifest.threshold = threshold
     else:
         if plan is None:
-            plan = make_plan(base_data(spec), spec.expand(), spec.axes)
+            plan = plan_sweep(spec)
         base_raw = plan.base_raw
         check_invalid(plan, skip_invalid)
         invalid = plan.invalid
@@ -280,9 +279,12 @@ def prepare_sweep(
             if old is not None:
                 manifest.points = existing.points
                 points = _rebuild(manifest, base_raw, warnings, sweep_dir)
-        current = {p.sha256 for p in points.values()}  # a point kept under an older hash is not added again
+        current = {p.sha256: p for p in points.values()}  # a point kept under an older hash is not added again
         for p in plan.points:
-            if p.id not in points and p.sha256 not in current:
+            known = points.get(p.id) or current.get(p.sha256)
+            if known is not None:
+                known.labels = p.labels  # named by this sweep's variants (the stored names of a renamed variant)
+            else:
                 points[p.id] = p
                 manifest.points.append(_entry(p, keys))
                 added += 1
@@ -295,9 +297,12 @@ def prepare_sweep(
     check_axis_names(axes, manifest.keys)  # also against the keys of earlier sweeps in this folder
     # every key for every point, taken from its config (old points gain new keys)
     for e in manifest.points:
-        e["values"] = point_values(points[e["id"]].cfg, manifest.keys)
+        point = points[e["id"]]
+        e["values"] = point_values(point.cfg, manifest.keys)
         if axes:  # the variant of every axis, by name: what listings and the summary call the point
-            e["labels"] = variant_labels(axes, e["values"])
+            # from the expansion, or the manifest for a point this sweep does not list ("" for an axis it lacks)
+            point.labels = {axis: point.labels.get(axis, "") for axis in axes}
+            e["labels"] = dict(point.labels)
 
     to_run, resume = [], set()
     for e in manifest.points:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +22,7 @@ from ..config.diagnostics import diagnose
 from ..config.loader import config_hash, load_config, read_yaml, set_dotted
 from ..config.schema import DEFAULT_KINDS, ExperimentConfig
 from ..errors import ConfigError
-from .spec import SEED_KEY, SweepError, SweepSpec, variant_labels
+from .spec import SEED_KEY, SweepError, SweepSpec
 
 ID_LENGTH = 16
 
@@ -173,10 +174,28 @@ def base_hashes(base_raw: dict[str, Any]) -> list[str]:
     return known_hashes(load_config(data=base_raw, check=False))
 
 
+def plan_sweep(spec: SweepSpec) -> Plan:
+    """:func:`make_plan` of every point of ``spec``, each named by its variants."""
+    named = spec.expand_named()
+    return make_plan(base_data(spec), [values for values, _ in named], [labels for _, labels in named])
+
+
 def make_plan(
-    base_raw: dict[str, Any], expanded: list[dict[str, Any]], axes: dict[str, dict[str, dict[str, Any]]] | None = None
+    base_raw: dict[str, Any],
+    expanded: list[dict[str, Any]],
+    labels: Sequence[dict[str, str]] | None = None,
 ) -> Plan:
     """Validate every point; collect the invalid ones instead of stopping at the first.
+
+    Parameters
+    ----------
+    base_raw : dict
+        The base config as plain data (:func:`base_data`).
+    expanded : list of dict
+        Every point's swept values (:meth:`SweepSpec.expand`).
+    labels : sequence of dict, optional
+        Every point's variant of each axis, in the order of ``expanded``
+        (:meth:`SweepSpec.expand_named`); none without axes.
 
     Raises
     ------
@@ -186,23 +205,23 @@ def make_plan(
     hashes = base_hashes(base_raw)
     plan = Plan(base_raw=base_raw, base_sha256=hashes[0], base_hashes=hashes)
     seen: dict[str, tuple[dict[str, Any], dict[str, str]]] = {}
-    for values in expanded:
-        labels = variant_labels(axes, values) if axes else {}
+    names = list(labels) if labels is not None else [{} for _ in expanded]
+    for values, variants in zip(expanded, names, strict=True):
         try:
             cfg = point_config(base_raw, values)
         except ConfigError as exc:
             detail = " ".join(str(i) for i in exc.issues)
-            plan.invalid.append(InvalidPoint(values, detail, labels))
+            plan.invalid.append(InvalidPoint(values, detail, dict(variants)))
             continue
         sha = config_hash(cfg)
         if sha in seen:
             raise SweepError(
-                f"Points {format_values(*seen[sha])} and {format_values(values, labels)} resolve to the same "
+                f"Points {format_values(*seen[sha])} and {format_values(values, variants)} resolve to the same "
                 "experiment (same config hash), so they would share one results file. "
-                "Fix: remove the duplicate value from the grid."
+                "Fix: remove the duplicate value from the grid, or the variant that changes nothing."
             )
-        seen[sha] = (values, labels)
-        plan.points.append(Point(values, cfg, sha, labels=labels))
+        seen[sha] = (values, variants)
+        plan.points.append(Point(values, cfg, sha, labels=dict(variants)))
     return plan
 
 

@@ -28,8 +28,8 @@ fastest. A variant is a partial config: its leaves become dotted keys of the
 point (like a zip group that advances together), and a variant that names
 another ``kind`` for a block (``controller``, ``plant``, ``reference``)
 replaces that block of the base instead of merging into it. Each point's
-variant names (:func:`variant_labels`) name it in listings and label the
-summary's columns. Nothing here
+variant names (:meth:`SweepSpec.expand_named`) name it in listings and label
+the summary's columns. Nothing here
 knows about experiment configs: :mod:`ailc_cli.sweep.plan` applies the
 values to the base config and validates every point.
 """
@@ -233,23 +233,34 @@ class SweepSpec(BaseModel):
 
         A sweep without grid, zip or repeat is one point: the base itself.
         """
+        return [values for values, _ in self.expand_named()]
+
+    def expand_named(self) -> list[tuple[dict[str, Any], dict[str, str]]]:
+        """The points as in :meth:`expand`, each with its variant of every axis: ``(values, labels)``.
+
+        ``labels`` maps axis name to variant name (empty without axes). The
+        names come from the expansion itself, so a variant whose values are
+        rewritten when the config is resolved keeps its name.
+        """
         self.check_keys()
-        axes: list[list[dict[str, Any]]] = []
-        for key, values in self.grid.items():
-            axes.append([{key: v} for v in values])
+        parts: list[list[tuple[dict[str, Any], dict[str, str]]]] = []
+        for key, listed in self.grid.items():
+            parts.append([({key: v}, {}) for v in listed])
         for group in self.zip_groups:
             n = len(next(iter(group.values())))
-            axes.append([{k: vals[i] for k, vals in group.items()} for i in range(n)])
-        for variants in self.axes.values():
-            axes.append([flatten_partial(partial) for partial in variants.values()])
+            parts.append([({k: vals[i] for k, vals in group.items()}, {}) for i in range(n)])
+        for axis, variants in self.axes.items():
+            parts.append([(flatten_partial(partial), {axis: name}) for name, partial in variants.items()])
         if isinstance(self.repeat, Repeat):  # a count was made a Repeat by the validator
-            axes.append([{SEED_KEY: s} for s in self.repeat.seeds])
+            parts.append([({SEED_KEY: s}, {}) for s in self.repeat.seeds])
         points = []
-        for combo in itertools.product(*axes):
-            point: dict[str, Any] = {}
-            for part in combo:
-                point.update(part)
-            points.append(point)
+        for combo in itertools.product(*parts):
+            values: dict[str, Any] = {}
+            labels: dict[str, str] = {}
+            for part_values, part_labels in combo:
+                values.update(part_values)
+                labels.update(part_labels)
+            points.append((values, labels))
         return points
 
 
@@ -290,29 +301,6 @@ def check_axis_names(axes: dict[str, dict[str, dict[str, Any]]], keys: Iterable[
                 f"Axis '{axis}' is named like {clash}, and the summary gives every axis a column beside that "
                 "one: two columns of one name. Fix: give the axis another name, e.g. controller or scenario."
             )
-
-
-def variant_labels(axes: dict[str, dict[str, dict[str, Any]]], values: dict[str, Any]) -> dict[str, str]:
-    """The variant of every axis that a point's values match (its leaves all equal), by axis name.
-
-    The most specific match wins (a variant with more keys; ``nominal: {}``
-    matches anything). ``""`` when none does (a point of an older sweep).
-    """
-    labels = {}
-    for axis, variants in axes.items():
-        best, size = "", -1
-        for name, partial in variants.items():
-            leaves = flatten_partial(partial)
-            if all(_same(values.get(k), v) for k, v in leaves.items()) and len(leaves) > size:
-                best, size = name, len(leaves)
-        labels[axis] = best
-    return labels
-
-
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
-        return float(a) == float(b)
-    return a == b
 
 
 # ----------------------------------------------------------------- loading
