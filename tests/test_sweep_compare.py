@@ -370,3 +370,45 @@ def test_resuming_a_folder_whose_axis_clashes_with_a_column_is_refused_without_a
     out = cli_output(result)
     assert result.exit_code == 2, out
     assert "Axis 'status' is named like the summary column 'status'" in out and "Traceback" not in out
+
+
+def test_points_of_axes_and_a_grid_are_named_by_their_variants_and_their_grid_values(tmp_path):
+    path = sweep_file(tmp_path, grid={"plant.m2": [5.0, 6.0]})
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["sweep", str(path), "-o", str(out), "--workers", "1"])
+    text = cli_output(result)
+    assert result.exit_code == 0, text
+    assert "controller=ct scenario=noise m2=5.0" in text and "controller=ct scenario=noise m2=6.0" in text
+    dry = runner.invoke(app, ["sweep", str(path), "-o", str(out), "--dry-run"])  # every point done: no estimate
+    assert dry.exit_code == 0 and re.search(r"controller\s.*scenario\s.*plant\.m2\s.*state", cli_output(dry))
+    result = runner.invoke(app, ["report", str(out), "-o", str(tmp_path / "r")])
+    assert result.exit_code == 0, cli_output(result)
+    md = (tmp_path / "r" / "report.md").read_text()
+    comparison = md.split("## Comparison", 1)[1].split("##", 1)[0]
+    header, _, *body = [line for line in comparison.splitlines() if line.startswith("|")]
+    assert header.startswith("| controller | scenario | m2 |")
+    assert len({tuple(line.split("|")[1:4]) for line in body}) == 8  # eight rows, eight names
+
+
+def test_invalid_points_of_axes_and_a_grid_are_listed_with_their_grid_values(tmp_path):
+    axes = {**AXES, "controller": {"bad_ct": {"controller": {"kind": "computed_torque", "Kp": -1.0}}}}
+    path = sweep_file(tmp_path, axes=axes, grid={"plant.m2": [5.0, 6.0]})
+    result = runner.invoke(app, ["sweep", str(path), "--dry-run", "-o", str(tmp_path / "out")])
+    out = cli_output(result)
+    assert result.exit_code == 2, out
+    for name in (
+        "scenario=nominal m2=5.0",
+        "scenario=noise m2=5.0",
+        "scenario=nominal m2=6.0",
+        "scenario=noise m2=6.0",
+    ):
+        assert f"[controller=bad_ct {name}]" in out
+
+
+def test_the_table_only_report_of_a_comparison_names_points_by_their_variants(compared):
+    result = runner.invoke(app, ["report", str(compared), "--table-only"])
+    out = cli_output(result)
+    assert result.exit_code == 0, out
+    header = out.splitlines()[0].split()
+    assert header[:3] == ["point", "controller", "scenario"], header
+    assert '"computed_torque"' not in out and "null" not in out and " ct " in out

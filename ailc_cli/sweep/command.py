@@ -74,8 +74,10 @@ class ConsoleEvents(SweepEvents):
             transient=False,
         )
         self.bar: TaskID | None = None
+        self.variant_keys: set[str] = set()
 
     def started(self, prepared: Prepared, executor_description: str) -> None:
+        self.variant_keys = prepared.manifest.variant_keys
         total = len(prepared.points)
         console.print(
             f"[bold]sweep[/] {prepared.sweep_dir}: {total} points, {prepared.done} already finished, "
@@ -91,7 +93,7 @@ class ConsoleEvents(SweepEvents):
             f"[{finished:>{width}}/{total}] ",
             (f"{result.status:<11}", style),
             f" {point.id}  ",
-            format_values(point.values, point.labels),
+            format_values(point.values, point.labels, self.variant_keys),
             "  ",
         )
         if result.ok:
@@ -109,22 +111,27 @@ class ConsoleEvents(SweepEvents):
 
 def _print_skipped(prepared: Prepared) -> None:
     """The invalid points ``--skip-invalid`` leaves out, each with its reason (on stderr)."""
+    shown = prepared.manifest.variant_keys
     for p in prepared.invalid:
-        err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{p.describe()}] {p.error}"), soft_wrap=True)
+        err_console.print(
+            Text.assemble(("skipped invalid: ", "yellow"), f"[{p.describe(shown)}] {p.error}"), soft_wrap=True
+        )
 
 
 def _print_dry_run(prepared: Prepared, workers: int) -> None:
-    keys = prepared.manifest.keys
-    axes = list(prepared.manifest.definition.get("axes") or {})
+    manifest = prepared.manifest
+    axes = list(manifest.definition.get("axes") or {})
+    # a sweep with axes lists its points by their variants, then the keys no variant sets
+    keys = [k for k in manifest.keys if k not in manifest.variant_keys]
     table = Table(title=f"Sweep {prepared.sweep_dir}: {len(prepared.points)} points (dry run, nothing written)")
     table.add_column("point")
-    for k in axes or keys:  # a sweep with axes lists its points by their variants
+    for k in [*axes, *keys]:
         table.add_column(k)
     table.add_column("state")
     run_ids = {p.id for p in prepared.to_run}
-    for e in prepared.manifest.points:
+    for e in manifest.points:
         state = "to run" if e["id"] in run_ids else f"done ({e['status']})"
-        cells = [e.get("labels", {}).get(a, "?") for a in axes] if axes else [str(e["values"].get(k)) for k in keys]
+        cells = [e.get("labels", {}).get(a, "?") for a in axes] + [str(e["values"].get(k)) for k in keys]
         table.add_row(e["id"], *[escape(c) for c in cells], state)
     console.print(table)
     _print_skipped(prepared)
@@ -382,7 +389,7 @@ def _print_result(result) -> None:
         for e in result.failures:
             table.add_row(
                 e["id"],
-                escape(format_values(e["values"], e.get("labels"))),
+                escape(format_values(e["values"], e.get("labels"), result.manifest.variant_keys)),
                 e["status"],
                 escape(e.get("message") or ""),
             )

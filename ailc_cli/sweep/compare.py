@@ -18,6 +18,9 @@ Oracle controllers (computed torque) are marked ``(oracle)`` in every label.
 
 from __future__ import annotations
 
+import json
+from collections.abc import Sequence
+
 import numpy as np
 
 from .summary import Row
@@ -46,21 +49,30 @@ def oracle_mark(row: Row) -> str:
     return " (oracle)" if row.oracle else ""
 
 
-def _joined(row: Row, axes: list[str]) -> str:
-    """The point's variants of ``axes`` joined by " / " ("all" when there are none)."""
-    return " / ".join(row.labels.get(a, "?") for a in axes) or "all"
+def _short(key: str) -> str:
+    return key.rsplit(".", 1)[-1]
 
 
-def comparison_table(rows: list[Row], axes: list[str], threshold: float):
-    """The B5 numbers of every point, by its variants (a :class:`~ailc_cli.report.tables.Table`)."""
+def _joined(row: Row, axes: list[str], keys: Sequence[str] = ()) -> str:
+    """The point's variants of ``axes``, then its values of ``keys``, joined by " / " ("all" for none)."""
+    values = [f"{_short(k)}={json.dumps(row.values.get(k))}" for k in keys]
+    return " / ".join([row.labels.get(a, "?") for a in axes] + values) or "all"
+
+
+def comparison_table(rows: list[Row], axes: list[str], threshold: float, keys: Sequence[str] = ()):
+    """The B5 numbers of every point, by its variants (a :class:`~ailc_cli.report.tables.Table`).
+
+    ``keys`` are the swept keys no variant sets (a grid's, say): a column each, after the axes.
+    """
     from ..report.tables import Table
 
-    headers: list[tuple[str, ...]] = [(a,) for a in axes]
+    headers: list[tuple[str, ...]] = [(a,) for a in [*axes, *map(_short, keys)]]
     headers += [(name, units, "final, max over joints") for _, name, units in NUMBERS]
     headers.append(("iterations to", "", f"settled |e| < {threshold:g} rad"))
     body = []
     for r in rows:
         cells = [r.labels.get(a, "?") + (oracle_mark(r) if k == 0 else "") for k, a in enumerate(axes)]
+        cells += [json.dumps(r.values.get(k)) for k in keys]
         cells += ["" if not np.isfinite(v) else f"{v:.3e}" for v in (final_max(r, m) for m, _, _ in NUMBERS)]
         cells.append("never" if r.iterations_to < 0 else str(r.iterations_to))
         if r.status != "complete":
@@ -74,12 +86,13 @@ def comparison_table(rows: list[Row], axes: list[str], threshold: float):
     return Table(headers, body, notes, numeric=True)
 
 
-def figure_bars(rows: list[Row], axes: list[str], caption: str):
-    """Grouped bars of the B5 numbers: bars = the first axis's variants, groups = the other axes' (log scale)."""
+def figure_bars(rows: list[Row], axes: list[str], caption: str, keys: Sequence[str] = ()):
+    """Grouped bars of the B5 numbers: bars = the first axis's variants, groups = the other axes' and the
+    values of ``keys``, the swept keys no variant sets (log scale)."""
     from ..report.style import add_caption, figure_legend, new_figure, series
 
     first = list(dict.fromkeys(r.labels.get(axes[0], "?") for r in rows))
-    groups = list(dict.fromkeys(_joined(r, axes[1:]) for r in rows))
+    groups = list(dict.fromkeys(_joined(r, axes[1:], keys) for r in rows))
     fig = new_figure(3.0 * 2)
     panels = fig.subplots(2, 2).ravel()
     width = 0.8 / max(len(first), 1)
@@ -87,7 +100,7 @@ def figure_bars(rows: list[Row], axes: list[str], caption: str):
         for k, v in enumerate(first):
             xs, ys = [], []
             for g, group in enumerate(groups):
-                match = [r for r in rows if r.labels.get(axes[0], "?") == v and _joined(r, axes[1:]) == group]
+                match = [r for r in rows if r.labels.get(axes[0], "?") == v and _joined(r, axes[1:], keys) == group]
                 if match:
                     xs.append(g + (k - (len(first) - 1) / 2) * width)
                     ys.append(final_max(match[0], metric))
@@ -111,15 +124,16 @@ def figure_bars(rows: list[Row], axes: list[str], caption: str):
     return fig
 
 
-def figure_convergence_by(rows: list[Row], axes: list[str], caption: str, threshold: float):
-    """The settled error (max over joints) against iteration: one panel per value of the last axis."""
+def figure_convergence_by(rows: list[Row], axes: list[str], caption: str, threshold: float, keys: Sequence[str] = ()):
+    """The settled error (max over joints) against iteration: one panel per value of the last axis, one line
+    per value of the other axes and of ``keys`` (the swept keys no variant sets)."""
     from matplotlib.ticker import MaxNLocator
 
     from ..report.style import add_caption, figure_legend, new_figure, series
 
     last = axes[-1]
     panels_of = list(dict.fromkeys(r.labels.get(last, "?") for r in rows))
-    lines_of = list(dict.fromkeys(_joined(r, axes[:-1]) for r in rows))
+    lines_of = list(dict.fromkeys(_joined(r, axes[:-1], keys) for r in rows))
     ncols = min(len(panels_of), 2)
     nrows = -(-len(panels_of) // ncols)
     fig = new_figure(2.6 * nrows)
@@ -127,7 +141,7 @@ def figure_convergence_by(rows: list[Row], axes: list[str], caption: str, thresh
     for ax, panel in zip(panels, panels_of, strict=False):  # an odd count leaves the last panel empty
         for k, line in enumerate(lines_of):
             for r in rows:
-                if r.labels.get(last, "?") != panel or _joined(r, axes[:-1]) != line:
+                if r.labels.get(last, "?") != panel or _joined(r, axes[:-1], keys) != line:
                     continue
                 arr = r.metrics.get("sup_abs_e_settled")
                 if arr is None or not np.size(arr):

@@ -32,7 +32,7 @@ import yaml
 
 from ..storage.provenance import utc_now
 from .durable import atomic_write_bytes
-from .spec import DEFAULT_ITERATIONS_TO, SweepError
+from .spec import DEFAULT_ITERATIONS_TO, SweepError, variant_keys
 
 MANIFEST = "sweep.yaml"
 FORMAT_VERSION = 1
@@ -79,6 +79,11 @@ class Manifest:
     def iterations_to(self) -> float:
         """Threshold (rad) of the summary's ``iterations_to``: the sweep file's, else 1e-3 (B5)."""
         return float(self.definition.get("iterations_to") or DEFAULT_ITERATIONS_TO)
+
+    @property
+    def variant_keys(self) -> set[str]:
+        """The keys the variants of the definition's axes set (:func:`~ailc_cli.sweep.spec.variant_keys`)."""
+        return variant_keys(self.definition.get("axes") or {})
 
     def counts(self) -> dict[str, int]:
         """Number of points per status."""

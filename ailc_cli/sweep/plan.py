@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,7 +22,7 @@ from ..config.diagnostics import diagnose
 from ..config.loader import config_hash, load_config, read_yaml, set_dotted
 from ..config.schema import DEFAULT_KINDS, ExperimentConfig
 from ..errors import ConfigError
-from .spec import SEED_KEY, SweepError, SweepSpec
+from .spec import SEED_KEY, SweepError, SweepSpec, variant_keys as keys_of_variants
 
 ID_LENGTH = 16
 
@@ -78,9 +78,9 @@ class InvalidPoint:
     error: str
     labels: dict[str, str] = field(default_factory=dict)
 
-    def describe(self) -> str:
-        """The point as messages show it: its variants when it has them, else its ``key=value`` pairs."""
-        return format_values(self.values, self.labels)
+    def describe(self, variant_keys: Collection[str] = ()) -> str:
+        """The point as messages show it (:func:`format_values`; ``variant_keys`` are the variants' keys)."""
+        return format_values(self.values, self.labels, variant_keys)
 
 
 @dataclass
@@ -92,15 +92,23 @@ class Plan:
     points: list[Point] = field(default_factory=list)
     invalid: list[InvalidPoint] = field(default_factory=list)
     base_hashes: list[str] = field(default_factory=list)
+    variant_keys: set[str] = field(default_factory=set)
 
 
-def format_values(values: dict[str, Any], labels: dict[str, str] | None = None) -> str:
+def format_values(
+    values: dict[str, Any], labels: dict[str, str] | None = None, variant_keys: Collection[str] = ()
+) -> str:
     """``key=value`` pairs on one line, keys shortened to their last part when unique.
 
-    A point of a sweep with ``axes`` is named by its variants instead (``labels``).
+    A point of a sweep with ``axes`` is named by its variants (``labels``),
+    then by the values of the keys no variant sets (a grid's, a zip's, the
+    seed): ``controller=pd scenario=noise m2=6.0``. ``variant_keys`` are the
+    keys the variants set, which their names stand for.
     """
     if labels:
-        return " ".join(f"{axis}={name or '?'}" for axis, name in labels.items())
+        variants = [f"{axis}={name or '?'}" for axis, name in labels.items()]
+        others = {k: v for k, v in values.items() if k not in variant_keys}
+        return " ".join([*variants, format_values(others)] if others else variants)
     if not values:
         return "(base)"
     last = [k.rsplit(".", 1)[-1] for k in values]
@@ -177,13 +185,15 @@ def base_hashes(base_raw: dict[str, Any]) -> list[str]:
 def plan_sweep(spec: SweepSpec) -> Plan:
     """:func:`make_plan` of every point of ``spec``, each named by its variants."""
     named = spec.expand_named()
-    return make_plan(base_data(spec), [values for values, _ in named], [labels for _, labels in named])
+    values = [v for v, _ in named]
+    return make_plan(base_data(spec), values, [labels for _, labels in named], keys_of_variants(spec.axes))
 
 
 def make_plan(
     base_raw: dict[str, Any],
     expanded: list[dict[str, Any]],
     labels: Sequence[dict[str, str]] | None = None,
+    variant_keys: Collection[str] = (),
 ) -> Plan:
     """Validate every point; collect the invalid ones instead of stopping at the first.
 
@@ -196,6 +206,9 @@ def make_plan(
     labels : sequence of dict, optional
         Every point's variant of each axis, in the order of ``expanded``
         (:meth:`SweepSpec.expand_named`); none without axes.
+    variant_keys : collection of str
+        The keys the variants set (:func:`~ailc_cli.sweep.spec.variant_keys`):
+        messages name a point by its variants and its other values.
 
     Raises
     ------
@@ -203,7 +216,7 @@ def make_plan(
         When two points resolve to one config (they would share a file).
     """
     hashes = base_hashes(base_raw)
-    plan = Plan(base_raw=base_raw, base_sha256=hashes[0], base_hashes=hashes)
+    plan = Plan(base_raw=base_raw, base_sha256=hashes[0], base_hashes=hashes, variant_keys=set(variant_keys))
     seen: dict[str, tuple[dict[str, Any], dict[str, str]]] = {}
     names = list(labels) if labels is not None else [{} for _ in expanded]
     for values, variants in zip(expanded, names, strict=True):
@@ -216,7 +229,8 @@ def make_plan(
         sha = config_hash(cfg)
         if sha in seen:
             raise SweepError(
-                f"Points {format_values(*seen[sha])} and {format_values(values, variants)} resolve to the same "
+                f"Points {format_values(*seen[sha], plan.variant_keys)} and "
+                f"{format_values(values, variants, plan.variant_keys)} resolve to the same "
                 "experiment (same config hash), so they would share one results file. "
                 "Fix: remove the duplicate value from the grid, or the variant that changes nothing."
             )
@@ -235,7 +249,7 @@ def check_invalid(plan: Plan, skip_invalid: bool) -> None:
     """
     if plan.invalid and not skip_invalid:
         shown = plan.invalid[:10]
-        lines = "; ".join(f"[{p.describe()}] {p.error.rstrip('.')}" for p in shown)
+        lines = "; ".join(f"[{p.describe(plan.variant_keys)}] {p.error.rstrip('.')}" for p in shown)
         more = f" (and {len(plan.invalid) - len(shown)} more)" if len(plan.invalid) > len(shown) else ""
         raise SweepError(
             f"{len(plan.invalid)} of {len(plan.invalid) + len(plan.points)} sweep points are invalid, "

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import AilcUserError
-from .manifest import load_manifest
+from .manifest import Manifest, load_manifest
 from .plan import format_values
 from .summary import FIRST_BELOW, Row, build_rows
 
@@ -268,7 +268,7 @@ def _points_table(rows: list[Row], keys: list[str]):
     body = [
         [
             r.point_id,
-            *[json.dumps(r.values.get(k)) for k in keys],
+            *[r.labels[k] if k in r.labels else json.dumps(r.values.get(k)) for k in keys],  # variants by name
             r.status,
             str(r.iterations_completed),
             *[_fmt(_final(r, m)) for m in MEASURES[:4]],
@@ -305,8 +305,28 @@ def sweep_table(sweep_dir: Path):
         An unreadable manifest.
     """
     manifest = load_manifest(Path(sweep_dir))
-    rows = build_rows(manifest.points, Path(sweep_dir), manifest.threshold)
-    return _points_table(rows, manifest.keys)
+    rows = build_rows(manifest.points, Path(sweep_dir), manifest.threshold, manifest.iterations_to)
+    axes, others = _by_variants(rows, manifest)
+    return _points_table(rows, _varying(rows, [*axes, *others]) if axes else manifest.keys)
+
+
+def _by_variants(rows: list[Row], manifest: Manifest) -> tuple[list[str], list[str]]:
+    """A comparison's axes and the swept keys no variant sets; each row's values gain its variants.
+
+    Returns ``([], manifest.keys)`` for a sweep without axes. With axes, the
+    figures and the points table go by the variants' names and those other keys.
+    """
+    axes = list(dict.fromkeys(a for r in rows for a in r.labels))
+    if not axes:
+        return [], list(manifest.keys)
+    for r in rows:
+        r.values = {**r.values, **r.labels}
+    return axes, [k for k in manifest.keys if k not in manifest.variant_keys]
+
+
+def _varying(rows: list[Row], keys: list[str]) -> list[str]:
+    """The keys with more than one value over ``rows``."""
+    return [k for k in keys if len(_distinct(rows, k)) > 1]
 
 
 def iterations_to_threshold(manifest, override: float | None = None) -> float:
@@ -372,13 +392,8 @@ def report_sweep(
             f"to plot. Fix: run or resume it (ailc sweep --resume {sweep_dir})."
         )
     out.mkdir(parents=True, exist_ok=True)
-    axes = list(dict.fromkeys(a for r in rows for a in r.labels))
-    if axes:  # a comparison: the points are named by their variants, and the figures go by them
-        for r in rows:
-            r.values = {**r.values, **r.labels}
-        keys = [a for a in axes if len(_distinct(rows, a)) > 1]
-    else:
-        keys = [k for k in manifest.keys if len(_distinct(rows, k)) > 1]
+    axes, others = _by_variants(rows, manifest)  # a comparison: the points are named by their variants
+    keys = _varying(rows, [*axes, *others])
     caption = (
         f"sweep {sweep_dir.name}: {len(rows)} points, base {Path(manifest.base_path).name} "
         f"(hash {manifest.base_sha256[:12]}); final iteration of each point"
@@ -423,14 +438,14 @@ def report_sweep(
             "compare",
             "compare_bars",
             f"Common metrics (B5) by {' x '.join(axes)}",
-            lambda: figure_bars(rows, axes, caption),
+            lambda: figure_bars(rows, axes, caption, others),
         )
         emit(
             "compare",
             "compare_convergence",
             f"Settled error against iteration, by {axes[-1]}",
             lambda: figure_convergence_by(
-                rows, axes, caption.replace("; final iteration of each point", ""), to_threshold
+                rows, axes, caption.replace("; final iteration of each point", ""), to_threshold, others
             ),
         )
 
@@ -459,7 +474,7 @@ def report_sweep(
                     f"the iterations until the settled error is below {to_threshold:g} rad on every joint "
                     f"(ailc report --iterations-to changes it)."
                 ],
-                table=comparison_table(rows, axes, to_threshold),
+                table=comparison_table(rows, axes, to_threshold, others),
                 figures=entries["compare"],
             )
         )

@@ -276,6 +276,11 @@ def flatten_partial(partial: dict[str, Any], prefix: str = "") -> dict[str, Any]
     return out
 
 
+def variant_keys(axes: dict[str, dict[str, dict[str, Any]]]) -> set[str]:
+    """Every dotted key some variant of ``axes`` sets (the variant's name stands for these values)."""
+    return {key for variants in axes.values() for partial in variants.values() for key in flatten_partial(partial)}
+
+
 def check_axis_names(axes: dict[str, dict[str, dict[str, Any]]], keys: Iterable[str]) -> None:
     """Refuse an axis or variant without a name, and an axis named like another column of the summary.
 
