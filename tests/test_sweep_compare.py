@@ -412,3 +412,47 @@ def test_the_table_only_report_of_a_comparison_names_points_by_their_variants(co
     header = out.splitlines()[0].split()
     assert header[:3] == ["point", "controller", "scenario"], header
     assert '"computed_torque"' not in out and "null" not in out and " ct " in out
+
+
+def test_file_names_in_variants_set_and_grid_are_relative_to_the_sweep_file(tmp_path, monkeypatch):
+    folder = tmp_path / "sweeps"
+    folder.mkdir()
+    t = np.arange(0, 0.6 + 1e-12, 1e-3)
+    np.save(folder / "sine.npy", np.column_stack([t, np.sin(t), np.sin(t)]))
+    np.save(folder / "cosine.npy", np.column_stack([t, np.cos(t), np.cos(t)]))
+    axes = {"reference": {"sine": {"reference": {"kind": "table", "path": "sine.npy"}}}}
+    robot = {"controller": {"ailc": {}, "heavy": {"plant": {"from": "../robots/arm.yaml"}}}}
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "arm.yaml").write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m2": 6.0}}))
+    cases = [
+        {"axes": axes},
+        {"axes": robot},
+        {"axes": {}, "set": {**SHORT, "reference": {"kind": "table", "path": "sine.npy"}}},
+        {
+            "axes": {},
+            "set": {**SHORT, "reference": {"kind": "table", "path": "sine.npy"}},
+            "grid": {"reference.path": ["sine.npy", "cosine.npy"]},
+        },
+    ]
+    paths = []
+    for k, extra in enumerate(cases):
+        path = sweep_file(folder, **extra).rename(folder / f"s{k}.yaml")
+        paths.append(path)
+    monkeypatch.chdir(tmp_path)  # neither file is here
+    for path in paths:
+        plan = plan_sweep(load_sweep_file(path))
+        assert not plan.invalid, [p.error for p in plan.invalid]
+    assert plan.points[1].cfg.reference.path == str((folder / "cosine.npy").resolve())
+    assert plan_sweep(load_sweep_file(paths[1])).points[1].cfg.plant.m2 == 6.0
+    result = runner.invoke(app, ["sweep", str(paths[0].relative_to(tmp_path)), "-o", "out", "--dry-run"])
+    assert result.exit_code == 0, cli_output(result)
+
+
+def test_a_variant_naming_a_robot_file_replaces_the_base_plant_with_the_files(tmp_path):
+    """Like another kind: the base's plant values (m1 = 10) must not override the robot file's."""
+    robot = tmp_path / "arm.yaml"
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
+    axes = {"plant": {"paper": {}, "light": {"plant": {"from": str(robot), "m2": 6.0}}}}
+    points = plan_sweep(load_sweep_file(sweep_file(tmp_path, axes=axes))).points
+    assert (points[0].cfg.plant.m1, points[0].cfg.plant.m2) == (10.0, 5.0)
+    assert (points[1].cfg.plant.m1, points[1].cfg.plant.m2) == (3.0, 6.0)

@@ -31,7 +31,7 @@ from ..interrupts import sigterm_as_keyboard_interrupt
 from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
 from .executor import Executor
 from .plan import Point, estimate, format_values
-from .spec import SweepError, is_sweep_file, spec_from_dict, spec_from_options
+from .spec import SweepError, is_sweep_file, rooted, spec_from_dict, spec_from_options
 from .tasks import PointResult
 
 console = Console(highlight=False)
@@ -301,10 +301,11 @@ def sweep_command(
                 )
             spec = spec_from_dict(data, str(target), target.parent)  # the file as written, checked first
             if set_:
-                sets = dict(spec.set)
+                sets = dict(spec.set)  # the file's file names are absolute by now; --set's are the shell's
                 for text in set_:
                     parts, value = parse_override(text)
-                    sets[".".join(parts)] = value
+                    key = ".".join(parts)
+                    sets[key] = rooted(key, value, Path.cwd())
                 spec = spec_from_dict({**data, "set": sets}, str(target), target.parent)
         else:
             spec = spec_from_options(target, grid, zip_, set_)

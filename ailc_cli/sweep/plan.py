@@ -136,16 +136,23 @@ def point_config(base_raw: dict[str, Any], values: dict[str, Any]) -> Experiment
     ConfigError
     """
     data = json.loads(json.dumps(base_raw))
-    # a block's kind first: another kind replaces the base's block (its keys belong to the base's kind)
-    for key, value in sorted(values.items(), key=lambda kv: kv[0].count(".") != 1 or not kv[0].endswith(".kind")):
+    # a block's kind first: another kind replaces the base's block (its keys belong to the base's kind);
+    # then a robot file (plant.from), which replaces the base's plant block too (the file's values, not the base's)
+    for key, value in sorted(values.items(), key=lambda kv: _BLOCK_ORDER.get(kv[0].split(".", 1)[-1], 2)):
         parts = key.split(".")
         if len(parts) == 2 and parts[1] == "kind" and parts[0] in DEFAULT_KINDS:
             block = data.get(parts[0])
             current = block.get("kind", DEFAULT_KINDS[parts[0]]) if isinstance(block, dict) else None
             if current != value:
                 data[parts[0]] = {}
+        if key == "plant.from":
+            data["plant"] = {}
         set_dotted(data, parts, value)
     return load_config(data=data)
+
+
+#: Keys applied before the others in :func:`point_config` (by their part after the block's name).
+_BLOCK_ORDER = {"kind": 0, "from": 1}
 
 
 def known_hashes(cfg: ExperimentConfig) -> list[str]:

@@ -49,6 +49,8 @@ from ..config.loader import format_location, parse_override, read_yaml
 from ..errors import AilcUserError
 
 SEED_KEY = "initial_conditions.random.seed"
+#: Config keys whose value names a file: relative to the sweep file in ``set``, ``grid``, ``zip`` and variants.
+PATH_KEYS = ("reference.path", "plant.from")
 DEFAULT_THRESHOLD = 1.0e-5
 #: B5: ``iterations_to`` counts iterations until every joint's settled error is below this, rad.
 DEFAULT_ITERATIONS_TO = 1.0e-3
@@ -333,8 +335,25 @@ def is_sweep_file(data: dict[str, Any]) -> bool:
     return "base" in data
 
 
+def rooted(key: str, value: Any, folder: Path) -> Any:
+    """``value`` of dotted ``key`` with the relative file names of :data:`PATH_KEYS` made absolute against ``folder``.
+
+    A mapping is searched too (``reference: {kind: table, path: t.csv}``); other values are returned as they are.
+    """
+    if isinstance(value, dict):
+        return {k: rooted(f"{key}.{k}" if key else str(k), v, folder) for k, v in value.items()}
+    if key in PATH_KEYS and isinstance(value, str) and value and not Path(value).is_absolute():
+        return str((folder / value).resolve())
+    return value
+
+
 def spec_from_dict(data: dict[str, Any], source: str, relative_to: Path | None = None) -> SweepSpec:
-    """Validate sweep-file data; make ``base`` and ``output`` relative to ``relative_to``."""
+    """Validate sweep-file data; make its paths relative to ``relative_to`` (the sweep file's folder).
+
+    ``base``, ``output`` and the file names of :data:`PATH_KEYS` in ``set``,
+    ``grid``, ``zip`` and the variants (a table reference's ``path``, a
+    robot file's ``plant.from``) are read relative to ``relative_to``.
+    """
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
@@ -343,6 +362,13 @@ def spec_from_dict(data: dict[str, Any], source: str, relative_to: Path | None =
         spec.base = str(relative_to / spec.base)
         if spec.output is not None:
             spec.output = str(relative_to / spec.output)
+        spec.set = {k: rooted(k, v, relative_to) for k, v in spec.set.items()}
+        spec.grid = {k: [rooted(k, v, relative_to) for v in vs] for k, vs in spec.grid.items()}
+        spec.zip = [{k: [rooted(k, v, relative_to) for v in vs] for k, vs in g.items()} for g in spec.zip_groups]
+        spec.axes = {
+            axis: {name: rooted("", partial, relative_to) for name, partial in variants.items()}
+            for axis, variants in spec.axes.items()
+        }
     spec.check_keys()
     return spec
 
