@@ -456,3 +456,24 @@ def test_a_variant_naming_a_robot_file_replaces_the_base_plant_with_the_files(tm
     points = plan_sweep(load_sweep_file(sweep_file(tmp_path, axes=axes))).points
     assert (points[0].cfg.plant.m1, points[0].cfg.plant.m2) == (10.0, 5.0)
     assert (points[1].cfg.plant.m1, points[1].cfg.plant.m2) == (3.0, 6.0)
+
+
+@pytest.mark.parametrize("key", ["iterations_to", "threshold"])
+@pytest.mark.parametrize("value", [math.inf, math.nan, 0.0])
+def test_a_sweep_file_threshold_that_is_not_positive_and_finite_is_refused(tmp_path, key, value):
+    with pytest.raises(SweepError, match=rf"{key}: .* is not a positive finite number\. Fix:"):
+        load_sweep_file(sweep_file(tmp_path, **{key: value}))
+
+
+@pytest.mark.parametrize("text", ["inf", "1e400", "nan", "abc", "0"])
+def test_a_threshold_option_that_is_not_a_positive_finite_number_is_one_paragraph(compared, tmp_path, text):
+    for args, option in (
+        (["report", str(compared), "-o", str(tmp_path / "r"), "--iterations-to", text], "--iterations-to"),
+        (["sweep", "--resume", str(compared), "--threshold", text], "--threshold"),
+    ):
+        result = runner.invoke(app, args)
+        out = cli_output(result)
+        assert result.exit_code == 2, out
+        assert out.startswith(f"error: {option} ") and "Fix:" in out, out
+        assert "Traceback" not in out and "╭" not in out  # not Typer's box
+    assert not (tmp_path / "r").exists()

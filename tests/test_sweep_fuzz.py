@@ -199,7 +199,7 @@ def test_the_strategies_reach_valid_sweeps_too():
         f = d / "s.yaml"
         f.write_text(
             yaml.safe_dump(
-                {"base": str(PAPER), "grid": {"controller.adaptation.gamma1": [0.0, 1.0]}, "threshold": math.inf}
+                {"base": str(PAPER), "grid": {"controller.adaptation.gamma1": [0.0, 1.0]}, "threshold": 1.0e300}
             )
         )
         result = runner.invoke(app, ["sweep", str(f), *CAPS, "-o", str(d / "out")])

@@ -139,7 +139,7 @@ def report_command(
     ] = None,
     dpi: Annotated[int, typer.Option("--dpi", help="Resolution of raster figures (150 to 1200).")] = 150,
     iterations_to: Annotated[
-        float | None,
+        str | None,
         typer.Option(
             "--iterations-to",
             help="Sweep folders: threshold (rad) of iterations_to, the iterations until the "
@@ -154,7 +154,9 @@ def report_command(
     """
     if any(is_sweep_folder(p) for p in paths):
         _check_sweep_options(paths, iteration, compare, label)
-        _report_sweep(paths[0], output, fmt, table_only, dpi, iterations_to)
+        from ..sweep.spec import parse_threshold
+
+        _report_sweep(paths[0], output, fmt, table_only, dpi, parse_threshold(iterations_to, "--iterations-to", "1e-3"))
         return
     if compare:
         if iteration is not None:

@@ -31,7 +31,7 @@ from ..interrupts import sigterm_as_keyboard_interrupt
 from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
 from .executor import Executor
 from .plan import Point, estimate, format_values
-from .spec import SweepError, is_sweep_file, rooted, spec_from_dict, spec_from_options
+from .spec import SweepError, is_sweep_file, parse_threshold, rooted, spec_from_dict, spec_from_options
 from .tasks import PointResult
 
 console = Console(highlight=False)
@@ -263,7 +263,7 @@ def sweep_command(
         typer.Option("--ratio", help="With --converge: step ratio between levels [default: 2].", show_default=False),
     ] = None,
     threshold: Annotated[
-        float | None,
+        str | None,
         typer.Option(
             "--threshold",
             help="Threshold on int ephi^2 (summed over joints) for first_iter_int_ephi_sq_below "
@@ -282,8 +282,7 @@ def sweep_command(
     """
     grid, zip_, set_ = grid or [], zip_ or [], set_ or []
     _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers)
-    if threshold is not None and not threshold > 0:
-        raise SweepError(f"--threshold {threshold}: must be positive. Fix: e.g. --threshold 1e-5.")
+    threshold_value = parse_threshold(threshold, "--threshold", "1e-5")
     from .executors import default_workers
 
     n_workers = workers or default_workers()
@@ -322,7 +321,7 @@ def sweep_command(
             "--levels and --ratio."
         )
     prepared = prepare_sweep(
-        spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold, converge=study
+        spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold_value, converge=study
     )
     if prepared.manifest.definition.get("converge") and executor is not ExecutorKind.local:
         raise SweepError(

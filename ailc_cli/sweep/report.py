@@ -332,8 +332,10 @@ def _varying(rows: list[Row], keys: list[str]) -> list[str]:
 def iterations_to_threshold(manifest, override: float | None = None) -> float:
     """The threshold of ``iterations_to``: the report's option, else the sweep file's, else 1e-3 rad (B5)."""
     if override is not None:
-        if not override > 0:
-            raise AilcUserError(f"--iterations-to {override}: must be a positive error in rad. Fix: e.g. 1e-3.")
+        if not (np.isfinite(override) and override > 0):
+            raise AilcUserError(
+                f"--iterations-to {override}: must be a positive finite error in rad. Fix: e.g. --iterations-to 1e-3."
+            )
         return float(override)
     return float(manifest.iterations_to)
 

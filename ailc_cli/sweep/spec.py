@@ -37,13 +37,14 @@ values to the base config and validates every point.
 from __future__ import annotations
 
 import itertools
+import math
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..config.loader import format_location, parse_override, read_yaml
 from ..errors import AilcUserError
@@ -76,6 +77,8 @@ class Repeat(BaseModel):
 
 
 Values = list[Any]
+#: A positive, finite threshold (``.inf`` would count every iteration as below it).
+Threshold = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 ZipGroup = dict[str, Values]
 
 _NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
@@ -125,8 +128,8 @@ class SweepSpec(BaseModel):
     axes: dict[str, dict[str, dict[str, Any]]] = Field(default_factory=dict)
     repeat: Repeat | int | None = None
     output: str | None = None
-    threshold: PositiveFloat | None = None
-    iterations_to: PositiveFloat | None = None
+    threshold: Threshold | None = None
+    iterations_to: Threshold | None = None
 
     @field_validator("axes")
     @classmethod
@@ -321,6 +324,8 @@ def _spec_error(exc: ValidationError, source: str) -> SweepError:
                 f"{field}: unknown key. Fix: a sweep file has only {', '.join(names[:-1])} and {names[-1]}; "
                 "put config keys under set or grid as dotted keys."
             )
+        elif err["type"] in ("finite_number", "greater_than") and err["loc"][0] in ("threshold", "iterations_to"):
+            parts.append(f"{field}: {err['input']!r} is not a positive finite number. Fix: write e.g. 1.0e-3.")
         elif err["type"] == "missing":
             parts.append(f"{field}: is required. Fix: add it (base: path/to/config.yaml).")
         else:
@@ -389,6 +394,25 @@ def load_sweep_file(path: str | Path) -> SweepSpec:
 
 
 # ---------------------------------------------------------- command line
+def parse_threshold(text: str | None, option: str, example: str) -> float | None:
+    """A threshold option's text as a positive finite number (``None`` stays ``None``).
+
+    Raises
+    ------
+    SweepError
+        Text that is not a number, or a number that is not positive and finite.
+    """
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise SweepError(f"{option} {text!r} is not a number. Fix: e.g. {option} {example}.") from None
+    if not (math.isfinite(value) and value > 0):
+        raise SweepError(f"{option} {text}: must be a positive finite number. Fix: e.g. {option} {example}.")
+    return value
+
+
 def parse_values_option(text: str, option: str = "--grid") -> tuple[str, list[Any]]:
     """Parse ``key=v1,v2,...`` into the key and its YAML-parsed values.
 
