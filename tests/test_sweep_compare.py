@@ -22,9 +22,9 @@ from typer.testing import CliRunner
 
 from ailc_cli.cli import app
 from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_sweep
-from ailc_cli.sweep.plan import base_data, make_plan
-from ailc_cli.sweep.spec import SweepError, load_sweep_file, variant_labels
-from ailc_cli.sweep.summary import iterations_to
+from ailc_cli.sweep.plan import plan_sweep
+from ailc_cli.sweep.spec import SweepError, load_sweep_file
+from ailc_cli.sweep.summary import iterations_to, read_summary
 
 runner = CliRunner()
 SHORT = {"simulation.T": 0.3, "simulation.t_settle": 0.1, "simulation.iterations": 2}
@@ -46,7 +46,7 @@ def sweep_file(tmp_path: Path, **extra) -> Path:
 
 def test_axes_expand_to_the_product_and_a_new_kind_replaces_the_block(tmp_path):
     spec = load_sweep_file(sweep_file(tmp_path))
-    plan = make_plan(base_data(spec), spec.expand(), spec.axes)
+    plan = plan_sweep(spec)
     assert not plan.invalid
     names = [(p.labels["controller"], p.labels["scenario"]) for p in plan.points]
     assert names == [("ailc", "nominal"), ("ailc", "noise"), ("ct", "nominal"), ("ct", "noise")]
@@ -57,10 +57,23 @@ def test_axes_expand_to_the_product_and_a_new_kind_replaces_the_block(tmp_path):
     assert len({p.sha256 for p in plan.points}) == 4
 
 
-def test_variant_labels_pick_the_most_specific_match():
-    axes = {"g": {"plain": {}, "half": {"controller": {"adaptation": {"gamma1": 0.5}}}}}
-    assert variant_labels(axes, {"controller.adaptation.gamma1": 0.5}) == {"g": "half"}
-    assert variant_labels(axes, {"controller.adaptation.gamma1": 0}) == {"g": "plain"}
+def test_points_are_named_by_the_variants_they_were_expanded_from_not_by_their_resolved_values(tmp_path):
+    """A robot file's block replaces plant.from when the config resolves: its values no longer look like the
+    variant's, and the old guess named the point after the {} variant."""
+    robot = str(CONFIGS / "robots" / "paper_two_link.yaml")
+    axes = {"plant": {"nominal": {}, "heavy": {"plant": {"from": robot, "m2": 6.0}}}, "scenario": AXES["scenario"]}
+    spec = load_sweep_file(sweep_file(tmp_path, axes=axes))
+    plan = plan_sweep(spec)
+    assert [p.labels["plant"] for p in plan.points] == ["nominal", "nominal", "heavy", "heavy"]
+    assert plan.points[2].cfg.plant.m2 == 6.0
+    manifest = prepare_sweep(spec, tmp_path / "out").manifest  # what the summary's columns say
+    assert [e["labels"]["plant"] for e in manifest.points] == ["nominal", "nominal", "heavy", "heavy"]
+
+
+def test_two_empty_variants_are_named_apart_when_they_resolve_to_one_experiment(tmp_path):
+    axes = {"controller": {"a": {}, "b": {}}}
+    with pytest.raises(SweepError, match="Points controller=a and controller=b resolve to the same experiment"):
+        plan_sweep(load_sweep_file(sweep_file(tmp_path, axes=axes)))
 
 
 def test_a_variant_that_is_not_a_mapping_is_refused(tmp_path):
@@ -171,7 +184,7 @@ def _shipped(name: str, tmp_path: Path, keep: dict[str, list[str]] | None = None
 @pytest.mark.parametrize("name", ["paper.yaml", "puma560/compare.yaml"])
 def test_every_point_of_the_shipped_comparisons_validates(name, tmp_path):
     spec = _shipped(name, tmp_path)
-    plan = make_plan(base_data(spec), spec.expand(), spec.axes)
+    plan = plan_sweep(spec)
     assert not plan.invalid, [p.error for p in plan.invalid]
     assert len(plan.points) == 7 * 4
     assert {p.labels["controller"] for p in plan.points} == {
@@ -291,3 +304,176 @@ def test_the_step_check_script_refuses_sweeps_with_other_points(compared, tmp_pa
     assert "do not have the same points" in capsys.readouterr().err
     assert script.main([str(compared), str(tmp_path / "nowhere")]) == 2
     assert "sweep.yaml" in capsys.readouterr().err
+
+
+def test_the_summary_counts_iterations_to_with_the_sweep_files_threshold_also_on_resume(tmp_path):
+    """10 rad: every point is below it at its first iteration (the default 1e-3 would give -1)."""
+    out = tmp_path / "sweep"
+    result = runner.invoke(
+        app, ["sweep", str(sweep_file(tmp_path, iterations_to=10.0)), "-o", str(out), "--workers", "1"]
+    )
+    assert result.exit_code == 0, cli_output(result)
+    for rebuilt in (False, True):
+        if rebuilt:  # the summary is rebuilt by a resume, from the threshold the manifest recorded
+            (out / "summary.csv").unlink()
+            (out / "summary.h5").unlink()
+            result = runner.invoke(app, ["sweep", "--resume", str(out), "--workers", "1"])
+            assert result.exit_code == 0, cli_output(result)
+        with open(out / "summary.csv", newline="") as fh:
+            assert [r["iterations_to"] for r in csv.DictReader(fh)] == ["1"] * 4
+        assert read_summary(out / "summary.h5").attrs["iterations_to_threshold"] == 10.0
+
+
+@pytest.mark.parametrize(
+    ("axis", "clash"),
+    [
+        ("status", "the summary column 'status'"),
+        ("point_id", "the summary column 'point_id'"),
+        ("file", "the summary column 'file'"),
+        ("iterations_to", "the summary column 'iterations_to'"),
+        ("message", "the summary column 'message'"),
+        ("controller.kind", "the swept key 'controller.kind'"),
+        ("sup_abs_e_j1", "the metric column 'sup_abs_e_j1'"),
+    ],
+)
+def test_an_axis_named_like_a_summary_column_is_refused_when_the_file_is_loaded(tmp_path, axis, clash):
+    path = sweep_file(tmp_path, axes={"controller": AXES["controller"], axis: AXES["scenario"]})
+    with pytest.raises(SweepError, match=re.escape(f"Axis '{axis}' is named like {clash}")):
+        load_sweep_file(path)
+    result = runner.invoke(app, ["sweep", str(path), "-o", str(tmp_path / "out")])
+    out = cli_output(result)
+    assert result.exit_code == 2 and f"Axis '{axis}'" in out and "Fix:" in out and "Traceback" not in out
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("axes", "needle"),
+    [
+        ({"": AXES["scenario"]}, "An axis of the sweep has an empty name"),
+        ({"scenario": {"": {}, "noise": AXES["scenario"]["noise"]}}, "A variant of axis 'scenario' has an empty name"),
+    ],
+)
+def test_an_axis_or_variant_without_a_name_is_refused(tmp_path, axes, needle):
+    with pytest.raises(SweepError, match=needle):
+        load_sweep_file(sweep_file(tmp_path, axes=axes))
+
+
+def test_resuming_a_folder_whose_axis_clashes_with_a_column_is_refused_without_a_traceback(compared, tmp_path):
+    """A folder made before the check (its axis 'status' crashed every summary) gets one paragraph, exit 2."""
+    import shutil
+
+    folder = tmp_path / "old"
+    shutil.copytree(compared, folder)
+    text = (folder / "sweep.yaml").read_text().replace("scenario:", "status:")
+    (folder / "sweep.yaml").write_text(text)
+    result = runner.invoke(app, ["sweep", "--resume", str(folder)])
+    out = cli_output(result)
+    assert result.exit_code == 2, out
+    assert "Axis 'status' is named like the summary column 'status'" in out and "Traceback" not in out
+
+
+def test_points_of_axes_and_a_grid_are_named_by_their_variants_and_their_grid_values(tmp_path):
+    path = sweep_file(tmp_path, grid={"plant.m2": [5.0, 6.0]})
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["sweep", str(path), "-o", str(out), "--workers", "1"])
+    text = cli_output(result)
+    assert result.exit_code == 0, text
+    assert "controller=ct scenario=noise m2=5.0" in text and "controller=ct scenario=noise m2=6.0" in text
+    dry = runner.invoke(app, ["sweep", str(path), "-o", str(out), "--dry-run"])  # every point done: no estimate
+    assert dry.exit_code == 0 and re.search(r"controller\s.*scenario\s.*plant\.m2\s.*state", cli_output(dry))
+    result = runner.invoke(app, ["report", str(out), "-o", str(tmp_path / "r")])
+    assert result.exit_code == 0, cli_output(result)
+    md = (tmp_path / "r" / "report.md").read_text()
+    comparison = md.split("## Comparison", 1)[1].split("##", 1)[0]
+    header, _, *body = [line for line in comparison.splitlines() if line.startswith("|")]
+    assert header.startswith("| controller | scenario | m2 |")
+    assert len({tuple(line.split("|")[1:4]) for line in body}) == 8  # eight rows, eight names
+
+
+def test_invalid_points_of_axes_and_a_grid_are_listed_with_their_grid_values(tmp_path):
+    axes = {**AXES, "controller": {"bad_ct": {"controller": {"kind": "computed_torque", "Kp": -1.0}}}}
+    path = sweep_file(tmp_path, axes=axes, grid={"plant.m2": [5.0, 6.0]})
+    result = runner.invoke(app, ["sweep", str(path), "--dry-run", "-o", str(tmp_path / "out")])
+    out = cli_output(result)
+    assert result.exit_code == 2, out
+    for name in (
+        "scenario=nominal m2=5.0",
+        "scenario=noise m2=5.0",
+        "scenario=nominal m2=6.0",
+        "scenario=noise m2=6.0",
+    ):
+        assert f"[controller=bad_ct {name}]" in out
+
+
+def test_the_table_only_report_of_a_comparison_names_points_by_their_variants(compared):
+    result = runner.invoke(app, ["report", str(compared), "--table-only"])
+    out = cli_output(result)
+    assert result.exit_code == 0, out
+    header = out.splitlines()[0].split()
+    assert header[:3] == ["point", "controller", "scenario"], header
+    assert '"computed_torque"' not in out and "null" not in out and " ct " in out
+
+
+def test_file_names_in_variants_set_and_grid_are_relative_to_the_sweep_file(tmp_path, monkeypatch):
+    folder = tmp_path / "sweeps"
+    folder.mkdir()
+    t = np.arange(0, 0.6 + 1e-12, 1e-3)
+    np.save(folder / "sine.npy", np.column_stack([t, np.sin(t), np.sin(t)]))
+    np.save(folder / "cosine.npy", np.column_stack([t, np.cos(t), np.cos(t)]))
+    axes = {"reference": {"sine": {"reference": {"kind": "table", "path": "sine.npy"}}}}
+    robot = {"controller": {"ailc": {}, "heavy": {"plant": {"from": "../robots/arm.yaml"}}}}
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "arm.yaml").write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m2": 6.0}}))
+    cases = [
+        {"axes": axes},
+        {"axes": robot},
+        {"axes": {}, "set": {**SHORT, "reference": {"kind": "table", "path": "sine.npy"}}},
+        {
+            "axes": {},
+            "set": {**SHORT, "reference": {"kind": "table", "path": "sine.npy"}},
+            "grid": {"reference.path": ["sine.npy", "cosine.npy"]},
+        },
+    ]
+    paths = []
+    for k, extra in enumerate(cases):
+        path = sweep_file(folder, **extra).rename(folder / f"s{k}.yaml")
+        paths.append(path)
+    monkeypatch.chdir(tmp_path)  # neither file is here
+    for path in paths:
+        plan = plan_sweep(load_sweep_file(path))
+        assert not plan.invalid, [p.error for p in plan.invalid]
+    assert plan.points[1].cfg.reference.path == str((folder / "cosine.npy").resolve())
+    assert plan_sweep(load_sweep_file(paths[1])).points[1].cfg.plant.m2 == 6.0
+    result = runner.invoke(app, ["sweep", str(paths[0].relative_to(tmp_path)), "-o", "out", "--dry-run"])
+    assert result.exit_code == 0, cli_output(result)
+
+
+def test_a_variant_naming_a_robot_file_replaces_the_base_plant_with_the_files(tmp_path):
+    """Like another kind: the base's plant values (m1 = 10) must not override the robot file's."""
+    robot = tmp_path / "arm.yaml"
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
+    axes = {"plant": {"paper": {}, "light": {"plant": {"from": str(robot), "m2": 6.0}}}}
+    points = plan_sweep(load_sweep_file(sweep_file(tmp_path, axes=axes))).points
+    assert (points[0].cfg.plant.m1, points[0].cfg.plant.m2) == (10.0, 5.0)
+    assert (points[1].cfg.plant.m1, points[1].cfg.plant.m2) == (3.0, 6.0)
+
+
+@pytest.mark.parametrize("key", ["iterations_to", "threshold"])
+@pytest.mark.parametrize("value", [math.inf, math.nan, 0.0])
+def test_a_sweep_file_threshold_that_is_not_positive_and_finite_is_refused(tmp_path, key, value):
+    with pytest.raises(SweepError, match=rf"{key}: .* is not a positive finite number\. Fix:"):
+        load_sweep_file(sweep_file(tmp_path, **{key: value}))
+
+
+@pytest.mark.parametrize("text", ["inf", "1e400", "nan", "abc", "0"])
+def test_a_threshold_option_that_is_not_a_positive_finite_number_is_one_paragraph(compared, tmp_path, text):
+    for args, option in (
+        (["report", str(compared), "-o", str(tmp_path / "r"), "--iterations-to", text], "--iterations-to"),
+        (["sweep", "--resume", str(compared), "--threshold", text], "--threshold"),
+    ):
+        result = runner.invoke(app, args)
+        out = cli_output(result)
+        assert result.exit_code == 2, out
+        assert out.startswith(f"error: {option} ") and "Fix:" in out, out
+        assert "Traceback" not in out and "╭" not in out  # not Typer's box
+    assert not (tmp_path / "r").exists()

@@ -31,7 +31,7 @@ from ..interrupts import sigterm_as_keyboard_interrupt
 from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
 from .executor import Executor
 from .plan import Point, estimate, format_values
-from .spec import SweepError, is_sweep_file, spec_from_dict, spec_from_options
+from .spec import SweepError, is_sweep_file, parse_threshold, rooted, spec_from_dict, spec_from_options
 from .tasks import PointResult
 
 console = Console(highlight=False)
@@ -74,8 +74,10 @@ class ConsoleEvents(SweepEvents):
             transient=False,
         )
         self.bar: TaskID | None = None
+        self.variant_keys: set[str] = set()
 
     def started(self, prepared: Prepared, executor_description: str) -> None:
+        self.variant_keys = prepared.manifest.variant_keys
         total = len(prepared.points)
         console.print(
             f"[bold]sweep[/] {prepared.sweep_dir}: {total} points, {prepared.done} already finished, "
@@ -91,7 +93,7 @@ class ConsoleEvents(SweepEvents):
             f"[{finished:>{width}}/{total}] ",
             (f"{result.status:<11}", style),
             f" {point.id}  ",
-            format_values(point.values, point.labels),
+            format_values(point.values, point.labels, self.variant_keys),
             "  ",
         )
         if result.ok:
@@ -109,22 +111,27 @@ class ConsoleEvents(SweepEvents):
 
 def _print_skipped(prepared: Prepared) -> None:
     """The invalid points ``--skip-invalid`` leaves out, each with its reason (on stderr)."""
+    shown = prepared.manifest.variant_keys
     for p in prepared.invalid:
-        err_console.print(Text.assemble(("skipped invalid: ", "yellow"), f"[{p.describe()}] {p.error}"), soft_wrap=True)
+        err_console.print(
+            Text.assemble(("skipped invalid: ", "yellow"), f"[{p.describe(shown)}] {p.error}"), soft_wrap=True
+        )
 
 
 def _print_dry_run(prepared: Prepared, workers: int) -> None:
-    keys = prepared.manifest.keys
-    axes = list(prepared.manifest.definition.get("axes") or {})
+    manifest = prepared.manifest
+    axes = list(manifest.definition.get("axes") or {})
+    # a sweep with axes lists its points by their variants, then the keys no variant sets
+    keys = [k for k in manifest.keys if k not in manifest.variant_keys]
     table = Table(title=f"Sweep {prepared.sweep_dir}: {len(prepared.points)} points (dry run, nothing written)")
     table.add_column("point")
-    for k in axes or keys:  # a sweep with axes lists its points by their variants
+    for k in [*axes, *keys]:
         table.add_column(k)
     table.add_column("state")
     run_ids = {p.id for p in prepared.to_run}
-    for e in prepared.manifest.points:
+    for e in manifest.points:
         state = "to run" if e["id"] in run_ids else f"done ({e['status']})"
-        cells = [e.get("labels", {}).get(a, "?") for a in axes] if axes else [str(e["values"].get(k)) for k in keys]
+        cells = [e.get("labels", {}).get(a, "?") for a in axes] + [str(e["values"].get(k)) for k in keys]
         table.add_row(e["id"], *[escape(c) for c in cells], state)
     console.print(table)
     _print_skipped(prepared)
@@ -256,7 +263,7 @@ def sweep_command(
         typer.Option("--ratio", help="With --converge: step ratio between levels [default: 2].", show_default=False),
     ] = None,
     threshold: Annotated[
-        float | None,
+        str | None,
         typer.Option(
             "--threshold",
             help="Threshold on int ephi^2 (summed over joints) for first_iter_int_ephi_sq_below "
@@ -275,8 +282,7 @@ def sweep_command(
     """
     grid, zip_, set_ = grid or [], zip_ or [], set_ or []
     _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers)
-    if threshold is not None and not threshold > 0:
-        raise SweepError(f"--threshold {threshold}: must be positive. Fix: e.g. --threshold 1e-5.")
+    threshold_value = parse_threshold(threshold, "--threshold", "1e-5")
     from .executors import default_workers
 
     n_workers = workers or default_workers()
@@ -294,10 +300,11 @@ def sweep_command(
                 )
             spec = spec_from_dict(data, str(target), target.parent)  # the file as written, checked first
             if set_:
-                sets = dict(spec.set)
+                sets = dict(spec.set)  # the file's file names are absolute by now; --set's are the shell's
                 for text in set_:
                     parts, value = parse_override(text)
-                    sets[".".join(parts)] = value
+                    key = ".".join(parts)
+                    sets[key] = rooted(key, value, Path.cwd())
                 spec = spec_from_dict({**data, "set": sets}, str(target), target.parent)
         else:
             spec = spec_from_options(target, grid, zip_, set_)
@@ -314,7 +321,7 @@ def sweep_command(
             "--levels and --ratio."
         )
     prepared = prepare_sweep(
-        spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold, converge=study
+        spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold_value, converge=study
     )
     if prepared.manifest.definition.get("converge") and executor is not ExecutorKind.local:
         raise SweepError(
@@ -382,7 +389,7 @@ def _print_result(result) -> None:
         for e in result.failures:
             table.add_row(
                 e["id"],
-                escape(format_values(e["values"], e.get("labels"))),
+                escape(format_values(e["values"], e.get("labels"), result.manifest.variant_keys)),
                 e["status"],
                 escape(e.get("message") or ""),
             )

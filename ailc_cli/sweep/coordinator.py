@@ -37,15 +37,14 @@ from .plan import (
     InvalidPoint,
     Plan,
     Point,
-    base_data,
     check_invalid,
     format_values,
     known_hashes,
-    make_plan,
+    plan_sweep,
     point_config,
     seed_warning,
 )
-from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, variant_labels
+from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, check_axis_names
 from .summary import build_rows, read_point_file, write_csv, write_h5
 from .tasks import PointResult, PointTask
 
@@ -242,7 +241,7 @@ def prepare_sweep(
             manifest.threshold = threshold
     else:
         if plan is None:
-            plan = make_plan(base_data(spec), spec.expand(), spec.axes)
+            plan = plan_sweep(spec)
         base_raw = plan.base_raw
         check_invalid(plan, skip_invalid)
         invalid = plan.invalid
@@ -280,9 +279,12 @@ def prepare_sweep(
             if old is not None:
                 manifest.points = existing.points
                 points = _rebuild(manifest, base_raw, warnings, sweep_dir)
-        current = {p.sha256 for p in points.values()}  # a point kept under an older hash is not added again
+        current = {p.sha256: p for p in points.values()}  # a point kept under an older hash is not added again
         for p in plan.points:
-            if p.id not in points and p.sha256 not in current:
+            known = points.get(p.id) or current.get(p.sha256)
+            if known is not None:
+                known.labels = p.labels  # named by this sweep's variants (the stored names of a renamed variant)
+            else:
                 points[p.id] = p
                 manifest.points.append(_entry(p, keys))
                 added += 1
@@ -291,12 +293,16 @@ def prepare_sweep(
     from ..convergence.sweep import settle_converge
 
     settle_converge(manifest, existing, converge, resuming=spec is None)
-    # every key for every point, taken from its config (old points gain new keys)
     axes = manifest.definition.get("axes") or {}
+    check_axis_names(axes, manifest.keys)  # also against the keys of earlier sweeps in this folder
+    # every key for every point, taken from its config (old points gain new keys)
     for e in manifest.points:
-        e["values"] = point_values(points[e["id"]].cfg, manifest.keys)
+        point = points[e["id"]]
+        e["values"] = point_values(point.cfg, manifest.keys)
         if axes:  # the variant of every axis, by name: what listings and the summary call the point
-            e["labels"] = variant_labels(axes, e["values"])
+            # from the expansion, or the manifest for a point this sweep does not list ("" for an axis it lacks)
+            point.labels = {axis: point.labels.get(axis, "") for axis in axes}
+            e["labels"] = dict(point.labels)
 
     to_run, resume = [], set()
     for e in manifest.points:
@@ -412,15 +418,20 @@ def _make_durable(sweep_dir: Path, file: str) -> None:
 
 
 def write_summary(sweep_dir: Path, manifest: Manifest) -> list:
-    """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files."""
-    rows = build_rows(manifest.points, sweep_dir, manifest.threshold)
+    """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files.
+
+    Both thresholds are the manifest's (``threshold``, and the sweep file's
+    ``iterations_to``); ``summary.h5`` records them as attributes.
+    """
+    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, manifest.iterations_to)
     write_csv(rows, manifest.keys, sweep_dir / "summary.csv")
-    write_h5(
-        rows,
-        manifest.keys,
-        sweep_dir / "summary.h5",
-        {"threshold": manifest.threshold, "base_sha256": manifest.base_sha256, "base_path": manifest.base_path},
-    )
+    attrs = {
+        "threshold": manifest.threshold,
+        "iterations_to_threshold": manifest.iterations_to,
+        "base_sha256": manifest.base_sha256,
+        "base_path": manifest.base_path,
+    }
+    write_h5(rows, manifest.keys, sweep_dir / "summary.h5", attrs)
     return rows
 
 

@@ -28,8 +28,8 @@ fastest. A variant is a partial config: its leaves become dotted keys of the
 point (like a zip group that advances together), and a variant that names
 another ``kind`` for a block (``controller``, ``plant``, ``reference``)
 replaces that block of the base instead of merging into it. Each point's
-variant names (:func:`variant_labels`) name it in listings and label the
-summary's columns. Nothing here
+variant names (:meth:`SweepSpec.expand_named`) name it in listings and label
+the summary's columns. Nothing here
 knows about experiment configs: :mod:`ailc_cli.sweep.plan` applies the
 values to the base config and validates every point.
 """
@@ -37,18 +37,21 @@ values to the base config and validates every point.
 from __future__ import annotations
 
 import itertools
+import math
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..config.loader import format_location, parse_override, read_yaml
 from ..errors import AilcUserError
 
 SEED_KEY = "initial_conditions.random.seed"
+#: Config keys whose value names a file: relative to the sweep file in ``set``, ``grid``, ``zip`` and variants.
+PATH_KEYS = ("reference.path", "plant.from")
 DEFAULT_THRESHOLD = 1.0e-5
 #: B5: ``iterations_to`` counts iterations until every joint's settled error is below this, rad.
 DEFAULT_ITERATIONS_TO = 1.0e-3
@@ -74,6 +77,8 @@ class Repeat(BaseModel):
 
 
 Values = list[Any]
+#: A positive, finite threshold (``.inf`` would count every iteration as below it).
+Threshold = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 ZipGroup = dict[str, Values]
 
 _NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
@@ -102,12 +107,16 @@ class SweepSpec(BaseModel):
         Dotted keys to lists of values, combined as a Cartesian product.
     zip : list of dict
         Groups of dotted keys whose lists advance together.
+    axes : dict
+        Axis name -> variant name -> partial config.
     repeat : Repeat or None
         Seeds for ``initial_conditions.random.seed``.
     output : str or None
         Sweep directory.
     threshold : float or None
         Threshold of ``first_iter_int_ephi_sq_below``.
+    iterations_to : float or None
+        Threshold (rad) of the summary's ``iterations_to``.
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -119,8 +128,8 @@ class SweepSpec(BaseModel):
     axes: dict[str, dict[str, dict[str, Any]]] = Field(default_factory=dict)
     repeat: Repeat | int | None = None
     output: str | None = None
-    threshold: PositiveFloat | None = None
-    iterations_to: PositiveFloat | None = None
+    threshold: Threshold | None = None
+    iterations_to: Threshold | None = None
 
     @field_validator("axes")
     @classmethod
@@ -178,15 +187,26 @@ class SweepSpec(BaseModel):
 
     @property
     def keys(self) -> list[str]:
-        """Every swept key, in expansion order (grid, zip groups, seed)."""
-        keys = list(self.grid)
-        for group in self.zip_groups:
-            keys.extend(group)
-        for variants in self.axes.values():
-            keys.extend(dict.fromkeys(k for partial in variants.values() for k in flatten_partial(partial)))
+        """Every swept key, in expansion order (grid, zip groups, axes, seed)."""
+        return list(self.key_sources())
+
+    def key_sources(self) -> dict[str, list[str]]:
+        """Every swept key, in expansion order, with what sweeps it (``grid``, ``zip``, ``axis 'a'``, ``repeat``).
+
+        A key with more than one source is swept twice (:meth:`check_keys` refuses it).
+        """
+        sources: dict[str, list[str]] = {}
+        groups = self.zip_groups
+        parts: list[tuple[str, list[str]]] = [("grid", list(self.grid))]
+        parts += [("zip" if len(groups) == 1 else f"zip group {i + 1}", list(g)) for i, g in enumerate(groups)]
+        for axis, variants in self.axes.items():
+            parts.append((f"axis '{axis}'", [k for partial in variants.values() for k in flatten_partial(partial)]))
         if self.repeat is not None:
-            keys.append(SEED_KEY)
-        return keys
+            parts.append(("repeat", [SEED_KEY]))
+        for where, keys in parts:
+            for key in dict.fromkeys(keys):  # the variants of one axis may all set a key: one source
+                sources.setdefault(key, []).append(where)
+        return sources
 
     def check_keys(self) -> None:
         """Refuse a key swept twice, or both swept and set.
@@ -195,16 +215,17 @@ class SweepSpec(BaseModel):
         ------
         SweepError
         """
-        seen: set[str] = set()
-        for key in self.keys:
+        sources = self.key_sources()
+        for key, where in sources.items():
             if not key or any(not part for part in key.split(".")):
                 raise SweepError(f"Sweep key '{key}' is not a dotted config key. Fix: write e.g. controller.lam.")
-            if key in seen:
-                where = "repeat sets it" if key == SEED_KEY else "it appears twice in grid/zip"
+            if len(where) > 1:
                 raise SweepError(
-                    f"Sweep key '{key}' is swept more than once ({where}). Fix: give each key in one place."
+                    f"Sweep key '{key}' is swept more than once (by {' and by '.join(where)}). "
+                    "Fix: give each key in one place."
                 )
-            seen.add(key)
+        check_axis_names(self.axes, sources)
+        seen = set(sources)
         clash = seen & set(self.set)
         if clash:
             raise SweepError(
@@ -217,23 +238,34 @@ class SweepSpec(BaseModel):
 
         A sweep without grid, zip or repeat is one point: the base itself.
         """
+        return [values for values, _ in self.expand_named()]
+
+    def expand_named(self) -> list[tuple[dict[str, Any], dict[str, str]]]:
+        """The points as in :meth:`expand`, each with its variant of every axis: ``(values, labels)``.
+
+        ``labels`` maps axis name to variant name (empty without axes). The
+        names come from the expansion itself, so a variant whose values are
+        rewritten when the config is resolved keeps its name.
+        """
         self.check_keys()
-        axes: list[list[dict[str, Any]]] = []
-        for key, values in self.grid.items():
-            axes.append([{key: v} for v in values])
+        parts: list[list[tuple[dict[str, Any], dict[str, str]]]] = []
+        for key, listed in self.grid.items():
+            parts.append([({key: v}, {}) for v in listed])
         for group in self.zip_groups:
             n = len(next(iter(group.values())))
-            axes.append([{k: vals[i] for k, vals in group.items()} for i in range(n)])
-        for variants in self.axes.values():
-            axes.append([flatten_partial(partial) for partial in variants.values()])
+            parts.append([({k: vals[i] for k, vals in group.items()}, {}) for i in range(n)])
+        for axis, variants in self.axes.items():
+            parts.append([(flatten_partial(partial), {axis: name}) for name, partial in variants.items()])
         if isinstance(self.repeat, Repeat):  # a count was made a Repeat by the validator
-            axes.append([{SEED_KEY: s} for s in self.repeat.seeds])
+            parts.append([({SEED_KEY: s}, {}) for s in self.repeat.seeds])
         points = []
-        for combo in itertools.product(*axes):
-            point: dict[str, Any] = {}
-            for part in combo:
-                point.update(part)
-            points.append(point)
+        for combo in itertools.product(*parts):
+            values: dict[str, Any] = {}
+            labels: dict[str, str] = {}
+            for part_values, part_labels in combo:
+                values.update(part_values)
+                labels.update(part_labels)
+            points.append((values, labels))
         return points
 
 
@@ -249,27 +281,36 @@ def flatten_partial(partial: dict[str, Any], prefix: str = "") -> dict[str, Any]
     return out
 
 
-def variant_labels(axes: dict[str, dict[str, dict[str, Any]]], values: dict[str, Any]) -> dict[str, str]:
-    """The variant of every axis that a point's values match (its leaves all equal), by axis name.
+def variant_keys(axes: dict[str, dict[str, dict[str, Any]]]) -> set[str]:
+    """Every dotted key some variant of ``axes`` sets (the variant's name stands for these values)."""
+    return {key for variants in axes.values() for partial in variants.values() for key in flatten_partial(partial)}
 
-    The most specific match wins (a variant with more keys; ``nominal: {}``
-    matches anything). ``""`` when none does (a point of an older sweep).
+
+def check_axis_names(axes: dict[str, dict[str, dict[str, Any]]], keys: Iterable[str]) -> None:
+    """Refuse an axis or variant without a name, and an axis named like another column of the summary.
+
+    The summary has a column per axis beside ``point_id``, the swept keys,
+    ``status``, ... and the metrics; an axis of one of those names would give
+    it two columns of one name, which ``summary.h5`` cannot hold.
+
+    Raises
+    ------
+    SweepError
     """
-    labels = {}
+    from .summary import column_clash  # the summary's columns; that module imports this one
+
+    keys = list(keys)
     for axis, variants in axes.items():
-        best, size = "", -1
-        for name, partial in variants.items():
-            leaves = flatten_partial(partial)
-            if all(_same(values.get(k), v) for k, v in leaves.items()) and len(leaves) > size:
-                best, size = name, len(leaves)
-        labels[axis] = best
-    return labels
-
-
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
-        return float(a) == float(b)
-    return a == b
+        if not axis.strip():
+            raise SweepError("An axis of the sweep has an empty name. Fix: name it, e.g. controller or scenario.")
+        if any(not name.strip() for name in variants):
+            raise SweepError(f"A variant of axis '{axis}' has an empty name. Fix: name it, e.g. pd or nominal.")
+        clash = column_clash(axis, keys)
+        if clash is not None:
+            raise SweepError(
+                f"Axis '{axis}' is named like {clash}, and the summary gives every axis a column beside that "
+                "one: two columns of one name. Fix: give the axis another name, e.g. controller or scenario."
+            )
 
 
 # ----------------------------------------------------------------- loading
@@ -278,10 +319,13 @@ def _spec_error(exc: ValidationError, source: str) -> SweepError:
     for err in exc.errors():
         field = format_location(tuple(err["loc"])) or "(top level)"
         if err["type"] == "extra_forbidden":
+            names = list(SweepSpec.model_fields)
             parts.append(
-                f"{field}: unknown key. Fix: a sweep file has only base, set, grid, zip, repeat, "
-                "output and threshold; put config keys under set or grid as dotted keys."
+                f"{field}: unknown key. Fix: a sweep file has only {', '.join(names[:-1])} and {names[-1]}; "
+                "put config keys under set or grid as dotted keys."
             )
+        elif err["type"] in ("finite_number", "greater_than") and err["loc"][0] in ("threshold", "iterations_to"):
+            parts.append(f"{field}: {err['input']!r} is not a positive finite number. Fix: write e.g. 1.0e-3.")
         elif err["type"] == "missing":
             parts.append(f"{field}: is required. Fix: add it (base: path/to/config.yaml).")
         else:
@@ -296,8 +340,25 @@ def is_sweep_file(data: dict[str, Any]) -> bool:
     return "base" in data
 
 
+def rooted(key: str, value: Any, folder: Path) -> Any:
+    """``value`` of dotted ``key`` with the relative file names of :data:`PATH_KEYS` made absolute against ``folder``.
+
+    A mapping is searched too (``reference: {kind: table, path: t.csv}``); other values are returned as they are.
+    """
+    if isinstance(value, dict):
+        return {k: rooted(f"{key}.{k}" if key else str(k), v, folder) for k, v in value.items()}
+    if key in PATH_KEYS and isinstance(value, str) and value and not Path(value).is_absolute():
+        return str((folder / value).resolve())
+    return value
+
+
 def spec_from_dict(data: dict[str, Any], source: str, relative_to: Path | None = None) -> SweepSpec:
-    """Validate sweep-file data; make ``base`` and ``output`` relative to ``relative_to``."""
+    """Validate sweep-file data; make its paths relative to ``relative_to`` (the sweep file's folder).
+
+    ``base``, ``output`` and the file names of :data:`PATH_KEYS` in ``set``,
+    ``grid``, ``zip`` and the variants (a table reference's ``path``, a
+    robot file's ``plant.from``) are read relative to ``relative_to``.
+    """
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
@@ -306,6 +367,13 @@ def spec_from_dict(data: dict[str, Any], source: str, relative_to: Path | None =
         spec.base = str(relative_to / spec.base)
         if spec.output is not None:
             spec.output = str(relative_to / spec.output)
+        spec.set = {k: rooted(k, v, relative_to) for k, v in spec.set.items()}
+        spec.grid = {k: [rooted(k, v, relative_to) for v in vs] for k, vs in spec.grid.items()}
+        spec.zip = [{k: [rooted(k, v, relative_to) for v in vs] for k, vs in g.items()} for g in spec.zip_groups]
+        spec.axes = {
+            axis: {name: rooted("", partial, relative_to) for name, partial in variants.items()}
+            for axis, variants in spec.axes.items()
+        }
     spec.check_keys()
     return spec
 
@@ -326,6 +394,25 @@ def load_sweep_file(path: str | Path) -> SweepSpec:
 
 
 # ---------------------------------------------------------- command line
+def parse_threshold(text: str | None, option: str, example: str) -> float | None:
+    """A threshold option's text as a positive finite number (``None`` stays ``None``).
+
+    Raises
+    ------
+    SweepError
+        Text that is not a number, or a number that is not positive and finite.
+    """
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise SweepError(f"{option} {text!r} is not a number. Fix: e.g. {option} {example}.") from None
+    if not (math.isfinite(value) and value > 0):
+        raise SweepError(f"{option} {text}: must be a positive finite number. Fix: e.g. {option} {example}.")
+    return value
+
+
 def parse_values_option(text: str, option: str = "--grid") -> tuple[str, list[Any]]:
     """Parse ``key=v1,v2,...`` into the key and its YAML-parsed values.
 
