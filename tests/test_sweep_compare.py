@@ -31,7 +31,7 @@ SHORT = {"simulation.T": 0.3, "simulation.t_settle": 0.1, "simulation.iterations
 AXES = {
     "controller": {
         "ailc": {"controller": {"kind": "ailc_ffnn"}},
-        "ct": {"controller": {"kind": "computed_torque", "Kp": 400.0}},
+        "ct": {"controller": {"kind": "computed_torque", "Kp": 400.0, "Kd": 40.0}},
     },
     "scenario": {"nominal": {}, "noise": {"measurement": {"noise": {"sigma": 1.0e-3}}}},
 }
