@@ -174,7 +174,7 @@ def test_write_regenerates_the_shipped_files(tmp_path: Path):
         assert (tmp_path / f"{t}.schema.json").read_text() == (SCHEMAS / f"{t}.schema.json").read_text()
 
 
-@pytest.mark.parametrize("file_type", ["experiment", "robot"])
+@pytest.mark.parametrize("file_type", FILE_TYPES)
 def test_every_field_has_a_description(file_type):
     """What an editor shows on hover: every property of every block says what it is."""
     schema = build_schema(file_type, shipped_only=True)

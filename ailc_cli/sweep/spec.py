@@ -66,7 +66,7 @@ class Repeat(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    seeds: list[int] = Field(min_length=1)
+    seeds: list[int] = Field(min_length=1, description="the seeds, one copy of every point each")
 
     @field_validator("seeds")
     @classmethod
@@ -121,15 +121,31 @@ class SweepSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    base: str
-    set: dict[str, Any] = Field(default_factory=dict)
-    grid: dict[str, Values] = Field(default_factory=dict)
-    zip: ZipGroup | list[ZipGroup] = Field(default_factory=list)
-    axes: dict[str, dict[str, dict[str, Any]]] = Field(default_factory=dict)
-    repeat: Repeat | int | None = None
-    output: str | None = None
-    threshold: Threshold | None = None
-    iterations_to: Threshold | None = None
+    base: str = Field(description="the base experiment config, relative to this sweep file")
+    set: dict[str, Any] = Field(
+        default_factory=dict, description="dotted keys to values, applied to the base before the swept values"
+    )
+    grid: dict[str, Values] = Field(
+        default_factory=dict, description="dotted keys to lists of values, combined as a Cartesian product"
+    )
+    zip: ZipGroup | list[ZipGroup] = Field(
+        default_factory=list, description="a group (or a list of groups) of dotted keys whose lists advance together"
+    )
+    axes: dict[str, dict[str, dict[str, Any]]] = Field(
+        default_factory=dict,
+        description="axis name -> variant name -> partial config merged into the base (a comparison); "
+        "the points are the product of the axes",
+    )
+    repeat: Repeat | int | None = Field(
+        None, description="a count, or {seeds: [...]}: one copy of every point per initial_conditions.random.seed"
+    )
+    output: str | None = Field(None, description="the sweep folder, relative to this file (ailc sweep -o overrides)")
+    threshold: Threshold | None = Field(
+        None, description="threshold of first_iter_int_ephi_sq_below (sum over joints); default 1e-5"
+    )
+    iterations_to: Threshold | None = Field(
+        None, description="threshold (rad) of iterations_to, the first iteration settled below it; default 1e-3"
+    )
 
     @field_validator("axes")
     @classmethod
