@@ -512,6 +512,8 @@ def test_a_bad_assignment_from_python_is_a_config_error_naming_the_field():
         ("controller={kind: pd_ilc, q_cutoff: -1}", "controller.q_cutoff: Input should be greater than 0 (got -1)."),
         # a validator's own message already says what it got: said once, without pydantic's 'Value error, '
         ("controller={kind: pd, Kp: -1}", "controller.Kp: must be > 0 (got -1.0). Fix:"),
+        # a typo with a hyphen is still named (the tags dropped above are pydantic's own names only)
+        ("simulation.t-settle=1", "simulation.t-settle: unknown key."),
     ],
 )
 def test_messages_name_the_field_as_written_and_say_the_value_once(override, message):
@@ -519,4 +521,4 @@ def test_messages_name_the_field_as_written_and_say_the_value_once(override, mes
         load_config(CONFIGS / "paper.yaml", [override])
     text = str(exc.value)
     assert message in text and "constrained" not in text and "Value error" not in text
-    assert text.count("(got ") == 1, text
+    assert text.count("(got ") == (0 if "unknown key" in message else 1), text

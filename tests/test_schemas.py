@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import copy
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import jsonschema
@@ -42,9 +44,11 @@ def test_shipped_schema_is_current(file_type):
     assert shipped == schema_text(file_type, shipped_only=True), (
         f"configs/schemas/{file_type}.schema.json is stale: regenerate it with '{REGENERATE}'"
     )
-    # what `ailc schema TYPE` prints is the shipped file, byte for byte (so `> FILE` regenerates it too)
-    result = CliRunner().invoke(app, ["schema", file_type])
-    assert result.exit_code == 0 and result.stdout == shipped
+    # what `ailc schema TYPE` prints is the shipped file, byte for byte (so `> FILE` regenerates it too); in its
+    # own process, since this one may hold kinds that other tests registered
+    ailc = Path(sys.executable).with_name("ailc")
+    result = subprocess.run([str(ailc), "schema", file_type], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and result.stdout == shipped
 
 
 def test_every_shipped_config_names_its_schema_on_its_first_line():

@@ -116,6 +116,25 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
     return data
 
 
+#: pydantic's names of union members and validators in an error's location (a config key is never one of them,
+#: but may contain a hyphen: a typo like ``t-settle`` must still be named)
+_PYDANTIC_TAGS = frozenset(
+    {
+        "constrained-float",
+        "constrained-int",
+        "constrained-str",
+        "function-after",
+        "function-before",
+        "function-wrap",
+        "function-plain",
+        "lax-or-strict",
+        "json-or-python",
+        "nullable",
+        "tagged-union",
+    }
+)
+
+
 def format_location(loc: tuple[Any, ...]) -> str:
     """A pydantic error location as a dotted config path, e.g. ``initial_conditions.positions[0][1]``."""
     # pydantic puts union-member tags (e.g. 'list[float]', 'literal[...]') into
@@ -124,7 +143,7 @@ def format_location(loc: tuple[Any, ...]) -> str:
     for item in loc:
         if isinstance(item, int):
             out.append(f"[{item}]")
-        elif isinstance(item, str) and ("[" in item or "-" in item):  # 'constrained-float', 'function-after'
+        elif isinstance(item, str) and ("[" in item or item in _PYDANTIC_TAGS):  # a union member, not a key
             continue
         else:
             out.append(("." if out else "") + str(item))
