@@ -32,7 +32,7 @@ from ailc_cli.controllers import is_oracle
 from ailc_cli.controllers.baselines import criterion as crit
 from ailc_cli.controllers.baselines.config import is_paper_arm
 from ailc_cli.controllers.baselines.kind import criterion, hand_over
-from ailc_cli.controllers.baselines.learning import q_coefficients, q_magnitude
+from ailc_cli.controllers.baselines.learning import Q_GAIN_TOLERANCE, q_coefficients, q_magnitude
 from ailc_cli.errors import ConfigError
 from ailc_cli.iterations import Resume, iterate, prepare
 
@@ -309,9 +309,9 @@ def test_an_accepted_q_filter_is_the_butterworth_its_sos_form_is(q_order, q_cuto
     """B2's ``filtfilt(b, a)`` is accepted only where it equals scipy's second-order-sections Butterworth.
 
     The reference is ``butter(..., output='sos')`` with ``sosfiltfilt`` (the same padding length) and
-    ``sosfreqz``. Accepted: the filtered signal and ``rho`` agree with it to 1e-6. Refused: the (b, a)
-    form is unstable or its gain departs from the sos form's by more than 1e-6, and the message names
-    both fields and the fix.
+    ``sosfreqz``. Accepted: the filtered signal and ``rho`` agree with it to a few times the tolerance
+    (``Q_GAIN_TOLERANCE``, 1e-4). Refused: the (b, a) form is unstable or its gain departs from the sos
+    form's by more than the tolerance, and the message names both fields and the fix.
     """
     fs = 1000.0  # the profile grid: record_dt = 1 ms
     b, a = signal.butter(q_order, q_cutoff, fs=fs)
@@ -319,7 +319,8 @@ def test_an_accepted_q_filter_is_the_butterworth_its_sos_form_is(q_order, q_cuto
     f = np.geomspace(1e-4, fs / 2, 4000)
     _, h_ba = signal.freqz(b, a, worN=f, fs=fs)
     _, h_sos = signal.sosfreqz(sos, worN=f, fs=fs)
-    unsound = np.max(np.abs(np.roots(a))) >= 1 - 1e-6 or not np.max(np.abs(np.abs(h_ba) - np.abs(h_sos))) <= 1e-6
+    tol = Q_GAIN_TOLERANCE
+    unsound = np.max(np.abs(np.roots(a))) >= 1 - 1e-6 or not np.max(np.abs(np.abs(h_ba) - np.abs(h_sos))) <= tol
     try:
         cfg = load_config(None, data=_q_config(q_order, q_cutoff))
     except ConfigError as exc:
@@ -331,7 +332,7 @@ def test_an_accepted_q_filter_is_the_butterworth_its_sos_form_is(q_order, q_cuto
     x = np.random.default_rng(3).standard_normal((2001, 2)).cumsum(axis=0)
     y_ba = signal.filtfilt(b, a, x, axis=0)
     y_sos = signal.sosfiltfilt(sos, x, axis=0, padlen=3 * (q_order + 1))
-    assert np.max(np.abs(y_ba - y_sos)) <= 1e-6 * np.max(np.abs(x))
+    assert np.max(np.abs(y_ba - y_sos)) <= 3 * tol * np.max(np.abs(x))
     rho_sos = [
         np.max(np.abs(h_sos) ** 2 * crit.ratio(f, a_i, KP, KD[i], LP[i], LD[i], TAU_D, None, 1e-3))
         for i, a_i in enumerate(criterion(cfg).a)
@@ -340,15 +341,15 @@ def test_an_accepted_q_filter_is_the_butterworth_its_sos_form_is(q_order, q_cuto
         np.max(crit.ratio(f, a_i, KP, KD[i], LP[i], LD[i], TAU_D, (b, a), 1e-3))
         for i, a_i in enumerate(criterion(cfg).a)
     ]
-    np.testing.assert_allclose(rho_ba, rho_sos, rtol=1e-6)
+    np.testing.assert_allclose(rho_ba, rho_sos, rtol=3 * tol)
 
 
 @pytest.mark.parametrize(
     "sets,needles",
     [
-        (["controller.q_order=16"], ["unstable", "q_order <= 8"]),
+        (["controller.q_order=16"], ["unstable", "q_order <= 10"]),
         (["controller.q_order=8", "controller.q_cutoff=1", "simulation.T=2"], ["|z| = 1.016", "q_order <= 4"]),
-        (["controller.q_order=5", "controller.q_cutoff=0.5", "simulation.T=2"], ["inaccurate", "q_order <= 3"]),
+        (["controller.q_order=5", "controller.q_cutoff=0.5", "simulation.T=2"], ["inaccurate", "q_order <= 4"]),
     ],
 )
 def test_validate_refuses_an_unstable_or_inaccurate_q_filter(tmp_path, sets, needles):

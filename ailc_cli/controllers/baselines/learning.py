@@ -15,8 +15,9 @@ import numpy as np
 
 #: Q's (b, a) form is refused when a root of ``a`` lies within this of the unit circle (unstable or nearly).
 Q_POLE_MARGIN = 1.0e-6
-#: ... or when its gain ``|H|`` departs from the second-order-sections form's by more than this (``|H| <= 1``).
-Q_GAIN_TOLERANCE = 1.0e-6
+#: ... or when its gain ``|H|`` departs from the second-order-sections form's by more than this (``|H| <= 1``):
+#: 1e-4 of the filtered signal is far below anything a run reports, and the broken forms are off by 1e-3 or more
+Q_GAIN_TOLERANCE = 1.0e-4
 
 
 def shift(x: np.ndarray, lead: int) -> np.ndarray:
