@@ -471,7 +471,7 @@ def test_csv_overwrite_refuses_a_folder_holding_other_files(small_run, tmp_path)
     assert _tree(tmp_path / "c") == before
 
 
-@pytest.mark.parametrize("fail", ["disk", "rename"])
+@pytest.mark.parametrize("fail", ["disk", "interrupt"])
 def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
     small_run, diverged_run, tmp_path, monkeypatch, fail
 ):
@@ -482,30 +482,73 @@ def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
     folder = tmp_path / "c"
     export_results(diverged_run, "csv", out=folder)  # another run's export: the new one differs file by file
     before = _tree(folder)
-    if fail == "disk":  # the second file finds the disk full, half written
-        write, calls = export._write_bytes, []
+    write, calls = export._write_bytes, []
 
-        def full(path, data):
-            calls.append(path)
-            if len(calls) == 2:
-                path.write_bytes(data[:10])
-                raise OSError(errno.ENOSPC, "No space left on device")
-            write(path, data)
+    def failing(path, data):  # the second file finds the disk full, or a Ctrl-C, half written
+        calls.append(path)
+        if len(calls) == 2:
+            path.write_bytes(data[:10])
+            if fail == "interrupt":
+                raise KeyboardInterrupt
+            raise OSError(errno.ENOSPC, "No space left on device")
+        write(path, data)
 
-        monkeypatch.setattr(export, "_write_bytes", full)
-    else:  # every file written, the new folder cannot be renamed into place
-        rename = os.rename
-
-        def refuse(src, dst):
-            if Path(src).name.endswith(".tmp"):
-                raise OSError(errno.ENOSPC, "No space left on device")
-            rename(src, dst)
-
-        monkeypatch.setattr(export.os, "rename", refuse)
+    monkeypatch.setattr(export, "_write_bytes", failing)
     r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(folder), "--overwrite"])
     out = cli_output(r, collapse=True)
-    assert r.exit_code == 2 and "No space left on device" in out and "Fix:" in out, out
+    if fail == "disk":
+        assert r.exit_code == 2 and "No space left on device" in out and "Fix:" in out, out
+    else:
+        assert r.exit_code == 130 or isinstance(r.exception, KeyboardInterrupt), out
     assert _tree(folder) == before and sorted(p.name for p in tmp_path.iterdir()) == ["c"]
+    assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no temporary folder left inside
+
+
+def test_a_new_csv_folder_that_cannot_be_renamed_into_place_leaves_nothing(small_run, tmp_path, monkeypatch):
+    import errno
+
+    import ailc_cli.storage.export as export
+
+    rename = os.rename
+
+    def refuse(src, dst):
+        if Path(src).name.endswith(".tmp"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        rename(src, dst)
+
+    monkeypatch.setattr(export.os, "rename", refuse)
+    r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(tmp_path / "new")])
+    assert r.exit_code == 2 and "No space left on device" in cli_output(r, collapse=True)
+    assert list(tmp_path.iterdir()) == []  # neither the folder nor its temporary sibling
+
+
+def test_csv_overwrite_keeps_the_folder_itself_the_current_directory_or_a_symlinks_target(
+    small_run, diverged_run, tmp_path, monkeypatch
+):
+    """The folder is written into, not replaced: '-o .' leaves the shell's current directory in place, and a
+    symlink stays a symlink with the export in the folder it points to."""
+    here = tmp_path / "here"
+    export_results(diverged_run, "csv", out=here)
+    inode = here.stat().st_ino
+    monkeypatch.chdir(here)
+    r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", ".", "--overwrite"])
+    assert r.exit_code == 0, cli_output(r)
+    assert here.stat().st_ino == inode and Path.cwd().samefile(here)
+    assert sorted(p.name for p in here.iterdir()) == [
+        "iter_1.csv",
+        "iter_2.csv",
+        "iter_3.csv",
+        "meta.json",
+        "metrics.csv",
+    ]
+    assert not (here / "diverged.csv").exists()  # the earlier (diverged) export's file is gone
+    real, link = tmp_path / "real", tmp_path / "link"
+    real.mkdir()
+    link.symlink_to(real)
+    r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(link)])
+    assert r.exit_code == 0, cli_output(r)
+    assert link.is_symlink() and (real / "metrics.csv").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["here", "link", "real"]  # nothing left beside them
 
 
 def test_metrics_csv_writes_the_iteration_as_an_integer(small_run, tmp_path):

@@ -210,6 +210,8 @@ def default_output(source: Path, fmt: str, sweep: bool) -> Path:
 
 #: The names a CSV export writes into its folder; ``--overwrite`` replaces a folder holding only these.
 _CSV_EXPORT_FILE = re.compile(r"iter_[1-9][0-9]*\.csv|metrics\.csv|diverged\.csv|meta\.json")
+#: The temporary folder an export writes in before its files replace the old ones (left only by a kill -9).
+_EXPORT_TMP = re.compile(r"\.ailc-export\.[0-9]+\.tmp/")
 
 
 def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
@@ -222,11 +224,11 @@ def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
                 f"CSV export folder '{out}' exists and is not empty; ailc never overwrites "
                 "silently. Fix: pass another -o DIR, or --overwrite to replace the earlier export."
             )
-        foreign = [name for name in held if not _CSV_EXPORT_FILE.fullmatch(name)]
+        foreign = [name for name in held if not _CSV_EXPORT_FILE.fullmatch(name) and not _EXPORT_TMP.fullmatch(name)]
         if foreign:
             raise OutputPathError(
                 f"CSV export folder '{out}' holds files that are not a CSV export's ({', '.join(foreign[:5])}"
-                f"{', ...' if len(foreign) > 5 else ''}); --overwrite replaces the whole folder. "
+                f"{', ...' if len(foreign) > 5 else ''}); --overwrite replaces an export, and only an export. "
                 "Fix: pass another -o DIR, or move those files out."
             )
     else:
@@ -237,7 +239,8 @@ def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
                 f"Export file '{out}' already exists; ailc never overwrites silently. "
                 "Fix: pass another -o PATH, or --overwrite to replace it."
             )
-    folder = out.parent  # a CSV folder is written beside its target, then renamed into place
+    # a new CSV folder is written beside its target and renamed into place; an existing one is written into
+    folder = out if is_folder and out.is_dir() else out.parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -585,33 +588,48 @@ def export_results(
 
 
 def _swap_in_folder(folder: Path, write: Callable[[Path], list[Path]]) -> list[Path]:
-    """Write a folder's files with ``write(tmp)`` into a temporary sibling, then put it in ``folder``'s place.
+    """Write a folder's files with ``write(tmp)`` into a temporary folder, then move them into ``folder``.
 
-    An existing ``folder`` is renamed aside, the new one renamed in, the old
-    one removed: on any failure the previous folder is left as it was (no
-    mixture of two exports, no stale files) and the temporary one removed.
+    A new ``folder`` is the temporary one renamed into place. An existing one
+    (the current directory, a symlink's target, a mount point) stays the same
+    folder: the new files are written into a hidden ``.ailc-export.PID.tmp``
+    inside it, renamed over the old ones one by one, and the earlier export's
+    files that the new one does not have (``iter_3.csv`` of a longer export,
+    a ``diverged.csv``) removed. Any failure while writing, a full disk or a
+    Ctrl-C, leaves the previous export as it was and removes the temporary
+    folder; only the renames of the last step, which do not write data, come
+    after the point of no return.
 
     Returns
     -------
     list of Path
         The written files, under ``folder``.
     """
-    place = Path(os.path.abspath(folder))  # "-o ." has a name to build on
-    tmp = place.with_name(f".{place.name}.{os.getpid()}.tmp")
-    old = place.with_name(f".{place.name}.{os.getpid()}.old")
+    place = Path(os.path.realpath(folder))  # "-o ." and a symlink name the folder the files go in
+    if not place.is_dir():
+        tmp = place.with_name(f".{place.name}.{os.getpid()}.tmp")
+        try:
+            tmp.mkdir()
+            names = [p.name for p in write(tmp)]
+            os.rename(tmp, place)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return [folder / name for name in names]
+    tmp = place / f".ailc-export.{os.getpid()}.tmp"
     try:
+        shutil.rmtree(tmp, ignore_errors=True)  # a leftover of a killed export with this process id
         tmp.mkdir()
         names = [p.name for p in write(tmp)]
-        if place.exists():
-            os.rename(place, old)
-            try:
-                os.rename(tmp, place)
-            except BaseException:
-                os.rename(old, place)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, place)
+        stale = [
+            p for p in place.iterdir() if p.is_file() and _CSV_EXPORT_FILE.fullmatch(p.name) and p.name not in names
+        ]
+        for name in names:
+            os.replace(tmp / name, place / name)
+        for p in stale:
+            p.unlink()
+        for left in place.glob(".ailc-export.*.tmp"):  # leftovers of killed exports
+            shutil.rmtree(left, ignore_errors=True)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
