@@ -458,6 +458,36 @@ def test_a_variant_naming_a_robot_file_replaces_the_base_plant_with_the_files(tm
     assert (points[1].cfg.plant.m1, points[1].cfg.plant.m2) == (3.0, 6.0)
 
 
+def test_a_robot_file_variant_is_rebuilt_from_the_manifest_alone(tmp_path):
+    """The manifest records plant.from, which resolving leaves out of the config: --resume DIR (no sweep file)
+    rebuilds the same point, instead of the base arm under the variant's name and a new hash."""
+    robot = tmp_path / "arm.yaml"
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
+    axes = {"plant": {"paper": {}, "light": {"plant": {"from": str(robot), "m2": 6.0}}}}
+    spec = load_sweep_file(sweep_file(tmp_path, axes=axes))
+    out = tmp_path / "out"
+    first = prepare_sweep(spec, out)
+    out.mkdir()
+    first.manifest.save(out)
+    again = prepare_sweep(None, out)
+    assert not again.warnings
+    arms = {p.labels["plant"]: (p.cfg.plant.m1, p.cfg.plant.m2) for p in again.to_run}
+    assert arms == {"paper": (10.0, 5.0), "light": (3.0, 6.0)}
+    assert {p.id for p in again.to_run} == {p.id for p in first.to_run}
+    assert len(prepare_sweep(spec, out).manifest.points) == 2  # the sweep file again: the same two points
+
+
+def test_a_robot_file_in_set_replaces_the_base_plant_as_a_variant_does(tmp_path):
+    robot = tmp_path / "arm.yaml"
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
+    path = sweep_file(tmp_path, axes={"only": {"one": {}}})
+    data = yaml.safe_load(path.read_text())
+    data["set"] = {**data["set"], "plant.from": str(robot)}
+    path.write_text(yaml.safe_dump(data))
+    (point,) = plan_sweep(load_sweep_file(path)).points
+    assert (point.cfg.plant.m1, point.cfg.plant.m2) == (3.0, 5.0)  # the file's m1, the default m2 (not the base's)
+
+
 @pytest.mark.parametrize("key", ["iterations_to", "threshold"])
 @pytest.mark.parametrize("value", [math.inf, math.nan, 0.0])
 def test_a_sweep_file_threshold_that_is_not_positive_and_finite_is_refused(tmp_path, key, value):
@@ -477,3 +507,7 @@ def test_a_threshold_option_that_is_not_a_positive_finite_number_is_one_paragrap
         assert out.startswith(f"error: {option} ") and "Fix:" in out, out
         assert "Traceback" not in out and "╭" not in out  # not Typer's box
     assert not (tmp_path / "r").exists()
+    # a results file's report has no comparison table: the option is refused there, not ignored
+    point = compared / load_manifest(compared).points[0]["file"]
+    result = runner.invoke(app, ["report", str(point), "-o", str(tmp_path / "r"), "--iterations-to", text])
+    assert result.exit_code == 2 and "--iterations-to" in cli_output(result) and not (tmp_path / "r").exists()

@@ -158,6 +158,11 @@ def report_command(
 
         _report_sweep(paths[0], output, fmt, table_only, dpi, parse_threshold(iterations_to, "--iterations-to", "1e-3"))
         return
+    if iterations_to is not None:
+        raise AilcUserError(
+            "--iterations-to sets the threshold of a sweep report's comparison table; a results file's report "
+            "has no such table. Fix: drop --iterations-to, or report the sweep folder."
+        )
     if compare:
         if iteration is not None:
             raise AilcUserError(

@@ -133,12 +133,23 @@ def _definition(spec: SweepSpec) -> dict[str, Any]:
     return out
 
 
+def recorded_values(point: Point, keys: list[str]) -> dict[str, Any]:
+    """What the manifest records of a point: :func:`point_values`, plus the given values that resolving leaves
+    out of the config (``plant.from``: the robot file, replaced by its block), so that the point can be rebuilt
+    from the record alone (``--resume DIR``)."""
+    out = point_values(point.cfg, keys)
+    for key, value in point.values.items():
+        if key not in out and lookup(point.cfg, key) is None:
+            out[key] = value
+    return out
+
+
 def _entry(point: Point, keys: list[str]) -> dict[str, Any]:
     return {
         "id": point.id,
         "sha256": point.recorded_sha256,
         "file": point.file,
-        "values": point_values(point.cfg, keys),
+        "values": recorded_values(point, keys),
         "status": "pending",
         "message": "",
         "iterations_completed": 0,
@@ -298,7 +309,7 @@ def prepare_sweep(
     # every key for every point, taken from its config (old points gain new keys)
     for e in manifest.points:
         point = points[e["id"]]
-        e["values"] = point_values(point.cfg, manifest.keys)
+        e["values"] = recorded_values(point, manifest.keys)
         if axes:  # the variant of every axis, by name: what listings and the summary call the point
             # from the expansion, or the manifest for a point this sweep does not list ("" for an axis it lacks)
             point.labels = {axis: point.labels.get(axis, "") for axis in axes}

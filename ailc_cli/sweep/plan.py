@@ -123,8 +123,7 @@ def base_data(spec: SweepSpec) -> dict[str, Any]:
     raw = read_yaml(spec.base)
     raw = loader.resolve_references(raw, Path(spec.base).parent, spec.base)
     raw.pop("output", None)  # points are written under the sweep directory
-    for key, value in spec.set.items():
-        set_dotted(raw, key.split("."), value)
+    apply_values(raw, spec.set)
     return raw
 
 
@@ -136,8 +135,18 @@ def point_config(base_raw: dict[str, Any], values: dict[str, Any]) -> Experiment
     ConfigError
     """
     data = json.loads(json.dumps(base_raw))
-    # a block's kind first: another kind replaces the base's block (its keys belong to the base's kind);
-    # then a robot file (plant.from), which replaces the base's plant block too (the file's values, not the base's)
+    apply_values(data, values)
+    return load_config(data=data)
+
+
+def apply_values(data: dict[str, Any], values: dict[str, Any]) -> None:
+    """Set dotted ``values`` into config ``data`` in place, as a sweep's ``set``, grid values and variants do.
+
+    A block's ``kind`` first: another kind replaces the base's block (its
+    keys belong to the base's kind); then a robot file (``plant.from``),
+    which replaces the base's plant block too (the file's values, not the
+    base's); then the rest.
+    """
     for key, value in sorted(values.items(), key=lambda kv: _BLOCK_ORDER.get(kv[0].split(".", 1)[-1], 2)):
         parts = key.split(".")
         if len(parts) == 2 and parts[1] == "kind" and parts[0] in DEFAULT_KINDS:
@@ -148,7 +157,6 @@ def point_config(base_raw: dict[str, Any], values: dict[str, Any]) -> Experiment
         if key == "plant.from":
             data["plant"] = {}
         set_dotted(data, parts, value)
-    return load_config(data=data)
 
 
 #: Keys applied before the others in :func:`point_config` (by their part after the block's name).
