@@ -8,11 +8,10 @@ with the iterations it holds, saying so in the first line of the page.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import OutputPathError
+from ..storage.paths import writable_folder
 from ..storage.results import RunData, load_results
 from . import diverged
 from .context import ReportError, RunView
@@ -99,23 +98,7 @@ def prepare_out_dir(out_dir: Path) -> Path:
     """
     if out_dir.exists() and not out_dir.is_dir():
         raise ReportError(f"Report folder '{out_dir}' exists and is not a folder. Fix: pass another -o DIR.")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):
-        raise OutputPathError(
-            f"Cannot create the report folder '{out_dir}': a folder above it is a file. Fix: pass another -o DIR."
-        ) from None
-    except OSError as exc:
-        raise OutputPathError(
-            f"Cannot create the report folder '{out_dir}' ({exc.strerror or exc}): a missing drive, a read-only "
-            "file system or no permission. Fix: choose a folder you can write to with -o."
-        ) from None
-    if not os.access(out_dir, os.W_OK | os.X_OK):
-        raise OutputPathError(
-            f"Cannot write into the report folder '{out_dir}' (no permission). "
-            "Fix: choose a folder you can write to with -o."
-        )
-    return out_dir
+    return writable_folder(out_dir, "report folder")
 
 
 def build_doc(view: RunView, K: int | None, figures: list[FigureEntry], csv_name: str) -> ReportDoc:

@@ -70,6 +70,7 @@ import numpy as np
 
 from ..errors import AilcUserError, OutputExistsError, OutputPathError
 from ..metrics import METRIC_UNITS, METRICS
+from .paths import writable_folder
 from .results import SIGNAL_INFO, RunData, _attr, load_results, open_results
 
 FORMATS = ("mat", "csv", "npz")
@@ -240,18 +241,7 @@ def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
                 "Fix: pass another -o PATH, or --overwrite to replace it."
             )
     # a new CSV folder is written beside its target and renamed into place; an existing one is written into
-    folder = out if is_folder and out.is_dir() else out.parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputPathError(
-            f"Cannot create the export folder '{folder}' ({exc.strerror or exc}). "
-            "Fix: choose a folder you can write to with -o."
-        ) from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputPathError(
-            f"Cannot write into the folder '{folder}' (no permission). Fix: choose a folder you can write to with -o."
-        )
+    writable_folder(out if is_folder and out.is_dir() else out.parent, "export folder")
 
 
 def _check_not_source(target: Path, source: Path) -> None:

@@ -73,6 +73,7 @@ from ..errors import (
 from ..metrics import METRICS
 from ..scenarios import scenario_summary
 from .commit import FilePair, is_locked, storage_error
+from .paths import writable_folder
 from .provenance import environment, utc_now
 
 if TYPE_CHECKING:  # the iteration loop's plain data (importing the loop here would load the engine for a report)
@@ -133,23 +134,7 @@ def check_output_path(path: Path, overwrite: bool) -> None:
             f"'{path}' is held by a live ailc run, so --overwrite would replace a file that is still being "
             "written. Fix: wait for that run to end (or stop it), or write to another file with -o."
         )
-    folder = path.parent
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except FileExistsError:
-        raise OutputPathError(
-            f"Cannot create the folder of '{path}': '{folder}' (or a folder above it) is a file. "
-            "Fix: choose another path with -o."
-        ) from None
-    except OSError as exc:
-        raise OutputPathError(
-            f"Cannot create the folder '{folder}' for '{path}' ({exc.strerror or exc}): a missing drive, "
-            "a read-only file system or no permission. Fix: choose a folder you can write to with -o."
-        ) from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputPathError(
-            f"Cannot write into the folder '{folder}' (no permission). Fix: choose a folder you can write to with -o."
-        )
+    writable_folder(path.parent, f"folder of '{path}'")
 
 
 def _user_error(exc: OSError, path: Path) -> AilcUserError | None:

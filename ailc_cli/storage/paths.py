@@ -1,0 +1,49 @@
+"""Folders that outputs are written into: made if missing, checked writable, refused in one paragraph.
+
+``ailc run -o``, ``ailc export -o`` and ``ailc report -o`` (and the library
+calls behind them) name a folder that may not exist, may lie under a file,
+on a read-only file system or where the user has no permission. Each case
+is an :class:`~ailc_cli.errors.OutputPathError` naming the folder and the
+fix, never an ``OSError`` traceback.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import OutputPathError
+
+FIX = "Fix: choose a folder you can write to with -o."
+
+
+def writable_folder(folder: Path, what: str) -> Path:
+    """Make ``folder`` (and its parents) if missing, and check that files can be written into it.
+
+    Parameters
+    ----------
+    folder : Path
+    what : str
+        How messages name it, e.g. ``"report folder"`` or ``"folder of 'outputs/paper.h5'"``.
+
+    Raises
+    ------
+    OutputPathError
+        When it cannot be made (a file in its place or above it, a missing
+        drive, a read-only file system, no permission) or written into.
+    """
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise OutputPathError(
+            f"Cannot create the {what} '{folder}': it, or a folder above it, is a file. Fix: choose another path "
+            "with -o."
+        ) from None
+    except OSError as exc:
+        raise OutputPathError(
+            f"Cannot create the {what} '{folder}' ({exc.strerror or exc}): a missing drive, a read-only file "
+            f"system or no permission. {FIX}"
+        ) from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputPathError(f"Cannot write into the {what} '{folder}' (no permission). {FIX}")
+    return folder
