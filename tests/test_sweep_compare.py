@@ -488,6 +488,19 @@ def test_a_robot_file_in_set_replaces_the_base_plant_as_a_variant_does(tmp_path)
     assert (point.cfg.plant.m1, point.cfg.plant.m2) == (3.0, 5.0)  # the file's m1, the default m2 (not the base's)
 
 
+def test_a_kind_in_set_replaces_the_base_block_as_a_variant_does(tmp_path):
+    """set: {reference.kind: table, reference.path: ...} as dotted keys: the sinusoid's own keys do not stay."""
+    t = np.linspace(0.0, 0.5, 101)
+    np.savetxt(tmp_path / "traj.csv", np.c_[t, np.sin(t), np.sin(t)], delimiter=",")
+    path = sweep_file(tmp_path, axes={"only": {"one": {}}})
+    data = yaml.safe_load(path.read_text())
+    data["set"] = {**data["set"], "reference.kind": "table", "reference.path": "traj.csv"}
+    path.write_text(yaml.safe_dump(data))
+    plan = plan_sweep(load_sweep_file(path))
+    assert not plan.invalid, [p.error for p in plan.invalid]
+    assert plan.points[0].cfg.reference.kind == "table"
+
+
 @pytest.mark.parametrize("key", ["iterations_to", "threshold"])
 @pytest.mark.parametrize("value", [math.inf, math.nan, 0.0])
 def test_a_sweep_file_threshold_that_is_not_positive_and_finite_is_refused(tmp_path, key, value):
