@@ -345,9 +345,16 @@ def run(
             )
     except KeyboardInterrupt:
         if json_ and previous is not None and _file_identity(path) == previous:
-            _print_unwritten_json(cfg, path)  # the previous file, untouched: its summary is another run's
+            _print_unwritten_json(  # the previous file, untouched: its summary is another run's
+                cfg,
+                path,
+                f"interrupted before the first iteration was committed; '{path}' is the previous file, untouched "
+                "(--overwrite replaces it only at the first commit)",
+            )
         elif json_ and path.exists():
             _print_json(path)  # the file says interrupted, with what it kept
+        elif json_:
+            _print_unwritten_json(cfg, path, "interrupted before the results file was made; nothing was written")
         raise
     if summary.status == "diverged":
         err_console.print(
@@ -374,16 +381,12 @@ def _file_identity(path: Path) -> tuple[int, int, int, int] | None:
     return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
-def _print_unwritten_json(cfg, path: Path) -> None:
-    """The JSON summary of an ``--overwrite`` run interrupted before its first commit (nothing of it on disk)."""
+def _print_unwritten_json(cfg, path: Path, message: str) -> None:
+    """The JSON summary of a run interrupted before anything of it was on disk (no file, or --overwrite's old one)."""
     import json
 
     from .storage.summary import unwritten_summary
 
-    message = (
-        f"interrupted before the first iteration was committed; '{path}' is the previous file, untouched "
-        "(--overwrite replaces it only at the first commit)"
-    )
     typer.echo(json.dumps(unwritten_summary(cfg, path, "interrupted", message), indent=2, allow_nan=False))
 
 

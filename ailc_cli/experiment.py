@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import time as _time
 from collections.abc import Callable, Iterable
-from contextlib import nullcontext
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -310,13 +310,18 @@ def run_experiment(
     resume_from = None
     reopened: ResultsWriter | None = None
     writer: ResultsSink | None = sink
-    if resume and output:
-        reopened, resume_from = ResultsWriter.reopen(output, cfg, setup, force=force)
-        writer = reopened
-    elif output:
-        writer = ResultsWriter(output, cfg, setup, overwrite=overwrite)
     # leaving the block by an exception marks the file interrupted or failed
-    with writer if writer is not None else nullcontext():
+    with ExitStack() as stack:
+        # making (or reopening) the file and entering its block hold signals back together: a Ctrl-C while the
+        # file is made is raised inside the block, which marks the file interrupted (it stayed 'running')
+        with interrupts.deferred():
+            if resume and output:
+                reopened, resume_from = ResultsWriter.reopen(output, cfg, setup, force=force)
+                writer = reopened
+            elif output:
+                writer = ResultsWriter(output, cfg, setup, overwrite=overwrite)
+            if writer is not None:
+                stack.enter_context(writer)
         # only metrics are kept: an iteration's signals are on disk once written
         taken = _take(
             iterate(cfg, setup=setup, resume=resume_from, progress=progress), writer=writer, on_iteration=on_iteration

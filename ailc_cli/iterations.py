@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import time as _time
 from collections.abc import Callable, Iterator
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import interrupts
 from .config.schema import ExperimentConfig
 from .controllers import controller_kind
 from .controllers.base import carry_columns
@@ -268,6 +270,7 @@ def iterate(
     B = make_scratch(eng)
     cols = _signal_columns(eng)
     chunks = ChunkSizer(cap_steps)  # one for the run: a trial starts from what the last one measured
+    compiling = True
     for j in range(first, sim.iterations + 1):
         x0, plant_p = start_trial(cfg, s, j, carry_prev)
         B.x[:] = x0
@@ -278,20 +281,24 @@ def iterate(
         start = _time.perf_counter()
         while True:
             called = _time.perf_counter()
-            status = step_module.simulate_chunk(
-                P,
-                eng.arrays,
-                plant_p,
-                B,
-                ctl.params,
-                ctl.arrays,
-                ctl.work,
-                carry_prev,
-                cursor,
-                chunks.steps,
-                sig,
-                carry_cur,
-            )
+            # numba compiles (or loads) the loop at the run's first call, and a KeyboardInterrupt raised inside
+            # its LLVM callbacks is dropped ("Exception ignored ..."): signals wait for that call to return
+            with interrupts.deferred() if compiling else nullcontext():
+                status = step_module.simulate_chunk(
+                    P,
+                    eng.arrays,
+                    plant_p,
+                    B,
+                    ctl.params,
+                    ctl.arrays,
+                    ctl.work,
+                    carry_prev,
+                    cursor,
+                    chunks.steps,
+                    sig,
+                    carry_cur,
+                )
+            compiling = False
             if status != step_module.STATUS_RUNNING:
                 break
             chunks.update(_time.perf_counter() - called)

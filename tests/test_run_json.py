@@ -138,3 +138,67 @@ def test_overwrite_interrupted_before_its_first_commit_does_not_print_the_old_fi
     assert doc["iterations_planned"] == 2 and doc["config_sha256"] == h5py.File(path, "r").attrs["config_sha256"]
     assert path.read_bytes() == before  # the old result is kept, byte for byte
     assert set(doc) == set(old_doc)  # the keys of a file's summary
+
+
+def test_a_signal_while_the_file_is_made_marks_it_interrupted(tmp_path, monkeypatch):
+    """The Ctrl-C lands inside ResultsWriter(...), before the run's block: the file said 'running' for ever."""
+    from ailc_cli.storage.results import ResultsWriter
+
+    real = ResultsWriter._header
+
+    def header_then_signal(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(ResultsWriter, "_header", header_then_signal)
+    path, result = _run(tmp_path)
+    assert result.exit_code == 130, cli_output(result)
+    doc = json.loads(result.stdout)
+    assert doc["status"] == "interrupted" and doc["iterations_completed"] == 0
+    with h5py.File(path, "r") as f:
+        assert f.attrs["status"] == "interrupted"
+
+
+def test_a_signal_before_the_file_exists_still_prints_a_json_document(tmp_path, monkeypatch):
+    import ailc_cli.experiment
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ailc_cli.experiment, "prepare", interrupted)
+    path, result = _run(tmp_path)
+    assert result.exit_code == 130 and not path.exists(), cli_output(result)
+    doc = json.loads(result.stdout)
+    assert doc["status"] == "interrupted" and doc["iterations"] == [] and "nothing was written" in doc["message"]
+
+
+def test_a_signal_during_the_first_compiled_call_is_not_lost(tmp_path, monkeypatch):
+    """numba compiles at the run's first call and drops a KeyboardInterrupt raised in its LLVM callbacks
+    ("Exception ignored on calling ctypes callback function"); the run then went on to exit 0. The wrapper
+    below drops it the same way: held back during that call, the signal takes effect after it."""
+    import ailc_cli.iterations
+
+    real = ailc_cli.iterations.stepper_for
+
+    class Dropping:
+        def __init__(self, module):
+            self.module, self.calls = module, 0
+
+        def __getattr__(self, name):
+            return getattr(self.module, name)
+
+        def simulate_chunk(self, *args):
+            self.calls += 1
+            if self.calls == 1:
+                try:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    for _ in range(1000):  # the handler runs at one of these bytecodes unless it is held back
+                        pass
+                except KeyboardInterrupt:
+                    pass  # what the compiler's callback does with it
+            return self.module.simulate_chunk(*args)
+
+    monkeypatch.setattr(ailc_cli.iterations, "stepper_for", lambda *a: Dropping(real(*a)))
+    path, result = _run(tmp_path)
+    assert result.exit_code == 130, cli_output(result)
+    assert json.loads(result.stdout)["status"] == "interrupted"
