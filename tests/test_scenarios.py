@@ -254,6 +254,15 @@ def test_computed_torque_gains_beyond_rk4s_stability_are_refused_and_do_diverge(
     ok["simulation"].update(dt=1.0e-5, record_dt=1.0e-4)
     load_config(data=ok)
     assert run(ok)[0].status == "ok"
+    # the suggested step is itself stable, also right at the bound (Kd dt = 2.7852 at dt = 2.5e-5)
+    edge = copy.deepcopy(stiff)
+    edge["controller"]["Kd"] = 111412.0
+    with pytest.raises(ConfigError) as exc:
+        load_config(data=edge)
+    suggested = float(re.search(r"dt <= ([0-9.e+-]+) s", str(exc.value)).group(1))
+    assert suggested < 2.5e-5
+    edge["simulation"].update(dt=suggested, record_dt=suggested * 40, T=suggested * 400, t_settle=suggested * 200)
+    load_config(data=edge)
     warned = copy.deepcopy(stiff)
     warned["controller"]["model_error"] = 0.1  # not the exact polynomial any more: a warning, not a refusal
     assert any("RK4" in str(w) for w in diagnose(config_from_dict(warned)).warnings)

@@ -22,6 +22,7 @@ one trial to the next: computed torque does not learn.
 
 from __future__ import annotations
 
+import math
 from collections import namedtuple
 from collections.abc import Callable
 from typing import Literal
@@ -232,6 +233,12 @@ def max_stable_step(poles: np.ndarray) -> float:
     return lo
 
 
+def _round_down(x: float, digits: int = 3) -> str:
+    """``x`` to ``digits`` significant digits, rounded down (a suggested bound must itself be inside it)."""
+    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return f"{math.floor(x / scale) * scale:.{digits}g}"
+
+
 def _check_step(cfg: ExperimentConfig, kp: np.ndarray, kd: np.ndarray, d: Diagnostics) -> None:
     """With the exact model the error obeys ``e'' + Kd e' + Kp e = 0`` (B3): its poles times ``dt`` must lie
     in RK4's stability region, or the run diverges by the step alone. An error with the exact model, a
@@ -245,7 +252,7 @@ def _check_step(cfg: ExperimentConfig, kp: np.ndarray, kd: np.ndarray, d: Diagno
             "controller.Kd" if kd[i] ** 2 >= 4 * kp[i] else "controller.Kp",
             f"joint {i + 1}: the error poles of s^2 + {kd[i]:g} s + {kp[i]:g} ({', '.join(f'{p:.4g}' for p in poles)})"
             f" times dt = {dt:g} s are outside RK4's stability region, so the run would diverge by the step alone.",
-            f"lower Kp and Kd, or use simulation.dt <= {max_stable_step(poles):.3g} s.",
+            f"lower Kp and Kd, or use simulation.dt <= {_round_down(max_stable_step(poles))} s.",
         )
         (d.errors if block(cfg).model_error == 0.0 else d.warnings).append(issue)
 
