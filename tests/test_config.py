@@ -507,13 +507,20 @@ def test_a_bad_assignment_from_python_is_a_config_error_naming_the_field():
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        # a union's member tag ('constrained-float') is not part of the field's path, and the first member's
-        # reason is the one given
-        ("controller={kind: pd_ilc, q_cutoff: -1}", "controller.q_cutoff: Input should be greater than 0 (got -1)."),
+        # a union's member tag ('constrained-float') is not part of the field's path, and every member's
+        # expectation is given
+        (
+            "controller={kind: pd_ilc, q_cutoff: -1}",
+            "controller.q_cutoff: Input should be greater than 0, or 'none' (got -1).",
+        ),
         # a validator's own message already says what it got: said once, without pydantic's 'Value error, '
         ("controller={kind: pd, Kp: -1}", "controller.Kp: must be > 0 (got -1.0). Fix:"),
         # a typo with a hyphen is still named (the tags dropped above are pydantic's own names only)
         ("simulation.t-settle=1", "simulation.t-settle: unknown key."),
+        # a mapping for 'auto' | {width, rate}: what is wrong inside it, not "should be 'auto'", and no class name
+        ("initial_conditions.boundary_layer={widht: 1}", "initial_conditions.boundary_layer.widht: unknown key."),
+        # a union's members are said together
+        ("controller={kind: pd_ilc, q_cutoff: abc}", "controller.q_cutoff: Input should be a valid number"),
     ],
 )
 def test_messages_name_the_field_as_written_and_say_the_value_once(override, message):
@@ -521,4 +528,7 @@ def test_messages_name_the_field_as_written_and_say_the_value_once(override, mes
         load_config(CONFIGS / "paper.yaml", [override])
     text = str(exc.value)
     assert message in text and "constrained" not in text and "Value error" not in text
+    assert "BoundaryLayer" not in text and "should be 'auto'" not in text
+    if "q_cutoff: Input should be a valid number" in message:
+        assert "or 'none' (got 'abc')" in text
     assert text.count("(got ") == (0 if "unknown key" in message else 1), text

@@ -135,6 +135,21 @@ _PYDANTIC_TAGS = frozenset(
 )
 
 
+def _model_names() -> set[str]:
+    """Class names of every pydantic model (the config blocks, also kinds registered later): pydantic names a
+    union's model member by its class in an error's location (``boundary_layer.BoundaryLayer.width``)."""
+    from pydantic import BaseModel
+
+    names: set[str] = set()
+    todo = list(BaseModel.__subclasses__())
+    while todo:
+        cls = todo.pop()
+        if cls.__name__ not in names:
+            names.add(cls.__name__)
+            todo.extend(cls.__subclasses__())
+    return names
+
+
 def format_location(loc: tuple[Any, ...]) -> str:
     """A pydantic error location as a dotted config path, e.g. ``initial_conditions.positions[0][1]``."""
     # pydantic puts union-member tags (e.g. 'list[float]', 'literal[...]') into
@@ -143,8 +158,8 @@ def format_location(loc: tuple[Any, ...]) -> str:
     for item in loc:
         if isinstance(item, int):
             out.append(f"[{item}]")
-        elif isinstance(item, str) and ("[" in item or item in _PYDANTIC_TAGS):  # a union member, not a key
-            continue
+        elif isinstance(item, str) and ("[" in item or item in _PYDANTIC_TAGS or item in _model_names()):
+            continue  # a union member (a type, a validator, a model class), not a key
         else:
             out.append(("." if out else "") + str(item))
     return "".join(out)
@@ -166,23 +181,40 @@ def _fix_for(kind: str) -> str:
 
 
 def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
-    seen: dict[str, ConfigIssue] = {}
+    """One issue per field, in the order pydantic reports them.
+
+    A union (``q_cutoff: float | 'none'``, ``boundary_layer: 'auto' | {...}``)
+    reports one error per member: the members' expectations are said together
+    (``Input should be a valid number, or 'none'``), and a member that failed
+    only because the value is a mapping gives way to the errors inside that
+    mapping (``boundary_layer.widht: unknown key``).
+    """
+    found: dict[str, list[tuple[str, str, str]]] = {}  # field -> [(message, got, fix)]
     for err in exc.errors():
         field = format_location(tuple(err["loc"]))
         if err["type"] == "extra_forbidden":
-            issue = ConfigIssue(
-                field, "unknown key.", "remove it or check its spelling against the README's config reference."
-            )
+            entry = ("unknown key", "", "remove it or check its spelling against the README's config reference.")
         elif err["type"] == "missing":
-            issue = ConfigIssue(field, "is required.", "add it.")
+            entry = ("is required", "", "add it.")
         else:
             got = err.get("input")
             msg = err["msg"].removeprefix("Value error, ")  # a validator's own message
             got_txt = f" (got {got!r})" if not isinstance(got, dict) and "(got " not in msg else ""
-            issue = ConfigIssue(field, f"{msg}{got_txt}.", _fix_for(err["type"]))
-        # a union reports one error per member; keep the first per field
-        seen.setdefault(field, issue)
-    return list(seen.values())
+            entry = (msg, got_txt, _fix_for(err["type"]))
+        if entry not in found.setdefault(field, []):
+            found[field].append(entry)
+    deeper = [f for f in found if f]
+    issues = []
+    for field, entries in found.items():
+        if any(other.startswith(f"{field}.") for other in deeper):
+            continue  # the value was a mapping: what is wrong inside it says more than "should be 'auto'"
+        messages = [m for m, _, _ in entries]
+        if len(messages) > 1 and all(m.startswith("Input should be ") for m in messages):
+            message = "Input should be " + ", or ".join(m.removeprefix("Input should be ") for m in messages)
+        else:
+            message = "; or ".join(messages)
+        issues.append(ConfigIssue(field, f"{message}{entries[0][1]}.", entries[0][2]))
+    return issues
 
 
 def assignment_error(block: str, exc: ValidationError) -> ConfigError:
