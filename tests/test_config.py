@@ -532,3 +532,19 @@ def test_messages_name_the_field_as_written_and_say_the_value_once(override, mes
     if "q_cutoff: Input should be a valid number" in message:
         assert "or 'none' (got 'abc')" in text
     assert text.count("(got ") == (0 if "unknown key" in message else 1), text
+
+
+def test_set_of_another_kind_replaces_the_block_in_any_order():
+    """--set controller.kind=pd keeps none of the paper controller's keys (they gave 'unknown key' errors), as
+    a sweep's set and variants do; the kind applies first, so a gain set before it is kept."""
+    cfg = load_config(CONFIGS / "paper.yaml", ["controller.kind=computed_torque"])
+    assert cfg.controller.kind == "computed_torque" and cfg.controller.Kp == 400.0
+    cfg = load_config(CONFIGS / "paper.yaml", ["controller.Kp=50", "controller.kind=pd"])
+    assert cfg.controller.kind == "pd" and cfg.controller.Kp == 50.0
+    same = load_config(CONFIGS / "paper.yaml", ["controller.kind=ailc_ffnn", "controller.lam=12"])
+    assert same.controller.lam == 12.0 and same.controller.observer.Kc == [4.0, 4.0]  # same kind: merged
+
+
+def test_set_of_a_robot_file_replaces_the_plant_block():
+    cfg = load_config(CONFIGS / "paper.yaml", ["plant.from=robots/planar3.yaml"], check=False)
+    assert cfg.plant.kind == "planar" and cfg.n_joints == 3

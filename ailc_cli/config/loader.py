@@ -19,7 +19,7 @@ import yaml
 from pydantic import ValidationError
 
 from ..errors import ConfigError, ConfigIssue
-from .schema import ExperimentConfig, Table
+from .schema import DEFAULT_KINDS, ExperimentConfig, Table
 
 
 def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
@@ -108,12 +108,40 @@ def set_dotted(data: dict[str, Any], parts: list[str], value: Any) -> None:
 
 
 def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
-    """Return a copy of ``data`` with every ``path=value`` override applied."""
+    """Return a copy of ``data`` with every ``path=value`` override applied (as :func:`apply_values`)."""
     data = copy.deepcopy(data)
+    values: dict[str, Any] = {}
     for text in overrides:
         parts, value = parse_override(text)
-        set_dotted(data, parts, value)
+        values.pop(".".join(parts), None)  # a key given twice: the last one, in its place
+        values[".".join(parts)] = value
+    apply_values(data, values)
     return data
+
+
+def apply_values(data: dict[str, Any], values: dict[str, Any]) -> None:
+    """Set dotted ``values`` into config ``data`` in place: ``--set``, a sweep's ``set``, grid values, variants.
+
+    A block's ``kind`` first: a kind other than the block's replaces the
+    whole block (its keys belong to the other kind: ``--set
+    controller.kind=pd`` keeps none of the paper controller's); then a robot
+    file (``plant.from``), which replaces the plant block too (the file's
+    values, not the config's); then the rest, in their order.
+    """
+    for key, value in sorted(values.items(), key=lambda kv: _BLOCK_ORDER.get(kv[0].split(".", 1)[-1], 2)):
+        parts = key.split(".")
+        if len(parts) == 2 and parts[1] == "kind" and parts[0] in DEFAULT_KINDS:
+            block = data.get(parts[0])
+            current = block.get("kind", DEFAULT_KINDS[parts[0]]) if isinstance(block, dict) else None
+            if current != value:
+                data[parts[0]] = {}
+        if key == "plant.from":
+            data["plant"] = {}
+        set_dotted(data, parts, value)
+
+
+#: Keys applied before the others in :func:`apply_values` (by their part after the block's name).
+_BLOCK_ORDER = {"kind": 0, "from": 1}
 
 
 #: pydantic's names of union members and validators in an error's location (a config key is never one of them,

@@ -19,8 +19,8 @@ from typing import Any
 
 from ..config import loader
 from ..config.diagnostics import diagnose
-from ..config.loader import config_hash, load_config, read_yaml, set_dotted
-from ..config.schema import DEFAULT_KINDS, ExperimentConfig
+from ..config.loader import apply_values, config_hash, load_config, read_yaml
+from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from .spec import SEED_KEY, SweepError, SweepSpec, variant_keys as keys_of_variants
 
@@ -137,30 +137,6 @@ def point_config(base_raw: dict[str, Any], values: dict[str, Any]) -> Experiment
     data = json.loads(json.dumps(base_raw))
     apply_values(data, values)
     return load_config(data=data)
-
-
-def apply_values(data: dict[str, Any], values: dict[str, Any]) -> None:
-    """Set dotted ``values`` into config ``data`` in place, as a sweep's ``set``, grid values and variants do.
-
-    A block's ``kind`` first: another kind replaces the base's block (its
-    keys belong to the base's kind); then a robot file (``plant.from``),
-    which replaces the base's plant block too (the file's values, not the
-    base's); then the rest.
-    """
-    for key, value in sorted(values.items(), key=lambda kv: _BLOCK_ORDER.get(kv[0].split(".", 1)[-1], 2)):
-        parts = key.split(".")
-        if len(parts) == 2 and parts[1] == "kind" and parts[0] in DEFAULT_KINDS:
-            block = data.get(parts[0])
-            current = block.get("kind", DEFAULT_KINDS[parts[0]]) if isinstance(block, dict) else None
-            if current != value:
-                data[parts[0]] = {}
-        if key == "plant.from":
-            data["plant"] = {}
-        set_dotted(data, parts, value)
-
-
-#: Keys applied before the others in :func:`point_config` (by their part after the block's name).
-_BLOCK_ORDER = {"kind": 0, "from": 1}
 
 
 def known_hashes(cfg: ExperimentConfig) -> list[str]:
