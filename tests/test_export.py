@@ -574,3 +574,15 @@ def test_the_toolbox_page_names_every_example_notebook():
     doc = (ROOT / "docs" / "toolbox.md").read_text()
     notebooks = sorted(p.name for p in (ROOT / "examples").glob("*.ipynb"))
     assert "custom_plant.ipynb" in notebooks and [n for n in notebooks if f"examples/{n}" not in doc] == []
+
+
+def test_a_killed_exports_temporary_folder_beside_a_new_one_is_removed_by_the_next(small_run, tmp_path):
+    """kill -9 of an export into a new folder leaves '.NAME.PID.tmp/' beside it (hidden, possibly large)."""
+    left = tmp_path / ".c.12345.tmp"
+    left.mkdir()
+    (left / "iter_1.csv").write_text("half")
+    keep = tmp_path / ".c.notes.tmp"  # not an export's: left alone
+    keep.mkdir()
+    r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(tmp_path / "c")])
+    assert r.exit_code == 0, cli_output(r)
+    assert not left.exists() and keep.exists() and (tmp_path / "c" / "metrics.csv").is_file()

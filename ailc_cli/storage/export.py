@@ -56,6 +56,7 @@ cell arrays), ``columns`` (the original names in order), ``metrics.<name>``
 from __future__ import annotations
 
 import csv
+import glob
 import io
 import json
 import os
@@ -596,6 +597,9 @@ def _swap_in_folder(folder: Path, write: Callable[[Path], list[Path]]) -> list[P
         The written files, under ``folder``.
     """
     place = Path(os.path.realpath(folder))  # "-o ." and a symlink name the folder the files go in
+    for left in place.parent.glob(f".{glob.escape(place.name)}.*.tmp"):  # beside it, from a killed export
+        if left.is_dir() and left.name[len(place.name) + 2 : -4].isdigit():
+            shutil.rmtree(left, ignore_errors=True)
     if not place.is_dir():
         tmp = place.with_name(f".{place.name}.{os.getpid()}.tmp")
         try:
