@@ -57,6 +57,8 @@ def test_diverged_run_json_says_how(tmp_path):
     doc = json.loads(result.stdout)
     assert doc["status"] == "diverged" and doc["diverged"]["iteration"] == 2
     assert "diverged in iteration 2" in doc["message"]
+    with h5py.File(path, "r") as f:  # the exports' name for it, and the first version's
+        assert doc["diverged"]["diverged_at"] == doc["diverged"]["time"] == f.attrs["diverged_time"]
     _same_as_file(doc, path)
 
 

@@ -47,7 +47,8 @@ def results_summary(path: str | Path) -> dict[str, Any]:
         ``summary_version``, ``status``, ``message``, ``path`` (absolute), ``name``,
         ``config_sha256``, ``git_commit``, ``ailc_version``,
         ``iterations_completed``, ``iterations_planned``, ``diverged``
-        (``None`` or ``{"iteration", "time"}``, 1-based iteration, s),
+        (``None`` or ``{"iteration", "diverged_at", "time"}``, 1-based iteration, s; ``time`` is
+        ``diverged_at``, kept from the first version),
         ``metric_units``, ``iterations``: a list with, per finished
         iteration, ``{"iteration": K, "metrics": {name: value or per-joint list}}``
         (every metric the file holds, ``wall_time`` included), and
@@ -63,7 +64,9 @@ def results_summary(path: str | Path) -> dict[str, Any]:
     J = data.iterations
     diverged = None
     if data.status == "diverged":
-        diverged = {"iteration": _plain(a.get("diverged_iteration")), "time": _plain(a.get("diverged_time"))}
+        at = _plain(a.get("diverged_time"))
+        # diverged_at as in the exports; time kept (the summary's keys are only ever added)
+        diverged = {"iteration": _plain(a.get("diverged_iteration")), "diverged_at": at, "time": at}
     step = None
     if data.step_check is not None:
         step = {
