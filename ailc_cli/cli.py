@@ -43,8 +43,16 @@ SetOpt = Annotated[
 _console_script = False
 
 
+#: What an interrupted command left, by command (the function's name); the default is a run's or a sweep's.
+INTERRUPTED = {
+    "export": "the previous export, if any, is as it was (the new one is written whole before it replaces it).",
+    "report_command": "the report folder may hold part of the new report; run the command again.",
+}
+
+
 def user_errors(func: Callable) -> Callable:
     """Turn user errors into exit code 2 and interrupts into 130, without tracebacks."""
+    interrupted = INTERRUPTED.get(func.__name__, "everything finished so far was kept on disk.")
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
@@ -58,7 +66,7 @@ def user_errors(func: Callable) -> Callable:
             err_console.print(Text.assemble(("error: ", "bold red"), str(exc)), soft_wrap=True)
             raise typer.Exit(code=exc.exit_code) from None
         except KeyboardInterrupt:
-            err_console.print("[yellow]interrupted[/]: everything finished so far was kept on disk.")
+            err_console.print(f"[yellow]interrupted[/]: {interrupted}")
             raise typer.Exit(code=130) from None
         except OSError as exc:  # the output's disk or folder, if it is one of those (otherwise a bug: traceback)
             from .storage.commit import storage_error

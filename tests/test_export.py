@@ -499,7 +499,7 @@ def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
     if fail == "disk":
         assert r.exit_code == 2 and "No space left on device" in out and "Fix:" in out, out
     else:
-        assert r.exit_code == 130 or isinstance(r.exception, KeyboardInterrupt), out
+        assert r.exit_code == 130 and "the previous export, if any, is as it was" in out, out
     assert _tree(folder) == before and sorted(p.name for p in tmp_path.iterdir()) == ["c"]
     assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no temporary folder left inside
 
