@@ -156,8 +156,7 @@ def _take(
 
     Each finished trial is appended to ``writer`` (committed before the
     next one runs, in a live run) and/or to ``keep``, then handed to
-    ``on_iteration`` (signals are held back until the trial is counted, not
-    during the callback: see :func:`ailc_cli.interrupts.deferred`); the first diverged trial ends the run (status
+    ``on_iteration``; the first diverged trial ends the run (status
     ``diverged``, its message, the trial itself for ``/diverged``). Its
     signals are released as soon as they are stored, unless kept.
     """
@@ -166,16 +165,12 @@ def _take(
         if it.status == "diverged":
             out.status, out.message, out.diverged = "diverged", _diverged_message(it), it
             break
-        # a Ctrl-C or SIGTERM during the commit takes effect once the trial is counted, so that the file and
-        # the writer's count (the "interrupted after N" message) agree; the callback (a printed row, a user's
-        # plot) runs outside, where a signal is not held back
-        with interrupts.deferred():
-            out.metrics.append(it.metrics)
-            out.wall_times.append(it.wall_time)
-            if writer is not None:
-                writer.append(it)
-            if keep is not None:
-                keep.append(it)
+        out.metrics.append(it.metrics)
+        out.wall_times.append(it.wall_time)
+        if writer is not None:
+            writer.append(it)  # a signal during the commit takes effect once the writer has counted it
+        if keep is not None:
+            keep.append(it)
         if on_iteration is not None:
             on_iteration(it)
         del it

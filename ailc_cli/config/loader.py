@@ -183,10 +183,11 @@ def format_location(loc: tuple[Any, ...]) -> str:
     # pydantic puts union-member tags (e.g. 'list[float]', 'literal[...]') into
     # the location; keep only the real keys and list indices.
     out: list[str] = []
+    models = _model_names()
     for item in loc:
         if isinstance(item, int):
             out.append(f"[{item}]")
-        elif isinstance(item, str) and ("[" in item or item in _PYDANTIC_TAGS or item in _model_names()):
+        elif isinstance(item, str) and ("[" in item or item in _PYDANTIC_TAGS or item in models):
             continue  # a union member (a type, a validator, a model class), not a key
         else:
             out.append(("." if out else "") + str(item))
@@ -231,10 +232,9 @@ def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
             entry = (msg, got_txt, _fix_for(err["type"]))
         if entry not in found.setdefault(field, []):
             found[field].append(entry)
-    deeper = [f for f in found if f]
     issues = []
     for field, entries in found.items():
-        if any(other.startswith(f"{field}.") for other in deeper):
+        if any(other.startswith(f"{field}.") for other in found):
             continue  # the value was a mapping: what is wrong inside it says more than "should be 'auto'"
         messages = [m for m, _, _ in entries]
         if len(messages) > 1 and all(m.startswith("Input should be ") for m in messages):

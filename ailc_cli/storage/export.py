@@ -597,37 +597,37 @@ def _swap_in_folder(folder: Path, write: Callable[[Path], list[Path]]) -> list[P
         The written files, under ``folder``.
     """
     place = Path(os.path.realpath(folder))  # "-o ." and a symlink name the folder the files go in
-    for left in place.parent.glob(f".{glob.escape(place.name)}.*.tmp"):  # beside it, from a killed export
-        if left.is_dir() and left.name[len(place.name) + 2 : -4].isdigit():
-            shutil.rmtree(left, ignore_errors=True)
-    if not place.is_dir():
-        tmp = place.with_name(f".{place.name}.{os.getpid()}.tmp")
-        try:
-            tmp.mkdir()
-            names = [p.name for p in write(tmp)]
-            os.rename(tmp, place)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        return [folder / name for name in names]
-    tmp = place / f".ailc-export.{os.getpid()}.tmp"
+    existing = place.is_dir()
+    _remove_leftovers(place.parent, f".{place.name}.")  # of a killed export into a new folder: beside it
+    if existing:
+        _remove_leftovers(place, ".ailc-export.")  # of a killed export into this folder: inside it
+    pid = os.getpid()
+    tmp = place / f".ailc-export.{pid}.tmp" if existing else place.with_name(f".{place.name}.{pid}.tmp")
     try:
-        shutil.rmtree(tmp, ignore_errors=True)  # a leftover of a killed export with this process id
         tmp.mkdir()
         names = [p.name for p in write(tmp)]
-        stale = [
-            p for p in place.iterdir() if p.is_file() and _CSV_EXPORT_FILE.fullmatch(p.name) and p.name not in names
-        ]
-        for name in names:
-            os.replace(tmp / name, place / name)
-        for p in stale:
-            p.unlink()
-        for left in place.glob(".ailc-export.*.tmp"):  # leftovers of killed exports
-            shutil.rmtree(left, ignore_errors=True)
+        if existing:
+            stale = [
+                p for p in place.iterdir() if p.is_file() and _CSV_EXPORT_FILE.fullmatch(p.name) and p.name not in names
+            ]
+            for name in names:
+                os.replace(tmp / name, place / name)
+            for p in stale:
+                p.unlink()
+            tmp.rmdir()
+        else:
+            os.rename(tmp, place)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return [folder / name for name in names]
+
+
+def _remove_leftovers(folder: Path, prefix: str) -> None:
+    """Remove the temporary folders ``<prefix><pid>.tmp`` in ``folder`` that a killed export left."""
+    for left in folder.glob(f"{glob.escape(prefix)}*.tmp"):
+        if left.is_dir() and left.name[len(prefix) : -len(".tmp")].isdigit():
+            shutil.rmtree(left, ignore_errors=True)
 
 
 def _write_run_csv(target: Path, data: RunData, extras: _Extras, js: list[int]) -> list[Path]:
