@@ -477,6 +477,80 @@ def test_a_robot_file_variant_is_rebuilt_from_the_manifest_alone(tmp_path):
     assert len(prepare_sweep(spec, out).manifest.points) == 2  # the sweep file again: the same two points
 
 
+def _recorded_light_arm(tmp_path: Path) -> tuple[Path, Path, Path]:
+    """A two-point sweep directory whose 'light' variant reads a robot file; (robot file, sweep file, folder)."""
+    robot = tmp_path / "arm.yaml"
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
+    axes = {"plant": {"paper": {}, "light": {"plant": {"from": str(robot), "m2": 6.0}}}}
+    path = sweep_file(tmp_path, axes=axes)
+    out = tmp_path / "out"
+    out.mkdir()
+    prepare_sweep(load_sweep_file(path), out).manifest.save(out)
+    return robot, path, out
+
+
+def test_an_edited_robot_file_of_a_variant_stops_a_resume_that_would_rerun_its_points_silently(tmp_path):
+    """--resume DIR reads a variant's robot file again: an edit changed the point's experiment, and the resume
+    reran it under a new name with a warning that blamed the ailc version. Now it is refused, naming the
+    file and the point, unless --force; the base's points are not touched either way."""
+    robot, path, out = _recorded_light_arm(tmp_path)
+    before = {e["labels"]["plant"]: e["id"] for e in load_manifest(out).points}
+    assert load_manifest(out).entry(before["light"])["inputs"].keys() == {str(robot)}
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 4.0}}))
+    for spec in (None, load_sweep_file(path)):  # --resume DIR, and the sweep file again
+        with pytest.raises(SweepError) as caught:
+            prepare_sweep(spec, out)
+        message = str(caught.value)
+        assert f"File '{robot}' changed since sweep directory '{out}'" in message, message
+        assert f"{before['light']} [plant=light]" in message and before["paper"] not in message, message
+        assert "Fix: restore the file" in message and "--force" in message, message
+    forced = prepare_sweep(None, out, force=True)
+    (warning,) = forced.warnings
+    assert f"point {before['light']} [plant=light] reads '{robot}', edited since it was recorded" in warning
+    after = {p.labels["plant"]: p for p in forced.points.values()}
+    assert after["paper"].id == before["paper"] and after["light"].id != before["light"]
+    assert after["light"].cfg.plant.m1 == 4.0
+    forced.manifest.save(out)
+    assert not prepare_sweep(None, out).warnings  # the manifest now records the edited file's bytes
+
+
+def test_an_edit_that_leaves_a_robot_file_variant_unchanged_resumes_as_before(tmp_path):
+    robot, _, out = _recorded_light_arm(tmp_path)
+    ids = load_manifest(out).ids()
+    robot.write_text(robot.read_text() + "# a comment: the same arm\n")
+    again = prepare_sweep(None, out)
+    assert not again.warnings and set(again.points) == ids
+
+
+def test_an_edited_table_reference_of_the_base_stops_a_resume_of_every_point(tmp_path):
+    t = np.linspace(0.0, 0.5, 101)
+    table = tmp_path / "traj.csv"
+    np.savetxt(table, np.c_[t, np.sin(t), np.sin(t)], delimiter=",")
+    path = sweep_file(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["set"] = {**data["set"], "reference": {"kind": "table", "path": "traj.csv"}}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "out"
+    out.mkdir()
+    prepare_sweep(load_sweep_file(path), out).manifest.save(out)
+    np.savetxt(table, np.c_[t, np.sin(t), 0.5 * np.sin(t)], delimiter=",")
+    every_point = r"File '.*traj\.csv' changed since .*: (\w{16} \[[^]]+\], ){2}\w{16} .* and 1 more\."
+    with pytest.raises(SweepError, match=every_point):
+        prepare_sweep(None, out)
+
+
+def test_a_manifest_without_recorded_files_says_which_file_may_have_changed(tmp_path):
+    """Folders of earlier ailc versions record no inputs: the warning names the file instead of only the version."""
+    robot, _, out = _recorded_light_arm(tmp_path)
+    manifest = load_manifest(out)
+    for e in manifest.points:
+        e.pop("inputs", None)
+    manifest.save(out)
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 4.0}}))
+    (warning,) = prepare_sweep(None, out).warnings
+    assert f"[plant=light] resolves to another config hash (it reads '{robot}': if that was not edited" in warning
+
+
 def test_a_robot_file_in_set_replaces_the_base_plant_as_a_variant_does(tmp_path):
     robot = tmp_path / "arm.yaml"
     robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))

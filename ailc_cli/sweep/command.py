@@ -245,7 +245,11 @@ def sweep_command(
     ] = None,
     force: Annotated[
         bool,
-        typer.Option("--force", help="Accept a base config that differs from the one the directory was made with."),
+        typer.Option(
+            "--force",
+            help="Accept a base config that differs from the one the directory was made with, or robot and table "
+            "files edited since it recorded them (the points that read them are rerun).",
+        ),
     ] = False,
     converge: Annotated[
         bool,

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import re
 import signal
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +42,7 @@ from .plan import (
     known_hashes,
     plan_sweep,
     point_config,
+    point_inputs,
     seed_warning,
 )
 from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, check_axis_names
@@ -144,8 +145,8 @@ def recorded_values(point: Point, keys: list[str]) -> dict[str, Any]:
     return out
 
 
-def _entry(point: Point, keys: list[str]) -> dict[str, Any]:
-    return {
+def _entry(point: Point, keys: list[str], base_raw: dict[str, Any]) -> dict[str, Any]:
+    entry: dict[str, Any] = {
         "id": point.id,
         "sha256": point.recorded_sha256,
         "file": point.file,
@@ -155,17 +156,49 @@ def _entry(point: Point, keys: list[str]) -> dict[str, Any]:
         "iterations_completed": 0,
         "wall_time": None,
     }
+    inputs = point_inputs(base_raw, point.values)
+    if inputs:
+        entry["inputs"] = inputs
+    return entry
 
 
-def _rebuild(manifest: Manifest, base_raw: dict[str, Any], warnings: list[str], sweep_dir: Path) -> dict[str, Point]:
+def _names(files: Iterable[str]) -> str:
+    return ", ".join(repr(f) for f in files)
+
+
+def _edited_files_error(sweep_dir: Path, edited: list[tuple[str, str, list[str]]]) -> SweepError:
+    """A resume refused because files that points read were edited since the sweep recorded them."""
+    files = sorted({f for _, _, fs in edited for f in fs})
+    shown = [f"{pid} [{where}]" for pid, where, _ in edited[:3]]
+    more = f" and {len(edited) - 3} more" if len(edited) > 3 else ""
+    return SweepError(
+        f"{'Files' if len(files) > 1 else 'File'} {_names(files)} changed since sweep directory '{sweep_dir}' "
+        f"recorded {'them' if len(files) > 1 else 'it'}, and with {'them' if len(files) > 1 else 'it'} the "
+        f"experiment of the points that read {'them' if len(files) > 1 else 'it'}: {', '.join(shown)}{more}. "
+        "Fix: restore the file, start the sweep in a new directory with -o, or pass --force to rerun those "
+        "points with the file as it is now (their earlier files stay in points/)."
+    )
+
+
+def _rebuild(
+    manifest: Manifest, base_raw: dict[str, Any], warnings: list[str], sweep_dir: Path, force: bool = False
+) -> dict[str, Point]:
     """The points of an existing manifest, rebuilt from their recorded values.
 
     A point recorded by a hash this ailc no longer computes for its config
     keeps its name when that hash is one an older ailc gave the config
     (:func:`~ailc_cli.sweep.plan.known_hashes`) and its file is finished:
-    it is not rerun. Otherwise it moves to its current name and is run.
+    it is not rerun. A point whose hash changed because a file it reads
+    (``points[].inputs``: a robot or table file) was edited is refused
+    unless ``force``. Otherwise it moves to its current name and is run.
+
+    Raises
+    ------
+    SweepError
+        A point that no longer validates; points whose files were edited (without ``force``).
     """
     points: dict[str, Point] = {}
+    edited: list[tuple[str, str, list[str]]] = []
     for e in list(manifest.points):
         try:
             cfg = point_config(base_raw, e["values"])
@@ -176,17 +209,34 @@ def _rebuild(manifest: Manifest, base_raw: dict[str, Any], warnings: list[str], 
             ) from None
         hashes = known_hashes(cfg)
         p = Point(dict(e["values"]), cfg, hashes[0], labels=dict(e.get("labels") or {}))
+        inputs = point_inputs(base_raw, e["values"])
+        changed = sorted(f for f, digest in (e.get("inputs") or {}).items() if inputs.get(f) != digest)
         if p.id != e["id"]:
             old = str(e.get("sha256", ""))
+            where = format_values(e["values"], p.labels, manifest.variant_keys)
             if old in hashes[1:] and read_point_file(sweep_dir / e["file"], old).finished:
                 p.stored_sha256 = old  # named by an older ailc's hash: finished, so kept as it is
+            elif changed and not force:
+                edited.append((e["id"], where, changed))
             else:
-                warnings.append(
-                    f"point {e['id']} [{format_values(e['values'])}] resolves to another config hash "
-                    f"under this ailc version; it is rerun as {p.id}."
-                )
+                if changed:
+                    why = f"reads {_names(changed)}, edited since it was recorded; it"
+                elif inputs:
+                    why = (
+                        f"resolves to another config hash (it reads {_names(inputs)}: if that was not edited, "
+                        "this ailc computes the hash differently); it"
+                    )
+                else:
+                    why = "resolves to another config hash under this ailc version; it"
+                warnings.append(f"point {e['id']} [{where}] {why} is rerun as {p.id}.")
                 e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending")
+        if inputs:
+            e["inputs"] = inputs
+        else:
+            e.pop("inputs", None)
         points[p.id] = p
+    if edited:
+        raise _edited_files_error(sweep_dir, edited)
     return points
 
 
@@ -212,7 +262,9 @@ def prepare_sweep(
     sweep_dir : Path
     force : bool
         Accept a base config other than the recorded one (the manifest is
-        rebuilt for the new base; unchanged point files are reused).
+        rebuilt for the new base; unchanged point files are reused), and
+        robot or table files edited since the manifest recorded them (the
+        points that read them are rerun).
     skip_invalid : bool
         Run the valid points when some are invalid instead of refusing.
     threshold : float, optional
@@ -227,8 +279,9 @@ def prepare_sweep(
     Raises
     ------
     SweepError
-        Invalid points (without ``skip_invalid``), a changed base (without
-        ``force``), duplicate points, an unreadable manifest.
+        Invalid points (without ``skip_invalid``), a changed base or edited
+        robot or table files (without ``force``), duplicate points, an
+        unreadable manifest.
     ConfigError
         A base config that breaks the schema.
     """
@@ -247,7 +300,7 @@ def prepare_sweep(
                 "Fix: name a directory made by 'ailc sweep', or start the sweep with a config."
             )
         manifest = existing
-        points = _rebuild(manifest, manifest.base_config, warnings, sweep_dir)
+        points = _rebuild(manifest, manifest.base_config, warnings, sweep_dir, force)
         if threshold is not None:
             manifest.threshold = threshold
     else:
@@ -289,7 +342,7 @@ def prepare_sweep(
             manifest.coordinator = existing.coordinator
             if old is not None:
                 manifest.points = existing.points
-                points = _rebuild(manifest, base_raw, warnings, sweep_dir)
+                points = _rebuild(manifest, base_raw, warnings, sweep_dir, force)
         current = {p.sha256: p for p in points.values()}  # a point kept under an older hash is not added again
         for p in plan.points:
             known = points.get(p.id) or current.get(p.sha256)
@@ -297,7 +350,7 @@ def prepare_sweep(
                 known.labels = p.labels  # named by this sweep's variants (the stored names of a renamed variant)
             else:
                 points[p.id] = p
-                manifest.points.append(_entry(p, keys))
+                manifest.points.append(_entry(p, keys, base_raw))
                 added += 1
         if existing is not None and old is None:
             dropped = len(existing.ids() - set(points))

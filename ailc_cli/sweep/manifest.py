@@ -14,7 +14,8 @@ Layout::
     threshold: 1.0e-05
     coordinator: {host, pid, started_utc}   # the latest process that ran the sweep (see .lock)
     points:
-      - {id, sha256, file, values, status, message, iterations_completed, wall_time, resumed_from}
+      - {id, sha256, file, values, status, message, iterations_completed, wall_time, resumed_from,
+         labels (axes only), inputs (robot and table files read again on resume: {path: sha256})}
     skipped_invalid: [{values, error, labels (a sweep with axes only)}]
 
 ``status`` is one of ``pending``, ``running``, ``complete``, ``diverged``,

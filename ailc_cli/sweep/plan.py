@@ -10,6 +10,7 @@ an older ailc may name its points by the hash that version computed
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -137,6 +138,36 @@ def point_config(base_raw: dict[str, Any], values: dict[str, Any]) -> Experiment
     data = json.loads(json.dumps(base_raw))
     apply_values(data, values)
     return load_config(data=data)
+
+
+def point_inputs(base_raw: dict[str, Any], values: dict[str, Any]) -> dict[str, str]:
+    """The files a point's config reads when it is rebuilt, each with the SHA-256 of its bytes.
+
+    A robot file (``plant.from``) named by a variant, ``set`` or the grid,
+    and a ``table`` reference's file: the manifest keeps the base config's
+    own robot file inline, but these are read again on every resume, so
+    the manifest records what they held (``points[].inputs``) and a resume
+    can tell an edited file from an ailc that hashes differently.
+    An unreadable file's digest is ``"unreadable"``.
+    """
+    data = json.loads(json.dumps(base_raw))
+    apply_values(data, values)
+    files: list[str] = []
+    plant, ref = data.get("plant"), data.get("reference")
+    if isinstance(plant, dict) and isinstance(plant.get("from"), str):
+        files.append(plant["from"])
+    if isinstance(ref, dict) and ref.get("kind") == "table" and isinstance(ref.get("path"), str):
+        files.append(ref["path"])
+    return {name: file_digest(name) for name in files}
+
+
+def file_digest(path: str) -> str:
+    """SHA-256 of the bytes of ``path`` (``"unreadable"`` when it cannot be read)."""
+    try:
+        with open(path, "rb") as fh:
+            return hashlib.file_digest(fh, "sha256").hexdigest()
+    except OSError:
+        return "unreadable"
 
 
 def known_hashes(cfg: ExperimentConfig) -> list[str]:
