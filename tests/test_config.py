@@ -548,3 +548,31 @@ def test_set_of_another_kind_replaces_the_block_in_any_order():
 def test_set_of_a_robot_file_replaces_the_plant_block():
     cfg = load_config(CONFIGS / "paper.yaml", ["plant.from=robots/planar3.yaml"], check=False)
     assert cfg.plant.kind == "planar" and cfg.n_joints == 3
+
+
+@pytest.mark.parametrize(
+    ("override", "field", "got"),
+    [
+        ("plant.m1=true", "plant.m1", "true"),  # a float
+        ("simulation.iterations=true", "simulation.iterations", "true"),  # an int: it ran 1 iteration
+        ("reference.amplitude=[1.0, false]", "reference.amplitude", "[1.0, false]"),  # inside a per-joint list
+        ("controller.lam=false", "controller.lam", "false"),
+        ("controller={kind: pd, Kp: true, Kd: 20.0}", "controller.Kp", "true"),  # a controller kind's own block
+        ("seed=true", "seed", "true"),
+        ("measurement.quantization.counts_per_rev=true", "measurement.quantization.counts_per_rev", "true"),
+    ],
+)
+def test_true_or_false_for_a_number_is_refused_not_taken_as_one_or_zero(override, field, got):
+    """pydantic's lax mode reads true as 1 and false as 0: 'iterations: true' ran one iteration, 'Kp: true' a
+    gain of 1. A YAML boolean where a number belongs is a typo, and the JSON schema already refuses it."""
+    err = _error([override, *SHORT])
+    _assert_names(err, field)
+    assert f"{field}: must be a number: true and false are not taken as 1 and 0 (got {got})." in str(err)
+
+
+def test_true_or_false_still_set_the_switches_and_a_python_assignment_is_refused_too():
+    cfg = load_config(PAPER, ["controller.robust.per_joint=true", "controller.normalization.per_joint=false"])
+    assert cfg.controller.robust.per_joint is True
+    with pytest.raises(ConfigError, match=r"Simulation\.iterations: must be a number: .* \(got true\)\. Fix:"):
+        cfg.simulation.iterations = True
+    assert cfg.simulation.iterations == 10

@@ -115,12 +115,18 @@ def test_a_seed_outside_its_range_is_refused(tmp_path, key, seed):
 
 
 @pytest.mark.parametrize(
-    "counts,words", [(True, "not true"), (False, "not false"), (1, "whole turns"), (0, "at least 2")]
+    "counts,words",
+    [
+        (True, "must be a number.*got true"),
+        (False, "must be a number.*got false"),
+        (1, "whole turns.*none to switch"),
+        (0, "at least 2.*none to switch"),
+    ],
 )
 def test_an_encoder_of_fewer_than_two_counts_or_a_bool_is_refused(counts, words):
     """``counts_per_rev: true`` was taken as 1, which gives q_m only in {0, 2 pi}: both refused, naming the field."""
     raw = paper(measurement={"quantization": {"counts_per_rev": counts}})
-    with pytest.raises(ConfigError, match=rf"measurement\.quantization\.counts_per_rev: .*{words}.*none to switch"):
+    with pytest.raises(ConfigError, match=rf"measurement\.quantization\.counts_per_rev: .*{words}"):
         config_from_dict(raw)
     raw["measurement"]["quantization"]["counts_per_rev"] = 2
     assert config_from_dict(raw).measurement.quantization.counts_per_rev == 2

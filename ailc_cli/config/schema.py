@@ -11,7 +11,7 @@ fix.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (
     BaseModel,
@@ -23,6 +23,8 @@ from pydantic import (
     PositiveInt,
     SerializeAsAny,
     ValidationError,
+    ValidationInfo,
+    field_validator,
     model_validator,
 )
 
@@ -39,6 +41,15 @@ class Strict(BaseModel):
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        """Refuse true/false where a number is expected: pydantic would take them as 1 and 0."""
+        field = cls.model_fields.get(info.field_name or "")
+        if field is not None and _holds_bool(value) and not _takes_bool(field.annotation):
+            raise ValueError(f"must be a number: true and false are not taken as 1 and 0 (got {_bool_text(value)})")
+        return value
+
     def __setattr__(self, name: str, value: Any) -> None:
         try:
             super().__setattr__(name, value)
@@ -46,6 +57,28 @@ class Strict(BaseModel):
             from .loader import assignment_error  # the loader imports this module
 
             raise assignment_error(type(self).__name__, exc) from None
+
+
+def _holds_bool(value: Any) -> bool:
+    """A boolean, or a list (of lists) with one: what YAML's true/false gives."""
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, (list, tuple)) and any(_holds_bool(v) for v in value)
+
+
+def _takes_bool(annotation: Any) -> bool:
+    """Whether a field's type accepts a boolean anywhere (a bool, or a nested block, which checks its own)."""
+    if annotation is bool or annotation is Any:
+        return True
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return True
+    return any(_takes_bool(arg) for arg in get_args(annotation))
+
+
+def _bool_text(value: Any) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    return "[" + ", ".join(_bool_text(v) if isinstance(v, (bool, list, tuple)) else repr(v) for v in value) + "]"
 
 
 # --------------------------------------------------------------------- plant
@@ -231,13 +264,8 @@ class Noise(Strict):
 
 
 def _encoder_counts(value: Any) -> Any:
-    """Refuse ``counts_per_rev`` true/false (not taken as 1/0) and below 2 (q_m only 0 or 2 pi) (B4)."""
-    if isinstance(value, bool):
-        raise ValueError(
-            f"must be a whole number of counts per revolution (e.g. 4096), not {str(value).lower()}; "
-            "none to switch quantization off"
-        )
-    if isinstance(value, int) and value < 2:
+    """Refuse ``counts_per_rev`` below 2 (q_m only 0 or 2 pi) (B4); true/false are refused by every number field."""
+    if isinstance(value, int) and not isinstance(value, bool) and value < 2:
         turns = " (1 rounds q_m to multiples of 2 pi: the controller would see only whole turns)" if value == 1 else ""
         raise ValueError(
             f"must be at least 2{turns}; give the encoder's counts per revolution (e.g. 4096), "
