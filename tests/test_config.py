@@ -576,3 +576,12 @@ def test_true_or_false_still_set_the_switches_and_a_python_assignment_is_refused
     with pytest.raises(ConfigError, match=r"Simulation\.iterations: must be a number: .* \(got true\)\. Fix:"):
         cfg.simulation.iterations = True
     assert cfg.simulation.iterations == 10
+
+
+@pytest.mark.parametrize("name", ["../../escaped", "runs/a", "a\\b", "..", "."])
+def test_a_name_that_is_a_path_is_refused_since_it_would_write_outside_outputs(name):
+    """name is the stem of the default outputs/<name>.h5: 'ailc run --set name=../../x' wrote two folders up."""
+    err = _error([f"name={name!r}"])
+    _assert_names(err, "name")
+    assert "must be a plain file name" in str(err) and "give output.path (or -o)" in str(err)
+    assert load_config(PAPER, ["name=paper-γ_2.run"]).name == "paper-γ_2.run"  # any plain file name is fine

@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -489,10 +490,23 @@ def _seed_in_range(value: Any) -> Any:
     return value
 
 
+def _plain_name(value: str) -> str:
+    """Refuse a ``name`` that is not a plain file name: it is the stem of the default ``outputs/<name>.h5``."""
+    if not value.strip() or value in {".", ".."} or any(c in value for c in "/\\\0"):
+        raise ValueError(
+            f"must be a plain file name without / or \\ (got {value!r}): it names the default results file "
+            "outputs/<name>.h5, and a path would write outside outputs/; give output.path (or -o) to write "
+            "elsewhere"
+        )
+    return value
+
+
 class ExperimentConfig(Strict):
     """One experiment: a plant, a reference, a schedule, a controller, a simulation."""
 
-    name: str = Field("experiment", description="the experiment's name (the default output file's stem)")
+    name: Annotated[str, AfterValidator(_plain_name)] = Field(
+        "experiment", description="the experiment's name (the default output file's stem)"
+    )
     plant: Annotated[SerializeAsAny[PlantConfig], BeforeValidator(_plant_block)] = Field(
         default_factory=lambda: _plant_block({}), description="the arm: a plant kind's block (plant.kind)"
     )
