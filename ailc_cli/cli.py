@@ -173,10 +173,12 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
 
 
 # ----------------------------------------------------------------------- run
-def _default_output(cfg, output: Path | None) -> Path:
+def _default_output(cfg, output: str | None) -> Path:
+    from .storage.paths import one_file
+
     if output is not None:
-        return output
-    if cfg.output.path:
+        return one_file(output, "-o", "a run writes one results file", f"{cfg.name}.h5")
+    if cfg.output.path:  # a folder-like output.path is refused by the config
         return Path(cfg.output.path)
     return Path("outputs") / f"{cfg.name}.h5"
 
@@ -214,7 +216,7 @@ def _line(cells: list[str]) -> str:
 def run(
     config: ConfigArg,
     output: Annotated[
-        Path | None,
+        str | None,  # as typed: Path() would drop the '/' that shows a folder was named (refused)
         typer.Option(
             "-o", "--output", help="Results file (default: output.path of the config, else outputs/<name>.h5)."
         ),
@@ -481,7 +483,7 @@ def export(
     ] = "mat",
     iteration: Annotated[str, typer.Option("--iteration", help="1-based iteration to export, or 'all'.")] = "all",
     output: Annotated[
-        Path | None,
+        str | None,  # as typed: Path() would drop the '/' that shows a folder was named
         typer.Option(
             "-o",
             "--output",

@@ -39,6 +39,7 @@ from .config.schema import ExperimentConfig
 from .errors import AilcUserError
 from .iterations import IterationResult, ProgressCallback, Setup, iterate, prepare
 from .metrics import MetricValue, relative_change, stack_metrics
+from .storage.paths import one_file
 from .storage.results import ResultsWriter, StepCheck
 from .storage.sink import ResultsSink
 
@@ -287,6 +288,8 @@ def run_experiment(
     ------
     AilcUserError
         ``sink`` together with ``output`` or ``resume``, or ``resume`` without ``output``.
+    OutputPathError
+        ``output`` names a folder (it ends with a path separator, or exists as one), or cannot be written.
     """
     if sink is not None and (output or resume):
         raise AilcUserError(
@@ -299,7 +302,9 @@ def run_experiment(
             "run_experiment: 'resume' continues the results file named by 'output', and none was "
             "given. Fix: pass output=PATH of the unfinished run."
         )
-    summary = RunSummary("complete", Path(output) if output else None, 0, {}, [], config_sha256=config_hash(cfg))
+    if output:
+        output = one_file(output, "output", "a run writes one results file", f"{cfg.name}.h5")
+    summary = RunSummary("complete", output or None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()
     resume_from = None

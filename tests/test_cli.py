@@ -175,6 +175,25 @@ def test_run_refuses_existing_output_then_overwrite(short_run):
         assert int(f.attrs["iterations_completed"]) == 1  # really replaced
 
 
+@pytest.mark.parametrize("where", ["-o", "output.path", "library"])
+def test_run_refuses_an_output_ending_in_a_slash_instead_of_writing_a_file_named_like_the_folder(scratch, where):
+    """'ailc run -o newrun/' lost the '/' to Path() and wrote a results file called 'newrun'."""
+    folder = f"{scratch}/newrun/"
+    if where == "library":
+        from ailc_cli import load_config, run_experiment
+        from ailc_cli.errors import OutputPathError
+
+        with pytest.raises(OutputPathError, match="names a folder, but a run writes one results file"):
+            run_experiment(load_config(PAPER, SHORT[1::2]), folder)
+    else:
+        option = ["-o", folder] if where == "-o" else ["--set", f"output.path={folder}"]
+        result = runner.invoke(app, ["run", str(PAPER), *SHORT, *option])
+        _assert_user_error(
+            result, "names a folder", "results file", f"{scratch}/newrun/paper.h5" if where == "-o" else "run.h5"
+        )
+    assert not list(Path(scratch).glob("newrun*"))
+
+
 def test_run_check_step(scratch):
     out = scratch / "c.h5"
     r = runner.invoke(

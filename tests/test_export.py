@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 from ailc_cli import load_config, run_experiment
 from ailc_cli.cli import app
 from ailc_cli.controllers import CONTROLLERS
-from ailc_cli.errors import AilcUserError, OutputExistsError, ResultsFileError
+from ailc_cli.errors import AilcUserError, OutputExistsError, OutputPathError, ResultsFileError
 from ailc_cli.metrics import COMMON_METRICS, METRIC_UNITS
 from ailc_cli.storage.export import export_results, matlab_name
 
@@ -586,3 +586,15 @@ def test_a_killed_exports_temporary_folder_beside_a_new_one_is_removed_by_the_ne
     r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(tmp_path / "c")])
     assert r.exit_code == 0, cli_output(r)
     assert not left.exists() and keep.exists() and (tmp_path / "c" / "metrics.csv").is_file()
+
+
+@pytest.mark.parametrize("fmt", ["mat", "npz"])
+def test_a_folder_yet_to_be_made_as_output_is_refused_not_written_as_a_file_named_like_it(small_run, tmp_path, fmt):
+    """-o newdir/ lost its '/' to Path() and wrote newdir.mat; the library call is refused the same way."""
+    result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", f"{tmp_path}/newdir/"])
+    out = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and "ends with '/', so it names a folder" in out, out
+    assert f"-o {tmp_path / 'newdir' / f'small.{fmt}'}" in out and "Traceback" not in out, out
+    with pytest.raises(OutputPathError, match="names a folder"):
+        export_results(small_run, fmt, out=f"{tmp_path}/newdir/")
+    assert not list(tmp_path.glob("newdir*"))

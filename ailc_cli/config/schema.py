@@ -470,10 +470,22 @@ class Simulation(Strict):
     )
 
 
+def _a_file(value: str | None) -> str | None:
+    """Refuse an ``output.path`` ending in a path separator: it names a folder, and a run writes one file."""
+    if value is not None and value.endswith(("/", "\\")):
+        raise ValueError(
+            f"ends with '{value[-1]}', so it names a folder, but a run writes one results file; name the file, "
+            f"e.g. {value}run.h5"
+        )
+    return value
+
+
 class Output(Strict):
     """Where ``ailc run`` writes; ``None`` means ``outputs/<name>.h5``."""
 
-    path: str | None = Field(None, description="results file; default outputs/<name>.h5 (ailc run -o overrides)")
+    path: Annotated[str | None, AfterValidator(_a_file)] = Field(
+        None, description="results file; default outputs/<name>.h5 (ailc run -o overrides)"
+    )
 
 
 #: Scenario seeds lie in [0, SEED_LIMIT): the draws take them as 32 bits (B4).

@@ -71,7 +71,7 @@ import numpy as np
 
 from ..errors import AilcUserError, OutputExistsError, OutputPathError
 from ..metrics import METRIC_UNITS, METRICS
-from .paths import writable_folder
+from .paths import one_file, writable_folder
 from .results import SIGNAL_INFO, RunData, _attr, load_results, open_results
 
 FORMATS = ("mat", "csv", "npz")
@@ -473,18 +473,20 @@ def _output_path(source: Path, fmt: str, out: str | Path | None, sweep: bool) ->
 
     The suffix is added unless the name ends with it in any case; a run's CSV
     folder and a sweep's CSV file are taken as they are. An existing folder
-    given for a single file is an :class:`OutputPathError`, not ``<folder>.<fmt>``.
+    given for a single file, or a name ending in ``/``, is an
+    :class:`OutputPathError`, not ``<folder>.<fmt>``.
     """
     default = default_output(source, fmt, sweep)
     if out is None:
         return default
-    out = Path(out)
     if fmt == "csv" and not sweep:
-        return out
-    if out.is_dir():
+        return Path(out)
+    if Path(out).is_dir():
         raise OutputPathError(
-            f"-o '{out}' is a folder, but a {fmt} export is one file. Fix: name a file, e.g. -o {out / default.name}."
+            f"-o '{out}' is a folder, but a {fmt} export is one file. Fix: name a file, e.g. "
+            f"-o {Path(out) / default.name}."
         )
+    out = one_file(out, "-o", f"a {fmt} export is one file", default.name)  # a folder yet to be made
     return out if fmt == "csv" or out.suffix.lower() == f".{fmt}" else out.with_name(out.name + f".{fmt}")
 
 

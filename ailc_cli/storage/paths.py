@@ -47,3 +47,34 @@ def writable_folder(folder: Path, what: str) -> Path:
     if not os.access(folder, os.W_OK | os.X_OK):
         raise OutputPathError(f"Cannot write into the {what} '{folder}' (no permission). {FIX}")
     return folder
+
+
+def one_file(path: str | os.PathLike[str], option: str, what: str, example: str) -> Path:
+    """``path`` as the name of one file: a name ending in a path separator names a folder and is refused.
+
+    ``Path("out/")`` drops the separator, so without this check ``ailc run -o
+    out/`` wrote a file called ``out`` and ``ailc export -f mat -o out/`` a
+    file ``out.mat``.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        As the user wrote it.
+    option : str
+        How messages name where it came from (``"-o"``, ``"output.path"``).
+    what : str
+        Why one file is wanted, e.g. ``"a run writes one results file"``.
+    example : str
+        A file name to suggest inside the folder.
+
+    Raises
+    ------
+    OutputPathError
+    """
+    text = os.fspath(path)
+    if text.endswith(tuple(sep for sep in (os.sep, os.altsep) if sep)):
+        raise OutputPathError(
+            f"{option} '{text}' ends with '{text[-1]}', so it names a folder, but {what}. "
+            f"Fix: name the file, e.g. {option} {Path(text) / example}."
+        )
+    return Path(text)
