@@ -598,3 +598,32 @@ def test_a_folder_yet_to_be_made_as_output_is_refused_not_written_as_a_file_name
     with pytest.raises(OutputPathError, match="names a folder"):
         export_results(small_run, fmt, out=f"{tmp_path}/newdir/")
     assert not list(tmp_path.glob("newdir*"))
+
+
+@pytest.fixture
+def read_only_folder(tmp_path):
+    """A real read-only file system (a tmpfs mounted ro); skipped where mounting is not allowed."""
+    import subprocess
+
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro", "tmpfs", str(folder)], capture_output=True)
+    if made.returncode != 0:
+        pytest.skip("cannot mount a read-only tmpfs here (needs root)")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], check=True)
+
+
+def test_a_read_only_file_system_is_named_as_one_not_as_no_permission(small_run, read_only_folder):
+    """As root os.access says only 'no' on a read-only mount; the message said 'no permission', a wrong fix."""
+    for args in (
+        ["export", str(small_run), "-o", str(read_only_folder / "z.mat")],
+        ["report", str(small_run), "-o", str(read_only_folder)],
+        ["run", str(ROOT / "configs" / "paper.yaml"), "-o", str(read_only_folder / "r.h5")],
+    ):
+        result = runner.invoke(app, args)
+        out = cli_output(result, collapse=True)
+        assert result.exit_code == 2 and "(a read-only file system)" in out and "no permission" not in out, out
+        assert "Traceback" not in out

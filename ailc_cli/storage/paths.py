@@ -45,8 +45,18 @@ def writable_folder(folder: Path, what: str) -> Path:
             f"system or no permission. {FIX}"
         ) from None
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputPathError(f"Cannot write into the {what} '{folder}' (no permission). {FIX}")
+        raise OutputPathError(f"Cannot write into the {what} '{folder}' ({_why_not_writable(folder)}). {FIX}")
     return folder
+
+
+def _why_not_writable(folder: Path) -> str:
+    """ "a read-only file system" when the folder's mount is one (os.access says only "no"), else "no permission"."""
+    try:
+        if os.statvfs(folder).f_flag & os.ST_RDONLY:
+            return "a read-only file system"
+    except (OSError, AttributeError):  # statvfs is POSIX only
+        pass
+    return "no permission"
 
 
 def one_file(path: str | os.PathLike[str], option: str, what: str, example: str) -> Path:
