@@ -108,7 +108,16 @@ def test_csv_round_trip_every_signal_and_metric(small_run, tmp_path):
     src = _source(small_run)
     r = export_results(small_run, "csv", out=tmp_path / "csv")
     names = sorted(p.name for p in r.paths)
-    assert names == ["iter_1.csv", "iter_2.csv", "iter_3.csv", "meta.json", "metrics.csv"]
+    assert names == ["iter_1.csv", "iter_2.csv", "iter_3.csv", "meta.json", "metrics.csv", "reference.csv"]
+    path = tmp_path / "csv" / "reference.csv"
+    header = next(csv.reader(path.open()))
+    table = np.loadtxt(path, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(table[:, 0], src["time"])
+    units = {"qd": "rad", "qd_dot": "rad/s", "qd_ddot": "rad/s^2"}
+    for name, arr in src["reference"].items():
+        idx = [header.index(f"{name}_{i + 1} [{units[name]}]") for i in range(arr.shape[1])]
+        np.testing.assert_array_equal(table[:, idx], arr, err_msg=name)
+    assert len(header) == 1 + sum(a.shape[1] for a in src["reference"].values())
     for j in range(src["J"]):
         path = tmp_path / "csv" / f"iter_{j + 1}.csv"
         header = next(csv.reader(path.open()))
@@ -456,8 +465,9 @@ def test_csv_overwrite_replaces_the_whole_earlier_export(small_run, tmp_path):
         app, ["export", str(small_run), "-f", "csv", "--iteration", "2", "-o", str(tmp_path / "c"), "--overwrite"]
     )
     assert r.exit_code == 0, cli_output(r)
-    assert sorted(_tree(tmp_path / "c")) == ["iter_2.csv", "meta.json", "metrics.csv"]  # no stale iter_1, iter_3
-    assert json.loads((tmp_path / "c" / "meta.json").read_text())["files"] == ["iter_2.csv", "metrics.csv"]
+    assert sorted(_tree(tmp_path / "c")) == ["iter_2.csv", "meta.json", "metrics.csv", "reference.csv"]  # no iter_1
+    files = json.loads((tmp_path / "c" / "meta.json").read_text())["files"]
+    assert files == ["iter_2.csv", "metrics.csv", "reference.csv"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c"]  # no temporary or old folder left
 
 
@@ -540,6 +550,7 @@ def test_csv_overwrite_keeps_the_folder_itself_the_current_directory_or_a_symlin
         "iter_3.csv",
         "meta.json",
         "metrics.csv",
+        "reference.csv",
     ]
     assert not (here / "diverged.csv").exists()  # the earlier (diverged) export's file is gone
     real, link = tmp_path / "real", tmp_path / "link"

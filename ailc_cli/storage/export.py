@@ -34,7 +34,9 @@ CSV (a folder)
     ``iter_K.csv``: a header row ``t [s],e_1 [rad],e_2 [rad],...,m [1],...``
     then one row per sample, every signal of the file in alphabetical order
     (the file's), joint columns 1-based; ``metrics.csv``: a row per exported iteration, ``iteration``
-    (an integer) then ``<metric>_<joint> [unit]`` columns; ``diverged.csv`` like
+    (an integer) then ``<metric>_<joint> [unit]`` columns; ``reference.csv``
+    ``t [s],qd_1 [rad],...,qd_dot_1 [rad/s],...,qd_ddot_1 [rad/s^2],...``
+    (the reference, the same in every iteration); ``diverged.csv`` like
     ``iter_K.csv`` for the diverged trial; ``meta.json``: status, message,
     config text, provenance, units, descriptions and the file names. The
     folder is written whole beside its target, then swapped in for an earlier
@@ -211,7 +213,7 @@ def default_output(source: Path, fmt: str, sweep: bool) -> Path:
 
 
 #: The names a CSV export writes into its folder; ``--overwrite`` replaces a folder holding only these.
-_CSV_EXPORT_FILE = re.compile(r"iter_[1-9][0-9]*\.csv|metrics\.csv|diverged\.csv|meta\.json")
+_CSV_EXPORT_FILE = re.compile(r"iter_[1-9][0-9]*\.csv|metrics\.csv|reference\.csv|diverged\.csv|meta\.json")
 #: The temporary folder an export writes in before its files replace the old ones (left only by a kill -9).
 _EXPORT_TMP = re.compile(r"\.ailc-export\.[0-9]+\.tmp/")
 
@@ -646,6 +648,10 @@ def _write_csv_files(folder: Path, data: RunData, extras: _Extras, js: list[int]
     p = folder / "metrics.csv"
     _write_bytes(p, _metrics_csv(data, js))
     paths.append(p)
+    if data.reference:  # the same in every iteration: one file, to plot q_j against qd_j without the .mat
+        p = folder / "reference.csv"
+        _write_bytes(p, _trial_csv(data.time, dict(data.reference), _units(data, extras)["reference"]))
+        paths.append(p)
     if extras.diverged is not None:
         p = folder / "diverged.csv"
         _write_bytes(p, _trial_csv(data.time, extras.diverged["signals"], extras.signal_units))
@@ -670,7 +676,7 @@ def _write_csv_files(folder: Path, data: RunData, extras: _Extras, js: list[int]
             "per_iteration": {k: [v[j] for j in js if j < len(v)] for k, v in extras.provenance.items()},
         },
         "config": data.config_yaml,
-        "not_in_csv": sorted(k for k in data.parameters) + sorted(f"reference/{k}" for k in data.reference),
+        "not_in_csv": sorted(k for k in data.parameters),
     }
     p = folder / "meta.json"
     _write_bytes(p, (json.dumps(meta, indent=2, allow_nan=True) + "\n").encode("utf-8"))
