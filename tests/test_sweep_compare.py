@@ -551,6 +551,70 @@ def test_a_manifest_without_recorded_files_says_which_file_may_have_changed(tmp_
     assert f"[plant=light] resolves to another config hash (it reads '{robot}': if that was not edited" in warning
 
 
+def test_an_edit_that_makes_two_points_one_experiment_is_refused_even_with_force(tmp_path):
+    """Found by review: grid plant.from: [a, b], then b := a. --resume --force listed four entries under two ids
+    (the summary had duplicate rows, the a-points were gone); the same happened on a plain --resume of a folder
+    without recorded inputs."""
+    arms = []
+    for name, m1 in (("a", 10.0), ("b", 8.0)):
+        arm = tmp_path / f"{name}.yaml"
+        arm.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": m1}}))
+        arms.append(str(arm))
+    path = sweep_file(tmp_path, axes={}, grid={"plant.from": arms})
+    out = tmp_path / "out"
+    out.mkdir()
+    prepare_sweep(load_sweep_file(path), out).manifest.save(out)
+    Path(arms[1]).write_text(Path(arms[0]).read_text())
+    for force in (False, True):
+        with pytest.raises(SweepError) as caught:
+            prepare_sweep(None, out, force=force)
+        if force:
+            message = str(caught.value)
+            assert "that were different experiments now resolve to the same one" in message, message
+            assert f"a file they read ('{arms[0]}', '{arms[1]}') was edited" in message and "Fix: restore" in message
+    assert len(load_manifest(out).ids()) == 2  # nothing written
+
+
+def test_the_same_command_after_an_edit_of_a_file_in_set_names_the_file_not_only_the_base(tmp_path):
+    """A robot file in set is part of the base: the refusal said 'the base config differs' of an untouched base."""
+    robot = tmp_path / "arm.yaml"
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
+    path = sweep_file(tmp_path, axes={"only": {"one": {}}})
+    data = yaml.safe_load(path.read_text())
+    data["set"] = {**data["set"], "plant.from": str(robot)}
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    out.mkdir()
+    prepare_sweep(load_sweep_file(path), out).manifest.save(out)
+    robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 4.0}}))
+    with pytest.raises(
+        SweepError,
+        match=rf"The base config differs .* It reads '{robot}', edited since .* restore the "
+        "base config or that file",
+    ):
+        prepare_sweep(load_sweep_file(path), out)
+    with pytest.raises(SweepError, match=rf"File '{robot}' changed since"):
+        prepare_sweep(None, out)
+
+
+def test_a_deleted_robot_file_is_named_with_the_fix_of_restoring_it(tmp_path):
+    robot, _, out = _recorded_light_arm(tmp_path)
+    robot.unlink()
+    with pytest.raises(SweepError) as caught:
+        prepare_sweep(None, out)
+    message = str(caught.value)
+    assert f"It reads '{robot}': one may have been edited or removed since." in message, message
+    assert "Fix for the sweep: restore that file, or start the sweep in a new directory with -o." in message
+
+
+def test_a_manifest_whose_recorded_files_are_mangled_is_refused_as_unreadable(tmp_path):
+    robot, _, out = _recorded_light_arm(tmp_path)
+    text = (out / "sweep.yaml").read_text()
+    (out / "sweep.yaml").write_text(re.sub(r"inputs: \{[^}]*\}", "inputs: [oops]", text))
+    with pytest.raises(SweepError, match=r"Cannot read sweep manifest .* mangles .*points\[\]\.inputs"):
+        prepare_sweep(None, out)
+
+
 def test_a_robot_file_in_set_replaces_the_base_plant_as_a_variant_does(tmp_path):
     robot = tmp_path / "arm.yaml"
     robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))

@@ -38,6 +38,7 @@ from .plan import (
     Plan,
     Point,
     check_invalid,
+    file_digest,
     format_values,
     known_hashes,
     plan_sweep,
@@ -180,6 +181,12 @@ def _edited_files_error(sweep_dir: Path, edited: list[tuple[str, str, list[str]]
     )
 
 
+def _edited_inputs(manifest: Manifest) -> list[str]:
+    """The files the manifest's points read whose bytes are no longer the recorded ones."""
+    recorded = {f: d for e in manifest.points for f, d in (e.get("inputs") or {}).items()}
+    return sorted(f for f, digest in recorded.items() if file_digest(f) != digest)
+
+
 def _rebuild(
     manifest: Manifest, base_raw: dict[str, Any], warnings: list[str], sweep_dir: Path, force: bool = False
 ) -> dict[str, Point]:
@@ -198,45 +205,70 @@ def _rebuild(
         A point that no longer validates; points whose files were edited (without ``force``).
     """
     points: dict[str, Point] = {}
+    names: dict[str, str] = {}  # point id -> the point as messages show it
+    reads: dict[str, set[str]] = {}  # point id -> the files it reads
     edited: list[tuple[str, str, list[str]]] = []
+    merged: list[str] = []
+    merged_reads: set[str] = set()
     for e in list(manifest.points):
         try:
             cfg = point_config(base_raw, e["values"])
         except ConfigError as exc:
+            files = point_inputs(base_raw, e["values"])
             raise SweepError(
-                f"Point {e['id']} of the manifest [{format_values(e['values'])}] no longer validates "
-                f"with this ailc: {exc} Fix: start the sweep in a new directory."
+                f"Point {e['id']} of the manifest [{format_values(e['values'])}] no longer validates: {exc}"
+                + (f" It reads {_names(files)}: one may have been edited or removed since." if files else "")
+                + " Fix for the sweep: "
+                + ("restore that file, or " if files else "")
+                + "start the sweep in a new directory with -o."
             ) from None
         hashes = known_hashes(cfg)
         p = Point(dict(e["values"]), cfg, hashes[0], labels=dict(e.get("labels") or {}))
         inputs = point_inputs(base_raw, e["values"])
         changed = sorted(f for f, digest in (e.get("inputs") or {}).items() if inputs.get(f) != digest)
+        where = format_values(e["values"], p.labels, manifest.variant_keys)
         if p.id != e["id"]:
             old = str(e.get("sha256", ""))
-            where = format_values(e["values"], p.labels, manifest.variant_keys)
             if old in hashes[1:] and read_point_file(sweep_dir / e["file"], old).finished:
                 p.stored_sha256 = old  # named by an older ailc's hash: finished, so kept as it is
             elif changed and not force:
                 edited.append((e["id"], where, changed))
             else:
                 if changed:
-                    why = f"reads {_names(changed)}, edited since it was recorded; it"
+                    why = f"reads {_names(changed)}, edited since it was recorded"
                 elif inputs:
                     why = (
                         f"resolves to another config hash (it reads {_names(inputs)}: if that was not edited, "
-                        "this ailc computes the hash differently); it"
+                        "this ailc computes the hash differently)"
                     )
                 else:
-                    why = "resolves to another config hash under this ailc version; it"
-                warnings.append(f"point {e['id']} [{where}] {why} is rerun as {p.id}.")
+                    why = "resolves to another config hash under this ailc version"
+                warnings.append(
+                    f"point {e['id']} [{where}] {why}; it becomes point {p.id}, run unless its file is finished."
+                )
                 e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending")
         if inputs:
             e["inputs"] = inputs
         else:
             e.pop("inputs", None)
+        if p.id in points:  # two recorded points, one experiment now: one file would hold both
+            merged.append(f"[{names[p.id]}] and [{where}] are both {p.id}")
+            merged_reads |= reads[p.id] | set(inputs)
         points[p.id] = p
+        names[p.id], reads[p.id] = where, set(inputs)
     if edited:
         raise _edited_files_error(sweep_dir, edited)
+    if merged:
+        cause = (
+            f"a file they read ({_names(sorted(merged_reads))}) was edited"
+            if merged_reads
+            else "this ailc hashes their configs alike"
+        )
+        raise SweepError(
+            f"Points of sweep directory '{sweep_dir}' that were different experiments now resolve to the same "
+            f"one: {'; '.join(merged)}. Probably {cause}; one results file cannot hold both. Fix: restore the "
+            "file, or start the sweep in a new directory with -o."
+        )
     return points
 
 
@@ -315,12 +347,20 @@ def prepare_sweep(
         chosen = threshold if threshold is not None else spec.threshold
         same_base = existing is not None and existing.base_sha256 in (plan.base_hashes or [plan.base_sha256])
         if existing is not None and not same_base and not force:
+            edited = _edited_inputs(existing)
+            because = (
+                f" It reads {_names(edited)}, edited since the directory recorded {'them' if len(edited) > 1 else 'it'}"
+                " (a robot file in set, or a table reference): that alone changes the base."
+                if edited
+                else ""
+            )
             raise SweepError(
                 f"The base config differs from the one sweep directory '{sweep_dir}' was made with "
                 f"(base hash {existing.base_sha256[:16]} recorded, {plan.base_sha256[:16]} now; recorded base: "
-                f"{existing.base_path}). Mixing bases would make the summary compare unlike experiments. "
-                "Fix: write to another directory with -o, restore the base config, or pass --force to rebuild the "
-                "manifest for the new base (point files whose config is unchanged are reused)."
+                f"{existing.base_path}).{because} Mixing bases would make the summary compare unlike experiments. "
+                f"Fix: write to another directory with -o, restore the base config{' or that file' if edited else ''}, "
+                "or pass --force to rebuild the manifest for the new base (point files whose config is unchanged "
+                "are reused)."
             )
         old = existing if same_base else None  # a manifest of the same base: its keys and threshold carry over
         keys = list(dict.fromkeys([*(old.keys if old is not None else []), *spec.keys]))

@@ -163,6 +163,9 @@ def load_manifest(sweep_dir: Path) -> Manifest:
             for k in ("id", "sha256", "file", "values", "status"):
                 if k not in e:
                     raise KeyError(f"points[].{k}")
+            inputs = e.get("inputs", {})
+            if not isinstance(inputs, dict) or not all(isinstance(v, str) for v in [*inputs, *inputs.values()]):
+                raise ValueError("points[].inputs (file name: sha256)")
         return Manifest(
             base_path=str(base["path"]),
             base_sha256=str(base["sha256"]),
