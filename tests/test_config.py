@@ -567,7 +567,8 @@ def test_true_or_false_for_a_number_is_refused_not_taken_as_one_or_zero(override
     gain of 1. A YAML boolean where a number belongs is a typo, and the JSON schema already refuses it."""
     err = _error([override, *SHORT])
     _assert_names(err, field)
-    assert f"{field}: must be a number: true and false are not taken as 1 and 0 (got {got})." in str(err)
+    assert f"{field}: must be a number" in str(err)  # ' or none' where none is a value too
+    assert f"true and false are not taken as 1 and 0 (got {got})." in str(err)
 
 
 def test_true_or_false_still_set_the_switches_and_a_python_assignment_is_refused_too():
@@ -585,3 +586,31 @@ def test_a_name_that_is_a_path_is_refused_since_it_would_write_outside_outputs(n
     _assert_names(err, "name")
     assert "must be a plain file name" in str(err) and "give output.path (or -o)" in str(err)
     assert load_config(PAPER, ["name=paper-γ_2.run"]).name == "paper-γ_2.run"  # any plain file name is fine
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        # a field of words keeps pydantic's list of words (YAML reads off/no/yes/on as booleans)
+        ("plant.disturbance.kind=off", "plant.disturbance.kind: Input should be 'none', 'sinusoid', 'step' or"),
+        ("initial_conditions.then=no", "initial_conditions.then: Input should be"),
+        ("name=no", "name: Input should be a valid string (got false)."),
+        # a number or a word: both are offered
+        ("controller={kind: pd_ilc, q_cutoff: on}", "controller.q_cutoff: must be a number or 'none': true and false"),
+        # fixed at 0, and false is not 0
+        ("controller={kind: p_ilc, Ld: false}", "controller.Ld: is fixed at 0 for p_ilc"),
+    ],
+)
+def test_true_or_false_is_refused_with_the_fields_own_words(override, message):
+    """Found by review: a kind given 'off' said 'must be a number'; p_ilc's Ld: false was taken as 0."""
+    err = _error([override, *SHORT])
+    assert message in str(err), str(err)
+
+
+def test_numpy_booleans_from_python_are_refused_too():
+    cfg = load_config(PAPER)
+    with pytest.raises(ConfigError, match=r"iterations: must be a number: .* \(got true\)"):
+        cfg.simulation.iterations = np.bool_(True)
+    with pytest.raises(ConfigError, match=r"Kc: must be a number: .* \(got \[true, false\]\)"):
+        cfg.controller.observer.Kc = np.array([True, False])
+    assert cfg.simulation.iterations == 10 and cfg.controller.observer.Kc == [4.0, 4.0]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -251,3 +252,20 @@ def test_two_values_that_resolve_to_one_config_are_refused():
     s = spec(set=SHORT, grid={"controller.lam": [10, 10.0]})
     with pytest.raises(SweepError, match="same experiment"):
         make_plan(base_data(s), s.expand())
+
+
+@pytest.mark.parametrize(
+    ("extra", "field"),
+    [
+        ({"threshold": True}, "threshold"),
+        ({"iterations_to": True}, "iterations_to"),
+        ({"repeat": True}, "repeat"),
+        ({"repeat": {"seeds": [True, 2]}}, "repeat.seeds"),
+    ],
+)
+def test_true_or_false_for_a_number_in_a_sweep_file_is_refused(extra, field):
+    """Found by review: the experiment config refused them, the sweep file took true as 1 (threshold 1.0,
+    one repeat, seed 1)."""
+    with pytest.raises(SweepError, match=rf"{re.escape(field)}: must be a number.*true and false are not taken"):
+        spec(**extra)
+    assert spec(repeat=2).repeat.seeds == [0, 1]  # a count is still a count

@@ -11,8 +11,10 @@ fix.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, get_args
+from pathlib import Path
+from typing import Annotated, Any, Literal, get_args, get_origin
 
+import numpy as np
 from pydantic import (
     AfterValidator,
     BaseModel,
@@ -32,24 +34,83 @@ from pydantic import (
 FloatList = list[float]
 
 
-class Strict(BaseModel):
+class NumbersNotBooleans(BaseModel):
+    """Base of the config's and the sweep file's models: YAML's true/false is not a number.
+
+    pydantic's lax mode reads ``true`` as 1 and ``false`` as 0, so
+    ``iterations: true`` ran one iteration. A field whose type takes a
+    number and no boolean refuses one (also NumPy's, and inside lists); a
+    field of words (a kind, a mode) keeps pydantic's own "should be one of"
+    message, and a switch keeps its booleans.
+    """
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        field = cls.model_fields.get(info.field_name or "")
+        if field is None or not _holds_bool(value):
+            return value
+        takes, words = _accepted(field.annotation)
+        if takes & {bool, object} or not takes & {int, float}:  # a switch, a nested block, or no number at all
+            return value
+        options = [repr(w) for w in words] + (["none"] if type(None) in takes else [])
+        alternatives = f" or {', '.join(options)}" if options else ""
+        raise ValueError(
+            f"must be a number{alternatives}: true and false are not taken as 1 and 0 (got {_bool_text(value)})"
+        )
+
+
+def _holds_bool(value: Any) -> bool:
+    """A boolean (Python's or NumPy's), or a list or array with one: what YAML's true/false gives."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, np.ndarray):
+        return bool(value.dtype == np.bool_)
+    return isinstance(value, (list, tuple)) and any(_holds_bool(v) for v in value)
+
+
+def _accepted(annotation: Any) -> tuple[set[Any], list[Any]]:
+    """The scalar types a field's type accepts anywhere, and its literal words.
+
+    ``object`` stands for ``Any``; a nested block takes no scalar (it checks its own values).
+    """
+    if annotation is Any:
+        return {object}, []
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return set(), []
+    if get_origin(annotation) is Literal:
+        values = list(get_args(annotation))
+        return {type(v) for v in values}, [v for v in values if isinstance(v, str)]
+    args = get_args(annotation)
+    if not args:
+        return {annotation}, []
+    takes: set[Any] = set()
+    words: list[Any] = []
+    for arg in args[:1] if get_origin(annotation) is Annotated else args:
+        t, w = _accepted(arg)
+        takes |= t
+        words += w
+    return takes, words
+
+
+def _bool_text(value: Any) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value)).lower()
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    return "[" + ", ".join(_bool_text(v) if isinstance(v, (bool, np.bool_, list)) else repr(v) for v in value) + "]"
+
+
+class Strict(NumbersNotBooleans):
     """Base of every config block: unknown keys are errors, and assignments are validated.
 
     A bad assignment from Python (``cfg.controller.adaptation.beta1 = -5``)
     raises :class:`~ailc_cli.errors.ConfigError` naming the block and the
     field, as a bad file does, instead of pydantic's ``ValidationError``.
+    True/false where a number belongs is refused (:class:`NumbersNotBooleans`).
     """
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
-
-    @field_validator("*", mode="before")
-    @classmethod
-    def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
-        """Refuse true/false where a number is expected: pydantic would take them as 1 and 0."""
-        field = cls.model_fields.get(info.field_name or "")
-        if field is not None and _holds_bool(value) and not _takes_bool(field.annotation):
-            raise ValueError(f"must be a number: true and false are not taken as 1 and 0 (got {_bool_text(value)})")
-        return value
 
     def __setattr__(self, name: str, value: Any) -> None:
         try:
@@ -58,28 +119,6 @@ class Strict(BaseModel):
             from .loader import assignment_error  # the loader imports this module
 
             raise assignment_error(type(self).__name__, exc) from None
-
-
-def _holds_bool(value: Any) -> bool:
-    """A boolean, or a list (of lists) with one: what YAML's true/false gives."""
-    if isinstance(value, bool):
-        return True
-    return isinstance(value, (list, tuple)) and any(_holds_bool(v) for v in value)
-
-
-def _takes_bool(annotation: Any) -> bool:
-    """Whether a field's type accepts a boolean anywhere (a bool, or a nested block, which checks its own)."""
-    if annotation is bool or annotation is Any:
-        return True
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return True
-    return any(_takes_bool(arg) for arg in get_args(annotation))
-
-
-def _bool_text(value: Any) -> str:
-    if isinstance(value, bool):
-        return str(value).lower()
-    return "[" + ", ".join(_bool_text(v) if isinstance(v, (bool, list, tuple)) else repr(v) for v in value) + "]"
 
 
 # --------------------------------------------------------------------- plant
@@ -471,11 +510,13 @@ class Simulation(Strict):
 
 
 def _a_file(value: str | None) -> str | None:
-    """Refuse an ``output.path`` ending in a path separator: it names a folder, and a run writes one file."""
-    if value is not None and value.endswith(("/", "\\")):
+    """Refuse an ``output.path`` that names a folder (ends in ``/``, ``.``, ...): a run writes one file."""
+    from ..storage.paths import names_a_folder
+
+    if value and names_a_folder(value):
         raise ValueError(
-            f"ends with '{value[-1]}', so it names a folder, but a run writes one results file; name the file, "
-            f"e.g. {value}run.h5"
+            "names a folder, but a run writes one results file; name the file, e.g. "
+            f"{value + 'run.h5' if value.endswith(('/', chr(92))) else Path(value) / 'run.h5'} (got '{value}')"
         )
     return value
 
@@ -504,11 +545,13 @@ def _seed_in_range(value: Any) -> Any:
 
 def _plain_name(value: str) -> str:
     """Refuse a ``name`` that is not a plain file name: it is the stem of the default ``outputs/<name>.h5``."""
-    if not value.strip() or value in {".", ".."} or any(c in value for c in "/\\\0"):
+    if not value.strip():
+        raise ValueError("must not be blank: it is the stem of the default results file outputs/<name>.h5")
+    if value in {".", ".."} or any(c in value for c in "/\\\0"):
         raise ValueError(
-            f"must be a plain file name without / or \\ (got {value!r}): it names the default results file "
-            "outputs/<name>.h5, and a path would write outside outputs/; give output.path (or -o) to write "
-            "elsewhere"
+            f"must be a plain file name, without / or \\ and not . or .. (got '{value}'): it is the stem of the "
+            "default results file outputs/<name>.h5, and a path would write outside outputs/; give output.path "
+            "(or -o) to write elsewhere"
         )
     return value
 

@@ -44,9 +44,10 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator
 
 from ..config.loader import format_location, parse_override, read_yaml
+from ..config.schema import NumbersNotBooleans
 from ..errors import AilcUserError
 
 SEED_KEY = "initial_conditions.random.seed"
@@ -61,7 +62,7 @@ class SweepError(AilcUserError):
     """A sweep that cannot start: bad sweep file, bad ``--grid``, invalid points, changed base."""
 
 
-class Repeat(BaseModel):
+class Repeat(NumbersNotBooleans):
     """``repeat: {seeds: [...]}``: one copy of every point per seed."""
 
     model_config = ConfigDict(extra="forbid")
@@ -93,7 +94,7 @@ def as_number(value: Any) -> Any:
     return value
 
 
-class SweepSpec(BaseModel):
+class SweepSpec(NumbersNotBooleans):
     """A sweep definition, from a sweep file or from ``--grid``/``--zip``/``--set``.
 
     Attributes

@@ -125,7 +125,7 @@ class PIlcConfig(PdIlcConfig):
     @field_validator("Ld", mode="before")
     @classmethod
     def _zero(cls, v: object) -> Literal[0]:
-        if v not in (0, 0.0):
+        if isinstance(v, bool) or v not in (0, 0.0):  # false == 0 in Python, but it is not a gain
             raise ValueError("is fixed at 0 for p_ilc; use controller.kind: pd_ilc for a D-type term")
         return 0
 
