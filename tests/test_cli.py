@@ -194,6 +194,16 @@ def test_run_refuses_an_output_ending_in_a_slash_instead_of_writing_a_file_named
     assert not list(Path(scratch).glob("newrun*"))
 
 
+@pytest.mark.parametrize(("typed", "suggested"), [("a/.", "a/paper.h5"), ("win\\", "win\\paper.h5"), ("", "paper.h5")])
+def test_run_refuses_the_other_ways_of_naming_a_folder(scratch, typed, suggested):
+    """Found by review: 'a/.' wrote a file 'a' (Path() drops the '.'), 'win\\' a file named 'win\\'."""
+    result = runner.invoke(app, ["run", str(PAPER), *SHORT, "-o", f"{scratch}/{typed}" if typed else ""])
+    _assert_user_error(
+        result, "but a run writes one results file", f"-o {scratch}/{suggested}" if typed else "-o paper.h5"
+    )
+    assert not list(Path(scratch).glob("a*")) and not list(Path(scratch).glob("win*"))
+
+
 def test_run_check_step(scratch):
     out = scratch / "c.h5"
     r = runner.invoke(

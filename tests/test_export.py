@@ -113,11 +113,11 @@ def test_csv_round_trip_every_signal_and_metric(small_run, tmp_path):
     header = next(csv.reader(path.open()))
     table = np.loadtxt(path, delimiter=",", skiprows=1)
     np.testing.assert_array_equal(table[:, 0], src["time"])
-    units = {"qd": "rad", "qd_dot": "rad/s", "qd_ddot": "rad/s^2"}
+    units = {"qd": "rad", "qd_dot": "rad/s", "qd_ddot": "rad/s^2"}  # in this order, as docs/toolbox.md says
+    assert header == ["t [s]", *(f"{k}_{i} [{u}]" for k, u in units.items() for i in (1, 2))]
     for name, arr in src["reference"].items():
         idx = [header.index(f"{name}_{i + 1} [{units[name]}]") for i in range(arr.shape[1])]
         np.testing.assert_array_equal(table[:, idx], arr, err_msg=name)
-    assert len(header) == 1 + sum(a.shape[1] for a in src["reference"].values())
     for j in range(src["J"]):
         path = tmp_path / "csv" / f"iter_{j + 1}.csv"
         header = next(csv.reader(path.open()))
@@ -604,7 +604,7 @@ def test_a_folder_yet_to_be_made_as_output_is_refused_not_written_as_a_file_name
     """-o newdir/ lost its '/' to Path() and wrote newdir.mat; the library call is refused the same way."""
     result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", f"{tmp_path}/newdir/"])
     out = cli_output(result, collapse=True)
-    assert result.exit_code == 2 and "ends with '/', so it names a folder" in out, out
+    assert result.exit_code == 2 and "newdir/' names a folder, but a" in out, out
     assert f"-o {tmp_path / 'newdir' / f'small.{fmt}'}" in out and "Traceback" not in out, out
     with pytest.raises(OutputPathError, match="names a folder"):
         export_results(small_run, fmt, out=f"{tmp_path}/newdir/")

@@ -483,7 +483,7 @@ def _output_path(source: Path, fmt: str, out: str | Path | None, sweep: bool) ->
         return default
     if fmt == "csv" and not sweep:
         return Path(out)
-    if Path(out).is_dir():
+    if os.fspath(out) and Path(out).is_dir():
         raise OutputPathError(
             f"-o '{out}' is a folder, but a {fmt} export is one file. Fix: name a file, e.g. "
             f"-o {Path(out) / default.name}."
@@ -650,7 +650,9 @@ def _write_csv_files(folder: Path, data: RunData, extras: _Extras, js: list[int]
     paths.append(p)
     if data.reference:  # the same in every iteration: one file, to plot q_j against qd_j without the .mat
         p = folder / "reference.csv"
-        _write_bytes(p, _trial_csv(data.time, dict(data.reference), _units(data, extras)["reference"]))
+        order = {"qd": 0, "qd_dot": 1, "qd_ddot": 2}  # the derivatives in order, not the file's alphabetical one
+        columns = dict(sorted(data.reference.items(), key=lambda kv: (order.get(kv[0], 3), kv[0])))
+        _write_bytes(p, _trial_csv(data.time, columns, _units(data, extras)["reference"]))
         paths.append(p)
     if extras.diverged is not None:
         p = folder / "diverged.csv"

@@ -59,19 +59,28 @@ def _why_not_writable(folder: Path) -> str:
     return "no permission"
 
 
-def one_file(path: str | os.PathLike[str], option: str, what: str, example: str) -> Path:
-    """``path`` as the name of one file: a name ending in a path separator names a folder and is refused.
+def names_a_folder(text: str) -> bool:
+    """Whether a path as typed names a folder: empty, ending in ``/`` or ``\\``, or in ``.`` or ``..``.
 
-    ``Path("out/")`` drops the separator, so without this check ``ailc run -o
-    out/`` wrote a file called ``out`` and ``ailc export -f mat -o out/`` a
-    file ``out.mat``.
+    ``Path()`` normalises every one of these away (``Path("out/")`` and
+    ``Path("out/.")`` are ``out``), so the check reads the text.
+    """
+    return not text or text.endswith(("/", "\\")) or os.path.basename(text) in {".", ".."}
+
+
+def one_file(path: str | os.PathLike[str], option: str, what: str, example: str) -> Path:
+    """``path`` as the name of one file; a name that names a folder (:func:`names_a_folder`) is refused.
+
+    Without this check ``ailc run -o out/`` wrote a file called ``out`` and
+    ``ailc export -f mat -o out/`` a file ``out.mat``.
 
     Parameters
     ----------
     path : str or PathLike
         As the user wrote it.
     option : str
-        How messages name where it came from (``"-o"``, ``"output.path"``).
+        Where it came from: a command-line option (``"-o"``) or a library
+        parameter (``"output"``), which the suggested fix is written for.
     what : str
         Why one file is wanted, e.g. ``"a run writes one results file"``.
     example : str
@@ -82,9 +91,12 @@ def one_file(path: str | os.PathLike[str], option: str, what: str, example: str)
     OutputPathError
     """
     text = os.fspath(path)
-    if text.endswith(tuple(sep for sep in (os.sep, os.altsep) if sep)):
+    if names_a_folder(text):
+        # the file in that folder, written the way the folder was (with its own separator)
+        fix = text + example if text.endswith(("/", "\\")) else str(Path(text or ".") / example)
+        given = f"{option} is empty" if not text else f"{option} '{text}' names a folder"
         raise OutputPathError(
-            f"{option} '{text}' ends with '{text[-1]}', so it names a folder, but {what}. "
-            f"Fix: name the file, e.g. {option} {Path(text) / example}."
+            f"{given}, but {what}. Fix: name the file, e.g. "
+            + (f"{option} {fix}." if option.startswith("-") else f"{option}='{fix}'.")
         )
     return Path(text)
