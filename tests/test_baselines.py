@@ -553,3 +553,37 @@ def test_the_run_table_of_a_baseline_shows_its_own_metrics_not_dashes(tmp_path):
     assert header.split() == ["iter", "sup|e|", "t>=t_settle", "rms", "e", "sup|u|", "l2", "u", "wall", "s"], header
     rows = [line.split() for line in lines if line.split()[:1] in (["1"], ["2"])]
     assert len(rows) == 2 and all(len(row) == 6 and "-" not in row for row in rows), rows
+
+
+# ------------------------------------------------- RK4 and the feedback's poles
+@pytest.mark.parametrize("tau_d", [0.0, 0.005])
+def test_the_feedback_poles_make_one_plus_the_loop_gain_vanish(tau_d):
+    """B1's PD on the decoupled joint a / s^2: each pole is a root of 1 + P(s) C(s)."""
+    from ailc_cli.controllers.baselines.kind import feedback_poles
+
+    a, kp, kd = 3.2, 400.0, 60.0
+    poles = feedback_poles(a, kp, kd, tau_d)
+    assert len(poles) == (3 if tau_d else 2)
+    for s in poles:
+        loop = (a / s**2) * (kp + kd * s / (tau_d * s + 1.0))
+        assert abs(1.0 + loop) < 1e-9 * max(1.0, abs(loop))
+
+
+@pytest.mark.parametrize(("factor", "diverges"), [(0.9, False), (1.1, True)])
+def test_gains_whose_poles_leave_rk4s_region_are_warned_about_and_the_run_diverges(factor, diverges):
+    """With measured velocity the fast pole is about -a Kd: Kd 10 % below RK4's bound runs, 10 % above it the
+    run diverges by the step alone, and only then ailc validate warns, naming the largest stable dt."""
+    c = _short("pd", velocity="measured")
+    a = np.diag(np.linalg.inv(arm_inertia(np.zeros(2))))  # qd(0) = 0 on the paper's reference
+    dt = c.simulation.dt
+    kd = 2.785 * factor / (a.max() * dt)
+    cfg = _short("pd", velocity="measured", Kp=100.0, Kd=kd)
+    warnings = [w for w in diagnose(cfg).warnings if "RK4's stability region" in w.message]
+    assert bool(warnings) is diverges
+    if diverges:
+        (w,) = warnings
+        assert w.field == "controller.Kd" and w.message.startswith("joint 2: on the linearised arm (a = (M^-1)_ii")
+        bound = float(w.fix.rsplit("simulation.dt <= ", 1)[1].split(" s")[0])
+        assert 0.85 * dt < bound < dt
+    outcome = simulate_experiment(cfg)
+    assert (outcome.status == "diverged") is diverges

@@ -8,6 +8,7 @@ the FNN's rule count and the memory a run needs.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,6 +23,28 @@ from .schema import BoundaryLayer, ExperimentConfig, MinJerk
 RK4_REAL_STABILITY = 2.7
 #: Above this multiple of tau the filter is stable but resolved poorly.
 RK4_ACCURACY_WARN = 0.5
+
+
+def rk4_growth(z: complex | np.ndarray) -> np.ndarray:
+    """``|R(z)|`` of RK4's stability function ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``; stable where ``<= 1``."""
+    z = np.asarray(z, dtype=complex)
+    return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+
+
+def max_stable_step(poles: np.ndarray) -> float:
+    """The largest ``dt`` with every ``pole * dt`` inside RK4's stability region (bisection on ``|R| <= 1``)."""
+    lo, hi = 0.0, 3.0 / float(np.max(np.abs(poles)))  # beyond 2.83 / |pole| no direction is stable
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if np.all(rk4_growth(poles * mid) <= 1.0) else (lo, mid)
+    return lo
+
+
+def round_down(x: float, digits: int = 3) -> str:
+    """``x`` to ``digits`` significant digits, rounded down (a suggested bound must itself be inside it)."""
+    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return f"{math.floor(x / scale) * scale:.{digits}g}"
+
 
 N_COMMON_SIGNALS = 4
 #: ``ailc validate`` and ``ailc run`` warn when a run needs more memory than this.

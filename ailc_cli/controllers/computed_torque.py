@@ -22,7 +22,6 @@ one trial to the next: computed torque does not learn.
 
 from __future__ import annotations
 
-import math
 from collections import namedtuple
 from collections.abc import Callable
 from typing import Literal
@@ -30,7 +29,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ..config.diagnostics import Diagnostics
+from ..config.diagnostics import Diagnostics, max_stable_step, rk4_growth, round_down
 from ..config.schema import ControllerConfig, ExperimentConfig, PerJoint
 from ..errors import ConfigIssue
 from ..jit import stage_block
@@ -218,27 +217,6 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
         )
 
 
-def rk4_growth(z: complex | np.ndarray) -> np.ndarray:
-    """``|R(z)|`` of RK4's stability function ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``; stable where ``<= 1``."""
-    z = np.asarray(z, dtype=complex)
-    return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
-
-
-def max_stable_step(poles: np.ndarray) -> float:
-    """The largest ``dt`` with every ``pole * dt`` inside RK4's stability region (bisection on ``|R| <= 1``)."""
-    lo, hi = 0.0, 3.0 / float(np.max(np.abs(poles)))  # beyond 2.83 / |pole| no direction is stable
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if np.all(rk4_growth(poles * mid) <= 1.0) else (lo, mid)
-    return lo
-
-
-def _round_down(x: float, digits: int = 3) -> str:
-    """``x`` to ``digits`` significant digits, rounded down (a suggested bound must itself be inside it)."""
-    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
-    return f"{math.floor(x / scale) * scale:.{digits}g}"
-
-
 def _check_step(cfg: ExperimentConfig, kp: np.ndarray, kd: np.ndarray, d: Diagnostics) -> None:
     """With the exact model the error obeys ``e'' + Kd e' + Kp e = 0`` (B3): its poles times ``dt`` must lie
     in RK4's stability region, or the run diverges by the step alone. An error with the exact model, a
@@ -252,7 +230,7 @@ def _check_step(cfg: ExperimentConfig, kp: np.ndarray, kd: np.ndarray, d: Diagno
             "controller.Kd" if kd[i] ** 2 >= 4 * kp[i] else "controller.Kp",
             f"joint {i + 1}: the error poles of s^2 + {kd[i]:g} s + {kp[i]:g} ({', '.join(f'{p:.4g}' for p in poles)})"
             f" times dt = {dt:g} s are outside RK4's stability region, so the run would diverge by the step alone.",
-            f"lower Kp and Kd, or use simulation.dt <= {_round_down(max_stable_step(poles))} s.",
+            f"lower Kp and Kd, or use simulation.dt <= {round_down(max_stable_step(poles))} s.",
         )
         (d.errors if block(cfg).model_error == 0.0 else d.warnings).append(issue)
 

@@ -16,7 +16,15 @@ from typing import Any
 
 import numpy as np
 
-from ...config.diagnostics import RK4_ACCURACY_WARN, RK4_REAL_STABILITY, Diagnostics, check_per_joint
+from ...config.diagnostics import (
+    RK4_ACCURACY_WARN,
+    RK4_REAL_STABILITY,
+    Diagnostics,
+    check_per_joint,
+    max_stable_step,
+    rk4_growth,
+    round_down,
+)
 from ...config.schema import ExperimentConfig, Simulation
 from ...errors import ConfigIssue
 from ...metrics import MetricInfo
@@ -254,15 +262,61 @@ def _check_q_form(q_order: int, fc: float, profile_dt: float, errors: list[Confi
     )
 
 
-def criterion(cfg: ExperimentConfig) -> Criterion:
-    """B2's ``rho`` per joint for a valid, resolved config of a learning kind (:mod:`.criterion`)."""
+def inverse_inertia(cfg: ExperimentConfig) -> np.ndarray:
+    """``a_i = (M(q)^-1)_ii`` at ``q = qd(0)``: the linearised, decoupled arm of B2's ``rho`` and the step check."""
     from ...plants import build as robot
 
+    qd0 = reference_at(cfg.reference, np.array([0.0]), cfg.n_joints)[0][0]
+    return np.asarray(np.diag(np.linalg.inv(robot(cfg.plant).inertia(qd0))), dtype=float)
+
+
+def feedback_poles(a: float, Kp: float, Kd: float, tau_d: float) -> np.ndarray:
+    """Closed-loop poles of B1's PD on the decoupled joint ``a / s^2``.
+
+    With the dirty derivative ``Kd s / (tau_d s + 1)`` the characteristic
+    polynomial is ``tau_d s^3 + s^2 + a (Kd + Kp tau_d) s + a Kp``; with
+    measured velocity (``tau_d = 0``) it is ``s^2 + a Kd s + a Kp``.
+    """
+    if tau_d > 0.0:
+        return np.roots([tau_d, 1.0, a * (Kd + Kp * tau_d), a * Kp])
+    return np.roots([1.0, a * Kd, a * Kp])
+
+
+def _check_gains_step(cfg: ExperimentConfig, warnings: list[ConfigIssue]) -> None:
+    """Warn when B1's feedback on the linearised arm has poles that RK4 at ``dt`` cannot follow.
+
+    Like computed torque's check (B3), but on the decoupled joint ``a_i / s^2``
+    with ``a_i`` at ``qd(0)`` (:func:`inverse_inertia`, as ``rho``): the real
+    arm's inertia changes along the reference and couples the joints, so this
+    is a warning, not a refusal. The wrist of a six-joint arm, with a small
+    inertia, is where gains that suit the base joints reach the bound.
+    """
+    ctl, n, dt = block(cfg), cfg.n_joints, cfg.simulation.dt
+    a = inverse_inertia(cfg)
+    td = 0.0 if ctl.velocity == "measured" else tau_d(ctl)
+    kp, kd = per_joint(ctl.Kp, n), per_joint(ctl.Kd, n)
+    for i in range(n):
+        poles = feedback_poles(float(a[i]), float(kp[i]), float(kd[i]), td)
+        if np.all(rk4_growth(poles * dt) <= 1.0):
+            continue
+        warnings.append(
+            ConfigIssue(
+                "controller.Kd" if kd[i] * kd[i] * a[i] >= 4.0 * kp[i] else "controller.Kp",
+                f"joint {i + 1}: on the linearised arm (a = (M^-1)_ii = {a[i]:.4g} at qd(0)) the closed loop's "
+                f"poles ({', '.join(f'{p:.4g}' for p in poles)}) times dt = {dt:g} s lie outside RK4's stability "
+                "region, so the run will probably diverge by the step alone.",
+                f"lower controller.Kp and Kd on this joint, or use simulation.dt <= "
+                f"{round_down(max_stable_step(poles))} s.",
+            )
+        )
+
+
+def criterion(cfg: ExperimentConfig) -> Criterion:
+    """B2's ``rho`` per joint for a valid, resolved config of a learning kind (:mod:`.criterion`)."""
     ctl, n = learning_block(cfg), cfg.n_joints
     sim = cfg.simulation
     profile_dt = float(sim.profile_dt or sim.record_dt)
-    qd0 = reference_at(cfg.reference, np.array([0.0]), n)[0][0]
-    a = np.diag(np.linalg.inv(robot(cfg.plant).inertia(qd0)))
+    a = inverse_inertia(cfg)
     td = 0.0 if ctl.velocity == "measured" else tau_d(ctl)
     return convergence_criterion(
         a,
@@ -307,6 +361,8 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     if errors:
         return
     _check_step(cfg, errors, warnings)
+    if not errors:
+        _check_gains_step(cfg, warnings)
     sim = cfg.simulation
     profile_dt = float(sim.profile_dt or sim.record_dt)
     d.kind_memory_bytes = 2 * (2 if learns(ctl) else 1) * n * 8 * (int(round(sim.T / sim.record_dt)) + 1)
