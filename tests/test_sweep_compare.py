@@ -662,3 +662,34 @@ def test_a_threshold_option_that_is_not_a_positive_finite_number_is_one_paragrap
     point = compared / load_manifest(compared).points[0]["file"]
     result = runner.invoke(app, ["report", str(point), "-o", str(tmp_path / "r"), "--iterations-to", text])
     assert result.exit_code == 2 and "--iterations-to" in cli_output(result) and not (tmp_path / "r").exists()
+
+
+def test_file_names_given_on_the_command_line_are_recorded_absolute_so_a_resume_anywhere_reads_them(
+    tmp_path, monkeypatch
+):
+    """Found by review: 'ailc sweep paper.yaml --set plant.from=arm.yaml' recorded 'arm.yaml' as written, so
+    --resume DIR from another folder said the file was missing, or read (and with --force ran) another
+    folder's arm.yaml. --set, --grid and --zip values are the shell's: made absolute against its folder."""
+    from ailc_cli.sweep import spec_from_options
+
+    here = tmp_path / "here"
+    here.mkdir()
+    (here / "arm.yaml").write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
+    t = np.linspace(0.0, 0.5, 101)
+    np.savetxt(here / "traj.csv", np.c_[t, np.sin(t), np.sin(t)], delimiter=",")
+    monkeypatch.chdir(here)
+    sets = [f"{k}={v}" for k, v in SHORT.items()] + ["reference.kind=table", "reference.path=traj.csv"]
+    spec = spec_from_options(CONFIGS / "paper.yaml", grid=["plant.from=arm.yaml"], set_=sets)
+    out = tmp_path / "out"
+    out.mkdir()
+    prepare_sweep(spec, out).manifest.save(out)
+    (entry,) = load_manifest(out).points
+    assert set(entry["inputs"]) == {str(here / "arm.yaml"), str(here / "traj.csv")}
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "arm.yaml").write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 9.0}}))
+    monkeypatch.chdir(elsewhere)
+    again = prepare_sweep(None, out)
+    assert not again.warnings and set(again.points) == {entry["id"]}
+    (point,) = again.points.values()
+    assert point.cfg.plant.m1 == 3.0 and point.cfg.reference.path == str(here / "traj.csv")

@@ -470,7 +470,10 @@ def spec_from_options(
 ) -> SweepSpec:
     """Build a sweep from an experiment config and ``--grid``/``--zip``/``--set`` options.
 
-    All ``--zip`` options form one group.
+    All ``--zip`` options form one group. File names in the values (a robot
+    file's ``plant.from``, a table reference's ``path``) are the shell's:
+    they are made absolute against the current directory here, so the
+    manifest names the same file wherever ``--resume`` is run from.
     """
     spec_grid: dict[str, Values] = {}
     for text in grid:
@@ -489,4 +492,4 @@ def spec_from_options(
         parts, value = parse_override(text)
         sets[".".join(parts)] = value
     data = {"base": str(base), "grid": spec_grid, "zip": [group] if group else [], "set": sets}
-    return spec_from_dict(data, "from the command line")
+    return spec_from_dict(data, "from the command line", Path.cwd())
