@@ -587,3 +587,21 @@ def test_gains_whose_poles_leave_rk4s_region_are_warned_about_and_the_run_diverg
         assert 0.85 * dt < bound < dt
     outcome = simulate_experiment(cfg)
     assert (outcome.status == "diverged") is diverges
+
+
+@pytest.mark.parametrize("velocity", ["measured", "dirty_derivative"])
+@pytest.mark.parametrize("kind", ["pd", "pd_ilc", "p_ilc"])
+def test_an_undamped_joint_far_inside_rk4s_region_is_not_warned_about(kind, velocity):
+    """Found by review: Kd = 0 puts two poles on the imaginary axis, where |R(iy)| < 1 exactly but may round to
+    1 + 2.2e-16, and validate warned 'outside RK4's stability region' with a bound 6000 times the step."""
+    from ailc_cli.config.diagnostics import rk4_growth, rk4_stable
+
+    rounded = [y for y in np.linspace(1e-4, 1e-3, 200) if rk4_growth(1j * y) > 1.0]
+    assert rounded  # the rounding the check must not read as growth
+    # exactly, |R(iy)|^2 = 1 - y^6/72 + y^8/576, below 1 for y^2 < 8
+    assert all(y * y < 8.0 and rk4_stable(1j * y) for y in rounded)
+    assert not rk4_stable(2.9j) and rk4_stable(2.8j)  # the bound, 2 sqrt(2) on the imaginary axis, still holds
+    extra = {"Lp": 50.0} if kind == "p_ilc" else {}
+    for kp in (50.0, 100.0, 200.0):
+        cfg = _short(kind, velocity=velocity, Kp=kp, Kd=0.0, **extra)
+        assert not [w.message for w in diagnose(cfg).warnings if "RK4" in w.message]

@@ -239,7 +239,7 @@ def test_computed_torque_on_a_two_link_arm_that_is_not_the_papers_needs_its_gain
 
 def test_computed_torque_gains_beyond_rk4s_stability_are_refused_and_do_diverge(monkeypatch):
     """B3's error polynomial is exact with the exact model, so RK4's stability of its poles decides the run."""
-    from ailc_cli.controllers.computed_torque import max_stable_step, rk4_growth
+    from ailc_cli.config.diagnostics import max_stable_step, rk4_growth
 
     # the known bounds: -2.785 on the real axis, 2 sqrt(2) on the imaginary one
     assert rk4_growth(-2.78) < 1.0 < rk4_growth(-2.79) and rk4_growth(2.82j) < 1.0 < rk4_growth(2.84j)

@@ -31,12 +31,23 @@ def rk4_growth(z: complex | np.ndarray) -> np.ndarray:
     return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
 
 
+#: ``|R(z)|`` may exceed 1 by this much and still count as stable: an undamped pole (``z`` on the
+#: imaginary axis, where ``|R(iy)|^2 = 1 - y^6/72 + y^8/576 < 1`` for small ``y``) rounds to
+#: ``1 + 2.2e-16``; a growth of 1e-12 per step is 1e-6 over a million steps.
+RK4_ROUNDING = 1e-12
+
+
+def rk4_stable(z: complex | np.ndarray) -> bool:
+    """Every ``z`` (a pole times ``dt``) inside RK4's stability region, to :data:`RK4_ROUNDING`."""
+    return bool(np.all(rk4_growth(z) <= 1.0 + RK4_ROUNDING))
+
+
 def max_stable_step(poles: np.ndarray) -> float:
     """The largest ``dt`` with every ``pole * dt`` inside RK4's stability region (bisection on ``|R| <= 1``)."""
     lo, hi = 0.0, 3.0 / float(np.max(np.abs(poles)))  # beyond 2.83 / |pole| no direction is stable
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if np.all(rk4_growth(poles * mid) <= 1.0) else (lo, mid)
+        lo, hi = (mid, hi) if rk4_stable(poles * mid) else (lo, mid)
     return lo
 
 

@@ -29,7 +29,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ..config.diagnostics import Diagnostics, max_stable_step, rk4_growth, round_down
+from ..config.diagnostics import Diagnostics, max_stable_step, rk4_stable, round_down
 from ..config.schema import ControllerConfig, ExperimentConfig, PerJoint
 from ..errors import ConfigIssue
 from ..jit import stage_block
@@ -224,7 +224,7 @@ def _check_step(cfg: ExperimentConfig, kp: np.ndarray, kd: np.ndarray, d: Diagno
     dt = cfg.simulation.dt
     for i in range(cfg.n_joints):
         poles = np.roots([1.0, kd[i], kp[i]])
-        if np.all(rk4_growth(poles * dt) <= 1.0):
+        if rk4_stable(poles * dt):
             continue
         issue = ConfigIssue(
             "controller.Kd" if kd[i] ** 2 >= 4 * kp[i] else "controller.Kp",

@@ -22,7 +22,7 @@ from ...config.diagnostics import (
     Diagnostics,
     check_per_joint,
     max_stable_step,
-    rk4_growth,
+    rk4_stable,
     round_down,
 )
 from ...config.schema import ExperimentConfig, Simulation
@@ -297,7 +297,7 @@ def _check_gains_step(cfg: ExperimentConfig, warnings: list[ConfigIssue]) -> Non
     kp, kd = per_joint(ctl.Kp, n), per_joint(ctl.Kd, n)
     for i in range(n):
         poles = feedback_poles(float(a[i]), float(kp[i]), float(kd[i]), td)
-        if np.all(rk4_growth(poles * dt) <= 1.0):
+        if rk4_stable(poles * dt):
             continue
         warnings.append(
             ConfigIssue(
