@@ -286,6 +286,7 @@ def run(
     from .config import diagnose, load_config, resolve
     from .errors import ConfigError, OutputPathError
     from .experiment import run_experiment
+    from .storage.paths import path_state
     from .storage.results import check_output_path
 
     sigterm_as_keyboard_interrupt()  # before anything is written (commits hold both signals back)
@@ -327,7 +328,7 @@ def run(
         raise AilcUserError(
             "--force only lets --resume continue a file made by other code. Fix: add --resume, or drop --force."
         )
-    if resume and path.is_dir():
+    if resume and path_state(path) == "folder":
         raise OutputPathError(
             f"--resume: '{path}' is a folder, not a results file. Fix: name the interrupted .h5 file with -o."
         )

@@ -8,6 +8,7 @@ library raises it so that a notebook user sees the same message.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 
@@ -80,3 +81,12 @@ class DiskFullError(AilcUserError):
 
 class CodeVersionError(AilcUserError):
     """``--resume`` with code other than the code that computed the file's iterations."""
+
+
+def shortened(path: str | os.PathLike[str], keep: int = 60) -> str:
+    """``path`` as a message shows it: whole up to ``keep`` characters, else its two ends around ``...``.
+
+    A path too long for the file system (the error it gets) would otherwise fill the paragraph.
+    """
+    text = os.fspath(path)
+    return text if len(text) <= keep else f"{text[: keep // 2]}...{text[-(keep // 2) :]}"

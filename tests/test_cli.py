@@ -204,6 +204,69 @@ def test_run_refuses_the_other_ways_of_naming_a_folder(scratch, typed, suggested
     assert not list(Path(scratch).glob("a*")) and not list(Path(scratch).glob("win*"))
 
 
+@pytest.mark.parametrize("where", ["-o", "--resume", "library"])
+@pytest.mark.parametrize("size", [241, 300, 5000])
+def test_a_path_too_long_for_the_file_system_is_refused_in_one_paragraph(scratch, where, size):
+    """Found by review: a 300-character -o ended in 'OSError: File name too long' and a traceback (from
+    Path.is_dir, which raises on ENAMETOOLONG); 241 bytes fit, but the working copy NAME.h5.partial did not;
+    a path of 5000 bytes is over PATH_MAX whatever its names."""
+    from ailc_cli.storage.paths import SIDECAR_BYTES, name_max
+
+    limit = name_max(Path(scratch))
+    name = "b" * (size - 3) + ".h5" if size < 1000 else "/".join(["c" * 200] * 25) + "/r.h5"
+    out = f"{scratch}/{name}"
+    if where == "library":
+        from ailc_cli import load_config, run_experiment
+        from ailc_cli.errors import OutputPathError
+
+        with pytest.raises(OutputPathError, match="Fix: choose a"):
+            run_experiment(load_config(PAPER, SHORT[1::2]), out)
+    else:
+        result = runner.invoke(app, ["run", str(PAPER), *SHORT, "-o", out, *([where] if where != "-o" else [])])
+        _assert_user_error(result, "Fix: ")
+        if size < 1000 and where == "-o":
+            assert f"most {limit} bytes" in cli_output(result) and f"{limit - SIDECAR_BYTES} bytes" in cli_output(
+                result
+            )
+    assert not list(Path(scratch).iterdir())
+    fits = f"{scratch}/{'d' * (limit - SIDECAR_BYTES - 3)}.h5"  # the longest name that is taken
+    ok = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", fits])
+    assert ok.exit_code == 0, cli_output(ok)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["validate", "{long}.yaml"],
+        ["run", "{long}.yaml"],
+        ["run", str(PAPER), "--set", "reference={{kind: table, path: {long}.csv}}"],
+        ["report", "{long}.h5"],
+        ["export", "{long}.h5"],
+        ["sweep", str(PAPER), "--grid", "controller.lam=1,2", "-o", "{long}", "--dry-run"],
+        ["sweep", "--resume", "{long}"],
+        ["report", "{deep}"],
+    ],
+)
+def test_an_input_path_too_long_to_look_up_is_refused_in_one_paragraph(scratch, args):
+    """Found by review: Path.is_dir() raises on ENAMETOOLONG, so any command given a 300-byte name ended in
+    'OSError: File name too long' and a traceback; the CLI's net maps it too, for the places not checked."""
+    long, deep = f"{scratch}/{'i' * 300}", f"{scratch}/" + "/".join(["j" * 200] * 25)
+    result = runner.invoke(app, [a.format(long=long, deep=deep) for a in args])
+    _assert_user_error(result, "Fix: ")
+    assert re.search(r"too long|File name too long", cli_output(result)), cli_output(result)
+    assert not list(Path(scratch).iterdir())
+
+
+def test_the_library_refuses_paths_too_long_to_look_up_as_user_errors(scratch):
+    from ailc_cli import load_config, load_results
+    from ailc_cli.errors import ConfigError, ResultsFileError
+
+    with pytest.raises(ConfigError, match="File name too long"):
+        load_config(f"{scratch}/{'k' * 300}.yaml")
+    with pytest.raises(ResultsFileError, match="File name too long"):
+        load_results(f"{scratch}/{'k' * 300}.h5")
+
+
 def test_run_check_step(scratch):
     out = scratch / "c.h5"
     r = runner.invoke(

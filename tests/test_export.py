@@ -611,6 +611,22 @@ def test_a_folder_yet_to_be_made_as_output_is_refused_not_written_as_a_file_name
     assert not list(tmp_path.glob("newdir*"))
 
 
+@pytest.mark.parametrize("fmt", ["mat", "npz", "csv"])
+def test_an_output_name_too_long_for_the_file_system_is_refused_in_one_paragraph(small_run, tmp_path, fmt):
+    """Found by review: a 300-character -o ended in 'OSError: File name too long' and a traceback."""
+    for name in ("e" * 300, "e" * 245):  # too long to look up; too long for the temporary .NAME.<pid>.tmp
+        result = runner.invoke(app, ["export", str(small_run), "-f", fmt, "-o", str(tmp_path / name)])
+        out = cli_output(result, collapse=True)
+        assert result.exit_code == 2 and "bytes long; this file system takes names of at most" in out, out
+        assert "Fix: choose a name of at most" in out and "Traceback" not in out, out
+        with pytest.raises(OutputPathError, match="bytes long"):
+            export_results(small_run, fmt, out=tmp_path / name)
+    report = runner.invoke(app, ["report", str(small_run), "-o", str(tmp_path / ("f" * 300))])
+    out = cli_output(report, collapse=True)
+    assert report.exit_code == 2 and "its name is too long for the file system" in out and "Traceback" not in out
+    assert not list(tmp_path.iterdir())
+
+
 @pytest.fixture
 def read_only_folder(tmp_path):
     """A real read-only file system (a tmpfs mounted ro); skipped where mounting is not allowed."""

@@ -18,7 +18,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from ..errors import ConfigError, ConfigIssue
+from ..errors import ConfigError, ConfigIssue, shortened
 from .schema import DEFAULT_KINDS, ExperimentConfig, Table
 
 
@@ -32,14 +32,21 @@ def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping from ``path``; errors name the line."""
     path = Path(path)
-    if path.is_dir():
+    try:
+        kind = "folder" if path.is_dir() else "file" if path.is_file() else None
+    except OSError as exc:  # is_dir raises on a path too long to look up (ENAMETOOLONG)
+        raise ConfigError(
+            ConfigIssue("", f"cannot look up '{shortened(path)}' ({exc.strerror or exc}).", "check the path."),
+            None,
+        ) from None
+    if kind == "folder":
         raise ConfigError(
             ConfigIssue(
                 "", f"'{path}' is a directory, not a config file.", "name a YAML file, e.g. configs/paper.yaml."
             ),
             None,
         )
-    if not path.is_file():
+    if kind is None:
         raise ConfigError(ConfigIssue("", f"no such file '{path}'.", "check the path."), None)
     try:
         text = path.read_text(encoding="utf-8")

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config.schema import MinJerk, Multisine, Sinusoid, Table
-from ..errors import ConfigError, ConfigIssue
+from ..errors import ConfigError, ConfigIssue, shortened
 from ..schedule import per_joint
 
 #: Coefficients per polynomial piece (degree 5: min_jerk's quintic).
@@ -161,9 +161,13 @@ def read_table(path: str | Path, n: int | None = None) -> np.ndarray:
     """
     p = Path(path)
     fix = "give a CSV or NPY file with columns t, q_1..q_n, one row per sample, t increasing."
-    if p.is_dir():
+    try:
+        kind = "folder" if p.is_dir() else "file" if p.is_file() else None
+    except OSError as exc:  # is_dir raises on a path too long to look up (ENAMETOOLONG)
+        raise _refused("reference.path", f"cannot look up '{shortened(p)}' ({exc.strerror or exc}).", fix) from None
+    if kind == "folder":
         raise _refused("reference.path", f"the table '{p}' is a folder, not a file.", fix)
-    if not p.is_file():
+    if kind is None:
         raise _refused("reference.path", f"the table '{p}' does not exist.", fix)
     try:
         if p.suffix.lower() == ".npy":

@@ -56,7 +56,7 @@ from pathlib import Path
 import h5py
 
 from .. import interrupts
-from ..errors import AilcUserError, DiskFullError, FileInUseError, OutputExistsError
+from ..errors import AilcUserError, DiskFullError, FileInUseError, OutputExistsError, shortened
 
 Change = Callable[[h5py.File], None]
 
@@ -150,6 +150,12 @@ def storage_error(exc: OSError, path: Path) -> AilcUserError | None:
             f"The disk holding '{path}' is full (or over quota). Everything committed before is kept in "
             f"'{path}' (status still 'running' if it could not be updated). Fix: free space, then continue "
             "with --resume, or write elsewhere with -o."
+        )
+    if code == errno.ENAMETOOLONG:
+        where = shortened(getattr(exc, "filename", None) or path)
+        return AilcUserError(
+            f"The path '{where}' is too long for the file system ({exc.strerror or exc}): a name of more than "
+            "255 bytes or a whole path of more than 4096 on most systems. Fix: choose a shorter path."
         )
     if code in (errno.EACCES, errno.EPERM, errno.EROFS):
         return AilcUserError(

@@ -73,7 +73,7 @@ import numpy as np
 
 from ..errors import AilcUserError, OutputExistsError, OutputPathError
 from ..metrics import METRIC_UNITS, METRICS
-from .paths import one_file, writable_folder
+from .paths import check_name_length, one_file, path_state, writable_folder
 from .results import SIGNAL_INFO, RunData, _attr, load_results, open_results
 
 FORMATS = ("mat", "csv", "npz")
@@ -219,8 +219,12 @@ _EXPORT_TMP = re.compile(r"\.ailc-export\.[0-9]+\.tmp/")
 
 
 def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
+    check_name_length(out, "-o", room=0)  # a name too long to look up
+    state = path_state(out)
+    if state != "folder":  # a new file or folder: its temporary sibling .NAME.<pid>.tmp must fit too
+        check_name_length(out, "-o")
     if is_folder:
-        if out.exists() and not out.is_dir():
+        if state == "file":
             raise OutputPathError(f"CSV export folder '{out}' exists and is not a folder. Fix: pass another -o DIR.")
         held = sorted(p.name + ("/" if p.is_dir() else "") for p in out.iterdir()) if out.is_dir() else []
         if held and not overwrite:
@@ -236,9 +240,9 @@ def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
                 "Fix: pass another -o DIR, or move those files out."
             )
     else:
-        if out.is_dir():  # _output_path refuses a folder given as -o; this is a folder named like the file
+        if state == "folder":  # _output_path refuses a folder given as -o; this is a folder named like the file
             raise OutputPathError(f"Export path '{out}' is a folder. Fix: name a file with -o, or remove the folder.")
-        if out.exists() and not overwrite:
+        if state == "file" and not overwrite:
             raise OutputExistsError(
                 f"Export file '{out}' already exists; ailc never overwrites silently. "
                 "Fix: pass another -o PATH, or --overwrite to replace it."
@@ -483,7 +487,9 @@ def _output_path(source: Path, fmt: str, out: str | Path | None, sweep: bool) ->
         return default
     if fmt == "csv" and not sweep:
         return Path(out)
-    if os.fspath(out) and Path(out).is_dir():
+    if os.fspath(out):
+        check_name_length(Path(out), "-o", room=0)  # a name too long to look up
+    if os.fspath(out) and path_state(Path(out)) == "folder":
         raise OutputPathError(
             f"-o '{out}' is a folder, but a {fmt} export is one file. Fix: name a file, e.g. "
             f"-o {Path(out) / default.name}."

@@ -9,12 +9,18 @@ fix, never an ``OSError`` traceback.
 
 from __future__ import annotations
 
+import errno
 import os
 from pathlib import Path
 
-from ..errors import OutputPathError
+from ..errors import OutputPathError, shortened
 
 FIX = "Fix: choose a folder you can write to with -o."
+#: Bytes ailc may add to an output's name for the files it keeps beside it (``NAME.h5.partial``,
+#: ``NAME.h5.spare``, ``.NAME.<pid>.tmp``, ``<stem>-report``): a name must leave this much room.
+SIDECAR_BYTES = 16
+#: The longest file name most file systems take (ext4, XFS, btrfs, APFS, NTFS), when the folder says nothing.
+NAME_MAX = 255
 
 
 def writable_folder(folder: Path, what: str) -> Path:
@@ -40,6 +46,11 @@ def writable_folder(folder: Path, what: str) -> Path:
             "with -o."
         ) from None
     except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:
+            raise OutputPathError(
+                f"Cannot create the {what} '{shortened(folder)}': its name is too long for the file system. "
+                "Fix: choose a shorter path with -o."
+            ) from None
         raise OutputPathError(
             f"Cannot create the {what} '{folder}' ({exc.strerror or exc}): a missing drive, a read-only file "
             f"system or no permission. {FIX}"
@@ -100,3 +111,61 @@ def one_file(path: str | os.PathLike[str], option: str, what: str, example: str)
             + (f"{option} {fix}." if option.startswith("-") else f"{option}='{fix}'.")
         )
     return Path(text)
+
+
+def name_max(folder: Path) -> int:
+    """The longest file name, in bytes, that ``folder``'s file system takes (its nearest existing ancestor's)."""
+    for place in (folder, *folder.parents):
+        try:
+            if place.is_dir():
+                return int(os.pathconf(place, "PC_NAME_MAX"))
+        except (OSError, ValueError, AttributeError):  # pathconf is POSIX only; a path too long to stat
+            continue
+    return NAME_MAX
+
+
+def check_name_length(path: Path, option: str, room: int = SIDECAR_BYTES) -> None:
+    """Refuse an output whose file name, with the room ailc needs beside it, is too long for its file system.
+
+    Without this a 300-character ``-o`` (or ``name``) ended in ``OSError: File name too long`` and a
+    traceback, and a name within 8 bytes of the limit failed only at its working copy ``NAME.h5.partial``.
+
+    Parameters
+    ----------
+    path : Path
+        The output file or folder.
+    option : str
+        Where it came from, for the fix: ``"-o"``, ``"output"`` (the library) or ``"output.path"``.
+    room : int
+        Bytes the name must leave free: :data:`SIDECAR_BYTES` for a file ailc makes, 0 to refuse only a name
+        too long to look up (an existing folder that an export writes into).
+
+    Raises
+    ------
+    OutputPathError
+    """
+    size, limit = len(os.fsencode(path.name)), name_max(path.parent)
+    if size + room > limit:  # the fix leaves room for the working copy either way: the output is a new one
+        raise OutputPathError(
+            f"Output name '{shortened(path.name)}' is {size} bytes long; this file system takes names of at "
+            f"most {limit} bytes, and ailc needs {SIDECAR_BYTES} more for the working copy it keeps beside "
+            f"the file. Fix: choose a name of at most {limit - SIDECAR_BYTES} bytes with {option}."
+        )
+
+
+def path_state(path: Path) -> str | None:
+    """``"folder"``, ``"file"`` or ``None`` (nothing there) for an output path, refusing one the OS cannot look up.
+
+    ``Path.is_dir()`` raises, rather than answering, on a path too long for the system (``ENAMETOOLONG``).
+
+    Raises
+    ------
+    OutputPathError
+    """
+    try:
+        return "folder" if path.is_dir() else "file" if path.exists() else None
+    except OSError as exc:
+        why = "its name is too long for the file system" if exc.errno == errno.ENAMETOOLONG else exc.strerror
+        raise OutputPathError(
+            f"Cannot use the output path '{shortened(path)}': {why or exc}. Fix: choose a shorter path with -o."
+        ) from None

@@ -73,7 +73,7 @@ from ..errors import (
 from ..metrics import METRICS
 from ..scenarios import scenario_summary
 from .commit import FilePair, is_locked, storage_error
-from .paths import writable_folder
+from .paths import check_name_length, path_state, writable_folder
 from .provenance import environment, utc_now
 
 if TYPE_CHECKING:  # the iteration loop's plain data (importing the loop here would load the engine for a report)
@@ -120,11 +120,14 @@ def check_output_path(path: Path, overwrite: bool) -> None:
         ``overwrite`` of a file that a live run holds.
     """
     path = Path(path)
-    if path.is_dir():
+    check_name_length(path, "-o", room=0)  # a name too long to look up
+    state = path_state(path)
+    if state == "folder":
         raise OutputPathError(
             f"Output path '{path}' is a folder, not a results file. Fix: name a file, e.g. -o {path / 'run.h5'}."
         )
-    if path.exists() and not overwrite:
+    check_name_length(path, "-o")
+    if state == "file" and not overwrite:
         raise OutputExistsError(
             f"Output file '{path}' already exists and is never overwritten silently. "
             "Fix: choose another path with -o, or pass --overwrite to replace it."
@@ -801,9 +804,13 @@ def open_results(path: str | Path) -> h5py.File:
         ``schema_version`` than this code reads.
     """
     path = Path(path)
-    if not path.exists():
+    try:
+        kind = "folder" if path.is_dir() else "file" if path.exists() else None
+    except OSError as exc:  # is_dir raises on a path too long to look up (ENAMETOOLONG)
+        raise _fail(path, f"it cannot be looked up ({exc.strerror or exc}).", "check the path.") from None
+    if kind is None:
         raise _fail(path, "no such file.", "check the path (ailc run prints where it wrote).")
-    if path.is_dir():
+    if kind == "folder":
         raise _fail(
             path,
             "it is a directory without a sweep.yaml, so neither a results file nor a sweep.",

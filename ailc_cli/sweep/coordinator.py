@@ -29,6 +29,7 @@ from typing import Any
 
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
+from ..storage.paths import path_state
 from .durable import fsync_dir, fsync_file, make_dirs_durably
 from .executor import Executor, H
 from .lock import SweepLock, coordinator_info
@@ -318,7 +319,7 @@ def prepare_sweep(
         A base config that breaks the schema.
     """
     sweep_dir = Path(sweep_dir)
-    if sweep_dir.exists() and not sweep_dir.is_dir():
+    if path_state(sweep_dir) == "file":
         raise SweepError(f"Sweep directory '{sweep_dir}' is a file. Fix: choose a directory with -o.")
     existing = load_manifest(sweep_dir) if (sweep_dir / MANIFEST).is_file() else None
     warnings: list[str] = []
