@@ -289,20 +289,21 @@ def run_experiment(
     AilcUserError
         ``sink`` together with ``output`` or ``resume``, or ``resume`` without ``output``.
     OutputPathError
-        ``output`` names a folder (it ends with a path separator, or exists as one), or cannot be written.
+        ``output`` names a folder (it ends with a path separator, or exists as one), is empty or blank, or
+        cannot be written.
     """
-    if sink is not None and (output or resume):
+    if sink is not None and (output is not None or resume):
         raise AilcUserError(
             "run_experiment: 'sink' takes the place of 'output', and 'resume' continues the results "
             "file named by 'output'. Fix: pass output=PATH (with resume=True to continue it) or "
             "sink=YOUR_SINK, not both."
         )
-    if resume and not output:
+    if resume and output is None:
         raise AilcUserError(
             "run_experiment: 'resume' continues the results file named by 'output', and none was "
             "given. Fix: pass output=PATH of the unfinished run."
         )
-    if output:
+    if output is not None:  # "" is refused (it names no file), not taken for "no file"
         output = one_file(output, "output", "a run writes one results file", f"{cfg.name}.h5")
     summary = RunSummary("complete", output or None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)

@@ -9,6 +9,7 @@ tests hold for either behaviour.
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 from pathlib import Path
 
@@ -265,6 +266,26 @@ def test_the_library_refuses_paths_too_long_to_look_up_as_user_errors(scratch):
         load_config(f"{scratch}/{'k' * 300}.yaml")
     with pytest.raises(ResultsFileError, match="File name too long"):
         load_results(f"{scratch}/{'k' * 300}.h5")
+
+
+@pytest.mark.parametrize("typed", ["", " ", "\t"])
+@pytest.mark.parametrize("where", ["-o", "output.path", "library"])
+def test_an_empty_or_blank_output_is_refused_everywhere(scratch, monkeypatch, where, typed):
+    """Found by review: run_experiment(cfg, output="") ran and wrote nothing (the '' was taken for 'no file');
+    output.path: '' wrote outputs/<name>.h5; -o ' ' and output.path: ' ' wrote a file named ' '."""
+    monkeypatch.chdir(scratch)
+    if where == "library":
+        from ailc_cli import load_config, run_experiment
+        from ailc_cli.errors import OutputPathError
+
+        with pytest.raises(OutputPathError, match="is empty|is blank"):
+            run_experiment(load_config(PAPER, SHORT[1::2]), typed)
+    else:
+        option = ["-o", typed] if where == "-o" else ["--set", f"output.path={json.dumps(typed)}"]
+        result = runner.invoke(app, ["run", str(PAPER), *SHORT, *option])
+        _assert_user_error(result, "but a run writes one results file")
+        assert re.search("is empty|is blank", cli_output(result)), cli_output(result)
+    assert not list(Path(scratch).iterdir())
 
 
 def test_run_check_step(scratch):

@@ -513,7 +513,12 @@ def _a_file(value: str | None) -> str | None:
     """Refuse an ``output.path`` that names a folder (ends in ``/``, ``.``, ...): a run writes one file."""
     from ..storage.paths import names_a_folder
 
-    if value and names_a_folder(value):
+    if value is not None and not value.strip():
+        raise ValueError(
+            f"is {'empty' if not value else 'blank'}, but a run writes one results file; name the file, e.g. "
+            f"run.h5, or leave output.path out for the default outputs/<name>.h5 (got '{value}')"
+        )
+    if value is not None and names_a_folder(value):
         raise ValueError(
             "names a folder, but a run writes one results file; name the file, e.g. "
             f"{value + 'run.h5' if value.endswith(('/', chr(92))) else Path(value) / 'run.h5'} (got '{value}')"

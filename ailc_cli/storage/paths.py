@@ -102,6 +102,11 @@ def one_file(path: str | os.PathLike[str], option: str, what: str, example: str)
     OutputPathError
     """
     text = os.fspath(path)
+    if text and not text.strip():
+        raise OutputPathError(
+            f"{option} '{text}' is blank, but {what}. Fix: name the file, e.g. "
+            + (f"{option} {example}." if option.startswith("-") else f"{option}='{example}'.")
+        )
     if names_a_folder(text):
         # the file in that folder, written the way the folder was (with its own separator)
         fix = text + example if text.endswith(("/", "\\")) else str(Path(text or ".") / example)
