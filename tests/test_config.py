@@ -7,6 +7,7 @@ polynomials, the paper's schedule) or from closed forms.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -626,3 +627,33 @@ def test_numpy_booleans_from_python_are_refused_too():
     with pytest.raises(ConfigError, match=r"Kc: must be a number: .* \(got \[true, false\]\)"):
         cfg.controller.observer.Kc = np.array([True, False])
     assert cfg.simulation.iterations == 10 and cfg.controller.observer.Kc == [4.0, 4.0]
+
+
+@pytest.mark.parametrize(
+    ("value", "got"),
+    [(np.False_, "false"), (np.array(False), "false"), ([False], "[false]"), (np.array([0.0]), "[0.0]")],
+)
+def test_p_ilc_ld_refuses_numpy_false_and_lists_as_it_refuses_false(value, got):
+    """Found by review: Ld's own check saw only Python's bool, so np.False_ (== 0) was taken as Ld = 0; a
+    one-element array passed 'v in (0, 0.0)'. The message shows the value as YAML writes it."""
+    with pytest.raises(ConfigError, match=rf"controller\.Ld: is fixed at 0 for p_ilc.*\(got {re.escape(got)}\)"):
+        load_config(data={"controller": {"kind": "p_ilc", "Ld": value}})
+    cfg = load_config(data={"controller": {"kind": "p_ilc"}})
+    with pytest.raises(ConfigError, match=r"Ld: is fixed at 0"):
+        cfg.controller.Ld = value
+    for zero in (0, 0.0, np.float64(0.0), np.int64(0)):
+        assert load_config(data={"controller": {"kind": "p_ilc", "Ld": zero}}).controller.Ld == 0
+
+
+def test_booleans_inside_object_arrays_and_tuples_are_refused_and_shown_as_yaml():
+    """Found by review: an object array [True, 1.0] was taken as [1.0, 1.0] (only a bool dtype was looked at),
+    and a tuple's np.False_ was shown as 'np.False_'."""
+    cfg = load_config(PAPER)
+    with pytest.raises(ConfigError, match=r"Kc: must be a number: .* \(got \[true, 1\.0\]\)"):
+        cfg.controller.observer.Kc = np.array([True, 1.0], dtype=object)
+    assert cfg.controller.observer.Kc == [4.0, 4.0]
+    with pytest.raises(ConfigError, match=r"positions: must be a number: .* \(got \[\[false, 0\.3\]\]\)"):
+        load_config(data={"initial_conditions": {"positions": [(np.False_, 0.3)]}})
+    ok = np.array([4.0, 5.0], dtype=object)
+    cfg.controller.observer.Kc = ok
+    assert cfg.controller.observer.Kc == [4.0, 5.0]

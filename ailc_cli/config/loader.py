@@ -19,7 +19,7 @@ import yaml
 from pydantic import ValidationError
 
 from ..errors import ConfigError, ConfigIssue, shortened
-from .schema import DEFAULT_KINDS, ExperimentConfig, Table
+from .schema import DEFAULT_KINDS, ExperimentConfig, Table, shown
 
 
 def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
@@ -216,11 +216,6 @@ def _fix_for(kind: str) -> str:
     return "correct the value as the message says."
 
 
-def _shown(value: Any) -> str:
-    """A rejected value as messages show it: YAML's booleans as YAML writes them (``off`` is read as false)."""
-    return str(value).lower() if isinstance(value, bool) else repr(value)
-
-
 def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
     """One issue per field, in the order pydantic reports them.
 
@@ -240,7 +235,7 @@ def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
         else:
             got = err.get("input")
             msg = err["msg"].removeprefix("Value error, ")  # a validator's own message
-            got_txt = f" (got {_shown(got)})" if not isinstance(got, dict) and "(got " not in msg else ""
+            got_txt = f" (got {shown(got)})" if not isinstance(got, dict) and "(got " not in msg else ""
             entry = (msg, got_txt, _fix_for(err["type"]))
         if entry not in found.setdefault(field, []):
             found[field].append(entry)

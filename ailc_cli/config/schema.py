@@ -48,7 +48,7 @@ class NumbersNotBooleans(BaseModel):
     @classmethod
     def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
         field = cls.model_fields.get(info.field_name or "")
-        if field is None or not _holds_bool(value):
+        if field is None or not holds_bool(value):
             return value
         takes, words = _accepted(field.annotation)
         if takes & {bool, object} or not takes & {int, float}:  # a switch, a nested block, or no number at all
@@ -56,17 +56,17 @@ class NumbersNotBooleans(BaseModel):
         options = [repr(w) for w in words] + (["none"] if type(None) in takes else [])
         alternatives = f" or {', '.join(options)}" if options else ""
         raise ValueError(
-            f"must be a number{alternatives}: true and false are not taken as 1 and 0 (got {_bool_text(value)})"
+            f"must be a number{alternatives}: true and false are not taken as 1 and 0 (got {shown(value)})"
         )
 
 
-def _holds_bool(value: Any) -> bool:
-    """A boolean (Python's or NumPy's), or a list or array with one: what YAML's true/false gives."""
+def holds_bool(value: Any) -> bool:
+    """A boolean (Python's or NumPy's), or a list, tuple or array holding one: what YAML's true/false gives."""
     if isinstance(value, (bool, np.bool_)):
         return True
     if isinstance(value, np.ndarray):
-        return bool(value.dtype == np.bool_)
-    return isinstance(value, (list, tuple)) and any(_holds_bool(v) for v in value)
+        return bool(value.dtype == np.bool_) or (value.dtype == object and any(map(holds_bool, value.ravel())))
+    return isinstance(value, (list, tuple)) and any(holds_bool(v) for v in value)
 
 
 def _accepted(annotation: Any) -> tuple[set[Any], list[Any]]:
@@ -93,12 +93,19 @@ def _accepted(annotation: Any) -> tuple[set[Any], list[Any]]:
     return takes, words
 
 
-def _bool_text(value: Any) -> str:
+def shown(value: Any) -> str:
+    """A value as messages show it: booleans (Python's and NumPy's) as YAML writes them, in lists too.
+
+    YAML reads ``off`` and ``no`` as false; a message saying ``(got False)`` or ``(got np.False_)`` would
+    show neither what was typed nor its YAML form. Lists, tuples and arrays are shown as YAML lists.
+    """
     if isinstance(value, (bool, np.bool_)):
         return str(bool(value)).lower()
     if isinstance(value, np.ndarray):
-        value = value.tolist()
-    return "[" + ", ".join(_bool_text(v) if isinstance(v, (bool, np.bool_, list)) else repr(v) for v in value) + "]"
+        return shown(value.tolist())  # a 0-d array is its scalar
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(shown(v) for v in value) + "]"
+    return repr(value)
 
 
 class Strict(NumbersNotBooleans):

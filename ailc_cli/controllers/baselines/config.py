@@ -16,9 +16,10 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
 from pydantic import Field, PositiveFloat, PositiveInt, field_validator
 
-from ...config.schema import ControllerConfig, ExperimentConfig, PlantConfig
+from ...config.schema import ControllerConfig, ExperimentConfig, PlantConfig, holds_bool
 from ...plants.two_link import TwoLinkPlanar
 
 Gain = float | list[float] | None
@@ -125,9 +126,14 @@ class PIlcConfig(PdIlcConfig):
     @field_validator("Ld", mode="before")
     @classmethod
     def _zero(cls, v: object) -> Literal[0]:
-        if isinstance(v, bool) or v not in (0, 0.0):  # false == 0 in Python, but it is not a gain
+        if holds_bool(v) or not _is_zero(v):  # false == 0 in Python (NumPy's too), but it is not a gain
             raise ValueError("is fixed at 0 for p_ilc; use controller.kind: pd_ilc for a D-type term")
         return 0
+
+
+def _is_zero(v: object) -> bool:
+    """0, 0.0 or a NumPy zero scalar; a list or array is not the scalar 0 (``np.array([0.0]) == 0`` is truthy)."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and v == 0
 
 
 def block(cfg: ExperimentConfig) -> PdConfig:
