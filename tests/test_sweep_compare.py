@@ -693,3 +693,29 @@ def test_file_names_given_on_the_command_line_are_recorded_absolute_so_a_resume_
     assert not again.warnings and set(again.points) == {entry["id"]}
     (point,) = again.points.values()
     assert point.cfg.plant.m1 == 3.0 and point.cfg.reference.path == str(here / "traj.csv")
+
+
+def test_a_changed_base_names_a_table_only_when_the_tables_numbers_changed_it(tmp_path):
+    """Found by review: a table rewritten with the same numbers in another format, then a change of the base
+    itself: the refusal said the table, 'edited since', alone changed the base."""
+    t = np.linspace(0.0, 0.5, 101)
+    table = tmp_path / "traj.csv"
+    np.savetxt(table, np.c_[t, np.sin(t), np.sin(t)], delimiter=",")
+    path = sweep_file(tmp_path, axes={"only": {"one": {}}})
+    data = yaml.safe_load(path.read_text())
+    data["set"] = {**data["set"], "reference": {"kind": "table", "path": "traj.csv"}}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "out"
+    out.mkdir()
+    prepare_sweep(load_sweep_file(path), out).manifest.save(out)
+    np.savetxt(table, np.c_[t, np.sin(t), np.sin(t)], delimiter=",", fmt="%.17g")  # other bytes, same numbers
+    data["set"] = {**data["set"], "controller.lam": 7.0}  # the base itself changes
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(SweepError) as caught:
+        prepare_sweep(load_sweep_file(path), out)
+    message = str(caught.value)
+    assert message.startswith("The base config differs") and "traj.csv" not in message, message
+    assert "restore the base config, or pass --force" in message, message
+    np.savetxt(table, np.c_[t, np.sin(t), 0.5 * np.sin(t)], delimiter=",")  # now the numbers change too
+    with pytest.raises(SweepError, match=r"It reads '.*traj\.csv', edited since"):
+        prepare_sweep(load_sweep_file(path), out)

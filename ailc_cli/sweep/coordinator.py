@@ -38,8 +38,8 @@ from .plan import (
     InvalidPoint,
     Plan,
     Point,
+    base_hashes,
     check_invalid,
-    file_digest,
     format_values,
     known_hashes,
     plan_sweep,
@@ -182,10 +182,22 @@ def _edited_files_error(sweep_dir: Path, edited: list[tuple[str, str, list[str]]
     )
 
 
-def _edited_inputs(manifest: Manifest) -> list[str]:
-    """The files the manifest's points read whose bytes are no longer the recorded ones."""
+def _edited_base_inputs(manifest: Manifest) -> list[str]:
+    """The files the recorded base reads (a robot file in ``set``, a table reference) whose edit changed the base.
+
+    Only when the recorded base, read with today's files, no longer has its recorded hash: a file rewritten
+    with the same numbers (another format, a comment) is not what changed the base, and a variant's robot
+    file is not part of it.
+    """
     recorded = {f: d for e in manifest.points for f, d in (e.get("inputs") or {}).items()}
-    return sorted(f for f, digest in recorded.items() if file_digest(f) != digest)
+    edited = sorted(f for f, d in point_inputs(manifest.base_config, {}).items() if recorded.get(f, d) != d)
+    if edited:
+        try:
+            if manifest.base_sha256 in base_hashes(manifest.base_config):
+                return []  # the files hold the same experiment: the change is in the base config itself
+        except ConfigError:
+            pass  # a file the base can no longer read (removed, or no longer a table)
+    return edited
 
 
 def _rebuild(
@@ -348,7 +360,7 @@ def prepare_sweep(
         chosen = threshold if threshold is not None else spec.threshold
         same_base = existing is not None and existing.base_sha256 in (plan.base_hashes or [plan.base_sha256])
         if existing is not None and not same_base and not force:
-            edited = _edited_inputs(existing)
+            edited = _edited_base_inputs(existing)
             because = (
                 f" It reads {_names(edited)}, edited since the directory recorded {'them' if len(edited) > 1 else 'it'}"
                 " (a robot file in set, or a table reference): that alone changes the base."
