@@ -20,6 +20,7 @@ import yaml
 from conftest import CONFIGS, cli_output
 from typer.testing import CliRunner
 
+from ailc_cli import load_config
 from ailc_cli.cli import app
 from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_sweep
 from ailc_cli.sweep.plan import plan_sweep
@@ -664,35 +665,40 @@ def test_a_threshold_option_that_is_not_a_positive_finite_number_is_one_paragrap
     assert result.exit_code == 2 and "--iterations-to" in cli_output(result) and not (tmp_path / "r").exists()
 
 
-def test_file_names_given_on_the_command_line_are_recorded_absolute_so_a_resume_anywhere_reads_them(
+def test_file_names_given_on_the_command_line_are_read_as_ailc_run_reads_them_and_recorded_absolute(
     tmp_path, monkeypatch
 ):
     """Found by review: 'ailc sweep paper.yaml --set plant.from=arm.yaml' recorded 'arm.yaml' as written, so
     --resume DIR from another folder said the file was missing, or read (and with --force ran) another
-    folder's arm.yaml. --set, --grid and --zip values are the shell's: made absolute against its folder."""
+    folder's arm.yaml. --set, --grid and --zip values are read relative to the config's folder, as
+    'ailc run --set' reads them (the second review: the sweep read them from the current directory, so the
+    same --set that ran with 'ailc run' failed, with a fix naming the config's folder), and recorded absolute."""
     from ailc_cli.sweep import spec_from_options
 
     here = tmp_path / "here"
     here.mkdir()
+    (here / "paper.yaml").write_text((CONFIGS / "paper.yaml").read_text())
     (here / "arm.yaml").write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
     t = np.linspace(0.0, 0.5, 101)
     np.savetxt(here / "traj.csv", np.c_[t, np.sin(t), np.sin(t)], delimiter=",")
-    monkeypatch.chdir(here)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "arm.yaml").write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 9.0}}))
+    monkeypatch.chdir(elsewhere)  # the shell is elsewhere, with an arm.yaml of its own
     sets = [f"{k}={v}" for k, v in SHORT.items()] + ["reference.kind=table", "reference.path=traj.csv"]
-    spec = spec_from_options(CONFIGS / "paper.yaml", grid=["plant.from=arm.yaml"], set_=sets)
+    run_cfg = load_config(here / "paper.yaml", ["plant.from=arm.yaml", *sets])
+    spec = spec_from_options(here / "paper.yaml", grid=["plant.from=arm.yaml"], set_=sets)
     out = tmp_path / "out"
     out.mkdir()
     prepare_sweep(spec, out).manifest.save(out)
     (entry,) = load_manifest(out).points
     assert set(entry["inputs"]) == {str(here / "arm.yaml"), str(here / "traj.csv")}
-    elsewhere = tmp_path / "elsewhere"
-    elsewhere.mkdir()
-    (elsewhere / "arm.yaml").write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 9.0}}))
-    monkeypatch.chdir(elsewhere)
+    monkeypatch.chdir(tmp_path)
     again = prepare_sweep(None, out)
     assert not again.warnings and set(again.points) == {entry["id"]}
     (point,) = again.points.values()
     assert point.cfg.plant.m1 == 3.0 and point.cfg.reference.path == str(here / "traj.csv")
+    assert (run_cfg.plant.m1, run_cfg.reference.path) == (point.cfg.plant.m1, point.cfg.reference.path)
 
 
 def test_a_changed_base_names_a_table_only_when_the_tables_numbers_changed_it(tmp_path):
@@ -719,3 +725,20 @@ def test_a_changed_base_names_a_table_only_when_the_tables_numbers_changed_it(tm
     np.savetxt(table, np.c_[t, np.sin(t), 0.5 * np.sin(t)], delimiter=",")  # now the numbers change too
     with pytest.raises(SweepError, match=r"It reads '.*traj\.csv', edited since"):
         prepare_sweep(load_sweep_file(path), out)
+
+
+def test_a_set_on_the_command_line_of_a_sweep_file_is_read_as_if_written_in_its_set(tmp_path, monkeypatch):
+    """One rule for file names on the command line: read as if written in the file they change (the config for
+    'ailc run' and a sweep of a config, the sweep file's set here), not from the shell's folder."""
+    folder = tmp_path / "sweeps"
+    folder.mkdir()
+    t = np.arange(0, 0.6 + 1e-12, 1e-3)
+    np.save(folder / "sine.npy", np.column_stack([t, np.sin(t), np.sin(t)]))
+    path = sweep_file(folder, axes={"only": {"one": {}}})
+    monkeypatch.chdir(tmp_path)  # no sine.npy here
+    result = runner.invoke(
+        app,
+        ["sweep", "sweeps/compare.yaml", "--set", "reference={kind: table, path: sine.npy}", "-o", "o", "--dry-run"],
+    )
+    assert result.exit_code == 0, cli_output(result)
+    assert path.exists()

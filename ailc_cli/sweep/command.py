@@ -304,11 +304,12 @@ def sweep_command(
                 )
             spec = spec_from_dict(data, str(target), target.parent)  # the file as written, checked first
             if set_:
-                sets = dict(spec.set)  # the file's file names are absolute by now; --set's are the shell's
+                # the file's file names are absolute by now; a --set's is read as if written in the file
+                sets = dict(spec.set)
                 for text in set_:
                     parts, value = parse_override(text)
                     key = ".".join(parts)
-                    sets[key] = rooted(key, value, Path.cwd())
+                    sets[key] = rooted(key, value, target.parent)
                 spec = spec_from_dict({**data, "set": sets}, str(target), target.parent)
         else:
             spec = spec_from_options(target, grid, zip_, set_)

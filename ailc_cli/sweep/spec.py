@@ -471,25 +471,28 @@ def spec_from_options(
     """Build a sweep from an experiment config and ``--grid``/``--zip``/``--set`` options.
 
     All ``--zip`` options form one group. File names in the values (a robot
-    file's ``plant.from``, a table reference's ``path``) are the shell's:
-    they are made absolute against the current directory here, so the
-    manifest names the same file wherever ``--resume`` is run from.
+    file's ``plant.from``, a table reference's ``path``) are read as if
+    written in the config, relative to its folder, as ``ailc run --set``
+    reads them; they are made absolute here, so the manifest names the same
+    file wherever ``--resume`` is run from.
     """
+    folder = Path(base).resolve().parent
     spec_grid: dict[str, Values] = {}
     for text in grid:
         key, values = parse_values_option(text, "--grid")
         if key in spec_grid:
             raise SweepError(f"--grid names '{key}' twice. Fix: list all its values in one --grid {key}=v1,v2.")
-        spec_grid[key] = values
+        spec_grid[key] = [rooted(key, v, folder) for v in values]
     group: ZipGroup = {}
     for text in zip_:
         key, values = parse_values_option(text, "--zip")
         if key in group:
             raise SweepError(f"--zip names '{key}' twice. Fix: give each key once.")
-        group[key] = values
+        group[key] = [rooted(key, v, folder) for v in values]
     sets: dict[str, Any] = {}
     for text in set_:
         parts, value = parse_override(text)
-        sets[".".join(parts)] = value
+        key = ".".join(parts)
+        sets[key] = rooted(key, value, folder)
     data = {"base": str(base), "grid": spec_grid, "zip": [group] if group else [], "set": sets}
-    return spec_from_dict(data, "from the command line", Path.cwd())
+    return spec_from_dict(data, "from the command line")
