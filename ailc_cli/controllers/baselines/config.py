@@ -132,7 +132,12 @@ class PIlcConfig(PdIlcConfig):
 
 
 def _is_zero(v: object) -> bool:
-    """0, 0.0 or a NumPy zero scalar; a list or array is not the scalar 0 (``np.array([0.0]) == 0`` is truthy)."""
+    """0, 0.0 or a NumPy zero scalar (0-d arrays too); a list or a 1-d array is not the scalar 0.
+
+    ``v in (0, 0.0)`` took ``np.array([0.0])`` for 0, since its ``== 0`` is truthy.
+    """
+    if isinstance(v, np.ndarray) and v.ndim == 0:
+        v = v.item()
     return isinstance(v, (int, float, np.integer, np.floating)) and v == 0
 
 
