@@ -183,6 +183,13 @@ def _default_output(cfg, output: str | None) -> Path:
     return Path("outputs") / f"{cfg.name}.h5"
 
 
+def _output_option(cfg, output: str | None) -> str:
+    """Where the output path came from, as a fix names it: -o, output.path, or the default from name."""
+    if output is not None:
+        return "-o"
+    return "output.path (or -o)" if cfg.output.path else "-o, or a shorter config name"
+
+
 def _columns(cfg) -> tuple:
     """The run table's metric columns for the config's controller kind (:func:`ailc_cli.metrics.run_columns`)."""
     from .controllers import controller_kind
@@ -328,14 +335,15 @@ def run(
         raise AilcUserError(
             "--force only lets --resume continue a file made by other code. Fix: add --resume, or drop --force."
         )
-    if resume and path_state(path) == "folder":
+    where = _output_option(cfg, output)
+    if resume and path_state(path, f"choose a shorter path with {where}.") == "folder":
         raise OutputPathError(
             f"--resume: '{path}' is a folder, not a results file. Fix: name the interrupted .h5 file with -o."
         )
     if resume and not path.exists():
         raise AilcUserError(f"--resume: there is no '{path}' to continue. Fix: name the interrupted file with -o.")
     if not resume:
-        check_output_path(path, overwrite)  # refuse before spending any time
+        check_output_path(path, overwrite, where)  # refuse before spending any time
     out.print(
         f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
         f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}"

@@ -206,12 +206,13 @@ def test_run_refuses_the_other_ways_of_naming_a_folder(scratch, typed, suggested
 
 
 @pytest.mark.parametrize("where", ["-o", "--resume", "library"])
-@pytest.mark.parametrize("size", [241, 300, 5000])
+@pytest.mark.parametrize("size", [250, 300, 5000])
 def test_a_path_too_long_for_the_file_system_is_refused_in_one_paragraph(scratch, where, size):
     """Found by review: a 300-character -o ended in 'OSError: File name too long' and a traceback (from
-    Path.is_dir, which raises on ENAMETOOLONG); 241 bytes fit, but the working copy NAME.h5.partial did not;
-    a path of 5000 bytes is over PATH_MAX whatever its names."""
-    from ailc_cli.storage.paths import SIDECAR_BYTES, name_max
+    Path.is_dir, which raises on ENAMETOOLONG); 250 bytes fit, but the working copy NAME.h5.partial did not;
+    a path of 5000 bytes is over PATH_MAX whatever its names. The longest name that leaves room for the
+    working copy runs (the second review: a reserve of 16 bytes refused names that had run)."""
+    from ailc_cli.storage.paths import WORKING_COPY_BYTES, name_max
 
     limit = name_max(Path(scratch))
     name = "b" * (size - 3) + ".h5" if size < 1000 else "/".join(["c" * 200] * 25) + "/r.h5"
@@ -220,19 +221,46 @@ def test_a_path_too_long_for_the_file_system_is_refused_in_one_paragraph(scratch
         from ailc_cli import load_config, run_experiment
         from ailc_cli.errors import OutputPathError
 
-        with pytest.raises(OutputPathError, match="Fix: choose a"):
+        with pytest.raises(OutputPathError, match="Fix: choose a .* with output"):
             run_experiment(load_config(PAPER, SHORT[1::2]), out)
     else:
         result = runner.invoke(app, ["run", str(PAPER), *SHORT, "-o", out, *([where] if where != "-o" else [])])
         _assert_user_error(result, "Fix: ")
         if size < 1000 and where == "-o":
-            assert f"most {limit} bytes" in cli_output(result) and f"{limit - SIDECAR_BYTES} bytes" in cli_output(
-                result
-            )
+            text = cli_output(result)
+            assert f"most {limit} bytes" in text and f"at most {limit - WORKING_COPY_BYTES} bytes with -o" in text
     assert not list(Path(scratch).iterdir())
-    fits = f"{scratch}/{'d' * (limit - SIDECAR_BYTES - 3)}.h5"  # the longest name that is taken
+    fits = f"{scratch}/{'d' * (limit - WORKING_COPY_BYTES - 3)}.h5"  # the longest name that is taken
     ok = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", fits])
     assert ok.exit_code == 0, cli_output(ok)
+    again = runner.invoke(
+        app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "-o", fits, "--overwrite"]
+    )
+    assert again.exit_code == 0, cli_output(again)
+
+
+def test_a_long_name_is_refused_only_where_it_names_the_file(scratch, monkeypatch):
+    """Found by the second review: name was capped at 200 bytes even when -o names the file; the cap belongs
+    to the default outputs/<name>.h5, and the fix there says so. output.path's fix names output.path."""
+    monkeypatch.chdir(scratch)
+    long = "n" * 250
+    ok = runner.invoke(
+        app, ["run", str(PAPER), *SHORT, "--set", "simulation.iterations=1", "--set", f"name={long}", "-o", "x.h5"]
+    )
+    assert ok.exit_code == 0, cli_output(ok)
+    refused = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", f"name={long}", "--set", "output.path=null"])
+    _assert_user_error(refused, "with -o, or a shorter config name")
+    refused = runner.invoke(app, ["run", str(PAPER), *SHORT, "--set", f"output.path={long}.h5"])
+    _assert_user_error(refused, "with output.path (or -o)")
+    assert sorted(p.name for p in Path(scratch).iterdir()) == ["x.h5"]
+
+
+def test_a_study_whose_name_leaves_no_room_for_its_temporary_file_is_refused_before_any_level_runs(scratch):
+    """Found by the second review: --converge -o <245 bytes> ran every level, then failed at .NAME.<pid>.tmp."""
+    out = f"{scratch}/{'s' * 242}.h5"
+    result = runner.invoke(app, ["run", str(PAPER), *SHORT, "--converge", "--levels", "3", "-o", out])
+    _assert_user_error(result, "ailc needs 13 more for the temporary file")
+    assert not list(Path(scratch).iterdir())
 
 
 @pytest.mark.parametrize(

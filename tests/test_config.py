@@ -589,18 +589,6 @@ def test_a_name_that_is_a_path_is_refused_since_it_would_write_outside_outputs(n
     assert load_config(PAPER, ["name=paper-γ_2.run"]).name == "paper-γ_2.run"  # any plain file name is fine
 
 
-def test_a_name_too_long_for_a_file_name_is_refused_in_bytes():
-    """Found by review: a 300-character name ended in 'OSError: File name too long' and a traceback at the
-    results file; the limit counts UTF-8 bytes, as the file system does."""
-    from ailc_cli.config.schema import NAME_BYTES
-
-    assert load_config(PAPER, [f"name={'a' * NAME_BYTES}"]).name == "a" * NAME_BYTES
-    for name in ("a" * (NAME_BYTES + 1), "γ" * (NAME_BYTES // 2 + 1)):  # γ is two bytes
-        err = _error([f"name={name}"])
-        _assert_names(err, "name")
-        assert f"more than {NAME_BYTES}" in str(err) and "give a shorter name" in str(err)
-
-
 @pytest.mark.parametrize(
     ("override", "message"),
     [
@@ -641,7 +629,7 @@ def test_p_ilc_ld_refuses_numpy_false_and_lists_as_it_refuses_false(value, got):
     cfg = load_config(data={"controller": {"kind": "p_ilc"}})
     with pytest.raises(ConfigError, match=r"Ld: is fixed at 0"):
         cfg.controller.Ld = value
-    for zero in (0, 0.0, np.float64(0.0), np.int64(0)):
+    for zero in (0, 0.0, np.float64(0.0), np.int64(0), np.array(0.0)):
         assert load_config(data={"controller": {"kind": "p_ilc", "Ld": zero}}).controller.Ld == 0
 
 

@@ -627,6 +627,30 @@ def test_an_output_name_too_long_for_the_file_system_is_refused_in_one_paragraph
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("typed", ["", " "])
+def test_an_empty_or_blank_folder_output_is_refused(small_run, tmp_path, monkeypatch, typed):
+    """Found by the second review: report, sweep and a CSV export took -o ' ' for a new folder named ' ', and
+    report and sweep took -o '' for the current directory (Path('') is '.')."""
+    from ailc_cli.sweep import prepare_sweep, spec_from_options
+
+    monkeypatch.chdir(tmp_path)
+    short = ["--set", "simulation.T=0.3", "--set", "simulation.t_settle=0.1", "--set", "simulation.iterations=1"]
+    for args in (
+        ["report", str(small_run), "-o", typed],
+        ["export", str(small_run), "-f", "csv", "-o", typed],
+        ["sweep", str(ROOT / "configs" / "paper.yaml"), *short, "--grid", "controller.lam=1,2", "-o", typed],
+    ):
+        result = runner.invoke(app, args)
+        out = cli_output(result, collapse=True)
+        assert result.exit_code == 2 and ("-o is empty" if not typed else "-o ' ' is blank") in out, (args, out)
+        assert "Fix: name the folder, e.g. -o " in out and "Traceback" not in out, out
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(OutputPathError, match="is blank"):
+        export_results(small_run, "csv", out=" ")
+    with pytest.raises(OutputPathError, match="sweep_dir ' ' is blank"):
+        prepare_sweep(spec_from_options(ROOT / "configs" / "paper.yaml"), Path(" "))
+
+
 @pytest.fixture
 def read_only_folder(tmp_path):
     """A real read-only file system (a tmpfs mounted ro); skipped where mounting is not allowed."""

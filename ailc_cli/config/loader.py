@@ -345,7 +345,7 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
         raise ConfigError(
             ConfigIssue(
                 "plant.from",
-                f"cannot read the robot file '{target}': {exc.issues[0].message}",
+                f"cannot read the robot file '{shortened(target)}': {exc.issues[0].message}",
                 "give a path relative to this config's folder, e.g. robots/puma560.yaml.",
             ),
             source,

@@ -555,11 +555,6 @@ def _seed_in_range(value: Any) -> Any:
     return value
 
 
-#: The longest ``name``, in UTF-8 bytes: ``<name>.h5`` and its working copy ``<name>.h5.partial`` (or a
-#: ``<name>-report`` folder) must fit in the 255 bytes most file systems take for a file name.
-NAME_BYTES = 200
-
-
 def _plain_name(value: str) -> str:
     """Refuse a ``name`` that is not a plain file name: it is the stem of the default ``outputs/<name>.h5``."""
     if not value.strip():
@@ -570,13 +565,6 @@ def _plain_name(value: str) -> str:
             "default results file outputs/<name>.h5, and a path would write outside outputs/; give output.path "
             "(or -o) to write elsewhere"
         )
-    size = len(value.encode("utf-8", "surrogatepass"))
-    if size > NAME_BYTES:
-        raise ValueError(
-            f"is {size} bytes long in UTF-8, more than {NAME_BYTES}: it is the stem of the default results file "
-            "outputs/<name>.h5, and file systems take names of 255 bytes, with room for the files ailc keeps "
-            "beside it; give a shorter name"
-        )
     return value
 
 
@@ -584,9 +572,7 @@ class ExperimentConfig(Strict):
     """One experiment: a plant, a reference, a schedule, a controller, a simulation."""
 
     name: Annotated[str, AfterValidator(_plain_name)] = Field(
-        "experiment",
-        description="the experiment's name: the default output file's stem, a plain file name of at most 200 "
-        "bytes in UTF-8",
+        "experiment", description="the experiment's name (the default output file's stem)"
     )
     plant: Annotated[SerializeAsAny[PlantConfig], BeforeValidator(_plant_block)] = Field(
         default_factory=lambda: _plant_block({}), description="the arm: a plant kind's block (plant.kind)"

@@ -43,6 +43,7 @@ import numpy as np
 from ..config.loader import config_hash, config_to_yaml, load_config
 from ..config.schema import ExperimentConfig
 from ..errors import AilcUserError, OutputExistsError, ResultsFileError
+from ..storage.paths import TEMPORARY_BYTES, check_name_length
 from ..storage.results import open_results
 from .levels import Level, levels_dir, study_levels
 from .richardson import Analysis, analyse
@@ -317,6 +318,7 @@ def prepare_outputs(output: Path, levels: list[Level], *, overwrite: bool, resum
         An existing study without ``--overwrite`` or ``--resume``; nothing to resume;
         a level file of another config; a complete study asked to resume.
     """
+    check_name_length(output, "-o", TEMPORARY_BYTES)  # before any level runs: the study ends as .NAME.<pid>.tmp
     folder = levels_dir(output)
     existing = [lv.path for lv in levels if lv.path.exists()]
     if resume and overwrite:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..storage.paths import path_state, writable_folder
+from ..storage.paths import one_folder, path_state, writable_folder
 from ..storage.results import RunData, load_results
 from . import diverged
 from .context import ReportError, RunView
@@ -96,6 +96,7 @@ def prepare_out_dir(out_dir: Path) -> Path:
         It cannot be made (a file above it, a missing drive, a read-only file
         system, no permission) or written into, as ``ailc run -o`` says it.
     """
+    out_dir = one_folder(out_dir, "out_dir", "a report is a folder", "report")
     if path_state(out_dir) == "file":
         raise ReportError(f"Report folder '{out_dir}' exists and is not a folder. Fix: pass another -o DIR.")
     return writable_folder(out_dir, "report folder")

@@ -19,6 +19,7 @@ from rich.table import Table as RichTable
 from rich.text import Text
 
 from ..errors import AilcUserError
+from ..storage.paths import one_folder
 
 console = Console(highlight=False)
 err_console = Console(stderr=True, highlight=False)
@@ -100,8 +101,8 @@ def _report_sweep(
 
 def report_command(
     paths: PathsArg,
-    output: Annotated[
-        Path | None,
+    output_text: Annotated[
+        str | None,  # as typed: Path("") would be the current directory (refused)
         typer.Option(
             "-o",
             "--output",
@@ -152,6 +153,7 @@ def report_command(
     Reads only the file; the simulation is never re-run. A diverged,
     interrupted or unfinished run is reported with the iterations it holds.
     """
+    output = None if output_text is None else one_folder(output_text, "-o", "a report is a folder", "report")
     if any(is_sweep_folder(p) for p in paths):
         _check_sweep_options(paths, iteration, compare, label)
         from ..sweep.spec import parse_threshold

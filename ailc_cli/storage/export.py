@@ -73,7 +73,7 @@ import numpy as np
 
 from ..errors import AilcUserError, OutputExistsError, OutputPathError
 from ..metrics import METRIC_UNITS, METRICS
-from .paths import check_name_length, one_file, path_state, writable_folder
+from .paths import TEMPORARY_BYTES, can_exist, check_name_length, one_file, one_folder, path_state, writable_folder
 from .results import SIGNAL_INFO, RunData, _attr, load_results, open_results
 
 FORMATS = ("mat", "csv", "npz")
@@ -219,10 +219,9 @@ _EXPORT_TMP = re.compile(r"\.ailc-export\.[0-9]+\.tmp/")
 
 
 def _check_output(out: Path, is_folder: bool, overwrite: bool) -> None:
-    check_name_length(out, "-o", room=0)  # a name too long to look up
-    state = path_state(out)
+    state = path_state(out) if can_exist(out) else None
     if state != "folder":  # a new file or folder: its temporary sibling .NAME.<pid>.tmp must fit too
-        check_name_length(out, "-o")
+        check_name_length(out, "-o", TEMPORARY_BYTES)
     if is_folder:
         if state == "file":
             raise OutputPathError(f"CSV export folder '{out}' exists and is not a folder. Fix: pass another -o DIR.")
@@ -486,9 +485,9 @@ def _output_path(source: Path, fmt: str, out: str | Path | None, sweep: bool) ->
     if out is None:
         return default
     if fmt == "csv" and not sweep:
-        return Path(out)
-    if os.fspath(out):
-        check_name_length(Path(out), "-o", room=0)  # a name too long to look up
+        return one_folder(out, "-o", "a CSV export is a folder", default.name)
+    if os.fspath(out) and not can_exist(Path(out)):  # too long to look up, let alone to write
+        check_name_length(Path(out), "-o", TEMPORARY_BYTES)
     if os.fspath(out) and path_state(Path(out)) == "folder":
         raise OutputPathError(
             f"-o '{out}' is a folder, but a {fmt} export is one file. Fix: name a file, e.g. "

@@ -16,9 +16,11 @@ from pathlib import Path
 from ..errors import OutputPathError, shortened
 
 FIX = "Fix: choose a folder you can write to with -o."
-#: Bytes ailc may add to an output's name for the files it keeps beside it (``NAME.h5.partial``,
-#: ``NAME.h5.spare``, ``.NAME.<pid>.tmp``, ``<stem>-report``): a name must leave this much room.
-SIDECAR_BYTES = 16
+#: Bytes a results file's name must leave for its working copies ``NAME.h5.partial`` and ``NAME.h5.spare``.
+WORKING_COPY_BYTES = len(".partial")
+#: Bytes an export's or a study's name must leave for the temporary ``.NAME.<pid>.tmp`` it is written as
+#: (a pid has at most 7 digits on Linux).
+TEMPORARY_BYTES = len("..") + 7 + len(".tmp")
 #: The longest file name most file systems take (ext4, XFS, btrfs, APFS, NTFS), when the folder says nothing.
 NAME_MAX = 255
 
@@ -79,6 +81,34 @@ def names_a_folder(text: str) -> bool:
     return not text or text.endswith(("/", "\\")) or os.path.basename(text) in {".", ".."}
 
 
+def one_folder(path: str | os.PathLike[str], option: str, what: str, example: str) -> Path:
+    """``path`` as the name of a folder to write into; an empty or blank name is refused.
+
+    ``Path("")`` is the current directory and ``Path(" ")`` a folder named
+    by a space: ``ailc report a.h5 -o ''`` wrote the report into the current
+    directory, ``-o ' '`` into a new folder ``' '``.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        As the user wrote it.
+    option, what, example : str
+        As for :func:`one_file`; ``example`` is a folder name to suggest.
+
+    Raises
+    ------
+    OutputPathError
+    """
+    text = os.fspath(path)
+    if not text.strip():
+        given = f"{option} is empty" if not text else f"{option} '{text}' is blank"
+        raise OutputPathError(
+            f"{given}, but {what}. Fix: name the folder, e.g. "
+            + (f"{option} {example}." if option.startswith("-") else f"{option}='{example}'.")
+        )
+    return Path(text)
+
+
 def one_file(path: str | os.PathLike[str], option: str, what: str, example: str) -> Path:
     """``path`` as the name of one file; a name that names a folder (:func:`names_a_folder`) is refused.
 
@@ -129,8 +159,13 @@ def name_max(folder: Path) -> int:
     return NAME_MAX
 
 
-def check_name_length(path: Path, option: str, room: int = SIDECAR_BYTES) -> None:
-    """Refuse an output whose file name, with the room ailc needs beside it, is too long for its file system.
+def can_exist(path: Path) -> bool:
+    """Whether ``path``'s name is short enough for its file system to hold (and to look up) at all."""
+    return len(os.fsencode(path.name)) <= name_max(path.parent)
+
+
+def check_name_length(path: Path, option: str, room: int) -> None:
+    """Refuse an output whose name, with the bytes ailc adds for its temporary files, is too long to write.
 
     Without this a 300-character ``-o`` (or ``name``) ended in ``OSError: File name too long`` and a
     traceback, and a name within 8 bytes of the limit failed only at its working copy ``NAME.h5.partial``.
@@ -142,23 +177,23 @@ def check_name_length(path: Path, option: str, room: int = SIDECAR_BYTES) -> Non
     option : str
         Where it came from, for the fix: ``"-o"``, ``"output"`` (the library) or ``"output.path"``.
     room : int
-        Bytes the name must leave free: :data:`SIDECAR_BYTES` for a file ailc makes, 0 to refuse only a name
-        too long to look up (an existing folder that an export writes into).
+        Bytes the name must leave free: :data:`WORKING_COPY_BYTES` for a results file,
+        :data:`TEMPORARY_BYTES` for an export or a study.
 
     Raises
     ------
     OutputPathError
     """
     size, limit = len(os.fsencode(path.name)), name_max(path.parent)
-    if size + room > limit:  # the fix leaves room for the working copy either way: the output is a new one
+    if size + room > limit:
         raise OutputPathError(
             f"Output name '{shortened(path.name)}' is {size} bytes long; this file system takes names of at "
-            f"most {limit} bytes, and ailc needs {SIDECAR_BYTES} more for the working copy it keeps beside "
-            f"the file. Fix: choose a name of at most {limit - SIDECAR_BYTES} bytes with {option}."
+            f"most {limit} bytes, and ailc needs {room} more for the temporary file it writes beside it. "
+            f"Fix: choose a name of at most {limit - room} bytes with {option}."
         )
 
 
-def path_state(path: Path) -> str | None:
+def path_state(path: Path, fix: str = "choose a shorter path with -o.") -> str | None:
     """``"folder"``, ``"file"`` or ``None`` (nothing there) for an output path, refusing one the OS cannot look up.
 
     ``Path.is_dir()`` raises, rather than answering, on a path too long for the system (``ENAMETOOLONG``).
@@ -171,6 +206,4 @@ def path_state(path: Path) -> str | None:
         return "folder" if path.is_dir() else "file" if path.exists() else None
     except OSError as exc:
         why = "its name is too long for the file system" if exc.errno == errno.ENAMETOOLONG else exc.strerror
-        raise OutputPathError(
-            f"Cannot use the output path '{shortened(path)}': {why or exc}. Fix: choose a shorter path with -o."
-        ) from None
+        raise OutputPathError(f"Cannot use the path '{shortened(path)}': {why or exc}. Fix: {fix}") from None

@@ -73,7 +73,7 @@ from ..errors import (
 from ..metrics import METRICS
 from ..scenarios import scenario_summary
 from .commit import FilePair, is_locked, storage_error
-from .paths import check_name_length, path_state, writable_folder
+from .paths import WORKING_COPY_BYTES, check_name_length, path_state, writable_folder
 from .provenance import environment, utc_now
 
 if TYPE_CHECKING:  # the iteration loop's plain data (importing the loop here would load the engine for a report)
@@ -107,7 +107,7 @@ SIGNAL_INFO: dict[str, tuple[str, str]] = {
 SQUEEZED = ("m",)  # signals stored (J, N) when they have one column (schema 1)
 
 
-def check_output_path(path: Path, overwrite: bool) -> None:
+def check_output_path(path: Path, overwrite: bool, option: str = "-o") -> None:
     """Refuse an output path that cannot take a new results file; create its folder.
 
     Raises
@@ -120,13 +120,12 @@ def check_output_path(path: Path, overwrite: bool) -> None:
         ``overwrite`` of a file that a live run holds.
     """
     path = Path(path)
-    check_name_length(path, "-o", room=0)  # a name too long to look up
-    state = path_state(path)
+    check_name_length(path, option, WORKING_COPY_BYTES)  # also a name too long to look up
+    state = path_state(path, f"choose a shorter path with {option}.")
     if state == "folder":
         raise OutputPathError(
             f"Output path '{path}' is a folder, not a results file. Fix: name a file, e.g. -o {path / 'run.h5'}."
         )
-    check_name_length(path, "-o")
     if state == "file" and not overwrite:
         raise OutputExistsError(
             f"Output file '{path}' already exists and is never overwritten silently. "
@@ -257,7 +256,7 @@ class ResultsWriter:
         if _pair is not None:  # see reopen()
             self.pair = _pair
             return
-        check_output_path(self.path, overwrite)
+        check_output_path(self.path, overwrite, "output")  # 'ailc run' checked it first, naming its own option
         replacing = overwrite and self.path.exists()
         try:
             self.pair = FilePair.create(self.path, overwrite=overwrite, mirror=mirror)

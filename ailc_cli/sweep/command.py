@@ -28,6 +28,7 @@ from rich.text import Text
 
 from ..config.loader import parse_override, read_yaml
 from ..interrupts import sigterm_as_keyboard_interrupt
+from ..storage.paths import one_folder
 from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
 from .executor import Executor
 from .plan import Point, estimate, format_values
@@ -204,8 +205,8 @@ def sweep_command(
         list[str] | None,
         typer.Option("--set", help="Override a base config value: path.to.key=value (YAML value). Repeatable."),
     ] = None,
-    output: Annotated[
-        Path | None,
+    output_text: Annotated[
+        str | None,  # as typed: Path("") would be the current directory (refused)
         typer.Option(
             "-o", "--output", help="Sweep directory (default: the sweep file's output, else outputs/sweeps/<name>)."
         ),
@@ -285,6 +286,7 @@ def sweep_command(
     (finished points and iterations are kept).
     """
     grid, zip_, set_ = grid or [], zip_ or [], set_ or []
+    output = None if output_text is None else one_folder(output_text, "-o", "a sweep is a folder", "outputs/sweep-lam")
     _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers)
     threshold_value = parse_threshold(threshold, "--threshold", "1e-5")
     from .executors import default_workers

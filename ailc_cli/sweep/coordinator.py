@@ -29,7 +29,7 @@ from typing import Any
 
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
-from ..storage.paths import path_state
+from ..storage.paths import one_folder, path_state
 from .durable import fsync_dir, fsync_file, make_dirs_durably
 from .executor import Executor, H
 from .lock import SweepLock, coordinator_info
@@ -330,8 +330,8 @@ def prepare_sweep(
     ConfigError
         A base config that breaks the schema.
     """
-    sweep_dir = Path(sweep_dir)
-    if path_state(sweep_dir) == "file":
+    sweep_dir = one_folder(sweep_dir, "sweep_dir", "a sweep is a folder", "outputs/sweep-lam")
+    if path_state(sweep_dir, "choose a shorter sweep directory (-o, or --resume DIR).") == "file":
         raise SweepError(f"Sweep directory '{sweep_dir}' is a file. Fix: choose a directory with -o.")
     existing = load_manifest(sweep_dir) if (sweep_dir / MANIFEST).is_file() else None
     warnings: list[str] = []
