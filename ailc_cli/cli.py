@@ -173,21 +173,15 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
 
 
 # ----------------------------------------------------------------------- run
-def _default_output(cfg, output: str | None) -> Path:
+def _default_output(cfg, output: str | None) -> tuple[Path, str]:
+    """The results file and where it came from, as a fix names it: -o, output.path, or the default from name."""
     from .storage.paths import one_file
 
     if output is not None:
-        return one_file(output, "-o", "a run writes one results file", f"{cfg.name}.h5")
+        return one_file(output, "-o", "a run writes one results file", f"{cfg.name}.h5"), "-o"
     if cfg.output.path:  # a folder-like output.path is refused by the config
-        return Path(cfg.output.path)
-    return Path("outputs") / f"{cfg.name}.h5"
-
-
-def _output_option(cfg, output: str | None) -> str:
-    """Where the output path came from, as a fix names it: -o, output.path, or the default from name."""
-    if output is not None:
-        return "-o"
-    return "output.path (or -o)" if cfg.output.path else "-o, or a shorter config name"
+        return Path(cfg.output.path), "output.path (or -o)"
+    return Path("outputs") / f"{cfg.name}.h5", "-o, or a shorter config name"
 
 
 def _columns(cfg) -> tuple:
@@ -304,7 +298,7 @@ def run(
     cfg = resolve(cfg)
     for w in diagnostics.warnings:
         _warn(w)
-    path = _default_output(cfg, output)
+    path, where = _default_output(cfg, output)
     from .convergence.command import check_converge_options, converge_command
 
     check_converge_options(converge, check_step, levels, ratio, workers)
@@ -335,7 +329,6 @@ def run(
         raise AilcUserError(
             "--force only lets --resume continue a file made by other code. Fix: add --resume, or drop --force."
         )
-    where = _output_option(cfg, output)
     if resume and path_state(path, f"choose a shorter path with {where}.") == "folder":
         raise OutputPathError(
             f"--resume: '{path}' is a folder, not a results file. Fix: name the interrupted .h5 file with -o."

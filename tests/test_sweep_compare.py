@@ -527,10 +527,7 @@ def test_an_edited_table_reference_of_the_base_stops_a_resume_of_every_point(tmp
     t = np.linspace(0.0, 0.5, 101)
     table = tmp_path / "traj.csv"
     np.savetxt(table, np.c_[t, np.sin(t), np.sin(t)], delimiter=",")
-    path = sweep_file(tmp_path)
-    data = yaml.safe_load(path.read_text())
-    data["set"] = {**data["set"], "reference": {"kind": "table", "path": "traj.csv"}}
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    path = sweep_file(tmp_path, set={**SHORT, "reference": {"kind": "table", "path": "traj.csv"}})
     out = tmp_path / "out"
     out.mkdir()
     prepare_sweep(load_sweep_file(path), out).manifest.save(out)
@@ -580,10 +577,7 @@ def test_the_same_command_after_an_edit_of_a_file_in_set_names_the_file_not_only
     """A robot file in set is part of the base: the refusal said 'the base config differs' of an untouched base."""
     robot = tmp_path / "arm.yaml"
     robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
-    path = sweep_file(tmp_path, axes={"only": {"one": {}}})
-    data = yaml.safe_load(path.read_text())
-    data["set"] = {**data["set"], "plant.from": str(robot)}
-    path.write_text(yaml.safe_dump(data))
+    path = sweep_file(tmp_path, axes={"only": {"one": {}}}, set={**SHORT, "plant.from": str(robot)})
     out = tmp_path / "out"
     out.mkdir()
     prepare_sweep(load_sweep_file(path), out).manifest.save(out)
@@ -619,10 +613,7 @@ def test_a_manifest_whose_recorded_files_are_mangled_is_refused_as_unreadable(tm
 def test_a_robot_file_in_set_replaces_the_base_plant_as_a_variant_does(tmp_path):
     robot = tmp_path / "arm.yaml"
     robot.write_text(yaml.safe_dump({"plant": {"kind": "two_link_planar", "m1": 3.0}}))
-    path = sweep_file(tmp_path, axes={"only": {"one": {}}})
-    data = yaml.safe_load(path.read_text())
-    data["set"] = {**data["set"], "plant.from": str(robot)}
-    path.write_text(yaml.safe_dump(data))
+    path = sweep_file(tmp_path, axes={"only": {"one": {}}}, set={**SHORT, "plant.from": str(robot)})
     (point,) = plan_sweep(load_sweep_file(path)).points
     assert (point.cfg.plant.m1, point.cfg.plant.m2) == (3.0, 5.0)  # the file's m1, the default m2 (not the base's)
 
@@ -631,10 +622,9 @@ def test_a_kind_in_set_replaces_the_base_block_as_a_variant_does(tmp_path):
     """set: {reference.kind: table, reference.path: ...} as dotted keys: the sinusoid's own keys do not stay."""
     t = np.linspace(0.0, 0.5, 101)
     np.savetxt(tmp_path / "traj.csv", np.c_[t, np.sin(t), np.sin(t)], delimiter=",")
-    path = sweep_file(tmp_path, axes={"only": {"one": {}}})
-    data = yaml.safe_load(path.read_text())
-    data["set"] = {**data["set"], "reference.kind": "table", "reference.path": "traj.csv"}
-    path.write_text(yaml.safe_dump(data))
+    path = sweep_file(
+        tmp_path, axes={"only": {"one": {}}}, set={**SHORT, "reference.kind": "table", "reference.path": "traj.csv"}
+    )
     plan = plan_sweep(load_sweep_file(path))
     assert not plan.invalid, [p.error for p in plan.invalid]
     assert plan.points[0].cfg.reference.kind == "table"
@@ -707,14 +697,14 @@ def test_a_changed_base_names_a_table_only_when_the_tables_numbers_changed_it(tm
     t = np.linspace(0.0, 0.5, 101)
     table = tmp_path / "traj.csv"
     np.savetxt(table, np.c_[t, np.sin(t), np.sin(t)], delimiter=",")
-    path = sweep_file(tmp_path, axes={"only": {"one": {}}})
-    data = yaml.safe_load(path.read_text())
-    data["set"] = {**data["set"], "reference": {"kind": "table", "path": "traj.csv"}}
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    path = sweep_file(
+        tmp_path, axes={"only": {"one": {}}}, set={**SHORT, "reference": {"kind": "table", "path": "traj.csv"}}
+    )
     out = tmp_path / "out"
     out.mkdir()
     prepare_sweep(load_sweep_file(path), out).manifest.save(out)
     np.savetxt(table, np.c_[t, np.sin(t), np.sin(t)], delimiter=",", fmt="%.17g")  # other bytes, same numbers
+    data = yaml.safe_load(path.read_text())
     data["set"] = {**data["set"], "controller.lam": 7.0}  # the base itself changes
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     with pytest.raises(SweepError) as caught:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import os
+from contextlib import suppress
 from pathlib import Path
 
 from ..errors import OutputPathError, shortened
@@ -64,11 +65,9 @@ def writable_folder(folder: Path, what: str) -> Path:
 
 def _why_not_writable(folder: Path) -> str:
     """ "a read-only file system" when the folder's mount is one (os.access says only "no"), else "no permission"."""
-    try:
+    with suppress(OSError, AttributeError):  # statvfs is POSIX only; without it, the plain answer below
         if os.statvfs(folder).f_flag & os.ST_RDONLY:
             return "a read-only file system"
-    except (OSError, AttributeError):  # statvfs is POSIX only
-        pass
     return "no permission"
 
 
@@ -79,6 +78,17 @@ def names_a_folder(text: str) -> bool:
     ``Path("out/.")`` are ``out``), so the check reads the text.
     """
     return not text or text.endswith(("/", "\\")) or os.path.basename(text) in {".", ".."}
+
+
+def _as_typed(option: str, value: str) -> str:
+    """How a fix writes a value: ``-o value`` for a command-line option, ``output='value'`` for a parameter."""
+    return f"{option} {value}" if option.startswith("-") else f"{option}='{value}'"
+
+
+def _refuse_blank(text: str, option: str, what: str, example: str, kind: str) -> None:
+    if not text.strip():
+        given = f"{option} is empty" if not text else f"{option} '{text}' is blank"
+        raise OutputPathError(f"{given}, but {what}. Fix: name the {kind}, e.g. {_as_typed(option, example)}.")
 
 
 def one_folder(path: str | os.PathLike[str], option: str, what: str, example: str) -> Path:
@@ -100,12 +110,7 @@ def one_folder(path: str | os.PathLike[str], option: str, what: str, example: st
     OutputPathError
     """
     text = os.fspath(path)
-    if not text.strip():
-        given = f"{option} is empty" if not text else f"{option} '{text}' is blank"
-        raise OutputPathError(
-            f"{given}, but {what}. Fix: name the folder, e.g. "
-            + (f"{option} {example}." if option.startswith("-") else f"{option}='{example}'.")
-        )
+    _refuse_blank(text, option, what, example, "folder")
     return Path(text)
 
 
@@ -132,18 +137,12 @@ def one_file(path: str | os.PathLike[str], option: str, what: str, example: str)
     OutputPathError
     """
     text = os.fspath(path)
-    if text and not text.strip():
-        raise OutputPathError(
-            f"{option} '{text}' is blank, but {what}. Fix: name the file, e.g. "
-            + (f"{option} {example}." if option.startswith("-") else f"{option}='{example}'.")
-        )
+    _refuse_blank(text, option, what, example, "file")
     if names_a_folder(text):
         # the file in that folder, written the way the folder was (with its own separator)
-        fix = text + example if text.endswith(("/", "\\")) else str(Path(text or ".") / example)
-        given = f"{option} is empty" if not text else f"{option} '{text}' names a folder"
+        fix = text + example if text.endswith(("/", "\\")) else str(Path(text) / example)
         raise OutputPathError(
-            f"{given}, but {what}. Fix: name the file, e.g. "
-            + (f"{option} {fix}." if option.startswith("-") else f"{option}='{fix}'.")
+            f"{option} '{text}' names a folder, but {what}. Fix: name the file, e.g. {_as_typed(option, fix)}."
         )
     return Path(text)
 

@@ -32,7 +32,7 @@ from ..storage.paths import one_folder
 from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
 from .executor import Executor
 from .plan import Point, estimate, format_values
-from .spec import SweepError, is_sweep_file, parse_threshold, rooted, spec_from_dict, spec_from_options
+from .spec import SweepError, is_sweep_file, parse_threshold, spec_from_dict, spec_from_options
 from .tasks import PointResult
 
 console = Console(highlight=False)
@@ -305,14 +305,9 @@ def sweep_command(
                     "Fix: put the values in the sweep file's grid/zip."
                 )
             spec = spec_from_dict(data, str(target), target.parent)  # the file as written, checked first
-            if set_:
-                # the file's file names are absolute by now; a --set's is read as if written in the file
-                sets = dict(spec.set)
-                for text in set_:
-                    parts, value = parse_override(text)
-                    key = ".".join(parts)
-                    sets[key] = rooted(key, value, target.parent)
-                spec = spec_from_dict({**data, "set": sets}, str(target), target.parent)
+            if set_:  # read as if written in the file's set (its file names relative to the file's folder)
+                given = {".".join(parts): value for parts, value in map(parse_override, set_)}
+                spec = spec_from_dict({**data, "set": {**(data.get("set") or {}), **given}}, str(target), target.parent)
         else:
             spec = spec_from_options(target, grid, zip_, set_)
         sweep_dir = output or (Path(spec.output) if spec.output else Path("outputs") / "sweeps" / target.stem)

@@ -224,20 +224,19 @@ def _rebuild(
     merged: list[str] = []
     merged_reads: set[str] = set()
     for e in list(manifest.points):
+        inputs = point_inputs(base_raw, e["values"])
         try:
             cfg = point_config(base_raw, e["values"])
         except ConfigError as exc:
-            files = point_inputs(base_raw, e["values"])
             raise SweepError(
                 f"Point {e['id']} of the manifest [{format_values(e['values'])}] no longer validates: {exc}"
-                + (f" It reads {_names(files)}: one may have been edited or removed since." if files else "")
+                + (f" It reads {_names(inputs)}: one may have been edited or removed since." if inputs else "")
                 + " Fix for the sweep: "
-                + ("restore that file, or " if files else "")
+                + ("restore that file, or " if inputs else "")
                 + "start the sweep in a new directory with -o."
             ) from None
         hashes = known_hashes(cfg)
         p = Point(dict(e["values"]), cfg, hashes[0], labels=dict(e.get("labels") or {}))
-        inputs = point_inputs(base_raw, e["values"])
         changed = sorted(f for f, digest in (e.get("inputs") or {}).items() if inputs.get(f) != digest)
         where = format_values(e["values"], p.labels, manifest.variant_keys)
         if p.id != e["id"]:
