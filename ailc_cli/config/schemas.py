@@ -27,6 +27,7 @@ from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
 from ..errors import AilcUserError
+from ..registry import Registry
 
 FILE_TYPES = ("experiment", "sweep", "robot")
 #: Draft 7: what the YAML language server (and VS Code's JSON service) implement; pydantic's ``$defs`` are
@@ -49,7 +50,7 @@ class SchemaError(AilcUserError):
     """An unknown file type for ``ailc schema``."""
 
 
-def _kinds(registry: dict[str, Any], shipped_only: bool) -> list[type[BaseModel]]:
+def _kinds(registry: Registry[Any], shipped_only: bool) -> list[type[BaseModel]]:
     return [
         k.config for _, k in sorted(registry.items()) if not shipped_only or k.config.__module__.startswith("ailc_cli.")
     ]

@@ -9,29 +9,21 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from ..registry import PLANTS
 from .base import PlantKind
 
 if TYPE_CHECKING:
     from .robot import Robot
 
-#: plant ``kind:`` -> its registered :class:`~.base.PlantKind`
-PLANTS: dict[str, PlantKind] = {}
-
 
 def register_plant(kind: PlantKind, *, replace: bool = False) -> PlantKind:
     """Add ``kind`` to :data:`PLANTS` (``replace=True`` to redefine one, e.g. in a notebook)."""
-    if kind.name in PLANTS and not replace and PLANTS[kind.name] is not kind:
-        raise ValueError(f"plant kind {kind.name!r} is already registered; pass replace=True to redefine it")
-    PLANTS[kind.name] = kind
-    return kind
+    return PLANTS.register(kind, replace=replace)
 
 
 def plant_kind(name: str) -> PlantKind:
     """The registered kind ``name``; a ``ValueError`` listing the known kinds otherwise."""
-    try:
-        return PLANTS[name]
-    except KeyError:
-        raise ValueError(f"unknown plant kind {name!r}; known kinds: {', '.join(sorted(PLANTS))}") from None
+    return PLANTS.get(name)
 
 
 def build(plant: Any) -> Robot:
@@ -82,10 +74,4 @@ def build(plant: Any) -> Robot:
     return Robot(plant_kind(plant.kind), plant)
 
 
-from . import planar, serial_dh, two_link  # noqa: E402  (the shipped kinds register themselves below)
-
-register_plant(two_link.KIND)
-register_plant(serial_dh.KIND)
-register_plant(planar.KIND)
-
-__all__ = ["PLANTS", "PlantKind", "build", "plant_kind", "planar", "register_plant", "serial_dh", "two_link"]
+__all__ = ["PLANTS", "PlantKind", "build", "plant_kind", "register_plant"]
