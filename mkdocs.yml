@@ -94,3 +94,4 @@ nav:
       - Sweep: api/sweep.md
       - Convergence: api/convergence.md
       - Errors: api/errors.md
+      - Base modules: api/base.md

@@ -529,7 +529,7 @@ def schema(
     ] = None,
 ) -> None:
     """Print the JSON Schema of a config file type (for editors: yaml-language-server, VS Code)."""
-    from .config.schemas import schema_text, write_schemas
+    from .json_schema import schema_text, write_schemas
 
     if write is not None:
         try:

@@ -93,13 +93,3 @@ scalar_block: _JITWrapper = njit(error_model="numpy")
 
 #: Decorator of the generated steppers' entry points, the only cached functions (module docstring).
 stepper_kernel: _JITWrapper = njit(cache=True, error_model="numpy", **_NO_RUNTIME)
-
-
-def source_file(f: Any) -> str:
-    """The file that defines a compiled function (its Python function's): what compile caches are keyed on."""
-    import inspect
-
-    path = inspect.getsourcefile(f.py_func)
-    if path is None:
-        raise ValueError(f"{f.py_func.__qualname__} has no source file: a kind's compiled functions live in a module")
-    return path

@@ -20,12 +20,21 @@ A kind defined elsewhere (a test, a notebook, a user's file) is one
 from __future__ import annotations
 
 import importlib
+import inspect
 from collections.abc import Iterator
-from typing import TYPE_CHECKING, Generic, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
 
 if TYPE_CHECKING:
     from .controllers.base import ControllerKind
     from .plants.base import PlantKind
+
+
+def source_file(f: Any) -> str:
+    """The file that defines a kind's compiled function (its Python function's): what compile caches are keyed on."""
+    path = inspect.getsourcefile(f.py_func)
+    if path is None:
+        raise ValueError(f"{f.py_func.__qualname__} has no source file: a kind's compiled functions live in a module")
+    return path
 
 
 class _Named(Protocol):
@@ -62,6 +71,10 @@ class Registry(Generic[K]):
             raise ValueError(f"{self.what} kind {kind.name!r} is already registered; pass replace=True to redefine it")
         self._kinds[kind.name] = kind
         return kind
+
+    def pop(self, name: str, default: K | None = None) -> K | None:
+        """Remove a registered kind (a test's or a notebook's); a declared one comes back on its next look-up."""
+        return self._kinds.pop(name, default)
 
     def _load(self, name: str) -> K:
         module, _, attribute = self._declared[name].partition(":")

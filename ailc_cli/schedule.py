@@ -10,11 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from .config.schema import BoundaryLayer, InitialConditions, Reference, Sinusoid
-
-
-def per_joint(value, n: int) -> np.ndarray:
-    """A per-joint config value (one number for all joints, or n numbers) as an (n,) float array."""
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float).reshape(-1), (n,)).copy())
+from .numerics import per_joint
+from .scenarios.references import evaluate, reference_arrays
 
 
 def reference_at(ref: Reference, t: np.ndarray | float, n: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -34,8 +31,6 @@ def reference_at(ref: Reference, t: np.ndarray | float, n: int = 2) -> tuple[np.
     qd, qd_dot, qd_ddot : ndarray, shape (N, n) (or (n,) for a scalar t)
     """
     if not isinstance(ref, Sinusoid):
-        from .scenarios.references import evaluate, reference_arrays  # imports this module
-
         return evaluate(reference_arrays(ref, n, None), t)
     t_arr = np.asarray(t, dtype=float)
     a, w, ph, off = (per_joint(x, n) for x in (ref.amplitude, ref.frequency, ref.phase, ref.offset))

@@ -40,7 +40,7 @@ from numba import njit
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ailc_cli.plants import PLANTS, build, serial_dh, two_link  # noqa: E402
+from ailc_cli.plants import PLANTS, build, serial_dh, serial_dh_dynamics, two_link, two_link_dynamics  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import aba_variant  # noqa: E402
@@ -195,9 +195,11 @@ def main() -> None:
     pd2, wd2 = serial_dh.parameters(dh2), np.zeros(serial_dh.work_size(dh2))
     q2, qd2, tau2, out2 = q[:2].copy(), qd[:2].copy(), tau[:2].copy(), np.zeros(2)
     t_closed = time_compiled(
-        compiled_loop(two_link.forward_dynamics), q2, qd2, tau2, p2, np.zeros(0), out2, 10 * calls, repeats
+        compiled_loop(two_link_dynamics.forward_dynamics), q2, qd2, tau2, p2, np.zeros(0), out2, 10 * calls, repeats
     )
-    t_dh2 = time_compiled(compiled_loop(serial_dh.forward_dynamics), q2, qd2, tau2, pd2, wd2, out2, 10 * calls, repeats)
+    t_dh2 = time_compiled(
+        compiled_loop(serial_dh_dynamics.forward_dynamics), q2, qd2, tau2, pd2, wd2, out2, 10 * calls, repeats
+    )
     print("\n2. paper's two-link arm, forward dynamics in a compiled loop, per call")
     print(f"   two_link_planar (closed form) {t_closed * 1e9:8.1f} ns")
     print(f"   serial_dh                     {t_dh2 * 1e9:8.1f} ns   ratio {t_dh2 / t_closed:5.2f}")

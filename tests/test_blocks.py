@@ -626,7 +626,7 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     from ailc_cli.controllers.ailc_ffnn.kernel import AUX_EPHI, AUX_V
     from ailc_cli.controllers.ailc_ffnn.kind import weights_from_loop, weights_to_loop
     from ailc_cli.engine.closed_loop import ClosedLoop
-    from ailc_cli.plants.two_link import coriolis, gravity, inertia
+    from ailc_cli.plants.two_link_dynamics import coriolis, gravity, inertia
 
     cfg = small_config(*RHS_VARIANTS[variant])
     loop = ClosedLoop(cfg)

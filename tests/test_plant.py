@@ -14,14 +14,13 @@ from hypothesis import given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
 from ailc_cli.plants import PLANTS, two_link
-from ailc_cli.plants.two_link import (
-    TwoLinkPlanar,
+from ailc_cli.plants.two_link import TwoLinkPlanar, parameters
+from ailc_cli.plants.two_link_dynamics import (
     coriolis,
     forward_dynamics,
     gravity,
     inertia,
     inverse_dynamics,
-    parameters,
     potential_energy,
 )
 

@@ -411,7 +411,7 @@ def test_a_bad_table_is_refused_naming_reference_path_without_a_traceback_or_war
 
 def test_a_header_and_a_header_less_table_read_alike(tmp_path):
     """The header rule changed only for rows of numbers: a header row is still skipped, a number row kept."""
-    from ailc_cli.scenarios.references import read_table
+    from ailc_cli.config.tables import read_table
 
     body = "".join(f"{x:g},{2 * x:g},1e-3\n" for x in np.arange(0, 0.61, 0.01))
     (tmp_path / "head.csv").write_text("t,q1,q2\n" + body)

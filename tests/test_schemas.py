@@ -17,9 +17,9 @@ from typer.testing import CliRunner
 
 from ailc_cli.cli import app
 from ailc_cli.config.loader import config_from_dict, resolve_references
-from ailc_cli.config.schemas import FILE_TYPES, build_schema, schema_text
 from ailc_cli.controllers import CONTROLLERS
 from ailc_cli.errors import AilcUserError
+from ailc_cli.json_schema import FILE_TYPES, build_schema, schema_text
 from ailc_cli.plants import PLANTS
 
 SCHEMAS = CONFIGS / "schemas"

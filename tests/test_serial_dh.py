@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 
 from ailc_cli.config.loader import config_from_dict
 from ailc_cli.errors import AilcUserError, ConfigError
-from ailc_cli.plants import PLANTS, build, serial_dh, two_link
+from ailc_cli.plants import PLANTS, build, serial_dh, two_link, two_link_dynamics
 from ailc_cli.plants.planar import Planar
 from ailc_cli.plants.serial_dh import SerialDH
 
@@ -195,9 +195,9 @@ def test_numpy_verbs_of_two_link_planar_are_its_closed_forms():
     robot, p = build(cfg), two_link.parameters(cfg)
     q, qd = np.array([0.3, 1.2]), np.array([-0.8, 1.5])
     assert robot.n == 2
-    assert_rel(robot.inertia(q), two_link.inertia(q, p), 1e-13)
-    assert_rel(robot.coriolis(q, qd), two_link.coriolis(q, qd, p), 1e-12)
-    assert_rel(robot.gravload(q), two_link.gravity(q, p), 1e-13)
+    assert_rel(robot.inertia(q), two_link_dynamics.inertia(q, p), 1e-13)
+    assert_rel(robot.coriolis(q, qd), two_link_dynamics.coriolis(q, qd, p), 1e-12)
+    assert_rel(robot.gravload(q), two_link_dynamics.gravity(q, p), 1e-13)
 
 
 # ----------------------------------------------------------- theory's checks

@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, ConfigIssue
-from .schema import BoundaryLayer, ExperimentConfig, MinJerk
+from ..registry import CONTROLLERS, PLANTS
+from .schema import BoundaryLayer, ExperimentConfig, MinJerk, Table
+from .tables import table_samples
 
 #: RK4's stability interval on the negative real axis is about [-2.785, 0];
 #: the averaging filter 1/F(tau s) has a double pole at -1/tau (spec 9).
@@ -92,9 +94,7 @@ class Diagnostics:
 
 def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
     """Return ``cfg`` with what its controller kind derives filled in (e.g. ``observer.Ko: auto``)."""
-    from ..controllers import controller_kind
-
-    return controller_kind(cfg.controller.kind).resolve(cfg)
+    return CONTROLLERS.get(cfg.controller.kind).resolve(cfg)
 
 
 def check_per_joint(field: str, value: object, n: int, errors: list[ConfigIssue]) -> None:
@@ -164,12 +164,10 @@ def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> 
 
 def _check_reference(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
     """B4: a reference that cannot be evaluated on the trial (a table that does not cover [0, T], ...)."""
-    from ..scenarios.references import reference_arrays
-
     sim, ref = cfg.simulation, cfg.reference
-    if ref.kind == "table":
+    if isinstance(ref, Table):
         try:
-            reference_arrays(ref, cfg.n_joints, sim.T)
+            table_samples(ref.path, cfg.n_joints, sim.T)
         except ConfigError as exc:
             errors.extend(exc.issues)
     if isinstance(ref, MinJerk) and ref.duration < sim.dt:
@@ -185,8 +183,6 @@ def _check_reference(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
 
 def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
     """B4: what the scenarios need from the rest of the config (noise on the step grid, a payload that applies, ...)."""
-    from ..plants import plant_kind
-
     sim = cfg.simulation
     noise = cfg.measurement.noise
     if noise.dt is not None:
@@ -204,7 +200,7 @@ def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
         errors.append(ConfigIssue("measurement.noise.sigma", "is negative.", "give a standard deviation >= 0."))
     pl = cfg.plant.payload
     if pl.mass > 0.0:
-        if plant_kind(cfg.plant.kind).with_payload is None:
+        if PLANTS.get(cfg.plant.kind).with_payload is None:
             errors.append(
                 ConfigIssue(
                     "plant.payload",
@@ -251,8 +247,6 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     Diagnostics
         ``errors`` make the config unrunnable; ``warnings`` are printed.
     """
-    from ..controllers import controller_kind
-
     d = Diagnostics()
     errors, warnings = d.errors, d.warnings
     n = cfg.n_joints
@@ -263,7 +257,7 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     _check_reference(cfg, reference_errors)
     errors.extend(reference_errors)
     if not reference_errors:  # the controller's checks evaluate the reference
-        controller_kind(ctl.kind).check(cfg, d)
+        CONTROLLERS.get(ctl.kind).check(cfg, d)
     _check_scenarios(cfg, errors)
 
     # ---- spec 9: step and recording

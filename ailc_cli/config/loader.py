@@ -16,10 +16,12 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError, ConfigIssue, shortened
+from .diagnostics import diagnose, resolve
 from .schema import DEFAULT_KINDS, ExperimentConfig, Table, shown
+from .tables import table_digest
 
 
 def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
@@ -173,8 +175,6 @@ _PYDANTIC_TAGS = frozenset(
 def _model_names() -> set[str]:
     """Class names of every pydantic model (the config blocks, also kinds registered later): pydantic names a
     union's model member by its class in an error's location (``boundary_layer.BoundaryLayer.width``)."""
-    from pydantic import BaseModel
-
     names: set[str] = set()
     todo = list(BaseModel.__subclasses__())
     while todo:
@@ -299,8 +299,6 @@ def load_config(
     ConfigError
         With one entry per offending field.
     """
-    from .diagnostics import diagnose, resolve
-
     source = str(path) if path is not None else None
     raw = read_yaml(path) if path is not None else dict(data or {})
     raw = apply_overrides(raw, overrides)
@@ -382,8 +380,6 @@ def check_runnable(cfg: ExperimentConfig, dt: float | None = None) -> Experiment
     ConfigError
         With one entry per offending field.
     """
-    from .diagnostics import diagnose, resolve
-
     data = cfg.model_dump(mode="python")
     if dt is not None:
         data["simulation"]["dt"] = dt
@@ -444,8 +440,6 @@ def _payload(cfg: ExperimentConfig) -> dict[str, Any]:
             node[leaf] = [float(node[leaf])] * n
     ref = payload.get("reference")
     if isinstance(ref, dict) and isinstance(cfg.reference, Table):  # the samples, not where they were read from
-        from ..scenarios.references import table_digest
-
         ref["sha256"] = table_digest(cfg.reference.path)
         del ref["path"]
     return payload

@@ -31,6 +31,9 @@ from pydantic import (
     model_validator,
 )
 
+from ..pathnames import names_a_folder
+from ..registry import CONTROLLERS, PLANTS
+
 FloatList = list[float]
 
 
@@ -215,9 +218,7 @@ def _kind_name(block: dict[str, Any], default: str, where: str) -> str:
 def _plant_block(value: Any) -> Any:
     """Validate a ``plant:`` mapping as the block of its ``kind`` (default ``two_link_planar``)."""
     if isinstance(value, dict):
-        from ..plants import plant_kind  # the registry imports this module: import late
-
-        return plant_kind(_kind_name(value, DEFAULT_KINDS["plant"], "plant")).config.model_validate(value)
+        return PLANTS.get(_kind_name(value, DEFAULT_KINDS["plant"], "plant")).config.model_validate(value)
     return value
 
 
@@ -473,9 +474,7 @@ class ControllerConfig(Strict):
 def _controller_block(value: Any) -> Any:
     """Validate a ``controller:`` mapping as the block of its ``kind`` (default ``ailc_ffnn``)."""
     if isinstance(value, dict):
-        from ..controllers import controller_kind  # the registry imports this module: import late
-
-        return controller_kind(_kind_name(value, DEFAULT_KINDS["controller"], "controller")).config.model_validate(
+        return CONTROLLERS.get(_kind_name(value, DEFAULT_KINDS["controller"], "controller")).config.model_validate(
             value
         )
     return value
@@ -518,8 +517,6 @@ class Simulation(Strict):
 
 def _a_file(value: str | None) -> str | None:
     """Refuse an ``output.path`` that names a folder (ends in ``/``, ``.``, ...): a run writes one file."""
-    from ..storage.paths import names_a_folder
-
     if value is not None and not value.strip():
         raise ValueError(
             f"is {'empty' if not value else 'blank'}, but a run writes one results file; name the file, e.g. "

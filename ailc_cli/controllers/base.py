@@ -82,7 +82,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..jit import source_file
+from ..registry import source_file
 
 if TYPE_CHECKING:  # the config schema imports the registries: no import cycle at run time
     from ..config.diagnostics import Diagnostics

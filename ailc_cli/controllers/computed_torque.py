@@ -33,7 +33,7 @@ from ..config.diagnostics import Diagnostics, max_stable_step, rk4_stable, round
 from ..config.schema import ControllerConfig, ExperimentConfig, PerJoint
 from ..errors import ConfigIssue
 from ..jit import stage_block
-from ..schedule import per_joint
+from ..numerics import per_joint
 from .base import ControllerKind, ControllerSetup, Offsets, SignalInfo
 from .baselines.config import describe_arm, is_paper_arm  # the paper's arm, as B1-B2's defaults define it
 

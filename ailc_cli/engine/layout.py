@@ -33,10 +33,10 @@ import numpy as np
 
 from ..controllers import controller_kind
 from ..controllers.base import ControllerSetup, Offsets, SignalInfo
+from ..numerics import per_joint
 from ..plants import plant_kind
 from ..scenarios import trial
 from ..scenarios.references import reference_arrays
-from ..schedule import per_joint
 
 #: float64 entries per 64-byte cache line.
 LINE = 8

@@ -44,8 +44,8 @@ from ailc_cli.jit import loop_kernel, stage_block
 # isort: off
 # <bindings>
 from ailc_cli.jit import loop_kernel as stepper_kernel  # the composer binds the cached decorator
-from ailc_cli.plants.two_link import forward_dynamics as plant_forward_dynamics
-from ailc_cli.plants.two_link import inverse_dynamics as plant_inverse_dynamics
+from ailc_cli.plants.two_link_dynamics import forward_dynamics as plant_forward_dynamics
+from ailc_cli.plants.two_link_dynamics import inverse_dynamics as plant_inverse_dynamics
 from ailc_cli.controllers.ailc_ffnn.kernel import (
     fused_start as ctl_fused_start,
     record as ctl_record,

@@ -48,19 +48,46 @@ an oracle: the plant is unknown to it.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..jit import source_file
+from ..registry import source_file
 
 if TYPE_CHECKING:  # the config schema imports the registries: no import cycle at run time
     from ..config.schema import PlantConfig
 
 
-@dataclass(frozen=True)
+class CompiledFunction:
+    """A kind's compiled function: given to the kind directly, or looked up by name in its ``kernels`` module.
+
+    A descriptor-typed dataclass field. Looking the function up imports the
+    kernels module (and so numba) only when the engine or the numpy verbs
+    first need it, never when the kind is registered or its config validated.
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, kind: Any, owner: type | None = None) -> Any:
+        if kind is None:
+            return None  # the field's default: take it from ``kernels``
+        f = kind.__dict__.get(self.name)
+        if f is None:
+            if not kind.kernels:
+                raise TypeError(f"plant kind {kind.name!r} has no {self.name}: give it, or kernels='module'")
+            f = getattr(importlib.import_module(kind.kernels), self.name)
+            kind.__dict__[self.name] = f
+        return f
+
+    def __set__(self, kind: Any, value: Any) -> None:
+        kind.__dict__[self.name] = value
+
+
+@dataclass(frozen=True, eq=False, repr=False)
 class PlantKind:
     """One registered plant kind: its config block and the functions of the contract above.
 
@@ -75,7 +102,12 @@ class PlantKind:
     work_size : callable
         ``work_size(cfg) -> int``.
     forward_dynamics, inverse_dynamics : numba dispatcher
-        The compiled functions of the contract.
+        The compiled functions of the contract: given here, or (the shipped
+        kinds) found by these names in the module ``kernels`` on first use.
+    kernels : str
+        The module that defines the compiled functions not given (e.g.
+        ``"ailc_cli.plants.two_link_dynamics"``), so that the config block
+        and the registry entry load without numba.
     description : str
         One line for ``ailc validate`` and the docs.
     """
@@ -84,11 +116,15 @@ class PlantKind:
     config: type[PlantConfig]
     parameters: Callable[[Any], np.ndarray]
     work_size: Callable[[Any], int]
-    forward_dynamics: Any
-    inverse_dynamics: Any
+    forward_dynamics: CompiledFunction = CompiledFunction()
+    inverse_dynamics: CompiledFunction = CompiledFunction()
+    kernels: str = ""
     description: str = ""
     with_payload: Callable[[Any, float], Any] | None = None
     scale_inertia: Callable[[Any, float], Any] | None = None
+
+    def __repr__(self) -> str:  # without the compiled functions, which a repr must not import
+        return f"PlantKind(name={self.name!r}, config={self.config.__name__})"
 
     @property
     def source_files(self) -> tuple[str, ...]:

@@ -19,16 +19,14 @@ function here and nothing in the compiled loop changes when one is added.
 
 from __future__ import annotations
 
-import hashlib
-import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..config.schema import MinJerk, Multisine, Sinusoid, Table
-from ..errors import ConfigError, ConfigIssue, shortened
-from ..schedule import per_joint
+from ..config.tables import table_samples
+from ..errors import ConfigError, ConfigIssue
+from ..numerics import per_joint
 
 #: Coefficients per polynomial piece (degree 5: min_jerk's quintic).
 PP_ORDER = 6
@@ -104,128 +102,11 @@ def _min_jerk(ref: MinJerk, n: int) -> ReferenceArrays:
     return ReferenceArrays(np.zeros((1, 3, n)), np.zeros(n), np.array([0.0, D, np.inf]), coefs)
 
 
-def _is_header(line: str) -> bool:
-    """Whether a CSV table's first line is a header: letters in it, and not a row of numbers (``nan``, ``inf``)."""
-    if not any(c.isalpha() for c in line.replace("e", "").replace("E", "")):
-        return False
-    try:
-        [float(field) for field in line.split(",")]
-    except ValueError:
-        return True
-    return False  # e.g. "-0.01,nan,0.3": data, which the finite check below refuses with its place
-
-
-def _numeric(data: np.ndarray, p: Path, fix: str) -> np.ndarray:
-    """``data`` loaded from an NPY file as a float array; strings, records and complex numbers are refused."""
-    if data.dtype.names is not None:
-        raise _refused(
-            "reference.path",
-            f"the table '{p}' is a structured array (fields {', '.join(data.dtype.names)}), not a plain array.",
-            "save the columns as one 2-D float array, e.g. np.save(path, np.column_stack([t, q1, q2])).",
-        )
-    if data.dtype.kind == "c":
-        raise _refused(
-            "reference.path",
-            f"the table '{p}' holds complex numbers ({data.dtype}); positions are real.",
-            "save the real part as a float array, e.g. np.save(path, data.real), if that is what was meant.",
-        )
-    if data.dtype.kind not in "biuf":
-        what = "text" if data.dtype.kind in "US" else f"{data.dtype} values"
-        raise _refused("reference.path", f"the table '{p}' holds {what} ({data.dtype}), not numbers.", fix)
-    return np.asarray(data, dtype=float)
-
-
-def read_table(path: str | Path, n: int | None = None) -> np.ndarray:
-    """The samples of a table reference as an (N, 1 + n) float array: columns ``t, q_1..q_n`` (B4).
-
-    Parameters
-    ----------
-    path : str or Path
-        A CSV file (comma separated; a first line with letters that is not a
-        row of numbers such as ``nan``, ``inf`` is a header) or an NPY file
-        of a real numeric array.
-    n : int, optional
-        The arm's joint count, to check the number of columns.
-
-    Returns
-    -------
-    numpy.ndarray
-        The samples, finite, with strictly increasing times.
-
-    Raises
-    ------
-    ConfigError
-        Naming ``reference.path``, for anything else (a folder, a missing or
-        unreadable file, strings, records, complex numbers, a wrong shape,
-        a value that is not finite, times that do not increase).
-    """
-    p = Path(path)
-    fix = "give a CSV or NPY file with columns t, q_1..q_n, one row per sample, t increasing."
-    try:
-        kind = "folder" if p.is_dir() else "file" if p.is_file() else None
-    except OSError as exc:  # is_dir raises on a path too long to look up (ENAMETOOLONG)
-        raise _refused("reference.path", f"cannot look up '{shortened(p)}' ({exc.strerror or exc}).", fix) from None
-    if kind == "folder":
-        raise _refused("reference.path", f"the table '{p}' is a folder, not a file.", fix)
-    if kind is None:
-        raise _refused("reference.path", f"the table '{p}' does not exist.", fix)
-    try:
-        if p.suffix.lower() == ".npy":
-            data = _numeric(np.load(p, allow_pickle=False), p, fix)
-        else:
-            text = p.read_text().splitlines()
-            skip = 1 if text and _is_header(text[0]) else 0
-            with warnings.catch_warnings():  # an empty file: the shape check below says so
-                warnings.simplefilter("ignore", UserWarning)
-                data = np.loadtxt(p, delimiter=",", skiprows=skip, ndmin=2)
-    except (ValueError, TypeError, OSError, UnicodeDecodeError) as exc:
-        raise _refused("reference.path", f"cannot read the table '{p}': {exc}.", fix) from None
-    if data.ndim != 2 or data.shape[0] < 4 or data.shape[1] < 2:
-        raise _refused(
-            "reference.path",
-            f"the table '{p}' has shape {data.shape}; it needs at least 4 rows and the columns t, q_1..q_n.",
-            fix,
-        )
-    if n is not None and data.shape[1] != n + 1:
-        raise _refused(
-            "reference.path",
-            f"the table '{p}' has {data.shape[1] - 1} position columns; the arm has {n} joints.",
-            f"give the columns t, q_1..q_{n}.",
-        )
-    bad = np.argwhere(~np.isfinite(data))
-    if bad.size:
-        row, col = (int(k) for k in bad[0])
-        raise _refused(
-            "reference.path",
-            f"the table '{p}' holds a value that is not a finite number: {data[row, col]:g} in sample row "
-            f"{row + 1}, column {col + 1}.",
-            fix,
-        )
-    if not np.all(np.diff(data[:, 0]) > 0):
-        raise _refused("reference.path", f"the times of the table '{p}' do not increase strictly.", fix)
-    return data
-
-
-def table_digest(path: str | Path) -> str:
-    """SHA-256 of a table's samples (what a config hash covers instead of the file's name)."""
-    try:
-        data = read_table(path)
-    except ConfigError:
-        return "unreadable"  # the config's checks refuse it with the reason
-    return hashlib.sha256(np.ascontiguousarray(data).tobytes()).hexdigest()
-
-
 def _table(ref: Table, n: int, T: float | None) -> ReferenceArrays:
     from scipy.interpolate import CubicSpline
 
-    data = read_table(ref.path, n)
+    data = table_samples(ref.path, n, T)
     t = data[:, 0]
-    if T is not None and (t[0] > 0.0 or t[-1] < T):
-        raise _refused(
-            "reference.path",
-            f"the table '{ref.path}' covers [{t[0]:g}, {t[-1]:g}] s, not the trial [0, {T:g}] s.",
-            "extend the samples to cover [0, T], or shorten simulation.T.",
-        )
     spline = CubicSpline(t, data[:, 1:], axis=0, bc_type=ref.bc_type)
     coefs = np.zeros((PP_ORDER, t.size - 1, n))
     coefs[PP_ORDER - 4 :] = spline.c  # cubic: the three highest powers stay 0

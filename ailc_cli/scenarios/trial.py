@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..numerics import per_joint
 from ..plants import plant_kind
-from ..schedule import per_joint
 
 STREAM_NOISE = 1
 STREAM_DISTURBANCE = 2

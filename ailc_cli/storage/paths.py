@@ -15,6 +15,7 @@ from contextlib import suppress
 from pathlib import Path
 
 from ..errors import OutputPathError, shortened
+from ..pathnames import names_a_folder
 
 FIX = "Fix: choose a folder you can write to with -o."
 #: Bytes a results file's name must leave for its working copies ``NAME.h5.partial`` and ``NAME.h5.spare``.
@@ -69,15 +70,6 @@ def _why_not_writable(folder: Path) -> str:
         if os.statvfs(folder).f_flag & os.ST_RDONLY:
             return "a read-only file system"
     return "no permission"
-
-
-def names_a_folder(text: str) -> bool:
-    """Whether a path as typed names a folder: empty, ending in ``/`` or ``\\``, or in ``.`` or ``..``.
-
-    ``Path()`` normalises every one of these away (``Path("out/")`` and
-    ``Path("out/.")`` are ``out``), so the check reads the text.
-    """
-    return not text or text.endswith(("/", "\\")) or os.path.basename(text) in {".", ".."}
 
 
 def _as_typed(option: str, value: str) -> str:

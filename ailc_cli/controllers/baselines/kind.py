@@ -28,7 +28,8 @@ from ...config.diagnostics import (
 from ...config.schema import ExperimentConfig, Simulation
 from ...errors import ConfigIssue
 from ...metrics import MetricInfo
-from ...schedule import per_joint, reference_at
+from ...numerics import per_joint
+from ...schedule import reference_at
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
 from . import kernel
 from .config import (

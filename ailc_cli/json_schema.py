@@ -26,8 +26,10 @@ from typing import Any
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
-from ..errors import AilcUserError
-from ..registry import Registry
+from .config.schema import ExperimentConfig
+from .errors import AilcUserError
+from .registry import CONTROLLERS, PLANTS, Registry
+from .sweep.spec import SweepSpec
 
 FILE_TYPES = ("experiment", "sweep", "robot")
 #: Draft 7: what the YAML language server (and VS Code's JSON service) implement; pydantic's ``$defs`` are
@@ -96,18 +98,12 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
     SchemaError
         For another ``file_type``.
     """
-    from ..controllers import CONTROLLERS
-    from ..plants import PLANTS
-    from .schema import ExperimentConfig
-
     if file_type not in FILE_TYPES:
         raise SchemaError(
             f"Unknown config file type '{file_type}'. Fix: pass one of {', '.join(FILE_TYPES)} "
             "(ailc schema experiment is the default)."
         )
     if file_type == "sweep":
-        from ..sweep.spec import SweepSpec
-
         sweep = SweepSpec.model_json_schema()
         sweep["title"] = "ailc sweep file"
         return {"$schema": DRAFT, **_lone_refs(sweep)}
