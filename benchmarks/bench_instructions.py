@@ -5,7 +5,7 @@ Run from the repository root (needs ``valgrind``: ``apt install valgrind``)::
     .venv/bin/python benchmarks/bench_instructions.py                         # against aa824c1, paper case
     .venv/bin/python benchmarks/bench_instructions.py --ref aa824c1 --ref main~1 --case grid
 
-Why: on this project's shared VM even interleaved timings (``bench_ab.py``)
+Why: on this project's shared VM even timings interleaved in one process
 move by 20 % from one run to the next, which hides a regression of 10 %.
 The number of instructions a trial executes does not depend on the load.
 It is not the time (a cache miss or a mispredicted branch costs more than
