@@ -2,6 +2,8 @@
 
 bench_kinds.py once failed after its run had started: the baselines' default gains were restricted to the
 paper's arm (no gravity) and the benchmark turned gravity on. Building its configs compiles no stepper.
+bench_dynamics.py keeps the articulated-body variant of serial_dh that it times; it reads serial_dh's
+parameter array, so a change of that layout would break it unnoticed. Checking it interpreted compiles nothing.
 """
 
 from __future__ import annotations
@@ -12,8 +14,10 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import bench_dynamics
 import bench_instructions
 import bench_kinds
+import numpy as np
 from conftest import CONFIGS
 
 from ailc_cli.config.loader import check_runnable, load_config
@@ -43,3 +47,18 @@ def test_bench_instructions_without_valgrind_says_how_to_get_it(monkeypatch, cap
     monkeypatch.setattr(sys, "argv", ["bench_instructions.py"])
     assert bench_instructions.main() == 2
     assert "apt install valgrind" in capsys.readouterr().out
+
+
+def test_bench_dynamics_articulated_body_variant_is_the_puma_560s_forward_dynamics(monkeypatch):
+    pytest.importorskip("roboticstoolbox")  # the reference: the toolbox's DHRobot of the same table
+    plant = load_config(CONFIGS / "puma560.yaml").plant
+    p = bench_dynamics.PLANTS["serial_dh"].parameters(plant)
+    # interpreted, so that nothing is compiled: the variant's own block too
+    monkeypatch.setattr(bench_dynamics, "_spatial_inertia", bench_dynamics._spatial_inertia.py_func)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q, qd, tau = rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6), rng.uniform(-10, 10, 6)
+        qdd = np.zeros(6)
+        bench_dynamics.aba_forward_dynamics.py_func(q, qd, tau, p, np.zeros(bench_dynamics.aba_work_size(6)), qdd)
+        ref = bench_dynamics.toolbox_robot(plant).accel(q, qd, tau)
+        assert np.max(np.abs(qdd - ref)) <= 1e-10 * np.max(np.abs(ref))
