@@ -69,17 +69,27 @@ plugins:
 
 nav:
   - Home: index.md
-  - Guides:
-      - Extending (new plant, new controller): extending.md
-      - Robots (serial_dh, robot files): robots.md
-      - Baselines: baselines.md
-      - Scenarios: scenarios.md
+  - Using ailc:
+      - Commands: commands.md
+      - Configs: configs.md
+      - The results file: results.md
+      - Trusting the numbers: trust.md
       - Reports: report.md
       - Sweeps: sweep.md
+      - Comparisons: comparisons.md
       - "Comparison: step check": compare-step-check.md
       - Convergence studies: convergence.md
       - MATLAB, CSV, editors, scripts: toolbox.md
+      - Library use: library.md
+  - Guides:
+      - Robots (serial_dh, robot files): robots.md
+      - Baselines: baselines.md
+      - Scenarios: scenarios.md
+      - Extending (new plant, new controller): extending.md
+      - Architecture: architecture.md
+      - Development (tests, lint, docs, CI): development.md
       - "Spec: the controller": spec/controller.md
+      - "Spec: where the implementation departs": spec-departures.md
   - API reference:
       - Overview: api/index.md
       - ailc_cli (top level): api/ailc_cli.md
