@@ -8,39 +8,74 @@ The CLI (``ailc``) is a thin shell over this library::
     summary = run_experiment(cfg, "outputs/paper.h5", overwrite=True)
     data = load_results("outputs/paper.h5")
 
-Flow: config -> plants, controller -> engine -> iteration loop (iterations) -> storage -> report, sweep -> cli.
+Flow: config -> plants, controller -> engine -> iteration loop (iterations) -> storage -> report, sweep -> cli
+(the layers: ``docs/architecture.md``).
+
+The names below are imported on first use (PEP 562): ``import ailc_cli`` loads
+nothing heavy, so a command that computes nothing (``ailc --version``,
+``ailc schema``, ``ailc report``) never imports numba or compiles.
 """
 
-from ._deprecated import install_moved_modules as _install_moved_modules, renamed_attributes as _renamed
-from .config import ExperimentConfig, config_hash, diagnose, load_config
-from .errors import AilcUserError, ConfigError, ResultsFileError
-from .experiment import RunOutcome, RunSummary, run_experiment, simulate_experiment, write_outcome
-from .iterations import IterationResult, iterate, prepare
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from .storage.provenance import ailc_version
-from .storage.results import RunData, load_results
+
+if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
+    from .config import (
+        ExperimentConfig as ExperimentConfig,
+        config_hash as config_hash,
+        diagnose as diagnose,
+        load_config as load_config,
+    )
+    from .errors import AilcUserError as AilcUserError, ConfigError as ConfigError, ResultsFileError as ResultsFileError
+    from .experiment import (
+        RunOutcome as RunOutcome,
+        RunSummary as RunSummary,
+        run_experiment as run_experiment,
+        simulate_experiment as simulate_experiment,
+        write_outcome as write_outcome,
+    )
+    from .iterations import IterationResult as IterationResult, iterate as iterate, prepare as prepare
+    from .storage.results import RunData as RunData, load_results as load_results
 
 __version__ = ailc_version()
 
-#: Deprecated names (issue 11), still resolved with a ``DeprecationWarning`` that names the new one.
-__getattr__ = _renamed(__name__, {"simulate": "ailc_cli:simulate_experiment"})
-_install_moved_modules()  # ailc_cli.runner, ailc_cli.sweep.runner
+#: Public name -> the module that defines it.
+_LAZY = {
+    "AilcUserError": "errors",
+    "ConfigError": "errors",
+    "ResultsFileError": "errors",
+    "ExperimentConfig": "config",
+    "config_hash": "config",
+    "diagnose": "config",
+    "load_config": "config",
+    "RunOutcome": "experiment",
+    "RunSummary": "experiment",
+    "run_experiment": "experiment",
+    "simulate_experiment": "experiment",
+    "write_outcome": "experiment",
+    "IterationResult": "iterations",
+    "iterate": "iterations",
+    "prepare": "iterations",
+    "RunData": "storage.results",
+    "load_results": "storage.results",
+}
 
-__all__ = [
-    "AilcUserError",
-    "ConfigError",
-    "ExperimentConfig",
-    "IterationResult",
-    "ResultsFileError",
-    "RunData",
-    "RunOutcome",
-    "RunSummary",
-    "config_hash",
-    "diagnose",
-    "iterate",
-    "load_config",
-    "load_results",
-    "prepare",
-    "run_experiment",
-    "simulate_experiment",
-    "write_outcome",
-]
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # looked up once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
+
+__all__ = sorted(_LAZY)

@@ -8,6 +8,9 @@ run leaves the results file marked ``interrupted`` and exits with 130.
 
 from __future__ import annotations
 
+# Deferred imports: each command imports what it uses, inside its function, so that `ailc --version`,
+# `ailc schema`, `ailc report` and `ailc export` load neither numba nor the engine (start-up time;
+# tests/test_cheap_commands.py).
 import functools
 from collections.abc import Callable
 from pathlib import Path

@@ -33,7 +33,6 @@ from pathlib import Path
 import numpy as np
 
 from . import interrupts
-from ._deprecated import renamed_attributes as _renamed
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .errors import AilcUserError
@@ -44,9 +43,6 @@ from .storage.results import ResultsWriter, StepCheck
 from .storage.sink import ResultsSink
 
 IterationCallback = Callable[[IterationResult], None]
-
-#: ``ailc_cli.experiment.simulate`` (deprecated) is :func:`simulate_experiment`, with a ``DeprecationWarning``.
-__getattr__ = _renamed(__name__, {"simulate": "ailc_cli.experiment:simulate_experiment"})
 
 
 @dataclass

@@ -27,11 +27,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import interrupts
+from .config.loader import check_runnable
 from .config.schema import ExperimentConfig
 from .controllers import controller_kind
 from .controllers.base import carry_columns
 from .engine.compose import stepper_for
 from .engine.layout import Engine, build_engine, make_scratch
+from .engine.stepper import JP_DIST_A, JP_DIST_PH
 from .metrics import MetricValue, common_metrics, order_metrics
 from .scenarios import trial
 from .schedule import initial_positions, initial_velocities, reference_at
@@ -178,8 +180,6 @@ def prepare(cfg: ExperimentConfig, dt: float | None = None, *, fuse: bool = True
     loaded with ``check=False`` or a step override is validated like a YAML
     file: a :class:`~ailc_cli.errors.ConfigError` names the field otherwise.
     """
-    from .config.loader import check_runnable
-
     cfg = check_runnable(cfg, dt)
     engine = build_engine(cfg, dt, fuse=fuse)
     P = engine.params
@@ -333,8 +333,6 @@ def start_trial(cfg: ExperimentConfig, s: Setup, j: int, carry_prev: np.ndarray)
     amplitude and phase (rows of ``EA.joint_p``) and the payload (the returned
     ``p``). The controller starts from the *measured* ``q_j(0)``.
     """
-    from .engine.stepper import JP_DIST_A, JP_DIST_PH
-
     eng = s.engine
     P, EA, ctl = eng.params, eng.arrays, eng.controller
     n = P.n

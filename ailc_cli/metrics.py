@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .registry import CONTROLLERS
+
 #: One iteration's value of a metric: per joint (an array), or one number (a numpy scalar).
 MetricValue = np.ndarray | np.float64
 
@@ -62,8 +64,6 @@ class _MetricTable(dict):
     """Every known metric by name: the common ones and every registered controller kind's (read live)."""
 
     def _refresh(self) -> None:
-        from .controllers import CONTROLLERS
-
         infos = list(COMMON_METRICS) + [m for k in CONTROLLERS.values() for m in k.metric_info]
         rank = {name: i for i, name in enumerate(_ORDER)}
         infos.sort(key=lambda m: rank.get(m.name, len(rank)))

@@ -1,19 +1,22 @@
 """Robot arms: a registry of plant kinds, each one module (contract in :mod:`.base`).
 
-``PLANTS`` maps ``plant.kind`` to its :class:`~.base.PlantKind`. A new kind
-is one module plus one :func:`register_plant` call (below for the shipped
-kinds; anywhere, for instance in a test file or a notebook, for others).
+``PLANTS`` (:data:`ailc_cli.registry.PLANTS`) maps ``plant.kind`` to its
+:class:`~.base.PlantKind`. The shipped kinds are declared in the registry and
+imported on first use; a new kind is one module plus one
+:func:`register_plant` call, anywhere (a test file or a notebook will do).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from pydantic import ValidationError
+
+from ..config.schema import PlantConfig
+from ..errors import AilcUserError
 from ..registry import PLANTS
 from .base import PlantKind
-
-if TYPE_CHECKING:
-    from .robot import Robot
+from .robot import Robot
 
 
 def register_plant(kind: PlantKind, *, replace: bool = False) -> PlantKind:
@@ -46,13 +49,7 @@ def build(plant: Any) -> Robot:
     AilcUserError
         For plain data that is not a valid block (the message names the field).
     """
-    from ..config.schema import PlantConfig
-    from ..errors import AilcUserError
-    from .robot import Robot
-
     if isinstance(plant, dict):
-        from pydantic import ValidationError
-
         try:
             kind = plant_kind(str(plant.get("kind", "two_link_planar")))
         except ValueError as exc:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..numerics import per_joint
-from ..plants import plant_kind
+from ..registry import PLANTS
 
 STREAM_NOISE = 1
 STREAM_DISTURBANCE = 2
@@ -37,7 +37,7 @@ def payload_mass(cfg, j: int) -> float:
 
 def plant_parameters(cfg, j: int) -> np.ndarray:
     """The plant's parameter vector ``p`` in trial ``j``: with the payload of that trial, if any."""
-    kind = plant_kind(cfg.plant.kind)
+    kind = PLANTS.get(cfg.plant.kind)
     mass = payload_mass(cfg, j)
     if mass == 0.0:
         plant = cfg.plant
