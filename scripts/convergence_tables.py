@@ -1,4 +1,4 @@
-"""Markdown tables of a convergence study file (for README and docs/convergence.md).
+"""Markdown tables of a convergence study file (for docs/trust.md and docs/convergence.md).
 
 Usage: .venv/bin/python scripts/convergence_tables.py outputs/paper-study.h5 [--iteration J] [--all] [--figure F.png]
 Prints, per metric and joint at iteration J (default: the last), the observed

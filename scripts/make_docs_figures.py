@@ -1,4 +1,4 @@
-"""Regenerate the README figures: docs/figures/*.png from the paper experiment.
+"""Regenerate the docs figures: docs/figures/*.png from the paper experiment.
 
 Runs ``configs/paper.yaml`` (10 iterations of T = 15 s, about 15 s on one
 core) into a temporary results file and writes the ``ailc report`` figures

@@ -204,7 +204,7 @@ def format_location(loc: tuple[Any, ...]) -> str:
 def _fix_for(kind: str) -> str:
     """A fix for a pydantic error type (the message already says what was expected)."""
     if kind.endswith(("_parsing", "_type")) or kind in {"list_type", "dict_type"}:
-        return "write a value of that type; the README's config table lists every key with its default."
+        return "write a value of that type; docs/configs.md (Every key) lists every key with its default."
     if kind in {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}:
         return "choose a value inside that range."
     if kind == "finite_number":
@@ -229,7 +229,7 @@ def _issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
     for err in exc.errors():
         field = format_location(tuple(err["loc"]))
         if err["type"] == "extra_forbidden":
-            entry = ("unknown key", "", "remove it or check its spelling against the README's config reference.")
+            entry = ("unknown key", "", "remove it or check its spelling against docs/configs.md (Every key).")
         elif err["type"] == "missing":
             entry = ("is required", "", "add it.")
         else:

@@ -20,8 +20,8 @@ Dynamics (all in the link frames, moments about the link origins):
   Newton-Euler pass at ``q'' = 0``, ``M`` by the composite-rigid-body
   algorithm (Walker and Orin 1982, method 3) and a Cholesky solve. On the
   Puma 560 this measured about 3x faster than an articulated-body pass of
-  6x6 spatial algebra compiled the same way (``benchmarks/aba_variant.py``,
-  timed by ``benchmarks/bench_dynamics.py``); for chains this short the
+  6x6 spatial algebra compiled the same way (the variant and its timing
+  are in ``benchmarks/bench_dynamics.py``); for chains this short the
   O(n^2) inertia and O(n^3) solve cost less than the 6x6 products.
 
 The compiled functions are in :mod:`.serial_dh_dynamics` (imported when
