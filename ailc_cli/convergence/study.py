@@ -42,6 +42,7 @@ import numpy as np
 
 from ..config.loader import config_hash, config_to_yaml, load_config
 from ..config.schema import ExperimentConfig
+from ..durable import atomic_write
 from ..errors import AilcUserError, OutputExistsError, ResultsFileError
 from ..storage.paths import TEMPORARY_BYTES, check_name_length
 from ..storage.results import open_results
@@ -282,10 +283,10 @@ def _assemble(
     analyses: dict[str, Analysis],
     wall: float,
 ) -> None:
-    """The output file: a copy of the finest level's, with the study's config and ``/convergence``."""
-    tmp = output.with_name(f".{output.name}.{os.getpid()}.tmp")
-    shutil.copyfile(levels[-1].path, tmp)
-    try:
+    """The output file, written durably: a copy of the finest level's, with the study's config and ``/convergence``."""
+
+    def write(tmp: Path) -> None:
+        shutil.copyfile(levels[-1].path, tmp)
         with h5py.File(tmp, "a") as f:
             del f["config"]
             f.create_dataset("config", data=config_to_yaml(cfg), dtype=h5py.string_dtype())
@@ -301,12 +302,8 @@ def _assemble(
                 f.attrs["message"] = (msg + "; " if msg else "") + "convergence study incomplete: " + ", ".join(late)
             write_convergence(f, info, analyses)
             f["convergence"].attrs["wall_time_study"] = wall
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, output)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+
+    atomic_write(output, write)
 
 
 def prepare_outputs(output: Path, levels: list[Level], *, overwrite: bool, resume: bool) -> list[str]:

@@ -42,6 +42,12 @@ On a file system without hard links the swap falls back to
 ``rename(NAME.h5.partial, NAME.h5)`` followed by a fresh copy of the new
 file as the working copy (a whole-file copy per commit instead of the
 change twice).
+
+Every commit fsyncs the working copy before a rename and the folder after
+it, with the failure rule of :mod:`ailc_cli.durable`: a failure before the
+rename leaves ``NAME.h5`` as it was, and a folder that cannot be fsynced
+after it is skipped (the rename has happened, and the pair's state follows
+the names on disk).
 """
 
 from __future__ import annotations
@@ -56,6 +62,7 @@ from pathlib import Path
 import h5py
 
 from .. import interrupts
+from ..durable import fsync_dir
 from ..errors import AilcUserError, DiskFullError, FileInUseError, OutputExistsError, shortened
 
 Change = Callable[[h5py.File], None]
@@ -124,19 +131,6 @@ def remove_stale(path: Path) -> None:
             return
         if (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino):  # still the file we locked
             os.unlink(path)
-    finally:
-        os.close(fd)
-
-
-def fsync_dir(folder: Path) -> None:
-    """Make the renames in ``folder`` durable (where the platform allows fsync of a folder)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. Windows
-        return
-    try:
-        with suppress(OSError):  # some file systems refuse fsync on folders
-            os.fsync(fd)
     finally:
         os.close(fd)
 

@@ -28,9 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from ..config.schema import ExperimentConfig
+from ..durable import fsync_dir, fsync_file, make_dirs_durably
 from ..errors import ConfigError
 from ..storage.paths import one_folder, path_state
-from .durable import fsync_dir, fsync_file, make_dirs_durably
 from .executor import Executor, H
 from .lock import SweepLock, coordinator_info
 from .manifest import MANIFEST, Manifest, load_manifest

@@ -24,8 +24,8 @@ from typing import Any
 
 from filelock import FileLock, Timeout
 
+from ..durable import make_dirs_durably
 from ..storage.provenance import utc_now
-from .durable import make_dirs_durably
 from .spec import SweepError
 
 LOCK_NAME = ".sweep.lock"

@@ -31,8 +31,8 @@ from typing import Any
 
 import yaml
 
+from ..durable import atomic_write_bytes
 from ..storage.provenance import utc_now
-from .durable import atomic_write_bytes
 from .spec import DEFAULT_ITERATIONS_TO, SweepError, variant_keys
 
 MANIFEST = "sweep.yaml"

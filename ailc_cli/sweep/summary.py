@@ -34,11 +34,11 @@ from typing import Any
 import h5py
 import numpy as np
 
+from ..durable import atomic_write, atomic_write_bytes
 from ..errors import ResultsFileError
 from ..metrics import METRICS
 from ..storage.provenance import utc_now
 from ..storage.results import open_results
-from .durable import atomic_write_bytes, replace_durably, temporary_name
 from .spec import DEFAULT_ITERATIONS_TO
 
 FIRST_BELOW = "first_iter_int_ephi_sq_below"
@@ -300,13 +300,7 @@ def _column_array(values: list[Any]) -> np.ndarray:
 def write_h5(rows: list[Row], keys: list[str], path: Path, attrs: dict[str, Any]) -> None:
     """Write ``summary.h5`` atomically and durably (see the module docstring for its layout)."""
     cols = columns(rows, keys)
-    tmp = temporary_name(path)
-    try:
-        _write_h5(rows, keys, cols, tmp, attrs)
-        replace_durably(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: _write_h5(rows, keys, cols, tmp, attrs))
 
 
 def _write_h5(rows: list[Row], keys: list[str], cols: list[str], tmp: Path, attrs: dict[str, Any]) -> None:

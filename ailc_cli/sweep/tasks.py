@@ -35,8 +35,8 @@ import numpy as np
 
 from ..config.loader import config_hash, load_config
 from ..config.schema import ExperimentConfig
+from ..durable import atomic_write_bytes
 from ..errors import AilcUserError
-from .durable import atomic_write_bytes
 from .summary import final_values, first_below, read_point_file
 
 
