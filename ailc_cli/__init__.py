@@ -39,7 +39,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
         write_outcome as write_outcome,
     )
     from .iterations import IterationResult as IterationResult, iterate as iterate, prepare as prepare
-    from .storage.results import RunData as RunData, load_results as load_results
+    from .storage.reader import RunData as RunData, load_results as load_results
 
 __version__ = ailc_version()
 
@@ -60,8 +60,8 @@ _LAZY = {
     "IterationResult": "iterations",
     "iterate": "iterations",
     "prepare": "iterations",
-    "RunData": "storage.results",
-    "load_results": "storage.results",
+    "RunData": "storage.reader",
+    "load_results": "storage.reader",
 }
 
 

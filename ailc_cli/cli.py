@@ -290,8 +290,7 @@ def run(
     from .config import diagnose, load_config, resolve
     from .errors import ConfigError, OutputPathError
     from .experiment import run_experiment
-    from .storage.paths import path_state
-    from .storage.results import check_output_path
+    from .storage.paths import check_output_path, path_state
 
     sigterm_as_keyboard_interrupt()  # before anything is written (commits hold both signals back)
     cfg = load_config(config, set_ or [], check=False)
@@ -400,16 +399,16 @@ def _print_unwritten_json(cfg, path: Path, message: str) -> None:
     """The JSON summary of a run interrupted before anything of it was on disk (no file, or --overwrite's old one)."""
     import json
 
-    from .storage.summary import unwritten_summary
+    from .storage.run_summary import unwritten_summary
 
     typer.echo(json.dumps(unwritten_summary(cfg, path, "interrupted", message), indent=2, allow_nan=False))
 
 
 def _print_json(path: Path) -> None:
-    """The results file's summary (:func:`ailc_cli.storage.summary.results_summary`) as one JSON document."""
+    """The results file's summary (:func:`ailc_cli.storage.run_summary.results_summary`) as one JSON document."""
     import json
 
-    from .storage.summary import results_summary
+    from .storage.run_summary import results_summary
 
     typer.echo(json.dumps(results_summary(path), indent=2, allow_nan=False))
 

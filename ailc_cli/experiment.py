@@ -39,8 +39,8 @@ from .errors import AilcUserError
 from .iterations import IterationResult, ProgressCallback, Setup, iterate, prepare
 from .metrics import MetricValue, relative_change, stack_metrics
 from .storage.paths import one_file
-from .storage.results import ResultsWriter, StepCheck
 from .storage.sink import ResultsSink
+from .storage.writer import ResultsWriter, StepCheck
 
 IterationCallback = Callable[[IterationResult], None]
 

@@ -47,7 +47,7 @@ def main() -> None:
 
         from ailc_cli.report.figures import fig_convergence
         from ailc_cli.report.style import save_figure
-        from ailc_cli.storage.results import load_results
+        from ailc_cli.storage.reader import load_results
 
         out = Path(args.figure)
         save_figure(fig_convergence(load_results(args.path)), out, out.suffix.lstrip(".") or "png")

@@ -21,7 +21,7 @@ from ailc_cli.report.figures import FIGURES
 from ailc_cli.report.style import save_figure
 from ailc_cli.report.summary import table_markdown
 from ailc_cli.report.tables import METRIC_COLUMNS, metrics_table
-from ailc_cli.storage.results import load_results
+from ailc_cli.storage.reader import load_results
 
 #: the figures of a paper-controller run: every one but pd_ilc's feedforward (tests/test_baselines.py)
 PAPER_FIGURES = {k for k in FIGURES if k != "feedforward"}

@@ -10,7 +10,8 @@ import pytest
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
-from ailc_cli.storage.results import SCHEMA_VERSION, load_results
+from ailc_cli.storage.layout import SCHEMA_VERSION
+from ailc_cli.storage.reader import load_results
 
 runner = CliRunner()
 

@@ -22,7 +22,7 @@ from ailc_cli.report.compare import (
 )
 from ailc_cli.report.context import ReportError
 from ailc_cli.report.style import caption_of
-from ailc_cli.storage.results import load_results
+from ailc_cli.storage.reader import load_results
 
 runner = CliRunner()
 

@@ -23,7 +23,7 @@ from ailc_cli.report.figures import (
     fig_tracking_error,
 )
 from ailc_cli.report.style import caption_of
-from ailc_cli.storage.results import load_results
+from ailc_cli.storage.reader import load_results
 
 
 @pytest.fixture(scope="module")

@@ -30,8 +30,8 @@ from ailc_cli.config import loader
 from ailc_cli.config.loader import config_differences, config_hash, legacy_config_hash
 from ailc_cli.errors import CodeVersionError, DiskFullError, FileInUseError, OutputExistsError
 from ailc_cli.iterations import prepare
-from ailc_cli.storage import commit as commit_mod, results as results_mod
-from ailc_cli.storage.results import ResultsWriter
+from ailc_cli.storage import commit as commit_mod, writer as writer_mod
+from ailc_cli.storage.writer import ResultsWriter
 
 FIXTURE = Path(__file__).parent / "fixtures" / "schema1-interrupted.h5"
 FIXTURE_SETS = ["simulation.T=0.3", "simulation.t_settle=0.1", "simulation.iterations=3"]  # make_schema1.py
@@ -275,7 +275,7 @@ def test_a_full_disk_keeps_the_committed_iterations(tmp_path, monkeypatch, fixtu
     """Simulated: the write of the third iteration fails with ENOSPC, as h5py reports it."""
     cfg = fixture_cfg
     target = tmp_path / "run.h5"
-    real = results_mod._append_rows
+    real = writer_mod._append_rows
 
     def fill_up(group, name, j, row, **kw):
         if j == 2:
@@ -285,14 +285,14 @@ def test_a_full_disk_keeps_the_committed_iterations(tmp_path, monkeypatch, fixtu
             )
         return real(group, name, j, row, **kw)
 
-    monkeypatch.setattr(results_mod, "_append_rows", fill_up)
+    monkeypatch.setattr(writer_mod, "_append_rows", fill_up)
     with pytest.raises(DiskFullError, match="full"):
         run_experiment(cfg, target)
     data = load_results(target)
     assert data.iterations == 2 and data.status == "failed"  # here the status could still be written
     assert "No space left" in data.attrs["message"] or "full" in data.attrs["message"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
-    monkeypatch.setattr(results_mod, "_append_rows", real)  # space freed: resume
+    monkeypatch.setattr(writer_mod, "_append_rows", real)  # space freed: resume
     run_experiment(cfg, target, resume=True)
     _same_run(load_results(target), clean_fixture_run)
 

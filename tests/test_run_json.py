@@ -144,7 +144,7 @@ def test_overwrite_interrupted_before_its_first_commit_does_not_print_the_old_fi
 
 def test_a_signal_while_the_file_is_made_marks_it_interrupted(tmp_path, monkeypatch):
     """The Ctrl-C lands inside ResultsWriter(...), before the run's block: the file said 'running' for ever."""
-    from ailc_cli.storage.results import ResultsWriter
+    from ailc_cli.storage.writer import ResultsWriter
 
     real = ResultsWriter._header
 

@@ -19,7 +19,7 @@ from rich.table import Table
 
 from ..config.schema import ExperimentConfig
 from ..metrics import METRICS, run_columns
-from ..storage.results import load_results
+from ..storage.reader import load_results
 from .levels import levels_dir
 from .store import ConvergenceData, load_convergence
 from .study import run_study

@@ -163,10 +163,10 @@ def load_convergence(path: str | Path) -> ConvergenceData | None:
     Raises
     ------
     ResultsFileError
-        A missing, foreign or corrupted file (as :func:`~ailc_cli.storage.results.open_results`).
+        A missing, foreign or corrupted file (as :func:`~ailc_cli.storage.reader.open_results`).
     """
     from ..errors import ResultsFileError
-    from ..storage.results import open_results
+    from ..storage.reader import open_results
 
     with open_results(path) as f:
         try:

@@ -45,7 +45,7 @@ from ..config.schema import ExperimentConfig
 from ..durable import atomic_write
 from ..errors import AilcUserError, OutputExistsError, ResultsFileError
 from ..storage.paths import TEMPORARY_BYTES, check_name_length
-from ..storage.results import open_results
+from ..storage.reader import open_results
 from .levels import Level, levels_dir, study_levels
 from .richardson import Analysis, analyse
 from .store import StudyInfo, write_convergence

@@ -70,7 +70,7 @@ def settle_converge(manifest: Any, existing: Any, converge: dict[str, Any] | Non
 
 def execute_study_point(task: Any) -> Any:
     """Run one point's study (the local pool route): levels one after the other in this worker."""
-    from ..storage.results import load_results
+    from ..storage.reader import load_results
     from ..sweep.summary import final_values, first_below
     from ..sweep.tasks import PointResult, _failed, _worker_name, task_config
     from .levels import study_levels

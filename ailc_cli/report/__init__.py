@@ -1,6 +1,6 @@
 """``ailc report``: the paper's figures and a one-page summary, from results files only.
 
-The report reads an HDF5 results file (:func:`ailc_cli.storage.results.load_results`)
+The report reads an HDF5 results file (:func:`ailc_cli.storage.reader.load_results`)
 and never re-runs the simulation. Modules, one job each:
 
 ``context``  what a report needs to know about a run (name, config, iteration, status line)

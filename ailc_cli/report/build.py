@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..storage.paths import one_folder, path_state, writable_folder
-from ..storage.results import RunData, load_results
+from ..storage.reader import RunData, load_results
 from . import diverged
 from .context import ReportError, RunView
 from .figures import FIGURES

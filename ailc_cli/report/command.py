@@ -186,7 +186,7 @@ def report_command(
 def _single(
     path: Path, output: Path | None, fmt: str, iteration: int | None, label: str | None, table_only: bool, dpi: int
 ) -> None:
-    from ..storage.results import load_results
+    from ..storage.reader import load_results
     from .build import write_report
     from .context import RunView
     from .tables import metrics_table

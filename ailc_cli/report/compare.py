@@ -34,7 +34,7 @@ from matplotlib.artist import Artist
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..storage.results import RunData, load_results
+from ..storage.reader import RunData, load_results
 from .build import check_dpi, check_format, prepare_out_dir
 from .context import ReportError, RunView
 from .figures import CONVERGENCE, LABELS, ZERO_NOTE, iteration_axis, log_axis, mark_zeros

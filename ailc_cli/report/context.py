@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from ..errors import AilcUserError
-from ..storage.results import RunData
+from ..storage.reader import RunData
 
 
 class ReportError(AilcUserError):
@@ -56,7 +56,7 @@ def _trimmed(d: RunData) -> RunData:
 
 
 class RunView:
-    """Read-only helpers over a :class:`~ailc_cli.storage.results.RunData`.
+    """Read-only helpers over a :class:`~ailc_cli.storage.reader.RunData`.
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """How a diverged run diverged: the diverged trial's signals up to the blow-up.
 
 A diverged file keeps that trial under ``/diverged`` (its signals up to the
-last healthy sample, NaN after; :class:`~ailc_cli.storage.results.DivergedTrial`).
+last healthy sample, NaN after; :class:`~ailc_cli.storage.reader.DivergedTrial`).
 :func:`fig_diverged` draws, per joint and against time up to the divergence
 time, the tracking error ``e``, the torque ``u`` and, when the controller
 kind records them, the auxiliary error ``ea`` inside its boundary layer
@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..storage.results import DivergedTrial, RunData
+from ..storage.reader import DivergedTrial, RunData
 from .context import RunView
 from .style import BAND, add_caption, figure_legend, new_figure, series, style
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..storage.results import RunData
+from ..storage.reader import RunData
 from .context import RunView
 from .style import add_caption, figure_legend, new_figure, series, style
 

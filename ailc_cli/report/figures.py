@@ -1,6 +1,6 @@
 """The report's figures of one run, as pure functions of a results file.
 
-Every function takes a :class:`~ailc_cli.storage.results.RunData` and
+Every function takes a :class:`~ailc_cli.storage.reader.RunData` and
 returns a :class:`matplotlib.figure.Figure` (made without pyplot, so no
 display and no global figure list); nothing is recomputed, every line is an
 array of the file. Iteration numbers are 1-based, as in the paper; the
@@ -48,7 +48,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FormatStrFormatter, LogFormatterSciNotation, LogLocator, MaxNLocator, NullFormatter
 
 from ..metrics import euclidean_norm
-from ..storage.results import RunData
+from ..storage.reader import RunData
 from .context import RunView
 from .feedforward import fig_feedforward
 from .style import BAND, NEUTRAL, add_caption, figure_legend, new_figure, series, style

@@ -1,6 +1,46 @@
-"""HDF5 results files: layout, writer, reader (h5py lives only here); the results-sink contract (sink.py)."""
+"""HDF5 results files (h5py lives only here): layout, writer, reader, commits, output paths; the sink contract.
 
-from .results import SCHEMA_VERSION, ResultsWriter, RunData, StepCheck, load_results, open_results
-from .sink import ResultsSink
+:mod:`.layout` names what a file holds, :mod:`.writer` writes it iteration by
+iteration through the crash-safe commits of :mod:`.commit` (:mod:`.locks`
+keeps one writer per file), :mod:`.reader` reads it, :mod:`.paths` checks an
+output before anything is written, :mod:`.run_summary` is a file's gist for
+``ailc run --json``, :mod:`.provenance` the versions recorded in it, and
+:mod:`.sink` the contract a run's results go through.
+
+The names below load on first use (PEP 562): importing a module of this
+package, e.g. ``ailc_cli.storage.provenance`` for ``ailc --version`` or the
+reader for ``ailc report``, loads neither h5py nor the writer, whose
+iteration loop loads numba.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .layout import SCHEMA_VERSION
+    from .reader import RunData, load_results, open_results
+    from .sink import ResultsSink
+    from .writer import ResultsWriter, StepCheck
+
+_HOME = {
+    "SCHEMA_VERSION": "layout",
+    "ResultsSink": "sink",
+    "ResultsWriter": "writer",
+    "RunData": "reader",
+    "StepCheck": "writer",
+    "load_results": "reader",
+    "open_results": "reader",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import a re-exported name's module when the name is first asked for (start-up time, see above)."""
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{home}", __name__), name)
+
 
 __all__ = ["SCHEMA_VERSION", "ResultsSink", "ResultsWriter", "RunData", "StepCheck", "load_results", "open_results"]

@@ -36,7 +36,8 @@ therefore untouched until the new run has a commit to replace it with.
 Each copy is locked with ``flock(LOCK_EX)`` (HDF5's own locking is turned
 off for these files, so that its error text need not be parsed): a second
 writer on the same path (``--resume``, ``--overwrite``, a second run) gets
-:class:`~ailc_cli.errors.FileInUseError`. Readers take no lock.
+:class:`~ailc_cli.errors.FileInUseError`. Readers take no lock. The locks
+are :mod:`.locks`.
 
 On a file system without hard links the swap falls back to
 ``rename(NAME.h5.partial, NAME.h5)`` followed by a fresh copy of the new
@@ -64,13 +65,9 @@ import h5py
 from .. import interrupts
 from ..durable import fsync_dir
 from ..errors import AilcUserError, DiskFullError, FileInUseError, OutputExistsError, shortened
+from .locks import is_locked, lock_fd, remove_stale
 
 Change = Callable[[h5py.File], None]
-
-try:  # POSIX
-    import fcntl
-except ImportError:  # pragma: no cover - Windows: no locking
-    fcntl = None  # type: ignore[assignment]
 
 
 def sidecar(path: Path, suffix: str) -> Path:
@@ -86,53 +83,6 @@ def partial_path(path: Path) -> Path:
 def spare_path(path: Path) -> Path:
     """The second name the old committed copy holds for an instant during a swap: ``NAME.h5.spare``."""
     return sidecar(path, ".spare")
-
-
-def lock_fd(fd: int, path: Path) -> None:
-    """``flock(LOCK_EX | LOCK_NB)`` on ``fd``, or :class:`FileInUseError` naming ``path``."""
-    if fcntl is None:  # pragma: no cover
-        return
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        raise FileInUseError(
-            f"'{path}' is held by a live ailc run (another process has it locked for writing). "
-            "Fix: wait for that run to end (or stop it), then try again; or write to another file with -o."
-        ) from None
-
-
-def is_locked(path: Path) -> bool:
-    """Whether a live writer holds ``path`` (``False`` if it does not exist)."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return False
-    try:
-        lock_fd(fd, path)
-    except FileInUseError:
-        return True
-    finally:
-        os.close(fd)
-    return False
-
-
-def remove_stale(path: Path) -> None:
-    """Remove a leftover ``path`` of a run that is no longer alive (refuse if one holds it)."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except FileNotFoundError:
-        return
-    try:
-        lock_fd(fd, path)
-        st = os.fstat(fd)
-        try:
-            now = os.stat(path)
-        except FileNotFoundError:
-            return
-        if (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino):  # still the file we locked
-            os.unlink(path)
-    finally:
-        os.close(fd)
 
 
 def storage_error(exc: OSError, path: Path) -> AilcUserError | None:

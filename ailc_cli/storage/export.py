@@ -73,8 +73,9 @@ import numpy as np
 
 from ..errors import AilcUserError, OutputExistsError, OutputPathError
 from ..metrics import METRIC_UNITS, METRICS
+from .layout import SIGNAL_INFO
 from .paths import TEMPORARY_BYTES, can_exist, check_name_length, one_file, one_folder, path_state, writable_folder
-from .results import SIGNAL_INFO, RunData, _attr, load_results, open_results
+from .reader import RunData, load_results, open_results, plain_value as _attr
 
 FORMATS = ("mat", "csv", "npz")
 

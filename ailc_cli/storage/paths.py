@@ -1,10 +1,12 @@
-"""Folders that outputs are written into: made if missing, checked writable, refused in one paragraph.
+"""Output paths: folders made if missing and checked writable, names checked, refused in one paragraph.
 
 ``ailc run -o``, ``ailc export -o`` and ``ailc report -o`` (and the library
 calls behind them) name a folder that may not exist, may lie under a file,
-on a read-only file system or where the user has no permission. Each case
-is an :class:`~ailc_cli.errors.OutputPathError` naming the folder and the
-fix, never an ``OSError`` traceback.
+on a read-only file system or where the user has no permission, or a name
+too long for the file system. Each case is an
+:class:`~ailc_cli.errors.OutputPathError` naming the path and the fix, never
+an ``OSError`` traceback. :func:`check_output_path` checks a new results
+file's path before a run spends any time.
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ import os
 from contextlib import suppress
 from pathlib import Path
 
-from ..errors import OutputPathError, shortened
+from ..errors import FileInUseError, OutputExistsError, OutputPathError, shortened
 from ..pathnames import names_a_folder
+from .locks import is_locked
 
 FIX = "Fix: choose a folder you can write to with -o."
 #: Bytes a results file's name must leave for its working copies ``NAME.h5.partial`` and ``NAME.h5.spare``.
@@ -198,3 +201,35 @@ def path_state(path: Path, fix: str = "choose a shorter path with -o.") -> str |
     except OSError as exc:
         why = "its name is too long for the file system" if exc.errno == errno.ENAMETOOLONG else exc.strerror
         raise OutputPathError(f"Cannot use the path '{shortened(path)}': {why or exc}. Fix: {fix}") from None
+
+
+def check_output_path(path: Path, overwrite: bool, option: str = "-o") -> None:
+    """Refuse an output path that cannot take a new results file; create its folder.
+
+    Raises
+    ------
+    OutputExistsError
+        ``path`` exists and ``overwrite`` is false.
+    OutputPathError
+        ``path`` is a folder, its folder cannot be made or written.
+    FileInUseError
+        ``overwrite`` of a file that a live run holds.
+    """
+    path = Path(path)
+    check_name_length(path, option, WORKING_COPY_BYTES)  # also a name too long to look up
+    state = path_state(path, f"choose a shorter path with {option}.")
+    if state == "folder":
+        raise OutputPathError(
+            f"Output path '{path}' is a folder, not a results file. Fix: name a file, e.g. -o {path / 'run.h5'}."
+        )
+    if state == "file" and not overwrite:
+        raise OutputExistsError(
+            f"Output file '{path}' already exists and is never overwritten silently. "
+            "Fix: choose another path with -o, or pass --overwrite to replace it."
+        )
+    if overwrite and is_locked(path):
+        raise FileInUseError(
+            f"'{path}' is held by a live ailc run, so --overwrite would replace a file that is still being "
+            "written. Fix: wait for that run to end (or stop it), or write to another file with -o."
+        )
+    writable_folder(path.parent, f"folder of '{path}'")

@@ -47,6 +47,7 @@ def utc_now() -> str:
 
 def environment() -> dict[str, str]:
     """Versions and host recorded in every results file."""
+    # deferred for start-up time: this module gives `ailc --version` its version, which must not load numba or h5py
     import h5py
     import numba
     import numpy

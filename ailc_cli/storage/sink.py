@@ -3,13 +3,13 @@
 :class:`ResultsSink` is a :class:`typing.Protocol`: any object with these
 members can take a run (:func:`ailc_cli.experiment.run_experiment` with
 ``sink=``), nothing to inherit. The results file's writer,
-:class:`~ailc_cli.storage.results.ResultsWriter`, is the one ailc ships
+:class:`~ailc_cli.storage.writer.ResultsWriter`, is the one ailc ships
 (one file per run, written iteration by iteration; README "Results file"); a notebook can
 pass its own (a database, a live plot, a test double).
 
 What crosses is plain data: each finished trial as an
 :class:`~ailc_cli.iterations.IterationResult`, the ``--check-step``
-comparison as a :class:`~ailc_cli.storage.results.StepCheck`. The run calls,
+comparison as a :class:`~ailc_cli.storage.writer.StepCheck`. The run calls,
 in this order:
 
 1. ``__enter__`` (the sink is used as a context manager);
@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Protocol, Self, runtime_checkable
 
 if TYPE_CHECKING:
     from ..iterations import IterationResult
-    from .results import StepCheck
+    from .writer import StepCheck
 
 
 @runtime_checkable

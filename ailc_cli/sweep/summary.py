@@ -38,7 +38,7 @@ from ..durable import atomic_write, atomic_write_bytes
 from ..errors import ResultsFileError
 from ..metrics import METRICS
 from ..storage.provenance import utc_now
-from ..storage.results import open_results
+from ..storage.reader import open_results
 from .spec import DEFAULT_ITERATIONS_TO
 
 FIRST_BELOW = "first_iter_int_ephi_sq_below"

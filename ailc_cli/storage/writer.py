@@ -1,46 +1,9 @@
-"""The HDF5 results file: one per run, written iteration by iteration.
+"""Writing a results file: a run's header, its iterations as they finish, its final status.
 
-Layout (schema version :data:`SCHEMA_VERSION`; the README documents it and
-later tools rely on these names)::
-
-    /                     attributes: schema_version, ailc_version, created_utc,
-                          status (running|complete|diverged|interrupted|failed),
-                          message, iterations_completed, iterations_planned,
-                          dt, record_dt, T, scheme, config_sha256, git_commit, name,
-                          n_joints, n_rules, controller_kind, oracle (true when the
-                          controller reads the true plant state, e.g. pd with measured
-                          velocity), python/numpy/numba/h5py/hdf5 versions,
-                          host, platform; when diverged: diverged_iteration, diverged_time;
-                          when resumed: resumed_utc, resumed_ailc_version, resumed_git_commit,
-                          and forced_resume when --force let other code continue it
-    /config               the resolved config as YAML text (string dataset)
-    /time                 (N,) s
-    /reference/{qd,qd_dot,qd_ddot}          (N, n)
-    /schedule/{q0,qdot0,eps}                (J_planned, n)
-    /signals/<name>       (J, N, k), resizable along J, one chunk per iteration,
-                          gzip; which names exist depends on the controller; a
-                          one-column m is stored (J, N)
-    /parameters/<c>_T     (J, ...)         what iteration j hands over, e.g. W_T (J, M, n),
-                          theta_T (J, 2, n_theta) (rows multiply Y = [1, m])
-    /parameters/<c>0      the initial values, e.g. W0, theta0
-    /parameters/<c>_profile  the last finished iteration's profile on the profile grid,
-                          e.g. W_profile (N_p, M, n), theta_profile (N_p, 2, n_theta)
-                          (attributes ``iteration``, ``dt`` = profile_dt); uncompressed
-    /metrics/<name>       (J, n) or (J,), attribute ``description``; wall_time (J,);
-                          which names exist depends on the controller (and on the
-                          ailc that wrote the file: a metric added later is absent)
-    /provenance/{ailc_version,git_commit}   (J,) strings: the code that computed
-                          each iteration (absent in files of ailc up to aa824c1)
-    /diverged             only when diverged: attributes iteration, time; the
-                          diverged trial's signals/<name> up to the last healthy
-                          sample, NaN after it
-    /step_check           only with --check-step: attributes dt, dt_fine, tolerance,
-                          status_fine; /step_check/relative_change/<metric> (scalar,
-                          attributes tolerance, flagged); /step_check/metrics_fine/<metric>
-
-Every change (the header, each iteration, the final status) is a commit of
-:class:`~ailc_cli.storage.commit.FilePair`: written and fsynced in a working
-copy, then renamed into place. A run killed at any instant (SIGKILL, power
+:class:`ResultsWriter` is the results sink ailc ships (:mod:`.sink`); the
+file's layout is :mod:`.layout`. Every change (the header, each iteration,
+the final status) is a commit of :class:`~ailc_cli.storage.commit.FilePair`:
+written and fsynced in a working copy, then renamed into place. A run killed at any instant (SIGKILL, power
 loss) leaves the file as of its last commit, which opens and holds every
 finished iteration with the profiles of the last one; ``status`` then still
 says ``running``. SIGINT and SIGTERM wait for a commit to end.
@@ -48,12 +11,11 @@ says ``running``. SIGINT and SIGTERM wait for a commit to end.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import h5py
 import numpy as np
@@ -62,81 +24,15 @@ from .. import interrupts
 from ..config.loader import config_differences, config_hash, config_to_yaml
 from ..config.schema import ExperimentConfig
 from ..controllers import is_oracle
-from ..errors import (
-    AilcUserError,
-    CodeVersionError,
-    FileInUseError,
-    OutputExistsError,
-    OutputPathError,
-    ResultsFileError,
-)
+from ..errors import AilcUserError, CodeVersionError, OutputPathError
+from ..iterations import IterationResult, Resume, Setup
 from ..metrics import METRICS
 from ..scenarios import scenario_summary
-from .commit import FilePair, is_locked, storage_error
-from .paths import WORKING_COPY_BYTES, check_name_length, path_state, writable_folder
+from .commit import FilePair, storage_error
+from .layout import SCHEMA_VERSION, SCHEME, SIGNAL_INFO, SQUEEZED
+from .paths import check_output_path
 from .provenance import environment, utc_now
-
-if TYPE_CHECKING:  # the iteration loop's plain data (importing the loop here would load the engine for a report)
-    from ..iterations import IterationResult, Resume, Setup
-
-SCHEMA_VERSION = 1
-SCHEME = "rk4-fixed-step, v re-evaluated at every stage"
-STATUSES = ("running", "complete", "diverged", "interrupted", "failed")
-
-SIGNAL_INFO: dict[str, tuple[str, str]] = {
-    "q": ("joint position q_ij(t)", "rad"),
-    "q_dot": ("joint velocity q_ij'(t)", "rad/s"),
-    "e": ("output tracking error e = qd - q", "rad"),
-    "e_hat": ("observer output eh = C^T Eh", "rad"),
-    "e_tilde": ("output observation error et = e - eh", "rad"),
-    "ea": ("auxiliary error ea = et + ya", "rad"),
-    "phi": ("boundary-layer half width phi = eps exp(-lam t)", "rad"),
-    "ephi": ("dead-zone error ephi = ea - phi sat(ea/phi)", "rad"),
-    "v": ("control law v = W^T xi + robust + stab, at the sample instant", "N m"),
-    "u": ("torque u = (L(s)/F(tau s))[v], average over [t_(k-1), t_k] (sample 0: u(0))", "N m"),
-    "m": ("normalization signal m(t)", "1"),
-    "fnn": ("filtered-FNN term W^T xi", "N m"),
-    "robust": ("robust learning term sgn(ephi) theta^T Y", "N m"),
-    "stab": ("stabilization term ephi Y^T Y", "N m"),
-    "ed": (
-        "velocity error as the controller knows it: dirty derivative of e_m, or qd' - q' if measured (baselines B1)",
-        "rad/s",
-    ),
-    "uff": ("learned feedforward uff_j(t) the trial applied (baselines B2)", "N m"),
-}
-SQUEEZED = ("m",)  # signals stored (J, N) when they have one column (schema 1)
-
-
-def check_output_path(path: Path, overwrite: bool, option: str = "-o") -> None:
-    """Refuse an output path that cannot take a new results file; create its folder.
-
-    Raises
-    ------
-    OutputExistsError
-        ``path`` exists and ``overwrite`` is false.
-    OutputPathError
-        ``path`` is a folder, its folder cannot be made or written.
-    FileInUseError
-        ``overwrite`` of a file that a live run holds.
-    """
-    path = Path(path)
-    check_name_length(path, option, WORKING_COPY_BYTES)  # also a name too long to look up
-    state = path_state(path, f"choose a shorter path with {option}.")
-    if state == "folder":
-        raise OutputPathError(
-            f"Output path '{path}' is a folder, not a results file. Fix: name a file, e.g. -o {path / 'run.h5'}."
-        )
-    if state == "file" and not overwrite:
-        raise OutputExistsError(
-            f"Output file '{path}' already exists and is never overwritten silently. "
-            "Fix: choose another path with -o, or pass --overwrite to replace it."
-        )
-    if overwrite and is_locked(path):
-        raise FileInUseError(
-            f"'{path}' is held by a live ailc run, so --overwrite would replace a file that is still being "
-            "written. Fix: wait for that run to end (or stop it), or write to another file with -o."
-        )
-    writable_folder(path.parent, f"folder of '{path}'")
+from .reader import as_text, open_results, plain_value
 
 
 def _user_error(exc: OSError, path: Path) -> AilcUserError | None:
@@ -349,8 +245,10 @@ class ResultsWriter:
             f = pair.committed
             if f is None:  # reopen opens the committed copy first
                 raise RuntimeError(f"'{path}': reopened without its committed copy")
-            status = str(_attr(f.attrs.get("status", "")))
-            diffs = config_differences(_text(f["config"][()]), str(_attr(f.attrs.get("config_sha256", ""))), cfg)
+            status = str(plain_value(f.attrs.get("status", "")))
+            diffs = config_differences(
+                as_text(f["config"][()]), str(plain_value(f.attrs.get("config_sha256", ""))), cfg
+            )
             if diffs:
                 raise AilcUserError(
                     f"Cannot resume '{path}': it was written by a different config ("
@@ -382,8 +280,6 @@ class ResultsWriter:
             profiles = writer._profiles(f, count)
             resume: Resume | None = None
             if count:
-                from ..iterations import Resume
-
                 resume = Resume(count + 1, carry_profile=profiles)
             env = environment()
             note = (
@@ -394,7 +290,7 @@ class ResultsWriter:
                 if others
                 else ""
             )
-            old_note = str(_attr(f.attrs.get("forced_resume", "")))
+            old_note = str(plain_value(f.attrs.get("forced_resume", "")))
 
             def reopened(g: h5py.File) -> None:
                 _truncate(g, count)
@@ -427,11 +323,11 @@ class ResultsWriter:
     def _other_code(self, f: h5py.File, count: int) -> str:
         """The code versions that computed the stored iterations, if any differs from this code ('' if none)."""
         if "provenance" in f and "ailc_version" in f["provenance"] and count:
-            versions = [_text(v) for v in f["provenance"]["ailc_version"][:count]]
-            commits = [_text(c) for c in f["provenance"]["git_commit"][:count]]
+            versions = [as_text(v) for v in f["provenance"]["ailc_version"][:count]]
+            commits = [as_text(c) for c in f["provenance"]["git_commit"][:count]]
         elif count:  # files of ailc up to aa824c1: the version attributes of their creation
-            versions = [str(_attr(f.attrs.get("ailc_version", "")))] * count
-            commits = [str(_attr(f.attrs.get("git_commit", "")))] * count
+            versions = [str(plain_value(f.attrs.get("ailc_version", "")))] * count
+            commits = [str(plain_value(f.attrs.get("git_commit", "")))] * count
         else:
             return ""
         mine_v, mine_c = self._code
@@ -673,272 +569,3 @@ class StepCheck:
     @property
     def flagged(self) -> list[str]:
         return [k for k, v in self.relative_change.items() if v > self.tolerance]
-
-
-# ---------------------------------------------------------------------- read
-@dataclass
-class DivergedTrial:
-    """``/diverged``: the trial that diverged, up to its blow-up.
-
-    ``iteration`` is 1-based, ``time`` the divergence time (s); each
-    ``signals[name]`` is (N, k) (``m``: (N,)), NaN after the last healthy sample.
-    """
-
-    iteration: int
-    time: float
-    signals: dict[str, np.ndarray]
-
-
-@dataclass
-class RunData:
-    """Everything in a results file, as numpy arrays (see module docstring).
-
-    ``signals[name]`` is (J, N, n) (``m``: (J, N) or (J, N, n)), ``metrics[name]``
-    (J, n) or (J,), ``parameters`` holds ``W_T, theta_T, W0, theta0`` and the
-    last profiles when present, ``step_check`` is ``None`` without one;
-    ``diverged`` is the :class:`DivergedTrial` of a diverged run (``None`` otherwise).
-    """
-
-    path: Path
-    attrs: dict[str, Any]
-    config_yaml: str
-    time: np.ndarray
-    reference: dict[str, np.ndarray]
-    schedule: dict[str, np.ndarray]
-    signals: dict[str, np.ndarray]
-    parameters: dict[str, np.ndarray]
-    metrics: dict[str, np.ndarray]
-    metric_descriptions: dict[str, str]
-    step_check: dict[str, Any] | None
-    diverged: DivergedTrial | None = None
-
-    @property
-    def status(self) -> str:
-        return str(self.attrs.get("status", ""))
-
-    @property
-    def iterations(self) -> int:
-        return int(self.attrs.get("iterations_completed", 0))
-
-
-REQUIRED = ("config", "time", "reference", "signals", "parameters", "metrics")
-RANKS = {"signals": (2, 3), "metrics": (1, 2)}
-
-
-def _layout_problem(f: h5py.File) -> str | None:
-    """What is missing or malformed in an opened file's layout (``None`` if it is an ailc layout).
-
-    Which signals, metrics and parameters exist depends on the controller
-    and on the ailc that wrote the file, so none is required by name; every
-    per-iteration dataset must hold ``iterations_completed`` rows.
-    """
-    missing = [k for k in REQUIRED if k not in f]
-    if missing:
-        return f"it lacks {', '.join('/' + m for m in missing)}."
-    for name in ("config", "time"):
-        if not isinstance(f[name], h5py.Dataset):
-            return f"/{name} is not a dataset."
-    try:
-        count = int(f.attrs.get("iterations_completed", 0))
-    except (TypeError, ValueError):
-        return "its iterations_completed attribute is not a number."
-    for group in ("reference", "signals", "parameters", "metrics"):
-        if not isinstance(f[group], h5py.Group):
-            return f"/{group} is not a group."
-    for group in ("signals", "metrics", "parameters"):
-        for name, d in f[group].items():
-            if not isinstance(d, h5py.Dataset):
-                return f"/{group}/{name} is not a dataset."
-            per_iteration = group != "parameters" or name.endswith("_T")
-            if not per_iteration:
-                continue
-            ranks = RANKS.get(group)
-            if ranks and d.ndim not in ranks:
-                return f"/{group}/{name} has {d.ndim} dimensions, not {' or '.join(map(str, ranks))}."
-            if d.ndim == 0 or d.shape[0] < count:
-                return (
-                    f"/{group}/{name} holds {d.shape[0] if d.ndim else 0} iterations, "
-                    f"but iterations_completed says {count}."
-                )
-    return None
-
-
-def _fail(path: Path, what: str, fix: str) -> ResultsFileError:
-    return ResultsFileError(f"Cannot read results file '{path}': {what} Fix: {fix}")
-
-
-HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
-
-
-def _has_hdf5_signature(path: Path) -> bool:
-    """Whether the file starts an HDF5 superblock at 0, 512, 1024, 2048, ... bytes.
-
-    Read directly rather than by ``h5py.is_hdf5``, which may take HDF5's
-    file lock and so fail on a file that a live run holds.
-    """
-    try:
-        size = path.stat().st_size
-        with open(path, "rb") as f:
-            offset = 0
-            while offset + len(HDF5_SIGNATURE) <= size:
-                f.seek(offset)
-                if f.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE:
-                    return True
-                offset = 512 if offset == 0 else offset * 2
-    except OSError:
-        return False
-    return False
-
-
-def open_results(path: str | Path) -> h5py.File:
-    """Open a results file read-only after checking it is one.
-
-    Opens without HDF5's file lock: a live run never writes the file at the
-    path (see :mod:`ailc_cli.storage.commit`), so a reader needs none.
-
-    Raises
-    ------
-    ResultsFileError
-        Missing file, not HDF5, corrupted, not the ailc layout, or a newer
-        ``schema_version`` than this code reads.
-    """
-    path = Path(path)
-    try:
-        kind = "folder" if path.is_dir() else "file" if path.exists() else None
-    except OSError as exc:  # is_dir raises on a path too long to look up (ENAMETOOLONG)
-        raise _fail(path, f"it cannot be looked up ({exc.strerror or exc}).", "check the path.") from None
-    if kind is None:
-        raise _fail(path, "no such file.", "check the path (ailc run prints where it wrote).")
-    if kind == "folder":
-        raise _fail(
-            path,
-            "it is a directory without a sweep.yaml, so neither a results file nor a sweep.",
-            "name a .h5 file made by 'ailc run', or a folder made by 'ailc sweep'.",
-        )
-    if not _has_hdf5_signature(path):
-        raise _fail(path, "it is not an HDF5 file.", "name a .h5 file made by 'ailc run'.")
-    try:
-        f = h5py.File(path, "r", locking=False)
-    except OSError as exc:
-        raise _fail(
-            path, f"HDF5 could not open it ({exc}); it is probably truncated or corrupted.", "re-run the experiment."
-        ) from None
-    try:
-        version = f.attrs.get("schema_version")
-        if version is None:
-            raise _fail(
-                path,
-                "it has no 'schema_version' attribute, so it was not written by ailc.",
-                "name a file made by 'ailc run'.",
-            )
-        try:
-            version = int(version)
-        except (TypeError, ValueError):
-            raise _fail(
-                path,
-                f"its schema_version {version!r} is not a number, so it was not written by ailc.",
-                "name a file made by 'ailc run'.",
-            ) from None
-        if version > SCHEMA_VERSION:
-            raise _fail(
-                path,
-                f"its schema_version {version} is newer than this ailc reads ({SCHEMA_VERSION}), "
-                "so it was written by a newer ailc.",
-                "upgrade ailc (pip install -U ailc).",
-            )
-        problem = _layout_problem(f)
-        if problem:
-            raise _fail(path, problem, "name a complete file made by 'ailc run'.")
-    except ResultsFileError:
-        f.close()
-        raise
-    except Exception as exc:  # HDF5 errors reading damaged metadata
-        f.close()
-        raise _fail(
-            path, f"HDF5 could not read its layout ({exc}); it is probably corrupted.", "re-run the experiment."
-        ) from None
-    return f
-
-
-def _attr(value: Any) -> Any:
-    if isinstance(value, bytes):
-        return value.decode()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def _text(value: Any) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
-
-
-def _rows(d: h5py.Dataset, count: int, per_iteration: bool) -> np.ndarray:
-    return np.asarray(d[:count] if per_iteration and d.ndim and d.maxshape and d.maxshape[0] is None else d[...])
-
-
-def _stamp(path: Path) -> tuple[int, int, int, int] | None:
-    try:
-        st = os.stat(path)
-    except OSError:
-        return None
-    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
-
-
-def load_results(path: str | Path) -> RunData:
-    """Read a whole results file into memory (see :class:`RunData`).
-
-    Per-iteration datasets are read up to ``iterations_completed``. A read
-    that overlaps a live run's commit (the file at the path was replaced
-    meanwhile) is repeated.
-    """
-    path = Path(path)
-    for attempt in range(5):
-        before = _stamp(path)
-        try:
-            data = _load(path)
-        except ResultsFileError:
-            if attempt < 4 and _stamp(path) != before:
-                continue
-            raise
-        if _stamp(path) == before:
-            return data
-    return data
-
-
-def _load(path: Path) -> RunData:
-    with open_results(path) as f:
-        try:
-            count = int(f.attrs.get("iterations_completed", 0))
-            cfg_text = f["config"][()]
-            data = RunData(
-                path=path,
-                attrs={k: _attr(v) for k, v in f.attrs.items()},
-                config_yaml=_text(cfg_text),
-                time=f["time"][...],
-                reference={k: d[...] for k, d in f["reference"].items()},
-                schedule={k: d[...] for k, d in f["schedule"].items()} if "schedule" in f else {},
-                signals={k: _rows(d, count, True) for k, d in f["signals"].items()},
-                parameters={k: _rows(d, count, k.endswith("_T")) for k, d in f["parameters"].items()},
-                metrics={k: _rows(d, count, True) for k, d in f["metrics"].items()},
-                metric_descriptions={k: str(_attr(d.attrs.get("description", ""))) for k, d in f["metrics"].items()},
-                step_check=None,
-            )
-            if "diverged" in f and isinstance(f["diverged"], h5py.Group):
-                g = f["diverged"]
-                sig = g.get("signals")
-                data.diverged = DivergedTrial(
-                    iteration=int(_attr(g.attrs.get("iteration", 0))),
-                    time=float(_attr(g.attrs.get("time", np.nan))),
-                    signals={k: d[...] for k, d in sig.items()} if isinstance(sig, h5py.Group) else {},
-                )
-            if "step_check" in f:
-                g = f["step_check"]
-                data.step_check = {
-                    "attrs": {k: _attr(v) for k, v in g.attrs.items()},
-                    "relative_change": {k: float(d[()]) for k, d in g["relative_change"].items()},
-                    "flagged": {k: bool(d.attrs.get("flagged", False)) for k, d in g["relative_change"].items()},
-                    "metrics_fine": {k: d[...] for k, d in g["metrics_fine"].items()},
-                }
-        except (KeyError, OSError, TypeError, ValueError) as exc:
-            raise _fail(path, f"its layout is damaged ({exc}).", "re-run the experiment.") from None
-    return data

@@ -13,8 +13,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..config.loader import config_hash
 from ..metrics import METRIC_UNITS
-from .results import load_results
+from .provenance import ailc_version, git_commit
+from .reader import load_results
 
 if TYPE_CHECKING:
     from ..config.schema import ExperimentConfig
@@ -101,9 +103,6 @@ def unwritten_summary(cfg: ExperimentConfig, path: str | Path, status: str, mess
     committed leaves the previous file at ``path`` untouched: its summary
     would be another run's, so this one is made from the config instead.
     """
-    from ..config.loader import config_hash
-    from .provenance import ailc_version, git_commit
-
     return {
         "summary_version": SUMMARY_VERSION,
         "status": status,

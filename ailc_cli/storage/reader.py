@@ -1,0 +1,297 @@
+"""Reading a results file: checked before use, read whole into :class:`RunData` (h5py and numpy only).
+
+:func:`open_results` refuses, in one paragraph each, what is not a results
+file of this ailc: a missing file, a folder, another format, a damaged
+file, another layout or a newer ``schema_version`` (:mod:`.layout`).
+:func:`load_results` reads every dataset up to ``iterations_completed``. A
+read that overlaps a live run's commit is repeated (a run replaces the
+file at its name, :mod:`.commit`), so a reader takes no lock.
+
+This module loads neither the engine nor the iteration loop: ``ailc report``
+and ``ailc export`` read files without compiling anything.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ..errors import ResultsFileError
+from .layout import SCHEMA_VERSION
+
+
+@dataclass
+class DivergedTrial:
+    """``/diverged``: the trial that diverged, up to its blow-up.
+
+    ``iteration`` is 1-based, ``time`` the divergence time (s); each
+    ``signals[name]`` is (N, k) (``m``: (N,)), NaN after the last healthy sample.
+    """
+
+    iteration: int
+    time: float
+    signals: dict[str, np.ndarray]
+
+
+@dataclass
+class RunData:
+    """Everything in a results file, as numpy arrays (the layout: :mod:`.layout`).
+
+    ``signals[name]`` is (J, N, n) (``m``: (J, N) or (J, N, n)), ``metrics[name]``
+    (J, n) or (J,), ``parameters`` holds ``W_T, theta_T, W0, theta0`` and the
+    last profiles when present, ``step_check`` is ``None`` without one;
+    ``diverged`` is the :class:`DivergedTrial` of a diverged run (``None`` otherwise).
+    """
+
+    path: Path
+    attrs: dict[str, Any]
+    config_yaml: str
+    time: np.ndarray
+    reference: dict[str, np.ndarray]
+    schedule: dict[str, np.ndarray]
+    signals: dict[str, np.ndarray]
+    parameters: dict[str, np.ndarray]
+    metrics: dict[str, np.ndarray]
+    metric_descriptions: dict[str, str]
+    step_check: dict[str, Any] | None
+    diverged: DivergedTrial | None = None
+
+    @property
+    def status(self) -> str:
+        return str(self.attrs.get("status", ""))
+
+    @property
+    def iterations(self) -> int:
+        return int(self.attrs.get("iterations_completed", 0))
+
+
+REQUIRED = ("config", "time", "reference", "signals", "parameters", "metrics")
+RANKS = {"signals": (2, 3), "metrics": (1, 2)}
+
+
+def _layout_problem(f: h5py.File) -> str | None:
+    """What is missing or malformed in an opened file's layout (``None`` if it is an ailc layout).
+
+    Which signals, metrics and parameters exist depends on the controller
+    and on the ailc that wrote the file, so none is required by name; every
+    per-iteration dataset must hold ``iterations_completed`` rows.
+    """
+    missing = [k for k in REQUIRED if k not in f]
+    if missing:
+        return f"it lacks {', '.join('/' + m for m in missing)}."
+    for name in ("config", "time"):
+        if not isinstance(f[name], h5py.Dataset):
+            return f"/{name} is not a dataset."
+    try:
+        count = int(f.attrs.get("iterations_completed", 0))
+    except (TypeError, ValueError):
+        return "its iterations_completed attribute is not a number."
+    for group in ("reference", "signals", "parameters", "metrics"):
+        if not isinstance(f[group], h5py.Group):
+            return f"/{group} is not a group."
+    for group in ("signals", "metrics", "parameters"):
+        for name, d in f[group].items():
+            if not isinstance(d, h5py.Dataset):
+                return f"/{group}/{name} is not a dataset."
+            per_iteration = group != "parameters" or name.endswith("_T")
+            if not per_iteration:
+                continue
+            ranks = RANKS.get(group)
+            if ranks and d.ndim not in ranks:
+                return f"/{group}/{name} has {d.ndim} dimensions, not {' or '.join(map(str, ranks))}."
+            if d.ndim == 0 or d.shape[0] < count:
+                return (
+                    f"/{group}/{name} holds {d.shape[0] if d.ndim else 0} iterations, "
+                    f"but iterations_completed says {count}."
+                )
+    return None
+
+
+def _fail(path: Path, what: str, fix: str) -> ResultsFileError:
+    return ResultsFileError(f"Cannot read results file '{path}': {what} Fix: {fix}")
+
+
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _has_hdf5_signature(path: Path) -> bool:
+    """Whether the file starts an HDF5 superblock at 0, 512, 1024, 2048, ... bytes.
+
+    Read directly rather than by ``h5py.is_hdf5``, which may take HDF5's
+    file lock and so fail on a file that a live run holds.
+    """
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as f:
+            offset = 0
+            while offset + len(HDF5_SIGNATURE) <= size:
+                f.seek(offset)
+                if f.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE:
+                    return True
+                offset = 512 if offset == 0 else offset * 2
+    except OSError:
+        return False
+    return False
+
+
+def open_results(path: str | Path) -> h5py.File:
+    """Open a results file read-only after checking it is one.
+
+    Opens without HDF5's file lock: a live run never writes the file at the
+    path (see :mod:`ailc_cli.storage.commit`), so a reader needs none.
+
+    Raises
+    ------
+    ResultsFileError
+        Missing file, not HDF5, corrupted, not the ailc layout, or a newer
+        ``schema_version`` than this code reads.
+    """
+    path = Path(path)
+    try:
+        kind = "folder" if path.is_dir() else "file" if path.exists() else None
+    except OSError as exc:  # is_dir raises on a path too long to look up (ENAMETOOLONG)
+        raise _fail(path, f"it cannot be looked up ({exc.strerror or exc}).", "check the path.") from None
+    if kind is None:
+        raise _fail(path, "no such file.", "check the path (ailc run prints where it wrote).")
+    if kind == "folder":
+        raise _fail(
+            path,
+            "it is a directory without a sweep.yaml, so neither a results file nor a sweep.",
+            "name a .h5 file made by 'ailc run', or a folder made by 'ailc sweep'.",
+        )
+    if not _has_hdf5_signature(path):
+        raise _fail(path, "it is not an HDF5 file.", "name a .h5 file made by 'ailc run'.")
+    try:
+        f = h5py.File(path, "r", locking=False)
+    except OSError as exc:
+        raise _fail(
+            path, f"HDF5 could not open it ({exc}); it is probably truncated or corrupted.", "re-run the experiment."
+        ) from None
+    try:
+        version = f.attrs.get("schema_version")
+        if version is None:
+            raise _fail(
+                path,
+                "it has no 'schema_version' attribute, so it was not written by ailc.",
+                "name a file made by 'ailc run'.",
+            )
+        try:
+            version = int(version)
+        except (TypeError, ValueError):
+            raise _fail(
+                path,
+                f"its schema_version {version!r} is not a number, so it was not written by ailc.",
+                "name a file made by 'ailc run'.",
+            ) from None
+        if version > SCHEMA_VERSION:
+            raise _fail(
+                path,
+                f"its schema_version {version} is newer than this ailc reads ({SCHEMA_VERSION}), "
+                "so it was written by a newer ailc.",
+                "upgrade ailc (pip install -U ailc).",
+            )
+        problem = _layout_problem(f)
+        if problem:
+            raise _fail(path, problem, "name a complete file made by 'ailc run'.")
+    except ResultsFileError:
+        f.close()
+        raise
+    except Exception as exc:  # HDF5 errors reading damaged metadata
+        f.close()
+        raise _fail(
+            path, f"HDF5 could not read its layout ({exc}); it is probably corrupted.", "re-run the experiment."
+        ) from None
+    return f
+
+
+def plain_value(value: Any) -> Any:
+    """An HDF5 attribute as plain Python: bytes as ``str``, a NumPy scalar as its Python number."""
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def as_text(value: Any) -> str:
+    """A stored string (bytes or ``str``) as ``str``."""
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def _rows(d: h5py.Dataset, count: int, per_iteration: bool) -> np.ndarray:
+    return np.asarray(d[:count] if per_iteration and d.ndim and d.maxshape and d.maxshape[0] is None else d[...])
+
+
+def _stamp(path: Path) -> tuple[int, int, int, int] | None:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def load_results(path: str | Path) -> RunData:
+    """Read a whole results file into memory (see :class:`RunData`).
+
+    Per-iteration datasets are read up to ``iterations_completed``. A read
+    that overlaps a live run's commit (the file at the path was replaced
+    meanwhile) is repeated.
+    """
+    path = Path(path)
+    for attempt in range(5):
+        before = _stamp(path)
+        try:
+            data = _load(path)
+        except ResultsFileError:
+            if attempt < 4 and _stamp(path) != before:
+                continue
+            raise
+        if _stamp(path) == before:
+            return data
+    return data
+
+
+def _load(path: Path) -> RunData:
+    with open_results(path) as f:
+        try:
+            count = int(f.attrs.get("iterations_completed", 0))
+            cfg_text = f["config"][()]
+            data = RunData(
+                path=path,
+                attrs={k: plain_value(v) for k, v in f.attrs.items()},
+                config_yaml=as_text(cfg_text),
+                time=f["time"][...],
+                reference={k: d[...] for k, d in f["reference"].items()},
+                schedule={k: d[...] for k, d in f["schedule"].items()} if "schedule" in f else {},
+                signals={k: _rows(d, count, True) for k, d in f["signals"].items()},
+                parameters={k: _rows(d, count, k.endswith("_T")) for k, d in f["parameters"].items()},
+                metrics={k: _rows(d, count, True) for k, d in f["metrics"].items()},
+                metric_descriptions={
+                    k: str(plain_value(d.attrs.get("description", ""))) for k, d in f["metrics"].items()
+                },
+                step_check=None,
+            )
+            if "diverged" in f and isinstance(f["diverged"], h5py.Group):
+                g = f["diverged"]
+                sig = g.get("signals")
+                data.diverged = DivergedTrial(
+                    iteration=int(plain_value(g.attrs.get("iteration", 0))),
+                    time=float(plain_value(g.attrs.get("time", np.nan))),
+                    signals={k: d[...] for k, d in sig.items()} if isinstance(sig, h5py.Group) else {},
+                )
+            if "step_check" in f:
+                g = f["step_check"]
+                data.step_check = {
+                    "attrs": {k: plain_value(v) for k, v in g.attrs.items()},
+                    "relative_change": {k: float(d[()]) for k, d in g["relative_change"].items()},
+                    "flagged": {k: bool(d.attrs.get("flagged", False)) for k, d in g["relative_change"].items()},
+                    "metrics_fine": {k: d[...] for k, d in g["metrics_fine"].items()},
+                }
+        except (KeyError, OSError, TypeError, ValueError) as exc:
+            raise _fail(path, f"its layout is damaged ({exc}).", "re-run the experiment.") from None
+    return data
