@@ -100,6 +100,7 @@ nav:
       - Engine: api/engine.md
       - Experiment and iteration loop: api/experiment.md
       - Storage: api/storage.md
+      - Export: api/export.md
       - Report: api/report.md
       - Sweep: api/sweep.md
       - Convergence: api/convergence.md

@@ -498,7 +498,7 @@ def export(
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing export.")] = False,
 ) -> None:
     """Export a results file (signals, metrics, parameters, units, config, provenance) to MATLAB, CSV or npz."""
-    from .storage.export import export_results
+    from .export import export_results
 
     result = export_results(source, fmt, iteration, output, overwrite=overwrite)
     if result.status == "sweep":

@@ -20,8 +20,8 @@ from ailc_cli import load_config, run_experiment
 from ailc_cli.cli import app
 from ailc_cli.controllers import CONTROLLERS
 from ailc_cli.errors import AilcUserError, OutputExistsError, OutputPathError, ResultsFileError
+from ailc_cli.export import export_results, matlab_name
 from ailc_cli.metrics import COMMON_METRICS, METRIC_UNITS
-from ailc_cli.storage.export import export_results, matlab_name
 
 runner = CliRunner()
 
@@ -265,7 +265,7 @@ def test_bad_sources_and_outputs(small_run, tmp_path):
 def test_a_full_disk_leaves_the_previous_export_and_no_temporary_file(small_run, tmp_path, monkeypatch):
     import errno
 
-    import ailc_cli.storage.export as export
+    import ailc_cli.export.npz as export
 
     target = tmp_path / "run.npz"
     export_results(small_run, "npz", iteration=1, out=target)
@@ -487,12 +487,12 @@ def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
 ):
     import errno
 
-    import ailc_cli.storage.export as export
+    import ailc_cli.export.csv as export
 
     folder = tmp_path / "c"
     export_results(diverged_run, "csv", out=folder)  # another run's export: the new one differs file by file
     before = _tree(folder)
-    write, calls = export._write_bytes, []
+    write, calls = export.atomic_write_bytes, []
 
     def failing(path, data):  # the second file finds the disk full, or a Ctrl-C, half written
         calls.append(path)
@@ -503,7 +503,7 @@ def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
             raise OSError(errno.ENOSPC, "No space left on device")
         write(path, data)
 
-    monkeypatch.setattr(export, "_write_bytes", failing)
+    monkeypatch.setattr(export, "atomic_write_bytes", failing)
     r = runner.invoke(app, ["export", str(small_run), "-f", "csv", "-o", str(folder), "--overwrite"])
     out = cli_output(r, collapse=True)
     if fail == "disk":
@@ -517,7 +517,7 @@ def test_a_failed_csv_export_leaves_the_previous_one_byte_identical(
 def test_a_new_csv_folder_that_cannot_be_renamed_into_place_leaves_nothing(small_run, tmp_path, monkeypatch):
     import errno
 
-    import ailc_cli.storage.export as export
+    import ailc_cli.export.csv as export
 
     rename = os.rename
 
@@ -678,3 +678,47 @@ def test_a_read_only_file_system_is_named_as_one_not_as_no_permission(small_run,
         out = cli_output(result, collapse=True)
         assert result.exit_code == 2 and "(a read-only file system)" in out and "no permission" not in out, out
         assert "Traceback" not in out
+
+
+def test_every_export_file_is_fsynced_before_its_rename_and_its_folder_after(small_run, tmp_path, monkeypatch):
+    """Exports are durable writes (ailc_cli.durable): a .npz file, each CSV file and the CSV folder swapped in.
+
+    Each file is fsynced before it is renamed, and each folder a name is renamed into is fsynced after.
+    """
+    import stat
+
+    log: list[tuple] = []
+    real_fsync, real_replace, real_rename = os.fsync, os.replace, os.rename
+
+    def ident(path) -> tuple[int, int]:
+        st = os.stat(path)
+        return (st.st_dev, st.st_ino)
+
+    def fsync(fd):
+        st = os.fstat(fd)
+        log.append(("fsync", (st.st_dev, st.st_ino)))
+        return real_fsync(fd)
+
+    def renaming(real):
+        def call(src, dst):
+            is_dir = stat.S_ISDIR(os.stat(src).st_mode)
+            moved = ident(src)
+            out = real(src, dst)
+            log.append(("rename", moved, ident(os.path.dirname(os.path.realpath(dst))), is_dir))
+            return out
+
+        return call
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(os, "replace", renaming(real_replace))
+    monkeypatch.setattr(os, "rename", renaming(real_rename))
+    export_results(small_run, "npz", out=tmp_path / "r.npz")
+    export_results(small_run, "csv", out=tmp_path / "c")  # a new folder: written beside, renamed into place
+    export_results(small_run, "csv", iteration=1, out=tmp_path / "c", overwrite=True)  # files replaced in place
+    renames = [(i, e) for i, e in enumerate(log) if e[0] == "rename"]
+    assert sum(is_dir for _, (_, _, _, is_dir) in renames) == 1  # the new CSV folder
+    assert len(renames) > 10  # the .npz, the files of both CSV exports (each written, then moved in)
+    for i, (_, moved, folder, is_dir) in renames:
+        if not is_dir:
+            assert ("fsync", moved) in log[:i], "a file renamed before its bytes were fsynced"
+        assert ("fsync", folder) in log[i + 1 :], "a folder renamed into was never fsynced after"

@@ -12,9 +12,9 @@ from conftest import small_config
 from html_helpers import check_page
 
 from ailc_cli import run_experiment
+from ailc_cli.export import export_results
 from ailc_cli.report import write_report
 from ailc_cli.report.diverged import fig_diverged, healthy_samples
-from ailc_cli.storage.export import export_results
 from ailc_cli.storage.reader import load_results
 
 BOUND = 0.4  # iteration 1 starts at q0 = [0.05, 0.3] and its q_2 passes 0.4 near t = 0.37 s (of 0.5)
