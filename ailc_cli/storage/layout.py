@@ -1,8 +1,8 @@
 """The HDF5 results file's layout: the names its writer and its readers share (no imports).
 
 One file per run, written iteration by iteration by :mod:`.writer` and read
-by :mod:`.reader`. Layout (schema version :data:`SCHEMA_VERSION`; the README
-documents it and later tools rely on these names)::
+by :mod:`.reader`. Layout (schema version :data:`SCHEMA_VERSION`;
+``docs/results.md`` documents it and later tools rely on these names)::
 
     /                     attributes: schema_version, ailc_version, created_utc,
                           status (running|complete|diverged|interrupted|failed),

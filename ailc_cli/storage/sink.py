@@ -4,7 +4,7 @@
 members can take a run (:func:`ailc_cli.experiment.run_experiment` with
 ``sink=``), nothing to inherit. The results file's writer,
 :class:`~ailc_cli.storage.writer.ResultsWriter`, is the one ailc ships
-(one file per run, written iteration by iteration; README "Results file"); a notebook can
+(one file per run, written iteration by iteration; ``docs/results.md``); a notebook can
 pass its own (a database, a live plot, a test double).
 
 What crosses is plain data: each finished trial as an
