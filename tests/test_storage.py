@@ -101,21 +101,18 @@ def test_a_directory_as_config_names_the_problem(tmp_path):
 
 def test_the_reader_and_the_export_load_neither_the_writer_nor_numba():
     """'ailc report' and 'ailc export' read files: the reader, the storage package and the export import none of
-    the writer's iteration loop (engine, kernels, numba); importing storage.provenance loads not even h5py.
-
-    A fresh process, with the package root skipped: the root imports the whole library (the run entry points).
-    """
-    code = f"""
-import importlib, sys, types
-root = types.ModuleType("ailc_cli")
-root.__path__ = [{str(ROOT / "ailc_cli")!r}]
-sys.modules["ailc_cli"] = root
-heavy = ("numba", "ailc_cli.storage.writer", "ailc_cli.iterations", "ailc_cli.engine", "ailc_cli.controllers")
+    the writer's iteration loop (engine, kernels, numba); the package root and storage.provenance (which
+    'ailc --version' imports) load not even h5py. A fresh process, so that nothing is loaded before."""
+    code = """
+import importlib, sys
+heavy = ("numba", "ailc_cli.storage.writer", "ailc_cli.iterations", "ailc_cli.engine")
 importlib.import_module("ailc_cli.storage.provenance")
 print(sorted(m for m in ("h5py", *heavy) if m in sys.modules))
 for name in ("ailc_cli.storage", "ailc_cli.storage.reader", "ailc_cli.export"):
     importlib.import_module(name)
 print(sorted(m for m in heavy if m in sys.modules))
 """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True, cwd=ROOT
+    )
     assert out.stdout.split("\n")[:2] == ["[]", "[]"], out.stdout + out.stderr
