@@ -221,8 +221,8 @@ def forward_dynamics(
     tau : ndarray, shape (n,)
         Net joint torque ``u + d - F(q')``, N m.
     p : ndarray
-        :func:`parameters`.
-    work : ndarray, shape (:func:`work_size`,)
+        :func:`~.serial_dh.parameters`.
+    work : ndarray, shape (:func:`~.serial_dh.work_size`,)
         Scratch.
     qdd : ndarray, shape (n,)
         Receives the joint accelerations, rad/s^2.
