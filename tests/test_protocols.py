@@ -22,7 +22,7 @@ from ailc_cli.iterations import IterationResult, prepare
 from ailc_cli.metrics import stack_metrics
 from ailc_cli.storage import ResultsSink, ResultsWriter, StepCheck, load_results
 from ailc_cli.sweep import Executor, LocalExecutor, SerialExecutor, load_manifest, prepare_sweep, run_sweep
-from ailc_cli.sweep.dask_executor import DaskExecutor
+from ailc_cli.sweep.executors.dask_cluster import DaskExecutor
 from ailc_cli.sweep.spec import spec_from_options
 from ailc_cli.sweep.tasks import PointResult, PointTask, execute_point
 

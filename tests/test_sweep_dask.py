@@ -78,7 +78,7 @@ def test_dask_executor_on_a_running_scheduler_survives_a_killed_worker_and_conti
     from sweep_helpers import alive, interrupt_first_point_after, rows
 
     from ailc_cli.sweep import SerialExecutor
-    from ailc_cli.sweep.dask_executor import DaskExecutor
+    from ailc_cli.sweep.executors.dask_cluster import DaskExecutor
 
     sets = ["simulation.T=1.0", "simulation.t_settle=0.5", "simulation.iterations=2"]
     spec = spec_from_options(PAPER, [f"{GAMMA}=0,0.5,1"], set_=sets)
@@ -128,7 +128,7 @@ def test_dask_executor_on_a_running_scheduler_survives_a_killed_worker_and_conti
 
 
 def test_missing_dask_is_a_user_error_naming_the_extra(monkeypatch):
-    from ailc_cli.sweep.dask_executor import DaskExecutor
+    from ailc_cli.sweep.executors.dask_cluster import DaskExecutor
 
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
     with pytest.raises(AilcUserError, match=r"pip install 'ailc\[dask\]'"):
@@ -136,7 +136,7 @@ def test_missing_dask_is_a_user_error_naming_the_extra(monkeypatch):
 
 
 def test_unreachable_scheduler_is_a_user_error(scratch, monkeypatch):
-    import ailc_cli.sweep.dask_executor as de
+    import ailc_cli.sweep.executors.dask_cluster as de
 
     monkeypatch.setattr(de, "CONNECT_TIMEOUT", "1s")
     result = runner.invoke(

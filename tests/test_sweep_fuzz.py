@@ -175,7 +175,7 @@ TOKENS = [
 @FUZZ
 @given(tokens=st.lists(st.sampled_from(TOKENS), max_size=8), dry=st.booleans())
 def test_fuzzed_command_lines(tokens, dry):
-    import ailc_cli.sweep.dask_executor as de
+    import ailc_cli.sweep.executors.dask_cluster as de
 
     d = Path(tempfile.mkdtemp(prefix="fuzz-cli-"))
     saved = de.CONNECT_TIMEOUT

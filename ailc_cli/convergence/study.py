@@ -197,7 +197,7 @@ def _task(level: Level, resume: bool) -> LevelTask:
 
 def _execute_in_pool(tasks: list[LevelTask], workers: int, on_level: Callable[[LevelOutcome], None]) -> None:
     """Run ``tasks`` in a pool of spawned processes (finest first: it takes longest)."""
-    from ..sweep.executors import pinned_threads
+    from ..sweep.executors.local import pinned_threads
 
     with pinned_threads():
         pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker)

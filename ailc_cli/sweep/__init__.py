@@ -2,7 +2,7 @@
 
 Flow: :mod:`.spec` (what varies) -> :mod:`.plan` (validated points) ->
 :mod:`.coordinator` (manifest, resume, the loop) with an executor (the protocol
-:class:`.executor.Executor`) from :mod:`.executors` or :mod:`.dask_executor`;
+:class:`.executors.base.Executor`) from :mod:`.executors`;
 workers execute :mod:`.tasks` -> :mod:`.summary` (tables) ->
 :mod:`.report` (figures). :mod:`.lock` keeps one coordinator per
 directory, :mod:`.durable` makes its writes survive a crash.
@@ -10,8 +10,7 @@ directory, :mod:`.durable` makes its writes survive a crash.
 """
 
 from .coordinator import Prepared, SweepEvents, SweepResult, prepare_sweep, run_sweep, write_summary
-from .executor import Executor
-from .executors import LocalExecutor, SerialExecutor, default_workers
+from .executors import Executor, LocalExecutor, SerialExecutor, default_workers
 from .lock import SweepBusyError, SweepLock
 from .manifest import Manifest, load_manifest
 from .plan import Point, make_plan, plan_sweep

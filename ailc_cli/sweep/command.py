@@ -7,9 +7,8 @@ Ctrl-C exits 130.
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -30,19 +29,13 @@ from ..config.loader import parse_override, read_yaml
 from ..interrupts import sigterm_as_keyboard_interrupt
 from ..storage.paths import one_folder
 from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
-from .executor import Executor
+from .executors import ExecutorKind, default_workers, make_executor
 from .plan import Point, estimate, format_values
 from .spec import SweepError, is_sweep_file, parse_threshold, spec_from_dict, spec_from_options
 from .tasks import PointResult
 
 console = Console(highlight=False)
 err_console = Console(stderr=True, highlight=False)
-
-
-class ExecutorKind(StrEnum):
-    local = "local"
-    dask = "dask"
-    dask_local = "dask-local"
 
 
 def _headline(final: dict[str, float]) -> str:
@@ -146,16 +139,6 @@ def _print_dry_run(prepared: Prepared, workers: int) -> None:
         f"about {est.seconds_wall:,.1f} s with {workers} workers (measured {rates}); "
         f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression."
     )
-
-
-def _make_executor(kind: ExecutorKind, workers: int, scheduler: str | None) -> Executor[Any]:
-    if kind is ExecutorKind.local:
-        from .executors import LocalExecutor, SerialExecutor
-
-        return SerialExecutor() if workers == 1 else LocalExecutor(workers)
-    from .dask_executor import DaskExecutor
-
-    return DaskExecutor(scheduler=scheduler if kind is ExecutorKind.dask else None, workers=workers)
 
 
 def _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers) -> None:
@@ -289,8 +272,6 @@ def sweep_command(
     output = None if output_text is None else one_folder(output_text, "-o", "a sweep is a folder", "outputs/sweep-lam")
     _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers)
     threshold_value = parse_threshold(threshold, "--threshold", "1e-5")
-    from .executors import default_workers
-
     n_workers = workers or default_workers()
     if resume is not None:
         spec, sweep_dir = None, resume
@@ -349,7 +330,7 @@ def sweep_command(
     sigterm_as_keyboard_interrupt()
     events = ConsoleEvents()
     try:
-        with _make_executor(executor, n_workers, scheduler) as ex:
+        with make_executor(executor, n_workers, scheduler) as ex:
             try:
                 result = run_sweep(prepared, ex, events)
             finally:

@@ -31,7 +31,7 @@ from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from ..storage.paths import one_folder, path_state
 from .durable import fsync_dir, fsync_file, make_dirs_durably
-from .executor import Executor, H
+from .executors.base import Executor, H
 from .lock import SweepLock, coordinator_info
 from .manifest import MANIFEST, Manifest, load_manifest
 from .plan import (
@@ -561,10 +561,10 @@ def run_sweep(prepared: Prepared, executor: Executor[H], events: SweepEvents | N
         lock (another sweep may have finished points since), and updated in
         place.
     executor : Executor
-        An entered executor: :class:`~ailc_cli.sweep.executors.SerialExecutor`,
-        :class:`~ailc_cli.sweep.executors.LocalExecutor`,
-        :class:`~ailc_cli.sweep.dask_executor.DaskExecutor` or any object
-        with the members of the protocol :class:`~ailc_cli.sweep.executor.Executor`.
+        An entered executor: :class:`~ailc_cli.sweep.executors.serial.SerialExecutor`,
+        :class:`~ailc_cli.sweep.executors.local.LocalExecutor`,
+        :class:`~ailc_cli.sweep.executors.dask_cluster.DaskExecutor` or any object
+        with the members of the protocol :class:`~ailc_cli.sweep.executors.base.Executor`.
     events : SweepEvents, optional
 
     Returns

@@ -10,7 +10,7 @@ sweep never leaves a stale lock behind. The lock file itself stays in the
 folder (waiters must share its inode); it is empty.
 
 Local-pool workers do not inherit the lock's descriptor (Python opens files
-non-inheritable), and :mod:`ailc_cli.sweep.executors` ties each worker's
+non-inheritable), and :mod:`ailc_cli.sweep.executors.local` ties each worker's
 life to its coordinator's, so a killed coordinator leaves no worker that
 could still write a point file.
 """

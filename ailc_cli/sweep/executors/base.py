@@ -2,10 +2,10 @@
 
 :class:`Executor` is a :class:`typing.Protocol`: an executor is any object
 with these members, nothing to inherit. The coordinator
-(:func:`~ailc_cli.sweep.coordinator.run_sweep`) relies on exactly this;
-:class:`~ailc_cli.sweep.executors.SerialExecutor`,
-:class:`~ailc_cli.sweep.executors.LocalExecutor` and
-:class:`~ailc_cli.sweep.dask_executor.DaskExecutor` implement it. What
+(:func:`~ailc_cli.sweep.run.run_sweep`) relies on exactly this;
+:class:`~ailc_cli.sweep.executors.serial.SerialExecutor`,
+:class:`~ailc_cli.sweep.executors.local.LocalExecutor` and
+:class:`~ailc_cli.sweep.executors.dask_cluster.DaskExecutor` implement it. What
 crosses is plain data: a :class:`~ailc_cli.sweep.tasks.PointTask` in, a
 :class:`~ailc_cli.sweep.tasks.PointResult` out, and handles the coordinator
 only hands back (the executor's own type, ``H``: a
@@ -31,7 +31,7 @@ from collections.abc import Hashable
 from types import TracebackType
 from typing import Protocol, Self, TypeVar, runtime_checkable
 
-from .tasks import PointResult, PointTask
+from ..tasks import PointResult, PointTask
 
 #: An executor's handle on one submitted point: opaque to the coordinator, a key of its bookkeeping.
 H = TypeVar("H", bound=Hashable)
@@ -76,4 +76,9 @@ class Executor(Protocol[H]):
         """After Ctrl-C: stop the running points, wait up to ``timeout`` s; the handles that reported back."""
 
 
-__all__ = ["Executor", "H"]
+def interrupted_result(task: PointTask, message: str = "") -> PointResult:
+    """The record of a point that a Ctrl-C stopped before it finished."""
+    return PointResult(task.id, "interrupted", message or "the sweep was interrupted before this point finished")
+
+
+__all__ = ["Executor", "H", "interrupted_result"]

@@ -11,9 +11,10 @@ the point again on another worker (up to ``distributed.scheduler.allowed-failure
 times, then the point is ``failed`` and a resume reruns it). Every worker
 needs the same ailc version installed (a worker whose ailc hashes a point
 differently reports the point ``failed``). Dask is imported here only,
-when the executor starts.
+when the executor starts (:func:`_import_distributed`): importing this
+module, or the sweep, does not import it.
 
-The executor implements :class:`~ailc_cli.sweep.executor.Executor`; its
+The executor implements :class:`~ailc_cli.sweep.executors.base.Executor`; its
 handles are ``distributed.Future``.
 ``--executor dask-local`` starts a :class:`distributed.LocalCluster` of
 single-threaded worker processes on the loopback interface (the Nanny
@@ -28,9 +29,9 @@ import logging
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
-from ..errors import AilcUserError
-from .executors import interrupted_result
-from .tasks import PointResult, PointTask, execute_point_detached, store_detached
+from ...errors import AilcUserError
+from ..tasks import PointResult, PointTask, execute_point_detached, store_detached
+from .base import interrupted_result
 
 if TYPE_CHECKING:
     from distributed import Future
@@ -40,7 +41,7 @@ CONNECT_TIMEOUT = "20s"
 
 def _import_distributed():
     try:
-        import distributed
+        import distributed  # deferred: an optional extra, and slow to import; only a Dask executor needs it
     except ImportError:
         raise AilcUserError(
             "The Dask executors need dask.distributed, which is not installed. "

@@ -1,8 +1,8 @@
-"""Where points run: in this process, or on a local pool of worker processes.
+"""Where points run on this machine: a local pool of worker processes.
 
-Both follow the executor contract, :class:`~ailc_cli.sweep.executor.Executor`
-(a protocol, as :mod:`ailc_cli.sweep.dask_executor` also implements it);
-their handles are :class:`concurrent.futures.Future`.
+:class:`LocalExecutor` follows the executor contract,
+:class:`~ailc_cli.sweep.executors.base.Executor` (a protocol); its handles
+are :class:`concurrent.futures.Future`.
 
 The local pool uses :class:`concurrent.futures.ProcessPoolExecutor` with
 the ``spawn`` start method (no fork of a process that holds numba, HDF5 and
@@ -28,7 +28,8 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from types import TracebackType
 
-from .tasks import PointResult, PointTask, execute_point
+from ..tasks import PointResult, PointTask, execute_point
+from .base import interrupted_result
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 
@@ -39,56 +40,6 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
         return max(1, os.cpu_count() or 1)
-
-
-def interrupted_result(task: PointTask, message: str = "") -> PointResult:
-    """The record of a point that a Ctrl-C stopped before it finished."""
-    return PointResult(task.id, "interrupted", message or "the sweep was interrupted before this point finished")
-
-
-# ---------------------------------------------------------------- serial
-class SerialExecutor:
-    """Runs points one by one in this process (``--workers 1``).
-
-    An :class:`~ailc_cli.sweep.executor.Executor` whose handles are futures it resolves itself, in :meth:`wait`.
-    """
-
-    capacity = 1
-    ships_files = False  # the point runs here, next to its file
-
-    def __init__(self) -> None:
-        self.description = "this process (1 worker)"
-        self._pending: dict[cf.Future, PointTask] = {}
-
-    def __enter__(self) -> SerialExecutor:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self._pending.clear()
-
-    def submit(self, task: PointTask) -> cf.Future:
-        fut: cf.Future = cf.Future()
-        self._pending[fut] = task
-        return fut
-
-    def wait(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
-        for fut in handles:
-            if fut.done():
-                return [fut]
-        for fut in handles:
-            task = self._pending.pop(fut, None)
-            if task is not None:
-                fut.set_result(execute_point(task))  # a KeyboardInterrupt propagates: the file says 'interrupted'
-                return [fut]
-        return []
-
-    def collect(self, handle: cf.Future, task: PointTask) -> PointResult:
-        return handle.result()
-
-    def interrupt(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
-        return [h for h in handles if h.done()]
 
 
 # ------------------------------------------------------------ worker side
@@ -174,7 +125,7 @@ def pinned_threads() -> Iterator[None]:
 class LocalExecutor:
     """A pool of ``workers`` processes on this machine, one point per task.
 
-    An :class:`~ailc_cli.sweep.executor.Executor` whose handles are the pool's futures.
+    An :class:`~ailc_cli.sweep.executors.base.Executor` whose handles are the pool's futures.
 
     Parameters
     ----------
