@@ -36,7 +36,7 @@ REMOVAL = "the old name will be removed in a future release"
 #: Moved modules: old dotted name -> new one. Importing an old one warns and gives a module forwarding to the new.
 MOVED_MODULES = {
     "ailc_cli.runner": "ailc_cli.iterations",
-    "ailc_cli.sweep.runner": "ailc_cli.sweep.coordinator",
+    "ailc_cli.sweep.runner": "ailc_cli.sweep.run",
 }
 
 

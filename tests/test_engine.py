@@ -686,7 +686,7 @@ def test_the_sweep_dry_run_times_a_shortened_trial_on_a_valid_time_base():
     With record_dt = 2.25e-3 the former shortening (T = 2000 dt = 0.05 s) was 22.2
     record intervals: a silently wrong time base, now refused by the loop.
     """
-    from ailc_cli.sweep.plan import _throughput
+    from ailc_cli.sweep.estimate import _throughput
 
     cfg = small_config("simulation.record_dt=2.25e-3", "simulation.T=0.9", "simulation.t_settle=0.45")
     assert _throughput(cfg) > 0

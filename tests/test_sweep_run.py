@@ -18,7 +18,7 @@ import ailc_cli.experiment as experiment
 from ailc_cli.cli import app
 from ailc_cli.config.loader import config_hash, load_config
 from ailc_cli.sweep import LocalExecutor, SerialExecutor, load_manifest, prepare_sweep, read_summary, run_sweep
-from ailc_cli.sweep.coordinator import write_summary
+from ailc_cli.sweep.run import write_summary
 from ailc_cli.sweep.spec import SweepError, spec_from_options
 from ailc_cli.sweep.summary import FIRST_BELOW, first_below, read_point_file
 

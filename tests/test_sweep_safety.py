@@ -20,8 +20,8 @@ import ailc_cli.experiment as experiment
 from ailc_cli.cli import app
 from ailc_cli.config import loader
 from ailc_cli.sweep import SerialExecutor, SweepBusyError, SweepLock, load_manifest, prepare_sweep, run_sweep
-from ailc_cli.sweep.coordinator import _no_second_interrupt
 from ailc_cli.sweep.manifest import Manifest
+from ailc_cli.sweep.run import _no_second_interrupt
 from ailc_cli.sweep.spec import spec_from_options
 
 SETS = ["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=3"]

@@ -1,7 +1,7 @@
 """Parameter sweeps: grid/zip/repeat expansion, executors (local pool, Dask), resume, summary, plots.
 
 Flow: :mod:`.spec` (what varies) -> :mod:`.plan` (validated points) ->
-:mod:`.coordinator` (manifest, resume, the loop) with an executor (the protocol
+:mod:`.prepare` (manifest, resume) -> :mod:`.run` (the loop) with an executor (the protocol
 :class:`.executors.base.Executor`) from :mod:`.executors`;
 workers execute :mod:`.tasks` -> :mod:`.summary` (tables) ->
 :mod:`.report` (figures). :mod:`.lock` keeps one coordinator per
@@ -9,11 +9,12 @@ directory, :mod:`.durable` makes its writes survive a crash.
 :mod:`.command` is the ``ailc sweep`` CLI. The user guide is ``docs/sweep.md``.
 """
 
-from .coordinator import Prepared, SweepEvents, SweepResult, prepare_sweep, run_sweep, write_summary
 from .executors import Executor, LocalExecutor, SerialExecutor, default_workers
 from .lock import SweepBusyError, SweepLock
 from .manifest import Manifest, load_manifest
 from .plan import Point, make_plan, plan_sweep
+from .prepare import Prepared, prepare_sweep
+from .run import SweepEvents, SweepResult, run_sweep, write_summary
 from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
 from .summary import read_summary
 

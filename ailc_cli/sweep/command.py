@@ -1,4 +1,4 @@
-"""``ailc sweep``: the thin command over :mod:`ailc_cli.sweep.coordinator`; it only parses and prints.
+"""``ailc sweep``'s CLI glue: the thin command over :mod:`.prepare` and :mod:`.run`; it only parses and prints.
 
 Registered in :mod:`ailc_cli.cli` as ``app.command("sweep")(user_errors(sweep_command))``,
 so a :class:`~ailc_cli.errors.AilcUserError` exits 2 without a traceback and
@@ -28,9 +28,11 @@ from rich.text import Text
 from ..config.loader import parse_override, read_yaml
 from ..interrupts import sigterm_as_keyboard_interrupt
 from ..storage.paths import one_folder
-from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
+from .estimate import estimate
 from .executors import ExecutorKind, default_workers, make_executor
-from .plan import Point, estimate, format_values
+from .plan import Point, format_values
+from .prepare import Prepared, prepare_sweep
+from .run import SweepEvents, run_sweep
 from .spec import SweepError, is_sweep_file, parse_threshold, spec_from_dict, spec_from_options
 from .tasks import PointResult
 

@@ -1,6 +1,6 @@
 """One coordinator per sweep folder: an exclusive ``filelock`` on ``DIR/.sweep.lock``.
 
-:func:`~ailc_cli.sweep.coordinator.run_sweep` holds the lock from before it
+:func:`~ailc_cli.sweep.run.run_sweep` holds the lock from before it
 reads the folder's manifest until the summary is written, so two
 coordinators never race on ``sweep.yaml`` or on a point file; the second
 one is refused with :class:`SweepBusyError` (exit code 2 in the CLI)

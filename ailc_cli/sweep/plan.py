@@ -1,4 +1,4 @@
-"""From a sweep definition to validated points: configs, hashes, invalid points, estimates.
+"""From a sweep definition to validated points: configs, hashes, invalid points.
 
 Every point is the base config (with ``set`` applied) plus its swept
 values, validated as fully as ``ailc run`` would (:func:`load_config`). A
@@ -12,14 +12,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
-import time
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from ..config import loader
-from ..config.diagnostics import diagnose
 from ..config.loader import apply_values, config_hash, load_config, read_yaml
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
@@ -119,8 +117,6 @@ def format_values(
 
 def base_data(spec: SweepSpec) -> dict[str, Any]:
     """The base config as plain data with ``spec.set`` applied (robot and table files resolved beside it)."""
-    from pathlib import Path
-
     raw = read_yaml(spec.base)
     raw = loader.resolve_references(raw, Path(spec.base).parent, spec.base)
     raw.pop("output", None)  # points are written under the sweep directory
@@ -294,69 +290,3 @@ def seed_warning(spec: SweepSpec, plan: Plan) -> str | None:
         "the sweep varies initial_conditions.random.seed but initial_conditions.then is not 'random', so the "
         "seed changes nothing and repeats run the same experiment. Fix: set initial_conditions.then=random."
     )
-
-
-# ---------------------------------------------------------------- estimate
-@dataclass
-class Estimate:
-    """Expected cost of running some points.
-
-    Attributes
-    ----------
-    seconds_serial : float
-        Sum over points of the expected run time on one core.
-    seconds_wall : float
-        With ``workers`` points at a time (longest-first packing).
-    bytes_max : int
-        Upper bound of the results files before gzip compression.
-    steps_per_second : dict
-        Measured throughput per FNN rule count.
-    """
-
-    seconds_serial: float
-    seconds_wall: float
-    bytes_max: int
-    steps_per_second: dict[int, float]
-
-
-def _throughput(cfg: ExperimentConfig) -> float:
-    """Integration steps per second of ``cfg``'s structure, from a short timed run."""
-    from ..config.loader import check_runnable
-    from ..errors import ConfigError
-    from ..experiment import simulate_experiment
-
-    sim = cfg.simulation
-    short = cfg.model_copy(deep=True)
-    short.simulation.iterations = 1
-    # a whole number of record (and profile) intervals, or the loop would refuse the time base
-    grid = sim.record_dt if sim.profile_dt is None else max(sim.record_dt, sim.profile_dt)
-    short.simulation.T = min(sim.T, grid * math.ceil(max(20 * sim.record_dt, 2000 * sim.dt) / grid - 1e-9))
-    short.simulation.t_settle = 0.0
-    try:
-        check_runnable(short)
-    except ConfigError:  # the grids do not nest: time one full trial instead
-        short.simulation.T, short.simulation.t_settle = sim.T, sim.t_settle
-    simulate_experiment(short)  # loads or compiles the engine
-    start = time.perf_counter()
-    simulate_experiment(short)
-    elapsed = max(time.perf_counter() - start, 1e-6)
-    return round(short.simulation.T / short.simulation.dt) / elapsed
-
-
-def estimate(points: list[Point], workers: int) -> Estimate:
-    """Estimate time and disk for ``points``, timing one short run per FNN rule count."""
-    rates: dict[int, float] = {}
-    costs: list[float] = []
-    total_bytes = 0
-    for p in points:
-        d = diagnose(p.cfg)
-        rules = d.n_rules or 0
-        if rules not in rates:
-            rates[rules] = _throughput(p.cfg)
-        costs.append(p.cfg.simulation.iterations * (d.n_steps or 0) / rates[rules])
-        total_bytes += d.file_bytes_uncompressed or 0
-    lanes = [0.0] * max(1, min(workers, len(points) or 1))
-    for c in sorted(costs, reverse=True):
-        i = lanes.index(min(lanes))
-        lanes[i] += c
-    return Estimate(sum(costs), max(lanes), total_bytes, rates)

@@ -1,28 +1,19 @@
-"""Run a sweep: merge with the directory's manifest, skip finished points, run the rest.
+"""Prepare a sweep: merge its points with the folder's manifest and find the points still to run.
 
-The coordinator (this module, in the calling process) is the only writer of
-``sweep.yaml``, ``summary.csv`` and ``summary.h5``, and holds the folder's
-lock (:mod:`.lock`) while it runs, so a second coordinator is refused;
-point files are written by exactly one process each (the local worker that
-ran the point, or the coordinator for Dask results). A point file is
-fsynced (with its folder) before the manifest records the point as
-finished, and the manifest and summaries are replaced durably
-(:mod:`.durable`). A point whose file holds finished iterations of its
-config continues from them. Library use::
-
-    from ailc_cli.sweep import load_sweep_file, prepare_sweep, run_sweep, LocalExecutor
-    prepared = prepare_sweep(load_sweep_file("configs/sweeps/quick.yaml"), Path("outputs/quick"))
-    with LocalExecutor(2) as ex:
-        result = run_sweep(prepared, ex)
-    result.exit_code                 # 0 if every point is complete, 1 otherwise
+:func:`prepare_sweep` validates every point (:mod:`.plan`) and reconciles
+them with the manifest ``DIR/sweep.yaml`` an earlier sweep left in the
+folder: the same base (else ``--force``), points an older ailc named by
+another config hash, robot or table files edited since they were recorded,
+the ``--converge`` setting. Then it reads every point's file to tell the
+finished points from those to continue or to rerun, and returns a
+:class:`Prepared`. It reads the folder only (``--dry-run`` stops here);
+:func:`~ailc_cli.sweep.run.run_sweep` repeats it under the folder's lock
+before it writes anything.
 """
 
 from __future__ import annotations
 
-import re
-import signal
-from collections.abc import Iterable, Iterator
-from contextlib import contextmanager, suppress
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,9 +21,6 @@ from typing import Any
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from ..storage.paths import one_folder, path_state
-from .durable import fsync_dir, fsync_file, make_dirs_durably
-from .executors.base import Executor, H
-from .lock import SweepLock, coordinator_info
 from .manifest import MANIFEST, Manifest, load_manifest
 from .plan import (
     InvalidPoint,
@@ -48,14 +36,9 @@ from .plan import (
     seed_warning,
 )
 from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, check_axis_names
-from .summary import build_rows, read_point_file, write_csv, write_h5
-from .tasks import PointResult, PointTask
+from .summary import read_point_file
 
 RESUMABLE = ("running", "interrupted", "failed")
-STALE_TMP = re.compile(r"\..+\.\d+\.tmp")
-
-POLL_SECONDS = 0.5
-INTERRUPT_GRACE_SECONDS = 15.0
 
 
 def lookup(cfg: ExperimentConfig, key: str) -> Any:
@@ -444,241 +427,4 @@ def prepare_sweep(
     return Prepared(sweep_dir, manifest, points, to_run, added, dropped, invalid, warnings, resume, spec, options, plan)
 
 
-# --------------------------------------------------------------------- run
-class SweepEvents:
-    """Hooks the coordinator calls; the CLI overrides them to print. All no-ops here."""
-
-    def started(self, prepared: Prepared, executor_description: str) -> None:
-        """Before the first point is submitted."""
-
-    def point_started(self, point: Point) -> None:
-        """A point was handed to a worker."""
-
-    def point_finished(self, point: Point, result: PointResult, finished: int, total: int) -> None:
-        """A point reported back (``finished`` of ``total`` to run)."""
-
-
-@dataclass
-class SweepResult:
-    """The end state of :func:`run_sweep`."""
-
-    sweep_dir: Path
-    manifest: Manifest
-    results: list[PointResult]
-    skipped: int
-
-    @property
-    def failures(self) -> list[dict[str, Any]]:
-        """Manifest entries whose status is not ``complete``."""
-        return [e for e in self.manifest.points if e["status"] != "complete"]
-
-    @property
-    def exit_code(self) -> int:
-        """0 when every point is complete, 1 otherwise (diverged, failed, interrupted)."""
-        return 0 if not self.failures else 1
-
-
-def _task(
-    point: Point,
-    sweep_dir: Path,
-    threshold: float,
-    resume: bool,
-    ships_files: bool,
-    converge: dict[str, Any] | None = None,
-) -> PointTask:
-    path = (sweep_dir / point.file).resolve()
-    data = path.read_bytes() if resume and ships_files else None
-    return PointTask(
-        point.id,
-        point.sha256,
-        point.cfg.model_dump(mode="json"),
-        str(path),
-        threshold,
-        resume=resume,
-        data=data,
-        converge=converge,
-    )
-
-
-GUARDED_SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None)
-
-
-@contextmanager
-def _no_second_interrupt() -> Iterator[None]:
-    """Ignore Ctrl-C and SIGTERM while the manifest and summary are written after an interrupt."""
-    previous = {}
-    with suppress(ValueError):  # not the main thread: signals cannot be changed there
-        for sig in GUARDED_SIGNALS:
-            previous[sig] = signal.signal(sig, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def _holder(sweep_dir: Path) -> str:
-    """`` (process P on HOST, started T)`` from the manifest of a locked folder."""
-    c = load_manifest(sweep_dir).coordinator
-    if not c:
-        return ""
-    return f" (process {c.get('pid')} on {c.get('host')}, started {c.get('started_utc')})"
-
-
-def _make_durable(sweep_dir: Path, file: str) -> None:
-    """fsync a point file and its folder before the manifest names it finished."""
-    path = sweep_dir / file
-    if path.exists():
-        fsync_file(path)
-        fsync_dir(path.parent)
-
-
-def write_summary(sweep_dir: Path, manifest: Manifest) -> list:
-    """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files.
-
-    Both thresholds are the manifest's (``threshold``, and the sweep file's
-    ``iterations_to``); ``summary.h5`` records them as attributes.
-    """
-    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, manifest.iterations_to)
-    write_csv(rows, manifest.keys, sweep_dir / "summary.csv")
-    attrs = {
-        "threshold": manifest.threshold,
-        "iterations_to_threshold": manifest.iterations_to,
-        "base_sha256": manifest.base_sha256,
-        "base_path": manifest.base_path,
-    }
-    write_h5(rows, manifest.keys, sweep_dir / "summary.h5", attrs)
-    return rows
-
-
-def run_sweep(prepared: Prepared, executor: Executor[H], events: SweepEvents | None = None) -> SweepResult:
-    """Lock the folder, run the points of ``prepared`` that are not finished, then write the summary.
-
-    Parameters
-    ----------
-    prepared : Prepared
-        From :func:`prepare_sweep`; merged again with the folder under its
-        lock (another sweep may have finished points since), and updated in
-        place.
-    executor : Executor
-        An entered executor: :class:`~ailc_cli.sweep.executors.serial.SerialExecutor`,
-        :class:`~ailc_cli.sweep.executors.local.LocalExecutor`,
-        :class:`~ailc_cli.sweep.executors.dask_cluster.DaskExecutor` or any object
-        with the members of the protocol :class:`~ailc_cli.sweep.executors.base.Executor`.
-    events : SweepEvents, optional
-
-    Returns
-    -------
-    SweepResult
-        A ``KeyboardInterrupt`` propagates after the manifest and summary
-        were written with every finished point kept.
-
-    Raises
-    ------
-    SweepBusyError
-        Another coordinator holds the folder (nothing was written).
-    """
-    with SweepLock(prepared.sweep_dir, holder=lambda: _holder(prepared.sweep_dir)):
-        fresh = prepare_sweep(prepared.spec, prepared.sweep_dir, plan=prepared.plan, **prepared.options)
-        prepared.__dict__.update(fresh.__dict__)
-        return _run_locked(prepared, executor, events or SweepEvents())
-
-
-def _remove_stale_temporaries(sweep_dir: Path) -> None:
-    """Drop the temporary files (``.NAME.PID.tmp``) of a coordinator killed mid-write; safe under the lock."""
-    for folder in (sweep_dir, sweep_dir / "points"):
-        for p in folder.glob(".*.tmp"):
-            if STALE_TMP.fullmatch(p.name):
-                p.unlink(missing_ok=True)
-
-
-def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) -> SweepResult:
-    sweep_dir, manifest = prepared.sweep_dir, prepared.manifest
-    make_dirs_durably(sweep_dir / "points")
-    _remove_stale_temporaries(sweep_dir)
-    manifest.coordinator = coordinator_info()
-    manifest.save(sweep_dir)
-    queue = list(prepared.to_run)
-    total = len(queue)
-    inflight: dict[H, tuple[Point, PointTask]] = {}
-    results: list[PointResult] = []
-    ships = bool(getattr(executor, "ships_files", False))  # executors written before the protocol may lack it
-    events.started(prepared, executor.description)
-
-    def record(point: Point, result: PointResult) -> None:
-        _make_durable(sweep_dir, point.file)
-        manifest.set_status(
-            point.id,
-            result.status,
-            result.message,
-            iterations_completed=result.iterations_completed,
-            wall_time=round(result.wall_time, 3),
-            worker=result.worker,
-            resumed_from=result.resumed_from,
-        )
-        results.append(result)
-        events.point_finished(point, result, len(results), total)
-
-    try:
-        while queue or inflight:
-            submitted = False
-            while queue and len(inflight) < executor.capacity:
-                point = queue.pop(0)
-                task = _task(
-                    point,
-                    sweep_dir,
-                    manifest.threshold,
-                    point.id in prepared.resume,
-                    ships,
-                    manifest.definition.get("converge"),
-                )
-                inflight[executor.submit(task)] = (point, task)
-                manifest.set_status(point.id, "running", "")
-                events.point_started(point)
-                submitted = True
-            if submitted:
-                manifest.save(sweep_dir)
-            done = executor.wait(list(inflight), POLL_SECONDS)
-            for handle in done:
-                point, task = inflight.pop(handle)
-                try:
-                    result = executor.collect(handle, task)
-                except Exception as exc:  # e.g. the file could not be written
-                    result = PointResult(point.id, "failed", f"{type(exc).__name__}: {exc}")
-                record(point, result)
-            if done:
-                manifest.save(sweep_dir)
-    except KeyboardInterrupt:
-        with _no_second_interrupt():
-            finished = executor.interrupt(list(inflight), INTERRUPT_GRACE_SECONDS)
-            for handle in finished:
-                point, task = inflight.pop(handle)
-                try:
-                    record(point, executor.collect(handle, task))
-                except Exception as exc:
-                    record(point, PointResult(point.id, "interrupted", f"{type(exc).__name__}: {exc}"))
-            for point, _ in inflight.values():
-                manifest.set_status(point.id, "interrupted", "the sweep was interrupted before this point finished")
-            for point in queue:
-                manifest.set_status(point.id, "pending", "not started: the sweep was interrupted")
-            for e in manifest.points:  # a point caught between its submission and the bookkeeping
-                if e["status"] == "running":
-                    e.update(status="interrupted", message="the sweep was interrupted before this point finished")
-        raise
-    finally:
-        with _no_second_interrupt():
-            manifest.save(sweep_dir)
-            write_summary(sweep_dir, manifest)
-    return SweepResult(sweep_dir, manifest, results, prepared.done)
-
-
-__all__ = [
-    "Prepared",
-    "SweepEvents",
-    "SweepResult",
-    "lookup",
-    "point_values",
-    "prepare_sweep",
-    "run_sweep",
-    "write_summary",
-]
+__all__ = ["Prepared", "lookup", "point_values", "prepare_sweep", "recorded_values"]
