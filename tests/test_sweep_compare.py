@@ -25,7 +25,8 @@ from ailc_cli.cli import app
 from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_sweep
 from ailc_cli.sweep.plan import plan_sweep
 from ailc_cli.sweep.spec import SweepError, load_sweep_file
-from ailc_cli.sweep.summary import iterations_to, read_summary
+from ailc_cli.sweep.summary_columns import iterations_to
+from ailc_cli.sweep.summary_table import read_summary
 
 runner = CliRunner()
 SHORT = {"simulation.T": 0.3, "simulation.t_settle": 0.1, "simulation.iterations": 2}

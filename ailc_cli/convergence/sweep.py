@@ -16,8 +16,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..errors import AilcUserError, ResultsFileError
 from .store import load_convergence
 from .trust import final_row
@@ -71,7 +69,7 @@ def settle_converge(manifest: Any, existing: Any, converge: dict[str, Any] | Non
 def execute_study_point(task: Any) -> Any:
     """Run one point's study (the local pool route): levels one after the other in this worker."""
     from ..storage.results import load_results
-    from ..sweep.summary import final_values, first_below
+    from ..sweep.summary_columns import final_values, headline_first_below
     from ..sweep.tasks import PointResult, _failed, _worker_name, task_config
     from .levels import study_levels
     from .study import level_state, run_study
@@ -95,7 +93,7 @@ def execute_study_point(task: Any) -> Any:
         msg,
         its,
         final_values(metrics) if its else {},
-        first_below(metrics.get("int_ephi_sq", np.empty((0,))), task.threshold),
+        headline_first_below(metrics, task.threshold),
         time.perf_counter() - start,
         _worker_name(),
     )

@@ -692,7 +692,7 @@ def _write_csv_files(folder: Path, data: RunData, extras: _Extras, js: list[int]
 
 # ---------------------------------------------------------------------- sweeps
 def _export_sweep(folder: Path, fmt: str, target: Path, overwrite: bool) -> Export:
-    from ..sweep.summary import read_summary
+    from ..sweep.summary_table import read_summary
 
     table = read_summary(folder / "summary.h5")
     _check_not_source(target, folder / "summary.h5")

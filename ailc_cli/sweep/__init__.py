@@ -16,7 +16,7 @@ from .plan import Point, make_plan, plan_sweep
 from .prepare import Prepared, prepare_sweep
 from .run import SweepEvents, SweepResult, run_sweep, write_summary
 from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
-from .summary import read_summary
+from .summary_table import read_summary
 
 __all__ = [
     "Executor",

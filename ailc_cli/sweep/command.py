@@ -34,6 +34,7 @@ from .plan import Point, format_values
 from .prepare import Prepared, prepare_sweep
 from .run import SweepEvents, run_sweep
 from .spec import SweepError, is_sweep_file, parse_threshold, spec_from_dict, spec_from_options
+from .summary_columns import FIRST_BELOW, HEADLINE_LABEL, HEADLINE_METRIC
 from .tasks import PointResult
 
 console = Console(highlight=False)
@@ -41,13 +42,14 @@ err_console = Console(stderr=True, highlight=False)
 
 
 def _headline(final: dict[str, float]) -> str:
+    """A finished point's line: its settled error (max over joints) and the headline metric (sum over joints)."""
     e = [v for k, v in final.items() if k.startswith("sup_abs_e_settled_j")]
-    q = [v for k, v in final.items() if k.startswith("int_ephi_sq_j")]
+    q = [v for k, v in final.items() if k.startswith(f"{HEADLINE_METRIC}_j")]
     parts = []
     if e:
         parts.append(f"sup|e| t>=t_settle {max(e):.3e}")
     if q:
-        parts.append(f"int ephi^2 {sum(q):.3e}")
+        parts.append(f"{HEADLINE_LABEL} {sum(q):.3e}")
     return "  ".join(parts)
 
 
@@ -256,7 +258,7 @@ def sweep_command(
         str | None,
         typer.Option(
             "--threshold",
-            help="Threshold on int ephi^2 (summed over joints) for first_iter_int_ephi_sq_below "
+            help=f"Threshold on {HEADLINE_LABEL} (summed over joints) for {FIRST_BELOW} "
             "[default: the sweep file's, else 1e-5].",
             show_default=False,
         ),

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .summary import Row
+from .summary_table import Row
 
 #: (metric, label, units) of the comparison, each reduced over joints by max.
 NUMBERS = (

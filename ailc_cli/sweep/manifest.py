@@ -33,7 +33,8 @@ import yaml
 
 from ..storage.provenance import utc_now
 from .durable import atomic_write_bytes
-from .spec import DEFAULT_ITERATIONS_TO, SweepError, variant_keys
+from .spec import SweepError, variant_keys
+from .summary_columns import DEFAULT_ITERATIONS_TO
 
 MANIFEST = "sweep.yaml"
 FORMAT_VERSION = 1

@@ -35,8 +35,9 @@ from .plan import (
     point_inputs,
     seed_warning,
 )
-from .spec import DEFAULT_THRESHOLD, Repeat, SweepError, SweepSpec, check_axis_names
-from .summary import read_point_file
+from .spec import Repeat, SweepError, SweepSpec, check_axis_names
+from .summary_columns import DEFAULT_THRESHOLD
+from .summary_table import read_point_file
 
 RESUMABLE = ("running", "interrupted", "failed")
 
@@ -296,7 +297,7 @@ def prepare_sweep(
         Run the valid points when some are invalid instead of refusing.
     threshold : float, optional
         Of ``first_iter_int_ephi_sq_below``; default: the spec's, the
-        manifest's, then :data:`~ailc_cli.sweep.spec.DEFAULT_THRESHOLD`.
+        manifest's, then :data:`~ailc_cli.sweep.summary_columns.DEFAULT_THRESHOLD`.
     plan : Plan, optional
         The validated points of ``spec`` from an earlier call (not validated again).
     converge : dict, optional

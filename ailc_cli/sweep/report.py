@@ -32,7 +32,8 @@ import numpy as np
 from ..errors import AilcUserError
 from .manifest import Manifest, load_manifest
 from .plan import format_values
-from .summary import FIRST_BELOW, Row, build_rows
+from .summary_columns import FIRST_BELOW
+from .summary_table import Row, build_rows
 
 MAX_LINES = 8
 MAX_PAIRS = 6

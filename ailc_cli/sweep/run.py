@@ -33,7 +33,7 @@ from .lock import SweepLock, coordinator_info
 from .manifest import Manifest, load_manifest
 from .plan import Point
 from .prepare import Prepared, prepare_sweep
-from .summary import build_rows, write_csv, write_h5
+from .summary_table import build_rows, write_csv, write_h5
 from .tasks import PointResult, PointTask
 
 STALE_TMP = re.compile(r"\..+\.\d+\.tmp")

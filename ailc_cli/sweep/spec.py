@@ -49,13 +49,11 @@ from pydantic import ConfigDict, Field, ValidationError, field_validator
 from ..config.loader import format_location, parse_override, read_yaml
 from ..config.schema import NumbersNotBooleans
 from ..errors import AilcUserError
+from .summary_columns import FIRST_BELOW, column_clash
 
 SEED_KEY = "initial_conditions.random.seed"
 #: Config keys whose value names a file: relative to the sweep file in ``set``, ``grid``, ``zip`` and variants.
 PATH_KEYS = ("reference.path", "plant.from")
-DEFAULT_THRESHOLD = 1.0e-5
-#: B5: ``iterations_to`` counts iterations until every joint's settled error is below this, rad.
-DEFAULT_ITERATIONS_TO = 1.0e-3
 
 
 class SweepError(AilcUserError):
@@ -141,9 +139,7 @@ class SweepSpec(NumbersNotBooleans):
         None, description="a count, or {seeds: [...]}: one copy of every point per initial_conditions.random.seed"
     )
     output: str | None = Field(None, description="the sweep folder, relative to this file (ailc sweep -o overrides)")
-    threshold: Threshold | None = Field(
-        None, description="threshold of first_iter_int_ephi_sq_below (sum over joints); default 1e-5"
-    )
+    threshold: Threshold | None = Field(None, description=f"threshold of {FIRST_BELOW} (sum over joints); default 1e-5")
     iterations_to: Threshold | None = Field(
         None, description="threshold (rad) of iterations_to, the first iteration settled below it; default 1e-3"
     )
@@ -314,7 +310,6 @@ def check_axis_names(axes: dict[str, dict[str, dict[str, Any]]], keys: Iterable[
     ------
     SweepError
     """
-    from .summary import column_clash  # the summary's columns; that module imports this one
 
     keys = list(keys)
     for axis, variants in axes.items():

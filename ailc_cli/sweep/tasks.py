@@ -31,13 +31,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..config.loader import config_hash, load_config
 from ..config.schema import ExperimentConfig
 from ..errors import AilcUserError
 from .durable import atomic_write_bytes
-from .summary import final_values, first_below, read_point_file
+from .summary_columns import final_values, headline_first_below
+from .summary_table import read_point_file
 
 
 @dataclass
@@ -152,7 +151,7 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
         message,
         its,
         final_values(metrics) if its else {},
-        first_below(metrics.get("int_ephi_sq", np.empty((0,))), task.threshold),
+        headline_first_below(metrics, task.threshold),
         time.perf_counter() - start,
         _worker_name(),
         resumed_from,

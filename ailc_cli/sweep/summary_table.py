@@ -1,19 +1,14 @@
-"""Point files as table rows: final-iteration metrics, ``summary.csv`` and ``summary.h5``.
+"""The sweep's summary table: point files as rows, written to ``summary.csv`` and ``summary.h5``, and read back.
 
 One row per point, columns in this order: ``point_id``, the point's variant
 of every axis (sweeps with ``axes``, one column per axis), every swept key,
 ``status``, ``message``, ``iterations_completed``,
 ``first_iter_int_ephi_sq_below``, ``iterations_to``, then the final-iteration value of every
 metric of :data:`ailc_cli.metrics.METRICS` (per joint as ``<metric>_j1``,
-``<metric>_j2``; one value per iteration as ``<metric>``), then ``file``.
+``<metric>_j2``; one value per iteration as ``<metric>``), then ``file``
+(the columns and their values: :mod:`.summary_columns`).
 
-``first_iter_int_ephi_sq_below`` is the first iteration (1-based) at which
-``int_ephi_sq`` summed over the joints is below the threshold, ``-1`` if it
-never is. ``iterations_to`` (spec B5, comparable across controller kinds)
-is the first iteration whose ``sup_abs_e_settled`` is below its threshold
-on every joint (the sweep file's ``iterations_to``, recorded in the
-manifest; default 1e-3 rad, :data:`~ailc_cli.sweep.spec.DEFAULT_ITERATIONS_TO`),
-``-1`` if none is. ``summary.h5`` holds the same table as one dataset per column
+``summary.h5`` holds the same table as one dataset per column
 under ``/table`` (attribute ``columns`` gives the order; ``threshold`` and
 ``iterations_to_threshold`` the thresholds used) and the metrics of
 every iteration under ``/metrics/<name>``, shape (P, J, n) or (P, J),
@@ -25,7 +20,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,69 +33,17 @@ from ..metrics import METRICS
 from ..storage.provenance import utc_now
 from ..storage.results import open_results
 from .durable import atomic_write_bytes, replace_durably, temporary_name
-from .spec import DEFAULT_ITERATIONS_TO
+from .summary_columns import (
+    DEFAULT_ITERATIONS_TO,
+    FIRST_BELOW,
+    FIXED_COLUMNS,
+    ITERATIONS_TO,
+    final_values,
+    headline_first_below,
+    iterations_to,
+)
 
-FIRST_BELOW = "first_iter_int_ephi_sq_below"
-ITERATIONS_TO = "iterations_to"
 FINISHED = ("complete", "diverged")
-#: The columns of every summary besides the axes, the swept keys and the metrics.
-FIXED_COLUMNS = ("point_id", "status", "message", "iterations_completed", FIRST_BELOW, ITERATIONS_TO, "file")
-#: A metric's column: ``<metric>``, ``<metric>_j1``, and a study's ``<metric>_ext_j1``, ``_gci``, ``_verdict``.
-METRIC_COLUMN = re.compile(rf"({'|'.join(map(re.escape, METRICS))})(_ext|_gci|_verdict)?(_j\d+)?")
-
-
-def column_clash(name: str, keys: Iterable[str]) -> str | None:
-    """The summary column an axis named ``name`` would collide with (``None`` when it is free).
-
-    Parameters
-    ----------
-    name : str
-        An axis name (the summary gives every axis a column).
-    keys : iterable of str
-        The swept keys, each a column too.
-    """
-    if name in FIXED_COLUMNS:
-        return f"the summary column '{name}'"
-    if name in set(keys):
-        return f"the swept key '{name}'"
-    if METRIC_COLUMN.fullmatch(name):
-        return f"the metric column '{name}'"
-    return None
-
-
-def first_below(int_ephi_sq: np.ndarray, threshold: float) -> int:
-    """First iteration (1-based) whose ``int_ephi_sq`` summed over joints is below ``threshold``; -1 if none."""
-    arr = np.asarray(int_ephi_sq, dtype=float)
-    if arr.size == 0:
-        return -1
-    total = arr.reshape(arr.shape[0], -1).sum(axis=1)
-    hits = np.flatnonzero(total < threshold)
-    return int(hits[0]) + 1 if hits.size else -1
-
-
-def iterations_to(sup_abs_e_settled: np.ndarray, threshold: float) -> int:
-    """B5: the first iteration (1-based) whose settled error is below ``threshold`` on every joint; -1 if none."""
-    arr = np.asarray(sup_abs_e_settled, dtype=float)
-    if arr.size == 0:
-        return -1
-    hits = np.flatnonzero(np.all(arr.reshape(arr.shape[0], -1) < threshold, axis=1))
-    return int(hits[0]) + 1 if hits.size else -1
-
-
-def final_values(metrics: dict[str, np.ndarray]) -> dict[str, float]:
-    """Final-iteration values of the metrics the point has, as flat columns (``<m>_j1``... or ``<m>``)."""
-    out: dict[str, float] = {}
-    # only the metrics the point has (a kind's own metrics are absent from another kind's run);
-    # the table's other columns are filled with NaN by _fill_missing_columns
-    for name in (n for n in METRICS if n in metrics):
-        arr = np.asarray(metrics[name], dtype=float)
-        if arr.ndim == 2:
-            last = arr[-1] if arr.shape[0] else np.full(arr.shape[1], np.nan)
-            for i, v in enumerate(last):
-                out[f"{name}_j{i + 1}"] = float(v)
-        else:
-            out[name] = float(arr[-1]) if arr.size else float("nan")
-    return out
 
 
 @dataclass
@@ -221,7 +163,7 @@ def build_rows(
                 status,
                 message,
                 its,
-                first_below(metrics.get("int_ephi_sq", np.empty((0,))), threshold),
+                headline_first_below(metrics, threshold),
                 final,
                 e["file"],
                 metrics,
