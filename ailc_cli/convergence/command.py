@@ -20,7 +20,8 @@ from rich.table import Table
 from ..config.schema import ExperimentConfig
 from ..metrics import METRICS, run_columns
 from ..storage.results import load_results
-from .levels import levels_dir
+from .levels import levels_dir, study_levels
+from .pool import default_workers
 from .store import ConvergenceData, load_convergence
 from .study import run_study
 from .trust import Mark, final_row, marks
@@ -159,9 +160,6 @@ def converge_command(
     Raises ``typer.Exit(1)`` when a level did not complete; a ``KeyboardInterrupt``
     propagates (exit 130) after a hint on how to resume.
     """
-    from ..sweep.executors import default_workers
-    from .levels import study_levels
-
     levels = 3 if levels is None else levels
     ratio = 2.0 if ratio is None else ratio
     workers = min(levels, default_workers()) if workers is None else workers

@@ -46,6 +46,7 @@ from ..errors import AilcUserError, OutputExistsError, ResultsFileError
 from ..storage.paths import TEMPORARY_BYTES, check_name_length
 from ..storage.results import open_results
 from .levels import Level, levels_dir, study_levels
+from .pool import init_worker_signals, pinned_threads, run_interruptible
 from .richardson import Analysis, analyse
 from .store import StudyInfo, write_convergence
 
@@ -133,6 +134,8 @@ class LevelOutcome:
 
 def execute_level(task: LevelTask, on_iteration=None) -> LevelOutcome:
     """Run (or continue) one level and write its results file."""
+    # deferred: the experiment loads numba and the engine, which only a process running a level needs
+    # (not ailc report, which reads studies, nor ailc --version)
     from ..experiment import run_experiment
 
     cfg = load_config(data=task.config, check=False)
@@ -155,40 +158,8 @@ def execute_level(task: LevelTask, on_iteration=None) -> LevelOutcome:
     )
 
 
-DEBOUNCE_SECONDS = 0.5
-_state = {"last_raise": float("-inf"), "in_level": False}
-
-
-def _on_signal(signum, frame) -> None:
-    """SIGINT or SIGTERM in a level's worker: interrupt the level (its file is marked ``interrupted``).
-
-    A second signal within :data:`DEBOUNCE_SECONDS` (the terminal's Ctrl-C and
-    the coordinator's SIGINT both arrive) is ignored, so it cannot break the
-    write that marks the file; a later one raises again (the first may have
-    landed in a finalizer, where Python ignores exceptions). An idle worker
-    ignores SIGINT (the coordinator shuts the pool down) and exits on SIGTERM.
-    """
-    if not _state["in_level"]:
-        if signum == signal.SIGTERM:
-            raise SystemExit(128 + signum)
-        return
-    now = time.monotonic()
-    if now - _state["last_raise"] > DEBOUNCE_SECONDS:
-        _state["last_raise"] = now
-        raise KeyboardInterrupt
-
-
 def _pool_execute_level(task: LevelTask) -> LevelOutcome:
-    _state["in_level"] = True
-    try:
-        return execute_level(task)
-    finally:
-        _state["in_level"] = False
-
-
-def _init_worker() -> None:
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    return run_interruptible(execute_level, task)
 
 
 def _task(level: Level, resume: bool) -> LevelTask:
@@ -197,10 +168,10 @@ def _task(level: Level, resume: bool) -> LevelTask:
 
 def _execute_in_pool(tasks: list[LevelTask], workers: int, on_level: Callable[[LevelOutcome], None]) -> None:
     """Run ``tasks`` in a pool of spawned processes (finest first: it takes longest)."""
-    from ..sweep.executors.local import pinned_threads
-
     with pinned_threads():
-        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker)
+        pool = cf.ProcessPoolExecutor(
+            max_workers=workers, mp_context=mp.get_context("spawn"), initializer=init_worker_signals
+        )
         futures = {pool.submit(_pool_execute_level, t): t for t in sorted(tasks, key=lambda t: -t.index)}
         try:
             for fut in cf.as_completed(futures):
@@ -217,7 +188,7 @@ def _execute_in_pool(tasks: list[LevelTask], workers: int, on_level: Callable[[L
                 pool.shutdown(wait=True, cancel_futures=True)
                 raise
             # Every worker gets a SIGINT from here at once (the coordinator alone may have been signalled; one
-            # that also got the terminal's ignores the second, see _on_signal), and again every second while
+            # that also got the terminal's ignores the second, see .pool), and again every second while
             # levels still run (a first one may have been swallowed); then they have marked their files.
             for fut in futures:
                 fut.cancel()  # levels not started yet stay missing

@@ -28,6 +28,7 @@ from rich.text import Text
 from ..config.loader import parse_override, read_yaml
 from ..interrupts import sigterm_as_keyboard_interrupt
 from ..storage.paths import one_folder
+from .converge import converge_setting
 from .estimate import estimate
 from .executors import ExecutorKind, default_workers, make_executor
 from .plan import Point, format_values
@@ -298,8 +299,6 @@ def sweep_command(
         sweep_dir = output or (Path(spec.output) if spec.output else Path("outputs") / "sweeps" / target.stem)
     if resume is not None and output is not None and output != resume:
         raise SweepError("--resume DIR and -o name different directories. Fix: give only --resume DIR.")
-
-    from ..convergence.sweep import converge_setting
 
     study = converge_setting(converge, levels, ratio)
     if resume is not None and study is not None:

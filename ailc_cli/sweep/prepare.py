@@ -21,6 +21,7 @@ from typing import Any
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from ..storage.paths import one_folder, path_state
+from .converge import settle_converge
 from .manifest import MANIFEST, Manifest, load_manifest
 from .plan import (
     InvalidPoint,
@@ -302,7 +303,7 @@ def prepare_sweep(
         The validated points of ``spec`` from an earlier call (not validated again).
     converge : dict, optional
         ``{levels, ratio}``: every point is a convergence study
-        (:mod:`ailc_cli.convergence.sweep`); recorded in the manifest.
+        (:mod:`.converge`); recorded in the manifest.
 
     Raises
     ------
@@ -390,8 +391,6 @@ def prepare_sweep(
                 added += 1
         if existing is not None and old is None:
             dropped = len(existing.ids() - set(points))
-    from ..convergence.sweep import settle_converge
-
     settle_converge(manifest, existing, converge, resuming=spec is None)
     axes = manifest.definition.get("axes") or {}
     check_axis_names(axes, manifest.keys)  # also against the keys of earlier sweeps in this folder

@@ -32,6 +32,7 @@ from ..errors import ResultsFileError
 from ..metrics import METRICS
 from ..storage.provenance import utc_now
 from ..storage.results import open_results
+from .converge import study_columns
 from .durable import atomic_write_bytes, replace_durably, temporary_name
 from .summary_columns import (
     DEFAULT_ITERATIONS_TO,
@@ -153,8 +154,6 @@ def build_rows(
             its, metrics = 0, {}
         final: dict[str, Any] = final_values(metrics)
         if pf.usable:  # a convergence study's extrapolated values, GCIs and verdicts (ailc sweep --converge)
-            from ..convergence.sweep import study_columns
-
             final.update(study_columns(sweep_dir / e["file"]))
         rows.append(
             Row(

@@ -33,7 +33,10 @@ from typing import Any
 
 from ..config.loader import config_hash, load_config
 from ..config.schema import ExperimentConfig
+from ..convergence.levels import study_levels
+from ..convergence.study import level_state, run_study
 from ..errors import AilcUserError
+from ..storage.results import load_results
 from .durable import atomic_write_bytes
 from .summary_columns import final_values, headline_first_below
 from .summary_table import read_point_file
@@ -60,7 +63,7 @@ class PointTask:
         cannot read the coordinator's disk).
     converge : dict, optional
         ``{levels, ratio}`` of ``--converge``: the point is a convergence study
-        (:func:`ailc_cli.convergence.sweep.execute_study_point`).
+        (:func:`execute_study_point`).
     """
 
     id: str
@@ -127,6 +130,8 @@ def _failed(task: PointTask, exc: BaseException, start: float) -> PointResult:
 
 def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
     """Run (or continue) the point into ``path`` and summarise the file it leaves."""
+    # deferred: the experiment loads numba and the engine, which only a worker running a point needs
+    # (not ailc --version, ailc report DIR or a dry run, which import the sweep)
     from ..experiment import run_experiment
 
     cfg = task_config(task)
@@ -165,14 +170,40 @@ def execute_point(task: PointTask) -> PointResult:
     ``interrupted``; any other exception becomes a ``failed`` result.
     """
     if task.converge:
-        from ..convergence.sweep import execute_study_point
-
         return execute_study_point(task)
     start = time.perf_counter()
     try:
         return _run_file(task, Path(task.path), start)
     except Exception as exc:  # a point that raises must not stop the sweep
         return _failed(task, exc, start)
+
+
+def execute_study_point(task: PointTask) -> PointResult:
+    """Run one point's convergence study (``--converge``, local pool route): its levels one after the other here."""
+    start = time.perf_counter()
+    setting = task.converge or {}
+    try:
+        cfg = task_config(task)
+        out = Path(task.path)
+        lv = study_levels(cfg, out, setting["levels"], setting["ratio"])
+        out.unlink(missing_ok=True)  # only a finished study makes it, and finished points are not rerun
+        states = [("missing" if s in ("foreign", "corrupt") else s) for s in (level_state(x) for x in lv)]
+        study = run_study(cfg, out, levels=len(lv), ratio=setting["ratio"], states=states)
+        metrics = {k: v for k, v in load_results(out).metrics.items() if k != "wall_time"}
+    except Exception as exc:  # a point that raises must not stop the sweep
+        return _failed(task, exc, start)
+    msg = "" if study.complete else "convergence study incomplete: levels " + ", ".join(study.info.level_status)
+    its = int(next(iter(metrics.values())).shape[0]) if metrics else 0
+    return PointResult(
+        task.id,
+        study.status,
+        msg,
+        its,
+        final_values(metrics) if its else {},
+        headline_first_below(metrics, task.threshold),
+        time.perf_counter() - start,
+        _worker_name(),
+    )
 
 
 @dataclass

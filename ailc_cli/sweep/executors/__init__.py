@@ -14,9 +14,10 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Any
 
+from ...convergence.pool import default_workers
 from .base import Executor, H, interrupted_result
 from .dask_cluster import DaskExecutor
-from .local import LocalExecutor, default_workers
+from .local import LocalExecutor
 from .serial import SerialExecutor
 
 

@@ -11,7 +11,9 @@ the variables are set in the environment the workers are spawned with, so
 they hold before numpy loads its BLAS. On Linux each worker asks the kernel
 to kill it when its coordinator dies (``PR_SET_PDEATHSIG``): a coordinator
 killed with ``kill -9`` leaves no orphan still writing a point file that
-the resumed sweep would then write too.
+the resumed sweep would then write too. A worker takes Ctrl-C and SIGTERM
+as :mod:`ailc_cli.convergence.pool` says (the pool helpers a study's level
+pool shares).
 """
 
 from __future__ import annotations
@@ -22,52 +24,14 @@ import multiprocessing as mp
 import os
 import signal
 import sys
-import time
-from collections.abc import Iterator
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
 from types import TracebackType
 
+from ...convergence.pool import THREAD_VARS, init_worker_signals, pinned_threads, run_interruptible
 from ..tasks import PointResult, PointTask, execute_point
 from .base import interrupted_result
 
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
-
-
-def default_workers() -> int:
-    """Cores this process may use (affinity-aware where the OS tells)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return max(1, os.cpu_count() or 1)
-
-
 # ------------------------------------------------------------ worker side
-_IN_POINT = False
-_LAST_RAISE = float("-inf")
-DEBOUNCE_SECONDS = 0.5
-
-
-def _on_signal(signum: int, frame) -> None:
-    """Ctrl-C or SIGTERM in a worker: interrupt the running point; when idle, ignore
-    SIGINT (the coordinator decides) and exit on SIGTERM.
-
-    A second signal within :data:`DEBOUNCE_SECONDS` is ignored, so that the
-    terminal's SIGINT and the coordinator's do not break the write that marks
-    the file ``interrupted``; a later one raises again (the first may have
-    been swallowed by a finalizer, where Python ignores exceptions).
-    """
-    global _LAST_RAISE
-    if _IN_POINT:
-        now = time.monotonic()
-        if now - _LAST_RAISE > DEBOUNCE_SECONDS:
-            _LAST_RAISE = now
-            raise KeyboardInterrupt
-        return
-    if signum == signal.SIGTERM:
-        raise SystemExit(128 + signum)
-
-
 PR_SET_PDEATHSIG = 1
 
 
@@ -91,34 +55,13 @@ def die_with_parent(parent_pid: int) -> None:
 def _init_worker(parent_pid: int | None = None) -> None:
     for name in THREAD_VARS:
         os.environ[name] = "1"
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    init_worker_signals()
     if parent_pid is not None:
         die_with_parent(parent_pid)
 
 
 def _pool_execute(task: PointTask) -> PointResult:
-    global _IN_POINT
-    _IN_POINT = True
-    try:
-        return execute_point(task)
-    finally:
-        _IN_POINT = False
-
-
-@contextmanager
-def pinned_threads() -> Iterator[None]:
-    """Set :data:`THREAD_VARS` to 1 in this process's environment, restoring them after."""
-    saved = {k: os.environ.get(k) for k in THREAD_VARS}
-    os.environ.update({k: "1" for k in THREAD_VARS})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    return run_interruptible(execute_point, task)
 
 
 # ------------------------------------------------------------- local pool

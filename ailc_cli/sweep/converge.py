@@ -1,9 +1,10 @@
-"""``ailc sweep --converge``: each point's convergence study, and the summary's study columns.
+"""``ailc sweep --converge``: the setting of the points' convergence studies, and the summary's study columns.
 
 The sweep keeps its design (one results file per point, named by the point's
 config hash, written by the worker that ran it). With ``--converge`` that
 file is the point's study file (:func:`~ailc_cli.convergence.study.run_study`),
-whose level files live in ``points/<id>.levels/``. The setting is recorded in
+whose level files live in ``points/<id>.levels/``; a worker runs it with
+:func:`~ailc_cli.sweep.tasks.execute_study_point`. The setting is recorded in
 the manifest's ``definition.converge`` (``{levels, ratio}``), so that
 ``--resume DIR`` continues the same studies, and a directory is never mixed:
 its points are all studies with one setting, or all plain runs.
@@ -12,19 +13,18 @@ its points are all studies with one setting, or all plain runs.
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 from typing import Any
 
+from ..convergence.levels import MAX_LEVELS
+from ..convergence.store import load_convergence
+from ..convergence.trust import final_row
 from ..errors import AilcUserError, ResultsFileError
-from .store import load_convergence
-from .trust import final_row
+from ..metrics import METRICS
 
 
 def converge_setting(converge: bool, levels: int | None, ratio: float | None) -> dict[str, Any] | None:
     """The manifest's record of ``--converge [--levels L] [--ratio r]`` (``None`` without ``--converge``)."""
-    from .levels import MAX_LEVELS
-
     if not converge:
         if levels is not None or ratio is not None:
             raise AilcUserError(
@@ -66,39 +66,6 @@ def settle_converge(manifest: Any, existing: Any, converge: dict[str, Any] | Non
     manifest.definition["converge"] = converge
 
 
-def execute_study_point(task: Any) -> Any:
-    """Run one point's study (the local pool route): levels one after the other in this worker."""
-    from ..storage.results import load_results
-    from ..sweep.summary_columns import final_values, headline_first_below
-    from ..sweep.tasks import PointResult, _failed, _worker_name, task_config
-    from .levels import study_levels
-    from .study import level_state, run_study
-
-    start = time.perf_counter()
-    try:
-        cfg = task_config(task)
-        out = Path(task.path)
-        lv = study_levels(cfg, out, task.converge["levels"], task.converge["ratio"])
-        out.unlink(missing_ok=True)  # only a finished study makes it, and finished points are not rerun
-        states = [("missing" if s in ("foreign", "corrupt") else s) for s in (level_state(x) for x in lv)]
-        study = run_study(cfg, out, levels=len(lv), ratio=task.converge["ratio"], states=states)
-        metrics = {k: v for k, v in load_results(out).metrics.items() if k != "wall_time"}
-    except Exception as exc:  # a point that raises must not stop the sweep
-        return _failed(task, exc, start)
-    msg = "" if study.complete else "convergence study incomplete: levels " + ", ".join(study.info.level_status)
-    its = int(next(iter(metrics.values())).shape[0]) if metrics else 0
-    return PointResult(
-        task.id,
-        study.status,
-        msg,
-        its,
-        final_values(metrics) if its else {},
-        headline_first_below(metrics, task.threshold),
-        time.perf_counter() - start,
-        _worker_name(),
-    )
-
-
 def study_columns(path: Path) -> dict[str, Any]:
     """Summary columns of a point's study: per metric (and joint) the extrapolated value, GCI and verdict.
 
@@ -112,8 +79,6 @@ def study_columns(path: Path) -> dict[str, Any]:
         return {}
     if conv is None:
         return {}
-    from ..metrics import METRICS
-
     out: dict[str, Any] = {}
     names = [k for k in METRICS if k in conv.metrics] + [k for k in conv.metrics if k not in METRICS]
     for name in names:
