@@ -18,8 +18,8 @@ from ailc_cli import run_experiment
 from ailc_cli.report import ReportError, default_out_dir, write_report
 from ailc_cli.report.context import RunView
 from ailc_cli.report.figures import FIGURES
+from ailc_cli.report.page import table_markdown
 from ailc_cli.report.style import save_figure
-from ailc_cli.report.summary import table_markdown
 from ailc_cli.report.tables import METRIC_COLUMNS, metrics_table
 from ailc_cli.storage.results import load_results
 

@@ -10,7 +10,7 @@ from conftest import ROOT
 from html_helpers import check_page
 
 from ailc_cli.report.compare import write_compare
-from ailc_cli.report.summary import inline_html
+from ailc_cli.report.page import inline_html
 from ailc_cli.sweep.report import report_sweep
 
 SWEEP = ROOT / "tests" / "fixtures" / "sweep-main-aa824c1"

@@ -6,7 +6,7 @@ import base64
 from html.parser import HTMLParser
 from importlib import resources
 
-from ailc_cli.report.summary import FigureEntry, ReportDoc, Section, render_html, render_markdown
+from ailc_cli.report.page import FigureEntry, ReportDoc, Section, render_html, render_markdown
 from ailc_cli.report.tables import Table
 
 PNG = b"\x89PNG\r\n\x1a\n" + bytes(range(256))

@@ -16,8 +16,8 @@ from ..storage.results import RunData, load_results
 from . import diverged
 from .context import ReportError, RunView
 from .figures import FIGURES
+from .page import FigureEntry, ReportDoc, Section, render_html, render_markdown
 from .style import DEFAULT_DPI, FORMATS, png_bytes, save_figure
-from .summary import FigureEntry, ReportDoc, Section, render_html, render_markdown
 from .tables import metrics_csv, metrics_table, provenance_table, settings_table
 
 MIN_DPI, MAX_DPI = 150, 1200
@@ -103,7 +103,7 @@ def prepare_out_dir(out_dir: Path) -> Path:
 
 
 def build_doc(view: RunView, K: int | None, figures: list[FigureEntry], csv_name: str) -> ReportDoc:
-    """The report page of one run (see :mod:`ailc_cli.report.summary`)."""
+    """The report page of one run (see :mod:`ailc_cli.report.page`)."""
     a = view.data.attrs
     intro = (
         f"Results file {view.data.path}: {view.J} finished iteration{'s' if view.J != 1 else ''} of "

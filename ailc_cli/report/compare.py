@@ -38,8 +38,8 @@ from ..storage.results import RunData, load_results
 from .build import check_dpi, check_format, prepare_out_dir
 from .context import ReportError, RunView
 from .figures import CONVERGENCE, LABELS, ZERO_NOTE, iteration_axis, log_axis, mark_zeros
+from .page import FigureEntry, ReportDoc, Section, render_html, render_markdown
 from .style import DEFAULT_DPI, add_caption, figure_legend, new_figure, png_bytes, save_figure, series, style
-from .summary import FigureEntry, ReportDoc, Section, render_html, render_markdown
 from .tables import Table
 
 

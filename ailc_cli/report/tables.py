@@ -1,7 +1,7 @@
 """The report's tables as plain data: metrics, provenance, settings.
 
 A :class:`Table` is headers, rows of already formatted strings, and notes;
-:mod:`ailc_cli.report.summary` renders it as Markdown or HTML and the CLI as
+:mod:`ailc_cli.report.page` renders it as Markdown or HTML and the CLI as
 a terminal table, so all three show the same numbers. Values come from the
 results file only.
 """

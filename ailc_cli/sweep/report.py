@@ -12,7 +12,7 @@ re-run, nothing in the sweep directory is rewritten) and writes, in
   final-iteration metrics over the pair's grid (median over other keys);
 - ``convergence.<fmt>``: the error measures against iteration for every point;
 - ``report.md`` and the self-contained ``report.html``, in the layout of
-  the single-run report (:mod:`ailc_cli.report.summary`).
+  the single-run report (:mod:`ailc_cli.report.page`).
 
 matplotlib is imported only here, through the report's style module.
 """
@@ -375,8 +375,8 @@ def report_sweep(
         sweep without any finished point.
     """
     from ..report.build import check_dpi, prepare_out_dir
+    from ..report.page import FigureEntry, ReportDoc, Section, render_html, render_markdown
     from ..report.style import DEFAULT_DPI, FORMATS, png_bytes, save_figure
-    from ..report.summary import FigureEntry, ReportDoc, Section, render_html, render_markdown
 
     sweep_dir = Path(sweep_dir)
     fmt = str(fmt).lower().lstrip(".")

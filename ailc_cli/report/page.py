@@ -1,4 +1,4 @@
-"""Render a report document as Markdown and as self-contained HTML.
+"""The report page: a report document, rendered as ``report.md`` and as the self-contained ``report.html``.
 
 A :class:`ReportDoc` is a title, an optional status line (first line of the
 page when the run did not complete), and sections holding text, tables or
