@@ -7,6 +7,7 @@ and never re-runs the simulation. Modules, one job each:
 ``style``    palette (colour-blind and greyscale safe), caption line, saving
 ``figures``  the eight figures of one run, as pure functions returning Figures
 ``tables``   metrics, provenance and settings tables as plain data; metrics.csv
+``convergence_study``  what the tables and figures show of a run's step-convergence study
 ``page``     the page (a report document), rendered as report.md and the self-contained report.html
 ``build``    :func:`write_report`, the whole report of one file
 ``compare``  :func:`write_compare`, several runs overlaid in one figure set

@@ -50,6 +50,7 @@ from matplotlib.ticker import FormatStrFormatter, LogFormatterSciNotation, LogLo
 from ..metrics import euclidean_norm
 from ..storage.results import RunData
 from .context import RunView
+from .convergence_study import band, study_of, untrusted
 from .feedforward import fig_feedforward
 from .style import BAND, NEUTRAL, add_caption, figure_legend, new_figure, series, style
 
@@ -85,8 +86,6 @@ BAND_NOTE = "×: extrapolated value, shaded: finest level ± GCI, where converge
 
 def _flagged(view: RunView, metric: str) -> bool:
     """Not to trust at the stored step: by the file's convergence study, else its step check."""
-    from ..convergence.report import untrusted
-
     return metric in untrusted(view)
 
 
@@ -97,8 +96,6 @@ def _step_note(view: RunView, metric: str) -> str:
 
 def _caption(view: RunView, K: int | None, metrics: tuple[str, ...] = (), extra: str = "", zeros: bool = False) -> str:
     """Caption line; a second line explains the dagger and the zero mark when used."""
-    from ..convergence.report import study_of
-
     study = study_of(view) is not None
     notes = [STUDY_NOTE if study else STEP_NOTE] if any(_flagged(view, m) for m in metrics) else []
     if study and metrics:
@@ -155,8 +152,6 @@ def draw_band(ax: Axes, view: RunView, metric: str, i: int | None, k: int | None
     ``i`` is the joint (``None`` for a metric with one value per iteration), ``k`` the
     series whose colour to use (default the joint's).
     """
-    from ..convergence.report import band
-
     b = band(view, metric, i)
     if b is None or not np.any(b.usable):
         return

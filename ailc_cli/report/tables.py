@@ -17,6 +17,7 @@ import numpy as np
 import yaml
 
 from .context import RunView
+from .convergence_study import footer_rows, notes as study_notes, study_of, untrusted
 
 
 @dataclass
@@ -67,8 +68,6 @@ METRIC_COLUMNS = (
 
 def _flagged(view: RunView) -> dict[str, bool]:
     """Metrics not to trust at the stored step: from the file's convergence study, else its step check."""
-    from ..convergence.report import untrusted
-
     return {name: True for name in untrusted(view)}
 
 
@@ -79,10 +78,8 @@ def metrics_table(view: RunView) -> Table:
     tolerance when the step was halved) is marked with a dagger; with a
     convergence study the dagger marks a metric not ``converged`` somewhere,
     and rows under the iterations give the study's extrapolated value, GCI,
-    order and verdict (:mod:`ailc_cli.convergence.report`).
+    order and verdict (:mod:`.convergence_study`).
     """
-    from ..convergence.report import footer_rows, notes as study_notes
-
     flagged = _flagged(view)
     metrics = view.data.metrics
     headers: list[tuple[str, ...]] = [("iter",)]
@@ -210,8 +207,6 @@ def provenance_table(view: RunView) -> Table:
         )
     else:
         rows.append(["step check", "none (ailc run --check-step)"])
-    from ..convergence.report import study_of
-
     conv = study_of(view)
     if conv is not None:
         info = conv.info

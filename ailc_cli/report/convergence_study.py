@@ -1,7 +1,9 @@
-"""What ``ailc report`` shows of a convergence study: marks, footer rows, notes and GCI bands.
+"""What ``ailc report`` shows of a run's step-convergence study: marks, footer rows, notes and GCI bands.
 
 Pure functions of a results file (through :class:`~ailc_cli.report.context.RunView`);
-the report's tables and figures call them, and nothing is recomputed.
+the report's tables and figures call them, and nothing is recomputed. The
+study itself is :mod:`ailc_cli.convergence`'s: this reads its ``/convergence``
+group (:mod:`ailc_cli.convergence.store`) and its marks (:mod:`ailc_cli.convergence.trust`).
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from ..convergence.store import ConvergenceData, load_convergence
+from ..convergence.trust import Mark, final_row, marks
 from ..errors import ResultsFileError
-from .store import ConvergenceData, load_convergence
-from .trust import Mark, marks
 
 #: Footer rows of the metrics table: label and the field of :func:`~ailc_cli.convergence.trust.final_row`.
 FOOTER = (
@@ -68,8 +70,6 @@ def footer_rows(view: Any, columns: list[tuple[str, int | None]]) -> list[list[s
     conv = study_of(view)
     if conv is None:
         return []
-    from .trust import final_row
-
     rows = []
     finals = [final_row(conv, name, joint) for name, joint in columns]
     it = max((r["iteration"] for r in finals if r), default=None)
