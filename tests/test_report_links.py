@@ -11,7 +11,7 @@ from html_helpers import check_page
 
 from ailc_cli.report.compare import write_compare
 from ailc_cli.report.page import inline_html
-from ailc_cli.sweep.report import report_sweep
+from ailc_cli.report.sweep import report_sweep
 
 SWEEP = ROOT / "tests" / "fixtures" / "sweep-main-aa824c1"
 

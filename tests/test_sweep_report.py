@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from ailc_cli.errors import AilcUserError
+from ailc_cli.report.sweep import report_sweep
 from ailc_cli.sweep import SerialExecutor, prepare_sweep, run_sweep
-from ailc_cli.sweep.report import report_sweep
 from ailc_cli.sweep.spec import spec_from_options
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -90,11 +90,14 @@ def _check_sweep_options(paths: list[Path], iteration: int | None, compare: bool
 def _report_sweep(
     folder: Path, output: Path | None, fmt: str, table_only: bool, dpi: int, iterations_to: float | None = None
 ) -> None:
-    from ..sweep.report import report_sweep, sweep_table
-
+    # deferred, as in _single: the table alone does not load matplotlib, and neither does ailc --version
     if table_only:
+        from .sweep_tables import sweep_table
+
         print_table(sweep_table(folder))
         return
+    from .sweep import report_sweep
+
     out = report_sweep(folder, output, fmt, dpi, iterations_to)
     console.print(f"sweep report: {out}")
 
@@ -156,6 +159,7 @@ def report_command(
     output = None if output_text is None else one_folder(output_text, "-o", "a report is a folder", "report")
     if any(is_sweep_folder(p) for p in paths):
         _check_sweep_options(paths, iteration, compare, label)
+        # deferred: the sweep file's module loads the config schema (pydantic), which only a sweep folder needs
         from ..sweep.spec import parse_threshold
 
         _report_sweep(paths[0], output, fmt, table_only, dpi, parse_threshold(iterations_to, "--iterations-to", "1e-3"))

@@ -14,7 +14,9 @@ re-run, nothing in the sweep directory is rewritten) and writes, in
 - ``report.md`` and the self-contained ``report.html``, in the layout of
   the single-run report (:mod:`ailc_cli.report.page`).
 
-matplotlib is imported only here, through the report's style module.
+Its numbers and tables are :mod:`.sweep_tables`' (which ``--table-only``
+uses alone, without matplotlib); the comparison of a sweep with ``axes``
+is :mod:`.sweep_compare`'s.
 """
 
 from __future__ import annotations
@@ -23,90 +25,45 @@ import itertools
 import json
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+import matplotlib
 import numpy as np
+from matplotlib.colors import LogNorm, Normalize
+from matplotlib.ticker import MaxNLocator
 
 from ..errors import AilcUserError
-from .manifest import Manifest, load_manifest
-from .plan import format_values
-from .summary_columns import FIRST_BELOW
-from .summary_table import Row, build_rows
+from ..sweep.manifest import load_manifest
+from ..sweep.plan import format_values
+from ..sweep.summary_columns import FIRST_BELOW
+from ..sweep.summary_table import Row, build_rows
+from .build import check_dpi, prepare_out_dir
+from .page import FigureEntry, ReportDoc, Section, render_html, render_markdown
+from .style import DEFAULT_DPI, FORMATS, add_caption, figure_legend, new_figure, png_bytes, save_figure, series, style
+from .sweep_compare import comparison_table, figure_bars, figure_convergence_by
+from .sweep_tables import (
+    CONVERGENCE_MEASURES,
+    HEATMAP_MEASURES,
+    MEASURES,
+    by_variants,
+    distinct,
+    failures_table,
+    final_value,
+    hashable,
+    is_numeric,
+    iterations_to_threshold,
+    points_table,
+    short_key,
+    varying,
+)
 
 MAX_LINES = 8
 MAX_PAIRS = 6
 MAX_LEGEND_POINTS = 12
 
 
-@dataclass(frozen=True)
-class Measure:
-    """A final-iteration number of a point, reduced over joints."""
-
-    name: str
-    label: str
-    reduce: Callable[[np.ndarray], float]
-    metric: str
-
-    def per_iteration(self, arr: np.ndarray) -> np.ndarray:
-        """(J, n) or (J,) -> (J,)."""
-        a = np.asarray(arr, dtype=float)
-        return a if a.ndim == 1 else np.apply_along_axis(self.reduce, 1, a)
-
-
-def _max(a: np.ndarray) -> float:
-    return float(np.max(a))
-
-
-def _sum(a: np.ndarray) -> float:
-    return float(np.sum(a))
-
-
-MEASURES = (
-    Measure("sup_abs_e_settled", "max_i sup|e_i| t>=t_settle (rad)", _max, "sup_abs_e_settled"),
-    Measure("rms_e", "max_i rms(e_i) (rad)", _max, "rms_e"),
-    Measure("int_ephi_sq", "sum_i int ephi_i^2 dt", _sum, "int_ephi_sq"),
-    Measure("sup_abs_u", "max_i sup|u_i| (N m)", _max, "sup_abs_u"),
-    Measure("norm_theta", "||theta(T)||", _max, "norm_theta"),
-    Measure("norm_W", "||W(T)||_F", _max, "norm_W"),
-)
-HEATMAP_MEASURES = MEASURES[:4]
-CONVERGENCE_MEASURES = (MEASURES[0], MEASURES[2])
-
-
-def _final(row: Row, m: Measure) -> float:
-    arr = row.metrics.get(m.metric)
-    if arr is None or not np.size(arr) or row.iterations_completed == 0:
-        return float("nan")
-    return float(m.per_iteration(arr)[-1])
-
-
 def _slug(key: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", key).strip("_")
-
-
-def _hashable(v: Any) -> Any:
-    return json.dumps(v, sort_keys=True)
-
-
-def _distinct(rows: list[Row], key: str) -> list[Any]:
-    seen: dict[str, Any] = {}
-    for r in rows:
-        seen.setdefault(_hashable(r.values.get(key)), r.values.get(key))
-    vals = list(seen.values())
-    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
-        return sorted(vals)
-    return vals
-
-
-def _numeric(vals: list[Any]) -> bool:
-    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
-
-
-def _short(key: str, keys: list[str]) -> str:
-    last = key.rsplit(".", 1)[-1]
-    return last if [k.rsplit(".", 1)[-1] for k in keys].count(last) == 1 else key
 
 
 def _set_log_if_wide(ax, values: np.ndarray, axis: str) -> None:
@@ -121,15 +78,13 @@ def _set_log_if_wide(ax, values: np.ndarray, axis: str) -> None:
 # ----------------------------------------------------------------- figures
 def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str):
     """Final-iteration measures against ``key``; lines per combination of the other keys."""
-    from ..report.style import add_caption, figure_legend, new_figure, series
-
-    xs = _distinct(rows, key)
-    numeric = _numeric(xs)
-    pos = {_hashable(v): (float(v) if numeric else i) for i, v in enumerate(xs)}
-    others = [k for k in keys if k != key and len(_distinct(rows, k)) > 1]
+    xs = distinct(rows, key)
+    numeric = is_numeric(xs)
+    pos = {hashable(v): (float(v) if numeric else i) for i, v in enumerate(xs)}
+    others = [k for k in keys if k != key and len(distinct(rows, k)) > 1]
     groups: dict[str, list[Row]] = {}
     for r in rows:
-        label = format_values({_short(k, keys): r.values.get(k) for k in others}) if others else "all points"
+        label = format_values({short_key(k, keys): r.values.get(k) for k in others}) if others else "all points"
         groups.setdefault(label, []).append(r)
 
     fig = new_figure(4.6)
@@ -137,25 +92,25 @@ def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str
     for ax, m in zip(axes, MEASURES, strict=True):
         if len(groups) <= MAX_LINES:
             for k, (label, members) in enumerate(groups.items()):
-                pts = sorted((pos[_hashable(r.values.get(key))], _final(r, m)) for r in members)
+                pts = sorted((pos[hashable(r.values.get(key))], final_value(r, m)) for r in members)
                 x, y = np.array(pts).T
                 ax.plot(x, y, label=label, **series(k).line(with_marker=True))
         else:
-            x = np.array([pos[_hashable(v)] for v in xs])
-            table = [[_final(r, m) for r in rows if _hashable(r.values.get(key)) == _hashable(v)] for v in xs]
+            x = np.array([pos[hashable(v)] for v in xs])
+            table = [[final_value(r, m) for r in rows if hashable(r.values.get(key)) == hashable(v)] for v in xs]
             y = np.array([np.nanmedian(t) if np.isfinite(t).any() else np.nan for t in table])
             lo = np.array([np.nanmin(t) if np.isfinite(t).any() else np.nan for t in table])
             hi = np.array([np.nanmax(t) if np.isfinite(t).any() else np.nan for t in table])
             ax.fill_between(x, lo, hi, color="#d9d9d9", label="range over the other keys")
             ax.plot(x, y, label="median", **series(0).line(with_marker=True))
-        finals = np.array([_final(r, m) for r in rows])
+        finals = np.array([final_value(r, m) for r in rows])
         _set_log_if_wide(ax, finals, "y")
         if numeric:
             _set_log_if_wide(ax, np.array(xs, dtype=float), "x")
         else:
             ax.set_xticks(range(len(xs)), [json.dumps(v) for v in xs], rotation=30)
         ax.set_title(m.label)
-        ax.set_xlabel(_short(key, keys))
+        ax.set_xlabel(short_key(key, keys))
     figure_legend(fig, ncols=min(4, len(groups)) if len(groups) <= MAX_LINES else 2)
     add_caption(fig, caption)
     return fig
@@ -163,22 +118,17 @@ def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str
 
 def figure_heatmap(rows: list[Row], kx: str, ky: str, keys: list[str], caption: str):
     """Final-iteration measures over the grid of ``kx`` x ``ky`` (median over other keys)."""
-    import matplotlib
-    from matplotlib.colors import LogNorm, Normalize
-
-    from ..report.style import add_caption, new_figure
-
-    xs, ys = _distinct(rows, kx), _distinct(rows, ky)
-    ix = {_hashable(v): i for i, v in enumerate(xs)}
-    iy = {_hashable(v): i for i, v in enumerate(ys)}
+    xs, ys = distinct(rows, kx), distinct(rows, ky)
+    ix = {hashable(v): i for i, v in enumerate(xs)}
+    iy = {hashable(v): i for i, v in enumerate(ys)}
     fig = new_figure(5.2)
     axes = fig.subplots(2, 2).ravel()
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d9d9d9")
     for ax, m in zip(axes, HEATMAP_MEASURES, strict=True):
         cells: dict[tuple[int, int], list[float]] = {}
         for r in rows:
-            cells.setdefault((iy[_hashable(r.values.get(ky))], ix[_hashable(r.values.get(kx))]), []).append(
-                _final(r, m)
+            cells.setdefault((iy[hashable(r.values.get(ky))], ix[hashable(r.values.get(kx))]), []).append(
+                final_value(r, m)
             )
         grid = np.full((len(ys), len(xs)), np.nan)
         for (i, j), vals in cells.items():
@@ -205,10 +155,10 @@ def figure_heatmap(rows: list[Row], kx: str, ky: str, keys: list[str], caption: 
                     fontsize=6,
                     color="black" if not np.isfinite(v) or norm(v) > 0.5 else "white",
                 )
-        ax.set_xticks(range(len(xs)), [f"{v:g}" if _numeric([v]) else json.dumps(v) for v in xs], rotation=30)
-        ax.set_yticks(range(len(ys)), [f"{v:g}" if _numeric([v]) else json.dumps(v) for v in ys])
-        ax.set_xlabel(_short(kx, keys))
-        ax.set_ylabel(_short(ky, keys))
+        ax.set_xticks(range(len(xs)), [f"{v:g}" if is_numeric([v]) else json.dumps(v) for v in xs], rotation=30)
+        ax.set_yticks(range(len(ys)), [f"{v:g}" if is_numeric([v]) else json.dumps(v) for v in ys])
+        ax.set_xlabel(short_key(kx, keys))
+        ax.set_ylabel(short_key(ky, keys))
         ax.set_title(m.label)
         ax.grid(False)
         bar = fig.colorbar(im, ax=ax, shrink=0.9)
@@ -220,10 +170,6 @@ def figure_heatmap(rows: list[Row], kx: str, ky: str, keys: list[str], caption: 
 
 def figure_convergence(rows: list[Row], keys: list[str], caption: str):
     """The error measures against iteration, every point in one figure."""
-    from matplotlib.ticker import MaxNLocator
-
-    from ..report.style import add_caption, figure_legend, new_figure, series
-
     fig = new_figure(3.4)
     axes = fig.subplots(1, 2)
     legend = len(rows) <= MAX_LEGEND_POINTS
@@ -237,7 +183,7 @@ def figure_convergence(rows: list[Row], keys: list[str], caption: str):
             ax.plot(
                 np.arange(1, len(y) + 1),
                 y,
-                label=format_values({_short(q, keys): r.values.get(q) for q in keys}),
+                label=format_values({short_key(q, keys): r.values.get(q) for q in keys}),
                 **style,
             )
         ax.set_yscale("log")
@@ -251,96 +197,6 @@ def figure_convergence(rows: list[Row], keys: list[str], caption: str):
 
 
 # -------------------------------------------------------------------- page
-def _fmt(v: float) -> str:
-    return "" if not np.isfinite(v) else f"{v:.3e}"
-
-
-def _points_table(rows: list[Row], keys: list[str]):
-    from ..report.tables import Table
-
-    headers = [
-        ("point",),
-        *[(_short(k, keys),) for k in keys],
-        ("status",),
-        ("iterations",),
-        *[(m.name, "final") for m in MEASURES[:4]],
-        ("first iter", "int ephi^2 < thr"),
-    ]
-    body = [
-        [
-            r.point_id,
-            *[r.labels[k] if k in r.labels else json.dumps(r.values.get(k)) for k in keys],  # variants by name
-            r.status,
-            str(r.iterations_completed),
-            *[_fmt(_final(r, m)) for m in MEASURES[:4]],
-            "never" if r.first_below < 0 else str(r.first_below),
-        ]
-        for r in rows
-    ]
-    notes = [
-        "Final iteration of each point; joints reduced as in the figure titles (max, or sum for int ephi^2).",
-        f"Every metric per joint is in summary.csv and summary.h5 ({FIRST_BELOW}).",
-    ]
-    return Table(headers, body, notes)
-
-
-def _failures_table(rows: list[Row], keys: list[str]):
-    from ..report.tables import Table
-
-    bad = [r for r in rows if r.status != "complete"]
-    if not bad:
-        return None
-    return Table(
-        [("point",), ("values",), ("status",), ("message",)],
-        [[r.point_id, format_values(r.values), r.status, r.message] for r in bad],
-        numeric=False,
-    )
-
-
-def sweep_table(sweep_dir: Path):
-    """The points table of a sweep directory (``ailc report DIR --table-only``); writes nothing.
-
-    Raises
-    ------
-    AilcUserError
-        An unreadable manifest.
-    """
-    manifest = load_manifest(Path(sweep_dir))
-    rows = build_rows(manifest.points, Path(sweep_dir), manifest.threshold, manifest.iterations_to)
-    axes, others = _by_variants(rows, manifest)
-    return _points_table(rows, _varying(rows, [*axes, *others]) if axes else manifest.keys)
-
-
-def _by_variants(rows: list[Row], manifest: Manifest) -> tuple[list[str], list[str]]:
-    """A comparison's axes and the swept keys no variant sets; each row's values gain its variants.
-
-    Returns ``([], manifest.keys)`` for a sweep without axes. With axes, the
-    figures and the points table go by the variants' names and those other keys.
-    """
-    axes = list(dict.fromkeys(a for r in rows for a in r.labels))
-    if not axes:
-        return [], list(manifest.keys)
-    for r in rows:
-        r.values = {**r.values, **r.labels}
-    return axes, [k for k in manifest.keys if k not in manifest.variant_keys]
-
-
-def _varying(rows: list[Row], keys: list[str]) -> list[str]:
-    """The keys with more than one value over ``rows``."""
-    return [k for k in keys if len(_distinct(rows, k)) > 1]
-
-
-def iterations_to_threshold(manifest, override: float | None = None) -> float:
-    """The threshold of ``iterations_to``: the report's option, else the sweep file's, else 1e-3 rad (B5)."""
-    if override is not None:
-        if not (np.isfinite(override) and override > 0):
-            raise AilcUserError(
-                f"--iterations-to {override}: must be a positive finite error in rad. Fix: e.g. --iterations-to 1e-3."
-            )
-        return float(override)
-    return float(manifest.iterations_to)
-
-
 def report_sweep(
     sweep_dir: Path,
     out_dir: Path | None = None,
@@ -374,10 +230,6 @@ def report_sweep(
         Bad format, unreadable manifest, an output path that is a file, or a
         sweep without any finished point.
     """
-    from ..report.build import check_dpi, prepare_out_dir
-    from ..report.page import FigureEntry, ReportDoc, Section, render_html, render_markdown
-    from ..report.style import DEFAULT_DPI, FORMATS, png_bytes, save_figure
-
     sweep_dir = Path(sweep_dir)
     fmt = str(fmt).lower().lstrip(".")
     if fmt not in FORMATS:
@@ -395,8 +247,8 @@ def report_sweep(
             f"to plot. Fix: run or resume it (ailc sweep --resume {sweep_dir})."
         )
     prepare_out_dir(out)
-    axes, others = _by_variants(rows, manifest)  # a comparison: the points are named by their variants
-    keys = _varying(rows, [*axes, *others])
+    axes, others = by_variants(rows, manifest)  # a comparison: the points are named by their variants
+    keys = varying(rows, [*axes, *others])
     caption = (
         f"sweep {sweep_dir.name}: {len(rows)} points, base {Path(manifest.base_path).name} "
         f"(hash {manifest.base_sha256[:12]}); final iteration of each point"
@@ -410,8 +262,6 @@ def report_sweep(
         target = save_figure(fig, out / f"{name}.{fmt}", fmt, dpi)
         png = target.read_bytes() if fmt == "png" else png_bytes(fig, dpi)
         entries[section].append(FigureEntry(name, title, target.name, png))
-
-    from ..report.style import style
 
     for key in keys:
         emit(
@@ -434,8 +284,6 @@ def report_sweep(
         lambda: figure_convergence(rows, keys, caption.replace("; final iteration of each point", "")),
     )
     if axes:
-        from .compare import figure_bars, figure_convergence_by
-
         entries["compare"] = []
         emit(
             "compare",
@@ -467,8 +315,6 @@ def report_sweep(
     )
     sections = []
     if axes:
-        from .compare import comparison_table
-
         sections.append(
             Section(
                 f"Comparison: {' x '.join(axes)}",
@@ -481,8 +327,8 @@ def report_sweep(
                 figures=entries["compare"],
             )
         )
-    sections.append(Section("Points", table=_points_table(rows, keys if axes else manifest.keys)))
-    failures = _failures_table(rows, manifest.keys)
+    sections.append(Section("Points", table=points_table(rows, keys if axes else manifest.keys)))
+    failures = failures_table(rows)
     if failures is not None:
         sections.append(Section("Failures", table=failures))
     if entries["lines"]:

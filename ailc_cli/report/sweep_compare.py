@@ -1,4 +1,4 @@
-"""The comparison a sweep with ``axes`` makes (spec B5, issue "Baselines, scenarios and comparisons").
+"""The sweep report's comparison of a sweep with ``axes`` (spec B5, issue "Baselines, scenarios and comparisons").
 
 Points that differ in controller kind share only the common metrics of B5:
 the settled error ``sup_abs_e_settled``, ``rms_e``, the control effort
@@ -22,8 +22,11 @@ import json
 from collections.abc import Sequence
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
-from .summary_table import Row
+from ..sweep.summary_table import Row
+from .style import add_caption, figure_legend, new_figure, series
+from .tables import Table
 
 #: (metric, label, units) of the comparison, each reduced over joints by max.
 NUMBERS = (
@@ -59,13 +62,11 @@ def _joined(row: Row, axes: list[str], keys: Sequence[str] = ()) -> str:
     return " / ".join([row.labels.get(a, "?") for a in axes] + values) or "all"
 
 
-def comparison_table(rows: list[Row], axes: list[str], threshold: float, keys: Sequence[str] = ()):
+def comparison_table(rows: list[Row], axes: list[str], threshold: float, keys: Sequence[str] = ()) -> Table:
     """The B5 numbers of every point, by its variants (a :class:`~ailc_cli.report.tables.Table`).
 
     ``keys`` are the swept keys no variant sets (a grid's, say): a column each, after the axes.
     """
-    from ..report.tables import Table
-
     headers: list[tuple[str, ...]] = [(a,) for a in [*axes, *map(_short, keys)]]
     headers += [(name, units, "final, max over joints") for _, name, units in NUMBERS]
     headers.append(("iterations to", "", f"settled |e| < {threshold:g} rad"))
@@ -89,8 +90,6 @@ def comparison_table(rows: list[Row], axes: list[str], threshold: float, keys: S
 def figure_bars(rows: list[Row], axes: list[str], caption: str, keys: Sequence[str] = ()):
     """Grouped bars of the B5 numbers: bars = the first axis's variants, groups = the other axes' and the
     values of ``keys``, the swept keys no variant sets (log scale)."""
-    from ..report.style import add_caption, figure_legend, new_figure, series
-
     first = list(dict.fromkeys(r.labels.get(axes[0], "?") for r in rows))
     groups = list(dict.fromkeys(_joined(r, axes[1:], keys) for r in rows))
     fig = new_figure(3.0 * 2)
@@ -127,10 +126,6 @@ def figure_bars(rows: list[Row], axes: list[str], caption: str, keys: Sequence[s
 def figure_convergence_by(rows: list[Row], axes: list[str], caption: str, threshold: float, keys: Sequence[str] = ()):
     """The settled error (max over joints) against iteration: one panel per value of the last axis, one line
     per value of the other axes and of ``keys`` (the swept keys no variant sets)."""
-    from matplotlib.ticker import MaxNLocator
-
-    from ..report.style import add_caption, figure_legend, new_figure, series
-
     last = axes[-1]
     panels_of = list(dict.fromkeys(r.labels.get(last, "?") for r in rows))
     lines_of = list(dict.fromkeys(_joined(r, axes[:-1], keys) for r in rows))
