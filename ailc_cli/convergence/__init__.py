@@ -12,11 +12,31 @@ The sweep builds on it (``ailc sweep --converge``: :mod:`ailc_cli.sweep.converge
 report reads its studies (:mod:`ailc_cli.report.convergence_study`); it imports neither.
 
 Spec section 9 (step convergence); README "Trusting the numbers".
+
+The names below load on first use (PEP 562): reading a study (``ailc report``)
+does not import the code that runs one.
 """
 
-from .richardson import VERDICTS, Analysis, Triple, analyse, triple
-from .store import ConvergenceData, load_convergence
-from .study import StudyResult, run_study
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .richardson import VERDICTS, Analysis, Triple, analyse, triple
+    from .store import ConvergenceData, load_convergence
+    from .study import StudyResult, run_study
+
+_WHERE = {
+    "VERDICTS": "richardson",
+    "Analysis": "richardson",
+    "Triple": "richardson",
+    "analyse": "richardson",
+    "triple": "richardson",
+    "ConvergenceData": "store",
+    "load_convergence": "store",
+    "StudyResult": "study",
+    "run_study": "study",
+}
 
 __all__ = [
     "VERDICTS",
@@ -29,3 +49,14 @@ __all__ = [
     "run_study",
     "triple",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: the module holding a name is imported when the name is first asked for
+    if name in _WHERE:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,4 +1,4 @@
-"""``ailc run --converge`` and the marked run table: the CLI's side of the study (formatting only).
+"""``ailc run --converge``'s CLI glue, and the marked run table: the CLI's side of the study (formatting only).
 
 :func:`converge_command` is called by :func:`ailc_cli.cli.run`; :func:`print_marked_table`
 prints a results file's iterations with the columns that are not converged marked,
@@ -18,6 +18,7 @@ from rich.console import Console, JustifyMethod
 from rich.table import Table
 
 from ..config.schema import ExperimentConfig
+from ..errors import AilcUserError
 from ..metrics import METRICS, run_columns
 from ..storage.results import load_results
 from .levels import levels_dir, study_levels
@@ -223,8 +224,6 @@ def check_converge_options(
     converge: bool, check_step: bool, levels: int | None, ratio: float | None, workers: int | None
 ) -> None:
     """Refuse option combinations ``ailc run`` cannot honour (exit code 2)."""
-    from ..errors import AilcUserError
-
     if not converge:
         given = [
             name for name, v in (("--levels", levels), ("--ratio", ratio), ("--workers", workers)) if v is not None

@@ -24,6 +24,8 @@ from typing import Any
 import h5py
 import numpy as np
 
+from ..errors import ResultsFileError
+from ..storage.results import open_results
 from .richardson import ORDER_RANGE, ROUND_OFF, SAFETY_FACTOR, VERDICTS, Analysis
 
 GROUP = "convergence"
@@ -165,9 +167,6 @@ def load_convergence(path: str | Path) -> ConvergenceData | None:
     ResultsFileError
         A missing, foreign or corrupted file (as :func:`~ailc_cli.storage.results.open_results`).
     """
-    from ..errors import ResultsFileError
-    from ..storage.results import open_results
-
     with open_results(path) as f:
         try:
             return read_convergence(f)

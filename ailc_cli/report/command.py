@@ -1,9 +1,10 @@
-"""The ``ailc report`` command: parse options, call the library, print.
+"""``ailc report``'s CLI glue: parse options, call the library, print.
 
 Registered in :mod:`ailc_cli.cli` behind ``user_errors``, so every
 :class:`~ailc_cli.errors.AilcUserError` (a bad file, a bad option) becomes a
 one-paragraph message and exit code 2, without a traceback. The library
-modules (and matplotlib) are imported only when the command runs.
+modules (and matplotlib) are imported only when the command runs: the CLI
+imports this module for every command, ``ailc --version`` included.
 """
 
 from __future__ import annotations
@@ -90,7 +91,7 @@ def _check_sweep_options(paths: list[Path], iteration: int | None, compare: bool
 def _report_sweep(
     folder: Path, output: Path | None, fmt: str, table_only: bool, dpi: int, iterations_to: float | None = None
 ) -> None:
-    # deferred, as in _single: the table alone does not load matplotlib, and neither does ailc --version
+    # deferred, as in _single: the table alone does not load matplotlib
     if table_only:
         from .sweep_tables import sweep_table
 
@@ -190,6 +191,7 @@ def report_command(
 def _single(
     path: Path, output: Path | None, fmt: str, iteration: int | None, label: str | None, table_only: bool, dpi: int
 ) -> None:
+    # deferred (see the module docstring): h5py, and matplotlib through .build, load when a report is made
     from ..storage.results import load_results
     from .build import write_report
     from .context import RunView
@@ -220,7 +222,7 @@ def _single(
 def _compare(
     paths: list[Path], output: Path | None, fmt: str, labels: list[str] | None, table_only: bool, dpi: int
 ) -> None:
-    from .compare import compare_table, load_views, write_compare
+    from .compare import compare_table, load_views, write_compare  # deferred: matplotlib, as in _single
 
     if table_only:
         print_table(compare_table(load_views(paths, labels)))

@@ -21,6 +21,8 @@ from matplotlib.figure import Figure
 from matplotlib.text import Text
 from matplotlib.typing import RcKeyType
 
+from ..storage.provenance import ailc_version
+
 #: Okabe-Ito colours, ordered so that neighbours differ in lightness too.
 OKABE_ITO = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442")
 LINESTYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)), (0, (8, 2)))
@@ -135,12 +137,11 @@ def save_figure(fig: Figure, path: Path, fmt: str, dpi: int = DEFAULT_DPI) -> Pa
     Dates are left out of the metadata so that regenerating a figure from
     the same file gives the same bytes (docs figures do not churn in git).
     """
-    from .. import __version__
-
+    version = ailc_version()  # the package's __version__
     metas: dict[str, dict[str, Any]] = {
-        "png": {"Software": f"ailc {__version__}"},
-        "pdf": {"Creator": f"ailc {__version__}", "CreationDate": None},
-        "svg": {"Creator": f"ailc {__version__}", "Date": None},
+        "png": {"Software": f"ailc {version}"},
+        "pdf": {"Creator": f"ailc {version}", "CreationDate": None},
+        "svg": {"Creator": f"ailc {version}", "Date": None},
     }
     meta = metas[fmt]
     with style():

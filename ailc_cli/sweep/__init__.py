@@ -1,22 +1,60 @@
-"""Parameter sweeps: grid/zip/repeat expansion, executors (local pool, Dask), resume, summary, plots.
+"""Parameter sweeps: grid/zip/repeat expansion, executors (local pool, Dask), resume, the summary table.
 
 Flow: :mod:`.spec` (what varies) -> :mod:`.plan` (validated points) ->
-:mod:`.prepare` (manifest, resume) -> :mod:`.run` (the loop) with an executor (the protocol
-:class:`.executors.base.Executor`) from :mod:`.executors`;
-workers execute :mod:`.tasks` -> :mod:`.summary` (tables) ->
-:mod:`.report` (figures). :mod:`.lock` keeps one coordinator per
-directory, :mod:`.durable` makes its writes survive a crash.
-:mod:`.command` is the ``ailc sweep`` CLI. The user guide is ``docs/sweep.md``.
+:mod:`.prepare` (merged with the folder's manifest, :mod:`.manifest`: what
+to run) -> :mod:`.run` (the loop, under the folder's lock, :mod:`.lock`)
+with an executor from :mod:`.executors` (the contract
+:class:`~.executors.base.Executor`); workers execute :mod:`.tasks` (a point,
+or with ``--converge`` its convergence study, :mod:`.converge`) ->
+:mod:`.summary_table` (``summary.csv``, ``summary.h5``; the columns:
+:mod:`.summary_columns`). :mod:`.estimate` is the dry run's estimate,
+:mod:`.durable` makes the coordinator's writes survive a crash,
+:mod:`.command` is the CLI glue of ``ailc sweep``. The sweep's report is
+:mod:`ailc_cli.report.sweep`. The user guide is ``docs/sweep.md``.
+
+The names below load on first use (PEP 562), so that a module that needs
+one part of the sweep (the sweep file's schema for ``ailc schema``, the
+summary table for ``ailc export``) does not import the rest.
 """
 
-from .executors import Executor, LocalExecutor, SerialExecutor, default_workers
-from .lock import SweepBusyError, SweepLock
-from .manifest import Manifest, load_manifest
-from .plan import Point, make_plan, plan_sweep
-from .prepare import Prepared, prepare_sweep
-from .run import SweepEvents, SweepResult, run_sweep, write_summary
-from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
-from .summary_table import read_summary
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .executors import Executor, LocalExecutor, SerialExecutor, default_workers
+    from .lock import SweepBusyError, SweepLock
+    from .manifest import Manifest, load_manifest
+    from .plan import Point, make_plan, plan_sweep
+    from .prepare import Prepared, prepare_sweep
+    from .run import SweepEvents, SweepResult, run_sweep, write_summary
+    from .spec import SweepError, SweepSpec, load_sweep_file, spec_from_options
+    from .summary_table import read_summary
+
+_WHERE = {
+    "Executor": "executors",
+    "LocalExecutor": "executors",
+    "SerialExecutor": "executors",
+    "default_workers": "executors",
+    "SweepBusyError": "lock",
+    "SweepLock": "lock",
+    "Manifest": "manifest",
+    "load_manifest": "manifest",
+    "Point": "plan",
+    "make_plan": "plan",
+    "plan_sweep": "plan",
+    "Prepared": "prepare",
+    "prepare_sweep": "prepare",
+    "SweepEvents": "run",
+    "SweepResult": "run",
+    "run_sweep": "run",
+    "write_summary": "run",
+    "SweepError": "spec",
+    "SweepSpec": "spec",
+    "load_sweep_file": "spec",
+    "spec_from_options": "spec",
+    "read_summary": "summary_table",
+}
 
 __all__ = [
     "Executor",
@@ -27,8 +65,8 @@ __all__ = [
     "SerialExecutor",
     "SweepBusyError",
     "SweepError",
-    "SweepLock",
     "SweepEvents",
+    "SweepLock",
     "SweepResult",
     "SweepSpec",
     "default_workers",
@@ -42,3 +80,14 @@ __all__ = [
     "spec_from_options",
     "write_summary",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: the module holding a name is imported when the name is first asked for
+    if name in _WHERE:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

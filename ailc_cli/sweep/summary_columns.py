@@ -19,6 +19,7 @@ light (no HDF5): the sweep file's schema checks axis names against it.
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Iterable
 
@@ -39,8 +40,16 @@ ITERATIONS_TO = "iterations_to"
 DEFAULT_ITERATIONS_TO = 1.0e-3
 #: The columns of every summary besides the axes, the swept keys and the metrics.
 FIXED_COLUMNS = ("point_id", "status", "message", "iterations_completed", FIRST_BELOW, ITERATIONS_TO, "file")
-#: A metric's column: ``<metric>``, ``<metric>_j1``, and a study's ``<metric>_ext_j1``, ``_gci``, ``_verdict``.
-METRIC_COLUMN = re.compile(rf"({'|'.join(map(re.escape, METRICS))})(_ext|_gci|_verdict)?(_j\d+)?")
+
+
+@functools.cache
+def metric_column() -> re.Pattern[str]:
+    """A metric's column: ``<metric>``, ``<metric>_j1``, and a study's ``<metric>_ext_j1``, ``_gci``, ``_verdict``.
+
+    Made on first use: the metric table loads every controller kind (and numba), which the sweep file's
+    schema (``ailc schema``) does not need.
+    """
+    return re.compile(rf"({'|'.join(map(re.escape, METRICS))})(_ext|_gci|_verdict)?(_j\d+)?")
 
 
 def column_clash(name: str, keys: Iterable[str]) -> str | None:
@@ -57,7 +66,7 @@ def column_clash(name: str, keys: Iterable[str]) -> str | None:
         return f"the summary column '{name}'"
     if name in set(keys):
         return f"the swept key '{name}'"
-    if METRIC_COLUMN.fullmatch(name):
+    if metric_column().fullmatch(name):
         return f"the metric column '{name}'"
     return None
 
