@@ -12,6 +12,10 @@ Two routes, one per kind of executor:
   :func:`store_detached`, so no two processes write one file and workers
   need no shared disk.
 
+A point of a ``--converge`` sweep is its convergence study instead
+(:func:`execute_study_point`, local pool only): its levels run one after
+the other in the worker, which writes the study's files.
+
 A point whose file holds finished iterations of its config (a sweep that
 was interrupted or killed) is continued from them (``resume``): the file
 keeps those iterations and the run goes on bit-identically to an unbroken
