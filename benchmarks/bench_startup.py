@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'command':<18}{'tree':<10}{'best s':>9}{'median s':>10}{'ratio':>8}")
             for name, args in COMMANDS.items():
                 times: dict[str, list[float]] = {t: [] for t in trees}
-                for t, path in trees.items():  # one untimed run each: the OS file cache, .pyc files
+                for path in trees.values():  # one untimed run each: the OS file cache, .pyc files
                     time_command(path, args)
                 for _ in range(opts.runs):
                     for t, path in trees.items():
@@ -64,9 +64,7 @@ def main(argv: list[str] | None = None) -> int:
                 base = min(times[opts.ref])
                 for t in trees:
                     best = min(times[t])
-                    print(
-                        f"{name:<18}{t:<10}{best:9.3f}{statistics.median(times[t]):10.3f}{best / base:8.2f}x"
-                    )
+                    print(f"{name:<18}{t:<10}{best:9.3f}{statistics.median(times[t]):10.3f}{best / base:8.2f}x")
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(ref_dir)], cwd=ROOT, capture_output=True)
     return 0

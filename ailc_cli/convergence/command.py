@@ -1,4 +1,4 @@
-"""``ailc run --converge`` and the marked run table: the CLI's side of the study (formatting only).
+"""``ailc run --converge``'s CLI glue, and the marked run table: the CLI's side of the study (formatting only).
 
 :func:`converge_command` is called by :func:`ailc_cli.cli.run`; :func:`print_marked_table`
 prints a results file's iterations with the columns that are not converged marked,
@@ -18,9 +18,11 @@ from rich.console import Console, JustifyMethod
 from rich.table import Table
 
 from ..config.schema import ExperimentConfig
+from ..errors import AilcUserError
 from ..metrics import METRICS, run_columns
 from ..storage.reader import load_results
-from .levels import levels_dir
+from .levels import levels_dir, study_levels
+from .pool import default_workers
 from .store import ConvergenceData, load_convergence
 from .study import run_study
 from .trust import Mark, final_row, marks
@@ -159,9 +161,6 @@ def converge_command(
     Raises ``typer.Exit(1)`` when a level did not complete; a ``KeyboardInterrupt``
     propagates (exit 130) after a hint on how to resume.
     """
-    from ..sweep.executors import default_workers
-    from .levels import study_levels
-
     levels = 3 if levels is None else levels
     ratio = 2.0 if ratio is None else ratio
     workers = min(levels, default_workers()) if workers is None else workers
@@ -225,8 +224,6 @@ def check_converge_options(
     converge: bool, check_step: bool, levels: int | None, ratio: float | None, workers: int | None
 ) -> None:
     """Refuse option combinations ``ailc run`` cannot honour (exit code 2)."""
-    from ..errors import AilcUserError
-
     if not converge:
         given = [
             name for name, v in (("--levels", levels), ("--ratio", ratio), ("--workers", workers)) if v is not None

@@ -45,7 +45,7 @@ from .content import Extras, descriptions, file_attrs, metric_units, units
 from .output import CSV_EXPORT_FILE
 
 if TYPE_CHECKING:
-    from ..sweep.summary import SummaryTable
+    from ..sweep.summary_table import SummaryTable
 
 
 def _unit_label(unit: str) -> str:

@@ -50,7 +50,7 @@ from ..storage.reader import RunData
 from .content import Extras, file_attrs, metric_units, run_content
 
 if TYPE_CHECKING:
-    from ..sweep.summary import SummaryTable
+    from ..sweep.summary_table import SummaryTable
 
 _IDENT = re.compile(r"[^A-Za-z0-9_]")
 

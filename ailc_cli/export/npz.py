@@ -24,7 +24,7 @@ from ..storage.reader import RunData
 from .content import Extras, file_attrs, run_content
 
 if TYPE_CHECKING:
-    from ..sweep.summary import SummaryTable
+    from ..sweep.summary_table import SummaryTable
 
 
 def _flat(prefix: str, v: Any, out: dict[str, np.ndarray]) -> None:

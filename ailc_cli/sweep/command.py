@@ -1,4 +1,4 @@
-"""``ailc sweep``: the thin command over :mod:`ailc_cli.sweep.coordinator`; it only parses and prints.
+"""``ailc sweep``'s CLI glue: the thin command over :mod:`.prepare` and :mod:`.run`; it only parses and prints.
 
 Registered in :mod:`ailc_cli.cli` as ``app.command("sweep")(user_errors(sweep_command))``,
 so a :class:`~ailc_cli.errors.AilcUserError` exits 2 without a traceback and
@@ -7,9 +7,8 @@ Ctrl-C exits 130.
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -29,30 +28,29 @@ from rich.text import Text
 from ..config.loader import parse_override, read_yaml
 from ..interrupts import sigterm_as_keyboard_interrupt
 from ..storage.paths import one_folder
-from .coordinator import Prepared, SweepEvents, prepare_sweep, run_sweep
-from .executor import Executor
-from .plan import Point, estimate, format_values
+from .converge import converge_setting
+from .estimate import estimate
+from .executors import ExecutorKind, default_workers, make_executor
+from .plan import Point, format_values
+from .prepare import Prepared, prepare_sweep
+from .run import SweepEvents, run_sweep
 from .spec import SweepError, is_sweep_file, parse_threshold, spec_from_dict, spec_from_options
+from .summary_columns import FIRST_BELOW, HEADLINE_LABEL, HEADLINE_METRIC
 from .tasks import PointResult
 
 console = Console(highlight=False)
 err_console = Console(stderr=True, highlight=False)
 
 
-class ExecutorKind(StrEnum):
-    local = "local"
-    dask = "dask"
-    dask_local = "dask-local"
-
-
 def _headline(final: dict[str, float]) -> str:
+    """A finished point's line: its settled error (max over joints) and the headline metric (sum over joints)."""
     e = [v for k, v in final.items() if k.startswith("sup_abs_e_settled_j")]
-    q = [v for k, v in final.items() if k.startswith("int_ephi_sq_j")]
+    q = [v for k, v in final.items() if k.startswith(f"{HEADLINE_METRIC}_j")]
     parts = []
     if e:
         parts.append(f"sup|e| t>=t_settle {max(e):.3e}")
     if q:
-        parts.append(f"int ephi^2 {sum(q):.3e}")
+        parts.append(f"{HEADLINE_LABEL} {sum(q):.3e}")
     return "  ".join(parts)
 
 
@@ -146,16 +144,6 @@ def _print_dry_run(prepared: Prepared, workers: int) -> None:
         f"about {est.seconds_wall:,.1f} s with {workers} workers (measured {rates}); "
         f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression."
     )
-
-
-def _make_executor(kind: ExecutorKind, workers: int, scheduler: str | None) -> Executor[Any]:
-    if kind is ExecutorKind.local:
-        from .executors import LocalExecutor, SerialExecutor
-
-        return SerialExecutor() if workers == 1 else LocalExecutor(workers)
-    from .dask_executor import DaskExecutor
-
-    return DaskExecutor(scheduler=scheduler if kind is ExecutorKind.dask else None, workers=workers)
 
 
 def _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers) -> None:
@@ -271,7 +259,7 @@ def sweep_command(
         str | None,
         typer.Option(
             "--threshold",
-            help="Threshold on int ephi^2 (summed over joints) for first_iter_int_ephi_sq_below "
+            help=f"Threshold on {HEADLINE_LABEL} (summed over joints) for {FIRST_BELOW} "
             "[default: the sweep file's, else 1e-5].",
             show_default=False,
         ),
@@ -289,8 +277,6 @@ def sweep_command(
     output = None if output_text is None else one_folder(output_text, "-o", "a sweep is a folder", "outputs/sweep-lam")
     _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers)
     threshold_value = parse_threshold(threshold, "--threshold", "1e-5")
-    from .executors import default_workers
-
     n_workers = workers or default_workers()
     if resume is not None:
         spec, sweep_dir = None, resume
@@ -313,8 +299,6 @@ def sweep_command(
         sweep_dir = output or (Path(spec.output) if spec.output else Path("outputs") / "sweeps" / target.stem)
     if resume is not None and output is not None and output != resume:
         raise SweepError("--resume DIR and -o name different directories. Fix: give only --resume DIR.")
-
-    from ..convergence.sweep import converge_setting
 
     study = converge_setting(converge, levels, ratio)
     if resume is not None and study is not None:
@@ -349,7 +333,7 @@ def sweep_command(
     sigterm_as_keyboard_interrupt()
     events = ConsoleEvents()
     try:
-        with _make_executor(executor, n_workers, scheduler) as ex:
+        with make_executor(executor, n_workers, scheduler) as ex:
             try:
                 result = run_sweep(prepared, ex, events)
             finally:

@@ -1,6 +1,6 @@
 """One coordinator per sweep folder: an exclusive ``filelock`` on ``DIR/.sweep.lock``.
 
-:func:`~ailc_cli.sweep.coordinator.run_sweep` holds the lock from before it
+:func:`~ailc_cli.sweep.run.run_sweep` holds the lock from before it
 reads the folder's manifest until the summary is written, so two
 coordinators never race on ``sweep.yaml`` or on a point file; the second
 one is refused with :class:`SweepBusyError` (exit code 2 in the CLI)
@@ -10,7 +10,7 @@ sweep never leaves a stale lock behind. The lock file itself stays in the
 folder (waiters must share its inode); it is empty.
 
 Local-pool workers do not inherit the lock's descriptor (Python opens files
-non-inheritable), and :mod:`ailc_cli.sweep.executors` ties each worker's
+non-inheritable), and :mod:`ailc_cli.sweep.executors.local` ties each worker's
 life to its coordinator's, so a killed coordinator leaves no worker that
 could still write a point file.
 """

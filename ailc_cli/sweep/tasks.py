@@ -12,6 +12,10 @@ Two routes, one per kind of executor:
   :func:`store_detached`, so no two processes write one file and workers
   need no shared disk.
 
+A point of a ``--converge`` sweep is its convergence study instead
+(:func:`execute_study_point`, local pool only): its levels run one after
+the other in the worker, which writes the study's files.
+
 A point whose file holds finished iterations of its config (a sweep that
 was interrupted or killed) is continued from them (``resume``): the file
 keeps those iterations and the run goes on bit-identically to an unbroken
@@ -31,13 +35,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..config.loader import config_hash, load_config
 from ..config.schema import ExperimentConfig
+from ..convergence.levels import study_levels
+from ..convergence.study import level_state, run_study
 from ..durable import atomic_write_bytes
 from ..errors import AilcUserError
-from .summary import final_values, first_below, read_point_file
+from ..storage.reader import load_results
+from .summary_columns import final_values, headline_first_below
+from .summary_table import read_point_file
 
 
 @dataclass
@@ -61,7 +67,7 @@ class PointTask:
         cannot read the coordinator's disk).
     converge : dict, optional
         ``{levels, ratio}`` of ``--converge``: the point is a convergence study
-        (:func:`ailc_cli.convergence.sweep.execute_study_point`).
+        (:func:`execute_study_point`).
     """
 
     id: str
@@ -128,6 +134,8 @@ def _failed(task: PointTask, exc: BaseException, start: float) -> PointResult:
 
 def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
     """Run (or continue) the point into ``path`` and summarise the file it leaves."""
+    # deferred: the experiment loads numba and the engine, which only a worker running a point needs
+    # (not ailc --version, ailc report DIR or a dry run, which import the sweep)
     from ..experiment import run_experiment
 
     cfg = task_config(task)
@@ -152,7 +160,7 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
         message,
         its,
         final_values(metrics) if its else {},
-        first_below(metrics.get("int_ephi_sq", np.empty((0,))), task.threshold),
+        headline_first_below(metrics, task.threshold),
         time.perf_counter() - start,
         _worker_name(),
         resumed_from,
@@ -166,14 +174,40 @@ def execute_point(task: PointTask) -> PointResult:
     ``interrupted``; any other exception becomes a ``failed`` result.
     """
     if task.converge:
-        from ..convergence.sweep import execute_study_point
-
         return execute_study_point(task)
     start = time.perf_counter()
     try:
         return _run_file(task, Path(task.path), start)
     except Exception as exc:  # a point that raises must not stop the sweep
         return _failed(task, exc, start)
+
+
+def execute_study_point(task: PointTask) -> PointResult:
+    """Run one point's convergence study (``--converge``, local pool route): its levels one after the other here."""
+    start = time.perf_counter()
+    setting = task.converge or {}
+    try:
+        cfg = task_config(task)
+        out = Path(task.path)
+        lv = study_levels(cfg, out, setting["levels"], setting["ratio"])
+        out.unlink(missing_ok=True)  # only a finished study makes it, and finished points are not rerun
+        states = [("missing" if s in ("foreign", "corrupt") else s) for s in (level_state(x) for x in lv)]
+        study = run_study(cfg, out, levels=len(lv), ratio=setting["ratio"], states=states)
+        metrics = {k: v for k, v in load_results(out).metrics.items() if k != "wall_time"}
+    except Exception as exc:  # a point that raises must not stop the sweep
+        return _failed(task, exc, start)
+    msg = "" if study.complete else "convergence study incomplete: levels " + ", ".join(study.info.level_status)
+    its = int(next(iter(metrics.values())).shape[0]) if metrics else 0
+    return PointResult(
+        task.id,
+        study.status,
+        msg,
+        its,
+        final_values(metrics) if its else {},
+        headline_first_below(metrics, task.threshold),
+        time.perf_counter() - start,
+        _worker_name(),
+    )
 
 
 @dataclass

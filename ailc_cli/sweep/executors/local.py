@@ -1,8 +1,8 @@
-"""Where points run: in this process, or on a local pool of worker processes.
+"""Where points run on this machine: a local pool of worker processes.
 
-Both follow the executor contract, :class:`~ailc_cli.sweep.executor.Executor`
-(a protocol, as :mod:`ailc_cli.sweep.dask_executor` also implements it);
-their handles are :class:`concurrent.futures.Future`.
+:class:`LocalExecutor` follows the executor contract,
+:class:`~ailc_cli.sweep.executors.base.Executor` (a protocol); its handles
+are :class:`concurrent.futures.Future`.
 
 The local pool uses :class:`concurrent.futures.ProcessPoolExecutor` with
 the ``spawn`` start method (no fork of a process that holds numba, HDF5 and
@@ -11,7 +11,9 @@ the variables are set in the environment the workers are spawned with, so
 they hold before numpy loads its BLAS. On Linux each worker asks the kernel
 to kill it when its coordinator dies (``PR_SET_PDEATHSIG``): a coordinator
 killed with ``kill -9`` leaves no orphan still writing a point file that
-the resumed sweep would then write too.
+the resumed sweep would then write too. A worker takes Ctrl-C and SIGTERM
+as :mod:`ailc_cli.convergence.pool` says (the pool helpers a study's level
+pool shares).
 """
 
 from __future__ import annotations
@@ -22,101 +24,14 @@ import multiprocessing as mp
 import os
 import signal
 import sys
-import time
-from collections.abc import Iterator
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
 from types import TracebackType
 
-from .tasks import PointResult, PointTask, execute_point
-
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
-
-
-def default_workers() -> int:
-    """Cores this process may use (affinity-aware where the OS tells)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return max(1, os.cpu_count() or 1)
-
-
-def interrupted_result(task: PointTask, message: str = "") -> PointResult:
-    """The record of a point that a Ctrl-C stopped before it finished."""
-    return PointResult(task.id, "interrupted", message or "the sweep was interrupted before this point finished")
-
-
-# ---------------------------------------------------------------- serial
-class SerialExecutor:
-    """Runs points one by one in this process (``--workers 1``).
-
-    An :class:`~ailc_cli.sweep.executor.Executor` whose handles are futures it resolves itself, in :meth:`wait`.
-    """
-
-    capacity = 1
-    ships_files = False  # the point runs here, next to its file
-
-    def __init__(self) -> None:
-        self.description = "this process (1 worker)"
-        self._pending: dict[cf.Future, PointTask] = {}
-
-    def __enter__(self) -> SerialExecutor:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self._pending.clear()
-
-    def submit(self, task: PointTask) -> cf.Future:
-        fut: cf.Future = cf.Future()
-        self._pending[fut] = task
-        return fut
-
-    def wait(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
-        for fut in handles:
-            if fut.done():
-                return [fut]
-        for fut in handles:
-            task = self._pending.pop(fut, None)
-            if task is not None:
-                fut.set_result(execute_point(task))  # a KeyboardInterrupt propagates: the file says 'interrupted'
-                return [fut]
-        return []
-
-    def collect(self, handle: cf.Future, task: PointTask) -> PointResult:
-        return handle.result()
-
-    def interrupt(self, handles: list[cf.Future], timeout: float) -> list[cf.Future]:
-        return [h for h in handles if h.done()]
-
+from ...convergence.pool import THREAD_VARS, init_worker_signals, pinned_threads, run_interruptible
+from ..tasks import PointResult, PointTask, execute_point
+from .base import interrupted_result
 
 # ------------------------------------------------------------ worker side
-_IN_POINT = False
-_LAST_RAISE = float("-inf")
-DEBOUNCE_SECONDS = 0.5
-
-
-def _on_signal(signum: int, frame) -> None:
-    """Ctrl-C or SIGTERM in a worker: interrupt the running point; when idle, ignore
-    SIGINT (the coordinator decides) and exit on SIGTERM.
-
-    A second signal within :data:`DEBOUNCE_SECONDS` is ignored, so that the
-    terminal's SIGINT and the coordinator's do not break the write that marks
-    the file ``interrupted``; a later one raises again (the first may have
-    been swallowed by a finalizer, where Python ignores exceptions).
-    """
-    global _LAST_RAISE
-    if _IN_POINT:
-        now = time.monotonic()
-        if now - _LAST_RAISE > DEBOUNCE_SECONDS:
-            _LAST_RAISE = now
-            raise KeyboardInterrupt
-        return
-    if signum == signal.SIGTERM:
-        raise SystemExit(128 + signum)
-
-
 PR_SET_PDEATHSIG = 1
 
 
@@ -140,41 +55,20 @@ def die_with_parent(parent_pid: int) -> None:
 def _init_worker(parent_pid: int | None = None) -> None:
     for name in THREAD_VARS:
         os.environ[name] = "1"
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    init_worker_signals()
     if parent_pid is not None:
         die_with_parent(parent_pid)
 
 
 def _pool_execute(task: PointTask) -> PointResult:
-    global _IN_POINT
-    _IN_POINT = True
-    try:
-        return execute_point(task)
-    finally:
-        _IN_POINT = False
-
-
-@contextmanager
-def pinned_threads() -> Iterator[None]:
-    """Set :data:`THREAD_VARS` to 1 in this process's environment, restoring them after."""
-    saved = {k: os.environ.get(k) for k in THREAD_VARS}
-    os.environ.update({k: "1" for k in THREAD_VARS})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    return run_interruptible(execute_point, task)
 
 
 # ------------------------------------------------------------- local pool
 class LocalExecutor:
     """A pool of ``workers`` processes on this machine, one point per task.
 
-    An :class:`~ailc_cli.sweep.executor.Executor` whose handles are the pool's futures.
+    An :class:`~ailc_cli.sweep.executors.base.Executor` whose handles are the pool's futures.
 
     Parameters
     ----------
