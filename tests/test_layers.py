@@ -81,12 +81,23 @@ def package_imports() -> list[Import]:
                 continue
             names = [f"{target}.{a.name}" for a in node.names] if isinstance(node, ast.ImportFrom) else [target]
             deferred = id(node) not in top and not _at_module_level(tree, node)
-            here = lines[node.lineno - 1]
-            above = lines[node.lineno - 2].strip() if node.lineno > 1 else ""
-            explained = module_wide or "#" in here or above.startswith("#")
+            explained = module_wide or _commented(lines, node.lineno)
             for name in names:
                 found.append(Import(module, name, node.lineno, deferred, explained))
     return found
+
+
+def _commented(lines: list[str], lineno: int) -> bool:
+    """A comment on the import's line, or above it across the imports (and block headers) that lead to it."""
+    if "#" in lines[lineno - 1]:
+        return True
+    for line in reversed(lines[: lineno - 1]):
+        text = line.strip()
+        if text.startswith("#"):
+            return True
+        if not (not text or text.startswith(("from ", "import ", "if ", "else:", "try:")) or text.endswith("(")):
+            return False
+    return False
 
 
 def _at_module_level(tree: ast.Module, node: ast.AST) -> bool:

@@ -97,7 +97,7 @@ def _report_sweep(
 
         print_table(sweep_table(folder))
         return
-    from .sweep import report_sweep
+    from .sweep import report_sweep  # matplotlib, for the figures
 
     out = report_sweep(folder, output, fmt, dpi, iterations_to)
     console.print(f"sweep report: {out}")
