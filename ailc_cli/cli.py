@@ -16,7 +16,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -149,8 +148,8 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
         p, q = d.observer_polynomial, d.target_polynomial
         # the paper's check fills these in together
         assert d.ao_poles is not None and p is not None and q is not None and d.matched_Ko is not None
-        console.print(f"  poles of Ac (joint 1):   {np.round(d.ac_poles, 4).tolist()}")
-        console.print(f"  poles of Ao (joint 1):   {np.round(d.ao_poles, 4).tolist()}")
+        console.print(f"  poles of Ac (joint 1):   {d.ac_poles.round(4).tolist()}")
+        console.print(f"  poles of Ao (joint 1):   {d.ao_poles.round(4).tolist()}")
         console.print(f"  observer polynomial:     {format_polynomial(p)}")
         console.print(f"  l(s) L(s):               {format_polynomial(q)}")
         console.print(

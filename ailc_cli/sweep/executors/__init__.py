@@ -11,22 +11,14 @@
 
 from __future__ import annotations
 
-from enum import StrEnum
 from typing import Any
 
 from ...convergence.pool import default_workers
+from ..options import ExecutorKind
 from .base import Executor, H, interrupted_result
 from .dask_cluster import DaskExecutor
 from .local import LocalExecutor
 from .serial import SerialExecutor
-
-
-class ExecutorKind(StrEnum):
-    """The executors ``ailc sweep --executor`` names."""
-
-    local = "local"
-    dask = "dask"
-    dask_local = "dask-local"
 
 
 def make_executor(kind: ExecutorKind, workers: int, scheduler: str | None = None) -> Executor[Any]:

@@ -1,0 +1,295 @@
+"""What ``ailc sweep`` does once its options are parsed (:mod:`.command`): prepare, run, print.
+
+Apart from the command's signature so that registering the command (every
+``ailc`` start, ``ailc --version`` too) loads none of the sweep's machinery.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+from rich.text import Text
+
+from ..config.loader import parse_override, read_yaml
+from ..interrupts import sigterm_as_keyboard_interrupt
+from ..storage.paths import one_folder
+from .converge import converge_setting
+from .estimate import estimate
+from .executors import default_workers, make_executor
+from .options import ExecutorKind
+from .plan import Point, format_values
+from .prepare import Prepared, prepare_sweep
+from .run import SweepEvents, run_sweep
+from .spec import SweepError, is_sweep_file, parse_threshold, spec_from_dict, spec_from_options
+from .summary_columns import HEADLINE_LABEL, HEADLINE_METRIC
+from .tasks import PointResult
+
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False)
+
+
+def _headline(final: dict[str, float]) -> str:
+    """A finished point's line: its settled error (max over joints) and the headline metric (sum over joints)."""
+    e = [v for k, v in final.items() if k.startswith("sup_abs_e_settled_j")]
+    q = [v for k, v in final.items() if k.startswith(f"{HEADLINE_METRIC}_j")]
+    parts = []
+    if e:
+        parts.append(f"sup|e| t>=t_settle {max(e):.3e}")
+    if q:
+        parts.append(f"{HEADLINE_LABEL} {sum(q):.3e}")
+    return "  ".join(parts)
+
+
+STYLE = {"complete": "green", "diverged": "red", "failed": "bold red", "interrupted": "yellow"}
+
+
+class ConsoleEvents(SweepEvents):
+    """Progress bar with ETA over points, and one line per finished point."""
+
+    def __init__(self) -> None:
+        self.progress = Progress(
+            TextColumn("points"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("elapsed"),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=console,
+            transient=False,
+        )
+        self.bar: TaskID | None = None
+        self.variant_keys: set[str] = set()
+
+    def started(self, prepared: Prepared, executor_description: str) -> None:
+        self.variant_keys = prepared.manifest.variant_keys
+        total = len(prepared.points)
+        console.print(
+            f"[bold]sweep[/] {prepared.sweep_dir}: {total} points, {prepared.done} already finished, "
+            f"{len(prepared.to_run)} to run on {executor_description}"
+        )
+        self.progress.start()
+        self.bar = self.progress.add_task("points", total=len(prepared.to_run))
+
+    def point_finished(self, point: Point, result: PointResult, finished: int, total: int) -> None:
+        style = STYLE.get(result.status, "")
+        width = len(str(total))
+        line = Text.assemble(
+            f"[{finished:>{width}}/{total}] ",
+            (f"{result.status:<11}", style),
+            f" {point.id}  ",
+            format_values(point.values, point.labels, self.variant_keys),
+            "  ",
+        )
+        if result.ok:
+            line.append(_headline(result.final))
+        else:
+            line.append(result.message or "(no message)", style=style)
+        line.append(f"  ({result.wall_time:.1f} s)")
+        self.progress.console.print(line, soft_wrap=True)
+        if self.bar is not None:
+            self.progress.advance(self.bar)
+
+    def stop(self) -> None:
+        self.progress.stop()
+
+
+def _print_skipped(prepared: Prepared) -> None:
+    """The invalid points ``--skip-invalid`` leaves out, each with its reason (on stderr)."""
+    shown = prepared.manifest.variant_keys
+    for p in prepared.invalid:
+        err_console.print(
+            Text.assemble(("skipped invalid: ", "yellow"), f"[{p.describe(shown)}] {p.error}"), soft_wrap=True
+        )
+
+
+def _print_dry_run(prepared: Prepared, workers: int) -> None:
+    manifest = prepared.manifest
+    axes = list(manifest.definition.get("axes") or {})
+    # a sweep with axes lists its points by their variants, then the keys no variant sets
+    keys = [k for k in manifest.keys if k not in manifest.variant_keys]
+    table = Table(title=f"Sweep {prepared.sweep_dir}: {len(prepared.points)} points (dry run, nothing written)")
+    table.add_column("point")
+    for k in [*axes, *keys]:
+        table.add_column(k)
+    table.add_column("state")
+    run_ids = {p.id for p in prepared.to_run}
+    for e in manifest.points:
+        state = "to run" if e["id"] in run_ids else f"done ({e['status']})"
+        cells = [e.get("labels", {}).get(a, "?") for a in axes] + [str(e["values"].get(k)) for k in keys]
+        table.add_row(e["id"], *[escape(c) for c in cells], state)
+    console.print(table)
+    _print_skipped(prepared)
+    if not prepared.to_run:
+        console.print("Every point is finished; nothing to run.")
+        return
+    est = estimate(prepared.to_run, workers)
+    rates = ", ".join(f"{r:,.0f} steps/s with {m} rules" for m, r in est.steps_per_second.items())
+    console.print(
+        f"{len(prepared.to_run)} points to run; estimated {est.seconds_serial:,.1f} s on one core, "
+        f"about {est.seconds_wall:,.1f} s with {workers} workers (measured {rates}); "
+        f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression."
+    )
+
+
+def _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers) -> None:
+    if resume is not None and (target is not None or grid or zip_ or set_):
+        raise SweepError(
+            "--resume DIR continues the sweep recorded in DIR and takes no CONFIG, --grid, --zip or "
+            "--set. Fix: drop them, or re-run the full sweep command with -o DIR to add points."
+        )
+    if resume is None and target is None:
+        raise SweepError(
+            "Name a config or sweep file, or --resume DIR. "
+            "Fix: e.g. ailc sweep configs/paper.yaml --grid controller.lam=5,10 -o outputs/sweep-lam."
+        )
+    if executor is ExecutorKind.dask and not scheduler:
+        raise SweepError(
+            "--executor dask needs --scheduler tcp://HOST:PORT. "
+            "Fix: give the scheduler address, or use --executor dask-local for a local cluster."
+        )
+    if scheduler and executor is not ExecutorKind.dask:
+        raise SweepError("--scheduler is only used with --executor dask. Fix: add --executor dask.")
+    if workers is not None and workers < 1:
+        raise SweepError(f"--workers {workers}: need at least 1. Fix: e.g. --workers 2.")
+
+
+def run_sweep_command(
+    target,
+    grid,
+    zip_,
+    set_,
+    output_text,
+    workers,
+    executor,
+    scheduler,
+    dry_run,
+    skip_invalid,
+    resume,
+    force,
+    converge,
+    levels,
+    ratio,
+    threshold,
+) -> None:
+    """The body of :func:`~.command.sweep_command` (its options, as parsed)."""
+    grid, zip_, set_ = grid or [], zip_ or [], set_ or []
+    output = None if output_text is None else one_folder(output_text, "-o", "a sweep is a folder", "outputs/sweep-lam")
+    _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers)
+    threshold_value = parse_threshold(threshold, "--threshold", "1e-5")
+    n_workers = workers or default_workers()
+    if resume is not None:
+        spec, sweep_dir = None, resume
+    else:
+        if target is None:  # _check_options asks for one without --resume
+            raise SweepError("Name a config or sweep file, or --resume DIR.")
+        data = read_yaml(target)
+        if is_sweep_file(data):
+            if grid or zip_:
+                raise SweepError(
+                    f"'{target}' is a sweep file; --grid and --zip go with an experiment config. "
+                    "Fix: put the values in the sweep file's grid/zip."
+                )
+            spec = spec_from_dict(data, str(target), target.parent)  # the file as written, checked first
+            if set_:  # read as if written in the file's set (its file names relative to the file's folder)
+                given = {".".join(parts): value for parts, value in map(parse_override, set_)}
+                spec = spec_from_dict({**data, "set": {**(data.get("set") or {}), **given}}, str(target), target.parent)
+        else:
+            spec = spec_from_options(target, grid, zip_, set_)
+        sweep_dir = output or (Path(spec.output) if spec.output else Path("outputs") / "sweeps" / target.stem)
+    if resume is not None and output is not None and output != resume:
+        raise SweepError("--resume DIR and -o name different directories. Fix: give only --resume DIR.")
+
+    study = converge_setting(converge, levels, ratio)
+    if resume is not None and study is not None:
+        raise SweepError(
+            "--resume DIR continues the sweep with the setting recorded in DIR. Fix: drop --converge, "
+            "--levels and --ratio."
+        )
+    prepared = prepare_sweep(
+        spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold_value, converge=study
+    )
+    if prepared.manifest.definition.get("converge") and executor is not ExecutorKind.local:
+        raise SweepError(
+            "A --converge sweep runs each point's levels in the worker that writes its files, so it "
+            "needs the local executor. Fix: drop --executor (and --scheduler)."
+        )
+    for w in prepared.warnings:
+        err_console.print(Text.assemble(("warning: ", "yellow"), w), soft_wrap=True)
+    if prepared.dropped:
+        err_console.print(
+            Text.assemble(
+                ("warning: ", "yellow"),
+                f"--force: {prepared.dropped} points of the old base "
+                "are no longer listed in the manifest; their files stay in points/.",
+            ),
+            soft_wrap=True,
+        )
+    if dry_run:
+        _print_dry_run(prepared, n_workers)
+        return
+    _print_skipped(prepared)
+
+    sigterm_as_keyboard_interrupt()
+    events = ConsoleEvents()
+    try:
+        with make_executor(executor, n_workers, scheduler) as ex:
+            try:
+                result = run_sweep(prepared, ex, events)
+            finally:
+                events.stop()
+    except KeyboardInterrupt:
+        counts = prepared.manifest.counts()
+        done = counts.get("complete", 0) + counts.get("diverged", 0)
+        err_console.print(
+            f"[yellow]sweep interrupted[/]: {done} of {len(prepared.points)} points finished and kept; "
+            f"{prepared.sweep_dir / 'sweep.yaml'} says which. Resume with: "
+            f"ailc sweep --resume {prepared.sweep_dir}",
+            soft_wrap=True,
+        )
+        raise
+    except OSError as exc:  # the coordinator's own writes: a full disk, a folder made read-only, ...
+        raise SweepError(
+            f"The sweep stopped: cannot write in '{prepared.sweep_dir}' ({exc}). Every point that "
+            "finished before is kept in its file. Fix: free disk space or restore write access, then "
+            f"ailc sweep --resume {prepared.sweep_dir}."
+        ) from None
+    _print_result(result)
+    if result.exit_code:
+        raise typer.Exit(code=result.exit_code)
+
+
+def _print_result(result) -> None:
+    counts = result.manifest.counts()
+    text = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+    console.print(
+        f"[bold]done[/]: {text}; summary: {result.sweep_dir / 'summary.csv'}, "
+        f"{result.sweep_dir / 'summary.h5'}; manifest: {result.sweep_dir / 'sweep.yaml'}"
+    )
+    if result.failures:
+        table = Table(title="Points that did not complete", title_style="bold red")
+        table.add_column("point")
+        table.add_column("values")
+        table.add_column("status")
+        table.add_column("message")
+        for e in result.failures:
+            table.add_row(
+                e["id"],
+                escape(format_values(e["values"], e.get("labels"), result.manifest.variant_keys)),
+                e["status"],
+                escape(e.get("message") or ""),
+            )
+        err_console.print(table)
