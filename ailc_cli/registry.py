@@ -135,6 +135,6 @@ CONTROLLERS: Registry[ControllerKind] = Registry(
         "pd": "ailc_cli.controllers.baselines.kind:PD",
         "pd_ilc": "ailc_cli.controllers.baselines.kind:PD_ILC",
         "p_ilc": "ailc_cli.controllers.baselines.kind:P_ILC",
-        "computed_torque": "ailc_cli.controllers.computed_torque:KIND",
+        "computed_torque": "ailc_cli.controllers.computed_torque.kind:KIND",
     },
 )

@@ -16,27 +16,30 @@ from hypothesis import given, settings, strategies as st
 from scipy import signal
 from scipy.integrate import solve_ivp
 
-from ailc_cli.config.schema import FNN
 from ailc_cli.controllers.ailc_ffnn.adaptive_law import adaptive_rate, iteration_update
 from ailc_cli.controllers.ailc_ffnn.boundary_layer import dead_zone, layer_width
-from ailc_cli.controllers.ailc_ffnn.control_law import SAT, SIGN, TANH, control_terms, switch
+from ailc_cli.controllers.ailc_ffnn.config import FNN
+from ailc_cli.controllers.ailc_ffnn.control_law import control_terms, switch
+from ailc_cli.controllers.ailc_ffnn.design import (
+    DIAGONAL,
+    GRID,
+    build_layout,
+    joint_matrices,
+    matched_observer_gains,
+    memberships,
+    rule_outputs,
+    scratch_size,
+)
 from ailc_cli.controllers.ailc_ffnn.filters import (
     augmented_derivative,
     averaging_filter_derivative,
     averaging_filter_output,
     basis_filter_derivative,
 )
-from ailc_cli.controllers.ailc_ffnn.fnn import (
-    DIAGONAL,
-    GRID,
-    build_layout,
-    memberships,
-    rule_layer,
-    rule_outputs,
-    scratch_size,
-)
+from ailc_cli.controllers.ailc_ffnn.fnn import rule_layer
 from ailc_cli.controllers.ailc_ffnn.normalization import normalization_derivative
-from ailc_cli.controllers.ailc_ffnn.observer import joint_matrices, matched_observer_gains, observer_derivative
+from ailc_cli.controllers.ailc_ffnn.observer import observer_derivative
+from ailc_cli.controllers.ailc_ffnn.params import SAT, SIGN, TANH
 
 HYP = settings(max_examples=50, deadline=None)
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
@@ -623,8 +626,8 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     """One evaluation of the compiled right-hand side against spec 1-7 written in numpy."""
     from conftest import small_config
 
-    from ailc_cli.controllers.ailc_ffnn.kernel import AUX_EPHI, AUX_V
     from ailc_cli.controllers.ailc_ffnn.kind import weights_from_loop, weights_to_loop
+    from ailc_cli.controllers.ailc_ffnn.params import AUX_EPHI, AUX_V
     from ailc_cli.engine.closed_loop import ClosedLoop
     from ailc_cli.plants.two_link_dynamics import coriolis, gravity, inertia
 

@@ -51,35 +51,13 @@ KIND = textwrap.dedent("""
     class P(ControllerConfig):
         kind: Literal["cache_p"] = "cache_p"
 
-    CP = namedtuple("CP", ["n", "ts_qd"])
+    CP = namedtuple("CP", ["n"])
 
     @stage_block
-    def ts_(t, CP, CA, CW, carry_prev, ts):
-        return
+    def rhs(ts, y, x, CP, CA, CW, dx, u):
+        u[0] = 10.0 * dead_zone(ts[0] - y[0], 0.01)
 
-    @stage_block
-    def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
-        u[0] = 10.0 * dead_zone(ts[CP.ts_qd] - y[0], 0.01)
-
-    @stage_block
-    def rec(k, x, CP, CA, CW, row):
-        return
-
-    @stage_block
-    def rec_carry(x, CP, CA, CW, row):
-        return
-
-    @stage_block
-    def fused(CP):
-        return -1
-
-    def build(cfg, base, *, dt, profile_dt, aligned=np.zeros, fuse=True):
-        return ControllerSetup(CP(1, base.reference), (np.zeros(1),), (np.zeros(1),), 0, 0, ())
-
-    register_controller(ControllerKind(
-        "cache_p", P, build, ts_, rhs, rec, rec_carry, fused, lambda *a: None,
-        lambda s, n: np.zeros((n, 0)), lambda s, c: c, lambda s, r: {}, lambda s, a: np.zeros((0, 0)),
-        lambda *a: {}))
+    register_controller(ControllerKind("cache_p", P, lambda cfg, base, **_: ControllerSetup(CP(1)), rhs))
 """)
 
 RUN = textwrap.dedent("""

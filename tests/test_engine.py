@@ -52,7 +52,7 @@ def test_engine_matches_solve_ivp_over_two_iterations(rules, extra):
     """RK4 at dt = 2.5e-5 against DOP853 at rtol 1e-11, smooth loop, T = 0.2 s.
 
     Grid rules take the fused path of the paper's controller (RK4 of W and
-    xi inside their laws' passes, ``kernel.fused_start``); DOP853 sees the
+    xi inside their laws' passes, ``kernel.fused_rhs``); DOP853 sees the
     plain right-hand side f(t, x).
 
     Iteration 1 starts from W0/theta0; iteration 2 from the engine's own
@@ -484,6 +484,7 @@ def test_step_loop_is_compiled_without_the_runtime():
     from ailc_cli.controllers.ailc_ffnn import kernel
     from ailc_cli.controllers.ailc_ffnn.fnn import rule_layer
     from ailc_cli.controllers.profile import profile_at
+    from ailc_cli.engine import defaults
     from ailc_cli.engine.compose import stepper_for
     from ailc_cli.plants import PLANTS
 
@@ -505,7 +506,8 @@ def test_step_loop_is_compiled_without_the_runtime():
         kernel._basis_stage,
         rule_layer,
     ]
-    kernels += [f for k in CONTROLLERS.values() for f in k.compiled]
+    kernels += [f for k in CONTROLLERS.values() for f in k.compiled if f is not None]
+    kernels += [getattr(defaults, name) for name in ("no_time_signals", "no_record", "no_record_carry", "no_fused_rhs")]
     kernels += [f for k in PLANTS.values() for f in (k.forward_dynamics, k.inverse_dynamics)]
     for fn in kernels:
         assert fn.targetoptions.get("_nrt") is False, fn.py_func.__name__
@@ -615,7 +617,10 @@ def test_fused_path_equals_plain_path_step_for_step(rules):
         f"controller.fnn.rules={rules}",
     )
     fused, plain = simulate_experiment(cfg), simulate_experiment(cfg, fuse=False)
-    assert prepare(cfg).engine.controller.params.fuse == (rules == "grid")
+    setup = prepare(cfg).engine.controller
+    assert setup.params.fuse == (rules == "grid")
+    assert setup.fused_from == (setup.params.ixi if rules == "grid" else None)  # the stepper stops there
+    assert prepare(cfg, fuse=False).engine.controller.fused_from is None
     for a, b in zip(fused.iterations, plain.iterations, strict=True):
         for name, sig in a.signals.items():
             np.testing.assert_allclose(

@@ -249,7 +249,7 @@ def test_computed_torque_gains_beyond_rk4s_stability_are_refused_and_do_diverge(
         ConfigError, match=r"controller\.Kd: joint 1: .*outside RK4's stability region.*dt <= 1\.39e-05"
     ):
         load_config(data=stiff)
-    import ailc_cli.controllers.computed_torque as ct_module
+    import ailc_cli.controllers.computed_torque.kind as ct_module
 
     with monkeypatch.context() as m:  # without the check, the run: the refusal was right
         m.setattr(ct_module, "_check_step", lambda *args: None)

@@ -6,7 +6,9 @@ they are globals of its module (then it also inlines the
 functions passed as arguments or captured in closures are neither inlined
 nor cached. So :func:`stepper_for` writes, once per pair, a small module: the
 text of :mod:`.stepper` with its ``# <bindings>`` block replaced by the
-pair's compiled functions looked up in the registries, and loads it.
+pair's compiled functions looked up in the registries (the engine's
+defaults, :mod:`.defaults`, for what the controller does not define), and
+loads it.
 
 The module's file name carries a hash of the template, of every source file
 of the loop (this package's ``engine``, ``controllers``, ``plants`` and
@@ -64,22 +66,35 @@ def loop_sources(plant: str, controller: str) -> list[Path]:
     return sorted(p.resolve() if p.exists() else p for p in files)  # a notebook cell: the name linecache knows
 
 
+#: A controller's optional compiled functions and the engine's default for each (:mod:`.defaults`).
+_DEFAULTS = {
+    "time_signals": "no_time_signals",
+    "record": "no_record",
+    "record_carry": "no_record_carry",
+    "fused_rhs": "no_fused_rhs",
+}
+
+
 def _bindings(plant: str, controller: str) -> str:
-    return "\n".join(
-        [
-            _BEGIN,
-            "from ailc_cli.jit import stepper_kernel",
-            "from ailc_cli.plants import PLANTS as _PLANTS",
-            "from ailc_cli.controllers import CONTROLLERS as _CONTROLLERS",
-            f"plant_forward_dynamics = _PLANTS[{plant!r}].forward_dynamics",
-            f"plant_inverse_dynamics = _PLANTS[{plant!r}].inverse_dynamics",
-            f"_ctl = _CONTROLLERS[{controller!r}]",
-            f"CTL_MODEL_TORQUE = {bool(controller_kind(controller).model_torque)!r}",
-            "ctl_time_signals, ctl_rhs, ctl_record = _ctl.time_signals, _ctl.rhs, _ctl.record",
-            "ctl_record_carry, ctl_fused_start = _ctl.record_carry, _ctl.fused_start",
-            _END,
-        ]
-    )
+    kind = controller_kind(controller)
+    fns = kind.compiled
+    lines = [
+        _BEGIN,
+        "from ailc_cli.jit import stepper_kernel",
+        "from ailc_cli.engine import defaults as _defaults",
+        "from ailc_cli.plants import PLANTS as _PLANTS",
+        "from ailc_cli.controllers import CONTROLLERS as _CONTROLLERS",
+        f"plant_forward_dynamics = _PLANTS[{plant!r}].forward_dynamics",
+        f"plant_inverse_dynamics = _PLANTS[{plant!r}].inverse_dynamics",
+        f"_ctl = _CONTROLLERS[{controller!r}].compiled",
+        f"CTL_MODEL_TORQUE = {bool(kind.model_torque)!r}",
+        f"CTL_FUSED = {fns.fused_rhs is not None!r}",
+        "ctl_rhs = _ctl.rhs",
+    ]
+    for name, default in _DEFAULTS.items():
+        given = getattr(fns, name) is not None
+        lines.append(f"ctl_{name} = _ctl.{name}" if given else f"ctl_{name} = _defaults.{default}  # the kind has none")
+    return "\n".join([*lines, _END])
 
 
 def stepper_source(plant: str, controller: str) -> str:

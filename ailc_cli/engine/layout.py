@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..controllers import controller_kind
-from ..controllers.base import ControllerSetup, Offsets, SignalInfo
+from ..controllers.base import ControllerKind, ControllerSetup, Offsets, SignalInfo
 from ..numerics import per_joint
 from ..plants import plant_kind
 from ..scenarios import trial
@@ -75,6 +75,7 @@ EngineParams = namedtuple(
         "noise_every",
         "noise_dt",
         "n_noise",
+        "rk_end",
     ],
 )
 
@@ -145,7 +146,7 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
         Override of ``cfg.simulation.dt`` (``--check-step``); the caller
         validates it (:func:`ailc_cli.iterations.prepare`).
     fuse : bool
-        Let the controller fuse RK4 bookkeeping into its right-hand side.
+        Let a controller with the fused extension take RK4 bookkeeping into its right-hand side.
     """
     n = cfg.n_joints
     sim, plant = cfg.simulation, cfg.plant
@@ -163,11 +164,13 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
         aligned=aligned_zeros,
         fuse=fuse,
     )
+    _check_setup(kind, ctl)
     dist = plant.disturbance
     n_dt = trial.noise_dt(cfg)
+    size = 3 * n + ctl.n_states
     params = EngineParams(
         n=n,
-        size=3 * n + ctl.n_states,
+        size=size,
         iq=0,
         iqd=n,
         iIu=2 * n,
@@ -195,6 +198,7 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
         profile_dt=profile_dt,
         n_profile=int(round(sim.T / profile_dt)) + 1,
         q_bound=float(sim.divergence_bound),
+        rk_end=size if ctl.fused_from is None else int(ctl.fused_from),
     )
     fr = plant.friction
     rows = [fr.viscous, fr.coulomb, dist.amplitude, dist.frequency, dist.phase]
@@ -212,6 +216,21 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
     engine_signals = ENGINE_SIGNALS + ((MEASURED_SIGNAL,) if measured else ())
     signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in engine_signals) + ctl.signals
     return Engine(params, arrays, ctl, signals, int(plant_kind(plant.kind).work_size(plant)))
+
+
+def _check_setup(kind: ControllerKind, ctl: ControllerSetup) -> None:
+    """What a kind's setup asks of its compiled functions is there (a kind's bug, said before anything compiles)."""
+    fns, needs = kind.compiled, []
+    if ctl.signals and fns.record is None:
+        needs.append(f"record (it records {', '.join(s.name for s in ctl.signals)})")
+    if ctl.carry and fns.record_carry is None:
+        needs.append(f"record_carry (it carries {', '.join(c.name for c in ctl.carry)})")
+    if ctl.n_time_signals and fns.time_signals is None:
+        needs.append(f"time_signals (it asks for {ctl.n_time_signals} time signals)")
+    if ctl.fused_from is not None and fns.fused_rhs is None:
+        needs.append(f"fused_rhs (its setup fuses the states from {ctl.fused_from} on)")
+    if needs:
+        raise ValueError(f"controller kind {kind.name!r} defines no compiled {'; no '.join(needs)}")
 
 
 def make_scratch(engine: Engine) -> Scratch:

@@ -16,7 +16,9 @@ The right-hand side :func:`closed_loop_rhs` composes (spec 1-9):
 2. the measured positions ``y``: the true ``q``, or with a measurement
    scenario (B4) ``q`` plus the noise sample in force, quantized; the
    controller sees nothing else unless it is an oracle;
-3. the controller's ``rhs``: its states' derivatives and the torque ``u``;
+3. the controller's ``rhs(ts, y, x, CP, CA, CW, dx, u)``: its states'
+   derivatives and the torque ``u`` (or, for a kind with the fused
+   extension, its ``fused_rhs``, which also takes the RK4 stage);
 4. the plant: ``q' = q'``, ``q'' = forward_dynamics(q, q', u + d - F(q'))``
    with the joint-side friction ``F(q') = Fv q' + Fc sgn(q')``;
 5. the quadrature ``int u dt``, which makes the recorded ``u`` an exact
@@ -24,10 +26,16 @@ The right-hand side :func:`closed_loop_rhs` composes (spec 1-9):
 
 With ``rk_stage = 0`` it is the plain ``f(t, x)`` (:func:`rhs_at`). The
 stepper :func:`simulate_chunk` is classic RK4 with ``v`` re-evaluated at
-every stage (spec 9). A controller may take a tail of its states through
-the RK4 stages itself (its ``fused_start``; the paper's controller does for
-grid rules), which the stepper then leaves alone; ``tests/test_engine.py``
+every stage (spec 9). A controller with the fused extension may take a tail
+of its states through the RK4 stages itself (from its setup's
+``fused_from``, ``EP.rk_end`` here; the paper's controller does for grid
+rules), which the stepper then leaves alone; ``tests/test_engine.py``
 compares that path step for step with plain RK4 on ``f(t, x)``.
+
+What a kind does not define, the composer binds to the engine's defaults
+(:mod:`.defaults`), which do nothing; ``CTL_FUSED`` and
+``CTL_MODEL_TORQUE`` are constants of the generated module, so numba
+compiles only the branch they select.
 
 Everything here is compiled without numba's runtime (:mod:`ailc_cli.jit`):
 no Python objects, no reference counting, no allocation (all buffers are
@@ -47,7 +55,7 @@ from ailc_cli.jit import loop_kernel as stepper_kernel  # the composer binds the
 from ailc_cli.plants.two_link_dynamics import forward_dynamics as plant_forward_dynamics
 from ailc_cli.plants.two_link_dynamics import inverse_dynamics as plant_inverse_dynamics
 from ailc_cli.controllers.ailc_ffnn.kernel import (
-    fused_start as ctl_fused_start,
+    fused_rhs as ctl_fused_rhs,
     record as ctl_record,
     record_carry as ctl_record_carry,
     rhs as ctl_rhs,
@@ -55,6 +63,7 @@ from ailc_cli.controllers.ailc_ffnn.kernel import (
 )
 
 CTL_MODEL_TORQUE = False  # the controller's u is a torque, not an acceleration for the model (B3)
+CTL_FUSED = True  # the controller has the fused extension: the loop calls ctl_fused_rhs, not ctl_rhs
 # </bindings>
 # isort: on
 
@@ -141,7 +150,7 @@ def closed_loop_rhs(ts, x, EP, EA, plant_p, B, CP, CA, CW, dx, rk_stage, rk_coef
 
     ``rk_stage = 0`` writes every entry of ``dx`` and leaves ``x`` alone:
     that is ``f(t, x)``. Stages 1-4 come from :func:`simulate_chunk` and let
-    the controller take its fused tail through the stage.
+    a controller with the fused extension take its fused tail through the stage.
     """
     n = EP.n
     y, u, tq = B.y, B.u, B.tq
@@ -152,7 +161,10 @@ def closed_loop_rhs(ts, x, EP, EA, plant_p, B, CP, CA, CW, dx, rk_stage, rk_coef
             if EP.quant_step > 0.0:
                 yi = np.rint(yi / EP.quant_step) * EP.quant_step
         y[i] = yi
-    ctl_rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next)
+    if CTL_FUSED:  # a compile-time constant: only one of the two calls is compiled
+        ctl_fused_rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next)
+    else:
+        ctl_rhs(ts, y, x, CP, CA, CW, dx, u)
     if CTL_MODEL_TORQUE:  # a compile-time constant: u holds accelerations, the model's inverse dynamics torques (B3)
         for i in range(n):
             B.a_cmd[i] = u[i]
@@ -274,8 +286,7 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
             ksum[c] = 0.0
         for i in range(EP.n):
             B.Iu_last[i] = 0.0
-    fs = ctl_fused_start(CP)
-    generic = S if fs < 0 else fs
+    generic = EP.rk_end  # the states the stepper takes through RK4: all, or those before a fused tail
     stop = step + max_steps
     status = STATUS_RUNNING
     # Rows of B.ts: the step's start, middle and end. The end row becomes the next step's start.

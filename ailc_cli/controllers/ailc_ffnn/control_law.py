@@ -12,8 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...jit import scalar_block
-
-SIGN, SAT, TANH = 0, 1, 2
+from .params import SAT, SIGN
 
 
 @scalar_block

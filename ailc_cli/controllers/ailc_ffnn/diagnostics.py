@@ -24,11 +24,11 @@ from ...config.diagnostics import (
     _fmt_list,
     format_polynomial,
 )
-from ...config.schema import AilcFfnn, BoundaryLayer, ExperimentConfig
+from ...config.schema import BoundaryLayer, ExperimentConfig
 from ...errors import ConfigIssue
 from ...schedule import boundary_widths, initial_positions, reference_at
-from .fnn import build_layout
-from .observer import joint_matrices, matched_observer_gains, observer_gains
+from .config import AilcFfnn
+from .design import build_layout, joint_matrices, matched_observer_gains, observer_gains
 
 #: per-joint signals this controller records (for the memory estimate)
 SIGNALS = ("e_hat", "e_tilde", "ea", "phi", "ephi", "v", "fnn", "robust", "stab")

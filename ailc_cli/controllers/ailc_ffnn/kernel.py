@@ -1,22 +1,23 @@
-"""The paper's controller as compiled functions of the controller contract (spec 2-7).
+"""The paper's controller as compiled functions of the controller contract (spec 2-7), loaded on first use.
 
-:func:`rhs` evaluates, from the time signals, the measured positions and the
+:func:`fused_rhs` evaluates, from the time signals, the measured positions and the
 controller's states, every equation of spec sections 2-7 in the order the
 signals depend on each other (there is no algebraic loop: ``u`` is an output
 of the filter state, ``v`` a function of the state) and writes the
 derivatives of the controller's states and the torque ``u``. The engine adds
 the plant (spec 1) around it (:mod:`ailc_cli.engine.stepper`).
 
-States (absolute offsets in :data:`Params`, laid out by :mod:`.kind`)::
+States (absolute offsets in :data:`~.params.Params`, laid out by :mod:`.kind`)::
 
     Eh = [eh; eh'] (2n) | ubar (n) | ubar' (n) | ya (n) | m (1 or n)
     | theta (2 n_theta, if gamma2 < 1) | int ephi^2 dt (n)
     | pad | xi (M) | pad | W (M n, if gamma1 < 1)
 
-``xi`` and ``W`` come last and start on a cache line (:data:`LINE`), so that
-when RK4 takes them through their stages inside :func:`rhs` (grid rules,
-:func:`fused_start`) the generic update stops where they start and their
-vector loops never straddle two lines. ``W`` (the (M, n) weight matrix of
+``xi`` and ``W`` come last and start on a cache line (:data:`~.params.LINE`), so that
+when RK4 takes them through their stages inside :func:`fused_rhs` (grid rules:
+the setup's ``fused_from`` is ``ixi``, the contract's fused extension) the
+generic update stops where they start and their vector loops never straddle
+two lines. ``W`` (the (M, n) weight matrix of
 spec 4) is stored joint by joint: entry ``(k, i)`` at ``iW + i M + k``; the
 carried profiles use the same order ([W (M n) | theta (2 n_theta)] per row).
 
@@ -37,8 +38,6 @@ evaluate their laws (:func:`_weight_column_stage`, :func:`_basis_stage`).
 
 from __future__ import annotations
 
-from collections import namedtuple
-
 import numpy as np
 
 from ...jit import loop_kernel, stage_block, vector_kernel
@@ -50,89 +49,18 @@ from .filters import augmented_derivative, averaging_filter_derivative, averagin
 from .fnn import rule_layer
 from .normalization import normalization_derivative
 from .observer import observer_derivative
-
-#: float64 entries per 64-byte cache line.
-LINE = 8
-
-# Rows of the per-joint auxiliary array ``CW.aux``.
-AUX_EH, AUX_ET, AUX_EA, AUX_PHI, AUX_EPHI = 0, 1, 2, 3, 4
-AUX_V, AUX_FNN, AUX_ROBUST, AUX_STAB = 5, 6, 7, 8
-N_AUX = 9
-
-#: Scalars and absolute offsets of the paper's controller (one numba specialisation).
-Params = namedtuple(
-    "Params",
-    [
-        # sizes and state offsets
-        "n",
-        "M",
-        "n_m",
-        "n_theta",
-        "ieh",
-        "iub",
-        "iubd",
-        "iya",
-        "im",
-        "ith",
-        "iIe",
-        "ixi",
-        "iW",
-        "ipad_xi",
-        "npad_xi",
-        "ipad_W",
-        "npad_W",
-        # engine offsets it reads: the reference in the time signals
-        "ts_qd",
-        "ts_qd_dot",
-        # its own time signals and recorded columns
-        "ts_phi",
-        "ts_W",
-        "ts_th",
-        "ts_W_used",
-        "ts_th_used",
-        "rec",
-        # filters (spec 4, 5), normalization (spec 5)
-        "lam",
-        "l0",
-        "tau",
-        "delta1",
-        "delta2",
-        "norm_signal",
-        "m_per_joint",
-        # FNN (spec 4)
-        "K",
-        "rule_structure",
-        "fnn_uniform",
-        # robust term (spec 6)
-        "switching",
-        "width",
-        "theta_per_joint",
-        # adaptive laws (spec 7); 1/(1 - g) (0 for an algebraic law) and 1/(1 + leak)
-        "g1",
-        "g2",
-        "b1",
-        "b2",
-        "leak",
-        "W_algebraic",
-        "theta_algebraic",
-        "W_rate_scale",
-        "theta_rate_scale",
-        "leak_keep",
-        "inv_profile_dt",
-        "fuse",
-    ],
+from .params import (
+    AUX_EA,
+    AUX_EH,
+    AUX_EPHI,
+    AUX_ET,
+    AUX_FNN,
+    AUX_PHI,
+    AUX_ROBUST,
+    AUX_STAB,
+    AUX_V,
+    DOT_VECTORISE_FROM,
 )
-
-#: Arrays: observer gains per joint (spec 2-3) and the FNN's grid (spec 4).
-Arrays = namedtuple("Arrays", ["k1c", "k2c", "k1o", "k2o", "centers", "inv_sigmas", "rule_table", "fnn_chain"])
-
-#: Scratch: ``aux`` (N_AUX, n) intermediate signals, ``O3`` (M) rules, ``W_buf`` (M n) algebraic W,
-#: ``th_buf`` (2 n_theta) theta(t), ``xin`` (2n) FNN inputs, ``mu`` memberships, ``eps`` (n) the
-#: boundary-layer widths of the trial in progress (set by :func:`.kind.initial_state`).
-Work = namedtuple("Work", ["aux", "O3", "W_buf", "th_buf", "xin", "mu", "eps"])
-
-#: From this many rules on, ``W^T xi`` is summed by :func:`_dot_vectorised` and the O(M) blocks are fused.
-DOT_VECTORISE_FROM = 64
 
 
 @loop_kernel
@@ -150,15 +78,26 @@ def time_signals(t, CP, CA, CW, carry_prev, ts):
 
 
 @stage_block
-def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
-    """The controller's part of ``f(t, x)`` (spec 2-7); contract in :mod:`ailc_cli.controllers.base`.
+def rhs(ts, y, x, CP, CA, CW, dx, u):
+    """The controller's part of ``f(t, x)`` (spec 2-7): :func:`fused_rhs` at ``rk_stage = 0``."""
+    fused_rhs(ts, y, x, CP, CA, CW, dx, u, 0, 0.0, x, x, x)
 
-    ``rk_stage = 0``: write every derivative into ``dx``. From the stepper,
-    ``rk_stage`` is the RK4 stage (1-4); when :func:`fused_start` is below
-    the state size, the ``W`` and ``xi`` blocks are then taken through that
-    stage here, in the passes that evaluate their laws, with coefficient
-    ``rk_coef`` (:func:`_weight_column_stage` has the table), and their
-    entries of ``dx`` are not written.
+
+@stage_block
+def fused_rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
+    """The controller's part of ``f(t, x)`` (spec 2-7), with the fused extension of the contract.
+
+    ``rk_stage = 0``: write every derivative into ``dx`` (:func:`rhs`). From
+    the stepper, ``rk_stage`` is the RK4 stage (1-4); when ``CP.fuse`` (grid
+    rules: :func:`.kind.build` then sets the setup's ``fused_from`` to
+    ``ixi``), the ``W`` and ``xi`` blocks are taken through that stage here,
+    in the passes that evaluate their laws, with coefficient ``rk_coef``
+    (:func:`_weight_column_stage` has the table), and their entries of
+    ``dx`` are not written. For such long blocks (M >=
+    :data:`~.params.DOT_VECTORISE_FROM` rules) one pass over W per stage
+    evaluates ``W^T xi``, the weight law and the stage's RK4 update, and one
+    over ``xi`` its filter and update: less memory moved than the laws, the
+    product and the generic update apart.
     """
     n, M = CP.n, CP.M
     aux, O3, W_buf, th_buf, xin = CW.aux, CW.O3, CW.W_buf, CW.th_buf, CW.xin
@@ -324,18 +263,6 @@ def record_carry(x, CP, CA, CW, row):
         row[c] = CW.W_buf[c] if CP.W_algebraic else x[CP.iW + c]
     for c in range(2 * CP.n_theta):
         row[nW + c] = CW.th_buf[c]
-
-
-@stage_block
-def fused_start(CP) -> int:
-    """First state entry RK4 takes through its stages inside :func:`rhs`: ``xi`` when fused, else none.
-
-    For long blocks (M >= :data:`DOT_VECTORISE_FROM` rules, in practice grid
-    rules), one pass over W per stage evaluates ``W^T xi``, the weight law
-    and the stage's RK4 update, and one over ``xi`` its filter and update:
-    less memory moved than the laws, the product and the generic update apart.
-    """
-    return CP.ixi if CP.fuse else -1
 
 
 @stage_block

@@ -1,5 +1,8 @@
-"""The paper's controller behind the controller contract: layout, hand-over, metrics (spec 2-10).
+"""The paper's controller behind the controller contract: its registry entry, layout, carry, metrics (spec 2-10).
 
+:data:`KIND` is what the registry loads: the config block (:mod:`.config`),
+the metric info and the Python side, without numba; the compiled functions
+are :mod:`.kernel`'s, imported when the engine first needs them.
 :func:`build` lays out the states, time signals and recorded columns that
 :mod:`.kernel` reads (its docstring has the picture) and turns the config
 into plain data. The iteration-domain part of spec 7 lives here too: the
@@ -14,19 +17,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ...config.schema import AilcFfnn, ExperimentConfig, Simulation
+from ...config.schema import ExperimentConfig, Simulation
 from ...metrics import MetricInfo, euclidean_norm
 from ...schedule import boundary_widths
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
-from . import kernel
-from .control_law import SAT, SIGN, TANH
+from .config import AilcFfnn
+from .design import build_layout, observer_gains, scratch_size
 from .diagnostics import block, check, per_joint_pairs, resolve
-from .fnn import build_layout, scratch_size
-from .observer import observer_gains
-
-SWITCHING = {"sign": SIGN, "sat": SAT, "tanh": TANH}
-NORM_SIGNAL = {"ubar": 0, "v": 1, "u": 2}
-LINE = kernel.LINE
+from .params import DOT_VECTORISE_FROM, LINE, N_AUX, NORM_SIGNAL, SWITCHING, Arrays, Params, Work
 
 #: Recorded signals, in column order (:func:`.kernel.record`).
 SIGNALS = (
@@ -144,8 +142,8 @@ def build(
     kc = np.array([observer_gains(row) for row in k12])
     ko = per_joint_pairs(ctl.observer.Ko, n)
     g1, g2 = float(ctl.adaptation.gamma1), float(ctl.adaptation.gamma2)
-    fuse_on = bool(fuse and not W_alg and M >= kernel.DOT_VECTORISE_FROM)
-    params = kernel.Params(
+    fuse_on = bool(fuse and not W_alg and M >= DOT_VECTORISE_FROM)
+    params = Params(
         n=n,
         M=M,
         n_m=n_m,
@@ -190,7 +188,7 @@ def build(
         fuse=fuse_on,
     )
     c = np.ascontiguousarray
-    arrays = kernel.Arrays(
+    arrays = Arrays(
         k1c=c(kc[:, 0]),
         k2c=c(kc[:, 1]),
         k1o=c(ko[:, 0]),
@@ -200,8 +198,8 @@ def build(
         rule_table=fnn.rule_table,
         fnn_chain=c(fnn.chain, dtype=float),
     )
-    work = kernel.Work(
-        aux=aligned((kernel.N_AUX, n)),
+    work = Work(
+        aux=aligned((N_AUX, n)),
         O3=aligned(M),
         W_buf=aligned(M * n),
         th_buf=aligned(2 * n_theta),
@@ -228,6 +226,7 @@ def build(
         signals=signals,
         carry=carry,
         reads_carry=bool(params.ts_W_used or params.ts_th_used),
+        fused_from=off["ixi"] if fuse_on else None,
         extra={
             "eps": eps,
             "W0": W0,
@@ -262,11 +261,6 @@ def initial_state(
     if not P.theta_algebraic:
         x0[P.ith : P.ith + 2 * P.n_theta] = carry_prev[-1, nW:]
     setup.work.eps[:] = setup.extra["eps"][j - 1]
-
-
-def hand_over(setup: ControllerSetup, carry_profile: np.ndarray) -> np.ndarray:
-    """Trial ``j``'s profiles are what trial ``j + 1``'s laws read (spec 7): the identity."""
-    return carry_profile
 
 
 def carry_arrays(setup: ControllerSetup, rows: np.ndarray) -> dict[str, np.ndarray]:
@@ -318,23 +312,20 @@ def metrics(
     }
 
 
-#: The registry entry of the paper's controller (:func:`ailc_cli.controllers.register_controller`).
+#: The registry entry of the paper's controller (declared in :data:`ailc_cli.registry.CONTROLLERS`). Its
+#: trials hand their profiles over as they are (spec 7): the default ``hand_over``, the identity.
 KIND = ControllerKind(
     name="ailc_ffnn",
     config=AilcFfnn,
     build=build,
-    time_signals=kernel.time_signals,
-    rhs=kernel.rhs,
-    record=kernel.record,
-    record_carry=kernel.record_carry,
-    fused_start=kernel.fused_start,
+    kernels="ailc_cli.controllers.ailc_ffnn.kernel",
     initial_state=initial_state,
     initial_carry=initial_carry,
-    hand_over=hand_over,
     carry_arrays=carry_arrays,
     carry_from_arrays=carry_from_arrays,
     metrics=metrics,
     metric_info=METRICS,
+    headline="int_ephi_sq",
     check=check,
     resolve=resolve,
     description="observer-based AILC with a filtered fuzzy neural network (the paper's controller, spec 2-7)",

@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import Field, PositiveFloat, PositiveInt, field_validator
 
 from ...config.schema import ControllerConfig, ExperimentConfig, PlantConfig, holds_bool
-from ...plants.two_link import TwoLinkPlanar
+from ...registry import PLANTS
 
 Gain = float | list[float] | None
 
@@ -36,19 +36,24 @@ PAPER_DEFAULTS: dict[str, float | list[float]] = {
 PAPER_ARM_FIELDS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
 
 
+def _two_link_planar() -> type[PlantConfig]:
+    """The paper's arm's config block, looked up in the registry: its defaults are the paper's parameters."""
+    return PLANTS.get("two_link_planar").config
+
+
 def is_paper_arm(plant: PlantConfig) -> bool:
     """Whether ``plant`` is the paper's arm (module docstring): two-link planar with the paper's parameters."""
-    if plant.kind != "two_link_planar" or not isinstance(plant, TwoLinkPlanar):
+    if plant.kind != "two_link_planar" or not isinstance(plant, _two_link_planar()):
         return False
-    defaults = TwoLinkPlanar()
+    defaults = _two_link_planar()()
     return all(float(getattr(plant, k)) == float(getattr(defaults, k)) for k in PAPER_ARM_FIELDS)
 
 
 def describe_arm(plant: PlantConfig) -> str:
     """How ``plant`` differs from the paper's arm, for an error message."""
-    if plant.kind != "two_link_planar" or not isinstance(plant, TwoLinkPlanar):
+    if plant.kind != "two_link_planar" or not isinstance(plant, _two_link_planar()):
         return f"this arm is {plant.kind} with {plant.n_joints} joints"
-    defaults = TwoLinkPlanar()
+    defaults = _two_link_planar()()
     diff = [
         f"{k} = {getattr(plant, k):g}, not {getattr(defaults, k):g}"
         for k in PAPER_ARM_FIELDS

@@ -1,4 +1,4 @@
-"""The compiled law of the baseline kinds (baselines spec B1, B2): one set of functions for pd, pd_ilc, p_ilc.
+"""The compiled law of the baseline kinds (B1, B2), loaded on first use: one set of functions for pd, pd_ilc, p_ilc.
 
 Per joint ``i``, with the measured error ``e_m = qd - y``::
 
@@ -8,7 +8,7 @@ Per joint ``i``, with the measured error ``e_m = qd - y``::
 
 ``uff(t)`` is the learned feedforward handed over by the previous trial,
 read by linear interpolation at every stage time (:func:`time_signals`).
-Layout (absolute offsets in ``Params``): states ``w`` (n, absent for
+Layout (absolute offsets in :data:`.kind.Params`): states ``w`` (n, absent for
 measured velocity) at ``iw``; time signal ``uff`` (n, learning kinds only)
 at ``ts_uff``; recorded ``ed`` (n) then ``uff`` (n, learning kinds) at
 ``rec``; the carry row is ``uff | e_m | ed`` (3n, learning kinds) on the
@@ -18,20 +18,8 @@ turns into the next trial's ``uff``.
 
 from __future__ import annotations
 
-from collections import namedtuple
-
 from ...jit import loop_kernel, stage_block
 from ..profile import profile_at
-
-#: Scalars and absolute offsets (one numba specialisation for the three kinds).
-Params = namedtuple(
-    "Params",
-    ["n", "iw", "iqd_plant", "ts_qd", "ts_qd_dot", "ts_uff", "rec", "inv_tau_d", "measured", "learn", "inv_profile_dt"],
-)
-#: Per-joint gains.
-Arrays = namedtuple("Arrays", ["Kp", "Kd"])
-#: The current stage's ``e_m``, ``ed`` and ``uff`` (read by :func:`record` and :func:`record_carry`).
-Work = namedtuple("Work", ["em", "ed", "uff"])
 
 
 @loop_kernel
@@ -42,8 +30,8 @@ def time_signals(t, CP, CA, CW, carry_prev, ts):
 
 
 @stage_block
-def rhs(ts, y, x, CP, CA, CW, dx, u, rk_stage, rk_coef, x_base, ksum, xs_next):
-    """``tau = uff + Kp e_m + Kd ed`` and ``w' = ed`` (B1, B2); no fused states."""
+def rhs(ts, y, x, CP, CA, CW, dx, u):
+    """``tau = uff + Kp e_m + Kd ed`` and ``w' = ed`` (B1, B2)."""
     for i in range(CP.n):
         em = ts[CP.ts_qd + i] - y[i]
         if CP.measured:
@@ -76,9 +64,3 @@ def record_carry(x, CP, CA, CW, row):
         row[i] = CW.uff[i]
         row[n + i] = CW.em[i]
         row[2 * n + i] = CW.ed[i]
-
-
-@stage_block
-def fused_start(CP):
-    """No fused states: the stepper takes every state through RK4."""
-    return -1

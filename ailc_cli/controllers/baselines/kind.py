@@ -1,7 +1,10 @@
 """The baseline kinds behind the controller contract: ``pd`` (B1), ``pd_ilc`` and ``p_ilc`` (B2).
 
+Their registry entries (:data:`PD`, :data:`PD_ILC`, :data:`P_ILC`) load
+without numba; the compiled law is :mod:`.kernel`'s, imported on first use.
 :func:`build` lays out what :mod:`.kernel` reads; the iteration domain of
-B2 is here: the first trial reads ``uff_1 = 0``, and :func:`hand_over`
+B2 is here: the first trial reads ``uff_1 = 0`` (the contract's default
+initial carry, zeros), and :func:`hand_over`
 turns trial ``j``'s carry (``uff_j, e_m,j, ed_j`` on the profile grid) into
 ``uff_(j+1)`` (:func:`.learning.update`). The design checks of
 :func:`check` (missing gains off the paper's arm, per-joint lengths, the
@@ -11,6 +14,7 @@ the criterion ``rho``) are what ``ailc validate`` shows for these kinds.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from collections.abc import Callable
 from typing import Any
 
@@ -31,7 +35,6 @@ from ...metrics import MetricInfo
 from ...numerics import per_joint
 from ...schedule import reference_at
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
-from . import kernel
 from .config import (
     PAPER_DEFAULTS,
     PdConfig,
@@ -47,6 +50,16 @@ from .config import (
 )
 from .criterion import Criterion, convergence_criterion, frequency_grid
 from .learning import Q_GAIN_TOLERANCE, Q_POLE_MARGIN, q_coefficients, q_defects, q_sound, update
+
+#: Scalars and absolute offsets (one numba specialisation for the three kinds).
+Params = namedtuple(
+    "Params",
+    ["n", "iw", "iqd_plant", "ts_qd", "ts_qd_dot", "ts_uff", "rec", "inv_tau_d", "measured", "learn", "inv_profile_dt"],
+)
+#: Per-joint gains.
+Arrays = namedtuple("Arrays", ["Kp", "Kd"])
+#: The current stage's ``e_m``, ``ed`` and ``uff`` (read by :func:`.kernel.record` and :func:`.kernel.record_carry`).
+Work = namedtuple("Work", ["em", "ed", "uff"])
 
 LEARNING_METRICS = (
     MetricInfo("sup_abs_uff", "sup_t |uff_ij(t)|, the learned feedforward the trial applied, N m"),
@@ -78,7 +91,7 @@ def build(
     ctl, n = block(cfg), cfg.n_joints
     measured = ctl.velocity == "measured"
     learn = learns(ctl)
-    params = kernel.Params(
+    params = Params(
         n=n,
         iw=base.state,
         iqd_plant=base.q_dot,
@@ -91,8 +104,8 @@ def build(
         learn=learn,
         inv_profile_dt=1.0 / profile_dt,
     )
-    arrays = kernel.Arrays(Kp=per_joint(ctl.Kp, n), Kd=per_joint(ctl.Kd, n))
-    work = kernel.Work(em=aligned(n), ed=aligned(n), uff=aligned(n))
+    arrays = Arrays(Kp=per_joint(ctl.Kp, n), Kd=per_joint(ctl.Kd, n))
+    work = Work(em=aligned(n), ed=aligned(n), uff=aligned(n))
     signals: tuple[SignalInfo, ...] = (SignalInfo("ed", n, "velocity error as the controller knows it (B1)", "rad/s"),)
     carry: tuple[CarryInfo, ...] = ()
     extra: dict[str, Any] = {"profile_dt": profile_dt}
@@ -131,11 +144,6 @@ def initial_state(
         x0[P.iw : P.iw + P.n] = e0
 
 
-def initial_carry(setup: ControllerSetup, n_profile: int) -> np.ndarray:
-    """``uff_1 = 0`` (B2); the ``e_m`` and ``ed`` columns are not read by a trial."""
-    return np.zeros((n_profile, setup.carry_width))
-
-
 def hand_over(setup: ControllerSetup, carry_profile: np.ndarray) -> np.ndarray:
     """``uff_(j+1) = Q[uff_j + Lp e_m,j(shifted) + Ld ed_j(shifted)]`` on the profile grid (B2)."""
     if not setup.params.learn:  # pd carries nothing: the iteration loop hands over its empty carry as is
@@ -145,19 +153,6 @@ def hand_over(setup: ControllerSetup, carry_profile: np.ndarray) -> np.ndarray:
     out = np.zeros_like(rows)
     out[:, :n] = update(rows[:, :n], rows[:, n : 2 * n], rows[:, 2 * n : 3 * n], x["Lp"], x["Ld"], x["lead"], x["ba"])
     return out
-
-
-def carry_arrays(setup: ControllerSetup, rows: np.ndarray) -> dict[str, np.ndarray]:
-    """Carry rows (..., 3n) as ``uff``, ``e_m``, ``ed`` (..., n)."""
-    n = setup.params.n
-    return {name: np.ascontiguousarray(rows[..., k * n : (k + 1) * n]) for k, name in enumerate(("uff", "e_m", "ed"))}
-
-
-def carry_from_arrays(setup: ControllerSetup, arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """Inverse of :func:`carry_arrays` (``--resume``)."""
-    return np.ascontiguousarray(
-        np.concatenate([np.asarray(arrays[k], dtype=float) for k in ("uff", "e_m", "ed")], axis=-1)
-    )
 
 
 def metrics(
@@ -399,17 +394,13 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
         )
 
 
+#: What the three kinds share: one compiled law (:mod:`.kernel`), the Python side, the checks. Their carry
+#: (``uff | e_m | ed``) goes to the results file and back by the contract's defaults, part by part.
 _COMMON: dict[str, Any] = dict(
-    time_signals=kernel.time_signals,
-    rhs=kernel.rhs,
-    record=kernel.record,
-    record_carry=kernel.record_carry,
-    fused_start=kernel.fused_start,
+    build=build,
+    kernels="ailc_cli.controllers.baselines.kernel",
     initial_state=initial_state,
-    initial_carry=initial_carry,
     hand_over=hand_over,
-    carry_arrays=carry_arrays,
-    carry_from_arrays=carry_from_arrays,
     metrics=metrics,
     check=check,
     resolve=resolve,
@@ -421,8 +412,6 @@ _COMMON: dict[str, Any] = dict(
 PD = ControllerKind(
     name="pd",
     config=PdConfig,
-    build=build,
-    metric_info=(),
     **_COMMON,
     description="PD feedback on the measured error, no learning (baselines B1); "
     "an oracle with velocity: measured (reads the true q')",
@@ -431,7 +420,6 @@ PD = ControllerKind(
 PD_ILC = ControllerKind(
     name="pd_ilc",
     config=PdIlcConfig,
-    build=build,
     metric_info=LEARNING_METRICS,
     **_COMMON,
     description="PD-type (Arimoto) ILC with a zero-phase Q filter and PD feedback (baselines B2); "
@@ -441,7 +429,6 @@ PD_ILC = ControllerKind(
 P_ILC = ControllerKind(
     name="p_ilc",
     config=PIlcConfig,
-    build=build,
     metric_info=LEARNING_METRICS,
     **_COMMON,
     description="P-type ILC (pd_ilc with Ld = 0) and PD feedback (baselines B2); an oracle with velocity: measured",

@@ -1,41 +1,27 @@
-"""Computed torque (spec B3): the model-based reference, an **oracle**.
+"""Computed torque (B3) behind the controller contract: its config block, checks, model and registry entry.
 
-::
-
-    tau = M^(q) (qd'' + Kd (qd' - q') + Kp e) + C^(q, q') q' + G^(q)
-
-It reads the true ``q`` and ``q'`` (also when a measurement scenario is on:
-it is an oracle by definition, and ``ailc validate``, the results file and
-the report say so) and a model of the plant: the plant's parameters with
-every mass, inertia and motor inertia scaled by ``1 + model_error``
-(``PlantKind.scale_inertia``). The model never sees a payload or the
-friction and disturbance; with ``model_error = 0`` and none of those the
-error obeys ``e'' + Kd e' + Kp e = 0`` exactly.
-
-How it runs: :func:`rhs` writes the commanded acceleration
-``a = qd'' + Kd (qd' - q') + Kp e`` into ``u`` and the kind declares
-``model_torque``; the engine then turns it into a torque with the plant
-kind's compiled ``inverse_dynamics`` at the model's parameters
-(:mod:`ailc_cli.engine.stepper`). It has no states and carries nothing from
-one trial to the next: computed torque does not learn.
+The law and how the engine applies the model are in the package's
+docstring (:mod:`ailc_cli.controllers.computed_torque`); the compiled
+``rhs`` and ``record`` are :mod:`.kernel`'s, imported on first use. It has
+no states, no time signals of its own and carries nothing: the contract's
+defaults.
 """
 
 from __future__ import annotations
 
 from collections import namedtuple
 from collections.abc import Callable
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
 
-from ..config.diagnostics import Diagnostics, max_stable_step, rk4_stable, round_down
-from ..config.schema import ControllerConfig, ExperimentConfig, PerJoint
-from ..errors import ConfigIssue
-from ..jit import stage_block
-from ..numerics import per_joint
-from .base import ControllerKind, ControllerSetup, Offsets, SignalInfo
-from .baselines.config import describe_arm, is_paper_arm  # the paper's arm, as B1-B2's defaults define it
+from ...config.diagnostics import Diagnostics, max_stable_step, rk4_stable, round_down
+from ...config.schema import ControllerConfig, ExperimentConfig, PerJoint
+from ...errors import ConfigIssue
+from ...numerics import per_joint
+from ..base import ControllerKind, ControllerSetup, Offsets, SignalInfo
+from ..baselines.config import describe_arm, is_paper_arm  # the paper's arm, as B1-B2's defaults define it
 
 #: B3's defaults: the error polynomial s^2 + 40 s + 400, critically damped at 20 rad/s (for the paper's arm).
 DEFAULT_KP, DEFAULT_KD = 400.0, 40.0
@@ -57,8 +43,11 @@ class ComputedTorque(ControllerConfig):
     )
 
 
+#: Offsets of the plant's true ``q``, ``q'`` (an oracle reads them), of the reference, and its record column.
 Params = namedtuple("Params", ["n", "iq", "iqd", "ts_qd", "ts_qd_dot", "ts_qd_ddot", "rec"])
+#: Per-joint gains.
 Arrays = namedtuple("Arrays", ["Kp", "Kd"])
+#: The commanded acceleration of the stage, for :func:`.kernel.record`.
 Work = namedtuple("Work", ["a_cmd"])
 
 
@@ -79,13 +68,7 @@ def gains(cfg: ExperimentConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 def build(
-    cfg: ExperimentConfig,
-    base: Offsets,
-    *,
-    dt: float,
-    profile_dt: float,
-    aligned: Callable[..., np.ndarray] = np.zeros,
-    fuse: bool = True,
+    cfg: ExperimentConfig, base: Offsets, *, aligned: Callable[..., np.ndarray] = np.zeros, **_: Any
 ) -> ControllerSetup:
     """No states, no time signals; records the commanded acceleration."""
     n = cfg.n_joints
@@ -103,67 +86,8 @@ def build(
         params=P,
         arrays=Arrays(np.ascontiguousarray(kp), np.ascontiguousarray(kd)),
         work=Work(aligned(n)),
-        n_states=0,
-        n_time_signals=0,
         signals=(SignalInfo("a_cmd", n, "commanded acceleration qd'' + Kd (qd' - q') + Kp e", "rad/s^2"),),
     )
-
-
-@stage_block
-def time_signals(t: float, CP: Params, CA: Arrays, CW: Work, carry_prev: np.ndarray, ts: np.ndarray) -> None:
-    """Nothing of its own depends on time only (the engine provides qd, qd', qd'')."""
-    return
-
-
-@stage_block
-def rhs(
-    ts: np.ndarray,
-    y: np.ndarray,
-    x: np.ndarray,
-    CP: Params,
-    CA: Arrays,
-    CW: Work,
-    dx: np.ndarray,
-    u: np.ndarray,
-    rk_stage: int,
-    rk_coef: float,
-    x_base: np.ndarray,
-    ksum: np.ndarray,
-    xs_next: np.ndarray,
-) -> None:
-    """The commanded acceleration from the **true** state (an oracle), into ``u``; the engine applies the model."""
-    for i in range(CP.n):
-        e = ts[CP.ts_qd + i] - x[CP.iq + i]
-        ed = ts[CP.ts_qd_dot + i] - x[CP.iqd + i]
-        a = ts[CP.ts_qd_ddot + i] + CA.Kd[i] * ed + CA.Kp[i] * e
-        CW.a_cmd[i] = a
-        u[i] = a
-
-
-@stage_block
-def record(k: int, x: np.ndarray, CP: Params, CA: Arrays, CW: Work, row: np.ndarray) -> None:
-    """``a_cmd`` into its columns."""
-    for i in range(CP.n):
-        row[CP.rec + i] = CW.a_cmd[i]
-
-
-@stage_block
-def record_carry(x: np.ndarray, CP: Params, CA: Arrays, CW: Work, row: np.ndarray) -> None:
-    """Computed torque carries nothing."""
-    return
-
-
-@stage_block
-def fused_start(CP: Params) -> int:
-    """No fused states."""
-    return -1
-
-
-def initial_state(
-    setup: ControllerSetup, j: int, x0: np.ndarray, y0: np.ndarray, e0: np.ndarray, carry_prev: np.ndarray
-) -> None:
-    """No states of its own."""
-    return None
 
 
 def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
@@ -205,7 +129,7 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
             )
     if not d.errors:
         _check_step(cfg, kp, kd, d)
-    from ..plants import plant_kind
+    from ...plants import plant_kind
 
     if plant_kind(cfg.plant.kind).scale_inertia is None and c.model_error != 0.0:
         d.errors.append(
@@ -250,7 +174,7 @@ def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
 
 def model_parameters(cfg: ExperimentConfig) -> np.ndarray:
     """The controller's model ``p``: the plant's (without payload), masses and inertias times ``1 + model_error``."""
-    from ..plants import plant_kind
+    from ...plants import plant_kind
 
     kind = plant_kind(cfg.plant.kind)
     e = block(cfg).model_error
@@ -263,21 +187,12 @@ def model_parameters(cfg: ExperimentConfig) -> np.ndarray:
     return np.ascontiguousarray(kind.parameters(plant), dtype=float)
 
 
+#: The registry entry of computed torque (declared in :data:`ailc_cli.registry.CONTROLLERS`).
 KIND = ControllerKind(
     name="computed_torque",
     config=ComputedTorque,
     build=build,
-    time_signals=time_signals,
-    rhs=rhs,
-    record=record,
-    record_carry=record_carry,
-    fused_start=fused_start,
-    initial_state=initial_state,
-    initial_carry=lambda setup, n_profile: np.zeros((n_profile, 0)),
-    hand_over=lambda setup, c: c,
-    carry_arrays=lambda setup, rows: {},
-    carry_from_arrays=lambda setup, arrays: np.zeros((0, 0)),
-    metrics=lambda setup, time, signals, carry_T, x_final, sim: {},
+    kernels="ailc_cli.controllers.computed_torque.kernel",
     check=check,
     resolve=resolve,
     oracle=True,
