@@ -3,8 +3,11 @@
 ``CONTROLLERS`` maps ``controller.kind`` to its :class:`~.base.ControllerKind`.
 The shipped kinds are ``ailc_ffnn`` (:mod:`.ailc_ffnn`, the paper's
 controller) and the baselines of spec B1-B3: ``pd``, ``pd_ilc``, ``p_ilc``
-(:mod:`.baselines`) and ``computed_torque`` (:mod:`.computed_torque`). A new kind is one module plus
-one :func:`register_controller` call, anywhere (a test file or a notebook will do).
+(:mod:`.baselines`) and ``computed_torque`` (:mod:`.computed_torque`); each
+package's ``kind`` module is its registry entry (no numba), its ``kernel``
+module its compiled functions (imported on first use). A new kind is a config
+block, ``build`` and one compiled ``rhs`` plus one :func:`register_controller`
+call, anywhere (a test file or a notebook will do).
 """
 
 from __future__ import annotations

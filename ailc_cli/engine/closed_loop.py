@@ -28,8 +28,8 @@ class ClosedLoop:
     dt : float, optional
         Step override.
     fuse : bool
-        Let the controller fuse RK4 bookkeeping into its right-hand side (the
-        fast path; ``False`` is plain RK4 on ``f(t, x)``).
+        Let a controller with the fused extension take RK4 bookkeeping into its
+        right-hand side (the fast path of grid rules; ``False`` is plain RK4 on ``f(t, x)``).
     """
 
     def __init__(self, cfg, *, dt: float | None = None, fuse: bool = True):

@@ -14,7 +14,7 @@ not matter.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, PositiveFloat, PositiveInt, field_validator
@@ -36,24 +36,26 @@ PAPER_DEFAULTS: dict[str, float | list[float]] = {
 PAPER_ARM_FIELDS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
 
 
-def _two_link_planar() -> type[PlantConfig]:
-    """The paper's arm's config block, looked up in the registry: its defaults are the paper's parameters."""
-    return PLANTS.get("two_link_planar").config
+def _paper_defaults() -> PlantConfig:
+    """The paper's arm: the defaults of ``two_link_planar``'s config block (looked up in the registry)."""
+    block: Any = PLANTS.get("two_link_planar").config  # its every field has a default, kind included
+    defaults: PlantConfig = block()
+    return defaults
 
 
 def is_paper_arm(plant: PlantConfig) -> bool:
     """Whether ``plant`` is the paper's arm (module docstring): two-link planar with the paper's parameters."""
-    if plant.kind != "two_link_planar" or not isinstance(plant, _two_link_planar()):
+    defaults = _paper_defaults()
+    if plant.kind != "two_link_planar" or not isinstance(plant, type(defaults)):
         return False
-    defaults = _two_link_planar()()
     return all(float(getattr(plant, k)) == float(getattr(defaults, k)) for k in PAPER_ARM_FIELDS)
 
 
 def describe_arm(plant: PlantConfig) -> str:
     """How ``plant`` differs from the paper's arm, for an error message."""
-    if plant.kind != "two_link_planar" or not isinstance(plant, _two_link_planar()):
+    defaults = _paper_defaults()
+    if plant.kind != "two_link_planar" or not isinstance(plant, type(defaults)):
         return f"this arm is {plant.kind} with {plant.n_joints} joints"
-    defaults = _two_link_planar()()
     diff = [
         f"{k} = {getattr(plant, k):g}, not {getattr(defaults, k):g}"
         for k in PAPER_ARM_FIELDS

@@ -18,7 +18,9 @@ if TYPE_CHECKING:
 
 
 @stage_block
-def rhs(ts: np.ndarray, y: np.ndarray, x: np.ndarray, CP: Params, CA: Arrays, CW: Work, dx: np.ndarray, u: np.ndarray):
+def rhs(
+    ts: np.ndarray, y: np.ndarray, x: np.ndarray, CP: Params, CA: Arrays, CW: Work, dx: np.ndarray, u: np.ndarray
+) -> None:
     """The commanded acceleration from the **true** state (an oracle), into ``u``; the engine applies the model."""
     for i in range(CP.n):
         e = ts[CP.ts_qd + i] - x[CP.iq + i]
