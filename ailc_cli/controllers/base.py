@@ -4,7 +4,7 @@ A controller kind is **one module plus one registry entry**
 (:func:`ailc_cli.controllers.register_controller`): a :class:`ControllerKind`.
 The engine supplies a default for everything optional, so that a kind that
 needs none of it defines three things (``tests/test_plugins.py`` has a
-complete PD controller in 35 lines, ``docs/extending.md`` explains it):
+complete PD controller in 33 lines, ``docs/extending.md`` explains it):
 
 1. **Its config block**, a subclass of
    :class:`ailc_cli.config.schema.ControllerConfig` with
