@@ -187,7 +187,7 @@ def main() -> int:
                     t_work = run_case(tree, case, mine)
                     kept = _kept(commit, case)
                     if kept is not None and kept.exists() and not args.fresh:
-                        theirs, t_ref = kept, float("nan")
+                        theirs, t_ref = kept, None
                     else:
                         t_ref = run_case(ref_tree, case, theirs)
                         if kept is not None:
@@ -199,7 +199,8 @@ def main() -> int:
                 n, diffs = compare(mine, theirs)
                 failed |= bool(diffs)
                 verdict = "identical" if not diffs else "DIFFERENT"
-                print(f"{case:<17}{n:>8}{len(diffs):>8}{t_work:>9.1f}{t_ref:>9.1f}  {verdict}: {CASES[case][2]}")
+                ref_s = "kept" if t_ref is None else f"{t_ref:.1f}"
+                print(f"{case:<17}{n:>8}{len(diffs):>8}{t_work:>9.1f}{ref_s:>9}  {verdict}: {CASES[case][2]}")
                 for d in diffs[:10]:
                     print(f"    {d}")
         finally:
