@@ -59,12 +59,6 @@ source file the loop depends on. An edit anywhere in them makes a new file,
 hence a fresh compile; a cached stepper holds the machine code of all its
 callees, so loading it compiles nothing.
 
-**numba is imported on first use.** The decorators are made when a module
-first asks for one (PEP 562), that is when it defines compiled functions:
-this module itself, and the modules that only name it (a kind's registry
-entry, :func:`source_file`), import no numba, which commands that compute
-nothing never need.
-
 ``_nrt`` is an option of numba's CPU target (``numba.core.options``); the
 leading underscore marks it as low-level, not deprecated. If a numba release
 drops it, decorating raises at import, and ``tests/test_engine.py`` checks

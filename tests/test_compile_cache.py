@@ -176,6 +176,6 @@ def test_a_kind_defined_in_a_notebook_cell_is_keyed_on_the_cell_text():
         register_plant(_cell_kind(0.5, "/nonexistent/ipykernel_1/1234.py"), replace=True)  # another kernel
         assert stepper_key("cell_arm", "pd") != key
     finally:
-        PLANTS._kinds.pop("cell_arm", None)  # the registry has no public removal: only this test needs one
+        PLANTS.pop("cell_arm", None)
         for name in (cell, "/nonexistent/ipykernel_1/1234.py"):
             linecache.cache.pop(name, None)

@@ -14,13 +14,13 @@ not matter.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from pydantic import Field, PositiveFloat, PositiveInt, field_validator
 
 from ...config.schema import ControllerConfig, ExperimentConfig, PlantConfig, holds_bool
-from ...registry import PLANTS
+from ...plants.two_link import TwoLinkPlanar
 
 Gain = float | list[float] | None
 
@@ -36,26 +36,19 @@ PAPER_DEFAULTS: dict[str, float | list[float]] = {
 PAPER_ARM_FIELDS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "gravity")
 
 
-def _paper_defaults() -> PlantConfig:
-    """The paper's arm: the defaults of ``two_link_planar``'s config block (looked up in the registry)."""
-    block: Any = PLANTS.get("two_link_planar").config  # its every field has a default, kind included
-    defaults: PlantConfig = block()
-    return defaults
-
-
 def is_paper_arm(plant: PlantConfig) -> bool:
     """Whether ``plant`` is the paper's arm (module docstring): two-link planar with the paper's parameters."""
-    defaults = _paper_defaults()
-    if plant.kind != "two_link_planar" or not isinstance(plant, type(defaults)):
+    if plant.kind != "two_link_planar" or not isinstance(plant, TwoLinkPlanar):
         return False
+    defaults = TwoLinkPlanar()
     return all(float(getattr(plant, k)) == float(getattr(defaults, k)) for k in PAPER_ARM_FIELDS)
 
 
 def describe_arm(plant: PlantConfig) -> str:
     """How ``plant`` differs from the paper's arm, for an error message."""
-    defaults = _paper_defaults()
-    if plant.kind != "two_link_planar" or not isinstance(plant, type(defaults)):
+    if plant.kind != "two_link_planar" or not isinstance(plant, TwoLinkPlanar):
         return f"this arm is {plant.kind} with {plant.n_joints} joints"
+    defaults = TwoLinkPlanar()
     diff = [
         f"{k} = {getattr(plant, k):g}, not {getattr(defaults, k):g}"
         for k in PAPER_ARM_FIELDS
