@@ -626,9 +626,9 @@ def test_closed_loop_rhs_blocks_against_numpy(variant):
     """One evaluation of the compiled right-hand side against spec 1-7 written in numpy."""
     from conftest import small_config
 
+    from ailc_cli.closed_loop import ClosedLoop
     from ailc_cli.controllers.ailc_ffnn.kind import weights_from_loop, weights_to_loop
     from ailc_cli.controllers.ailc_ffnn.params import AUX_EPHI, AUX_V
-    from ailc_cli.engine.closed_loop import ClosedLoop
     from ailc_cli.plants.two_link_dynamics import coriolis, gravity, inertia
 
     cfg = small_config(*RHS_VARIANTS[variant])

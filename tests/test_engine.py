@@ -18,8 +18,8 @@ from conftest import small_config
 from scipy.integrate import solve_ivp
 
 from ailc_cli import load_results, run_experiment, simulate_experiment
+from ailc_cli.closed_loop import ClosedLoop
 from ailc_cli.controllers.ailc_ffnn.kind import weights_to_loop
-from ailc_cli.engine.closed_loop import ClosedLoop
 from ailc_cli.iterations import prepare
 from ailc_cli.metrics import METRICS, euclidean_norm, relative_change, stack_metrics
 

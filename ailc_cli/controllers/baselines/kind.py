@@ -33,6 +33,7 @@ from ...config.schema import ExperimentConfig, Simulation
 from ...errors import ConfigIssue
 from ...metrics import MetricInfo
 from ...numerics import per_joint
+from ...plants import build as robot
 from ...schedule import reference_at
 from ..base import CarryInfo, ControllerKind, ControllerSetup, Offsets, SignalInfo
 from .config import (
@@ -260,8 +261,6 @@ def _check_q_form(q_order: int, fc: float, profile_dt: float, errors: list[Confi
 
 def inverse_inertia(cfg: ExperimentConfig) -> np.ndarray:
     """``a_i = (M(q)^-1)_ii`` at ``q = qd(0)``: the linearised, decoupled arm of B2's ``rho`` and the step check."""
-    from ...plants import build as robot
-
     qd0 = reference_at(cfg.reference, np.array([0.0]), cfg.n_joints)[0][0]
     return np.asarray(np.diag(np.linalg.inv(robot(cfg.plant).inertia(qd0))), dtype=float)
 

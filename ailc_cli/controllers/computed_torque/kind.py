@@ -20,6 +20,7 @@ from ...config.diagnostics import Diagnostics, max_stable_step, rk4_stable, roun
 from ...config.schema import ControllerConfig, ExperimentConfig, PerJoint
 from ...errors import ConfigIssue
 from ...numerics import per_joint
+from ...plants import plant_kind
 from ..base import ControllerKind, ControllerSetup, Offsets, SignalInfo
 from ..baselines.config import describe_arm, is_paper_arm  # the paper's arm, as B1-B2's defaults define it
 
@@ -129,8 +130,6 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
             )
     if not d.errors:
         _check_step(cfg, kp, kd, d)
-    from ...plants import plant_kind
-
     if plant_kind(cfg.plant.kind).scale_inertia is None and c.model_error != 0.0:
         d.errors.append(
             ConfigIssue(
@@ -174,8 +173,6 @@ def resolve(cfg: ExperimentConfig) -> ExperimentConfig:
 
 def model_parameters(cfg: ExperimentConfig) -> np.ndarray:
     """The controller's model ``p``: the plant's (without payload), masses and inertias times ``1 + model_error``."""
-    from ...plants import plant_kind
-
     kind = plant_kind(cfg.plant.kind)
     e = block(cfg).model_error
     if e == 0.0:

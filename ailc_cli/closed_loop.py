@@ -1,7 +1,9 @@
 """The composed closed loop of a config as plain Python calls: ``f(t, x)`` and one trial, for tests and notebooks.
 
 The iteration loop (:mod:`ailc_cli.iterations`) drives the same compiled functions in
-chunks; this class exposes them one call at a time::
+chunks; this class exposes them one call at a time. It stands on the
+iteration loop's layer (it starts trial ``j`` as the loop does, from the
+schedule), above the engine it composes::
 
     loop = ClosedLoop(cfg)
     x0 = loop.initial_state(1, loop.initial_carry())
@@ -13,10 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..controllers import controller_kind
-from ..plants import plant_kind
-from .compose import stepper_for
-from .layout import make_scratch
+from .controllers import controller_kind
+from .engine.compose import stepper_for
+from .engine.layout import make_scratch
+from .iterations import prepare, start_trial
+from .plants import plant_kind
 
 
 class ClosedLoop:
@@ -33,8 +36,6 @@ class ClosedLoop:
     """
 
     def __init__(self, cfg, *, dt: float | None = None, fuse: bool = True):
-        from ..iterations import prepare
-
         self.cfg = cfg
         self.setup = prepare(cfg, dt, fuse=fuse)
         self.engine = self.setup.engine
@@ -45,7 +46,7 @@ class ClosedLoop:
 
     @property
     def params(self):
-        """The engine's parameters (:data:`~.layout.EngineParams`)."""
+        """The engine's parameters (:data:`~ailc_cli.engine.layout.EngineParams`)."""
         return self.engine.params
 
     @property
@@ -75,8 +76,6 @@ class ClosedLoop:
 
     def initial_state(self, j: int, carry_prev: np.ndarray) -> np.ndarray:
         """Trial ``j``'s initial state (the schedule's ``q(0)``, ``q'(0)`` and the controller's states)."""
-        from ..iterations import start_trial
-
         x0, self.plant_p = start_trial(self.cfg, self.setup, j, carry_prev)
         return x0
 
