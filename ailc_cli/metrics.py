@@ -129,6 +129,20 @@ METRIC_UNITS: dict[str, str] = {
     "wall_time": "s",
 }
 
+#: Default threshold of a controller kind's headline metric (``ControllerKind.headline``) summed over joints, in
+#: its units: what the sweep's ``first_iter_<headline>_below`` counts iterations to when the sweep file gives no
+#: ``threshold``. Per metric, so that a summary column has one threshold whichever kinds share it. The paper's
+#: ``int_ephi_sq`` keeps its 1e-5 rad^2 s; the settled error (every other shipped kind's) takes B5's 1e-3 rad.
+HEADLINE_THRESHOLDS: dict[str, float] = {"int_ephi_sq": 1.0e-5, "sup_abs_e_settled": 1.0e-3}
+#: The default threshold of a headline metric without an entry in :data:`HEADLINE_THRESHOLDS` (a plug-in's own).
+DEFAULT_HEADLINE_THRESHOLD = 1.0e-3
+
+
+def headline_threshold(metric: str) -> float:
+    """The default threshold of headline metric ``metric``, summed over joints (:data:`HEADLINE_THRESHOLDS`)."""
+    return HEADLINE_THRESHOLDS.get(metric, DEFAULT_HEADLINE_THRESHOLD)
+
+
 #: name -> :class:`MetricInfo` of every metric a registered kind can produce.
 METRICS: dict[str, MetricInfo] = _MetricTable()
 

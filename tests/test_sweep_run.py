@@ -20,7 +20,7 @@ from ailc_cli.config.loader import config_hash, load_config
 from ailc_cli.sweep import LocalExecutor, SerialExecutor, load_manifest, prepare_sweep, read_summary, run_sweep
 from ailc_cli.sweep.run import write_summary
 from ailc_cli.sweep.spec import SweepError, spec_from_options
-from ailc_cli.sweep.summary_columns import FIRST_BELOW, first_below
+from ailc_cli.sweep.summary_columns import first_below
 from ailc_cli.sweep.summary_table import read_point_file
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,6 +28,8 @@ PAPER = ROOT / "configs" / "paper.yaml"
 SHORT = ["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=2"]
 SHORT_OPTS = [a for s in SHORT for a in ("--set", s)]
 GAMMA = "controller.adaptation.gamma1"
+#: The paper controller's first-below column: its name is kept (issue 18)
+FIRST_BELOW = "first_iter_int_ephi_sq_below"
 BETA = "controller.adaptation.beta1"
 
 runner = CliRunner()

@@ -35,8 +35,7 @@ from matplotlib.ticker import MaxNLocator
 from ..errors import AilcUserError
 from ..sweep.manifest import load_manifest
 from ..sweep.plan import format_values
-from ..sweep.summary_columns import FIRST_BELOW
-from ..sweep.summary_table import Row, build_rows
+from ..sweep.summary_table import Row, build_rows, thresholds
 from .build import check_dpi, prepare_out_dir
 from .page import FigureEntry, ReportDoc, Section, render_html, render_markdown
 from .style import DEFAULT_DPI, FORMATS, add_caption, figure_legend, new_figure, png_bytes, save_figure, series, style
@@ -240,7 +239,7 @@ def report_sweep(
     if out.exists() and not out.is_dir():
         raise AilcUserError(f"Report folder '{out}' exists and is not a folder. Fix: pass another -o DIR.")
     to_threshold = iterations_to_threshold(manifest, iterations_to)
-    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, to_threshold)
+    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, to_threshold, manifest.base_kind)
     if not any(r.iterations_completed for r in rows):
         raise AilcUserError(
             f"Sweep '{sweep_dir}' has no point with a finished iteration yet, so there is nothing "
@@ -310,8 +309,9 @@ def report_sweep(
         status_line = f"{bad} of {len(rows)} points did not complete ({detail}); they are listed under Failures."
     intro = (
         f"{len(rows)} points swept over {', '.join(manifest.keys) or '(no key)'} on the base config "
-        f"{manifest.base_path} (hash {manifest.base_sha256[:16]}). Threshold of {FIRST_BELOW}: "
-        f"{manifest.threshold:g}. Point files: {sweep_dir / 'points'}."
+        f"{manifest.base_path} (hash {manifest.base_sha256[:16]}). "
+        + "".join(f"Threshold of {c}: {t:g}. " for c, t in thresholds(rows, manifest.threshold).items())
+        + f"Point files: {sweep_dir / 'points'}."
     )
     sections = []
     if axes:

@@ -3,9 +3,9 @@
 What the sweep's figures (:mod:`.sweep`) and ``ailc report DIR --table-only``
 share; it reads the manifest and the point files only
 (:func:`~ailc_cli.sweep.summary_table.build_rows`) and imports no matplotlib,
-so the table alone does not pay for it. The paper controller's headline
-metric (its measure and its column) comes from
-:mod:`ailc_cli.sweep.summary_columns`, its one place.
+so the table alone does not pay for it. The points table's first-below
+columns are of each point's controller kind's headline metric
+(:mod:`ailc_cli.sweep.summary_columns`): one per headline present.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import AilcUserError
 from ..sweep.manifest import Manifest, load_manifest
 from ..sweep.plan import format_values
-from ..sweep.summary_columns import FIRST_BELOW, HEADLINE_LABEL, HEADLINE_METRIC
+from ..sweep.summary_columns import first_below_column, headline_label
 from ..sweep.summary_table import Row, build_rows
 from .tables import Table
 
@@ -49,8 +49,9 @@ def _sum(a: np.ndarray) -> float:
     return float(np.sum(a))
 
 
-#: The headline metric, summed over joints as its threshold is (:func:`~ailc_cli.sweep.summary_columns.first_below`).
-HEADLINE = Measure(HEADLINE_METRIC, "sum_i int ephi_i^2 dt", _sum, HEADLINE_METRIC)
+#: The paper's dead-zone error energy, summed over joints as its kind's first-below threshold is
+#: (:func:`~ailc_cli.sweep.summary_columns.first_below`).
+HEADLINE = Measure("int_ephi_sq", "sum_i int ephi_i^2 dt", _sum, "int_ephi_sq")
 MEASURES = (
     Measure("sup_abs_e_settled", "max_i sup|e_i| t>=t_settle (rad)", _max, "sup_abs_e_settled"),
     Measure("rms_e", "max_i rms(e_i) (rad)", _max, "rms_e"),
@@ -102,15 +103,25 @@ def _fmt(v: float) -> str:
     return "" if not np.isfinite(v) else f"{v:.3e}"
 
 
+def _first_iter(r: Row, column: str) -> str:
+    """A point's first-below cell: its iteration, ``never``, or empty for another kind's headline."""
+    if r.first_below_column != column:
+        return ""
+    return "never" if r.first_below < 0 else str(r.first_below)
+
+
 def points_table(rows: list[Row], keys: list[str]) -> Table:
-    """One line per point: its values of ``keys``, status, final measures and :data:`FIRST_BELOW`."""
+    """One line per point: its values of ``keys``, status, final measures and its first-below column(s)."""
+    headlines = list(dict.fromkeys(r.headline for r in rows))
+    firsts = [first_below_column(h) for h in headlines]
+    labels = [headline_label(h) for h in headlines]
     headers = [
         ("point",),
         *[(short_key(k, keys),) for k in keys],
         ("status",),
         ("iterations",),
         *[(m.name, "final") for m in MEASURES[:4]],
-        ("first iter", f"{HEADLINE_LABEL} < thr"),
+        *[("first iter", f"{label} < thr") for label in labels],
     ]
     body = [
         [
@@ -119,13 +130,14 @@ def points_table(rows: list[Row], keys: list[str]) -> Table:
             r.status,
             str(r.iterations_completed),
             *[_fmt(final_value(r, m)) for m in MEASURES[:4]],
-            "never" if r.first_below < 0 else str(r.first_below),
+            *[_first_iter(r, c) for c in firsts],
         ]
         for r in rows
     ]
     notes = [
-        f"Final iteration of each point; joints reduced as in the figure titles (max, or sum for {HEADLINE_LABEL}).",
-        f"Every metric per joint is in summary.csv and summary.h5 ({FIRST_BELOW}).",
+        "Final iteration of each point; joints reduced as in the figure titles "
+        f"(max, or sum for {headline_label(HEADLINE.metric)}).",
+        f"Every metric per joint is in summary.csv and summary.h5 ({', '.join(firsts)}).",
     ]
     return Table(headers, body, notes)
 
@@ -170,7 +182,7 @@ def sweep_table(sweep_dir: Path) -> Table:
         An unreadable manifest.
     """
     manifest = load_manifest(Path(sweep_dir))
-    rows = build_rows(manifest.points, Path(sweep_dir), manifest.threshold, manifest.iterations_to)
+    rows = build_rows(manifest.points, Path(sweep_dir), manifest.threshold, manifest.iterations_to, manifest.base_kind)
     axes, others = by_variants(rows, manifest)
     return points_table(rows, varying(rows, [*axes, *others]) if axes else manifest.keys)
 

@@ -106,8 +106,9 @@ def sweep_command(
         str | None,
         typer.Option(
             "--threshold",
-            help="Threshold on int ephi^2 (summed over joints) for first_iter_int_ephi_sq_below "
-            "[default: the sweep file's, else 1e-5].",
+            help="Threshold of first_iter_<headline>_below, the headline metric of each point's controller kind "
+            "summed over joints (int_ephi_sq for ailc_ffnn, sup_abs_e_settled for the others) [default: the sweep "
+            "file's, else the headline's: 1e-5 for int_ephi_sq, 1e-3 rad for sup_abs_e_settled].",
             show_default=False,
         ),
     ] = None,

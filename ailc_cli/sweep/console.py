@@ -34,22 +34,23 @@ from .plan import Point, format_values
 from .prepare import Prepared, prepare_sweep
 from .run import SweepEvents, run_sweep
 from .spec import SweepError, is_sweep_file, parse_threshold, spec_from_dict, spec_from_options
-from .summary_columns import HEADLINE_LABEL, HEADLINE_METRIC
+from .summary_columns import headline_label
 from .tasks import PointResult
 
 console = Console(highlight=False)
 err_console = Console(stderr=True, highlight=False)
 
 
-def _headline(final: dict[str, float]) -> str:
-    """A finished point's line: its settled error (max over joints) and the headline metric (sum over joints)."""
+def _headline(final: dict[str, float], headline: str) -> str:
+    """A finished point's line: its settled error (max over joints) and its kind's headline metric (sum over
+    joints), when that is another metric (the paper's ``int_ephi_sq``)."""
     e = [v for k, v in final.items() if k.startswith("sup_abs_e_settled_j")]
-    q = [v for k, v in final.items() if k.startswith(f"{HEADLINE_METRIC}_j")]
+    q = [v for k, v in final.items() if k.startswith(f"{headline}_j")] if headline != "sup_abs_e_settled" else []
     parts = []
     if e:
         parts.append(f"sup|e| t>=t_settle {max(e):.3e}")
     if q:
-        parts.append(f"{HEADLINE_LABEL} {sum(q):.3e}")
+        parts.append(f"{headline_label(headline)} {sum(q):.3e}")
     return "  ".join(parts)
 
 
@@ -95,7 +96,7 @@ class ConsoleEvents(SweepEvents):
             "  ",
         )
         if result.ok:
-            line.append(_headline(result.final))
+            line.append(_headline(result.final, result.headline))
         else:
             line.append(result.message or "(no message)", style=style)
         line.append(f"  ({result.wall_time:.1f} s)")

@@ -11,7 +11,7 @@ Layout::
     base: {path, sha256, config}      # config: the base as plain data, set applied
     definition: {grid, zip, repeat, set, axes, iterations_to}   # of the latest command
     keys: [dotted keys]               # every key swept so far, in column order
-    threshold: 1.0e-05
+    threshold: 1.0e-05                # of first_iter_<headline>_below; null: each headline's default
     coordinator: {host, pid, started_utc}   # the latest process that ran the sweep (see .lock)
     points:
       - {id, sha256, file, values, status, message, iterations_completed, wall_time, resumed_from,
@@ -50,7 +50,9 @@ class Manifest:
     base_config: dict[str, Any]
     definition: dict[str, Any]
     keys: list[str]
-    threshold: float
+    #: of every point's ``first_iter_<headline>_below``; ``None``: each headline's default (a sweep mixing kinds
+    #: whose headlines differ, and no threshold given; see :func:`~ailc_cli.sweep.prepare.prepare_sweep`)
+    threshold: float | None
     points: list[dict[str, Any]] = field(default_factory=list)
     skipped_invalid: list[dict[str, Any]] = field(default_factory=list)
     created_utc: str = field(default_factory=utc_now)
@@ -81,6 +83,12 @@ class Manifest:
     def iterations_to(self) -> float:
         """Threshold (rad) of the summary's ``iterations_to``: the sweep file's, else 1e-3 (B5)."""
         return float(self.definition.get("iterations_to") or DEFAULT_ITERATIONS_TO)
+
+    @property
+    def base_kind(self) -> str | None:
+        """The base config's controller kind (``None``: the default kind's)."""
+        block = self.base_config.get("controller")
+        return block.get("kind") if isinstance(block, dict) else None
 
     @property
     def variant_keys(self) -> set[str]:
@@ -173,7 +181,7 @@ def load_manifest(sweep_dir: Path) -> Manifest:
             base_config=dict(base["config"]),
             definition=dict(data.get("definition") or {}),
             keys=list(data.get("keys") or []),
-            threshold=float(data["threshold"]),
+            threshold=None if data["threshold"] is None else float(data["threshold"]),
             points=points,
             skipped_invalid=list(data.get("skipped_invalid") or []),
             created_utc=str(data.get("created_utc", "")),

@@ -37,7 +37,7 @@ from .plan import (
     seed_warning,
 )
 from .spec import Repeat, SweepError, SweepSpec, check_axis_names
-from .summary_columns import DEFAULT_THRESHOLD
+from .summary_columns import first_below_column, headline_of, threshold_of
 from .summary_table import read_point_file
 
 RESUMABLE = ("running", "interrupted", "failed")
@@ -269,6 +269,19 @@ def _rebuild(
     return points
 
 
+def _settle_threshold(manifest: Manifest, points: dict[str, Point], warnings: list[str]) -> None:
+    """Record the default threshold of a sweep of one headline; warn when one threshold serves several."""
+    headlines = list(dict.fromkeys(headline_of(p.cfg.controller.kind) for p in points.values()))
+    if manifest.threshold is None and len(headlines) == 1:
+        manifest.threshold = threshold_of(headlines[0], None)  # the paper's 1e-5, as the folder always recorded
+    elif manifest.threshold is not None and len(headlines) > 1:
+        warnings.append(
+            f"threshold {manifest.threshold:g} is the threshold of every headline metric of this sweep "
+            f"({', '.join(map(first_below_column, headlines))}), though those metrics differ in meaning and unit. "
+            "Fix: leave threshold out for each headline's default, or sweep one kind at a time."
+        )
+
+
 def prepare_sweep(
     spec: SweepSpec | None,
     sweep_dir: Path,
@@ -297,8 +310,12 @@ def prepare_sweep(
     skip_invalid : bool
         Run the valid points when some are invalid instead of refusing.
     threshold : float, optional
-        Of ``first_iter_int_ephi_sq_below``; default: the spec's, the
-        manifest's, then :data:`~ailc_cli.sweep.summary_columns.DEFAULT_THRESHOLD`.
+        Of every point's ``first_iter_<headline>_below``; default: the spec's,
+        the manifest's, then the default of the points' one headline
+        (:func:`~ailc_cli.metrics.headline_threshold`), recorded in the manifest.
+        A sweep whose points have several headlines and no threshold records
+        none: each headline takes its own default. A threshold given to such
+        a sweep is one number for every headline, with a warning.
     plan : Plan, optional
         The validated points of ``spec`` from an earlier call (not validated again).
     converge : dict, optional
@@ -367,7 +384,7 @@ def prepare_sweep(
             base_config=base_raw,
             definition=_definition(spec),
             keys=keys,
-            threshold=chosen if chosen is not None else (old.threshold if old is not None else DEFAULT_THRESHOLD),
+            threshold=chosen if chosen is not None else (old.threshold if old is not None else None),
             skipped_invalid=[
                 {"values": p.values, "error": p.error, **({"labels": p.labels} if p.labels else {})}
                 for p in plan.invalid
@@ -391,6 +408,7 @@ def prepare_sweep(
                 added += 1
         if existing is not None and old is None:
             dropped = len(existing.ids() - set(points))
+    _settle_threshold(manifest, points, warnings)
     settle_converge(manifest, existing, converge, resuming=spec is None)
     axes = manifest.definition.get("axes") or {}
     check_axis_names(axes, manifest.keys)  # also against the keys of earlier sweeps in this folder

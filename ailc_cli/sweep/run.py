@@ -19,6 +19,7 @@ config continues from them. Library use::
 
 from __future__ import annotations
 
+import json
 import re
 import signal
 from collections.abc import Iterator
@@ -33,7 +34,7 @@ from .lock import SweepLock, coordinator_info
 from .manifest import Manifest, load_manifest
 from .plan import Point
 from .prepare import Prepared, prepare_sweep
-from .summary_table import build_rows, write_csv, write_h5
+from .summary_table import build_rows, thresholds, write_csv, write_h5
 from .tasks import PointResult, PointTask
 
 STALE_TMP = re.compile(r"\..+\.\d+\.tmp")
@@ -134,12 +135,15 @@ def write_summary(sweep_dir: Path, manifest: Manifest) -> list:
     """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files.
 
     Both thresholds are the manifest's (``threshold``, and the sweep file's
-    ``iterations_to``); ``summary.h5`` records them as attributes.
+    ``iterations_to``); ``summary.h5`` records them as attributes: ``thresholds``
+    (JSON) each first-below column's, and ``threshold`` the manifest's when it
+    has one (a sweep mixing headlines without a threshold has none).
     """
-    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, manifest.iterations_to)
+    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, manifest.iterations_to, manifest.base_kind)
     write_csv(rows, manifest.keys, sweep_dir / "summary.csv")
     attrs = {
-        "threshold": manifest.threshold,
+        **({"threshold": manifest.threshold} if manifest.threshold is not None else {}),
+        "thresholds": json.dumps(thresholds(rows, manifest.threshold)),
         "iterations_to_threshold": manifest.iterations_to,
         "base_sha256": manifest.base_sha256,
         "base_path": manifest.base_path,

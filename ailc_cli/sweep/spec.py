@@ -18,7 +18,7 @@ A sweep file is YAML with a top-level ``base:`` key::
         nominal: {}
         noise: {measurement: {noise: {sigma: 1.0e-3}}}
     output: ../../outputs/sweeps/demo   # sweep directory (optional), relative to this file
-    threshold: 1.0e-5                   # of first_iter_int_ephi_sq_below (optional)
+    threshold: 1.0e-5                   # of first_iter_<headline>_below (optional; default per headline)
     iterations_to: 1.0e-3               # threshold of iterations_to, rad (optional; B5)
 
 The points are the Cartesian product of every ``grid`` list, every ``zip``
@@ -49,7 +49,8 @@ from pydantic import ConfigDict, Field, ValidationError, field_validator
 from ..config.loader import format_location, parse_override, read_yaml
 from ..config.schema import NumbersNotBooleans
 from ..errors import AilcUserError
-from .summary_columns import FIRST_BELOW, column_clash
+from ..metrics import HEADLINE_THRESHOLDS
+from .summary_columns import column_clash
 
 SEED_KEY = "initial_conditions.random.seed"
 #: Config keys whose value names a file: relative to the sweep file in ``set``, ``grid``, ``zip`` and variants.
@@ -76,6 +77,13 @@ class Repeat(NumbersNotBooleans):
 
 
 Values = list[Any]
+#: What the sweep file's ``threshold`` is: its schema's description (docs/sweep.md says the same).
+THRESHOLD_HELP = (
+    "threshold of first_iter_<headline>_below: the first iteration whose headline metric of the point's "
+    "controller kind (ControllerKind.headline), summed over joints, is below it; default: the headline's own ("
+    + ", ".join(f"{v:g} for {k}" for k, v in HEADLINE_THRESHOLDS.items())
+    + "); in a sweep mixing kinds of different headlines, one number for every headline"
+)
 #: A positive, finite threshold (``.inf`` would count every iteration as below it).
 Threshold = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 ZipGroup = dict[str, Values]
@@ -113,7 +121,8 @@ class SweepSpec(NumbersNotBooleans):
     output : str or None
         Sweep directory.
     threshold : float or None
-        Threshold of ``first_iter_int_ephi_sq_below``.
+        Threshold of ``first_iter_<headline>_below``, the headline metric of
+        each point's controller kind summed over joints (:data:`THRESHOLD_HELP`).
     iterations_to : float or None
         Threshold (rad) of the summary's ``iterations_to``.
     """
@@ -139,7 +148,7 @@ class SweepSpec(NumbersNotBooleans):
         None, description="a count, or {seeds: [...]}: one copy of every point per initial_conditions.random.seed"
     )
     output: str | None = Field(None, description="the sweep folder, relative to this file (ailc sweep -o overrides)")
-    threshold: Threshold | None = Field(None, description=f"threshold of {FIRST_BELOW} (sum over joints); default 1e-5")
+    threshold: Threshold | None = Field(None, description=THRESHOLD_HELP)
     iterations_to: Threshold | None = Field(
         None, description="threshold (rad) of iterations_to, the first iteration settled below it; default 1e-3"
     )

@@ -1,20 +1,26 @@
 """The sweep summary's columns: their names, and the numbers a point's metrics give them.
 
-``first_iter_int_ephi_sq_below`` is the first iteration (1-based) at which
-``int_ephi_sq`` summed over the joints is below the threshold, ``-1`` if it
-never is. ``iterations_to`` (spec B5, comparable across controller kinds)
+``first_iter_<headline>_below`` is the first iteration (1-based) at which
+the headline metric of the point's controller kind (``ControllerKind.headline``),
+summed over the joints, is below the threshold, ``-1`` if it never is: for
+the paper's ``ailc_ffnn`` ``first_iter_int_ephi_sq_below``, for every other
+shipped kind ``first_iter_sup_abs_e_settled_below``. A sweep mixing kinds
+has one such column per headline present; a point of a kind with another
+headline leaves it empty (NaN). The threshold is the sweep's ``threshold``
+when one is given (one number for every headline), else the headline's own
+default (:func:`~ailc_cli.metrics.headline_threshold`: 1e-5 for
+``int_ephi_sq``, 1e-3 rad for ``sup_abs_e_settled``).
+
+``iterations_to`` (spec B5, comparable across controller kinds)
 is the first iteration whose ``sup_abs_e_settled`` is below its threshold
 on every joint (the sweep file's ``iterations_to``, recorded in the
 manifest; default 1e-3 rad, :data:`DEFAULT_ITERATIONS_TO`), ``-1`` if none
 is. A metric's columns hold its final-iteration value (:func:`final_values`).
 
-The paper controller's headline metric is named here, and nowhere else in
-the sweep: :data:`HEADLINE_METRIC`, its column :data:`FIRST_BELOW`, the
-default of the sweep file's ``threshold`` (:data:`DEFAULT_THRESHOLD`) and
-how listings call it (:data:`HEADLINE_LABEL`). The rest of the sweep (and
-the sweep's report) reads them from here, through
-:func:`headline_first_below` where a value is computed. This module is
-light (no HDF5): the sweep file's schema checks axis names against it.
+No kind's metric is named here: a point's headline comes from the registry
+(:func:`headline_of`), its column from :func:`first_below_column`, its
+threshold from :func:`threshold_of`. This module is light (no HDF5, no
+kernels): the sweep file's schema checks axis names against it.
 """
 
 from __future__ import annotations
@@ -25,21 +31,49 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..metrics import METRICS
+from ..config.schema import DEFAULT_KINDS
+from ..controllers.base import DEFAULT_HEADLINE
+from ..metrics import COMMON_RUN_COLUMNS, METRICS, PAPER_RUN_COLUMNS, headline_threshold
+from ..registry import CONTROLLERS
 
-#: The paper controller's (``ailc_ffnn``) headline metric, summed over joints: what ``threshold`` is a threshold of.
-HEADLINE_METRIC = "int_ephi_sq"
-#: The summary column of the first iteration whose :data:`HEADLINE_METRIC` is below the threshold.
-FIRST_BELOW = "first_iter_int_ephi_sq_below"
-#: :data:`HEADLINE_METRIC` as the sweep's lines and the sweep report's points table name it.
-HEADLINE_LABEL = "int ephi^2"
-#: The threshold of :data:`FIRST_BELOW` when neither the sweep file, the folder nor ``--threshold`` gives one.
-DEFAULT_THRESHOLD = 1.0e-5
+#: A first-below column's name: ``first_iter_<headline>_below``.
+_FIRST_BELOW = re.compile(r"first_iter_(.+)_below")
+
+
+def headline_of(kind: str | None) -> str:
+    """The headline metric of controller kind ``kind`` (``None``: the default kind's; an unknown kind: B5's)."""
+    try:
+        return CONTROLLERS.get(kind or DEFAULT_KINDS["controller"]).headline
+    except ValueError:  # a kind no longer registered (a test's, a notebook's): its file's metrics still count
+        return DEFAULT_HEADLINE
+
+
+def first_below_column(headline: str) -> str:
+    """The summary column of headline metric ``headline``: ``first_iter_<headline>_below``."""
+    return f"first_iter_{headline}_below"
+
+
+def is_first_below_column(name: str) -> bool:
+    """Whether ``name`` is the form of a first-below column (of any headline)."""
+    return _FIRST_BELOW.fullmatch(name) is not None
+
+
+def threshold_of(headline: str, threshold: float | None) -> float:
+    """The threshold of ``headline``'s first-below column: the sweep's ``threshold`` if given, else its default."""
+    return float(threshold) if threshold is not None else headline_threshold(headline)
+
+
+def headline_label(metric: str) -> str:
+    """How the sweep's lines and the report's points table call ``metric`` (the run table's header, or its name)."""
+    return next((h for h, m, _ in (*PAPER_RUN_COLUMNS, *COMMON_RUN_COLUMNS) if m == metric), metric)
+
+
 ITERATIONS_TO = "iterations_to"
 #: B5: ``iterations_to`` counts iterations until every joint's settled error is below this, rad.
 DEFAULT_ITERATIONS_TO = 1.0e-3
-#: The columns of every summary besides the axes, the swept keys and the metrics.
-FIXED_COLUMNS = ("point_id", "status", "message", "iterations_completed", FIRST_BELOW, ITERATIONS_TO, "file")
+#: The columns of every summary besides the axes, the swept keys, the first-below columns (one per headline,
+#: before ``iterations_to``) and the metrics.
+FIXED_COLUMNS = ("point_id", "status", "message", "iterations_completed", ITERATIONS_TO, "file")
 
 
 @functools.cache
@@ -62,7 +96,7 @@ def column_clash(name: str, keys: Iterable[str]) -> str | None:
     keys : iterable of str
         The swept keys, each a column too.
     """
-    if name in FIXED_COLUMNS:
+    if name in FIXED_COLUMNS or is_first_below_column(name):
         return f"the summary column '{name}'"
     if name in set(keys):
         return f"the swept key '{name}'"
@@ -81,9 +115,9 @@ def first_below(per_iteration: np.ndarray, threshold: float) -> int:
     return int(hits[0]) + 1 if hits.size else -1
 
 
-def headline_first_below(metrics: dict[str, np.ndarray], threshold: float) -> int:
-    """The :data:`FIRST_BELOW` column of a point's metrics (-1 when it lacks :data:`HEADLINE_METRIC`)."""
-    return first_below(metrics.get(HEADLINE_METRIC, np.empty((0,))), threshold)
+def headline_first_below(metrics: dict[str, np.ndarray], headline: str, threshold: float | None) -> int:
+    """A point's ``first_iter_<headline>_below`` (:func:`threshold_of`; -1 when it lacks ``headline``)."""
+    return first_below(metrics.get(headline, np.empty((0,))), threshold_of(headline, threshold))
 
 
 def iterations_to(sup_abs_e_settled: np.ndarray, threshold: float) -> int:

@@ -3,14 +3,17 @@
 One row per point, columns in this order: ``point_id``, the point's variant
 of every axis (sweeps with ``axes``, one column per axis), every swept key,
 ``status``, ``message``, ``iterations_completed``,
-``first_iter_int_ephi_sq_below``, ``iterations_to``, then the final-iteration value of every
+``first_iter_<headline>_below`` (one per headline of the points' controller kinds, in order of
+first appearance: ``first_iter_int_ephi_sq_below`` for the paper's kind), ``iterations_to``,
+then the final-iteration value of every
 metric of :data:`ailc_cli.metrics.METRICS` (per joint as ``<metric>_j1``,
 ``<metric>_j2``; one value per iteration as ``<metric>``), then ``file``
 (the columns and their values: :mod:`.summary_columns`).
 
 ``summary.h5`` holds the same table as one dataset per column
-under ``/table`` (attribute ``columns`` gives the order; ``threshold`` and
-``iterations_to_threshold`` the thresholds used) and the metrics of
+under ``/table`` (attribute ``columns`` gives the order; ``thresholds`` (JSON: first-below
+column to its threshold) and ``iterations_to_threshold`` the thresholds used, and
+``threshold`` the sweep's one threshold when it has one) and the metrics of
 every iteration under ``/metrics/<name>``, shape (P, J, n) or (P, J),
 NaN-padded where a point has fewer iterations.
 """
@@ -36,12 +39,15 @@ from ..storage.reader import open_results
 from .converge import study_columns
 from .summary_columns import (
     DEFAULT_ITERATIONS_TO,
-    FIRST_BELOW,
     FIXED_COLUMNS,
     ITERATIONS_TO,
     final_values,
+    first_below_column,
     headline_first_below,
+    headline_of,
+    is_first_below_column,
     iterations_to,
+    threshold_of,
 )
 
 FINISHED = ("complete", "diverged")
@@ -63,6 +69,7 @@ class PointFile:
     usable: bool = False
     problem: str = ""
     oracle: bool = False
+    controller_kind: str = ""
 
     @property
     def finished(self) -> bool:
@@ -91,6 +98,7 @@ def read_point_file(path: Path, sha256: str) -> PointFile:
                 metrics={k: d[...] for k, d in f["metrics"].items() if k in METRICS},
                 usable=True,
                 oracle=bool(attrs.get("oracle", False)),  # the controller read the true state (B1, B3)
+                controller_kind=_text(attrs.get("controller_kind", "")),
             )
             if _text(attrs.get("config_sha256", "")) != sha256:
                 return PointFile(status="stale", problem="the file holds another config (hash differs)")
@@ -123,15 +131,27 @@ class Row:
     labels: dict[str, str] = field(default_factory=dict)
     iterations_to: int = -1
     oracle: bool = False
+    #: the headline metric of the point's controller kind; ``first_below`` is of it
+    headline: str = ""
+
+    @property
+    def first_below_column(self) -> str:
+        """The summary column ``first_below`` goes in: ``first_iter_<headline>_below``."""
+        return first_below_column(self.headline)
 
 
 def build_rows(
     entries: Iterable[dict[str, Any]],
     sweep_dir: Path,
-    threshold: float,
+    threshold: float | None,
     iterations_to_threshold: float = DEFAULT_ITERATIONS_TO,
+    base_kind: str | None = None,
 ) -> list[Row]:
     """Rows from manifest point entries (``id``, ``sha256``, ``file``, ``values``, ``status``, ``message``).
+
+    A row's ``first_below`` is of its kind's headline (:mod:`.summary_columns`), at
+    ``threshold`` if given, else at that headline's default. Its kind is its file's,
+    else its recorded ``controller.kind``, else ``base_kind`` (the base config's).
 
     The file is the truth for status and metrics when it is usable (a file
     still ``running`` reads as ``interrupted``: nothing runs while the
@@ -152,6 +172,8 @@ def build_rows(
             if status in FINISHED:  # the manifest says finished, but the file is gone or damaged
                 status, message = pf.status, pf.problem
             its, metrics = 0, {}
+        kind = pf.controller_kind if pf.usable else ""
+        headline = headline_of(kind or e.get("values", {}).get("controller.kind") or base_kind)
         final: dict[str, Any] = final_values(metrics)
         if pf.usable:  # a convergence study's extrapolated values, GCIs and verdicts (ailc sweep --converge)
             final.update(study_columns(sweep_dir / e["file"]))
@@ -162,13 +184,14 @@ def build_rows(
                 status,
                 message,
                 its,
-                headline_first_below(metrics, threshold),
+                headline_first_below(metrics, headline, threshold),
                 final,
                 e["file"],
                 metrics,
                 dict(e.get("labels") or {}),
                 iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold),
                 pf.oracle,
+                headline,
             )
         )
     _fill_missing_columns(rows)
@@ -184,12 +207,22 @@ def _fill_missing_columns(rows: list[Row]) -> None:
         r.final = {k: r.final.get(k, float("nan")) for k in names}
 
 
+def headline_columns(rows: list[Row]) -> list[str]:
+    """The first-below columns of ``rows``: one per headline, in order of first appearance."""
+    return list(dict.fromkeys(r.first_below_column for r in rows))
+
+
+def thresholds(rows: list[Row], threshold: float | None) -> dict[str, float]:
+    """Each first-below column of ``rows`` with its threshold (the sweep's ``threshold``, else its headline's)."""
+    return {r.first_below_column: threshold_of(r.headline, threshold) for r in rows}
+
+
 def columns(rows: list[Row], keys: list[str]) -> list[str]:
     """The column names of the summary table, in order."""
     metric_cols = list(rows[0].final) if rows else []
     axes = list(dict.fromkeys(a for r in rows for a in r.labels))
-    point_id, *fixed, file = FIXED_COLUMNS
-    return [point_id, *axes, *keys, *fixed, *metric_cols, file]
+    point_id, *fixed, to, file = FIXED_COLUMNS
+    return [point_id, *axes, *keys, *fixed, *headline_columns(rows), to, *metric_cols, file]
 
 
 def _cell(row: Row, col: str, keys: list[str]) -> Any:
@@ -199,12 +232,15 @@ def _cell(row: Row, col: str, keys: list[str]) -> Any:
         return row.final[col]
     if col in row.labels:
         return row.labels[col]
+    if col == row.first_below_column:
+        return row.first_below
+    if is_first_below_column(col):  # another kind's headline: this point has no such metric
+        return float("nan")
     return {
         "point_id": row.point_id,
         "status": row.status,
         "message": row.message,
         "iterations_completed": row.iterations_completed,
-        FIRST_BELOW: row.first_below,
         ITERATIONS_TO: row.iterations_to,
         "file": row.file,
     }[col]

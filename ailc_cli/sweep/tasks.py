@@ -42,7 +42,7 @@ from ..convergence.study import level_state, run_study
 from ..durable import atomic_write_bytes
 from ..errors import AilcUserError
 from ..storage.reader import load_results
-from .summary_columns import final_values, headline_first_below
+from .summary_columns import final_values, headline_first_below, headline_of
 from .summary_table import read_point_file
 
 
@@ -58,8 +58,9 @@ class PointTask:
         The resolved config as JSON-compatible data.
     path : str
         Absolute path of the point's results file (on the coordinator).
-    threshold : float
-        Of ``first_iter_int_ephi_sq_below``.
+    threshold : float or None
+        Of ``first_iter_<headline>_below`` (the headline of the point's
+        controller kind); ``None``: that headline's default.
     resume : bool
         The file at ``path`` holds finished iterations of this config: continue it.
     data : bytes or None
@@ -74,7 +75,7 @@ class PointTask:
     sha256: str
     config: dict[str, Any]
     path: str
-    threshold: float
+    threshold: float | None
     resume: bool = False
     data: bytes | None = None
     converge: dict[str, Any] | None = None
@@ -85,7 +86,8 @@ class PointResult:
     """What the coordinator learns about a finished point.
 
     ``resumed_from`` is the first iteration this run computed when it
-    continued a file (0 for a run from the start).
+    continued a file (0 for a run from the start). ``first_below`` is of
+    ``headline``, the headline metric of the point's controller kind.
     """
 
     id: str
@@ -97,6 +99,7 @@ class PointResult:
     wall_time: float = 0.0
     worker: str = ""
     resumed_from: int = 0
+    headline: str = ""
 
     @property
     def ok(self) -> bool:
@@ -154,16 +157,18 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
     metrics = pf.metrics if pf.usable else summary.metrics
     its = pf.iterations_completed if pf.usable else summary.iterations_completed
     message = summary.message if not note else (f"{summary.message}; {note}" if summary.message else note)
+    headline = headline_of(cfg.controller.kind)
     return PointResult(
         task.id,
         summary.status,
         message,
         its,
         final_values(metrics) if its else {},
-        headline_first_below(metrics, task.threshold),
+        headline_first_below(metrics, headline, task.threshold),
         time.perf_counter() - start,
         _worker_name(),
         resumed_from,
+        headline,
     )
 
 
@@ -198,15 +203,17 @@ def execute_study_point(task: PointTask) -> PointResult:
         return _failed(task, exc, start)
     msg = "" if study.complete else "convergence study incomplete: levels " + ", ".join(study.info.level_status)
     its = int(next(iter(metrics.values())).shape[0]) if metrics else 0
+    headline = headline_of(cfg.controller.kind)
     return PointResult(
         task.id,
         study.status,
         msg,
         its,
         final_values(metrics) if its else {},
-        headline_first_below(metrics, task.threshold),
+        headline_first_below(metrics, headline, task.threshold),
         time.perf_counter() - start,
         _worker_name(),
+        headline=headline,
     )
 
 
