@@ -37,7 +37,16 @@ from matplotlib.lines import Line2D
 from ..storage.reader import RunData, load_results
 from .build import check_dpi, check_format, prepare_out_dir
 from .context import ReportError, RunView
-from .figures import CONVERGENCE, LABELS, ZERO_NOTE, iteration_axis, log_axis, mark_zeros
+from .figures import (
+    CONVERGENCE,
+    CONVERGENCE_COMMON,
+    LABELS,
+    ZERO_NOTE,
+    convergence_metrics,
+    iteration_axis,
+    log_axis,
+    mark_zeros,
+)
 from .page import FigureEntry, ReportDoc, Section, render_html, render_markdown
 from .style import DEFAULT_DPI, add_caption, figure_legend, new_figure, png_bytes, save_figure, series, style
 from .tables import Table
@@ -106,6 +115,9 @@ def fig_compare_convergence(views: list[RunView]) -> Figure:
     with style():
         # the measures some run has (a baseline kind has no ephi); a run without one is left out of its panels
         shown = [m for m in CONVERGENCE if any(m in v.data.metrics for v in views)]
+        # and each run's headline metric that is not among them (a plug-in kind's own), by its convergence panels
+        shown += [m for v in views for m in convergence_metrics(v.data) if m not in CONVERGENCE_COMMON + CONVERGENCE]
+        shown = list(dict.fromkeys(shown))
         fig = new_figure(0.9 + 2.1 * n)
         axes = np.atleast_2d(fig.subplots(n, len(shown), squeeze=False))
         zeros = False
@@ -122,7 +134,7 @@ def fig_compare_convergence(views: list[RunView]) -> Figure:
                     zeros |= mark_zeros(ax, j, y, k)
                     values.append(y)
                 log_axis(ax, np.concatenate(values) if values else np.array([]))
-                ax.set_ylabel(LABELS[metric])
+                ax.set_ylabel(LABELS.get(metric, metric))
                 ax.set_title(f"joint {i + 1}: {SHORT_TITLES[metric]}")
                 iteration_axis(ax)
         figure_legend(fig)

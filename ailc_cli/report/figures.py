@@ -49,6 +49,7 @@ from matplotlib.ticker import FormatStrFormatter, LogFormatterSciNotation, LogLo
 
 from ..metrics import euclidean_norm
 from ..storage.reader import RunData
+from ..sweep.summary_columns import headline_of
 from .context import RunView
 from .convergence_study import band, study_of, untrusted
 from .feedforward import fig_feedforward
@@ -72,9 +73,25 @@ TITLES = {
     "sup_abs_e": "tracking error: peak",
     "rms_e": "tracking error: rms",
 }
+#: The convergence figure of a run that has the dead-zone error: the paper's Figure 1.
 CONVERGENCE = ("sup_abs_ephi", "int_ephi_sq", "sup_abs_e_settled")
 #: The convergence figure of a controller kind without the dead-zone error: the common metrics (B5).
 CONVERGENCE_COMMON = ("sup_abs_e", "rms_e", "sup_abs_e_settled")
+
+
+def convergence_metrics(data: RunData) -> tuple[str, ...]:
+    """The panels of a run's convergence figure: :data:`CONVERGENCE` or the common ones it has, and its kind's
+    headline metric (``ControllerKind.headline``) after them when neither holds it (a plug-in's own)."""
+    shown = (
+        CONVERGENCE
+        if all(m in data.metrics for m in CONVERGENCE)
+        else tuple(m for m in CONVERGENCE_COMMON if m in data.metrics)
+    )
+    kind = data.attrs.get("controller_kind")
+    headline = headline_of(kind.decode() if isinstance(kind, bytes) else kind)
+    return shown if headline in shown or headline not in data.metrics else (*shown, headline)
+
+
 TERM_NAMES = {"sup_abs_fnn": "filtered FNN", "sup_abs_robust": "robust learning", "sup_abs_stab": "stabilization"}
 
 
@@ -208,11 +225,7 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
     with style():
         fig = new_figure(2.6)
         # a kind without the dead-zone error (the baselines, computed torque) shows the common metrics (B5)
-        shown = (
-            CONVERGENCE
-            if all(m in data.metrics for m in CONVERGENCE)
-            else tuple(m for m in CONVERGENCE_COMMON if m in data.metrics)
-        )
+        shown = convergence_metrics(data)
         axes = np.atleast_1d(fig.subplots(1, len(shown)))
         zeros = False
         for ax, metric in zip(axes, shown, strict=True):
@@ -222,8 +235,8 @@ def fig_convergence(data: RunData, iteration: int | None = None, *, label: str |
                 zeros |= mark_zeros(ax, j, values[:, i], i)
                 draw_band(ax, view, metric, i)
             log_axis(ax, values)
-            ax.set_ylabel(LABELS[metric])
-            ax.set_title(TITLES[metric] + _step_note(view, metric))
+            ax.set_ylabel(LABELS.get(metric, metric))
+            ax.set_title(TITLES.get(metric, metric) + _step_note(view, metric))
             iteration_axis(ax)
         figure_legend(fig)
         add_caption(fig, _caption(view, None, shown, f" · t_s = {view.t_settle:g} s", zeros))
