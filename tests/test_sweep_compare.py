@@ -9,11 +9,13 @@ sweep report has the controller x scenario table.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 from html.parser import HTMLParser
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import yaml
@@ -733,3 +735,75 @@ def test_a_set_on_the_command_line_of_a_sweep_file_is_read_as_if_written_in_its_
     )
     assert result.exit_code == 0, cli_output(result)
     assert path.exists()
+
+
+# ------------------------------------------------------- headline columns
+PAPER_FIRST = "first_iter_int_ephi_sq_below"
+SETTLED_FIRST = "first_iter_sup_abs_e_settled_below"
+
+
+def _first_iter_below(per_iteration: np.ndarray, threshold: float) -> int:
+    """Written apart from the package: the first iteration (1-based) whose values summed over joints are below."""
+    totals = [float(np.sum(v)) for v in per_iteration]
+    return next((i + 1 for i, t in enumerate(totals) if t < threshold), -1)
+
+
+def test_a_mixed_sweep_has_a_first_below_column_per_headline_empty_for_the_other_kind(compared):
+    """ailc_ffnn's headline is int_ephi_sq, computed_torque's the settled error: both columns, each kind its own."""
+    with open(compared / "summary.csv", newline="") as fh:
+        reader = csv.DictReader(fh)
+        header, rows = list(reader.fieldnames or []), list(reader)
+    assert header.index(PAPER_FIRST) < header.index(SETTLED_FIRST) < header.index("iterations_to")
+    manifest = load_manifest(compared)
+    assert manifest.threshold is None  # no threshold given: each headline its own default
+    for r in rows:
+        with h5py.File(compared / r["file"], "r") as f:
+            if r["controller"] == "ailc":
+                assert int(r[PAPER_FIRST]) == _first_iter_below(f["metrics/int_ephi_sq"][...], 1.0e-5)
+                assert r[SETTLED_FIRST] == ""
+            else:
+                assert r[PAPER_FIRST] == ""
+                assert int(r[SETTLED_FIRST]) == _first_iter_below(f["metrics/sup_abs_e_settled"][...], 1.0e-3)
+    table = read_summary(compared / "summary.h5")
+    assert json.loads(table.attrs["thresholds"]) == {PAPER_FIRST: 1.0e-5, SETTLED_FIRST: 1.0e-3}
+    assert "threshold" not in table.attrs
+    ct = [i for i, c in enumerate(table.table["controller"]) if c == "ct"]
+    assert np.isnan(table.table[PAPER_FIRST][ct]).all()
+
+
+def test_a_baseline_sweep_counts_its_settled_error_not_the_papers_metric(tmp_path):
+    """A pd_ilc sweep's column is first_iter_sup_abs_e_settled_below at 1e-3 rad (was -1 in the paper's column)."""
+    axes = {"controller": {"pd_ilc": {"controller": {"kind": "pd_ilc"}}}, "scenario": AXES["scenario"]}
+    out = tmp_path / "sweep"
+    with SerialExecutor() as ex:
+        run_sweep(prepare_sweep(load_sweep_file(sweep_file(tmp_path, axes=axes)), out), ex)
+    assert load_manifest(out).threshold == 1.0e-3  # the headline's default, recorded as the paper's 1e-5 is
+    with open(out / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and all(PAPER_FIRST not in r for r in rows)
+    totals = []
+    for r in rows:
+        with h5py.File(out / r["file"], "r") as f:
+            settled = f["metrics/sup_abs_e_settled"][...]
+        assert int(r[SETTLED_FIRST]) == _first_iter_below(settled, 1.0e-3)
+        totals.append(settled.reshape(len(settled), -1).sum(axis=1))
+    # a threshold above every iteration's total: the first iteration, on resume with --threshold
+    above = 2 * float(np.max(totals))
+    result = runner.invoke(app, ["sweep", "--resume", str(out), "--workers", "1", "--threshold", repr(above)])
+    assert result.exit_code == 0, cli_output(result)
+    with open(out / "summary.csv", newline="") as fh:
+        assert [r[SETTLED_FIRST] for r in csv.DictReader(fh)] == ["1"] * len(rows)
+    assert read_summary(out / "summary.h5").attrs["threshold"] == above
+
+
+def test_a_threshold_given_to_a_mixed_sweep_serves_every_headline_with_a_warning(tmp_path):
+    spec = load_sweep_file(sweep_file(tmp_path, threshold=1.0e-4))
+    prepared = prepare_sweep(spec, tmp_path / "out")
+    assert prepared.manifest.threshold == 1.0e-4
+    assert any(PAPER_FIRST in w and SETTLED_FIRST in w for w in prepared.warnings)
+
+
+def test_an_axis_named_like_any_first_below_column_is_refused(tmp_path):
+    axes = {SETTLED_FIRST: {"a": {}}, "scenario": AXES["scenario"]}
+    with pytest.raises(SweepError, match=SETTLED_FIRST):
+        load_sweep_file(sweep_file(tmp_path, axes=axes))
