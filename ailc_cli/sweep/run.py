@@ -79,7 +79,7 @@ class SweepResult:
 def _task(
     point: Point,
     sweep_dir: Path,
-    threshold: float,
+    threshold: float | None,
     resume: bool,
     ships_files: bool,
     converge: dict[str, Any] | None = None,
