@@ -33,6 +33,7 @@ from pydantic import (
 
 from ..pathnames import names_a_folder
 from ..registry import CONTROLLERS, PLANTS
+from .messages import assignment_error, shown
 
 FloatList = list[float]
 
@@ -96,21 +97,6 @@ def _accepted(annotation: Any) -> tuple[set[Any], list[Any]]:
     return takes, words
 
 
-def shown(value: Any) -> str:
-    """A value as messages show it: booleans (Python's and NumPy's) as YAML writes them, in lists too.
-
-    YAML reads ``off`` and ``no`` as false; a message saying ``(got False)`` or ``(got np.False_)`` would
-    show neither what was typed nor its YAML form. Lists, tuples and arrays are shown as YAML lists.
-    """
-    if isinstance(value, (bool, np.bool_)):
-        return str(bool(value)).lower()
-    if isinstance(value, np.ndarray):
-        return shown(value.tolist())  # a 0-d array is its scalar
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(shown(v) for v in value) + "]"
-    return repr(value)
-
-
 class Strict(NumbersNotBooleans):
     """Base of every config block: unknown keys are errors, and assignments are validated.
 
@@ -126,8 +112,6 @@ class Strict(NumbersNotBooleans):
         try:
             super().__setattr__(name, value)
         except ValidationError as exc:
-            from .loader import assignment_error  # the loader imports this module
-
             raise assignment_error(type(self).__name__, exc) from None
 
 

@@ -46,7 +46,8 @@ from typing import Annotated, Any
 import yaml
 from pydantic import ConfigDict, Field, ValidationError, field_validator
 
-from ..config.loader import format_location, parse_override, read_yaml
+from ..config.loader import parse_override, read_yaml
+from ..config.messages import format_location
 from ..config.schema import NumbersNotBooleans
 from ..errors import AilcUserError
 from ..metrics import HEADLINE_THRESHOLDS
