@@ -21,7 +21,7 @@ and only by the modules that draw.
 
 from __future__ import annotations
 
-from typing import Any
+from ..lazy import lazy_names
 
 __all__ = ["ReportError", "ReportResult", "RunView", "default_out_dir", "write_compare", "write_report"]
 
@@ -35,10 +35,4 @@ _WHERE = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    # Lazy, so that ``ailc run`` (which imports the report command) does not load matplotlib.
-    if name in _WHERE:
-        import importlib
-
-        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy_names(__name__, _WHERE)

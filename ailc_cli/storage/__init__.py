@@ -15,8 +15,9 @@ iteration loop loads numba.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ..lazy import lazy_names
 
 if TYPE_CHECKING:
     from .layout import SCHEMA_VERSION
@@ -35,12 +36,7 @@ _HOME = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """Import a re-exported name's module when the name is first asked for (start-up time, see above)."""
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{home}", __name__), name)
+__getattr__, __dir__ = lazy_names(__name__, _HOME)
 
 
 __all__ = ["SCHEMA_VERSION", "ResultsSink", "ResultsWriter", "RunData", "StepCheck", "load_results", "open_results"]
