@@ -21,15 +21,9 @@ from pydantic import ValidationError
 from ..errors import ConfigError, ConfigIssue, shortened
 from .diagnostics import diagnose, resolve
 from .messages import issues_from_validation
+from .safe_yaml import check_size, load_yaml
 from .schema import DEFAULT_KINDS, ExperimentConfig, Table
 from .tables import table_digest
-
-
-def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
-    mark = getattr(exc, "problem_mark", None)
-    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-    problem = getattr(exc, "problem", None) or str(exc)
-    return ConfigError(ConfigIssue("", f"malformed YAML{where}: {problem}.", "correct the YAML syntax there."), source)
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -52,15 +46,13 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     if kind is None:
         raise ConfigError(ConfigIssue("", f"no such file '{path}'.", "check the path."), None)
     try:
+        check_size(path)  # before reading: a 60 MB file of comments would be parsed for 19 s
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(
             ConfigIssue("", f"cannot read '{path}' as text ({exc}).", "name a UTF-8 YAML file."), None
         ) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise _yaml_error(exc, str(path)) from None
+    data = load_yaml(text, str(path))
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -88,11 +80,19 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     if not parts:
         raise ConfigError(ConfigIssue("--set", f"'{text}' has an empty key.", "name a key before '='."))
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError as exc:
-        raise ConfigError(
-            ConfigIssue(key, f"the value '{raw}' is not valid YAML ({exc}).", "quote it or fix its brackets.")
-        ) from None
+        value = load_yaml(raw, "--set") if raw.strip() else None
+    except ConfigError as exc:
+        issue = exc.issues[0]
+        if issue.message.startswith("malformed YAML"):
+            problem = issue.message.removeprefix("malformed YAML").lstrip(" :").rstrip(".")
+            raise ConfigError(
+                ConfigIssue(
+                    key,
+                    f"the value '{shortened(raw, 100)}' is not valid YAML ({problem}).",
+                    "quote it or fix its brackets.",
+                )
+            ) from None
+        raise ConfigError(ConfigIssue(key, issue.message, issue.fix)) from None
     return parts, value
 
 
@@ -396,8 +396,8 @@ def config_differences(stored_yaml: str, stored_hash: str, cfg: ExperimentConfig
     if stored_hash in (config_hash(cfg), legacy_config_hash(cfg)):
         return []
     try:
-        stored = yaml.safe_load(stored_yaml)
-    except yaml.YAMLError:
+        stored = load_yaml(stored_yaml, "the results file's config")
+    except ConfigError:
         stored = None
     if not isinstance(stored, dict):
         return ["/config: the file's stored config is not a YAML mapping"]

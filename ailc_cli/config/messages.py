@@ -16,20 +16,46 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError, ConfigIssue
 
+#: The most characters of a value a message quotes (issue 20): a 40-million-number value is not repeated.
+MAX_SHOWN = 100
+
 
 def shown(value: Any) -> str:
     """A value as messages show it: booleans (Python's and NumPy's) as YAML writes them, in lists too.
 
     YAML reads ``off`` and ``no`` as false; a message saying ``(got False)`` or ``(got np.False_)`` would
     show neither what was typed nor its YAML form. Lists, tuples and arrays are shown as YAML lists.
+    At most :data:`MAX_SHOWN` characters are shown, the rest as ``...``; a long list or string is
+    measured only as far as that.
     """
+    text = _shown(value, MAX_SHOWN + 1)
+    return text if len(text) <= MAX_SHOWN else f"{text[: MAX_SHOWN - 3]}..."
+
+
+def _shown(value: Any, budget: int) -> str:
+    """:func:`shown` without the cut, stopping once ``budget`` characters are written (a huge list costs little)."""
+    if isinstance(value, str) and len(value) > budget:
+        return repr(value[:budget])
     if isinstance(value, (bool, np.bool_)):
         return str(bool(value)).lower()
     if isinstance(value, np.ndarray):
-        return shown(value.tolist())  # a 0-d array is its scalar
+        small = value.size <= budget  # a 0-d array is its scalar
+        return _shown(value.tolist() if small else value.ravel()[:budget].tolist(), budget)
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(shown(v) for v in value) + "]"
-    return repr(value)
+        parts: list[str] = []
+        used = 1
+        for v in value:
+            if used > budget:
+                parts.append("...")
+                break
+            parts.append(_shown(v, budget - used))
+            used += len(parts[-1]) + 2
+        return "[" + ", ".join(parts) + "]"
+    if isinstance(value, dict):
+        return _shown(dict(list(value.items())[:budget]), budget) if len(value) > budget else repr(value)[: budget + 1]
+    if isinstance(value, int) and value.bit_length() > 4 * budget:  # str() of a huge int is quadratic
+        return f"<an integer of {value.bit_length()} bits>"
+    return repr(value)[: budget + 1]
 
 
 #: pydantic's names of union members and validators in an error's location (a config key is never one of them,

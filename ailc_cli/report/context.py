@@ -13,9 +13,9 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-import yaml
 
-from ..errors import AilcUserError
+from ..config.safe_yaml import load_yaml
+from ..errors import AilcUserError, ConfigError
 from ..storage.reader import RunData
 
 
@@ -90,10 +90,10 @@ class RunView:
     def config(self) -> dict[str, Any]:
         """The resolved config stored in the file, as plain data."""
         try:
-            cfg = yaml.safe_load(self.data.config_yaml) or {}
-        except yaml.YAMLError as exc:
+            cfg = load_yaml(self.data.config_yaml, str(self.data.path)) or {}
+        except ConfigError as exc:
             raise ReportError(
-                f"Results file '{self.data.path}' holds a config that is not valid YAML ({exc}). "
+                f"Results file '{self.data.path}' holds a config that cannot be read ({exc.issues[0].message}). "
                 "Fix: re-run the experiment."
             ) from None
         return cfg if isinstance(cfg, dict) else {}

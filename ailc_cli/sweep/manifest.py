@@ -31,7 +31,9 @@ from typing import Any
 
 import yaml
 
+from ..config.safe_yaml import load_yaml
 from ..durable import atomic_write_bytes
+from ..errors import ConfigError
 from ..storage.provenance import utc_now
 from .spec import SweepError, variant_keys
 from .summary_columns import DEFAULT_ITERATIONS_TO
@@ -146,12 +148,10 @@ def load_manifest(sweep_dir: Path) -> Manifest:
     if not path.is_file():
         raise _bad(path, "no such file.")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or type(exc).__name__
-        raise _bad(path, f"it is not valid YAML{where} ({problem}).") from None
+        data = load_yaml(path.read_text(encoding="utf-8"), str(path), written_by_ailc=True)
+    except ConfigError as exc:
+        message = exc.issues[0].message.replace("malformed YAML", "it is not valid YAML", 1)
+        raise _bad(path, message if message.endswith(".") else f"{message}.") from None
     if not isinstance(data, dict) or "ailc_sweep" not in data:
         raise _bad(path, "it has no 'ailc_sweep' version key.")
     try:

@@ -43,13 +43,13 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
-import yaml
 from pydantic import ConfigDict, Field, ValidationError, field_validator
 
 from ..config.loader import parse_override, read_yaml
 from ..config.messages import format_location
+from ..config.safe_yaml import load_yaml
 from ..config.schema import NumbersNotBooleans
-from ..errors import AilcUserError
+from ..errors import AilcUserError, ConfigError, shortened
 from ..metrics import HEADLINE_THRESHOLDS
 from .summary_columns import column_clash
 
@@ -455,8 +455,10 @@ def parse_values_option(text: str, option: str = "--grid") -> tuple[str, list[An
     if not raw:
         raise SweepError(f"{option} '{text}' has no values after '='. Fix: write e.g. {example}.")
     try:
-        values = yaml.safe_load(f"[{raw}]")
-    except yaml.YAMLError:
+        values = load_yaml(f"[{raw}]", option)
+    except ConfigError as exc:
+        if not exc.issues[0].message.startswith("malformed YAML"):  # past a limit (config/safe_yaml.py)
+            raise SweepError(f"{option} '{shortened(text, 100)}': {exc.issues[0]}") from None
         raise SweepError(
             f"{option} '{text}': the values '{raw}' are not a comma-separated list of YAML values. "
             "Fix: separate values by commas and write list values in brackets, e.g. "
