@@ -191,13 +191,16 @@ def report_command(
 def _single(
     path: Path, output: Path | None, fmt: str, iteration: int | None, label: str | None, table_only: bool, dpi: int
 ) -> None:
-    # deferred (see the module docstring): h5py, and matplotlib through .build, load when a report is made
+    # deferred (see the module docstring): h5py, and matplotlib through .build, load when a report is made; the
+    # file is read (and a damaged one refused) before matplotlib's second of import
     from ..storage.reader import load_results
+
+    data = load_results(path)
+    # deferred: matplotlib (through .build), after the file is known to be readable
     from .build import write_report
     from .context import RunView
     from .tables import metrics_table
 
-    data = load_results(path)
     view = RunView(data, label)
     if table_only:
         status = view.status_line()

@@ -3,7 +3,9 @@
 :func:`open_results` refuses, in one paragraph each, what is not a results
 file of this ailc: a missing file, a folder, another format, a damaged
 file, another layout or a newer ``schema_version`` (:mod:`.layout`).
-:func:`load_results` reads every dataset up to ``iterations_completed``. A
+:func:`load_results` reads every dataset up to ``iterations_completed``,
+after checking every declared shape against the file's attributes and the
+bytes it will read against the memory available (:mod:`.bounds`). A
 read that overlaps a live run's commit is repeated (a run replaces the
 file at its name, :mod:`.commit`), so a reader takes no lock.
 
@@ -22,6 +24,7 @@ import h5py
 import numpy as np
 
 from ..errors import ResultsFileError
+from .bounds import bytes_to_read, memory_problem, shape_problem
 from .layout import SCHEMA_VERSION
 
 
@@ -109,7 +112,7 @@ def _layout_problem(f: h5py.File) -> str | None:
                     f"/{group}/{name} holds {d.shape[0] if d.ndim else 0} iterations, "
                     f"but iterations_completed says {count}."
                 )
-    return None
+    return shape_problem(f, count)  # every declared shape within the attributes, before any read
 
 
 def _fail(path: Path, what: str, fix: str) -> ResultsFileError:
@@ -258,8 +261,15 @@ def load_results(path: str | Path) -> RunData:
 
 def _load(path: Path) -> RunData:
     with open_results(path) as f:
+        count = int(f.attrs.get("iterations_completed", 0))
+        too_much = memory_problem(bytes_to_read(f, count), "Reading it whole")
+        if too_much:
+            raise _fail(
+                path,
+                too_much,
+                "read it on a machine with more memory, or read one iteration at a time with h5py (docs/results.md).",
+            )
         try:
-            count = int(f.attrs.get("iterations_completed", 0))
             cfg_text = f["config"][()]
             data = RunData(
                 path=path,

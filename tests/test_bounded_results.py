@@ -1,0 +1,133 @@
+"""Damaged results files that declare huge shapes are refused before any read (issue 20, ``storage/bounds.py``).
+
+HDF5 lets a dataset declare any shape at no cost on disk. Before the checks,
+a file whose ``/signals/q`` declared 2x10^9 samples ended ``ailc report`` and
+``ailc export`` in numpy's ``_ArrayMemoryError`` traceback, exit 1. Here
+hypothesis re-declares one dataset of a real results file (the session's
+short paper run) with a hostile shape; every reader entry point must then
+either read the file as before (a shape the attributes allow) or refuse it
+naming that dataset, exit 2 and no traceback. The worst case runs as
+``ailc report`` and ``ailc export`` in processes of their own, measured with
+``os.wait4`` (as in ``test_bounded_yaml.py``).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from conftest import cli_output
+from hypothesis import HealthCheck, given, settings, strategies as st
+from test_bounded_yaml import _measured
+from typer.testing import CliRunner
+
+from ailc_cli.cli import app
+from ailc_cli.errors import ResultsFileError
+from ailc_cli.storage import bounds
+from ailc_cli.storage.reader import load_results
+
+runner = CliRunner()
+SETTINGS = settings(
+    max_examples=30,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+HUGE = 2_000_000_000
+
+
+def redeclare(path: Path, name: str, shape: tuple[int, ...]) -> None:
+    """Replace dataset ``name`` by an empty chunked one of ``shape`` (nothing written: no cost on disk)."""
+    with h5py.File(path, "r+") as f:
+        old = f[name]
+        dtype = old.dtype
+        del f[name]
+        chunks = tuple(max(1, min(s, 64)) for s in shape) if shape else None
+        fill = np.nan if dtype.kind == "f" else 0
+        maxshape = (None,) * len(shape)
+        f.create_dataset(name, shape=shape, maxshape=maxshape, dtype=dtype, chunks=chunks, fillvalue=fill)
+
+
+@pytest.fixture
+def damaged(tmp_path: Path, small_run: Path):
+    def make(name: str, shape: tuple[int, ...]) -> Path:
+        path = tmp_path / "damaged.h5"
+        shutil.copyfile(small_run, path)
+        redeclare(path, name, shape)
+        return path
+
+    return make
+
+
+def test_the_issue_s_file_is_refused_naming_the_dataset(damaged) -> None:
+    path = damaged("signals/q", (3, HUGE, 2))
+    with pytest.raises(ResultsFileError, match=r"/signals/q declares the shape \(3, 2000000000, 2\)"):
+        load_results(path)
+    for args in (["report", str(path)], ["export", str(path), "--format", "csv"]):
+        result = runner.invoke(app, args)
+        out = cli_output(result)
+        assert result.exit_code == 2, out
+        assert "Traceback" not in out and "/signals/q" in out and "damaged" in out
+
+
+@SETTINGS
+@given(
+    name=st.sampled_from(["time", "signals/q", "signals/u", "metrics/sup_abs_e_settled", "parameters/W_T"]),
+    axis=st.integers(0, 2),
+    size=st.sampled_from([0, 1, 2, 7, 1001, 10**5, HUGE, 2**40]),
+)
+def test_any_declared_shape_reads_or_is_refused_naming_it(damaged, small_run: Path, name, axis, size) -> None:
+    with h5py.File(small_run, "r") as f:
+        shape = list(f[name].shape)
+    axis = min(axis, len(shape) - 1)
+    shape[axis] = size
+    path = damaged(name, tuple(shape))
+    try:
+        data = load_results(path)
+    except ResultsFileError as exc:
+        assert f"/{name}" in str(exc) or "iterations_completed" in str(exc), str(exc)
+        return
+    # read: so the shape is one the attributes allow, and what was read is small
+    read = sum(a.nbytes for group in (data.signals, data.metrics, data.parameters) for a in group.values())
+    assert read < 50 * 2**20
+    assert abs(data.time.shape[0] - (round(data.attrs["T"] / data.attrs["record_dt"]) + 1)) <= 1
+
+
+def test_rows_past_the_finished_iterations_are_not_damage(tmp_path: Path, small_run: Path) -> None:
+    path = tmp_path / "killed.h5"
+    shutil.copyfile(small_run, path)
+    with h5py.File(path, "r+") as f:  # a run killed inside an append: one row more than iterations_completed
+        f.attrs["iterations_completed"] = 2
+    data = load_results(path)
+    assert data.iterations == 2 and data.signals["q"].shape[0] == 2
+
+
+def test_more_than_the_available_memory_is_refused_with_the_estimate(monkeypatch, small_run: Path) -> None:
+    with h5py.File(small_run, "r") as f:
+        needed = bounds.bytes_to_read(f, 3)
+    expected = sum(a.nbytes for a in _arrays(load_results(small_run)))
+    assert needed == pytest.approx(expected, rel=0.05)  # the estimate is what the read takes
+    monkeypatch.setattr(bounds, "available_memory", lambda: needed // 2)
+    with pytest.raises(ResultsFileError, match="needs about .* of memory"):
+        load_results(small_run)
+
+
+def _arrays(data):
+    yield data.time
+    for group in (data.reference, data.schedule, data.signals, data.metrics, data.parameters):
+        yield from group.values()
+
+
+@pytest.mark.slow
+def test_report_and_export_of_the_worst_file_end_within_bounds(damaged, tmp_path: Path) -> None:
+    path = damaged("signals/q", (3, HUGE, 2))
+    for command, extra in (("report", ["-o", str(tmp_path / "r")]), ("export", ["--format", "mat"])):
+        # the same command on a missing file: its start-up on this machine now (about 1 s idle)
+        _, _, startup, _ = _measured([command, str(tmp_path / "missing.h5"), *extra], tmp_path)
+        code, out, seconds, megabytes = _measured([command, str(path), *extra], tmp_path)
+        assert code == 2 and "Traceback" not in out and "/signals/q" in out, out[-2000:]
+        assert megabytes < 400, (command, megabytes)
+        assert seconds < max(5.0, startup + 2.5), (command, seconds, startup)
