@@ -9,6 +9,10 @@ either read the file as before (a shape the attributes allow) or refuse it
 naming that dataset, exit 2 and no traceback. The worst case runs as
 ``ailc report`` and ``ailc export`` in processes of their own, measured with
 ``os.wait4`` (as in ``test_bounded_yaml.py``).
+
+Reference tables (``config/tables.py``) get the same treatment: an NPY file
+is refused from its header when it declares more numbers than the limit, or
+more than it holds; a CSV file past the byte limit is refused unparsed.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from test_bounded_yaml import _measured
 from typer.testing import CliRunner
 
 from ailc_cli.cli import app
-from ailc_cli.errors import ResultsFileError
+from ailc_cli.errors import ConfigError, ResultsFileError
 from ailc_cli.storage import bounds
 from ailc_cli.storage.reader import load_results
 
@@ -131,3 +135,69 @@ def test_report_and_export_of_the_worst_file_end_within_bounds(damaged, tmp_path
         assert code == 2 and "Traceback" not in out and "/signals/q" in out, out[-2000:]
         assert megabytes < 400, (command, megabytes)
         assert seconds < max(5.0, startup + 2.5), (command, seconds, startup)
+
+
+# --- reference tables (config/tables.py): limits on bytes and numbers, checked before the samples are read ---
+
+
+def _table_config(tmp_path: Path, table: Path) -> Path:
+    cfg = tmp_path / "table.yaml"
+    cfg.write_text(f"name: t\nreference: {{kind: table, path: {table.name}}}\nsimulation: {{T: 1.0, t_settle: 0.5}}\n")
+    return cfg
+
+
+def _npy_declaring(path: Path, shape: tuple[int, ...], data_bytes: int) -> Path:
+    """An NPY file whose header declares ``shape`` of float64 and that holds ``data_bytes`` of data."""
+    with path.open("wb") as f:
+        np.lib.format.write_array_header_1_0(f, {"descr": "<f8", "fortran_order": False, "shape": shape})
+        f.write(b"\0" * data_bytes)
+    return path
+
+
+@SETTINGS
+@given(rows=st.sampled_from([10**6, 10**9, 2**40]), cols=st.integers(2, 8), held=st.sampled_from([0, 64, 4096]))
+def test_an_npy_table_declaring_more_than_it_holds_is_refused_from_its_header(tmp_path_factory, rows, cols, held):
+    from ailc_cli.config.tables import MAX_TABLE_NUMBERS, read_table
+
+    path = _npy_declaring(tmp_path_factory.mktemp("npy") / "q.npy", (rows, cols), held)
+    with pytest.raises(ConfigError, match="declares") as err:
+        read_table(path)
+    assert ("truncated" in str(err.value)) == (rows * cols <= MAX_TABLE_NUMBERS)
+
+
+def test_a_csv_table_past_the_byte_limit_is_refused_before_it_is_read(tmp_path: Path, monkeypatch) -> None:
+    from ailc_cli.config import tables
+
+    path = tmp_path / "q.csv"
+    with path.open("wb") as f:  # sparse: 65 MiB on the file system's word, nothing on disk
+        f.truncate(tables.MAX_CSV_BYTES + 1)
+    monkeypatch.setattr(np, "loadtxt", lambda *a, **k: pytest.fail("a refused table was parsed"))
+    with pytest.raises(ConfigError, match="MiB"):
+        tables.read_table(path)
+
+
+def test_a_long_1_khz_table_passes(tmp_path: Path) -> None:
+    from ailc_cli.config.tables import read_table
+
+    t = np.arange(0.0, 60.0, 1e-3)  # a minute at 1 kHz, two joints
+    q = np.column_stack([t, 0.1 * np.sin(t), 0.2 * np.cos(t)])
+    np.save(tmp_path / "long.npy", q)
+    np.savetxt(tmp_path / "long.csv", q, delimiter=",", header="t,q1,q2", comments="")
+    for name in ("long.npy", "long.csv"):
+        np.testing.assert_allclose(read_table(tmp_path / name, 2), q, rtol=1e-15)
+
+
+@pytest.mark.slow
+def test_validate_of_a_config_naming_a_hostile_table_ends_within_bounds(tmp_path: Path) -> None:
+    from ailc_cli.config.tables import MAX_CSV_BYTES
+
+    csv = tmp_path / "huge.csv"
+    with csv.open("wb") as f:
+        f.truncate(MAX_CSV_BYTES * 4)
+    npy = _npy_declaring(tmp_path / "bomb.npy", (2**40, 3), 64)
+    for table in (csv, npy):
+        cfg = _table_config(tmp_path, table)
+        _, _, startup, _ = _measured(["validate", str(tmp_path / "missing.yaml")], tmp_path)
+        code, out, seconds, megabytes = _measured(["validate", str(cfg)], tmp_path)
+        assert code == 2 and "Traceback" not in out and "reference.path" in out, out[-2000:]
+        assert megabytes < 400 and seconds < max(5.0, startup + 2.5), (table.name, megabytes, seconds, startup)

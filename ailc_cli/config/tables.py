@@ -17,6 +17,13 @@ import numpy as np
 
 from ..errors import ConfigError, ConfigIssue, shortened
 
+#: The largest CSV table read, in bytes: 64 MiB, about 400,000 samples of seven joints (1 kHz for almost 7 minutes;
+#: the shipped trials last 10 s). Parsing text costs about 0.3 s per MiB, so this bounds a refusal's cost too.
+MAX_CSV_BYTES = 64 * 2**20
+#: The most numbers a table may hold (rows times columns): 32 million, 256 MB of float64 (1 kHz for an hour of
+#: seven joints). An NPY file's header declares its shape, which is checked before the data is read.
+MAX_TABLE_NUMBERS = 32_000_000
+
 
 def _refused(field: str, message: str, fix: str) -> ConfigError:
     """A table that cannot be used (missing, malformed or too short): exit code 2."""
@@ -88,6 +95,7 @@ def read_table(path: str | Path, n: int | None = None) -> np.ndarray:
         raise _refused("reference.path", f"the table '{p}' is a folder, not a file.", fix)
     if kind is None:
         raise _refused("reference.path", f"the table '{p}' does not exist.", fix)
+    _check_size(p)
     try:
         if p.suffix.lower() == ".npy":
             data = _numeric(np.load(p, allow_pickle=False), p, fix)
@@ -123,6 +131,50 @@ def read_table(path: str | Path, n: int | None = None) -> np.ndarray:
     if not np.all(np.diff(data[:, 0]) > 0):
         raise _refused("reference.path", f"the times of the table '{p}' do not increase strictly.", fix)
     return data
+
+
+def _npy_shape(p: Path) -> tuple[tuple[int, ...], np.dtype, int]:
+    """An NPY file's declared shape, dtype and header length, read from its header alone."""
+    with p.open("rb") as f:
+        version = np.lib.format.read_magic(f)
+        read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, _, dtype = read_header(f, max_header_size=10_000)
+        return shape, dtype, f.tell()
+
+
+def _check_size(p: Path) -> None:
+    """Refuse a table past :data:`MAX_CSV_BYTES` or :data:`MAX_TABLE_NUMBERS` before reading its samples."""
+    size = p.stat().st_size
+    fix = "resample it to fewer samples (a cubic spline through 1 kHz samples is already smooth), or shorten it."
+    if p.suffix.lower() != ".npy":
+        if size > MAX_CSV_BYTES:
+            raise _refused(
+                "reference.path",
+                f"the CSV table '{shortened(p)}' is {size / 2**20:.0f} MiB; at most {MAX_CSV_BYTES >> 20} MiB is read.",
+                f"save it as NPY (up to {MAX_TABLE_NUMBERS:,} numbers), or {fix}",
+            )
+        return
+    try:
+        shape, dtype, offset = _npy_shape(p)
+    except (ValueError, OSError, SyntaxError) as exc:
+        raise _refused("reference.path", f"cannot read the NPY header of '{shortened(p)}': {exc}.", fix) from None
+    numbers = int(np.prod(shape, dtype=np.float64)) if shape else 1
+    if numbers > MAX_TABLE_NUMBERS:
+        raise _refused(
+            "reference.path",
+            f"the table '{shortened(p)}' declares the shape {shape}, {numbers:,} numbers; "
+            f"at most {MAX_TABLE_NUMBERS:,} are read.",
+            fix,
+        )
+    if dtype.hasobject:
+        return  # np.load(allow_pickle=False) refuses it with its own message
+    if offset + numbers * dtype.itemsize != size:
+        raise _refused(
+            "reference.path",
+            f"the table '{shortened(p)}' declares {numbers * dtype.itemsize:,} bytes of data but holds "
+            f"{size - offset:,}; it is truncated or damaged.",
+            "save it again with np.save.",
+        )
 
 
 def table_digest(path: str | Path) -> str:
