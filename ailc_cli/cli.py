@@ -284,6 +284,14 @@ def run(
             "the table; the rest goes to stderr. Also for a diverged or interrupted run.",
         ),
     ] = False,
+    no_resource_check: Annotated[
+        bool,
+        typer.Option(
+            "--no-resource-check",
+            help="Run although the estimated memory or results file exceeds the memory available or the free disk "
+            "(ailc validate prints the estimates).",
+        ),
+    ] = False,
 ) -> None:
     """Run an experiment and write its HDF5 results file, iteration by iteration."""
     from .config import diagnose, load_config, resolve
@@ -355,6 +363,7 @@ def run(
                 force=force,
                 on_iteration=lambda it: bar.finished(_line(_iteration_row(it, columns))),
                 progress=bar.update,
+                check_resources=not no_resource_check,
             )
     except KeyboardInterrupt:
         if json_ and previous is not None and _file_identity(path) == previous:

@@ -24,6 +24,7 @@ are the iteration loop's (:mod:`ailc_cli.iterations`).
 
 from __future__ import annotations
 
+import shutil
 import time as _time
 from collections.abc import Callable, Iterable
 from contextlib import ExitStack
@@ -33,11 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from . import interrupts
+from .config.diagnostics import diagnose
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .errors import AilcUserError
 from .iterations import IterationResult, ProgressCallback, Setup, iterate, prepare
 from .metrics import MetricValue, relative_change, stack_metrics
+from .storage.bounds import available_memory, gib
 from .storage.paths import one_file
 from .storage.sink import ResultsSink
 from .storage.writer import ResultsWriter, StepCheck
@@ -233,6 +236,40 @@ def write_outcome(outcome: RunOutcome, path: str | Path, *, overwrite: bool = Fa
     return Path(path)
 
 
+def resource_problem(cfg: ExperimentConfig, output: Path | None) -> str | None:
+    """Whether the run's estimated memory or results file exceeds what the machine has (issue 20).
+
+    The estimates are :func:`~ailc_cli.config.diagnostics.diagnose`'s (``ailc validate`` prints them): the memory
+    the run holds, and the results file before compression (an upper bound: gzip makes it smaller). They are
+    compared with the memory available (``MemAvailable``) and the free space where ``output`` goes.
+
+    Returns
+    -------
+    str or None
+        One paragraph naming the estimate, what is available and the fix; ``None`` when it fits or is unknown.
+    """
+    d = diagnose(cfg)
+    fix = "raise simulation.record_dt, shorten simulation.T or lower simulation.iterations"
+    override = "or pass --no-resource-check (check_resources=False) if the estimate is wrong for this machine"
+    free = available_memory()
+    if d.memory_bytes is not None and free is not None and d.memory_bytes > free:
+        return (
+            f"The run needs about {gib(d.memory_bytes)} of memory, and this machine has {gib(free)} available. "
+            f"Fix: {fix}, {override}."
+        )
+    if output is not None and d.file_bytes_uncompressed is not None:
+        folder = next((p for p in (output.parent, *output.parent.parents) if p.exists()), None)
+        if folder is not None:
+            room = shutil.disk_usage(folder).free
+            if d.file_bytes_uncompressed > room:
+                return (
+                    f"The results file may take up to {gib(d.file_bytes_uncompressed)} before compression, and "
+                    f"'{folder}' has {gib(room)} free. Fix: free space there or write elsewhere with -o, {fix}, "
+                    f"{override}."
+                )
+    return None
+
+
 def run_experiment(
     cfg: ExperimentConfig,
     output: str | Path | None = None,
@@ -244,6 +281,7 @@ def run_experiment(
     on_iteration: IterationCallback | None = None,
     progress: ProgressCallback | None = None,
     sink: ResultsSink | None = None,
+    check_resources: bool = True,
 ) -> RunSummary:
     """Run ``cfg``, writing the results file iteration by iteration.
 
@@ -273,6 +311,9 @@ def run_experiment(
         Instead of ``output``: any object with the members of
         :class:`~ailc_cli.storage.sink.ResultsSink` takes the run, in the order
         that protocol states (the results file's writer is one).
+    check_resources : bool
+        Refuse, before anything runs, a run whose estimated memory or results file exceeds the memory
+        available or the free disk (:func:`resource_problem`). ``False`` for a user who knows better.
 
     Returns
     -------
@@ -283,7 +324,8 @@ def run_experiment(
     Raises
     ------
     AilcUserError
-        ``sink`` together with ``output`` or ``resume``, or ``resume`` without ``output``.
+        ``sink`` together with ``output`` or ``resume``, ``resume`` without ``output``, or (with
+        ``check_resources``) a run that does not fit the machine's memory or disk.
     OutputPathError
         ``output`` names a folder (it ends with a path separator, or exists as one), is empty or blank, or
         cannot be written.
@@ -301,6 +343,10 @@ def run_experiment(
         )
     if output is not None:  # "" is refused (it names no file), not taken for "no file"
         output = one_file(output, "output", "a run writes one results file", f"{cfg.name}.h5")
+    if check_resources:
+        problem = resource_problem(cfg, output)
+        if problem:
+            raise AilcUserError(problem)
     summary = RunSummary("complete", output or None, 0, {}, [], config_sha256=config_hash(cfg))
     setup = prepare(cfg)
     start = _time.perf_counter()

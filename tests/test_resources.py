@@ -1,0 +1,50 @@
+"""A run that cannot fit the machine is refused before it starts, with the estimate (issue 20).
+
+The estimates are ``diagnose``'s (``ailc validate`` prints them). The machine is made small by replacing what
+``run_experiment`` reads of it (``MemAvailable``, the free disk), so the refusal is tried on every machine.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+from pathlib import Path
+
+import pytest
+from conftest import cli_output, small_config
+from typer.testing import CliRunner
+
+from ailc_cli import experiment
+from ailc_cli.cli import app
+from ailc_cli.config.diagnostics import diagnose
+from ailc_cli.errors import AilcUserError
+
+runner = CliRunner()
+SHORT = ["simulation.T=0.2", "simulation.t_settle=0.1", "simulation.iterations=1"]
+Usage = namedtuple("Usage", "total used free")
+
+
+def test_a_run_past_the_available_memory_is_refused_with_its_estimate(monkeypatch, tmp_path: Path) -> None:
+    cfg = small_config(*SHORT)
+    need = diagnose(cfg).memory_bytes
+    assert need is not None and need > 0
+    monkeypatch.setattr(experiment, "available_memory", lambda: need - 1)
+    with pytest.raises(AilcUserError, match="needs about .* of memory") as err:
+        experiment.run_experiment(cfg, tmp_path / "run.h5")
+    assert "--no-resource-check" in str(err.value)
+    assert not (tmp_path / "run.h5").exists()  # refused before the file was made
+    monkeypatch.setattr(experiment, "available_memory", lambda: need)
+    assert experiment.run_experiment(cfg, tmp_path / "run.h5").status == "complete"  # exactly enough: runs
+
+
+def test_a_results_file_past_the_free_disk_is_refused_and_the_option_overrides(monkeypatch, tmp_path: Path) -> None:
+    monkeypatch.setattr(experiment.shutil, "disk_usage", lambda path: Usage(10**12, 10**12 - 1000, 1000))
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("name: c\nsimulation: {T: 0.2, t_settle: 0.1, iterations: 1}\n")
+    out = tmp_path / "out" / "run.h5"
+    result = runner.invoke(app, ["run", str(cfg), "-o", str(out)])
+    text = cli_output(result, collapse=True)
+    assert result.exit_code == 2, text
+    assert "Traceback" not in text and "before compression" in text and "free" in text and not out.exists()
+    result = runner.invoke(app, ["run", str(cfg), "-o", str(out), "--no-resource-check"])
+    assert result.exit_code == 0, cli_output(result)
+    assert out.exists()
