@@ -48,3 +48,18 @@ def test_a_results_file_past_the_free_disk_is_refused_and_the_option_overrides(m
     result = runner.invoke(app, ["run", str(cfg), "-o", str(out), "--no-resource-check"])
     assert result.exit_code == 0, cli_output(result)
     assert out.exists()
+
+
+@pytest.mark.parametrize("fmt", ["mat", "npz"])
+def test_a_mat_or_npz_export_past_the_available_memory_is_refused(monkeypatch, tmp_path: Path, small_run, fmt):
+    from ailc_cli.export import ExportError, export_results as export
+    from ailc_cli.storage import bounds
+
+    answers = iter([10**12, 1000])  # the read fits; the format's copy of the content does not
+    monkeypatch.setattr(bounds, "available_memory", lambda: next(answers))
+    with pytest.raises(ExportError, match=rf"The \.{fmt} export .* needs about"):
+        export(small_run, fmt, out=tmp_path / f"x.{fmt}")
+    assert not (tmp_path / f"x.{fmt}").exists()
+    monkeypatch.setattr(bounds, "available_memory", lambda: 10**12)
+    export(small_run, fmt, out=tmp_path / f"x.{fmt}")
+    assert (tmp_path / f"x.{fmt}").exists()

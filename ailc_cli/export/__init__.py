@@ -23,7 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..storage.reader import load_results
+from ..storage.bounds import memory_problem
+from ..storage.reader import RunData, load_results
 from .content import read_extras
 from .csv import write_run_csv, write_sweep_csv
 from .mat import matlab_name, run_mat, sweep_mat, write_mat
@@ -134,6 +135,8 @@ def export_results(
             )
         )
     js = list(range(J)) if k is None else [k - 1]
+    if fmt in ("mat", "npz"):
+        _check_memory(data, fmt)
     extras = read_extras(source, J)
     check_not_source(target, source)
     check_output(target, fmt == "csv", overwrite)
@@ -185,3 +188,16 @@ def _export_sweep(folder: Path, fmt: str, target: Path, overwrite: bool) -> Expo
 
 
 __all__ = ["FORMATS", "Export", "ExportError", "export_results", "matlab_name"]
+
+
+def _check_memory(data: RunData, fmt: str) -> None:
+    """Refuse a ``.mat`` or ``.npz`` export that cannot fit in memory: both build the whole content at once.
+
+    The content is what was read (:func:`~ailc_cli.storage.reader.load_results` checked that it fits) plus the
+    format's copy of it, so about twice the arrays' bytes (issue 20).
+    """
+    arrays = [data.time, *data.reference.values(), *data.schedule.values(), *data.signals.values()]
+    arrays += [*data.metrics.values(), *data.parameters.values()]
+    problem = memory_problem(sum(int(a.nbytes) for a in arrays), f"The .{fmt} export (its copy of the content)")
+    if problem:
+        raise ExportError(f"{problem} Fix: export as csv (a file per iteration), or one iteration with --iteration K.")

@@ -152,7 +152,9 @@ def available_memory() -> int | None:
 
 def gib(n_bytes: float) -> str:
     """Bytes as a message shows them (``1.5 GiB``, ``12 MiB``)."""
-    return f"{n_bytes / 2**30:.1f} GiB" if n_bytes >= 2**30 else f"{n_bytes / 2**20:.0f} MiB"
+    if n_bytes >= 2**30:
+        return f"{n_bytes / 2**30:.1f} GiB"
+    return f"{n_bytes / 2**20:.0f} MiB" if n_bytes >= 2**20 else f"{n_bytes / 2**10:.0f} KiB"
 
 
 def memory_problem(needed: int, what: str) -> str | None:
