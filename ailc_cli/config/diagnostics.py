@@ -123,6 +123,8 @@ def _check_lengths(cfg: ExperimentConfig, n: int, errors: list[ConfigIssue]) -> 
         check_per_joint(f"plant.friction.{name}", getattr(cfg.plant.friction, name), n, errors)
     for name in ("amplitude", "frequency", "phase"):
         check_per_joint(f"plant.disturbance.{name}", getattr(cfg.plant.disturbance, name), n, errors)
+    if isinstance(cfg.plant.torque_limit, (int, float, list)):  # a kind's word (from_urdf) is resolved by then
+        check_per_joint("plant.torque_limit", cfg.plant.torque_limit, n, errors)
     ic = cfg.initial_conditions
     if not ic.positions and ic.then != "random":
         errors.append(

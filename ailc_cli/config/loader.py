@@ -302,6 +302,7 @@ ADDED_OPTIONS: dict[str, Any] = {
     "plant.payload": {"mass": 0.0, "mode": "step", "from_iteration": 1},
     "plant.disturbance.t0": 0.0,
     "plant.disturbance.spread": 0.2,
+    "plant.torque_limit": None,  # torque limits (issue 19): without one the torque is the law's, as before
 }
 
 _HASH_EXCLUDED = {"output", "name"}
@@ -318,6 +319,7 @@ PER_JOINT_FIELDS = (
     "plant.disturbance.amplitude",
     "plant.disturbance.frequency",
     "plant.disturbance.phase",
+    "plant.torque_limit",
 )
 
 

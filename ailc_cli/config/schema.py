@@ -167,12 +167,29 @@ class Payload(Strict):
     from_iteration: PositiveInt = Field(1, description="first iteration with the payload (mode: step)")
 
 
+def _none_word(value: Any) -> Any:
+    """The word ``none`` (as YAML and ``--set`` give it) for ``None``: ``torque_limit: none`` is no limit."""
+    return None if isinstance(value, str) and value.strip().lower() == "none" else value
+
+
+#: A torque limit, N m: one positive number for every joint, or a list of n (issue 19).
+TorqueLimit = PositiveFloat | list[PositiveFloat]
+
+
 class PlantConfig(Strict):
     """Base of every plant kind's config block (contract in :mod:`ailc_cli.plants.base`).
 
     A kind adds ``kind: Literal[...]``, its parameters and ``n_joints``.
-    Friction and the additive disturbance are joint-side and common to all
-    kinds; the engine applies them.
+    Friction, the additive disturbance and the torque limit are joint-side
+    and common to all kinds; the engine applies them.
+
+    ``torque_limit`` (issue 19) clips the controller's torque per joint to
+    ``[-limit_i, limit_i]`` after the law and before the plant, its friction
+    and the disturbance; ``None`` (``none``, the default) is no limit. The
+    engine reads numbers only (:func:`ailc_cli.engine.layout.torque_limits`):
+    a kind that takes a word more (``from_urdf``) widens the field's type in
+    its block and resolves the word to a list of n numbers before the config
+    is hashed.
     """
 
     kind: str
@@ -181,6 +198,13 @@ class PlantConfig(Strict):
         default_factory=Disturbance, description="additive torque disturbance (spec 1, B4); off by default"
     )
     payload: Payload = Field(default_factory=Payload, description="tip payload unknown to the controller (B4)")
+    torque_limit: Annotated[TorqueLimit | None, BeforeValidator(_none_word)] = Field(
+        None,
+        description=(
+            "N m: clip the torque to [-limit, limit] after the law, before the plant and its friction; "
+            "none (no limit, the paper's), one value for all joints or one per joint (issue 19)"
+        ),
+    )
 
     @property
     def n_joints(self) -> int:  # pragma: no cover - every kind overrides it

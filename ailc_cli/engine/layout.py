@@ -7,7 +7,7 @@ Nothing here runs per step.
 
 State vector (spec 9: RK4 over the whole closed loop)::
 
-    q (n) | q' (n) | int u dt (n) | the controller's states (from EP.ic)
+    q (n) | q' (n) | int u dt (n) | [int u_cmd dt (n)] | the controller's states (from EP.ic)
 
 Time-signal row::
 
@@ -15,10 +15,14 @@ Time-signal row::
 
 Record row (one per sample)::
 
-    q (n) | q' (n) | e = qd - q (n) | u (n, interval average) | [q_m (n)] | the controller's signals
+    q (n) | q' (n) | e = qd - q (n) | u (n, interval average) | [q_m (n)] | [u_cmd (n)] | the controller's signals
 
 ``q_m``, the measured positions (B4), is recorded only when a measurement
-scenario is on. The reference is :mod:`ailc_cli.scenarios.references`'s
+scenario is on. With a torque limit (``plant.torque_limit``, issue 19) ``u``
+is the applied torque, the law's clipped to ``[-limit, limit]``, and the
+law's own, the commanded ``u_cmd``, is recorded too (its quadrature state
+``int u_cmd dt`` then comes before the controller's states); without one
+the two are the same and only ``u`` is recorded. The reference is :mod:`ailc_cli.scenarios.references`'s
 generic form (``EA.ref_*``); what changes per trial (noise, disturbance,
 payload) is written into the arrays by the iteration loop before each trial
 (:mod:`ailc_cli.scenarios.trial`).
@@ -76,20 +80,41 @@ EngineParams = namedtuple(
         "noise_dt",
         "n_noise",
         "rk_end",
+        "limited",
+        "iIu_cmd",
+        "rec_ucmd",
     ],
 )
 
 #: Arrays of the engine: ``joint_p`` (5, n), rows ``JP_*`` of :mod:`.stepper` (friction, disturbance);
 #: the reference's generic form (:class:`~ailc_cli.scenarios.references.ReferenceArrays`); ``noise``
 #: (n_noise, n), the trial's measurement noise (zero-order hold); ``model_p``, the plant model of a
-#: ``model_torque`` controller (B3; one 0 otherwise).
+#: ``model_torque`` controller (B3; one 0 otherwise); ``torque_limit`` (n,), N m, ``inf`` where there is none.
 EngineArrays = namedtuple(
-    "EngineArrays", ["joint_p", "ref_sines", "ref_offset", "ref_breaks", "ref_coefs", "noise", "model_p"]
+    "EngineArrays",
+    ["joint_p", "ref_sines", "ref_offset", "ref_breaks", "ref_coefs", "noise", "model_p", "torque_limit"],
 )
 
-#: Buffers of the stepper, made once per run by :func:`make_scratch`; ``noise_now`` holds the noise sample in force.
+#: Buffers of the stepper, made once per run by :func:`make_scratch`; ``noise_now`` holds the noise sample in
+#: force; ``u`` the applied torque, ``u_cmd`` the law's (written only with a torque limit).
 Scratch = namedtuple(
-    "Scratch", ["x", "dx", "ksum", "xs", "ts", "y", "u", "tq", "plant_work", "Iu_last", "noise_now", "a_cmd"]
+    "Scratch",
+    [
+        "x",
+        "dx",
+        "ksum",
+        "xs",
+        "ts",
+        "y",
+        "u",
+        "tq",
+        "plant_work",
+        "Iu_last",
+        "noise_now",
+        "a_cmd",
+        "u_cmd",
+        "Iucmd_last",
+    ],
 )
 
 #: The engine's own recorded signals, in column order.
@@ -98,6 +123,14 @@ ENGINE_SIGNALS = (
     ("q_dot", "joint velocity q_ij'(t)", "rad/s"),
     ("e", "output tracking error e = qd - q (true positions)", "rad"),
     ("u", "torque u_ij, the average over [t_(k-1), t_k] (sample 0: u(0))", "N m"),
+)
+
+#: Recorded when a torque limit is set (issue 19): ``u`` is then the applied torque.
+APPLIED_SIGNAL = ("u", "applied torque u_ij = clip(u_cmd, +-torque_limit), the average over [t_(k-1), t_k]", "N m")
+COMMANDED_SIGNAL = (
+    "u_cmd",
+    "commanded torque u_cmd_ij (the law's, before the torque limit), the average over [t_(k-1), t_k]",
+    "N m",
 )
 
 #: Recorded when a measurement scenario is on (B4).
@@ -154,11 +187,15 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
     profile_dt = float(sim.profile_dt or sim.record_dt)
     ts_ctl = 4 * n
     measured = cfg.measurement.active
-    rec_ctl = (5 if measured else 4) * n
+    limit = torque_limits(plant, n)
+    limited = bool(np.isfinite(limit).any())
+    rec_ucmd = (5 if measured else 4) * n if limited else -1
+    rec_ctl = (4 + measured + limited) * n
+    state_ctl = (4 if limited else 3) * n
     kind = controller_kind(cfg.controller.kind)
     ctl = kind.build(
         cfg,
-        Offsets(state=3 * n, time_signal=ts_ctl, record=rec_ctl, reference=0, q=0, q_dot=n),
+        Offsets(state=state_ctl, time_signal=ts_ctl, record=rec_ctl, reference=0, q=0, q_dot=n),
         dt=dt,
         profile_dt=profile_dt,
         aligned=aligned_zeros,
@@ -167,14 +204,14 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
     _check_setup(kind, ctl)
     dist = plant.disturbance
     n_dt = trial.noise_dt(cfg)
-    size = 3 * n + ctl.n_states
+    size = state_ctl + ctl.n_states
     params = EngineParams(
         n=n,
         size=size,
         iq=0,
         iqd=n,
         iIu=2 * n,
-        ic=3 * n,
+        ic=state_ctl,
         dist_kind=DISTURBANCE[dist.kind],
         dist_t0=float(dist.t0),
         ts_qd=0,
@@ -199,6 +236,9 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
         n_profile=int(round(sim.T / profile_dt)) + 1,
         q_bound=float(sim.divergence_bound),
         rk_end=size if ctl.fused_from is None else int(ctl.fused_from),
+        limited=limited,
+        iIu_cmd=3 * n if limited else -1,
+        rec_ucmd=rec_ucmd,
     )
     fr = plant.friction
     rows = [fr.viscous, fr.coulomb, dist.amplitude, dist.frequency, dist.phase]
@@ -212,10 +252,30 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
         ref_coefs=c(ref.coefs),
         noise=np.zeros((params.n_noise if measured else 1, n)),
         model_p=c(kind.model_parameters(cfg)) if kind.model_parameters is not None else np.zeros(1),
+        torque_limit=c(limit),
     )
-    engine_signals = ENGINE_SIGNALS + ((MEASURED_SIGNAL,) if measured else ())
+    engine_signals = ENGINE_SIGNALS[:3] + ((APPLIED_SIGNAL,) if limited else ENGINE_SIGNALS[3:])
+    engine_signals += ((MEASURED_SIGNAL,) if measured else ()) + ((COMMANDED_SIGNAL,) if limited else ())
     signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in engine_signals) + ctl.signals
     return Engine(params, arrays, ctl, signals, int(plant_kind(plant.kind).work_size(plant)))
+
+
+def torque_limits(plant, n: int) -> np.ndarray:
+    """``plant.torque_limit`` as an (n,) float array, N m: ``inf`` for every joint when it is ``None`` (issue 19).
+
+    Only numbers are read: a plant kind whose block takes a word (``from_urdf``)
+    resolves it to numbers when its config is validated. Any joint with a
+    finite limit turns the limit on (``EP.limited``: the engine clips and
+    records ``u_cmd``); ``inf`` for every joint leaves the law's torque as it is.
+    """
+    value = getattr(plant, "torque_limit", None)
+    if value is None:
+        return np.full(n, np.inf)
+    if isinstance(value, str):
+        raise ValueError(
+            f"plant.torque_limit is {value!r}: the plant kind {plant.kind!r} must resolve it to numbers first"
+        )
+    return per_joint(value, n)
 
 
 def _check_setup(kind: ControllerKind, ctl: ControllerSetup) -> None:
@@ -252,4 +312,6 @@ def make_scratch(engine: Engine) -> Scratch:
         Iu_last=z(n),
         noise_now=z(n),
         a_cmd=z(n),
+        u_cmd=z(n),
+        Iucmd_last=z(n),
     )

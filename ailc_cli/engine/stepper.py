@@ -19,10 +19,15 @@ The right-hand side :func:`closed_loop_rhs` composes (spec 1-9):
 3. the controller's ``rhs(ts, y, x, CP, CA, CW, dx, u)``: its states'
    derivatives and the torque ``u`` (or, for a kind with the fused
    extension, its ``fused_rhs``, which also takes the RK4 stage);
-4. the plant: ``q' = q'``, ``q'' = forward_dynamics(q, q', u + d - F(q'))``
+4. with a torque limit (``EP.limited``, issue 19) the torque clipped per
+   joint, ``u = clip(u_cmd, -limit, limit)``, after the law (and a
+   ``model_torque`` kind's inverse dynamics) and before the plant, its
+   friction and the disturbance; the law's own ``u_cmd`` is kept for the
+   record;
+5. the plant: ``q' = q'``, ``q'' = forward_dynamics(q, q', u + d - F(q'))``
    with the joint-side friction ``F(q') = Fv q' + Fc sgn(q')``;
-5. the quadrature ``int u dt``, which makes the recorded ``u`` an exact
-   interval average.
+6. the quadrature ``int u dt`` (and with a limit ``int u_cmd dt``), which
+   makes the recorded ``u`` (and ``u_cmd``) an exact interval average.
 
 With ``rk_stage = 0`` it is the plain ``f(t, x)`` (:func:`rhs_at`). The
 stepper :func:`simulate_chunk` is classic RK4 with ``v`` re-evaluated at
@@ -169,6 +174,16 @@ def closed_loop_rhs(ts, x, EP, EA, plant_p, B, CP, CA, CW, dx, rk_stage, rk_coef
         for i in range(n):
             B.a_cmd[i] = u[i]
         plant_inverse_dynamics(x[EP.iq : EP.iq + n], x[EP.iqd : EP.iqd + n], B.a_cmd, EA.model_p, B.plant_work, u)
+    if EP.limited:  # the torque limit (issue 19): one branch per stage without one, so the paper case pays nothing
+        lim = EA.torque_limit
+        for i in range(n):
+            uc = u[i]
+            B.u_cmd[i] = uc
+            dx[EP.iIu_cmd + i] = uc
+            if uc > lim[i]:  # two comparisons, not min/max: a NaN torque stays NaN (and is caught as divergence)
+                u[i] = lim[i]
+            elif uc < -lim[i]:
+                u[i] = -lim[i]
     # plant (spec 1): D q'' + C q' + G + F(q') = u + d
     jp = EA.joint_p
     for i in range(n):
@@ -203,7 +218,7 @@ def rhs_at(t, x, EP, EA, plant_p, B, CP, CA, CW, carry_prev, dx):
 
 @loop_kernel
 def _record(k, ts, x, EP, B, CP, CA, CW, sig):
-    """Sample ``k``: the engine's ``q, q', e, u`` (``u`` as its interval average) and the controller's signals."""
+    """Sample ``k``: the engine's ``q, q', e, u`` (``u`` as its interval average), ``u_cmd`` with a torque limit, and the controller's signals."""
     n = EP.n
     row = sig[k]
     for i in range(n):
@@ -217,6 +232,12 @@ def _record(k, ts, x, EP, B, CP, CA, CW, sig):
         B.Iu_last[i] = x[EP.iIu + i]
         if EP.rec_qm >= 0:  # what the controller measured at t_k (stage 1 of the step from t_k wrote it)
             row[EP.rec_qm + i] = B.y[i]
+        if EP.rec_ucmd >= 0:  # the law's torque before the limit, averaged as u is (issue 19)
+            if k == 0:
+                row[EP.rec_ucmd + i] = B.u_cmd[i]
+            else:
+                row[EP.rec_ucmd + i] = (x[EP.iIu_cmd + i] - B.Iucmd_last[i]) / EP.record_dt
+            B.Iucmd_last[i] = x[EP.iIu_cmd + i]
     ctl_record(k, x, CP, CA, CW, row)
 
 
@@ -286,6 +307,7 @@ def simulate_chunk(EP, EA, plant_p, B, CP, CA, CW, carry_prev, cursor, max_steps
             ksum[c] = 0.0
         for i in range(EP.n):
             B.Iu_last[i] = 0.0
+            B.Iucmd_last[i] = 0.0
     generic = EP.rk_end  # the states the stepper takes through RK4: all, or those before a fused tail
     stop = step + max_steps
     status = STATUS_RUNNING
