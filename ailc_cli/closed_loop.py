@@ -56,8 +56,10 @@ class ClosedLoop:
 
     @property
     def offsets(self) -> dict[str, int]:
-        """Every block's start in the state vector: the engine's ``iq, iqd, iIu`` and the controller's ``i*``."""
-        out = {k: v for k, v in self.engine.params._asdict().items() if k in ("iq", "iqd", "iIu")}
+        """Every block's start in the state vector: the engine's ``iq, iqd, iIu`` (and with a torque limit
+        ``iIu_cmd``, issue 19) and the controller's ``i*``."""
+        keep = ("iq", "iqd", "iIu") + (("iIu_cmd",) if self.engine.params.limited else ())
+        out = {k: v for k, v in self.engine.params._asdict().items() if k in keep}
         out.update(
             {
                 k: v

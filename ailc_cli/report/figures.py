@@ -399,22 +399,37 @@ def fig_tracking(data: RunData, iteration: int | None = None, *, label: str | No
 
 
 def fig_control(data: RunData, iteration: int | None = None, *, label: str | None = None) -> Figure:
-    """``u_i(t)`` at iteration K, averaged over each record interval (paper Figure 5)."""
+    """``u_i(t)`` at iteration K, averaged over each record interval (paper Figure 5).
+
+    With a torque limit (issue 19) ``u`` is the applied torque, drawn solid,
+    and the commanded ``u_cmd`` is drawn thin and dashed in grey behind it.
+    """
     view = RunView(data, label)
     data = view.data  # per-iteration arrays cut to the complete iterations
     K = view.iteration(iteration)
     t, u = data.time, _signal(view, "u", K)
+    u_cmd = _signal(view, "u_cmd", K) if "u_cmd" in data.signals else None
     with style():
         fig = new_figure(0.9 + 1.7 * view.n)
         axes = np.atleast_1d(fig.subplots(view.n, 1, sharex=True))
         for i, ax in enumerate(axes):
+            if u_cmd is not None:
+                ax.plot(
+                    t,
+                    u_cmd[:, i],
+                    linewidth=0.6,
+                    color=NEUTRAL,
+                    linestyle=(0, (4, 2)),
+                    label=r"commanded $u_{\mathrm{cmd}}(t)$, before the torque limit",
+                )
             # solid for every joint: a chattering signal drawn dashed is unreadable
             ax.plot(
                 t,
                 u[:, i],
                 linewidth=0.6,
                 color=series(i).color,
-                label=rf"$u_{{{i + 1}}}(t)$, mean over each {view.record_dt:g} s interval",
+                label=("applied " if u_cmd is not None else "")
+                + rf"$u_{{{i + 1}}}(t)$, mean over each {view.record_dt:g} s interval",
             )
             ax.set_xlim(t[0], t[-1])
             ax.set_ylabel(rf"$u_{{{i + 1}}}(t)$ (N m)")

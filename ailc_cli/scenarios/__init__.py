@@ -37,4 +37,8 @@ def scenario_summary(cfg) -> str:
         )
     if parts:
         parts.append(f"seed {cfg.seed}")
+    limit = getattr(cfg.plant, "torque_limit", None)
+    if isinstance(limit, (int, float, list)):  # not drawn, so after the seed (issue 19)
+        values = limit if isinstance(limit, list) else [limit]
+        parts.append(f"torque limit {', '.join(f'{v:g}' for v in values)} N m")
     return "; ".join(parts)

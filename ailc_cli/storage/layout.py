@@ -20,7 +20,9 @@ by :mod:`.reader`. Layout (schema version :data:`SCHEMA_VERSION`;
     /schedule/{q0,qdot0,eps}                (J_planned, n)
     /signals/<name>       (J, N, k), resizable along J, one chunk per iteration,
                           gzip; which names exist depends on the controller; a
-                          one-column m is stored (J, N)
+                          one-column m is stored (J, N); u is the torque applied to
+                          the plant, and with a torque limit (schema 2) u_cmd the
+                          controller's commanded torque before the limit
     /parameters/<c>_T     (J, ...)         what iteration j hands over, e.g. W_T (J, M, n),
                           theta_T (J, 2, n_theta) (rows multiply Y = [1, m])
     /parameters/<c>0      the initial values, e.g. W0, theta0
@@ -40,7 +42,9 @@ by :mod:`.reader`. Layout (schema version :data:`SCHEMA_VERSION`;
                           attributes tolerance, flagged); /step_check/metrics_fine/<metric>
 """
 
-SCHEMA_VERSION = 1
+#: 2 (issue 19): with ``plant.torque_limit`` set, ``/signals/u`` is the applied torque and ``/signals/u_cmd``
+#: the commanded one; without a limit (and in every schema-1 file) the two are the same and only ``u`` exists.
+SCHEMA_VERSION = 2
 SCHEME = "rk4-fixed-step, v re-evaluated at every stage"
 STATUSES = ("running", "complete", "diverged", "interrupted", "failed")
 
@@ -56,6 +60,10 @@ SIGNAL_INFO: dict[str, tuple[str, str]] = {
     "ephi": ("dead-zone error ephi = ea - phi sat(ea/phi)", "rad"),
     "v": ("control law v = W^T xi + robust + stab, at the sample instant", "N m"),
     "u": ("torque u = (L(s)/F(tau s))[v], average over [t_(k-1), t_k] (sample 0: u(0))", "N m"),
+    "u_cmd": (
+        "commanded torque u_cmd (the law's, before plant.torque_limit), average over [t_(k-1), t_k] (sample 0: u(0))",
+        "N m",
+    ),
     "m": ("normalization signal m(t)", "1"),
     "fnn": ("filtered-FNN term W^T xi", "N m"),
     "robust": ("robust learning term sgn(ephi) theta^T Y", "N m"),

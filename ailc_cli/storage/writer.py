@@ -148,7 +148,10 @@ class ResultsWriter:
         self._code = (env["ailc_version"], env["git_commit"])
         engine = getattr(setup, "engine", None)
         # descriptions and units of every signal: the engine's and the controller kind's, the historic texts first
-        self._info = {**{s.name: (s.description, s.units) for s in getattr(engine, "signals", ())}, **SIGNAL_INFO}
+        own = {s.name: (s.description, s.units) for s in getattr(engine, "signals", ())}
+        self._info = {**own, **SIGNAL_INFO}
+        if "u_cmd" in own:  # with a torque limit u is the applied torque, not the law's (issue 19)
+            self._info["u"] = own["u"]
         if _pair is not None:  # see reopen()
             self.pair = _pair
             return
