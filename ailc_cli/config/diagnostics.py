@@ -302,7 +302,8 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     if not errors:
         d.n_samples = int(round(samples)) + 1
         d.n_steps = int(round(sim.T / sim.dt))
-        d.memory_bytes = 2 * N_COMMON_SIGNALS * d.n_samples * n * 8 + d.kind_memory_bytes
+        common = N_COMMON_SIGNALS + (cfg.plant.torque_limit is not None)  # u_cmd beside u with a limit (issue 19)
+        d.memory_bytes = 2 * common * d.n_samples * n * 8 + d.kind_memory_bytes
         if d.memory_bytes > MEMORY_WARN_BYTES:
             warnings.append(
                 ConfigIssue(
@@ -311,7 +312,7 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
                     "raise simulation.record_dt or simulation.profile_dt, shorten T, or use a smaller controller.",
                 )
             )
-        d.file_bytes_uncompressed = sim.iterations * N_COMMON_SIGNALS * d.n_samples * n * 8 + d.kind_file_bytes
+        d.file_bytes_uncompressed = sim.iterations * common * d.n_samples * n * 8 + d.kind_file_bytes
     return d
 
 

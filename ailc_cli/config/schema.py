@@ -172,6 +172,11 @@ def _none_word(value: Any) -> Any:
     return None if isinstance(value, str) and value.strip().lower() == "none" else value
 
 
+def _takes_none_word(schema: dict[str, Any]) -> None:
+    """The editors' JSON Schema of a field read through :func:`_none_word`: the word ``none`` is valid too."""
+    schema.setdefault("anyOf", []).append({"const": "none"})
+
+
 #: A torque limit, N m: one positive number for every joint, or a list of n (issue 19).
 TorqueLimit = PositiveFloat | list[PositiveFloat]
 
@@ -204,6 +209,7 @@ class PlantConfig(Strict):
             "N m: clip the torque to [-limit, limit] after the law, before the plant and its friction; "
             "none (no limit, the paper's), one value for all joints or one per joint (issue 19)"
         ),
+        json_schema_extra=_takes_none_word,
     )
 
     @property

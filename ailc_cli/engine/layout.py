@@ -254,8 +254,12 @@ def build_engine(cfg, dt: float | None = None, *, fuse: bool = True) -> Engine:
         model_p=c(kind.model_parameters(cfg)) if kind.model_parameters is not None else np.zeros(1),
         torque_limit=c(limit),
     )
-    engine_signals = ENGINE_SIGNALS[:3] + ((APPLIED_SIGNAL,) if limited else ENGINE_SIGNALS[3:])
-    engine_signals += ((MEASURED_SIGNAL,) if measured else ()) + ((COMMANDED_SIGNAL,) if limited else ())
+    engine_signals: tuple[tuple[str, str, str], ...] = (
+        *ENGINE_SIGNALS[:3],
+        APPLIED_SIGNAL if limited else ENGINE_SIGNALS[3],
+        *((MEASURED_SIGNAL,) if measured else ()),
+        *((COMMANDED_SIGNAL,) if limited else ()),
+    )
     signals = tuple(SignalInfo(name, n, desc, units) for name, desc, units in engine_signals) + ctl.signals
     return Engine(params, arrays, ctl, signals, int(plant_kind(plant.kind).work_size(plant)))
 

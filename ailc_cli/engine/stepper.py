@@ -218,7 +218,10 @@ def rhs_at(t, x, EP, EA, plant_p, B, CP, CA, CW, carry_prev, dx):
 
 @loop_kernel
 def _record(k, ts, x, EP, B, CP, CA, CW, sig):
-    """Sample ``k``: the engine's ``q, q', e, u`` (``u`` as its interval average), ``u_cmd`` with a torque limit, and the controller's signals."""
+    """Sample ``k``: the engine's ``q, q', e, u`` (``u`` as its interval average), and the controller's signals.
+
+    With a torque limit ``u`` is the applied torque, and ``u_cmd``, the commanded one, is recorded too.
+    """
     n = EP.n
     row = sig[k]
     for i in range(n):
