@@ -101,3 +101,95 @@ class TreeModel:
     @property
     def n_joints(self) -> int:
         return len(self.joint_names)
+
+
+# --- the flat parameters of the compiled tree dynamics (:mod:`.tree_dynamics`) -----------------------------
+
+#: Entries of ``p`` before the first body: ``n``, ``gravity`` (3).
+HEADER = 4
+#: Per-body entries of ``p``, in this order: the parent's index (``-1``: the base) and the joint type
+#: (:data:`REVOLUTE`, :data:`PRISMATIC`) as floats; the body's frame in its parent's at ``q = 0``,
+#: ``rotation`` row-major (``E``, 9) and ``translation`` (``r``, 3); the unit axis (3); the inertia about the
+#: body's origin in its axes: mass, first moment ``h = m c`` (3) and ``I_O = I_c + m (c.c 1 - c c^T)``
+#: (6, in the order xx, yy, zz, xy, yz, xz); and an armature added to ``M``'s diagonal (0 for a URDF,
+#: room for a motor's ``G^2 J_m``).
+BODY_FIELDS = (
+    "parent",
+    "joint_type",
+    *(f"E{i}{k}" for i in range(3) for k in range(3)),
+    "rx",
+    "ry",
+    "rz",
+    "ax",
+    "ay",
+    "az",
+    "m",
+    "hx",
+    "hy",
+    "hz",
+    "Ixx",
+    "Iyy",
+    "Izz",
+    "Ixy",
+    "Iyz",
+    "Ixz",
+    "armature",
+)
+STRIDE = len(BODY_FIELDS)
+#: Per-body scratch entries of ``work``: the body's frame in its parent's at ``q`` (rotation 9, origin 3),
+#: its spatial velocity and acceleration (6 + 6), its Newton-Euler force (6) and its composite inertia (10).
+WORK_STRIDE = 40
+
+
+def parameters(tree: TreeModel) -> np.ndarray:
+    """The tree as the flat ``p`` of :mod:`.tree_dynamics`: :data:`HEADER` entries, then :data:`BODY_FIELDS` per body.
+
+    The inertia is moved to the body's origin here (``h = m c``,
+    ``I_O = I_c + m (c.c 1 - c c^T)``), so that the compiled code never
+    divides by a mass (a massless moving body is allowed while ``M`` stays
+    positive definite), and the axis is normalised.
+
+    Raises
+    ------
+    ValueError
+        If a parent does not come before its child, a joint type is unknown, or an axis is zero.
+    """
+    n = tree.n_joints
+    p = np.zeros(HEADER + STRIDE * n)
+    p[0] = n
+    p[1:4] = np.asarray(tree.gravity, dtype=float)
+    for j in range(n):
+        parent, jtype = int(tree.parent[j]), int(tree.joint_type[j])
+        if not -1 <= parent < j:
+            raise ValueError(f"body {j} ({tree.joint_names[j]}): parent {parent} is not in -1..{j - 1}")
+        if jtype not in (REVOLUTE, PRISMATIC):
+            raise ValueError(f"body {j} ({tree.joint_names[j]}): joint type {jtype} is not revolute or prismatic")
+        axis = np.asarray(tree.axis[j], dtype=float)
+        norm = float(np.linalg.norm(axis))
+        if not norm > 0.0:
+            raise ValueError(f"body {j} ({tree.joint_names[j]}): the joint axis is zero")
+        m = float(tree.mass[j])
+        c = np.asarray(tree.com[j], dtype=float)
+        i_o = np.asarray(tree.inertia[j], dtype=float) + m * (c @ c * np.eye(3) - np.outer(c, c))
+        p[HEADER + STRIDE * j : HEADER + STRIDE * (j + 1)] = [
+            parent,
+            jtype,
+            *np.asarray(tree.rotation[j], dtype=float).reshape(9),
+            *np.asarray(tree.translation[j], dtype=float),
+            *(axis / norm),
+            m,
+            *(m * c),
+            i_o[0, 0],
+            i_o[1, 1],
+            i_o[2, 2],
+            0.5 * (i_o[0, 1] + i_o[1, 0]),
+            0.5 * (i_o[1, 2] + i_o[2, 1]),
+            0.5 * (i_o[0, 2] + i_o[2, 0]),
+            0.0,
+        ]
+    return p
+
+
+def work_size(n: int) -> int:
+    """Scratch of :mod:`.tree_dynamics` for ``n`` bodies: :data:`WORK_STRIDE` per body, ``M`` (n^2) and the bias (n)."""
+    return WORK_STRIDE * n + n * n + n
