@@ -15,8 +15,65 @@ import pinocchio as pin
 from ailc_cli.plants.tree import PRISMATIC, REVOLUTE, TreeModel
 
 
+def is_depth_first(parent: np.ndarray) -> bool:
+    """Whether bodies are numbered depth first: each body's parent is the previous body or one of its ancestors.
+
+    Pinocchio's algorithms (``crba``, ``aba``) need this order (a joint's
+    subtree is a contiguous block of velocity indices) and give wrong answers
+    without an error otherwise; ``parent[j] < j`` alone allows any order.
+    """
+    for j in range(1, len(parent)):
+        i = j - 1
+        while i >= 0 and i != parent[j]:
+            i = int(parent[i])
+        if i != parent[j]:
+            return False
+    return True
+
+
+def depth_first(tree: TreeModel) -> TreeModel:
+    """The same tree with its bodies renumbered depth first (children in their order), for :func:`to_pinocchio`.
+
+    Joints keep their names: compare by name.
+    """
+    n = tree.n_joints
+    order: list[int] = []
+    stack = [j for j in range(n) if tree.parent[j] < 0][::-1]
+    while stack:
+        j = stack.pop()
+        order.append(j)
+        stack.extend([k for k in range(n) if tree.parent[k] == j][::-1])
+    new = {old: i for i, old in enumerate(order)}
+    idx = np.array(order, dtype=np.int64)
+    per_body = ("joint_type", "rotation", "translation", "axis", "mass", "com", "inertia")
+    return TreeModel(
+        **{
+            **tree.__dict__,
+            **{name: np.asarray(getattr(tree, name))[idx] for name in per_body},
+            "joint_names": tuple(tree.joint_names[j] for j in order),
+            "parent": np.array([new[int(tree.parent[j])] if tree.parent[j] >= 0 else -1 for j in order]),
+            "body_links": tuple(tree.body_links[j] for j in order) if tree.body_links else (),
+            "frames": {},
+            **{
+                name: np.asarray(getattr(tree, name))[idx]
+                for name in ("lower", "upper", "velocity", "effort", "damping", "friction", "continuous")
+                if len(getattr(tree, name)) == n
+            },
+        }
+    )
+
+
 def to_pinocchio(tree: TreeModel) -> pin.Model:
-    """Pinocchio's model of ``tree``: joint ``j`` is Pinocchio's joint ``j + 1``, named ``tree.joint_names[j]``."""
+    """Pinocchio's model of ``tree``: joint ``j`` is Pinocchio's joint ``j + 1``, named ``tree.joint_names[j]``.
+
+    Raises
+    ------
+    ValueError
+        If the bodies are not numbered depth first (:func:`is_depth_first`;
+        renumber with :func:`depth_first`), where Pinocchio would be wrong.
+    """
+    if not is_depth_first(np.asarray(tree.parent)):
+        raise ValueError(f"parents {list(tree.parent)} are not depth first: Pinocchio needs depth_first(tree)")
     model = pin.Model()
     model.gravity = pin.Motion(np.concatenate([tree.gravity, np.zeros(3)]))
     for j in range(tree.n_joints):
