@@ -20,7 +20,17 @@ numbers are ratios on this machine, not absolute targets):
 2. the same for the paper's two-link arm: the closed form
    (``two_link_planar``) against ``serial_dh`` in the compiled loop;
 3. the numpy verbs (:mod:`ailc_cli.plants.robot`) against the toolbox's
-   ``DHRobot`` methods of the same name on the Puma 560, one state each.
+   ``DHRobot`` methods of the same name on the Puma 560, one state each;
+4. the compiled tree dynamics (:mod:`ailc_cli.plants.tree_dynamics`, issue 19)
+   on the Franka Panda (``configs/robots/panda.urdf``, fingers locked, 7
+   joints; its tree read from Pinocchio's model of the file by
+   ``tests/tree_oracle.py``): forward dynamics per call inside a compiled
+   loop against ``pin.aba`` from Python on the same model (the issue's
+   target: at most 0.5x), the articulated-body alternative over the same
+   parent array (defined in this file, not chosen), the Puma's serial_dh in
+   the same loop for scale, and the first-use compile time of the tree
+   kernels in a fresh process (target: at most 30 s). ``--tree`` runs only
+   this section.
 """
 
 from __future__ import annotations
@@ -43,6 +53,7 @@ sys.path.insert(0, str(ROOT))
 from ailc_cli.jit import stage_block  # noqa: E402
 from ailc_cli.plants import PLANTS, build, serial_dh, serial_dh_dynamics, two_link, two_link_dynamics  # noqa: E402
 from ailc_cli.plants.serial_dh import HEADER, STRIDE  # noqa: E402
+from ailc_cli.plants.tree import HEADER as T_HEADER, STRIDE as T_STRIDE  # noqa: E402
 
 # --- the articulated-body variant ------------------------------------------------------------------------
 # The alternative that was measured for serial_dh's forward dynamics, and not chosen (serial_dh's
@@ -220,6 +231,191 @@ def aba_forward_dynamics(q, qd, tau, p, work, qdd):
             work[tmp2 + i] = work[tmp + i] + s6[i] * a
 
 
+# --- the articulated-body variant of the tree dynamics ---------------------------------------------------
+# The alternative measured for ailc_cli.plants.tree_dynamics and not chosen (section 4 prints both):
+# Featherstone's articulated-body algorithm over the parent array (RBDA table 7.1), same ``p``
+# (ailc_cli.plants.tree.parameters), same flags, 6x6 spatial algebra in body frames about the body origins.
+# Body j's motion transform from its parent is X = [[R^T, 0], [-R^T [r x], R^T]] (R, r: its frame in the
+# parent's at q); S = (u, 0) for a revolute joint, (0, u) for a prismatic one.
+
+#: per-body scratch of the tree variant: X (36), IA (36), v (6), c then a (6), pA (6), U (6), D, u
+TW = 36 + 36 + 6 + 6 + 6 + 6 + 2
+# offsets of the tree's p (ailc_cli.plants.tree.BODY_FIELDS)
+_TP, _TT, _TE, _TR, _TA, _TM, _TARM = 0, 1, 2, 11, 14, 17, 27
+
+
+def tree_aba_work_size(n: int) -> int:
+    """Scratch entries of the tree variant for n bodies (plus two 6-vectors and a 6x6)."""
+    return TW * n + 12 + 36
+
+
+@stage_block
+def _tree_s6(p, b):
+    """Body ``b``'s motion subspace as a 6-tuple."""
+    ux, uy, uz = p[b + _TA], p[b + _TA + 1], p[b + _TA + 2]
+    if p[b + _TT] == 0.0:
+        return ux, uy, uz, 0.0, 0.0, 0.0
+    return 0.0, 0.0, 0.0, ux, uy, uz
+
+
+@stage_block
+def tree_aba_forward_dynamics(q, qd, tau, p, work, qdd):
+    """``q'' = M^-1 (tau - C q' - G)`` over a parent array by the articulated-body algorithm (comment above)."""
+    n = qdd.shape[0]
+    tmp = TW * n
+    tmp2 = tmp + 6
+    tm = tmp2 + 6
+    for j in range(n):
+        b, o = T_HEADER + T_STRIDE * j, TW * j
+        ux, uy, uz = p[b + _TA], p[b + _TA + 1], p[b + _TA + 2]
+        rx, ry, rz = p[b + _TR], p[b + _TR + 1], p[b + _TR + 2]
+        if p[b + _TT] == 0.0:
+            c, s = np.cos(q[j]), np.sin(q[j])
+            t = 1.0 - c
+            rot = (
+                (c + t * ux * ux, t * ux * uy - s * uz, t * ux * uz + s * uy),
+                (t * ux * uy + s * uz, c + t * uy * uy, t * uy * uz - s * ux),
+                (t * ux * uz - s * uy, t * uy * uz + s * ux, c + t * uz * uz),
+            )
+        else:
+            rot = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+            rx += (p[b + _TE] * ux + p[b + _TE + 1] * uy + p[b + _TE + 2] * uz) * q[j]
+            ry += (p[b + _TE + 3] * ux + p[b + _TE + 4] * uy + p[b + _TE + 5] * uz) * q[j]
+            rz += (p[b + _TE + 6] * ux + p[b + _TE + 7] * uy + p[b + _TE + 8] * uz) * q[j]
+        for k in range(36):
+            work[o + k] = 0.0
+        rxm = ((0.0, -rz, ry), (rz, 0.0, -rx), (-ry, rx, 0.0))
+        for i in range(3):  # R = E rot; X's blocks hold R^T
+            for k in range(3):
+                acc = 0.0
+                for l in range(3):
+                    acc += p[b + _TE + 3 * i + l] * rot[l][k]
+                work[o + 6 * k + i] = acc
+                work[o + 6 * (3 + k) + 3 + i] = acc
+        for i in range(3):  # -R^T [r x]
+            for k in range(3):
+                acc = 0.0
+                for l in range(3):
+                    acc -= work[o + 6 * i + l] * rxm[l][k]
+                work[o + 6 * (3 + i) + k] = acc
+        s6 = _tree_s6(p, b)
+        parent = int(p[b + _TP])
+        for i in range(6):
+            acc = s6[i] * qd[j]
+            if parent >= 0:
+                for k in range(6):
+                    acc += work[o + 6 * i + k] * work[TW * parent + 72 + k]
+            work[o + 72 + i] = acc
+        wx, wy, wz = work[o + 72], work[o + 73], work[o + 74]
+        vx, vy, vz = work[o + 75], work[o + 76], work[o + 77]
+        a0, a1, a2, a3, a4, a5 = (
+            s6[0] * qd[j],
+            s6[1] * qd[j],
+            s6[2] * qd[j],
+            s6[3] * qd[j],
+            s6[4] * qd[j],
+            s6[5] * qd[j],
+        )
+        work[o + 78] = wy * a2 - wz * a1
+        work[o + 79] = wz * a0 - wx * a2
+        work[o + 80] = wx * a1 - wy * a0
+        work[o + 81] = wy * a5 - wz * a4 + vy * a2 - vz * a1
+        work[o + 82] = wz * a3 - wx * a5 + vz * a0 - vx * a2
+        work[o + 83] = wx * a4 - wy * a3 + vx * a1 - vy * a0
+        m, hx, hy, hz = p[b + _TM], p[b + _TM + 1], p[b + _TM + 2], p[b + _TM + 3]
+        ixx, iyy, izz = p[b + _TM + 4], p[b + _TM + 5], p[b + _TM + 6]
+        ixy, iyz, ixz = p[b + _TM + 7], p[b + _TM + 8], p[b + _TM + 9]
+        ia = o + 36
+        for k in range(36):
+            work[ia + k] = 0.0
+        work[ia + 0], work[ia + 1], work[ia + 2] = ixx, ixy, ixz
+        work[ia + 6], work[ia + 7], work[ia + 8] = ixy, iyy, iyz
+        work[ia + 12], work[ia + 13], work[ia + 14] = ixz, iyz, izz
+        hxm = ((0.0, -hz, hy), (hz, 0.0, -hx), (-hy, hx, 0.0))
+        for i in range(3):
+            for k in range(3):
+                work[ia + 6 * i + 3 + k] = hxm[i][k]
+                work[ia + 6 * (3 + i) + k] = hxm[k][i]
+            work[ia + 6 * (3 + i) + 3 + i] = m
+        for i in range(6):
+            acc = 0.0
+            for k in range(6):
+                acc += work[ia + 6 * i + k] * work[o + 72 + k]
+            work[tmp + i] = acc
+        n0, n1, n2, f0, f1, f2 = work[tmp], work[tmp + 1], work[tmp + 2], work[tmp + 3], work[tmp + 4], work[tmp + 5]
+        work[o + 84] = wy * n2 - wz * n1 + vy * f2 - vz * f1
+        work[o + 85] = wz * n0 - wx * n2 + vz * f0 - vx * f2
+        work[o + 86] = wx * n1 - wy * n0 + vx * f1 - vy * f0
+        work[o + 87] = wy * f2 - wz * f1
+        work[o + 88] = wz * f0 - wx * f2
+        work[o + 89] = wx * f1 - wy * f0
+    for j in range(n - 1, -1, -1):
+        b, o = T_HEADER + T_STRIDE * j, TW * j
+        ia = o + 36
+        s6 = _tree_s6(p, b)
+        for i in range(6):
+            acc = 0.0
+            for k in range(6):
+                acc += work[ia + 6 * i + k] * s6[k]
+            work[o + 90 + i] = acc
+        d = p[b + _TARM]
+        uu = tau[j]
+        for i in range(6):
+            d += s6[i] * work[o + 90 + i]
+            uu -= s6[i] * work[o + 84 + i]
+        work[o + 96], work[o + 97] = d, uu
+        parent = int(p[b + _TP])
+        if parent < 0:
+            continue
+        for i in range(6):
+            for k in range(6):
+                work[ia + 6 * i + k] -= work[o + 90 + i] * work[o + 90 + k] / d
+        for i in range(6):
+            acc = work[o + 84 + i] + work[o + 90 + i] * uu / d
+            for k in range(6):
+                acc += work[ia + 6 * i + k] * work[o + 78 + k]
+            work[tmp + i] = acc
+        for i in range(6):
+            for k in range(6):
+                acc = 0.0
+                for l in range(6):
+                    acc += work[ia + 6 * i + l] * work[o + 6 * l + k]
+                work[tm + 6 * i + k] = acc
+        op = TW * parent
+        for i in range(6):
+            for k in range(6):
+                acc = 0.0
+                for l in range(6):
+                    acc += work[o + 6 * l + i] * work[tm + 6 * l + k]
+                work[op + 36 + 6 * i + k] += acc
+            acc = 0.0
+            for l in range(6):
+                acc += work[o + 6 * l + i] * work[tmp + l]
+            work[op + 84 + i] += acc
+    for j in range(n):
+        b, o = T_HEADER + T_STRIDE * j, TW * j
+        parent = int(p[b + _TP])
+        if parent < 0:
+            work[tmp2], work[tmp2 + 1], work[tmp2 + 2] = 0.0, 0.0, 0.0
+            work[tmp2 + 3], work[tmp2 + 4], work[tmp2 + 5] = -p[1], -p[2], -p[3]
+        else:
+            for i in range(6):
+                work[tmp2 + i] = work[TW * parent + 78 + i]
+        s6 = _tree_s6(p, b)
+        for i in range(6):
+            acc = work[o + 78 + i]
+            for k in range(6):
+                acc += work[o + 6 * i + k] * work[tmp2 + k]
+            work[tmp + i] = acc
+        uu = work[o + 97]
+        for i in range(6):
+            uu -= work[o + 90 + i] * work[tmp + i]
+        a = uu / work[o + 96]
+        qdd[j] = a
+        for i in range(6):
+            work[o + 78 + i] = work[tmp + i] + s6[i] * a
+
+
 def best_time(fn, calls: int, repeats: int) -> float:
     """Best over ``repeats`` of the mean wall time of ``calls`` calls of ``fn()``, seconds."""
     best = np.inf
@@ -308,13 +504,117 @@ def toolbox_robot(cfg: serial_dh.SerialDH):
     return robot
 
 
+#: Run in a fresh process: the first use of the tree kernels (import, then one call of each), seconds.
+COMPILE_PROBE = """
+import time
+t0 = time.perf_counter()
+import numba
+t1 = time.perf_counter()
+import numpy as np
+from ailc_cli.plants import tree, tree_dynamics
+from tests.tree_oracle import from_pinocchio, reduced_urdf_model
+model = from_pinocchio(reduced_urdf_model({path!r}, {locked!r}))
+p, work, x = tree.parameters(model), np.zeros(tree.work_size(model.n_joints)), np.zeros(model.n_joints)
+t2, c2 = time.perf_counter(), time.process_time()
+tree_dynamics.forward_dynamics(x, x, x, p, work, x.copy())
+t3, c3 = time.perf_counter(), time.process_time()
+tree_dynamics.inverse_dynamics(x, x, x, p, work, x.copy())
+t4, c4 = time.perf_counter(), time.process_time()
+print(t1 - t0, t3 - t2, t4 - t3, c3 - c2, c4 - c3)
+"""
+
+PANDA_LOCKED = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
+
+
+def tree_section(calls: int, repeats: int) -> None:
+    """Section 4 of the module docstring: the Panda's tree dynamics against ``pin.aba``."""
+    import subprocess
+
+    import pinocchio as pin
+
+    from ailc_cli.plants import tree, tree_dynamics
+    from tests.tree_oracle import from_pinocchio, reduced_urdf_model
+
+    panda = ROOT / "configs" / "robots" / "panda.urdf"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [sys.executable, "-c", COMPILE_PROBE.format(path=str(panda), locked=PANDA_LOCKED)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=env,
+        cwd=ROOT,
+    ).stdout.split()
+    t_numba, t_fwd_compile, t_inv_compile, c_fwd_compile, c_inv_compile = (float(v) for v in out)
+
+    model = reduced_urdf_model(panda, PANDA_LOCKED)
+    pdata = model.createData()
+    panda_tree = from_pinocchio(model)
+    n = panda_tree.n_joints
+    p = tree.parameters(panda_tree)
+    work = np.zeros(tree.work_size(n))
+    rng = np.random.default_rng(0)
+    q, qd, tau = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-10, 10, n)
+    qdd = np.zeros(n)
+    fwd = tree_dynamics.forward_dynamics
+    fwd(q, qd, tau, p, work, qdd)
+    ref = pin.aba(model, pdata, q, qd, tau)
+    agree = np.max(np.abs(ref - qdd)) / np.max(np.abs(ref))
+    print(f"\n4. Panda (7 joints, fingers locked): tree_dynamics and pin.aba agree to {agree:.1e}")
+    if agree > 1e-9:
+        raise SystemExit("the tree dynamics disagree with pin.aba; refusing to compare speeds")
+    work_aba, qdd_aba = np.zeros(tree_aba_work_size(n)), np.zeros(n)
+    tree_aba_forward_dynamics(q, qd, tau, p, work_aba, qdd_aba)
+    agree_aba = np.max(np.abs(ref - qdd_aba)) / np.max(np.abs(ref))
+    print(f"   the articulated-body variant and pin.aba agree to {agree_aba:.1e}")
+    if agree_aba > 1e-9:
+        raise SystemExit("the articulated-body tree variant disagrees; refusing to compare speeds")
+
+    puma = serial_dh.SerialDH.model_validate(
+        yaml.safe_load((ROOT / "configs" / "robots" / "puma560.yaml").read_text())["plant"]
+    )
+    pp, wp = serial_dh.parameters(puma), np.zeros(serial_dh.work_size(puma))
+    q6, qd6, tau6, out6 = q[:6].copy(), qd[:6].copy(), tau[:6].copy(), np.zeros(6)
+    loop, loop_aba, loop_dh = (
+        compiled_loop(fwd),
+        compiled_loop(tree_aba_forward_dynamics),
+        compiled_loop(serial_dh_dynamics.forward_dynamics),
+    )
+    t_loop = t_aba = t_pin = t_py = t_dh = np.inf
+    for _ in range(repeats):  # interleaved, so that a change of load hits all of them
+        t_pin = min(t_pin, best_time(lambda: pin.aba(model, pdata, q, qd, tau), calls, 1))
+        t_py = min(t_py, best_time(lambda: fwd(q, qd, tau, p, work, qdd), calls, 1))
+        t_loop = min(t_loop, time_compiled(loop, q, qd, tau, p, work, qdd, 10 * calls, 1))
+        t_aba = min(t_aba, time_compiled(loop_aba, q, qd, tau, p, work_aba, qdd_aba, 10 * calls, 1))
+        t_dh = min(t_dh, time_compiled(loop_dh, q6, qd6, tau6, pp, wp, out6, 10 * calls, 1))
+    print("   forward dynamics, per call")
+    print(f"   tree_dynamics in a compiled loop      {t_loop * 1e6:8.3f} us   (as the engine calls it)")
+    print(f"   pin.aba from Python                   {t_pin * 1e6:8.3f} us")
+    print(f"   ratio tree_dynamics (loop) / pin.aba  {t_loop / t_pin:8.2f}   (the issue's target: <= 0.5)")
+    print(f"   tree_dynamics from Python             {t_py * 1e6:8.3f} us")
+    print(
+        f"   articulated-body variant, loop        {t_aba * 1e6:8.3f} us   ratio to tree_dynamics {t_aba / t_loop:5.2f}"
+    )
+    print(f"   Puma 560 serial_dh, loop (for scale)  {t_dh * 1e6:8.3f} us")
+    print("   first use in a fresh process (numba imported first), wall clock and CPU time of that process")
+    print(f"   import numba                          {t_numba:8.1f} s")
+    print(f"   compile forward_dynamics              {t_fwd_compile:8.1f} s   CPU {c_fwd_compile:6.1f} s")
+    print(f"   compile inverse_dynamics, then        {t_inv_compile:8.1f} s   CPU {c_inv_compile:6.1f} s")
+    total, cpu = t_fwd_compile + t_inv_compile, c_fwd_compile + c_inv_compile
+    print(f"   both kernels                          {total:8.1f} s   CPU {cpu:6.1f} s   (the issue's target: <= 30 s)")
+
+
 def main() -> None:
     """Measure and print (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer calls and repeats")
+    ap.add_argument("--tree", action="store_true", help="only section 4, the tree dynamics on the Panda")
     args = ap.parse_args()
     repeats = 3 if args.quick else 7
     calls = 20_000 if args.quick else 100_000
+    if args.tree:
+        tree_section(calls, repeats)
+        return
 
     import pinocchio as pin
 
@@ -396,6 +696,7 @@ def main() -> None:
             f"   {name:9s} ailc {t_ours * 1e6:9.2f} us   toolbox {t_theirs * 1e6:9.2f} us   "
             f"toolbox / ailc {t_theirs / t_ours:7.1f}"
         )
+    tree_section(calls, repeats)
     print("\n(the machine may be shared: compare ratios within one run, not across runs)")
 
 

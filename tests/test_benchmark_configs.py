@@ -3,7 +3,8 @@
 bench_kinds.py once failed after its run had started: the baselines' default gains were restricted to the
 paper's arm (no gravity) and the benchmark turned gravity on. Building its configs compiles no stepper.
 bench_dynamics.py keeps the articulated-body variant of serial_dh that it times; it reads serial_dh's
-parameter array, so a change of that layout would break it unnoticed. Checking it interpreted compiles nothing.
+parameter array, so a change of that layout would break it unnoticed; so does its articulated-body variant of
+the tree dynamics (issue 19) with the tree's. Checking them interpreted compiles nothing.
 """
 
 from __future__ import annotations
@@ -61,4 +62,27 @@ def test_bench_dynamics_articulated_body_variant_is_the_puma_560s_forward_dynami
         qdd = np.zeros(6)
         bench_dynamics.aba_forward_dynamics.py_func(q, qd, tau, p, np.zeros(bench_dynamics.aba_work_size(6)), qdd)
         ref = bench_dynamics.toolbox_robot(plant).accel(q, qd, tau)
+        assert np.max(np.abs(qdd - ref)) <= 1e-10 * np.max(np.abs(ref))
+
+
+def test_bench_dynamics_tree_articulated_body_variant_is_pinocchios_aba(monkeypatch):
+    """The tree variant on the Panda with its two prismatic fingers (a branch), against ``pin.aba``."""
+    pin = pytest.importorskip("pinocchio")
+    from ailc_cli.plants import tree
+    from tests.tree_oracle import from_pinocchio, reduced_urdf_model
+
+    model = reduced_urdf_model(Path(__file__).resolve().parents[1] / "configs" / "robots" / "panda.urdf")
+    panda = from_pinocchio(model)
+    n = panda.n_joints
+    p, data = tree.parameters(panda), model.createData()
+    # interpreted, so that nothing is compiled: the variant's own block too
+    monkeypatch.setattr(bench_dynamics, "_tree_s6", bench_dynamics._tree_s6.py_func)
+    rng = np.random.default_rng(4)
+    for _ in range(2):
+        q, qd, tau = rng.uniform(-1, 1, n) * 0.5, rng.uniform(-1, 1, n), rng.uniform(-10, 10, n)
+        qdd = np.zeros(n)
+        bench_dynamics.tree_aba_forward_dynamics.py_func(
+            q, qd, tau, p, np.zeros(bench_dynamics.tree_aba_work_size(n)), qdd
+        )
+        ref = pin.aba(model, data, q, qd, tau)
         assert np.max(np.abs(qdd - ref)) <= 1e-10 * np.max(np.abs(ref))

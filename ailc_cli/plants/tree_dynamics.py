@@ -28,8 +28,23 @@ fine while ``M`` stays positive definite.
 
 Both entry points are :data:`ailc_cli.jit.loop_kernel` (no allocation, all
 scratch in ``work``, :func:`~.tree.work_size`) and not inlined, as
-serial_dh's (:mod:`.serial_dh`); their helpers are :data:`~ailc_cli.jit.stage_block`,
-inlined into them. Layout of ``p``: :data:`~.tree.HEADER`,
+serial_dh's (:mod:`.serial_dh`). So are the three passes (kinematics,
+Newton-Euler, composite inertia): compiled once and called by both entry
+points, they took the first use from 26 to 17 s of CPU on the Panda
+(forward then inverse dynamics, on the project's loaded 2-core VM) at the
+same speed per call (within the 2 % noise), where inlining them into both
+compiled the Newton-Euler pass twice. The small vector helpers are
+:data:`~ailc_cli.jit.stage_block` (inlined); making them out-of-line too
+saved 3 s more of compiling and cost 7 % per call.
+
+Measured on the Panda (7 joints, fingers locked; ``benchmarks/bench_dynamics.py
+--tree``, in one run on the loaded VM): forward dynamics in a compiled loop
+4.6 us against 12.6 us for ``pin.aba`` called from Python (0.36x; the
+issue's target is 0.5x); the articulated-body algorithm over the same
+parent array and ``p`` with 6x6 spatial algebra, compiled the same way (in
+the benchmark), 13.6 us, 3.0x slower, as for serial_dh: at seven joints the
+O(n^2) inertia and the sparse O(n^3) factorisation cost less than the 6x6
+products. Layout of ``p``: :data:`~.tree.HEADER`,
 :data:`~.tree.BODY_FIELDS`; of ``work``: :data:`~.tree.WORK_STRIDE` per body
 (frame 9 + 3, velocity 6, acceleration 6, force 6, composite inertia 10),
 then ``M`` (n x n, the lower triangle's ancestor entries are the ones used) and the bias (n).
@@ -54,7 +69,7 @@ def _cross(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> 
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@stage_block
+@loop_kernel
 def _kinematics(q: np.ndarray, p: np.ndarray, work: np.ndarray, n: int) -> None:
     """Each body's frame in its parent's at ``q`` into ``work``: rotation (row-major) and origin."""
     for j in range(n):
@@ -105,7 +120,7 @@ def _to_parent(work: np.ndarray, o: int, x: float, y: float, z: float) -> tuple[
     )
 
 
-@stage_block
+@loop_kernel
 def _newton_euler(
     q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, use_qdd: bool, p: np.ndarray, work: np.ndarray, tau: np.ndarray
 ) -> None:
@@ -213,7 +228,7 @@ def _newton_euler(
             work[op + _WF + 5] += fz
 
 
-@stage_block
+@loop_kernel
 def _composite_inertia(p: np.ndarray, work: np.ndarray, n: int, mat: np.ndarray) -> None:
     """``M(q)`` (with the armature) into ``mat``: the diagonal and ``mat[j, i]`` for each ancestor ``i`` of ``j``.
 
