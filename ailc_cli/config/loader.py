@@ -97,15 +97,34 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 
 def set_dotted(data: dict[str, Any], parts: list[str], value: Any) -> None:
-    """Set ``data[parts[0]][parts[1]]... = value``, creating mappings on the way."""
-    node = data
+    """Set ``data[parts[0]][parts[1]]... = value``, creating mappings on the way.
+
+    A part that meets a list names an element by its position from 0
+    (``controller.gains.Kp.1`` is the second element of ``Kp``,
+    ``plant.links.2.m`` the mass of the third link): the list must be in
+    the data already (written in the config, or by an earlier ``set``),
+    and the element is replaced in place, the rest of the list kept
+    (issue 22).
+    """
+    node: Any = data
     for depth, part in enumerate(parts[:-1]):
-        child = node.get(part)
-        if child is None:
-            child = node[part] = {}
-        elif child == "auto" and part == "boundary_layer":
-            child = node[part] = {"width": "auto"}  # the section's short form
-        if not isinstance(child, dict):
+        if isinstance(node, list):
+            child = node[_position(node, parts, depth)]
+        else:
+            child = node.get(part)
+            if child is None:
+                if parts[depth + 1].isdigit():
+                    raise ConfigError(
+                        ConfigIssue(
+                            ".".join(parts[: depth + 1]),
+                            f"is not written in the config, so it has no element {parts[depth + 1]} to set.",
+                            "write the whole list first (in the config, or in set:), then sweep one element.",
+                        )
+                    )
+                child = node[part] = {}
+            elif child == "auto" and part == "boundary_layer":
+                child = node[part] = {"width": "auto"}  # the section's short form
+        if not isinstance(child, dict | list):
             raise ConfigError(
                 ConfigIssue(
                     ".".join(parts[: depth + 1]),
@@ -114,7 +133,32 @@ def set_dotted(data: dict[str, Any], parts: list[str], value: Any) -> None:
                 )
             )
         node = child
-    node[parts[-1]] = value
+    if isinstance(node, list):
+        node[_position(node, parts, len(parts) - 1)] = value
+    else:
+        node[parts[-1]] = value
+
+
+def _position(items: list[Any], parts: list[str], depth: int) -> int:
+    """The list position ``parts[depth]`` names in ``items`` (from 0), or a :class:`ConfigError`."""
+    where, part = ".".join(parts[:depth]), parts[depth]
+    if not part.isdigit():
+        raise ConfigError(
+            ConfigIssue(
+                where,
+                f"is a list, so '{part}' names none of its elements.",
+                f"name one by its position from 0, e.g. {where}.0.",
+            )
+        )
+    if int(part) >= len(items):
+        raise ConfigError(
+            ConfigIssue(
+                where,
+                f"is a list of {len(items)} elements (positions 0 to {len(items) - 1}), so it has no element {part}.",
+                f"name a position from 0 to {len(items) - 1}.",
+            )
+        )
+    return int(part)
 
 
 def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:

@@ -64,7 +64,9 @@ def sweep_command(
     dry_run: Annotated[
         bool,
         typer.Option(
-            "--dry-run", help="List the points with an estimate of time (from a short timed run) and disk; run nothing."
+            "--dry-run",
+            help="List the points (a sample of them above 1000) with an estimate of CPU time (steps x a measured "
+            "cost per step), disk and memory; run nothing.",
         ),
     ] = False,
     skip_invalid: Annotated[
@@ -112,6 +114,16 @@ def sweep_command(
             show_default=False,
         ),
     ] = None,
+    max_points: Annotated[
+        int | None,
+        typer.Option(
+            "--max-points",
+            min=1,
+            help="Refuse a sweep of more points than this, before planning it [default: the sweep file's "
+            "max_points, else 10000000].",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Run a grid of experiments, one HDF5 file per point, with a manifest and a summary table.
 
@@ -141,4 +153,5 @@ def sweep_command(
         levels,
         ratio,
         threshold,
+        max_points,
     )

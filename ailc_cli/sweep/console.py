@@ -77,13 +77,19 @@ class ConsoleEvents(SweepEvents):
 
     def started(self, prepared: Prepared, executor_description: str) -> None:
         self.variant_keys = prepared.manifest.variant_keys
-        total = len(prepared.points)
-        console.print(
-            f"[bold]sweep[/] {prepared.sweep_dir}: {total} points, {prepared.done} already finished, "
-            f"{len(prepared.to_run)} to run on {executor_description}"
-        )
+        if prepared.lazy is None:
+            console.print(
+                f"[bold]sweep[/] {prepared.sweep_dir}: {len(prepared.points)} points, {prepared.done} already "
+                f"finished, {len(prepared.to_run)} to run on {executor_description}"
+            )
+        else:
+            console.print(
+                f"[bold]sweep[/] {prepared.sweep_dir}: {prepared.lazy.count:,} points, planned one at a time as "
+                f"they run ({len(prepared.points):,} listed by the folder, {prepared.done:,} of them finished), "
+                f"on {executor_description}"
+            )
         self.progress.start()
-        self.bar = self.progress.add_task("points", total=len(prepared.to_run))
+        self.bar = self.progress.add_task("points", total=prepared.run_total)
 
     def point_finished(self, point: Point, result: PointResult, finished: int, total: int) -> None:
         style = STYLE.get(result.status, "")
@@ -118,6 +124,9 @@ def _print_skipped(prepared: Prepared) -> None:
 
 
 def _print_dry_run(prepared: Prepared, workers: int) -> None:
+    if prepared.lazy is not None:
+        _print_large_dry_run(prepared, workers)
+        return
     manifest = prepared.manifest
     axes = list(manifest.definition.get("axes") or {})
     # a sweep with axes lists its points by their variants, then the keys no variant sets
@@ -138,12 +147,46 @@ def _print_dry_run(prepared: Prepared, workers: int) -> None:
         console.print("Every point is finished; nothing to run.")
         return
     est = estimate(prepared.to_run, workers)
-    rates = ", ".join(f"{r:,.0f} steps/s with {m} rules" for m, r in est.steps_per_second.items())
-    console.print(
-        f"{len(prepared.to_run)} points to run; estimated {est.seconds_serial:,.1f} s on one core, "
-        f"about {est.seconds_wall:,.1f} s with {workers} workers (measured {rates}); "
-        f"results files <= {est.bytes_max / 2**20:,.1f} MiB before compression."
+    console.print(f"{len(prepared.to_run)} points to run; {est.describe(workers)}", soft_wrap=True)
+
+
+#: Points a large dry run shows: the first few, then the checked ones spread over the sweep.
+DRY_RUN_SHOWN = 10
+
+
+def _print_large_dry_run(prepared: Prepared, workers: int) -> None:
+    """A sweep too large to list (issue 22): its count, a sample of its points, what was checked, the estimate."""
+    lazy, manifest = prepared.lazy, prepared.manifest
+    assert lazy is not None
+    plan = prepared.plan
+    checked = plan.points if plan is not None else []
+    axes = list(manifest.definition.get("axes") or {})
+    keys = [k for k in manifest.keys if k not in manifest.variant_keys]
+    table = Table(
+        title=f"Sweep {prepared.sweep_dir}: {lazy.count:,} points, {DRY_RUN_SHOWN} of them shown "
+        "(dry run, nothing written)"
     )
+    table.add_column("index")
+    for k in [*axes, *keys]:
+        table.add_column(k)
+    step = max(1, len(checked) // DRY_RUN_SHOWN)
+    for p in checked[::step][:DRY_RUN_SHOWN]:
+        cells = [p.labels.get(a, "") for a in axes] + [str(p.values.get(k, "")) for k in keys]
+        table.add_row("?" if p.index is None else f"{p.index:,}", *[escape(c) for c in cells])
+    console.print(table)
+    parts = " x ".join(str(n) for n in lazy.spec.part_lengths()) or "the base"
+    console.print(
+        f"Checked before the start: {prepared.checked} points (each value of each part once, applied to the first "
+        f"point, and a random sample of combinations of {parts}), "
+        f"{len(prepared.invalid)} invalid. The other points are validated and hashed as they run; an invalid one is "
+        "recorded as refused (skipped_invalid in sweep.yaml) and the sweep goes on.",
+        soft_wrap=True,
+    )
+    _print_skipped(prepared)
+    if prepared.points:
+        console.print(f"The folder lists {len(prepared.points):,} points already, {prepared.done:,} finished.")
+    est = estimate(checked, workers, max(0, lazy.count - prepared.done))
+    console.print(f"{est.points:,} points to run at most; {est.describe(workers)}", soft_wrap=True)
 
 
 def _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers) -> None:
@@ -185,6 +228,7 @@ def run_sweep_command(
     levels,
     ratio,
     threshold,
+    max_points=None,
 ) -> None:
     """The body of :func:`~.command.sweep_command` (its options, as parsed)."""
     grid, zip_, set_ = grid or [], zip_ or [], set_ or []
@@ -221,7 +265,13 @@ def run_sweep_command(
             "--levels and --ratio."
         )
     prepared = prepare_sweep(
-        spec, sweep_dir, force=force, skip_invalid=skip_invalid, threshold=threshold_value, converge=study
+        spec,
+        sweep_dir,
+        force=force,
+        skip_invalid=skip_invalid,
+        threshold=threshold_value,
+        converge=study,
+        max_points=max_points,
     )
     if prepared.manifest.definition.get("converge") and executor is not ExecutorKind.local:
         raise SweepError(

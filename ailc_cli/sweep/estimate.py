@@ -1,4 +1,15 @@
-"""What running some sweep points will cost: time from a short timed run, and disk (``ailc sweep --dry-run``)."""
+"""What running a sweep will cost: CPU time, disk and memory (``ailc sweep --dry-run``, the size check; issue 22).
+
+The estimate is analytic, with no timed run (a large sweep's dry run must
+take seconds): a point costs its integration steps (iterations x
+``T / dt``) times a measured cost per step and joint,
+:data:`STEP_SECONDS_PER_JOINT`, plus a measured overhead per point,
+:data:`POINT_OVERHEAD_SECONDS`; its disk is the results file before
+compression (:func:`~ailc_cli.config.diagnostics.diagnose`). A sweep too
+large to diagnose every point is estimated from a sample of its points,
+scaled to the count. :func:`_throughput` times a short run of a config, the
+way the constants were measured (``benchmarks/bench_sweep_plan.py``).
+"""
 
 from __future__ import annotations
 
@@ -12,6 +23,20 @@ from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from .plan import Point
 
+#: CPU seconds of one integration step per joint: the engine on this 2-core machine (issue 22's), measured with
+#: :func:`_throughput` on the shipped configs (12.6 us a step for the paper's 2 joints, 25 us for planar3's 3,
+#: 32 us for the Puma's 6, with other sessions sharing the cores); the estimate is good to a factor of about 2.
+STEP_SECONDS_PER_JOINT = 6.0e-6
+#: CPU seconds a point costs beyond its simulation (worker start-up amortised, config, file, summary): issue 22
+#: measured 260 ms on this machine (200 points of T = 0.2 s, one iteration each).
+POINT_OVERHEAD_SECONDS = 0.26
+#: Memory of a worker process beyond its run's signals: the interpreter, numpy, numba and the compiled engine.
+WORKER_BASE_BYTES = 300 * 2**20
+#: Memory the coordinator holds per point of the manifest (its entry as YAML data, parsed and written).
+MANIFEST_ENTRY_BYTES = 4 * 2**10
+#: Memory of the coordinator beyond the manifest (the interpreter, the config schema, h5py).
+COORDINATOR_BASE_BYTES = 200 * 2**20
+
 
 @dataclass
 class Estimate:
@@ -20,19 +45,75 @@ class Estimate:
     Attributes
     ----------
     seconds_serial : float
-        Sum over points of the expected run time on one core.
+        Sum over points of the expected CPU time on one core.
     seconds_wall : float
-        With ``workers`` points at a time (longest-first packing).
+        With ``workers`` points at a time (longest-first packing; an even
+        share when scaled from a sample).
     bytes_max : int
         Upper bound of the results files before gzip compression.
-    steps_per_second : dict
-        Measured throughput per FNN rule count.
+    points : int
+        The points estimated.
+    sampled : int
+        The points the numbers come from (``points`` when every one was diagnosed).
+    worker_bytes : int
+        Peak memory of one worker (its run's signals and :data:`WORKER_BASE_BYTES`).
+    coordinator_bytes : int
+        Memory of the coordinator (:data:`COORDINATOR_BASE_BYTES` and the manifest's entries).
     """
 
     seconds_serial: float
     seconds_wall: float
     bytes_max: int
-    steps_per_second: dict[int, float]
+    points: int = 0
+    sampled: int = 0
+    worker_bytes: int = 0
+    coordinator_bytes: int = 0
+
+    def describe(self, workers: int) -> str:
+        """One sentence: CPU time, wall time with ``workers``, disk and memory, and what they rest on."""
+        basis = (
+            f"scaled from {self.sampled} checked points" if self.sampled < self.points else "from every point's steps"
+        )
+        return (
+            f"estimated {duration(self.seconds_serial)} of CPU on one core, about {duration(self.seconds_wall)} "
+            f"with {workers} workers ({basis}, at {STEP_SECONDS_PER_JOINT * 1e6:g} us a step and joint, plus "
+            f"{POINT_OVERHEAD_SECONDS:g} s a point); results files <= {size(self.bytes_max)} before "
+            f"compression; memory about {size(self.worker_bytes)} a worker and "
+            f"{size(self.coordinator_bytes)} for the coordinator."
+        )
+
+
+def size(n_bytes: float) -> str:
+    """``12.3 MiB``, ``4.5 GiB`` or ``6.7 TiB`` (MiB below 10 GiB: the dry run's unit before issue 22)."""
+    for unit, scale in (("TiB", 2**40), ("GiB", 2**30)):
+        if n_bytes >= 10 * scale:
+            return f"{n_bytes / scale:,.1f} {unit}"
+    return f"{n_bytes / 2**20:,.1f} MiB"
+
+
+def duration(seconds: float) -> str:
+    """``12.3 s``, ``4.5 min``, ``6.7 h``, ``8.9 days`` or ``1.2 years``."""
+    for unit, size in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:,.1f} {unit}"
+    return f"{seconds:,.1f} s"
+
+
+@dataclass
+class PointCost:
+    """What one point costs: CPU seconds, results-file bytes (before compression), peak memory of its run."""
+
+    seconds: float
+    file_bytes: int
+    memory_bytes: int
+
+
+def point_cost(cfg: ExperimentConfig) -> PointCost:
+    """The analytic cost of one point of config ``cfg`` (the module docstring)."""
+    d = diagnose(cfg)
+    steps = cfg.simulation.iterations * (d.n_steps or round(cfg.simulation.T / cfg.simulation.dt))
+    seconds = steps * cfg.n_joints * STEP_SECONDS_PER_JOINT + POINT_OVERHEAD_SECONDS
+    return PointCost(seconds, d.file_bytes_uncompressed or 0, d.memory_bytes or 0)
 
 
 def _throughput(cfg: ExperimentConfig) -> float:
@@ -58,20 +139,31 @@ def _throughput(cfg: ExperimentConfig) -> float:
     return round(short.simulation.T / short.simulation.dt) / elapsed
 
 
-def estimate(points: list[Point], workers: int) -> Estimate:
-    """Estimate time and disk for ``points``, timing one short run per FNN rule count."""
-    rates: dict[int, float] = {}
-    costs: list[float] = []
-    total_bytes = 0
-    for p in points:
-        d = diagnose(p.cfg)
-        rules = d.n_rules or 0
-        if rules not in rates:
-            rates[rules] = _throughput(p.cfg)
-        costs.append(p.cfg.simulation.iterations * (d.n_steps or 0) / rates[rules])
-        total_bytes += d.file_bytes_uncompressed or 0
-    lanes = [0.0] * max(1, min(workers, len(points) or 1))
-    for c in sorted(costs, reverse=True):
-        i = lanes.index(min(lanes))
-        lanes[i] += c
-    return Estimate(sum(costs), max(lanes), total_bytes, rates)
+def estimate(points: list[Point], workers: int, count: int | None = None) -> Estimate:
+    """Estimate time, disk and memory of ``count`` points (default: ``points``) from the costs of ``points``.
+
+    With ``count`` above ``len(points)``, ``points`` is a sample of the sweep
+    and its mean cost is scaled to ``count``.
+    """
+    costs = [point_cost(p.cfg) for p in points]
+    return estimate_costs(costs, workers, len(points) if count is None else count)
+
+
+def estimate_costs(costs: list[PointCost], workers: int, count: int) -> Estimate:
+    """:class:`Estimate` of ``count`` points whose costs are ``costs`` (all of them, or a sample)."""
+    worker_bytes = WORKER_BASE_BYTES + max((c.memory_bytes for c in costs), default=0)
+    coordinator = COORDINATOR_BASE_BYTES + count * MANIFEST_ENTRY_BYTES
+    if not costs:
+        return Estimate(0.0, 0.0, 0, count, 0, worker_bytes, coordinator)
+    lanes_n = max(1, min(workers, count or 1))
+    if len(costs) >= count:
+        lanes = [0.0] * lanes_n
+        for c in sorted((c.seconds for c in costs), reverse=True):
+            i = lanes.index(min(lanes))
+            lanes[i] += c
+        total = sum(c.seconds for c in costs)
+        return Estimate(total, max(lanes), sum(c.file_bytes for c in costs), count, count, worker_bytes, coordinator)
+    scale = count / len(costs)
+    total = scale * sum(c.seconds for c in costs)
+    disk = int(scale * sum(c.file_bytes for c in costs))
+    return Estimate(total, total / lanes_n, disk, count, len(costs), worker_bytes, coordinator)

@@ -6,13 +6,23 @@ point is identified by :func:`~ailc_cli.config.loader.config_hash` of its
 resolved config; its file is ``points/<hash[:16]>.h5``. A folder made by
 an older ailc may name its points by the hash that version computed
 (:func:`known_hashes`); such a finished point keeps its recorded name.
+
+A :class:`LazyPlan` names the points of a sweep by index, without
+listing them (issue 22): :meth:`LazyPlan.point_at` validates and hashes
+one point when it is needed (just before it runs), and
+:meth:`LazyPlan.check_indices` picks the points a large sweep checks
+before it starts (every value of every part once, applied to the first
+point, and a sample of combinations). A sampled point (the ``sample:``
+block) is named by its config hash and its sample index together
+(:attr:`Point.id`), so two draws of one value are two points.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Collection, Sequence
+import random
+from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +31,7 @@ from ..config import loader
 from ..config.loader import apply_values, config_hash, load_config, read_yaml
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
+from .sample import Draws, draw
 from .spec import SEED_KEY, SweepError, SweepSpec, variant_keys as keys_of_variants
 
 ID_LENGTH = 16
@@ -43,6 +54,10 @@ class Point:
         named its finished file (see :func:`known_hashes`); empty otherwise.
     labels : dict
         Its variant of every axis of the sweep, by axis name (empty without axes).
+    sample : int or None
+        Its sample index in a sweep with a ``sample:`` block (``None``: not a sampled point).
+    index : int or None
+        Its index in the sweep's :class:`LazyPlan` (``None``: rebuilt from a manifest).
     """
 
     values: dict[str, Any]
@@ -50,6 +65,8 @@ class Point:
     sha256: str
     stored_sha256: str = ""
     labels: dict[str, str] = field(default_factory=dict)
+    sample: int | None = None
+    index: int | None = None
 
     @property
     def recorded_sha256(self) -> str:
@@ -58,12 +75,24 @@ class Point:
 
     @property
     def id(self) -> str:
-        return self.recorded_sha256[:ID_LENGTH]
+        """The hash's first 16 hex digits; of a sampled point, those of the hash and its sample index."""
+        return point_id(self.recorded_sha256, self.sample)
 
     @property
     def file(self) -> str:
         """Path of the results file relative to the sweep directory."""
         return f"points/{self.id}.h5"
+
+
+def point_id(sha256: str, sample: int | None = None) -> str:
+    """A point's id: ``sha256[:16]``, or for sample ``j`` the first 16 hex digits of SHA-256 of ``sha256:sample=j``.
+
+    Two samples that draw the same values (two equal ``choice`` draws) are
+    one experiment, but two points of the sweep (issue 22): their ids differ.
+    """
+    if sample is None:
+        return sha256[:ID_LENGTH]
+    return hashlib.sha256(f"{sha256}:sample={sample}".encode()).hexdigest()[:ID_LENGTH]
 
 
 @dataclass
@@ -76,6 +105,16 @@ class InvalidPoint:
     values: dict[str, Any]
     error: str
     labels: dict[str, str] = field(default_factory=dict)
+    sample: int | None = None
+
+    def record(self) -> dict[str, Any]:
+        """The manifest's ``skipped_invalid`` entry of this point."""
+        out: dict[str, Any] = {"values": self.values, "error": self.error}
+        if self.labels:
+            out["labels"] = self.labels
+        if self.sample is not None:
+            out["sample"] = self.sample
+        return out
 
     def describe(self, variant_keys: Collection[str] = ()) -> str:
         """The point as messages show it (:func:`format_values`; ``variant_keys`` are the variants' keys)."""
@@ -201,10 +240,150 @@ def base_hashes(base_raw: dict[str, Any]) -> list[str]:
 
 
 def plan_sweep(spec: SweepSpec) -> Plan:
-    """:func:`make_plan` of every point of ``spec``, each named by its variants."""
-    named = spec.expand_named()
-    values = [v for v, _ in named]
-    return make_plan(base_data(spec), values, [labels for _, labels in named], keys_of_variants(spec.axes))
+    """:func:`make_plan` of every point of ``spec``, each named by its variants (every point listed)."""
+    lazy = LazyPlan(spec, base_data(spec))
+    return lazy.plan(range(lazy.count))
+
+
+class LazyPlan:
+    """The points of a sweep by index (issue 22): none listed, each validated and hashed when asked for.
+
+    Point ``i`` is the grid's point ``i`` (:class:`~ailc_cli.sweep.spec.Expansion`)
+    without a ``sample:`` block; with one of ``n`` samples crossing the rest,
+    grid point ``i // n`` with sample ``i % n``; with ``cross: false``, the
+    grid's points come first, then the ``n`` samples applied to the base alone.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        What varies (its ``set`` is already in ``base_raw``).
+    base_raw : dict
+        The base config as plain data with ``set`` applied (:func:`base_data`,
+        or the manifest's recorded base on ``--resume``).
+    """
+
+    def __init__(self, spec: SweepSpec, base_raw: dict[str, Any]) -> None:
+        spec.check_keys()
+        self.spec = spec
+        self.base_raw = base_raw
+        self.expansion = spec.expansion()
+        self.count = spec.count
+        self.variant_keys = keys_of_variants(spec.axes)
+        self._draws: Draws | None = None
+        self._hashes: list[str] | None = None
+
+    @property
+    def draws(self) -> Draws | None:
+        """The samples, drawn on first use (``None`` without a ``sample:`` block)."""
+        if self._draws is None and self.spec.sample is not None:
+            self._draws = draw(self.spec.sample)
+        return self._draws
+
+    @property
+    def base_hashes(self) -> list[str]:
+        """:func:`base_hashes` of the base (schema checks only)."""
+        if self._hashes is None:
+            self._hashes = base_hashes(self.base_raw)
+        return self._hashes
+
+    def _split(self, index: int) -> tuple[int | None, int | None]:
+        """(grid index or ``None``, sample index or ``None``) of point ``index``."""
+        if not 0 <= index < self.count:
+            raise IndexError(index)
+        sample = self.spec.sample
+        if sample is None:
+            return index, None
+        if not self.spec.part_lengths():
+            return None, index
+        if sample.cross:
+            return divmod(index, sample.n)
+        grid = self.expansion.count
+        return (index, None) if index < grid else (None, index - grid)
+
+    def values_at(self, index: int) -> tuple[dict[str, Any], dict[str, str], int | None]:
+        """``(values, labels, sample index)`` of point ``index``, decoded from the parts and the draws."""
+        grid, j = self._split(index)
+        values, labels = self.expansion.at(grid) if grid is not None else ({}, {})
+        if j is not None:
+            draws = self.draws
+            assert draws is not None
+            values = {**values, **draws.values(j)}
+        return values, labels, j
+
+    def point_at(self, index: int) -> Point | InvalidPoint:
+        """Point ``index`` validated as ``ailc run`` would and hashed, or the reason it is invalid."""
+        values, labels, j = self.values_at(index)
+        try:
+            cfg = point_config(self.base_raw, values)
+        except ConfigError as exc:
+            return InvalidPoint(values, " ".join(str(i) for i in exc.issues), dict(labels), j)
+        return Point(values, cfg, config_hash(cfg), labels=dict(labels), sample=j, index=index)
+
+    def check_indices(self, limit: int, combinations: int = 200, seed: int = 0) -> list[int]:
+        """The points checked before a sweep starts: all of them up to ``limit``; else a sample (issue 22).
+
+        Beyond ``limit`` points: every value of every part once, applied to
+        the first point (the point with that value and position 0 of every
+        other part: a point of the sweep, so a value valid only with
+        another part's value is not refused), the first sample, and
+        ``combinations`` points drawn at random (seeded: the same sweep
+        checks the same points).
+        """
+        if self.count <= limit:
+            return list(range(self.count))
+        chosen: dict[int, None] = {0: None}
+        sample, parts = self.spec.sample, self.spec.part_lengths()
+        scale = sample.n if sample is not None and sample.cross and parts else 1  # grid point g is g * n + 0
+        for k, length in enumerate(self.expansion.radices):
+            for d in range(length):
+                digits = [0] * len(parts)
+                digits[k] = d
+                chosen[self.expansion.index(digits) * scale] = None
+        if sample is not None and not sample.cross and parts:
+            chosen[self.expansion.count] = None  # the first sample, on the base alone
+        rng = random.Random(seed)
+        for _ in range(min(combinations, self.count)):
+            chosen[rng.randrange(self.count)] = None
+        return sorted(chosen)
+
+    def plan(self, indices: Sequence[int] | range) -> Plan:
+        """Validate the points ``indices`` (:func:`make_plan`'s rules: invalid points collected, duplicates refused)."""
+        hashes = self.base_hashes
+        plan = Plan(
+            base_raw=self.base_raw,
+            base_sha256=hashes[0],
+            base_hashes=hashes,
+            variant_keys=set(self.variant_keys),
+        )
+        seen: dict[str, tuple[dict[str, Any], dict[str, str]]] = {}
+        for i in indices:
+            p = self.point_at(i)
+            if isinstance(p, InvalidPoint):
+                plan.invalid.append(p)
+                continue
+            if p.id in seen:
+                raise duplicate_error(seen[p.id], (p.values, p.labels), plan.variant_keys)
+            seen[p.id] = (p.values, p.labels)
+            plan.points.append(p)
+        return plan
+
+    def iter_points(self, start: int = 0) -> Iterator[tuple[int, Point | InvalidPoint]]:
+        """``(index, point)`` of every point from ``start``, one at a time (:meth:`point_at`)."""
+        for i in range(start, self.count):
+            yield i, self.point_at(i)
+
+
+def duplicate_error(
+    first: tuple[dict[str, Any], dict[str, str]],
+    second: tuple[dict[str, Any], dict[str, str]],
+    variant_keys: Collection[str] = (),
+) -> SweepError:
+    """Two points that resolve to one config (they would share one results file)."""
+    return SweepError(
+        f"Points {format_values(*first, variant_keys)} and {format_values(*second, variant_keys)} resolve to the "
+        "same experiment (same config hash), so they would share one results file. "
+        "Fix: remove the duplicate value from the grid, or the variant that changes nothing."
+    )
 
 
 def make_plan(
@@ -246,12 +425,7 @@ def make_plan(
             continue
         sha = config_hash(cfg)
         if sha in seen:
-            raise SweepError(
-                f"Points {format_values(*seen[sha], plan.variant_keys)} and "
-                f"{format_values(values, variants, plan.variant_keys)} resolve to the same "
-                "experiment (same config hash), so they would share one results file. "
-                "Fix: remove the duplicate value from the grid, or the variant that changes nothing."
-            )
+            raise duplicate_error(seen[sha], (values, variants), plan.variant_keys)
         seen[sha] = (values, variants)
         plan.points.append(Point(values, cfg, sha, labels=dict(variants)))
     return plan

@@ -6,14 +6,25 @@ folder: the same base (else ``--force``), points an older ailc named by
 another config hash, robot or table files edited since they were recorded,
 the ``--converge`` setting. Then it reads every point's file to tell the
 finished points from those to continue or to rerun, and returns a
-:class:`Prepared`. It reads the folder only (``--dry-run`` stops here);
+:class:`Prepared`.
+
+Size is checked first (:func:`check_size`): the count is the product of
+the parts, refused above ``max_points`` before anything is planned. A
+sweep of at most :data:`CHECK_ALL` points is validated and hashed
+whole, as before, and its manifest lists every point. A larger one is
+checked on a sample (:meth:`~.plan.LazyPlan.check_indices`), and its other
+points are planned one at a time while it runs (:meth:`Prepared.iter_run`):
+each is validated and hashed just before it is handed to a worker, an
+invalid one is recorded as refused (``skipped_invalid``) and the sweep
+goes on, and the manifest gains its entry then (issue 22). It reads the folder only (``--dry-run`` stops here);
 :func:`~ailc_cli.sweep.run.run_sweep` repeats it under the folder's lock
 before it writes anything.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import json
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,35 +33,51 @@ from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from ..storage.paths import one_folder, path_state
 from .converge import settle_converge
+from .estimate import duration, point_cost, size
 from .manifest import MANIFEST, Manifest, load_manifest
 from .plan import (
     InvalidPoint,
+    LazyPlan,
     Plan,
     Point,
+    base_data,
     base_hashes,
     check_invalid,
     format_values,
     known_hashes,
-    plan_sweep,
     point_config,
     point_inputs,
     seed_warning,
 )
-from .spec import Repeat, SweepError, SweepSpec, check_axis_names
+from .sample import sobol_warning
+from .spec import DEFAULT_MAX_POINTS, Repeat, SweepError, SweepSpec, check_axis_names
 from .summary_columns import first_below_column, headline_of, threshold_of
 from .summary_table import read_point_file
 
 RESUMABLE = ("running", "interrupted", "failed")
+#: A sweep of at most this many points is validated and hashed whole before it starts (and its dry run lists
+#: every point); a larger one is checked on a sample and planned point by point as it runs (issue 22).
+CHECK_ALL = 1000
+#: Random combinations a larger sweep checks before it starts, beside every value of every part.
+CHECK_COMBINATIONS = 200
+
+
+def _walk(data: Any, key: str) -> tuple[bool, Any]:
+    """``(found, value)`` at dotted ``key`` of plain data; a part of digits indexes a list (from 0)."""
+    node = data
+    for part in key.split("."):
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        else:
+            return False, None
+    return True, node
 
 
 def lookup(cfg: ExperimentConfig, key: str) -> Any:
-    """The value at dotted ``key`` of the resolved config (``None`` if absent)."""
-    node: Any = cfg.model_dump(mode="json")
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
+    """The value at dotted ``key`` of the resolved config (``None`` if absent; digits index a list)."""
+    return _walk(cfg.model_dump(mode="json"), key)[1]
 
 
 def point_values(cfg: ExperimentConfig, keys: list[str]) -> dict[str, Any]:
@@ -58,14 +85,46 @@ def point_values(cfg: ExperimentConfig, keys: list[str]) -> dict[str, Any]:
     data = cfg.model_dump(mode="json")
     out: dict[str, Any] = {}
     for key in keys:
-        node: Any = data
-        for part in key.split("."):
-            if not isinstance(node, dict) or part not in node:
-                break
-            node = node[part]
-        else:
-            out[key] = node
+        found, value = _walk(data, key)
+        if found:
+            out[key] = value
     return out
+
+
+def check_size(spec: SweepSpec, max_points: int | None, base_raw: dict[str, Any] | None = None) -> int:
+    """Refuse a sweep of more than ``max_points`` points (else the spec's ``max_points``, else 10^7).
+
+    The count is :attr:`SweepSpec.count`, the product of the parts, so this
+    takes no time whatever the count (issue 22). The refusal names the count,
+    the estimated CPU time and disk (from the base config's cost per point),
+    and the fix.
+
+    Raises
+    ------
+    SweepError
+    """
+    limit = max_points or spec.max_points or DEFAULT_MAX_POINTS
+    count = spec.count
+    if count <= limit:
+        return count
+    cost = ""
+    try:
+        c = point_cost(point_config(base_raw if base_raw is not None else base_data(spec), {}))
+        cost = (
+            f", about {duration(count * c.seconds)} of CPU on one core and {size(count * c.file_bytes)} "
+            "of results files before compression (estimated from the base config's steps)"
+        )
+    except (ConfigError, OSError, SweepError):
+        pass  # a base that does not validate alone: the count says enough
+    shape = " x ".join(str(n) for n in spec.part_lengths()) or "1"
+    samples = f" x {spec.sample.n} samples" if spec.sample is not None and spec.sample.cross else ""
+    if spec.sample is not None and not spec.sample.cross:
+        samples = f" + {spec.sample.n} samples"
+    raise SweepError(
+        f"The sweep has {count:,} points ({shape}{samples}){cost}, more than the limit of {limit:,}, "
+        "so nothing was planned. Fix: sweep fewer values (or draw a sample: block of n points instead of a "
+        "dense grid), or raise the limit with --max-points N (or max_points: N in the sweep file)."
+    )
 
 
 @dataclass
@@ -90,6 +149,13 @@ class Prepared:
     invalid : list
         Points skipped by ``--skip-invalid``.
     warnings : list of str
+    lazy : LazyPlan or None
+        A sweep of more than :data:`CHECK_ALL` points: the points beyond the
+        manifest's, planned one at a time by :meth:`iter_run`.
+    count : int
+        The points of the sweep as planned (its spec's count; the manifest's on a resume).
+    checked : int
+        The points validated before the start (every one up to :data:`CHECK_ALL`).
     """
 
     sweep_dir: Path
@@ -104,16 +170,109 @@ class Prepared:
     spec: SweepSpec | None = None
     options: dict[str, Any] = field(default_factory=dict)
     plan: Plan | None = None
+    lazy: LazyPlan | None = None
+    count: int = 0
+    checked: int = 0
+    refused: int = 0
 
     @property
     def done(self) -> int:
         return len(self.points) - len(self.to_run)
 
+    @property
+    def run_total(self) -> int:
+        """The points to run: ``to_run``, plus at most the lazy plan's points the manifest does not list yet."""
+        if self.lazy is None:
+            return len(self.to_run)
+        return len(self.to_run) + max(0, self.lazy.count - len(self.points))
 
-def _definition(spec: SweepSpec) -> dict[str, Any]:
+    def iter_run(self) -> Iterator[tuple[Point, bool]]:
+        """The points to run, one at a time, each with whether it continues its file: ``(point, resume)``.
+
+        First ``to_run``; then, with a :attr:`lazy` plan, every point of it
+        the manifest does not list yet, validated and hashed just now. Such
+        a point gains its manifest entry when it is reached: a finished file
+        of its config is taken as it is (not run), a file with finished
+        iterations is continued. An invalid point, or a second point of one
+        experiment, is recorded in ``skipped_invalid`` with its message and
+        the sweep goes on (issue 22).
+        """
+        for listed in self.to_run:
+            yield listed, listed.id in self.resume
+        if self.lazy is None:
+            return
+        manifest = self.manifest
+        known = set(self.points)
+        known_sha = {p.sha256 for p in self.points.values() if p.sample is None}
+        reached: dict[str, int] = {}
+        refused = {_record_key(r) for r in manifest.skipped_invalid}
+        for index, p in self.lazy.iter_points():
+            if isinstance(p, InvalidPoint):
+                self._refuse(p.record(), refused)
+                continue
+            if p.id in known or (p.sample is None and p.sha256 in known_sha):
+                continue  # listed by the manifest: prepare_sweep settled it
+            if p.id in reached:
+                first = self.lazy.values_at(reached[p.id])
+                why = (
+                    f"resolves to the same experiment as point {first[0]} [{format_values(first[0], first[1])}] "
+                    "(same config hash), so it would share its results file"
+                )
+                self._refuse(InvalidPoint(p.values, why, p.labels, p.sample).record(), refused)
+                continue
+            reached[p.id] = index
+            entry = _entry(p, manifest.keys, self.lazy.base_raw)
+            axes = manifest.definition.get("axes") or {}
+            if axes:
+                p.labels = {axis: p.labels.get(axis, "") for axis in axes}
+                entry["labels"] = dict(p.labels)
+            manifest.points.append(entry)
+            state = settle_entry(entry, self.sweep_dir)
+            if state != "finished":
+                yield p, state == "resume"
+
+    def _refuse(self, record: dict[str, Any], seen: set[str]) -> None:
+        key = _record_key(record)
+        if key not in seen:
+            seen.add(key)
+            self.manifest.skipped_invalid.append(record)
+            self.refused += 1
+
+
+def _record_key(record: dict[str, Any]) -> str:
+    """A ``skipped_invalid`` record's identity (its values, variants and sample index), to record it once."""
+    return json.dumps([record.get("values"), record.get("labels"), record.get("sample")], sort_keys=True, default=str)
+
+
+def settle_entry(e: dict[str, Any], sweep_dir: Path) -> str:
+    """Read a manifest entry's point file: ``finished`` (recorded as it is), ``resume`` or ``run`` (pending)."""
+    pf = read_point_file(sweep_dir / e["file"], e["sha256"])
+    if pf.finished:
+        e.update(status=pf.status, message=pf.message, iterations_completed=pf.iterations_completed)
+        return "finished"
+    if pf.usable and pf.status in RESUMABLE and pf.iterations_completed > 0:
+        e.update(
+            status="pending",
+            message=f"resume: {pf.iterations_completed} of {pf.iterations_planned} "
+            f"iterations are finished in its file (it said '{pf.status}')",
+            iterations_completed=pf.iterations_completed,
+        )
+        return "resume"
+    reason = {"missing": "", "corrupt": f"rerun: {pf.problem}", "stale": f"rerun: {pf.problem}"}.get(
+        pf.status, f"rerun: its file says '{pf.status}'"
+    )
+    e.update(status="pending", message=reason, iterations_completed=0)
+    return "run"
+
+
+def _definition(spec: SweepSpec, lazy: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = {"grid": spec.grid, "zip": spec.zip_groups, "set": spec.set}
     if spec.axes:
         out["axes"] = spec.axes
+    if spec.sample is not None:
+        out["sample"] = spec.sample.model_dump(mode="json")
+    if lazy:  # the manifest lists the points reached so far; --resume plans the rest from this definition
+        out["lazy"] = True
     if spec.iterations_to is not None:
         out["iterations_to"] = spec.iterations_to
     if isinstance(spec.repeat, Repeat):  # a count was made a Repeat by the validator
@@ -143,10 +302,19 @@ def _entry(point: Point, keys: list[str], base_raw: dict[str, Any]) -> dict[str,
         "iterations_completed": 0,
         "wall_time": None,
     }
+    if point.sample is not None:
+        entry["sample"] = point.sample
     inputs = point_inputs(base_raw, point.values)
     if inputs:
         entry["inputs"] = inputs
     return entry
+
+
+def spec_of_definition(manifest: Manifest) -> SweepSpec:
+    """The sweep a manifest's definition describes (its ``set`` is in the recorded base already)."""
+    d = manifest.definition
+    data = {k: d[k] for k in ("grid", "zip", "axes", "repeat", "sample") if d.get(k)}
+    return SweepSpec.model_validate({"base": manifest.base_path, **data})
 
 
 def _names(files: Iterable[str]) -> str:
@@ -221,7 +389,7 @@ def _rebuild(
                 + "start the sweep in a new directory with -o."
             ) from None
         hashes = known_hashes(cfg)
-        p = Point(dict(e["values"]), cfg, hashes[0], labels=dict(e.get("labels") or {}))
+        p = Point(dict(e["values"]), cfg, hashes[0], labels=dict(e.get("labels") or {}), sample=e.get("sample"))
         changed = sorted(f for f, digest in (e.get("inputs") or {}).items() if inputs.get(f) != digest)
         where = format_values(e["values"], p.labels, manifest.variant_keys)
         if p.id != e["id"]:
@@ -291,6 +459,8 @@ def prepare_sweep(
     threshold: float | None = None,
     plan: Plan | None = None,
     converge: dict[str, Any] | None = None,
+    max_points: int | None = None,
+    check_all: int = CHECK_ALL,
 ) -> Prepared:
     """Validate every point, merge with an existing ``sweep_dir``, find what to run.
 
@@ -321,6 +491,11 @@ def prepare_sweep(
     converge : dict, optional
         ``{levels, ratio}``: every point is a convergence study
         (:mod:`.converge`); recorded in the manifest.
+    max_points : int, optional
+        Refuse a sweep of more points (:func:`check_size`; default: the spec's, else 10^7).
+    check_all : int
+        Validate every point of a sweep of at most this many; a larger one is
+        checked on a sample and planned as it runs (:data:`CHECK_ALL`).
 
     Raises
     ------
@@ -338,6 +513,8 @@ def prepare_sweep(
     warnings: list[str] = []
     added = dropped = 0
     invalid: list[InvalidPoint] = []
+    lazy: LazyPlan | None = None
+    checked = 0
 
     if spec is None:
         if existing is None:
@@ -349,11 +526,28 @@ def prepare_sweep(
         points = _rebuild(manifest, manifest.base_config, warnings, sweep_dir, force)
         if threshold is not None:
             manifest.threshold = threshold
+        if manifest.definition.get("lazy"):
+            lazy = LazyPlan(spec_of_definition(manifest), manifest.base_config)
+        count = lazy.count if lazy is not None else len(manifest.points)
     else:
+        base_raw = plan.base_raw if plan is not None else base_data(spec)
+        count = check_size(spec, max_points, base_raw)
+        candidate = LazyPlan(spec, base_raw)
+        if count > check_all:
+            lazy = candidate
+            repeats = spec.repeated_values()
+            if repeats:
+                raise SweepError(
+                    f"The sweep has duplicate points: {'; '.join(repeats)}. Two points of one experiment would "
+                    "share one results file. Fix: remove the repeated value."
+                )
         if plan is None:
-            plan = plan_sweep(spec)
-        base_raw = plan.base_raw
-        check_invalid(plan, skip_invalid)
+            plan = candidate.plan(candidate.check_indices(check_all, CHECK_COMBINATIONS))
+        checked = len(plan.points) + len(plan.invalid)
+        check_invalid(plan, skip_invalid or spec.sample is not None)  # a drawn value may be refused: never stops
+        note = sobol_warning(spec.sample)
+        if note:
+            warnings.append(note)
         invalid = plan.invalid
         note = seed_warning(spec, plan)
         if note:
@@ -382,13 +576,10 @@ def prepare_sweep(
             base_path=str(Path(spec.base).resolve()),
             base_sha256=plan.base_sha256,
             base_config=base_raw,
-            definition=_definition(spec),
+            definition=_definition(spec, lazy is not None),
             keys=keys,
             threshold=chosen if chosen is not None else (old.threshold if old is not None else None),
-            skipped_invalid=[
-                {"values": p.values, "error": p.error, **({"labels": p.labels} if p.labels else {})}
-                for p in plan.invalid
-            ],
+            skipped_invalid=[p.record() for p in plan.invalid],
         )
         points = {}
         if existing is not None:
@@ -397,9 +588,10 @@ def prepare_sweep(
             if old is not None:
                 manifest.points = existing.points
                 points = _rebuild(manifest, base_raw, warnings, sweep_dir, force)
-        current = {p.sha256: p for p in points.values()}  # a point kept under an older hash is not added again
-        for p in plan.points:
-            known = points.get(p.id) or current.get(p.sha256)
+        # a point kept under an older hash is not added again (a sampled point is named by its index too)
+        current = {p.sha256: p for p in points.values() if p.sample is None}
+        for p in [] if lazy is not None else plan.points:  # a lazy plan's points are added as they are reached
+            known = points.get(p.id) or (current.get(p.sha256) if p.sample is None else None)
             if known is not None:
                 known.labels = p.labels  # named by this sweep's variants (the stored names of a renamed variant)
             else:
@@ -408,7 +600,8 @@ def prepare_sweep(
                 added += 1
         if existing is not None and old is None:
             dropped = len(existing.ids() - set(points))
-    _settle_threshold(manifest, points, warnings)
+    checked_points = {p.id: p for p in (plan.points if plan is not None else [])}
+    _settle_threshold(manifest, {**checked_points, **points}, warnings)
     settle_converge(manifest, existing, converge, resuming=spec is None)
     axes = manifest.definition.get("axes") or {}
     check_axis_names(axes, manifest.keys)  # also against the keys of earlier sweeps in this folder
@@ -423,26 +616,36 @@ def prepare_sweep(
 
     to_run, resume = [], set()
     for e in manifest.points:
-        pf = read_point_file(sweep_dir / e["file"], e["sha256"])
-        if pf.finished:
-            e.update(status=pf.status, message=pf.message, iterations_completed=pf.iterations_completed)
-        elif pf.usable and pf.status in RESUMABLE and pf.iterations_completed > 0:
-            e.update(
-                status="pending",
-                message=f"resume: {pf.iterations_completed} of {pf.iterations_planned} "
-                f"iterations are finished in its file (it said '{pf.status}')",
-                iterations_completed=pf.iterations_completed,
-            )
+        state = settle_entry(e, sweep_dir)
+        if state != "finished":
             to_run.append(points[e["id"]])
-            resume.add(e["id"])
-        else:
-            reason = {"missing": "", "corrupt": f"rerun: {pf.problem}", "stale": f"rerun: {pf.problem}"}.get(
-                pf.status, f"rerun: its file says '{pf.status}'"
-            )
-            e.update(status="pending", message=reason, iterations_completed=0)
-            to_run.append(points[e["id"]])
-    options = {"force": force, "skip_invalid": skip_invalid, "threshold": threshold, "converge": converge}
-    return Prepared(sweep_dir, manifest, points, to_run, added, dropped, invalid, warnings, resume, spec, options, plan)
+            if state == "resume":
+                resume.add(e["id"])
+    options = {
+        "force": force,
+        "skip_invalid": skip_invalid,
+        "threshold": threshold,
+        "converge": converge,
+        "max_points": max_points,
+        "check_all": check_all,
+    }
+    return Prepared(
+        sweep_dir,
+        manifest,
+        points,
+        to_run,
+        added,
+        dropped,
+        invalid,
+        warnings,
+        resume,
+        spec,
+        options,
+        plan,
+        lazy,
+        count if spec is not None else count,
+        checked,
+    )
 
 
-__all__ = ["Prepared", "lookup", "point_values", "prepare_sweep", "recorded_values"]
+__all__ = ["CHECK_ALL", "Prepared", "check_size", "lookup", "point_values", "prepare_sweep", "recorded_values"]

@@ -199,12 +199,14 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
     _remove_stale_temporaries(sweep_dir)
     manifest.coordinator = coordinator_info()
     manifest.save(sweep_dir)
-    queue = list(prepared.to_run)
-    total = len(queue)
+    # the points come one at a time (Prepared.iter_run): at most `capacity` of them are held, in flight (issue 22)
+    queue = prepared.iter_run()
+    total = prepared.run_total
     inflight: dict[H, tuple[Point, PointTask]] = {}
     results: list[PointResult] = []
     ships = bool(getattr(executor, "ships_files", False))  # executors written before the protocol may lack it
     events.started(prepared, executor.description)
+    exhausted = False
 
     def record(point: Point, result: PointResult) -> None:
         _make_durable(sweep_dir, point.file)
@@ -221,15 +223,19 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
         events.point_finished(point, result, len(results), total)
 
     try:
-        while queue or inflight:
+        while not exhausted or inflight:
             submitted = False
-            while queue and len(inflight) < executor.capacity:
-                point = queue.pop(0)
+            while not exhausted and len(inflight) < executor.capacity:
+                pulled = next(queue, None)
+                if pulled is None:
+                    exhausted = True
+                    break
+                point, resume = pulled
                 task = _task(
                     point,
                     sweep_dir,
                     manifest.threshold,
-                    point.id in prepared.resume,
+                    resume,
                     ships,
                     manifest.definition.get("converge"),
                 )
@@ -260,8 +266,10 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                     record(point, PointResult(point.id, "interrupted", f"{type(exc).__name__}: {exc}"))
             for point, _ in inflight.values():
                 manifest.set_status(point.id, "interrupted", "the sweep was interrupted before this point finished")
-            for point in queue:
-                manifest.set_status(point.id, "pending", "not started: the sweep was interrupted")
+            started = {e["id"] for e in manifest.points if e["status"] != "pending"}
+            for point in prepared.to_run:  # the listed points not pulled yet (a lazy plan's have no entry yet)
+                if point.id not in started:
+                    manifest.set_status(point.id, "pending", "not started: the sweep was interrupted")
             for e in manifest.points:  # a point caught between its submission and the bookkeeping
                 if e["status"] == "running":
                     e.update(status="interrupted", message="the sweep was interrupted before this point finished")

@@ -17,6 +17,13 @@ A sweep file is YAML with a top-level ``base:`` key::
       scenario:
         nominal: {}
         noise: {measurement: {noise: {sigma: 1.0e-3}}}
+    sample:                             # Monte Carlo / quasi-Monte Carlo draws (optional; .sample)
+      n: 64
+      seed: 7
+      method: sobol                     # random | sobol | halton | latin_hypercube
+      params: {plant.payload.mass: {uniform: [0.0, 2.0]}}
+      cross: true                       # each grid point gets the n samples (false: they stand alone)
+    max_points: 1000000                 # refuse a larger sweep (default DEFAULT_MAX_POINTS)
     output: ../../outputs/sweeps/demo   # sweep directory (optional), relative to this file
     threshold: 1.0e-5                   # of first_iter_<headline>_below (optional; default per headline)
     iterations_to: 1.0e-3               # threshold of iterations_to, rad (optional; B5)
@@ -31,17 +38,23 @@ replaces that block of the base instead of merging into it. Each point's
 variant names (:meth:`SweepSpec.expand_named`) name it in listings and label
 the summary's columns. Nothing here
 knows about experiment configs: :mod:`ailc_cli.sweep.plan` applies the
-values to the base config and validates every point.
+values to the base config and validates the points.
+
+The points are never all listed: :meth:`SweepSpec.expansion` decodes a
+point's index into its values (a mixed-radix number whose digits are the
+parts' positions, the last part fastest), and :attr:`SweepSpec.count` is
+the product of the parts' lengths, known before anything is planned
+(issue 22). A dotted key may address a list element by its position from 0
+(``plant.links.2.m``, ``controller.gains.Kp.1``; :func:`~ailc_cli.config.loader.set_dotted`).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import ConfigDict, Field, ValidationError, field_validator
@@ -56,6 +69,15 @@ from .summary_columns import column_clash
 SEED_KEY = "initial_conditions.random.seed"
 #: Config keys whose value names a file: relative to the sweep file in ``set``, ``grid``, ``zip`` and variants.
 PATH_KEYS = ("reference.path", "plant.from")
+
+
+#: The largest sweep planned without ``max_points`` / ``--max-points`` (issue 22: "Size is checked first").
+DEFAULT_MAX_POINTS = 10**7
+#: The distributions of a ``sample:`` parameter and how many numbers each takes (``None``: a list of choices).
+DISTRIBUTIONS: dict[str, int | None] = {"uniform": 2, "loguniform": 2, "normal": 2, "truncnormal": 4, "choice": None}
+#: ``sample.method``: plain pseudo-random draws, or a ``scipy.stats.qmc`` sequence.
+SAMPLE_METHODS = ("random", "sobol", "halton", "latin_hypercube")
+SampleMethod = Literal["random", "sobol", "halton", "latin_hypercube"]
 
 
 class SweepError(AilcUserError):
@@ -75,6 +97,74 @@ class Repeat(NumbersNotBooleans):
         if len(set(seeds)) != len(seeds):
             raise ValueError("seeds must be distinct")
         return seeds
+
+
+def check_distribution(key: str, dist: Any) -> dict[str, Any]:
+    """Refuse a ``sample.params`` entry that is not one distribution with numbers it can draw from.
+
+    ``uniform: [lo, hi]`` (lo < hi), ``loguniform: [lo, hi]`` (0 < lo < hi),
+    ``normal: [mean, std]`` (std > 0), ``truncnormal: [mean, std, lo, hi]``
+    (std > 0, lo < hi), ``choice: [a, b, ...]`` (any values, at least one).
+
+    Raises
+    ------
+    ValueError
+    """
+    names = ", ".join(DISTRIBUTIONS)
+    if not isinstance(dist, dict) or len(dist) != 1 or next(iter(dist)) not in DISTRIBUTIONS:
+        raise ValueError(f"'{key}' must be one distribution ({names}), e.g. {{uniform: [0.0, 2.0]}}, not {dist!r}")
+    name, args = next(iter(dist.items()))
+    args = as_number(args)
+    if not isinstance(args, list) or not args:
+        raise ValueError(f"'{key}': {name} takes a list, e.g. {name}: [0.0, 1.0]")
+    arity = DISTRIBUTIONS[name]
+    if arity is None:
+        return {name: args}
+    if len(args) != arity or not all(
+        isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a) for a in args
+    ):
+        raise ValueError(f"'{key}': {name} takes {arity} finite numbers, not {args!r}")
+    lo_hi = {"uniform": (0, 1), "loguniform": (0, 1), "truncnormal": (2, 3)}.get(name)
+    if lo_hi is not None and not args[lo_hi[0]] < args[lo_hi[1]]:
+        raise ValueError(f"'{key}': {name}'s lower bound {args[lo_hi[0]]} must be below its upper {args[lo_hi[1]]}")
+    if name == "loguniform" and args[0] <= 0:
+        raise ValueError(f"'{key}': loguniform's bounds must be positive, not {args[0]}")
+    if name in ("normal", "truncnormal") and args[1] <= 0:
+        raise ValueError(f"'{key}': {name}'s standard deviation must be positive, not {args[1]}")
+    return {name: [float(a) for a in args]}
+
+
+class Sample(NumbersNotBooleans):
+    """``sample:``: ``n`` points drawn from distributions of some keys (Monte Carlo, quasi-Monte Carlo; issue 22).
+
+    The draws are one ``n`` x ``d`` array of unit numbers (``method``:
+    pseudo-random, or a ``scipy.stats.qmc`` Sobol, Halton or Latin
+    hypercube sequence, scrambled by ``seed``), each column turned into its
+    parameter's distribution by the inverse CDF (:mod:`ailc_cli.sweep.sample`).
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    n: int = Field(ge=1, description="the number of samples")
+    seed: int = Field(0, ge=0, description="the seed of the draws: the same file and seed draw the same values")
+    method: SampleMethod = Field(
+        "random", description="random, or a scipy.stats.qmc sequence: sobol, halton, latin_hypercube"
+    )
+    params: dict[str, dict[str, Any]] = Field(
+        min_length=1,
+        description="dotted key -> one distribution: {uniform: [lo, hi]}, {loguniform: [lo, hi]}, "
+        "{normal: [mean, std]}, {truncnormal: [mean, std, lo, hi]} or {choice: [a, b, ...]}",
+    )
+    cross: bool = Field(
+        True,
+        description="true: every point of the grid, zip, axes and repeat gets the n samples; "
+        "false: the n samples are points of their own, beside the grid's",
+    )
+
+    @field_validator("params")
+    @classmethod
+    def _distributions(cls, params: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        return {key: check_distribution(key, dist) for key, dist in params.items()}
 
 
 Values = list[Any]
@@ -119,6 +209,10 @@ class SweepSpec(NumbersNotBooleans):
         Axis name -> variant name -> partial config.
     repeat : Repeat or None
         Seeds for ``initial_conditions.random.seed``.
+    sample : Sample or None
+        Draws of some keys from distributions, crossed with the rest or beside it.
+    max_points : int or None
+        The largest count planned (default :data:`DEFAULT_MAX_POINTS`).
     output : str or None
         Sweep directory.
     threshold : float or None
@@ -147,6 +241,12 @@ class SweepSpec(NumbersNotBooleans):
     )
     repeat: Repeat | int | None = Field(
         None, description="a count, or {seeds: [...]}: one copy of every point per initial_conditions.random.seed"
+    )
+    sample: Sample | None = Field(
+        None, description="n points drawn from distributions of some keys (Monte Carlo or quasi-Monte Carlo)"
+    )
+    max_points: int | None = Field(
+        None, ge=1, description=f"refuse a sweep of more points (default {DEFAULT_MAX_POINTS:.0e}; --max-points)"
     )
     output: str | None = Field(None, description="the sweep folder, relative to this file (ailc sweep -o overrides)")
     threshold: Threshold | None = Field(None, description=THRESHOLD_HELP)
@@ -226,6 +326,8 @@ class SweepSpec(NumbersNotBooleans):
             parts.append((f"axis '{axis}'", [k for partial in variants.values() for k in flatten_partial(partial)]))
         if self.repeat is not None:
             parts.append(("repeat", [SEED_KEY]))
+        if self.sample is not None:
+            parts.append(("sample", list(self.sample.params)))
         for where, keys in parts:
             for key in dict.fromkeys(keys):  # the variants of one axis may all set a key: one source
                 sources.setdefault(key, []).append(where)
@@ -257,7 +359,7 @@ class SweepSpec(NumbersNotBooleans):
             )
 
     def expand(self) -> list[dict[str, Any]]:
-        """The points as ``{dotted key: value}`` mappings, last key fastest.
+        """The points as ``{dotted key: value}`` mappings, last key fastest (the ``sample`` block aside).
 
         A sweep without grid, zip or repeat is one point: the base itself.
         """
@@ -268,9 +370,19 @@ class SweepSpec(NumbersNotBooleans):
 
         ``labels`` maps axis name to variant name (empty without axes). The
         names come from the expansion itself, so a variant whose values are
-        rewritten when the config is resolved keeps its name.
+        rewritten when the config is resolved keeps its name. Every point in
+        a list: :meth:`expansion` decodes one at a time.
         """
         self.check_keys()
+        exp = self.expansion()
+        return [exp.at(i) for i in range(exp.count)]
+
+    def parts(self) -> list[list[tuple[dict[str, Any], dict[str, str]]]]:
+        """The axes of the product, in expansion order: each a list of ``(values, labels)``, one per position.
+
+        A grid key, a zip group, an axis of variants, the repeat seeds; their
+        lengths multiply to the point count (the sample block aside).
+        """
         parts: list[list[tuple[dict[str, Any], dict[str, str]]]] = []
         for key, listed in self.grid.items():
             parts.append([({key: v}, {}) for v in listed])
@@ -281,15 +393,118 @@ class SweepSpec(NumbersNotBooleans):
             parts.append([(flatten_partial(partial), {axis: name}) for name, partial in variants.items()])
         if isinstance(self.repeat, Repeat):  # a count was made a Repeat by the validator
             parts.append([({SEED_KEY: s}, {}) for s in self.repeat.seeds])
-        points = []
-        for combo in itertools.product(*parts):
-            values: dict[str, Any] = {}
-            labels: dict[str, str] = {}
-            for part_values, part_labels in combo:
-                values.update(part_values)
-                labels.update(part_labels)
-            points.append((values, labels))
-        return points
+        return parts
+
+    def part_lengths(self) -> list[int]:
+        """The length of every part of :meth:`parts`, without building them."""
+        lengths = [len(v) for v in self.grid.values()]
+        lengths += [len(next(iter(g.values()))) for g in self.zip_groups]
+        lengths += [len(v) for v in self.axes.values()]
+        if isinstance(self.repeat, Repeat):
+            lengths.append(len(self.repeat.seeds))
+        return lengths
+
+    @property
+    def grid_count(self) -> int:
+        """Points of the grid, zip groups, axes and repeat: the product of their lengths (1: the base alone)."""
+        return math.prod(self.part_lengths())
+
+    @property
+    def count(self) -> int:
+        """Every point of the sweep, known before any is planned (issue 22).
+
+        With ``sample``: ``grid_count * n`` when the samples cross the rest,
+        ``grid_count + n`` when they stand alone, ``n`` without grid, zip,
+        axes or repeat.
+        """
+        if self.sample is None:
+            return self.grid_count
+        n = self.sample.n
+        if not self.part_lengths():
+            return n
+        return self.grid_count * n if self.sample.cross else self.grid_count + n
+
+    def expansion(self) -> Expansion:
+        """The grid's points by index (:class:`Expansion`), none of them listed."""
+        return Expansion(self.parts())
+
+    def repeated_values(self) -> list[str]:
+        """Where a part repeats a value (a grid list, a zip group, two variants of an axis with one partial).
+
+        Such a part makes duplicate points: two indices, one experiment.
+        Checked without expanding (issue 22); :func:`check_keys` refuses a
+        key set by two parts.
+        """
+        found: list[str] = []
+        where = [f"grid '{k}'" for k in self.grid]
+        where += ["zip" if len(self.zip_groups) == 1 else f"zip group {i + 1}" for i in range(len(self.zip_groups))]
+        where += [f"axis '{a}'" for a in self.axes]
+        if isinstance(self.repeat, Repeat):
+            where.append("repeat")
+        for name, part in zip(where, self.parts(), strict=True):
+            seen: dict[Any, int] = {}
+            for i, (values, _) in enumerate(part):
+                key = canonical(values)
+                if key in seen:
+                    found.append(f"{name} repeats its value at positions {seen[key] + 1} and {i + 1} ({values})")
+                    break
+                seen[key] = i
+        return found
+
+
+class Expansion:
+    """The points of the product of some parts, by index: ``at(i)`` decodes ``i`` in mixed radix.
+
+    ``i`` is a number whose digits are the positions in the parts, the last
+    part the fastest digit (as :func:`itertools.product` orders them), so
+    ``at(i)`` is the ``i``-th point of :meth:`SweepSpec.expand_named` without
+    listing the others.
+    """
+
+    def __init__(self, parts: list[list[tuple[dict[str, Any], dict[str, str]]]]) -> None:
+        self.parts = parts
+        self.radices = [len(p) for p in parts]
+        self.count = math.prod(self.radices)
+
+    def digits(self, index: int) -> list[int]:
+        """The position in every part of point ``index``."""
+        if not 0 <= index < self.count:
+            raise IndexError(index)
+        out = []
+        for n in reversed(self.radices):
+            index, d = divmod(index, n)
+            out.append(d)
+        return out[::-1]
+
+    def index(self, digits: Sequence[int]) -> int:
+        """The point whose position in every part is ``digits`` (the inverse of :meth:`digits`)."""
+        i = 0
+        for n, d in zip(self.radices, digits, strict=True):
+            i = i * n + d
+        return i
+
+    def at(self, index: int) -> tuple[dict[str, Any], dict[str, str]]:
+        """``(values, labels)`` of point ``index``."""
+        values: dict[str, Any] = {}
+        labels: dict[str, str] = {}
+        for part, d in zip(self.parts, self.digits(index), strict=True):
+            part_values, part_labels = part[d]
+            values.update(part_values)
+            labels.update(part_labels)
+        return values, labels
+
+
+def canonical(value: Any) -> Any:
+    """A hashable form of a value in which ``10`` and ``10.0`` are one (a repeated value, :meth:`repeated_values`)."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return (type(value).__name__, value)
+    if isinstance(value, int | float):
+        return ("number", float(value))
+    if isinstance(value, dict):
+        return ("map", tuple(sorted((str(k), canonical(v)) for k, v in value.items())))
+    if isinstance(value, list | tuple):
+        return ("list", tuple(canonical(v) for v in value))
+    return ("other", repr(value))
 
 
 def flatten_partial(partial: dict[str, Any], prefix: str = "") -> dict[str, Any]:
