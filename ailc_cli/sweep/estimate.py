@@ -139,14 +139,22 @@ def _throughput(cfg: ExperimentConfig) -> float:
     return round(short.simulation.T / short.simulation.dt) / elapsed
 
 
+#: Points whose costs the estimate computes (evenly spaced among the given ones); the others are scaled from them.
+ESTIMATE_SAMPLE = 50
+
+
 def estimate(points: list[Point], workers: int, count: int | None = None) -> Estimate:
     """Estimate time, disk and memory of ``count`` points (default: ``points``) from the costs of ``points``.
 
     With ``count`` above ``len(points)``, ``points`` is a sample of the sweep
-    and its mean cost is scaled to ``count``.
+    and its mean cost is scaled to ``count``. Of more than
+    :data:`ESTIMATE_SAMPLE` points, that many evenly spaced ones are costed
+    (each costs a :func:`~ailc_cli.config.diagnostics.diagnose`).
     """
-    costs = [point_cost(p.cfg) for p in points]
-    return estimate_costs(costs, workers, len(points) if count is None else count)
+    count = len(points) if count is None else count
+    if len(points) > ESTIMATE_SAMPLE:
+        points = [points[round(i * (len(points) - 1) / (ESTIMATE_SAMPLE - 1))] for i in range(ESTIMATE_SAMPLE)]
+    return estimate_costs([point_cost(p.cfg) for p in points], workers, count)
 
 
 def estimate_costs(costs: list[PointCost], workers: int, count: int) -> Estimate:
