@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import itertools
 import os
+import re
 import resource
 import subprocess
 import sys
@@ -325,3 +326,22 @@ def test_a_draw_that_makes_the_config_invalid_is_a_refused_point(tmp_path):
     assert refused and len(refused) + len(prepared.to_run) == 8
     assert all(r["values"][GAMMA] > 1 and "less than or equal to 1" in r["error"] for r in refused)
     assert sorted(r["sample"] for r in refused) == sorted(set(range(8)) - {p.sample for p in prepared.to_run})
+
+
+def test_a_large_dry_run_prints_the_count_a_sample_and_the_estimate(tmp_path):
+    from conftest import cli_output
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    sweep = tmp_path / "big.yaml"
+    grid = {"controller.lam": list(range(1, 101)), "controller.l0": list(range(1, 101))}
+    sweep.write_text(yaml.safe_dump({"base": str(PAPER), "set": TINY, "grid": grid}))
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "-o", str(tmp_path / "out"), "--dry-run", "--workers", "2"])
+    text = cli_output(result, collapse=True)
+    assert result.exit_code == 0, text
+    assert "10,000 points, 10 of them shown" in text
+    checked = int(re.search(r"Checked before the start: (\d+) points", text).group(1))
+    assert 100 + 100 - 1 <= checked <= 100 + 100 - 1 + 200  # each value once, and 200 random combinations
+    assert "of CPU on one core" in text and "with 2 workers" in text and "a worker and" in text
+    assert not (tmp_path / "out").exists()

@@ -431,8 +431,11 @@ def make_plan(
     return plan
 
 
-def check_invalid(plan: Plan, skip_invalid: bool) -> None:
+def check_invalid(plan: Plan, skip_invalid: bool, count: int | None = None) -> None:
     """Refuse a plan with invalid points unless ``skip_invalid``; refuse an empty plan.
+
+    ``count``: the sweep's points when ``plan`` holds only those checked
+    before the start (:meth:`LazyPlan.check_indices`).
 
     Raises
     ------
@@ -443,8 +446,11 @@ def check_invalid(plan: Plan, skip_invalid: bool) -> None:
         shown = plan.invalid[:10]
         lines = "; ".join(f"[{p.describe(plan.variant_keys)}] {p.error.rstrip('.')}" for p in shown)
         more = f" (and {len(plan.invalid) - len(shown)} more)" if len(plan.invalid) > len(shown) else ""
+        checked = len(plan.invalid) + len(plan.points)
+        of = f"{checked} sweep points" if count is None or count == checked else f"{checked} checked points"
+        more_points = "" if count is None or count == checked else f" (of {count:,})"
         raise SweepError(
-            f"{len(plan.invalid)} of {len(plan.invalid) + len(plan.points)} sweep points are invalid, "
+            f"{len(plan.invalid)} of {of}{more_points} are invalid, "
             f"so the sweep did not start: {lines}{more}. Fix for the sweep: change those values, or pass "
             "--skip-invalid to run only the valid points."
         )

@@ -544,7 +544,7 @@ def prepare_sweep(
         if plan is None:
             plan = candidate.plan(candidate.check_indices(check_all, CHECK_COMBINATIONS))
         checked = len(plan.points) + len(plan.invalid)
-        check_invalid(plan, skip_invalid or spec.sample is not None)  # a drawn value may be refused: never stops
+        check_invalid(plan, skip_invalid or spec.sample is not None, count)  # a drawn value may be refused: never stops
         note = sobol_warning(spec.sample)
         if note:
             warnings.append(note)
@@ -643,7 +643,7 @@ def prepare_sweep(
         options,
         plan,
         lazy,
-        count if spec is not None else count,
+        count,
         checked,
     )
 
