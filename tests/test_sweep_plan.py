@@ -90,6 +90,19 @@ def test_max_points_from_the_file_or_the_option(tmp_path):
         prepare_sweep(spec(grid={"controller.lam": [5, 10]}), tmp_path / "b", max_points=1)
 
 
+def test_max_points_on_the_command_line(tmp_path):
+    from conftest import cli_output
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    argv = ["sweep", str(PAPER), "--grid", "controller.lam=5,10,20", "-o", str(tmp_path / "o"), "--dry-run"]
+    result = CliRunner().invoke(app, [*argv, "--max-points", "2"])
+    text = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and "3 points (3)" in text and "limit of 2" in text and "Traceback" not in text
+    assert not (tmp_path / "o").exists()
+
+
 def test_the_count_is_the_product_of_the_parts_with_the_samples():
     sample = {"n": 4, "params": {"controller.lam": {"uniform": [5.0, 10.0]}}}
     grid = {"controller.l0": [5, 10, 20]}

@@ -72,7 +72,7 @@ class Estimate:
     def describe(self, workers: int) -> str:
         """One sentence: CPU time, wall time with ``workers``, disk and memory, and what they rest on."""
         basis = (
-            f"scaled from {self.sampled} checked points" if self.sampled < self.points else "from every point's steps"
+            f"scaled from {self.sampled} of its points" if self.sampled < self.points else "from every point's steps"
         )
         return (
             f"estimated {duration(self.seconds_serial)} of CPU on one core, about {duration(self.seconds_wall)} "

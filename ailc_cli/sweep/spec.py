@@ -611,6 +611,11 @@ def spec_from_dict(data: dict[str, Any], source: str, relative_to: Path | None =
             axis: {name: rooted("", partial, relative_to) for name, partial in variants.items()}
             for axis, variants in spec.axes.items()
         }
+        if spec.sample is not None:  # a choice of robot or table files
+            spec.sample.params = {
+                k: {"choice": [rooted(k, v, relative_to) for v in d["choice"]]} if "choice" in d else d
+                for k, d in spec.sample.params.items()
+            }
     spec.check_keys()
     return spec
 
