@@ -141,6 +141,8 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
         f"{oracle}",
         markup=False,
     )
+    for label, value in d.plant_lines:  # the plant kind's own (a URDF robot's joints, masses, cond(M))
+        console.print(f"  {label + ':':<24} {value}", markup=False)
     scen = scenario_summary(cfg)
     if scen:
         console.print(f"  scenarios (B4):          {scen}", markup=False)

@@ -124,6 +124,7 @@ PLANTS: Registry[PlantKind] = Registry(
         "two_link_planar": "ailc_cli.plants.two_link:KIND",
         "serial_dh": "ailc_cli.plants.serial_dh:KIND",
         "planar": "ailc_cli.plants.planar:KIND",
+        "urdf": "ailc_cli.plants.urdf:KIND",
     },
 )
 

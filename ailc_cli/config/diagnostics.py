@@ -86,6 +86,8 @@ class Diagnostics:
     kind_file_bytes: int = 0
     #: what ``ailc validate`` prints for the controller kind: (label, value) lines (e.g. B2's rho)
     kind_lines: list[tuple[str, str]] = field(default_factory=list)
+    #: what ``ailc validate`` prints for the plant kind: (label, value) lines (a URDF robot's joints, issue 19)
+    plant_lines: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -205,7 +207,7 @@ def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
                 ConfigIssue(
                     "plant.payload",
                     f"plant kind {cfg.plant.kind!r} cannot carry a payload.",
-                    "use two_link_planar, planar or serial_dh, or remove plant.payload.",
+                    "use two_link_planar, planar, serial_dh or urdf, or remove plant.payload.",
                 )
             )
         if pl.mode == "step" and pl.from_iteration > sim.iterations:
@@ -258,6 +260,9 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     errors.extend(reference_errors)
     if not reference_errors:  # the controller's checks evaluate the reference
         CONTROLLERS.get(ctl.kind).check(cfg, d)
+    plant_check = PLANTS.get(cfg.plant.kind).check
+    if plant_check is not None and not reference_errors:  # a plant's checks evaluate the reference too (issue 19)
+        plant_check(cfg, d)
     _check_scenarios(cfg, errors)
 
     # ---- spec 9: step and recording

@@ -212,6 +212,10 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
 
     Keys given beside ``from`` override the file's, e.g.
     ``plant: {from: robots/puma560.yaml, friction: {viscous: 0.5}}``.
+
+    A plant's ``path`` (the ``urdf`` kind's file, issue 19) is relative to the
+    file it is written in: the robot file when written there, ``base`` when
+    inline or beside ``from``; it is made absolute.
     """
     ref = raw.get("reference")
     if isinstance(ref, dict) and ref.get("kind") == "table" and isinstance(ref.get("path"), str):
@@ -220,6 +224,9 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
             raw = dict(raw)
             raw["reference"] = {**ref, "path": str((base / ref["path"]).resolve())}
     plant = raw.get("plant")
+    if isinstance(plant, dict) and _relative_path(plant):  # inline, or beside from: the config's folder
+        raw = dict(raw)
+        plant = raw["plant"] = {**plant, "path": str((base / plant["path"]).resolve())}
     if not (isinstance(plant, dict) and "from" in plant):
         return raw
     ref = plant["from"]
@@ -253,12 +260,20 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
             source,
         )
     merged = copy.deepcopy(block)
+    if _relative_path(merged):  # written in the robot file: relative to the robot file's folder
+        merged["path"] = str((target.parent / merged["path"]).resolve())
     for key, value in plant.items():
         if key != "from":
             merged[key] = value
     out = dict(raw)
     out["plant"] = merged
     return out
+
+
+def _relative_path(plant: dict[str, Any]) -> bool:
+    """A plant block naming a file by ``path`` (the ``urdf`` kind's) relative to the file it is written in."""
+    path = plant.get("path")
+    return isinstance(path, str) and bool(path) and not Path(path).is_absolute()
 
 
 def check_runnable(cfg: ExperimentConfig, dt: float | None = None) -> ExperimentConfig:
@@ -336,7 +351,23 @@ def _payload(cfg: ExperimentConfig) -> dict[str, Any]:
     if isinstance(ref, dict) and isinstance(cfg.reference, Table):  # the samples, not where they were read from
         ref["sha256"] = table_digest(cfg.reference.path)
         del ref["path"]
+    plant = payload.get("plant")
+    if isinstance(plant, dict) and isinstance(plant.get("path"), str):
+        # a plant's file (the urdf kind's, issue 19): its bytes, not where they were read from
+        plant["sha256"] = file_sha256(plant["path"])
+        del plant["path"]
     return payload
+
+
+def file_sha256(path: str) -> str:
+    """SHA-256 of a file's bytes (a URDF file's, for the config hash); a :class:`ConfigError` if unreadable."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise ConfigError(
+            ConfigIssue("plant.path", f"cannot read '{shortened(path)}' ({exc.strerror or exc}).", "check the path."),
+            None,
+        ) from None
 
 
 def _digest(payload: dict[str, Any]) -> str:

@@ -114,8 +114,12 @@ def issues_from_validation(exc: ValidationError) -> list[ConfigIssue]:
         else:
             got = err.get("input")
             msg = err["msg"].removeprefix("Value error, ")  # a validator's own message
-            got_txt = f" (got {shown(got)})" if not isinstance(got, dict) and "(got " not in msg else ""
-            entry = (msg, got_txt, _fix_for(err["type"]))
+            msg, said, fix = msg.partition(" Fix: ")  # a message that names its fix (the URDF reader's)
+            if said:
+                entry = (msg.rstrip("."), "", fix)
+            else:
+                got_txt = f" (got {shown(got)})" if not isinstance(got, dict) and "(got " not in msg else ""
+                entry = (msg, got_txt, _fix_for(err["type"]))
         if entry not in found.setdefault(field, []):
             found[field].append(entry)
     issues = []

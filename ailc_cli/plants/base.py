@@ -42,6 +42,12 @@ Two optional config transforms serve the scenarios of spec B4 and B3
 - ``scale_inertia(cfg, factor) -> cfg``: every mass, inertia and motor
   inertia scaled by ``factor`` (the model error of computed torque).
 
+A kind may also give ``check(cfg, d)``: its design checks of a whole
+experiment config, appending to ``d.errors`` / ``d.warnings`` (a
+:class:`~ailc_cli.config.diagnostics.Diagnostics`) and the lines ``ailc
+validate`` prints about the arm to ``d.plant_lines`` (the ``urdf`` kind's
+robot, issue 19).
+
 The controller never reads a plant's parameters unless it declares itself
 an oracle: the plant is unknown to it.
 """
@@ -110,6 +116,10 @@ class PlantKind:
         and the registry entry load without numba.
     description : str
         One line for ``ailc validate`` and the docs.
+    with_payload, scale_inertia : callable, optional
+        The config transforms of B4 and B3 (module docstring).
+    check : callable, optional
+        ``check(cfg, d)``: the kind's design checks and ``ailc validate`` lines (module docstring).
     """
 
     name: str
@@ -122,6 +132,7 @@ class PlantKind:
     description: str = ""
     with_payload: Callable[[Any, float], Any] | None = None
     scale_inertia: Callable[[Any, float], Any] | None = None
+    check: Callable[[Any, Any], None] | None = None
 
     def __repr__(self) -> str:  # without the compiled functions, which a repr must not import
         return f"PlantKind(name={self.name!r}, config={self.config.__name__})"
