@@ -129,7 +129,8 @@ class URDFPlant(PlantConfig):
         if not isinstance(data, dict):
             return data
         friction = data.get("friction")
-        wants = [k for k in ("viscous", "coulomb") if isinstance(friction, dict) and friction.get(k) == FROM_URDF]
+        friction = friction if isinstance(friction, dict) else {}
+        wants = [k for k in ("viscous", "coulomb") if friction.get(k) == FROM_URDF]
         torque = data.get("torque_limit") == FROM_URDF
         if not wants and not torque:
             return data

@@ -141,7 +141,8 @@ def axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     x, y, z = axis
     c, s = math.cos(angle), math.sin(angle)
     k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+    out: np.ndarray = np.eye(3) + s * k + (1.0 - c) * (k @ k)
+    return out
 
 
 def _element(tag: str, name: str | None) -> str:
@@ -270,8 +271,7 @@ def _parse(data: bytes, path: str, shown: str) -> URDFRobot:
     cut = [name for name in links if name not in reached]
     if cut:
         raise URDFError(
-            f"the links {', '.join(repr(c) for c in cut[:5])} form a cycle of joints apart from the root "
-            f"{roots[0]!r}.",
+            f"the links {', '.join(repr(c) for c in cut[:5])} form a cycle of joints apart from the root {roots[0]!r}.",
             "remove the joint that closes the cycle; a URDF is a tree from one root link.",
         )
     return URDFRobot(
@@ -361,9 +361,7 @@ def _joint(jt: Any, shown: str) -> URDFJoint:
         velocity=num(lim.velocity) if lim is not None else math.nan,
         damping=num(dyn.damping, 0.0) if dyn is not None else 0.0,
         friction=num(dyn.friction, 0.0) if dyn is not None else 0.0,
-        mimic=(
-            (str(mimic.joint), num(mimic.multiplier, 1.0), num(mimic.offset, 0.0)) if mimic is not None else None
-        ),
+        mimic=((str(mimic.joint), num(mimic.multiplier, 1.0), num(mimic.offset, 0.0)) if mimic is not None else None),
     )
 
 
@@ -614,7 +612,10 @@ def with_point_mass(tree: TreeModel, link: str, mass: float) -> TreeModel:
         )
     b = fr.body
     m, c, i = _merged(
-        [(float(tree.mass[b]), tree.com[b], tree.inertia[b]), (float(mass), np.asarray(fr.translation), np.zeros((3, 3)))]
+        [
+            (float(tree.mass[b]), tree.com[b], tree.inertia[b]),
+            (float(mass), np.asarray(fr.translation), np.zeros((3, 3))),
+        ]
     )
     new_mass, new_com, new_inertia = tree.mass.copy(), tree.com.copy(), tree.inertia.copy()
     new_mass[b], new_com[b], new_inertia[b] = m, c, i

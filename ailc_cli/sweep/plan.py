@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Collection, Sequence
+from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -140,8 +141,9 @@ def point_inputs(base_raw: dict[str, Any], values: dict[str, Any]) -> dict[str, 
     """The files a point's config reads when it is rebuilt, each with the SHA-256 of its bytes.
 
     A robot file (``plant.from``) named by a variant, ``set`` or the grid,
-    and a ``table`` reference's file: the manifest keeps the base config's
-    own robot file inline, but these are read again on every resume, so
+    a URDF plant's file (``plant.path``, the base's too) and a ``table``
+    reference's file: the manifest keeps the base config's own robot file
+    inline, but these are read again on every resume, so
     the manifest records what they held (``points[].inputs``) and a resume
     can tell an edited file from an ailc that hashes differently.
     An unreadable file's digest is ``"unreadable"``.
@@ -152,6 +154,10 @@ def point_inputs(base_raw: dict[str, Any], values: dict[str, Any]) -> dict[str, 
     plant, ref = data.get("plant"), data.get("reference")
     if isinstance(plant, dict) and isinstance(plant.get("from"), str):
         files.append(plant["from"])
+        with suppress(ConfigError):  # the robot file's own plant.path (a URDF); an unreadable one is listed above
+            plant = loader.resolve_references(data, Path.cwd()).get("plant")
+    if isinstance(plant, dict) and isinstance(plant.get("path"), str):  # a URDF plant's file (issue 19)
+        files.append(plant["path"])
     if isinstance(ref, dict) and ref.get("kind") == "table" and isinstance(ref.get("path"), str):
         files.append(ref["path"])
     return {name: file_digest(name) for name in files}

@@ -55,7 +55,7 @@ from .summary_columns import column_clash
 
 SEED_KEY = "initial_conditions.random.seed"
 #: Config keys whose value names a file: relative to the sweep file in ``set``, ``grid``, ``zip`` and variants.
-PATH_KEYS = ("reference.path", "plant.from")
+PATH_KEYS = ("reference.path", "plant.from", "plant.path")
 
 
 class SweepError(AilcUserError):
@@ -379,7 +379,7 @@ def spec_from_dict(data: dict[str, Any], source: str, relative_to: Path | None =
 
     ``base``, ``output`` and the file names of :data:`PATH_KEYS` in ``set``,
     ``grid``, ``zip`` and the variants (a table reference's ``path``, a
-    robot file's ``plant.from``) are read relative to ``relative_to``.
+    robot file's ``plant.from``, a URDF plant's ``plant.path``) are read relative to ``relative_to``.
     """
     try:
         spec = SweepSpec.model_validate(data)
