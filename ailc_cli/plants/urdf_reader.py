@@ -470,6 +470,12 @@ def resolve_locked(robot: URDFRobot, locked: Mapping[str, float]) -> dict[str, f
             f"hold one of them fixed, e.g. plant.locked: {{{target}: 0.0}} (the mimic then follows it), or "
             "remove the <mimic> to let both move independently.",
         )
+    if all(j.name in out for j in robot.joints.values() if j.moves):
+        raise URDFError(
+            f"no joint of '{Path(robot.path).name}' moves: "
+            + ("every moving joint is locked (mimics included)." if out else "every joint is fixed."),
+            "leave at least one revolute, continuous or prismatic joint out of plant.locked.",
+        )
     return out
 
 
@@ -513,37 +519,32 @@ def build_tree(
     depth: dict[str, tuple[int, int]] = {robot.root: (0, 0)}  # link -> (moving joints, joints) from the root
 
     frames[robot.root] = Frame(-1, np.eye(3), np.zeros(3))
-    stack = [robot.root]
-    # depth first, children in the file's order: push them reversed
-    visit: list[str] = []
+    # depth first (preorder), a link's child joints in the file's order: each subtree is contiguous in the state
+    stack = list(reversed(robot.children[robot.root]))
     while stack:
-        link = stack.pop()
-        visit.append(link)
-        stack.extend(robot.joints[j].child for j in reversed(robot.children[link]))
-    for link in visit:
-        here = frames[link]
-        for jname in robot.children[link]:
-            jt = robot.joints[jname]
-            r = here.rotation @ jt.rotation
-            t = here.rotation @ jt.translation + here.translation
-            moving, total = depth[link]
-            if jt.moves and jname not in held:
-                order.append(jname)
-                body = len(order) - 1
-                parent.append(here.body)
-                rot.append(r)
-                trans.append(t)
-                frames[jt.child] = Frame(body, np.eye(3), np.zeros(3))
-                depth[jt.child] = (moving + 1, total + 1)
-            else:
-                if jt.moves:  # locked at its position
-                    q = held[jname]
-                    if jt.type == "prismatic":
-                        t = t + r @ (q * jt.axis)
-                    else:
-                        r = r @ axis_rotation(jt.axis, q)
-                frames[jt.child] = Frame(here.body, r, t)
-                depth[jt.child] = (moving, total + 1)
+        jname = stack.pop()
+        jt = robot.joints[jname]
+        here = frames[jt.parent]
+        r = here.rotation @ jt.rotation
+        t = here.rotation @ jt.translation + here.translation
+        moving, total = depth[jt.parent]
+        if jt.moves and jname not in held:
+            order.append(jname)
+            parent.append(here.body)
+            rot.append(r)
+            trans.append(t)
+            frames[jt.child] = Frame(len(order) - 1, np.eye(3), np.zeros(3))
+            depth[jt.child] = (moving + 1, total + 1)
+        else:
+            if jt.moves:  # locked at its position
+                q = held[jname]
+                if jt.type == "prismatic":
+                    t = t + r @ (q * jt.axis)
+                else:
+                    r = r @ axis_rotation(jt.axis, q)
+            frames[jt.child] = Frame(here.body, r, t)
+            depth[jt.child] = (moving, total + 1)
+        stack.extend(reversed(robot.children[jt.child]))
     # each link's inertial into its body's frame
     for name, lk in robot.links.items():
         fr = frames[name]
