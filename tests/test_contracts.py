@@ -22,13 +22,17 @@ from ailc_cli.plants import PLANTS
 ROOT = Path(__file__).resolve().parents[1]
 
 
+#: What a kind's block cannot default: the urdf kind names a file (issue 19); the rest take their defaults.
+REQUIRED = {"urdf": {"path": str(ROOT / "configs" / "robots" / "ur5.urdf")}}
+
+
 @pytest.mark.parametrize("kind", sorted(PLANTS))
 def test_plant_kinds_keep_the_contract(kind):
     # plants/base.py: a config block with its kind and n_joints, a flat float p,
     # and forward/inverse dynamics that are each other's inverse, writing only
     # their output (checked on random states, not by hasattr).
     k = PLANTS[kind]
-    cfg = k.config()
+    cfg = k.config(**REQUIRED.get(kind, {}))
     assert isinstance(cfg, PlantConfig) and cfg.kind == kind == k.name
     n = cfg.n_joints
     p = k.parameters(cfg)

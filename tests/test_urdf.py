@@ -478,3 +478,71 @@ def test_the_kind_is_declared():
     assert "urdf" in PLANTS
     assert PLANTS.get("urdf") is urdf_kind.KIND
     assert json.dumps(urdf_kind.URDFPlant.model_json_schema())  # the editors' schema builds
+
+
+# ---------------------------------------- through the compiled tree dynamics
+def _kernel():
+    """The tree dynamics (another change of issue 19): these tests run once it is in."""
+    return pytest.importorskip("ailc_cli.plants.tree_dynamics")
+
+
+def compare_build_with_pinocchio(plant, model: pin.Model, seed: int = 0) -> None:
+    """``build(plant)``'s numpy verbs against Pinocchio on the same file: M, G, C q', inverse and forward dynamics."""
+    from ailc_cli.plants import build
+
+    robot = build(plant)
+    names = plant.joint_names
+    order = velocity_order(model, names)
+    data = model.createData()
+    rng = np.random.default_rng(seed)
+    for _ in range(3):
+        q, v, a = rng.uniform(-1.5, 1.5, robot.n), rng.normal(size=robot.n), rng.normal(size=robot.n)
+        qp, vp, ap = to_pinocchio_q(model, names, q, v, a)
+        m_ref = _sym(pin.crba(model, data, qp))
+        cond = float(np.linalg.cond(m_ref))
+        g_ref = pin.computeGeneralizedGravity(model, data, qp)
+        _close(robot.inertia(q)[np.ix_(order, order)], m_ref, cond)
+        _close(robot.gravload(q)[order], g_ref, cond)
+        _close((robot.coriolis(q, v) @ v)[order], pin.rnea(model, data, qp, vp, np.zeros(model.nv)) - g_ref, cond)
+        _close(robot.rne(q, v, a)[order], pin.rnea(model, data, qp, vp, ap), cond)
+        _close(robot.accel(q, v, a)[order], pin.aba(model, data, qp, vp, ap), cond)
+
+
+@pytest.mark.parametrize(("path", "locked"), [(PANDA, FINGERS), (UR5, {"wrist_2_joint": 0.4})], ids=["panda", "ur5"])
+def test_build_agrees_with_pinocchio_on_the_shipped_files(path, locked):
+    _kernel()
+    plant = load_config(data=_experiment({"kind": "urdf", "path": str(path), "locked": locked})).plant
+    compare_build_with_pinocchio(plant, pinocchio_model(path, locked))
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(robot=random_urdfs(max_links=6))
+def test_build_agrees_with_pinocchio_on_random_urdf_files(robot, tmp_path):
+    _kernel()
+    path = tmp_path / "random.urdf"
+    path.write_text(robot.text)
+    plant = load_config(data=_experiment({"kind": "urdf", "path": str(path), "locked": robot.locked})).plant
+    compare_build_with_pinocchio(plant, pinocchio_model(path, robot.pinocchio_locked))
+
+
+def test_a_tiny_run_with_a_payload_on_the_ur5():
+    """The payload scenario through the engine: iteration 2 carries 2 kg at tool0, which its tracking shows."""
+    _kernel()
+    from ailc_cli.experiment import simulate_experiment
+
+    plant = {
+        "kind": "urdf",
+        "path": str(UR5),
+        "payload_link": "tool0",
+        "friction": {"viscous": "from_urdf"},
+        "payload": {"mass": 2.0, "from_iteration": 2},
+    }
+    data = _experiment(plant, controller={"kind": "pd", "Kp": 400.0, "Kd": 40.0, "tau_d": 0.002})
+    data["simulation"].update(T=0.02, t_settle=0.01, record_dt=0.001, dt=1e-4, iterations=2)
+    data["initial_conditions"] = {"positions": [[0.0, -1.0, 1.0, 0.0, 0.5, 0.0]]}
+    data["reference"] = {"amplitude": 0.1, "offset": [0.0, -1.0, 1.0, 0.0, 0.5, 0.0]}
+    cfg = load_config(data=data)
+    out = simulate_experiment(cfg)
+    assert out.status == "complete" and len(out.iterations) == 2
+    first, second = (it.metrics["sup_abs_e"] for it in out.iterations)
+    assert np.all(np.isfinite(first)) and not np.allclose(first, second)  # the payload changed the motion

@@ -40,7 +40,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, PositiveFloat, PrivateAttr, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    BeforeValidator,
+    Field,
+    PositiveFloat,
+    PrivateAttr,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from ..config.schema import PlantConfig
 from ..errors import ConfigIssue
@@ -69,6 +77,12 @@ Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 FROM_URDF = "from_urdf"
 #: ``cond(M)`` above this at the reference's first point is a singular inertia matrix (refused).
 SINGULAR_CONDITION = 1e12
+
+
+def _none_word(value: Any) -> Any:
+    """The word ``none`` (YAML's and ``--set``'s) for ``None``: no torque limit."""
+    return None if isinstance(value, str) and value.strip().lower() == "none" else value
+
 
 _TREES: dict[tuple[str, str, tuple[tuple[str, float], ...], tuple[float, ...]], tuple[TreeModel, TreeInfo]] = {}
 
@@ -113,10 +127,13 @@ class URDFPlant(PlantConfig):
         description="where plant.payload's point mass sits (the link frame's origin); default: the last link of "
         "the longest chain (ailc validate names it)",
     )
-    torque_limit: Literal["none"] | PositiveFloat | list[PositiveFloat] = Field(
-        "none",
-        description="|u_i| clipped to this in the engine, N m (or N): none, one value, one per joint, or "
-        "from_urdf (each joint's <limit effort>, resolved to numbers)",
+    # the generic plant.torque_limit (issue 19) is another change's; this kind adds the word from_urdf, resolved to
+    # numbers before validation (_from_urdf), so the field's type is the generic one
+    torque_limit: Annotated[PositiveFloat | list[PositiveFloat] | None, BeforeValidator(_none_word)] = Field(
+        None,
+        description="N m (N for a prismatic joint): clip the torque to [-limit, limit] after the law, before the "
+        "plant and its friction; none (no limit), one value for all joints, one per joint, or from_urdf (each "
+        "joint's <limit effort>, resolved to numbers)",
     )
 
     _added_mass: float = PrivateAttr(0.0)
@@ -143,7 +160,7 @@ class URDFPlant(PlantConfig):
             if wants:
                 data["friction"] = {**friction, **dict.fromkeys(wants, 0.0)}
             if torque:
-                data["torque_limit"] = "none"
+                data["torque_limit"] = None
             return data
         if wants:
             values = {"viscous": tree.damping, "coulomb": tree.friction}
