@@ -46,11 +46,12 @@ from pydantic import (
     PositiveFloat,
     PrivateAttr,
     ValidationInfo,
+    WithJsonSchema,
     field_validator,
     model_validator,
 )
 
-from ..config.schema import PlantConfig
+from ..config.schema import Friction, PlantConfig
 from ..errors import ConfigIssue
 from ..schedule import initial_positions, reference_at
 from . import tree as tree_module
@@ -83,6 +84,27 @@ def _none_word(value: Any) -> Any:
     """The word ``none`` (YAML's and ``--set``'s) for ``None``: no torque limit."""
     return None if isinstance(value, str) and value.strip().lower() == "none" else value
 
+
+_PER_JOINT_OR_WORD: dict[str, Any] = {
+    "anyOf": [{"type": "number"}, {"type": "array", "items": {"type": "number"}}, {"const": FROM_URDF}]
+}
+#: The editors' schema of ``friction`` here: the common block's, with the word from_urdf (resolved when validated).
+_FRICTION_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "viscous": {**_PER_JOINT_OR_WORD, "default": 0.0, "description": "Fv, N m s/rad, or from_urdf"},
+        "coulomb": {**_PER_JOINT_OR_WORD, "default": 0.0, "description": "Fc, N m, or from_urdf"},
+    },
+}
+_TORQUE_SCHEMA: dict[str, Any] = {
+    "anyOf": [
+        {"type": "number", "exclusiveMinimum": 0},
+        {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}},
+        {"type": "null"},
+        {"enum": ["none", FROM_URDF]},
+    ]
+}
 
 _TREES: dict[tuple[str, str, tuple[tuple[str, float], ...], tuple[float, ...]], tuple[TreeModel, TreeInfo]] = {}
 
@@ -127,9 +149,16 @@ class URDFPlant(PlantConfig):
         description="where plant.payload's point mass sits (the link frame's origin); default: the last link of "
         "the longest chain (ailc validate names it)",
     )
+    friction: Annotated[Friction, WithJsonSchema(_FRICTION_SCHEMA)] = Field(
+        default_factory=Friction,
+        description="joint friction (spec 1), off by default; viscous and coulomb may each be from_urdf "
+        "(<dynamics damping> and <dynamics friction>, resolved to numbers)",
+    )
     # the generic plant.torque_limit (issue 19) is another change's; this kind adds the word from_urdf, resolved to
     # numbers before validation (_from_urdf), so the field's type is the generic one
-    torque_limit: Annotated[PositiveFloat | list[PositiveFloat] | None, BeforeValidator(_none_word)] = Field(
+    torque_limit: Annotated[
+        PositiveFloat | list[PositiveFloat] | None, BeforeValidator(_none_word), WithJsonSchema(_TORQUE_SCHEMA)
+    ] = Field(
         None,
         description="N m (N for a prismatic joint): clip the torque to [-limit, limit] after the law, before the "
         "plant and its friction; none (no limit), one value for all joints, one per joint, or from_urdf (each "
