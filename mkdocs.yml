@@ -83,6 +83,7 @@ nav:
       - Library use: library.md
   - Guides:
       - Robots (serial_dh, robot files): robots.md
+      - URDF robots: urdf.md
       - Baselines: baselines.md
       - Scenarios: scenarios.md
       - Extending (new plant, new controller): extending.md

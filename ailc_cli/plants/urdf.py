@@ -10,7 +10,7 @@
 
 The file is read by :mod:`.urdf_reader` into a :class:`~.tree.TreeModel`
 (joint order, merging of fixed and locked joints, what is refused); the
-compiled dynamics are the tree's (:mod:`.tree_dynamics`, imported when the
+compiled dynamics are the tree's (``ailc_cli.plants.tree_dynamics``, imported when the
 engine first needs them), the same for every URDF arm: a second arm compiles
 nothing new.
 
@@ -271,12 +271,12 @@ class URDFPlant(PlantConfig):
 
 
 def parameters(plant: URDFPlant) -> np.ndarray:
-    """The tree as the flat ``p`` of :mod:`.tree_dynamics` (:func:`.tree.parameters`)."""
+    """The tree as the flat ``p`` of the tree dynamics (``ailc_cli.plants.tree.parameters``)."""
     return np.asarray(tree_module.parameters(plant.tree), dtype=np.float64)  # type: ignore[attr-defined]
 
 
 def work_size(plant: URDFPlant) -> int:
-    """Scratch of the tree dynamics for the block's joint count (:func:`.tree.work_size`)."""
+    """Scratch of the tree dynamics for the block's joint count (``ailc_cli.plants.tree.work_size``)."""
     return int(tree_module.work_size(plant.n_joints))  # type: ignore[attr-defined]
 
 
