@@ -546,3 +546,32 @@ def test_a_tiny_run_with_a_payload_on_the_ur5():
     assert out.status == "complete" and len(out.iterations) == 2
     first, second = (it.metrics["sup_abs_e"] for it in out.iterations)
     assert np.all(np.isfinite(first)) and not np.allclose(first, second)  # the payload changed the motion
+
+
+def test_locking_the_first_panda_finger_holds_the_second_that_mimics_it():
+    plant = load_config(
+        data=_experiment({"kind": "urdf", "path": str(PANDA), "locked": {"panda_finger_joint1": 0.02}})
+    ).plant
+    assert plant.n_joints == 7
+    assert plant.info.locked == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
+    compare_with_pinocchio(plant.tree, pinocchio_model(PANDA, plant.info.locked))
+
+
+def test_the_ur5_payload_link_defaults_to_its_end_effector_link():
+    plant = load_config(data=_experiment({"kind": "urdf", "path": str(UR5)})).plant
+    assert plant.payload_at == "ee_link"  # as deep as tool0, and first in the file
+    assert plant.joint_names[0] == "shoulder_pan_joint" and plant.joint_names[-1] == "wrist_3_joint"
+
+
+def test_set_plant_path_and_a_robot_file_through_validate(tmp_path):
+    (tmp_path / "robots").mkdir()
+    shutil.copy(UR5, tmp_path / "robots" / "arm.urdf")
+    _write(tmp_path / "robots" / "arm.yaml", {"plant": {"kind": "urdf", "path": "arm.urdf"}})
+    cfg = _write(tmp_path / "exp.yaml", _experiment({"from": "robots/arm.yaml"}))
+    r = runner.invoke(app, ["validate", str(cfg)])
+    assert r.exit_code == 0 and "robot: ur5 (arm.urdf" in cli_output(r, collapse=True)
+    # --set plant.path is relative to the experiment config, as reference.path is
+    r = runner.invoke(app, ["validate", str(cfg), "--set", f"plant.path=../{tmp_path.name}/robots/arm.urdf"])
+    assert r.exit_code == 0, cli_output(r)
+    r = runner.invoke(app, ["validate", str(cfg), "--set", "plant.path=arm.urdf"])  # not beside the config
+    _refused(r, "plant.path", "does not exist")
