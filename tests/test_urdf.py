@@ -575,3 +575,12 @@ def test_set_plant_path_and_a_robot_file_through_validate(tmp_path):
     assert r.exit_code == 0, cli_output(r)
     r = runner.invoke(app, ["validate", str(cfg), "--set", "plant.path=arm.urdf"])  # not beside the config
     _refused(r, "plant.path", "does not exist")
+
+
+def test_a_file_beyond_the_size_budget_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    from ailc_cli.plants import urdf_reader
+
+    shutil.copy(UR5, tmp_path / "big.urdf")
+    monkeypatch.setattr(urdf_reader, "MAX_BYTES", 1000)
+    with pytest.raises(URDFError, match="reads at most"):
+        read_urdf(tmp_path / "big.urdf")

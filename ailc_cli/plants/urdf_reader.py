@@ -57,6 +57,8 @@ from .tree import PRISMATIC, REVOLUTE, Frame, TreeModel
 IGNORED_TAGS = ("visual", "collision", "material", "transmission", "gazebo")
 #: The xacro namespace: a file that uses it must be expanded first.
 XACRO_NAMESPACE = "http://www.ros.org/wiki/xacro"
+#: The largest URDF file read, bytes (a robot's file without meshes has a few hundred KiB).
+MAX_BYTES = 64 * 2**20
 #: Relative tolerance of the physical checks (inertia eigenvalues, triangle inequality).
 INERTIA_TOL = 1e-9
 
@@ -376,6 +378,13 @@ def read_bytes(path: str | Path) -> tuple[str, bytes]:
         resolved = p.resolve()
         if resolved.is_dir():
             raise URDFError(f"'{path}' is a folder, not a URDF file.", "give the path of a .urdf file.")
+        size = resolved.stat().st_size
+        if size > MAX_BYTES:  # read within a budget, as every YAML and table is (issue 20)
+            raise URDFError(
+                f"the URDF file '{path}' has {size / 2**20:.0f} MiB; ailc reads at most {MAX_BYTES // 2**20} MiB "
+                "(a robot's URDF without meshes has a few hundred KiB).",
+                "give the URDF itself, without embedded data; meshes stay in their own files.",
+            )
         data = resolved.read_bytes()
     except FileNotFoundError:
         raise URDFError(
