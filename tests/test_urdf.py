@@ -536,6 +536,7 @@ def test_a_tiny_run_with_a_payload_on_the_ur5():
         "payload_link": "tool0",
         "friction": {"viscous": "from_urdf"},
         "payload": {"mass": 2.0, "from_iteration": 2},
+        "torque_limit": [150.0, 150.0, 150.0, 28.0, 28.0, 5.0],  # the wrist's last joint saturates
     }
     data = _experiment(plant, controller={"kind": "pd", "Kp": 400.0, "Kd": 40.0, "tau_d": 0.002})
     data["simulation"].update(T=0.02, t_settle=0.01, record_dt=0.001, dt=1e-4, iterations=2)
@@ -546,6 +547,8 @@ def test_a_tiny_run_with_a_payload_on_the_ur5():
     assert out.status == "complete" and len(out.iterations) == 2
     first, second = (it.metrics["sup_abs_e"] for it in out.iterations)
     assert np.all(np.isfinite(first)) and not np.allclose(first, second)  # the payload changed the motion
+    for it in out.iterations:  # the engine clips to the limits (the urdf block's torque_limit is the generic one)
+        assert np.all(np.abs(it.signals["u"]) <= np.array(cfg.plant.torque_limit) + 1e-12)
 
 
 def test_locking_the_first_panda_finger_holds_the_second_that_mimics_it():
