@@ -366,6 +366,7 @@ def test_validate_does_not_import_numba(tmp_path):
         ("sdf", ["an SDF file"]),
         ("entity_bomb", ["declares XML entities", "lol"]),
         ("missing_file", ["does not exist"]),
+        ("nothing_moves", ["has no moving joint"]),
     ],
 )
 def test_clean_refusals(tmp_path, case, words):
@@ -392,6 +393,9 @@ def test_clean_refusals(tmp_path, case, words):
             '<robot name="&lol2;"><link name="base"/></robot>\n'
         ),
         "missing_file": None,
+        "nothing_moves": _robot(
+            '<link name="a"/><link name="b"/><joint name="f" type="fixed"><parent link="a"/><child link="b"/></joint>'
+        ),
     }
     r = _validate(tmp_path, texts[case])
     out = _refused(r, *words)

@@ -235,6 +235,11 @@ def _parse(data: bytes, path: str, shown: str) -> URDFRobot:
     if not links:
         raise URDFError(f"'{shown}' has no <link>.", "give a URDF file that describes a robot.")
 
+    if not any(j.moves for j in joints.values()):
+        raise URDFError(
+            f"'{shown}' has no moving joint (revolute, continuous or prismatic): nothing to simulate.",
+            "give the URDF of an arm; a fixed joint holds two links together, it does not move.",
+        )
     children: dict[str, list[str]] = {name: [] for name in links}
     parent_of: dict[str, str] = {}
     for jt in joints.values():
@@ -481,8 +486,7 @@ def resolve_locked(robot: URDFRobot, locked: Mapping[str, float]) -> dict[str, f
         )
     if all(j.name in out for j in robot.joints.values() if j.moves):
         raise URDFError(
-            f"no joint of '{Path(robot.path).name}' moves: "
-            + ("every moving joint is locked (mimics included)." if out else "every joint is fixed."),
+            f"no joint of '{Path(robot.path).name}' moves: every moving joint is locked (mimics included).",
             "leave at least one revolute, continuous or prismatic joint out of plant.locked.",
         )
     return out
