@@ -31,6 +31,7 @@ from urdf_strategies import pinocchio_model, random_urdfs, to_pinocchio_q, veloc
 
 from ailc_cli.cli import app
 from ailc_cli.config.loader import config_hash, load_config
+from ailc_cli.errors import ConfigError
 from ailc_cli.plants import urdf as urdf_kind
 from ailc_cli.plants.urdf_reader import (
     URDFError,
@@ -591,3 +592,22 @@ def test_a_file_beyond_the_size_budget_is_refused_before_it_is_read(tmp_path, mo
     monkeypatch.setattr(urdf_reader, "MAX_BYTES", 1000)
     with pytest.raises(URDFError, match="reads at most"):
         read_urdf(tmp_path / "big.urdf")
+
+
+def test_a_results_file_made_with_an_edited_urdf_is_another_experiment(tmp_path):
+    """Resume compares the stored config with today's (config_differences): the file's digest is part of it."""
+    from ailc_cli.config.loader import config_differences, config_to_yaml
+
+    shutil.copy(UR5, tmp_path / "arm.urdf")
+    exp = _write(tmp_path / "e.yaml", _experiment({"kind": "urdf", "path": "arm.urdf"}))
+    cfg = load_config(exp)
+    stored, stored_hash = config_to_yaml(cfg), config_hash(cfg)
+    assert cfg.plant.sha256 == read_urdf(tmp_path / "arm.urdf").sha256
+    assert config_differences(stored, stored_hash, load_config(exp)) == []  # the same file: the same experiment
+    assert load_config(data=yaml.safe_load(stored)).plant == cfg.plant  # the resolved config validates again
+    text = (tmp_path / "arm.urdf").read_text()
+    (tmp_path / "arm.urdf").write_text(text.replace('<mass value="3.7"/>', '<mass value="3.9"/>', 1))
+    diffs = config_differences(stored, stored_hash, load_config(exp))
+    assert any(d.startswith("plant.sha256:") for d in diffs), diffs
+    with pytest.raises(ConfigError, match="not the one this config was made with"):
+        load_config(data=yaml.safe_load(stored))

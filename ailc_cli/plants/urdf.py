@@ -135,6 +135,12 @@ class URDFPlant(PlantConfig):
         description="the URDF file, relative to the file this is written in (the robot file for plant.from, "
         "else the experiment config); xacro must be expanded first",
     )
+    sha256: str | None = Field(
+        None,
+        validate_default=True,
+        description="the SHA-256 of the file's bytes: filled in when validated (the resolved config and the results "
+        "file record it); a config that gives one is refused when the file's bytes differ",
+    )
     locked: dict[str, float] = Field(
         default_factory=dict,
         validate_default=True,
@@ -211,6 +217,21 @@ class URDFPlant(PlantConfig):
     def _readable(cls, value: str) -> str:
         read_urdf(value)  # raises URDFError (a ValueError) naming the element and the fix
         return value
+
+    @field_validator("sha256")
+    @classmethod
+    def _same_bytes(cls, value: str | None, info: ValidationInfo) -> str | None:
+        path = info.data.get("path")
+        if not isinstance(path, str):
+            return value
+        digest = read_urdf(path).sha256
+        if value is not None and value != digest:
+            raise URDFError(
+                f"the URDF file '{path}' is not the one this config was made with: its bytes hash to "
+                f"{digest[:12]}..., the config records {value[:12]}... (an edited file is another experiment).",
+                "restore the file, or remove plant.sha256 to take the file as it is now (a new experiment).",
+            )
+        return digest
 
     @field_validator("locked")
     @classmethod
