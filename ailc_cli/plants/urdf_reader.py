@@ -45,7 +45,7 @@ import dataclasses
 import hashlib
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -401,11 +401,6 @@ def read_bytes(path: str | Path) -> tuple[str, bytes]:
     return str(resolved), data
 
 
-def file_digest(path: str | Path) -> str:
-    """SHA-256 of a URDF file's bytes (what the config hash holds instead of its path)."""
-    return hashlib.sha256(read_bytes(path)[1]).hexdigest()
-
-
 def read_urdf(path: str | Path) -> URDFRobot:
     """The parsed and checked URDF file at ``path``, cached by its resolved path and the SHA-256 of its bytes.
 
@@ -438,7 +433,6 @@ class TreeInfo:
     default_payload_link: str
     triangle: tuple[str, ...] = ()  #: links whose principal moments break the triangle inequality
     massless_bodies: tuple[str, ...] = ()  #: moving joints whose body has no mass
-    mimic_notes: tuple[str, ...] = field(default_factory=tuple)
 
 
 def resolve_locked(robot: URDFRobot, locked: Mapping[str, float]) -> dict[str, float]:
