@@ -611,3 +611,14 @@ def test_a_results_file_made_with_an_edited_urdf_is_another_experiment(tmp_path)
     assert any(d.startswith("plant.sha256:") for d in diffs), diffs
     with pytest.raises(ConfigError, match="not the one this config was made with"):
         load_config(data=yaml.safe_load(stored))
+
+
+def test_torque_limit_from_urdf_needs_every_effort(tmp_path):
+    spin = _arm(
+        '<link name="tip"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" '
+        'iyz="0"/></inertial></link>',
+        '<joint name="spin" type="continuous"><parent link="l1"/><child link="tip"/><origin xyz="0.2 0 0"/></joint>',
+    )
+    _refused(_validate(tmp_path, spin, plant={"torque_limit": "from_urdf"}), "'spin'", "state no positive")
+    ok = cli_output(_validate(tmp_path, spin, plant={"torque_limit": [10.0, 2.0]}), collapse=True)
+    assert "runnable" in ok and "spin: continuous, axis [1, 0, 0], no position limits" in ok
