@@ -622,3 +622,23 @@ def test_torque_limit_from_urdf_needs_every_effort(tmp_path):
     _refused(_validate(tmp_path, spin, plant={"torque_limit": "from_urdf"}), "'spin'", "state no positive")
     ok = cli_output(_validate(tmp_path, spin, plant={"torque_limit": [10.0, 2.0]}), collapse=True)
     assert "runnable" in ok and "spin: continuous, axis [1, 0, 0], no position limits" in ok
+
+
+def test_an_edited_urdf_stops_a_sweep_resume_naming_the_file(tmp_path):
+    """The sweep records the URDF (points[].inputs) and its bytes enter every point's hash."""
+    from ailc_cli.sweep import load_manifest, prepare_sweep
+    from ailc_cli.sweep.spec import SweepError, load_sweep_file
+
+    shutil.copy(UR5, tmp_path / "arm.urdf")
+    _write(tmp_path / "base.yaml", _experiment({"kind": "urdf", "path": "arm.urdf"}))
+    sweep = _write(tmp_path / "sweep.yaml", {"base": "base.yaml", "grid": {"controller.lam": [5.0, 10.0]}})
+    out = tmp_path / "out"
+    out.mkdir()
+    prepared = prepare_sweep(load_sweep_file(sweep), out)
+    prepared.manifest.save(out)
+    entries = load_manifest(out).points
+    assert len(entries) == 2 and all(set(e["inputs"]) == {str(tmp_path / "arm.urdf")} for e in entries)
+    text = (tmp_path / "arm.urdf").read_text()
+    (tmp_path / "arm.urdf").write_text(text.replace('<mass value="3.7"/>', '<mass value="3.9"/>', 1))
+    with pytest.raises(SweepError, match=r"arm\.urdf' changed since"):
+        prepare_sweep(None, out)
