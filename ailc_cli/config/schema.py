@@ -155,7 +155,7 @@ class Payload(Strict):
     """A point mass at the tip of the last link (B4), unknown to the controller; off when ``mass`` is 0.
 
     The tip is the origin of the last DH frame (for ``two_link_planar`` the
-    end of link 2; for ``urdf``, the origin of ``plant.payload_link``). ``mode: step`` applies ``mass`` from iteration
+    end of link 2). ``mode: step`` applies ``mass`` from iteration
     ``from_iteration`` on; ``mode: drift`` grows it linearly,
     ``mass (j - 1) / (J - 1)`` for iteration ``j`` of ``J``.
     """

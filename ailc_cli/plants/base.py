@@ -38,8 +38,7 @@ Two optional config transforms serve the scenarios of spec B4 and B3
 (a kind without them refuses those scenarios with a clear error):
 
 - ``with_payload(cfg, mass) -> cfg``: the same arm with a point mass (kg) at
-  the tip of its last link (the origin of the last DH frame; a URDF arm's
-  payload link);
+  the tip of its last link (the origin of the last DH frame);
 - ``scale_inertia(cfg, factor) -> cfg``: every mass, inertia and motor
   inertia scaled by ``factor`` (the model error of computed torque).
 
