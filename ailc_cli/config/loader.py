@@ -302,6 +302,9 @@ ADDED_OPTIONS: dict[str, Any] = {
     "plant.payload": {"mass": 0.0, "mode": "step", "from_iteration": 1},
     "plant.disturbance.t0": 0.0,
     "plant.disturbance.spread": 0.2,
+    # serial_dh's modified convention and tool (issue 19): standard DH and no tool, as before them
+    "plant.convention": "standard",
+    "plant.tool": None,
 }
 
 _HASH_EXCLUDED = {"output", "name"}

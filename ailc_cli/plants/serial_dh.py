@@ -1,15 +1,22 @@
-"""Any serial chain of revolute joints from a standard Denavit-Hartenberg table (spec 1; issue "Open the engine").
+"""Any serial chain of revolute joints from a standard or modified DH table (spec 1; issues "Open the engine", 19).
 
 The parameters and their meanings are robotics-toolbox-python's
-(``roboticstoolbox.RevoluteDH``), so that a toolbox robot can be pasted in
-(``docs/robots.md``): per link ``a``, ``alpha``, ``d``, ``offset``, ``m``,
-``r`` (centre of mass in the link frame), ``I`` (inertia about the centre of
-mass, axes of the link frame), ``Jm`` (motor inertia) and ``G`` (gear ratio,
-``G^2 Jm`` is added to the diagonal of the inertia matrix); ``gravity`` is a
-vector in the base frame. Link ``j``'s frame is at the far end of the link:
-``A_j = Rz(q_j + offset_j) Tz(d_j) Tx(a_j) Rx(alpha_j)``, joint ``j`` turns
-about ``z_{j-1}``. Friction is joint-side (``plant.friction``, applied by the
-engine); the toolbox's motor-side ``B`` and ``Tc`` are not used.
+(``roboticstoolbox.RevoluteDH``, and ``RevoluteMDH`` with ``convention:
+modified``), so that a toolbox robot can be pasted in (``docs/robots.md``):
+per link ``a``, ``alpha``, ``d``, ``offset``, ``m``, ``r`` (centre of mass in
+the link frame), ``I`` (inertia about the centre of mass, axes of the link
+frame), ``Jm`` (motor inertia) and ``G`` (gear ratio, ``G^2 Jm`` is added to
+the diagonal of the inertia matrix); ``gravity`` is a vector in the base
+frame. With ``convention: standard`` (the default) link ``j``'s frame is at
+the far end of the link, ``A_j = Rz(q_j + offset_j) Tz(d_j) Tx(a_j)
+Rx(alpha_j)``, and joint ``j`` turns about ``z_{j-1}``. With ``convention:
+modified`` (Craig's) it is on joint ``j``'s axis, ``A_j = Rx(alpha_{j-1})
+Tx(a_{j-1}) Rz(q_j + offset_j) Tz(d_j)`` (link ``j`` holds ``a_{j-1}`` and
+``alpha_{j-1}``, as ``RevoluteMDH``), and joint ``j`` turns about ``z_j``.
+An optional ``tool`` (a fixed transform after the last frame) says where
+:func:`with_payload` puts its point mass; without a payload it changes
+nothing. Friction is joint-side (``plant.friction``, applied by the engine);
+the toolbox's motor-side ``B`` and ``Tc`` are not used.
 
 Dynamics (all in the link frames, moments about the link origins):
 
@@ -34,6 +41,19 @@ a 2.5 us evaluation. Their helpers are inlined into them. The table travels in t
 then :data:`STRIDE` entries per link (:data:`LINK_FIELDS`), with the link's
 inertia already moved to the link origin (``h = m r`` and
 ``I_O = I + m (r.r 1 - r r^T)``).
+
+The kernels know one row shape, the standard one: a rotation ``Rz(theta_j)``
+followed by a fixed transform ``X_j`` (rotation ``Rx(alpha)``, origin
+``p*`` given in the new frame). A modified chain is the same product
+regrouped: ``F_1 Rz(theta_1) F_2 Rz(theta_2) ... F_n Rz(theta_n)`` with
+``F_j = Rx(alpha_{j-1}) Tx(a_{j-1}) Tz(d_j)`` is ``F_1 [Rz(theta_1) F_2]
+... [Rz(theta_n) 1]``. So :func:`parameters` writes a modified table as
+standard-shaped rows: row ``j`` has link ``j+1``'s twist and ``p* = (a, 0,
+d)`` of link ``j+1`` (none for the last row), the base transform ``F_1``
+turns the gravity (only its rotation matters to a fixed base), and link
+``j``'s centre of mass and inertia are moved from frame ``j`` into frame
+``j`` times ``F_{j+1}``. The compiled code, and so the standard path, are
+unchanged by the convention.
 """
 
 from __future__ import annotations
@@ -77,11 +97,24 @@ Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
 class Link(Strict):
-    """One revolute link of a standard DH table, robotics-toolbox-python's names and meanings, SI units."""
+    """One revolute link of a DH table, robotics-toolbox-python's names and meanings, SI units.
 
-    a: float = Field(0.0, description="link length: distance along x_j from z_{j-1} to z_j, m")
-    alpha: float = Field(0.0, description="link twist: angle about x_j from z_{j-1} to z_j, rad")
-    d: float = Field(0.0, description="link offset: distance along z_{j-1}, m")
+    ``RevoluteDH``'s with ``convention: standard``, ``RevoluteMDH``'s with
+    ``convention: modified`` (where ``a`` and ``alpha`` are Craig's
+    ``a_{j-1}`` and ``alpha_{j-1}``).
+    """
+
+    a: float = Field(
+        0.0,
+        description="link length, m: standard, along x_j from z_{j-1} to z_j; "
+        "modified (a_{j-1}), along x_{j-1} from z_{j-1} to z_j",
+    )
+    alpha: float = Field(
+        0.0,
+        description="link twist, rad: standard, about x_j from z_{j-1} to z_j; "
+        "modified (alpha_{j-1}), about x_{j-1} from z_{j-1} to z_j",
+    )
+    d: float = Field(0.0, description="link offset, m: standard, along z_{j-1}; modified, along z_j")
     offset: float = Field(0.0, description="joint angle offset: theta_j = q_j + offset, rad")
     m: NonNegativeFloat = Field(0.0, description="link mass, kg")
     r: Vector3 = Field(default_factory=lambda: [0.0, 0.0, 0.0], description="centre of mass in the link frame j, m")
@@ -163,8 +196,25 @@ def _paper_arm() -> list[Link]:
     ]
 
 
+class Tool(Strict):
+    """A fixed transform after the last link frame (issue 19): the tool frame, as a URDF joint origin.
+
+    Its origin is where :func:`with_payload` puts the payload; a point mass
+    does not depend on the orientation, which is kept so that a tool can be
+    copied from a URDF or the toolbox's ``tool`` whole.
+    """
+
+    xyz: Vector3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0], description="origin of the tool frame in the last link frame, m"
+    )
+    rpy: Vector3 = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="orientation of the tool frame, rad: R = Rz(yaw) Ry(pitch) Rx(roll), as a URDF origin",
+    )
+
+
 class SerialDH(PlantConfig):
-    """A serial chain of revolute joints from a standard DH table (``docs/robots.md``).
+    """A serial chain of revolute joints from a standard or modified DH table (``docs/robots.md``).
 
     The default table is the paper's two-link arm (spec 8), whose plane is
     the base x-y plane: the default gravity (along -z) does not act on it, as
@@ -177,6 +227,16 @@ class SerialDH(PlantConfig):
     )
     gravity: Vector3 = Field(
         default_factory=lambda: [0.0, 0.0, -9.81], description="gravitational acceleration in the base frame, m/s^2"
+    )
+    convention: Literal["standard", "modified"] = Field(
+        "standard",
+        description="standard DH (robotics-toolbox RevoluteDH: A_j = Rz(theta_j) Tz(d_j) Tx(a_j) Rx(alpha_j)) or "
+        "modified, Craig's (RevoluteMDH: A_j = Rx(alpha_{j-1}) Tx(a_{j-1}) Rz(theta_j) Tz(d_j))",
+    )
+    tool: Tool | None = Field(
+        None,
+        description="a fixed transform after the last link frame; the payload (plant.payload) sits at its origin. "
+        "Default none: the payload sits at the last frame's origin",
     )
 
     @property
@@ -203,33 +263,85 @@ class SerialDH(PlantConfig):
 
 
 def parameters(plant: SerialDH) -> np.ndarray:
-    """The table as the flat ``p``: :data:`HEADER` entries then :data:`LINK_FIELDS` per link."""
+    """The table as the flat ``p``: :data:`HEADER` entries then :data:`LINK_FIELDS` per link.
+
+    A modified table is written as the standard-shaped rows the kernels
+    know (module docstring; issue 19). The tool does not enter: it only
+    places the payload (:func:`with_payload`).
+    """
     n = plant.n_joints
     p = np.zeros(HEADER + STRIDE * n)
     p[0] = n
+    if plant.convention == "modified":
+        _modified_rows(plant, p)
+        return p
     p[1:4] = plant.gravity
     for j, lk in enumerate(plant.links):
-        r = np.asarray(lk.r, dtype=float)
-        i_o = lk.inertia + lk.m * (r @ r * np.eye(3) - np.outer(r, r))  # parallel axes: about the link origin
         ca, sa = np.cos(lk.alpha), np.sin(lk.alpha)
-        p[HEADER + STRIDE * j : HEADER + STRIDE * (j + 1)] = [
-            ca,
-            sa,
-            lk.offset,
-            lk.a,
-            lk.d * sa,
-            lk.d * ca,
-            lk.m,
-            *(lk.m * r),
-            i_o[0, 0],
-            i_o[1, 1],
-            i_o[2, 2],
-            i_o[0, 1],
-            i_o[1, 2],
-            i_o[0, 2],
-            lk.G**2 * lk.Jm,
-        ]
+        _row(p, j, ca, sa, lk.offset, (lk.a, lk.d * sa, lk.d * ca), lk.m, np.asarray(lk.r, dtype=float), lk.inertia)
+        p[HEADER + STRIDE * j + STRIDE - 1] = lk.G**2 * lk.Jm
     return p
+
+
+def _row(
+    p: np.ndarray,
+    j: int,
+    ca: float,
+    sa: float,
+    offset: float,
+    pstar: tuple[float, float, float],
+    m: float,
+    r: np.ndarray,
+    inertia: np.ndarray,
+) -> None:
+    """Kernel row ``j`` but its ``G2Jm``: ``Rz(q_j + offset)`` then ``Rx(alpha)`` with origin ``pstar`` (new frame).
+
+    ``r`` and ``inertia`` (about the centre of mass) are in the row's frame.
+    """
+    i_o = inertia + m * (r @ r * np.eye(3) - np.outer(r, r))  # parallel axes: about the link origin
+    p[HEADER + STRIDE * j : HEADER + STRIDE * (j + 1) - 1] = [
+        ca,
+        sa,
+        offset,
+        *pstar,
+        m,
+        *(m * r),
+        i_o[0, 0],
+        i_o[1, 1],
+        i_o[2, 2],
+        i_o[0, 1],
+        i_o[1, 2],
+        i_o[0, 2],
+    ]
+
+
+def _modified_rows(plant: SerialDH, p: np.ndarray) -> None:
+    """Craig's table as standard-shaped rows (module docstring): ``F_1`` into the gravity, ``F_{j+1}`` into row ``j``.
+
+    Kernel frame ``j`` is Craig's frame ``j`` times ``F_{j+1} = Rx(alpha_j)
+    Tx(a_j) Tz(d_{j+1})`` (link ``j+1``'s ``alpha``, ``a`` and ``d``; the
+    identity after the last link), whose rotation is ``R = Rx(alpha_j)`` and
+    origin ``t = (a_j, -sin(alpha_j) d_{j+1}, cos(alpha_j) d_{j+1})`` in
+    Craig's frame ``j``: the centre of mass becomes ``R^T (r - t)``, the
+    inertia ``R^T I R``, and the next origin, seen from the new frame, is
+    ``R^T t = (a_j, 0, d_{j+1})``.
+    """
+    links = plant.links
+    c0, s0 = np.cos(links[0].alpha), np.sin(links[0].alpha)
+    gx, gy, gz = plant.gravity
+    p[1:4] = [gx, c0 * gy + s0 * gz, c0 * gz - s0 * gy]  # Rx(alpha_0)^T g: the base frame F_1's rotation
+    for j, lk in enumerate(links):
+        if j + 1 < len(links):
+            nxt = links[j + 1]
+            alpha, a, d = nxt.alpha, nxt.a, nxt.d
+        else:
+            alpha, a, d = 0.0, 0.0, 0.0
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        rot = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]])
+        t = np.array([a, -sa * d, ca * d])
+        r = rot.T @ (np.asarray(lk.r, dtype=float) - t)
+        _row(p, j, ca, sa, lk.offset, (a, 0.0, d), lk.m, r, rot.T @ lk.inertia @ rot)
+        p[HEADER + STRIDE * j + STRIDE - 1] = lk.G**2 * lk.Jm
 
 
 def work_size(plant: SerialDH) -> int:
@@ -239,20 +351,25 @@ def work_size(plant: SerialDH) -> int:
 
 
 def with_payload(plant: SerialDH, mass: float) -> SerialDH:
-    """The chain with a point mass ``mass`` (kg) at the origin of the last DH frame (B4).
+    """The chain with a point mass ``mass`` (kg) at the tool's origin, or the last DH frame's without a tool (B4).
 
     The last link's mass, centre of mass and inertia about the new centre
-    (parallel axes), as robotics-toolbox-python's ``payload`` does.
+    (parallel axes), as robotics-toolbox-python's ``payload(mass, xyz)``
+    does with the point ``xyz`` (the tool's origin) in the last link frame.
     """
     last = plant.links[-1]
     m = last.m + mass
     r = np.asarray(last.r, dtype=float)
-    r_new = last.m * r / m
+    if plant.tool is None:
+        r_new = last.m * r / m
+        at = -r_new  # the point mass, from the new centre of mass
+    else:
+        xyz = np.asarray(plant.tool.xyz, dtype=float)
+        r_new = (last.m * r + mass * xyz) / m
+        at = xyz - r_new
     d = r - r_new
     inertia = (
-        last.inertia
-        + last.m * (d @ d * np.eye(3) - np.outer(d, d))
-        + mass * (r_new @ r_new * np.eye(3) - np.outer(r_new, r_new))
+        last.inertia + last.m * (d @ d * np.eye(3) - np.outer(d, d)) + mass * (at @ at * np.eye(3) - np.outer(at, at))
     )
     link = last.model_copy(update={"m": m, "r": [float(v) for v in r_new], "I": inertia.tolist()})
     return plant.model_copy(update={"links": [*plant.links[:-1], link]})
@@ -274,7 +391,8 @@ KIND = PlantKind(
     parameters=parameters,
     work_size=work_size,
     kernels="ailc_cli.plants.serial_dh_dynamics",
-    description="serial chain of revolute joints from a standard DH table, robotics-toolbox names (docs/robots.md)",
+    description="serial chain of revolute joints from a standard or modified DH table, robotics-toolbox names "
+    "(docs/robots.md)",
     with_payload=with_payload,
     scale_inertia=scale_inertia,
 )
