@@ -74,6 +74,16 @@ CASES: dict[str, tuple[str, list[str], str]] = {
         [*SHORT, "controller={kind: computed_torque, model_error: 0.1}", "plant.friction.viscous=0.4"],
         "B3 computed torque with a model error",
     ),
+    "puma": (
+        "configs/puma560.yaml",
+        ["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=2"],
+        "the shipped Puma 560 (serial_dh, standard DH)",
+    ),
+    "puma_payload": (
+        "configs/puma560.yaml",
+        ["simulation.T=0.5", "simulation.t_settle=0.25", "simulation.iterations=2", "plant.payload.mass=2.0"],
+        "the Puma 560 with a payload at the last frame's origin (serial_dh.with_payload, no tool)",
+    ),
     "noisy_pd_ilc": (
         "configs/pd_ilc.yaml",
         [

@@ -1,7 +1,9 @@
 """serial_dh and planar plant kinds, and the numpy verbs of every kind, against independent oracles.
 
 Oracles: robotics-toolbox-python's ``DHRobot`` built from the same table
-(B and Tc zero), the closed form of ``two_link_planar`` (spec 1), and what
+(B and Tc zero; ``RevoluteDH`` links, or ``RevoluteMDH`` for ``convention:
+modified``, and its Panda), the toolbox's Jacobian at the tool for the
+payload, the closed form of ``two_link_planar`` (spec 1), and what
 rigid-body theory guarantees: M symmetric positive definite, M' - 2C
 skew-symmetric, energy conserved without friction or input (scipy DOP853 at
 tight tolerance, potential energy from forward kinematics written here).
@@ -24,6 +26,7 @@ from ailc_cli.plants.planar import Planar
 from ailc_cli.plants.serial_dh import SerialDH
 
 rtb = pytest.importorskip("roboticstoolbox")
+SE3 = pytest.importorskip("spatialmath").SE3
 
 ROOT = Path(__file__).resolve().parents[1]
 PUMA = yaml.safe_load((ROOT / "configs" / "robots" / "puma560.yaml").read_text())["plant"]
@@ -40,7 +43,7 @@ def assert_rel(actual, expected, tol, scale=None):
     assert err <= tol, f"relative error {err:.3g} > {tol:g}"
 
 
-def random_chain(seed: int, n: int | None = None) -> SerialDH:
+def random_chain(seed: int, n: int | None = None, convention: str = "standard") -> SerialDH:
     """A random revolute chain: every DH parameter, all three forms of I, motors and a random gravity."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 8)) if n is None else n
@@ -69,13 +72,17 @@ def random_chain(seed: int, n: int | None = None) -> SerialDH:
                 G=rng.uniform(-50.0, 50.0),
             )
         )
-    return SerialDH(links=links, gravity=(9.81 * rng.normal(size=3)).tolist())
+    return SerialDH(links=links, gravity=(9.81 * rng.normal(size=3)).tolist(), convention=convention)
 
 
 def toolbox(cfg: SerialDH):
-    """The toolbox's DHRobot of the same table, its motor-side friction off."""
+    """The toolbox's DHRobot of the same table (RevoluteMDH links if modified), its motor-side friction off.
+
+    The tool, if any, is the toolbox's ``tool``: ``Trans(xyz) RPY(rpy, 'zyx')``, R = Rz(yaw) Ry(pitch) Rx(roll).
+    """
+    Link = rtb.RevoluteMDH if cfg.convention == "modified" else rtb.RevoluteDH
     links = [
-        rtb.RevoluteDH(
+        Link(
             a=lk.a,
             alpha=lk.alpha,
             d=lk.d,
@@ -90,7 +97,9 @@ def toolbox(cfg: SerialDH):
         )
         for lk in cfg.links
     ]
-    robot = rtb.DHRobot(links)
+    tool = None if cfg.tool is None else SE3.Trans(cfg.tool.xyz) * SE3.RPY(cfg.tool.rpy, order="zyx")
+    robot = rtb.DHRobot(links, tool=tool)
+    assert robot.mdh == (cfg.convention == "modified")
     robot.gravity = cfg.gravity
     return robot
 
@@ -104,9 +113,18 @@ def _compare_with_toolbox(cfg: SerialDH, seed: int, states: int = 3):
         tau = rng.uniform(-20, 20, n)
         assert_rel(ours.rne(q, qd, qdd), theirs.rne(q, qd, qdd), 1e-10)
         assert_rel(ours.inertia(q), theirs.inertia(q), 1e-10)
-        assert_rel(ours.coriolis(q, qd), theirs.coriolis(q, qd), 1e-10)
+        C = theirs.coriolis(q, qd)  # zero for one joint: then relative to M q', C's natural size
+        c_scale = max(np.abs(C).max(), np.abs(theirs.inertia(q)).max() * np.abs(qd).max())
+        assert_rel(ours.coriolis(q, qd), C, 1e-10, scale=c_scale)
         assert_rel(ours.gravload(q), theirs.gravload(q), 1e-10)
-        assert_rel(ours.accel(q, qd, tau), theirs.accel(q, qd, tau), 1e-10)
+        assert_rel(ours.accel(q, qd, tau), _toolbox_accel(theirs, q, qd, tau), 1e-10)
+
+
+def _toolbox_accel(robot, q, qd, tau):
+    """The toolbox's ``accel``; for one joint (its ``accel`` fails on a 1-d inertia) from its inertia and rne."""
+    if robot.n > 1:
+        return robot.accel(q, qd, tau)
+    return (tau - robot.rne(q, qd, 0 * q)) / robot.inertia(q).item()
 
 
 def test_puma560_matches_the_toolbox():
@@ -129,6 +147,160 @@ def test_batches_are_rows_like_the_toolbox():
     assert_rel(ours.coriolis(q, qd), theirs.coriolis(q, qd), 1e-10)
     assert_rel(ours.gravload(q), theirs.gravload(q), 1e-10)
     assert_rel(ours.accel(q, qd, qdd), theirs.accel(q, qd, qdd), 1e-10)
+
+
+# --------------------------------------- modified DH and the tool (issue 19)
+def _with_tool(cfg: SerialDH, seed: int) -> SerialDH:
+    rng = np.random.default_rng(seed)
+    tool = {"xyz": rng.uniform(-0.5, 0.5, 3).tolist(), "rpy": rng.uniform(-np.pi, np.pi, 3).tolist()}
+    return cfg.model_copy(update={"tool": serial_dh.Tool(**tool)})
+
+
+def _compare_payload_with_toolbox(cfg: SerialDH, mass: float, seed: int, states: int = 2):
+    """``with_payload`` at the tool against the toolbox's ``payload`` at the same point and its tool Jacobian.
+
+    The toolbox's ``payload(m, p)`` takes ``p`` in the last link frame (it ignores the tool), so it is given
+    the tool's origin. Independently of how the point mass is merged into the last link, ``M`` must grow by
+    ``m Jv^T Jv`` and ``G`` by ``-m Jv^T g``, ``Jv`` being the toolbox's base-frame Jacobian of the tool origin
+    (its ``jacob0`` with ``tool``).
+    """
+    ours, bare = build(serial_dh.with_payload(cfg, mass)), build(cfg)
+    theirs = toolbox(cfg)
+    n = cfg.n_joints
+    xyz = [0.0, 0.0, 0.0] if cfg.tool is None else cfg.tool.xyz
+    rng = np.random.default_rng(seed)
+    for _ in range(states):
+        q, qd, qdd = rng.uniform(-np.pi, np.pi, (3, n))
+        Jv = theirs.jacob0(q)[:3]
+        assert_rel(ours.inertia(q), bare.inertia(q) + mass * Jv.T @ Jv, 1e-10)
+        assert_rel(ours.gravload(q), bare.gravload(q) - mass * Jv.T @ np.asarray(cfg.gravity), 1e-10)
+    theirs.payload(mass, xyz)
+    for _ in range(states):
+        q, qd, qdd = rng.uniform(-np.pi, np.pi, (3, n))
+        tau = rng.uniform(-20, 20, n)
+        assert_rel(ours.rne(q, qd, qdd), theirs.rne(q, qd, qdd), 1e-10)
+        C = theirs.coriolis(q, qd)
+        c_scale = max(np.abs(C).max(), np.abs(theirs.inertia(q)).max() * np.abs(qd).max())
+        assert_rel(ours.coriolis(q, qd), C, 1e-10, scale=c_scale)
+        assert_rel(ours.accel(q, qd, tau), _toolbox_accel(theirs, q, qd, tau), 1e-10)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_random_modified_chains_match_the_toolbox(seed):
+    cfg = random_chain(seed, convention="modified")
+    _compare_with_toolbox(cfg, seed=seed + 1, states=2)
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from(["standard", "modified"]))
+def test_a_payload_sits_at_the_tool_origin(seed, convention):
+    cfg = _with_tool(random_chain(seed, convention=convention), seed + 7)
+    _compare_payload_with_toolbox(cfg, mass=float(np.random.default_rng(seed).uniform(0.5, 5.0)), seed=seed + 2)
+
+
+def test_the_tool_changes_nothing_without_a_payload_and_its_orientation_nothing_with_one():
+    for convention in ("standard", "modified"):
+        cfg = random_chain(21, n=5, convention=convention)
+        tooled = _with_tool(cfg, 3)
+        np.testing.assert_array_equal(serial_dh.parameters(tooled), serial_dh.parameters(cfg))
+        turned = tooled.model_copy(update={"tool": serial_dh.Tool(xyz=tooled.tool.xyz, rpy=[0.4, -1.0, 2.0])})
+        np.testing.assert_array_equal(
+            serial_dh.parameters(serial_dh.with_payload(turned, 2.0)),
+            serial_dh.parameters(serial_dh.with_payload(tooled, 2.0)),
+        )
+        # a tool at the last frame's origin is the payload of a chain without a tool, bit for bit
+        zero = cfg.model_copy(update={"tool": serial_dh.Tool(rpy=[0.1, 0.2, 0.3])})
+        np.testing.assert_array_equal(
+            serial_dh.parameters(serial_dh.with_payload(zero, 2.0)),
+            serial_dh.parameters(serial_dh.with_payload(cfg, 2.0)),
+        )
+
+
+def _panda_links(robot) -> list[dict]:
+    """The toolbox Panda's MDH table as serial_dh links (B, Tc and qlim left out, as docs/robots.md says)."""
+    return [
+        {
+            "a": float(L.a),
+            "alpha": float(L.alpha),
+            "d": float(L.d),
+            "offset": float(L.offset),
+            "m": float(L.m),
+            "r": [float(x) for x in L.r],
+            "I": np.asarray(L.I).tolist(),
+            "Jm": float(L.Jm),
+            "G": float(L.G),
+        }
+        for L in robot.links
+    ]
+
+
+@pytest.fixture(scope="module")
+def panda():
+    robot = rtb.models.DH.Panda()
+    assert robot.mdh and robot.n == 7
+    assert all(L.B == 0.0 and not np.any(L.Tc) for L in robot.links)  # no motor friction to leave out
+    return robot
+
+
+def test_the_toolbox_panda_with_its_tool_matches_the_toolbox(panda):
+    # its table as published there (the 0.107 m flange folded into d7) and its tool: the hand's 0.103 m,
+    # turned -pi/4 about z
+    T = np.asarray(panda.tool.A)
+    np.testing.assert_allclose(T, (SE3.Trans(0, 0, 0.103) * SE3.Rz(-np.pi / 4)).A, atol=1e-15)
+    cfg = SerialDH(
+        convention="modified",
+        links=_panda_links(panda),
+        gravity=[float(g) for g in panda.gravity],
+        tool={"xyz": T[:3, 3].tolist(), "rpy": [0.0, 0.0, -np.pi / 4]},
+    )
+    assert cfg.links[6].d == 0.107 and cfg.links[3].a == 0.0825
+    _compare_with_toolbox(cfg, seed=4)
+    np.testing.assert_allclose(toolbox(cfg).tool.A, T, atol=1e-15)  # the tool block is the toolbox's tool
+    _compare_payload_with_toolbox(cfg, mass=2.0, seed=5)
+
+
+def test_the_panda_table_with_its_flange_as_the_tool_carries_a_payload_at_the_flange(panda):
+    # Franka's own table ends at joint 7 (d7 = 0) and puts the flange 0.107 m further along z7: the same arm
+    # with link 7's centre of mass seen from frame 7, and the payload at the flange
+    links = _panda_links(panda)
+    flange = links[6]["d"]
+    links[6] = {**links[6], "d": 0.0, "r": [*links[6]["r"][:2], links[6]["r"][2] + flange]}
+    cfg = SerialDH(convention="modified", links=links, tool={"xyz": [0.0, 0.0, flange]})
+    rng = np.random.default_rng(6)
+    q, qd, qdd = rng.uniform(-2, 2, (3, 7))
+    loaded, theirs = build(serial_dh.with_payload(cfg, 1.5)), rtb.models.DH.Panda()
+    assert_rel(build(cfg).rne(q, qd, qdd), theirs.rne(q, qd, qdd), 1e-10)
+    theirs.payload(1.5, [0.0, 0.0, 0.0])  # the toolbox's frame 7 is at the flange
+    assert_rel(loaded.rne(q, qd, qdd), theirs.rne(q, qd, qdd), 1e-10)
+    assert_rel(loaded.inertia(q), theirs.inertia(q), 1e-10)
+    assert_rel(loaded.gravload(q), theirs.gravload(q), 1e-10)
+    assert_rel(loaded.accel(q, qd, qdd), theirs.accel(q, qd, qdd), 1e-10)
+
+
+def test_a_modified_chain_is_a_rigid_body_system():
+    # theory's checks, on the modified path: M symmetric positive definite, M' - 2C skew
+    cfg = random_chain(33, n=6, convention="modified")
+    robot = build(cfg)
+    rng = np.random.default_rng(1)
+    q, qd = rng.uniform(-np.pi, np.pi, (2, 6))
+    M = robot.inertia(q)
+    np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-12 * np.abs(M).max())
+    assert np.linalg.eigvalsh(M)[0] > 0
+    h = 5e-4
+    Mdot = (robot.inertia(q + h * qd) - robot.inertia(q - h * qd)) / (2 * h)
+    N = Mdot - 2 * robot.coriolis(q, qd)
+    assert np.abs(N + N.T).max() < 1e-5 * np.abs(M).max() * np.abs(qd).max()
+
+
+def test_convention_and_tool_at_their_defaults_leave_the_config_hash_alone():
+    from ailc_cli.config.loader import config_hash
+
+    raw = {"plant": dict(PUMA)}
+    explicit = {"plant": {**PUMA, "convention": "standard", "tool": None}}
+    assert config_hash(config_from_dict(raw)) == config_hash(config_from_dict(explicit))
+    for other in ({"convention": "modified"}, {"tool": {"xyz": [0.0, 0.0, 0.1]}}):
+        assert config_hash(config_from_dict({"plant": {**PUMA, **other}})) != config_hash(config_from_dict(raw))
 
 
 def test_six_value_inertia_uses_the_toolbox_order():
@@ -333,6 +505,15 @@ def test_bad_links_get_clear_errors(link, words):
     message = _plant_error({"kind": "serial_dh", "links": [{"a": 1.0, "m": 1.0}, link]})
     for w in words:
         assert w in message, message
+
+
+def test_bad_conventions_and_tools_get_clear_errors():
+    message = _plant_error({"kind": "serial_dh", "convention": "craig"})
+    assert "plant.convention" in message and "standard" in message and "modified" in message, message
+    message = _plant_error({"kind": "serial_dh", "tool": {"xyz": [0.0, 0.1]}})
+    assert "plant.tool.xyz" in message, message
+    message = _plant_error({"kind": "serial_dh", "tool": {"xyz": [0.0, 0.0, 0.1], "quat": [1, 0, 0, 0]}})
+    assert "quat" in message and "unknown key" in message, message
 
 
 def test_a_joint_that_moves_nothing_is_refused():
