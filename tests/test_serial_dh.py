@@ -24,6 +24,7 @@ from ailc_cli.errors import AilcUserError, ConfigError
 from ailc_cli.plants import PLANTS, build, serial_dh, two_link, two_link_dynamics
 from ailc_cli.plants.planar import Planar
 from ailc_cli.plants.serial_dh import SerialDH
+from ailc_cli.scenarios import trial
 
 rtb = pytest.importorskip("roboticstoolbox")
 SE3 = pytest.importorskip("spatialmath").SE3
@@ -260,22 +261,45 @@ def test_the_toolbox_panda_with_its_tool_matches_the_toolbox(panda):
     _compare_payload_with_toolbox(cfg, mass=2.0, seed=5)
 
 
-def test_the_panda_table_with_its_flange_as_the_tool_carries_a_payload_at_the_flange(panda):
-    # Franka's own table ends at joint 7 (d7 = 0) and puts the flange 0.107 m further along z7: the same arm
-    # with link 7's centre of mass seen from frame 7, and the payload at the flange
-    links = _panda_links(panda)
-    flange = links[6]["d"]
-    links[6] = {**links[6], "d": 0.0, "r": [*links[6]["r"][:2], links[6]["r"][2] + flange]}
-    cfg = SerialDH(convention="modified", links=links, tool={"xyz": [0.0, 0.0, flange]})
+def _docs_panda() -> dict:
+    """The Panda block of docs/robots.md ("Example: the Franka Panda in modified DH")."""
+    text = (ROOT / "docs" / "robots.md").read_text()
+    section = text[text.index("### Example: the Franka Panda in modified DH") :]
+    block = section[section.index("```yaml\n") + len("```yaml\n") : section.index("```\n", section.index("```yaml"))]
+    return yaml.safe_load(block)["plant"]
+
+
+def test_the_docs_panda_is_the_toolbox_panda_with_its_flange_as_the_tool(panda):
+    # Franka's own table ends on joint 7's axis (d7 = 0) with the flange 0.107 m further along z7; the toolbox
+    # folds the flange into d7. The docs' block: the toolbox's values, d7 = 0, link 7's centre of mass seen
+    # from frame 7, and the flange as the tool, so that the payload sits at the flange
+    data = _docs_panda()
+    cfg = SerialDH.model_validate(data)
+    assert cfg.convention == "modified" and cfg.tool.xyz == [0.0, 0.0, 0.107]
+    expected = _panda_links(panda)
+    flange = expected[6]["d"]
+    assert flange == 0.107
+    expected[6] = {**expected[6], "d": 0.0, "r": [*expected[6]["r"][:2], expected[6]["r"][2] + flange]}
+    for ours, theirs in zip(cfg.links, expected, strict=True):
+        for key, value in theirs.items():
+            actual = ours.inertia if key == "I" else getattr(ours, key)  # I: the 3x3, whatever form was written
+            np.testing.assert_allclose(actual, value, rtol=1e-12, atol=1e-15, err_msg=key)
     rng = np.random.default_rng(6)
     q, qd, qdd = rng.uniform(-2, 2, (3, 7))
-    loaded, theirs = build(serial_dh.with_payload(cfg, 1.5)), rtb.models.DH.Panda()
+    theirs = rtb.models.DH.Panda()
     assert_rel(build(cfg).rne(q, qd, qdd), theirs.rne(q, qd, qdd), 1e-10)
+    assert_rel(build(cfg).inertia(q), theirs.inertia(q), 1e-10)
+    loaded = build(serial_dh.with_payload(cfg, 1.5))
     theirs.payload(1.5, [0.0, 0.0, 0.0])  # the toolbox's frame 7 is at the flange
     assert_rel(loaded.rne(q, qd, qdd), theirs.rne(q, qd, qdd), 1e-10)
     assert_rel(loaded.inertia(q), theirs.inertia(q), 1e-10)
     assert_rel(loaded.gravload(q), theirs.gravload(q), 1e-10)
     assert_rel(loaded.accel(q, qd, qdd), theirs.accel(q, qd, qdd), 1e-10)
+    # and through a whole config, the payload scenario's way: plant.payload on the docs' block
+    exp = config_from_dict({"plant": {**data, "payload": {"mass": 1.5}}})
+    np.testing.assert_array_equal(
+        trial.plant_parameters(exp, 1), serial_dh.parameters(serial_dh.with_payload(cfg, 1.5))
+    )
 
 
 def test_a_modified_chain_is_a_rigid_body_system():

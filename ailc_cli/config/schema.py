@@ -154,10 +154,11 @@ class Disturbance(Strict):
 class Payload(Strict):
     """A point mass at the tip of the last link (B4), unknown to the controller; off when ``mass`` is 0.
 
-    The tip is the origin of the last DH frame (for ``two_link_planar`` the
-    end of link 2). ``mode: step`` applies ``mass`` from iteration
-    ``from_iteration`` on; ``mode: drift`` grows it linearly,
-    ``mass (j - 1) / (J - 1)`` for iteration ``j`` of ``J``.
+    The tip is the origin of the last DH frame, or of ``serial_dh``'s
+    ``tool`` when it has one (for ``two_link_planar`` the end of link 2).
+    ``mode: step`` applies ``mass`` from iteration ``from_iteration`` on;
+    ``mode: drift`` grows it linearly, ``mass (j - 1) / (J - 1)`` for
+    iteration ``j`` of ``J``.
     """
 
     mass: NonNegativeFloat = Field(0.0, description="kg")

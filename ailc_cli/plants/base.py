@@ -38,7 +38,8 @@ Two optional config transforms serve the scenarios of spec B4 and B3
 (a kind without them refuses those scenarios with a clear error):
 
 - ``with_payload(cfg, mass) -> cfg``: the same arm with a point mass (kg) at
-  the tip of its last link (the origin of the last DH frame);
+  the tip of its last link (the origin of the last DH frame, or of
+  ``serial_dh``'s ``tool`` when it has one);
 - ``scale_inertia(cfg, factor) -> cfg``: every mass, inertia and motor
   inertia scaled by ``factor`` (the model error of computed torque).
 
