@@ -45,12 +45,15 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = {  # overrides, and the two horizons (s) whose difference is counted
+CASES = {  # overrides, and the two horizons (s) whose difference is counted; the config is configs/paper.yaml
     "paper": (["simulation.t_settle=0.1"], 0.25, 1.25),
     "grid": (["controller.fnn.rules=grid", "simulation.t_settle=0.02"], 0.05, 0.25),
+    "puma": (["simulation.t_settle=0.005"], 0.01, 0.05),
 }
+#: Cases run on another config than configs/paper.yaml.
+CONFIGS = {"puma": "configs/puma560.yaml"}
 
-#: One iteration of the case in the tree on ``sys.path`` (argv: case overrides as one string, T).
+#: One iteration of the case in the tree on ``sys.path`` (argv: case overrides as one string, T, tree, config).
 TRIAL = """
 import importlib, os, sys
 import ailc_cli
@@ -63,7 +66,7 @@ if hasattr(loop, "CHUNK_WALL_SECONDS"):
     loop.CHUNK_WALL_SECONDS = 1e9
 from ailc_cli.config.loader import load_config
 sets = [s for s in sys.argv[1].split(";") if s]
-cfg = load_config("configs/paper.yaml", sets + [f"simulation.T={sys.argv[2]}", "simulation.iterations=1"])
+cfg = load_config(sys.argv[4], sets + [f"simulation.T={sys.argv[2]}", "simulation.iterations=1"])
 for r in loop.iterate(cfg):
     print(round(cfg.simulation.T / cfg.simulation.dt))
 """
@@ -76,9 +79,9 @@ def host_cpu() -> dict[str, str]:
     return {"NUMBA_CPU_NAME": ll.get_host_cpu_name(), "NUMBA_CPU_FEATURES": ll.get_host_cpu_features().flatten()}
 
 
-def count(tree: Path, env: dict[str, str], sets: list[str], T: float, valgrind: bool) -> tuple[int, int]:
+def count(tree: Path, env: dict[str, str], sets: list[str], T: float, valgrind: bool, config: str) -> tuple[int, int]:
     """``(instructions, RK4 steps)`` of one iteration (instructions 0 when not under valgrind)."""
-    cmd = [sys.executable, "-c", TRIAL, ";".join(sets), str(T), str(tree)]
+    cmd = [sys.executable, "-c", TRIAL, ";".join(sets), str(T), str(tree), config]
     if valgrind:
         cmd = ["valgrind", "--tool=cachegrind", "--cache-sim=no", "--cachegrind-out-file=/dev/null", *cmd]
     res = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
@@ -106,9 +109,10 @@ def per_step(tree: Path, cache: Path, case: str, cpu: dict[str, str]) -> float:
         "OMP_NUM_THREADS": "1",
         "PYTHONHASHSEED": "0",
     }
-    count(tree, env, sets, t1, valgrind=False)  # compile natively, into this tree's cache
-    i1, s1 = count(tree, env, sets, t1, valgrind=True)
-    i2, s2 = count(tree, env, sets, t2, valgrind=True)
+    config = CONFIGS.get(case, "configs/paper.yaml")
+    count(tree, env, sets, t1, valgrind=False, config=config)  # compile natively, into this tree's cache
+    i1, s1 = count(tree, env, sets, t1, valgrind=True, config=config)
+    i2, s2 = count(tree, env, sets, t2, valgrind=True, config=config)
     return (i2 - i1) / (s2 - s1)
 
 
