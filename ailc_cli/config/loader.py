@@ -362,6 +362,9 @@ ADDED_OPTIONS: dict[str, Any] = {
     "plant.disturbance.t0": 0.0,
     "plant.disturbance.spread": 0.2,
     "plant.torque_limit": None,  # torque limits (issue 19): without one the torque is the law's, as before
+    # serial_dh's modified convention and tool (issue 19): standard DH and no tool, as before them
+    "plant.convention": "standard",
+    "plant.tool": None,
 }
 
 _HASH_EXCLUDED = {"output", "name"}
