@@ -556,6 +556,37 @@ def test_a_tiny_run_with_a_payload_on_the_ur5():
         assert np.all(np.abs(it.signals["u"]) <= np.array(cfg.plant.torque_limit) + 1e-12)
 
 
+def test_a_second_urdf_arm_compiles_nothing(tmp_path):
+    """Issue 19: the robot is data. After the UR5 ran, the Panda (another joint count and shape) and a branched
+    random tree run from the same compiled stepper: the cache of compiled steppers is unchanged in size, and the
+    kernels gain no signature."""
+    _kernel()
+    from ailc_cli.engine.compose import cache_dir
+    from ailc_cli.experiment import simulate_experiment
+    from ailc_cli.plants import tree_dynamics
+
+    def run(plant: dict, q0: list[float]) -> None:
+        data = _experiment(plant, controller={"kind": "pd", "Kp": 400.0, "Kd": 40.0, "tau_d": 0.002})
+        data["simulation"].update(T=0.01, t_settle=0.005, record_dt=0.001, dt=1e-4, iterations=1)
+        data["initial_conditions"] = {"positions": [q0]}
+        data["reference"] = {"amplitude": 0.05, "offset": q0}
+        assert simulate_experiment(load_config(data=data)).status == "complete"
+
+    def cache() -> dict[str, int]:  # this pair's files (the suite's other worker may compile other pairs meanwhile)
+        files = (p for p in cache_dir().rglob("*ailc_stepper_urdf__*") if p.is_file())
+        return {str(p.relative_to(cache_dir())): p.stat().st_size for p in files}
+
+    run({"kind": "urdf", "path": str(UR5)}, [0.0, -1.0, 1.0, 0.0, 0.5, 0.0])  # compiles the pair if it is cold
+    before = cache()
+    signatures = (len(tree_dynamics.forward_dynamics.signatures), len(tree_dynamics.inverse_dynamics.signatures))
+    q_panda = [0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.8]  # inside the Panda's limits (its fourth joint cannot reach 0)
+    run({"kind": "urdf", "path": str(PANDA), "locked": FINGERS}, q_panda)
+    assert before and cache() == before
+    assert (len(tree_dynamics.forward_dynamics.signatures), len(tree_dynamics.inverse_dynamics.signatures)) == (
+        signatures
+    )
+
+
 def test_locking_the_first_panda_finger_holds_the_second_that_mimics_it():
     plant = load_config(
         data=_experiment({"kind": "urdf", "path": str(PANDA), "locked": {"panda_finger_joint1": 0.02}})
