@@ -37,14 +37,16 @@ compiled the Newton-Euler pass twice. The small vector helpers are
 :data:`~ailc_cli.jit.stage_block` (inlined); making them out-of-line too
 saved 3 s more of compiling and cost 7 % per call.
 
-Measured on the Panda (7 joints, fingers locked; ``benchmarks/bench_dynamics.py
---tree``, in one run on the loaded VM): forward dynamics in a compiled loop
-4.6 us against 12.6 us for ``pin.aba`` called from Python (0.36x; the
-issue's target is 0.5x); the articulated-body algorithm over the same
-parent array and ``p`` with 6x6 spatial algebra, compiled the same way (in
-the benchmark), 13.6 us, 3.0x slower, as for serial_dh: at seven joints the
-O(n^2) inertia and the sparse O(n^3) factorisation cost less than the 6x6
-products. Layout of ``p``: :data:`~.tree.HEADER`,
+Measured on the Panda (7 joints, fingers locked; ``benchmarks/bench_dynamics.py``
+section 4, two runs on the VM under a load of about 10; ratios within a run):
+forward dynamics in a compiled loop 3.3 us against 8.4 us for ``pin.aba``
+called from Python (0.39x, and 0.36x in the other run; the issue's target is
+0.5x); the articulated-body algorithm over the same parent array and ``p``
+with 6x6 spatial algebra, compiled the same way (kept in the benchmark),
+2.5-3.0x slower, as for serial_dh: at seven joints the O(n^2) inertia and
+the sparse factorisation cost less than the 6x6 products. First use in a
+fresh process: 14 s of CPU to compile ``forward_dynamics``, 5 s more for
+``inverse_dynamics``. Layout of ``p``: :data:`~.tree.HEADER`,
 :data:`~.tree.BODY_FIELDS`; of ``work``: :data:`~.tree.WORK_STRIDE` per body
 (frame 9 + 3, velocity 6, acceleration 6, force 6, composite inertia 10),
 then ``M`` (n x n, the lower triangle's ancestor entries are the ones used) and the bias (n).
