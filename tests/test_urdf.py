@@ -625,6 +625,20 @@ def test_a_file_beyond_the_size_budget_is_refused_before_it_is_read(tmp_path, mo
         read_urdf(tmp_path / "big.urdf")
 
 
+def test_a_file_of_more_links_than_the_limit_is_refused_before_urdf_parser_py_reads_it(tmp_path):
+    """Issue 20: a URDF of many links costs urdf_parser_py seconds per thousand; the count is taken on lxml's tree."""
+    from ailc_cli.plants import urdf_reader
+
+    n = urdf_reader.MAX_LINKS + 1
+    links = "".join(f'<link name="l{i}"/>' for i in range(n))
+    joints = "".join(
+        f'<joint name="j{i}" type="fixed"><parent link="l{i - 1}"/><child link="l{i}"/></joint>' for i in range(1, n)
+    )
+    (tmp_path / "many.urdf").write_text(f'<robot name="many">{links}{joints}</robot>')
+    with pytest.raises(URDFError, match=f"{n} links .* at most {urdf_reader.MAX_LINKS}"):
+        read_urdf(tmp_path / "many.urdf")
+
+
 def test_a_results_file_made_with_an_edited_urdf_is_another_experiment(tmp_path):
     """Resume compares the stored config with today's (config_differences): the file's digest is part of it."""
     from ailc_cli.config.loader import config_differences, config_to_yaml

@@ -59,6 +59,9 @@ IGNORED_TAGS = ("visual", "collision", "material", "transmission", "gazebo")
 XACRO_NAMESPACE = "http://www.ros.org/wiki/xacro"
 #: The largest URDF file read, bytes (a robot's file without meshes has a few hundred KiB).
 MAX_BYTES = 64 * 2**20
+#: The most links (and so joints) a URDF may have: a dual-arm robot with hands has about 100 (issue 20). Counted
+#: on lxml's tree, before urdf_parser_py's much slower reading of each element.
+MAX_LINKS = 1000
 #: Relative tolerance of the physical checks (inertia eigenvalues, triangle inequality).
 INERTIA_TOL = 1e-9
 
@@ -201,6 +204,13 @@ def _parse(data: bytes, path: str, shown: str) -> URDFRobot:
     from urdf_parser_py import urdf as urdf_model, xml_reflection  # light, but only a URDF plant needs it
 
     root = _xml_root(data, shown)
+    counts = {tag: sum(1 for _ in root.iterchildren(tag)) for tag in ("link", "joint")}
+    if max(counts.values()) > MAX_LINKS:
+        raise URDFError(
+            f"'{shown}' has {counts['link']} links and {counts['joint']} joints; ailc reads at most {MAX_LINKS} "
+            "(a dual-arm robot with hands has about 100).",
+            "give the robot's own URDF; split a scene of many robots into one file per robot.",
+        )
     for tag in IGNORED_TAGS:
         for el in list(root.iter(tag)):
             parent = el.getparent()
