@@ -141,6 +141,10 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
         f"{oracle}",
         markup=False,
     )
+    from .config.plugins import describe
+
+    for line in describe(cfg.plugins):  # trust is explicit: loading a plugin ran its code (issue 21)
+        console.print(f"  plugin:                  {line}", markup=False)
     scen = scenario_summary(cfg)
     if scen:
         console.print(f"  scenarios (B4):          {scen}", markup=False)

@@ -109,7 +109,7 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
         return {"$schema": DRAFT, **_lone_refs(sweep)}
     plants = _kinds(PLANTS, shipped_only)
     controllers = _kinds(CONTROLLERS, shipped_only) if file_type == "experiment" else []
-    models = ([ExperimentConfig] if file_type == "experiment" else []) + plants + controllers
+    models = [ExperimentConfig, *plants, *controllers]
     keys, top = models_json_schema([(m, "validation") for m in models], ref_template="#/$defs/{model}")
     defs = top.get("$defs", {})
     ref = {m: keys[(m, "validation")] for m in models}
@@ -119,11 +119,16 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
         [PLANT_REFERENCE],
     )
     if file_type == "robot":
+        experiment = defs.pop(ref[ExperimentConfig]["$ref"].rsplit("/", 1)[-1])
         schema: dict[str, Any] = {
             "title": "ailc robot file",
             "type": "object",
-            "description": "One plant block, used by experiment configs as plant: {from: robots/FILE.yaml}.",
-            "properties": {"plant": {**plant, "anyOf": _branches(plants, ref, "two_link_planar")}},
+            "description": "One plant block, used by experiment configs as plant: {from: robots/FILE.yaml}, and "
+            "the plugins that define its kind if it is one of your own (relative to the robot file).",
+            "properties": {
+                "plant": {**plant, "anyOf": _branches(plants, ref, "two_link_planar")},
+                "plugins": experiment["properties"]["plugins"],
+            },
             "required": ["plant"],
             "additionalProperties": False,
             "$defs": defs,

@@ -14,7 +14,12 @@ only when the engine needs them. So looking every kind up (``ailc schema``,
 ``ailc validate``, a report naming a kind's metrics) imports no numba.
 
 A kind defined elsewhere (a test, a notebook, a user's file) is one
-:meth:`Registry.register` call.
+:meth:`Registry.register` call. An installed package may register kinds
+through the entry-point group :data:`ENTRY_POINT_GROUP` (``ailc.kinds``, as
+pytest plugins use ``pytest11``; issue 21): the first look-up of a name that
+no kind has loads every entry point of the group once
+(:func:`discover_entry_points`), and what they register is known from then on.
+A look-up of a known kind never reads the installed packages' metadata.
 """
 
 from __future__ import annotations
@@ -22,7 +27,11 @@ from __future__ import annotations
 import importlib
 import inspect
 from collections.abc import Iterator
+from dataclasses import dataclass, field
+from importlib import metadata
 from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
+
+from .errors import AilcUserError
 
 if TYPE_CHECKING:
     from .controllers.base import ControllerKind
@@ -57,10 +66,17 @@ class Registry(Generic[K]):
         Their order is the registry's order (declared first, then registered).
     """
 
-    def __init__(self, what: str, declared: dict[str, str]) -> None:
+    def __init__(self, what: str, declared: dict[str, str], kind_class: str = "") -> None:
         self.what = what
         self._declared = dict(declared)
         self._kinds: dict[str, K] = {}
+        #: ``"module:attribute"`` of the class of its kinds: an entry point naming a kind object is registered
+        #: in the registry whose class it is
+        self.kind_class = kind_class
+
+    def registered(self) -> dict[str, K]:
+        """The kinds registered so far, by name (a copy; declared kinds not yet loaded are not in it)."""
+        return dict(self._kinds)
 
     def register(self, kind: K, *, replace: bool = False) -> K:
         """Add ``kind`` (``replace=True`` to redefine one, e.g. in a notebook); returns it."""
@@ -88,7 +104,13 @@ class Registry(Generic[K]):
             return self._kinds[name]
         if name in self._declared:
             return self._load(name)
-        raise ValueError(f"unknown {self.what} kind {name!r}; known kinds: {', '.join(sorted(self))}")
+        if discover_entry_points() and name in self._kinds:  # an installed package's kind (entry points)
+            return self._kinds[name]
+        raise ValueError(
+            f"unknown {self.what} kind {name!r}; known kinds: {', '.join(sorted(self))} (a kind of your own: "
+            "name the Python file or module that defines it under the config's 'plugins:' key, "
+            "docs/extending.md)"
+        )
 
     def __getitem__(self, name: str) -> K:
         if name not in self:
@@ -125,6 +147,7 @@ PLANTS: Registry[PlantKind] = Registry(
         "serial_dh": "ailc_cli.plants.serial_dh:KIND",
         "planar": "ailc_cli.plants.planar:KIND",
     },
+    kind_class="ailc_cli.plants.base:PlantKind",
 )
 
 #: ``controller.kind`` -> its :class:`~ailc_cli.controllers.base.ControllerKind`
@@ -137,4 +160,111 @@ CONTROLLERS: Registry[ControllerKind] = Registry(
         "p_ilc": "ailc_cli.controllers.baselines.kind:P_ILC",
         "computed_torque": "ailc_cli.controllers.computed_torque.kind:KIND",
     },
+    kind_class="ailc_cli.controllers.base:ControllerKind",
 )
+
+REGISTRIES: tuple[Registry[Any], ...] = (PLANTS, CONTROLLERS)
+
+
+# ------------------------------------------------------------------ entry points
+#: The entry-point group through which an installed package registers kinds (issue 21).
+ENTRY_POINT_GROUP = "ailc.kinds"
+
+
+class PluginError(AilcUserError):
+    """A plugin (a file, a module or an entry point) that cannot be loaded or registers no kind (exit 2)."""
+
+
+@dataclass
+class EntryPointKinds:
+    """What one entry point of :data:`ENTRY_POINT_GROUP` registered, and the distribution it came from."""
+
+    name: str
+    value: str
+    distribution: str
+    version: str
+    kinds: list[tuple[str, str]] = field(default_factory=list)  # (registry's what, kind name)
+
+    def record(self) -> dict[str, str]:
+        """Its provenance: entry point, distribution and version (what hashes and results files record)."""
+        return {"entry_point": self.name, "distribution": self.distribution, "version": self.version}
+
+
+_DISCOVERED: list[EntryPointKinds] | None = None
+
+
+def entry_point_kinds() -> list[EntryPointKinds]:
+    """The entry points loaded so far (empty until a look-up of an unknown name loaded them)."""
+    return list(_DISCOVERED or [])
+
+
+def origin_of(what: str, name: str) -> EntryPointKinds | None:
+    """The entry point that registered kind ``name`` of registry ``what``, if one did."""
+    return next((e for e in _DISCOVERED or [] if (what, name) in e.kinds), None)
+
+
+def snapshot() -> dict[str, dict[str, Any]]:
+    """Every registry's registered kinds by name: compared before and after code runs, what it registered."""
+    return {r.what: r.registered() for r in REGISTRIES}
+
+
+def registered_since(before: dict[str, dict[str, Any]]) -> list[tuple[str, str]]:
+    """``(what, name)`` of each kind registered (or replaced) since :func:`snapshot` gave ``before``."""
+    return [
+        (r.what, name) for r in REGISTRIES for name, k in r.registered().items() if before[r.what].get(name) is not k
+    ]
+
+
+def register_object(obj: Any) -> bool:
+    """Register ``obj`` if it is a kind object (of a registry's ``kind_class``) not registered yet; whether it is one."""
+    for r in REGISTRIES:
+        module, _, attribute = r.kind_class.partition(":")
+        if module and isinstance(obj, getattr(importlib.import_module(module), attribute)):
+            if r.registered().get(obj.name) is not obj:
+                r.register(obj)
+            return True
+    return False
+
+
+def discover_entry_points() -> bool:
+    """Load every entry point of :data:`ENTRY_POINT_GROUP` once per process; ``True`` the first time.
+
+    An entry point names a module whose import registers kinds
+    (``pid = my_package.kinds``) or a kind object (``pid =
+    my_package.kinds:KIND``), which is registered here if its module did not.
+
+    Raises
+    ------
+    PluginError
+        An entry point that fails to load, or that registers no kind.
+    """
+    global _DISCOVERED
+    if _DISCOVERED is not None:
+        return False
+    _DISCOVERED = []
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        dist = getattr(ep, "dist", None)
+        found = EntryPointKinds(
+            ep.name,
+            ep.value,
+            dist.name if dist is not None else "",
+            dist.version if dist is not None else "",
+        )
+        where = f"the entry point '{ep.name} = {ep.value}' (group {ENTRY_POINT_GROUP}" + (
+            f", distribution {found.distribution} {found.version})" if dist is not None else ")"
+        )
+        before = snapshot()
+        try:
+            register_object(ep.load())
+        except Exception as exc:  # the package's own error, quoted in one line: no traceback of ailc's frames
+            raise PluginError(
+                f"Cannot load {where}: {type(exc).__name__}: {exc}. Fix: repair or uninstall that package."
+            ) from None
+        found.kinds = registered_since(before)
+        if not found.kinds:
+            raise PluginError(
+                f"{where[0].upper()}{where[1:]} registers no plant or controller kind. Fix: have the module call "
+                "register_plant or register_controller, or point the entry point at a kind object (module:KIND)."
+            )
+        _DISCOVERED.append(found)
+    return True

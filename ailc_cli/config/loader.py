@@ -21,6 +21,7 @@ from pydantic import ValidationError
 from ..errors import ConfigError, ConfigIssue, shortened
 from .diagnostics import diagnose, resolve
 from .messages import issues_from_validation
+from .plugins import hash_records, resolved_entries, with_rooted_plugins
 from .schema import DEFAULT_KINDS, ExperimentConfig, Table
 from .tables import table_digest
 
@@ -155,7 +156,13 @@ _BLOCK_ORDER = {"kind": 0, "from": 1}
 
 
 def config_from_dict(data: dict[str, Any], source: str | None = None) -> ExperimentConfig:
-    """Validate plain data into an :class:`ExperimentConfig` (no design checks)."""
+    """Validate plain data into an :class:`ExperimentConfig` (no design checks).
+
+    Its ``plugins`` are loaded first (their code runs: they register the
+    kinds the blocks name; :mod:`.plugins`).
+    """
+    if data.get("plugins"):
+        data = {**data, "plugins": resolved_entries(data["plugins"])}
     try:
         return ExperimentConfig.model_validate(data)
     except ValidationError as exc:
@@ -208,7 +215,8 @@ def load_config(
 def resolve_references(raw: dict[str, Any], base: Path, source: str | None = None) -> dict[str, Any]:
     """Replace ``plant: {from: FILE, ...}`` by the ``plant:`` block of FILE (relative to ``base``).
 
-    A ``reference: {kind: table, path: FILE}`` is made absolute, relative to ``base`` too.
+    A ``reference: {kind: table, path: FILE}`` is made absolute, relative to ``base`` too, and so are
+    the files of ``plugins:`` (with their SHA-256; a robot file's own plugins, relative to it, join them).
 
     Keys given beside ``from`` override the file's, e.g.
     ``plant: {from: robots/puma560.yaml, friction: {viscous: 0.5}}``.
@@ -219,6 +227,7 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
         if not Path(ref["path"]).is_absolute():
             raw = dict(raw)
             raw["reference"] = {**ref, "path": str((base / ref["path"]).resolve())}
+    raw = with_rooted_plugins(raw, base)
     plant = raw.get("plant")
     if not (isinstance(plant, dict) and "from" in plant):
         return raw
@@ -243,11 +252,11 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
             source,
         ) from None
     block = robot.get("plant")
-    if not isinstance(block, dict) or set(robot) - {"plant"}:
+    if not isinstance(block, dict) or set(robot) - {"plant", "plugins"}:
         raise ConfigError(
             ConfigIssue(
                 "plant.from",
-                f"'{target}' must hold exactly one 'plant:' mapping.",
+                f"'{target}' must hold exactly one 'plant:' mapping (and, if it needs them, 'plugins:').",
                 "write the robot file as plant: {kind: ..., ...}.",
             ),
             source,
@@ -256,7 +265,7 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
     for key, value in plant.items():
         if key != "from":
             merged[key] = value
-    out = dict(raw)
+    out = with_rooted_plugins(dict(raw), base, robot, target.parent)
     out["plant"] = merged
     return out
 
@@ -302,6 +311,7 @@ ADDED_OPTIONS: dict[str, Any] = {
     "plant.payload": {"mass": 0.0, "mode": "step", "from_iteration": 1},
     "plant.disturbance.t0": 0.0,
     "plant.disturbance.spread": 0.2,
+    "plugins": [],  # plugins (issue 21): a config without them runs only ailc's own kinds
 }
 
 _HASH_EXCLUDED = {"output", "name"}
@@ -336,6 +346,13 @@ def _payload(cfg: ExperimentConfig) -> dict[str, Any]:
     if isinstance(ref, dict) and isinstance(cfg.reference, Table):  # the samples, not where they were read from
         ref["sha256"] = table_digest(cfg.reference.path)
         del ref["path"]
+    # plugins: the code, not where it was read from (a file's SHA-256; a module's name and version);
+    # none: no key, as before plugins existed
+    kinds = [("plant", cfg.plant.kind), ("controller", cfg.controller.kind)]
+    records = hash_records([p.model_dump() for p in cfg.plugins], kinds)
+    payload.pop("plugins", None)
+    if records:
+        payload["plugins"] = records
     return payload
 
 

@@ -28,6 +28,7 @@ from pydantic import (
     ValidationError,
     ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -463,6 +464,42 @@ def _plain_name(value: str) -> str:
     return value
 
 
+class Plugin(Strict):
+    """A plugin: the Python file or importable module that defines kinds of the config's own (issue 21).
+
+    Written as a string (``pid.py``: a file, relative to the file that names
+    it; ``my_lab.kinds``: a module) or as this mapping. The loader fills in
+    the file's absolute path and SHA-256, or the module's version, when it
+    loads it (:mod:`ailc_cli.config.plugins`); given ones are checked.
+    Loading a plugin runs its code.
+    """
+
+    file: str | None = Field(None, description="a Python file, relative to the file that names it")
+    module: str | None = Field(None, description="an importable module (instead of file)")
+    sha256: str | None = Field(None, description="SHA-256 of the file's bytes (filled in on loading; checked if given)")
+    version: str | None = Field(None, description="the module's distribution version (filled in; checked if given)")
+
+    @model_validator(mode="after")
+    def _one_of_file_and_module(self) -> Plugin:
+        if (self.file is None) == (self.module is None):
+            raise ValueError("give a file or a module, one of the two")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _without_unset(self, handler: Any) -> dict[str, Any]:
+        return {k: v for k, v in handler(self).items() if v is not None}  # {file, sha256} or {module, version}
+
+
+def _plugin_entry(value: Any) -> Any:
+    """A string is a file (``.py``, or a path) or a module name."""
+    if isinstance(value, str):
+        return {"file": value} if value.endswith(".py") or "/" in value or "\\" in value else {"module": value}
+    return value
+
+
+PluginEntry = Annotated[Plugin, BeforeValidator(_plugin_entry, json_schema_input_type=str | Plugin)]
+
+
 class ExperimentConfig(Strict):
     """One experiment: a plant, a reference, a schedule, a controller, a simulation."""
 
@@ -495,6 +532,11 @@ class ExperimentConfig(Strict):
         default_factory=Simulation, description="horizon, step, recording, iterations (spec 9-10)"
     )
     output: Output = Field(default_factory=Output, description="where ailc run writes")
+    plugins: list[PluginEntry] = Field(
+        default_factory=list,
+        description="Python files (relative to this config's folder) or modules defining kinds of your own; "
+        "loading one runs its code (docs/extending.md)",
+    )
 
     @property
     def n_joints(self) -> int:
