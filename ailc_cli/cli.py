@@ -504,6 +504,8 @@ def export(
     from .export import export_results
 
     result = export_results(source, fmt, iteration, output, overwrite=overwrite)
+    for note in result.notes:
+        _warn(note)
     if result.status == "sweep":
         console.print(f"sweep summary ({result.message}) -> {result.output}")
         return

@@ -40,6 +40,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.util
+import json
 import os
 import re
 import sys
@@ -227,6 +228,14 @@ def _local_copy(path: str, data: bytes, sha: str) -> Path:
     raise _issue(f"cannot write a local copy of the plugin file '{shortened(path)}' on this worker.")
 
 
+def _same_bytes(path: Path, data: bytes) -> bool:
+    """Whether ``path`` holds ``data`` (then it is loaded from there: the stepper cache keys on the path too)."""
+    try:
+        return path.is_file() and path.read_bytes() == data
+    except OSError:
+        return False
+
+
 def _failed(what: str, exc: BaseException) -> PluginError:
     line = f"{type(exc).__name__}: {exc}".strip().splitlines()
     return _issue(
@@ -266,7 +275,9 @@ def _load_file(entry: dict[str, Any]) -> LoadedPlugin:
     if known is not None:
         known.activate()
         return known
-    source = Path(path) if path not in _PROVIDED else _local_copy(path, data, sha)
+    source = Path(path)
+    if path in _PROVIDED and not _same_bytes(source, data):  # a cluster worker without the coordinator's file
+        source = _local_copy(path, data, sha)
     if not source.is_file():
         raise _issue(f"no plugin file '{shortened(path)}'.", "check the path (relative to the file that names it).")
     name = _module_name(path, sha)
@@ -395,6 +406,41 @@ def describe(entries: Iterable[Any]) -> list[str]:
 def loaded() -> list[LoadedPlugin]:
     """Every plugin loaded in this process, files first."""
     return [*_FILES.values(), *_MODULES.values()]
+
+
+def load_recorded(records: Any) -> list[str]:
+    """Load the plugins a results file records (attribute ``plugins``, JSON) for a report or an export.
+
+    Only the code that made the file is run: a file whose bytes no longer
+    match the recorded SHA-256 is not loaded. Returns one warning per plugin
+    that could not be loaded (gone, changed, failing), which the command
+    prints; the file's numbers are read all the same, but its kinds' own
+    metric descriptions and headline are then unknown.
+    """
+    if isinstance(records, bytes):
+        records = records.decode()
+    if not records:
+        return []
+    try:
+        entries = json.loads(records) if isinstance(records, str) else list(records)
+    except (TypeError, ValueError):
+        return ["the results file's 'plugins' attribute is not a JSON list: its plugins were not loaded."]
+    notes = []
+    for e in entries:
+        if not isinstance(e, dict) or not (e.get("file") or e.get("module")):
+            continue  # an entry point's kind: found by name when it is looked up
+        entry = {k: e[k] for k in ENTRY_KEYS if e.get(k)}
+        try:
+            load_entry(entry)
+        except PluginError as exc:
+            what = f"plugin file '{e['file']}'" if e.get("file") else f"plugin module '{e['module']}'"
+            gone = bool(e.get("file")) and not Path(e["file"]).exists() and e["file"] not in _PROVIDED
+            why = "is gone" if gone else f"was not loaded ({str(exc).removeprefix('plugins: ')})"
+            notes.append(
+                f"the {what} this results file was made with {why}; its numbers are shown, but its kinds' own "
+                "metric descriptions and headline are unknown here."
+            )
+    return notes
 
 
 # --------------------------------------------------------- hash and provenance

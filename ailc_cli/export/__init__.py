@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..config.plugins import load_recorded
 from ..storage.reader import load_results
 from .content import read_extras
 from .csv import write_run_csv, write_sweep_csv
@@ -68,6 +69,7 @@ class Export:
     message: str = ""
     iterations: list[int] = field(default_factory=list)
     diverged: bool = False
+    notes: list[str] = field(default_factory=list)
 
 
 def export_results(
@@ -121,6 +123,7 @@ def export_results(
             )
         return _export_sweep(source, fmt, output_path(source, fmt, out, True), overwrite)
     data = load_results(source)
+    notes = load_recorded(data.attrs.get("plugins"))  # the kinds the file was made with (issue 21)
     target = output_path(source, fmt, out, False)
     J = data.iterations
     if k is not None and k > J:
@@ -145,6 +148,7 @@ def export_results(
         message=str(data.attrs.get("message", "")),
         iterations=[j + 1 for j in js],
         diverged=extras.diverged is not None,
+        notes=notes,
     )
     try:
         if fmt == "mat":

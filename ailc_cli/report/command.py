@@ -192,12 +192,15 @@ def _single(
     path: Path, output: Path | None, fmt: str, iteration: int | None, label: str | None, table_only: bool, dpi: int
 ) -> None:
     # deferred (see the module docstring): h5py, and matplotlib through .build, load when a report is made
+    from ..config.plugins import load_recorded
     from ..storage.reader import load_results
     from .build import write_report
     from .context import RunView
     from .tables import metrics_table
 
     data = load_results(path)
+    for note in load_recorded(data.attrs.get("plugins")):  # the kinds the file was made with (issue 21)
+        _warn(note)
     view = RunView(data, label)
     if table_only:
         status = view.status_line()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import json
 import platform
 import socket
 import subprocess
@@ -10,6 +11,7 @@ import sys
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 
 def ailc_version() -> str:
@@ -63,3 +65,18 @@ def environment() -> dict[str, str]:
         "host": socket.gethostname(),
         "platform": f"{sys.platform}-{platform.machine()}",
     }
+
+
+def plugin_attrs(cfg: Any) -> dict[str, str]:
+    """The results file's record of the code a config's plugins ran (issue 21); ``{}`` when it names none.
+
+    Attribute ``plugins``: a JSON list with each plugin file's path and
+    SHA-256, each plugin module's name and version, and the distribution and
+    version of a kind an installed package's entry point registered.
+    """
+    # deferred for start-up time: `ailc --version` imports this module, and the config package loads pydantic
+    from ..config.plugins import provenance
+
+    kinds = [("plant", cfg.plant.kind), ("controller", cfg.controller.kind)]
+    records = provenance([p.model_dump() for p in cfg.plugins], kinds)
+    return {"plugins": json.dumps(records)} if records else {}

@@ -31,7 +31,7 @@ from ..scenarios import scenario_summary
 from .commit import FilePair, storage_error
 from .layout import SCHEMA_VERSION, SCHEME, SIGNAL_INFO, SQUEEZED
 from .paths import check_output_path
-from .provenance import environment, utc_now
+from .provenance import environment, plugin_attrs, utc_now
 from .reader import as_text, open_results, plain_value
 
 
@@ -188,6 +188,7 @@ class ResultsWriter:
             "oracle": is_oracle(cfg),  # the controller reads the true plant state (baselines B1, B3)
             "scenarios": scenario_summary(cfg),
             **env,
+            **plugin_attrs(cfg),
         }
         f.attrs.update(attrs)
         f.create_dataset("config", data=config_to_yaml(cfg), dtype=h5py.string_dtype())

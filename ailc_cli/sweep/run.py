@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..config.plugins import shipped_files
 from ..durable import fsync_dir, fsync_file, make_dirs_durably
 from .executors.base import Executor, H
 from .lock import SweepLock, coordinator_info
@@ -86,15 +87,17 @@ def _task(
 ) -> PointTask:
     path = (sweep_dir / point.file).resolve()
     data = path.read_bytes() if resume and ships_files else None
+    config = point.cfg.model_dump(mode="json")
     return PointTask(
         point.id,
         point.sha256,
-        point.cfg.model_dump(mode="json"),
+        config,
         str(path),
         threshold,
         resume=resume,
         data=data,
         converge=converge,
+        plugin_files=shipped_files(config.get("plugins", ())) if ships_files else None,
     )
 
 

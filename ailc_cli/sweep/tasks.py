@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config.loader import config_hash, load_config
+from ..config.plugins import provide
 from ..config.schema import ExperimentConfig
 from ..convergence.levels import study_levels
 from ..convergence.study import level_state, run_study
@@ -69,6 +70,9 @@ class PointTask:
     converge : dict, optional
         ``{levels, ratio}`` of ``--converge``: the point is a convergence study
         (:func:`execute_study_point`).
+    plugin_files : dict of str to bytes, optional
+        Dask route: the bytes of the config's plugin files by the
+        coordinator's path (a cluster worker may not have them; issue 21).
     """
 
     id: str
@@ -79,6 +83,7 @@ class PointTask:
     resume: bool = False
     data: bytes | None = None
     converge: dict[str, Any] | None = None
+    plugin_files: dict[str, bytes] | None = None
 
 
 @dataclass
@@ -228,6 +233,7 @@ class DetachedPoint:
 def execute_point_detached(task: PointTask) -> DetachedPoint:
     """Run a point into a private temporary file and return its bytes (Dask route)."""
     start = time.perf_counter()
+    provide(task.plugin_files)  # the plugin files as the coordinator read them, wherever this worker runs
     with tempfile.TemporaryDirectory(prefix="ailc-point-") as tmp:
         path = Path(tmp) / f"{task.id}.h5"
         local = PointTask(
