@@ -73,6 +73,9 @@ class Registry(Generic[K]):
         #: ``"module:attribute"`` of the class of its kinds: an entry point naming a kind object is registered
         #: in the registry whose class it is
         self.kind_class = kind_class
+        #: names a plugin being loaded may register again without ``replace=True``: kinds of other plugin
+        #: files, e.g. a second copy of the same file (:mod:`ailc_cli.config.plugins` sets it while loading)
+        self.replaceable: set[str] = set()
 
     def registered(self) -> dict[str, K]:
         """The kinds registered so far, by name (a copy; declared kinds not yet loaded are not in it)."""
@@ -83,7 +86,7 @@ class Registry(Generic[K]):
         known = self._kinds.get(kind.name)
         if known is None and kind.name in self._declared and not replace:
             known = self._load(kind.name)
-        if known is not None and known is not kind and not replace:
+        if known is not None and known is not kind and not replace and kind.name not in self.replaceable:
             raise ValueError(f"{self.what} kind {kind.name!r} is already registered; pass replace=True to redefine it")
         self._kinds[kind.name] = kind
         return kind

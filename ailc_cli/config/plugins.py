@@ -169,8 +169,9 @@ def root_plugins(raw: Any, base: Path) -> list[dict[str, Any]]:
     return out
 
 
-def with_rooted_plugins(raw: dict[str, Any], base: Path, robot: dict[str, Any] | None = None,
-                        robot_base: Path | None = None) -> dict[str, Any]:
+def with_rooted_plugins(
+    raw: dict[str, Any], base: Path, robot: dict[str, Any] | None = None, robot_base: Path | None = None
+) -> dict[str, Any]:
     """``raw`` with its ``plugins`` rooted at ``base`` and a robot file's rooted at ``robot_base`` after them.
 
     ``raw`` itself is not changed; without plugins on either side it is returned as it is.
@@ -247,6 +248,9 @@ def _failed(what: str, exc: BaseException) -> PluginError:
 def _run(what: str, load: Any) -> tuple[ModuleType, tuple[tuple[str, str, Any], ...]]:
     """Run ``load()`` (which imports the plugin) and return the module and the kinds it registered."""
     before = snapshot()
+    theirs = {(w, n) for p in loaded() for w, n, _ in p.kinds}  # kinds of plugins loaded before may be redefined
+    for r in REGISTRIES:
+        r.replaceable = {n for w, n in theirs if w == r.what}
     try:
         module = load()
     except PluginError:
@@ -255,6 +259,9 @@ def _run(what: str, load: Any) -> tuple[ModuleType, tuple[tuple[str, str, Any], 
         if isinstance(exc, KeyboardInterrupt):
             raise
         raise _failed(what, exc) from None
+    finally:
+        for r in REGISTRIES:
+            r.replaceable = set()
     registries = {r.what: r for r in REGISTRIES}
     kinds = tuple((w, n, registries[w].registered()[n]) for w, n in registered_since(before))
     return module, kinds

@@ -125,6 +125,7 @@ The engine composes a kind with a plant kind into one compiled stepper
 from __future__ import annotations
 
 import importlib
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import KW_ONLY, dataclass, field
 from functools import cached_property
@@ -300,6 +301,64 @@ def always(cfg: ExperimentConfig) -> bool:
     return True
 
 
+#: The contract's functions and their parameters, as ``docs/extending.md`` shows them (a test holds the two
+#: together): the Python side, then the compiled side. :class:`ControllerKind` checks that each function a kind
+#: gives can be called so (by position; ``build`` with its keywords), so that a wrong signature is an error at
+#: registration, not a failure deep in a run.
+PYTHON_SIDE: dict[str, tuple[str, ...]] = {
+    "build": ("cfg", "base", "*", "dt", "profile_dt", "aligned", "fuse"),
+    "initial_state": ("setup", "j", "x0", "y0", "e0", "carry_prev"),
+    "initial_carry": ("setup", "n_profile"),
+    "hand_over": ("setup", "carry_profile"),
+    "carry_arrays": ("setup", "rows"),
+    "carry_from_arrays": ("setup", "arrays"),
+    "metrics": ("setup", "time", "signals", "carry_T", "x_final", "sim"),
+    "check": ("cfg", "d"),
+    "resolve": ("cfg",),
+    "uses_true_state": ("cfg",),
+    "model_parameters": ("cfg",),
+}
+COMPILED_SIDE: dict[str, tuple[str, ...]] = {
+    "rhs": ("ts", "y", "x", "CP", "CA", "CW", "dx", "u"),
+    "time_signals": ("t", "CP", "CA", "CW", "carry_prev", "ts"),
+    "record": ("k", "x", "CP", "CA", "CW", "row"),
+    "record_carry": ("x", "CP", "CA", "CW", "row"),
+    "fused_rhs": (
+        "ts", "y", "x", "CP", "CA", "CW", "dx", "u", "rk_stage", "rk_coef", "x_base", "ksum", "xs_next",
+    ),
+}  # fmt: skip
+
+
+def callable_as(f: Any, params: tuple[str, ...]) -> bool:
+    """Whether ``f`` can be called with the contract's ``params`` (positional, then keywords after ``"*"``)."""
+    f = getattr(f, "py_func", f)  # a numba dispatcher: its Python function
+    try:
+        sig = inspect.signature(f)
+    except (TypeError, ValueError):  # a builtin or a callable object without one: not checked
+        return True
+    positional = params[: params.index("*")] if "*" in params else params
+    keywords = params[len(positional) + 1 :] if "*" in params else ()
+    try:
+        sig.bind(*positional, **dict.fromkeys(keywords))
+    except TypeError:
+        return False
+    return True
+
+
+def check_signatures(name: str, functions: Mapping[str, Any], contract: Mapping[str, tuple[str, ...]]) -> None:
+    """Raise ``ValueError`` naming each function of ``functions`` that its ``contract`` cannot call."""
+    wrong = [
+        f"{k}({', '.join(contract[k])})"
+        for k, f in functions.items()
+        if f is not None and not callable_as(f, contract[k])
+    ]
+    if wrong:
+        raise ValueError(
+            f"controller kind {name!r}: {' and '.join(wrong)} is how the engine calls "
+            f"{'them' if len(wrong) > 1 else 'it'}, and the function given cannot take that (docs/extending.md)"
+        )
+
+
 #: The headline metric of a kind that names none: the settled tracking error, common to every kind (B5).
 DEFAULT_HEADLINE = "sup_abs_e_settled"
 
@@ -355,6 +414,8 @@ class ControllerKind:
                 f"controller kind {self.name!r} has no compiled rhs: pass rhs=..., or kernels='module' naming "
                 "the module that defines it"
             )
+        check_signatures(self.name, {k: getattr(self, k) for k in PYTHON_SIDE}, PYTHON_SIDE)
+        check_signatures(self.name, {k: getattr(self, k) for k in COMPILED_SIDE}, COMPILED_SIDE)
         if self.model_torque != (self.model_parameters is not None):
             raise ValueError(
                 f"controller kind {self.name!r}: model_torque and model_parameters go together (the "
@@ -369,7 +430,9 @@ class ControllerKind:
         module = importlib.import_module(self.kernels)
         if getattr(module, "rhs", None) is None:
             raise ValueError(f"controller kind {self.name!r}: its kernels module {self.kernels!r} defines no rhs")
-        return Compiled(*(getattr(module, n, None) for n in _KERNEL_NAMES))
+        compiled = Compiled(*(getattr(module, n, None) for n in _KERNEL_NAMES))
+        check_signatures(self.name, compiled._asdict(), COMPILED_SIDE)
+        return compiled
 
     @property
     def source_files(self) -> tuple[str, ...]:
