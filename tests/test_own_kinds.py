@@ -305,7 +305,7 @@ def test_a_module_plugin_is_recorded_by_name_and_version(tmp_path, monkeypatch):
         from ailc_cli.config.loader import _payload
 
         assert _payload(cfg)["plugins"] == [{"module": "lab_kinds_mod", "version": None}]
-        with pytest.raises(PluginError, match="version 9.9 "):
+        with pytest.raises(PluginError, match="resolved with version 9.9"):
             load_config(None, data={"plugins": [{"module": "lab_kinds_mod", "version": "9.9"}]}, check=False)
     finally:
         CONTROLLERS.pop("mod_pd")

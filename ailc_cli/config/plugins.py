@@ -52,7 +52,6 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from ..errors import shortened
 from ..registry import REGISTRIES, PluginError, origin_of, registered_since, snapshot
 
 #: The keys of a plugin entry (``Plugin`` in the schema).
@@ -144,7 +143,7 @@ def file_bytes(path: str) -> bytes:
         return Path(path).read_bytes()
     except OSError as exc:
         raise _issue(
-            f"cannot read the plugin file '{shortened(path)}' ({exc.strerror or exc}).",
+            f"cannot read the plugin file '{path}' ({exc.strerror or exc}).",
             "check the path (relative to the file that names it), or restore the file.",
         ) from None
 
@@ -226,7 +225,7 @@ def _local_copy(path: str, data: bytes, sha: str) -> Path:
             return target
         except OSError:
             continue
-    raise _issue(f"cannot write a local copy of the plugin file '{shortened(path)}' on this worker.")
+    raise _issue(f"cannot write a local copy of the plugin file '{path}' on this worker.")
 
 
 def _same_bytes(path: Path, data: bytes) -> bool:
@@ -273,7 +272,7 @@ def _load_file(entry: dict[str, Any]) -> LoadedPlugin:
     sha = digest(data)
     if entry.get("sha256") and entry["sha256"] != sha:
         raise _issue(
-            f"the plugin file '{shortened(path)}' has changed since this config was resolved "
+            f"the plugin file '{path}' has changed since this config was resolved "
             f"(SHA-256 {entry['sha256'][:16]} recorded, {sha[:16]} now): the results made with it came from "
             "other code.",
             "restore the file, or run the experiment afresh from its config (a new hash: nothing is reused).",
@@ -286,7 +285,7 @@ def _load_file(entry: dict[str, Any]) -> LoadedPlugin:
     if path in _PROVIDED and not _same_bytes(source, data):  # a cluster worker without the coordinator's file
         source = _local_copy(path, data, sha)
     if not source.is_file():
-        raise _issue(f"no plugin file '{shortened(path)}'.", "check the path (relative to the file that names it).")
+        raise _issue(f"no plugin file '{path}'.", "check the path (relative to the file that names it).")
     name = _module_name(path, sha)
     stale = [old for (p, _), old in _FILES.items() if p == path]  # earlier versions of this file
     for old in stale:  # the new version may register the same names
@@ -307,7 +306,7 @@ def _load_file(entry: dict[str, Any]) -> LoadedPlugin:
         return module
 
     try:
-        module, kinds = _run(f"file '{shortened(path)}'", load)
+        module, kinds = _run(f"file '{path}'", load)
     except PluginError:
         if stale:  # the last version's kinds come back: the failed edit changed nothing registered
             stale[-1].activate()
@@ -317,7 +316,7 @@ def _load_file(entry: dict[str, Any]) -> LoadedPlugin:
         if stale:
             stale[-1].activate()
         raise _issue(
-            f"the plugin file '{shortened(path)}' registers no plant or controller kind.",
+            f"the plugin file '{path}' registers no plant or controller kind.",
             "call register_controller(ControllerKind(...)) or register_plant(PlantKind(...)) in it "
             "(docs/extending.md).",
         )
