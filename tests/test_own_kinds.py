@@ -15,7 +15,9 @@ fails or registers nothing ends in exit 2 without a traceback.
 
 from __future__ import annotations
 
+import inspect
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -310,3 +312,81 @@ def test_a_module_plugin_is_recorded_by_name_and_version(tmp_path, monkeypatch):
     finally:
         CONTROLLERS.pop("mod_pd")
         sys.modules.pop("lab_kinds_mod", None)
+
+
+# ------------------------------------------------------------------ the docs
+DOCS = ROOT / "docs" / "extending.md"
+
+
+def _contract_block() -> dict[str, list[str]]:
+    """Each ``name(params) -> ...`` line of the contract's code block in docs/extending.md, by side."""
+    text = DOCS.read_text()
+    block = text.split("## The contract in full", 1)[1].split("```text\n", 1)[1].split("```", 1)[0]
+    sides: dict[str, dict[str, tuple[str, ...]]] = {}
+    side = ""
+    for line in block.splitlines():
+        if line.startswith("#"):
+            side = line.lstrip("# ").split(" (")[0]
+            continue
+        name, params = re.match(r"(\w+)\((.*?)\)", line).groups()
+        sides.setdefault(side, {})[name] = tuple(p.strip() for p in params.split(",") if p.strip())
+    return sides
+
+
+def test_the_signatures_the_docs_show_are_the_ones_the_code_checks_and_calls():
+    from ailc_cli.controllers import base
+    from ailc_cli.engine import defaults
+
+    sides = _contract_block()
+    assert sides["controller, Python side"] == base.PYTHON_SIDE
+    assert sides["controller, compiled side"] == base.COMPILED_SIDE
+    # the engine's defaults are the contract's reference implementations: their parameters, by name
+    for name, default in [
+        ("initial_state", base.leave_states_at_zero),
+        ("initial_carry", base.zero_carry),
+        ("hand_over", base.same_carry),
+        ("carry_arrays", base.carry_by_name),
+        ("carry_from_arrays", base.carry_from_names),
+        ("metrics", base.no_metrics),
+        ("check", base.no_checks),
+        ("resolve", base.as_given),
+        ("uses_true_state", base.always),
+    ]:
+        assert tuple(inspect.signature(default).parameters) == base.PYTHON_SIDE[name], name
+    for name, default in [
+        ("time_signals", defaults.no_time_signals),
+        ("record", defaults.no_record),
+        ("record_carry", defaults.no_record_carry),
+        ("fused_rhs", defaults.no_fused_rhs),
+    ]:
+        assert tuple(inspect.signature(default.py_func).parameters) == base.COMPILED_SIDE[name], name
+    # the plant's, against the contract's own docstring and a shipped kind's compiled functions
+    from ailc_cli.plants import plant_kind
+
+    two_link = plant_kind("two_link_planar")
+    plant_compiled = sides["plant, compiled side"]
+    for name in ("forward_dynamics", "inverse_dynamics"):
+        shipped = tuple(inspect.signature(getattr(two_link, name).py_func).parameters)
+        assert len(shipped) == len(plant_compiled[name]), name  # called by position: the count is the contract
+    assert set(sides["plant, Python side"]) == {"parameters", "work_size", "with_payload", "scale_inertia"}
+
+
+def test_a_kind_whose_function_cannot_take_the_contracts_arguments_is_refused():
+    from ailc_cli.controllers import ControllerKind
+    from ailc_cli.controllers.baselines.kind import PD
+
+    with pytest.raises(ValueError, match=r"hand_over\(setup, carry_profile\)"):
+        ControllerKind("bad", PD.config, PD.build, kernels=PD.kernels, hand_over=lambda carry: carry)
+    with pytest.raises(ValueError, match=r"build\(cfg, base, \*, dt"):
+        ControllerKind("bad", PD.config, lambda cfg, base: None, kernels=PD.kernels)
+
+
+def test_every_relative_link_of_the_extending_and_baselines_pages_resolves_inside_the_repository():
+    for page in (DOCS, ROOT / "docs" / "baselines.md"):
+        text = page.read_text()
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+            if re.match(r"[a-z]+://", target):
+                continue
+            path = (page.parent / target).resolve()
+            assert path.exists() and ROOT in path.parents, f"{page.name}: {target}"
+        assert "../shared" not in text
