@@ -109,7 +109,7 @@ def build_schema(file_type: str = "experiment", *, shipped_only: bool = False) -
         return {"$schema": DRAFT, **_lone_refs(sweep)}
     plants = _kinds(PLANTS, shipped_only)
     controllers = _kinds(CONTROLLERS, shipped_only) if file_type == "experiment" else []
-    models = [ExperimentConfig, *plants, *controllers]
+    models: list[type[BaseModel]] = [ExperimentConfig, *plants, *controllers]
     keys, top = models_json_schema([(m, "validation") for m in models], ref_template="#/$defs/{model}")
     defs = top.get("$defs", {})
     ref = {m: keys[(m, "validation")] for m in models}

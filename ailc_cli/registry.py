@@ -219,7 +219,7 @@ def registered_since(before: dict[str, dict[str, Any]]) -> list[tuple[str, str]]
 
 
 def register_object(obj: Any) -> bool:
-    """Register ``obj`` if it is a kind object (of a registry's ``kind_class``) not registered yet; whether it is one."""
+    """Register ``obj`` if it is a kind object (a registry's ``kind_class``) not yet registered; whether it is one."""
     for r in REGISTRIES:
         module, _, attribute = r.kind_class.partition(":")
         if module and isinstance(obj, getattr(importlib.import_module(module), attribute)):

@@ -31,8 +31,7 @@ from conftest import cli_output
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
-from ailc_cli import load_config, simulate_experiment
-from ailc_cli import registry as registry_module
+from ailc_cli import load_config, registry as registry_module, simulate_experiment
 from ailc_cli.cli import app
 from ailc_cli.config.loader import config_hash
 from ailc_cli.config.plugins import digest
@@ -248,7 +247,7 @@ def test_a_missing_plugin_file_and_an_unknown_kind_say_what_to_do(tmp_path):
     assert result.exit_code == 2 and "plugins:" in text, text
 
 
-ENTRY_KIND = '''
+ENTRY_KIND = """
 from ailc_cli.controllers import ControllerKind, register_controller
 from ailc_cli.controllers.baselines.kind import PD
 from ailc_cli.config.schema import ControllerConfig
@@ -260,7 +259,7 @@ class EpConfig(ControllerConfig):
 
 
 KIND = ControllerKind("ep_pd", EpConfig, PD.build, kernels="ailc_cli.controllers.baselines.kernel")
-'''
+"""
 
 
 def test_an_installed_packages_entry_point_registers_its_kinds(tmp_path, monkeypatch):
@@ -279,9 +278,7 @@ def test_an_installed_packages_entry_point_registers_its_kinds(tmp_path, monkeyp
         cfg = load_config(None, data=data, check=False)
         from ailc_cli.config.loader import _payload
 
-        assert {"entry_point": "ep_pd", "distribution": "ailc-ep-test", "version": "1.2.3"} in _payload(cfg)[
-            "plugins"
-        ]
+        assert {"entry_point": "ep_pd", "distribution": "ailc-ep-test", "version": "1.2.3"} in _payload(cfg)["plugins"]
         assert "plugins" not in _payload(load_config(None, data={"controller": {"kind": "pd"}}, check=False))
     finally:
         CONTROLLERS.pop("ep_pd")

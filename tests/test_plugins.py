@@ -2,9 +2,12 @@
 
 The issue's proof of the contracts (plants/base.py, controllers/base.py): a
 damped pendulum plant and a PD controller with a dirty-derivative velocity
-estimate are defined below, registered, and run by the library and the CLI
-like the shipped kinds. Nothing in ailc_cli knows them. The closed loop is
-checked against the same equations integrated by scipy's DOP853.
+estimate are defined below, registered, and run by the library like the
+shipped kinds; the CLI (in this process, through typer's runner) reports the
+results file they make. Nothing in ailc_cli knows them. The closed loop is
+checked against the same equations integrated by scipy's DOP853. A kind in a
+file of one's own, named by a config's ``plugins:`` and run by the CLI in
+processes of its own (and sweep workers), is ``tests/test_own_kinds.py``.
 
 The PD controller is the contract's smallest complete kind: a config block,
 ``build`` and one compiled ``rhs`` (and an initial state), everything else
@@ -281,6 +284,14 @@ def test_a_test_defined_kind_writes_a_results_file_and_the_cli_reads_it(tmp_path
     assert set(data.signals) == ENGINE_SIGNALS and "ephi" not in data.signals
     assert "sup_abs_e_settled" in data.metrics and "sup_abs_ephi" not in data.metrics
     np.testing.assert_array_equal(data.metrics["sup_abs_e"], summary.metrics["sup_abs_e"])
+    from typer.testing import CliRunner
+
+    from ailc_cli.cli import app
+
+    result = CliRunner().invoke(app, ["report", str(path), "--table-only"])
+    assert result.exit_code == 0, result.output
+    settled = data.metrics["sup_abs_e_settled"]  # the table shows each iteration's settled error, as the file has it
+    assert all(f"{v:.2e}" in result.output for v in settled[:, 0]), result.output
 
 
 def test_the_optional_parts_of_the_contract_time_signals_record_carry_metrics(tmp_path):
