@@ -86,6 +86,16 @@ def test_run_from_a_copy_records_the_plugin_and_report_and_export_load_it(exampl
     assert result.exit_code == 0 and "warning" not in text, text
     result, text = _invoke("export", out, "-f", "npz", "-o", tmp_path / "pid.npz")
     assert result.exit_code == 0 and "warning" not in text, text
+    # the plugin file gone: report and export still read the numbers, and say so
+    moved = tmp_path / "pid.py.away"
+    shutil.move(example / "pid.py", moved)
+    try:
+        for args in (["report", out, "--table-only"], ["export", out, "-f", "npz", "-o", tmp_path / "again.npz"]):
+            result, text = _invoke(*args)
+            assert result.exit_code == 0, text
+            assert f"warning: the plugin file '{example / 'pid.py'}' this results file was made with is gone" in text
+    finally:
+        shutil.move(moved, example / "pid.py")
 
 
 def test_pid_removes_the_error_of_a_constant_disturbance_that_pd_leaves(example):
@@ -119,6 +129,58 @@ def test_a_small_sweep_of_the_example_on_workers(example, tmp_path, executor):
         with h5py.File(f, "r") as h:
             assert h.attrs["status"] == "complete" and h.attrs["controller_kind"] == "pid"
             assert json.loads(h.attrs["plugins"])[0]["file"] == str(example / "pid.py")
+    if executor != "local":
+        return
+    # an edited plugin: the sweep's resume refuses (before anything runs), naming the file
+    original = (example / "pid.py").read_bytes()
+    try:
+        (example / "pid.py").write_bytes(original + b"# an edit: other code\n")
+        result, text = _invoke("sweep", "--resume", out)
+        assert result.exit_code == 2, text
+        assert "pid.py" in text and "changed since" in text and "Traceback" not in text
+    finally:
+        (example / "pid.py").write_bytes(original)
+
+
+def test_run_converge_loads_the_plugin_in_its_level_workers(example, tmp_path):
+    out = tmp_path / "study.h5"
+    args = ["run", example / "pid.yaml", *_sets(TINY), "-o", out, "--converge", "--levels", "3", "--workers", "2"]
+    result, text = _invoke(*args)
+    assert result.exit_code in (0, 1), text  # 1: a verdict the tiny study may give; never 2 (a config error)
+    levels = sorted(tmp_path.rglob("level-*.h5"))
+    assert len(levels) == 3, text
+    for f in levels:
+        with h5py.File(f, "r") as h:
+            assert h.attrs["status"] == "complete" and json.loads(h.attrs["plugins"])[0]["file"].endswith("pid.py")
+
+
+def test_a_worker_without_the_plugin_file_loads_the_shipped_bytes(example, tmp_path):
+    """A Dask task carries the plugin's bytes (PointTask.plugin_files): a worker without the path loads them."""
+    src = tmp_path / "only_on_the_coordinator" / "pid.py"
+    src.parent.mkdir()
+    src.write_bytes((example / "pid.py").read_bytes().replace(b'"pid"', b'"pid_shipped"'))
+    data = {"plugins": [str(src)], "controller": {"kind": "pid_shipped"}}
+    cfg = load_config(None, data=data, check=False)
+    from ailc_cli.config.plugins import shipped_files
+
+    files = shipped_files(cfg.model_dump(mode="json")["plugins"])
+    shutil.rmtree(src.parent)  # the worker's machine: no such folder
+    code = (
+        "import pickle, sys; from ailc_cli import load_config; from ailc_cli.config.loader import config_hash\n"
+        "from ailc_cli.config.plugins import provide\n"
+        "files, config, sha = pickle.load(sys.stdin.buffer)\n"
+        "try:\n    load_config(data=config, check=False)\nexcept Exception as exc:\n    print('without:', exc)\n"
+        "provide(files)\nprint('with:', config_hash(load_config(data=config, check=False)) == sha)\n"
+    )
+    import pickle
+
+    payload = pickle.dumps((files, cfg.model_dump(mode="json"), config_hash(cfg)))
+    env = {**__import__("os").environ, "AILC_CACHE_DIR": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, "-c", code], input=payload, capture_output=True, cwd=ROOT, env=env)
+    text = out.stdout.decode() + out.stderr.decode()
+    assert out.returncode == 0, text
+    assert "without: plugins: cannot read the plugin file" in text and "with: True" in text
+    assert list((tmp_path / "cache" / "plugins").rglob("pid.py")), "the shipped bytes were not written locally"
 
 
 def test_an_edited_plugin_changes_the_hash_and_a_resume_refuses(example, tmp_path):

@@ -238,10 +238,13 @@ def _same_bytes(path: Path, data: bytes) -> bool:
 
 def _failed(what: str, exc: BaseException) -> PluginError:
     line = f"{type(exc).__name__}: {exc}".strip().splitlines()
-    return _issue(
-        f"the plugin {what} failed to load: {line[0] if line else type(exc).__name__}.",
-        "correct the plugin (run it with python to see where), or remove it from plugins:.",
+    fix = (
+        "install it where ailc runs (on every worker of a Dask cluster, in the same version), or remove it "
+        "from plugins:."
+        if what.startswith("module") and isinstance(exc, ModuleNotFoundError)
+        else "correct the plugin (run it with python to see where), or remove it from plugins:."
     )
+    return _issue(f"the plugin {what} failed to load: {line[0] if line else type(exc).__name__}.", fix)
 
 
 def _run(what: str, load: Any) -> tuple[ModuleType, tuple[tuple[str, str, Any], ...]]:
