@@ -149,6 +149,7 @@ def file_bytes(path: str) -> bytes:
 
 
 def digest(data: bytes) -> str:
+    """The SHA-256 of a plugin file's bytes, hex: what the config and its hash record of the file."""
     return hashlib.sha256(data).hexdigest()
 
 
@@ -163,7 +164,8 @@ def root_plugins(raw: Any, base: Path) -> list[dict[str, Any]]:
         if "file" in e:
             path = e["file"] if e["file"] in _PROVIDED else str((base / os.path.expanduser(e["file"])).resolve())
             e = {**e, "file": path}
-            e.setdefault("sha256", digest(file_bytes(path)))
+            if not e.get("sha256"):
+                e["sha256"] = digest(file_bytes(path))
         out.append(e)
     return out
 
