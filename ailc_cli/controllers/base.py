@@ -120,6 +120,13 @@ defined in a test or a notebook may pass the functions themselves instead
 
 The engine composes a kind with a plant kind into one compiled stepper
 (:mod:`ailc_cli.engine.compose`); nothing else changes when a kind is added.
+
+**Signatures.** :data:`PYTHON_SIDE` and :data:`COMPILED_SIDE` list every
+function's parameters as the engine passes them; :class:`ControllerKind`
+refuses a function that cannot take them (:func:`check_signatures`), and
+``docs/extending.md`` shows the same list (a test holds the two together).
+A kind in a file of one's own reaches the command line when a config names
+the file under ``plugins:`` (:mod:`ailc_cli.config.plugins`, issue 21).
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
 """The contract of a plant kind (spec section 1; issue "Open the engine").
 
 A plant kind is **one module plus one registry entry**
-(:func:`ailc_cli.plants.register_plant`). The module defines:
+(:func:`ailc_cli.plants.register_plant`); a module of one's own reaches the
+command line when a config or a robot file names it under ``plugins:``
+(:mod:`ailc_cli.config.plugins`, issue 21). The module defines:
 
 1. **A config block**: a subclass of :class:`ailc_cli.config.schema.PlantConfig`
    with ``kind: Literal["<name>"]``, its parameters in SI units, and an
