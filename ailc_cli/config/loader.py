@@ -22,15 +22,9 @@ from ..errors import ConfigError, ConfigIssue, shortened
 from .diagnostics import diagnose, resolve
 from .messages import issues_from_validation
 from .plugins import hash_records, resolved_entries, with_rooted_plugins
+from .safe_yaml import check_size, load_yaml
 from .schema import DEFAULT_KINDS, ExperimentConfig, Table
 from .tables import table_digest
-
-
-def _yaml_error(exc: yaml.YAMLError, source: str) -> ConfigError:
-    mark = getattr(exc, "problem_mark", None)
-    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-    problem = getattr(exc, "problem", None) or str(exc)
-    return ConfigError(ConfigIssue("", f"malformed YAML{where}: {problem}.", "correct the YAML syntax there."), source)
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -53,15 +47,13 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     if kind is None:
         raise ConfigError(ConfigIssue("", f"no such file '{path}'.", "check the path."), None)
     try:
+        check_size(path)  # before reading: a 60 MB file of comments would be parsed for 19 s
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(
             ConfigIssue("", f"cannot read '{path}' as text ({exc}).", "name a UTF-8 YAML file."), None
         ) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise _yaml_error(exc, str(path)) from None
+    data = load_yaml(text, str(path))
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -89,24 +81,51 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     if not parts:
         raise ConfigError(ConfigIssue("--set", f"'{text}' has an empty key.", "name a key before '='."))
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError as exc:
-        raise ConfigError(
-            ConfigIssue(key, f"the value '{raw}' is not valid YAML ({exc}).", "quote it or fix its brackets.")
-        ) from None
+        value = load_yaml(raw, "--set") if raw.strip() else None
+    except ConfigError as exc:
+        issue = exc.issues[0]
+        if issue.message.startswith("malformed YAML"):
+            problem = issue.message.removeprefix("malformed YAML").lstrip(" :").rstrip(".")
+            raise ConfigError(
+                ConfigIssue(
+                    key,
+                    f"the value '{shortened(raw, 100)}' is not valid YAML ({problem}).",
+                    "quote it or fix its brackets.",
+                )
+            ) from None
+        raise ConfigError(ConfigIssue(key, issue.message, issue.fix)) from None
     return parts, value
 
 
 def set_dotted(data: dict[str, Any], parts: list[str], value: Any) -> None:
-    """Set ``data[parts[0]][parts[1]]... = value``, creating mappings on the way."""
-    node = data
+    """Set ``data[parts[0]][parts[1]]... = value``, creating mappings on the way.
+
+    A part that meets a list names an element by its position from 0
+    (``controller.gains.Kp.1`` is the second element of ``Kp``,
+    ``plant.links.2.m`` the mass of the third link): the list must be in
+    the data already (written in the config, or by an earlier ``set``),
+    and the element is replaced in place, the rest of the list kept
+    (issue 22).
+    """
+    node: Any = data
     for depth, part in enumerate(parts[:-1]):
-        child = node.get(part)
-        if child is None:
-            child = node[part] = {}
-        elif child == "auto" and part == "boundary_layer":
-            child = node[part] = {"width": "auto"}  # the section's short form
-        if not isinstance(child, dict):
+        if isinstance(node, list):
+            child = node[_position(node, parts, depth)]
+        else:
+            child = node.get(part)
+            if child is None:
+                if parts[depth + 1].isdigit():
+                    raise ConfigError(
+                        ConfigIssue(
+                            ".".join(parts[: depth + 1]),
+                            f"is not written in the config, so it has no element {parts[depth + 1]} to set.",
+                            "write the whole list first (in the config, or in set:), then sweep one element.",
+                        )
+                    )
+                child = node[part] = {}
+            elif child == "auto" and part == "boundary_layer":
+                child = node[part] = {"width": "auto"}  # the section's short form
+        if not isinstance(child, dict | list):
             raise ConfigError(
                 ConfigIssue(
                     ".".join(parts[: depth + 1]),
@@ -115,7 +134,32 @@ def set_dotted(data: dict[str, Any], parts: list[str], value: Any) -> None:
                 )
             )
         node = child
-    node[parts[-1]] = value
+    if isinstance(node, list):
+        node[_position(node, parts, len(parts) - 1)] = value
+    else:
+        node[parts[-1]] = value
+
+
+def _position(items: list[Any], parts: list[str], depth: int) -> int:
+    """The list position ``parts[depth]`` names in ``items`` (from 0), or a :class:`ConfigError`."""
+    where, part = ".".join(parts[:depth]), parts[depth]
+    if not part.isdigit():
+        raise ConfigError(
+            ConfigIssue(
+                where,
+                f"is a list, so '{part}' names none of its elements.",
+                f"name one by its position from 0, e.g. {where}.0.",
+            )
+        )
+    if int(part) >= len(items):
+        raise ConfigError(
+            ConfigIssue(
+                where,
+                f"is a list of {len(items)} elements (positions 0 to {len(items) - 1}), so it has no element {part}.",
+                f"name a position from 0 to {len(items) - 1}.",
+            )
+        )
+    return int(part)
 
 
 def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
@@ -311,6 +355,7 @@ ADDED_OPTIONS: dict[str, Any] = {
     "plant.payload": {"mass": 0.0, "mode": "step", "from_iteration": 1},
     "plant.disturbance.t0": 0.0,
     "plant.disturbance.spread": 0.2,
+    "plant.torque_limit": None,  # torque limits (issue 19): without one the torque is the law's, as before
     "plugins": [],  # plugins (issue 21): a config without them runs only ailc's own kinds
 }
 
@@ -328,6 +373,7 @@ PER_JOINT_FIELDS = (
     "plant.disturbance.amplitude",
     "plant.disturbance.frequency",
     "plant.disturbance.phase",
+    "plant.torque_limit",
 )
 
 
@@ -413,8 +459,8 @@ def config_differences(stored_yaml: str, stored_hash: str, cfg: ExperimentConfig
     if stored_hash in (config_hash(cfg), legacy_config_hash(cfg)):
         return []
     try:
-        stored = yaml.safe_load(stored_yaml)
-    except yaml.YAMLError:
+        stored = load_yaml(stored_yaml, "the results file's config")
+    except ConfigError:
         stored = None
     if not isinstance(stored, dict):
         return ["/config: the file's stored config is not a YAML mapping"]
