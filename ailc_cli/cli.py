@@ -143,6 +143,10 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
     )
     for label, value in d.plant_lines:  # the plant kind's own (a URDF robot's joints, masses, cond(M))
         console.print(f"  {label + ':':<24} {value}", markup=False)
+    from .config.plugins import describe
+
+    for line in describe(cfg.plugins):  # trust is explicit: loading a plugin ran its code (issue 21)
+        console.print(f"  plugin:                  {line}", markup=False)
     scen = scenario_summary(cfg)
     if scen:
         console.print(f"  scenarios (B4):          {scen}", markup=False)
@@ -511,6 +515,8 @@ def export(
     from .export import export_results
 
     result = export_results(source, fmt, iteration, output, overwrite=overwrite)
+    for note in result.notes:
+        _warn(note)
     if result.status == "sweep":
         console.print(f"sweep summary ({result.message}) -> {result.output}")
         return

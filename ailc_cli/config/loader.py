@@ -21,6 +21,7 @@ from pydantic import ValidationError
 from ..errors import ConfigError, ConfigIssue, shortened
 from .diagnostics import diagnose, resolve
 from .messages import issues_from_validation
+from .plugins import hash_records, resolved_entries, with_rooted_plugins
 from .safe_yaml import check_size, load_yaml
 from .schema import DEFAULT_KINDS, ExperimentConfig, Table
 from .tables import table_digest
@@ -199,7 +200,13 @@ _BLOCK_ORDER = {"kind": 0, "from": 1}
 
 
 def config_from_dict(data: dict[str, Any], source: str | None = None) -> ExperimentConfig:
-    """Validate plain data into an :class:`ExperimentConfig` (no design checks)."""
+    """Validate plain data into an :class:`ExperimentConfig` (no design checks).
+
+    Its ``plugins`` are loaded first (their code runs: they register the
+    kinds the blocks name; :mod:`.plugins`).
+    """
+    if data.get("plugins"):
+        data = {**data, "plugins": resolved_entries(data["plugins"])}
     try:
         return ExperimentConfig.model_validate(data)
     except ValidationError as exc:
@@ -252,7 +259,8 @@ def load_config(
 def resolve_references(raw: dict[str, Any], base: Path, source: str | None = None) -> dict[str, Any]:
     """Replace ``plant: {from: FILE, ...}`` by the ``plant:`` block of FILE (relative to ``base``).
 
-    A ``reference: {kind: table, path: FILE}`` is made absolute, relative to ``base`` too.
+    A ``reference: {kind: table, path: FILE}`` is made absolute, relative to ``base`` too, and so are
+    the files of ``plugins:`` (with their SHA-256; a robot file's own plugins, relative to it, join them).
 
     Keys given beside ``from`` override the file's, e.g.
     ``plant: {from: robots/puma560.yaml, friction: {viscous: 0.5}}``.
@@ -267,6 +275,7 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
         if not Path(ref["path"]).is_absolute():
             raw = dict(raw)
             raw["reference"] = {**ref, "path": str((base / ref["path"]).resolve())}
+    raw = with_rooted_plugins(raw, base)
     plant = raw.get("plant")
     if isinstance(plant, dict) and _relative_path(plant):  # inline, or beside from: the config's folder
         raw = dict(raw)
@@ -294,11 +303,11 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
             source,
         ) from None
     block = robot.get("plant")
-    if not isinstance(block, dict) or set(robot) - {"plant"}:
+    if not isinstance(block, dict) or set(robot) - {"plant", "plugins"}:
         raise ConfigError(
             ConfigIssue(
                 "plant.from",
-                f"'{target}' must hold exactly one 'plant:' mapping.",
+                f"'{target}' must hold exactly one 'plant:' mapping (and, if it needs them, 'plugins:').",
                 "write the robot file as plant: {kind: ..., ...}.",
             ),
             source,
@@ -309,7 +318,7 @@ def resolve_references(raw: dict[str, Any], base: Path, source: str | None = Non
     for key, value in plant.items():
         if key != "from":
             merged[key] = value
-    out = dict(raw)
+    out = with_rooted_plugins(dict(raw), base, robot, target.parent)
     out["plant"] = merged
     return out
 
@@ -365,6 +374,7 @@ ADDED_OPTIONS: dict[str, Any] = {
     # serial_dh's modified convention and tool (issue 19): standard DH and no tool, as before them
     "plant.convention": "standard",
     "plant.tool": None,
+    "plugins": [],  # plugins (issue 21): a config without them runs only ailc's own kinds
 }
 
 _HASH_EXCLUDED = {"output", "name"}
@@ -405,6 +415,13 @@ def _payload(cfg: ExperimentConfig) -> dict[str, Any]:
         # a plant's file (the urdf kind's, issue 19): its bytes, not where they were read from
         plant["sha256"] = file_sha256(plant["path"])
         del plant["path"]
+    # plugins: the code, not where it was read from (a file's SHA-256; a module's name and version);
+    # none: no key, as before plugins existed
+    kinds = [("plant", cfg.plant.kind), ("controller", cfg.controller.kind)]
+    records = hash_records([p.model_dump() for p in cfg.plugins], kinds)
+    payload.pop("plugins", None)
+    if records:
+        payload["plugins"] = records
     return payload
 
 

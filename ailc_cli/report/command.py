@@ -193,6 +193,7 @@ def _single(
 ) -> None:
     # deferred (see the module docstring): h5py, and matplotlib through .build, load when a report is made; the
     # file is read (and a damaged one refused) before matplotlib's second of import
+    from ..config.plugins import load_recorded
     from ..storage.reader import load_results
 
     data = load_results(path)
@@ -201,6 +202,8 @@ def _single(
     from .context import RunView
     from .tables import metrics_table
 
+    for note in load_recorded(data.attrs.get("plugins")):  # the kinds the file was made with (issue 21)
+        _warn(note)
     view = RunView(data, label)
     if table_only:
         status = view.status_line()
