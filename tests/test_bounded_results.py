@@ -201,3 +201,37 @@ def test_validate_of_a_config_naming_a_hostile_table_ends_within_bounds(tmp_path
         code, out, seconds, megabytes = _measured(["validate", str(cfg)], tmp_path)
         assert code == 2 and "Traceback" not in out and "reference.path" in out, out[-2000:]
         assert megabytes < 400 and seconds < max(5.0, startup + 2.5), (table.name, megabytes, seconds, startup)
+
+
+# --- URDF files (plants/urdf_reader.py): parsed with entities off, within a size and a link count ---
+
+ENTITY_BOMB = (
+    """<?xml version="1.0"?>
+<!DOCTYPE robot [
+  <!ENTITY a "aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa">
+"""
+    + "".join(f'  <!ENTITY {chr(98 + i)} "{("&" + chr(97 + i) + ";") * 10}">\n' for i in range(9))
+    + """]>
+<robot name="bomb"><link name="&j;"/></robot>
+"""
+)
+
+
+@pytest.mark.slow
+def test_validate_of_a_config_naming_a_hostile_urdf_ends_within_bounds(tmp_path: Path) -> None:
+    from ailc_cli.plants.urdf_reader import MAX_LINKS
+
+    (tmp_path / "bomb.urdf").write_text(ENTITY_BOMB)  # 10^9 characters if the entities were expanded
+    links = "".join(f'<link name="l{i}"/>' for i in range(MAX_LINKS * 20))
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/><axis xyz="0 0 1"/></joint>'
+        for i in range(1, MAX_LINKS * 20)
+    )
+    (tmp_path / "many.urdf").write_text(f'<robot name="many">{links}{joints}</robot>')
+    _, _, startup, _ = _measured(["validate", str(tmp_path / "missing.yaml")], tmp_path)
+    for name in ("bomb.urdf", "many.urdf"):
+        cfg = tmp_path / f"{name}.yaml"
+        cfg.write_text(f"name: u\nplant: {{kind: urdf, path: {name}}}\nsimulation: {{T: 0.2, t_settle: 0.1}}\n")
+        code, out, seconds, megabytes = _measured(["validate", str(cfg)], tmp_path)
+        assert code == 2 and "Traceback" not in out and "plant" in out, out[-2000:]
+        assert megabytes < 400 and seconds < max(5.0, startup + 2.5), (name, megabytes, seconds, startup)

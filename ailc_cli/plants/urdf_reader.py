@@ -175,6 +175,14 @@ def _xml_root(data: bytes, shown: str) -> Any:
             "ailc never expands entities (a file of nested entities can fill the memory).",
             "remove the <!DOCTYPE ...> declaration and write the values out; URDF files need no DOCTYPE.",
         )
+    # before any walk of every element in Python: a file of many links costs urdf_parser_py seconds per thousand
+    counts = {tag: sum(1 for _ in root.iterchildren(tag)) for tag in ("link", "joint")}
+    if max(counts.values()) > MAX_LINKS or len(root) > 4 * MAX_LINKS:
+        raise URDFError(
+            f"'{shown}' has {counts['link']} links and {counts['joint']} joints ({len(root)} elements); ailc reads "
+            f"at most {MAX_LINKS} links (a dual-arm robot with hands has about 100).",
+            "give the robot's own URDF; split a scene of many robots into one file per robot.",
+        )
     # a declared xacro namespace alone is common in expanded files (the Panda's): its elements or ${...} are not
     uses_xacro = any(
         isinstance(el.tag, str)
@@ -204,13 +212,6 @@ def _parse(data: bytes, path: str, shown: str) -> URDFRobot:
     from urdf_parser_py import urdf as urdf_model, xml_reflection  # light, but only a URDF plant needs it
 
     root = _xml_root(data, shown)
-    counts = {tag: sum(1 for _ in root.iterchildren(tag)) for tag in ("link", "joint")}
-    if max(counts.values()) > MAX_LINKS:
-        raise URDFError(
-            f"'{shown}' has {counts['link']} links and {counts['joint']} joints; ailc reads at most {MAX_LINKS} "
-            "(a dual-arm robot with hands has about 100).",
-            "give the robot's own URDF; split a scene of many robots into one file per robot.",
-        )
     for tag in IGNORED_TAGS:
         for el in list(root.iter(tag)):
             parent = el.getparent()
