@@ -580,6 +580,17 @@ def tree_section(calls: int, repeats: int) -> None:
         compiled_loop(tree_aba_forward_dynamics),
         compiled_loop(serial_dh_dynamics.forward_dynamics),
     )
+    # the Puma as a tree (issue 19: could serial_dh be a front end to the tree dynamics?); the tree model has no
+    # motor inertia, so this times the same chain without G^2 Jm, checked against Pinocchio's without it
+    puma_model = pinocchio_model(puma)
+    puma_model.armature = np.zeros(6)
+    puma_tree = from_pinocchio(puma_model)
+    pt, wt, out_t = tree.parameters(puma_tree), np.zeros(tree.work_size(6)), np.zeros(6)
+    fwd(q6, qd6, tau6, pt, wt, out_t)
+    ref6 = pin.aba(puma_model, puma_model.createData(), q6, qd6, tau6)
+    if np.max(np.abs(ref6 - out_t)) > 1e-9 * np.max(np.abs(ref6)):
+        raise SystemExit("the Puma as a tree disagrees with pin.aba; refusing to compare speeds")
+    t_puma_tree = np.inf
     t_loop = t_aba = t_pin = t_py = t_dh = np.inf
     for _ in range(repeats):  # interleaved, so that a change of load hits all of them
         t_pin = min(t_pin, best_time(lambda: pin.aba(model, pdata, q, qd, tau), calls, 1))
@@ -587,6 +598,7 @@ def tree_section(calls: int, repeats: int) -> None:
         t_loop = min(t_loop, time_compiled(loop, q, qd, tau, p, work, qdd, 10 * calls, 1))
         t_aba = min(t_aba, time_compiled(loop_aba, q, qd, tau, p, work_aba, qdd_aba, 10 * calls, 1))
         t_dh = min(t_dh, time_compiled(loop_dh, q6, qd6, tau6, pp, wp, out6, 10 * calls, 1))
+        t_puma_tree = min(t_puma_tree, time_compiled(loop, q6, qd6, tau6, pt, wt, out_t, 10 * calls, 1))
     print("   forward dynamics, per call")
     print(f"   tree_dynamics in a compiled loop      {t_loop * 1e6:8.3f} us   (as the engine calls it)")
     print(f"   pin.aba from Python                   {t_pin * 1e6:8.3f} us")
@@ -596,6 +608,10 @@ def tree_section(calls: int, repeats: int) -> None:
         f"   articulated-body variant, loop        {t_aba * 1e6:8.3f} us   ratio to tree_dynamics {t_aba / t_loop:5.2f}"
     )
     print(f"   Puma 560 serial_dh, loop (for scale)  {t_dh * 1e6:8.3f} us")
+    print(
+        f"   Puma 560 as a tree, loop              {t_puma_tree * 1e6:8.3f} us   ratio to serial_dh "
+        f"{t_puma_tree / t_dh:5.2f}   (serial_dh stays its own path unless this is <= 1)"
+    )
     print("   first use in a fresh process (numba imported first), wall clock and CPU time of that process")
     print(f"   import numba                          {t_numba:8.1f} s")
     print(f"   compile forward_dynamics              {t_fwd_compile:8.1f} s   CPU {c_fwd_compile:6.1f} s")
