@@ -11,6 +11,14 @@ re-run, nothing in the sweep directory is rewritten) and writes, in
 - ``heatmap_<key1>__<key2>.<fmt>``: for each pair of swept keys, the
   final-iteration metrics over the pair's grid (median over other keys);
 - ``convergence.<fmt>``: the error measures against iteration for every point;
+- a sweep with a ``sample:`` block (issue 22): ``sample_ecdf.<fmt>``, one
+  ``sample_vs_<key>.<fmt>`` per sampled parameter (:mod:`.sweep_sample`), and
+  ``quantiles.csv``/``.md`` and ``sensitivity.csv``/``.md``, Spearman's rank
+  correlations (:mod:`.sweep_sample_stats`). The sampled keys get no
+  ``final_vs_`` lines and no heatmaps (drawn values are no grid): a
+  sample-only sweep has none; a grid the samples cross keeps its own, each
+  grid value's points drawn as their median and range; a grid beside the
+  samples (``cross: false``) keeps its own over its points alone;
 - ``report.md`` and the self-contained ``report.html``, in the layout of
   the single-run report (:mod:`ailc_cli.report.page`).
 
@@ -37,9 +45,19 @@ from ..sweep.manifest import load_manifest
 from ..sweep.plan import format_values
 from ..sweep.summary_table import Row, build_rows, thresholds
 from .build import check_dpi, prepare_out_dir
-from .page import FigureEntry, ReportDoc, Section, render_html, render_markdown
+from .page import FigureEntry, ReportDoc, Section, render_html, render_markdown, table_markdown
 from .style import DEFAULT_DPI, FORMATS, add_caption, figure_legend, new_figure, png_bytes, save_figure, series, style
 from .sweep_compare import comparison_table, figure_bars, figure_convergence_by
+from .sweep_sample import figure_ecdf, figure_vs_param
+from .sweep_sample_stats import (
+    quantiles,
+    quantiles_csv,
+    quantiles_table,
+    sampled_points,
+    sensitivity,
+    sensitivity_csv,
+    sensitivity_table,
+)
 from .sweep_tables import (
     CONVERGENCE_MEASURES,
     HEATMAP_MEASURES,
@@ -75,8 +93,12 @@ def _set_log_if_wide(ax, values: np.ndarray, axis: str) -> None:
 
 
 # ----------------------------------------------------------------- figures
-def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str):
-    """Final-iteration measures against ``key``; lines per combination of the other keys."""
+def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str, spread: bool = False):
+    """Final-iteration measures against ``key``; lines per combination of the other keys.
+
+    ``spread``: draw the median and range over the points at each value (a
+    grid whose points each hold many samples), not one line per combination.
+    """
     xs = distinct(rows, key)
     numeric = is_numeric(xs)
     pos = {hashable(v): (float(v) if numeric else i) for i, v in enumerate(xs)}
@@ -89,7 +111,7 @@ def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str
     fig = new_figure(4.6)
     axes = fig.subplots(2, 3).ravel()
     for ax, m in zip(axes, MEASURES, strict=True):
-        if len(groups) <= MAX_LINES:
+        if len(groups) <= MAX_LINES and not spread:
             for k, (label, members) in enumerate(groups.items()):
                 pts = sorted((pos[hashable(r.values.get(key))], final_value(r, m)) for r in members)
                 x, y = np.array(pts).T
@@ -110,7 +132,7 @@ def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str
             ax.set_xticks(range(len(xs)), [json.dumps(v) for v in xs], rotation=30)
         ax.set_title(m.label)
         ax.set_xlabel(short_key(key, keys))
-    figure_legend(fig, ncols=min(4, len(groups)) if len(groups) <= MAX_LINES else 2)
+    figure_legend(fig, ncols=min(4, len(groups)) if len(groups) <= MAX_LINES and not spread else 2)
     add_caption(fig, caption)
     return fig
 
@@ -248,12 +270,17 @@ def report_sweep(
     prepare_out_dir(out)
     axes, others = by_variants(rows, manifest)  # a comparison: the points are named by their variants
     keys = varying(rows, [*axes, *others])
+    sampled = sampled_points(manifest, rows)
+    grid_rows, crossed = rows, sampled is not None and sampled.cross
+    if sampled is not None and not sampled.cross:  # the samples stand beside the grid: its figures are its own
+        grid_rows = [r for r, e in zip(rows, manifest.points, strict=True) if e.get("sample") is None]
+    grid_keys = [k for k in varying(grid_rows, keys) if sampled is None or k not in sampled.params]
     caption = (
         f"sweep {sweep_dir.name}: {len(rows)} points, base {Path(manifest.base_path).name} "
         f"(hash {manifest.base_sha256[:12]}); final iteration of each point"
     )
 
-    entries: dict[str, list[FigureEntry]] = {"lines": [], "heatmaps": [], "convergence": []}
+    entries: dict[str, list[FigureEntry]] = {"lines": [], "heatmaps": [], "convergence": [], "sample": []}
 
     def emit(section: str, name: str, title: str, make: Callable) -> None:
         with style():
@@ -262,20 +289,45 @@ def report_sweep(
         png = target.read_bytes() if fmt == "png" else png_bytes(fig, dpi)
         entries[section].append(FigureEntry(name, title, target.name, png))
 
-    for key in keys:
+    for key in grid_keys:
         emit(
             "lines",
             f"final_vs_{_slug(key)}",
             f"Final-iteration metrics against {key}",
-            lambda key=key: figure_final_vs_key(rows, key, keys, caption),
+            lambda key=key: figure_final_vs_key(grid_rows, key, grid_keys, caption, spread=crossed),
         )
-    for kx, ky in list(itertools.combinations(keys, 2))[:MAX_PAIRS]:
+    for kx, ky in list(itertools.combinations(grid_keys, 2))[:MAX_PAIRS]:
         emit(
             "heatmaps",
             f"heatmap_{_slug(kx)}__{_slug(ky)}",
             f"Final-iteration metrics over {kx} x {ky}",
-            lambda kx=kx, ky=ky: figure_heatmap(rows, kx, ky, keys, caption),
+            lambda kx=kx, ky=ky: figure_heatmap(grid_rows, kx, ky, grid_keys, caption),
         )
+    sample_tables = []
+    if sampled is not None:
+        qrows, sens = quantiles(sampled), sensitivity(sampled)
+        sample_caption = (
+            f"sweep {sweep_dir.name}: {len(sampled.rows)} completed sampled points of {sampled.drawn}; "
+            "final iteration of each point"
+        )
+        emit(
+            "sample",
+            "sample_ecdf",
+            "Distribution (ECDF) of each final-iteration metric",
+            lambda: figure_ecdf(sampled, sample_caption),
+        )
+        for key in sampled.params:
+            emit(
+                "sample",
+                f"sample_vs_{_slug(key)}",
+                f"Final-iteration metrics against the sampled {key}",
+                lambda key=key: figure_vs_param(sampled, key, sens, sample_caption),
+            )
+        sample_tables = [quantiles_table(sampled, qrows), sensitivity_table(sampled, sens)]
+        (out / "quantiles.csv").write_text(quantiles_csv(qrows), encoding="utf-8")
+        (out / "sensitivity.csv").write_text(sensitivity_csv(sens), encoding="utf-8")
+        (out / "quantiles.md").write_text(table_markdown(sample_tables[0]) + "\n", encoding="utf-8")
+        (out / "sensitivity.md").write_text(table_markdown(sample_tables[1]) + "\n", encoding="utf-8")
     emit(
         "convergence",
         "convergence",
@@ -325,6 +377,30 @@ def report_sweep(
                 ],
                 table=comparison_table(rows, axes, to_threshold, others),
                 figures=entries["compare"],
+            )
+        )
+    if sampled is not None:
+        sections.append(
+            Section(
+                "Sampled parameters: distributions",
+                [
+                    f"The sample block draws {', '.join(sampled.params)}. "
+                    "Quantiles also in [quantiles.csv](quantiles.csv)."
+                ],
+                table=sample_tables[0],
+                figures=entries["sample"][:1],
+            )
+        )
+        sections.append(
+            Section(
+                "Sensitivity: rank correlation with each sampled parameter",
+                [
+                    "Spearman's rho of each final metric with each sampled parameter, over the same points "
+                    "(also in [sensitivity.csv](sensitivity.csv)); one scatter per parameter below. Log axes: a "
+                    "loguniform parameter, a metric spanning two decades or more."
+                ],
+                table=sample_tables[1],
+                figures=entries["sample"][1:],
             )
         )
     sections.append(Section("Points", table=points_table(rows, keys if axes else manifest.keys)))
