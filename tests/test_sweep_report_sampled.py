@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from ailc_cli.report.sweep import report_sweep
 from ailc_cli.sweep import SerialExecutor, load_manifest, prepare_sweep, run_sweep
 from ailc_cli.sweep.spec import spec_from_dict
 
@@ -162,3 +163,29 @@ def test_the_sensitivity_table_is_scipys_spearman_of_the_summary_columns(sampled
     md = (out / "sensitivity.md").read_text()
     rho = num(table[("norm_W", BETA)]["spearman_rho"])
     assert f"{rho:+.3f}" in md
+
+
+def test_samples_crossing_a_grid_keep_the_grids_lines_and_pool_it(tmp_path):
+    """The grid key keeps its figure (median and range of its samples); the statistics pool the grid (said so)."""
+    s = spec_from_dict(
+        {
+            "base": str(PAPER),
+            "set": TINY,
+            "grid": {"controller.lam": [5.0, 10.0]},
+            "sample": {"n": 3, "seed": 1, "method": "random", "params": {BETA: PARAMS[BETA]}},
+        },
+        "test",
+    )
+    prepared = prepare_sweep(s, tmp_path / "x")
+    with SerialExecutor() as ex:
+        run_sweep(prepared, ex)
+    out = report_sweep(tmp_path / "x", tmp_path / "r", "png")
+    names = {p.name for p in out.iterdir()}
+    assert "final_vs_controller_lam.png" in names and "sample_vs_controller_adaptation_beta1.png" in names
+    assert not [n for n in names if n.startswith("heatmap_") or n == "final_vs_controller_adaptation_beta1.png"]
+    assert "The other swept keys (controller.lam) are pooled." in (out / "report.md").read_text()
+    summary = completed(tmp_path / "x")
+    assert len(summary) == 6
+    row = next(r for r in read_csv(out / "sensitivity.csv") if r["metric"] == "sup_abs_u")
+    x = np.array([float(r[BETA]) for r in summary])
+    assert num(row["spearman_rho"]) == pytest.approx(stats.spearmanr(x, metric_column(summary, "sup_abs_u")).statistic)
