@@ -204,7 +204,7 @@ def _pct(q: float) -> str:
 
 def quantiles_table(points: SampledPoints, qrows: list[QuantileRow]) -> Table:
     """The quantiles as a page table."""
-    headers = [("metric",), ("n",), *[(_pct(q),) for q in QUANTILES], ("min",), ("max",)]
+    headers: list[tuple[str, ...]] = [("metric",), ("n",), *[(_pct(q),) for q in QUANTILES], ("min",), ("max",)]
     body = [[r.measure, str(r.n), *[_g(v) for v in r.q], _g(r.lo), _g(r.hi)] for r in qrows]
     notes = [
         "Final iteration of each point, joints reduced as in the figures; quantiles by numpy.quantile (linear).",
@@ -217,7 +217,7 @@ def sensitivity_table(points: SampledPoints, sens: list[Sensitivity]) -> Table:
     """The Spearman correlations as a page table: one row per measure, rho (p) per parameter."""
     params = [k for k in points.params if points.numeric(k)]
     by = {(s.measure, s.param): s for s in sens}
-    headers = [("metric",), *[(short_key(k, points.params), "rho (p)") for k in params]]
+    headers: list[tuple[str, ...]] = [("metric",), *[(short_key(k, points.params), "rho (p)") for k in params]]
     body = []
     for m in MEASURES:
         cells = []
