@@ -189,3 +189,28 @@ def test_samples_crossing_a_grid_keep_the_grids_lines_and_pool_it(tmp_path):
     row = next(r for r in read_csv(out / "sensitivity.csv") if r["metric"] == "sup_abs_u")
     x = np.array([float(r[BETA]) for r in summary])
     assert num(row["spearman_rho"]) == pytest.approx(stats.spearmanr(x, metric_column(summary, "sup_abs_u")).statistic)
+
+
+def test_a_choice_of_names_is_drawn_by_category_and_not_ranked():
+    """A ``choice`` of things other than numbers has no rank order: no correlation, a category axis."""
+    from ailc_cli.report.sweep_sample import figure_vs_param
+    from ailc_cli.report.sweep_sample_stats import SampledPoints, sensitivity, sensitivity_table
+    from ailc_cli.sweep.summary_table import Row
+
+    def row(k: int, robot: str) -> Row:
+        metrics = {"sup_abs_u": np.array([[1.0 + k, 2.0 * k]]), "norm_W": np.array([0.1 * k])}
+        return Row(f"p{k}", {"plant.from": robot, BETA: 100.0 * (k + 1)}, "complete", "", 1, -1, {}, "", metrics)
+
+    points = SampledPoints(
+        ["plant.from", BETA],
+        {"plant.from": {"choice": ["a.yaml", "b.yaml"]}, BETA: PARAMS[BETA]},
+        [row(k, "a.yaml" if k % 2 else "b.yaml") for k in range(5)],
+    )
+    sens = sensitivity(points)
+    assert {s.param for s in sens} == {BETA}
+    u = next(s for s in sens if s.measure == "sup_abs_u")
+    x, y = 100.0 * np.arange(1, 6), np.array([max(1.0 + k, 2.0 * k) for k in range(5)])
+    assert u.rho == pytest.approx(stats.spearmanr(x, y).statistic)
+    assert "Not ranked (values are not numbers): plant.from." in sensitivity_table(points, sens).notes
+    fig = figure_vs_param(points, "plant.from", sens, "test")
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ['"b.yaml"', '"a.yaml"']
