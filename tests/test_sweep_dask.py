@@ -120,7 +120,11 @@ def test_dask_executor_on_a_running_scheduler_survives_a_killed_worker_and_conti
             killer.join(timeout=5)
     assert killed and not alive(killed[0])
     assert result.exit_code == 0, [(r.status, r.message) for r in result.results]
-    assert {r.id: r.resumed_from for r in result.results}[partial] == 2
+    # continued from its file, never recomputed: from iteration 2, or (when the killed worker was the one that had
+    # just finished it, before it could answer) nothing left to compute, resumed_from 3 = past the last iteration
+    assert {r.id: r.resumed_from for r in result.results}[partial] in (2, 3), [
+        (r.id, r.resumed_from, r.message) for r in result.results
+    ]
     assert [e["status"] for e in load_manifest(out).points] == ["complete"] * 3
     assert rows(out) == rows(ref)  # nothing lost, nothing changed by the kill or the continuation
     # resumed with the local pool: the Dask-written files count as finished

@@ -44,7 +44,7 @@ from ..durable import atomic_write_bytes
 from ..errors import AilcUserError
 from ..storage.reader import load_results
 from .summary_columns import final_values, headline_first_below, headline_of
-from .summary_table import read_point_file
+from .summary_table import PointFile, read_point_file
 
 
 @dataclass
@@ -91,7 +91,9 @@ class PointResult:
     """What the coordinator learns about a finished point.
 
     ``resumed_from`` is the first iteration this run computed when it
-    continued a file (0 for a run from the start). ``first_below`` is of
+    continued a file (0 for a run from the start; one past the last
+    iteration when an earlier attempt had finished the file, so that this
+    run computed nothing). ``first_below`` is of
     ``headline``, the headline metric of the point's controller kind.
     """
 
@@ -149,7 +151,12 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
     cfg = task_config(task)
     resumed_from, note = 0, ""
     if task.resume:
-        before = read_point_file(path, task.sha256).iterations_completed
+        found = read_point_file(path, task.sha256)
+        before = found.iterations_completed
+        if found.finished:
+            # an earlier attempt finished the point and its worker was lost before it answered (a killed Dask
+            # worker): the file holds it all, so nothing is recomputed (resumed_from: past the last iteration)
+            return _finished_result(task, found, cfg.controller.kind, start)
         try:
             summary = run_experiment(cfg, path, resume=True)
             resumed_from = before + 1
@@ -173,6 +180,24 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
         time.perf_counter() - start,
         _worker_name(),
         resumed_from,
+        headline,
+    )
+
+
+def _finished_result(task: PointTask, pf: PointFile, kind: str, start: float) -> PointResult:
+    """The result of a point whose file an earlier attempt finished: read from the file, nothing run."""
+    headline = headline_of(kind)
+    its = pf.iterations_completed
+    return PointResult(
+        task.id,
+        pf.status,
+        pf.message,
+        its,
+        final_values(pf.metrics) if its else {},
+        headline_first_below(pf.metrics, headline, task.threshold),
+        time.perf_counter() - start,
+        _worker_name(),
+        its + 1,
         headline,
     )
 
