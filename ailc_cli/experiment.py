@@ -258,9 +258,12 @@ def resource_problem(cfg: ExperimentConfig, output: Path | None) -> str | None:
             f"Fix: {fix}, {override}."
         )
     if output is not None and d.file_bytes_uncompressed is not None:
-        folder = next((p for p in (output.parent, *output.parent.parents) if p.exists()), None)
-        if folder is not None:
-            room = shutil.disk_usage(folder).free
+        try:
+            folder = next((p for p in (output.parent, *output.parent.parents) if p.exists()), None)
+            room = shutil.disk_usage(folder).free if folder is not None else None
+        except OSError:  # a path the system cannot look up (too long): the writer refuses it, naming why
+            folder = room = None
+        if folder is not None and room is not None:
             if d.file_bytes_uncompressed > room:
                 return (
                     f"The results file may take up to {gib(d.file_bytes_uncompressed)} before compression, and "

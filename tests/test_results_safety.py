@@ -309,21 +309,13 @@ def test_a_real_full_disk_is_a_user_error_and_the_file_opens(tmp_path):
         pytest.skip("mount refused")
     try:
         out = mnt / "r.h5"
-        r = runner.invoke(
-            app,
-            [
-                "run",
-                str(CONFIGS / "paper.yaml"),
-                "-o",
-                str(out),
-                "--set",
-                "simulation.T=1.0",
-                "--set",
-                "simulation.t_settle=0.5",
-                "--set",
-                "simulation.iterations=30",
-            ],
-        )
+        args = ["run", str(CONFIGS / "paper.yaml"), "-o", str(out)]
+        args += ["--set", "simulation.T=1.0", "--set", "simulation.t_settle=0.5", "--set", "simulation.iterations=30"]
+        # the estimate (30 iterations, uncompressed) exceeds the 1 MB: refused before anything is written
+        _user_error(runner.invoke(app, args), "before compression", "--no-resource-check")
+        assert not out.exists()
+        # past the estimate, the disk fills during the run: a user error, and the file keeps what fitted
+        r = runner.invoke(app, [*args, "--no-resource-check"])
         _user_error(r, "is full", "--resume")
         data = load_results(out)
         assert 1 <= data.iterations < 30
