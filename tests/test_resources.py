@@ -63,3 +63,23 @@ def test_a_mat_or_npz_export_past_the_available_memory_is_refused(monkeypatch, t
     monkeypatch.setattr(bounds, "available_memory", lambda: 10**12)
     export(small_run, fmt, out=tmp_path / f"x.{fmt}")
     assert (tmp_path / f"x.{fmt}").exists()
+
+
+def test_a_sweep_worker_checks_its_own_memory_before_it_starts_a_point(monkeypatch, tmp_path: Path) -> None:
+    """Issue 20: on a Dask worker (or a pool worker) the point's run checks that machine's memory and disk
+    before it starts; a point that does not fit is a failed point naming the estimate, and the sweep goes on."""
+    from sweep_helpers import GAMMA, PAPER
+
+    from ailc_cli.sweep import prepare_sweep
+    from ailc_cli.sweep.spec import spec_from_options
+    from ailc_cli.sweep.tasks import PointTask, execute_point, execute_point_detached
+
+    sets = ["simulation.T=0.2", "simulation.t_settle=0.1", "simulation.iterations=1"]
+    (point,) = prepare_sweep(spec_from_options(PAPER, [f"{GAMMA}=1"], set_=sets), tmp_path / "s").to_run
+    task = PointTask(point.id, point.sha256, point.cfg.model_dump(mode="json"), str(tmp_path / "p.h5"), None)
+    monkeypatch.setattr(experiment, "available_memory", lambda: 1000)  # this worker's machine is tiny
+    for run in (execute_point, execute_point_detached):
+        answer = run(task)
+        result = getattr(answer, "result", answer)
+        assert result.status == "failed" and "needs about" in result.message, result.message
+    assert not (tmp_path / "p.h5").exists()
