@@ -41,18 +41,21 @@ def _shown(value: Any, budget: int) -> str:
     if isinstance(value, np.ndarray):
         small = value.size <= budget  # a 0-d array is its scalar
         return _shown(value.tolist() if small else value.ravel()[:budget].tolist(), budget)
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, (list, tuple, dict)):  # item by item, until the budget is spent
+        items = value.items() if isinstance(value, dict) else value
         parts: list[str] = []
         used = 1
-        for v in value:
+        for item in items:
             if used > budget:
                 parts.append("...")
                 break
-            parts.append(_shown(v, budget - used))
+            if isinstance(value, dict):
+                key = _shown(item[0], budget - used)
+                parts.append(f"{key}: {_shown(item[1], budget - used - len(key) - 2)}")
+            else:
+                parts.append(_shown(item, budget - used))
             used += len(parts[-1]) + 2
-        return "[" + ", ".join(parts) + "]"
-    if isinstance(value, dict):
-        return _shown(dict(list(value.items())[:budget]), budget) if len(value) > budget else repr(value)[: budget + 1]
+        return ("{%s}" if isinstance(value, dict) else "[%s]") % ", ".join(parts)
     if isinstance(value, int) and value.bit_length() > 4 * budget:  # str() of a huge int is quadratic
         return f"<an integer of {value.bit_length()} bits>"
     return repr(value)[: budget + 1]

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import os
+from contextlib import suppress
 from typing import Any
 
 import h5py
@@ -137,14 +138,12 @@ def bytes_to_read(f: h5py.File, count: int) -> int:
 
 def available_memory() -> int | None:
     """The memory the machine can give without swapping, in bytes: Linux's ``MemAvailable`` (``None``: unknown)."""
-    try:
+    with suppress(OSError, ValueError, IndexError):  # no /proc (not Linux), or an unreadable line: ask sysconf
         with open("/proc/meminfo", encoding="ascii") as meminfo:
             for line in meminfo:
                 if line.startswith("MemAvailable:"):
                     return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
+    try:  # free physical pages: less than MemAvailable (no reclaimable cache), so a refusal is conservative
         return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (OSError, ValueError, AttributeError):
         return None
