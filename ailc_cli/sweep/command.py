@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from .options import ExecutorKind
+from .options import ExecutorKind, StoreKind
 
 
 def sweep_command(
@@ -124,6 +124,18 @@ def sweep_command(
             show_default=False,
         ),
     ] = None,
+    store: Annotated[
+        StoreKind | None,
+        typer.Option(
+            "--store",
+            help="What each point keeps. full: its HDF5 results file; metrics: no file, only its per-iteration "
+            "metrics (small points cost their simulation and a few ms). metrics gives up: an unfinished point "
+            "reruns from its first iteration instead of continuing; --converge (refused); report figures that "
+            "need signals; the summary's file column; scripts that read point files "
+            "(scripts/compare_step_check.py) [default: the sweep file's store, else the folder's, else full].",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Run a grid of experiments, one HDF5 file per point, with a manifest and a summary table.
 
@@ -154,4 +166,5 @@ def sweep_command(
         ratio,
         threshold,
         max_points,
+        store.value if store is not None else None,
     )

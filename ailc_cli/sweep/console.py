@@ -229,6 +229,7 @@ def run_sweep_command(
     ratio,
     threshold,
     max_points=None,
+    store=None,
 ) -> None:
     """The body of :func:`~.command.sweep_command` (its options, as parsed)."""
     grid, zip_, set_ = grid or [], zip_ or [], set_ or []
@@ -272,6 +273,7 @@ def run_sweep_command(
         threshold=threshold_value,
         converge=study,
         max_points=max_points,
+        store=store,
     )
     if prepared.manifest.definition.get("converge") and executor is not ExecutorKind.local:
         raise SweepError(

@@ -1,4 +1,4 @@
-"""Options of ``ailc sweep`` that the library takes too: the executor kinds (no imports, for the command's start-up)."""
+"""Options of ``ailc sweep`` that the library takes too: executor kinds, store modes (no imports, for start-up)."""
 
 from __future__ import annotations
 
@@ -11,3 +11,10 @@ class ExecutorKind(StrEnum):
     local = "local"
     dask = "dask"
     dask_local = "dask-local"
+
+
+class StoreKind(StrEnum):
+    """``ailc sweep --store``: what each point keeps (:data:`~ailc_cli.sweep.spec.STORE_HELP`)."""
+
+    full = "full"
+    metrics = "metrics"

@@ -52,7 +52,7 @@ from .plan import (
 from .sample import sobol_warning
 from .spec import DEFAULT_MAX_POINTS, Repeat, SweepError, SweepSpec, check_axis_names
 from .summary_columns import first_below_column, headline_of, threshold_of
-from .summary_table import read_point_file
+from .summary_table import FINISHED, read_point_file
 
 RESUMABLE = ("running", "interrupted", "failed")
 #: A sweep of at most this many points is validated and hashed whole before it starts (and its dry run lists
@@ -245,8 +245,13 @@ def _record_key(record: dict[str, Any]) -> str:
 
 
 def settle_entry(e: dict[str, Any], sweep_dir: Path) -> str:
-    """Read a manifest entry's point file: ``finished`` (recorded as it is), ``resume`` or ``run`` (pending)."""
+    """Read a manifest entry's point file: ``finished`` (recorded as it is), ``resume`` or ``run`` (pending).
+
+    A finished point that holds its metrics itself (``store: metrics``: it keeps no file) is finished without one.
+    """
     pf = read_point_file(sweep_dir / e["file"], e["sha256"])
+    if not pf.usable and e.get("metrics") is not None and e.get("status") in FINISHED:
+        return "finished"
     if pf.finished:
         e.update(status=pf.status, message=pf.message, iterations_completed=pf.iterations_completed)
         return "finished"
@@ -411,7 +416,7 @@ def _rebuild(
                 warnings.append(
                     f"point {e['id']} [{where}] {why}; it becomes point {p.id}, run unless its file is finished."
                 )
-                e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending")
+                e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending", metrics=None)
         if inputs:
             e["inputs"] = inputs
         else:
@@ -450,6 +455,31 @@ def _settle_threshold(manifest: Manifest, points: dict[str, Point], warnings: li
         )
 
 
+def _settle_store(manifest: Manifest, existing: Manifest | None, store: str | None) -> None:
+    """Record ``store: metrics`` in ``manifest.definition`` (``full`` is recorded by its absence); refuse it with
+    ``--converge``.
+
+    ``store`` ``None``: the folder's recorded mode, else ``full``. A folder may hold points of both modes (each
+    entry has its file or its metrics), so a later command may change it.
+
+    Raises
+    ------
+    SweepError
+        ``store: metrics`` with ``--converge``.
+    """
+    chosen = store or (existing.definition.get("store") if existing is not None else None) or "full"
+    if chosen == "metrics" and manifest.definition.get("converge"):
+        raise SweepError(
+            "--converge runs each point's convergence study into its files (the study's and its levels'), and "
+            "store: metrics keeps no file, so the two cannot go together. Fix: drop --converge, or use --store full "
+            "(and remove store: metrics from the sweep file)."
+        )
+    if chosen == "metrics":
+        manifest.definition["store"] = "metrics"
+    else:
+        manifest.definition.pop("store", None)
+
+
 def prepare_sweep(
     spec: SweepSpec | None,
     sweep_dir: Path,
@@ -461,6 +491,7 @@ def prepare_sweep(
     converge: dict[str, Any] | None = None,
     max_points: int | None = None,
     check_all: int = CHECK_ALL,
+    store: str | None = None,
 ) -> Prepared:
     """Validate every point, merge with an existing ``sweep_dir``, find what to run.
 
@@ -496,6 +527,10 @@ def prepare_sweep(
     check_all : int
         Validate every point of a sweep of at most this many; a larger one is
         checked on a sample and planned as it runs (:data:`CHECK_ALL`).
+    store : str, optional
+        ``full`` or ``metrics`` (``--store``; :data:`~.spec.STORE_HELP`); default: the spec's, else the
+        folder's recorded one, else ``full``. ``metrics`` is recorded in the manifest
+        (``definition.store``) and refused with ``converge``.
 
     Raises
     ------
@@ -603,6 +638,7 @@ def prepare_sweep(
     checked_points = {p.id: p for p in (plan.points if plan is not None else [])}
     _settle_threshold(manifest, {**checked_points, **points}, warnings)
     settle_converge(manifest, existing, converge, resuming=spec is None)
+    _settle_store(manifest, existing, store or (spec.store if spec is not None else None))
     axes = manifest.definition.get("axes") or {}
     check_axis_names(axes, manifest.keys)  # also against the keys of earlier sweeps in this folder
     # every key for every point, taken from its config (old points gain new keys)
@@ -628,6 +664,7 @@ def prepare_sweep(
         "converge": converge,
         "max_points": max_points,
         "check_all": check_all,
+        "store": store,
     }
     return Prepared(
         sweep_dir,

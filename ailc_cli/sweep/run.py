@@ -84,9 +84,10 @@ def _task(
     resume: bool,
     ships_files: bool,
     converge: dict[str, Any] | None = None,
+    store: str = "full",
 ) -> PointTask:
     path = (sweep_dir / point.file).resolve()
-    data = path.read_bytes() if resume and ships_files else None
+    data = path.read_bytes() if resume and ships_files and store == "full" else None
     config = point.cfg.model_dump(mode="json")
     return PointTask(
         point.id,
@@ -98,6 +99,7 @@ def _task(
         data=data,
         converge=converge,
         plugin_files=shipped_files(config.get("plugins", ())) if ships_files else None,
+        store=store,
     )
 
 
@@ -213,6 +215,10 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
 
     def record(point: Point, result: PointResult) -> None:
         _make_durable(sweep_dir, point.file)
+        extra: dict[str, Any] = {}
+        metrics = getattr(result, "metrics", None)  # a point that keeps no file (store: metrics) reports them
+        if metrics is not None:
+            extra["metrics"] = metrics
         manifest.set_status(
             point.id,
             result.status,
@@ -221,6 +227,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             wall_time=round(result.wall_time, 3),
             worker=result.worker,
             resumed_from=result.resumed_from,
+            **extra,
         )
         results.append(result)
         events.point_finished(point, result, len(results), total)
@@ -241,6 +248,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                     resume,
                     ships,
                     manifest.definition.get("converge"),
+                    manifest.definition.get("store") or "full",
                 )
                 inflight[executor.submit(task)] = (point, task)
                 manifest.set_status(point.id, "running", "")

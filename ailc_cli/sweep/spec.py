@@ -24,6 +24,7 @@ A sweep file is YAML with a top-level ``base:`` key::
       params: {plant.payload.mass: {uniform: [0.0, 2.0]}}
       cross: true                       # each grid point gets the n samples (false: they stand alone)
     max_points: 1000000                 # refuse a larger sweep (default DEFAULT_MAX_POINTS)
+    store: metrics                      # full (default): a results file per point; metrics: none (STORE_HELP)
     output: ../../outputs/sweeps/demo   # sweep directory (optional), relative to this file
     threshold: 1.0e-5                   # of first_iter_<headline>_below (optional; default per headline)
     iterations_to: 1.0e-3               # threshold of iterations_to, rad (optional; B5)
@@ -78,6 +79,16 @@ DISTRIBUTIONS: dict[str, int | None] = {"uniform": 2, "loguniform": 2, "normal":
 #: ``sample.method``: plain pseudo-random draws, or a ``scipy.stats.qmc`` sequence.
 SAMPLE_METHODS = ("random", "sobol", "halton", "latin_hypercube")
 SampleMethod = Literal["random", "sobol", "halton", "latin_hypercube"]
+#: What a sweep keeps of each point (issue 22): ``full``, its results file; ``metrics``, its per-iteration metrics.
+StoreMode = Literal["full", "metrics"]
+STORE_MODES = ("full", "metrics")
+#: The sweep file's ``store`` and ``ailc sweep --store``: what ``metrics`` gives up (docs/sweep.md says the same).
+STORE_HELP = (
+    "full (default): one HDF5 results file per point; metrics: no file, each point runs in memory and the sweep "
+    "keeps its per-iteration metrics only (cheap small points). metrics gives up: continuing an unfinished point "
+    "(it reruns from its first iteration), --converge (refused), the report's figures that need signals, the "
+    "summary's file column, and scripts that read point files (scripts/compare_step_check.py)"
+)
 
 
 class SweepError(AilcUserError):
@@ -213,6 +224,8 @@ class SweepSpec(NumbersNotBooleans):
         Draws of some keys from distributions, crossed with the rest or beside it.
     max_points : int or None
         The largest count planned (default :data:`DEFAULT_MAX_POINTS`).
+    store : str or None
+        ``full`` or ``metrics`` (:data:`STORE_HELP`); ``None``: ``full``, or the folder's recorded one.
     output : str or None
         Sweep directory.
     threshold : float or None
@@ -248,6 +261,7 @@ class SweepSpec(NumbersNotBooleans):
     max_points: int | None = Field(
         None, ge=1, description=f"refuse a sweep of more points (default {DEFAULT_MAX_POINTS:.0e}; --max-points)"
     )
+    store: StoreMode | None = Field(None, description=STORE_HELP)
     output: str | None = Field(None, description="the sweep folder, relative to this file (ailc sweep -o overrides)")
     threshold: Threshold | None = Field(None, description=THRESHOLD_HELP)
     iterations_to: Threshold | None = Field(

@@ -157,15 +157,22 @@ def build_rows(
     still ``running`` reads as ``interrupted``: nothing runs while the
     summary is written). A point without a usable file keeps the manifest's
     status and message, unless the manifest says it finished: then it is
-    ``missing``, ``corrupt`` or ``stale`` (a file of another config).
+    ``missing``, ``corrupt`` or ``stale`` (a file of another config). A point
+    whose entry holds its metrics (``metrics``: a point of ``store: metrics``,
+    which keeps no file) takes them from there, and its ``file`` is empty.
     """
     rows = []
     for e in entries:
         pf = read_point_file(sweep_dir / e["file"], e["sha256"])
+        kept = None if pf.usable else stored_metrics(e)
+        file = e["file"]
         if pf.usable:
             status, message, its, metrics = pf.status, pf.message, pf.iterations_completed, pf.metrics
             if status == "running":  # nothing runs while the summary is written
                 status, message = "interrupted", "the run stopped without closing its file (killed?)"
+        elif kept is not None:  # a point that keeps no file (store: metrics): its metrics are its entry's
+            status, message, metrics, file = e.get("status", "pending"), e.get("message", ""), kept, ""
+            its = int(e.get("iterations_completed") or max((len(v) for v in kept.values()), default=0))
         else:
             status = e.get("status", "pending")
             message = e.get("message", "")
@@ -186,7 +193,7 @@ def build_rows(
                 its,
                 headline_first_below(metrics, headline, threshold),
                 final,
-                e["file"],
+                file,
                 metrics,
                 dict(e.get("labels") or {}),
                 iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold),
@@ -196,6 +203,23 @@ def build_rows(
         )
     _fill_missing_columns(rows)
     return rows
+
+
+def stored_metrics(e: dict[str, Any]) -> dict[str, np.ndarray] | None:
+    """The per-iteration metrics an entry holds itself (``store: metrics``; ``None``: it has none).
+
+    ``metrics: {name: values}`` as the worker reported them (``PointResult.metrics``), one value (or one per
+    joint) per iteration; names outside :data:`~ailc_cli.metrics.METRICS` are left out, as from a file.
+    """
+    raw = e.get("metrics")
+    if not isinstance(raw, dict):
+        return None
+    out = {}
+    for k, v in raw.items():
+        if k in METRICS:
+            arr = np.asarray(v, dtype=float)
+            out[k] = arr if arr.ndim else arr.reshape(1)
+    return out
 
 
 def _fill_missing_columns(rows: list[Row]) -> None:

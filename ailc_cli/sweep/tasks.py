@@ -12,6 +12,13 @@ Two routes, one per kind of executor:
   :func:`store_detached`, so no two processes write one file and workers
   need no shared disk.
 
+With ``store: metrics`` (:attr:`PointTask.store`) either route runs the
+point in memory and writes no results file: the worker returns the
+per-iteration metrics in :attr:`PointResult.metrics` (the coordinator
+keeps them in the sweep's state), so such a point costs its simulation and
+a few milliseconds (issue 22, "Small points are cheap"), and an unfinished
+one reruns from its first iteration.
+
 A point of a ``--converge`` sweep is its convergence study instead
 (:func:`execute_study_point`, local pool only): its levels run one after
 the other in the worker, which writes the study's files.
@@ -35,6 +42,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..config.loader import config_hash, load_config
 from ..config.plugins import provide
 from ..config.schema import ExperimentConfig
@@ -42,6 +51,7 @@ from ..convergence.levels import study_levels
 from ..convergence.study import level_state, run_study
 from ..durable import atomic_write_bytes
 from ..errors import AilcUserError
+from ..metrics import METRICS
 from ..storage.reader import load_results
 from .summary_columns import final_values, headline_first_below, headline_of
 from .summary_table import PointFile, read_point_file
@@ -73,6 +83,10 @@ class PointTask:
     plugin_files : dict of str to bytes, optional
         Dask route: the bytes of the config's plugin files by the
         coordinator's path (a cluster worker may not have them; issue 21).
+    store : str
+        ``full`` (default): the point's results file at ``path``; ``metrics``:
+        run in memory, write no file, return the metrics
+        (:attr:`PointResult.metrics`; ``resume`` and ``data`` are ignored).
     """
 
     id: str
@@ -84,6 +98,12 @@ class PointTask:
     data: bytes | None = None
     converge: dict[str, Any] | None = None
     plugin_files: dict[str, bytes] | None = None
+    store: str = "full"
+
+
+#: ``PointResult.metrics``: metric name -> one value per iteration (a list of per-joint values for a per-joint
+#: metric), plain lists so that the coordinator can store them as they are.
+StoredMetrics = dict[str, list[Any]]
 
 
 @dataclass
@@ -95,6 +115,10 @@ class PointResult:
     iteration when an earlier attempt had finished the file, so that this
     run computed nothing). ``first_below`` is of
     ``headline``, the headline metric of the point's controller kind.
+    ``metrics`` is set by a point of ``store: metrics`` only (it has no
+    file): every metric of :data:`~ailc_cli.metrics.METRICS` the run has,
+    one value per finished iteration (a list per joint for a per-joint
+    metric), the numbers its file would have held.
     """
 
     id: str
@@ -107,6 +131,7 @@ class PointResult:
     worker: str = ""
     resumed_from: int = 0
     headline: str = ""
+    metrics: StoredMetrics | None = None
 
     @property
     def ok(self) -> bool:
@@ -165,9 +190,12 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
             summary = run_experiment(cfg, path, overwrite=True)
     else:
         summary = run_experiment(cfg, path, overwrite=path.exists())
-    pf = read_point_file(path, task.sha256)  # every iteration in the file, also those of an earlier session
-    metrics = pf.metrics if pf.usable else summary.metrics
-    its = pf.iterations_completed if pf.usable else summary.iterations_completed
+    metrics = {k: v for k, v in summary.metrics.items() if k in METRICS}
+    its = summary.iterations_completed
+    if resumed_from:  # every iteration in the file, also those of an earlier session (the summary has the new ones)
+        pf = read_point_file(path, task.sha256)
+        if pf.usable:
+            metrics, its = pf.metrics, pf.iterations_completed
     message = summary.message if not note else (f"{summary.message}; {note}" if summary.message else note)
     headline = headline_of(cfg.controller.kind)
     return PointResult(
@@ -181,6 +209,39 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
         _worker_name(),
         resumed_from,
         headline,
+    )
+
+
+def stored_metrics(metrics: dict[str, Any]) -> StoredMetrics:
+    """The metrics of :data:`~ailc_cli.metrics.METRICS` as plain lists (what a results file keeps of them)."""
+    return {k: np.asarray(v, dtype=float).tolist() for k, v in metrics.items() if k in METRICS}
+
+
+def _run_metrics(task: PointTask, start: float) -> PointResult:
+    """Run the point in memory (``store: metrics``): no file; the result carries the per-iteration metrics.
+
+    Always from the first iteration: there is no file to continue.
+    """
+    # deferred: the experiment loads numba and the engine, which only a worker running a point needs
+    from ..experiment import run_experiment
+
+    cfg = task_config(task)
+    summary = run_experiment(cfg, None)
+    metrics = {k: v for k, v in summary.metrics.items() if k in METRICS}
+    its = summary.iterations_completed
+    headline = headline_of(cfg.controller.kind)
+    return PointResult(
+        task.id,
+        summary.status,
+        summary.message,
+        its,
+        final_values(metrics) if its else {},
+        headline_first_below(metrics, headline, task.threshold),
+        time.perf_counter() - start,
+        _worker_name(),
+        0,
+        headline,
+        stored_metrics(metrics),
     )
 
 
@@ -212,6 +273,8 @@ def execute_point(task: PointTask) -> PointResult:
         return execute_study_point(task)
     start = time.perf_counter()
     try:
+        if task.store == "metrics":
+            return _run_metrics(task, start)
         return _run_file(task, Path(task.path), start)
     except Exception as exc:  # a point that raises must not stop the sweep
         return _failed(task, exc, start)
@@ -256,9 +319,18 @@ class DetachedPoint:
 
 
 def execute_point_detached(task: PointTask) -> DetachedPoint:
-    """Run a point into a private temporary file and return its bytes (Dask route)."""
+    """Run a point into a private temporary file and return its bytes (Dask route).
+
+    With ``store: metrics`` the point runs in memory and the answer carries
+    its metrics (:attr:`PointResult.metrics`) and no bytes.
+    """
     start = time.perf_counter()
     provide(task.plugin_files)  # the plugin files as the coordinator read them, wherever this worker runs
+    if task.store == "metrics":
+        try:
+            return DetachedPoint(_run_metrics(task, start), None)
+        except Exception as exc:  # a point that raises must not stop the sweep
+            return DetachedPoint(_failed(task, exc, start), None)
     with tempfile.TemporaryDirectory(prefix="ailc-point-") as tmp:
         path = Path(tmp) / f"{task.id}.h5"
         local = PointTask(
