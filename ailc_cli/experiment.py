@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from . import interrupts
-from .config.diagnostics import diagnose
+from .config.diagnostics import diagnose, diagnosed_once
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .errors import AilcUserError
@@ -346,12 +346,13 @@ def run_experiment(
         )
     if output is not None:  # "" is refused (it names no file), not taken for "no file"
         output = one_file(output, "output", "a run writes one results file", f"{cfg.name}.h5")
-    if check_resources:
-        problem = resource_problem(cfg, output)
-        if problem:
-            raise AilcUserError(problem)
+    with diagnosed_once():  # the resource estimate and the loop's checks share one diagnosis (issue 22)
+        if check_resources:
+            problem = resource_problem(cfg, output)
+            if problem:
+                raise AilcUserError(problem)
+        setup = prepare(cfg)
     summary = RunSummary("complete", output or None, 0, {}, [], config_sha256=config_hash(cfg))
-    setup = prepare(cfg)
     start = _time.perf_counter()
     resume_from = None
     reopened: ResultsWriter | None = None

@@ -9,7 +9,9 @@ the FNN's rule count and the memory a run needs.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -239,8 +241,34 @@ def _check_scenarios(cfg: ExperimentConfig, errors: list[ConfigIssue]) -> None:
         )
 
 
+#: Inside :func:`diagnosed_once`: the diagnoses made so far, by the config's values (its JSON).
+_ONCE: ContextVar[dict[str, Diagnostics] | None] = ContextVar("ailc_diagnosed_once", default=None)
+
+
+@contextmanager
+def diagnosed_once() -> Iterator[None]:
+    """Within the block, :func:`diagnose` of configs with the same values runs once and is shared (read-only).
+
+    One run checks its config twice (the resource estimate, then the
+    loop's :func:`~ailc_cli.config.loader.check_runnable` on a re-validated
+    copy with the same values): a run of a few milliseconds, a small sweep
+    point, paid for both (issue 22). Outside such a block every call
+    diagnoses afresh, so a file the checks read (a table, a URDF) is read
+    again by the next run.
+    """
+    token = _ONCE.set({})
+    try:
+        yield
+    finally:
+        _ONCE.reset(token)
+
+
 def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     """Check every design condition of the spec; never raises.
+
+    Inside :func:`diagnosed_once` a config with the same values as one
+    diagnosed before in the block gets that diagnosis (the same object:
+    read it, do not change it).
 
     Parameters
     ----------
@@ -251,6 +279,18 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     Diagnostics
         ``errors`` make the config unrunnable; ``warnings`` are printed.
     """
+    memo = _ONCE.get()
+    if memo is None:
+        return _diagnose(cfg)
+    key = cfg.model_dump_json()
+    found = memo.get(key)
+    if found is None:
+        found = memo[key] = _diagnose(cfg)
+    return found
+
+
+def _diagnose(cfg: ExperimentConfig) -> Diagnostics:
+    """:func:`diagnose`'s checks, always made."""
     d = Diagnostics()
     errors, warnings = d.errors, d.warnings
     n = cfg.n_joints

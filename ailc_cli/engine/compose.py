@@ -42,6 +42,9 @@ _PACKAGE = Path(__file__).resolve().parents[1]
 _TEMPLATE = Path(__file__).with_name("stepper.py")
 _BEGIN, _END = "# <bindings>", "# </bindings>"
 _LOADED: dict[str, ModuleType] = {}
+#: :func:`stepper_for`'s memo, per process: the pair's names and kinds -> its module. The kind objects are kept,
+#: so that a kind registered anew (a notebook cell run again) is a miss and is keyed afresh.
+_PAIRS: dict[tuple[str, str], tuple[object, object, ModuleType]] = {}
 
 
 def cache_dir() -> Path:
@@ -163,8 +166,24 @@ def stepper_for(plant: str, controller: str) -> ModuleType:
     """The compiled stepper module of this pair: :func:`~.stepper.simulate_chunk`, :func:`~.stepper.rhs_at`, ...
 
     Pairs of kinds with the same compiled functions share a module (:func:`canonical_kinds`).
+
+    The key (:func:`stepper_key`: reading and hashing every source file of the loop, a few ms) is computed
+    once per pair and process: every point a sweep worker runs after its first finds the module here
+    (issue 22, "Small points are cheap"). The code a process runs is the code it imported, so an edit of a
+    source file while it runs could not reach the loop anyway; a kind registered anew is keyed afresh.
     """
     plant, controller = canonical_kinds(plant, controller)
+    kinds = plant_kind(plant), controller_kind(controller)
+    memo = _PAIRS.get((plant, controller))
+    if memo is not None and memo[0] is kinds[0] and memo[1] is kinds[1]:
+        return memo[2]
+    module = _load_stepper(plant, controller)
+    _PAIRS[(plant, controller)] = (*kinds, module)
+    return module
+
+
+def _load_stepper(plant: str, controller: str) -> ModuleType:
+    """The module of the pair, by its key: loaded, or written and imported (numba loads or compiles the loop)."""
     key = stepper_key(plant, controller)
     name = f"ailc_stepper_{_safe(plant)}__{_safe(controller)}_{key}"
     if name in _LOADED:

@@ -214,7 +214,8 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
 
 def stored_metrics(metrics: dict[str, Any]) -> StoredMetrics:
     """The metrics of :data:`~ailc_cli.metrics.METRICS` as plain lists (what a results file keeps of them)."""
-    return {k: np.asarray(v, dtype=float).tolist() for k, v in metrics.items() if k in METRICS}
+    known = set(METRICS)  # once: each membership test of the registry's table refreshes it
+    return {k: np.asarray(v, dtype=float).tolist() for k, v in metrics.items() if k in known}
 
 
 def _run_metrics(task: PointTask, start: float) -> PointResult:
@@ -227,7 +228,8 @@ def _run_metrics(task: PointTask, start: float) -> PointResult:
 
     cfg = task_config(task)
     summary = run_experiment(cfg, None)
-    metrics = {k: v for k, v in summary.metrics.items() if k in METRICS}
+    known = set(METRICS)
+    metrics = {k: v for k, v in summary.metrics.items() if k in known}
     its = summary.iterations_completed
     headline = headline_of(cfg.controller.kind)
     return PointResult(
