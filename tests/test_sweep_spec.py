@@ -173,7 +173,7 @@ def test_unknown_key_in_sweep_file_is_named(tmp_path):
     with pytest.raises(SweepError, match=r"grids: unknown key.*Fix:") as info:
         load_sweep_file(sweep)
     # the list of keys is the model's: axes and iterations_to are in it
-    assert "base, set, grid, zip, axes, repeat, sample, max_points, output, threshold and iterations_to;" in str(
+    assert "base, set, grid, zip, axes, repeat, sample, max_points, store, output, threshold and iterations_to;" in str(
         info.value
     )
 
