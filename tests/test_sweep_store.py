@@ -59,8 +59,8 @@ def both(tmp_path_factory) -> tuple[Path, Path]:
 
 def test_metrics_sweep_writes_no_point_file_and_records_its_mode(both):
     full, metrics = both
-    assert len(list((full / "points").glob("*.h5"))) == 4
-    assert list((metrics / "points").iterdir()) == []
+    assert len(list((full / "points").rglob("*.h5"))) == 4
+    assert list((metrics / "points").rglob("*.h5")) == []
     m = load_manifest(metrics)
     assert m.definition["store"] == "metrics"
     assert "store" not in load_manifest(full).definition  # full is today's manifest, unchanged
@@ -78,8 +78,9 @@ def test_metrics_summary_equals_full_summary_but_the_file_column(both):
     b = {r["point_id"]: r for r in _rows(metrics)}
     assert a.keys() == b.keys() and len(a) == 4
     assert list(next(iter(a.values()))) == list(next(iter(b.values())))  # the same columns, in order
+    files = {e["id"]: e["file"] for e in load_manifest(full).points}
     for pid, row in a.items():
-        assert row["file"] == f"points/{pid}.h5" and b[pid]["file"] == ""
+        assert row["file"] == files[pid] and (full / row["file"]).is_file() and b[pid]["file"] == ""
         assert {k: v for k, v in row.items() if k != "file"} == {k: v for k, v in b[pid].items() if k != "file"}
     with h5py.File(full / "summary.h5", "r") as fa, h5py.File(metrics / "summary.h5", "r") as fb:
         order_a = list(fa["table/point_id"].asstr()[...])
@@ -134,7 +135,7 @@ def test_dask_metrics_points_return_their_metrics_not_files(both, tmp_path):
     args = ["sweep", str(PAPER), *[a for s in SHORT for a in ("--set", s)], "--grid", f"{GAMMA}=0,0.5"]
     result = runner.invoke(app, [*args, "-o", str(out), "--store", "metrics", "--executor", "dask-local"])
     assert result.exit_code == 0, cli_output(result, collapse=True)
-    assert list((out / "points").iterdir()) == []
+    assert list((out / "points").rglob("*.h5")) == []
     want = {r["point_id"]: r for r in _rows(full) if r["simulation.divergence_bound"] == "100.0"}
     got = {r["point_id"]: r for r in _rows(out)}
     assert got.keys() == want.keys()
