@@ -132,6 +132,8 @@ class LocalExecutor:
         try:
             return handle.result()
         except KeyboardInterrupt:
+            if task.store == "metrics":  # nothing of it was kept: a resume runs it from its first iteration
+                return interrupted_result(task, "interrupted while running; store: metrics keeps no file, so it reruns")
             return interrupted_result(task, "interrupted while running; the file keeps its finished iterations")
         except BrokenProcessPool:
             if self._interrupting:  # a worker still starting when the interrupt reached it
