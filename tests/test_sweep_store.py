@@ -170,3 +170,14 @@ def test_one_run_diagnoses_its_config_once(monkeypatch):
     diagnostics.diagnose(cfg)
     diagnostics.diagnose(cfg)
     assert len(made) == 3  # outside a run every call diagnoses afresh
+
+
+def test_the_dry_run_estimates_a_metrics_point_without_a_file(tmp_path):
+    args = ["sweep", str(PAPER), *[a for s in SHORT for a in ("--set", s)], "--grid", "controller.lam=5,10"]
+    full = cli_output(runner.invoke(app, [*args, "-o", str(tmp_path / "a"), "--dry-run"]), collapse=True)
+    metrics = runner.invoke(app, [*args, "-o", str(tmp_path / "b"), "--dry-run", "--store", "metrics"])
+    text = cli_output(metrics, collapse=True)
+    assert metrics.exit_code == 0, text
+    assert "plus 0.26 s a point" in full and "results files <= 0.0 MiB" not in full
+    assert "plus 0.015 s a point" in text and "results files <= 0.0 MiB" in text
+    assert not (tmp_path / "b").exists()

@@ -146,7 +146,7 @@ def _print_dry_run(prepared: Prepared, workers: int) -> None:
     if not prepared.to_run:
         console.print("Every point is finished; nothing to run.")
         return
-    est = estimate(prepared.to_run, workers)
+    est = estimate(prepared.to_run, workers, store=manifest.definition.get("store"))
     console.print(f"{len(prepared.to_run)} points to run; {est.describe(workers)}", soft_wrap=True)
 
 
@@ -185,7 +185,7 @@ def _print_large_dry_run(prepared: Prepared, workers: int) -> None:
     _print_skipped(prepared)
     if prepared.points:
         console.print(f"The folder lists {len(prepared.points):,} points already, {prepared.done:,} finished.")
-    est = estimate(checked, workers, max(0, lazy.count - prepared.done))
+    est = estimate(checked, workers, max(0, lazy.count - prepared.done), manifest.definition.get("store"))
     console.print(f"{est.points:,} points to run at most; {est.describe(workers)}", soft_wrap=True)
 
 

@@ -30,6 +30,9 @@ STEP_SECONDS_PER_JOINT = 6.0e-6
 #: CPU seconds a point costs beyond its simulation (worker start-up amortised, config, file, summary): issue 22
 #: measured 260 ms on this machine (200 points of T = 0.2 s, one iteration each).
 POINT_OVERHEAD_SECONDS = 0.26
+#: The same with ``store: metrics`` (no results file): about 15 ms measured by ``benchmarks/bench_sweep_points.py``
+#: on this machine under load (issue 22's target: at most 10 ms on a quiet one).
+METRICS_POINT_OVERHEAD_SECONDS = 0.015
 #: Memory of a worker process beyond its run's signals: the interpreter, numpy, numba and the compiled engine.
 WORKER_BASE_BYTES = 300 * 2**20
 #: Memory the coordinator holds per point of the manifest (its entry as YAML data, parsed and written).
@@ -68,6 +71,7 @@ class Estimate:
     sampled: int = 0
     worker_bytes: int = 0
     coordinator_bytes: int = 0
+    overhead: float = POINT_OVERHEAD_SECONDS
 
     def describe(self, workers: int) -> str:
         """One sentence: CPU time, wall time with ``workers``, disk and memory, and what they rest on."""
@@ -77,7 +81,7 @@ class Estimate:
         return (
             f"estimated {duration(self.seconds_serial)} of CPU on one core, about {duration(self.seconds_wall)} "
             f"with {workers} workers ({basis}, at {STEP_SECONDS_PER_JOINT * 1e6:g} us a step and joint, plus "
-            f"{POINT_OVERHEAD_SECONDS:g} s a point); results files <= {size(self.bytes_max)} before "
+            f"{self.overhead:g} s a point); results files <= {size(self.bytes_max)} before "
             f"compression; memory about {size(self.worker_bytes)} a worker and "
             f"{size(self.coordinator_bytes)} for the coordinator."
         )
@@ -108,12 +112,17 @@ class PointCost:
     memory_bytes: int
 
 
-def point_cost(cfg: ExperimentConfig) -> PointCost:
-    """The analytic cost of one point of config ``cfg`` (the module docstring)."""
+def point_cost(cfg: ExperimentConfig, store: str | None = None) -> PointCost:
+    """The analytic cost of one point of config ``cfg`` (the module docstring); ``store: metrics``: no file."""
     d = diagnose(cfg)
     steps = cfg.simulation.iterations * (d.n_steps or round(cfg.simulation.T / cfg.simulation.dt))
-    seconds = steps * cfg.n_joints * STEP_SECONDS_PER_JOINT + POINT_OVERHEAD_SECONDS
-    return PointCost(seconds, d.file_bytes_uncompressed or 0, d.memory_bytes or 0)
+    seconds = steps * cfg.n_joints * STEP_SECONDS_PER_JOINT + overhead_of(store)
+    return PointCost(seconds, 0 if store == "metrics" else d.file_bytes_uncompressed or 0, d.memory_bytes or 0)
+
+
+def overhead_of(store: str | None) -> float:
+    """CPU seconds a point costs beyond its simulation, by what it keeps (``store``; ``None``: ``full``)."""
+    return METRICS_POINT_OVERHEAD_SECONDS if store == "metrics" else POINT_OVERHEAD_SECONDS
 
 
 def _throughput(cfg: ExperimentConfig) -> float:
@@ -143,7 +152,7 @@ def _throughput(cfg: ExperimentConfig) -> float:
 ESTIMATE_SAMPLE = 50
 
 
-def estimate(points: list[Point], workers: int, count: int | None = None) -> Estimate:
+def estimate(points: list[Point], workers: int, count: int | None = None, store: str | None = None) -> Estimate:
     """Estimate time, disk and memory of ``count`` points (default: ``points``) from the costs of ``points``.
 
     With ``count`` above ``len(points)``, ``points`` is a sample of the sweep
@@ -154,7 +163,9 @@ def estimate(points: list[Point], workers: int, count: int | None = None) -> Est
     count = len(points) if count is None else count
     if len(points) > ESTIMATE_SAMPLE:
         points = [points[round(i * (len(points) - 1) / (ESTIMATE_SAMPLE - 1))] for i in range(ESTIMATE_SAMPLE)]
-    return estimate_costs([point_cost(p.cfg) for p in points], workers, count)
+    out = estimate_costs([point_cost(p.cfg, store) for p in points], workers, count)
+    out.overhead = overhead_of(store)
+    return out
 
 
 def estimate_costs(costs: list[PointCost], workers: int, count: int) -> Estimate:

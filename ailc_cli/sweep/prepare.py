@@ -109,7 +109,7 @@ def check_size(spec: SweepSpec, max_points: int | None, base_raw: dict[str, Any]
         return count
     cost = ""
     try:
-        c = point_cost(point_config(base_raw if base_raw is not None else base_data(spec), {}))
+        c = point_cost(point_config(base_raw if base_raw is not None else base_data(spec), {}), spec.store)
         cost = (
             f", about {duration(count * c.seconds)} of CPU on one core and {size(count * c.file_bytes)} "
             "of results files before compression (estimated from the base config's steps)"
