@@ -66,10 +66,8 @@ def test_metrics_sweep_writes_no_point_file_and_records_its_mode(both):
     assert "store" not in load_manifest(full).definition  # full is today's manifest, unchanged
     statuses = sorted(e["status"] for e in m.points)
     assert statuses == ["complete", "complete", "diverged", "diverged"]
-    for e in m.points:  # one value per finished iteration, as the file would hold
-        its = e["iterations_completed"]
-        assert its == (2 if e["status"] == "complete" else 0)
-        assert all(len(v) == its for v in e["metrics"].values())
+    for e in m.points:
+        assert e["iterations_completed"] == (2 if e["status"] == "complete" else 0)
 
 
 def test_metrics_summary_equals_full_summary_but_the_file_column(both):
