@@ -687,3 +687,86 @@ def test_an_edited_urdf_stops_a_sweep_resume_naming_the_file(tmp_path):
     (tmp_path / "arm.urdf").write_text(text.replace('<mass value="3.7"/>', '<mass value="3.9"/>', 1))
     with pytest.raises(SweepError, match=r"arm\.urdf' changed since"):
         prepare_sweep(None, out)
+
+
+# ------------------------------------------------------------ link scales (issue 22: a URDF's masses, sampled)
+def _scaled_file(src: Path, dst: Path, scale: dict[str, float]) -> Path:
+    """``src`` with each named link's <mass> and <inertia> times its factor: the oracle's own edit of the file."""
+    from lxml import etree
+
+    tree = etree.parse(str(src))
+    for link in tree.getroot().iter("link"):
+        k = scale.get(link.get("name"))
+        inertial = link.find("inertial")
+        if k is None or inertial is None:
+            continue
+        mass = inertial.find("mass")
+        mass.set("value", repr(float(mass.get("value")) * k))
+        inertia = inertial.find("inertia")
+        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+            if inertia.get(key) is not None:
+                inertia.set(key, repr(float(inertia.get(key)) * k))
+    tree.write(str(dst))
+    return dst
+
+
+def test_link_scale_is_the_file_with_those_links_scaled(tmp_path):
+    # panda_hand is merged with panda_link8 (fixed joints) into joint 7's body: the scale acts before the merge
+    scale = {"panda_link4": 1.3, "panda_hand": 0.7, "panda_link2": 0.9}
+    cfg = load_config(data=_experiment({"kind": "urdf", "path": str(PANDA), "locked": FINGERS, "link_scale": scale}))
+    edited = _scaled_file(PANDA, tmp_path / "panda-scaled.urdf", scale)
+    compare_with_pinocchio(cfg.plant.tree, pinocchio_model(edited, FINGERS))
+    nominal = load_config(data=_experiment({"kind": "urdf", "path": str(PANDA), "locked": FINGERS}))
+    assert cfg.plant.tree.mass[3] == pytest.approx(1.3 * nominal.plant.tree.mass[3], rel=1e-15)
+    np.testing.assert_allclose(cfg.plant.tree.com[3], nominal.plant.tree.com[3], rtol=1e-14)  # the centre stays
+    assert config_hash(cfg) != config_hash(nominal)
+
+
+def test_no_link_scale_hashes_as_before_the_key_existed():
+    plant = {"kind": "urdf", "path": str(UR5)}
+    before = load_config(data=_experiment(plant))
+    empty = load_config(data=_experiment({**plant, "link_scale": {}}))
+    assert config_hash(empty) == config_hash(before)
+
+
+def test_a_link_scale_by_dotted_key_and_its_refusals(tmp_path):
+    plant = {"from": str(CONFIGS / "robots" / "ur5.yaml")}
+    cfg = load_config(data=_experiment(plant), overrides=["plant.link_scale.forearm_link=1.5"])
+    nominal = load_config(data=_experiment(plant))
+    assert cfg.plant.tree.mass.sum() == pytest.approx(
+        nominal.plant.tree.mass.sum() + 0.5 * read_urdf(UR5).links["forearm_link"].mass
+    )
+    for override, words in [
+        ("plant.link_scale.no_such_link=1.1", ("plant.link_scale", "'no_such_link'", "not a link", "Fix:")),
+        ("plant.link_scale.base_link=1.1", ("plant.link_scale", "'base_link'", "fixed to the base", "Fix:")),
+        ("plant.link_scale.forearm_link=-0.2", ("plant.link_scale.forearm_link", "greater than 0")),
+    ]:
+        with pytest.raises(ConfigError) as caught:
+            load_config(data=_experiment(plant), overrides=[override])
+        text = str(caught.value)
+        assert all(w in text for w in words), (override, text)
+    shown = _validate(tmp_path, plant={"path": str(UR5), "link_scale": {"forearm_link": 2.0}})
+    assert shown.exit_code == 0, shown.output
+    assert "link scale" in shown.output and "forearm_link x2" in shown.output
+
+
+def test_a_sweep_samples_a_urdf_links_mass_and_refuses_a_negative_draw(tmp_path):
+    from ailc_cli.sweep import prepare_sweep
+    from ailc_cli.sweep.spec import spec_from_dict
+
+    base = _write(tmp_path / "ur5-exp.yaml", _experiment({"from": str(CONFIGS / "robots" / "ur5.yaml")}))
+    key = "plant.link_scale.forearm_link"
+    sample = {"n": 16, "seed": 3, "params": {key: {"normal": [0.2, 0.3]}}}
+    s = spec_from_dict({"base": str(base), "sample": sample}, "t")
+    prepared = prepare_sweep(s, tmp_path / "sweep")
+    refused, ran = prepared.manifest.skipped_invalid, prepared.to_run
+    assert refused and ran and len(refused) + len(ran) == 16  # a normal draw that is not positive is refused
+    assert all(r["values"][key] <= 0 and "greater than 0" in r["error"] for r in refused)
+    forearm = read_urdf(UR5).links["forearm_link"].mass
+    for p in ran:  # each drawn factor is the point's forearm mass
+        k = p.values[key]
+        assert p.cfg.plant.link_scale == {"forearm_link": k}
+        assert p.cfg.plant.tree.mass.sum() == pytest.approx(
+            load_config(base).plant.tree.mass.sum() + (k - 1.0) * forearm, rel=1e-12
+        )
+    assert key in prepared.manifest.keys

@@ -374,6 +374,7 @@ ADDED_OPTIONS: dict[str, Any] = {
     # serial_dh's modified convention and tool (issue 19): standard DH and no tool, as before them
     "plant.convention": "standard",
     "plant.tool": None,
+    "plant.link_scale": {},  # a URDF link's mass and inertia scale (issue 22): the file's, as before it
     "plugins": [],  # plugins (issue 21): a config without them runs only ailc's own kinds
 }
 

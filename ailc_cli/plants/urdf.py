@@ -30,7 +30,10 @@ Payloads (B4) and computed torque's model error (B3) act on the tree:
 ``with_payload`` adds a point mass at the origin of ``payload_link`` (default:
 the last link of the longest chain, :func:`~.urdf_reader.build_tree`),
 ``scale_inertia`` scales every mass and inertia; neither is a config key
-(they are private to the block copy the scenario makes).
+(they are private to the block copy the scenario makes). ``link_scale``
+is one: a factor per link on its mass and inertia, applied before the links
+are merged into bodies, for model and robustness variations a sweep can
+sample (``plant.link_scale.panda_link3: {normal: [1.0, 0.05]}``, issue 22).
 """
 
 from __future__ import annotations
@@ -106,17 +109,21 @@ _TORQUE_SCHEMA: dict[str, Any] = {
     ]
 }
 
-_TREES: dict[tuple[str, str, tuple[tuple[str, float], ...], tuple[float, ...]], tuple[TreeModel, TreeInfo]] = {}
+_TreeKey = tuple[str, str, tuple[tuple[str, float], ...], tuple[float, ...], tuple[tuple[str, float], ...]]
+_TREES: dict[_TreeKey, tuple[TreeModel, TreeInfo]] = {}
 
 
-def _tree_of(robot: URDFRobot, locked: dict[str, float], gravity: list[float]) -> tuple[TreeModel, TreeInfo]:
-    """:func:`~.urdf_reader.build_tree`, cached by the file's path and digest, the locked joints and gravity."""
-    key = (robot.path, robot.sha256, tuple(sorted(locked.items())), tuple(float(g) for g in gravity))
+def _tree_of(
+    robot: URDFRobot, locked: dict[str, float], gravity: list[float], link_scale: dict[str, float] | None = None
+) -> tuple[TreeModel, TreeInfo]:
+    """:func:`~.urdf_reader.build_tree`, cached by the file's path and digest, the locked joints, gravity and scales."""
+    scale = tuple(sorted((link_scale or {}).items()))
+    key = (robot.path, robot.sha256, tuple(sorted(locked.items())), tuple(float(g) for g in gravity), scale)
     hit = _TREES.get(key)
     if hit is None:
         if len(_TREES) >= 64:
             _TREES.pop(next(iter(_TREES)))
-        hit = _TREES[key] = build_tree(robot, locked, gravity)
+        hit = _TREES[key] = build_tree(robot, locked, gravity, link_scale=dict(scale))
     return hit
 
 
@@ -154,6 +161,12 @@ class URDFPlant(PlantConfig):
         validate_default=True,
         description="where plant.payload's point mass sits (the link frame's origin); default: the last link of "
         "the longest chain (ailc validate names it)",
+    )
+    link_scale: dict[str, PositiveFloat] = Field(
+        default_factory=dict,
+        validate_default=True,
+        description="link name: factor on that link's mass and inertia (about its own centre of mass, which stays): "
+        "a model or robustness variation, e.g. sampled in a sweep as plant.link_scale.<link>; default: the file's",
     )
     friction: Annotated[Friction, WithJsonSchema(_FRICTION_SCHEMA)] = Field(
         default_factory=Friction,
@@ -255,6 +268,21 @@ class URDFPlant(PlantConfig):
                 )
         return value
 
+    @field_validator("link_scale")
+    @classmethod
+    def _scaled_links_move(cls, value: dict[str, float], info: ValidationInfo) -> dict[str, float]:
+        path, locked = info.data.get("path"), info.data.get("locked")
+        if value and isinstance(path, str) and isinstance(locked, dict):
+            tree, _ = build_tree(read_urdf(path), locked, [0.0, 0.0, 0.0], link_scale=value)
+            fixed = [name for name in value if tree.frames[name].body < 0]
+            if fixed:
+                raise URDFError(
+                    f"link_scale scales {', '.join(repr(f) for f in fixed[:5])}, fixed to the base (or held there "
+                    "by locked joints), so the scale would change nothing.",
+                    "scale links carried by a moving joint, or drop these keys.",
+                )
+        return value
+
     # ------------------------------------------------------------ the tree
     @property
     def robot(self) -> URDFRobot:
@@ -264,12 +292,12 @@ class URDFPlant(PlantConfig):
     @property
     def info(self) -> TreeInfo:
         """What building the tree found: locked joints with their positions, types, masses, default payload link."""
-        return _tree_of(self.robot, self.locked, self.gravity)[1]
+        return _tree_of(self.robot, self.locked, self.gravity, self.link_scale)[1]
 
     @property
     def tree(self) -> TreeModel:
         """The tree the dynamics simulate: with this copy's payload and inertia scale, if any."""
-        tree = _tree_of(self.robot, self.locked, self.gravity)[0]
+        tree = _tree_of(self.robot, self.locked, self.gravity, self.link_scale)[0]
         if self._inertia_factor != 1.0:
             tree = scaled(tree, self._inertia_factor)
         if self._added_mass != 0.0:
@@ -342,7 +370,7 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     plant = cfg.plant
     assert isinstance(plant, URDFPlant)
     robot, info = plant.robot, plant.info
-    tree = _tree_of(robot, plant.locked, plant.gravity)[0]
+    tree = _tree_of(robot, plant.locked, plant.gravity, plant.link_scale)[0]
     n = tree.n_joints
     lines = d.plant_lines
     total = sum(info.link_masses.values())
@@ -373,6 +401,13 @@ def check(cfg: ExperimentConfig, d: Diagnostics) -> None:
     if info.locked:
         lines.append(("locked", ", ".join(f"{k} = {v:g}" for k, v in info.locked.items())))
     lines.append(("link masses (kg)", ", ".join(f"{k} {v:.4g}" for k, v in info.link_masses.items())))
+    if plant.link_scale:
+        lines.append(
+            (
+                "link scale",
+                ", ".join(f"{k} x{v:g} ({info.link_masses[k] * v:.4g} kg)" for k, v in plant.link_scale.items()),
+            )
+        )
     default = " (default: the last link of the longest chain)" if plant.payload_link is None else ""
     lines.append(("payload link", f"{plant.payload_at}{default}"))
 

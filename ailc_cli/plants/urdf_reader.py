@@ -518,15 +518,34 @@ def _triangle_broken(inertia: np.ndarray) -> bool:
 
 
 def build_tree(
-    robot: URDFRobot, locked: Mapping[str, float], gravity: Sequence[float], payload_link: str | None = None
+    robot: URDFRobot,
+    locked: Mapping[str, float],
+    gravity: Sequence[float],
+    payload_link: str | None = None,
+    link_scale: Mapping[str, float] | None = None,
 ) -> tuple[TreeModel, TreeInfo]:
     """The tree of ``robot`` with the ``locked`` joints held fixed (order and merging: module docstring).
+
+    ``link_scale`` multiplies the named links' mass and inertia (about the
+    link's own centre of mass, which stays where it is) before the links are
+    merged into bodies: a uniform change of the link's density (issue 22,
+    sampling a URDF's masses). :attr:`TreeInfo.link_masses` keeps the file's
+    masses.
 
     Raises
     ------
     URDFError
-        From :func:`resolve_locked`, or for a ``payload_link`` that is not a link of the file.
+        From :func:`resolve_locked`, or for a ``payload_link`` or a ``link_scale`` key that is not a link of the
+        file.
     """
+    scale = dict(link_scale or {})
+    unknown = [name for name in scale if name not in robot.links]
+    if unknown:
+        raise URDFError(
+            f"link_scale names {', '.join(repr(u) for u in unknown[:5])}, which "
+            f"{'is' if len(unknown) == 1 else 'are'} not a link of '{Path(robot.path).name}'.",
+            f"name links of the file, e.g. {next(reversed(robot.links))!r}; 'ailc validate' lists the masses.",
+        )
     held = resolve_locked(robot, locked)
     order: list[str] = []  # moving joints, state order
     frames: dict[str, Frame] = {}
@@ -568,8 +587,9 @@ def build_tree(
         fr = frames[name]
         if fr.body < 0 or lk.mass == 0.0 and not np.any(lk.inertia):
             continue
+        k = float(scale.get(name, 1.0))
         body_parts.setdefault(fr.body, []).append(
-            (lk.mass, fr.rotation @ lk.com + fr.translation, fr.rotation @ lk.inertia @ fr.rotation.T)
+            (k * lk.mass, fr.rotation @ lk.com + fr.translation, k * (fr.rotation @ lk.inertia @ fr.rotation.T))
         )
     n = len(order)
     mass, com, inertia = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3))
