@@ -492,3 +492,42 @@ def test_payload_schedules_and_the_controller_is_not_told(clean):
     r = run(paper(plant={"payload": {"mass": 2.0, "from_iteration": 2}}))
     np.testing.assert_array_equal(r[0].signals["q"], clean[0].signals["q"])  # iteration 1 carries nothing
     assert not np.array_equal(r[1].signals["q"], clean[1].signals["q"])
+
+
+def test_an_edited_table_never_resumes_a_run_made_with_the_old_one(tmp_path):
+    """The stored config records the table's digest; resuming after an edit is refused, naming reference.sha256."""
+    from ailc_cli.config.loader import config_differences, config_to_yaml
+    from ailc_cli.errors import AilcUserError
+    from ailc_cli.experiment import run_experiment
+
+    t = np.arange(0, 0.6 + 1e-12, 1e-3)
+    table = tmp_path / "ref.npy"
+    np.save(table, np.column_stack([t, np.sin(t), np.sin(t)]))
+    cfg = config_from_dict(paper(reference={"kind": "table", "path": str(table)}))
+    assert cfg.reference.sha256 is not None and cfg.reference.sha256 in config_to_yaml(cfg)
+    stored_yaml, stored_hash = config_to_yaml(cfg), config_hash(cfg)  # what the results file records
+
+    def stop(it):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(cfg, tmp_path / "cut.h5", on_iteration=stop)
+    np.save(table, np.column_stack([t, np.sin(t), 1.01 * np.sin(t)]))  # the table is edited between the runs
+    edited = config_from_dict(paper(reference={"kind": "table", "path": str(table)}))
+    with pytest.raises(AilcUserError, match=r"different config \(reference\.sha256: '"):
+        run_experiment(edited, tmp_path / "cut.h5", resume=True)
+    # the stored config read again is refused by its own digest, so it cannot hash like today's
+    with pytest.raises(ConfigError, match="reference.sha256: the table .* is not the one this config was made with"):
+        load_config(data=yaml.safe_load(stored_yaml))
+    # a file from before the digest was recorded: the table cannot be told the same, so it is a difference
+    old = yaml.safe_load(stored_yaml)
+    del old["reference"]["sha256"]
+    diffs = config_differences(yaml.safe_dump(old), stored_hash, edited)
+    assert diffs and "records no digest of its table" in diffs[0]
+    # restored, the run resumes (and an old file's config matches by its hash alone)
+    np.save(table, np.column_stack([t, np.sin(t), np.sin(t)]))
+    assert config_differences(yaml.safe_dump(old), stored_hash, cfg) == []
+    summary = run_experiment(
+        config_from_dict(paper(reference={"kind": "table", "path": str(table)})), tmp_path / "cut.h5", resume=True
+    )
+    assert summary.status == "complete"

@@ -481,6 +481,24 @@ def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix: data}
 
 
+def _by_digest(block: Any) -> Any:
+    """A stored block that records its file's digest, without the file's path (as :func:`_payload` writes it)."""
+    if isinstance(block, dict) and isinstance(block.get("sha256"), str) and "path" in block:
+        return {k: v for k, v in block.items() if k != "path"}
+    return block
+
+
+def _without_digests(stored: dict[str, Any]) -> tuple[dict[str, Any], dict[str, str]]:
+    """``stored`` without the file digests its reference and plant record, and those digests by block."""
+    out, recorded = dict(stored), {}
+    for block in ("reference", "plant"):
+        node = stored.get(block)
+        if isinstance(node, dict) and isinstance(node.get("sha256"), str):
+            recorded[block] = node["sha256"]
+            out[block] = {k: v for k, v in node.items() if k != "sha256"}
+    return out, recorded
+
+
 def config_differences(stored_yaml: str, stored_hash: str, cfg: ExperimentConfig) -> list[str]:
     """How ``cfg`` differs from the config a results file was made with (empty: the same experiment).
 
@@ -499,17 +517,33 @@ def config_differences(stored_yaml: str, stored_hash: str, cfg: ExperimentConfig
         stored = None
     if not isinstance(stored, dict):
         return ["/config: the file's stored config is not a YAML mapping"]
-    stored_cfg = None
-    with suppress(ConfigError):  # a stored config that no longer validates is compared key by key below
+    ref = stored.get("reference")
+    if isinstance(ref, dict) and ref.get("kind") == "table" and "sha256" not in ref:
+        # written before the table's digest was recorded: reading the stored config again would read today's
+        # table, so it cannot show that the table is the same; the stored hash (which covers it) differs
+        return [
+            "reference.sha256: the file records no digest of its table (written by an older ailc) and its config "
+            "hash differs, so the table may have changed since"
+        ]
+    stored_cfg: ExperimentConfig | None = None
+    recorded: dict[str, str] = {}
+    try:
         stored_cfg = load_config(data=stored, check=False)
         if config_hash(stored_cfg) == config_hash(cfg):
             return []
+    except ConfigError:
+        # a recorded digest that today's file does not match refuses the stored config: read it without the
+        # digests (so both sides take the hash's form), then put the recorded ones back below
+        stripped, recorded = _without_digests(stored)
+        with suppress(ConfigError):  # a stored config that no longer validates is compared key by key below
+            stored_cfg = load_config(data=stripped, check=False) if recorded else None
     # both sides in the hash's own form (per-joint values written per joint), so that only real changes show
     old = (
         _flatten(_payload(stored_cfg))
         if stored_cfg is not None
-        else _flatten({k: v for k, v in stored.items() if k not in _HASH_EXCLUDED})
+        else _flatten({k: _by_digest(v) for k, v in stored.items() if k not in _HASH_EXCLUDED})
     )
+    old.update({f"{block}.sha256": digest for block, digest in recorded.items()})
     new = _flatten(_payload(cfg))
     added: dict[str, Any] = {}  # the neutral values leaf by leaf (an option may be a whole block)
     for k, v in ADDED_OPTIONS.items():

@@ -32,9 +32,11 @@ from pydantic import (
     model_validator,
 )
 
+from ..errors import shortened
 from ..pathnames import names_a_folder
 from ..registry import CONTROLLERS, PLANTS
 from .messages import assignment_error, shown
+from .tables import table_digest
 
 FloatList = list[float]
 
@@ -295,9 +297,33 @@ class Table(Strict):
 
     kind: Literal["table"]
     path: str = Field(..., description="CSV (header optional) or NPY file, columns t, q_1..q_n")
+    sha256: str | None = Field(
+        None,
+        validate_default=True,
+        description="the SHA-256 of the table's samples: filled in when validated (the resolved config and the "
+        "results file record it); a config that gives one is refused when the file's samples differ",
+    )
     bc_type: Literal["not-a-knot", "clamped", "natural"] = Field(
         "not-a-knot", description="spline end conditions [choice]; clamped suits rest-to-rest data"
     )
+
+    @field_validator("sha256")
+    @classmethod
+    def _same_samples(cls, value: str | None, info: ValidationInfo) -> str | None:
+        """The digest of the samples read now; a recorded one that differs is another experiment."""
+        path = info.data.get("path")
+        if not isinstance(path, str):
+            return value
+        digest = table_digest(path)
+        if digest == "unreadable":  # the reference checks refuse the file with the reason
+            return value
+        if value is not None and value != digest:
+            raise ValueError(
+                f"the table '{shortened(path)}' is not the one this config was made with: its samples hash to "
+                f"{digest[:12]}..., the config records {value[:12]}... (an edited table is another experiment). "
+                "Fix: restore the table, or remove reference.sha256 to take the table as it is now (a new experiment)"
+            )
+        return digest
 
 
 REFERENCE_KINDS: dict[str, type[Strict]] = {

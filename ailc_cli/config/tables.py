@@ -10,6 +10,7 @@ engine's reference.
 from __future__ import annotations
 
 import hashlib
+import os
 import warnings
 from pathlib import Path
 
@@ -177,13 +178,32 @@ def _check_size(p: Path) -> None:
         )
 
 
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
 def table_digest(path: str | Path) -> str:
-    """SHA-256 of a table's samples (what a config hash covers instead of the file's name)."""
+    """SHA-256 of a table's samples (what a config hash covers instead of the file's name).
+
+    Cached by the file's path, size and modification time (in ns), so the
+    points of a sweep over a table reference read it once.
+    """
+    try:
+        st = os.stat(path)
+        key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
+    except OSError:
+        key = None
+    if key is not None and key in _DIGESTS:
+        return _DIGESTS[key]
     try:
         data = read_table(path)
     except ConfigError:
         return "unreadable"  # the config's checks refuse it with the reason
-    return hashlib.sha256(np.ascontiguousarray(data).tobytes()).hexdigest()
+    digest = hashlib.sha256(np.ascontiguousarray(data).tobytes()).hexdigest()
+    if key is not None:
+        if len(_DIGESTS) >= 64:
+            _DIGESTS.pop(next(iter(_DIGESTS)))
+        _DIGESTS[key] = digest
+    return digest
 
 
 def table_samples(path: str | Path, n: int, T: float | None) -> np.ndarray:
