@@ -22,10 +22,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ..config.plugins import load_recorded
 from ..storage.bounds import memory_problem
-from ..storage.reader import RunData, load_results
+from ..storage.reader import RunData, load_results, open_run
 from .content import read_extras
 from .csv import write_run_csv, write_sweep_csv
 from .mat import matlab_name, run_mat, sweep_mat, write_mat
@@ -123,7 +124,19 @@ def export_results(
                 "or export one point's file from its points/ folder."
             )
         return _export_sweep(source, fmt, output_path(source, fmt, out, True), overwrite)
-    data = load_results(source)
+    # .mat and .npz hold the whole content at once (estimated and refused past the memory, _check_memory); CSV
+    # writes a file per iteration, so it reads one iteration at a time and holds only that one (issue 20)
+    data = open_run(source) if fmt == "csv" else load_results(source)
+    try:
+        return _export_run(source, data, fmt, k, out, overwrite)
+    finally:
+        data.close()
+
+
+def _export_run(
+    source: Path, data: RunData, fmt: str, k: int | None, out: str | Path | None, overwrite: bool
+) -> Export:
+    """:func:`export_results` of a results file, read whole (``.mat``, ``.npz``) or by :func:`open_run` (CSV)."""
     notes = load_recorded(data.attrs.get("plugins"))  # the kinds the file was made with (issue 21)
     target = output_path(source, fmt, out, False)
     J = data.iterations
@@ -200,7 +213,7 @@ def _check_memory(data: RunData, fmt: str) -> None:
     The content is what was read (:func:`~ailc_cli.storage.reader.load_results` checked that it fits) plus the
     format's copy of it, so about twice the arrays' bytes (issue 20).
     """
-    arrays = [data.time, *data.reference.values(), *data.schedule.values(), *data.signals.values()]
+    arrays: list[Any] = [data.time, *data.reference.values(), *data.schedule.values(), *data.signals.values()]
     arrays += [*data.metrics.values(), *data.parameters.values()]
     problem = memory_problem(sum(int(a.nbytes) for a in arrays), f"The .{fmt} export (its copy of the content)")
     if problem:

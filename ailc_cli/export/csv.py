@@ -105,7 +105,12 @@ def _metrics_csv(data: RunData, js: list[int]) -> bytes:
 
 
 def write_run_csv(target: Path, data: RunData, extras: Extras, js: list[int]) -> list[Path]:
-    """The CSV export's files, written as a whole in ``target``'s place (:func:`_swap_in_folder`)."""
+    """The CSV export's files, written as a whole in ``target``'s place (:func:`_swap_in_folder`).
+
+    ``data`` is read whole or by :func:`~ailc_cli.storage.reader.open_run`: each ``iter_K.csv`` takes its
+    iteration's row of every signal, one iteration after the other, so the export holds one iteration's slice
+    (and its CSV text) at a time (issue 20).
+    """
     return _swap_in_folder(target, lambda folder: _write_csv_files(folder, data, extras, js))
 
 

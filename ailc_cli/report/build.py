@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..storage.paths import one_folder, path_state, writable_folder
-from ..storage.reader import RunData, load_results
+from ..storage.reader import RunData, open_run
 from . import diverged
 from .context import ReportError, RunView
 from .figures import FIGURES
@@ -149,7 +149,10 @@ def write_report(
     Parameters
     ----------
     path : str, Path or RunData
-        A results file written by ``ailc run`` (or one already loaded).
+        A results file written by ``ailc run`` (or one already read, whole or by
+        :func:`~ailc_cli.storage.reader.open_run`). A file is read one iteration at a
+        time: the figures take the iteration they show, so the memory is one iteration's
+        slice and the metrics, not the file (issue 20).
     out_dir : str or Path, optional
         Folder for the report; default ``<file stem>-report/`` next to the
         file. Created if needed; files of the same names are replaced.
@@ -175,7 +178,15 @@ def write_report(
     """
     fmt = check_format(fmt)
     dpi = check_dpi(dpi)
-    data = path if isinstance(path, RunData) else load_results(path)
+    if isinstance(path, RunData):
+        return _write_report(path, out_dir, fmt, iteration, dpi, label)
+    with open_run(path) as data:
+        return _write_report(data, out_dir, fmt, iteration, dpi, label)
+
+
+def _write_report(
+    data: RunData, out_dir: str | Path | None, fmt: str, iteration: int | None, dpi: int, label: str | None
+) -> ReportResult:
     view = RunView(data, label)
     K = view.iteration(iteration) if (iteration is not None or view.J) else None
     out = prepare_out_dir(Path(out_dir) if out_dir is not None else default_out_dir(Path(data.path)))

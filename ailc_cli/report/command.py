@@ -194,27 +194,27 @@ def _single(
     # deferred (see the module docstring): h5py, and matplotlib through .build, load when a report is made; the
     # file is read (and a damaged one refused) before matplotlib's second of import
     from ..config.plugins import load_recorded
-    from ..storage.reader import load_results
+    from ..storage.reader import open_run
 
-    data = load_results(path)
-    # deferred: matplotlib (through .build), after the file is known to be readable
-    from .build import write_report
-    from .context import RunView
-    from .tables import metrics_table
+    with open_run(path) as data:  # one iteration at a time: the figures read the iteration they show (issue 20)
+        # deferred: matplotlib (through .build), after the file is known to be readable
+        from .build import write_report
+        from .context import RunView
+        from .tables import metrics_table
 
-    for note in load_recorded(data.attrs.get("plugins")):  # the kinds the file was made with (issue 21)
-        _warn(note)
-    view = RunView(data, label)
-    if table_only:
-        status = view.status_line()
-        if status:
-            _warn(status)
+        for note in load_recorded(data.attrs.get("plugins")):  # the kinds the file was made with (issue 21)
+            _warn(note)
+        view = RunView(data, label)
+        if table_only:
+            status = view.status_line()
+            if status:
+                _warn(status)
+            print_table(metrics_table(view))
+            return
+        result = write_report(data, output, fmt, iteration, dpi=dpi, label=label)
+        if result.status_line:
+            _warn(result.status_line)
         print_table(metrics_table(view))
-        return
-    result = write_report(data, output, fmt, iteration, dpi=dpi, label=label)
-    if result.status_line:
-        _warn(result.status_line)
-    print_table(metrics_table(view))
     n = len(result.figures)
     what = f"{n} figure{'s' if n != 1 else ''} ({fmt})" if result.figures else "no figures (no finished iteration)"
     if "diverged_trial" in result.figures:

@@ -34,7 +34,7 @@ from matplotlib.artist import Artist
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..storage.reader import RunData, load_results
+from ..storage.reader import RunData, open_run
 from .build import check_dpi, check_format, prepare_out_dir
 from .context import ReportError, RunView
 from .figures import (
@@ -264,13 +264,19 @@ def default_compare_dir(paths: list[Path]) -> Path:
 
 
 def load_views(paths: Sequence[str | Path], labels: list[str] | None = None) -> list[RunView]:
-    """Load every file (clear errors for bad ones) and label the runs."""
+    """Open every file (clear errors for bad ones) and label the runs.
+
+    The files are read as :func:`~ailc_cli.storage.reader.open_run` reads them: the comparison draws metrics
+    only, so no signal is read (issue 20).
+    """
     if len(paths) < 2:
         raise ReportError(
             "--compare needs at least two results files. Fix: name two or more .h5 files, "
             "or drop --compare to report one run."
         )
-    datas = [load_results(p) for p in paths]
+    datas = [open_run(p) for p in paths]
+    for d in datas:
+        d.close()  # metrics, attributes and the config are in memory; a signal read would open its file again
     return [RunView(d, lab) for d, lab in zip(datas, resolve_labels(datas, labels), strict=True)]
 
 

@@ -32,7 +32,7 @@ def _complete_iterations(d: RunData) -> int:
     A file killed in the middle of an append then shows only the iterations
     stored completely.
     """
-    counts = [np.asarray(a).shape[0] for a in (*d.signals.values(), *d.metrics.values())]
+    counts = [np.shape(a)[0] for a in (*d.signals.values(), *d.metrics.values())]
     counts += [d.parameters[k].shape[0] for k in PER_ITERATION_PARAMETERS if k in d.parameters]
     if "iterations_completed" in d.attrs:
         counts.append(int(d.attrs["iterations_completed"]))
@@ -45,7 +45,7 @@ def _trimmed(d: RunData) -> RunData:
     arrays = [*d.signals.values(), *d.metrics.values()] + [
         d.parameters[k] for k in PER_ITERATION_PARAMETERS if k in d.parameters
     ]
-    if all(np.asarray(a).shape[0] == J for a in arrays):
+    if all(np.shape(a)[0] == J for a in arrays):
         return d
     return dataclasses.replace(
         d,
@@ -57,6 +57,10 @@ def _trimmed(d: RunData) -> RunData:
 
 class RunView:
     """Read-only helpers over a :class:`~ailc_cli.storage.reader.RunData`.
+
+    The data may be read whole (:func:`~ailc_cli.storage.reader.load_results`) or an iteration at a time
+    (:func:`~ailc_cli.storage.reader.open_run`, as ``ailc report`` reads): the figures take one iteration's
+    row of a signal, ``signals[name][K - 1]``, and never the whole dataset.
 
     Parameters
     ----------

@@ -26,24 +26,25 @@ def fig_feedforward(data: RunData, iteration: int | None = None, *, label: str |
     view = RunView(data, label)
     data = view.data
     view.iteration(None)  # refuse a file without iterations
-    t, uff = data.time, np.asarray(data.signals["uff"])
+    t, uff = data.time, data.signals["uff"]
     J = view.J
     with style():
         fig = new_figure(0.9 + 1.7 * view.n)
         axes = np.atleast_1d(fig.subplots(view.n, 1, sharex=True))
-        for i, ax in enumerate(axes):
-            base = series(i)
-            for j in range(J):
-                shade = 0.25 + 0.75 * (j + 1) / J
-                last = j == J - 1
+        for j in range(J):  # one iteration's row at a time (issue 20), drawn in every joint's panel
+            row = uff[j]
+            shade = 0.25 + 0.75 * (j + 1) / J
+            last = j == J - 1
+            for i, ax in enumerate(axes):
                 ax.plot(
                     t,
-                    uff[j, :, i],
-                    color=base.color,
+                    row[:, i],
+                    color=series(i).color,
                     alpha=shade,
                     linewidth=1.2 if last else 0.7,
                     label=(f"iteration {j + 1}" if (last or j == 0) and i == 0 else "_nolegend_"),
                 )
+        for i, ax in enumerate(axes):
             ax.set_xlim(t[0], t[-1])
             ax.set_ylabel(rf"$u_{{ff,{i + 1}}}(t)$ (N m)")
             ax.set_title(f"{view.joint(i)}: learned feedforward, iterations 1–{J} (darker: later)")

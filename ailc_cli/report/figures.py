@@ -48,7 +48,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FormatStrFormatter, LogFormatterSciNotation, LogLocator, MaxNLocator, NullFormatter
 
 from ..metrics import euclidean_norm
-from ..storage.reader import RunData
+from ..storage.reader import RunData, whole
 from ..sweep.summary_columns import headline_of
 from .context import RunView
 from .convergence_study import band, study_of, untrusted
@@ -253,13 +253,13 @@ def fig_parameters(data: RunData, iteration: int | None = None, *, label: str | 
     with style():
         fig = new_figure(2.6)
         ax_w, ax_t = fig.subplots(1, 2)
-        w = np.concatenate([[euclidean_norm(par["W0"])], data.metrics["norm_W"]])
+        w = np.concatenate([[euclidean_norm(whole(par["W0"]))], data.metrics["norm_W"]])
         ax_w.plot(j0, w, label=r"$\|W_j(T)\|_F$", **series(2).line(with_marker=True))
         draw_band(ax_w, view, "norm_W", None, 2)
         ax_w.set_ylabel(r"$\|W_j(T)\|_F$ (N m)")
         ax_w.set_title("FNN weights at the end of each trial" + _step_note(view, "norm_W"))
         ax_w.yaxis.set_major_formatter(FormatStrFormatter("%.1e"))  # an offset label would hit the title
-        theta = np.concatenate([par["theta0"][None], par["theta_T"]])  # (J+1, 2, n_theta)
+        theta = np.concatenate([whole(par["theta0"])[None], whole(par["theta_T"])])  # (J+1, 2, n_theta)
         n_theta = theta.shape[2]
         k = 0
         for row, name in enumerate(("1", "m")):

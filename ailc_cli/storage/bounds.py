@@ -21,8 +21,10 @@ shape with what the file's attributes and ``/time`` allow:
 
 A file that breaks one is damaged (exit 2, naming the dataset). Then
 :func:`bytes_to_read` says what :func:`~ailc_cli.storage.reader.load_results`
-will ask for, which :func:`memory_problem` compares with the memory the
-machine has available.
+will ask for (or, for ``ailc report`` and the CSV export, which read one
+iteration at a time, what :func:`~ailc_cli.storage.reader.open_run`'s
+readers hold at once), which :func:`memory_problem` compares with the
+memory the machine has available.
 """
 
 from __future__ import annotations
@@ -111,12 +113,24 @@ def shape_problem(f: h5py.File, count: int) -> str | None:
     return None
 
 
-def bytes_to_read(f: h5py.File, count: int) -> int:
-    """The bytes :func:`~ailc_cli.storage.reader.load_results` reads (rows up to ``count``, the rest whole)."""
+def bytes_to_read(f: h5py.File, count: int, *, one_iteration: bool = False) -> int:
+    """The bytes a reader of the file holds at once: :func:`~ailc_cli.storage.reader.load_results` (rows up to
+    ``count``, the rest whole), or with ``one_iteration`` :func:`~ailc_cli.storage.reader.open_run`'s readers.
+
+    Those (``ailc report``, the CSV export) hold one iteration's row of each per-iteration dataset whose row is
+    larger than a metric's (a signal's ``N x k`` samples, ``W_T``'s ``M x n`` weights), and every iteration of
+    the rest (metrics, and parameters of a metric's size such as ``theta_T``, which a figure draws against the
+    iteration); the time grid, the reference, the schedule, the parameters stored once and the diverged trial
+    are counted whole.
+    """
     total = 0
+    n = _number(f.attrs, "n_joints")
+    metric_row = COLUMNS_PER_JOINT * (int(n) if n is not None and n >= 1 else 1)
 
     def add(d: h5py.Dataset, rows: int | None) -> None:
         nonlocal total
+        if rows is not None and d.ndim and one_iteration and math.prod(d.shape[1:]) > metric_row:
+            rows = min(rows, 1)
         shape = d.shape if rows is None or not d.ndim else (min(rows, d.shape[0]), *d.shape[1:])
         total += math.prod(shape) * d.dtype.itemsize
 

@@ -1,4 +1,4 @@
-"""Reading a results file: checked before use, read whole into :class:`RunData` (h5py and numpy only).
+"""Reading a results file: checked before use, read whole into :class:`RunData`, or an iteration at a time.
 
 :func:`open_results` refuses, in one paragraph each, what is not a results
 file of this ailc: a missing file, a folder, another format, a damaged
@@ -9,6 +9,19 @@ bytes it will read against the memory available (:mod:`.bounds`). A
 read that overlaps a live run's commit is repeated (a run replaces the
 file at its name, :mod:`.commit`), so a reader takes no lock.
 
+:func:`open_run` makes the same checks and returns the same
+:class:`RunData`, but its signals and learned parameters are :class:`Rows`
+(and its parameters stored once :class:`Stored`): nothing of them is read
+until an iteration is asked for, ``rows[j]``, which reads that iteration's
+slice of the resizable dataset. ``ailc report`` and the CSV export read
+this way, so their memory is bounded by one iteration's slice and the
+metrics, not by the file (issue 20); the memory check asks only for that
+(:func:`~.bounds.bytes_to_read` with ``one_iteration``). A row is read
+optimistically and kept only if the file at the path is still the one it
+was read from (a live run's commit renames another copy into place and then
+writes into the old one); otherwise it is read again from the new copy,
+which holds the same finished iterations.
+
 This module loads neither the engine nor the iteration loop: ``ailc report``
 and ``ailc export`` read files without compiling anything.
 """
@@ -16,9 +29,10 @@ and ``ailc export`` read files without compiling anything.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import h5py
 import numpy as np
@@ -49,6 +63,9 @@ class RunData:
     (J, n) or (J,), ``parameters`` holds ``W_T, theta_T, W0, theta0`` and the
     last profiles when present, ``step_check`` is ``None`` without one;
     ``diverged`` is the :class:`DivergedTrial` of a diverged run (``None`` otherwise).
+    :func:`load_results` holds arrays; :func:`open_run` holds :class:`Rows` for
+    ``signals`` and the ``*_T`` parameters and :class:`Stored` for the other
+    parameters, read when asked for.
     """
 
     path: Path
@@ -57,12 +74,25 @@ class RunData:
     time: np.ndarray
     reference: dict[str, np.ndarray]
     schedule: dict[str, np.ndarray]
-    signals: dict[str, np.ndarray]
-    parameters: dict[str, np.ndarray]
+    signals: dict[str, np.ndarray | Rows]
+    parameters: dict[str, np.ndarray | Rows | Stored]
     metrics: dict[str, np.ndarray]
     metric_descriptions: dict[str, str]
     step_check: dict[str, Any] | None
     diverged: DivergedTrial | None = None
+    #: the open file behind :class:`Rows` and :class:`Stored` (:func:`open_run`); ``None`` when read whole
+    source: _Source | None = None
+
+    def close(self) -> None:
+        """Close the file behind the lazy datasets of :func:`open_run` (a later row read opens it again)."""
+        if self.source is not None:
+            self.source.close()
+
+    def __enter__(self) -> RunData:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     @property
     def status(self) -> str:
@@ -249,7 +279,7 @@ def load_results(path: str | Path) -> RunData:
     for attempt in range(5):
         before = _stamp(path)
         try:
-            data = _load(path)
+            data = _load(path, lazy=False)
         except ResultsFileError:
             if attempt < 4 and _stamp(path) != before:
                 continue
@@ -259,16 +289,31 @@ def load_results(path: str | Path) -> RunData:
     return data
 
 
-def _load(path: Path) -> RunData:
+def _load(path: Path, lazy: bool) -> RunData:
     with open_results(path) as f:
         count = int(f.attrs.get("iterations_completed", 0))
-        too_much = memory_problem(bytes_to_read(f, count), "Reading it whole")
+        too_much = memory_problem(
+            bytes_to_read(f, count, one_iteration=lazy), "Reading one iteration" if lazy else "Reading it whole"
+        )
         if too_much:
             raise _fail(
                 path,
                 too_much,
-                "read it on a machine with more memory, or read one iteration at a time with h5py (docs/results.md).",
+                "read it on a machine with more memory"
+                + ("." if lazy else ", or one iteration at a time with ailc_cli.open_run (docs/results.md)."),
             )
+        source = _Source(path, count, _identity(f)) if lazy else None
+
+        def per_iteration(group: str, k: str, d: h5py.Dataset) -> np.ndarray | Rows:
+            if source is None:
+                return _rows(d, count, True)
+            return Rows(source, f"{group}/{k}", count, tuple(d.shape[1:]), d.dtype)
+
+        def parameter(k: str, d: h5py.Dataset) -> np.ndarray | Rows | Stored:
+            if k.endswith("_T"):
+                return per_iteration("parameters", k, d)
+            return Stored(source, f"parameters/{k}", tuple(d.shape), d.dtype) if source else _rows(d, count, False)
+
         try:
             cfg_text = f["config"][()]
             data = RunData(
@@ -278,13 +323,14 @@ def _load(path: Path) -> RunData:
                 time=f["time"][...],
                 reference={k: d[...] for k, d in f["reference"].items()},
                 schedule={k: d[...] for k, d in f["schedule"].items()} if "schedule" in f else {},
-                signals={k: _rows(d, count, True) for k, d in f["signals"].items()},
-                parameters={k: _rows(d, count, k.endswith("_T")) for k, d in f["parameters"].items()},
+                signals={k: per_iteration("signals", k, d) for k, d in f["signals"].items()},
+                parameters={k: parameter(k, d) for k, d in f["parameters"].items()},
                 metrics={k: _rows(d, count, True) for k, d in f["metrics"].items()},
                 metric_descriptions={
                     k: str(plain_value(d.attrs.get("description", ""))) for k, d in f["metrics"].items()
                 },
                 step_check=None,
+                source=source,
             )
             if "diverged" in f and isinstance(f["diverged"], h5py.Group):
                 g = f["diverged"]
@@ -304,4 +350,196 @@ def _load(path: Path) -> RunData:
                 }
         except (KeyError, OSError, TypeError, ValueError) as exc:
             raise _fail(path, f"its layout is damaged ({exc}).", "re-run the experiment.") from None
+    return data
+
+
+# ------------------------------------------------------------ one iteration at a time (issue 20)
+def _identity(f: h5py.File) -> tuple[str, str]:
+    """What names one run's file in all its committed copies: its config hash and creation time."""
+    return (as_text(f.attrs.get("config_sha256", "")), as_text(f.attrs.get("created_utc", "")))
+
+
+class _Source:
+    """The results file behind :class:`Rows`: an open handle, and the check that it is still the file at the path.
+
+    A read is kept when the path's stamp (device, inode, size, mtime) is the one
+    the handle was opened at. Otherwise a commit of a live run has renamed
+    another copy into place, and may be writing into the copy the handle
+    holds, so the read is repeated on the file now at the path: a copy of the
+    same run (same config hash and creation time) that has finished at least
+    the iterations read (:mod:`.commit`), whose finished rows are the same.
+    """
+
+    def __init__(self, path: Path, count: int, identity: tuple[str, str]):
+        self.path, self.count, self.identity = path, count, identity
+        self._file: h5py.File | None = None
+        self._stamp: tuple[int, int, int, int] | None = None
+
+    def _open(self) -> h5py.File:
+        for _ in range(5):
+            before = _stamp(self.path)
+            try:
+                f = h5py.File(self.path, "r", locking=False)
+            except OSError:
+                if _stamp(self.path) != before:
+                    continue
+                raise _fail(self.path, "it can no longer be opened.", "read it again.") from None
+            if _stamp(self.path) != before:
+                f.close()
+                continue
+            try:
+                same = _identity(f) == self.identity and int(f.attrs.get("iterations_completed", 0)) >= self.count
+            except (TypeError, ValueError):
+                same = False
+            if not same:
+                f.close()
+                raise _fail(
+                    self.path,
+                    "it was replaced by another run while it was read.",
+                    "read it again once that run is done.",
+                )
+            self._file, self._stamp = f, before
+            return f
+        raise _fail(self.path, "it kept changing while it was read.", "read it again once its run is done.")
+
+    def read(self, get: Callable[[h5py.File], np.ndarray]) -> np.ndarray:
+        """``get(file)``, from a copy that stayed the file at the path while it was read."""
+        for _ in range(5):
+            f = self._file if self._file is not None else self._open()
+            try:
+                value = get(f)
+            except (KeyError, OSError, TypeError, ValueError) as exc:
+                if _stamp(self.path) == self._stamp:
+                    raise _fail(self.path, f"its layout is damaged ({exc}).", "re-run the experiment.") from None
+            else:
+                if _stamp(self.path) == self._stamp:
+                    return value
+            self.close()  # a commit swapped the copies: read again from the one now at the path
+        raise _fail(self.path, "it kept changing while it was read.", "read it again once its run is done.")
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+class Rows:
+    """A per-iteration dataset of :func:`open_run`, read one iteration (row) at a time.
+
+    ``rows[j]`` reads iteration ``j + 1``'s slice (0-based ``j``, negative from
+    the end), ``rows[:k]`` is the first ``k`` iterations (nothing read),
+    iteration over ``rows`` reads one row after the other. ``shape``, ``ndim``,
+    ``dtype`` and ``nbytes`` describe the finished iterations, without a read.
+    It has no ``__array__``: code that would read every iteration at once
+    fails instead (:meth:`read_all` says so when it is meant).
+    """
+
+    def __init__(self, source: _Source, name: str, count: int, row_shape: tuple[int, ...], dtype: np.dtype):
+        self._source, self.name, self._count = source, name, count
+        self.shape = (count, *row_shape)
+        self.dtype = dtype
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def row_nbytes(self) -> int:
+        """Bytes of one iteration's row."""
+        return int(np.prod(self.shape[1:], dtype=np.int64)) * self.dtype.itemsize
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of every finished iteration (what :meth:`read_all` would take)."""
+        return self._count * self.row_nbytes
+
+    def __len__(self) -> int:
+        return self._count
+
+    @overload
+    def __getitem__(self, key: int) -> np.ndarray: ...
+    @overload
+    def __getitem__(self, key: slice) -> Rows: ...
+    def __getitem__(self, key: int | slice) -> np.ndarray | Rows:
+        if isinstance(key, slice):
+            if key.start not in (None, 0) or key.step not in (None, 1):
+                raise TypeError(f"Rows of /{self.name} take [j] or [:k], not {key}.")
+            count = len(range(self._count)[key])
+            return Rows(self._source, self.name, count, self.shape[1:], self.dtype)
+        j = int(key)
+        if not -self._count <= j < self._count:
+            raise IndexError(f"iteration index {j} of /{self.name}, which holds {self._count} iterations")
+        j %= self._count
+        name = self.name
+        return np.asarray(self._source.read(lambda f: f[name][j]))
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for j in range(self._count):
+            yield self[j]
+
+    def read_all(self) -> np.ndarray:
+        """Every finished iteration at once, ``(J, ...)``: for rows as small as a metric's (``theta_T``)."""
+        count, name = self._count, self.name
+        return np.asarray(self._source.read(lambda f: f[name][:count]))
+
+    def __array__(self, *args: Any, **kwargs: Any) -> np.ndarray:
+        raise TypeError(f"/{self.name} is read one iteration at a time: take rows[j], or read_all() if it is small.")
+
+
+class Stored:
+    """A dataset stored once (``W0``, a last profile) of :func:`open_run`, read whole when it is used."""
+
+    def __init__(self, source: _Source, name: str, shape: tuple[int, ...], dtype: np.dtype):
+        self._source, self.name, self.shape, self.dtype = source, name, shape, dtype
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def nbytes(self) -> int:
+        return int(np.prod(self.shape, dtype=np.int64)) * self.dtype.itemsize
+
+    def read(self) -> np.ndarray:
+        name = self.name
+        return np.asarray(self._source.read(lambda f: f[name][()]))
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        value = self.read()
+        return value if dtype is None else value.astype(dtype)
+
+    def __getitem__(self, key: Any) -> Any:
+        return self.read()[key]
+
+
+def whole(values: np.ndarray | Rows | Stored) -> np.ndarray:
+    """``values`` as one array: itself, a :class:`Stored` dataset read, or every row of a small :class:`Rows`."""
+    if isinstance(values, Rows):
+        return values.read_all()
+    return np.asarray(values)
+
+
+def open_run(path: str | Path) -> RunData:
+    """A results file as a :class:`RunData` whose signals and parameters are read when asked for (issue 20).
+
+    The checks are :func:`load_results`' (the layout, every declared shape),
+    and the memory asked for is what a reader of one iteration at a time
+    holds: the time grid, the reference, the schedule, every iteration's
+    metrics and one iteration's row of each signal
+    (:func:`~.bounds.bytes_to_read` with ``one_iteration``). ``signals`` and
+    the ``*_T`` parameters are :class:`Rows`, the other parameters
+    :class:`Stored`. Use it as a context manager, or call
+    :meth:`RunData.close`, to close the file.
+    """
+    path = Path(path)
+    for attempt in range(5):
+        before = _stamp(path)
+        try:
+            data = _load(path, lazy=True)
+        except ResultsFileError:
+            if attempt < 4 and _stamp(path) != before:
+                continue
+            raise
+        if _stamp(path) == before:
+            return data
     return data
