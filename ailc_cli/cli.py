@@ -173,6 +173,13 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
             f"  memory for the run:      {d.memory_bytes / 2**20:.1f} MiB;"
             f" results file <= {d.file_bytes_uncompressed / 2**20:.1f} MiB before compression"
         )
+        from .config.cost import STEP_SECONDS_PER_JOINT, duration, run_steps, step_seconds
+
+        steps = run_steps(cfg, d)
+        console.print(
+            f"  time for the run:        about {duration(step_seconds(cfg, steps))} of CPU ({steps:,} steps at "
+            f"{STEP_SECONDS_PER_JOINT * 1e6:g} us a step and joint; good to a factor of about 2)"
+        )
     for w in d.warnings:
         _warn(w)
     if not d.ok:
@@ -337,6 +344,7 @@ def run(
             err_console=err_console,
             print_row=lambda it: console.print(_line(_iteration_row(it, columns)), markup=False),
             header=_line(_headers(columns)),
+            check_resources=not no_resource_check,
         )
     if resume and overwrite:
         raise AilcUserError("--resume continues a file and --overwrite replaces it. Fix: pass one of them.")
@@ -356,6 +364,9 @@ def run(
         f"[bold]{cfg.name}[/]: {cfg.simulation.iterations} iterations of T = {cfg.simulation.T:g} s, "
         f"dt = {cfg.simulation.dt:g} s, record_dt = {cfg.simulation.record_dt:g} s -> {path}"
     )
+    from .config.cost import run_cost
+
+    out.print(f"  estimate: {run_cost(cfg, check_step=check_step).describe()}", markup=False, soft_wrap=True)
     out.print(_line(_headers(columns)), markup=False)
     previous = _file_identity(path) if overwrite else None  # the file --overwrite replaces at its first commit
     try:

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from . import interrupts
-from .config.diagnostics import diagnose
+from .config.cost import RunCost, run_cost
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .errors import AilcUserError
@@ -236,37 +236,52 @@ def write_outcome(outcome: RunOutcome, path: str | Path, *, overwrite: bool = Fa
     return Path(path)
 
 
-def resource_problem(cfg: ExperimentConfig, output: Path | None) -> str | None:
+def resource_problem(cfg: ExperimentConfig, output: Path | None, *, check_step: bool = False) -> str | None:
     """Whether the run's estimated memory or results file exceeds what the machine has (issue 20).
 
-    The estimates are :func:`~ailc_cli.config.diagnostics.diagnose`'s (``ailc validate`` prints them): the memory
-    the run holds, and the results file before compression (an upper bound: gzip makes it smaller). They are
-    compared with the memory available (``MemAvailable``) and the free space where ``output`` goes.
+    The estimates are :func:`~ailc_cli.config.cost.run_cost`'s, from
+    :func:`~ailc_cli.config.diagnostics.diagnose` (``ailc validate`` and ``ailc run`` print them): the memory
+    the run holds, and the results file before compression (an upper bound: gzip makes it smaller); with
+    ``check_step`` the ``--check-step`` run at ``dt/2`` too. They are compared with the memory available
+    (``MemAvailable``) and the free space where ``output`` goes. The time is estimated, and never refused.
 
     Returns
     -------
     str or None
         One paragraph naming the estimate, what is available and the fix; ``None`` when it fits or is unknown.
     """
-    d = diagnose(cfg)
-    fix = "raise simulation.record_dt, shorten simulation.T or lower simulation.iterations"
+    return cost_problem(run_cost(cfg, check_step=check_step), output, "The run", "The results file")
+
+
+def cost_problem(
+    cost: RunCost,
+    output: Path | None,
+    what: str,
+    files: str,
+    fix: str = "raise simulation.record_dt, shorten simulation.T or lower simulation.iterations",
+) -> str | None:
+    """One paragraph when ``cost``'s memory exceeds ``MemAvailable`` or its files the free disk under ``output``.
+
+    ``what`` names the work (``"The run"``), ``files`` what it writes (``"The results file"``), ``fix`` the
+    config's remedy; the override (``--no-resource-check``) is named in every refusal (issue 20).
+    """
     override = "or pass --no-resource-check (check_resources=False) if the estimate is wrong for this machine"
     free = available_memory()
-    if d.memory_bytes is not None and free is not None and d.memory_bytes > free:
+    if cost.memory_bytes is not None and free is not None and cost.memory_bytes > free:
         return (
-            f"The run needs about {gib(d.memory_bytes)} of memory, and this machine has {gib(free)} available. "
+            f"{what} needs about {gib(cost.memory_bytes)} of memory, and this machine has {gib(free)} available. "
             f"Fix: {fix}, {override}."
         )
-    if output is not None and d.file_bytes_uncompressed is not None:
+    if output is not None and cost.file_bytes is not None:
         try:
             folder = next((p for p in (output.parent, *output.parent.parents) if p.exists()), None)
             room = shutil.disk_usage(folder).free if folder is not None else None
         except OSError:  # a path the system cannot look up (too long): the writer refuses it, naming why
             folder = room = None
         if folder is not None and room is not None:
-            if d.file_bytes_uncompressed > room:
+            if cost.file_bytes > room:
                 return (
-                    f"The results file may take up to {gib(d.file_bytes_uncompressed)} before compression, and "
+                    f"{files} may take up to {gib(cost.file_bytes)} before compression, and "
                     f"'{folder}' has {gib(room)} free. Fix: free space there or write elsewhere with -o, {fix}, "
                     f"{override}."
                 )
@@ -347,7 +362,7 @@ def run_experiment(
     if output is not None:  # "" is refused (it names no file), not taken for "no file"
         output = one_file(output, "output", "a run writes one results file", f"{cfg.name}.h5")
     if check_resources:
-        problem = resource_problem(cfg, output)
+        problem = resource_problem(cfg, output, check_step=check_step_too)
         if problem:
             raise AilcUserError(problem)
     summary = RunSummary("complete", output or None, 0, {}, [], config_sha256=config_hash(cfg))

@@ -17,6 +17,7 @@ from rich import box
 from rich.console import Console, JustifyMethod
 from rich.table import Table
 
+from ..config.cost import study_cost
 from ..config.schema import ExperimentConfig
 from ..errors import AilcUserError
 from ..metrics import METRICS, run_columns
@@ -155,6 +156,7 @@ def converge_command(
     err_console: Console,
     print_row: Callable[[object], None],
     header: str,
+    check_resources: bool = True,
 ) -> None:
     """``ailc run CONFIG --converge``: run the study, print its table and the marked run table.
 
@@ -173,6 +175,8 @@ def converge_command(
         f"T = {cfg.simulation.T:g} s at dt = {steps} s (ratio {ratio:g}; about {runs:g} times one run), "
         f"levels {mode} -> {path} (level files in {levels_dir(path)}/)"
     )
+    cost = study_cost([level.cfg for level in lv], workers)
+    console.print(f"  estimate: {cost.describe()}", markup=False, soft_wrap=True)
 
     current = {"level": None}
 
@@ -198,6 +202,7 @@ def converge_command(
             resume=resume,
             on_iteration=on_iteration if workers <= 1 else None,
             on_level=on_level,
+            check_resources=check_resources,
         )
     except KeyboardInterrupt:
         err_console.print(

@@ -40,6 +40,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..config.cost import study_cost
 from ..config.loader import config_hash, config_to_yaml, load_config
 from ..config.schema import ExperimentConfig
 from ..durable import atomic_write
@@ -120,6 +121,8 @@ class LevelTask:
     sha256: str
     path: str
     resume: bool
+    #: check the level's memory and disk before it runs (``run_experiment``'s ``check_resources``)
+    check_resources: bool = True
 
 
 @dataclass
@@ -149,11 +152,15 @@ def execute_level(task: LevelTask, on_iteration=None) -> LevelOutcome:
     resume = task.resume
     if resume:
         try:
-            summary = run_experiment(cfg, task.path, resume=True, on_iteration=on_iteration)
+            summary = run_experiment(
+                cfg, task.path, resume=True, on_iteration=on_iteration, check_resources=task.check_resources
+            )
         except AilcUserError:  # e.g. the file lacks its last profiles: start the level again
             resume = False
     if not resume:
-        summary = run_experiment(cfg, task.path, overwrite=True, on_iteration=on_iteration)
+        summary = run_experiment(
+            cfg, task.path, overwrite=True, on_iteration=on_iteration, check_resources=task.check_resources
+        )
     return LevelOutcome(
         task.index, summary.status, summary.message, summary.iterations_completed, time.perf_counter() - start
     )
@@ -163,8 +170,24 @@ def _pool_execute_level(task: LevelTask) -> LevelOutcome:
     return run_interruptible(execute_level, task)
 
 
-def _task(level: Level, resume: bool) -> LevelTask:
-    return LevelTask(level.index, level.cfg.model_dump(mode="json"), level.sha256, str(level.path.resolve()), resume)
+def _task(level: Level, resume: bool, check_resources: bool = True) -> LevelTask:
+    path = str(level.path.resolve())
+    return LevelTask(level.index, level.cfg.model_dump(mode="json"), level.sha256, path, resume, check_resources)
+
+
+def study_resource_problem(levels: list[Level], output: Path, workers: int = 1) -> str | None:
+    """Whether a study's levels ask for more memory or disk than the machine has (issue 20), as a run is refused.
+
+    The estimate is :func:`~ailc_cli.config.cost.study_cost`'s: the memory of the levels that run at once (the
+    largest level's, or with ``workers`` the sum of that many largest), the disk of every level's file and the
+    study's own (a copy of the finest level's); each level's step gives its own memory and file.
+    """
+    # deferred: the experiment loads numba and the engine; run_study needs them for its levels anyway
+    from ..experiment import cost_problem
+
+    cost = study_cost([level.cfg for level in levels], workers)
+    fix = "use fewer --levels, a smaller --ratio or fewer --workers, raise simulation.record_dt or shorten simulation.T"
+    return cost_problem(cost, output, f"The convergence study ({len(levels)} levels)", "Its results files", fix)
 
 
 def _execute_in_pool(tasks: list[LevelTask], workers: int, on_level: Callable[[LevelOutcome], None]) -> None:
@@ -338,6 +361,7 @@ def run_study(
     on_iteration: Callable[[Level, object], None] | None = None,
     on_level: LevelCallback | None = None,
     states: list[str] | None = None,
+    check_resources: bool = True,
 ) -> StudyResult:
     """Run the study of ``cfg`` (validated, resolved) at ``levels`` steps ``dt / ratio^k``.
 
@@ -359,6 +383,10 @@ def run_study(
         ``(level, status)`` when a level has finished (or was found finished).
     states : list of str, optional
         Level states from :func:`prepare_outputs` (the sweep's points: continue whatever is on disk).
+    check_resources : bool
+        Refuse, before anything runs, a study whose estimated memory or files exceed the memory available or
+        the free disk (:func:`study_resource_problem`), and check each level as a run is checked. ``False``
+        for a user who knows better (``--no-resource-check``).
 
     Returns
     -------
@@ -367,6 +395,10 @@ def run_study(
     """
     output = Path(output)
     lv = study_levels(cfg, output, levels, ratio)
+    if check_resources:
+        problem = study_resource_problem(lv, output, workers)
+        if problem:
+            raise AilcUserError(problem)
     if states is None:
         states = prepare_outputs(output, lv, overwrite=overwrite, resume=resume)
     levels_dir(output).mkdir(parents=True, exist_ok=True)
@@ -376,7 +408,7 @@ def run_study(
     for k in reused:
         if on_level is not None:
             on_level(lv[k], "reused")
-    tasks = [_task(level, states[level.index] == "resumable") for level in todo]
+    tasks = [_task(level, states[level.index] == "resumable", check_resources) for level in todo]
     if workers > 1 and len(tasks) > 1:
         _execute_in_pool(
             tasks, min(workers, len(tasks)), lambda o: on_level(lv[o.index], o.status) if on_level is not None else None

@@ -8,7 +8,8 @@ take seconds): a point costs its integration steps (iterations x
 compression (:func:`~ailc_cli.config.diagnostics.diagnose`). A sweep too
 large to diagnose every point is estimated from a sample of its points,
 scaled to the count. :func:`_throughput` times a short run of a config, the
-way the constants were measured (``benchmarks/bench_sweep_plan.py``).
+way the constants were measured (``benchmarks/bench_sweep_plan.py``). The cost per step and
+:func:`duration` are :mod:`ailc_cli.config.cost`'s, which prices one run the same way (issue 20).
 """
 
 from __future__ import annotations
@@ -17,16 +18,13 @@ import math
 import time
 from dataclasses import dataclass
 
+from ..config.cost import STEP_SECONDS_PER_JOINT, duration, run_steps, step_seconds
 from ..config.diagnostics import diagnose
 from ..config.loader import check_runnable
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from .plan import Point
 
-#: CPU seconds of one integration step per joint: the engine on this 2-core machine (issue 22's), measured with
-#: :func:`_throughput` on the shipped configs (12.6 us a step for the paper's 2 joints, 25 us for planar3's 3,
-#: 32 us for the Puma's 6, with other sessions sharing the cores); the estimate is good to a factor of about 2.
-STEP_SECONDS_PER_JOINT = 6.0e-6
 #: CPU seconds a point costs beyond its simulation (worker start-up amortised, config, file, summary): issue 22
 #: measured 260 ms on this machine (200 points of T = 0.2 s, one iteration each).
 POINT_OVERHEAD_SECONDS = 0.26
@@ -91,14 +89,6 @@ def size(n_bytes: float) -> str:
     return f"{n_bytes / 2**20:,.1f} MiB"
 
 
-def duration(seconds: float) -> str:
-    """``12.3 s``, ``4.5 min``, ``6.7 h``, ``8.9 days`` or ``1.2 years``."""
-    for unit, size in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
-        if seconds >= 2 * size:
-            return f"{seconds / size:,.1f} {unit}"
-    return f"{seconds:,.1f} s"
-
-
 @dataclass
 class PointCost:
     """What one point costs: CPU seconds, results-file bytes (before compression), peak memory of its run."""
@@ -111,8 +101,7 @@ class PointCost:
 def point_cost(cfg: ExperimentConfig) -> PointCost:
     """The analytic cost of one point of config ``cfg`` (the module docstring)."""
     d = diagnose(cfg)
-    steps = cfg.simulation.iterations * (d.n_steps or round(cfg.simulation.T / cfg.simulation.dt))
-    seconds = steps * cfg.n_joints * STEP_SECONDS_PER_JOINT + POINT_OVERHEAD_SECONDS
+    seconds = step_seconds(cfg, run_steps(cfg, d)) + POINT_OVERHEAD_SECONDS  # a run's time (config/cost.py), and more
     return PointCost(seconds, d.file_bytes_uncompressed or 0, d.memory_bytes or 0)
 
 
