@@ -39,7 +39,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
         write_outcome as write_outcome,
     )
     from .iterations import IterationResult as IterationResult, iterate as iterate, prepare as prepare
-    from .storage.reader import RunData as RunData, load_results as load_results
+    from .storage.reader import RunData as RunData, load_results as load_results, open_run as open_run
 
 __version__ = ailc_version()
 
@@ -62,6 +62,7 @@ _LAZY = {
     "prepare": "iterations",
     "RunData": "storage.reader",
     "load_results": "storage.reader",
+    "open_run": "storage.reader",
 }
 
 

@@ -21,7 +21,7 @@ from ..lazy import lazy_names
 
 if TYPE_CHECKING:
     from .layout import SCHEMA_VERSION
-    from .reader import RunData, load_results, open_results
+    from .reader import RunData, load_results, open_results, open_run
     from .sink import ResultsSink
     from .writer import ResultsWriter, StepCheck
 
@@ -33,10 +33,20 @@ _HOME = {
     "StepCheck": "writer",
     "load_results": "reader",
     "open_results": "reader",
+    "open_run": "reader",
 }
 
 
 __getattr__, __dir__ = lazy_names(__name__, _HOME)
 
 
-__all__ = ["SCHEMA_VERSION", "ResultsSink", "ResultsWriter", "RunData", "StepCheck", "load_results", "open_results"]
+__all__ = [
+    "SCHEMA_VERSION",
+    "ResultsSink",
+    "ResultsWriter",
+    "RunData",
+    "StepCheck",
+    "load_results",
+    "open_results",
+    "open_run",
+]
