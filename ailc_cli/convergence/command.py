@@ -21,7 +21,7 @@ from ..config.cost import study_cost
 from ..config.schema import ExperimentConfig
 from ..errors import AilcUserError
 from ..metrics import METRICS, run_columns
-from ..storage.reader import load_results
+from ..storage.reader import open_run
 from .levels import levels_dir, study_levels
 from .pool import default_workers
 from .store import ConvergenceData, load_convergence
@@ -116,7 +116,7 @@ def print_marked_table(console: Console, path: Path) -> dict[str, Mark]:
 
     Prints nothing (and returns ``{}``) when the file has neither.
     """
-    data = load_results(path)
+    data = open_run(path)  # the metrics and the step check only: no signal is read (issue 20)
     conv = load_convergence(path)
     if conv is None and data.step_check is None:
         return {}

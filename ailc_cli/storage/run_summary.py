@@ -16,7 +16,7 @@ import numpy as np
 from ..config.loader import config_hash
 from ..metrics import METRIC_UNITS
 from .provenance import ailc_version, git_commit
-from .reader import load_results
+from .reader import open_run
 
 if TYPE_CHECKING:
     from ..config.schema import ExperimentConfig
@@ -61,7 +61,7 @@ def results_summary(path: str | Path) -> dict[str, Any]:
     ailc_cli.errors.ResultsFileError
         The file is missing or not an ailc results file.
     """
-    data = load_results(path)
+    data = open_run(path)  # the metrics and attributes only: no signal is read (issue 20)
     a = data.attrs
     J = data.iterations
     diverged = None
