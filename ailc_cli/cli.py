@@ -173,13 +173,9 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
             f"  memory for the run:      {d.memory_bytes / 2**20:.1f} MiB;"
             f" results file <= {d.file_bytes_uncompressed / 2**20:.1f} MiB before compression"
         )
-        from .config.cost import STEP_SECONDS_PER_JOINT, duration, run_steps, step_seconds
+        from .config.cost import run_cost
 
-        steps = run_steps(cfg, d)
-        console.print(
-            f"  time for the run:        about {duration(step_seconds(cfg, steps))} of CPU ({steps:,} steps at "
-            f"{STEP_SECONDS_PER_JOINT * 1e6:g} us a step and joint; good to a factor of about 2)"
-        )
+        console.print(f"  time for the run:        {run_cost(cfg).describe_time()}", markup=False)
     for w in d.warnings:
         _warn(w)
     if not d.ok:

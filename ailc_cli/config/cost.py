@@ -21,8 +21,10 @@ from .schema import ExperimentConfig
 
 #: CPU seconds of one integration step per joint: the engine on this 2-core machine (issue 22's), measured with
 #: :func:`ailc_cli.sweep.estimate._throughput` on the shipped configs (12.6 us a step for the paper's 2 joints,
-#: 25 us for planar3's 3, 32 us for the Puma's 6, with other sessions sharing the cores); the estimate is good to
-#: a factor of about 2. It leaves out the start-up (imports, and compiling the engine the first time).
+#: 25 us for planar3's 3, 32 us for the Puma's 6, with other sessions sharing the cores). Less loaded, a run is
+#: faster: issue 20 measured the paper at T = 1 s taking 0.14 s an iteration (40,000 steps) against 0.48 s
+#: estimated, and T = 0.2 s 0.063 s against 0.096 s, so the estimate is an upper one, within a factor of about 4.
+#: It leaves out the start-up (imports, and compiling the engine the first time).
 STEP_SECONDS_PER_JOINT = 6.0e-6
 
 
@@ -60,15 +62,18 @@ class RunCost:
     memory_bytes: int | None
     file_bytes: int | None
 
+    def describe_time(self) -> str:
+        """``about 6.7 s of CPU (1,000 steps at 6 us a step and joint, ...)``: the time and what it rests on."""
+        return (
+            f"about {duration(self.seconds)} of CPU ({self.steps:,} steps at {STEP_SECONDS_PER_JOINT * 1e6:g} us a "
+            "step and joint, measured under load; an idle machine is up to about 4x faster)"
+        )
+
     def describe(self) -> str:
-        """``memory about 12.3 MiB, results file <= 4.5 MiB before compression, time about 6.7 s (... steps)``."""
+        """``memory about 12.3 MiB, results <= 4.5 MiB before compression, time about 6.7 s of CPU (...)``."""
         memory = f"memory about {mib(self.memory_bytes)}" if self.memory_bytes is not None else "memory unknown"
         disk = f"results <= {mib(self.file_bytes)} before compression" if self.file_bytes is not None else ""
-        time = (
-            f"time about {duration(self.seconds)} of CPU ({self.steps:,} steps at "
-            f"{STEP_SECONDS_PER_JOINT * 1e6:g} us a step and joint, good to a factor of about 2)"
-        )
-        return ", ".join(part for part in (memory, disk, time) if part)
+        return ", ".join(part for part in (memory, disk, f"time {self.describe_time()}") if part)
 
 
 def run_steps(cfg: ExperimentConfig, d: Diagnostics | None = None) -> int:
