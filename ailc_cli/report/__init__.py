@@ -1,7 +1,8 @@
 """``ailc report``: the paper's figures and a one-page summary, from results files only.
 
 The report reads an HDF5 results file one iteration at a time
-(:func:`ailc_cli.storage.reader.open_run`; issue 20), or a sweep folder, and never re-runs the simulation. Modules, one job each:
+(:func:`ailc_cli.storage.reader.open_run`; issue 20), or a sweep folder, and never re-runs the
+simulation. Modules, one job each:
 
 - ``context``: what a report needs to know about a run (name, config, iteration, status line);
 - ``style``: palette (colour-blind and greyscale safe), caption line, saving;
