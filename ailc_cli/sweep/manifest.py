@@ -1,12 +1,15 @@
-"""The sweep manifest ``DIR/sweep.yaml``: base config, definition, points and their status.
+"""The sweep manifest: base config, definition, points and their status, in ``DIR/sweep.db`` (:mod:`.state`).
 
 Only the coordinating process writes it, holding the folder's lock
-(:mod:`.lock`), always atomically and durably (a temporary file, fsync,
-:func:`os.replace`, fsync of the folder), so a kill never leaves half a
-manifest. A point is recorded as finished only once its file is on disk.
-Layout::
+(:mod:`.lock`). A point is recorded as finished only once its file is on
+disk, and each save is one SQLite transaction, durable when it returns
+(issue 22). ``DIR/sweep.yaml`` is a stub of format :data:`FORMAT_VERSION`
+(2) naming the database, so an older ailc, which reads format 1, refuses
+the folder instead of misreading it. A folder of format 1 (the whole
+manifest in ``sweep.yaml``, ailc before issue 22) is read as it is, without
+writing, and migrated by its first resume (:func:`migrate_layout`, then the
+first :meth:`Manifest.save`). The entries, as in format 1::
 
-    ailc_sweep: 1                     # manifest format version
     created_utc, updated_utc
     base: {path, sha256, config}      # config: the base as plain data, set applied
     definition: {grid, zip, repeat, set, axes, iterations_to}   # of the latest command
@@ -14,17 +17,21 @@ Layout::
     threshold: 1.0e-05                # of first_iter_<headline>_below; null: each headline's default
     coordinator: {host, pid, started_utc}   # the latest process that ran the sweep (see .lock)
     points:
-      - {id, sha256, file, values, status, message, iterations_completed, wall_time, resumed_from,
-         labels (axes only), inputs (robot and table files read again on resume: {path: sha256})}
+      - {id, sha256, file, values, status, message, iterations_completed, wall_time, worker, resumed_from,
+         labels (axes only), inputs (robot and table files read again on resume: {path: sha256}),
+         sample (sampled points), metrics (points without a file: per-iteration metrics)}
     skipped_invalid: [{values, error, labels (a sweep with axes only)}]
 
 ``status`` is one of ``pending``, ``running``, ``complete``, ``diverged``,
 ``interrupted`` or ``failed``; the point files stay the truth (a resumed
-sweep re-reads them).
+sweep re-reads them). A point's file is ``points/<id[:2]>/<id>.h5``
+(:func:`point_file`), at most 256 sub-folders of about N/256 files each; a
+folder of format 1 kept them flat in ``points/``.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,14 +39,19 @@ from typing import Any
 import yaml
 
 from ..config.safe_yaml import load_yaml
-from ..durable import atomic_write_bytes
+from ..durable import atomic_write_bytes, fsync_dir, make_dirs_durably
 from ..errors import ConfigError
 from ..storage.provenance import utc_now
 from .spec import SweepError, variant_keys
+from .state import DB_NAME, StateWriter, damaged, point_file, read_state
 from .summary_columns import DEFAULT_ITERATIONS_TO
 
 MANIFEST = "sweep.yaml"
-FORMAT_VERSION = 1
+#: 2: the state is in ``sweep.db`` (issue 22); 1: the whole manifest in ``sweep.yaml``. An ailc of format 1
+#: refuses a folder of format 2 by this number ("newer than this ailc reads").
+FORMAT_VERSION = 2
+#: The format of the folders of ailc before issue 22, read (and migrated on resume) by this one.
+YAML_FORMAT = 1
 POINT_STATUSES = ("pending", "running", "complete", "diverged", "interrupted", "failed")
 
 
@@ -60,14 +72,29 @@ class Manifest:
     created_utc: str = field(default_factory=utc_now)
     updated_utc: str = ""
     coordinator: dict[str, Any] = field(default_factory=dict)
+    #: the format the folder holds on disk (``None``: nothing yet); a save below :data:`FORMAT_VERSION` migrates
+    stored_format: int | None = field(default=None, repr=False, compare=False)
+    _writer: StateWriter | None = field(default=None, repr=False, compare=False)
+    _index: dict[str, int] = field(default_factory=dict, repr=False, compare=False)
+    _dirty: set[int] = field(default_factory=set, repr=False, compare=False)
+    _saved_points: int = field(default=-1, repr=False, compare=False)  # -1: write every point on the next save
+    _saved_skipped: int = field(default=0, repr=False, compare=False)
 
     # ------------------------------------------------------------ points
     def entry(self, point_id: str) -> dict[str, Any]:
-        """The entry of ``point_id`` (``KeyError`` if absent)."""
-        for e in self.points:
-            if e["id"] == point_id:
-                return e
-        raise KeyError(point_id)
+        """The entry of ``point_id`` (``KeyError`` if absent), by an index, not a scan."""
+        i = self._index.get(point_id)
+        if i is None or i >= len(self.points) or self.points[i]["id"] != point_id:
+            self._index = {e["id"]: n for n, e in enumerate(self.points)}  # entries were added or renamed
+            i = self._index.get(point_id)
+            if i is None:
+                raise KeyError(point_id)
+        return self.points[i]
+
+    def touch(self, point_id: str) -> None:
+        """Mark an entry changed outside :meth:`set_status`, for the next :meth:`save`."""
+        self.entry(point_id)
+        self._dirty.add(self._index[point_id])
 
     def ids(self) -> set[str]:
         return {e["id"] for e in self.points}
@@ -80,6 +107,7 @@ class Manifest:
         e["status"] = status
         e["message"] = message
         e.update(extra)
+        self._dirty.add(self._index[point_id])
 
     @property
     def iterations_to(self) -> float:
@@ -119,14 +147,98 @@ class Manifest:
             "skipped_invalid": self.skipped_invalid,
         }
 
+    def header(self) -> dict[str, Any]:
+        """The folder's header (everything but the points), as the database's ``meta`` table holds it."""
+        d = self.to_dict()
+        names = ("created_utc", "updated_utc", "base", "definition", "keys", "threshold", "coordinator")
+        return {k: d[k] for k in names}
+
     def save(self, sweep_dir: Path) -> Path:
-        """Write ``sweep_dir/sweep.yaml`` atomically."""
+        """Write the changes since the last save to ``sweep_dir/sweep.db``, in one durable transaction.
+
+        The first save of a process writes every point (a folder of format 1
+        is migrated by it: the database first, then the ``sweep.yaml`` stub,
+        so a kill in between leaves the old manifest, which migrates again);
+        later ones write the header, the points changed by :meth:`set_status`
+        or :meth:`touch`, and the points and refused records added since.
+        """
         self.updated_utc = utc_now()
-        path = Path(sweep_dir) / MANIFEST
-        text = "# ailc sweep manifest: written by 'ailc sweep'; do not edit while a sweep runs.\n"
-        text += yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None, width=100)
-        atomic_write_bytes(path, text.encode())
-        return path
+        sweep_dir = Path(sweep_dir)
+        db = sweep_dir / DB_NAME
+        if self._writer is None:
+            make_dirs_durably(sweep_dir)
+            self._writer = StateWriter(db, fresh=self.stored_format != FORMAT_VERSION)
+            self._saved_points = -1
+        if self._saved_points < 0:
+            indices: list[int] | range = range(len(self.points))
+            skipped_from = 0
+        else:
+            tail = range(self._saved_points, len(self.points))
+            indices = sorted({*(i for i in self._dirty if i < self._saved_points), *tail})
+            skipped_from = self._saved_skipped
+        self._writer.write(self.header(), self.points, indices, len(self.points), self.skipped_invalid, skipped_from)
+        self._dirty.clear()
+        self._saved_points, self._saved_skipped = len(self.points), len(self.skipped_invalid)
+        if self.stored_format != FORMAT_VERSION:
+            write_stub(sweep_dir)
+            self.stored_format = FORMAT_VERSION
+        return db
+
+    def close(self) -> None:
+        """Close the database (a WAL one is checkpointed into one file); the next save opens it again."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
+def write_stub(sweep_dir: Path) -> Path:
+    """Write ``sweep.yaml`` of format 2: a pointer to ``sweep.db`` that an ailc of format 1 refuses."""
+    text = (
+        "# ailc sweep folder: its state (points, status, metrics) is in the SQLite database sweep.db,\n"
+        "# written by 'ailc sweep' only. Format 2 (issue 22); an ailc that reads format 1 refuses it.\n"
+        + yaml.safe_dump({"ailc_sweep": FORMAT_VERSION, "state": DB_NAME}, sort_keys=False)
+    )
+    path = Path(sweep_dir) / MANIFEST
+    atomic_write_bytes(path, text.encode())
+    return path
+
+
+def _moved(sweep_dir: Path, e: dict[str, Any]) -> None:
+    """Point a format-1 entry at its file's new place when a killed migration moved it already."""
+    new = point_file(str(e["id"]))
+    if e["file"] != new and not (sweep_dir / e["file"]).exists() and (sweep_dir / new).exists():
+        e["file"] = new
+
+
+def migrate_layout(sweep_dir: Path, manifest: Manifest) -> int:
+    """Move flat point files (``points/<id>.h5``, and a study's ``<id>.levels/``) into their sub-folders.
+
+    Each move is one :func:`os.rename` of a file the entry names, and the
+    entry is updated (in memory; the caller's next save records it). A kill
+    midway leaves every file in one of its two places, which
+    :func:`load_manifest` of a format-1 folder looks up (:func:`_moved`), so
+    the migration can start again. Returns the number of files moved.
+    """
+    sweep_dir = Path(sweep_dir)
+    moved, folders = 0, set()
+    for e in manifest.points:
+        new = point_file(str(e["id"]))
+        if e["file"] == new:
+            continue
+        old_path, new_path = sweep_dir / e["file"], sweep_dir / new
+        if old_path.exists() and not new_path.exists():
+            make_dirs_durably(new_path.parent)
+            os.replace(old_path, new_path)
+            levels = old_path.with_name(old_path.stem + ".levels")
+            if levels.is_dir():
+                os.replace(levels, new_path.with_name(new_path.stem + ".levels"))
+            folders.update({old_path.parent, new_path.parent})
+            moved += 1
+        if new_path.exists() or not old_path.exists():
+            e["file"] = new
+    for folder in folders:
+        fsync_dir(folder)
+    return moved
 
 
 def _bad(path: Path, what: str) -> SweepError:
@@ -136,13 +248,19 @@ def _bad(path: Path, what: str) -> SweepError:
     )
 
 
-def load_manifest(sweep_dir: Path) -> Manifest:
-    """Read ``sweep_dir/sweep.yaml``.
+def load_manifest(sweep_dir: Path, with_metrics: bool = False) -> Manifest:
+    """Read the sweep folder's state: ``sweep.db`` (format 2), or the whole ``sweep.yaml`` of format 1.
+
+    Reads only, whatever the format (``ailc report``, ``ailc export`` and
+    ``--dry-run`` write nothing). ``with_metrics``: the stored metrics of
+    points without a file too (the report); otherwise such an entry says
+    ``metrics_stored: True`` and the summary streams them from the database.
 
     Raises
     ------
     SweepError
-        When it is missing, not YAML or not a sweep manifest.
+        When it is missing, not YAML, not a sweep manifest, or its database
+        is damaged or of another schema (:func:`~.state.damaged`).
     """
     path = Path(sweep_dir) / MANIFEST
     if not path.is_file():
@@ -163,6 +281,8 @@ def load_manifest(sweep_dir: Path) -> Manifest:
             f"Sweep manifest '{path}' has format {data['ailc_sweep']}, newer than this ailc reads "
             f"({FORMAT_VERSION}). Fix: upgrade ailc."
         )
+    if version == FORMAT_VERSION:
+        return _from_database(Path(sweep_dir), with_metrics)
     try:
         base = data["base"]
         points = list(data.get("points") or [])
@@ -175,6 +295,7 @@ def load_manifest(sweep_dir: Path) -> Manifest:
             inputs = e.get("inputs", {})
             if not isinstance(inputs, dict) or not all(isinstance(v, str) for v in [*inputs, *inputs.values()]):
                 raise ValueError("points[].inputs (file name: sha256)")
+            _moved(Path(sweep_dir), e)
         return Manifest(
             base_path=str(base["path"]),
             base_sha256=str(base["sha256"]),
@@ -187,6 +308,32 @@ def load_manifest(sweep_dir: Path) -> Manifest:
             created_utc=str(data.get("created_utc", "")),
             updated_utc=str(data.get("updated_utc", "")),
             coordinator=dict(data.get("coordinator") or {}),
+            stored_format=YAML_FORMAT,
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise _bad(path, f"it lacks or mangles {exc}.") from None
+
+
+def _from_database(sweep_dir: Path, with_metrics: bool) -> Manifest:
+    """The manifest of a folder of format 2, read from its ``sweep.db`` (:func:`~.state.read_state`)."""
+    db = sweep_dir / DB_NAME
+    header, points, skipped = read_state(db, with_metrics)
+    try:
+        base = header["base"]
+        threshold = header.get("threshold")
+        return Manifest(
+            base_path=str(base["path"]),
+            base_sha256=str(base["sha256"]),
+            base_config=dict(base["config"]),
+            definition=dict(header.get("definition") or {}),
+            keys=list(header.get("keys") or []),
+            threshold=None if threshold is None else float(threshold),
+            points=points,
+            skipped_invalid=skipped,
+            created_utc=str(header.get("created_utc", "")),
+            updated_utc=str(header.get("updated_utc", "")),
+            coordinator=dict(header.get("coordinator") or {}),
+            stored_format=FORMAT_VERSION,
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise damaged(db, f"its header lacks or mangles {exc}.") from None

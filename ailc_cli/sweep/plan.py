@@ -3,7 +3,7 @@
 Every point is the base config (with ``set`` applied) plus its swept
 values, validated as fully as ``ailc run`` would (:func:`load_config`). A
 point is identified by :func:`~ailc_cli.config.loader.config_hash` of its
-resolved config; its file is ``points/<hash[:16]>.h5``. A folder made by
+resolved config; its file is ``points/<hash[:2]>/<hash[:16]>.h5`` (:func:`~.state.point_file`). A folder made by
 an older ailc may name its points by the hash that version computed
 (:func:`known_hashes`); such a finished point keeps its recorded name.
 
@@ -34,6 +34,7 @@ from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from .sample import Draws, draw
 from .spec import SEED_KEY, SweepError, SweepSpec, variant_keys as keys_of_variants
+from .state import point_file
 
 ID_LENGTH = 16
 
@@ -82,7 +83,7 @@ class Point:
     @property
     def file(self) -> str:
         """Path of the results file relative to the sweep directory."""
-        return f"points/{self.id}.h5"
+        return point_file(self.id)
 
 
 def point_id(sha256: str, sample: int | None = None) -> str:

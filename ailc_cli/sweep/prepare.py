@@ -52,7 +52,7 @@ from .plan import (
 from .sample import sobol_warning
 from .spec import DEFAULT_MAX_POINTS, Repeat, SweepError, SweepSpec, check_axis_names
 from .summary_columns import first_below_column, headline_of, threshold_of
-from .summary_table import read_point_file
+from .summary_table import FINISHED, read_point_file
 
 RESUMABLE = ("running", "interrupted", "failed")
 #: A sweep of at most this many points is validated and hashed whole before it starts (and its dry run lists
@@ -245,8 +245,14 @@ def _record_key(record: dict[str, Any]) -> str:
 
 
 def settle_entry(e: dict[str, Any], sweep_dir: Path) -> str:
-    """Read a manifest entry's point file: ``finished`` (recorded as it is), ``resume`` or ``run`` (pending)."""
+    """Read a manifest entry's point file: ``finished`` (recorded as it is), ``resume`` or ``run`` (pending).
+
+    A finished point whose metrics the database holds (it keeps no file) is finished without one.
+    """
     pf = read_point_file(sweep_dir / e["file"], e["sha256"])
+    stored = e.get("metrics_stored") or e.get("metrics") is not None
+    if not pf.usable and stored and e.get("status") in FINISHED:
+        return "finished"
     if pf.finished:
         e.update(status=pf.status, message=pf.message, iterations_completed=pf.iterations_completed)
         return "finished"
@@ -411,7 +417,7 @@ def _rebuild(
                 warnings.append(
                     f"point {e['id']} [{where}] {why}; it becomes point {p.id}, run unless its file is finished."
                 )
-                e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending")
+                e.update(id=p.id, sha256=p.sha256, file=p.file, status="pending", metrics=None)
         if inputs:
             e["inputs"] = inputs
         else:
@@ -585,6 +591,7 @@ def prepare_sweep(
         if existing is not None:
             manifest.created_utc = existing.created_utc
             manifest.coordinator = existing.coordinator
+            manifest.stored_format = existing.stored_format  # the folder's database is rewritten, not replaced
             if old is not None:
                 manifest.points = existing.points
                 points = _rebuild(manifest, base_raw, warnings, sweep_dir, force)

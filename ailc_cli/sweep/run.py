@@ -19,7 +19,6 @@ config continues from them. Library use::
 
 from __future__ import annotations
 
-import json
 import re
 import signal
 from collections.abc import Iterator
@@ -32,10 +31,11 @@ from ..config.plugins import shipped_files
 from ..durable import fsync_dir, fsync_file, make_dirs_durably
 from .executors.base import Executor, H
 from .lock import SweepLock, coordinator_info
-from .manifest import Manifest, load_manifest
+from .manifest import FORMAT_VERSION, Manifest, load_manifest, migrate_layout
 from .plan import Point
 from .prepare import Prepared, prepare_sweep
-from .summary_table import build_rows, thresholds, write_csv, write_h5
+from .state import DB_NAME, iter_points
+from .summary_table import write_summary_stream
 from .tasks import PointResult, PointTask
 
 STALE_TMP = re.compile(r"\..+\.\d+\.tmp")
@@ -79,13 +79,15 @@ class SweepResult:
 
 def _task(
     point: Point,
+    file: str,
     sweep_dir: Path,
     threshold: float | None,
     resume: bool,
     ships_files: bool,
     converge: dict[str, Any] | None = None,
 ) -> PointTask:
-    path = (sweep_dir / point.file).resolve()
+    path = (sweep_dir / file).resolve()
+    make_dirs_durably(path.parent)  # points/<id[:2]>/, made by the first of its points
     data = path.read_bytes() if resume and ships_files else None
     config = point.cfg.model_dump(mode="json")
     return PointTask(
@@ -127,32 +129,48 @@ def _holder(sweep_dir: Path) -> str:
 
 
 def _make_durable(sweep_dir: Path, file: str) -> None:
-    """fsync a point file and its folder before the manifest names it finished."""
+    """fsync a point file and its folder before the database names it finished."""
     path = sweep_dir / file
     if path.exists():
         fsync_file(path)
         fsync_dir(path.parent)
 
 
-def write_summary(sweep_dir: Path, manifest: Manifest) -> list:
-    """Rewrite ``summary.csv`` and ``summary.h5`` from the manifest and the point files.
+def write_summary(sweep_dir: Path, manifest: Manifest | None = None) -> int:
+    """Rewrite ``summary.csv`` and ``summary.h5`` from the folder's state and point files, as a stream.
 
-    Both thresholds are the manifest's (``threshold``, and the sweep file's
-    ``iterations_to``); ``summary.h5`` records them as attributes: ``thresholds``
-    (JSON) each first-below column's, and ``threshold`` the manifest's when it
-    has one (a sweep mixing headlines without a threshold has none).
+    The rows come from ``sweep.db`` one at a time (:func:`~.state.iter_points`;
+    a folder of format 1 not migrated yet: from its manifest's entries), and
+    :func:`~.summary_table.write_summary_stream` holds one block of them at a
+    time (issue 22). ``manifest`` defaults to the folder's. Both thresholds
+    are the manifest's (``threshold``, and the sweep file's ``iterations_to``);
+    ``summary.h5`` records them as attributes: ``thresholds`` (JSON) each
+    first-below column's, and ``threshold`` the manifest's when it has one (a
+    sweep mixing headlines without a threshold has none). Returns the number
+    of rows.
     """
-    rows = build_rows(manifest.points, sweep_dir, manifest.threshold, manifest.iterations_to, manifest.base_kind)
-    write_csv(rows, manifest.keys, sweep_dir / "summary.csv")
+    sweep_dir = Path(sweep_dir)
+    if manifest is None:
+        manifest = load_manifest(sweep_dir)
     attrs = {
         **({"threshold": manifest.threshold} if manifest.threshold is not None else {}),
-        "thresholds": json.dumps(thresholds(rows, manifest.threshold)),
         "iterations_to_threshold": manifest.iterations_to,
         "base_sha256": manifest.base_sha256,
         "base_path": manifest.base_path,
     }
-    write_h5(rows, manifest.keys, sweep_dir / "summary.h5", attrs)
-    return rows
+    stored = manifest.stored_format == FORMAT_VERSION and (sweep_dir / DB_NAME).is_file()
+    entries = iter_points(sweep_dir / DB_NAME) if stored else iter(manifest.points)
+    return write_summary_stream(
+        entries,
+        sweep_dir,
+        manifest.keys,
+        manifest.threshold,
+        manifest.iterations_to,
+        manifest.base_kind,
+        attrs,
+        sweep_dir / "summary.csv",
+        sweep_dir / "summary.h5",
+    )
 
 
 def run_sweep(prepared: Prepared, executor: Executor[H], events: SweepEvents | None = None) -> SweepResult:
@@ -190,7 +208,7 @@ def run_sweep(prepared: Prepared, executor: Executor[H], events: SweepEvents | N
 
 def _remove_stale_temporaries(sweep_dir: Path) -> None:
     """Drop the temporary files (``.NAME.PID.tmp``) of a coordinator killed mid-write; safe under the lock."""
-    for folder in (sweep_dir, sweep_dir / "points"):
+    for folder in (sweep_dir, sweep_dir / "points", *(sweep_dir / "points").glob("??")):
         for p in folder.glob(".*.tmp"):
             if STALE_TMP.fullmatch(p.name):
                 p.unlink(missing_ok=True)
@@ -200,19 +218,27 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
     sweep_dir, manifest = prepared.sweep_dir, prepared.manifest
     make_dirs_durably(sweep_dir / "points")
     _remove_stale_temporaries(sweep_dir)
+    if manifest.stored_format != FORMAT_VERSION:  # a folder of an ailc before issue 22: files into sub-folders
+        migrate_layout(sweep_dir, manifest)
     manifest.coordinator = coordinator_info()
-    manifest.save(sweep_dir)
+    manifest.save(sweep_dir)  # the first save writes every point (and migrates sweep.yaml); later ones the changes
     # the points come one at a time (Prepared.iter_run): at most `capacity` of them are held, in flight (issue 22)
     queue = prepared.iter_run()
     total = prepared.run_total
     inflight: dict[H, tuple[Point, PointTask]] = {}
     results: list[PointResult] = []
+    unreported: list[tuple[Point, PointResult]] = []
     ships = bool(getattr(executor, "ships_files", False))  # executors written before the protocol may lack it
     events.started(prepared, executor.description)
     exhausted = False
 
     def record(point: Point, result: PointResult) -> None:
-        _make_durable(sweep_dir, point.file)
+        """Note a finished point in the manifest; it is reported once its batch is committed (:func:`report`)."""
+        _make_durable(sweep_dir, manifest.entry(point.id)["file"])
+        extra: dict[str, Any] = {}
+        metrics = getattr(result, "metrics", None)  # a point that keeps no file (store: metrics) reports them
+        if metrics is not None:
+            extra["metrics"] = metrics
         manifest.set_status(
             point.id,
             result.status,
@@ -221,9 +247,17 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             wall_time=round(result.wall_time, 3),
             worker=result.worker,
             resumed_from=result.resumed_from,
+            **extra,
         )
         results.append(result)
-        events.point_finished(point, result, len(results), total)
+        unreported.append((point, result))
+
+    def report() -> None:
+        """Tell the events of the points of the batch just committed."""
+        before = len(results) - len(unreported)
+        for k, (point, result) in enumerate(unreported):
+            events.point_finished(point, result, before + k + 1, total)
+        unreported.clear()
 
     try:
         while not exhausted or inflight:
@@ -236,6 +270,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                 point, resume = pulled
                 task = _task(
                     point,
+                    manifest.entry(point.id)["file"],
                     sweep_dir,
                     manifest.threshold,
                     resume,
@@ -256,8 +291,9 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                 except Exception as exc:  # e.g. the file could not be written
                     result = PointResult(point.id, "failed", f"{type(exc).__name__}: {exc}")
                 record(point, result)
-            if done:
+            if done:  # one transaction for the batch, durable before any of its points is reported
                 manifest.save(sweep_dir)
+                report()
     except KeyboardInterrupt:
         with _no_second_interrupt():
             finished = executor.interrupt(list(inflight), INTERRUPT_GRACE_SECONDS)
@@ -275,12 +311,14 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                     manifest.set_status(point.id, "pending", "not started: the sweep was interrupted")
             for e in manifest.points:  # a point caught between its submission and the bookkeeping
                 if e["status"] == "running":
-                    e.update(status="interrupted", message="the sweep was interrupted before this point finished")
+                    manifest.set_status(e["id"], "interrupted", "the sweep was interrupted before this point finished")
         raise
     finally:
         with _no_second_interrupt():
             manifest.save(sweep_dir)
+            report()
             write_summary(sweep_dir, manifest)
+            manifest.close()
     return SweepResult(sweep_dir, manifest, results, prepared.done)
 
 

@@ -23,7 +23,9 @@ from __future__ import annotations
 import csv
 import io
 import json
-from collections.abc import Iterable
+import pickle
+import tempfile
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -157,45 +159,76 @@ def build_rows(
     still ``running`` reads as ``interrupted``: nothing runs while the
     summary is written). A point without a usable file keeps the manifest's
     status and message, unless the manifest says it finished: then it is
-    ``missing``, ``corrupt`` or ``stale`` (a file of another config).
+    ``missing``, ``corrupt`` or ``stale`` (a file of another config). A point
+    whose entry holds its metrics (``metrics``: a point that keeps no file)
+    takes them from there.
     """
-    rows = []
-    for e in entries:
-        pf = read_point_file(sweep_dir / e["file"], e["sha256"])
-        if pf.usable:
-            status, message, its, metrics = pf.status, pf.message, pf.iterations_completed, pf.metrics
-            if status == "running":  # nothing runs while the summary is written
-                status, message = "interrupted", "the run stopped without closing its file (killed?)"
-        else:
-            status = e.get("status", "pending")
-            message = e.get("message", "")
-            if status in FINISHED:  # the manifest says finished, but the file is gone or damaged
-                status, message = pf.status, pf.problem
-            its, metrics = 0, {}
-        kind = pf.controller_kind if pf.usable else ""
-        headline = headline_of(kind or e.get("values", {}).get("controller.kind") or base_kind)
-        final: dict[str, Any] = final_values(metrics)
-        if pf.usable:  # a convergence study's extrapolated values, GCIs and verdicts (ailc sweep --converge)
-            final.update(study_columns(sweep_dir / e["file"]))
-        rows.append(
-            Row(
-                e["id"],
-                dict(e.get("values", {})),
-                status,
-                message,
-                its,
-                headline_first_below(metrics, headline, threshold),
-                final,
-                e["file"],
-                metrics,
-                dict(e.get("labels") or {}),
-                iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold),
-                pf.oracle,
-                headline,
-            )
-        )
+    rows = [build_row(e, sweep_dir, threshold, iterations_to_threshold, base_kind) for e in entries]
     _fill_missing_columns(rows)
     return rows
+
+
+def stored_metrics(e: dict[str, Any]) -> dict[str, np.ndarray] | None:
+    """The per-iteration metrics an entry holds itself (a point that keeps no file; ``None``: it has none).
+
+    ``metrics: {name: values}`` as a worker reported them (``PointResult.metrics``), one value (or one per
+    joint) per iteration; names outside :data:`~ailc_cli.metrics.METRICS` are left out, as from a file.
+    """
+    raw = e.get("metrics")
+    if not isinstance(raw, dict):
+        return None
+    out = {}
+    for k, v in raw.items():
+        if k in METRICS:
+            arr = np.asarray(v, dtype=float)
+            out[k] = arr if arr.ndim else arr.reshape(1)
+    return out
+
+
+def build_row(
+    e: dict[str, Any],
+    sweep_dir: Path,
+    threshold: float | None,
+    iterations_to_threshold: float = DEFAULT_ITERATIONS_TO,
+    base_kind: str | None = None,
+) -> Row:
+    """One entry's :class:`Row` (see :func:`build_rows`); its final values lack the columns other rows add."""
+    pf = read_point_file(sweep_dir / e["file"], e["sha256"])
+    kept = None if pf.usable else stored_metrics(e)
+    if pf.usable:
+        status, message, its, metrics = pf.status, pf.message, pf.iterations_completed, pf.metrics
+        if status == "running":  # nothing runs while the summary is written
+            status, message = "interrupted", "the run stopped without closing its file (killed?)"
+    elif kept is not None:  # a point that keeps no file: its metrics are the database's (store: metrics)
+        status, message = e.get("status", "pending"), e.get("message", "")
+        metrics = kept
+        its = int(e.get("iterations_completed") or max((len(v) for v in kept.values()), default=0))
+    else:
+        status = e.get("status", "pending")
+        message = e.get("message", "")
+        if status in FINISHED:  # the manifest says finished, but the file is gone or damaged
+            status, message = pf.status, pf.problem
+        its, metrics = 0, {}
+    kind = pf.controller_kind if pf.usable else ""
+    headline = headline_of(kind or e.get("values", {}).get("controller.kind") or base_kind)
+    final: dict[str, Any] = final_values(metrics)
+    if pf.usable:  # a convergence study's extrapolated values, GCIs and verdicts (ailc sweep --converge)
+        final.update(study_columns(sweep_dir / e["file"]))
+    return Row(
+        e["id"],
+        dict(e.get("values", {})),
+        status,
+        message,
+        its,
+        headline_first_below(metrics, headline, threshold),
+        final,
+        e["file"],
+        metrics,
+        dict(e.get("labels") or {}),
+        iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold),
+        pf.oracle,
+        headline,
+    )
 
 
 def _fill_missing_columns(rows: list[Row]) -> None:
@@ -309,6 +342,150 @@ def _write_h5(rows: list[Row], keys: list[str], cols: list[str], tmp: Path, attr
                 if got is not None and got.size and got.shape[1:] == tail:
                     out[i, : got.shape[0]] = got
             met.create_dataset(name, data=out)
+
+
+# ------------------------------------------------------------------ streamed
+@dataclass
+class _Shape:
+    """What the streamed summary learns of its rows in the first pass: enough to write both files."""
+
+    n: int = 0
+    final: dict[str, None] = field(default_factory=dict)
+    axes: dict[str, None] = field(default_factory=dict)
+    headlines: dict[str, None] = field(default_factory=dict)
+    thresholds: dict[str, float] = field(default_factory=dict)
+    tails: dict[str, tuple[int, ...]] = field(default_factory=dict)  # metric -> per-iteration shape
+    iterations: int = 0
+
+    def add(self, r: Row, threshold: float | None) -> None:
+        self.n += 1
+        self.final.update(dict.fromkeys(r.final))
+        self.axes.update(dict.fromkeys(r.labels))
+        self.headlines[r.first_below_column] = None
+        self.thresholds[r.first_below_column] = threshold_of(r.headline, threshold)
+        self.iterations = max(self.iterations, r.iterations_completed)
+        for name, v in r.metrics.items():
+            if name not in self.tails and v.size:
+                self.tails[name] = tuple(v.shape[1:])
+
+    def columns(self, keys: list[str]) -> list[str]:
+        point_id, *fixed, to, file = FIXED_COLUMNS
+        return [point_id, *self.axes, *keys, *fixed, *self.headlines, to, *self.final, file]
+
+
+def _spooled(spool: Any) -> Iterator[Row]:
+    spool.seek(0)
+    while True:
+        try:
+            yield pickle.load(spool)
+        except EOFError:
+            return
+
+
+def write_summary_stream(
+    entries: Iterable[dict[str, Any]],
+    sweep_dir: Path,
+    keys: list[str],
+    threshold: float | None,
+    iterations_to_threshold: float,
+    base_kind: str | None,
+    attrs: dict[str, Any],
+    csv_path: Path | None,
+    h5_path: Path | None,
+) -> int:
+    """Write ``summary.csv`` and ``summary.h5`` from ``entries`` one at a time, not all rows in memory (issue 22).
+
+    The same files as :func:`write_csv` and :func:`write_h5` of
+    :func:`build_rows`. Each point file is read once, its row spooled to a
+    temporary file while the columns are learnt (a column a later row adds
+    is NaN in earlier ones), then both files are written from the spool, the
+    HDF5 datasets in blocks of :data:`H5_BLOCK` rows. Memory: one block.
+    ``attrs`` go to ``summary.h5`` (``thresholds`` is added). Returns the
+    number of rows.
+    """
+    shape = _Shape()
+    with tempfile.TemporaryFile(prefix="ailc-summary-") as spool:
+        for e in entries:
+            r = build_row(e, sweep_dir, threshold, iterations_to_threshold, base_kind)
+            shape.add(r, threshold)
+            pickle.dump(r, spool, protocol=pickle.HIGHEST_PROTOCOL)
+        cols = shape.columns(keys)
+        names = set(shape.final)
+        numeric = dict.fromkeys(cols, shape.n > 0)
+
+        def cells(r: Row) -> list[Any]:
+            r.final = {k: r.final.get(k, float("nan")) for k in shape.final}
+            return [_cell(r, c, keys) if c not in names else r.final[c] for c in cols]
+
+        def write_csv_file(tmp: Path) -> None:
+            with open(tmp, "w", newline="", encoding="utf-8") as fh:
+                w = csv.writer(fh, lineterminator="\n")
+                w.writerow(cols)
+                for r in _spooled(spool):
+                    row = cells(r)
+                    for c, v in zip(cols, row, strict=True):
+                        if numeric[c] and not (isinstance(v, (int, float)) and not isinstance(v, bool)):
+                            numeric[c] = False
+                    w.writerow([_csv_text(v) for v in row])
+
+        if csv_path is not None:
+            atomic_write(csv_path, write_csv_file)
+        else:  # the h5 alone still needs each column's type
+            for r in _spooled(spool):
+                for c, v in zip(cols, cells(r), strict=True):
+                    if numeric[c] and not (isinstance(v, (int, float)) and not isinstance(v, bool)):
+                        numeric[c] = False
+        if h5_path is not None:
+            all_attrs = {**attrs, "thresholds": json.dumps(shape.thresholds)}
+            atomic_write(h5_path, lambda tmp: _stream_h5(spool, shape, keys, cols, numeric, cells, tmp, all_attrs))
+    return shape.n
+
+
+#: Rows per block of the streamed ``summary.h5``.
+H5_BLOCK = 4096
+
+
+def _stream_h5(spool, shape: _Shape, keys, cols, numeric, cells, tmp: Path, attrs: dict[str, Any]) -> None:
+    n, J = shape.n, shape.iterations
+    with h5py.File(tmp, "w") as f:
+        f.attrs.update(
+            {**attrs, "columns": json.dumps(cols), "keys": json.dumps(keys), "n_points": n, "created_utc": utc_now()}
+        )
+        table = f.create_group("table")
+        sets = {
+            c: table.create_dataset(c, shape=(n,), dtype=float if numeric[c] else h5py.string_dtype()) for c in cols
+        }
+        met = f.create_group("metrics")
+        names = [m for m in METRICS if m in shape.tails]
+        msets = {m: met.create_dataset(m, shape=(n, J, *shape.tails[m]), dtype=float, fillvalue=np.nan) for m in names}
+        block: list[Row] = []
+
+        def flush(start: int) -> None:
+            rows_cells = [cells(r) for r in block]
+            for j, c in enumerate(cols):
+                values = [rc[j] for rc in rows_cells]
+                if numeric[c]:
+                    sets[c][start : start + len(block)] = np.asarray(values, dtype=float)
+                else:
+                    sets[c][start : start + len(block)] = [_csv_text(v) for v in values]
+            for m in names:
+                tail = shape.tails[m]
+                out = np.full((len(block), J, *tail), np.nan)
+                for i, r in enumerate(block):
+                    got = r.metrics.get(m)
+                    if got is not None and got.size and got.shape[1:] == tail:
+                        out[i, : got.shape[0]] = got
+                msets[m][start : start + len(block)] = out
+
+        start = 0
+        for r in _spooled(spool):
+            block.append(r)
+            if len(block) >= H5_BLOCK:
+                flush(start)
+                start += len(block)
+                block = []
+        if block:
+            flush(start)
 
 
 @dataclass

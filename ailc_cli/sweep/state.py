@@ -1,0 +1,457 @@
+"""The sweep's state in ``DIR/sweep.db``: a SQLite database, written by the coordinator alone (issue 22).
+
+Before issue 22 the state was one YAML file (``sweep.yaml`` format 1),
+rewritten whole on every event (quadratic in the points) and searched
+linearly. Now ``sweep.yaml`` is a short stub of format 2 (an older ailc
+refuses it by that version) and the state is here, read with the standard
+library's :mod:`sqlite3`:
+
+- ``meta(key, value)``: the folder's header as JSON values: ``base``,
+  ``definition``, ``keys``, ``threshold``, ``coordinator``, ``created_utc``,
+  ``updated_utc``.
+- ``points``: one row per point in the sweep's order (``seq``), its ``id``
+  unique (indexed: a point is found without a scan), ``sha256``, ``file``,
+  ``status``, ``message``, ``iterations_completed``, ``wall_time``,
+  ``worker``, ``resumed_from``, ``sample``, and as JSON ``vals`` (its swept
+  values), ``labels``, ``inputs`` (robot and table files: sha256),
+  ``metrics`` (per-iteration metrics of a point that keeps no file:
+  name -> values) and ``extra`` (any other key of its entry).
+- ``skipped``: the refused points (``skipped_invalid``), one JSON record a row.
+
+``PRAGMA user_version`` is :data:`SCHEMA_VERSION` and ``application_id``
+:data:`APPLICATION_ID`; a file that is not SQLite, is damaged, or has
+another schema is refused with one paragraph naming it and the fix
+(:class:`~.spec.SweepError`, exit code 2; issue 20's bounded reads).
+
+**Journal mode** (:func:`journal_mode_for`): WAL on a local file system
+(readers never block the writer); on a network file system (NFS, SMB/CIFS,
+Lustre, GPFS, Ceph, ...; read from ``/proc/self/mountinfo``), where WAL's
+shared memory does not work across machines, the rollback journal
+(``DELETE``). Both with ``synchronous=FULL``, so a committed batch is on
+disk. ``AILC_SWEEP_JOURNAL=wal|delete`` overrides the choice. When the
+coordinator ends normally, a WAL database is checkpointed and set back to
+``DELETE``, so a finished folder is one file that readers open read-only.
+
+Readers (``ailc report``, ``ailc export``, ``--dry-run``) open the
+database read-only (``mode=ro``) and write nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+from urllib.parse import quote
+
+from .spec import SweepError
+
+DB_NAME = "sweep.db"
+#: The database's schema (``PRAGMA user_version``); a file of another is refused.
+SCHEMA_VERSION = 1
+#: ``PRAGMA application_id`` of a sweep database ("AILS").
+APPLICATION_ID = 0x41494C53
+#: Points written per ``executemany`` call of a full write.
+CHUNK = 10_000
+#: File systems on which WAL is not used (its shared-memory index needs one machine's memory).
+NETWORK_FS = (
+    "nfs",
+    "nfs4",
+    "cifs",
+    "smb3",
+    "smbfs",
+    "ncpfs",
+    "afs",
+    "9p",
+    "lustre",
+    "gpfs",
+    "ceph",
+    "glusterfs",
+    "beegfs",
+    "fuse.sshfs",
+    "fuse.glusterfs",
+    "fuse.ceph",
+    "fuse.s3fs",
+    "fuse.gcsfuse",
+    "panfs",
+    "orangefs",
+    "pvfs2",
+)
+JOURNAL_ENV = "AILC_SWEEP_JOURNAL"
+
+#: Entry keys with a column of their own; any other goes to ``extra``.
+COLUMNS = (
+    "id",
+    "sha256",
+    "file",
+    "status",
+    "message",
+    "iterations_completed",
+    "wall_time",
+    "worker",
+    "resumed_from",
+    "sample",
+)
+JSON_COLUMNS = {"values": "vals", "labels": "labels", "inputs": "inputs"}
+OWN_KEYS = {*COLUMNS, *JSON_COLUMNS, "metrics", "metrics_stored"}
+
+SCHEMA = f"""
+CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE points (
+    seq INTEGER PRIMARY KEY,
+    id TEXT NOT NULL UNIQUE,
+    sha256 TEXT NOT NULL,
+    file TEXT NOT NULL,
+    status TEXT NOT NULL,
+    message TEXT NOT NULL DEFAULT '',
+    iterations_completed INTEGER NOT NULL DEFAULT 0,
+    wall_time REAL,
+    worker TEXT,
+    resumed_from INTEGER,
+    sample INTEGER,
+    vals TEXT NOT NULL,
+    labels TEXT,
+    inputs TEXT,
+    extra TEXT,
+    metrics TEXT
+);
+CREATE TABLE skipped (seq INTEGER PRIMARY KEY, record TEXT NOT NULL);
+PRAGMA user_version = {SCHEMA_VERSION};
+PRAGMA application_id = {APPLICATION_ID};
+"""
+
+_UPSERT = (
+    "INSERT INTO points (seq, id, sha256, file, status, message, iterations_completed, wall_time, worker, "
+    "resumed_from, sample, vals, labels, inputs, extra, metrics) "
+    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+    "ON CONFLICT(seq) DO UPDATE SET id=excluded.id, sha256=excluded.sha256, file=excluded.file, "
+    "status=excluded.status, message=excluded.message, iterations_completed=excluded.iterations_completed, "
+    "wall_time=excluded.wall_time, worker=excluded.worker, resumed_from=excluded.resumed_from, "
+    "sample=excluded.sample, vals=excluded.vals, labels=excluded.labels, inputs=excluded.inputs, "
+    "extra=excluded.extra, metrics=CASE WHEN ?17 THEN excluded.metrics ELSE points.metrics END"
+)
+_SELECT = (
+    "SELECT id, sha256, file, status, message, iterations_completed, wall_time, worker, resumed_from, sample, "
+    "vals, labels, inputs, extra, metrics IS NOT NULL{} FROM points ORDER BY seq"
+)
+_UNSET = object()
+
+
+def point_file(point_id: str) -> str:
+    """A point's file relative to the sweep folder: ``points/<id[:2]>/<id>.h5``.
+
+    By the id's first two hex digits: at most 256 sub-folders, so a folder
+    holds about 10^4 files at 2.5 million points (issue 22). Folders of
+    format 1 kept them flat (``points/<id>.h5``); those still read, and a
+    resume moves them (:func:`~.manifest.migrate_layout`).
+    """
+    return f"points/{point_id[:2]}/{point_id}.h5"
+
+
+# ------------------------------------------------------------------ where the folder lives
+def _unescape(field: str) -> str:
+    """A mountinfo path: spaces, tabs, newlines and backslashes are octal escapes (``\\040``)."""
+    out, i = [], 0
+    while i < len(field):
+        if field[i] == "\\" and i + 4 <= len(field) and field[i + 1 : i + 4].isdigit():
+            out.append(chr(int(field[i + 1 : i + 4], 8)))
+            i += 4
+        else:
+            out.append(field[i])
+            i += 1
+    return "".join(out)
+
+
+def filesystem_type(path: Path, mountinfo: str | None = None) -> str:
+    """The type of the file system holding ``path`` (``ext4``, ``nfs4``, ...; ``""`` when unknown).
+
+    Read from ``/proc/self/mountinfo`` (Linux): the mount whose mount point
+    is the longest prefix of the resolved path. ``mountinfo`` replaces the
+    file's text (tests).
+    """
+    if mountinfo is None:
+        try:
+            mountinfo = Path("/proc/self/mountinfo").read_text()
+        except OSError:
+            return ""
+    target = str(Path(path).resolve())
+    best, fstype = -1, ""
+    for line in mountinfo.splitlines():
+        left, sep, right = line.partition(" - ")
+        fields = left.split()
+        if not sep or len(fields) < 5 or not right.split():
+            continue
+        mount = _unescape(fields[4])
+        inside = target == mount or target.startswith(mount.rstrip("/") + "/")
+        if inside and len(mount) >= best:  # the later of two equal mount points is the one in effect
+            best, fstype = len(mount), right.split()[0]
+    return fstype
+
+
+def journal_mode_for(folder: Path, mountinfo: str | None = None) -> str:
+    """``"wal"`` on a local file system, ``"delete"`` on a network one (:data:`NETWORK_FS`); see the docstring.
+
+    ``AILC_SWEEP_JOURNAL`` (``wal`` or ``delete``) overrides the choice.
+    """
+    forced = os.environ.get(JOURNAL_ENV, "").strip().lower()
+    if forced in ("wal", "delete", "truncate"):
+        return forced
+    fstype = filesystem_type(folder, mountinfo)
+    network = fstype in NETWORK_FS or fstype.startswith("nfs") or fstype.startswith("fuse.")
+    return "delete" if network else "wal"
+
+
+# ------------------------------------------------------------------ errors
+def damaged(path: Path, what: str) -> SweepError:
+    """The refusal of a database that cannot be read (one paragraph: the file, what is wrong, the fix)."""
+    return SweepError(
+        f"Cannot read the sweep state '{path}': {what} Fix: restore the folder from a copy; or move "
+        f"'{path.name}' and 'sweep.yaml' aside and run the same 'ailc sweep' command again with "
+        f"-o {path.parent}: finished point files are found and kept, so only points without a finished "
+        "file are run again."
+    )
+
+
+def _describe(exc: sqlite3.Error) -> str:
+    text = str(exc)
+    if "not a database" in text or "malformed" in text:
+        return f"it is not a readable SQLite database ({text})."
+    return f"SQLite says: {text}."
+
+
+# ------------------------------------------------------------------ rows
+def _json(value: Any) -> str | None:
+    return None if value is None else json.dumps(value, separators=(",", ":"))
+
+
+def _row(seq: int, e: dict[str, Any]) -> tuple:
+    extra = {k: v for k, v in e.items() if k not in OWN_KEYS}
+    metrics = e.get("metrics", _UNSET)
+    return (
+        seq,
+        e["id"],
+        e["sha256"],
+        e["file"],
+        e["status"],
+        e.get("message") or "",
+        int(e.get("iterations_completed") or 0),
+        e.get("wall_time"),
+        e.get("worker"),
+        e.get("resumed_from"),
+        e.get("sample"),
+        _json(e.get("values") or {}),
+        _json(e.get("labels")),
+        _json(e.get("inputs")),
+        _json(extra) if extra else None,
+        None if metrics is _UNSET else _json(metrics),
+        metrics is not _UNSET,
+    )
+
+
+def _entry(row: tuple, with_metrics: bool) -> dict[str, Any]:
+    (pid, sha, file, status, message, its, wall, worker, resumed, sample, vals, labels, inputs, extra, has) = row[:15]
+    e: dict[str, Any] = {
+        "id": pid,
+        "sha256": sha,
+        "file": file,
+        "values": json.loads(vals),
+        "status": status,
+        "message": message,
+        "iterations_completed": its,
+        "wall_time": wall,
+    }
+    if worker is not None:
+        e["worker"] = worker
+    if resumed is not None:
+        e["resumed_from"] = resumed
+    if sample is not None:
+        e["sample"] = sample
+    if labels is not None:
+        e["labels"] = json.loads(labels)
+    if inputs is not None:
+        e["inputs"] = json.loads(inputs)
+    if extra is not None:
+        e.update(json.loads(extra))
+    if has:
+        e["metrics_stored"] = True  # the metrics stay in the database unless asked for (:func:`iter_points`)
+        if with_metrics:
+            e["metrics"] = json.loads(row[15])
+    return e
+
+
+# ------------------------------------------------------------------ reading
+def connect_readonly(path: Path) -> sqlite3.Connection:
+    """Open ``path`` read-only (``mode=ro``): nothing in the folder is written."""
+    return sqlite3.connect(f"file:{quote(str(Path(path).resolve()))}?mode=ro", uri=True, timeout=30)
+
+
+def check_database(con: sqlite3.Connection, path: Path) -> None:
+    """Refuse a file that is not a sweep database of this schema, or is cut short.
+
+    Raises
+    ------
+    SweepError
+    """
+    app, version = con.execute("PRAGMA application_id").fetchone()[0], con.execute("PRAGMA user_version").fetchone()[0]
+    if app != APPLICATION_ID:
+        raise damaged(path, "it is an SQLite database, but not a sweep's (its application_id differs).")
+    if version > SCHEMA_VERSION:
+        raise SweepError(
+            f"The sweep state '{path}' has schema version {version}, newer than this ailc reads "
+            f"({SCHEMA_VERSION}). Fix: upgrade ailc."
+        )
+    if version != SCHEMA_VERSION:
+        raise damaged(path, f"its schema version {version} is not one this ailc wrote ({SCHEMA_VERSION}).")
+    wal = Path(f"{path}-wal")
+    if not wal.exists() or wal.stat().st_size == 0:  # without a WAL the file holds every page it counts
+        pages, size = con.execute("PRAGMA page_count").fetchone()[0], con.execute("PRAGMA page_size").fetchone()[0]
+        if path.stat().st_size < pages * size:
+            raise damaged(path, f"it is cut short ({path.stat().st_size} bytes of {pages * size}).")
+
+
+def read_state(path: Path, with_metrics: bool = False) -> tuple[dict[str, Any], list[dict[str, Any]], list[dict]]:
+    """``(header, points, skipped)`` of the database at ``path``, read-only.
+
+    ``points`` are manifest entries (dicts) in the sweep's order; a point
+    with stored metrics has ``metrics_stored: True``, and its ``metrics``
+    only with ``with_metrics``.
+
+    Raises
+    ------
+    SweepError
+        Missing, not SQLite, damaged, or of another schema (:func:`damaged`).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise damaged(path, "no such file (the folder's sweep.yaml says its state is there).")
+    try:
+        with open(path, "rb") as fh:
+            magic = fh.read(16)
+        if magic != b"SQLite format 3\x00":
+            raise damaged(path, "it is not an SQLite database (its first bytes differ).")
+        con = connect_readonly(path)
+        try:
+            check_database(con, path)
+            header = {k: json.loads(v) for k, v in con.execute("SELECT key, value FROM meta")}
+            sql = _SELECT.format(", metrics" if with_metrics else "")
+            points = [_entry(r, with_metrics) for r in con.execute(sql)]
+            skipped = [json.loads(r[0]) for r in con.execute("SELECT record FROM skipped ORDER BY seq")]
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise damaged(path, _describe(exc)) from None
+    except (ValueError, TypeError) as exc:  # a JSON cell that is not JSON
+        raise damaged(path, f"a stored value is not JSON ({exc}).") from None
+    return header, points, skipped
+
+
+def iter_points(path: Path, with_metrics: bool = True) -> Iterator[dict[str, Any]]:
+    """The points of the database at ``path`` one at a time, in order (a stream: the summary's source)."""
+    try:
+        con = connect_readonly(path)
+        try:
+            check_database(con, Path(path))
+            for r in con.execute(_SELECT.format(", metrics" if with_metrics else "")):
+                yield _entry(r, with_metrics)
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise damaged(Path(path), _describe(exc)) from None
+
+
+# ------------------------------------------------------------------ writing
+class StateWriter:
+    """The coordinator's connection to ``sweep.db`` (its one writer, under the folder's lock).
+
+    Parameters
+    ----------
+    path : Path
+    fresh : bool
+        Replace any database there (a folder whose ``sweep.yaml`` does not
+        name it yet: a stale file of a killed first write or migration).
+    """
+
+    def __init__(self, path: Path, fresh: bool) -> None:
+        self.path = Path(path)
+        if fresh:
+            for suffix in ("", "-wal", "-shm", "-journal"):
+                Path(f"{self.path}{suffix}").unlink(missing_ok=True)
+        self.mode = journal_mode_for(self.path.parent)
+        try:
+            self.con = sqlite3.connect(str(self.path), timeout=30, isolation_level=None)
+            if not fresh:
+                check_database(self.con, self.path)
+            self.con.execute(f"PRAGMA journal_mode={self.mode}")
+            self.con.execute("PRAGMA synchronous=FULL")
+            if fresh:
+                self.con.executescript(SCHEMA)
+        except sqlite3.Error as exc:
+            raise damaged(self.path, _describe(exc)) from None
+
+    def write(
+        self,
+        header: dict[str, Any],
+        points: list[dict[str, Any]],
+        indices: Iterator[int] | list[int],
+        total: int,
+        skipped: list[dict[str, Any]],
+        skipped_from: int,
+    ) -> None:
+        """Write the header, the points at ``indices`` (0-based positions), and the refused records from
+        ``skipped_from``, in one transaction; drop points beyond ``total``. Durable on return."""
+        con = self.con
+        try:
+            con.execute("BEGIN IMMEDIATE")
+            con.executemany(
+                "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
+                [(k, _json(v) or "null") for k, v in header.items()],
+            )
+            batch: list[tuple] = []
+            for i in indices:
+                batch.append(_row(i, points[i]))
+                if len(batch) >= CHUNK:
+                    con.executemany(_UPSERT, batch)
+                    batch = []
+            if batch:
+                con.executemany(_UPSERT, batch)
+            con.execute("DELETE FROM points WHERE seq >= ?", (total,))
+            if skipped_from == 0:
+                con.execute("DELETE FROM skipped")
+            con.executemany(
+                "INSERT OR REPLACE INTO skipped (seq, record) VALUES (?, ?)",
+                [(i, _json(skipped[i])) for i in range(skipped_from, len(skipped))],
+            )
+            con.execute("COMMIT")
+        except sqlite3.Error as exc:
+            if con.in_transaction:
+                con.execute("ROLLBACK")
+            raise SweepError(
+                f"Cannot write the sweep state '{self.path}' ({exc}). Fix: free disk space or check the folder's "
+                "file system, then resume with 'ailc sweep --resume DIR' (finished point files are kept)."
+            ) from None
+
+    def close(self) -> None:
+        """Checkpoint a WAL database back into one file (``DELETE`` mode), then close."""
+        try:
+            if self.mode == "wal":
+                self.con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+                self.con.execute("PRAGMA journal_mode=DELETE")
+        except sqlite3.Error:
+            pass  # a reader holds the WAL: it stays, and the next writer or reader goes on with it
+        finally:
+            self.con.close()
+
+
+__all__ = [
+    "DB_NAME",
+    "SCHEMA_VERSION",
+    "StateWriter",
+    "damaged",
+    "filesystem_type",
+    "iter_points",
+    "journal_mode_for",
+    "point_file",
+    "read_state",
+]
