@@ -36,6 +36,25 @@ def old_rows(sweep_dir: Path) -> list[dict[str, str]]:
     return [{k: v for k, v in r.items() if k not in NEWER_COLUMNS} for r in rows(sweep_dir)]
 
 
+def as_format_1(sweep_dir: Path) -> Path:
+    """Turn a sweep folder of format 2 (``sweep.db``) into one of format 1 (the whole manifest in ``sweep.yaml``).
+
+    What an ailc before issue 22 left: tests that edit a manifest's text edit it there, and the loader of
+    format-1 folders is what they check.
+    """
+    import yaml
+
+    from ailc_cli.sweep.state import DB_NAME
+
+    data = load_manifest(sweep_dir, with_metrics=True).to_dict()
+    data["ailc_sweep"] = 1
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+    (sweep_dir / "sweep.yaml").write_text(text)
+    for suffix in ("", "-wal", "-shm", "-journal"):
+        (sweep_dir / f"{DB_NAME}{suffix}").unlink(missing_ok=True)
+    return sweep_dir / "sweep.yaml"
+
+
 def start_coordinator(args: list[str]) -> subprocess.Popen:
     """``ailc sweep ARGS`` in a new process (its own process group, output captured)."""
     return subprocess.Popen(

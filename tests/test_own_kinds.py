@@ -123,7 +123,7 @@ def test_a_small_sweep_of_the_example_on_workers(example, tmp_path, executor):
     args = ["sweep", example / "pid.yaml", *_sets(TINY), "--grid", "controller.ki=0,300", "-o", out]
     result, text = _invoke(*args, "--executor", executor, "--workers", "2")
     assert result.exit_code == 0, text
-    files = sorted((out / "points").glob("*.h5"))
+    files = sorted((out / "points").glob("*/*.h5"))
     assert len(files) == 2
     for f in files:
         with h5py.File(f, "r") as h:

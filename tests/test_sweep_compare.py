@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import CONFIGS, cli_output
+from sweep_helpers import as_format_1
 from typer.testing import CliRunner
 
 from ailc_cli import load_config
@@ -368,6 +369,7 @@ def test_resuming_a_folder_whose_axis_clashes_with_a_column_is_refused_without_a
 
     folder = tmp_path / "old"
     shutil.copytree(compared, folder)
+    as_format_1(folder)
     text = (folder / "sweep.yaml").read_text().replace("scenario:", "status:")
     (folder / "sweep.yaml").write_text(text)
     result = runner.invoke(app, ["sweep", "--resume", str(folder)])
@@ -607,6 +609,7 @@ def test_a_deleted_robot_file_is_named_with_the_fix_of_restoring_it(tmp_path):
 
 def test_a_manifest_whose_recorded_files_are_mangled_is_refused_as_unreadable(tmp_path):
     robot, _, out = _recorded_light_arm(tmp_path)
+    as_format_1(out)
     text = (out / "sweep.yaml").read_text()
     (out / "sweep.yaml").write_text(re.sub(r"inputs: \{[^}]*\}", "inputs: [oops]", text))
     with pytest.raises(SweepError, match=r"Cannot read sweep manifest .* mangles .*points\[\]\.inputs"):

@@ -32,9 +32,9 @@ runner = CliRunner()
 def _wait_for_a_point_file(proc, out: Path, timeout: float = 120.0) -> None:
     """Until a worker has started writing a point (so that a kill lands mid-point), or ``proc`` ended."""
     end = time.monotonic() + timeout
-    before = {p: p.stat().st_mtime_ns for p in (out / "points").glob("*.h5")}
+    before = {p: p.stat().st_mtime_ns for p in (out / "points").glob("*/*.h5")}
     while time.monotonic() < end and proc.poll() is None:
-        now = {p: p.stat().st_mtime_ns for p in (out / "points").glob("*.h5")}
+        now = {p: p.stat().st_mtime_ns for p in (out / "points").glob("*/*.h5")}
         if now != before:
             return
         time.sleep(0.05)

@@ -19,6 +19,7 @@ from ailc_cli.cli import app
 from ailc_cli.config.loader import config_hash, load_config
 from ailc_cli.sweep import LocalExecutor, SerialExecutor, load_manifest, prepare_sweep, read_summary, run_sweep
 from ailc_cli.sweep.run import write_summary
+from ailc_cli.sweep.state import point_file
 from ailc_cli.sweep.spec import SweepError, spec_from_options
 from ailc_cli.sweep.summary_columns import first_below
 from ailc_cli.sweep.summary_table import read_point_file
@@ -75,8 +76,8 @@ def test_2x2_sweep_with_the_local_pool_end_to_end(scratch):
     manifest = load_manifest(out)
     assert [e["status"] for e in manifest.points] == ["complete"] * 4
     assert manifest.keys == [GAMMA, BETA]
-    files = sorted(p.name for p in (out / "points").iterdir())
-    assert files == sorted(f"{e['id']}.h5" for e in manifest.points)
+    files = sorted(str(p.relative_to(out)) for p in (out / "points").glob("*/*"))
+    assert files == sorted(f"points/{e['id'][:2]}/{e['id']}.h5" for e in manifest.points)  # by id prefix (issue 22)
 
     rows = _rows(out)
     assert [(float(r[GAMMA]), float(r[BETA])) for r in rows] == [(0, 50), (0, 5000), (1, 50), (1, 5000)]
@@ -101,11 +102,11 @@ def test_2x2_sweep_with_the_local_pool_end_to_end(scratch):
     assert table.metrics["int_ephi_sq"].shape == (4, 2, 2)
 
     # the same command again runs nothing and leaves the files alone
-    mtimes = {p: p.stat().st_mtime_ns for p in (out / "points").iterdir()}
+    mtimes = {p: p.stat().st_mtime_ns for p in (out / "points").glob("*/*")}
     again = runner.invoke(app, [*args[:-2], "--workers", "1"])
     assert again.exit_code == 0, cli_output(again, collapse=True)
     assert "4 already finished, 0 to run" in cli_output(again, collapse=True)
-    assert {p: p.stat().st_mtime_ns for p in (out / "points").iterdir()} == mtimes
+    assert {p: p.stat().st_mtime_ns for p in (out / "points").glob("*/*")} == mtimes
 
 
 def test_local_pool_pins_blas_threads_in_workers():
@@ -127,13 +128,13 @@ def test_resume_reruns_points_left_running_missing_or_corrupted(scratch):
 
     # simulate a kill: one point's file still says 'running' and the manifest too,
     # one file is gone, one is garbage
-    with h5py.File(out / "points" / f"{ids[0]}.h5", "r+") as f:
+    with h5py.File(out / point_file(ids[0]), "r+") as f:
         f.attrs["status"] = "running"
     manifest = load_manifest(out)
     manifest.set_status(ids[0], "running")
     manifest.save(out)
-    (out / "points" / f"{ids[1]}.h5").unlink()
-    (out / "points" / f"{ids[2]}.h5").write_bytes(b"not an hdf5 file")
+    (out / point_file(ids[1])).unlink()
+    (out / point_file(ids[2])).write_bytes(b"not an hdf5 file")
     write_summary(out, load_manifest(out))
     assert [r["status"] for r in _rows(out)] == ["interrupted", "missing", "corrupt"]
 
@@ -143,7 +144,7 @@ def test_resume_reruns_points_left_running_missing_or_corrupted(scratch):
     assert "0 already finished, 3 to run" in text
     assert [e["status"] for e in load_manifest(out).points] == ["complete"] * 3
     assert all(
-        read_point_file(out / "points" / f"{i}.h5", e["sha256"]).finished
+        read_point_file(out / point_file(i), e["sha256"]).finished
         for i, e in zip(ids, load_manifest(out).points, strict=True)
     )
 

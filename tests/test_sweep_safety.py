@@ -156,7 +156,7 @@ def test_every_file_is_fsynced_before_it_is_renamed_or_named_finished(scratch, m
     assert {"sweep.yaml", "summary.csv", "summary.h5"} <= names
     for i in replaces:
         src, dst = log[i][1].split(" -> ")
-        if os.path.basename(os.path.dirname(dst)) == "points":
+        if "points" in Path(dst).parts[-3:-1]:  # points/<id[:2]>/<id>.h5 (issue 22)
             # a point file's own commits (hard-linked copies, storage/commit.py) are the results
             # writer's, tested in test_results_safety and test_crash_safety; here it counts that
             # the finished file and its folder were synced before the manifest named it (save above)
@@ -204,7 +204,16 @@ def old_folder(scratch) -> Path:
 
 
 def _files(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted((folder / "points").iterdir())}
+    return {p.name: p.read_bytes() for p in sorted((folder / "points").rglob("*.h5"))}
+
+
+def _moved_rows(folder: Path) -> list[dict[str, str]]:
+    """:func:`old_rows`, with each file where a resume moved it: ``points/<id[:2]>/<id>.h5`` (issue 22)."""
+    out = old_rows(folder)
+    for r in out:
+        assert r["file"] == f"points/{r['point_id'][:2]}/{r['point_id']}.h5", r["file"]
+        r["file"] = f"points/{r['point_id']}.h5"
+    return out
 
 
 def _fixture_spec():
@@ -221,7 +230,7 @@ def test_a_folder_made_by_main_at_aa824c1_resumes_without_rerunning(old_folder):
         result = run_sweep(prepared, ex)
     assert result.exit_code == 0 and result.results == []
     assert _files(old_folder) == files
-    assert old_rows(old_folder) == rows(FIXTURE)  # the fixture's columns unchanged; newer ones added
+    assert _moved_rows(old_folder) == rows(FIXTURE)  # the fixture's columns unchanged; newer ones added
     assert all(r["iterations_to"] for r in rows(old_folder))
 
 
@@ -249,7 +258,7 @@ def test_points_named_by_the_older_hash_are_recognised_after_the_hash_changes(ol
     assert prepared.to_run == [] and prepared.added == 0 and len(prepared.manifest.points) == 2
     with SerialExecutor() as ex:
         assert run_sweep(prepared, ex).results == []
-    assert _files(old_folder) == files and old_rows(old_folder) == rows(FIXTURE)
+    assert _files(old_folder) == files and _moved_rows(old_folder) == rows(FIXTURE)
 
     # a point whose old file is gone is rerun, under the new name
     lost = load_manifest(old_folder).points[1]
@@ -262,27 +271,27 @@ def test_points_named_by_the_older_hash_are_recognised_after_the_hash_changes(ol
     with h5py.File(old_folder / point.file, "r") as f:
         assert f.attrs["config_sha256"] == point.sha256
     assert [r["status"] for r in rows(old_folder)] == ["complete", "complete"]
-    assert old_rows(old_folder)[0] == rows(FIXTURE)[0]
+    assert _moved_rows(old_folder)[0] == rows(FIXTURE)[0]
     keep = {k: v for k, v in rows(FIXTURE)[1].items() if k not in ("point_id", "file")}
     assert {k: v for k, v in old_rows(old_folder)[1].items() if k not in ("point_id", "file")} == keep
 
 
 # ------------------------------------------------------------- full disk
 def test_a_full_disk_stops_the_sweep_with_one_paragraph_and_resume_finishes_it(scratch, monkeypatch):
-    import errno
+    import sqlite3
 
-    import ailc_cli.sweep.manifest as manifest_module
+    import ailc_cli.sweep.state as state_module
 
-    real = manifest_module.atomic_write_bytes
+    real = state_module._row
     calls = []
 
-    def full_after_two(path, data):
-        calls.append(path)
-        if len(calls) > 2:  # the disk fills up after the first point was recorded
-            raise OSError(errno.ENOSPC, "No space left on device", str(path))
-        return real(path, data)
+    def full_after_four(seq, entry):
+        calls.append(seq)
+        if len(calls) > 4:  # the disk fills up after the first point was recorded (3 rows, then 1 running)
+            raise sqlite3.OperationalError("database or disk is full")
+        return real(seq, entry)
 
-    monkeypatch.setattr(manifest_module, "atomic_write_bytes", full_after_two)
+    monkeypatch.setattr(state_module, "_row", full_after_four)
     out = scratch / "s"
     args = [
         "sweep",
@@ -298,8 +307,8 @@ def test_a_full_disk_stops_the_sweep_with_one_paragraph_and_resume_finishes_it(s
     result = runner.invoke(app, args)
     text = cli_output(result, collapse=True)
     assert result.exit_code == 2, text
-    assert "No space left on device" in text and "--resume" in text and "Traceback" not in text
-    monkeypatch.setattr(manifest_module, "atomic_write_bytes", real)
+    assert "database or disk is full" in text and "--resume" in text and "Traceback" not in text
+    monkeypatch.setattr(state_module, "_row", real)
     again = runner.invoke(app, ["sweep", "--resume", str(out), "--workers", "1"])
     text = cli_output(again, collapse=True)
     assert again.exit_code == 0, text

@@ -315,10 +315,12 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
         raise
     finally:
         with _no_second_interrupt():
-            manifest.save(sweep_dir)
-            report()
-            write_summary(sweep_dir, manifest)
-            manifest.close()
+            try:
+                manifest.save(sweep_dir)
+                report()
+                write_summary(sweep_dir, manifest)
+            finally:
+                manifest.close()
     return SweepResult(sweep_dir, manifest, results, prepared.done)
 
 

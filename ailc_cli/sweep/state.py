@@ -250,13 +250,16 @@ def _row(seq: int, e: dict[str, Any]) -> tuple:
     )
 
 
-def _entry(row: tuple, with_metrics: bool) -> dict[str, Any]:
+def _entry(row: tuple, with_metrics: bool, decoded: tuple | None = None) -> dict[str, Any]:
+    """The manifest entry of a row; ``decoded``: its ``vals``, ``labels``, ``inputs``, ``extra`` already parsed."""
     (pid, sha, file, status, message, its, wall, worker, resumed, sample, vals, labels, inputs, extra, has) = row[:15]
+    if decoded is None:
+        decoded = tuple(None if v is None else json.loads(v) for v in (vals, labels, inputs, extra))
     e: dict[str, Any] = {
         "id": pid,
         "sha256": sha,
         "file": file,
-        "values": json.loads(vals),
+        "values": decoded[0],
         "status": status,
         "message": message,
         "iterations_completed": its,
@@ -269,16 +272,26 @@ def _entry(row: tuple, with_metrics: bool) -> dict[str, Any]:
     if sample is not None:
         e["sample"] = sample
     if labels is not None:
-        e["labels"] = json.loads(labels)
+        e["labels"] = decoded[1]
     if inputs is not None:
-        e["inputs"] = json.loads(inputs)
+        e["inputs"] = decoded[2]
     if extra is not None:
-        e.update(json.loads(extra))
+        e.update(decoded[3])
     if has:
         e["metrics_stored"] = True  # the metrics stay in the database unless asked for (:func:`iter_points`)
         if with_metrics:
             e["metrics"] = json.loads(row[15])
     return e
+
+
+def _entries(rows: list[tuple], with_metrics: bool) -> list[dict[str, Any]]:
+    """The entries of many rows, their JSON cells parsed by one :func:`json.loads` a column (not one a cell:
+    the call's own cost dominates small cells; issue 22's resume of 10^6 points)."""
+    columns = []
+    for j in (10, 11, 12, 13):
+        cells = [r[j] or "null" for r in rows]
+        columns.append(json.loads("[" + ",".join(cells) + "]") if cells else [])
+    return [_entry(r, with_metrics, d) for r, d in zip(rows, zip(*columns, strict=True), strict=True)]
 
 
 # ------------------------------------------------------------------ reading
@@ -336,7 +349,10 @@ def read_state(path: Path, with_metrics: bool = False) -> tuple[dict[str, Any], 
             check_database(con, path)
             header = {k: json.loads(v) for k, v in con.execute("SELECT key, value FROM meta")}
             sql = _SELECT.format(", metrics" if with_metrics else "")
-            points = [_entry(r, with_metrics) for r in con.execute(sql)]
+            points = []
+            cursor = con.execute(sql)
+            while block := cursor.fetchmany(CHUNK):
+                points.extend(_entries(block, with_metrics))
             skipped = [json.loads(r[0]) for r in con.execute("SELECT record FROM skipped ORDER BY seq")]
         finally:
             con.close()
