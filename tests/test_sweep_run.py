@@ -19,8 +19,8 @@ from ailc_cli.cli import app
 from ailc_cli.config.loader import config_hash, load_config
 from ailc_cli.sweep import LocalExecutor, SerialExecutor, load_manifest, prepare_sweep, read_summary, run_sweep
 from ailc_cli.sweep.run import write_summary
-from ailc_cli.sweep.state import point_file
 from ailc_cli.sweep.spec import SweepError, spec_from_options
+from ailc_cli.sweep.state import point_file
 from ailc_cli.sweep.summary_columns import first_below
 from ailc_cli.sweep.summary_table import read_point_file
 
