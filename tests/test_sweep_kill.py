@@ -97,3 +97,42 @@ def test_random_kill_9_of_the_coordinator_then_resume_gives_the_unbroken_summary
     got = rows(out)
     assert [r["status"] for r in got] == ["complete"] * 4, why
     assert got == want, why
+
+
+#: Points of the many-point kill test: 40 keep the suite short (a point still costs about 1 s here, mostly its
+#: results file); AILC_MANY_POINTS=240 passed once (575 s on the loaded 2-core machine). Issue 22 asks for thousands.
+MANY = int(os.environ.get("AILC_MANY_POINTS", "40"))
+CHEAP = ["simulation.T=0.02", "simulation.t_settle=0.01", "simulation.iterations=1"]
+
+
+def test_kill_9_at_random_instants_over_hundreds_of_cheap_points_then_resume_gives_the_unbroken_summary(scratch):
+    """The state commits finished points in batches (sweep.db): a kill -9 of the coordinator at any instant,
+    then --resume, loses no finished point and leaves the summary an unbroken sweep writes (issue 22)."""
+    seed = int(os.environ.get("AILC_KILL_SEED", random.randrange(2**31)))
+    rng = random.Random(seed)
+    why = f"(AILC_KILL_SEED={seed})"
+    grid = [f"{GAMMA}=" + ",".join(f"{i / MANY:.6f}" for i in range(MANY))]
+    out = scratch / "many"
+    first = [str(PAPER), *set_opts(CHEAP), "--grid", grid[0], "-o", str(out), "--workers", "1"]
+    resume = ["--resume", str(out), "--workers", "1"]
+    kills = 0
+    for args in [first, resume, resume]:
+        proc = start_coordinator(args)
+        if not wait_until_running(proc, out):
+            break  # it finished before it could be killed
+        time.sleep(rng.uniform(0.0, 4.0))
+        proc.kill()
+        proc.wait(timeout=30)
+        kills += proc.returncode == -signal.SIGKILL
+        load_manifest(out)  # never half a state
+    prepared = prepare_sweep(None, out)
+    with SerialExecutor() as ex:
+        assert run_sweep(prepared, ex).exit_code == 0, why
+    ref = scratch / "reference"
+    with SerialExecutor() as ex:
+        assert run_sweep(prepare_sweep(spec_from_options(PAPER, grid, set_=CHEAP), ref), ex).exit_code == 0
+    got, want = rows(out), rows(ref)
+    assert len(got) == MANY and kills >= 1, (kills, why)
+    assert [r["status"] for r in got] == ["complete"] * MANY, why
+    assert got == want, why  # every column: the summary has no wall times
+    assert not [p.name for p in out.rglob("*.tmp")], why

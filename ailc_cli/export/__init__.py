@@ -14,12 +14,16 @@ iterations it finished (and the diverged trial up to its blow-up); its
 MATLAB identifier, e.g. a swept key ``controller.adapt.beta1``, becomes one
 by replacing other characters with ``_`` (:func:`~.mat.matlab_name`).
 
-A sweep folder (holding ``sweep.yaml`` and ``summary.h5``) exports its
-summary table, in each format as its module says.
+A sweep folder (holding ``sweep.yaml``, and ``sweep.db`` since issue 22)
+exports its summary table, in each format as its module says: its
+``summary.h5`` when that is as new as the folder's database, else a summary
+streamed from the database into a temporary folder (nothing in the sweep
+folder is written).
 """
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -167,14 +171,41 @@ def export_results(
     return result
 
 
+def _current_summary(folder: Path, tmp: Path) -> Path:
+    """The folder's ``summary.h5`` when it is as new as its state, else one written from the state into ``tmp``.
+
+    The state is the folder's database (``sweep.db``), read read-only: a
+    damaged one is refused (exit code 2). A summary older than its last
+    commit (a sweep still running, or killed) is rebuilt from it, streamed,
+    outside the folder. A folder of an ailc before issue 22 exports its
+    ``summary.h5`` (its manifest, ``sweep.yaml``, only when it has none).
+    """
+    # deferred for start-up time, as in _export_sweep
+    from ..sweep import load_manifest, write_summary
+    from ..sweep.manifest import FORMAT_VERSION
+    from ..sweep.state import DB_NAME
+
+    manifest = load_manifest(folder)
+    summary, db = folder / "summary.h5", folder / DB_NAME
+    if manifest.stored_format != FORMAT_VERSION:  # an older ailc's folder: its summary, as that ailc exported it
+        newest = 0
+    else:
+        newest = max(p.stat().st_mtime_ns for p in (db, Path(f"{db}-wal")) if p.exists())
+    if summary.is_file() and summary.stat().st_mtime_ns >= newest:
+        return summary
+    write_summary(folder, manifest, tmp / "summary.csv", tmp / "summary.h5")
+    return tmp / "summary.h5"
+
+
 def _export_sweep(folder: Path, fmt: str, target: Path, overwrite: bool) -> Export:
     """A sweep folder's summary table as one file in each format."""
     # deferred for start-up time: the sweep package loads its coordinator and with it the engine and numba,
     # which the export of a run file, the common case, does not need
     from ..sweep import read_summary
 
-    table = read_summary(folder / "summary.h5")
     check_not_source(target, folder / "summary.h5")
+    with tempfile.TemporaryDirectory(prefix="ailc-export-") as tmp:
+        table = read_summary(_current_summary(folder, Path(tmp)))
     check_output(target, False, overwrite)  # every format is one file here
     n = len(table)
     result = Export(folder, fmt, target, status="sweep", message=f"{n} point{'s' if n != 1 else ''}")

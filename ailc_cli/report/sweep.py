@@ -256,7 +256,7 @@ def report_sweep(
     if fmt not in FORMATS:
         raise AilcUserError(f"Unknown figure format '{fmt}'. Fix: pass --format png, pdf or svg.")
     dpi = check_dpi(DEFAULT_DPI if dpi is None else dpi)
-    manifest = load_manifest(sweep_dir)
+    manifest = load_manifest(sweep_dir, with_metrics=True)  # a point that keeps no file: its metrics are there
     out = Path(out_dir) if out_dir is not None else sweep_dir / "report"
     if out.exists() and not out.is_dir():
         raise AilcUserError(f"Report folder '{out}' exists and is not a folder. Fix: pass another -o DIR.")

@@ -181,7 +181,7 @@ def sweep_table(sweep_dir: Path) -> Table:
     AilcUserError
         An unreadable manifest.
     """
-    manifest = load_manifest(Path(sweep_dir))
+    manifest = load_manifest(Path(sweep_dir), with_metrics=True)
     rows = build_rows(manifest.points, Path(sweep_dir), manifest.threshold, manifest.iterations_to, manifest.base_kind)
     axes, others = by_variants(rows, manifest)
     return points_table(rows, varying(rows, [*axes, *others]) if axes else manifest.keys)

@@ -136,7 +136,9 @@ def _make_durable(sweep_dir: Path, file: str) -> None:
         fsync_dir(path.parent)
 
 
-def write_summary(sweep_dir: Path, manifest: Manifest | None = None) -> int:
+def write_summary(
+    sweep_dir: Path, manifest: Manifest | None = None, csv_path: Path | None = None, h5_path: Path | None = None
+) -> int:
     """Rewrite ``summary.csv`` and ``summary.h5`` from the folder's state and point files, as a stream.
 
     The rows come from ``sweep.db`` one at a time (:func:`~.state.iter_points`;
@@ -146,8 +148,10 @@ def write_summary(sweep_dir: Path, manifest: Manifest | None = None) -> int:
     are the manifest's (``threshold``, and the sweep file's ``iterations_to``);
     ``summary.h5`` records them as attributes: ``thresholds`` (JSON) each
     first-below column's, and ``threshold`` the manifest's when it has one (a
-    sweep mixing headlines without a threshold has none). Returns the number
-    of rows.
+    sweep mixing headlines without a threshold has none). ``csv_path`` and ``h5_path`` write them elsewhere
+    (default ``DIR/summary.csv`` and ``DIR/summary.h5``; ``ailc export`` of a
+    folder whose summary is older than its database writes a temporary
+    one). Returns the number of rows.
     """
     sweep_dir = Path(sweep_dir)
     if manifest is None:
@@ -168,8 +172,8 @@ def write_summary(sweep_dir: Path, manifest: Manifest | None = None) -> int:
         manifest.iterations_to,
         manifest.base_kind,
         attrs,
-        sweep_dir / "summary.csv",
-        sweep_dir / "summary.h5",
+        csv_path or sweep_dir / "summary.csv",
+        h5_path or sweep_dir / "summary.h5",
     )
 
 
@@ -318,9 +322,9 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             try:
                 manifest.save(sweep_dir)
                 report()
-                write_summary(sweep_dir, manifest)
             finally:
-                manifest.close()
+                manifest.close()  # a WAL database is checkpointed into sweep.db before the summary is read from it
+            write_summary(sweep_dir, manifest)
     return SweepResult(sweep_dir, manifest, results, prepared.done)
 
 

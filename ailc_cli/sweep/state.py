@@ -41,7 +41,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -410,7 +410,7 @@ class StateWriter:
         self,
         header: dict[str, Any],
         points: list[dict[str, Any]],
-        indices: Iterator[int] | list[int],
+        indices: Iterable[int],
         total: int,
         skipped: list[dict[str, Any]],
         skipped_from: int,
