@@ -138,7 +138,12 @@ def test_a_damaged_or_foreign_database_is_refused_with_one_paragraph(tmp_path, d
         load_manifest(folder)
     message = str(caught.value)
     assert str(folder / "sweep.db") in message and "Fix:" in message and "\n" not in message
-    for args in (["report", str(folder), "-o", str(tmp_path / "r")], ["sweep", "--resume", str(folder), "--dry-run"]):
+    for args in (
+        ["report", str(folder), "-o", str(tmp_path / "r")],
+        ["export", str(folder), "-f", "csv", "-o", str(tmp_path / "e.csv")],
+        ["sweep", "--resume", str(folder), "--dry-run"],
+        ["sweep", "--resume", str(folder), "--summary"],
+    ):
         result = runner.invoke(app, args)
         text = cli_output(result, collapse=True)
         assert result.exit_code == 2 and "sweep.db" in text and "Traceback" not in text, text
@@ -298,3 +303,21 @@ def test_the_streamed_summary_is_the_one_built_in_memory(migrated, tmp_path, mon
     for name, arr in table.metrics.items():
         for i, r in enumerate(rows_):
             np.testing.assert_array_equal(arr[i, : r.iterations_completed], r.metrics[name])
+
+
+def test_export_and_the_summary_on_demand_read_the_database(migrated, tmp_path):
+    want = (migrated / "summary.csv").read_text()
+    for name in ("summary.csv", "summary.h5"):
+        (migrated / name).unlink()
+    before = _tree(migrated)
+    result = runner.invoke(app, ["export", str(migrated), "-f", "csv", "-o", str(tmp_path / "e.csv")])
+    assert result.exit_code == 0, cli_output(result)
+    assert _tree(migrated) == before  # streamed into a temporary folder, not into the sweep's
+    with open(tmp_path / "e.csv", newline="") as fh:
+        exported = list(csv.DictReader(fh))
+    assert [r["point_id"] for r in exported] == [e["id"] for e in load_manifest(migrated).points]
+    result = runner.invoke(app, ["sweep", "--resume", str(migrated), "--summary"])
+    assert result.exit_code == 0 and "summary of 2 points" in cli_output(result, collapse=True), cli_output(result)
+    assert (migrated / "summary.csv").read_text() == want
+    refused = runner.invoke(app, ["sweep", str(ROOT / "configs" / "paper.yaml"), "--summary"])
+    assert refused.exit_code == 2 and "--resume DIR" in cli_output(refused, collapse=True)

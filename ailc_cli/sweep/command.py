@@ -114,6 +114,14 @@ def sweep_command(
             show_default=False,
         ),
     ] = None,
+    summary_only: Annotated[
+        bool,
+        typer.Option(
+            "--summary",
+            help="With --resume DIR: rewrite DIR/summary.csv and summary.h5 from the folder's state and point "
+            "files (streamed, under the folder's lock), and run nothing.",
+        ),
+    ] = False,
     max_points: Annotated[
         int | None,
         typer.Option(
@@ -154,4 +162,5 @@ def sweep_command(
         ratio,
         threshold,
         max_points,
+        summary_only,
     )

@@ -29,10 +29,12 @@ from ..storage.paths import one_folder
 from .converge import converge_setting
 from .estimate import estimate
 from .executors import default_workers, make_executor
+from .lock import SweepLock
+from .manifest import MANIFEST
 from .options import ExecutorKind
 from .plan import Point, format_values
 from .prepare import Prepared, prepare_sweep
-from .run import SweepEvents, run_sweep
+from .run import SweepEvents, run_sweep, write_summary
 from .spec import SweepError, is_sweep_file, parse_threshold, spec_from_dict, spec_from_options
 from .summary_columns import headline_label
 from .tasks import PointResult
@@ -211,6 +213,20 @@ def _check_options(target, resume, grid, zip_, set_, executor, scheduler, worker
         raise SweepError(f"--workers {workers}: need at least 1. Fix: e.g. --workers 2.")
 
 
+def _summary_only(resume: Path | None, target: Path | None, dry_run: bool) -> None:
+    """``ailc sweep --resume DIR --summary``: the summary written from the folder's state, on demand (issue 22)."""
+    if resume is None or target is not None or dry_run:
+        raise SweepError(
+            "--summary rewrites the summary of a sweep folder and runs nothing. Fix: pass it with --resume DIR "
+            "alone (no config, no --dry-run)."
+        )
+    if not (resume / MANIFEST).is_file():
+        raise SweepError(f"Nothing to summarise in '{resume}': it has no {MANIFEST}. Fix: name a sweep folder.")
+    with SweepLock(resume, holder=lambda: ""):
+        n = write_summary(resume)
+    console.print(f"summary of {n} points: {resume / 'summary.csv'}, {resume / 'summary.h5'}", soft_wrap=True)
+
+
 def run_sweep_command(
     target,
     grid,
@@ -229,8 +245,12 @@ def run_sweep_command(
     ratio,
     threshold,
     max_points=None,
+    summary_only=False,
 ) -> None:
     """The body of :func:`~.command.sweep_command` (its options, as parsed)."""
+    if summary_only:
+        _summary_only(resume, target, dry_run)
+        return
     grid, zip_, set_ = grid or [], zip_ or [], set_ or []
     output = None if output_text is None else one_folder(output_text, "-o", "a sweep is a folder", "outputs/sweep-lam")
     _check_options(target, resume, grid, zip_, set_, executor, scheduler, workers)

@@ -34,7 +34,7 @@ from .lock import SweepLock, coordinator_info
 from .manifest import FORMAT_VERSION, Manifest, load_manifest, migrate_layout
 from .plan import Point
 from .prepare import Prepared, prepare_sweep
-from .state import DB_NAME, iter_points
+from .state import DB_NAME, iter_points, read_header
 from .summary_table import write_summary_stream
 from .tasks import PointResult, PointTask
 
@@ -122,7 +122,8 @@ def _no_second_interrupt() -> Iterator[None]:
 
 def _holder(sweep_dir: Path) -> str:
     """`` (process P on HOST, started T)`` from the manifest of a locked folder."""
-    c = load_manifest(sweep_dir).coordinator
+    db = sweep_dir / DB_NAME
+    c = read_header(db).get("coordinator") if db.is_file() else load_manifest(sweep_dir).coordinator
     if not c:
         return ""
     return f" (process {c.get('pid')} on {c.get('host')}, started {c.get('started_utc')})"

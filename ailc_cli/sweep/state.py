@@ -363,6 +363,19 @@ def read_state(path: Path, with_metrics: bool = False) -> tuple[dict[str, Any], 
     return header, points, skipped
 
 
+def read_header(path: Path) -> dict[str, Any]:
+    """The ``meta`` table alone (``coordinator``, ``base``, ...): no point is read (a busy folder's message)."""
+    try:
+        con = connect_readonly(path)
+        try:
+            check_database(con, Path(path))
+            return {k: json.loads(v) for k, v in con.execute("SELECT key, value FROM meta")}
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise damaged(Path(path), _describe(exc)) from None
+
+
 def iter_points(path: Path, with_metrics: bool = True) -> Iterator[dict[str, Any]]:
     """The points of the database at ``path`` one at a time, in order (a stream: the summary's source)."""
     try:
