@@ -181,7 +181,7 @@ def _print_large_dry_run(prepared: Prepared, workers: int) -> None:
         f"Checked before the start: {prepared.checked} points (each value of each part once, applied to the first "
         f"point, and a random sample of combinations of {parts}), "
         f"{len(prepared.invalid)} invalid. The other points are validated and hashed as they run; an invalid one is "
-        "recorded as refused (skipped_invalid in sweep.yaml) and the sweep goes on.",
+        "recorded as refused (skipped_invalid in sweep.db) and the sweep goes on.",
         soft_wrap=True,
     )
     _print_skipped(prepared)
@@ -327,7 +327,7 @@ def run_sweep_command(
         done = counts.get("complete", 0) + counts.get("diverged", 0)
         err_console.print(
             f"[yellow]sweep interrupted[/]: {done} of {len(prepared.points)} points finished and kept; "
-            f"{prepared.sweep_dir / 'sweep.yaml'} says which. Resume with: "
+            f"{prepared.sweep_dir / 'sweep.db'} says which. Resume with: "
             f"ailc sweep --resume {prepared.sweep_dir}",
             soft_wrap=True,
         )
@@ -348,7 +348,7 @@ def _print_result(result) -> None:
     text = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
     console.print(
         f"[bold]done[/]: {text}; summary: {result.sweep_dir / 'summary.csv'}, "
-        f"{result.sweep_dir / 'summary.h5'}; manifest: {result.sweep_dir / 'sweep.yaml'}"
+        f"{result.sweep_dir / 'summary.h5'}; state: {result.sweep_dir / 'sweep.db'}"
     )
     if result.failures:
         table = Table(title="Points that did not complete", title_style="bold red")

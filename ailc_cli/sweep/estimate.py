@@ -32,7 +32,7 @@ STEP_SECONDS_PER_JOINT = 6.0e-6
 POINT_OVERHEAD_SECONDS = 0.26
 #: Memory of a worker process beyond its run's signals: the interpreter, numpy, numba and the compiled engine.
 WORKER_BASE_BYTES = 300 * 2**20
-#: Memory the coordinator holds per point of the manifest (its entry as YAML data, parsed and written).
+#: Memory the coordinator holds per point of the manifest (its entry, a dict of its values and status).
 MANIFEST_ENTRY_BYTES = 4 * 2**10
 #: Memory of the coordinator beyond the manifest (the interpreter, the config schema, h5py).
 COORDINATOR_BASE_BYTES = 200 * 2**20
