@@ -321,3 +321,21 @@ def test_export_and_the_summary_on_demand_read_the_database(migrated, tmp_path):
     assert (migrated / "summary.csv").read_text() == want
     refused = runner.invoke(app, ["sweep", str(ROOT / "configs" / "paper.yaml"), "--summary"])
     assert refused.exit_code == 2 and "--resume DIR" in cli_output(refused, collapse=True)
+
+
+def test_a_full_rewrite_in_another_order_keeps_the_stored_metrics_and_drops_unlisted_points(tmp_path):
+    """A --force rebuild lists the points anew: rows are matched by id, not by position."""
+    m = _synthetic(tmp_path, 50, close=False)
+    m.set_status(m.points[30]["id"], "complete", "", metrics={"rms_e": [[0.5, 0.25]]})
+    m.save(tmp_path)
+    m.close()
+    again = load_manifest(tmp_path)
+    again.points = list(reversed(again.points))[:40]  # another order, and 10 points no longer listed
+    for e in again.points:
+        e.pop("metrics_stored", None)
+    again.save(tmp_path)
+    again.close()
+    back = load_manifest(tmp_path, with_metrics=True)
+    assert [e["id"] for e in back.points] == [f"{i:016x}" for i in range(49, 9, -1)]
+    assert back.entry(f"{30:016x}")["metrics"] == {"rms_e": [[0.5, 0.25]]}
+    assert sum("metrics" in e for e in back.points) == 1

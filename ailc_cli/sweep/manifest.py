@@ -176,7 +176,10 @@ class Manifest:
             tail = range(self._saved_points, len(self.points))
             indices = sorted({*(i for i in self._dirty if i < self._saved_points), *tail})
             skipped_from = self._saved_skipped
-        self._writer.write(self.header(), self.points, indices, len(self.points), self.skipped_invalid, skipped_from)
+        full = self._saved_points < 0
+        self._writer.write(
+            self.header(), self.points, indices, len(self.points), self.skipped_invalid, skipped_from, full
+        )
         self._dirty.clear()
         self._saved_points, self._saved_skipped = len(self.points), len(self.skipped_invalid)
         if self.stored_format != FORMAT_VERSION:

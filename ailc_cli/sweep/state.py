@@ -126,7 +126,7 @@ _UPSERT = (
     "INSERT INTO points (seq, id, sha256, file, status, message, iterations_completed, wall_time, worker, "
     "resumed_from, sample, vals, labels, inputs, extra, metrics) "
     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
-    "ON CONFLICT(seq) DO UPDATE SET id=excluded.id, sha256=excluded.sha256, file=excluded.file, "
+    "ON CONFLICT(id) DO UPDATE SET seq=excluded.seq, sha256=excluded.sha256, file=excluded.file, "
     "status=excluded.status, message=excluded.message, iterations_completed=excluded.iterations_completed, "
     "wall_time=excluded.wall_time, worker=excluded.worker, resumed_from=excluded.resumed_from, "
     "sample=excluded.sample, vals=excluded.vals, labels=excluded.labels, inputs=excluded.inputs, "
@@ -427,12 +427,21 @@ class StateWriter:
         total: int,
         skipped: list[dict[str, Any]],
         skipped_from: int,
+        full: bool = False,
     ) -> None:
         """Write the header, the points at ``indices`` (0-based positions), and the refused records from
-        ``skipped_from``, in one transaction; drop points beyond ``total``. Durable on return."""
+        ``skipped_from``, in one transaction; drop points beyond ``total``. Durable on return.
+
+        Rows are matched by point id, so a stored ``metrics`` cell survives an entry that does not carry it.
+        ``full``: ``indices`` are every point, perhaps in another order than the stored one (a ``--force``
+        rebuild): the stored rows are first moved out of the way (negative ``seq``), and those no entry
+        names any more are dropped.
+        """
         con = self.con
         try:
             con.execute("BEGIN IMMEDIATE")
+            if full:
+                con.execute("UPDATE points SET seq = -seq - 1")
             con.executemany(
                 "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
                 [(k, _json(v) or "null") for k, v in header.items()],
@@ -445,7 +454,7 @@ class StateWriter:
                     batch = []
             if batch:
                 con.executemany(_UPSERT, batch)
-            con.execute("DELETE FROM points WHERE seq >= ?", (total,))
+            con.execute("DELETE FROM points WHERE seq >= ? OR seq < 0", (total,))
             if skipped_from == 0:
                 con.execute("DELETE FROM skipped")
             con.executemany(
