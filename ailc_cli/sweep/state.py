@@ -296,8 +296,16 @@ def _entries(rows: list[tuple], with_metrics: bool) -> list[dict[str, Any]]:
 
 # ------------------------------------------------------------------ reading
 def connect_readonly(path: Path) -> sqlite3.Connection:
-    """Open ``path`` read-only (``mode=ro``): nothing in the folder is written."""
-    return sqlite3.connect(f"file:{quote(str(Path(path).resolve()))}?mode=ro", uri=True, timeout=30)
+    """Open ``path`` read-only (``mode=ro``): nothing in the folder is written.
+
+    Except after a coordinator was killed mid-commit in rollback-journal mode (a network file system): its
+    hot ``sweep.db-journal`` must be rolled back before anyone can read, which a read-only connection may
+    not do, so then the database is opened for writing, and SQLite's first read restores the last commit.
+    """
+    path = Path(path).resolve()
+    if Path(f"{path}-journal").exists():
+        return sqlite3.connect(str(path), timeout=30)
+    return sqlite3.connect(f"file:{quote(str(path))}?mode=ro", uri=True, timeout=30)
 
 
 def check_database(con: sqlite3.Connection, path: Path) -> None:
