@@ -247,10 +247,11 @@ def _record_key(record: dict[str, Any]) -> str:
 def settle_entry(e: dict[str, Any], sweep_dir: Path) -> str:
     """Read a manifest entry's point file: ``finished`` (recorded as it is), ``resume`` or ``run`` (pending).
 
-    A finished point that holds its metrics itself (``store: metrics``: it keeps no file) is finished without one.
+    A finished point whose metrics the database holds (it keeps no file) is finished without one.
     """
     pf = read_point_file(sweep_dir / e["file"], e["sha256"])
-    if not pf.usable and e.get("metrics") is not None and e.get("status") in FINISHED:
+    stored = e.get("metrics_stored") or e.get("metrics") is not None
+    if not pf.usable and stored and e.get("status") in FINISHED:
         return "finished"
     if pf.finished:
         e.update(status=pf.status, message=pf.message, iterations_completed=pf.iterations_completed)
@@ -620,6 +621,7 @@ def prepare_sweep(
         if existing is not None:
             manifest.created_utc = existing.created_utc
             manifest.coordinator = existing.coordinator
+            manifest.stored_format = existing.stored_format  # the folder's database is rewritten, not replaced
             if old is not None:
                 manifest.points = existing.points
                 points = _rebuild(manifest, base_raw, warnings, sweep_dir, force)
