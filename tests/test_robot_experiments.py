@@ -1,4 +1,4 @@
-"""The shipped robot experiments, configs/puma560.yaml and configs/planar3.yaml, end to end.
+"""The shipped robot experiments, configs/puma560.yaml, planar3.yaml, panda.yaml and ur5.yaml, end to end.
 
 Each config is run on a short horizon through the real engine and writer
 (:func:`ailc_cli.run_experiment`), and the learned network is checked against
@@ -8,7 +8,8 @@ The controller turns ``v`` into torque through ``L(s) / F(tau s)`` (spec 5,
 Once the trial has settled, the torque the arm needs to follow the
 reference is ``rne(qd, qd', qd'')`` (spec 1, gravity included), computed by
 the plant's numpy verbs, which tests/test_serial_dh.py checks against
-robotics-toolbox-python. So the network's share of the torque,
+robotics-toolbox-python (the Panda's and the UR5's, the ``urdf`` kind's, tests/test_urdf.py checks
+against Pinocchio). So the network's share of the torque,
 ``fnn' + l0 fnn``, must match ``rne`` along the reference if the network,
 not the robust term, carries the arm.
 
@@ -42,8 +43,12 @@ CONFIGS = ROOT / "configs"
 SHORT = {
     "planar3": (["simulation.T=2.0", "simulation.t_settle=1.0", "simulation.iterations=2"], 1.0),
     "puma560": (["simulation.T=2.0", "simulation.t_settle=1.25", "simulation.iterations=2"], 1.25),
+    # issue 23: the URDF arms, two iterations each (their steppers are the urdf kind's, shared by both arms)
+    "panda": (["simulation.T=2.0", "simulation.t_settle=1.25", "simulation.iterations=2"], 1.25),
+    "ur5": (["simulation.T=2.0", "simulation.t_settle=1.25", "simulation.iterations=2"], 1.25),
 }
-JOINTS = {"planar3": 3, "puma560": 6}
+JOINTS = {"planar3": 3, "puma560": 6, "panda": 7, "ur5": 6}
+KINDS = {"planar3": "planar", "puma560": "serial_dh", "panda": "urdf", "ur5": "urdf"}
 
 
 @pytest.fixture(scope="module", params=sorted(SHORT))
@@ -97,6 +102,26 @@ def test_validate_resolves_the_robot_file(name):
     """``ailc validate`` reads ``plant: {from: ...}`` as ``ailc run`` does (it used to refuse the key)."""
     r = CliRunner().invoke(app, ["validate", str(CONFIGS / f"{name}.yaml")])
     assert r.exit_code == 0, r.output
-    kind = "serial_dh" if name == "puma560" else "planar"
-    assert f"{kind}, {JOINTS[name]} joints" in r.output
+    assert f"{KINDS[name]}, {JOINTS[name]} joints" in r.output
     assert "matching condition:      holds" in r.output
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_the_urdf_experiments_stay_well_inside_the_joint_limits(name):
+    """Issue 23: the reference over the whole trial and every iteration's initial position lie inside the URDF's
+    position limits, with 0.3 rad to spare (the Panda's fourth joint cannot reach 0; its limits are
+    [-3.0718, -0.0698])."""
+    cfg = load_config(CONFIGS / f"{name}.yaml")
+    tree = cfg.plant.tree
+    lo, hi = np.asarray(tree.lower), np.asarray(tree.upper)
+    assert np.isfinite(lo).all() and np.isfinite(hi).all()  # both arms' joints are all bounded
+    t = np.linspace(0.0, cfg.simulation.T, 4001)
+    # the shipped reference, written out (docs/configs.md): qd_i = offset_i + amplitude sin(frequency t + phase)
+    ref = cfg.reference
+    assert ref.kind == "sinusoid"
+    qd = np.asarray(ref.offset)[None, :] + ref.amplitude * np.sin(ref.frequency * t + ref.phase)[:, None]
+    q0 = np.asarray(cfg.initial_conditions.positions, dtype=float)
+    for q in (qd, q0):
+        assert (q > lo + 0.3).all() and (q < hi - 0.3).all(), (q.min(axis=0), q.max(axis=0), lo, hi)
+    if name == "panda":
+        assert hi[3] == pytest.approx(-0.0698) and lo[3] == pytest.approx(-3.0718)
