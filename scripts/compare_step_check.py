@@ -16,8 +16,13 @@ flag above the tolerance (default ``simulation.step_tolerance``'s 2 %).
 A point that diverged at one step and not at the other is flagged by its
 status and iterations, and its metrics are compared all the same (the
 summary holds the last finished iteration's).
+With ``--subset`` the finer sweep may hold only some of the coarse sweep's
+points (a step check on the points a table leads with, when every point at
+dt/2 costs too much: ``configs/compare/panda/step-check.yaml``, issue 23);
+only those are compared, and the output says how many of how many.
 Exit code 2, with a one-line message, when a folder is not a sweep or the
-two sweeps do not have the same points.
+two sweeps do not have the same points (with ``--subset``: when the finer
+sweep has a point the coarse one has not).
 """
 
 from __future__ import annotations
@@ -66,8 +71,12 @@ def _number(cell: str) -> float:
         return math.nan
 
 
-def compare(coarse: Path, fine: Path, tolerance: float = 0.02) -> tuple[list[list[Any]], list[str], float, float]:
+def compare(
+    coarse: Path, fine: Path, tolerance: float = 0.02, subset: bool = False
+) -> tuple[list[list[Any]], list[str], float, float]:
     """The rows of the table: name parts, column, coarse value, fine value, relative change, flagged.
+
+    With ``subset``, only the points of ``fine`` are compared, and ``fine`` may lack some of ``coarse``'s.
 
     Raises
     ------
@@ -76,14 +85,15 @@ def compare(coarse: Path, fine: Path, tolerance: float = 0.02) -> tuple[list[lis
     """
     a, names, dt_a, cols = _read(coarse)
     b, names_b, dt_b, _ = _read(fine)
-    if names != names_b or set(a) != set(b):
+    if names != names_b or not (set(b) <= set(a) if subset else set(a) == set(b)):
         raise AilcUserError(
             f"'{coarse}' and '{fine}' do not have the same points (named by {', '.join(names)} and "
             f"{', '.join(names_b)}). Fix: run the same sweep file twice, the second with --set simulation.dt=..."
+            + ("" if subset else ", or pass --subset when the finer sweep holds only some of the points")
         )
     compared = list(COUNTS) + [c for m in METRICS for c in cols if c.startswith(f"{m}_j")]
     out: list[list[Any]] = []
-    for key in a:  # the coarse sweep's point order
+    for key in (k for k in a if k in b):  # the coarse sweep's point order
         ra, rb = a[key], b[key]
         if ra["status"] != rb["status"]:
             out.append([*key, "status", ra["status"], rb["status"], math.inf, True])
@@ -119,15 +129,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("coarse", type=Path, help="the sweep folder at the shipped dt")
     ap.add_argument("fine", type=Path, help="the same sweep at the finer dt")
     ap.add_argument("--tolerance", type=float, default=0.02, help="flag above this relative change (default 0.02)")
+    ap.add_argument("--subset", action="store_true", help="the finer sweep holds only some points: compare those")
     args = ap.parse_args(argv)
     try:
-        rows, names, dt_a, dt_b = compare(args.coarse, args.fine, args.tolerance)
+        rows, names, dt_a, dt_b = compare(args.coarse, args.fine, args.tolerance, args.subset)
     except AilcUserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(markdown(rows, names, dt_a, dt_b))
     flagged = sum(1 for r in rows if r[-1])
     print(f"\n{flagged} of {len(rows)} numbers change by more than {100 * args.tolerance:g} % at dt = {dt_b:g}.")
+    if args.subset:
+        points = {tuple(r[: len(names)]) for r in rows}
+        total = len(_read(args.coarse)[0])
+        print(f"Compared {len(points)} of the {total} points (--subset): the others were not run at dt = {dt_b:g}.")
     return 0
 
 
