@@ -185,12 +185,17 @@ def _shipped(name: str, tmp_path: Path, keep: dict[str, list[str]] | None = None
     return spec
 
 
-@pytest.mark.parametrize("name", ["paper.yaml", "puma560/compare.yaml"])
+#: The scenarios of each shipped comparison beyond the four common ones (issue 23: the Panda's URDF torque limits).
+EXTRA_SCENARIOS = {"panda/compare.yaml": {"torque_limits"}}
+
+
+@pytest.mark.parametrize("name", ["paper.yaml", "puma560/compare.yaml", "panda/compare.yaml", "ur5/compare.yaml"])
 def test_every_point_of_the_shipped_comparisons_validates(name, tmp_path):
     spec = _shipped(name, tmp_path)
     plan = plan_sweep(spec)
     assert not plan.invalid, [p.error for p in plan.invalid]
-    assert len(plan.points) == 7 * 4
+    extra = EXTRA_SCENARIOS.get(name, set())
+    assert len(plan.points) == 7 * (4 + len(extra))
     assert {p.labels["controller"] for p in plan.points} == {
         "ailc_ffnn_g0",
         "ailc_ffnn_g0.5",
@@ -200,7 +205,7 @@ def test_every_point_of_the_shipped_comparisons_validates(name, tmp_path):
         "p_ilc",
         "computed_torque",
     }
-    assert {p.labels["scenario"] for p in plan.points} == {"nominal", "noise", "payload", "varying_disturbance"}
+    assert {p.labels["scenario"] for p in plan.points} == {"nominal", "noise", "payload", "varying_disturbance", *extra}
 
 
 def test_the_paper_comparison_runs_end_to_end_on_a_short_horizon(tmp_path):
@@ -225,6 +230,43 @@ def test_the_puma_comparison_runs_end_to_end_on_a_short_horizon(tmp_path):
     assert len(rows) == 28 and {r["status"] for r in rows} == {"complete"}
     assert {r["controller.kind"] for r in rows} == {"ailc_ffnn", "pd", "pd_ilc", "p_ilc", "computed_torque"}
     assert all(r["sup_abs_e_j6"] not in ("", "nan") for r in rows)  # six joints, each with its metric
+
+
+#: The URDF comparisons on a tinier horizon than TINY: 5 iterations (their payload starts at 5) of T = 0.02 s.
+URDF_TINY = {"simulation.T": 0.02, "simulation.t_settle": 0.01, "simulation.iterations": 5}
+
+
+@pytest.mark.parametrize("name,joints", [("panda", 7), ("ur5", 6)])
+def test_the_urdf_comparisons_run_end_to_end_on_a_short_horizon(name, joints, tmp_path):
+    """Issue 23: every point of the shipped Panda and UR5 comparisons, end to end. Both arms are the urdf kind, so
+    the second reuses the first's compiled steppers (the robot is data, issue 19); the baselines' gains are checked
+    against the inertia they were chosen from, and the Panda's torque-limit scenario clips to the URDF's efforts."""
+    spec = _shipped(f"{name}/compare.yaml", tmp_path)
+    spec.set = {**spec.set, **URDF_TINY}
+    plan = plan_sweep(spec)
+    # the PD family's gains: each joint a mass-spring-damper at 10 rad/s, damping 0.9, on M_ii at qd(0)
+    from ailc_cli.plants import build
+
+    nominal = next(p.cfg for p in plan.points if p.labels == {"controller": "pd", "scenario": "nominal"})
+    m = np.diag(build(nominal.plant).inertia(np.asarray(nominal.reference.offset)))
+    np.testing.assert_allclose(nominal.controller.Kp, 100.0 * m, rtol=2e-3)
+    np.testing.assert_allclose(nominal.controller.Kd, 18.0 * m, rtol=2e-3)
+    if name == "panda":
+        limited = next(p.cfg for p in plan.points if p.labels["scenario"] == "torque_limits")
+        assert limited.plant.torque_limit == [87.0] * 4 + [12.0] * 3
+    with SerialExecutor() as ex:
+        result = run_sweep(prepare_sweep(spec, tmp_path / "out"), ex)
+    with open(tmp_path / "out" / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(plan.points)
+    assert {r["controller.kind"] for r in rows} == {"ailc_ffnn", "pd", "pd_ilc", "p_ilc", "computed_torque"}
+    assert result.exit_code == 0, [(r["controller"], r["scenario"], r["status"]) for r in rows]
+    assert {r["status"] for r in rows} == {"complete"}
+    assert all(r[f"sup_abs_e_j{joints}"] not in ("", "nan") for r in rows)  # every joint has its metric
+    if name == "panda":  # the applied torque never exceeds the URDF's effort, whatever the law asked for
+        for r in (r for r in rows if r["scenario"] == "torque_limits"):
+            sup = [float(r[f"sup_abs_u_j{j}"]) for j in range(1, 8)]
+            assert all(u <= lim * (1 + 1e-12) for u, lim in zip(sup, [87.0] * 4 + [12.0] * 3, strict=True)), sup
 
 
 def test_an_invalid_variant_is_named_by_its_variants_not_its_raw_values(tmp_path):
@@ -305,6 +347,15 @@ def test_the_step_check_script_refuses_sweeps_with_other_points(compared, tmp_pa
     result = runner.invoke(app, ["sweep", str(sweep_file(tmp_path, axes=axes)), "-o", str(other)])
     assert result.exit_code == 0, cli_output(result)
     assert script.main([str(compared), str(other)]) == 2
+    assert "do not have the same points" in capsys.readouterr().err
+    # --subset (issue 23: a step check on a table's leading points): the other sweep's points only, counted
+    assert script.main(["--subset", str(compared), str(other)]) == 0
+    out = capsys.readouterr().out
+    assert "Compared 2 of the 4 points (--subset)" in out
+    rows = script.compare(compared, other, subset=True)[0]
+    assert {(r[0], r[1]) for r in rows} == {("ailc", "nominal"), ("ailc", "noise")}
+    assert not any(r[-1] for r in rows)  # the same points at the same step: nothing moves
+    assert script.main(["--subset", str(other), str(compared)]) == 2  # the finer one may not hold more points
     assert "do not have the same points" in capsys.readouterr().err
     assert script.main([str(compared), str(tmp_path / "nowhere")]) == 2
     assert "sweep.yaml" in capsys.readouterr().err
