@@ -19,8 +19,9 @@ section "The paper's controller on these robots", gives the command and the
 measured numbers.
 
 Cost: with the compiled steppers in the cache (~/.cache/ailc/steppers) each
-test takes a few seconds; a cold cache compiles the planar and the serial_dh
-stepper once each (about 2.5 min of CPU each).
+test takes a few seconds; a cold cache compiles the planar, the serial_dh and
+the urdf stepper once each (about 2.5 min of CPU each; the Panda and the UR5
+share the urdf one, issue 19).
 """
 
 from __future__ import annotations
