@@ -339,3 +339,24 @@ def test_a_full_rewrite_in_another_order_keeps_the_stored_metrics_and_drops_unli
     assert [e["id"] for e in back.points] == [f"{i:016x}" for i in range(49, 9, -1)]
     assert back.entry(f"{30:016x}")["metrics"] == {"rms_e": [[0.5, 0.25]]}
     assert sum("metrics" in e for e in back.points) == 1
+
+
+def test_a_state_too_large_for_the_memory_is_refused_before_a_row_is_read(tmp_path, monkeypatch):
+    """Issue 20: the read's memory (MEMORY_PER_BYTE per byte on disk, measured) is checked against MemAvailable."""
+    from ailc_cli.storage import bounds
+
+    folder = tmp_path / "s"
+    _synthetic(folder, 2000)
+    size = (folder / "sweep.db").stat().st_size
+    monkeypatch.setattr(bounds, "available_memory", lambda: state.MEMORY_PER_BYTE * size - 1)
+    queries = []
+    real = state.connect_readonly
+    monkeypatch.setattr(state, "connect_readonly", lambda p: queries.append(p) or real(p))
+    with pytest.raises(SweepError, match=r"Reading the sweep state .* needs about .* of memory.* Fix:"):
+        load_manifest(folder)
+    assert queries == []  # refused before the database was opened
+    result = runner.invoke(app, ["report", str(folder), "-o", str(tmp_path / "r")])
+    text = cli_output(result, collapse=True)
+    assert result.exit_code == 2 and "needs about" in text and "Traceback" not in text, text
+    monkeypatch.setattr(bounds, "available_memory", lambda: state.MEMORY_PER_BYTE * size)
+    assert len(load_manifest(folder).points) == 2000  # at the limit it reads

@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
+from ..storage.bounds import gib, memory_problem
 from .spec import SweepError
 
 DB_NAME = "sweep.db"
@@ -332,6 +333,25 @@ def check_database(con: sqlite3.Connection, path: Path) -> None:
             raise damaged(path, f"it is cut short ({path.stat().st_size} bytes of {pages * size}).")
 
 
+#: Memory a read of the state takes per byte of ``sweep.db`` (and its WAL): measured 1.3 without the metrics
+#: and 6.2 with them (2,000 points of benchmarks/small_points.yaml, tracemalloc); 10 leaves room.
+MEMORY_PER_BYTE = 10
+
+
+def _memory_check(path: Path) -> None:
+    """Refuse a state whose read would not fit the available memory (issue 20), before any row is read."""
+    size = path.stat().st_size
+    wal = Path(f"{path}-wal")
+    if wal.exists():
+        size += wal.stat().st_size
+    problem = memory_problem(MEMORY_PER_BYTE * size, f"Reading the sweep state '{path}' ({gib(size)} on disk)")
+    if problem:
+        raise SweepError(
+            f"{problem} Fix: read the folder on a machine with more free memory; a sweep state this large holds "
+            "millions of points or a damaged file (a sweep state takes about 1 KiB a point)."
+        )
+
+
 def read_state(path: Path, with_metrics: bool = False) -> tuple[dict[str, Any], list[dict[str, Any]], list[dict]]:
     """``(header, points, skipped)`` of the database at ``path``, read-only.
 
@@ -352,6 +372,7 @@ def read_state(path: Path, with_metrics: bool = False) -> tuple[dict[str, Any], 
             magic = fh.read(16)
         if magic != b"SQLite format 3\x00":
             raise damaged(path, "it is not an SQLite database (its first bytes differ).")
+        _memory_check(path)
         con = connect_readonly(path)
         try:
             check_database(con, path)
