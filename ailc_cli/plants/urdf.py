@@ -271,9 +271,9 @@ class URDFPlant(PlantConfig):
     @field_validator("link_scale")
     @classmethod
     def _scaled_links_move(cls, value: dict[str, float], info: ValidationInfo) -> dict[str, float]:
-        path, locked = info.data.get("path"), info.data.get("locked")
-        if value and isinstance(path, str) and isinstance(locked, dict):
-            tree, _ = build_tree(read_urdf(path), locked, [0.0, 0.0, 0.0], link_scale=value)
+        path, locked, gravity = info.data.get("path"), info.data.get("locked"), info.data.get("gravity")
+        if value and isinstance(path, str) and isinstance(locked, dict) and isinstance(gravity, list):
+            tree, _ = _tree_of(read_urdf(path), locked, gravity, value)  # the tree the plant then uses (cached)
             fixed = [name for name in value if tree.frames[name].body < 0]
             if fixed:
                 raise URDFError(

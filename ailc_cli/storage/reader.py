@@ -275,11 +275,15 @@ def load_results(path: str | Path) -> RunData:
     that overlaps a live run's commit (the file at the path was replaced
     meanwhile) is repeated.
     """
-    path = Path(path)
+    return _load_consistently(Path(path), lazy=False)
+
+
+def _load_consistently(path: Path, lazy: bool) -> RunData:
+    """:func:`_load`, repeated (up to 5 times) while the file at ``path`` was replaced during the read."""
     for attempt in range(5):
         before = _stamp(path)
         try:
-            data = _load(path, lazy=False)
+            data = _load(path, lazy=lazy)
         except ResultsFileError:
             if attempt < 4 and _stamp(path) != before:
                 continue
@@ -531,15 +535,4 @@ def open_run(path: str | Path) -> RunData:
     :class:`Stored`. Use it as a context manager, or call
     :meth:`RunData.close`, to close the file.
     """
-    path = Path(path)
-    for attempt in range(5):
-        before = _stamp(path)
-        try:
-            data = _load(path, lazy=True)
-        except ResultsFileError:
-            if attempt < 4 and _stamp(path) != before:
-                continue
-            raise
-        if _stamp(path) == before:
-            return data
-    return data
+    return _load_consistently(Path(path), lazy=True)

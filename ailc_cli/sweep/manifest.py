@@ -287,7 +287,6 @@ def load_manifest(sweep_dir: Path, with_metrics: bool = False) -> Manifest:
     if version == FORMAT_VERSION:
         return _from_database(Path(sweep_dir), with_metrics)
     try:
-        base = data["base"]
         points = list(data.get("points") or [])
         for e in points:
             if not isinstance(e, dict):
@@ -299,22 +298,35 @@ def load_manifest(sweep_dir: Path, with_metrics: bool = False) -> Manifest:
             if not isinstance(inputs, dict) or not all(isinstance(v, str) for v in [*inputs, *inputs.values()]):
                 raise ValueError("points[].inputs (file name: sha256)")
             _moved(Path(sweep_dir), e)
-        return Manifest(
-            base_path=str(base["path"]),
-            base_sha256=str(base["sha256"]),
-            base_config=dict(base["config"]),
-            definition=dict(data.get("definition") or {}),
-            keys=list(data.get("keys") or []),
-            threshold=None if data["threshold"] is None else float(data["threshold"]),
-            points=points,
-            skipped_invalid=list(data.get("skipped_invalid") or []),
-            created_utc=str(data.get("created_utc", "")),
-            updated_utc=str(data.get("updated_utc", "")),
-            coordinator=dict(data.get("coordinator") or {}),
-            stored_format=YAML_FORMAT,
-        )
+        if "threshold" not in data:  # a format-1 manifest states it (null: each headline's default)
+            raise KeyError("threshold")
+        return _manifest(data, points, list(data.get("skipped_invalid") or []), YAML_FORMAT)
     except (KeyError, TypeError, ValueError) as exc:
         raise _bad(path, f"it lacks or mangles {exc}.") from None
+
+
+def _manifest(
+    header: dict[str, Any], points: list[dict[str, Any]], skipped: list[dict[str, Any]], stored_format: int
+) -> Manifest:
+    """A :class:`Manifest` from its stored header (a format-1 ``sweep.yaml``'s mapping, or ``sweep.db``'s meta).
+
+    Raises ``KeyError``, ``TypeError`` or ``ValueError`` for a header that lacks or mangles a key.
+    """
+    base, threshold = header["base"], header.get("threshold")
+    return Manifest(
+        base_path=str(base["path"]),
+        base_sha256=str(base["sha256"]),
+        base_config=dict(base["config"]),
+        definition=dict(header.get("definition") or {}),
+        keys=list(header.get("keys") or []),
+        threshold=None if threshold is None else float(threshold),
+        points=points,
+        skipped_invalid=skipped,
+        created_utc=str(header.get("created_utc", "")),
+        updated_utc=str(header.get("updated_utc", "")),
+        coordinator=dict(header.get("coordinator") or {}),
+        stored_format=stored_format,
+    )
 
 
 def _from_database(sweep_dir: Path, with_metrics: bool) -> Manifest:
@@ -322,21 +334,6 @@ def _from_database(sweep_dir: Path, with_metrics: bool) -> Manifest:
     db = sweep_dir / DB_NAME
     header, points, skipped = read_state(db, with_metrics)
     try:
-        base = header["base"]
-        threshold = header.get("threshold")
-        return Manifest(
-            base_path=str(base["path"]),
-            base_sha256=str(base["sha256"]),
-            base_config=dict(base["config"]),
-            definition=dict(header.get("definition") or {}),
-            keys=list(header.get("keys") or []),
-            threshold=None if threshold is None else float(threshold),
-            points=points,
-            skipped_invalid=skipped,
-            created_utc=str(header.get("created_utc", "")),
-            updated_utc=str(header.get("updated_utc", "")),
-            coordinator=dict(header.get("coordinator") or {}),
-            stored_format=FORMAT_VERSION,
-        )
+        return _manifest(header, points, skipped, FORMAT_VERSION)
     except (KeyError, TypeError, ValueError) as exc:
         raise damaged(db, f"its header lacks or mangles {exc}.") from None
