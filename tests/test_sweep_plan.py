@@ -181,7 +181,7 @@ def test_a_lazy_sweep_refuses_an_invalid_point_as_it_runs_and_goes_on(lazy_and_e
     (refused,) = manifest.skipped_invalid
     assert refused["values"] == {"simulation.t_settle": 0.3, "simulation.T": 0.2}
     assert "t_settle" in refused["error"]
-    assert result.exit_code == 0 and len(result.results) == 3
+    assert result.exit_code == 0 and result.ran == 3 and result.results == []  # streamed: in the database only
 
 
 def test_a_lazy_sweep_gives_the_eager_sweeps_summary(lazy_and_eager):

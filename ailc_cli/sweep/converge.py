@@ -52,7 +52,7 @@ def settle_converge(manifest: Any, existing: Any, converge: dict[str, Any] | Non
     if resuming:
         manifest.definition["converge"] = recorded
         return
-    has_points = existing is not None and bool(existing.points)
+    has_points = existing is not None and (bool(existing.points) or getattr(existing, "stream", None) is not None)
     if has_points and recorded != converge:
 
         def say(c):

@@ -23,8 +23,20 @@ first :meth:`Manifest.save`). The entries, as in format 1::
     skipped_invalid: [{values, error, labels (a sweep with axes only)}]
 
 ``status`` is one of ``pending``, ``running``, ``complete``, ``diverged``,
-``interrupted`` or ``failed``; the point files stay the truth (a resumed
-sweep re-reads them). A point's file is ``points/<id[:2]>/<id>.h5``
+``interrupted`` or ``failed``; the point files stay the truth for the
+listed points (a resumed sweep re-reads them).
+
+A sweep of more than :data:`~.prepare.CHECK_ALL` points *streams* its
+points (:mod:`.state`): the manifest holds a streamed point's entry (with
+its plan ``index``) only from the moment the lazy plan reaches it until its
+final status is committed (:meth:`Manifest.add_streamed`, :meth:`Manifest.save`),
+and a resume of the same sweep keeps one flag per plan index
+(:class:`~.state.Stream`), so the coordinator's memory grows with the points
+in flight, not with the points (issue 22). A finished streamed point is
+taken from its row on resume: its file is not read again (reading 10^6
+files is not "seconds"). :attr:`Manifest.points` are the listed points
+only; :meth:`Manifest.counts` and :meth:`Manifest.unfinished` count and list
+the streamed ones from the database. A point's file is ``points/<id[:2]>/<id>.h5``
 (:func:`point_file`), at most 256 sub-folders of about N/256 files each; a
 folder of format 1 kept them flat in ``points/``.
 """
@@ -32,6 +44,7 @@ folder of format 1 kept them flat in ``points/``.
 from __future__ import annotations
 
 import os
+from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,7 +56,17 @@ from ..durable import atomic_write_bytes, fsync_dir, make_dirs_durably
 from ..errors import ConfigError
 from ..storage.provenance import utc_now
 from .spec import SweepError, variant_keys
-from .state import DB_NAME, StateWriter, damaged, point_file, read_state
+from .state import (
+    DB_NAME,
+    StateWriter,
+    Stream,
+    count_statuses,
+    damaged,
+    iter_points,
+    point_file,
+    read_state,
+    read_stream,
+)
 from .summary_columns import DEFAULT_ITERATIONS_TO
 
 MANIFEST = "sweep.yaml"
@@ -74,7 +97,13 @@ class Manifest:
     coordinator: dict[str, Any] = field(default_factory=dict)
     #: the format the folder holds on disk (``None``: nothing yet); a save below :data:`FORMAT_VERSION` migrates
     stored_format: int | None = field(default=None, repr=False, compare=False)
+    #: the folder's streamed rows as flags (a resume of a lazy sweep), kept in the database only
+    stream: Stream | None = field(default=None, repr=False, compare=False)
+    #: ``False``: the next full save drops the folder's streamed rows (a ``--force`` rebuild for a new base)
+    keep_streamed: bool = field(default=True, repr=False, compare=False)
     _writer: StateWriter | None = field(default=None, repr=False, compare=False)
+    _folder: Path | None = field(default=None, repr=False, compare=False)
+    _live: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False, compare=False)
     _index: dict[str, int] = field(default_factory=dict, repr=False, compare=False)
     _dirty: set[int] = field(default_factory=set, repr=False, compare=False)
     _saved_points: int = field(default=-1, repr=False, compare=False)  # -1: write every point on the next save
@@ -82,7 +111,10 @@ class Manifest:
 
     # ------------------------------------------------------------ points
     def entry(self, point_id: str) -> dict[str, Any]:
-        """The entry of ``point_id`` (``KeyError`` if absent), by an index, not a scan."""
+        """The entry of ``point_id`` (``KeyError`` if absent), by an index, not a scan; a streamed one while held."""
+        live = self._live.get(point_id)
+        if live is not None:
+            return live
         i = self._index.get(point_id)
         if i is None or i >= len(self.points) or self.points[i]["id"] != point_id:
             self._index = {e["id"]: n for n, e in enumerate(self.points)}  # entries were added or renamed
@@ -94,7 +126,28 @@ class Manifest:
     def touch(self, point_id: str) -> None:
         """Mark an entry changed outside :meth:`set_status`, for the next :meth:`save`."""
         self.entry(point_id)
-        self._dirty.add(self._index[point_id])
+        if point_id not in self._live:  # a held streamed entry is written by every save
+            self._dirty.add(self._index[point_id])
+
+    def add_streamed(self, entry: dict[str, Any]) -> None:
+        """Hold a streamed point's entry (it has its plan ``index``) until a save commits its final status."""
+        if entry.get("index") is None:
+            raise ValueError("a streamed entry needs its plan index")
+        self._live[entry["id"]] = entry
+
+    def held(self) -> list[dict[str, Any]]:
+        """Every entry in memory: the listed points and the streamed ones held (in flight, or not saved yet)."""
+        return [*self.points, *self._live.values()]
+
+    def stored_index(self, point_id: str) -> tuple[bool, int | None]:
+        """``(found, index)`` of a streamed point held or a row in the database (``index`` ``None``: a listed
+        point's row). The listed points in memory are the caller's to check (:attr:`points`)."""
+        live = self._live.get(point_id)
+        if live is not None:
+            return True, live.get("index")
+        if self._writer is not None:
+            return self._writer.stored_index(point_id)
+        return False, None
 
     def ids(self) -> set[str]:
         return {e["id"] for e in self.points}
@@ -107,7 +160,8 @@ class Manifest:
         e["status"] = status
         e["message"] = message
         e.update(extra)
-        self._dirty.add(self._index[point_id])
+        if point_id not in self._live:
+            self._dirty.add(self._index[point_id])
 
     @property
     def iterations_to(self) -> float:
@@ -125,11 +179,32 @@ class Manifest:
         """The keys the variants of the definition's axes set (:func:`~ailc_cli.sweep.spec.variant_keys`)."""
         return variant_keys(self.definition.get("axes") or {})
 
+    def _streams(self) -> bool:
+        """The folder's database may hold streamed rows this manifest does not (a lazy sweep's, saved)."""
+        return bool(self.definition.get("lazy")) and self._folder is not None and (self._folder / DB_NAME).is_file()
+
     def counts(self) -> dict[str, int]:
-        """Number of points per status."""
+        """Number of points per status: of the database for a streamed sweep that was saved (an SQL count)."""
+        if self._streams():
+            assert self._folder is not None
+            return count_statuses(self._folder / DB_NAME)
         out: dict[str, int] = {}
         for e in self.points:
             out[e["status"]] = out.get(e["status"], 0) + 1
+        return out
+
+    def unfinished(self, limit: int | None = None) -> list[dict[str, Any]]:
+        """The entries whose status is not ``complete``, listed first, at most ``limit`` (streamed ones read
+        from the database, in plan order)."""
+        out = [e for e in self.points if e["status"] != "complete"][:limit]
+        if self._streams() and (limit is None or len(out) < limit):
+            assert self._folder is not None
+            rows = iter_points(self._folder / DB_NAME, False, "idx IS NOT NULL AND status != ?", ("complete",))
+            with closing(rows):
+                for e in rows:
+                    out.append(e)
+                    if limit is not None and len(out) >= limit:
+                        break
         return out
 
     # ----------------------------------------------------------- file I/O
@@ -164,6 +239,7 @@ class Manifest:
         """
         self.updated_utc = utc_now()
         sweep_dir = Path(sweep_dir)
+        self._folder = sweep_dir
         db = sweep_dir / DB_NAME
         if self._writer is None:
             make_dirs_durably(sweep_dir)
@@ -178,8 +254,19 @@ class Manifest:
             skipped_from = self._saved_skipped
         full = self._saved_points < 0
         self._writer.write(
-            self.header(), self.points, indices, len(self.points), self.skipped_invalid, skipped_from, full
+            self.header(),
+            self.points,
+            indices,
+            len(self.points),
+            self.skipped_invalid,
+            skipped_from,
+            full,
+            streamed=list(self._live.values()),
+            keep_streamed=self.keep_streamed or not full,
         )
+        self.keep_streamed = True  # dropped once: the streamed rows written since are this sweep's
+        # a streamed point whose final status is now durable is dropped from memory (its row is the record)
+        self._live = {k: e for k, e in self._live.items() if e["status"] in ("pending", "running")}
         self._dirty.clear()
         self._saved_points, self._saved_skipped = len(self.points), len(self.skipped_invalid)
         if self.stored_format != FORMAT_VERSION:
@@ -188,7 +275,11 @@ class Manifest:
         return db
 
     def close(self) -> None:
-        """Close the database (a WAL one is checkpointed into one file); the next save opens it again."""
+        """Close the database (a WAL one is checkpointed into one file); the next save opens it again.
+
+        Streamed entries still held (pending or running: a save after an interrupt marks them) stay
+        held for that save.
+        """
         if self._writer is not None:
             self._writer.close()
             self._writer = None
@@ -251,13 +342,16 @@ def _bad(path: Path, what: str) -> SweepError:
     )
 
 
-def load_manifest(sweep_dir: Path, with_metrics: bool = False) -> Manifest:
+def load_manifest(sweep_dir: Path, with_metrics: bool = False, listed_only: bool = False) -> Manifest:
     """Read the sweep folder's state: ``sweep.db`` (format 2), or the whole ``sweep.yaml`` of format 1.
 
     Reads only, whatever the format (``ailc report``, ``ailc export`` and
     ``--dry-run`` write nothing). ``with_metrics``: the stored metrics of
     points without a file too (the report); otherwise such an entry says
     ``metrics_stored: True`` and the summary streams them from the database.
+    ``listed_only``: the listed points' entries, and the streamed ones as a
+    :class:`~.state.Stream` of flags (:attr:`Manifest.stream`; a coordinator
+    of a large sweep); otherwise every point's entry (a report).
 
     Raises
     ------
@@ -285,7 +379,7 @@ def load_manifest(sweep_dir: Path, with_metrics: bool = False) -> Manifest:
             f"({FORMAT_VERSION}). Fix: upgrade ailc."
         )
     if version == FORMAT_VERSION:
-        return _from_database(Path(sweep_dir), with_metrics)
+        return _from_database(Path(sweep_dir), with_metrics, listed_only)
     try:
         points = list(data.get("points") or [])
         for e in points:
@@ -329,11 +423,25 @@ def _manifest(
     )
 
 
-def _from_database(sweep_dir: Path, with_metrics: bool) -> Manifest:
+def _from_database(sweep_dir: Path, with_metrics: bool, listed_only: bool = False) -> Manifest:
     """The manifest of a folder of format 2, read from its ``sweep.db`` (:func:`~.state.read_state`)."""
     db = sweep_dir / DB_NAME
-    header, points, skipped = read_state(db, with_metrics)
+    header, points, skipped = read_state(db, with_metrics, listed_only)
     try:
-        return _manifest(header, points, skipped, FORMAT_VERSION)
+        manifest = _manifest(header, points, skipped, FORMAT_VERSION)
     except (KeyError, TypeError, ValueError) as exc:
         raise damaged(db, f"its header lacks or mangles {exc}.") from None
+    manifest._folder = sweep_dir
+    if listed_only:
+        manifest.stream = read_stream(db)
+    return manifest
+
+
+def streamed_entries(sweep_dir: Path) -> list[dict[str, Any]]:
+    """Every streamed row of the folder's database as a listed entry (its ``index`` dropped): a sweep of
+    another definition in the folder lists them, since their plan indices are not its own."""
+    out = []
+    for e in iter_points(Path(sweep_dir) / DB_NAME, False, "idx IS NOT NULL"):
+        e.pop("index", None)
+        out.append(e)
+    return out

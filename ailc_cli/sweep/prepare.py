@@ -34,7 +34,7 @@ from ..errors import ConfigError
 from ..storage.paths import one_folder, path_state
 from .converge import settle_converge
 from .estimate import duration, point_cost, size
-from .manifest import MANIFEST, Manifest, load_manifest
+from .manifest import MANIFEST, Manifest, load_manifest, streamed_entries
 from .plan import (
     InvalidPoint,
     LazyPlan,
@@ -43,6 +43,7 @@ from .plan import (
     base_data,
     base_hashes,
     check_invalid,
+    file_digest,
     format_values,
     known_hashes,
     point_config,
@@ -51,6 +52,7 @@ from .plan import (
 )
 from .sample import sobol_warning
 from .spec import DEFAULT_MAX_POINTS, Repeat, SweepError, SweepSpec, check_axis_names
+from .state import DB_NAME, iter_points
 from .summary_columns import first_below_column, headline_of, threshold_of
 from .summary_table import FINISHED, read_point_file
 
@@ -177,56 +179,74 @@ class Prepared:
 
     @property
     def done(self) -> int:
-        return len(self.points) - len(self.to_run)
+        """The finished points: listed ones, and streamed ones of the folder's database (:attr:`Manifest.stream`)."""
+        stream = self.manifest.stream
+        return len(self.points) - len(self.to_run) + (stream.finished if stream is not None else 0)
 
     @property
     def run_total(self) -> int:
-        """The points to run: ``to_run``, plus at most the lazy plan's points the manifest does not list yet."""
+        """The points to run: ``to_run``, plus at most the lazy plan's points the manifest does not list yet
+        (nor its database as finished or refused)."""
         if self.lazy is None:
             return len(self.to_run)
-        return len(self.to_run) + max(0, self.lazy.count - len(self.points))
+        stream = self.manifest.stream
+        passed = stream.done.count(1) if stream is not None else 0
+        return len(self.to_run) + max(0, self.lazy.count - len(self.points) - passed)
 
     def iter_run(self) -> Iterator[tuple[Point, bool]]:
         """The points to run, one at a time, each with whether it continues its file: ``(point, resume)``.
 
         First ``to_run``; then, with a :attr:`lazy` plan, every point of it
         the manifest does not list yet, validated and hashed just now. Such
-        a point gains its manifest entry when it is reached: a finished file
-        of its config is taken as it is (not run), a file with finished
-        iterations is continued. An invalid point, or a second point of one
-        experiment, is recorded in ``skipped_invalid`` with its message and
-        the sweep goes on (issue 22).
+        a point is *streamed* (:mod:`.state`): it gains its entry, with its
+        plan index, when it is reached, and the manifest holds that entry
+        only until its final status is saved. A finished file of its config
+        is taken as it is (not run), a file with finished iterations is
+        continued. An index the folder's database holds as finished or
+        refused (:attr:`Manifest.stream`, a resume) is passed without being
+        planned again. An invalid point, or a second point of one
+        experiment (found by an indexed lookup of its id, not a set of every
+        id), is recorded in ``skipped_invalid`` with its message and its
+        index, and the sweep goes on (issue 22).
         """
         for listed in self.to_run:
             yield listed, listed.id in self.resume
         if self.lazy is None:
             return
-        manifest = self.manifest
+        manifest, lazy = self.manifest, self.lazy
+        stream = manifest.stream
+        if stream is not None:
+            for r in manifest.skipped_invalid:  # refused before: not planned again
+                if isinstance(r.get("index"), int):
+                    stream.mark(r["index"])
         known = set(self.points)
         known_sha = {p.sha256 for p in self.points.values() if p.sample is None}
-        reached: dict[str, int] = {}
         refused = {_record_key(r) for r in manifest.skipped_invalid}
-        for index, p in self.lazy.iter_points():
+        axes = manifest.definition.get("axes") or {}
+        for index in range(lazy.count):
+            if stream is not None and stream.passed(index):
+                continue
+            p = lazy.point_at(index)
             if isinstance(p, InvalidPoint):
-                self._refuse(p.record(), refused)
+                self._refuse({**p.record(), "index": index}, refused)
                 continue
             if p.id in known or (p.sample is None and p.sha256 in known_sha):
                 continue  # listed by the manifest: prepare_sweep settled it
-            if p.id in reached:
-                first = self.lazy.values_at(reached[p.id])
+            found, first_index = manifest.stored_index(p.id)
+            if found and first_index != index:
+                first = lazy.values_at(first_index) if first_index is not None else (p.values, p.labels)
                 why = (
                     f"resolves to the same experiment as point {first[0]} [{format_values(first[0], first[1])}] "
                     "(same config hash), so it would share its results file"
                 )
-                self._refuse(InvalidPoint(p.values, why, p.labels, p.sample).record(), refused)
+                self._refuse({**InvalidPoint(p.values, why, p.labels, p.sample).record(), "index": index}, refused)
                 continue
-            reached[p.id] = index
-            entry = _entry(p, manifest.keys, self.lazy.base_raw)
-            axes = manifest.definition.get("axes") or {}
+            entry = _entry(p, manifest.keys, lazy.base_raw)
+            entry["index"] = index
             if axes:
                 p.labels = {axis: p.labels.get(axis, "") for axis in axes}
                 entry["labels"] = dict(p.labels)
-            manifest.points.append(entry)
+            manifest.add_streamed(entry)
             state = settle_entry(entry, self.sweep_dir)
             if state != "finished":
                 yield p, state == "resume"
@@ -269,6 +289,52 @@ def settle_entry(e: dict[str, Any], sweep_dir: Path) -> str:
     )
     e.update(status="pending", message=reason, iterations_completed=0)
     return "run"
+
+
+#: The keys of a definition that say which point a plan index is (not ``store``, ``converge``, ``iterations_to``).
+PLAN_KEYS = ("grid", "zip", "set", "axes", "sample", "lazy", "repeat")
+
+
+def same_stream(recorded: dict[str, Any], new: dict[str, Any]) -> bool:
+    """Whether two definitions give every plan index the same point, so that streamed rows carry over."""
+    return all(recorded.get(k) == new.get(k) for k in PLAN_KEYS)
+
+
+def _list_streamed(manifest: Manifest, sweep_dir: Path) -> None:
+    """Read the folder's streamed rows as listed entries (their flags no longer apply; memory grows with them)."""
+    manifest.points.extend(streamed_entries(sweep_dir))
+    manifest.stream = None
+
+
+def _check_streamed_inputs(manifest: Manifest, sweep_dir: Path, force: bool) -> None:
+    """Refuse (or with ``force``, plan again) the finished streamed points that read a file edited since.
+
+    The listed points are checked by :func:`_rebuild`, point by point; the streamed ones are not rebuilt,
+    so their recorded files (:attr:`~.state.Stream.inputs`, each distinct file once) are digested again
+    here, and only when one changed are the rows that read it looked up.
+
+    Raises
+    ------
+    SweepError
+        An edited file, without ``force`` (the message of :func:`_edited_files_error`).
+    """
+    stream = manifest.stream
+    if stream is None or not stream.inputs:
+        return
+    now = {f: file_digest(f) for f in {f for f, _ in stream.inputs}}
+    if all(now[f] == d for f, d in stream.inputs):
+        return
+    edited: list[tuple[str, str, list[str]]] = []
+    for e in iter_points(sweep_dir / DB_NAME, False, "idx IS NOT NULL AND inputs IS NOT NULL"):
+        changed = sorted(f for f, d in (e.get("inputs") or {}).items() if now.get(f, d) != d)
+        if changed and stream.passed(int(e["index"])):
+            if force:
+                stream.done[int(e["index"])] = 0  # planned again when reached: its new hash is run
+                stream.finished -= 1
+            else:
+                edited.append((e["id"], format_values(e["values"], e.get("labels"), manifest.variant_keys), changed))
+    if edited:
+        raise _edited_files_error(sweep_dir, edited)
 
 
 def _definition(spec: SweepSpec, lazy: bool = False) -> dict[str, Any]:
@@ -349,6 +415,8 @@ def _edited_base_inputs(manifest: Manifest) -> list[str]:
     file is not part of it.
     """
     recorded = {f: d for e in manifest.points for f, d in (e.get("inputs") or {}).items()}
+    for f, d in sorted(manifest.stream.inputs) if manifest.stream is not None else ():
+        recorded.setdefault(f, d)
     edited = sorted(f for f, d in point_inputs(manifest.base_config, {}).items() if recorded.get(f, d) != d)
     if edited:
         try:
@@ -545,7 +613,8 @@ def prepare_sweep(
     sweep_dir = one_folder(sweep_dir, "sweep_dir", "a sweep is a folder", "outputs/sweep-lam")
     if path_state(sweep_dir, "choose a shorter sweep directory (-o, or --resume DIR).") == "file":
         raise SweepError(f"Sweep directory '{sweep_dir}' is a file. Fix: choose a directory with -o.")
-    existing = load_manifest(sweep_dir) if (sweep_dir / MANIFEST).is_file() else None
+    # listed points as entries, streamed ones as flags (a large sweep's resume reads its state in seconds)
+    existing = load_manifest(sweep_dir, listed_only=True) if (sweep_dir / MANIFEST).is_file() else None
     warnings: list[str] = []
     added = dropped = 0
     invalid: list[InvalidPoint] = []
@@ -559,11 +628,14 @@ def prepare_sweep(
                 "Fix: name a directory made by 'ailc sweep', or start the sweep with a config."
             )
         manifest = existing
+        if manifest.stream is not None and not manifest.definition.get("lazy"):
+            _list_streamed(manifest, sweep_dir)  # cannot happen with ailc's own folders: listed, to be safe
         points = _rebuild(manifest, manifest.base_config, warnings, sweep_dir, force)
         if threshold is not None:
             manifest.threshold = threshold
         if manifest.definition.get("lazy"):
             lazy = LazyPlan(spec_of_definition(manifest), manifest.base_config)
+            _check_streamed_inputs(manifest, sweep_dir, force)
         count = lazy.count if lazy is not None else len(manifest.points)
     else:
         base_raw = plan.base_raw if plan is not None else base_data(spec)
@@ -623,8 +695,16 @@ def prepare_sweep(
             manifest.coordinator = existing.coordinator
             manifest.stored_format = existing.stored_format  # the folder's database is rewritten, not replaced
             if old is not None:
+                if existing.stream is not None:
+                    if lazy is not None and same_stream(existing.definition, manifest.definition):
+                        manifest.stream = existing.stream  # the same sweep again: its streamed rows carry over
+                        _check_streamed_inputs(existing, sweep_dir, force)
+                    else:  # another sweep of the same base: its plan indices are not this one's
+                        _list_streamed(existing, sweep_dir)
                 manifest.points = existing.points
                 points = _rebuild(manifest, base_raw, warnings, sweep_dir, force)
+            elif existing.stream is not None:  # --force to a new base: the old streamed rows go too
+                manifest.keep_streamed = False
         # a point kept under an older hash is not added again (a sampled point is named by its index too)
         current = {p.sha256: p for p in points.values() if p.sample is None}
         for p in [] if lazy is not None else plan.points:  # a lazy plan's points are added as they are reached
@@ -636,7 +716,7 @@ def prepare_sweep(
                 manifest.points.append(_entry(p, keys, base_raw))
                 added += 1
         if existing is not None and old is None:
-            dropped = len(existing.ids() - set(points))
+            dropped = len(existing.ids() - set(points)) + (existing.stream.rows if existing.stream is not None else 0)
     checked_points = {p.id: p for p in (plan.points if plan is not None else [])}
     _settle_threshold(manifest, {**checked_points, **points}, warnings)
     settle_converge(manifest, existing, converge, resuming=spec is None)

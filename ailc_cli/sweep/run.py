@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import re
 import signal
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass
@@ -57,24 +58,44 @@ class SweepEvents:
         """A point reported back (``finished`` of ``total`` to run)."""
 
 
+#: At most this many points that did not complete are listed by :attr:`SweepResult.failures` (the summary
+#: and the database have them all).
+FAILURES_LISTED = 200
+#: The longest the state goes unsaved while points run and none finishes (the points just handed out are
+#: saved as ``running`` with the next batch of results, not one transaction each; issue 22).
+SAVE_SECONDS = 5.0
+
+
 @dataclass
 class SweepResult:
-    """The end state of :func:`run_sweep`."""
+    """The end state of :func:`run_sweep`.
+
+    ``results`` are the results of this run's listed points (a sweep of at most
+    :data:`~.prepare.CHECK_ALL` points: every point it ran); a streamed point's
+    result is counted in ``ran`` and kept in the database only, so that a large
+    sweep's coordinator holds nothing per point (issue 22).
+    """
 
     sweep_dir: Path
     manifest: Manifest
     results: list[PointResult]
     skipped: int
+    ran: int = 0
 
     @property
     def failures(self) -> list[dict[str, Any]]:
-        """Manifest entries whose status is not ``complete``."""
-        return [e for e in self.manifest.points if e["status"] != "complete"]
+        """Entries whose status is not ``complete``: the first :data:`FAILURES_LISTED`."""
+        return self.manifest.unfinished(FAILURES_LISTED)
+
+    @property
+    def failed(self) -> int:
+        """The number of points whose status is not ``complete``."""
+        return sum(n for status, n in self.manifest.counts().items() if status != "complete")
 
     @property
     def exit_code(self) -> int:
         """0 when every point is complete, 1 otherwise (diverged, failed, interrupted)."""
-        return 0 if not self.failures else 1
+        return 0 if not self.failed else 1
 
 
 def _task(
@@ -234,15 +255,18 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
     queue = prepared.iter_run()
     total = prepared.run_total
     inflight: dict[H, tuple[Point, PointTask]] = {}
-    results: list[PointResult] = []
+    results: list[PointResult] = []  # of listed points only: a streamed point's is in the database
     unreported: list[tuple[Point, PointResult]] = []
+    ran = 0
     ships = bool(getattr(executor, "ships_files", False))  # executors written before the protocol may lack it
     events.started(prepared, executor.description)
     exhausted = False
 
     def record(point: Point, result: PointResult) -> None:
         """Note a finished point in the manifest; it is reported once its batch is committed (:func:`report`)."""
-        _make_durable(sweep_dir, manifest.entry(point.id)["file"])
+        nonlocal ran
+        entry = manifest.entry(point.id)
+        _make_durable(sweep_dir, entry["file"])
         extra: dict[str, Any] = {}
         metrics = getattr(result, "metrics", None)  # a point that keeps no file (store: metrics) reports them
         if metrics is not None:
@@ -257,16 +281,19 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             resumed_from=result.resumed_from,
             **extra,
         )
-        results.append(result)
+        ran += 1
+        if entry.get("index") is None:
+            results.append(result)
         unreported.append((point, result))
 
     def report() -> None:
         """Tell the events of the points of the batch just committed."""
-        before = len(results) - len(unreported)
+        before = ran - len(unreported)
         for k, (point, result) in enumerate(unreported):
             events.point_finished(point, result, before + k + 1, total)
         unreported.clear()
 
+    saved = time.monotonic()
     try:
         while not exhausted or inflight:
             submitted = False
@@ -290,8 +317,9 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                 manifest.set_status(point.id, "running", "")
                 events.point_started(point)
                 submitted = True
-            if submitted:
+            if submitted and time.monotonic() - saved > SAVE_SECONDS:  # else with the next batch: one commit
                 manifest.save(sweep_dir)
+                saved = time.monotonic()
             done = executor.wait(list(inflight), POLL_SECONDS)
             for handle in done:
                 point, task = inflight.pop(handle)
@@ -302,6 +330,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                 record(point, result)
             if done:  # one transaction for the batch, durable before any of its points is reported
                 manifest.save(sweep_dir)
+                saved = time.monotonic()
                 report()
     except KeyboardInterrupt:
         with _no_second_interrupt():
@@ -318,7 +347,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             for point in prepared.to_run:  # the listed points not pulled yet (a lazy plan's have no entry yet)
                 if point.id not in started:
                     manifest.set_status(point.id, "pending", "not started: the sweep was interrupted")
-            for e in manifest.points:  # a point caught between its submission and the bookkeeping
+            for e in manifest.held():  # a point caught between its submission and the bookkeeping
                 if e["status"] == "running":
                     manifest.set_status(e["id"], "interrupted", "the sweep was interrupted before this point finished")
         raise
@@ -330,7 +359,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             finally:
                 manifest.close()  # a WAL database is checkpointed into sweep.db before the summary is read from it
             write_summary(sweep_dir, manifest)
-    return SweepResult(sweep_dir, manifest, results, prepared.done)
+    return SweepResult(sweep_dir, manifest, results, prepared.done, ran)
 
 
 __all__ = ["SweepEvents", "SweepResult", "run_sweep", "write_summary"]

@@ -15,11 +15,23 @@ library's :mod:`sqlite3`:
   ``worker``, ``resumed_from``, ``sample``, and as JSON ``vals`` (its swept
   values), ``labels``, ``inputs`` (robot and table files: sha256),
   ``metrics`` (per-iteration metrics of a point that keeps no file:
-  name -> values) and ``extra`` (any other key of its entry).
+  name -> values), ``extra`` (any other key of its entry) and ``idx``.
+- ``idx`` is the point's index in the sweep's lazy plan for a point
+  *streamed*: reached one at a time by a sweep of more than
+  :data:`~.prepare.CHECK_ALL` points (:meth:`~.prepare.Prepared.iter_run`),
+  whose ``seq`` is then :data:`STREAM_BASE` plus it; ``NULL`` for a point
+  *listed* (validated before the start, or kept from an earlier sweep of
+  the folder), whose ``seq`` is its place in the list. The coordinator
+  holds a listed point's entry for the whole run, a streamed one's only
+  while it runs: once its final status is committed it is dropped, and a
+  resume of the same sweep reads just each streamed row's index and status
+  (:func:`read_stream`), so the coordinator's memory does not grow with
+  the points (issue 22).
 - ``skipped``: the refused points (``skipped_invalid``), one JSON record a row.
 
 ``PRAGMA user_version`` is :data:`SCHEMA_VERSION` and ``application_id``
-:data:`APPLICATION_ID`; a file that is not SQLite, is damaged, or has
+:data:`APPLICATION_ID`. Schema 1 (no ``idx``; ailc before streamed points)
+is read as it is, and its first writer adds the column; a file that is not SQLite, is damaged, or has
 another schema is refused with one paragraph naming it and the fix
 (:class:`~.spec.SweepError`, exit code 2; issue 20's bounded reads).
 
@@ -42,6 +54,7 @@ import json
 import os
 import sqlite3
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -50,8 +63,14 @@ from ..storage.bounds import gib, memory_problem
 from .spec import SweepError
 
 DB_NAME = "sweep.db"
-#: The database's schema (``PRAGMA user_version``); a file of another is refused.
-SCHEMA_VERSION = 1
+#: The database's schema (``PRAGMA user_version``): 2 adds ``points.idx``. A file of another is refused.
+SCHEMA_VERSION = 2
+#: The schemas read: 1 (no ``idx``: every point listed) is upgraded in place by its first writer.
+READABLE_SCHEMAS = (1, 2)
+#: ``seq`` of streamed point ``i`` is ``STREAM_BASE + i``: after every listed point (``seq`` their place).
+STREAM_BASE = 1 << 40
+#: The statuses of a finished point (a resume does not run it again).
+FINISHED_STATUSES = ("complete", "diverged")
 #: ``PRAGMA application_id`` of a sweep database ("AILS").
 APPLICATION_ID = 0x41494C53
 #: Points written per ``executemany`` call of a full write.
@@ -96,7 +115,7 @@ COLUMNS = (
     "sample",
 )
 JSON_COLUMNS = {"values": "vals", "labels": "labels", "inputs": "inputs"}
-OWN_KEYS = {*COLUMNS, *JSON_COLUMNS, "metrics", "metrics_stored"}
+OWN_KEYS = {*COLUMNS, *JSON_COLUMNS, "metrics", "metrics_stored", "index"}
 
 SCHEMA = f"""
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -116,8 +135,10 @@ CREATE TABLE points (
     labels TEXT,
     inputs TEXT,
     extra TEXT,
-    metrics TEXT
+    metrics TEXT,
+    idx INTEGER
 );
+CREATE INDEX points_idx ON points (idx) WHERE idx IS NOT NULL;
 CREATE TABLE skipped (seq INTEGER PRIMARY KEY, record TEXT NOT NULL);
 PRAGMA user_version = {SCHEMA_VERSION};
 PRAGMA application_id = {APPLICATION_ID};
@@ -125,18 +146,29 @@ PRAGMA application_id = {APPLICATION_ID};
 
 _UPSERT = (
     "INSERT INTO points (seq, id, sha256, file, status, message, iterations_completed, wall_time, worker, "
-    "resumed_from, sample, vals, labels, inputs, extra, metrics) "
-    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+    "resumed_from, sample, vals, labels, inputs, extra, metrics, idx) "
+    "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?18) "
     "ON CONFLICT(id) DO UPDATE SET seq=excluded.seq, sha256=excluded.sha256, file=excluded.file, "
     "status=excluded.status, message=excluded.message, iterations_completed=excluded.iterations_completed, "
     "wall_time=excluded.wall_time, worker=excluded.worker, resumed_from=excluded.resumed_from, "
     "sample=excluded.sample, vals=excluded.vals, labels=excluded.labels, inputs=excluded.inputs, "
-    "extra=excluded.extra, metrics=CASE WHEN ?17 THEN excluded.metrics ELSE points.metrics END"
+    "extra=excluded.extra, metrics=CASE WHEN ?17 THEN excluded.metrics ELSE points.metrics END, idx=excluded.idx"
 )
 _SELECT = (
     "SELECT id, sha256, file, status, message, iterations_completed, wall_time, worker, resumed_from, sample, "
-    "vals, labels, inputs, extra, metrics IS NOT NULL{} FROM points ORDER BY seq"
+    "vals, labels, inputs, extra, metrics IS NOT NULL, {idx}{metrics} FROM points {where}ORDER BY seq"
 )
+
+
+def _select(version: int, with_metrics: bool, where: str = "") -> str:
+    """The rows' query (``where``: a condition on them); a schema-1 database has no ``idx`` (every point listed)."""
+    return _SELECT.format(
+        idx="idx" if version >= 2 else "NULL",
+        metrics=", metrics" if with_metrics else "",
+        where=f"WHERE {where} " if where else "",
+    )
+
+
 _UNSET = object()
 
 
@@ -248,12 +280,21 @@ def _row(seq: int, e: dict[str, Any]) -> tuple:
         _json(extra) if extra else None,
         None if metrics is _UNSET else _json(metrics),
         metrics is not _UNSET,
+        e.get("index"),
     )
+
+
+def row_seq(position: int, e: dict[str, Any]) -> int:
+    """The ``seq`` of an entry: a streamed one's :data:`STREAM_BASE` plus its index, a listed one's ``position``."""
+    index = e.get("index")
+    return position if index is None else STREAM_BASE + int(index)
 
 
 def _entry(row: tuple, with_metrics: bool, decoded: tuple | None = None) -> dict[str, Any]:
     """The manifest entry of a row; ``decoded``: its ``vals``, ``labels``, ``inputs``, ``extra`` already parsed."""
-    (pid, sha, file, status, message, its, wall, worker, resumed, sample, vals, labels, inputs, extra, has) = row[:15]
+    (pid, sha, file, status, message, its, wall, worker, resumed, sample, vals, labels, inputs, extra, has, idx) = row[
+        :16
+    ]
     if decoded is None:
         decoded = tuple(None if v is None else json.loads(v) for v in (vals, labels, inputs, extra))
     e: dict[str, Any] = {
@@ -278,10 +319,12 @@ def _entry(row: tuple, with_metrics: bool, decoded: tuple | None = None) -> dict
         e["inputs"] = decoded[2]
     if extra is not None:
         e.update(decoded[3])
+    if idx is not None:
+        e["index"] = idx
     if has:
         e["metrics_stored"] = True  # the metrics stay in the database unless asked for (:func:`iter_points`)
         if with_metrics:
-            e["metrics"] = json.loads(row[15])
+            e["metrics"] = json.loads(row[16])
     return e
 
 
@@ -309,8 +352,8 @@ def connect_readonly(path: Path) -> sqlite3.Connection:
     return sqlite3.connect(f"file:{quote(str(path))}?mode=ro", uri=True, timeout=30)
 
 
-def check_database(con: sqlite3.Connection, path: Path) -> None:
-    """Refuse a file that is not a sweep database of this schema, or is cut short.
+def check_database(con: sqlite3.Connection, path: Path) -> int:
+    """Refuse a file that is not a sweep database of a schema this ailc reads, or is cut short; its schema.
 
     Raises
     ------
@@ -324,13 +367,14 @@ def check_database(con: sqlite3.Connection, path: Path) -> None:
             f"The sweep state '{path}' has schema version {version}, newer than this ailc reads "
             f"({SCHEMA_VERSION}). Fix: upgrade ailc."
         )
-    if version != SCHEMA_VERSION:
+    if version not in READABLE_SCHEMAS:
         raise damaged(path, f"its schema version {version} is not one this ailc wrote ({SCHEMA_VERSION}).")
     wal = Path(f"{path}-wal")
     if not wal.exists() or wal.stat().st_size == 0:  # without a WAL the file holds every page it counts
         pages, size = con.execute("PRAGMA page_count").fetchone()[0], con.execute("PRAGMA page_size").fetchone()[0]
         if path.stat().st_size < pages * size:
             raise damaged(path, f"it is cut short ({path.stat().st_size} bytes of {pages * size}).")
+    return int(version)
 
 
 #: Memory a read of the state takes per byte of ``sweep.db`` (and its WAL): measured 1.3 without the metrics
@@ -338,12 +382,16 @@ def check_database(con: sqlite3.Connection, path: Path) -> None:
 MEMORY_PER_BYTE = 10
 
 
-def _memory_check(path: Path) -> None:
-    """Refuse a state whose read would not fit the available memory (issue 20), before any row is read."""
+def _memory_check(path: Path, share: float = 1.0) -> None:
+    """Refuse a state whose read would not fit the available memory (issue 20), before any row is read.
+
+    ``share``: the part of the rows read (the listed ones of a resume, :func:`read_state`'s ``listed_only``).
+    """
     size = path.stat().st_size
     wal = Path(f"{path}-wal")
     if wal.exists():
         size += wal.stat().st_size
+    size = int(size * share)
     problem = memory_problem(MEMORY_PER_BYTE * size, f"Reading the sweep state '{path}' ({gib(size)} on disk)")
     if problem:
         raise SweepError(
@@ -352,12 +400,16 @@ def _memory_check(path: Path) -> None:
         )
 
 
-def read_state(path: Path, with_metrics: bool = False) -> tuple[dict[str, Any], list[dict[str, Any]], list[dict]]:
+def read_state(
+    path: Path, with_metrics: bool = False, listed_only: bool = False
+) -> tuple[dict[str, Any], list[dict[str, Any]], list[dict]]:
     """``(header, points, skipped)`` of the database at ``path``, read-only.
 
     ``points`` are manifest entries (dicts) in the sweep's order; a point
     with stored metrics has ``metrics_stored: True``, and its ``metrics``
-    only with ``with_metrics``.
+    only with ``with_metrics``; a streamed point has its plan ``index``.
+    ``listed_only``: the listed points alone (a coordinator's resume; the
+    streamed ones are :func:`read_stream`'s).
 
     Raises
     ------
@@ -372,12 +424,17 @@ def read_state(path: Path, with_metrics: bool = False) -> tuple[dict[str, Any], 
             magic = fh.read(16)
         if magic != b"SQLite format 3\x00":
             raise damaged(path, "it is not an SQLite database (its first bytes differ).")
-        _memory_check(path)
+        if not listed_only:
+            _memory_check(path)  # before the database is opened
         con = connect_readonly(path)
         try:
-            check_database(con, path)
+            version = check_database(con, path)
+            listed_only = listed_only and version >= 2
+            if listed_only:  # the listed rows' share of the file, by two counts
+                rows, listed = con.execute("SELECT count(*), count(*) - count(idx) FROM points").fetchone()
+                _memory_check(path, listed / rows if rows else 1.0)
             header = {k: json.loads(v) for k, v in con.execute("SELECT key, value FROM meta")}
-            sql = _SELECT.format(", metrics" if with_metrics else "")
+            sql = _select(version, with_metrics, "idx IS NULL" if listed_only else "")
             points = []
             cursor = con.execute(sql)
             while block := cursor.fetchmany(CHUNK):
@@ -405,14 +462,104 @@ def read_header(path: Path) -> dict[str, Any]:
         raise damaged(Path(path), _describe(exc)) from None
 
 
-def iter_points(path: Path, with_metrics: bool = True) -> Iterator[dict[str, Any]]:
-    """The points of the database at ``path`` one at a time, in order (a stream: the summary's source)."""
+def iter_points(path: Path, with_metrics: bool = True, where: str = "", args: tuple = ()) -> Iterator[dict[str, Any]]:
+    """The points of the database at ``path`` one at a time, in order (a stream: the summary's source).
+
+    ``where``: an SQL condition on the rows (with ``args``), e.g. ``"idx IS NOT NULL"`` for the streamed ones.
+    """
+    try:
+        con = connect_readonly(path)
+        try:
+            version = check_database(con, Path(path))
+            if version < 2 and "idx" in where:
+                return  # schema 1 has no streamed point
+            for r in con.execute(_select(version, with_metrics, where), args):
+                yield _entry(r, with_metrics)
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise damaged(Path(path), _describe(exc)) from None
+    except (ValueError, TypeError) as exc:  # a JSON cell that is not JSON
+        raise damaged(Path(path), f"a stored value is not JSON ({exc}).") from None
+
+
+@dataclass
+class Stream:
+    """What a coordinator keeps of a sweep's streamed rows: a flag per plan index, not an entry (issue 22).
+
+    Attributes
+    ----------
+    done : bytearray
+        ``done[i]`` is 1 when streamed point ``i`` is finished (:data:`FINISHED_STATUSES`) or refused, so
+        that the lazy plan passes it without planning it again: one byte a point.
+    finished : int
+        The finished streamed rows.
+    rows : int
+        Every streamed row (an unfinished one is planned again when reached, and its row replaced).
+    inputs : set of (str, str)
+        Every (file, SHA-256) a streamed row recorded reading: checked against the files as they are now.
+    """
+
+    done: bytearray
+    finished: int
+    rows: int
+    inputs: set[tuple[str, str]]
+
+    def mark(self, index: int) -> None:
+        """Flag ``index`` as passed (a refused point), growing the flags if needed."""
+        if index >= len(self.done):
+            self.done.extend(bytes(index + 1 - len(self.done)))
+        self.done[index] = 1
+
+    def passed(self, index: int) -> bool:
+        return index < len(self.done) and self.done[index] == 1
+
+
+def read_stream(path: Path) -> Stream | None:
+    """The streamed rows of the database at ``path`` as a :class:`Stream` (``None``: it has none).
+
+    Reads one integer a finished row (about 0.3 s for 10^6 rows), so a resume of a large sweep reads its
+    state in seconds (issue 22).
+    """
+    try:
+        con = connect_readonly(path)
+        try:
+            if check_database(con, Path(path)) < 2:
+                return None
+            rows, top = con.execute("SELECT count(*), max(idx) FROM points WHERE idx IS NOT NULL").fetchone()
+            if not rows:
+                return None
+            done = bytearray(int(top) + 1)
+            finished = 0
+            marks = ",".join("?" * len(FINISHED_STATUSES))
+            cursor = con.execute(
+                f"SELECT idx FROM points WHERE idx IS NOT NULL AND status IN ({marks})", FINISHED_STATUSES
+            )
+            while block := cursor.fetchmany(CHUNK):
+                for (i,) in block:
+                    done[i] = 1
+                finished += len(block)
+            inputs: set[tuple[str, str]] = set()
+            for (cell,) in con.execute(
+                "SELECT DISTINCT inputs FROM points WHERE idx IS NOT NULL AND inputs IS NOT NULL"
+            ):
+                inputs.update((str(f), str(d)) for f, d in json.loads(cell).items())
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise damaged(Path(path), _describe(exc)) from None
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise damaged(Path(path), f"a stored value is not what ailc wrote ({exc}).") from None
+    return Stream(done, finished, int(rows), inputs)
+
+
+def count_statuses(path: Path) -> dict[str, int]:
+    """The number of points per status in the database at ``path`` (an SQL count; no row is read)."""
     try:
         con = connect_readonly(path)
         try:
             check_database(con, Path(path))
-            for r in con.execute(_SELECT.format(", metrics" if with_metrics else "")):
-                yield _entry(r, with_metrics)
+            return {str(s): int(n) for s, n in con.execute("SELECT status, count(*) FROM points GROUP BY status")}
         finally:
             con.close()
     except sqlite3.Error as exc:
@@ -439,14 +586,27 @@ class StateWriter:
         self.mode = journal_mode_for(self.path.parent)
         try:
             self.con = sqlite3.connect(str(self.path), timeout=30, isolation_level=None)
-            if not fresh:
-                check_database(self.con, self.path)
+            version = SCHEMA_VERSION if fresh else check_database(self.con, self.path)
             self.con.execute(f"PRAGMA journal_mode={self.mode}")
             self.con.execute("PRAGMA synchronous=FULL")
             if fresh:
                 self.con.executescript(SCHEMA)
+            elif version < SCHEMA_VERSION:  # schema 1: every point listed; streamed points need their index
+                self.con.executescript(
+                    "BEGIN IMMEDIATE; ALTER TABLE points ADD COLUMN idx INTEGER; "
+                    "CREATE INDEX points_idx ON points (idx) WHERE idx IS NOT NULL; "
+                    f"PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;"
+                )
         except sqlite3.Error as exc:
             raise damaged(self.path, _describe(exc)) from None
+
+    def stored_index(self, point_id: str) -> tuple[bool, int | None]:
+        """``(found, idx)`` of the row of ``point_id`` (an indexed lookup: a duplicate's check, not a scan)."""
+        try:
+            row = self.con.execute("SELECT idx FROM points WHERE id = ?", (point_id,)).fetchone()
+        except sqlite3.Error as exc:
+            raise damaged(self.path, _describe(exc)) from None
+        return (False, None) if row is None else (True, row[0])
 
     def write(
         self,
@@ -457,20 +617,28 @@ class StateWriter:
         skipped: list[dict[str, Any]],
         skipped_from: int,
         full: bool = False,
+        streamed: Iterable[dict[str, Any]] = (),
+        keep_streamed: bool = True,
     ) -> None:
-        """Write the header, the points at ``indices`` (0-based positions), and the refused records from
-        ``skipped_from``, in one transaction; drop points beyond ``total``. Durable on return.
+        """Write the header, the listed points at ``indices`` (0-based positions), the ``streamed`` entries,
+        and the refused records from ``skipped_from``, in one transaction; drop listed points beyond
+        ``total``. Durable on return.
 
         Rows are matched by point id, so a stored ``metrics`` cell survives an entry that does not carry it.
-        ``full``: ``indices`` are every point, perhaps in another order than the stored one (a ``--force``
-        rebuild): the stored rows are first moved out of the way (negative ``seq``), and those no entry
-        names any more are dropped.
+        ``full``: ``indices`` are every listed point, perhaps in another order than the stored one (a
+        ``--force`` rebuild): the stored rows are first moved out of the way (negative ``seq``), and those
+        no entry names any more are dropped; the streamed rows too unless ``keep_streamed`` (the folder's
+        sweep goes on: its streamed rows stay in the database only). A streamed entry replaces the row of
+        its plan index (one of an earlier hash of that point, say).
         """
         con = self.con
         try:
             con.execute("BEGIN IMMEDIATE")
             if full:
-                con.execute("UPDATE points SET seq = -seq - 1")
+                con.execute(
+                    "UPDATE points SET seq = -seq - 1" + (" WHERE seq < ?" if keep_streamed else ""),
+                    (STREAM_BASE,) if keep_streamed else (),
+                )
             con.executemany(
                 "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
                 [(k, _json(v) or "null") for k, v in header.items()],
@@ -483,7 +651,11 @@ class StateWriter:
                     batch = []
             if batch:
                 con.executemany(_UPSERT, batch)
-            con.execute("DELETE FROM points WHERE seq >= ? OR seq < 0", (total,))
+            con.execute("DELETE FROM points WHERE (seq >= ? AND seq < ?) OR seq < 0", (total, STREAM_BASE))
+            for e in streamed:
+                row = _row(row_seq(0, e), e)
+                con.execute("DELETE FROM points WHERE seq = ? AND id != ?", (row[0], row[1]))
+                con.execute(_UPSERT, row)
             if skipped_from == 0:
                 con.execute("DELETE FROM skipped")
             con.executemany(
@@ -514,11 +686,16 @@ class StateWriter:
 __all__ = [
     "DB_NAME",
     "SCHEMA_VERSION",
+    "STREAM_BASE",
     "StateWriter",
+    "Stream",
+    "count_statuses",
     "damaged",
     "filesystem_type",
     "iter_points",
     "journal_mode_for",
     "point_file",
     "read_state",
+    "read_stream",
+    "row_seq",
 ]
