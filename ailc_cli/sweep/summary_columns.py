@@ -11,6 +11,11 @@ when one is given (one number for every headline), else the headline's own
 default (:func:`~ailc_cli.metrics.headline_threshold`: 1e-5 for
 ``int_ephi_sq``, 1e-3 rad for ``sup_abs_e_settled``).
 
+``sample`` (:data:`SAMPLE`) is a sampled point's index in its sweep's
+draws (:mod:`.sample`), the one its manifest entry records; the summary
+has that column only when some point has an index, and a point without
+one (a grid point beside the samples) leaves it empty.
+
 ``iterations_to`` (spec B5, comparable across controller kinds)
 is the first iteration whose ``sup_abs_e_settled`` is below its threshold
 on every joint (the sweep file's ``iterations_to``, recorded in the
@@ -69,6 +74,10 @@ def headline_label(metric: str) -> str:
 
 
 ITERATIONS_TO = "iterations_to"
+#: The sample index of a point of a ``sample:`` block (issue 22: "a sampled point is identified by its sample
+#: index and values"); a summary has this column only when some point is sampled, so that the summary of a
+#: sweep without samples is the one it always was. A grid point of a sampled sweep leaves it empty.
+SAMPLE = "sample"
 #: B5: ``iterations_to`` counts iterations until every joint's settled error is below this, rad.
 DEFAULT_ITERATIONS_TO = 1.0e-3
 #: The columns of every summary besides the axes, the swept keys, the first-below columns (one per headline,
@@ -96,7 +105,7 @@ def column_clash(name: str, keys: Iterable[str]) -> str | None:
     keys : iterable of str
         The swept keys, each a column too.
     """
-    if name in FIXED_COLUMNS or is_first_below_column(name):
+    if name in (*FIXED_COLUMNS, SAMPLE) or is_first_below_column(name):
         return f"the summary column '{name}'"
     if name in set(keys):
         return f"the swept key '{name}'"

@@ -1,7 +1,9 @@
 """The sweep's summary table: point files as rows, written to ``summary.csv`` and ``summary.h5``, and read back.
 
 One row per point, columns in this order: ``point_id``, the point's variant
-of every axis (sweeps with ``axes``, one column per axis), every swept key,
+of every axis (sweeps with ``axes``, one column per axis), ``sample`` (the
+point's index in the sweep's draws, only when some point is sampled; empty
+for a point that is not), every swept key,
 ``status``, ``message``, ``iterations_completed``,
 ``first_iter_<headline>_below`` (one per headline of the points' controller kinds, in order of
 first appearance: ``first_iter_int_ephi_sq_below`` for the paper's kind), ``iterations_to``,
@@ -43,6 +45,7 @@ from .summary_columns import (
     DEFAULT_ITERATIONS_TO,
     FIXED_COLUMNS,
     ITERATIONS_TO,
+    SAMPLE,
     final_values,
     first_below_column,
     headline_first_below,
@@ -135,6 +138,8 @@ class Row:
     oracle: bool = False
     #: the headline metric of the point's controller kind; ``first_below`` is of it
     headline: str = ""
+    #: the point's index in the sweep's draws (a point of a ``sample:`` block; ``None``: not sampled)
+    sample: int | None = None
 
     @property
     def first_below_column(self) -> str:
@@ -229,6 +234,7 @@ def build_row(
         iterations_to(metrics.get("sup_abs_e_settled", np.empty((0,))), iterations_to_threshold),
         pf.oracle,
         headline,
+        None if e.get("sample") is None else int(e["sample"]),
     )
 
 
@@ -251,12 +257,23 @@ def thresholds(rows: list[Row], threshold: float | None) -> dict[str, float]:
     return {r.first_below_column: threshold_of(r.headline, threshold) for r in rows}
 
 
-def columns(rows: list[Row], keys: list[str]) -> list[str]:
-    """The column names of the summary table, in order."""
+def has_sample_column(rows: Iterable[Row], sampled: bool = False) -> bool:
+    """Whether the summary of ``rows`` has the ``sample`` column: ``sampled`` (the sweep has a ``sample:``
+    block), or some row has a sample index. A sweep without samples keeps the columns it always had."""
+    return sampled or any(r.sample is not None for r in rows)
+
+
+def _ordered(point_id: str, axes: Iterable[str], sample: bool, keys: list[str], rest: list[str]) -> list[str]:
+    return [point_id, *axes, *([SAMPLE] if sample else []), *keys, *rest]
+
+
+def columns(rows: list[Row], keys: list[str], sampled: bool = False) -> list[str]:
+    """The column names of the summary table, in order (``sampled``: with ``sample`` even if no row has one)."""
     metric_cols = list(rows[0].final) if rows else []
     axes = list(dict.fromkeys(a for r in rows for a in r.labels))
     point_id, *fixed, to, file = FIXED_COLUMNS
-    return [point_id, *axes, *keys, *fixed, *headline_columns(rows), to, *metric_cols, file]
+    rest = [*fixed, *headline_columns(rows), to, *metric_cols, file]
+    return _ordered(point_id, axes, has_sample_column(rows, sampled), keys, rest)
 
 
 def _cell(row: Row, col: str, keys: list[str]) -> Any:
@@ -268,6 +285,8 @@ def _cell(row: Row, col: str, keys: list[str]) -> Any:
         return row.labels[col]
     if col == row.first_below_column:
         return row.first_below
+    if col == SAMPLE:  # empty (NaN in summary.h5, whose column is numeric) for a point that is not sampled
+        return float("nan") if row.sample is None else row.sample
     if is_first_below_column(col):  # another kind's headline: this point has no such metric
         return float("nan")
     return {
@@ -290,9 +309,9 @@ def _csv_text(value: Any) -> str:
     return str(value)
 
 
-def write_csv(rows: list[Row], keys: list[str], path: Path) -> None:
-    """Write ``summary.csv`` atomically and durably."""
-    cols = columns(rows, keys)
+def write_csv(rows: list[Row], keys: list[str], path: Path, sampled: bool = False) -> None:
+    """Write ``summary.csv`` atomically and durably (``sampled``: see :func:`columns`)."""
+    cols = columns(rows, keys, sampled)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
@@ -308,9 +327,10 @@ def _column_array(values: list[Any]) -> np.ndarray:
     return np.asarray([_csv_text(v) for v in values], dtype=object)
 
 
-def write_h5(rows: list[Row], keys: list[str], path: Path, attrs: dict[str, Any]) -> None:
-    """Write ``summary.h5`` atomically and durably (see the module docstring for its layout)."""
-    cols = columns(rows, keys)
+def write_h5(rows: list[Row], keys: list[str], path: Path, attrs: dict[str, Any], sampled: bool = False) -> None:
+    """Write ``summary.h5`` atomically and durably (see the module docstring for its layout; ``sampled``:
+    :func:`columns`)."""
+    cols = columns(rows, keys, sampled)
     atomic_write(path, lambda tmp: _write_h5(rows, keys, cols, tmp, attrs))
 
 
@@ -357,6 +377,7 @@ class _Shape:
     thresholds: dict[str, float] = field(default_factory=dict)
     tails: dict[str, tuple[int, ...]] = field(default_factory=dict)  # metric -> per-iteration shape
     iterations: int = 0
+    sampled: bool = False  # some row has a sample index (or the sweep has a sample block)
 
     def add(self, r: Row, threshold: float | None) -> None:
         self.n += 1
@@ -365,13 +386,14 @@ class _Shape:
         self.headlines[r.first_below_column] = None
         self.thresholds[r.first_below_column] = threshold_of(r.headline, threshold)
         self.iterations = max(self.iterations, r.iterations_completed)
+        self.sampled = self.sampled or r.sample is not None
         for name, v in r.metrics.items():
             if name not in self.tails and v.size:
                 self.tails[name] = tuple(v.shape[1:])
 
     def columns(self, keys: list[str]) -> list[str]:
         point_id, *fixed, to, file = FIXED_COLUMNS
-        return [point_id, *self.axes, *keys, *fixed, *self.headlines, to, *self.final, file]
+        return _ordered(point_id, self.axes, self.sampled, keys, [*fixed, *self.headlines, to, *self.final, file])
 
 
 def _spooled(spool: Any) -> Iterator[Row]:
@@ -393,6 +415,7 @@ def write_summary_stream(
     attrs: dict[str, Any],
     csv_path: Path | None,
     h5_path: Path | None,
+    sampled: bool = False,
 ) -> int:
     """Write ``summary.csv`` and ``summary.h5`` from ``entries`` one at a time, not all rows in memory (issue 22).
 
@@ -401,10 +424,12 @@ def write_summary_stream(
     temporary file while the columns are learnt (a column a later row adds
     is NaN in earlier ones), then both files are written from the spool, the
     HDF5 datasets in blocks of :data:`H5_BLOCK` rows. Memory: one block.
-    ``attrs`` go to ``summary.h5`` (``thresholds`` is added). Returns the
-    number of rows.
+    ``attrs`` go to ``summary.h5`` (``thresholds`` is added). ``sampled``: the
+    sweep has a ``sample:`` block, so the ``sample`` column is written even if
+    no row has an index (every draw refused); without it the column is there
+    when some row has one. Returns the number of rows.
     """
-    shape = _Shape()
+    shape = _Shape(sampled=sampled)
     with tempfile.TemporaryFile(prefix="ailc-summary-") as spool:
         for e in entries:
             r = build_row(e, sweep_dir, threshold, iterations_to_threshold, base_kind)
