@@ -92,10 +92,13 @@ def _report_sweep(
     folder: Path, output: Path | None, fmt: str, table_only: bool, dpi: int, iterations_to: float | None = None
 ) -> None:
     # deferred, as in _single: the table alone does not load matplotlib
-    if table_only:
-        from .sweep_tables import sweep_table
+    if table_only:  # the points table; a sampled sweep's quantiles and sensitivity tables after it
+        from .sweep_sample_stats import sweep_report_tables
 
-        print_table(sweep_table(folder))
+        for k, (title, table) in enumerate(sweep_report_tables(folder)):
+            if k:  # the points table is printed as before, untitled; the others under their report.md section's title
+                console.print(f"\n{title}", style="bold", markup=False, soft_wrap=True)
+            print_table(table)
         return
     from .sweep import report_sweep  # matplotlib, for the figures
 
@@ -127,7 +130,8 @@ def report_command(
         bool,
         typer.Option(
             "--table-only",
-            help="Only print the per-iteration metrics table (a sweep folder: the points table); write no files.",
+            help="Only print the per-iteration metrics table (a sweep folder: the points table, and for a sampled "
+            "sweep the quantiles and Spearman sensitivity tables of its report); write no files.",
         ),
     ] = False,
     compare: Annotated[

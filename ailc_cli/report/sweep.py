@@ -49,15 +49,7 @@ from .page import FigureEntry, ReportDoc, Section, render_html, render_markdown,
 from .style import DEFAULT_DPI, FORMATS, add_caption, figure_legend, new_figure, png_bytes, save_figure, series, style
 from .sweep_compare import comparison_table, figure_bars, figure_convergence_by
 from .sweep_sample import figure_ecdf, figure_vs_param
-from .sweep_sample_stats import (
-    quantiles,
-    quantiles_csv,
-    quantiles_table,
-    sampled_points,
-    sensitivity,
-    sensitivity_csv,
-    sensitivity_table,
-)
+from .sweep_sample_stats import quantiles_csv, sample_report, sensitivity_csv
 from .sweep_tables import (
     CONVERGENCE_MEASURES,
     HEATMAP_MEASURES,
@@ -92,6 +84,21 @@ def _set_log_if_wide(ax, values: np.ndarray, axis: str) -> None:
         ax.ticklabel_format(axis=axis, useOffset=False)
 
 
+def band_label(spread: bool, others: list[str], keys: list[str] | None = None) -> str:
+    """The legend of the grey band of :func:`figure_final_vs_key`: what the range at each value is over.
+
+    ``spread``: the points at a value are a grid point's samples (a ``sample:``
+    block crossing the grid, issue 22), pooled with the other swept keys
+    ``others`` when there are any; otherwise the band stands for the
+    combinations of ``others``, too many for a line each. ``keys`` shorten the
+    names as the figure's axes do.
+    """
+    if not spread:
+        return "range over the other keys"
+    names = ", ".join(short_key(k, keys or others) for k in others)
+    return f"range over the samples and {names}" if others else "range over the samples"
+
+
 # ----------------------------------------------------------------- figures
 def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str, spread: bool = False):
     """Final-iteration measures against ``key``; lines per combination of the other keys.
@@ -122,7 +129,7 @@ def figure_final_vs_key(rows: list[Row], key: str, keys: list[str], caption: str
             y = np.array([np.nanmedian(t) if np.isfinite(t).any() else np.nan for t in table])
             lo = np.array([np.nanmin(t) if np.isfinite(t).any() else np.nan for t in table])
             hi = np.array([np.nanmax(t) if np.isfinite(t).any() else np.nan for t in table])
-            ax.fill_between(x, lo, hi, color="#d9d9d9", label="range over the other keys")
+            ax.fill_between(x, lo, hi, color="#d9d9d9", label=band_label(spread, others, keys))
             ax.plot(x, y, label="median", **series(0).line(with_marker=True))
         finals = np.array([final_value(r, m) for r in rows])
         _set_log_if_wide(ax, finals, "y")
@@ -270,7 +277,8 @@ def report_sweep(
     prepare_out_dir(out)
     axes, others = by_variants(rows, manifest)  # a comparison: the points are named by their variants
     keys = varying(rows, [*axes, *others])
-    sampled = sampled_points(manifest, rows)
+    sample = sample_report(manifest, rows)  # None without a sample block
+    sampled = sample.points if sample is not None else None
     grid_rows, crossed = rows, sampled is not None and sampled.cross
     if sampled is not None and not sampled.cross:  # the samples stand beside the grid: its figures are its own
         grid_rows = [r for r, e in zip(rows, manifest.points, strict=True) if e.get("sample") is None]
@@ -304,8 +312,8 @@ def report_sweep(
             lambda kx=kx, ky=ky: figure_heatmap(grid_rows, kx, ky, grid_keys, caption),
         )
     sample_tables = []
-    if sampled is not None:
-        qrows, sens = quantiles(sampled), sensitivity(sampled)
+    if sample is not None and sampled is not None:
+        qrows, sens = sample.quantiles, sample.sensitivity
         sample_caption = (
             f"sweep {sweep_dir.name}: {len(sampled.rows)} completed sampled points of {sampled.drawn}; "
             "final iteration of each point"
@@ -323,11 +331,11 @@ def report_sweep(
                 f"Final-iteration metrics against the sampled {key}",
                 lambda key=key: figure_vs_param(sampled, key, sens, sample_caption),
             )
-        sample_tables = [quantiles_table(sampled, qrows), sensitivity_table(sampled, sens)]
+        sample_tables = sample.tables()  # (title, table): the page's sections, as --table-only prints them
         (out / "quantiles.csv").write_text(quantiles_csv(qrows), encoding="utf-8")
         (out / "sensitivity.csv").write_text(sensitivity_csv(sens), encoding="utf-8")
-        (out / "quantiles.md").write_text(table_markdown(sample_tables[0]) + "\n", encoding="utf-8")
-        (out / "sensitivity.md").write_text(table_markdown(sample_tables[1]) + "\n", encoding="utf-8")
+        (out / "quantiles.md").write_text(table_markdown(sample_tables[0][1]) + "\n", encoding="utf-8")
+        (out / "sensitivity.md").write_text(table_markdown(sample_tables[1][1]) + "\n", encoding="utf-8")
     emit(
         "convergence",
         "convergence",
@@ -382,24 +390,24 @@ def report_sweep(
     if sampled is not None:
         sections.append(
             Section(
-                "Sampled parameters: distributions",
+                sample_tables[0][0],
                 [
                     f"The sample block draws {', '.join(sampled.params)}. "
                     "Quantiles also in [quantiles.csv](quantiles.csv)."
                 ],
-                table=sample_tables[0],
+                table=sample_tables[0][1],
                 figures=entries["sample"][:1],
             )
         )
         sections.append(
             Section(
-                "Sensitivity: rank correlation with each sampled parameter",
+                sample_tables[1][0],
                 [
                     "Spearman's rho of each final metric with each sampled parameter, over the same points "
                     "(also in [sensitivity.csv](sensitivity.csv)); one scatter per parameter below. Log axes: a "
                     "loguniform parameter, a metric spanning two decades or more."
                 ],
-                table=sample_tables[1],
+                table=sample_tables[1][1],
                 figures=entries["sample"][1:],
             )
         )
@@ -411,7 +419,12 @@ def report_sweep(
         sections.append(
             Section(
                 "Final metrics against each swept key",
-                ["One line per combination of the other swept keys."],
+                [
+                    "At each value, the median and range over its points' samples (and the other swept keys)."
+                    if crossed
+                    else "One line per combination of the other swept keys (their median and range when there "
+                    f"are more than {MAX_LINES})."
+                ],
                 figures=entries["lines"],
             )
         )

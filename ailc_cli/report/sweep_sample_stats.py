@@ -30,14 +30,14 @@ import io
 import math
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from ..sweep.manifest import Manifest
 from ..sweep.summary_table import Row
-from .sweep_tables import MEASURES, Measure, final_value, is_numeric, short_key
+from .sweep_tables import MEASURES, Measure, final_value, is_numeric, rows_points_table, short_key, sweep_rows
 from .tables import Table
 
 #: The quantiles marked on the ECDFs and listed in the quantiles table.
@@ -175,6 +175,10 @@ def spearman(x: np.ndarray, y: np.ndarray) -> tuple[int, float, float]:
     n = int(x.size)
     if n < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
         return n, math.nan, math.nan
+    # deferred: scipy.stats loads in about 0.3 s, and only a sampled sweep's report ranks anything (the points
+    # table of ailc report DIR --table-only, which imports this module, does not)
+    from scipy import stats
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ties: spearmanr handles them (average ranks)
         res = stats.spearmanr(x, y)
@@ -234,6 +238,55 @@ def sensitivity_table(points: SampledPoints, sens: list[Sensitivity]) -> Table:
     if skipped:
         notes.append(f"Not ranked (values are not numbers): {', '.join(skipped)}.")
     return Table(headers, body, notes)
+
+
+#: The titles of the sampled report's sections (``report.md``), which ``--table-only`` prints too.
+QUANTILES_TITLE = "Sampled parameters: distributions"
+SENSITIVITY_TITLE = "Sensitivity: rank correlation with each sampled parameter"
+
+
+@dataclass(frozen=True)
+class SampleReport:
+    """The numbers and tables of a sampled sweep's report: what the page, the CSV files and ``--table-only`` share."""
+
+    points: SampledPoints
+    quantiles: list[QuantileRow]
+    sensitivity: list[Sensitivity]
+
+    def tables(self) -> list[tuple[str, Table]]:
+        """The quantiles and sensitivity tables, each with its section's title, in the page's order."""
+        return [
+            (QUANTILES_TITLE, quantiles_table(self.points, self.quantiles)),
+            (SENSITIVITY_TITLE, sensitivity_table(self.points, self.sensitivity)),
+        ]
+
+
+def sample_report(manifest: Manifest, rows: list[Row]) -> SampleReport | None:
+    """:func:`quantiles` and :func:`sensitivity` of :func:`sampled_points` (``None`` without a ``sample:`` block)."""
+    points = sampled_points(manifest, rows)
+    if points is None:
+        return None
+    return SampleReport(points, quantiles(points), sensitivity(points))
+
+
+def sweep_report_tables(sweep_dir: Path) -> list[tuple[str, Table]]:
+    """The tables ``ailc report DIR --table-only`` prints; reads the folder, writes nothing.
+
+    The points table (:func:`~.sweep_tables.sweep_table`), then, for a sweep
+    with a ``sample:`` block, the quantiles and the Spearman sensitivity
+    tables of its report (the same :class:`~.tables.Table` the page holds and
+    ``quantiles.md`` and ``sensitivity.md`` are written from), each with the
+    title of its section of ``report.md``.
+
+    Raises
+    ------
+    AilcUserError
+        An unreadable manifest.
+    """
+    manifest, rows = sweep_rows(sweep_dir)
+    out = [("Points", rows_points_table(manifest, rows))]
+    report = sample_report(manifest, rows)
+    return out + (report.tables() if report is not None else [])
 
 
 def _csv(header: list[str], lines: list[list[Any]]) -> str:

@@ -173,8 +173,8 @@ def varying(rows: list[Row], keys: list[str]) -> list[str]:
     return [k for k in keys if len(distinct(rows, k)) > 1]
 
 
-def sweep_table(sweep_dir: Path) -> Table:
-    """The points table of a sweep directory (``ailc report DIR --table-only``); writes nothing.
+def sweep_rows(sweep_dir: Path) -> tuple[Manifest, list[Row]]:
+    """A sweep directory's manifest and its rows, a comparison's named by their variants; writes nothing.
 
     Raises
     ------
@@ -183,8 +183,24 @@ def sweep_table(sweep_dir: Path) -> Table:
     """
     manifest = load_manifest(Path(sweep_dir), with_metrics=True)
     rows = build_rows(manifest.points, Path(sweep_dir), manifest.threshold, manifest.iterations_to, manifest.base_kind)
+    return manifest, rows
+
+
+def rows_points_table(manifest: Manifest, rows: list[Row]) -> Table:
+    """The points table of ``rows`` (those of :func:`sweep_rows`), as the report's page has it."""
     axes, others = by_variants(rows, manifest)
     return points_table(rows, varying(rows, [*axes, *others]) if axes else manifest.keys)
+
+
+def sweep_table(sweep_dir: Path) -> Table:
+    """The points table of a sweep directory (the first table of ``ailc report DIR --table-only``); writes nothing.
+
+    Raises
+    ------
+    AilcUserError
+        An unreadable manifest.
+    """
+    return rows_points_table(*sweep_rows(sweep_dir))
 
 
 def iterations_to_threshold(manifest: Manifest, override: float | None = None) -> float:
