@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import cli_output
-from sweep_helpers import rows
+from sweep_helpers import old_rows, rows
 from typer.testing import CliRunner
 
 import ailc_cli.sweep.state as state
@@ -203,6 +203,32 @@ def test_report_export_and_dry_run_read_an_old_folder_without_writing_anything(o
         result = runner.invoke(app, args)
         assert result.exit_code == 0, cli_output(result)
     assert _tree(folder) == before
+
+
+def test_the_summary_on_demand_of_an_old_folder_writes_the_summary_and_changes_nothing_else(old):
+    """``--resume DIR --summary`` of a format-1 folder: summary.csv and .h5 (and the lock file), no migration.
+
+    An unsampled sweep's summary is the one its ailc wrote: b8f611f's ``summary.csv`` comes back byte for byte
+    (aa824c1's lacks the later ``iterations_to``).
+    """
+    fixture, folder = old
+    before = _tree(folder)
+    result = runner.invoke(app, ["sweep", "--resume", str(folder), "--summary"])
+    assert result.exit_code == 0 and "summary of 2 points" in cli_output(result, collapse=True), cli_output(result)
+    after = _tree(folder)
+    written = {"summary.csv", "summary.h5", ".sweep.lock"}
+    assert {k: v for k, v in after.items() if k not in written} == {
+        k: v for k, v in before.items() if k not in written
+    }  # sweep.yaml, points/ and every point file: the same bytes and mtimes, no sweep.db, no sub-folder
+    assert set(after) - set(before) <= {".sweep.lock"}
+    assert yaml.safe_load((folder / "sweep.yaml").read_text())["ailc_sweep"] == 1
+    assert load_manifest(folder).stored_format == 1
+    if fixture.name.endswith("b8f611f"):
+        assert (folder / "summary.csv").read_bytes() == (fixture / "summary.csv").read_bytes()
+        with h5py.File(folder / "summary.h5", "r") as f, h5py.File(fixture / "summary.h5", "r") as g:
+            assert f.attrs["columns"] == g.attrs["columns"]
+    else:
+        assert old_rows(folder) == rows(fixture)
 
 
 def test_the_first_resume_migrates_an_old_folder_without_rerunning_it(old):
