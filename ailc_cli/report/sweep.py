@@ -22,9 +22,10 @@ re-run, nothing in the sweep directory is rewritten) and writes, in
 - ``report.md`` and the self-contained ``report.html``, in the layout of
   the single-run report (:mod:`ailc_cli.report.page`).
 
-Its numbers and tables are :mod:`.sweep_tables`' (which ``--table-only``
-uses alone, without matplotlib); the comparison of a sweep with ``axes``
-is :mod:`.sweep_compare`'s.
+Its numbers and tables are :mod:`.sweep_tables`' and, for a sampled sweep,
+:mod:`.sweep_sample_stats`' (which ``--table-only`` uses alone, without
+matplotlib: :func:`~.sweep_sample_stats.sweep_report_tables`); the
+comparison of a sweep with ``axes`` is :mod:`.sweep_compare`'s.
 """
 
 from __future__ import annotations

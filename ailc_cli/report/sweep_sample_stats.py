@@ -17,7 +17,10 @@ those figures and the page share, without matplotlib:
   sampled parameter, with its two-sided p-value
   (:func:`scipy.stats.spearmanr`). A parameter whose values are not numbers
   (a ``choice`` of files or names) has no rank order and gets no
-  correlation.
+  correlation;
+- :func:`sample_report`: both, with their page tables, and
+  :func:`sweep_report_tables`: the tables ``ailc report DIR --table-only``
+  prints (the points table, then these two).
 
 The sweep's grid keys, if the samples cross a grid, are pooled: every
 statistic is over all the sampled points together, and the page says so.
