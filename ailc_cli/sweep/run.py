@@ -199,6 +199,7 @@ def write_summary(
         attrs,
         csv_path or sweep_dir / "summary.csv",
         h5_path or sweep_dir / "summary.h5",
+        sampled=bool((manifest.definition.get("sample") or {}).get("params")),  # the column even if all refused
     )
 
 
