@@ -8,14 +8,18 @@ the FNN's rule count and the memory a run needs.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import platform
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pydantic
 
 from ..errors import ConfigError, ConfigIssue
 from ..registry import CONTROLLERS, PLANTS
@@ -263,12 +267,94 @@ def diagnosed_once() -> Iterator[None]:
         _ONCE.reset(token)
 
 
+@dataclass(frozen=True)
+class Checked:
+    """A config this ailc validated and diagnosed, handed on with its diagnosis (issue 22).
+
+    A sweep's coordinator validates and diagnoses each point as ``ailc run``
+    would (:func:`~ailc_cli.config.loader.load_checked`); the point's worker,
+    running the same code (:attr:`code`, the sweep's fingerprint of its ailc),
+    runs it inside :func:`already_checked`, so that the run's own checks take
+    the coordinator's diagnosis instead of making it again.
+
+    Attributes
+    ----------
+    values : str
+        ``cfg.model_dump_json()`` of the config checked: a config is taken as
+        checked only when its values dump to exactly this.
+    diagnostics : Diagnostics
+        :func:`diagnose` of that config (read it, do not change it).
+    code : str
+        The code that checked it, :func:`code_fingerprint` (``""``: unknown, never trusted).
+    """
+
+    values: str
+    diagnostics: Diagnostics
+    code: str = ""
+
+
+def code_fingerprint() -> str:
+    """SHA-256 of the code whose checks a :class:`Checked` stands for: ailc's modules, Python, NumPy, pydantic.
+
+    Computed once per process (about 20 ms: the bytes of every module of the
+    package). Two processes of one installation agree; a worker of another
+    ailc (another version, or an edited checkout on a cluster node) does not,
+    and checks every point itself (:func:`already_checked`).
+    """
+    global _FINGERPRINT
+    if _FINGERPRINT is None:
+        root = Path(__file__).resolve().parents[1]
+        h = hashlib.sha256(f"{platform.python_version()} {np.__version__} {pydantic.VERSION}".encode())
+        for path in sorted(root.rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode() + b"\0")
+            h.update(path.read_bytes())
+        _FINGERPRINT = h.hexdigest()
+    return _FINGERPRINT
+
+
+_FINGERPRINT: str | None = None
+
+#: Inside :func:`already_checked`: the config checked before (its values and its diagnosis).
+_CHECKED: ContextVar[Checked | None] = ContextVar("ailc_already_checked", default=None)
+
+
+@contextmanager
+def already_checked(checked: Checked | None) -> Iterator[None]:
+    """Within the block, a config whose values are ``checked.values`` is taken as validated and diagnosed.
+
+    :func:`diagnose` of such a config returns ``checked.diagnostics`` and
+    :func:`~ailc_cli.config.loader.check_runnable` does not validate it again
+    (at its own step): the values are exactly those of a config that passed
+    both (issue 22: a sweep point checked by its coordinator is not checked
+    again by its worker). A config with any other value (changed in Python,
+    another step) gets every check as outside the block, and so does every
+    config when ``checked`` was made by other code (its :attr:`Checked.code`
+    is not this process's :func:`code_fingerprint`). ``None``: no effect.
+    """
+    if checked is not None and checked.code != code_fingerprint():
+        checked = None  # checked by other code (another ailc on a cluster worker): every check is made here
+    token = _CHECKED.set(checked)
+    try:
+        yield
+    finally:
+        _CHECKED.reset(token)
+
+
+def checked_diagnosis(cfg: ExperimentConfig, values: str | None = None) -> Diagnostics | None:
+    """The diagnosis :func:`already_checked` holds for ``cfg``'s values (``values``: its JSON if known), else ``None``."""
+    checked = _CHECKED.get()
+    if checked is None:
+        return None
+    return checked.diagnostics if (values or cfg.model_dump_json()) == checked.values else None
+
+
 def diagnose(cfg: ExperimentConfig) -> Diagnostics:
     """Check every design condition of the spec; never raises.
 
     Inside :func:`diagnosed_once` a config with the same values as one
     diagnosed before in the block gets that diagnosis (the same object:
-    read it, do not change it).
+    read it, do not change it); inside :func:`already_checked`, a config
+    with the values checked gets their diagnosis.
 
     Parameters
     ----------
@@ -280,9 +366,14 @@ def diagnose(cfg: ExperimentConfig) -> Diagnostics:
         ``errors`` make the config unrunnable; ``warnings`` are printed.
     """
     memo = _ONCE.get()
-    if memo is None:
+    if memo is None and _CHECKED.get() is None:
         return _diagnose(cfg)
     key = cfg.model_dump_json()
+    checked = checked_diagnosis(cfg, key)
+    if checked is not None:
+        return checked
+    if memo is None:
+        return _diagnose(cfg)
     found = memo.get(key)
     if found is None:
         found = memo[key] = _diagnose(cfg)

@@ -19,7 +19,7 @@ import yaml
 from pydantic import ValidationError
 
 from ..errors import ConfigError, ConfigIssue, shortened
-from .diagnostics import diagnose, resolve
+from .diagnostics import Checked, Diagnostics, checked_diagnosis, code_fingerprint, diagnose, resolve
 from .messages import issues_from_validation
 from .plugins import hash_records, resolved_entries, with_rooted_plugins
 from .safe_yaml import check_size, load_yaml
@@ -248,12 +248,48 @@ def load_config(
     raw = read_yaml(path) if path is not None else dict(data or {})
     raw = apply_overrides(raw, overrides)
     raw = resolve_references(raw, Path(path).parent if path is not None else Path.cwd(), source)
+    return _validated(raw, source, check)[0]
+
+
+def _validated(
+    raw: dict[str, Any], source: str | None, check: bool
+) -> tuple[ExperimentConfig, ExperimentConfig, Diagnostics | None]:
+    """:func:`load_config`'s checks of resolved data: (the resolved config, the one diagnosed, its diagnosis)."""
     cfg = config_from_dict(raw, source)
+    diag = None
     if check:
         diag = diagnose(cfg)
         if diag.errors:
             raise ConfigError(diag.errors, source)
-    return resolve(cfg)
+    return resolve(cfg), cfg, diag
+
+
+def load_checked(data: dict[str, Any]) -> tuple[ExperimentConfig, Checked | None]:
+    """``load_config(data=data)``, with the diagnosis it made (issue 22: a sweep point's, for its worker).
+
+    The checks are :func:`load_config`'s, in the same order, with the same
+    errors; ``data`` is not copied (pass data of your own: a sweep point's
+    copy of its base with its values applied), and is not changed.
+
+    Returns
+    -------
+    cfg : ExperimentConfig
+        The validated, resolved config (as :func:`load_config` returns it).
+    checked : Checked or None
+        Its values and their diagnosis, for
+        :func:`~ailc_cli.config.diagnostics.already_checked`; ``None`` when
+        resolving changed the config (``observer.Ko: auto``): the diagnosis is
+        of the config before, so the run checks the resolved one itself.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`load_config`.
+    """
+    raw = resolve_references(data, Path.cwd(), None)
+    cfg, diagnosed, diag = _validated(raw, None, True)
+    assert diag is not None
+    return cfg, (Checked(cfg.model_dump_json(), diag, code_fingerprint()) if cfg is diagnosed else None)
 
 
 def resolve_references(raw: dict[str, Any], base: Path, source: str | None = None) -> dict[str, Any]:
@@ -335,13 +371,19 @@ def check_runnable(cfg: ExperimentConfig, dt: float | None = None) -> Experiment
     Re-validates every field (a config mutated in Python or built with
     ``check=False`` gets the same checks as a file), runs the design checks of
     :func:`~ailc_cli.config.diagnostics.diagnose` at the step actually used,
-    and returns the resolved config.
+    and returns the resolved config. Inside
+    :func:`~ailc_cli.config.diagnostics.already_checked`, a config with
+    exactly the values checked (at their own step) is not checked again.
 
     Raises
     ------
     ConfigError
         With one entry per offending field.
     """
+    if (dt is None or dt == cfg.simulation.dt) and checked_diagnosis(cfg) is not None:
+        # the values of a config validated and diagnosed already (already_checked: a sweep point its coordinator
+        # checked, issue 22): validating them again gives the same config, and diagnosing it the same diagnosis
+        return resolve(cfg)
     data = cfg.model_dump(mode="python")
     if dt is not None:
         data["simulation"]["dt"] = dt

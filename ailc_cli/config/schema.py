@@ -54,8 +54,10 @@ class NumbersNotBooleans(BaseModel):
     @field_validator("*", mode="before")
     @classmethod
     def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        if not holds_bool(value):  # first: the field is looked up only for a boolean (a config has ~80 fields)
+            return value
         field = cls.model_fields.get(info.field_name or "")
-        if field is None or not holds_bool(value):
+        if field is None:
             return value
         takes, words = _accepted(field.annotation)
         if takes & {bool, object} or not takes & {int, float}:  # a switch, a nested block, or no number at all
@@ -67,8 +69,18 @@ class NumbersNotBooleans(BaseModel):
         )
 
 
+#: Types that are never a boolean and hold none: :func:`holds_bool` answers for them at once (issue 22: a
+#: config's validation calls it for every field, so a small sweep point paid for the generic checks).
+_NO_BOOL = frozenset({float, int, str, dict, type(None)})
+
+
 def holds_bool(value: Any) -> bool:
     """A boolean (Python's or NumPy's), or a list, tuple or array holding one: what YAML's true/false gives."""
+    kind = type(value)
+    if kind in _NO_BOOL:  # exact types (type(True) is bool, not int): a subclass takes the checks below
+        return False
+    if kind is list and all(type(v) in _NO_BOOL for v in value):  # a list of plain numbers, the common case
+        return False
     if isinstance(value, (bool, np.bool_)):
         return True
     if isinstance(value, np.ndarray):

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import random
+import weakref
 from collections.abc import Collection, Iterator, Sequence
 from contextlib import suppress
 from dataclasses import dataclass, field
@@ -29,7 +30,8 @@ from pathlib import Path
 from typing import Any
 
 from ..config import loader
-from ..config.loader import apply_values, config_hash, load_config, read_yaml
+from ..config.diagnostics import Checked
+from ..config.loader import apply_values, config_hash, load_checked, load_config, read_yaml
 from ..config.schema import ExperimentConfig
 from ..errors import ConfigError
 from .sample import Draws, draw
@@ -69,6 +71,11 @@ class Point:
     labels: dict[str, str] = field(default_factory=dict)
     sample: int | None = None
     index: int | None = None
+
+    @property
+    def checked(self) -> Checked | None:
+        """The check of :attr:`cfg` made when it was planned (:func:`checked_of`), for the point's worker."""
+        return checked_of(self.cfg)
 
     @property
     def recorded_sha256(self) -> str:
@@ -168,13 +175,40 @@ def base_data(spec: SweepSpec) -> dict[str, Any]:
 def point_config(base_raw: dict[str, Any], values: dict[str, Any]) -> ExperimentConfig:
     """Validate ``base_raw`` with ``values`` applied, as ``ailc run`` would.
 
+    The checks are :func:`~ailc_cli.config.loader.load_config`'s
+    (:func:`~ailc_cli.config.loader.load_checked`: one copy of the base, not
+    two); their diagnosis is kept with the config for its worker
+    (:func:`checked_of`), so that the run does not diagnose it again (issue 22).
+
     Raises
     ------
     ConfigError
     """
-    data = json.loads(json.dumps(base_raw))
+    data = json.loads(json.dumps(base_raw))  # the point's own copy: apply_values writes into it
     apply_values(data, values)
-    return load_config(data=data)
+    cfg, checked = load_checked(data)
+    if checked is not None:
+        _remember(cfg, checked)
+    return cfg
+
+
+#: :func:`point_config`'s checks by the id of the config they are of, while it lives (a weak reference each).
+_CHECKS: dict[int, tuple[weakref.ref[ExperimentConfig], Checked]] = {}
+
+
+def _remember(cfg: ExperimentConfig, checked: Checked) -> None:
+    key = id(cfg)
+    _CHECKS[key] = (weakref.ref(cfg, lambda _ref, key=key: _CHECKS.pop(key, None)), checked)
+
+
+def checked_of(cfg: ExperimentConfig) -> Checked | None:
+    """The check :func:`point_config` made of ``cfg`` (its values and their diagnosis), if it made ``cfg``.
+
+    A config changed since still matches only if its values are the same
+    (:func:`~ailc_cli.config.diagnostics.already_checked` compares them).
+    """
+    found = _CHECKS.get(id(cfg))
+    return found[1] if found is not None and found[0]() is cfg else None
 
 
 def point_inputs(base_raw: dict[str, Any], values: dict[str, Any]) -> dict[str, str]:

@@ -103,6 +103,8 @@ def _task(
         converge=converge,
         plugin_files=shipped_files(config.get("plugins", ())) if ships_files else None,
         store=store,
+        checked=point.checked,  # the plan's diagnosis of the config: the worker does not make it again (issue 22)
+        cfg=point.cfg,  # in this process only: a pool or a cluster gets the task without it (PointTask.__getstate__)
     )
 
 

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config.diagnostics import Checked, already_checked
 from ..config.loader import config_hash, load_config
 from ..config.plugins import provide
 from ..config.schema import ExperimentConfig
@@ -87,6 +88,17 @@ class PointTask:
         ``full`` (default): the point's results file at ``path``; ``metrics``:
         run in memory, write no file, return the metrics
         (:attr:`PointResult.metrics`; ``resume`` and ``data`` are ignored).
+    checked : Checked, optional
+        The coordinator's check of the config (its values and their
+        diagnosis, :func:`~ailc_cli.sweep.plan.checked_of`): a worker of the
+        same code runs the point inside
+        :func:`~ailc_cli.config.diagnostics.already_checked`, so the run does
+        not diagnose the config again; a worker of other code ignores it
+        (issue 22).
+    cfg : ExperimentConfig, optional
+        In the coordinator's own process only (never shipped: pickling drops
+        it): the validated config whose hash is ``sha256``, used as it is
+        instead of rebuilding it from ``config`` (:func:`task_config`).
     """
 
     id: str
@@ -99,6 +111,12 @@ class PointTask:
     converge: dict[str, Any] | None = None
     plugin_files: dict[str, bytes] | None = None
     store: str = "full"
+    checked: Checked | None = None
+    cfg: ExperimentConfig | None = field(default=None, repr=False, compare=False)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """What a pool or a cluster receives: every field but :attr:`cfg` (a worker rebuilds it, and checks its hash)."""
+        return {**self.__dict__, "cfg": None}
 
 
 #: ``PointResult.metrics``: metric name -> one value per iteration (a list of per-joint values for a per-joint
@@ -145,12 +163,18 @@ def _worker_name() -> str:
 def task_config(task: PointTask) -> ExperimentConfig:
     """Rebuild the task's config and check it hashes as the coordinator's did.
 
+    In the coordinator's own process (:attr:`PointTask.cfg`, a
+    :class:`~ailc_cli.sweep.executors.serial.SerialExecutor`) the config it
+    validated and hashed is taken as it is: the same objects, the same code.
+
     Raises
     ------
     RuntimeError
         When the worker's ailc resolves the config differently (another
         version on a cluster worker, say).
     """
+    if task.cfg is not None:
+        return task.cfg
     cfg = load_config(data=task.config, check=False)
     got = config_hash(cfg)
     if got != task.sha256:
@@ -183,13 +207,16 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
             # worker): the file holds it all, so nothing is recomputed (resumed_from: past the last iteration)
             return _finished_result(task, found, cfg.controller.kind, start)
         try:
-            summary = run_experiment(cfg, path, resume=True)
+            with already_checked(task.checked):
+                summary = run_experiment(cfg, path, resume=True)
             resumed_from = before + 1
         except AilcUserError as exc:  # the file cannot be continued: run the point again from the start
             note = f"rerun from the start: {exc}"
-            summary = run_experiment(cfg, path, overwrite=True)
+            with already_checked(task.checked):
+                summary = run_experiment(cfg, path, overwrite=True)
     else:
-        summary = run_experiment(cfg, path, overwrite=path.exists())
+        with already_checked(task.checked):  # the coordinator's diagnosis, if made by this code (issue 22)
+            summary = run_experiment(cfg, path, overwrite=path.exists())
     metrics = {k: v for k, v in summary.metrics.items() if k in METRICS}
     its = summary.iterations_completed
     if resumed_from:  # every iteration in the file, also those of an earlier session (the summary has the new ones)
@@ -227,7 +254,8 @@ def _run_metrics(task: PointTask, start: float) -> PointResult:
     from ..experiment import run_experiment
 
     cfg = task_config(task)
-    summary = run_experiment(cfg, None)
+    with already_checked(task.checked):  # the coordinator's diagnosis, if made by this code (issue 22)
+        summary = run_experiment(cfg, None)
     known = set(METRICS)
     metrics = {k: v for k, v in summary.metrics.items() if k in known}
     its = summary.iterations_completed
@@ -336,7 +364,13 @@ def execute_point_detached(task: PointTask) -> DetachedPoint:
     with tempfile.TemporaryDirectory(prefix="ailc-point-") as tmp:
         path = Path(tmp) / f"{task.id}.h5"
         local = PointTask(
-            task.id, task.sha256, task.config, str(path), task.threshold, resume=task.resume and task.data is not None
+            task.id,
+            task.sha256,
+            task.config,
+            str(path),
+            task.threshold,
+            resume=task.resume and task.data is not None,
+            checked=task.checked,
         )
         if local.resume and task.data is not None:  # resume is only asked with the data
             path.write_bytes(task.data)
