@@ -341,7 +341,7 @@ def already_checked(checked: Checked | None) -> Iterator[None]:
 
 
 def checked_diagnosis(cfg: ExperimentConfig, values: str | None = None) -> Diagnostics | None:
-    """The diagnosis :func:`already_checked` holds for ``cfg``'s values (``values``: its JSON if known), else ``None``."""
+    """The diagnosis :func:`already_checked` holds for the values of ``cfg`` (``values``: their JSON), else ``None``."""
     checked = _CHECKED.get()
     if checked is None:
         return None

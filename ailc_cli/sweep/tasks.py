@@ -115,7 +115,7 @@ class PointTask:
     cfg: ExperimentConfig | None = field(default=None, repr=False, compare=False)
 
     def __getstate__(self) -> dict[str, Any]:
-        """What a pool or a cluster receives: every field but :attr:`cfg` (a worker rebuilds it, and checks its hash)."""
+        """What a pool or a cluster gets: every field but :attr:`cfg` (a worker rebuilds it and checks its hash)."""
         return {**self.__dict__, "cfg": None}
 
 
