@@ -35,7 +35,7 @@ import numpy as np
 
 from . import interrupts
 from .config.cost import RunCost, run_cost
-from .config.diagnostics import diagnosed_once
+from .config.diagnostics import checked_hash, diagnosed_once
 from .config.loader import config_hash
 from .config.schema import ExperimentConfig
 from .errors import AilcUserError
@@ -368,7 +368,8 @@ def run_experiment(
             if problem:
                 raise AilcUserError(problem)
         setup = prepare(cfg)
-    summary = RunSummary("complete", output or None, 0, {}, [], config_sha256=config_hash(cfg))
+    # a sweep point's hash, as its worker just checked it (already_checked), else the config's (issue 22)
+    summary = RunSummary("complete", output or None, 0, {}, [], config_sha256=checked_hash(cfg) or config_hash(cfg))
     start = _time.perf_counter()
     resume_from = None
     reopened: ResultsWriter | None = None

@@ -21,12 +21,19 @@ The tree under test is this checkout; the ref (default ``78553fc``, main
 before this work; ``--ref``) is checked out with ``git worktree add
 --detach`` into a temporary folder and removed at the end (``--ref-tree DIR``
 takes an existing checkout), and measured in the same run, ``store: full``
-only (it has no ``store``). Each tree's compiled loop is keyed on its own
-path, so the ref compiles once first (a few minutes, not timed). Not a
-test: run it by hand from the repository root::
+only by default (``78553fc`` has no ``store``; ``--ref-stores metrics,full``
+for a ref that has one, such as ``c302bc3``, before the points were checked
+once). Each row's ratio is against the ref's row of the same store (else the
+ref's first row). ``--repeat K`` measures every row K times, interleaved
+(work, ref, work, ref, ...: a shared machine's load falls on both), and
+shows the median. Each tree's compiled loop is keyed on its own path, so
+the ref compiles once first (a few minutes, not timed). Not a test: run it
+by hand from the repository root::
 
     python benchmarks/bench_sweep_points.py
     python benchmarks/bench_sweep_points.py --points 300 --wall-points 2000 --no-ref
+    python benchmarks/bench_sweep_points.py --points 300 --wall-points 0 --with-manifest --ref c302bc3 \\
+        --ref-stores metrics,full --repeat 3
 """
 
 from __future__ import annotations
@@ -142,23 +149,39 @@ def main() -> int:
     parser.add_argument("--ref-tree", type=Path, help="an existing checkout of the ref")
     parser.add_argument("--no-ref", action="store_true", help="measure the working tree only")
     parser.add_argument("--with-manifest", action="store_true", help="keep the manifest's saves in the CPU measure")
+    parser.add_argument(
+        "--ref-stores", default="default", help="stores to measure the ref with, comma-separated (default: none given)"
+    )
+    parser.add_argument("--stores", default="metrics,full", help="stores to measure this tree with (metrics,full)")
+    parser.add_argument("--repeat", type=int, default=1, help="measures of every row, interleaved; the median shown")
     args = parser.parse_args()
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average {os.getloadavg()}")
     tmp = Path(tempfile.mkdtemp(prefix="ailc-bench-points-"))
     made_ref = None
-    trees: list[tuple[str, Path, list[str | None]]] = [("work", ROOT, ["metrics", "full"])]
+    trees: list[tuple[str, Path, list[str | None]]] = [("work", ROOT, list(args.stores.split(",")))]
     try:
         if not args.no_ref:
             ref = args.ref_tree
             if ref is None:
                 made_ref = ref = tmp / "ref"
                 subprocess.run(["git", "worktree", "add", "--detach", str(ref), args.ref], cwd=ROOT, check=True)
-            trees.append((f"ref {args.ref}", ref, [None]))
+            ref_stores = [None if s == "default" else s for s in args.ref_stores.split(",")]
+            trees.append((f"ref {args.ref}", ref, ref_stores))
+        measured: dict[tuple[str, str | None], list[dict]] = {}
+        for _ in range(max(1, args.repeat)):  # interleaved: a change of the machine's load falls on every row
+            for name, tree, stores in trees:
+                for store in stores:
+                    sweep = sweep_file(tmp, tree, args.points, store)
+                    measured.setdefault((name, store), []).append(
+                        cpu_per_point(tree, sweep, tmp / "cpu", args.with_manifest)
+                    )
         rows = []
         for name, tree, stores in trees:
             for store in stores:
-                sweep = sweep_file(tmp, tree, args.points, store)
-                got = cpu_per_point(tree, sweep, tmp / "cpu", args.with_manifest)
+                runs = sorted(measured[(name, store)], key=lambda g: g["beyond_ms"])
+                got = runs[len(runs) // 2]
+                if len(runs) > 1:
+                    got["spread"] = f"{runs[0]['beyond_ms']:.2f}-{runs[-1]['beyond_ms']:.2f}"
                 wall = None
                 if args.wall_points:
                     big = sweep_file(tmp, tree, args.wall_points, store)
@@ -166,16 +189,19 @@ def main() -> int:
                 rows.append((name, store or "full", got, wall))
                 print(
                     f"  {name:>12} store {store or 'full':>7}: {got['beyond_ms']:7.2f} ms CPU per point beyond the "
-                    f"loop ({got['loop_ms']:.2f} ms loop)"
+                    f"loop ({got['loop_ms']:.2f} ms loop"
+                    + (f"; {len(runs)} runs: {got['spread']} ms" if len(runs) > 1 else "")
+                    + ")"
                     + (f"; {args.wall_points} points on {args.workers} workers: {wall:.1f} s" if wall else ""),
                     flush=True,
                 )
-        ref_row = next((r for r in rows if r[0].startswith("ref")), None)
+        ref_rows = [r for r in rows if r[0].startswith("ref")]
         print(
             f"\n{'tree':>14} {'store':>8} {'CPU/point beyond loop':>22} {'loop/point':>11} {'wall':>9} {'vs ref':>14}"
         )
         for name, store, got, wall in rows:
             ratio = ""
+            ref_row = next((r for r in ref_rows if r[1] == store), ref_rows[0] if ref_rows else None)
             if ref_row is not None:
                 ratio = f"{got['beyond_ms'] / ref_row[2]['beyond_ms']:.3f}x"
                 if wall and ref_row[3]:

@@ -286,11 +286,15 @@ class Checked:
         :func:`diagnose` of that config (read it, do not change it).
     code : str
         The code that checked it, :func:`code_fingerprint` (``""``: unknown, never trusted).
+    sha256 : str
+        Its :func:`~ailc_cli.config.loader.config_hash` as the worker just
+        checked it (``""``: not known; the run hashes the config itself).
     """
 
     values: str
     diagnostics: Diagnostics
     code: str = ""
+    sha256: str = ""
 
 
 def code_fingerprint() -> str:
@@ -346,6 +350,14 @@ def checked_diagnosis(cfg: ExperimentConfig, values: str | None = None) -> Diagn
     if checked is None:
         return None
     return checked.diagnostics if (values or cfg.model_dump_json()) == checked.values else None
+
+
+def checked_hash(cfg: ExperimentConfig) -> str:
+    """The config hash :func:`already_checked` holds for the values of ``cfg`` (``""``: none held, or not theirs)."""
+    checked = _CHECKED.get()
+    if checked is None or not checked.sha256 or cfg.model_dump_json() != checked.values:
+        return ""
+    return checked.sha256
 
 
 def diagnose(cfg: ExperimentConfig) -> Diagnostics:

@@ -19,6 +19,7 @@ config continues from them. Library use::
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 from collections.abc import Iterator
@@ -87,9 +88,11 @@ def _task(
     converge: dict[str, Any] | None = None,
     store: str = "full",
 ) -> PointTask:
-    path = (sweep_dir / file).resolve()
-    if store == "full":  # a metrics point has no file, hence no folder to make
+    if store == "full" or converge:
+        path = (sweep_dir / file).resolve()
         make_dirs_durably(path.parent)  # points/<id[:2]>/, made by the first of its points
+    else:  # a metrics point has no file, hence no folder to make, and no link to resolve (issue 22: 0.1 ms a point)
+        path = Path(os.path.abspath(sweep_dir / file))
     data = path.read_bytes() if resume and ships_files and store == "full" else None
     config = point.cfg.model_dump(mode="json")
     return PointTask(

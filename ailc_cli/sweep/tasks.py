@@ -38,7 +38,7 @@ import os
 import socket
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -97,8 +97,8 @@ class PointTask:
         (issue 22).
     cfg : ExperimentConfig, optional
         In the coordinator's own process only (never shipped: pickling drops
-        it): the validated config whose hash is ``sha256``, used as it is
-        instead of rebuilding it from ``config`` (:func:`task_config`).
+        it): the validated config whose hash is ``sha256``, used instead of
+        rebuilding it from ``config`` (:func:`task_config` still hashes it).
     """
 
     id: str
@@ -165,7 +165,9 @@ def task_config(task: PointTask) -> ExperimentConfig:
 
     In the coordinator's own process (:attr:`PointTask.cfg`, a
     :class:`~ailc_cli.sweep.executors.serial.SerialExecutor`) the config it
-    validated and hashed is taken as it is: the same objects, the same code.
+    validated is taken as it is (the same code made it), and hashed again:
+    a table or URDF file edited since the point was planned changes its
+    hash, and the point is refused as before (issue 22).
 
     Raises
     ------
@@ -173,9 +175,7 @@ def task_config(task: PointTask) -> ExperimentConfig:
         When the worker's ailc resolves the config differently (another
         version on a cluster worker, say).
     """
-    if task.cfg is not None:
-        return task.cfg
-    cfg = load_config(data=task.config, check=False)
+    cfg = task.cfg if task.cfg is not None else load_config(data=task.config, check=False)
     got = config_hash(cfg)
     if got != task.sha256:
         raise RuntimeError(
@@ -183,6 +183,11 @@ def task_config(task: PointTask) -> ExperimentConfig:
             "install the same ailc version on the coordinator and every worker"
         )
     return cfg
+
+
+def _checked(task: PointTask) -> Checked | None:
+    """The coordinator's check of the task's config, with the hash :func:`task_config` has just verified."""
+    return replace(task.checked, sha256=task.sha256) if task.checked is not None else None
 
 
 def _failed(task: PointTask, exc: BaseException, start: float) -> PointResult:
@@ -207,15 +212,15 @@ def _run_file(task: PointTask, path: Path, start: float) -> PointResult:
             # worker): the file holds it all, so nothing is recomputed (resumed_from: past the last iteration)
             return _finished_result(task, found, cfg.controller.kind, start)
         try:
-            with already_checked(task.checked):
+            with already_checked(_checked(task)):
                 summary = run_experiment(cfg, path, resume=True)
             resumed_from = before + 1
         except AilcUserError as exc:  # the file cannot be continued: run the point again from the start
             note = f"rerun from the start: {exc}"
-            with already_checked(task.checked):
+            with already_checked(_checked(task)):
                 summary = run_experiment(cfg, path, overwrite=True)
     else:
-        with already_checked(task.checked):  # the coordinator's diagnosis, if made by this code (issue 22)
+        with already_checked(_checked(task)):  # the coordinator's diagnosis, if made by this code (issue 22)
             summary = run_experiment(cfg, path, overwrite=path.exists())
     metrics = {k: v for k, v in summary.metrics.items() if k in METRICS}
     its = summary.iterations_completed
@@ -254,7 +259,7 @@ def _run_metrics(task: PointTask, start: float) -> PointResult:
     from ..experiment import run_experiment
 
     cfg = task_config(task)
-    with already_checked(task.checked):  # the coordinator's diagnosis, if made by this code (issue 22)
+    with already_checked(_checked(task)):  # the coordinator's diagnosis, if made by this code (issue 22)
         summary = run_experiment(cfg, None)
     known = set(METRICS)
     metrics = {k: v for k, v in summary.metrics.items() if k in known}
