@@ -198,7 +198,11 @@ _CHECKS: dict[int, tuple[weakref.ref[ExperimentConfig], Checked]] = {}
 
 def _remember(cfg: ExperimentConfig, checked: Checked) -> None:
     key = id(cfg)
-    _CHECKS[key] = (weakref.ref(cfg, lambda _ref, key=key: _CHECKS.pop(key, None)), checked)
+
+    def forget(_ref: weakref.ref[ExperimentConfig]) -> None:  # the config is gone: its id may name another soon
+        _CHECKS.pop(key, None)
+
+    _CHECKS[key] = (weakref.ref(cfg, forget), checked)
 
 
 def checked_of(cfg: ExperimentConfig) -> Checked | None:
