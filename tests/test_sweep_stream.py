@@ -106,8 +106,15 @@ def test_the_coordinators_memory_does_not_grow_with_the_points(tmp_path):
     """Python memory retained by the coordinator after N points, for two N: its growth per point is the
     flags' byte, not an entry (a held entry is about 1 KiB, and the old coordinator kept one per point)."""
 
-    def retained(n: int) -> int:
-        spec = _spec(n)
+    def retained(side: int) -> int:
+        # a cube of three axes: side**3 points from 3*side values (the plan holds its axes' values, ~300 B each)
+        n = side**3
+        grid = {
+            BETA: [float(100 + i) for i in range(side)],
+            "controller.adaptation.beta2": [float(100 + i) for i in range(side)],
+            "controller.lam": [float(5 + i) for i in range(side)],
+        }
+        spec = spec_from_dict({"base": str(PAPER), "set": TINY, "grid": grid, "store": "metrics"}, "test")
         prepared = prepare_sweep(spec, tmp_path / f"n{n}", check_all=10)
         gc.collect()
         tracemalloc.start()
@@ -122,8 +129,8 @@ def test_the_coordinators_memory_does_not_grow_with_the_points(tmp_path):
         assert prepared.manifest.points == [] and prepared.manifest._live == {}
         return held
 
-    small, large = retained(100), retained(700)
-    assert (large - small) / 600 < 150, (small, large)
+    small, large = retained(5), retained(10)  # 125 and 1000 points
+    assert (large - small) / 875 < 150, (small, large)
 
 
 def test_a_resume_passes_the_finished_points_without_planning_them(unbroken, tmp_path, monkeypatch):
