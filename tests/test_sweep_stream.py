@@ -332,3 +332,30 @@ def test_an_edited_file_of_a_finished_streamed_point_stops_its_resume(tmp_path, 
     assert again.done == 0
     with Instant() as ex:
         assert run_sweep(again, ex).ran == 3
+
+
+def test_the_console_lists_the_first_failures_and_counts_the_rest(tmp_path, monkeypatch):
+    """A sweep of many failed points prints the first ``FAILURES_LISTED`` of them and says how many more."""
+    from ailc_cli.sweep import console as sweep_console, run as run_module
+
+    class AllFail(Instant):
+        def wait(self, handles, timeout):
+            done = super().wait(handles, timeout)
+            for fut in done:
+                r = fut.result()
+                fut._result = PointResult(r.id, "failed", "RuntimeError: boom")  # noqa: SLF001
+            return done
+
+    monkeypatch.setattr(run_module, "FAILURES_LISTED", 5)
+    result = _run(_spec(30), tmp_path / "f", AllFail())
+    assert (result.failed, len(result.failures)) == (30, 5)
+    with sweep_console.console.capture() as out, sweep_console.err_console.capture() as err:
+        sweep_console._print_result(result)  # noqa: SLF001
+    assert "30 failed" in out.get()
+    listed = err.get()
+    assert sum(e["id"] in listed for e in _rows_failed(tmp_path / "f")) == 5
+    assert "and 25 more points that did not complete" in listed
+
+
+def _rows_failed(sweep_dir: Path) -> list[dict[str, str]]:
+    return [{"id": r["point_id"]} for r in _rows(sweep_dir) if r["status"] == "failed"]

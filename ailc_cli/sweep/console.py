@@ -327,8 +327,9 @@ def run_sweep_command(
     except KeyboardInterrupt:
         counts = prepared.manifest.counts()
         done = counts.get("complete", 0) + counts.get("diverged", 0)
+        total = prepared.lazy.count if prepared.lazy is not None else len(prepared.points)
         err_console.print(
-            f"[yellow]sweep interrupted[/]: {done} of {len(prepared.points)} points finished and kept; "
+            f"[yellow]sweep interrupted[/]: {done:,} of {total:,} points finished and kept; "
             f"{prepared.sweep_dir / 'sweep.db'} says which. Resume with: "
             f"ailc sweep --resume {prepared.sweep_dir}",
             soft_wrap=True,
@@ -366,3 +367,10 @@ def _print_result(result) -> None:
                 escape(e.get("message") or ""),
             )
         err_console.print(table)
+        more = result.failed - len(result.failures)
+        if more > 0:  # a large sweep lists the first FAILURES_LISTED; the database holds every one
+            err_console.print(
+                f"... and {more:,} more points that did not complete: the status and message columns of "
+                f"{result.sweep_dir / 'summary.csv'} list every one",
+                soft_wrap=True,
+            )
