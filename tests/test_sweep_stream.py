@@ -19,8 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from ailc_cli.sweep import SerialExecutor, load_manifest, prepare as prepare_module, prepare_sweep, run_sweep
-from ailc_cli.sweep import state
+from ailc_cli.sweep import SerialExecutor, load_manifest, prepare as prepare_module, prepare_sweep, run_sweep, state
 from ailc_cli.sweep.plan import LazyPlan
 from ailc_cli.sweep.spec import SweepError, spec_from_dict
 from ailc_cli.sweep.tasks import PointResult, PointTask
@@ -193,7 +192,7 @@ def test_an_unfinished_streamed_row_is_replaced_when_its_point_is_reached_again(
             for fut in done:  # point 3 fails the first time
                 r = fut.result()
                 if r.final.get("int_ephi_sq") == 1.0 / 103.0:
-                    fut._result = PointResult(r.id, "failed", "RuntimeError: boom")  # noqa: SLF001
+                    fut._result = PointResult(r.id, "failed", "RuntimeError: boom")
             return done
 
     first = _run(_spec(20), out, Fails())
@@ -343,14 +342,14 @@ def test_the_console_lists_the_first_failures_and_counts_the_rest(tmp_path, monk
             done = super().wait(handles, timeout)
             for fut in done:
                 r = fut.result()
-                fut._result = PointResult(r.id, "failed", "RuntimeError: boom")  # noqa: SLF001
+                fut._result = PointResult(r.id, "failed", "RuntimeError: boom")
             return done
 
     monkeypatch.setattr(run_module, "FAILURES_LISTED", 5)
     result = _run(_spec(30), tmp_path / "f", AllFail())
     assert (result.failed, len(result.failures)) == (30, 5)
     with sweep_console.console.capture() as out, sweep_console.err_console.capture() as err:
-        sweep_console._print_result(result)  # noqa: SLF001
+        sweep_console._print_result(result)
     assert "30 failed" in out.get()
     listed = err.get()
     assert sum(e["id"] in listed for e in _rows_failed(tmp_path / "f")) == 5

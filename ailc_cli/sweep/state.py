@@ -53,7 +53,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -462,7 +462,9 @@ def read_header(path: Path) -> dict[str, Any]:
         raise damaged(Path(path), _describe(exc)) from None
 
 
-def iter_points(path: Path, with_metrics: bool = True, where: str = "", args: tuple = ()) -> Iterator[dict[str, Any]]:
+def iter_points(
+    path: Path, with_metrics: bool = True, where: str = "", args: tuple = ()
+) -> Generator[dict[str, Any], None, None]:
     """The points of the database at ``path`` one at a time, in order (a stream: the summary's source).
 
     ``where``: an SQL condition on the rows (with ``args``), e.g. ``"idx IS NOT NULL"`` for the streamed ones.
