@@ -19,8 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from ailc_cli.sweep import SerialExecutor, load_manifest, prepare as prepare_module, prepare_sweep, run_sweep
-from ailc_cli.sweep import state
+from ailc_cli.sweep import SerialExecutor, load_manifest, prepare as prepare_module, prepare_sweep, run_sweep, state
 from ailc_cli.sweep.plan import LazyPlan
 from ailc_cli.sweep.spec import SweepError, spec_from_dict
 from ailc_cli.sweep.tasks import PointResult, PointTask
@@ -106,8 +105,15 @@ def test_the_coordinators_memory_does_not_grow_with_the_points(tmp_path):
     """Python memory retained by the coordinator after N points, for two N: its growth per point is the
     flags' byte, not an entry (a held entry is about 1 KiB, and the old coordinator kept one per point)."""
 
-    def retained(n: int) -> int:
-        spec = _spec(n)
+    def retained(side: int) -> int:
+        # a cube of three axes: side**3 points from 3*side values (the plan holds its axes' values, ~300 B each)
+        n = side**3
+        grid = {
+            BETA: [float(100 + i) for i in range(side)],
+            "controller.adaptation.beta2": [float(100 + i) for i in range(side)],
+            "controller.lam": [float(5 + i) for i in range(side)],
+        }
+        spec = spec_from_dict({"base": str(PAPER), "set": TINY, "grid": grid, "store": "metrics"}, "test")
         prepared = prepare_sweep(spec, tmp_path / f"n{n}", check_all=10)
         gc.collect()
         tracemalloc.start()
@@ -122,8 +128,8 @@ def test_the_coordinators_memory_does_not_grow_with_the_points(tmp_path):
         assert prepared.manifest.points == [] and prepared.manifest._live == {}
         return held
 
-    small, large = retained(100), retained(700)
-    assert (large - small) / 600 < 150, (small, large)
+    small, large = retained(5), retained(10)  # 125 and 1000 points
+    assert (large - small) / 875 < 150, (small, large)
 
 
 def test_a_resume_passes_the_finished_points_without_planning_them(unbroken, tmp_path, monkeypatch):
@@ -186,7 +192,7 @@ def test_an_unfinished_streamed_row_is_replaced_when_its_point_is_reached_again(
             for fut in done:  # point 3 fails the first time
                 r = fut.result()
                 if r.final.get("int_ephi_sq") == 1.0 / 103.0:
-                    fut._result = PointResult(r.id, "failed", "RuntimeError: boom")  # noqa: SLF001
+                    fut._result = PointResult(r.id, "failed", "RuntimeError: boom")
             return done
 
     first = _run(_spec(20), out, Fails())
@@ -325,3 +331,30 @@ def test_an_edited_file_of_a_finished_streamed_point_stops_its_resume(tmp_path, 
     assert again.done == 0
     with Instant() as ex:
         assert run_sweep(again, ex).ran == 3
+
+
+def test_the_console_lists_the_first_failures_and_counts_the_rest(tmp_path, monkeypatch):
+    """A sweep of many failed points prints the first ``FAILURES_LISTED`` of them and says how many more."""
+    from ailc_cli.sweep import console as sweep_console, run as run_module
+
+    class AllFail(Instant):
+        def wait(self, handles, timeout):
+            done = super().wait(handles, timeout)
+            for fut in done:
+                r = fut.result()
+                fut._result = PointResult(r.id, "failed", "RuntimeError: boom")
+            return done
+
+    monkeypatch.setattr(run_module, "FAILURES_LISTED", 5)
+    result = _run(_spec(30), tmp_path / "f", AllFail())
+    assert (result.failed, len(result.failures)) == (30, 5)
+    with sweep_console.console.capture() as out, sweep_console.err_console.capture() as err:
+        sweep_console._print_result(result)
+    assert "30 failed" in out.get()
+    listed = err.get()
+    assert sum(e["id"] in listed for e in _rows_failed(tmp_path / "f")) == 5
+    assert "and 25 more points that did not complete" in listed
+
+
+def _rows_failed(sweep_dir: Path) -> list[dict[str, str]]:
+    return [{"id": r["point_id"]} for r in _rows(sweep_dir) if r["status"] == "failed"]
