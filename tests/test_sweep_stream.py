@@ -358,3 +358,36 @@ def test_the_console_lists_the_first_failures_and_counts_the_rest(tmp_path, monk
 
 def _rows_failed(sweep_dir: Path) -> list[dict[str, str]]:
     return [{"id": r["point_id"]} for r in _rows(sweep_dir) if r["status"] == "failed"]
+
+
+def test_a_lost_file_of_a_finished_streamed_point_is_run_again_after_the_summary_finds_it(tmp_path):
+    """A resume passes a finished streamed row without opening its file; the summary does open it, marks a lost
+    one ``missing``, and sets its row pending, so the next resume runs that point (and only it) again."""
+    from ailc_cli.sweep import write_summary
+    from ailc_cli.sweep.lock import SweepLock
+
+    spec = spec_from_dict({"base": str(PAPER), "set": TINY, "grid": {BETA: [300.0, 400.0, 500.0]}}, "test")
+    out = tmp_path / "full"
+    with SerialExecutor() as ex:
+        first = run_sweep(prepare_sweep(spec, out, check_all=1), ex)
+    assert first.exit_code == 0 and first.ran == 3
+    want = {r["point_id"]: r for r in _rows(out)}
+    lost = sorted(out.glob("points/*/*.h5"))[1]
+    lost.unlink()
+    again = prepare_sweep(None, out)
+    assert again.done == 3  # passed by its row: the file is not opened
+    with SweepLock(out, holder=lambda: ""):
+        write_summary(out, requeue=True)
+    rows = {r["point_id"]: r for r in _rows(out)}
+    assert rows[lost.stem]["status"] == "missing"
+    con = sqlite3.connect(out / state.DB_NAME)
+    assert con.execute("SELECT status FROM points WHERE id = ?", (lost.stem,)).fetchone() == ("pending",)
+    con.close()
+    resumed = prepare_sweep(None, out)
+    assert resumed.done == 2
+    with SerialExecutor() as ex:
+        result = run_sweep(resumed, ex)
+    assert result.exit_code == 0 and result.ran == 1 and lost.is_file()
+    got = {r["point_id"]: r for r in _rows(out)}
+    assert got.keys() == want.keys() and all(got[k]["status"] == "complete" for k in got)
+    assert got == want  # the same point run again: the summary of the unbroken sweep (it has no wall times)

@@ -223,7 +223,7 @@ def _summary_only(resume: Path | None, target: Path | None, dry_run: bool) -> No
     if not (resume / MANIFEST).is_file():
         raise SweepError(f"Nothing to summarise in '{resume}': it has no {MANIFEST}. Fix: name a sweep folder.")
     with SweepLock(resume, holder=lambda: ""):
-        n = write_summary(resume)
+        n = write_summary(resume, requeue=True)
     console.print(f"summary of {n} points: {resume / 'summary.csv'}, {resume / 'summary.h5'}", soft_wrap=True)
 
 

@@ -35,7 +35,7 @@ from .lock import SweepLock, coordinator_info
 from .manifest import FORMAT_VERSION, Manifest, load_manifest, migrate_layout
 from .plan import Point
 from .prepare import Prepared, prepare_sweep
-from .state import DB_NAME, iter_points, read_header
+from .state import DB_NAME, StateWriter, iter_points, read_header
 from .summary_table import write_summary_stream
 from .tasks import PointResult, PointTask
 
@@ -162,7 +162,11 @@ def _make_durable(sweep_dir: Path, file: str) -> None:
 
 
 def write_summary(
-    sweep_dir: Path, manifest: Manifest | None = None, csv_path: Path | None = None, h5_path: Path | None = None
+    sweep_dir: Path,
+    manifest: Manifest | None = None,
+    csv_path: Path | None = None,
+    h5_path: Path | None = None,
+    requeue: bool = False,
 ) -> int:
     """Rewrite ``summary.csv`` and ``summary.h5`` from the folder's state and point files, as a stream.
 
@@ -176,7 +180,11 @@ def write_summary(
     sweep mixing headlines without a threshold has none). ``csv_path`` and ``h5_path`` write them elsewhere
     (default ``DIR/summary.csv`` and ``DIR/summary.h5``; ``ailc export`` of a
     folder whose summary is older than its database writes a temporary
-    one). Returns the number of rows.
+    one). ``requeue`` (the folder's lock held: the coordinator, ``--resume DIR
+    --summary``): a streamed point recorded finished whose file the summary
+    finds gone or damaged is set ``pending`` in ``sweep.db``, so that the next
+    resume runs it again (a resume passes such a row without opening its
+    file). Returns the number of rows.
     """
     sweep_dir = Path(sweep_dir)
     if manifest is None:
@@ -189,7 +197,8 @@ def write_summary(
     }
     stored = manifest.stored_format == FORMAT_VERSION and (sweep_dir / DB_NAME).is_file()
     entries = iter_points(sweep_dir / DB_NAME) if stored else iter(manifest.points)
-    return write_summary_stream(
+    lost: list[tuple[str, str]] = []
+    n = write_summary_stream(
         entries,
         sweep_dir,
         manifest.keys,
@@ -200,7 +209,15 @@ def write_summary(
         csv_path or sweep_dir / "summary.csv",
         h5_path or sweep_dir / "summary.h5",
         sampled=bool((manifest.definition.get("sample") or {}).get("params")),  # the column even if all refused
+        lost=lost,
     )
+    if requeue and stored and lost:
+        writer = StateWriter(sweep_dir / DB_NAME, fresh=False)
+        try:
+            writer.requeue(lost)
+        finally:
+            writer.close()
+    return n
 
 
 def run_sweep(prepared: Prepared, executor: Executor[H], events: SweepEvents | None = None) -> SweepResult:
@@ -359,7 +376,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                 report()
             finally:
                 manifest.close()  # a WAL database is checkpointed into sweep.db before the summary is read from it
-            write_summary(sweep_dir, manifest)
+            write_summary(sweep_dir, manifest, requeue=True)
     return SweepResult(sweep_dir, manifest, results, prepared.done, ran)
 
 

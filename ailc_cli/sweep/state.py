@@ -673,6 +673,32 @@ class StateWriter:
                 "file system, then resume with 'ailc sweep --resume DIR' (finished point files are kept)."
             ) from None
 
+    def requeue(self, lost: Iterable[tuple[str, str]]) -> int:
+        """Set the rows of ``lost`` (``(id, message)``) ``pending`` with that message, in one transaction.
+
+        A streamed point's finished row is passed by a resume without its file being opened
+        (:meth:`Stream.passed`); when the summary finds that file gone or damaged, this row makes the next
+        resume run the point again. Returns the rows changed.
+        """
+        con = self.con
+        try:
+            con.execute("BEGIN IMMEDIATE")
+            n = 0
+            for point_id, message in lost:
+                n += con.execute(
+                    "UPDATE points SET status = 'pending', message = ?, iterations_completed = 0 WHERE id = ?",
+                    (message, point_id),
+                ).rowcount
+            con.execute("COMMIT")
+        except sqlite3.Error as exc:
+            if con.in_transaction:
+                con.execute("ROLLBACK")
+            raise SweepError(
+                f"Cannot write the sweep state '{self.path}' ({exc}). Fix: free disk space or check the folder's "
+                "file system, then resume with 'ailc sweep --resume DIR' (finished point files are kept)."
+            ) from None
+        return n
+
     def close(self) -> None:
         """Checkpoint a WAL database back into one file (``DELETE`` mode), then close."""
         try:

@@ -416,6 +416,7 @@ def write_summary_stream(
     csv_path: Path | None,
     h5_path: Path | None,
     sampled: bool = False,
+    lost: list[tuple[str, str]] | None = None,
 ) -> int:
     """Write ``summary.csv`` and ``summary.h5`` from ``entries`` one at a time, not all rows in memory (issue 22).
 
@@ -427,12 +428,19 @@ def write_summary_stream(
     ``attrs`` go to ``summary.h5`` (``thresholds`` is added). ``sampled``: the
     sweep has a ``sample:`` block, so the ``sample`` column is written even if
     no row has an index (every draw refused); without it the column is there
-    when some row has one. Returns the number of rows.
+    when some row has one. ``lost``: a list to which ``(id, message)`` is
+    appended for every streamed entry (one with a plan ``index``) recorded
+    finished whose file the summary found missing, damaged or of another
+    config (the caller requeues them: :meth:`~.state.StateWriter.requeue`).
+    Returns the number of rows.
     """
     shape = _Shape(sampled=sampled)
     with tempfile.TemporaryFile(prefix="ailc-summary-") as spool:
         for e in entries:
             r = build_row(e, sweep_dir, threshold, iterations_to_threshold, base_kind)
+            if lost is not None and e.get("index") is not None and e.get("status") in FINISHED:
+                if r.status not in FINISHED:  # the row says finished, its file does not
+                    lost.append((e["id"], f"its file was {r.status} at the summary ({r.message}): run again"))
             shape.add(r, threshold)
             pickle.dump(r, spool, protocol=pickle.HIGHEST_PROTOCOL)
         cols = shape.columns(keys)
