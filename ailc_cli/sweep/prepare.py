@@ -559,7 +559,7 @@ def prepare_sweep(
     plan: Plan | None = None,
     converge: dict[str, Any] | None = None,
     max_points: int | None = None,
-    check_all: int = CHECK_ALL,
+    check_all: int | None = None,
     store: str | None = None,
 ) -> Prepared:
     """Validate every point, merge with an existing ``sweep_dir``, find what to run.
@@ -593,9 +593,10 @@ def prepare_sweep(
         (:mod:`.converge`); recorded in the manifest.
     max_points : int, optional
         Refuse a sweep of more points (:func:`check_size`; default: the spec's, else 10^7).
-    check_all : int
+    check_all : int, optional
         Validate every point of a sweep of at most this many; a larger one is
-        checked on a sample and planned as it runs (:data:`CHECK_ALL`).
+        checked on a sample and planned as it runs (default: :data:`CHECK_ALL`,
+        read at the call, so that a test can set it for a coordinator it starts).
     store : str, optional
         ``full`` or ``metrics`` (``--store``; :data:`~.spec.STORE_HELP`); default: the spec's, else the
         folder's recorded one, else ``full``. ``metrics`` is recorded in the manifest
@@ -610,6 +611,8 @@ def prepare_sweep(
     ConfigError
         A base config that breaks the schema.
     """
+    if check_all is None:
+        check_all = CHECK_ALL
     sweep_dir = one_folder(sweep_dir, "sweep_dir", "a sweep is a folder", "outputs/sweep-lam")
     if path_state(sweep_dir, "choose a shorter sweep directory (-o, or --resume DIR).") == "file":
         raise SweepError(f"Sweep directory '{sweep_dir}' is a file. Fix: choose a directory with -o.")
