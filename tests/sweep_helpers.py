@@ -55,10 +55,12 @@ def as_format_1(sweep_dir: Path) -> Path:
     return sweep_dir / "sweep.yaml"
 
 
-def start_coordinator(args: list[str]) -> subprocess.Popen:
-    """``ailc sweep ARGS`` in a new process (its own process group, output captured)."""
+def start_coordinator(args: list[str], prelude: str = "") -> subprocess.Popen:
+    """``ailc sweep ARGS`` in a new process (its own process group, output captured), after the Python
+    statements ``prelude`` (a test's setting, e.g. of :data:`ailc_cli.sweep.prepare.CHECK_ALL`)."""
+    code = f"{prelude}; from ailc_cli.cli import app; app()" if prelude else "from ailc_cli.cli import app; app()"
     return subprocess.Popen(
-        [sys.executable, "-c", "from ailc_cli.cli import app; app()", "sweep", *args],
+        [sys.executable, "-c", code, "sweep", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
