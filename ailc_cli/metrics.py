@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -63,8 +64,18 @@ _ORDER = (
 class _MetricTable(dict):
     """Every known metric by name: the common ones and every registered controller kind's (read live)."""
 
+    #: what the table was last built from: each kind and its metric list (a sweep asks per point, per metric)
+    _built_from: tuple[tuple[Any, Any, int], ...] = ()
+
     def _refresh(self) -> None:
-        infos = list(COMMON_METRICS) + [m for k in CONTROLLERS.values() for m in k.metric_info]
+        kinds = CONTROLLERS.values()
+        built_from = tuple((k, k.metric_info, len(k.metric_info)) for k in kinds)  # held: an id is not reused
+        if len(built_from) == len(self._built_from) and all(
+            a is b and m is n and la == lb for (a, m, la), (b, n, lb) in zip(built_from, self._built_from, strict=True)
+        ):
+            return
+        self._built_from = built_from
+        infos = list(COMMON_METRICS) + [m for k in kinds for m in k.metric_info]
         rank = {name: i for i, name in enumerate(_ORDER)}
         infos.sort(key=lambda m: rank.get(m.name, len(rank)))
         dict.clear(self)
