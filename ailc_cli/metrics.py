@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -64,17 +63,15 @@ _ORDER = (
 class _MetricTable(dict):
     """Every known metric by name: the common ones and every registered controller kind's (read live)."""
 
-    #: what the table was last built from: each kind and its metric list (a sweep asks per point, per metric)
-    _built_from: tuple[tuple[Any, Any, int], ...] = ()
+    #: :attr:`CONTROLLERS.version <ailc_cli.registry.Registry.version>` the table was built at (a sweep asks
+    #: it about 20 times a point)
+    _built_at: int = -1
 
     def _refresh(self) -> None:
-        kinds = CONTROLLERS.values()
-        built_from = tuple((k, k.metric_info, len(k.metric_info)) for k in kinds)  # held: an id is not reused
-        if len(built_from) == len(self._built_from) and all(
-            a is b and m is n and la == lb for (a, m, la), (b, n, lb) in zip(built_from, self._built_from, strict=True)
-        ):
+        if CONTROLLERS.version == self._built_at:
             return
-        self._built_from = built_from
+        kinds = CONTROLLERS.values()  # may load declared kinds, a change of the registry itself
+        self._built_at = CONTROLLERS.version
         infos = list(COMMON_METRICS) + [m for k in kinds for m in k.metric_info]
         rank = {name: i for i, name in enumerate(_ORDER)}
         infos.sort(key=lambda m: rank.get(m.name, len(rank)))

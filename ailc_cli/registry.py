@@ -76,6 +76,9 @@ class Registry(Generic[K]):
         #: names a plugin being loaded may register again without ``replace=True``: kinds of other plugin
         #: files, e.g. a second copy of the same file (:mod:`ailc_cli.config.plugins` sets it while loading)
         self.replaceable: set[str] = set()
+        #: counts the changes of :attr:`_kinds` (a register, a pop, a declared kind loaded): a table built
+        #: from the kinds is current while it is unchanged (:data:`ailc_cli.metrics.METRICS`)
+        self.version = 0
 
     def registered(self) -> dict[str, K]:
         """The kinds registered so far, by name (a copy; declared kinds not yet loaded are not in it)."""
@@ -89,16 +92,19 @@ class Registry(Generic[K]):
         if known is not None and known is not kind and not replace and kind.name not in self.replaceable:
             raise ValueError(f"{self.what} kind {kind.name!r} is already registered; pass replace=True to redefine it")
         self._kinds[kind.name] = kind
+        self.version += 1
         return kind
 
     def pop(self, name: str, default: K | None = None) -> K | None:
         """Remove a registered kind (a test's or a notebook's); a declared one comes back on its next look-up."""
+        self.version += 1
         return self._kinds.pop(name, default)
 
     def _load(self, name: str) -> K:
         module, _, attribute = self._declared[name].partition(":")
         kind: K = getattr(importlib.import_module(module), attribute)
         # the module may have registered (or replaced) it on import: the registered one wins
+        self.version += 1
         return self._kinds.setdefault(name, kind)
 
     def get(self, name: str) -> K:

@@ -22,13 +22,15 @@ import numpy as np
 import pytest
 
 import ailc_cli.config.diagnostics as diagnostics
+import ailc_cli.sweep.run as runmod
 from ailc_cli.config.diagnostics import Checked, already_checked, code_fingerprint, diagnose
 from ailc_cli.config.loader import apply_values, check_runnable, config_hash, load_config
 from ailc_cli.errors import ConfigError
 from ailc_cli.experiment import run_experiment
-from ailc_cli.sweep import SerialExecutor, prepare_sweep, run_sweep
+from ailc_cli.sweep import SerialExecutor, SweepEvents, prepare_sweep, run_sweep
 from ailc_cli.sweep.plan import InvalidPoint, LazyPlan, Point, base_data
 from ailc_cli.sweep.spec import spec_from_options
+from ailc_cli.sweep.state import DB_NAME, FINISHED_STATUSES, StateWriter, connect_readonly
 from ailc_cli.sweep.tasks import PointTask, execute_point
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -156,3 +158,79 @@ def test_a_serial_sweep_diagnoses_each_point_once(tmp_path, monkeypatch):
         result = run_sweep(prepared, ex)
     assert [r.status for r in result.results] == ["complete"] * 3
     assert planned == 3 and len(made) == 3  # planned once per point; run_sweep's re-plan reuses the plan's points
+
+
+class _Commits(SweepEvents):
+    """Counts the state's transactions and checks, as each point is reported, that ``sweep.db`` already holds it
+    finished (read on a connection of its own: only what was committed is seen)."""
+
+    def __init__(self, sweep_dir: Path) -> None:
+        self.db = sweep_dir / DB_NAME
+        self.reported = 0
+        self.uncommitted: list[str] = []
+
+    def point_finished(self, point, result, finished: int, total: int) -> None:
+        con = connect_readonly(self.db)
+        try:
+            row = con.execute("SELECT status FROM points WHERE id = ?", (point.id,)).fetchone()
+        finally:
+            con.close()
+        self.reported += 1
+        if row is None or row[0] not in FINISHED_STATUSES:
+            self.uncommitted.append(point.id)
+
+
+@pytest.mark.parametrize("commit_seconds", [0.0, 60.0])
+def test_finished_points_are_committed_in_batches_each_durable_before_it_is_reported(
+    tmp_path, monkeypatch, commit_seconds
+):
+    """Issue 22, "commit finished points in batches, each batch durable before it is reported": with the
+    batch's wait set to 0 every point is its own transaction; with a minute, the 8 points of a serial sweep
+    share one at its end (plus the first save), and no point is reported before its row is committed."""
+    monkeypatch.setattr(runmod, "COMMIT_SECONDS", commit_seconds)
+    writes = []
+    real = StateWriter.write
+    monkeypatch.setattr(StateWriter, "write", lambda self, *a, **k: writes.append(1) or real(self, *a, **k))
+    spec = spec_from_options(PAPER, grid=["controller.lam=5,6,7,8,9,10,11,12"], set_=SHORT)
+    out = tmp_path / "s"
+    prepared = prepare_sweep(spec, out, store="metrics")
+    events = _Commits(out)
+    with SerialExecutor() as ex:
+        result = run_sweep(prepared, ex, events)
+    assert [r.status for r in result.results] == ["complete"] * 8
+    assert events.reported == 8 and not events.uncommitted, events.uncommitted
+    if commit_seconds:
+        assert len(writes) <= 3, len(writes)  # the start, the batch, the end's save (nothing new)
+    else:
+        assert len(writes) >= 8, len(writes)
+
+
+def test_the_metric_table_follows_the_registered_kinds_and_is_not_rebuilt_otherwise(monkeypatch):
+    """:data:`~ailc_cli.metrics.METRICS` is rebuilt only when the controller registry changes (a sweep asks it
+    about 20 times a point); a kind registered later, and its removal, are still seen at once."""
+    from ailc_cli.metrics import METRICS, MetricInfo
+    from ailc_cli.registry import CONTROLLERS
+
+    assert "sup_abs_e" in METRICS
+    built = []
+    real = type(METRICS)._refresh
+
+    def counted(self):
+        before = self._built_at
+        real(self)
+        if self._built_at != before:
+            built.append(1)
+
+    monkeypatch.setattr(type(METRICS), "_refresh", counted)
+    for _ in range(50):
+        assert "sup_abs_e" in METRICS and "norm_W" in METRICS
+    assert not built
+    base = CONTROLLERS.get("pd")
+    kind = dataclasses.replace(base, name="pd_with_a_metric", metric_info=(MetricInfo("sup_abs_extra", "extra"),))
+    CONTROLLERS.register(kind)
+    try:
+        assert "sup_abs_extra" in METRICS and METRICS["sup_abs_extra"].description == "extra"
+    finally:
+        CONTROLLERS.pop(kind.name)
+    assert "sup_abs_extra" not in METRICS
+    assert len(built) == 2

@@ -65,6 +65,11 @@ FAILURES_LISTED = 200
 #: The longest the state goes unsaved while points run and none finishes (the points just handed out are
 #: saved as ``running`` with the next batch of results, not one transaction each; issue 22).
 SAVE_SECONDS = 5.0
+#: A finished point waits at most this long for the commit of its batch, and is reported after it: the points
+#: that finish meanwhile share one durable transaction (a commit costs about as much CPU as a small point's
+#: bookkeeping; issue 22, "commit finished points in batches"). A kill -9 loses at most this much of the
+#: finished work of a ``store: metrics`` sweep (never a reported point; a ``full`` point's file is kept).
+COMMIT_SECONDS = 0.25
 
 
 @dataclass
@@ -280,6 +285,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
     inflight: dict[H, tuple[Point, PointTask]] = {}
     results: list[PointResult] = []  # of listed points only: a streamed point's is in the database
     unreported: list[tuple[Point, PointResult]] = []
+    oldest = 0.0  # when the first of ``unreported`` was recorded (time.monotonic)
     ran = 0
     ships = bool(getattr(executor, "ships_files", False))  # executors written before the protocol may lack it
     events.started(prepared, executor.description)
@@ -287,7 +293,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
 
     def record(point: Point, result: PointResult) -> None:
         """Note a finished point in the manifest; it is reported once its batch is committed (:func:`report`)."""
-        nonlocal ran
+        nonlocal ran, oldest
         entry = manifest.entry(point.id)
         _make_durable(sweep_dir, entry["file"])
         extra: dict[str, Any] = {}
@@ -307,6 +313,8 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
         ran += 1
         if entry.get("index") is None:
             results.append(result)
+        if not unreported:
+            oldest = time.monotonic()
         unreported.append((point, result))
 
     def report() -> None:
@@ -343,7 +351,8 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
             if submitted and time.monotonic() - saved > SAVE_SECONDS:  # else with the next batch: one commit
                 manifest.save(sweep_dir)
                 saved = time.monotonic()
-            done = executor.wait(list(inflight), POLL_SECONDS)
+            waiting = COMMIT_SECONDS - (time.monotonic() - oldest) if unreported else POLL_SECONDS
+            done = executor.wait(list(inflight), min(POLL_SECONDS, max(0.0, waiting))) if inflight else []
             for handle in done:
                 point, task = inflight.pop(handle)
                 try:
@@ -351,7 +360,9 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                 except Exception as exc:  # e.g. the file could not be written
                     result = PointResult(point.id, "failed", f"{type(exc).__name__}: {exc}")
                 record(point, result)
-            if done:  # one transaction for the batch, durable before any of its points is reported
+            # one transaction for the batch, durable before any of its points is reported: when its first point
+            # has waited COMMIT_SECONDS, or the sweep has nothing left to run
+            if unreported and (time.monotonic() - oldest >= COMMIT_SECONDS or (exhausted and not inflight)):
                 manifest.save(sweep_dir)
                 saved = time.monotonic()
                 report()
