@@ -274,14 +274,17 @@ if __name__ == "__main__":
     cluster.close()
 """
 
-#: Growth of the coordinator's retained memory allowed per point, between 25 % and 100 % of the points. A sweep
-#: that keeps one small dict per point (its id, hash, values, status: about 1 KB with the dict's own table)
-#: grows 10 times faster; what does not grow with the points (caches, the database's page cache, interned
-#: strings) is spread over the 0.75 * SCALE points measured, under 100 B a point from 40 kB at 500 points.
+#: Growth of the coordinator's retained memory allowed per point, between 25 % and 100 % of the points, beside
+#: what fills once (below). A sweep that keeps one small dict per point (its id, hash, values, status: about
+#: 1 KB with the dict's own table) grows 10 times faster; one that keeps each point's result, 80 times.
 BYTES_PER_POINT = 100
-#: The same in allocated blocks (objects): a kept entry is ten or more a point, a kept result about 150; caches
-#: that fill once (numpy's, the client's) add about 200 in all, 0.5 a point at 500 points, 0.15 at 2,000.
+#: The same in allocated blocks (objects): a kept entry is ten or more a point, a kept result about 150.
 BLOCKS_PER_POINT = 2
+#: What fills once and then stays, allowed beside the per-point growth: distributed keeps some recent
+#: messages' objects and numpy and the plan cache a few (measured 17 to 40 kB and 200 to 350 blocks, whether
+#: at 500 or 2,000 points). A kept entry (1 kB a point) is 375 kB over the 375 points measured at 500.
+FILL_ONCE_BYTES = 64 * 1024
+FILL_ONCE_BLOCKS = 1000
 
 #: The client keeps its last ``distributed.admin.low-level-log-length`` (default 1000) batches of messages to
 #: the scheduler for debugging (``BatchedSend.recent_message_log``), each submitted point's pickled task among
@@ -378,8 +381,8 @@ def test_dask_sweep_of_many_small_points_holds_nothing_per_point(scratch, dask_c
     """``SCALE`` small ``store: metrics`` points on a local Dask cluster: (a) the scheduler never holds more
     tasks than the executor's capacity plus a few (points are submitted as workers free up, and released once
     collected); (b) the coordinator's retained Python memory grows by less than ``BYTES_PER_POINT`` a point
-    from a quarter of the points to the end (tracemalloc, after warm-up and a full collection; issue 22,
-    "Dask at scale": nothing held per point beyond its row in the database)."""
+    (beside ``FILL_ONCE_BYTES``) from a quarter of the points to the end (tracemalloc, after warm-up and a full
+    collection; issue 22, "Dask at scale": nothing held per point beyond its row in the database)."""
     import dask
 
     from ailc_cli.sweep.executors.dask_cluster import DaskExecutor
@@ -424,8 +427,11 @@ def test_dask_sweep_of_many_small_points_holds_nothing_per_point(scratch, dask_c
         f"all: {watch.traced[last] - watch.traced[first]} B; single blocks resized: "
         f"{sum(s.size_diff for s in resized)} B)\n{where}"
     )
-    assert blocks < BLOCKS_PER_POINT, f"the coordinator kept {blocks:.2f} new blocks a point; grew most at:\n{where}"
-    assert per_point < BYTES_PER_POINT, (
+    measured = last - first
+    assert blocks * measured < FILL_ONCE_BLOCKS + BLOCKS_PER_POINT * measured, (
+        f"the coordinator kept {blocks:.2f} new blocks a point; grew most at:\n{where}"
+    )
+    assert growth < FILL_ONCE_BYTES + BYTES_PER_POINT * measured, (
         f"the coordinator kept {per_point:.0f} B per point ({growth} B from point {first} to {last}); grew most at:\n"
         f"{where}"
     )

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+import ailc_cli.sweep.run as runmod
 from ailc_cli.sweep import SerialExecutor, load_manifest, prepare as prepare_module, prepare_sweep, run_sweep, state
 from ailc_cli.sweep.plan import LazyPlan
 from ailc_cli.sweep.spec import SweepError, spec_from_dict
@@ -152,8 +153,11 @@ def test_a_resume_passes_the_finished_points_without_planning_them(unbroken, tmp
 
 
 def test_killed_between_commits_a_resume_reruns_only_what_was_not_committed(unbroken, tmp_path, monkeypatch):
-    """A kill after some batches (no final save, no summary): the committed points are kept, the others run."""
+    """A kill after some batches (no final save, no summary): the committed points are kept, the others run.
+
+    Each point is its own batch here (``COMMIT_SECONDS`` 0): the instant points would otherwise share one."""
     _, want = unbroken
+    monkeypatch.setattr(runmod, "COMMIT_SECONDS", 0.0)
     out = tmp_path / "killed"
 
     class Killed(BaseException):
