@@ -32,11 +32,15 @@ from ailc_cli.sweep import LocalExecutor, SweepEvents, load_manifest, load_sweep
 from ailc_cli.sweep.state import DB_NAME, FINISHED_STATUSES, connect_readonly, iter_points
 
 #: Points of both tests. Issue 22 asks for "a few thousand"; AILC_SCALE_POINTS=2000 runs that (docs/sweep.md
-#: states what it measured). The default keeps each test near 90 s of wall time on the loaded 2-core machine.
-SCALE = int(os.environ.get("AILC_SCALE_POINTS", "500"))
+#: states what it measured). The default keeps the two tests near a minute together on the 2-core machine (the
+#: suite's budget); both stream their points from the 101st on, so they test the large sweep's path at any size.
+SCALE = int(os.environ.get("AILC_SCALE_POINTS", "300"))
+#: The Dask test's: 500, so that the window it measures (the last 375 points) shows a kept entry of 1 kB a
+#: point well above what fills once and what the first quarter frees (up to 140 kB at 300 points).
+DASK_SCALE = int(os.environ.get("AILC_SCALE_POINTS", "500"))
 #: Both tests stream their points, as a sweep above :data:`~ailc_cli.sweep.prepare.CHECK_ALL` (1000) points
 #: does: each is planned, validated and hashed just before it runs, and only its row in sweep.db records it
-#: once committed. 500 points would otherwise be listed (held in memory, written in the manifest).
+#: once committed. 300 points would otherwise be listed (held in memory, written in the manifest).
 STREAM_ABOVE = 100
 STREAMED = f"import ailc_cli.sweep.prepare as p; p.CHECK_ALL = {STREAM_ABOVE}"
 
@@ -378,7 +382,7 @@ def dask_cluster_address(scratch):
 
 
 def test_dask_sweep_of_many_small_points_holds_nothing_per_point(scratch, dask_cluster_address):
-    """``SCALE`` small ``store: metrics`` points on a local Dask cluster: (a) the scheduler never holds more
+    """``DASK_SCALE`` small ``store: metrics`` points on a local Dask cluster: (a) the scheduler never holds more
     tasks than the executor's capacity plus a few (points are submitted as workers free up, and released once
     collected); (b) the coordinator's retained Python memory grows by less than ``BYTES_PER_POINT`` a point
     (beside ``FILL_ONCE_BYTES``) from a quarter of the points to the end (tracemalloc, after warm-up and a full
@@ -388,11 +392,11 @@ def test_dask_sweep_of_many_small_points_holds_nothing_per_point(scratch, dask_c
     from ailc_cli.sweep.executors.dask_cluster import DaskExecutor
 
     out = scratch / "dask"
-    prepared = prepare_sweep(load_sweep_file(small_points_file(scratch, SCALE, out)), out, check_all=STREAM_ABOVE)
+    prepared = prepare_sweep(load_sweep_file(small_points_file(scratch, DASK_SCALE, out)), out, check_all=STREAM_ABOVE)
     assert prepared.lazy is not None  # streamed
     try:
         with dask.config.set(QUIET_DASK_LOG), DaskExecutor(scheduler=dask_cluster_address) as ex:
-            watch = _Watch(ex._client, SCALE)
+            watch = _Watch(ex._client, DASK_SCALE)
             try:
                 result = run_sweep(prepared, ex, watch)
             finally:
@@ -401,15 +405,18 @@ def test_dask_sweep_of_many_small_points_holds_nothing_per_point(scratch, dask_c
     finally:
         tracemalloc.stop()
     assert result.exit_code == 0, result.failures[:3]
-    assert len(rows(out)) == SCALE and result.ran == SCALE
+    assert len(rows(out)) == DASK_SCALE and result.ran == DASK_SCALE
 
     # (a) the scheduler's tasks stay within the points in flight
     most = max(watch.reported_max, watch.polled_max)
-    assert capacity == 2 and watch.reported_n >= min(SCALE, 100) and watch.polled_n > 0, (capacity, watch.reported_n)
+    assert capacity == 2 and watch.reported_n >= min(DASK_SCALE, 100) and watch.polled_n > 0, (
+        capacity,
+        watch.reported_n,
+    )
     assert most <= capacity + 2, f"the scheduler held up to {most} tasks; the capacity is {capacity}"
 
     # (b) the coordinator's memory does not grow with the points
-    first, last = watch.first, SCALE
+    first, last = watch.first, DASK_SCALE
     diff = watch.snapshots[last].compare_to(watch.snapshots[first], "lineno")
     # One block at a line, new since the first snapshot, is a table that grew by doubling (a dict or list made
     # before tracing began, e.g. the interpreter's interned strings when pathlib interns a new name): it is
@@ -421,7 +428,7 @@ def test_dask_sweep_of_many_small_points_holds_nothing_per_point(scratch, dask_c
     blocks = sum(s.count_diff for s in diff) / (last - first)
     where = "\n".join(str(s) for s in diff[:8])
     print(
-        f"\n{SCALE} points: scheduler tasks at most {watch.reported_max} when a point is reported "
+        f"\n{DASK_SCALE} points: scheduler tasks at most {watch.reported_max} when a point is reported "
         f"({watch.reported_n} samples), {watch.polled_max} polled ({watch.polled_n} polls); coordinator memory "
         f"{growth} B over {last - first} points = {per_point:.1f} B/point, {blocks:.3f} blocks/point (traced in "
         f"all: {watch.traced[last] - watch.traced[first]} B; single blocks resized: "
