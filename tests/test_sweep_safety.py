@@ -280,6 +280,7 @@ def test_points_named_by_the_older_hash_are_recognised_after_the_hash_changes(ol
 def test_a_full_disk_stops_the_sweep_with_one_paragraph_and_resume_finishes_it(scratch, monkeypatch):
     import sqlite3
 
+    import ailc_cli.sweep.run as run_module
     import ailc_cli.sweep.state as state_module
 
     real = state_module._row
@@ -292,6 +293,9 @@ def test_a_full_disk_stops_the_sweep_with_one_paragraph_and_resume_finishes_it(s
         return real(seq, entry)
 
     monkeypatch.setattr(state_module, "_row", full_after_four)
+    # each finished point its own commit, so that the disk fills after the first (points that finish within
+    # COMMIT_SECONDS of each other share one: fast ones would all be finished, in their files, before it)
+    monkeypatch.setattr(run_module, "COMMIT_SECONDS", 0.0)
     out = scratch / "s"
     args = [
         "sweep",
