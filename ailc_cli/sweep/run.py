@@ -352,7 +352,7 @@ def _run_locked(prepared: Prepared, executor: Executor[H], events: SweepEvents) 
                 manifest.save(sweep_dir)
                 saved = time.monotonic()
             waiting = COMMIT_SECONDS - (time.monotonic() - oldest) if unreported else POLL_SECONDS
-            done = executor.wait(list(inflight), min(POLL_SECONDS, max(0.0, waiting))) if inflight else []
+            done = executor.wait(list(inflight), min(POLL_SECONDS, max(0.0, waiting)))
             for handle in done:
                 point, task = inflight.pop(handle)
                 try:

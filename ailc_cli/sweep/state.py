@@ -53,7 +53,8 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from collections.abc import Generator, Iterable
+from collections.abc import Generator, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -602,6 +603,22 @@ class StateWriter:
         except sqlite3.Error as exc:
             raise damaged(self.path, _describe(exc)) from None
 
+    @contextmanager
+    def _transaction(self) -> Iterator[sqlite3.Connection]:
+        """One write transaction, durable when the block ends; a failure rolls it back and is refused with the fix."""
+        con = self.con
+        try:
+            con.execute("BEGIN IMMEDIATE")
+            yield con
+            con.execute("COMMIT")
+        except sqlite3.Error as exc:
+            if con.in_transaction:
+                con.execute("ROLLBACK")
+            raise SweepError(
+                f"Cannot write the sweep state '{self.path}' ({exc}). Fix: free disk space or check the folder's "
+                "file system, then resume with 'ailc sweep --resume DIR' (finished point files are kept)."
+            ) from None
+
     def stored_index(self, point_id: str) -> tuple[bool, int | None]:
         """``(found, idx)`` of the row of ``point_id`` (an indexed lookup: a duplicate's check, not a scan)."""
         try:
@@ -633,9 +650,7 @@ class StateWriter:
         sweep goes on: its streamed rows stay in the database only). A streamed entry replaces the row of
         its plan index (one of an earlier hash of that point, say).
         """
-        con = self.con
-        try:
-            con.execute("BEGIN IMMEDIATE")
+        with self._transaction() as con:
             if full:
                 con.execute(
                     "UPDATE points SET seq = -seq - 1" + (" WHERE seq < ?" if keep_streamed else ""),
@@ -664,14 +679,6 @@ class StateWriter:
                 "INSERT OR REPLACE INTO skipped (seq, record) VALUES (?, ?)",
                 [(i, _json(skipped[i])) for i in range(skipped_from, len(skipped))],
             )
-            con.execute("COMMIT")
-        except sqlite3.Error as exc:
-            if con.in_transaction:
-                con.execute("ROLLBACK")
-            raise SweepError(
-                f"Cannot write the sweep state '{self.path}' ({exc}). Fix: free disk space or check the folder's "
-                "file system, then resume with 'ailc sweep --resume DIR' (finished point files are kept)."
-            ) from None
 
     def requeue(self, lost: Iterable[tuple[str, str]]) -> int:
         """Set the rows of ``lost`` (``(id, message)``) ``pending`` with that message, in one transaction.
@@ -680,23 +687,13 @@ class StateWriter:
         (:meth:`Stream.passed`); when the summary finds that file gone or damaged, this row makes the next
         resume run the point again. Returns the rows changed.
         """
-        con = self.con
-        try:
-            con.execute("BEGIN IMMEDIATE")
+        with self._transaction() as con:
             n = 0
             for point_id, message in lost:
                 n += con.execute(
                     "UPDATE points SET status = 'pending', message = ?, iterations_completed = 0 WHERE id = ?",
                     (message, point_id),
                 ).rowcount
-            con.execute("COMMIT")
-        except sqlite3.Error as exc:
-            if con.in_transaction:
-                con.execute("ROLLBACK")
-            raise SweepError(
-                f"Cannot write the sweep state '{self.path}' ({exc}). Fix: free disk space or check the folder's "
-                "file system, then resume with 'ailc sweep --resume DIR' (finished point files are kept)."
-            ) from None
         return n
 
     def close(self) -> None:
